@@ -1,0 +1,166 @@
+//! Array conversion at the boundary: any array-like of real numbers in, float64 numpy arrays out.
+//! Shapes and dtypes are checked here once, with messages that name the argument. The caller's
+//! arrays are only read (a converted copy is made where the dtype or layout requires it).
+
+use crate::errors::invalid;
+use nalgebra::{Matrix3, SMatrix, Vector3};
+use numpy::{
+    PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn,
+    PyUntypedArrayMethods,
+};
+use pyo3::prelude::*;
+
+/// A C-contiguous float64 array borrowed read-only from Python.
+pub fn f64_array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyReadonlyArrayDyn<'py, f64>> {
+    let py = obj.py();
+    if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
+        if a.is_c_contiguous() {
+            return Ok(a.readonly());
+        }
+    }
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (obj,))
+        .map_err(|_| invalid(py, name, "expected an array of real numbers"))?;
+    let dtype = arr.getattr("dtype")?;
+    let kind: String = dtype.getattr("kind")?.extract()?;
+    if !matches!(kind.as_str(), "i" | "u" | "f") {
+        let dname: String = dtype.getattr("name")?.extract()?;
+        return Err(invalid(py, name, format!("expected an array of real numbers, got dtype {dname}")));
+    }
+    let arr = np.call_method1("ascontiguousarray", (arr, "float64"))?;
+    Ok(arr.cast_into::<PyArrayDyn<f64>>()?.readonly())
+}
+
+fn shape_str(shape: &[usize]) -> String {
+    let parts: Vec<String> = shape.iter().map(|s| s.to_string()).collect();
+    if parts.len() == 1 {
+        format!("({},)", parts[0])
+    } else {
+        format!("({})", parts.join(", "))
+    }
+}
+
+/// Points of dimension D, borrowed without a copy where possible: an (N, D) array.
+pub struct Points<'py, const D: usize> {
+    arr: PyReadonlyArrayDyn<'py, f64>,
+}
+
+impl<'py, const D: usize> Points<'py, D> {
+    pub fn extract(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Self> {
+        let arr = f64_array(obj, name)?;
+        let shape = arr.shape();
+        if shape.len() != 2 || shape[1] != D {
+            return Err(invalid(
+                obj.py(),
+                name,
+                format!("expected an array of shape (N, {D}), got shape {}", shape_str(shape)),
+            ));
+        }
+        Ok(Points { arr })
+    }
+
+    pub fn len(&self) -> usize {
+        self.arr.shape()[0]
+    }
+
+    /// The rows as `[f64; D]`, valid while `self` lives; `Send`, so usable with the GIL released.
+    pub fn as_slice(&self) -> &[[f64; D]] {
+        let flat = self.arr.as_slice().expect("f64_array returns C-contiguous arrays");
+        let n = flat.len() / D;
+        // SAFETY: [f64; D] has the size D * 8 and the alignment of f64, and the buffer holds
+        // exactly n * D contiguous f64 values.
+        unsafe { std::slice::from_raw_parts(flat.as_ptr() as *const [f64; D], n) }
+    }
+}
+
+/// A fixed-size R x C matrix.
+pub fn matrix<const R: usize, const C: usize>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<SMatrix<f64, R, C>> {
+    let arr = f64_array(obj, name)?;
+    let shape = arr.shape();
+    if shape != [R, C] {
+        return Err(invalid(
+            obj.py(),
+            name,
+            format!("expected an array of shape ({R}, {C}), got shape {}", shape_str(shape)),
+        ));
+    }
+    let flat = arr.as_slice()?;
+    if let Some(v) = flat.iter().find(|v| !v.is_finite()) {
+        return Err(invalid(obj.py(), name, format!("expected finite entries, found {v}")));
+    }
+    Ok(SMatrix::<f64, R, C>::from_row_slice(flat))
+}
+
+pub fn matrix3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Matrix3<f64>> {
+    matrix::<3, 3>(obj, name)
+}
+
+/// A vector of exactly `n` entries (any of the shapes (n,), (n, 1), (1, n)), finite.
+pub fn vector(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<f64>> {
+    let arr = f64_array(obj, name)?;
+    let shape = arr.shape().to_vec();
+    let ok = match shape.as_slice() {
+        [a] => *a == n,
+        [a, b] => (*a == n && *b == 1) || (*a == 1 && *b == n),
+        _ => false,
+    };
+    if !ok {
+        return Err(invalid(obj.py(), name, format!("expected {n} values, got shape {}", shape_str(&shape))));
+    }
+    let v = arr.as_slice()?.to_vec();
+    if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+        return Err(invalid(obj.py(), name, format!("expected finite values, found {x}")));
+    }
+    Ok(v)
+}
+
+pub fn vector3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vector3<f64>> {
+    let v = vector(obj, name, 3)?;
+    Ok(Vector3::new(v[0], v[1], v[2]))
+}
+
+/// A vector whose length is one of `allowed` (e.g. distortion coefficients: 4, 5 or 8).
+pub fn vector_of_len(obj: &Bound<'_, PyAny>, name: &str, allowed: &[usize]) -> PyResult<Vec<f64>> {
+    let arr = f64_array(obj, name)?;
+    let n = arr.len();
+    if !allowed.contains(&n) || arr.shape().iter().filter(|&&s| s != 1).count() > 1 {
+        let list: Vec<String> = allowed.iter().map(|a| a.to_string()).collect();
+        return Err(invalid(
+            obj.py(),
+            name,
+            format!("expected a vector of {} values, got shape {}", list.join(" or "), shape_str(arr.shape())),
+        ));
+    }
+    vector(obj, name, n)
+}
+
+/// (N, D) float64 array from rows.
+pub fn array2<'py, const D: usize>(py: Python<'py>, rows: Vec<[f64; D]>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let n = rows.len();
+    PyArray1::from_vec(py, rows.into_flattened()).reshape([n, D])
+}
+
+/// (N,) float64 array.
+pub fn array1<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_vec(py, v)
+}
+
+/// (N,) bool array.
+pub fn mask1<'py>(py: Python<'py>, v: Vec<bool>) -> Bound<'py, PyArray1<bool>> {
+    PyArray1::from_vec(py, v)
+}
+
+/// A fixed-size matrix as an (R, C) float64 array.
+pub fn matrix_out<'py, const R: usize, const C: usize>(
+    py: Python<'py>,
+    m: &SMatrix<f64, R, C>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let mut flat = Vec::with_capacity(R * C);
+    for r in 0..R {
+        for c in 0..C {
+            flat.push(m[(r, c)]);
+        }
+    }
+    PyArray1::from_vec(py, flat).reshape([R, C])
+}

@@ -1,0 +1,28 @@
+//! Python bindings of camgeom. This crate only converts arrays, calls the core with the GIL
+//! released and maps errors: no geometry lives here. One file per area of the API.
+
+use pyo3::prelude::*;
+
+mod convert;
+mod errors;
+
+mod calibration;
+mod camera;
+mod checkerboard;
+mod geometry;
+mod homography;
+mod models;
+mod warp;
+
+#[pymodule]
+fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    geometry::register(m)?;
+    camera::register(m)?;
+    homography::register(m)?;
+    warp::register(m)?;
+    models::register(m)?;
+    checkerboard::register(m)?;
+    calibration::register(m)?;
+    Ok(())
+}

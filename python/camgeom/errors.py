@@ -1,0 +1,43 @@
+"""camgeom's exceptions: one base class, specific subclasses.
+
+Bad arguments are also ``ValueError`` so that generic code catching ``ValueError`` keeps working.
+"""
+
+
+class CamgeomError(Exception):
+    """Base class of every error camgeom raises on purpose."""
+
+
+class InvalidArgumentError(CamgeomError, ValueError):
+    """An argument has the wrong shape, dtype, length, or a non-finite or out-of-range value."""
+
+
+class DegenerateGeometryError(CamgeomError):
+    """The geometry does not determine the answer (collinear or coplanar points, parallel rays...)."""
+
+
+class NotEnoughPointsError(DegenerateGeometryError, ValueError):
+    """Fewer points than the estimator needs."""
+
+
+class EstimationError(CamgeomError):
+    """An estimator failed to produce a trustworthy result."""
+
+
+class NoConsensusError(EstimationError):
+    """A robust estimator found no model with enough inliers."""
+
+
+class NotConvergedError(EstimationError):
+    """An iterative method did not reach its tolerance."""
+
+
+__all__ = [
+    "CamgeomError",
+    "InvalidArgumentError",
+    "DegenerateGeometryError",
+    "NotEnoughPointsError",
+    "EstimationError",
+    "NoConsensusError",
+    "NotConvergedError",
+]
