@@ -96,6 +96,122 @@ pub fn chapter_angles_from_matrix(r: &Matrix3<f64>) -> [f64; 3] {
 }
 
 // ---------------------------------------------------------------------------------------------
+// The 12 Euler / Tait-Bryan orders
+// ---------------------------------------------------------------------------------------------
+
+/// An order of three elementary rotations, named as scipy names them: three letters from
+/// "xyz" (lowercase: extrinsic, about the fixed axes) or "XYZ" (uppercase: intrinsic, about the
+/// moving axes), no two consecutive axes equal. Angles (a, b, c) are given in the order of the
+/// letters: extrinsic "xyz" is R = R_z(c) R_y(b) R_x(a); intrinsic "XYZ" is R = R_x(a) R_y(b) R_z(c),
+/// with R_x, R_y, R_z the standard right-handed rotations. Six Tait-Bryan orders (three distinct
+/// axes, e.g. "zyx") and six proper Euler orders (first = last, e.g. "ZXZ"), each in both forms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EulerSequence {
+    axes: [usize; 3],
+    intrinsic: bool,
+}
+
+impl EulerSequence {
+    /// Parse "xyz", "ZYX", "zxz"...; the error names `arg` and lists what is accepted.
+    pub fn parse(arg: &str, seq: &str) -> Result<Self> {
+        let bad = || {
+            Error::invalid(
+                arg,
+                format!(
+                    "expected three axis letters, all lowercase (extrinsic) or all uppercase \
+                     (intrinsic), no two consecutive equal, e.g. \"xyz\", \"ZYX\", \"zxz\"; got {seq:?}"
+                ),
+            )
+        };
+        let chars: Vec<char> = seq.chars().collect();
+        if chars.len() != 3 {
+            return Err(bad());
+        }
+        let lower = chars.iter().all(|c| matches!(c, 'x' | 'y' | 'z'));
+        let upper = chars.iter().all(|c| matches!(c, 'X' | 'Y' | 'Z'));
+        if !lower && !upper {
+            return Err(bad());
+        }
+        let axis = |c: char| match c.to_ascii_lowercase() {
+            'x' => 0,
+            'y' => 1,
+            _ => 2,
+        };
+        let axes = [axis(chars[0]), axis(chars[1]), axis(chars[2])];
+        if axes[0] == axes[1] || axes[1] == axes[2] {
+            return Err(bad());
+        }
+        Ok(EulerSequence { axes, intrinsic: upper })
+    }
+
+    /// True for the uppercase (intrinsic, moving-axes) orders.
+    pub fn is_intrinsic(&self) -> bool {
+        self.intrinsic
+    }
+
+    /// The sequence's name, as [`EulerSequence::parse`] accepts it.
+    pub fn name(&self) -> String {
+        let letters = if self.intrinsic { ['X', 'Y', 'Z'] } else { ['x', 'y', 'z'] };
+        self.axes.iter().map(|&a| letters[a]).collect()
+    }
+}
+
+/// R from Euler angles (radians) in the order and form of `seq` (see [`EulerSequence`]).
+pub fn matrix_from_euler(seq: EulerSequence, angles: &[f64; 3]) -> Matrix3<f64> {
+    let [i, j, k] = seq.axes;
+    let [a, b, c] = *angles;
+    if seq.intrinsic {
+        axis_rotation(i, a) * axis_rotation(j, b) * axis_rotation(k, c)
+    } else {
+        axis_rotation(k, c) * axis_rotation(j, b) * axis_rotation(i, a)
+    }
+}
+
+/// Euler angles (a, b, c) of a rotation matrix in the order and form of `seq`, the inverse of
+/// [`matrix_from_euler`]: a, c in [-pi, pi]; b in [-pi/2, pi/2] for Tait-Bryan orders and in
+/// [0, pi] for proper Euler orders (scipy's ranges). At gimbal lock (cos b = 0, resp. sin b = 0,
+/// below 1e-12) only the sum or difference of a and c is determined and c = 0 is returned (as
+/// scipy does). The matrix always round-trips to ~1e-15. `r` is not checked: call
+/// [`check_rotation`] first for untrusted input.
+pub fn euler_from_matrix(seq: EulerSequence, r: &Matrix3<f64>) -> [f64; 3] {
+    if seq.intrinsic {
+        intrinsic_angles(seq.axes, r, false)
+    } else {
+        // Extrinsic (i, j, k) with angles (a, b, c) is intrinsic (k, j, i) with (c, b, a).
+        let [i, j, k] = seq.axes;
+        let [c, b, a] = intrinsic_angles([k, j, i], r, true);
+        [a, b, c]
+    }
+}
+
+/// Angles (a, b, c) of R = R_i(a) R_j(b) R_k(c). The middle angle and one outer angle come from
+/// row i of R; the other outer angle from the remaining factor, so R is reproduced even where the
+/// angles are ill-conditioned. At gimbal lock the first (`zero_first`) or last angle is set to 0.
+fn intrinsic_angles(axes: [usize; 3], r: &Matrix3<f64>, zero_first: bool) -> [f64; 3] {
+    let [i, j, k] = axes;
+    let proper = i == k;
+    let l = 3 - i - j;
+    // +1 for a cyclic (right-handed) axis triple.
+    let parity = |a: usize, b: usize| if (a + 1) % 3 == b { 1.0 } else { -1.0 };
+    let (b, c, locked) = if proper {
+        let e = parity(i, j);
+        let sin_b = r[(i, j)].hypot(r[(i, l)]);
+        (sin_b.atan2(r[(i, i)]), r[(i, j)].atan2(e * r[(i, l)]), sin_b <= GIMBAL_LOCK)
+    } else {
+        let e = parity(i, j);
+        let cos_b = r[(i, i)].hypot(r[(i, j)]);
+        ((e * r[(i, k)]).atan2(cos_b), (-e * r[(i, j)]).atan2(r[(i, i)]), cos_b <= GIMBAL_LOCK)
+    };
+    if locked && zero_first {
+        let rest = axis_rotation(j, b).transpose() * r;
+        return [0.0, b, axis_angle_of(k, &rest)];
+    }
+    let c = if locked { 0.0 } else { c };
+    let first = r * (axis_rotation(j, b) * axis_rotation(k, c)).transpose();
+    [axis_angle_of(i, &first), b, c]
+}
+
+// ---------------------------------------------------------------------------------------------
 // Rotation vectors and quaternions
 // ---------------------------------------------------------------------------------------------
 
@@ -361,7 +477,69 @@ mod tests {
         assert!(matches!(nearest_rotation("R", &rank1), Err(Error::Degenerate(_))));
     }
 
+    const ORDERS: [&str; 12] = ["xyz", "xzy", "yxz", "yzx", "zxy", "zyx", "xyx", "xzx", "yxy", "yzy", "zxz", "zyz"];
+
+    fn all_sequences() -> Vec<EulerSequence> {
+        ORDERS
+            .iter()
+            .flat_map(|o| [EulerSequence::parse("seq", o).unwrap(), EulerSequence::parse("seq", &o.to_uppercase()).unwrap()])
+            .collect()
+    }
+
+    #[test]
+    fn euler_sequence_names() {
+        assert_eq!(all_sequences().len(), 24);
+        for s in all_sequences() {
+            assert_eq!(EulerSequence::parse("seq", &s.name()).unwrap(), s);
+        }
+        for bad in ["xy", "xyzx", "xYz", "xxy", "xyy", "abc", ""] {
+            let e = EulerSequence::parse("seq", bad).unwrap_err().to_string();
+            assert!(e.starts_with("seq: expected three axis letters"), "{e}");
+        }
+    }
+
+    #[test]
+    fn extrinsic_is_reversed_intrinsic() {
+        let ang = [0.3, -0.4, 1.2];
+        let ext = matrix_from_euler(EulerSequence::parse("s", "xyz").unwrap(), &ang);
+        let int = matrix_from_euler(EulerSequence::parse("s", "ZYX").unwrap(), &[ang[2], ang[1], ang[0]]);
+        assert!(mat_close(&ext, &int, 1e-15));
+        // The chapter's R is intrinsic XYZ with angles (alpha, -beta, gamma).
+        let chap = matrix_from_chapter_angles(0.3, -0.4, 1.2);
+        let xyz = matrix_from_euler(EulerSequence::parse("s", "XYZ").unwrap(), &[0.3, 0.4, 1.2]);
+        assert!(mat_close(&chap, &xyz, 1e-15));
+    }
+
+    #[test]
+    fn euler_gimbal_lock_sets_third_angle_to_zero() {
+        for seq in all_sequences() {
+            let proper = seq.axes[0] == seq.axes[2];
+            for mid in if proper { [0.0, PI] } else { [FRAC_PI_2, -FRAC_PI_2] } {
+                let r = matrix_from_euler(seq, &[0.7, mid, -0.4]);
+                let ang = euler_from_matrix(seq, &r);
+                assert_eq!(ang[2], 0.0, "{}", seq.name());
+                assert!(mat_close(&matrix_from_euler(seq, &ang), &r, 1e-15), "{}", seq.name());
+            }
+        }
+    }
+
     proptest! {
+        #[test]
+        fn euler_round_trip(s in 0usize..24, a in -PI..PI, u in 0.0..1.0f64, c in -PI..PI) {
+            let seq = all_sequences()[s];
+            let proper = seq.axes[0] == seq.axes[2];
+            let b = if proper { u * PI } else { (u - 0.5) * PI };
+            let r = matrix_from_euler(seq, &[a, b, c]);
+            let ang = euler_from_matrix(seq, &r);
+            prop_assert!(mat_close(&matrix_from_euler(seq, &ang), &r, 2e-15));
+            // Away from gimbal lock the angles are unique in scipy's ranges.
+            let lock_distance = if proper { b.sin() } else { b.cos() };
+            if lock_distance >= 1e-6 {
+                prop_assert!(angle_close(ang[0], a, 1e-9) && (ang[1] - b).abs() <= 1e-9 && angle_close(ang[2], c, 1e-9),
+                    "{}: ({a}, {b}, {c}) -> {ang:?}", seq.name());
+            }
+        }
+
         #[test]
         fn chapter_angles_round_trip(a in -PI..PI, b in -FRAC_PI_2..FRAC_PI_2, g in -PI..PI) {
             let r = matrix_from_chapter_angles(a, b, g);
