@@ -1,1 +1,24 @@
-//! (to be written)
+//! Cameras: intrinsics + distortion + pose, projecting world points to pixels and pixels back to
+//! rays.
+//!
+//! - [`PinholeCamera`]: the standard camera (OpenCV, COLMAP, mrcal): camera frame X right, Y down,
+//!   Z forward; p_cam = R p_world + T (`cam_from_world`); normalised (x, y) = (X/Z, Y/Z), then
+//!   distortion in normalised coordinates, then K. Pixel (0, 0) is the centre of the top-left
+//!   pixel.
+//! - [`ChapterCamera`]: the chapter's camera, exactly: its R and T, its M_int with -f_x, -f_y
+//!   (Eq. 23), its physical image plane (x = -(x_im - o_x) s_x, Eq. 3) and its radial model (Eq. 4)
+//!   in millimetres. It is the standard camera with R' = D R, T' = D T, D = diag(-1, -1, 1);
+//!   [`ChapterCamera::to_standard`] and [`PinholeCamera::to_chapter`] convert without loss.
+
+pub mod chapter;
+pub mod pinhole;
+
+pub use chapter::ChapterCamera;
+pub use pinhole::PinholeCamera;
+
+use nalgebra::Matrix3;
+
+/// D = diag(-1, -1, 1): the chapter's camera frame to the standard one (and back).
+pub fn chapter_flip() -> Matrix3<f64> {
+    Matrix3::from_diagonal(&nalgebra::Vector3::new(-1.0, -1.0, 1.0))
+}

@@ -1,0 +1,206 @@
+//! The standard pinhole camera with lens distortion.
+
+use super::{chapter_flip, ChapterCamera};
+use crate::distortion::{map_points, Distortion};
+use crate::error::{check_finite_points, Error, Result};
+use crate::intrinsics::Intrinsics;
+use crate::pose::Rigid3;
+
+/// A pinhole camera in the standard convention: p_cam = R p_world + T (`cam_from_world`), camera
+/// frame X right, Y down, Z forward; a camera-frame point (X, Y, Z) with Z > 0 has ideal
+/// normalised coordinates (X/Z, Y/Z), distorted by `distortion`, then mapped to pixels by
+/// `intrinsics` (pixel (0, 0) = centre of the top-left pixel).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PinholeCamera {
+    /// f_x, f_y, c_x, c_y, skew in pixels.
+    pub intrinsics: Intrinsics,
+    /// Lens model in normalised camera coordinates.
+    pub distortion: Distortion,
+    /// World to camera: p_cam = R p_world + T. R is taken as given (check it with
+    /// [`crate::rotation::check_rotation`] when it comes from users).
+    pub cam_from_world: Rigid3,
+}
+
+/// Rows of R and T as plain arrays, for the inner loops.
+#[derive(Clone, Copy)]
+pub(crate) struct FlatPose {
+    r: [[f64; 3]; 3],
+    t: [f64; 3],
+}
+
+impl FlatPose {
+    pub(crate) fn new(p: &Rigid3) -> Self {
+        let m = &p.r;
+        FlatPose {
+            r: [
+                [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+                [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+                [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+            ],
+            t: [p.t.x, p.t.y, p.t.z],
+        }
+    }
+
+    #[inline(always)]
+    pub(crate) fn apply(&self, p: &[f64; 3]) -> [f64; 3] {
+        let r = &self.r;
+        [
+            r[0][0] * p[0] + r[0][1] * p[1] + r[0][2] * p[2] + self.t[0],
+            r[1][0] * p[0] + r[1][1] * p[1] + r[1][2] * p[2] + self.t[1],
+            r[2][0] * p[0] + r[2][1] * p[1] + r[2][2] * p[2] + self.t[2],
+        ]
+    }
+
+    /// R^T v (a camera-frame direction in the world frame).
+    #[inline(always)]
+    fn rotate_back(&self, v: &[f64; 3]) -> [f64; 3] {
+        let r = &self.r;
+        [
+            r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],
+            r[0][1] * v[0] + r[1][1] * v[1] + r[2][1] * v[2],
+            r[0][2] * v[0] + r[1][2] * v[1] + r[2][2] * v[2],
+        ]
+    }
+}
+
+impl PinholeCamera {
+    pub fn new(intrinsics: Intrinsics, distortion: Distortion, cam_from_world: Rigid3) -> Self {
+        PinholeCamera { intrinsics, distortion, cam_from_world }
+    }
+
+    /// Pixel of a camera-frame point; `None` at or behind the camera (Z <= 0) or where the
+    /// distortion cannot be applied (a chapter-model inversion that does not converge).
+    #[inline(always)]
+    pub fn pixel_from_camera(&self, p: &[f64; 3]) -> Option<[f64; 2]> {
+        if !(p[2] > 0.0) {
+            return None;
+        }
+        let iz = 1.0 / p[2];
+        let d = self.distortion.distorted_from_ideal([p[0] * iz, p[1] * iz])?;
+        Some(self.intrinsics.pixel_from_normalized(d[0], d[1]))
+    }
+
+    /// Project world points (N, 3) to pixels (N, 2). Points at or behind the camera (or where
+    /// the distortion is not invertible) are NaN with `false` in the mask. Non-finite input is
+    /// an error naming `arg`.
+    pub fn project(&self, points_world: &[[f64; 3]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
+        check_finite_points(arg, points_world)?;
+        let pose = FlatPose::new(&self.cam_from_world);
+        Ok(map_points(points_world, |p| self.pixel_from_camera(&pose.apply(p))))
+    }
+
+    /// Project camera-frame points (N, 3) to pixels (N, 2), as [`Self::project`] without the pose.
+    pub fn project_camera_points(&self, points_cam: &[[f64; 3]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
+        check_finite_points(arg, points_cam)?;
+        Ok(map_points(points_cam, |p| self.pixel_from_camera(p)))
+    }
+
+    /// Rays through pixels (N, 2), undistorted first: directions (x, y, 1) in the camera frame
+    /// (so the point at depth Z along the ray is Z * ray). Pixels whose undistortion does not
+    /// converge are NaN with `false` in the mask.
+    pub fn rays_camera(&self, pixels: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
+        check_finite_points(arg, pixels)?;
+        Ok(map_points(pixels, |p| self.ray(p)))
+    }
+
+    /// Rays through pixels (N, 2) in the world frame: R^T (x, y, 1), starting at the camera
+    /// centre [`Self::center`]. Failed pixels as in [`Self::rays_camera`].
+    pub fn rays_world(&self, pixels: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
+        check_finite_points(arg, pixels)?;
+        let pose = FlatPose::new(&self.cam_from_world);
+        Ok(map_points(pixels, |p| self.ray(p).map(|d| pose.rotate_back(&d))))
+    }
+
+    #[inline(always)]
+    fn ray(&self, p: &[f64; 2]) -> Option<[f64; 3]> {
+        let d = self.intrinsics.normalized_from_pixel(p[0], p[1]);
+        let n = self.distortion.ideal_from_distorted(d)?;
+        Some([n[0], n[1], 1.0])
+    }
+
+    /// Camera centre in world coordinates, -R^T T.
+    pub fn center(&self) -> [f64; 3] {
+        let c = self.cam_from_world.origin_of_b_in_a();
+        [c.x, c.y, c.z]
+    }
+
+    /// P = K [R | T] (3x4), ignoring distortion.
+    pub fn projection_matrix(&self) -> nalgebra::Matrix3x4<f64> {
+        self.intrinsics.k() * self.cam_from_world.matrix3x4()
+    }
+
+    /// The same camera in the chapter's convention: R = D R', T = D T' with D = diag(-1, -1, 1).
+    /// The chapter's lens model is Eq. 4 in millimetres, so a [`Distortion::ChapterRadial`] lens
+    /// needs the pixel size `pixel_size_mm` (s_x, s_y) to be expressed there; a Brown-Conrady lens
+    /// has no chapter form and is refused.
+    pub fn to_chapter(&self, pixel_size_mm: Option<[f64; 2]>) -> Result<ChapterCamera> {
+        let d = chapter_flip();
+        let pose = Rigid3::new(d * self.cam_from_world.r, d * self.cam_from_world.t);
+        let cam = ChapterCamera::new(self.intrinsics, pose);
+        match (&self.distortion, pixel_size_mm) {
+            (Distortion::None, _) => Ok(cam),
+            (Distortion::ChapterRadial(m), Some(s)) => {
+                // normalised x_n = x_mm / f, so the mm coefficients are k1 / f^2, k2 / f^4
+                let f = self.intrinsics.fx * s[0];
+                cam.with_radial(m.rescaled(f), s)
+            }
+            (Distortion::ChapterRadial(_), None) => Err(Error::invalid(
+                "pixel_size_mm",
+                "expected the pixel size (s_x, s_y) in mm to express the radial model in the chapter's millimetres, got none",
+            )),
+            (Distortion::BrownConrady(_), _) => Err(Error::invalid(
+                "distortion",
+                "expected no distortion or the chapter's radial model (Eq. 4), got Brown-Conrady, which the chapter's camera does not have",
+            )),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::distortion::BrownConrady;
+    use nalgebra::Vector3;
+
+    fn cam(dist: Distortion) -> PinholeCamera {
+        let r = *nalgebra::Rotation3::from_euler_angles(0.1, -0.2, 0.3).matrix();
+        PinholeCamera::new(
+            Intrinsics::new(800.0, 780.0, 320.0, 240.0, 0.5).unwrap(),
+            dist,
+            Rigid3::new(r, Vector3::new(0.1, -0.2, 4.0)),
+        )
+    }
+
+    #[test]
+    fn projection_matches_k_r_t() {
+        let c = cam(Distortion::None);
+        let pts = [[0.3, -0.2, 1.0], [1.0, 1.0, -1.0]];
+        let (px, ok) = c.project(&pts, "points_world").unwrap();
+        let h = c.projection_matrix() * nalgebra::Vector4::new(0.3, -0.2, 1.0, 1.0);
+        assert!((px[0][0] - h.x / h.z).abs() < 1e-12 && (px[0][1] - h.y / h.z).abs() < 1e-12);
+        assert!(ok[0]);
+    }
+
+    #[test]
+    fn behind_the_camera_is_nan_and_flagged() {
+        let c = PinholeCamera::new(Intrinsics::new(1.0, 1.0, 0.0, 0.0, 0.0).unwrap(), Distortion::None, Rigid3::identity());
+        let (px, ok) = c.project(&[[0.0, 0.0, 0.0], [1.0, 0.0, -2.0], [1.0, 2.0, 2.0]], "p").unwrap();
+        assert!(px[0][0].is_nan() && px[1][1].is_nan() && !ok[0] && !ok[1]);
+        assert_eq!((px[2], ok[2]), ([0.5, 1.0], true));
+        assert!(c.project(&[[f64::NAN, 0.0, 1.0]], "points_world").is_err());
+    }
+
+    #[test]
+    fn rays_reproject_to_their_pixels() {
+        let c = cam(Distortion::BrownConrady(BrownConrady::new(&[-0.25, 0.1, 0.001, -0.002, 0.01]).unwrap()));
+        let pixels = [[10.0, 20.0], [320.0, 240.0], [630.0, 470.0]];
+        let (rays, ok) = c.rays_world(&pixels, "pixels").unwrap();
+        let ctr = c.center();
+        let pts: Vec<[f64; 3]> = rays.iter().map(|r| [ctr[0] + 3.0 * r[0], ctr[1] + 3.0 * r[1], ctr[2] + 3.0 * r[2]]).collect();
+        let (back, ok2) = c.project(&pts, "p").unwrap();
+        for i in 0..3 {
+            assert!(ok[i] && ok2[i]);
+            assert!((back[i][0] - pixels[i][0]).abs() < 1e-9 && (back[i][1] - pixels[i][1]).abs() < 1e-9);
+        }
+    }
+}
