@@ -100,7 +100,7 @@ impl Intrinsics {
     /// K diag(-1, -1, 1). It maps points of the chapter's camera frame (X, Y opposite to the
     /// pixel axes) to homogeneous pixels.
     pub fn chapter_m_int(&self) -> Matrix3<f64> {
-        Matrix3::new(-self.fx, -self.skew, self.cx, 0.0, -self.fy, self.cy, 0.0, 0.0, 1.0)
+        Matrix3::new(-self.fx, 0.0 - self.skew, self.cx, 0.0, -self.fy, self.cy, 0.0, 0.0, 1.0)
     }
 
     /// Focal length in mm for a pixel width `sx_mm` (f = f_x s_x, Eq. 19).
