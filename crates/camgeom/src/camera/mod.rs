@@ -23,16 +23,10 @@ pub fn chapter_flip() -> Matrix3<f64> {
     Matrix3::from_diagonal(&nalgebra::Vector3::new(-1.0, -1.0, 1.0))
 }
 
-/// A pose `cam_from_world` from user input: R must be a rotation (orthonormal to 1e-9, det +1),
-/// named `arg_r`.
+/// A pose `cam_from_world` from user input: R must be a rotation
+/// ([`crate::rotation::check_rotation`], named `arg_r`), T finite.
 pub fn checked_pose(r: Matrix3<f64>, t: nalgebra::Vector3<f64>, arg_r: &str) -> crate::Result<crate::pose::Rigid3> {
-    let err = (r.transpose() * r - Matrix3::identity()).abs().max();
-    if !(err <= 1e-9) || !(r.determinant() > 0.0) {
-        return Err(crate::Error::invalid(
-            arg_r,
-            format!("expected a rotation matrix (R^T R = I to 1e-9, det +1), got |R^T R - I| = {err:.3e}, det = {:.6}", r.determinant()),
-        ));
-    }
+    crate::rotation::check_rotation(arg_r, &r)?;
     for v in t.iter() {
         crate::error::check_finite("T", *v)?;
     }
