@@ -194,8 +194,8 @@ impl Distortion {
 /// Points per parallel task: large enough to amortise scheduling, small enough to balance.
 pub(crate) const CHUNK: usize = 8192;
 
-/// `f` over all points in parallel chunks, writing into preallocated outputs; `None` becomes NaN
-/// and `false`.
+/// `f` over all points in parallel chunks, writing into preallocated outputs; `None` and
+/// non-finite results (overflow far from the optical axis) become NaN and `false`.
 pub(crate) fn map_points<const A: usize, const B: usize>(
     points: &[[f64; A]],
     f: impl Fn(&[f64; A]) -> Option<[f64; B]> + Sync,
@@ -210,11 +210,11 @@ pub(crate) fn map_points<const A: usize, const B: usize>(
         .for_each(|((src, dst), flags)| {
             for ((p, q), flag) in src.iter().zip(dst.iter_mut()).zip(flags.iter_mut()) {
                 match f(p) {
-                    Some(v) => {
+                    Some(v) if v.iter().all(|c| c.is_finite()) => {
                         *q = v;
                         *flag = true;
                     }
-                    None => {
+                    _ => {
                         *q = [f64::NAN; B];
                         *flag = false;
                     }
