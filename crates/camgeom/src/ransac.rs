@@ -1,1 +1,337 @@
-//! (to be written)
+//! A generic robust-estimation loop (RANSAC family) over any model described by [`Estimator`].
+//!
+//! The loop is MSAC with local optimisation (LO-RANSAC) and adaptive stopping:
+//! - **Sampling**: `SAMPLE_SIZE` distinct data indices drawn uniformly by a ChaCha8 generator
+//!   seeded from [`RansacOptions::seed`], so the same seed and data give the same answer on every
+//!   machine.
+//! - **Minimal fits**: [`Estimator::fit_minimal`] may refuse a degenerate sample (collinear
+//!   points, a violated orientation constraint) by returning no model, or return several models
+//!   (as a 7-point fundamental-matrix solver would); each is scored.
+//! - **Scoring** (MSAC, Torr and Zisserman 2000): the cost of a model is
+//!   `sum_i min(e_i^2, t^2)` with `e_i^2` = [`Estimator::residual_sq`] and `t` the threshold; lower
+//!   is better. Unlike plain RANSAC's inlier count it prefers, among models with the same support,
+//!   the one that fits the inliers best. Scoring stops early once the running cost exceeds the best.
+//! - **Local optimisation** (Chum, Matas, Kittler 2003): each time a new best model appears, it is
+//!   refitted by least squares ([`Estimator::fit_inliers`]) on its inliers, repeatedly while the
+//!   cost falls. This is what brings the estimate to the least-squares optimum of the true inliers
+//!   instead of the best of a few hundred 4-point guesses.
+//! - **Adaptive stopping**: after each improvement the iteration budget becomes
+//!   `log(1 - confidence) / log(1 - w^s)` (w = inlier fraction of the best model, s = sample size),
+//!   bounded by `max_iterations`.
+//! - **Final refit**: [`Estimator::refine`] (for example a geometric-error refinement) on the
+//!   inliers of the best model, re-selecting the inliers with the refined model until they no
+//!   longer change (at most 3 rounds).
+//!
+//! The hot loop (sampling, fitting, scoring) does not allocate.
+
+use crate::{Error, Result};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A model that RANSAC can estimate from data indexed `0..num_data()`.
+pub trait Estimator {
+    /// The estimated model (for a homography, the 3x3 matrix).
+    type Model: Clone;
+    /// Size of a minimal sample (4 for a homography).
+    const SAMPLE_SIZE: usize;
+    /// Number of data points.
+    fn num_data(&self) -> usize;
+    /// Fit the models determined by the minimal sample `sample` (`SAMPLE_SIZE` distinct indices)
+    /// and push them onto `models` (given empty). Push nothing for a degenerate sample.
+    fn fit_minimal(&self, sample: &[usize], models: &mut Vec<Self::Model>);
+    /// Squared residual of datum `i` under `model`, in the units of the threshold squared.
+    /// Return `f64::INFINITY` for a datum the model cannot explain at all (e.g. mapped behind the
+    /// camera).
+    fn residual_sq(&self, model: &Self::Model, i: usize) -> f64;
+    /// Least-squares fit to the data `inliers` (more than `SAMPLE_SIZE` of them), used for local
+    /// optimisation. `None` if the fit fails.
+    fn fit_inliers(&self, inliers: &[usize]) -> Option<Self::Model>;
+    /// Final refinement of `model` on `inliers`; by default the least-squares fit.
+    fn refine(&self, model: &Self::Model, inliers: &[usize]) -> Option<Self::Model> {
+        let _ = model;
+        self.fit_inliers(inliers)
+    }
+}
+
+/// Options of [`ransac`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RansacOptions {
+    /// Inlier threshold `t` on the residual (not squared), in the residual's units (pixels for a
+    /// homography). Also the truncation of the MSAC cost.
+    pub threshold: f64,
+    /// Probability of having drawn at least one all-inlier sample when the loop stops, in (0, 1).
+    pub confidence: f64,
+    /// Upper bound on the number of samples drawn (>= 1).
+    pub max_iterations: usize,
+    /// Refit each new best model on its inliers (LO-RANSAC).
+    pub local_optimization: bool,
+    /// Seed of the sampler.
+    pub seed: u64,
+}
+
+impl Default for RansacOptions {
+    fn default() -> Self {
+        RansacOptions { threshold: 3.0, confidence: 0.999, max_iterations: 10_000, local_optimization: true, seed: 0 }
+    }
+}
+
+impl RansacOptions {
+    /// Refuse options outside their ranges, naming the option as the caller sees it.
+    pub fn check(&self) -> Result<()> {
+        if !(self.threshold.is_finite() && self.threshold > 0.0) {
+            return Err(Error::invalid("threshold", format!("expected a finite positive number, got {}", self.threshold)));
+        }
+        if !(self.confidence > 0.0 && self.confidence < 1.0) {
+            return Err(Error::invalid("confidence", format!("expected a number in (0, 1), got {}", self.confidence)));
+        }
+        if self.max_iterations == 0 {
+            return Err(Error::invalid("max_iterations", "expected at least 1, got 0"));
+        }
+        Ok(())
+    }
+}
+
+/// The outcome of [`ransac`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RansacResult<M> {
+    /// The refined best model.
+    pub model: M,
+    /// `inliers[i]`: datum i has a residual below the threshold under `model`.
+    pub inliers: Vec<bool>,
+    /// Number of `true` entries of `inliers`.
+    pub num_inliers: usize,
+    /// Samples drawn.
+    pub iterations: usize,
+    /// Local optimisations run (new best models found).
+    pub local_optimizations: usize,
+    /// Root mean square residual over the inliers, in the threshold's units.
+    pub rms_error: f64,
+    /// MSAC cost `sum_i min(e_i^2, t^2)` of `model`.
+    pub cost: f64,
+}
+
+/// MSAC cost of `model` and its inlier count; gives up (returning a cost above `bound`) as soon
+/// as the running cost exceeds `bound`.
+fn score<E: Estimator>(est: &E, model: &E::Model, t2: f64, bound: f64) -> (f64, usize) {
+    let mut cost = 0.0;
+    let mut count = 0;
+    for i in 0..est.num_data() {
+        let r2 = est.residual_sq(model, i);
+        if r2 < t2 {
+            cost += r2;
+            count += 1;
+        } else {
+            cost += t2;
+        }
+        if cost > bound {
+            return (f64::INFINITY, count);
+        }
+    }
+    (cost, count)
+}
+
+fn collect_inliers<E: Estimator>(est: &E, model: &E::Model, t2: f64, out: &mut Vec<usize>) {
+    out.clear();
+    out.extend((0..est.num_data()).filter(|&i| est.residual_sq(model, i) < t2));
+}
+
+/// Samples needed so that an all-inlier sample has been drawn with probability `confidence`.
+fn iterations_needed(confidence: f64, inlier_fraction: f64, sample_size: usize) -> f64 {
+    let all_inliers = inlier_fraction.powi(sample_size as i32);
+    if all_inliers >= 1.0 {
+        return 1.0;
+    }
+    if all_inliers <= 0.0 {
+        return f64::INFINITY;
+    }
+    ((1.0 - confidence).ln() / (-all_inliers).ln_1p()).ceil()
+}
+
+/// Robustly estimate a model: see the module documentation for the algorithm.
+///
+/// Errors: `NotEnoughPoints` with fewer than `SAMPLE_SIZE` data; `InvalidArgument` for options out
+/// of range; `NoConsensus` if no sample gave a model, or the best model is supported only by its
+/// own minimal sample while more data exist.
+pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacResult<E::Model>> {
+    options.check()?;
+    let n = est.num_data();
+    let s = E::SAMPLE_SIZE;
+    if n < s {
+        return Err(Error::not_enough("robust estimation", s, n));
+    }
+    let t2 = options.threshold * options.threshold;
+    let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
+    let mut sample = vec![0usize; s];
+    let mut models: Vec<E::Model> = Vec::with_capacity(4);
+    let mut inliers: Vec<usize> = Vec::with_capacity(n);
+    let mut best: Option<(E::Model, f64, usize)> = None;
+    let mut budget = options.max_iterations;
+    let mut iterations = 0;
+    let mut local_optimizations = 0;
+
+    while iterations < budget {
+        iterations += 1;
+        for k in 0..s {
+            sample[k] = loop {
+                let i = rng.random_range(0..n);
+                if !sample[..k].contains(&i) {
+                    break i;
+                }
+            };
+        }
+        models.clear();
+        est.fit_minimal(&sample, &mut models);
+        for model in models.drain(..) {
+            let bound = best.as_ref().map_or(f64::INFINITY, |b| b.1);
+            let (cost, count) = score(est, &model, t2, bound);
+            if cost >= bound {
+                continue;
+            }
+            let (mut model, mut cost, mut count) = (model, cost, count);
+            if options.local_optimization && count > s {
+                local_optimizations += 1;
+                // Refit on the inliers while the cost falls (a few rounds at most in practice).
+                for _ in 0..10 {
+                    collect_inliers(est, &model, t2, &mut inliers);
+                    let Some(refit) = est.fit_inliers(&inliers) else { break };
+                    let (c, k) = score(est, &refit, t2, cost);
+                    if c >= cost {
+                        break;
+                    }
+                    (model, cost, count) = (refit, c, k);
+                }
+            }
+            let needed = iterations_needed(options.confidence, count as f64 / n as f64, s);
+            budget = budget.min(needed.max(iterations as f64).min(usize::MAX as f64) as usize);
+            best = Some((model, cost, count));
+        }
+    }
+
+    let Some((mut model, mut cost, mut count)) = best else {
+        return Err(Error::NoConsensus(format!("no non-degenerate sample in {iterations} iterations")));
+    };
+    if count <= s && n > s {
+        return Err(Error::NoConsensus(format!(
+            "the best model has only its {count} sample points within the threshold {}",
+            options.threshold
+        )));
+    }
+    collect_inliers(est, &model, t2, &mut inliers);
+    for _ in 0..3 {
+        let Some(refined) = est.refine(&model, &inliers) else { break };
+        let before = inliers.clone();
+        let (c, k) = score(est, &refined, t2, f64::INFINITY);
+        if k < s {
+            break;
+        }
+        (model, cost, count) = (refined, c, k);
+        collect_inliers(est, &model, t2, &mut inliers);
+        if inliers == before {
+            break;
+        }
+    }
+    let mut mask = vec![false; n];
+    let mut sum_sq = 0.0;
+    for &i in &inliers {
+        mask[i] = true;
+        sum_sq += est.residual_sq(&model, i);
+    }
+    let rms_error = if count > 0 { (sum_sq / count as f64).sqrt() } else { 0.0 };
+    Ok(RansacResult { model, inliers: mask, num_inliers: count, iterations, local_optimizations, rms_error, cost })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A line y = a x + b through 2 points; residual = vertical distance.
+    struct Line<'a> {
+        pts: &'a [[f64; 2]],
+    }
+    impl Estimator for Line<'_> {
+        type Model = (f64, f64);
+        const SAMPLE_SIZE: usize = 2;
+        fn num_data(&self) -> usize {
+            self.pts.len()
+        }
+        fn fit_minimal(&self, s: &[usize], out: &mut Vec<(f64, f64)>) {
+            let (p, q) = (self.pts[s[0]], self.pts[s[1]]);
+            if (q[0] - p[0]).abs() > 1e-9 {
+                let a = (q[1] - p[1]) / (q[0] - p[0]);
+                out.push((a, p[1] - a * p[0]));
+            }
+        }
+        fn residual_sq(&self, m: &(f64, f64), i: usize) -> f64 {
+            let p = self.pts[i];
+            (p[1] - m.0 * p[0] - m.1).powi(2)
+        }
+        fn fit_inliers(&self, idx: &[usize]) -> Option<(f64, f64)> {
+            let n = idx.len() as f64;
+            let (mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0);
+            for &i in idx {
+                let [x, y] = self.pts[i];
+                sx += x;
+                sy += y;
+                sxx += x * x;
+                sxy += x * y;
+            }
+            let d = n * sxx - sx * sx;
+            (d.abs() > 1e-12).then(|| {
+                let a = (n * sxy - sx * sy) / d;
+                (a, (sy - a * sx) / n)
+            })
+        }
+    }
+
+    fn line_data() -> Vec<[f64; 2]> {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        (0..200)
+            .map(|i| {
+                let x = i as f64;
+                if i % 3 == 0 {
+                    [x, rng.random_range(-100.0..300.0)]
+                } else {
+                    [x, 0.5 * x + 2.0 + rng.random_range(-0.5..0.5)]
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn finds_a_line_among_outliers_and_is_reproducible() {
+        let pts = line_data();
+        let opts = RansacOptions { threshold: 1.0, seed: 3, ..Default::default() };
+        let a = ransac(&Line { pts: &pts }, &opts).unwrap();
+        // Uniform noise of +-0.5 on 133 points: the slope is known to ~1e-3.
+        assert!((a.model.0 - 0.5).abs() < 5e-3 && (a.model.1 - 2.0).abs() < 0.3, "{a:?}");
+        // Every true inlier is within 0.5 of the line; a few outliers may fall inside by chance.
+        for (i, &m) in a.inliers.iter().enumerate() {
+            if i % 3 != 0 {
+                assert!(m, "true inlier {i} rejected");
+            }
+        }
+        assert!(a.iterations < 100, "adaptive stopping should end early: {}", a.iterations);
+        let b = ransac(&Line { pts: &pts }, &opts).unwrap();
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn errors_are_typed() {
+        let pts = [[0.0, 0.0]];
+        assert!(matches!(ransac(&Line { pts: &pts }, &RansacOptions::default()), Err(Error::NotEnoughPoints { .. })));
+        let same = [[1.0, 1.0]; 10];
+        assert!(matches!(ransac(&Line { pts: &same }, &RansacOptions::default()), Err(Error::NoConsensus(_))));
+        let pts = line_data();
+        let bad = RansacOptions { confidence: 1.0, ..Default::default() };
+        assert!(matches!(ransac(&Line { pts: &pts }, &bad), Err(Error::InvalidArgument { .. })));
+    }
+
+    #[test]
+    fn iteration_count_formula() {
+        // Classic table value: 50% inliers, sample 4, 99.9% confidence -> 107 samples.
+        let k = iterations_needed(0.999, 0.5, 4);
+        assert!((k - 107.0).abs() <= 1.0, "{k}");
+        assert_eq!(iterations_needed(0.99, 1.0, 4), 1.0);
+        assert!(iterations_needed(0.99, 0.0, 4).is_infinite());
+    }
+}
