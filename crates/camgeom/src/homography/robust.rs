@@ -1,0 +1,72 @@
+//! The homography as a RANSAC [`Estimator`]: 4-point minimal fits with collinearity and
+//! orientation checks, forward transfer residuals, DLT local optimisation, geometric refinement.
+
+use super::{dlt::dlt_normal, minimal::four_point, refine::refine};
+use crate::optim::LmOptions;
+use crate::ransac::Estimator;
+use nalgebra::Matrix3;
+
+/// Smallest |det| of a triple of a Hartley-normalised minimal sample (twice the triangle's area,
+/// mean distance to the centroid sqrt(2)): flatter samples give models so ill-conditioned that
+/// scoring them is a waste, and are skipped.
+const SAMPLE_MIN_DET: f64 = 1e-3;
+
+pub(crate) struct HomographyEstimator<'a> {
+    pub src: &'a [[f64; 2]],
+    pub dst: &'a [[f64; 2]],
+    pub refine_options: LmOptions,
+}
+
+impl HomographyEstimator<'_> {
+    /// Flip the sign of `h` so that most of `idx` map with w > 0 (DLT and LM leave it arbitrary,
+    /// and [`Estimator::residual_sq`] treats w <= 0 as "behind").
+    fn oriented(&self, h: Matrix3<f64>, idx: &[usize]) -> Matrix3<f64> {
+        let positive = idx
+            .iter()
+            .filter(|&&i| {
+                let p = self.src[i];
+                h[(2, 0)] * p[0] + h[(2, 1)] * p[1] + h[(2, 2)] > 0.0
+            })
+            .count();
+        if 2 * positive >= idx.len() { h } else { -h }
+    }
+}
+
+impl Estimator for HomographyEstimator<'_> {
+    type Model = Matrix3<f64>;
+    const SAMPLE_SIZE: usize = 4;
+
+    fn num_data(&self) -> usize {
+        self.src.len()
+    }
+
+    fn fit_minimal(&self, sample: &[usize], models: &mut Vec<Matrix3<f64>>) {
+        let s = [self.src[sample[0]], self.src[sample[1]], self.src[sample[2]], self.src[sample[3]]];
+        let d = [self.dst[sample[0]], self.dst[sample[1]], self.dst[sample[2]], self.dst[sample[3]]];
+        if let Ok(h) = four_point(&s, &d, SAMPLE_MIN_DET, true) {
+            models.push(h);
+        }
+    }
+
+    /// Squared forward transfer error ||dst_i - proj(H src_i)||^2 in destination pixels^2;
+    /// infinite for a source point on or behind the line H maps to infinity.
+    #[inline]
+    fn residual_sq(&self, h: &Matrix3<f64>, i: usize) -> f64 {
+        let [x, y] = self.src[i];
+        let w = h[(2, 0)] * x + h[(2, 1)] * y + h[(2, 2)];
+        if !(w > 0.0) {
+            return f64::INFINITY;
+        }
+        let dx = (h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w - self.dst[i][0];
+        let dy = (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w - self.dst[i][1];
+        dx * dx + dy * dy
+    }
+
+    fn fit_inliers(&self, idx: &[usize]) -> Option<Matrix3<f64>> {
+        dlt_normal(self.src, self.dst, idx).map(|h| self.oriented(h, idx))
+    }
+
+    fn refine(&self, h: &Matrix3<f64>, idx: &[usize]) -> Option<Matrix3<f64>> {
+        refine(h, self.src, self.dst, Some(idx), &self.refine_options).map(|(h, _)| self.oriented(h, idx))
+    }
+}
