@@ -1,7 +1,193 @@
-//! Bindings for the homography area (to be written).
+//! Bindings for the homography area: estimation (exact, least squares, robust) and application.
 
+use crate::convert::{array2, mask1, matrix3, matrix_out, Points};
+use crate::errors::{invalid, IntoPy};
+use camgeom::homography::{self, HomographyFit as CoreFit};
+use camgeom::ransac::RansacOptions;
+use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+/// The result of :func:`find_homography`.
+///
+/// Attributes:
+///     dst_from_src: (3, 3) float64 homography mapping source pixels to destination pixels,
+///         x_dst ~ H x_src, scaled so that H[2, 2] = 1 (or ||H||_F = 1 if H[2, 2] = 0).
+///     inliers: (N,) bool, True for pairs consistent with H (all True for ``method="lsq"``).
+///     num_inliers: number of True entries of ``inliers``.
+///     rms_error: root mean square of the forward transfer error ||x_dst - H(x_src)|| over the
+///         inliers, in destination pixels.
+///     iterations: RANSAC samples drawn (0 for ``"lsq"``).
+///     local_optimizations: RANSAC local optimisations run (0 for ``"lsq"``).
+///     threshold: inlier threshold used in destination pixels (None for ``"lsq"``).
+///     method: ``"lsq"`` or ``"ransac"``.
+#[pyclass(frozen, module = "camgeom._camgeom")]
+pub struct HomographyFit {
+    fit: CoreFit,
+    #[pyo3(get)]
+    method: &'static str,
+}
+
+#[pymethods]
+impl HomographyFit {
+    #[getter]
+    fn dst_from_src<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix_out(py, &self.fit.dst_from_src)
+    }
+    #[getter]
+    fn inliers<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        mask1(py, self.fit.inliers.clone())
+    }
+    #[getter]
+    fn num_inliers(&self) -> usize {
+        self.fit.num_inliers
+    }
+    #[getter]
+    fn rms_error(&self) -> f64 {
+        self.fit.rms_error
+    }
+    #[getter]
+    fn iterations(&self) -> usize {
+        self.fit.iterations
+    }
+    #[getter]
+    fn local_optimizations(&self) -> usize {
+        self.fit.local_optimizations
+    }
+    #[getter]
+    fn threshold(&self) -> Option<f64> {
+        self.fit.threshold
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "HomographyFit(method={:?}, num_inliers={}/{}, rms_error={:.4} px, iterations={})",
+            self.method,
+            self.fit.num_inliers,
+            self.fit.inliers.len(),
+            self.fit.rms_error,
+            self.fit.iterations
+        )
+    }
+}
+
+/// Estimate the homography ``dst_from_src`` mapping source pixels to destination pixels
+/// (x_dst ~ H x_src; pixel (0, 0) is the centre of the top-left pixel).
+///
+/// A homography has 8 degrees of freedom (a 3x3 matrix up to scale) and each pair gives 2
+/// equations: at least 4 pairs are needed, no three of them collinear in either image.
+///
+/// Args:
+///     src, dst: (N, 2) arrays of corresponding pixel coordinates, N >= 4.
+///     method: ``"lsq"`` (default): least squares on all pairs, exact for 4 pairs; for more, the
+///         Hartley-normalised DLT refined by Levenberg-Marquardt on the symmetric transfer error.
+///         ``"ransac"``: robust to outliers: LO-MSAC with adaptive stopping, then the same
+///         refinement on the inliers.
+///     threshold: ``"ransac"`` only: inlier threshold on the forward transfer error, in
+///         destination pixels (default 3.0).
+///     confidence: ``"ransac"`` only: stop once an all-inlier sample has been drawn with this
+///         probability (default 0.999).
+///     max_iterations: ``"ransac"`` only: at most this many samples (default 10000).
+///     seed: ``"ransac"`` only: seed of the sampler; the same seed gives the same answer
+///         (default 0).
+///
+/// Returns:
+///     HomographyFit with ``dst_from_src``, ``inliers`` and diagnostics.
+///
+/// Raises:
+///     NotEnoughPointsError: fewer than 4 pairs.
+///     InvalidArgumentError: wrong shapes, unequal N, non-finite values, options out of range or
+///         given for ``"lsq"``.
+///     DegenerateGeometryError: the pairs do not determine H (three of 4 collinear, repeated
+///         points, all points on a line).
+///     NoConsensusError: ``"ransac"`` found no model supported by more than its sample.
+#[pyfunction]
+#[pyo3(signature = (src, dst, *, method = "lsq", threshold = None, confidence = None, max_iterations = None, seed = None))]
+#[allow(clippy::too_many_arguments)]
+pub fn find_homography(
+    py: Python<'_>,
+    src: &Bound<'_, PyAny>,
+    dst: &Bound<'_, PyAny>,
+    method: &str,
+    threshold: Option<f64>,
+    confidence: Option<f64>,
+    max_iterations: Option<usize>,
+    seed: Option<u64>,
+) -> PyResult<HomographyFit> {
+    let src = Points::<2>::extract(src, "src")?;
+    let dst = Points::<2>::extract(dst, "dst")?;
+    let (s, d) = (src.as_slice(), dst.as_slice());
+    match method {
+        "lsq" => {
+            if threshold.is_some() || confidence.is_some() || max_iterations.is_some() || seed.is_some() {
+                return Err(invalid(py, "method", "threshold, confidence, max_iterations and seed apply to method=\"ransac\" only"));
+            }
+            let fit = py.detach(|| homography::fit_homography(s, d)).py_err(py)?;
+            Ok(HomographyFit { fit, method: "lsq" })
+        }
+        "ransac" => {
+            let defaults = RansacOptions::default();
+            let options = RansacOptions {
+                threshold: threshold.unwrap_or(defaults.threshold),
+                confidence: confidence.unwrap_or(defaults.confidence),
+                max_iterations: max_iterations.unwrap_or(defaults.max_iterations),
+                seed: seed.unwrap_or(defaults.seed),
+                ..defaults
+            };
+            let fit = py.detach(|| homography::find_homography_ransac(s, d, &options)).py_err(py)?;
+            Ok(HomographyFit { fit, method: "ransac" })
+        }
+        other => Err(invalid(py, "method", format!("expected \"lsq\" or \"ransac\", got {other:?}"))),
+    }
+}
+
+/// The exact homography ``dst_from_src`` of 4 pairs: maps each ``src[i]`` to ``dst[i]`` to
+/// rounding error (~1e-12 px), as a (3, 3) float64 array with H[2, 2] = 1.
+///
+/// Args:
+///     src, dst: (4, 2) arrays of pixel coordinates; no three points collinear in either.
+///
+/// Raises:
+///     NotEnoughPointsError: fewer than 4 pairs.
+///     InvalidArgumentError: more than 4 pairs, wrong shapes, non-finite values.
+///     DegenerateGeometryError: three points collinear or two coincident in either image.
+#[pyfunction]
+pub fn homography_from_4_points<'py>(
+    py: Python<'py>,
+    src: &Bound<'py, PyAny>,
+    dst: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let src = Points::<2>::extract(src, "src")?;
+    let dst = Points::<2>::extract(dst, "dst")?;
+    let (s, d) = (src.as_slice(), dst.as_slice());
+    let h = py.detach(|| homography::homography_from_4_points(s, d)).py_err(py)?;
+    matrix_out(py, &h)
+}
+
+/// Map pixels by a homography: ``proj(H @ (x, y, 1))``.
+///
+/// Args:
+///     dst_from_src: (3, 3) homography, finite and non-zero.
+///     points: (N, 2) source pixel coordinates.
+///
+/// Returns:
+///     (mapped, valid): (N, 2) float64 destination pixels and (N,) bool. A point mapped to
+///     infinity (on the line H maps to infinity) is NaN with valid False.
+#[pyfunction]
+pub fn apply_homography<'py>(
+    py: Python<'py>,
+    dst_from_src: &Bound<'py, PyAny>,
+    points: &Bound<'py, PyAny>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>)> {
+    let h = matrix3(dst_from_src, "dst_from_src")?;
+    let pts = Points::<2>::extract(points, "points")?;
+    let p = pts.as_slice();
+    let (out, ok) = py.detach(|| homography::apply_homography(&h, p)).py_err(py)?;
+    Ok((array2(py, out)?, mask1(py, ok)))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<HomographyFit>()?;
+    m.add_function(wrap_pyfunction!(find_homography, m)?)?;
+    m.add_function(wrap_pyfunction!(homography_from_4_points, m)?)?;
+    m.add_function(wrap_pyfunction!(apply_homography, m)?)?;
     Ok(())
 }
