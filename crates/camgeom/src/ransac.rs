@@ -11,9 +11,10 @@
 //!   `sum_i min(e_i^2, t^2)` with `e_i^2` = [`Estimator::residual_sq`] and `t` the threshold; lower
 //!   is better. Unlike plain RANSAC's inlier count it prefers, among models with the same support,
 //!   the one that fits the inliers best. Scoring stops early once the running cost exceeds the best.
-//! - **Local optimisation** (Chum, Matas, Kittler 2003): each time a new best model appears, it is
-//!   refitted by least squares ([`Estimator::fit_inliers`]) on its inliers, repeatedly while the
-//!   cost falls. This is what brings the estimate to the least-squares optimum of the true inliers
+//! - **Local optimisation** (Chum, Matas, Kittler 2003): each time a minimal sample gives a model
+//!   better than every earlier minimal model, it is refitted by least squares
+//!   ([`Estimator::fit_inliers`]) on its inliers, repeatedly while the cost falls; the result
+//!   replaces the best model if its cost is lower. This is what brings the estimate to the least-squares optimum of the true inliers
 //!   instead of the best of a few hundred 4-point guesses.
 //! - **Adaptive stopping**: after each improvement the iteration budget becomes
 //!   `log(1 - confidence) / log(1 - w^s)` (w = inlier fraction of the best model, s = sample size),
@@ -114,7 +115,7 @@ pub struct RansacResult<M> {
     pub num_inliers: usize,
     /// Samples drawn.
     pub iterations: usize,
-    /// Local optimisations run (new best models found).
+    /// Local optimisations run (new best minimal models found).
     pub local_optimizations: usize,
     /// Root mean square residual over the inliers, in the threshold's units.
     pub rms_error: f64,
@@ -180,6 +181,7 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
     let mut budget = options.max_iterations;
     let mut iterations = 0;
     let mut local_optimizations = 0;
+    let mut best_sample_cost = f64::INFINITY;
 
     while iterations < budget {
         iterations += 1;
@@ -194,11 +196,14 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
         models.clear();
         est.fit_minimal(&sample, &mut models);
         for model in models.drain(..) {
-            let bound = best.as_ref().map_or(f64::INFINITY, |b| b.1);
-            let (cost, count) = score(est, &model, t2, bound);
-            if cost >= bound {
+            // Minimal models compete with the best *minimal* model so far, not with the locally
+            // optimised best: a raw 4-point fit rarely beats a refitted model, and comparing
+            // against that would stop local optimisation from ever exploring a second basin.
+            let (cost, count) = score(est, &model, t2, best_sample_cost);
+            if cost >= best_sample_cost {
                 continue;
             }
+            best_sample_cost = cost;
             let (mut model, mut cost, mut count) = (model, cost, count);
             if options.local_optimization && count > s {
                 local_optimizations += 1;
@@ -212,6 +217,9 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
                     }
                     (model, cost, count) = (refit, c, k);
                 }
+            }
+            if best.as_ref().is_some_and(|b| b.1 <= cost) {
+                continue;
             }
             let needed = iterations_needed(options.confidence, count as f64 / n as f64, s);
             budget = budget.min(needed.max(iterations as f64).min(usize::MAX as f64) as usize);
