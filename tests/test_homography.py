@@ -114,7 +114,8 @@ def test_boundary_shapes_dtypes_and_options():
     with pytest.raises(errors.InvalidArgumentError, match="ransac"):
         cg.find_homography(sq, sq, threshold=2.0)
     for kw, name in [({"threshold": -1.0}, "threshold"), ({"threshold": np.nan}, "threshold"),
-                     ({"confidence": 1.0}, "confidence"), ({"max_iterations": 0}, "max_iterations")]:
+                     ({"confidence": 1.0}, "confidence"), ({"max_iterations": 0}, "max_iterations"),
+                     ({"max_iterations": -5}, "max_iterations"), ({"seed": -1}, "seed")]:
         with pytest.raises(errors.InvalidArgumentError, match=name):
             cg.find_homography(sq, sq, method="ransac", **kw)
     with pytest.raises(TypeError):

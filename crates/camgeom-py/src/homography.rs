@@ -86,8 +86,8 @@ impl HomographyFit {
 ///     confidence: ``"ransac"`` only: stop once an all-inlier sample has been drawn with this
 ///         probability (default 0.999).
 ///     max_iterations: ``"ransac"`` only: at most this many samples (default 10000).
-///     seed: ``"ransac"`` only: seed of the sampler; the same seed gives the same answer
-///         (default 0).
+///     seed: ``"ransac"`` only: seed of the sampler (0 <= seed < 2**63); the same seed gives the
+///         same answer (default 0).
 ///
 /// Returns:
 ///     HomographyFit with ``dst_from_src``, ``inliers`` and diagnostics.
@@ -109,8 +109,8 @@ pub fn find_homography(
     method: &str,
     threshold: Option<f64>,
     confidence: Option<f64>,
-    max_iterations: Option<usize>,
-    seed: Option<u64>,
+    max_iterations: Option<i64>,
+    seed: Option<i64>,
 ) -> PyResult<HomographyFit> {
     let src = Points::<2>::extract(src, "src")?;
     let dst = Points::<2>::extract(dst, "dst")?;
@@ -125,6 +125,14 @@ pub fn find_homography(
         }
         "ransac" => {
             let defaults = RansacOptions::default();
+            let max_iterations = match max_iterations {
+                Some(m) if m < 1 => return Err(invalid(py, "max_iterations", format!("expected at least 1, got {m}"))),
+                m => m.map(|m| m as usize),
+            };
+            let seed = match seed {
+                Some(s) if s < 0 => return Err(invalid(py, "seed", format!("expected a non-negative integer, got {s}"))),
+                s => s.map(|s| s as u64),
+            };
             let options = RansacOptions {
                 threshold: threshold.unwrap_or(defaults.threshold),
                 confidence: confidence.unwrap_or(defaults.confidence),
