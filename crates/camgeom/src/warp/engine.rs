@@ -1,0 +1,125 @@
+//! The row engine shared by perspective warps and remaps: rows in parallel, each row in chunks
+//! whose source coordinates are computed first (a tight loop the compiler vectorises), then
+//! sampled. The whole row loop is compiled for baseline x86-64 and again for AVX2+FMA.
+
+use super::image::{Image, ImageView, Pixel};
+use super::interp::{run_chunk, Ctx};
+use super::{Border, WarpOptions};
+use crate::{Error, Result};
+use rayon::prelude::*;
+
+/// Pixels per chunk: coordinates of a chunk stay in L1 (2 x 8 x CHUNK bytes).
+const CHUNK: usize = 128;
+/// Rows per parallel task: enough tasks to balance, few enough to amortise scheduling.
+const ROWS_PER_TASK: usize = 4;
+
+/// Where each destination pixel samples the source.
+pub(crate) trait CoordSource: Sync {
+    /// Source coordinates of destination pixels (x0 + i, y), i < xs.len(); NaN where none.
+    fn fill(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64]);
+}
+
+/// Which compiled version of the row loop runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Isa {
+    Baseline,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+}
+
+impl Isa {
+    pub(crate) fn best() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            return Isa::Avx2;
+        }
+        Isa::Baseline
+    }
+}
+
+/// Warp into `dst` (its size is the output size), returning the validity mask.
+pub(crate) fn run<T: Pixel, S: CoordSource>(
+    src: &ImageView<T>,
+    coords: &S,
+    dst: &mut Image<T>,
+    opts: &WarpOptions,
+    isa: Isa,
+) -> Result<Vec<bool>> {
+    let c = src.channels();
+    if dst.channels() != c {
+        return Err(Error::invalid("dst", format!("expected {c} channels like the image, got {}", dst.channels())));
+    }
+    opts.validate::<T>(c)?;
+    let mut value = [0.0f32; 4];
+    if opts.border == Border::Constant {
+        for (v, &b) in value.iter_mut().zip(&opts.border_value) {
+            *v = b as f32;
+        }
+    }
+    let ctx = Ctx { src: *src, interpolation: opts.interpolation, border: opts.border, value };
+    let mut mask = vec![false; dst.width() * dst.height()];
+    let w = dst.width();
+    match c {
+        1 => rows::<T, 1, S>(&ctx, coords, dst.data_mut(), &mut mask, w, opts.threads, isa),
+        2 => rows::<T, 2, S>(&ctx, coords, dst.data_mut(), &mut mask, w, opts.threads, isa),
+        3 => rows::<T, 3, S>(&ctx, coords, dst.data_mut(), &mut mask, w, opts.threads, isa),
+        _ => rows::<T, 4, S>(&ctx, coords, dst.data_mut(), &mut mask, w, opts.threads, isa),
+    }
+    Ok(mask)
+}
+
+fn rows<T: Pixel, const C: usize, S: CoordSource>(
+    ctx: &Ctx<T>,
+    coords: &S,
+    out: &mut [T],
+    mask: &mut [bool],
+    w: usize,
+    threads: usize,
+    isa: Isa,
+) {
+    let task = |(t, (o, m)): (usize, (&mut [T], &mut [bool]))| {
+        for (r, (orow, mrow)) in o.chunks_mut(w * C).zip(m.chunks_mut(w)).enumerate() {
+            row::<T, C, S>(ctx, coords, t * ROWS_PER_TASK + r, orow, mrow, isa);
+        }
+    };
+    if threads == 1 {
+        out.chunks_mut(w * C * ROWS_PER_TASK).zip(mask.chunks_mut(w * ROWS_PER_TASK)).enumerate().for_each(task);
+        return;
+    }
+    let blocks = out.par_chunks_mut(w * C * ROWS_PER_TASK).zip(mask.par_chunks_mut(w * ROWS_PER_TASK)).enumerate();
+    let pool = (threads > 1).then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build());
+    match pool {
+        Some(Ok(pool)) => pool.install(|| blocks.for_each(task)),
+        // threads == 0, or no new threads available: the global pool (the answer is the same).
+        _ => blocks.for_each(task),
+    }
+}
+
+fn row<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y: usize, out: &mut [T], mask: &mut [bool], isa: Isa) {
+    match isa {
+        Isa::Baseline => row_body::<T, C, S>(ctx, coords, y, out, mask),
+        // SAFETY: Isa::Avx2 is only chosen after detecting AVX2 and FMA on this CPU.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { row_avx2::<T, C, S>(ctx, coords, y, out, mask) },
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn row_avx2<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y: usize, out: &mut [T], mask: &mut [bool]) {
+    row_body::<T, C, S>(ctx, coords, y, out, mask)
+}
+
+#[inline(always)]
+fn row_body<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y: usize, out: &mut [T], mask: &mut [bool]) {
+    let mut xs = [0.0f64; CHUNK];
+    let mut ys = [0.0f64; CHUNK];
+    let w = mask.len();
+    let mut x0 = 0;
+    while x0 < w {
+        let n = CHUNK.min(w - x0);
+        coords.fill(y, x0, &mut xs[..n], &mut ys[..n]);
+        run_chunk::<T, C>(ctx, &xs[..n], &ys[..n], &mut out[x0 * C..(x0 + n) * C], &mut mask[x0..x0 + n]);
+        x0 += n;
+    }
+}

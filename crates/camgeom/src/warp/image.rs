@@ -1,0 +1,217 @@
+//! Images as the warp engine sees them: row-major, interleaved channels, a row stride in elements.
+
+use crate::{Error, Result};
+
+/// A sample type the warp engine reads and writes: `u8`, `u16` or `f32`.
+///
+/// Interpolation blends in `f32`; integer outputs are rounded to nearest (ties up) and saturated.
+pub trait Pixel: Copy + Send + Sync + Default + PartialEq + std::fmt::Debug + 'static {
+    /// The largest value, for saturation (`f32::INFINITY` for floats).
+    const MAX: f32;
+    fn to_f32(self) -> f32;
+    /// Round to nearest and saturate to the type's range (identity for `f32`).
+    fn from_f32(v: f32) -> Self;
+    /// Whether `v` is representable exactly (used to validate border values).
+    fn fits(v: f64) -> bool;
+}
+
+impl Pixel for u8 {
+    const MAX: f32 = 255.0;
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self as f32
+    }
+    #[inline(always)]
+    fn from_f32(v: f32) -> Self {
+        // `as` saturates (and maps NaN to 0); adding 0.5 then truncating rounds ties up, which is
+        // a single instruction sequence the compiler vectorises, unlike `f32::round`.
+        (v + 0.5) as u8
+    }
+    fn fits(v: f64) -> bool {
+        (0.0..=255.0).contains(&v)
+    }
+}
+
+impl Pixel for u16 {
+    const MAX: f32 = 65535.0;
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self as f32
+    }
+    #[inline(always)]
+    fn from_f32(v: f32) -> Self {
+        (v + 0.5) as u16
+    }
+    fn fits(v: f64) -> bool {
+        (0.0..=65535.0).contains(&v)
+    }
+}
+
+impl Pixel for f32 {
+    const MAX: f32 = f32::INFINITY;
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self
+    }
+    #[inline(always)]
+    fn from_f32(v: f32) -> Self {
+        v
+    }
+    fn fits(v: f64) -> bool {
+        v.is_finite()
+    }
+}
+
+/// A read-only image: `height` rows of `width` pixels of `channels` interleaved samples, row `r`
+/// starting at element `r * row_stride`. Pixel (x, y) has its centre at coordinates (x, y).
+#[derive(Debug, Clone, Copy)]
+pub struct ImageView<'a, T> {
+    data: &'a [T],
+    width: usize,
+    height: usize,
+    channels: usize,
+    row_stride: usize,
+}
+
+fn check_dims(arg: &str, width: usize, height: usize, channels: usize) -> Result<()> {
+    if width == 0 || height == 0 {
+        return Err(Error::invalid(arg, format!("expected a non-empty image, got {width}x{height}")));
+    }
+    if !(1..=4).contains(&channels) {
+        return Err(Error::invalid(arg, format!("expected 1 to 4 channels, got {channels}")));
+    }
+    if width.checked_mul(height).and_then(|n| n.checked_mul(channels)).is_none_or(|n| n > isize::MAX as usize / 8) {
+        return Err(Error::invalid(arg, format!("image of {width}x{height}x{channels} is too large")));
+    }
+    Ok(())
+}
+
+impl<'a, T: Pixel> ImageView<'a, T> {
+    /// A view of a tightly packed buffer (`row_stride = width * channels`).
+    pub fn new(data: &'a [T], width: usize, height: usize, channels: usize) -> Result<Self> {
+        Self::with_stride(data, width, height, channels, width * channels)
+    }
+
+    /// A view whose rows are `row_stride` elements apart (`row_stride >= width * channels`).
+    pub fn with_stride(data: &'a [T], width: usize, height: usize, channels: usize, row_stride: usize) -> Result<Self> {
+        check_dims("image", width, height, channels)?;
+        if row_stride < width * channels {
+            return Err(Error::invalid(
+                "image",
+                format!("expected a row stride of at least {} elements, got {row_stride}", width * channels),
+            ));
+        }
+        let needed = (height - 1) * row_stride + width * channels;
+        if data.len() < needed {
+            return Err(Error::invalid(
+                "image",
+                format!("expected at least {needed} elements for {width}x{height}x{channels}, got {}", data.len()),
+            ));
+        }
+        Ok(ImageView { data, width, height, channels, row_stride })
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+    pub fn height(&self) -> usize {
+        self.height
+    }
+    pub fn channels(&self) -> usize {
+        self.channels
+    }
+    pub fn row_stride(&self) -> usize {
+        self.row_stride
+    }
+    pub fn data(&self) -> &'a [T] {
+        self.data
+    }
+    /// The samples of row `y` (`width * channels` of them).
+    pub fn row(&self, y: usize) -> &'a [T] {
+        &self.data[y * self.row_stride..y * self.row_stride + self.width * self.channels]
+    }
+}
+
+/// An owned, tightly packed image (`row_stride = width * channels`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image<T> {
+    data: Vec<T>,
+    width: usize,
+    height: usize,
+    channels: usize,
+}
+
+impl<T: Pixel> Image<T> {
+    /// An image filled with `T::default()` (zero).
+    pub fn new(width: usize, height: usize, channels: usize) -> Result<Self> {
+        check_dims("size", width, height, channels)?;
+        Ok(Image { data: vec![T::default(); width * height * channels], width, height, channels })
+    }
+
+    /// Take ownership of a packed buffer of `width * height * channels` samples.
+    pub fn from_vec(data: Vec<T>, width: usize, height: usize, channels: usize) -> Result<Self> {
+        check_dims("image", width, height, channels)?;
+        if data.len() != width * height * channels {
+            return Err(Error::invalid(
+                "image",
+                format!("expected {} elements for {width}x{height}x{channels}, got {}", width * height * channels, data.len()),
+            ));
+        }
+        Ok(Image { data, width, height, channels })
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+    pub fn height(&self) -> usize {
+        self.height
+    }
+    pub fn channels(&self) -> usize {
+        self.channels
+    }
+    pub fn data(&self) -> &[T] {
+        &self.data
+    }
+    pub fn data_mut(&mut self) -> &mut [T] {
+        &mut self.data
+    }
+    pub fn into_vec(self) -> Vec<T> {
+        self.data
+    }
+    pub fn view(&self) -> ImageView<'_, T> {
+        ImageView { data: &self.data, width: self.width, height: self.height, channels: self.channels, row_stride: self.width * self.channels }
+    }
+    /// The samples of pixel (x, y).
+    pub fn pixel(&self, x: usize, y: usize) -> &[T] {
+        let i = (y * self.width + x) * self.channels;
+        &self.data[i..i + self.channels]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn views_check_their_buffers() {
+        let buf = vec![0u8; 10];
+        assert!(ImageView::new(&buf, 2, 2, 2).is_ok());
+        assert!(ImageView::new(&buf, 3, 2, 2).is_err());
+        assert!(ImageView::new(&buf, 0, 2, 1).is_err());
+        assert!(ImageView::new(&buf, 1, 1, 5).is_err());
+        assert!(ImageView::with_stride(&buf, 2, 2, 1, 1).is_err());
+        let v = ImageView::with_stride(&buf, 2, 2, 1, 8).unwrap();
+        assert_eq!(v.row(1).len(), 2);
+    }
+
+    #[test]
+    fn integer_conversion_rounds_and_saturates() {
+        assert_eq!(u8::from_f32(-3.0), 0);
+        assert_eq!(u8::from_f32(254.5), 255);
+        assert_eq!(u8::from_f32(300.0), 255);
+        assert_eq!(u8::from_f32(1.49), 1);
+        assert_eq!(u8::from_f32(f32::NAN), 0);
+        assert_eq!(u16::from_f32(70000.0), 65535);
+        assert_eq!(u16::from_f32(2.5), 3);
+    }
+}

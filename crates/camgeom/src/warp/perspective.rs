@@ -1,0 +1,430 @@
+//! Perspective warps: every destination pixel samples the source at `dst_from_src^-1 * dst`.
+
+use super::engine::{self, CoordSource, Isa};
+use super::image::{Image, ImageView, Pixel};
+use super::{WarpOptions, Warped};
+use crate::{Error, Result};
+use nalgebra::{Matrix3, Vector3};
+
+/// A pixel-aligned rectangle of the destination plane: pixels `x0 .. x0 + width` by
+/// `y0 .. y0 + height` (pixel centres at integer coordinates).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Bounds {
+    pub x0: i64,
+    pub y0: i64,
+    pub width: usize,
+    pub height: usize,
+}
+
+/// Largest canvas automatic bounds produce (pixels), so that a nearly degenerate homography is
+/// refused instead of allocating without limit.
+const MAX_CANVAS_PIXELS: f64 = (1u64 << 28) as f64;
+
+impl Bounds {
+    /// The translation from destination coordinates to canvas pixels of this rectangle
+    /// (destination point (x0, y0) is canvas pixel (0, 0)): compose as `canvas_from_dst * dst_from_src`.
+    pub fn canvas_from_dst(&self) -> Matrix3<f64> {
+        Matrix3::new(1.0, 0.0, -(self.x0 as f64), 0.0, 1.0, -(self.y0 as f64), 0.0, 0.0, 1.0)
+    }
+
+    /// The smallest rectangle containing both.
+    pub fn union(&self, other: &Bounds) -> Bounds {
+        let x0 = self.x0.min(other.x0);
+        let y0 = self.y0.min(other.y0);
+        let x1 = (self.x0 + self.width as i64).max(other.x0 + other.width as i64);
+        let y1 = (self.y0 + self.height as i64).max(other.y0 + other.height as i64);
+        Bounds { x0, y0, width: (x1 - x0) as usize, height: (y1 - y0) as usize }
+    }
+}
+
+/// `dst_from_src` checked (finite, invertible) and inverted, with the sign chosen so that the
+/// source's centre maps to a positive homogeneous w: then a destination pixel whose source point
+/// has w <= 0 lies beyond the horizon (no source pixel maps there).
+fn src_from_dst(dst_from_src: &Matrix3<f64>, width: usize, height: usize) -> Result<Matrix3<f64>> {
+    if dst_from_src.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid("dst_from_src", format!("expected finite entries, got {dst_from_src:?}")));
+    }
+    let scale = dst_from_src.amax();
+    if scale == 0.0 {
+        return Err(Error::degenerate("dst_from_src is zero"));
+    }
+    let h = dst_from_src / scale;
+    let sv = h.singular_values();
+    if sv.min() <= 1e-14 * sv.max() {
+        return Err(Error::degenerate(format!("dst_from_src is singular (singular values {:?})", sv.as_slice())));
+    }
+    let mut g = h.try_inverse().ok_or_else(|| Error::degenerate("dst_from_src is singular"))?;
+    let centre = Vector3::new((width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0, 1.0);
+    if (h * centre)[2] < 0.0 {
+        g = -g;
+    }
+    Ok(g)
+}
+
+const fn iota<const N: usize>() -> [f64; N] {
+    let mut a = [0.0; N];
+    let mut i = 0;
+    while i < N {
+        a[i] = i as f64;
+        i += 1;
+    }
+    a
+}
+const IOTA: [f64; 256] = iota::<256>();
+
+struct Perspective {
+    g: [f64; 9],
+}
+
+impl CoordSource for Perspective {
+    #[inline(always)]
+    fn fill(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64]) {
+        let g = &self.g;
+        let (yf, xf) = (y as f64, x0 as f64);
+        // Affine in x along a row: X, Y, W are a base plus x times a constant.
+        let bx = g[1] * yf + g[2] + g[0] * xf;
+        let by = g[4] * yf + g[5] + g[3] * xf;
+        let bw = g[7] * yf + g[8] + g[6] * xf;
+        let n = xs.len().min(IOTA.len());
+        for ((sx, sy), &i) in xs[..n].iter_mut().zip(ys[..n].iter_mut()).zip(&IOTA[..n]) {
+            let xw = g[0] * i + bx;
+            let yw = g[3] * i + by;
+            let w = g[6] * i + bw;
+            let behind = !(w > 0.0);
+            *sx = if behind { f64::NAN } else { xw / w };
+            *sy = if behind { f64::NAN } else { yw / w };
+        }
+    }
+}
+
+pub(crate) fn warp_into_isa<T: Pixel>(
+    src: &ImageView<T>,
+    dst_from_src: &Matrix3<f64>,
+    dst: &mut Image<T>,
+    opts: &WarpOptions,
+    isa: Isa,
+) -> Result<Vec<bool>> {
+    let g = src_from_dst(dst_from_src, src.width(), src.height())?;
+    let coords = Perspective { g: [g[(0, 0)], g[(0, 1)], g[(0, 2)], g[(1, 0)], g[(1, 1)], g[(1, 2)], g[(2, 0)], g[(2, 1)], g[(2, 2)]] };
+    engine::run(src, &coords, dst, opts, isa)
+}
+
+/// Warp `src` by the homography `dst_from_src` (x_dst ~ H x_src, pixels, (0, 0) = centre of the
+/// top-left pixel) into `dst`, whose size is the output size. Every pixel of `dst` is written,
+/// except with [`Border::Transparent`](super::Border::Transparent), where the pixels whose
+/// source point lies outside the source footprint keep their value.
+///
+/// Returns the validity mask (row-major, `dst.width() * dst.height()`): `true` where the source
+/// point lies in the source footprint `[-0.5, w - 0.5) x [-0.5, h - 0.5)` and in front of the
+/// horizon. Errors: non-finite or singular `dst_from_src`, `dst` with another channel count, a
+/// `border_value` that does not fit the sample type.
+pub fn warp_perspective_into<T: Pixel>(
+    src: &ImageView<T>,
+    dst_from_src: &Matrix3<f64>,
+    dst: &mut Image<T>,
+    opts: &WarpOptions,
+) -> Result<Vec<bool>> {
+    warp_into_isa(src, dst_from_src, dst, opts, Isa::best())
+}
+
+/// Warp `src` by `dst_from_src` into a new `width x height` image (destination pixel (0, 0) at
+/// destination coordinates (0, 0)). See [`warp_perspective_into`].
+pub fn warp_perspective<T: Pixel>(
+    src: &ImageView<T>,
+    dst_from_src: &Matrix3<f64>,
+    width: usize,
+    height: usize,
+    opts: &WarpOptions,
+) -> Result<Warped<T>> {
+    let mut image = Image::new(width, height, src.channels())?;
+    let mask = warp_perspective_into(src, dst_from_src, &mut image, opts)?;
+    Ok(Warped { image, mask })
+}
+
+/// The pixel rectangle of the destination plane containing the whole warped footprint of a
+/// `width x height` source (its four corners (-0.5, -0.5) ... (w - 0.5, h - 0.5) mapped by
+/// `dst_from_src`). Errors: the horizon crosses the source (part of it maps to infinity, so no
+/// finite rectangle contains it), or the rectangle would exceed 2^28 pixels.
+pub fn warped_bounds(dst_from_src: &Matrix3<f64>, width: usize, height: usize) -> Result<Bounds> {
+    if width == 0 || height == 0 {
+        return Err(Error::invalid("image", format!("expected a non-empty image, got {width}x{height}")));
+    }
+    let g = src_from_dst(dst_from_src, width, height)?;
+    let h = g.try_inverse().ok_or_else(|| Error::degenerate("dst_from_src is singular"))?;
+    let (w, hh) = (width as f64 - 0.5, height as f64 - 0.5);
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for (x, y) in [(-0.5, -0.5), (w, -0.5), (w, hh), (-0.5, hh)] {
+        let p = h * Vector3::new(x, y, 1.0);
+        // With g's sign convention the source centre has positive w; a corner at w <= 0 means the
+        // horizon crosses the source footprint.
+        if !(p[2] > 1e-12 * p.amax()) {
+            return Err(Error::degenerate(format!(
+                "dst_from_src maps source corner ({x}, {y}) to infinity or beyond: the warped image is unbounded"
+            )));
+        }
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k] / p[2]);
+            hi[k] = hi[k].max(p[k] / p[2]);
+        }
+    }
+    // The pixels whose footprints [c - 0.5, c + 0.5) contain the extremes, and all between.
+    let x0 = (lo[0] + 0.5).floor();
+    let y0 = (lo[1] + 0.5).floor();
+    let x1 = (hi[0] + 0.5).floor();
+    let y1 = (hi[1] + 0.5).floor();
+    let (bw, bh) = (x1 - x0 + 1.0, y1 - y0 + 1.0);
+    if !(bw * bh <= MAX_CANVAS_PIXELS) || x0.abs() > 1e15 || y0.abs() > 1e15 {
+        return Err(Error::invalid(
+            "dst_from_src",
+            format!("expected a warp with bounded output, automatic bounds would be {bw} x {bh} pixels"),
+        ));
+    }
+    Ok(Bounds { x0: x0 as i64, y0: y0 as i64, width: bw as usize, height: bh as usize })
+}
+
+/// Warp `src` by `dst_from_src` onto the smallest canvas containing the whole warped image
+/// ([`warped_bounds`]). Canvas pixel (i, j) is destination point (i + x0, j + y0): the homography
+/// actually applied is `bounds.canvas_from_dst() * dst_from_src`.
+pub fn warp_perspective_auto<T: Pixel>(
+    src: &ImageView<T>,
+    dst_from_src: &Matrix3<f64>,
+    opts: &WarpOptions,
+) -> Result<(Warped<T>, Bounds)> {
+    let b = warped_bounds(dst_from_src, src.width(), src.height())?;
+    let warped = warp_perspective(src, &(b.canvas_from_dst() * dst_from_src), b.width, b.height, opts)?;
+    Ok((warped, b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{Border, Interpolation};
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn opts(interpolation: Interpolation, border: Border) -> WarpOptions {
+        WarpOptions { interpolation, border, border_value: [7.0, 8.0, 9.0, 10.0], threads: 1 }
+    }
+
+    fn random_image<T: Pixel>(w: usize, h: usize, c: usize, seed: u64, f: impl Fn(f64) -> T) -> Image<T> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        Image::from_vec((0..w * h * c).map(|_| f(rng.random::<f64>())).collect(), w, h, c).unwrap()
+    }
+
+    fn u8_image(w: usize, h: usize, c: usize, seed: u64) -> Image<u8> {
+        random_image(w, h, c, seed, |r| (r * 255.0) as u8)
+    }
+
+    /// A homography with perspective, mildly rotating and scaling a w x h image.
+    fn some_homography() -> Matrix3<f64> {
+        Matrix3::new(0.9, 0.12, 3.3, -0.08, 1.05, 1.7, 0.0011, -0.0007, 1.0)
+    }
+
+    fn apply(m: &Matrix3<f64>, x: f64, y: f64) -> (f64, f64, f64) {
+        let p = m * Vector3::new(x, y, 1.0);
+        (p[0] / p[2], p[1] / p[2], p[2])
+    }
+
+    #[test]
+    fn identity_is_exact_for_every_interpolation() {
+        let src = u8_image(23, 17, 3, 1);
+        for interp in [Interpolation::Nearest, Interpolation::Bilinear, Interpolation::Bicubic] {
+            let out = warp_perspective(&src.view(), &Matrix3::identity(), 23, 17, &opts(interp, Border::Replicate)).unwrap();
+            assert_eq!(out.image, src, "{interp:?}");
+            assert!(out.mask.iter().all(|&m| m));
+        }
+    }
+
+    #[test]
+    fn integer_translation_shifts_and_masks() {
+        let src = u8_image(10, 8, 1, 2);
+        let h = Matrix3::new(1.0, 0.0, 2.0, 0.0, 1.0, -1.0, 0.0, 0.0, 1.0);
+        for interp in [Interpolation::Nearest, Interpolation::Bilinear, Interpolation::Bicubic] {
+            let out = warp_perspective(&src.view(), &h, 10, 8, &opts(interp, Border::Constant)).unwrap();
+            for y in 0..8 {
+                for x in 0..10 {
+                    let inside = x >= 2 && y + 1 < 8;
+                    assert_eq!(out.mask[y * 10 + x], inside);
+                    let want = if inside { src.pixel(x - 2, y + 1)[0] } else { 7 };
+                    assert_eq!(out.image.pixel(x, y)[0], want, "{interp:?} at ({x}, {y})");
+                }
+            }
+        }
+    }
+
+    /// Bilinear of the exact f64 source point with f64 weights (replicate border), per channel.
+    fn reference_bilinear(src: &Image<u8>, x: f64, y: f64, c: usize) -> f64 {
+        let (w, h) = (src.width() as i64, src.height() as i64);
+        let at = |i: i64, j: i64| src.pixel(i.clamp(0, w - 1) as usize, j.clamp(0, h - 1) as usize)[c] as f64;
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let (i, j) = (x0 as i64, y0 as i64);
+        (1.0 - fy) * ((1.0 - fx) * at(i, j) + fx * at(i + 1, j)) + fy * ((1.0 - fx) * at(i, j + 1) + fx * at(i + 1, j + 1))
+    }
+
+    #[test]
+    fn bilinear_is_within_half_an_lsb_of_the_f64_evaluation() {
+        let src = u8_image(64, 48, 3, 3);
+        let h = some_homography();
+        let g = h.try_inverse().unwrap();
+        let out = warp_perspective(&src.view(), &h, 70, 50, &opts(Interpolation::Bilinear, Border::Transparent)).unwrap();
+        let mut checked = 0;
+        for y in 0..50 {
+            for x in 0..70 {
+                let (sx, sy, _) = apply(&g, x as f64, y as f64);
+                let valid = (-0.5..63.5).contains(&sx) && (-0.5..47.5).contains(&sy);
+                assert_eq!(out.mask[y * 70 + x], valid);
+                if valid {
+                    for c in 0..3 {
+                        let e = (out.image.pixel(x, y)[c] as f64 - reference_bilinear(&src, sx, sy, c)).abs();
+                        // Rounded to nearest: 0.5 LSB, plus f32 blending error (< 1e-3 LSB at 255).
+                        assert!(e <= 0.5 + 1e-3, "({x}, {y}) channel {c}: error {e}");
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 2000);
+    }
+
+    #[test]
+    fn float_bilinear_matches_f64_closely() {
+        let src: Image<f32> = random_image(40, 30, 1, 4, |r| r as f32);
+        let h = some_homography();
+        let g = h.try_inverse().unwrap();
+        let out = warp_perspective(&src.view(), &h, 40, 30, &opts(Interpolation::Bilinear, Border::Replicate)).unwrap();
+        let src8 = Image::from_vec(src.data().to_vec(), 40, 30, 1).unwrap();
+        for y in 0..30 {
+            for x in 0..40 {
+                let (sx, sy, _) = apply(&g, x as f64, y as f64);
+                let (w, hh) = (40i64, 30i64);
+                let at = |i: i64, j: i64| src8.pixel(i.clamp(0, w - 1) as usize, j.clamp(0, hh - 1) as usize)[0] as f64;
+                let (x0, y0) = (sx.floor(), sy.floor());
+                let (fx, fy) = (sx - x0, sy - y0);
+                let (i, j) = (x0 as i64, y0 as i64);
+                let want = (1.0 - fy) * ((1.0 - fx) * at(i, j) + fx * at(i + 1, j)) + fy * ((1.0 - fx) * at(i, j + 1) + fx * at(i + 1, j + 1));
+                // f32 arithmetic on values in [0, 1]: a few ulps.
+                assert!((out.image.pixel(x, y)[0] as f64 - want).abs() < 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn simd_and_threads_give_the_baseline_result_bit_for_bit() {
+        let h = some_homography();
+        for c in 1..=4 {
+            let s8 = u8_image(57, 41, c, 10 + c as u64);
+            let s16: Image<u16> = random_image(57, 41, c, 20 + c as u64, |r| (r * 65535.0) as u16);
+            let sf: Image<f32> = random_image(57, 41, c, 30 + c as u64, |r| (r * 2.0 - 0.5) as f32);
+            for interp in [Interpolation::Nearest, Interpolation::Bilinear, Interpolation::Bicubic] {
+                for border in [Border::Constant, Border::Replicate, Border::Reflect, Border::Reflect101, Border::Transparent] {
+                    let o = opts(interp, border);
+                    macro_rules! same {
+                        ($src:expr) => {{
+                            let mut base = Image::new(61, 45, c).unwrap();
+                            let m0 = warp_into_isa(&$src.view(), &h, &mut base, &o, Isa::Baseline).unwrap();
+                            let mut best = Image::new(61, 45, c).unwrap();
+                            let m1 = warp_into_isa(&$src.view(), &h, &mut best, &o, Isa::best()).unwrap();
+                            assert_eq!((&base, &m0), (&best, &m1), "{interp:?} {border:?} c={c}");
+                            for threads in [0, 3] {
+                                let mut par = Image::new(61, 45, c).unwrap();
+                                let m2 = warp_into_isa(&$src.view(), &h, &mut par, &WarpOptions { threads, ..o }, Isa::best()).unwrap();
+                                assert_eq!((&base, &m0), (&par, &m2), "threads {threads}");
+                            }
+                        }};
+                    }
+                    same!(s8);
+                    same!(s16);
+                    same!(sf);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pixels_beyond_the_horizon_are_invalid_and_constant() {
+        // w = 1 - x / 20: the destination line x = 20 is the image of the source's line at infinity.
+        let h = Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0 / 20.0, 0.0, 1.0);
+        let src = u8_image(16, 8, 1, 5);
+        for border in [Border::Constant, Border::Replicate, Border::Reflect] {
+            let out = warp_perspective(&src.view(), &h, 40, 8, &opts(Interpolation::Bilinear, border)).unwrap();
+            for y in 0..8 {
+                for x in 20..40 {
+                    assert!(!out.mask[y * 40 + x]);
+                    let want = if border == Border::Constant { 7 } else { 0 };
+                    assert_eq!(out.image.pixel(x, y)[0], want, "({x}, {y}) {border:?}");
+                }
+            }
+        }
+        // The same homography scaled by -1 is the same map and gives the same result.
+        let a = warp_perspective(&src.view(), &h, 40, 8, &opts(Interpolation::Bilinear, Border::Constant)).unwrap();
+        let b = warp_perspective(&src.view(), &(-h), 40, 8, &opts(Interpolation::Bilinear, Border::Constant)).unwrap();
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn transparent_keeps_the_destination_outside() {
+        let src = u8_image(8, 8, 2, 6);
+        let h = Matrix3::new(1.0, 0.0, 4.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        let mut dst = Image::from_vec(vec![200u8; 12 * 8 * 2], 12, 8, 2).unwrap();
+        let mask = warp_perspective_into(&src.view(), &h, &mut dst, &opts(Interpolation::Bilinear, Border::Transparent)).unwrap();
+        for y in 0..8 {
+            for x in 0..12 {
+                let want = if x >= 4 { src.pixel(x - 4, y) } else { &[200, 200][..] };
+                assert_eq!(dst.pixel(x, y), want);
+                assert_eq!(mask[y * 12 + x], x >= 4);
+            }
+        }
+    }
+
+    #[test]
+    fn auto_bounds_contain_every_warped_corner() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for _ in 0..50 {
+            let h = Matrix3::new(
+                rng.random_range(0.5..1.5),
+                rng.random_range(-0.3..0.3),
+                rng.random_range(-50.0..50.0),
+                rng.random_range(-0.3..0.3),
+                rng.random_range(0.5..1.5),
+                rng.random_range(-50.0..50.0),
+                rng.random_range(-5e-4..5e-4),
+                rng.random_range(-5e-4..5e-4),
+                1.0,
+            );
+            let b = warped_bounds(&h, 320, 240).unwrap();
+            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for (x, y) in [(-0.5, -0.5), (319.5, -0.5), (319.5, 239.5), (-0.5, 239.5)] {
+                let (u, v, _) = apply(&h, x, y);
+                let (cu, cv) = (u - b.x0 as f64, v - b.y0 as f64);
+                assert!(cu >= -0.5 && cu < b.width as f64 - 0.5 && cv >= -0.5 && cv < b.height as f64 - 0.5);
+                lo = [lo[0].min(cu), lo[1].min(cv)];
+                hi = [hi[0].max(cu), hi[1].max(cv)];
+            }
+            // Tight: the first and last rows and columns each contain a corner's extreme.
+            assert!(lo[0] < 0.5 && lo[1] < 0.5);
+            assert!(hi[0] >= b.width as f64 - 1.5 && hi[1] >= b.height as f64 - 1.5);
+        }
+        let src = u8_image(30, 20, 1, 8);
+        let h = Matrix3::new(1.0, 0.0, -12.25, 0.0, 1.0, 40.5, 0.0, 0.0, 1.0);
+        let (w, b) = warp_perspective_auto(&src.view(), &h, &opts(Interpolation::Bilinear, Border::Constant)).unwrap();
+        assert_eq!((b.x0, b.y0, b.width, b.height), (-13, 40, 31, 21));
+        assert_eq!(w.image.width(), 31);
+        assert_eq!(w.mask.iter().filter(|&&m| m).count(), 30 * 20);
+    }
+
+    #[test]
+    fn bad_inputs_are_refused() {
+        let src = u8_image(8, 8, 1, 9);
+        let o = opts(Interpolation::Bilinear, Border::Constant);
+        let singular = Matrix3::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 0.0, 1.0);
+        assert!(matches!(warp_perspective(&src.view(), &singular, 8, 8, &o), Err(Error::Degenerate(_))));
+        let nan = Matrix3::new(f64::NAN, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        assert!(matches!(warp_perspective(&src.view(), &nan, 8, 8, &o), Err(Error::InvalidArgument { .. })));
+        let big = WarpOptions { border_value: [300.0; 4], ..o };
+        assert!(matches!(warp_perspective(&src.view(), &Matrix3::identity(), 8, 8, &big), Err(Error::InvalidArgument { arg, .. }) if arg == "border_value"));
+        assert!(warp_perspective(&src.view(), &Matrix3::identity(), 0, 8, &o).is_err());
+        let horizon = Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0 / 4.0, 0.0, 1.0);
+        assert!(matches!(warped_bounds(&horizon, 8, 8), Err(Error::Degenerate(_))));
+    }
+}
