@@ -17,6 +17,50 @@ BoolArray = npt.NDArray[np.bool_]
 
 # --- warp and mosaic ---
 
+from typing import Literal, Sequence, overload  # noqa: E402  (kept in this section)
+
+ImageArray = npt.NDArray[np.uint8] | npt.NDArray[np.uint16] | npt.NDArray[np.float32]
+Interpolation = Literal["nearest", "bilinear", "bicubic"]
+BorderMode = Literal["constant", "replicate", "reflect", "reflect101", "transparent"]
+
+@overload
+def warp_perspective(
+    image: ImageArray,
+    dst_from_src: ArrayLike,
+    *,
+    size: tuple[int, int] | None = None,
+    interpolation: Interpolation = "bilinear",
+    border: BorderMode = "constant",
+    border_value: float | Sequence[float] = ...,
+    auto_bounds: Literal[False] = False,
+    threads: int = 0,
+    dst: ImageArray | None = None,
+) -> tuple[ImageArray, BoolArray]: ...
+@overload
+def warp_perspective(
+    image: ImageArray,
+    dst_from_src: ArrayLike,
+    *,
+    size: None = None,
+    interpolation: Interpolation = "bilinear",
+    border: BorderMode = "constant",
+    border_value: float | Sequence[float] = ...,
+    auto_bounds: Literal[True],
+    threads: int = 0,
+    dst: None = None,
+) -> tuple[ImageArray, BoolArray, tuple[int, int]]: ...
+def remap(
+    image: ImageArray,
+    map_x: ArrayLike,
+    map_y: ArrayLike,
+    *,
+    interpolation: Interpolation = "bilinear",
+    border: BorderMode = "constant",
+    border_value: float | Sequence[float] = ...,
+    threads: int = 0,
+    dst: ImageArray | None = None,
+) -> tuple[ImageArray, BoolArray]: ...
+
 # --- models (chapter models, plane camera, vanishing points, triangulation, DLT, PnP) ---
 
 # --- checkerboard ---

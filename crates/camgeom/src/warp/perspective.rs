@@ -149,8 +149,11 @@ pub fn warped_bounds(dst_from_src: &Matrix3<f64>, width: usize, height: usize) -
     if width == 0 || height == 0 {
         return Err(Error::invalid("image", format!("expected a non-empty image, got {width}x{height}")));
     }
-    let g = src_from_dst(dst_from_src, width, height)?;
-    let h = g.try_inverse().ok_or_else(|| Error::degenerate("dst_from_src is singular"))?;
+    // Checks dst_from_src; the corners are mapped with the matrix itself, not an inverse of the
+    // inverse, so that exact cases (translations by half pixels) stay exact.
+    src_from_dst(dst_from_src, width, height)?;
+    let centre = Vector3::new((width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0, 1.0);
+    let h = if (dst_from_src * centre)[2] < 0.0 { -dst_from_src } else { *dst_from_src };
     let (w, hh) = (width as f64 - 0.5, height as f64 - 0.5);
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for (x, y) in [(-0.5, -0.5), (w, -0.5), (w, hh), (-0.5, hh)] {
@@ -167,11 +170,12 @@ pub fn warped_bounds(dst_from_src: &Matrix3<f64>, width: usize, height: usize) -
             hi[k] = hi[k].max(p[k] / p[2]);
         }
     }
-    // The pixels whose footprints [c - 0.5, c + 0.5) contain the extremes, and all between.
+    // The pixels whose footprints [c - 0.5, c + 0.5) meet the warped footprint's extent [lo, hi)
+    // (half-open like every footprint, so an identity warp keeps the source's size).
     let x0 = (lo[0] + 0.5).floor();
     let y0 = (lo[1] + 0.5).floor();
-    let x1 = (hi[0] + 0.5).floor();
-    let y1 = (hi[1] + 0.5).floor();
+    let x1 = (hi[0] + 0.5).ceil() - 1.0;
+    let y1 = (hi[1] + 0.5).ceil() - 1.0;
     let (bw, bh) = (x1 - x0 + 1.0, y1 - y0 + 1.0);
     if !(bw * bh <= MAX_CANVAS_PIXELS) || x0.abs() > 1e15 || y0.abs() > 1e15 {
         return Err(Error::invalid(
@@ -397,7 +401,7 @@ mod tests {
             for (x, y) in [(-0.5, -0.5), (319.5, -0.5), (319.5, 239.5), (-0.5, 239.5)] {
                 let (u, v, _) = apply(&h, x, y);
                 let (cu, cv) = (u - b.x0 as f64, v - b.y0 as f64);
-                assert!(cu >= -0.5 && cu < b.width as f64 - 0.5 && cv >= -0.5 && cv < b.height as f64 - 0.5);
+                assert!(cu >= -0.5 && cu <= b.width as f64 - 0.5 && cv >= -0.5 && cv <= b.height as f64 - 0.5);
                 lo = [lo[0].min(cu), lo[1].min(cv)];
                 hi = [hi[0].max(cu), hi[1].max(cv)];
             }
@@ -411,6 +415,8 @@ mod tests {
         assert_eq!((b.x0, b.y0, b.width, b.height), (-13, 40, 31, 21));
         assert_eq!(w.image.width(), 31);
         assert_eq!(w.mask.iter().filter(|&&m| m).count(), 30 * 20);
+        let (_, b) = warp_perspective_auto(&src.view(), &Matrix3::identity(), &opts(Interpolation::Nearest, Border::Constant)).unwrap();
+        assert_eq!((b.x0, b.y0, b.width, b.height), (0, 0, 30, 20));
     }
 
     #[test]

@@ -1,0 +1,65 @@
+"""``camgeom warp``: warp an image by a homography read from a text file."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from ..errors import InvalidArgumentError
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
+    return w, h
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "warp",
+        help="warp an image by a homography",
+        description="Warp IMAGE by the 3x3 homography in a text file (x_dst ~ H x_src, pixels, "
+        "(0, 0) = centre of the top-left pixel, as in the Oxford graf H1to3p files).",
+    )
+    p.add_argument("image", metavar="IMAGE", help="input image (PNG, TIFF, JPEG...)")
+    p.add_argument("--homography", required=True, metavar="H.txt", help="3x3 dst_from_src homography, plain text")
+    p.add_argument("-o", "--output", required=True, metavar="OUT", help="output image")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--size", type=_size, metavar="WxH", help="output size (default: the input's)")
+    g.add_argument("--auto-bounds", action="store_true", help="output on a canvas holding the whole warped image")
+    p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
+    p.add_argument("--border", choices=["constant", "replicate", "reflect", "reflect101"], default="constant")
+    p.add_argument("--alpha", action="store_true", help="add the validity mask as an alpha channel (8-bit images)")
+    p.add_argument("--threads", type=int, default=0, help="worker threads (0 = all cores)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import warp_perspective
+    from ..imageio import read_image, write_image
+
+    image = read_image(args.image)
+    try:
+        Hm = np.loadtxt(args.homography, dtype=np.float64)
+    except ValueError as e:
+        raise InvalidArgumentError(f"homography: {args.homography}: {e}") from None
+    if Hm.shape != (3, 3):
+        raise InvalidArgumentError(f"homography: {args.homography}: expected a 3x3 matrix, got shape {Hm.shape}")
+    opts = dict(interpolation=args.interpolation, border=args.border, threads=args.threads)
+    if args.auto_bounds:
+        out, mask, (x0, y0) = warp_perspective(image, Hm, auto_bounds=True, **opts)
+        print(f"canvas {mask.shape[1]}x{mask.shape[0]}, offset ({x0}, {y0}): canvas pixel (i, j) is destination point (i + {x0}, j + {y0})")
+    else:
+        out, mask = warp_perspective(image, Hm, size=args.size, **opts)
+    if args.alpha:
+        if out.dtype != np.uint8:
+            raise InvalidArgumentError("alpha: --alpha needs an 8-bit image")
+        colour = out[..., None] if out.ndim == 2 else out
+        if colour.shape[2] in (2, 4):
+            colour = colour[..., :-1]
+        out = np.concatenate([colour, np.where(mask, 255, 0).astype(np.uint8)[..., None]], axis=-1)
+    write_image(args.output, out)
+    return 0
