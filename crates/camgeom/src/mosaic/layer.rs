@@ -34,13 +34,4 @@ impl Layer {
             &self.mask[r * self.width..(r + 1) * self.width],
         )
     }
-
-    /// Whether canvas pixel (x, y) lies in the footprint.
-    pub fn covers(&self, x: usize, y: usize) -> bool {
-        x >= self.x0
-            && y >= self.y0
-            && x < self.x0 + self.width
-            && y < self.y0 + self.height
-            && self.mask[(y - self.y0) * self.width + (x - self.x0)]
-    }
 }

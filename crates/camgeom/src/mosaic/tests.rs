@@ -1,0 +1,157 @@
+use super::*;
+use std::sync::Mutex;
+
+fn translation(tx: f64, ty: f64) -> Matrix3<f64> {
+    Matrix3::new(1.0, 0.0, tx, 0.0, 1.0, ty, 0.0, 0.0, 1.0)
+}
+
+fn textured(w: usize, h: usize, c: usize) -> Image<u8> {
+    let data = (0..w * h * c).map(|i| ((i * 37 + (i / w) * 11) % 251) as u8).collect();
+    Image::from_vec(data, w, h, c).unwrap()
+}
+
+fn constant(w: usize, h: usize, c: usize, v: u8) -> Image<u8> {
+    Image::from_vec(vec![v; w * h * c], w, h, c).unwrap()
+}
+
+/// A homography with perspective that keeps a 40x30 image in front of the horizon.
+fn perspective() -> Matrix3<f64> {
+    Matrix3::new(1.1, 0.1, 12.3, -0.05, 0.95, 7.7, 0.0008, -0.0005, 1.0)
+}
+
+const ALL: [Blend; 5] = [Blend::First, Blend::Last, Blend::Average, Blend::Feather, Blend::MultiBand { levels: 3 }];
+
+#[test]
+fn identity_single_image_is_copied_with_opaque_alpha() {
+    let img = textured(23, 17, 3);
+    for blend in ALL {
+        let opts = MosaicOptions { blend, ..Default::default() };
+        let m = mosaic(&[img.view()], &[Matrix3::identity()], &opts, None).unwrap();
+        assert_eq!(m.offset, [0, 0]);
+        assert_eq!((m.image.width(), m.image.height(), m.image.channels()), (23, 17, 4));
+        for y in 0..17 {
+            for x in 0..23 {
+                assert_eq!(&m.image.pixel(x, y)[..3], img.pixel(x, y), "{blend:?} at ({x}, {y})");
+                assert_eq!(m.image.pixel(x, y)[3], 255);
+            }
+        }
+    }
+}
+
+#[test]
+fn constant_images_give_the_constant_in_every_mode() {
+    let (a, b) = (constant(40, 30, 1, 77), constant(40, 30, 1, 77));
+    let hs = [Matrix3::identity(), perspective()];
+    for blend in ALL {
+        let opts = MosaicOptions { blend, ..Default::default() };
+        let m = mosaic(&[a.view(), b.view()], &hs, &opts, None).unwrap();
+        let px: Vec<&[u8]> = m.image.data().chunks(2).collect();
+        assert!(px.iter().all(|p| p[1] == 0 || p[0] == 77), "{blend:?}");
+        assert!(px.iter().any(|p| p[1] == 0) && px.iter().filter(|p| p[1] == 255).count() > 1200);
+    }
+}
+
+#[test]
+fn first_and_last_differ_in_the_overlap_only() {
+    let (a, b) = (constant(20, 10, 1, 10), constant(20, 10, 1, 200));
+    let hs = [Matrix3::identity(), translation(12.0, 0.0)];
+    let run = |blend| mosaic(&[a.view(), b.view()], &hs, &MosaicOptions { blend, ..Default::default() }, None).unwrap();
+    let (first, last) = (run(Blend::First), run(Blend::Last));
+    assert_eq!(first.image.width(), 32);
+    for x in 0..32 {
+        let (f, l) = (first.image.pixel(x, 5)[0], last.image.pixel(x, 5)[0]);
+        match x {
+            0..=11 => assert_eq!((f, l), (10, 10)),
+            12..=19 => assert_eq!((f, l), (10, 200)),
+            _ => assert_eq!((f, l), (200, 200)),
+        }
+    }
+}
+
+#[test]
+fn offsets_follow_negative_coordinates() {
+    let img = textured(10, 10, 1);
+    let hs = [Matrix3::identity(), translation(-7.0, -3.0)];
+    let m = mosaic(&[img.view(), img.view()], &hs, &MosaicOptions::default(), None).unwrap();
+    assert_eq!(m.offset, [-7, -3]);
+    assert_eq!((m.image.width(), m.image.height()), (17, 13));
+    assert_eq!(m.canvas_from_image[0], translation(7.0, 3.0));
+    // The corner only image 1 covers is image 1's pixel (0, 0).
+    assert_eq!(m.image.pixel(0, 0), &[img.pixel(0, 0)[0], 255]);
+}
+
+#[test]
+fn the_reference_option_re_expresses_the_homographies() {
+    let img = textured(10, 10, 1);
+    let hs = [translation(100.0, 50.0), translation(105.0, 50.0)];
+    let opts = MosaicOptions { reference: Some(0), ..Default::default() };
+    let m = mosaic(&[img.view(), img.view()], &hs, &opts, None).unwrap();
+    assert_eq!(m.offset, [0, 0]);
+    assert_eq!(m.image.width(), 15);
+}
+
+#[test]
+fn alpha_restricts_the_footprint_when_asked() {
+    let mut img = constant(10, 10, 4, 90);
+    for y in 0..10 {
+        for x in 0..10 {
+            img.data_mut()[(y * 10 + x) * 4 + 3] = if x < 5 { 255 } else { 0 };
+        }
+    }
+    let with = mosaic(&[img.view()], &[Matrix3::identity()], &MosaicOptions::default(), None).unwrap();
+    assert_eq!(with.image.pixel(4, 0)[3], 255);
+    assert_eq!(with.image.pixel(5, 0), &[0, 0, 0, 0]);
+    let opts = MosaicOptions { use_alpha: false, ..Default::default() };
+    let without = mosaic(&[img.view()], &[Matrix3::identity()], &opts, None).unwrap();
+    assert_eq!(without.image.pixel(5, 0), &[90, 90, 90, 255]);
+    assert_eq!(with.image.pixel(4, 0), &[90, 90, 90, 255]);
+}
+
+#[test]
+fn gain_compensation_equalises_a_brightened_copy() {
+    let a = textured(30, 20, 1);
+    let b = Image::from_vec(a.data().iter().map(|&v| (v as f32 * 0.5).round() as u8).collect(), 30, 20, 1).unwrap();
+    let hs = [Matrix3::identity(), Matrix3::identity()];
+    let opts = MosaicOptions { gain: GainCompensation::PerImage, gain_sigma_g: 100.0, ..Default::default() };
+    let m = mosaic(&[a.view(), b.view()], &hs, &opts, None).unwrap();
+    // b was rounded to integers: its mean ratio to a is 0.5 to within 0.5 / mean(a) ~ 0.4%.
+    let ratio = m.gains[1][0] / m.gains[0][0];
+    assert!((ratio - 2.0).abs() < 0.01, "{:?}", m.gains);
+}
+
+#[test]
+fn progress_counts_up_to_the_total() {
+    let img = textured(16, 16, 3);
+    let hs = [Matrix3::identity(), translation(5.0, 5.0), translation(-3.0, 9.0)];
+    let seen = Mutex::new(Vec::new());
+    let cb = |d: usize, t: usize| seen.lock().unwrap().push((d, t));
+    let opts = MosaicOptions { blend: Blend::MultiBand { levels: 2 }, gain: GainCompensation::PerChannel, ..Default::default() };
+    mosaic(&[img.view(), img.view(), img.view()], &hs, &opts, Some(&cb)).unwrap();
+    let seen = seen.into_inner().unwrap();
+    // 3 warps + 1 gain + 1 weights + 3 multi-band layers.
+    assert_eq!(seen.first(), Some(&(0, 8)));
+    assert_eq!(seen.last(), Some(&(8, 8)));
+    assert!(seen.windows(2).all(|w| w[1].0 == w[0].0 + 1));
+}
+
+#[test]
+fn bad_inputs_are_refused() {
+    let img = textured(8, 8, 1);
+    let rgb = textured(8, 8, 3);
+    let id = Matrix3::identity();
+    let o = MosaicOptions::default();
+    assert!(matches!(mosaic::<u8>(&[], &[], &o, None), Err(Error::NotEnoughPoints { .. })));
+    assert!(matches!(mosaic(&[img.view()], &[id, id], &o, None), Err(Error::InvalidArgument { .. })));
+    assert!(matches!(mosaic(&[img.view(), rgb.view()], &[id, id], &o, None), Err(Error::InvalidArgument { .. })));
+    let mut nan = id;
+    nan[(0, 1)] = f64::NAN;
+    assert!(matches!(mosaic(&[img.view()], &[nan], &o, None), Err(Error::InvalidArgument { .. })));
+    let horizon = Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.5, 0.0, -1.0);
+    assert!(matches!(mosaic(&[img.view()], &[horizon], &o, None), Err(Error::Degenerate(_))));
+    let bad_levels = MosaicOptions { blend: Blend::MultiBand { levels: 0 }, ..o };
+    assert!(matches!(mosaic(&[img.view()], &[id], &bad_levels, None), Err(Error::InvalidArgument { .. })));
+    let bad_ref = MosaicOptions { reference: Some(1), ..o };
+    assert!(matches!(mosaic(&[img.view()], &[id], &bad_ref, None), Err(Error::InvalidArgument { .. })));
+    let f = Image::from_vec(vec![f32::NAN; 4], 2, 2, 1).unwrap();
+    assert!(matches!(mosaic(&[f.view()], &[id], &o, None), Err(Error::InvalidArgument { .. })));
+}
