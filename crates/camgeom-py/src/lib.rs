@@ -12,6 +12,7 @@ mod checkerboard;
 mod geometry;
 mod homography;
 mod models;
+mod mosaic;
 mod warp;
 
 #[pymodule]
@@ -21,6 +22,7 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     camera::register(m)?;
     homography::register(m)?;
     warp::register(m)?;
+    mosaic::register(m)?;
     models::register(m)?;
     checkerboard::register(m)?;
     calibration::register(m)?;

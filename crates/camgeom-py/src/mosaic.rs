@@ -1,0 +1,311 @@
+//! Bindings for mosaics: numpy images in, the RGBA (or gray+alpha) canvas and its offset out.
+
+use crate::convert::matrix3;
+use crate::errors::{invalid, IntoPy};
+use camgeom::mosaic::{self as core, Blend, GainCompensation, MosaicOptions};
+use camgeom::warp::{ImageView, Interpolation, Pixel};
+use nalgebra::Matrix3;
+use numpy::{Element, PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use std::sync::Mutex;
+
+/// The result of `mosaic`.
+///
+/// Attributes:
+///     image: (H, W, C + 1) array of the input dtype: the colour channels (C = 1 for gray or
+///         gray+alpha inputs, 3 for RGB or RGBA) then alpha, full range (255, 65535 or 1.0) where
+///         an image covers the pixel and 0 elsewhere (colour 0 there too).
+///     offset: (x, y) integers: canvas pixel (u, v) is reference pixel (u + x, v + y), i.e.
+///         canvas = reference - offset.
+///     gains: (N, K) float64 array: the gain applied to each image (K = C per channel, K = 1 for
+///         one gain per image); all ones without gain compensation.
+///     canvas_from_image: (N, 3, 3) float64 array: where each image's pixels land on the canvas.
+#[pyclass(frozen, module = "camgeom._camgeom")]
+pub struct MosaicResult {
+    #[pyo3(get)]
+    image: Py<PyAny>,
+    #[pyo3(get)]
+    offset: (i64, i64),
+    #[pyo3(get)]
+    gains: Py<PyAny>,
+    #[pyo3(get)]
+    canvas_from_image: Py<PyAny>,
+}
+
+#[pymethods]
+impl MosaicResult {
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let shape: Vec<usize> = self.image.bind(py).getattr("shape")?.extract()?;
+        Ok(format!("MosaicResult(image shape {shape:?}, offset {:?})", self.offset))
+    }
+}
+
+/// The images as read-only arrays of one sample type, with their shapes (H, W, C).
+struct Images<'py, T: Element> {
+    arrays: Vec<PyReadonlyArrayDyn<'py, T>>,
+    shapes: Vec<(usize, usize, usize)>,
+}
+
+fn image_arrays<'py, T: Element + Pixel>(items: &[Bound<'py, PyAny>]) -> PyResult<Images<'py, T>> {
+    let py = items[0].py();
+    let np = py.import("numpy")?;
+    let mut arrays = Vec::with_capacity(items.len());
+    let mut shapes = Vec::with_capacity(items.len());
+    for (i, item) in items.iter().enumerate() {
+        let arr = np.call_method1("ascontiguousarray", (item,))?;
+        let arr = arr.cast_into::<PyArrayDyn<T>>().map_err(|_| {
+            invalid(py, &format!("images[{i}]"), "expected the dtype of images[0] (all images share one dtype)")
+        })?;
+        let shape = arr.shape().to_vec();
+        let (h, w, c) = match shape.as_slice() {
+            [h, w] => (*h, *w, 1),
+            [h, w, c] => (*h, *w, *c),
+            _ => return Err(invalid(py, &format!("images[{i}]"), format!("expected an (H, W) or (H, W, C) array, got shape {shape:?}"))),
+        };
+        if h == 0 || w == 0 || !(1..=4).contains(&c) {
+            return Err(invalid(py, &format!("images[{i}]"), format!("expected a non-empty image with 1 to 4 channels, got shape {shape:?}")));
+        }
+        arrays.push(arr.readonly());
+        shapes.push((h, w, c));
+    }
+    Ok(Images { arrays, shapes })
+}
+
+/// Call a Python progress callable from any thread; keep its first exception for later.
+struct PyProgress {
+    callback: Py<PyAny>,
+    error: Mutex<Option<PyErr>>,
+}
+
+impl PyProgress {
+    fn call(&self, done: usize, total: usize) {
+        let mut err = self.error.lock().unwrap_or_else(|e| e.into_inner());
+        if err.is_some() {
+            return;
+        }
+        Python::attach(|py| {
+            if let Err(e) = self.callback.call1(py, (done, total)) {
+                *err = Some(e);
+            }
+        });
+    }
+}
+
+fn run<'py, T: Element + Pixel>(
+    py: Python<'py>,
+    items: &[Bound<'py, PyAny>],
+    homographies: Vec<Matrix3<f64>>,
+    options: MosaicOptions,
+    progress: Option<&PyProgress>,
+) -> PyResult<MosaicResult> {
+    let imgs = image_arrays::<T>(items)?;
+    let slices: Vec<&[T]> = imgs.arrays.iter().map(|a| a.as_slice()).collect::<Result<_, _>>()?;
+    let shapes = imgs.shapes.clone();
+    let cb = |d: usize, t: usize| {
+        if let Some(p) = progress {
+            p.call(d, t)
+        }
+    };
+    let result = py.detach(|| {
+        let views = slices
+            .iter()
+            .zip(&shapes)
+            .map(|(s, &(h, w, c))| ImageView::new(s, w, h, c))
+            .collect::<camgeom::Result<Vec<_>>>()?;
+        core::mosaic(&views, &homographies, &options, Some(&cb))
+    });
+    if let Some(p) = progress {
+        if let Some(e) = p.error.lock().unwrap_or_else(|e| e.into_inner()).take() {
+            return Err(e);
+        }
+    }
+    let m = result.py_err(py)?;
+    let (w, h, c) = (m.image.width(), m.image.height(), m.image.channels());
+    let image = PyArray1::from_vec(py, m.image.into_vec()).reshape([h, w, c])?;
+    let k = m.gains.first().map_or(1, |g| g.len());
+    let gains = PyArray1::from_vec(py, m.gains.concat()).reshape([m.gains.len(), k])?;
+    let n = m.canvas_from_image.len();
+    let mut flat = Vec::with_capacity(n * 9);
+    for hm in &m.canvas_from_image {
+        for r in 0..3 {
+            for cc in 0..3 {
+                flat.push(hm[(r, cc)]);
+            }
+        }
+    }
+    let canvas_from_image = PyArray1::from_vec(py, flat).reshape([n, 3, 3])?;
+    Ok(MosaicResult {
+        image: image.into_any().unbind(),
+        offset: (m.offset[0], m.offset[1]),
+        gains: gains.into_any().unbind(),
+        canvas_from_image: canvas_from_image.into_any().unbind(),
+    })
+}
+
+fn parse_blend(py: Python<'_>, blend: &str, levels: usize) -> PyResult<Blend> {
+    Ok(match blend {
+        "first" => Blend::First,
+        "last" => Blend::Last,
+        "average" => Blend::Average,
+        "feather" => Blend::Feather,
+        "multiband" => Blend::MultiBand { levels },
+        other => {
+            return Err(invalid(py, "blend", format!("expected 'first', 'last', 'average', 'feather' or 'multiband', got {other:?}")))
+        }
+    })
+}
+
+fn parse_gain(py: Python<'_>, gain: &Bound<'_, PyAny>) -> PyResult<GainCompensation> {
+    if let Ok(b) = gain.cast::<pyo3::types::PyBool>() {
+        return Ok(if b.is_true() { GainCompensation::PerImage } else { GainCompensation::Off });
+    }
+    match gain.extract::<String>().ok().as_deref() {
+        Some("image") => Ok(GainCompensation::PerImage),
+        Some("channel") => Ok(GainCompensation::PerChannel),
+        Some("off") => Ok(GainCompensation::Off),
+        _ => Err(invalid(py, "gain_compensation", format!("expected False, True, 'image', 'channel' or 'off', got {gain}"))),
+    }
+}
+
+fn parse_interpolation(py: Python<'_>, s: &str) -> PyResult<Interpolation> {
+    match s {
+        "nearest" => Ok(Interpolation::Nearest),
+        "bilinear" => Ok(Interpolation::Bilinear),
+        "bicubic" => Ok(Interpolation::Bicubic),
+        other => Err(invalid(py, "interpolation", format!("expected 'nearest', 'bilinear' or 'bicubic', got {other:?}"))),
+    }
+}
+
+/// Mosaic of N images on the plane of a reference image.
+///
+/// Image i is mapped to the reference plane by ``homographies[i]`` (``ref_from_image``, 3x3,
+/// pixels: x_ref ~ H x_i; pixel (0, 0) is the centre of the top-left pixel). The canvas is the
+/// smallest pixel rectangle of the reference plane holding every pixel centre of the union of
+/// the footprints (an image of w x h pixels covers [-0.5, w - 0.5) x [-0.5, h - 0.5) of its own
+/// plane); ``result.offset`` gives where it lies: canvas = reference - offset.
+///
+/// Args:
+///     images: sequence of (H, W) or (H, W, C) arrays, C in 1..4, all uint8, all uint16 or all
+///         float32, all gray (C = 1, 2) or all colour (C = 3, 4). With ``use_alpha``, the last
+///         channel of 2- and 4-channel images is alpha: only pixels with alpha >= half the full
+///         range belong to the footprint (otherwise alpha is ignored).
+///     homographies: N 3x3 arrays (or an (N, 3, 3) array), ``ref_from_image``.
+///     blend: overlapping pixels take 'first' (the first image covering them, in input order),
+///         'last', 'average', 'feather' (mean weighted by each image's distance, in canvas
+///         pixels, to the nearest pixel outside its footprint) or 'multiband' (Burt-Adelson
+///         Laplacian pyramids with ``levels`` levels; each pixel belongs to the image of largest
+///         feather weight, the masks blurred per band weight the bands).
+///     levels: multiband pyramid levels, 1 to 7.
+///     gain_compensation: False, True or 'image' (one gain per image, on the mean of the
+///         channels), 'channel' (one gain per image and channel): Brown & Lowe's least squares
+///         over the overlaps' means.
+///     gain_sigma_n: intensity noise of the gain objective, as a fraction of the full range
+///         (Brown & Lowe: 10/255).
+///     gain_sigma_g: spread of the gains about 1 (Brown & Lowe: 0.1). It also pulls gain ratios
+///         towards 1; a larger value follows the data more closely.
+///     interpolation: 'nearest', 'bilinear' or 'bicubic'.
+///     reference: if given, the index of the image whose plane is the canvas: the homographies
+///         may then map to any common plane (they are re-expressed as H[reference]^-1 H[i]).
+///     use_alpha: read the alpha of 2- and 4-channel images (see ``images``).
+///     progress: a callable ``progress(done, total)`` called after each step, from the calling
+///         thread; an exception it raises is re-raised once the mosaic is done.
+///
+/// Returns:
+///     MosaicResult with ``image`` ((H, W, C + 1), alpha = coverage), ``offset`` ((x, y)),
+///     ``gains`` and ``canvas_from_image``.
+#[pyfunction]
+#[pyo3(signature = (images, homographies, *, blend = "feather", levels = 5, gain_compensation = None,
+    gain_sigma_n = 10.0 / 255.0, gain_sigma_g = 0.1, interpolation = "bilinear", reference = None,
+    use_alpha = true, progress = None))]
+#[allow(clippy::too_many_arguments)]
+fn mosaic(
+    py: Python<'_>,
+    images: &Bound<'_, PyAny>,
+    homographies: &Bound<'_, PyAny>,
+    blend: &str,
+    levels: usize,
+    gain_compensation: Option<&Bound<'_, PyAny>>,
+    gain_sigma_n: f64,
+    gain_sigma_g: f64,
+    interpolation: &str,
+    reference: Option<usize>,
+    use_alpha: bool,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<MosaicResult> {
+    let items: Vec<Bound<'_, PyAny>> = images
+        .try_iter()
+        .map_err(|_| invalid(py, "images", "expected a sequence of arrays"))?
+        .collect::<PyResult<_>>()?;
+    let hs: Vec<Bound<'_, PyAny>> = homographies
+        .try_iter()
+        .map_err(|_| invalid(py, "homographies", "expected a sequence of 3x3 arrays"))?
+        .collect::<PyResult<_>>()?;
+    if items.is_empty() {
+        return Err(invalid(py, "images", "expected at least one image"));
+    }
+    if hs.len() != items.len() {
+        return Err(invalid(py, "homographies", format!("expected one per image ({}), got {}", items.len(), hs.len())));
+    }
+    let hs = hs
+        .iter()
+        .enumerate()
+        .map(|(i, h)| matrix3(h, &format!("homographies[{i}]")))
+        .collect::<PyResult<Vec<_>>>()?;
+    let options = MosaicOptions {
+        blend: parse_blend(py, blend, levels)?,
+        gain: match gain_compensation {
+            Some(g) => parse_gain(py, g)?,
+            None => GainCompensation::Off,
+        },
+        gain_sigma_n,
+        gain_sigma_g,
+        interpolation: parse_interpolation(py, interpolation)?,
+        reference,
+        use_alpha,
+        ..MosaicOptions::default()
+    };
+    if let Some(cb) = &progress {
+        if !cb.bind(py).is_callable() {
+            return Err(invalid(py, "progress", "expected a callable progress(done, total) or None"));
+        }
+    }
+    let progress = progress.map(|callback| PyProgress { callback, error: Mutex::new(None) });
+    let first = py.import("numpy")?.call_method1("asarray", (&items[0],))?;
+    let kind: String = first.getattr("dtype")?.getattr("name")?.extract()?;
+    match kind.as_str() {
+        "uint8" => run::<u8>(py, &items, hs, options, progress.as_ref()),
+        "uint16" => run::<u16>(py, &items, hs, options, progress.as_ref()),
+        "float32" => run::<f32>(py, &items, hs, options, progress.as_ref()),
+        other => Err(invalid(py, "images", format!("expected uint8, uint16 or float32 images, got {other}"))),
+    }
+}
+
+/// Feather weights of a footprint mask: the Euclidean distance, in pixels, from each pixel of
+/// ``mask`` to the nearest pixel outside it (pixels beyond the array count as outside), as
+/// float32; 0 outside the mask, 1 along its edge. ``mosaic(..., blend='feather')`` weights each
+/// image by these distances computed on its footprint in the canvas.
+///
+/// Args:
+///     mask: (H, W) bool array.
+#[pyfunction]
+fn feather_weights<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    let arr = py.import("numpy")?.call_method1("ascontiguousarray", (mask,))?;
+    let arr = arr
+        .cast_into::<PyArrayDyn<bool>>()
+        .map_err(|_| invalid(py, "mask", "expected a bool array"))?;
+    let shape = arr.shape().to_vec();
+    let [h, w] = shape[..] else {
+        return Err(invalid(py, "mask", format!("expected an (H, W) array, got shape {shape:?}")));
+    };
+    let ro = arr.readonly();
+    let m = ro.as_slice()?;
+    let d = py.detach(|| core::distance_to_outside(m, w, h));
+    Ok(PyArray1::from_vec(py, d).reshape([h, w])?.into_any())
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<MosaicResult>()?;
+    m.add_function(wrap_pyfunction!(mosaic, m)?)?;
+    m.add_function(wrap_pyfunction!(feather_weights, m)?)?;
+    Ok(())
+}
