@@ -3,9 +3,10 @@
 use crate::convert::matrix3;
 use crate::errors::{invalid, IntoPy};
 use camgeom::mosaic::{self as core, Blend, GainCompensation, MosaicOptions};
-use camgeom::warp::{ImageView, Interpolation, Pixel};
+use crate::image::{image_out, AnyImage, SampleType};
+use camgeom::warp::{ImageView, Interpolation};
 use nalgebra::Matrix3;
-use numpy::{Element, PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use std::sync::Mutex;
 
@@ -40,37 +41,6 @@ impl MosaicResult {
     }
 }
 
-/// The images as read-only arrays of one sample type, with their shapes (H, W, C).
-struct Images<'py, T: Element> {
-    arrays: Vec<PyReadonlyArrayDyn<'py, T>>,
-    shapes: Vec<(usize, usize, usize)>,
-}
-
-fn image_arrays<'py, T: Element + Pixel>(items: &[Bound<'py, PyAny>]) -> PyResult<Images<'py, T>> {
-    let py = items[0].py();
-    let np = py.import("numpy")?;
-    let mut arrays = Vec::with_capacity(items.len());
-    let mut shapes = Vec::with_capacity(items.len());
-    for (i, item) in items.iter().enumerate() {
-        let arr = np.call_method1("ascontiguousarray", (item,))?;
-        let arr = arr.cast_into::<PyArrayDyn<T>>().map_err(|_| {
-            invalid(py, &format!("images[{i}]"), "expected the dtype of images[0] (all images share one dtype)")
-        })?;
-        let shape = arr.shape().to_vec();
-        let (h, w, c) = match shape.as_slice() {
-            [h, w] => (*h, *w, 1),
-            [h, w, c] => (*h, *w, *c),
-            _ => return Err(invalid(py, &format!("images[{i}]"), format!("expected an (H, W) or (H, W, C) array, got shape {shape:?}"))),
-        };
-        if h == 0 || w == 0 || !(1..=4).contains(&c) {
-            return Err(invalid(py, &format!("images[{i}]"), format!("expected a non-empty image with 1 to 4 channels, got shape {shape:?}")));
-        }
-        arrays.push(arr.readonly());
-        shapes.push((h, w, c));
-    }
-    Ok(Images { arrays, shapes })
-}
-
 /// Call a Python progress callable from any thread; keep its first exception for later.
 struct PyProgress {
     callback: Py<PyAny>,
@@ -91,55 +61,66 @@ impl PyProgress {
     }
 }
 
-fn run<'py, T: Element + Pixel>(
-    py: Python<'py>,
-    items: &[Bound<'py, PyAny>],
+fn run<T: SampleType>(
+    py: Python<'_>,
+    images: &[AnyImage<'_>],
     homographies: Vec<Matrix3<f64>>,
     options: MosaicOptions,
     progress: Option<&PyProgress>,
 ) -> PyResult<MosaicResult> {
-    let imgs = image_arrays::<T>(items)?;
-    let slices: Vec<&[T]> = imgs.arrays.iter().map(|a| a.as_slice()).collect::<Result<_, _>>()?;
-    let shapes = imgs.shapes.clone();
+    let views = images
+        .iter()
+        .enumerate()
+        .map(|(i, im)| {
+            T::typed(im).map(|t| t.view()).ok_or_else(|| {
+                invalid(
+                    py,
+                    &format!("images[{i}]"),
+                    format!("expected the dtype of images[0] ({}), got {}", images[0].dtype_name(), im.dtype_name()),
+                )
+            })
+        })
+        .collect::<PyResult<Vec<ImageView<T>>>>()?;
     let cb = |d: usize, t: usize| {
         if let Some(p) = progress {
             p.call(d, t)
         }
     };
-    let result = py.detach(|| {
-        let views = slices
-            .iter()
-            .zip(&shapes)
-            .map(|(s, &(h, w, c))| ImageView::new(s, w, h, c))
-            .collect::<camgeom::Result<Vec<_>>>()?;
-        core::mosaic(&views, &homographies, &options, Some(&cb))
-    });
+    let result = py.detach(|| core::mosaic(&views, &homographies, &options, Some(&cb)));
     if let Some(p) = progress {
         if let Some(e) = p.error.lock().unwrap_or_else(|e| e.into_inner()).take() {
             return Err(e);
         }
     }
     let m = result.py_err(py)?;
-    let (w, h, c) = (m.image.width(), m.image.height(), m.image.channels());
-    let image = PyArray1::from_vec(py, m.image.into_vec()).reshape([h, w, c])?;
+    let image = image_out(py, m.image, true)?;
     let k = m.gains.first().map_or(1, |g| g.len());
     let gains = PyArray1::from_vec(py, m.gains.concat()).reshape([m.gains.len(), k])?;
     let n = m.canvas_from_image.len();
     let mut flat = Vec::with_capacity(n * 9);
     for hm in &m.canvas_from_image {
         for r in 0..3 {
-            for cc in 0..3 {
-                flat.push(hm[(r, cc)]);
+            for c in 0..3 {
+                flat.push(hm[(r, c)]);
             }
         }
     }
     let canvas_from_image = PyArray1::from_vec(py, flat).reshape([n, 3, 3])?;
     Ok(MosaicResult {
-        image: image.into_any().unbind(),
+        image: image.unbind(),
         offset: (m.offset[0], m.offset[1]),
         gains: gains.into_any().unbind(),
         canvas_from_image: canvas_from_image.into_any().unbind(),
     })
+}
+
+/// `gain_compensation`: a flag or a mode name.
+#[derive(FromPyObject)]
+pub enum GainArg {
+    #[pyo3(transparent)]
+    Flag(bool),
+    #[pyo3(transparent)]
+    Mode(String),
 }
 
 fn parse_blend(py: Python<'_>, blend: &str, levels: usize) -> PyResult<Blend> {
@@ -155,15 +136,15 @@ fn parse_blend(py: Python<'_>, blend: &str, levels: usize) -> PyResult<Blend> {
     })
 }
 
-fn parse_gain(py: Python<'_>, gain: &Bound<'_, PyAny>) -> PyResult<GainCompensation> {
-    if let Ok(b) = gain.cast::<pyo3::types::PyBool>() {
-        return Ok(if b.is_true() { GainCompensation::PerImage } else { GainCompensation::Off });
-    }
-    match gain.extract::<String>().ok().as_deref() {
-        Some("image") => Ok(GainCompensation::PerImage),
-        Some("channel") => Ok(GainCompensation::PerChannel),
-        Some("off") => Ok(GainCompensation::Off),
-        _ => Err(invalid(py, "gain_compensation", format!("expected False, True, 'image', 'channel' or 'off', got {gain}"))),
+fn parse_gain(py: Python<'_>, gain: &GainArg) -> PyResult<GainCompensation> {
+    match gain {
+        GainArg::Flag(false) => Ok(GainCompensation::Off),
+        GainArg::Flag(true) => Ok(GainCompensation::PerImage),
+        GainArg::Mode(m) => match m.as_str() {
+            "image" => Ok(GainCompensation::PerImage),
+            "channel" => Ok(GainCompensation::PerChannel),
+            other => Err(invalid(py, "gain_compensation", format!("expected False, True, 'image' or 'channel', got {other:?}"))),
+        },
     }
 }
 
@@ -214,7 +195,7 @@ fn parse_interpolation(py: Python<'_>, s: &str) -> PyResult<Interpolation> {
 ///     MosaicResult with ``image`` ((H, W, C + 1), alpha = coverage), ``offset`` ((x, y)),
 ///     ``gains`` and ``canvas_from_image``.
 #[pyfunction]
-#[pyo3(signature = (images, homographies, *, blend = "feather", levels = 5, gain_compensation = None,
+#[pyo3(signature = (images, homographies, *, blend = "feather", levels = 5, gain_compensation = GainArg::Flag(false),
     gain_sigma_n = 10.0 / 255.0, gain_sigma_g = 0.1, interpolation = "bilinear", reference = None,
     use_alpha = true, progress = None))]
 #[allow(clippy::too_many_arguments)]
@@ -224,7 +205,7 @@ fn mosaic(
     homographies: &Bound<'_, PyAny>,
     blend: &str,
     levels: usize,
-    gain_compensation: Option<&Bound<'_, PyAny>>,
+    gain_compensation: GainArg,
     gain_sigma_n: f64,
     gain_sigma_g: f64,
     interpolation: &str,
@@ -253,10 +234,7 @@ fn mosaic(
         .collect::<PyResult<Vec<_>>>()?;
     let options = MosaicOptions {
         blend: parse_blend(py, blend, levels)?,
-        gain: match gain_compensation {
-            Some(g) => parse_gain(py, g)?,
-            None => GainCompensation::Off,
-        },
+        gain: parse_gain(py, &gain_compensation)?,
         gain_sigma_n,
         gain_sigma_g,
         interpolation: parse_interpolation(py, interpolation)?,
@@ -270,13 +248,16 @@ fn mosaic(
         }
     }
     let progress = progress.map(|callback| PyProgress { callback, error: Mutex::new(None) });
-    let first = py.import("numpy")?.call_method1("asarray", (&items[0],))?;
-    let kind: String = first.getattr("dtype")?.getattr("name")?.extract()?;
-    match kind.as_str() {
-        "uint8" => run::<u8>(py, &items, hs, options, progress.as_ref()),
-        "uint16" => run::<u16>(py, &items, hs, options, progress.as_ref()),
-        "float32" => run::<f32>(py, &items, hs, options, progress.as_ref()),
-        other => Err(invalid(py, "images", format!("expected uint8, uint16 or float32 images, got {other}"))),
+    let images = items
+        .iter()
+        .enumerate()
+        .map(|(i, im)| AnyImage::extract(im, &format!("images[{i}]")))
+        .collect::<PyResult<Vec<_>>>()?;
+    let p = progress.as_ref();
+    match &images[0] {
+        AnyImage::U8(_) => run::<u8>(py, &images, hs, options, p),
+        AnyImage::U16(_) => run::<u16>(py, &images, hs, options, p),
+        AnyImage::F32(_) => run::<f32>(py, &images, hs, options, p),
     }
 }
 
