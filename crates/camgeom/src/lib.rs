@@ -33,3 +33,4 @@ pub mod warp;
 pub mod mosaic;
 pub mod checkerboard;
 pub mod calibration;
+pub mod models;

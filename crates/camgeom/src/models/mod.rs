@@ -1,0 +1,247 @@
+//! The chapter's camera models other than the full pinhole-with-distortion camera (sections 2.3,
+//! 4.2, 4.3), behind one interface, plus the geometry built on 3x4 projection matrices: the plane
+//! camera, vanishing points and lines, and triangulation.
+//!
+//! Frames and conventions are the crate's (see the crate docs): world points P_w, camera frame
+//! X right, Y down, Z forward, `cam_from_world` = (R, T) with P_c = R P_w + T, pixel (0, 0) the
+//! centre of the top-left pixel. Every camera kind here gives the same pixels as the chapter's own
+//! sign convention (image plane at Z = -f, M_int with -f_x, -f_y), because the chapter's camera is
+//! this one with R' = diag(-1, -1, 1) R and T' = diag(-1, -1, 1) T.
+//!
+//! # The shared interface
+//! [`CameraModel`] is what code written for "a camera" uses: project world points to pixels (with
+//! a mask of points that cannot be projected), the 3x4 matrix where the model has one, and the
+//! parameters by name. The kinds here: [`ProjectiveCamera`] (any finite 3x4 matrix, the chapter's
+//! M = M_int M_ext), [`WeakPerspectiveCamera`] (Eq. 2, Eq. 25), [`OrthographicCamera`] and
+//! [`AffineCamera`] (Eq. 26). The test module runs one suite over every kind; a new kind (the
+//! pinhole camera with distortion, for instance) implements the trait and adds one line to it.
+
+pub mod affine;
+pub mod orthographic;
+pub mod plane;
+pub mod projective;
+pub mod triangulation;
+pub mod vanishing;
+pub mod weak_perspective;
+
+pub use affine::{estimate_affine_camera, AffineCamera};
+pub use orthographic::OrthographicCamera;
+pub use projective::ProjectiveCamera;
+pub use weak_perspective::{
+    estimate_weak_perspective_camera, WeakPerspectiveCamera, WeakPerspectiveDiagnostic,
+};
+
+use crate::error::{check_finite_points, Error, Result};
+use crate::intrinsics::Intrinsics;
+use crate::pose::Rigid3;
+use nalgebra::{Matrix3, Matrix3x4, Vector3};
+use rayon::prelude::*;
+
+/// Below this many points a projection runs on one thread (spawning costs more than it saves).
+const PARALLEL_MIN_POINTS: usize = 4096;
+
+/// One interface for every camera kind.
+///
+/// Implementing it for another camera (e.g. the pinhole camera with distortion): give
+/// [`CameraModel::kind`], [`CameraModel::project_point`] (`None` for a point that cannot be
+/// projected, e.g. at or behind the camera), [`CameraModel::matrix3x4`] (`None` where projection
+/// is not linear in homogeneous coordinates, e.g. with distortion) and
+/// [`CameraModel::parameters`]; [`CameraModel::project`] then validates the input and runs the
+/// loop (in parallel for large inputs). Add the kind to the shared suite in this module's tests.
+pub trait CameraModel: Sync {
+    /// A short lowercase name of the model ("affine", "weak_perspective", ...).
+    fn kind(&self) -> &'static str;
+
+    /// The pixel (u, v) of one world point, or `None` where the model cannot project it.
+    /// The point is finite (checked by [`CameraModel::project`]).
+    fn project_point(&self, point_world: &[f64; 3]) -> Option<[f64; 2]>;
+
+    /// The 3x4 matrix M with pixel ~ M [P_w; 1] (up to scale), where the model has one.
+    fn matrix3x4(&self) -> Option<Matrix3x4<f64>>;
+
+    /// The parameters that determine the projection, by name, in a fixed order. Rotations appear
+    /// as a rotation vector (rx, ry, rz: axis times angle, radians), lengths in world units,
+    /// focal lengths and principal points in pixels.
+    fn parameters(&self) -> Vec<(&'static str, f64)>;
+
+    /// Pixels of world points (N x 3, world frame) and a mask: `mask[i]` is false (and the pixel
+    /// NaN) where the point cannot be projected. Non-finite input is an error naming
+    /// `points_world`.
+    fn project(&self, points_world: &[[f64; 3]]) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
+        check_finite_points("points_world", points_world)?;
+        let one = |p: &[f64; 3]| match self.project_point(p) {
+            Some(px) => (px, true),
+            None => ([f64::NAN; 2], false),
+        };
+        let pairs: Vec<([f64; 2], bool)> = if points_world.len() >= PARALLEL_MIN_POINTS {
+            points_world.par_iter().map(one).collect()
+        } else {
+            points_world.iter().map(one).collect()
+        };
+        Ok(pairs.into_iter().unzip())
+    }
+}
+
+/// Refuse a 3x3 matrix that is not a rotation (orthonormal to 1e-6, det +1), naming `arg`.
+pub(crate) fn check_rotation(arg: &str, r: &Matrix3<f64>) -> Result<()> {
+    if r.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid(arg, "expected a finite rotation matrix"));
+    }
+    let off = (r.transpose() * r - Matrix3::identity()).norm();
+    // 1e-6: loose enough for rotations printed to ~7 digits, tight enough to refuse scaled or
+    // sheared matrices.
+    if off > 1e-6 || r.determinant() <= 0.0 {
+        return Err(Error::invalid(
+            arg,
+            format!(
+                "expected a rotation matrix (R^T R = I, det R = +1), got |R^T R - I| = {off:.3e}, det = {:.6}",
+                r.determinant()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A checked `cam_from_world` pose from (R, T).
+pub fn checked_pose(r: &Matrix3<f64>, t: &Vector3<f64>) -> Result<Rigid3> {
+    check_rotation("R", r)?;
+    if t.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid("t", "expected a finite translation"));
+    }
+    Ok(Rigid3::new(*r, *t))
+}
+
+/// Intrinsics from a K matrix [[fx, skew, cx], [0, fy, cy], [0, 0, 1]], checked.
+pub fn intrinsics_from_k(k: &Matrix3<f64>) -> Result<Intrinsics> {
+    if k.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid("K", "expected finite entries"));
+    }
+    if k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 || k[(2, 2)] != 1.0 {
+        return Err(Error::invalid(
+            "K",
+            format!(
+                "expected [[fx, skew, cx], [0, fy, cy], [0, 0, 1]], got last rows [{}, {}, {}], [{}, {}, {}]",
+                k[(1, 0)], k[(1, 1)], k[(1, 2)], k[(2, 0)], k[(2, 1)], k[(2, 2)]
+            ),
+        ));
+    }
+    Intrinsics::new(k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)], k[(0, 1)])
+        .map_err(|e| match e {
+            Error::InvalidArgument { expected, .. } => Error::invalid("K", expected),
+            other => other,
+        })
+}
+
+/// Refuse a non-finite 3x4 matrix or one whose left 3x3 block is singular (a camera at infinity
+/// or a rank-deficient matrix), naming `arg`. Returns sign(det M), the sign that makes
+/// sign * (P X)_3 the depth direction (positive in front of the camera).
+pub(crate) fn check_finite_camera(arg: &str, p: &Matrix3x4<f64>) -> Result<f64> {
+    if p.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid(arg, "expected a 3x4 matrix with finite entries"));
+    }
+    let m = p.fixed_view::<3, 3>(0, 0).into_owned();
+    let det = m.determinant();
+    // Relative to the block's scale: det scales with the cube of the matrix norm.
+    let scale = m.norm().powi(3);
+    if !(det.abs() > 1e-12 * scale) {
+        return Err(Error::degenerate(format!(
+            "{arg}: the left 3x3 block of the projection matrix is singular (det = {det:.3e}); \
+             a perspective camera with a finite centre is needed"
+        )));
+    }
+    Ok(det.signum())
+}
+
+/// The camera centre -M^{-1} p4 of a finite camera (checked by [`check_finite_camera`]).
+pub(crate) fn camera_centre(p: &Matrix3x4<f64>) -> Vector3<f64> {
+    let m = p.fixed_view::<3, 3>(0, 0).into_owned();
+    let p4 = p.column(3).into_owned();
+    -(m.try_inverse().expect("checked non-singular") * p4)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pose() -> Rigid3 {
+        let r = crate::rotation::matrix_from_rvec(&[0.1, -0.2, 0.05]);
+        Rigid3::new(r, Vector3::new(0.3, -0.1, 5.0))
+    }
+
+    fn k() -> Intrinsics {
+        Intrinsics::new(800.0, 780.0, 320.0, 240.0, 0.5).unwrap()
+    }
+
+    fn points() -> Vec<[f64; 3]> {
+        let mut v = Vec::new();
+        for i in 0..5 {
+            for j in 0..4 {
+                v.push([i as f64 * 0.2 - 0.4, j as f64 * 0.15 - 0.2, (i * j) as f64 * 0.03]);
+            }
+        }
+        v
+    }
+
+    /// The suite every camera kind passes.
+    fn shared_suite(cam: &dyn CameraModel) {
+        let pts = points();
+        let (px, mask) = cam.project(&pts).unwrap();
+        assert_eq!(px.len(), pts.len());
+        assert_eq!(mask.len(), pts.len());
+        // Projection by the 3x4 matrix, where there is one, gives the same pixels; 1e-9 px is
+        // float64 rounding on pixel coordinates of ~1e3.
+        if let Some(m) = cam.matrix3x4() {
+            for (p, (q, ok)) in pts.iter().zip(px.iter().zip(&mask)) {
+                let h = m * nalgebra::Vector4::new(p[0], p[1], p[2], 1.0);
+                assert!(*ok);
+                assert!((h.x / h.z - q[0]).abs() < 1e-9 && (h.y / h.z - q[1]).abs() < 1e-9);
+            }
+        }
+        let params = cam.parameters();
+        let mut names: Vec<&str> = params.iter().map(|(n, _)| *n).collect();
+        assert!(params.iter().all(|(_, v)| v.is_finite()));
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), params.len(), "parameter names of {} repeat", cam.kind());
+        assert!(matches!(
+            cam.project(&[[0.0, f64::NAN, 1.0]]),
+            Err(Error::InvalidArgument { .. })
+        ));
+        // The parallel path gives the same answer as the sequential one.
+        let many: Vec<[f64; 3]> = (0..PARALLEL_MIN_POINTS + 3).map(|i| pts[i % pts.len()]).collect();
+        let (pm, _) = cam.project(&many).unwrap();
+        for (i, q) in pm.iter().enumerate() {
+            assert_eq!(*q, px[i % pts.len()]);
+        }
+    }
+
+    #[test]
+    fn every_kind_passes_the_shared_suite() {
+        let proj = ProjectiveCamera::from_intrinsics_pose(&k(), &pose());
+        let wp = WeakPerspectiveCamera::new(k(), pose(), 5.0).unwrap();
+        let orth = OrthographicCamera::new(100.0, 110.0, 320.0, 240.0, pose()).unwrap();
+        let aff = AffineCamera::from_matrix(&wp.matrix3x4().unwrap()).unwrap();
+        let cams: [&dyn CameraModel; 4] = [&proj, &wp, &orth, &aff];
+        for cam in cams {
+            shared_suite(cam);
+        }
+    }
+
+    #[test]
+    fn k_matrix_is_checked() {
+        assert!(intrinsics_from_k(&k().k()).is_ok());
+        let mut bad = k().k();
+        bad[(2, 0)] = 1.0;
+        assert!(matches!(intrinsics_from_k(&bad), Err(Error::InvalidArgument { .. })));
+        let mut neg = k().k();
+        neg[(0, 0)] = -1.0;
+        assert!(matches!(intrinsics_from_k(&neg), Err(Error::InvalidArgument { arg, .. }) if arg == "K"));
+    }
+
+    #[test]
+    fn rotation_is_checked() {
+        assert!(checked_pose(&pose().r, &pose().t).is_ok());
+        assert!(checked_pose(&(pose().r * 1.01), &pose().t).is_err());
+        assert!(checked_pose(&(-pose().r), &pose().t).is_err());
+    }
+}

@@ -1,0 +1,265 @@
+//! The plane camera (chapter section 4.3, Eq. 28, Question 3): a camera restricted to a world
+//! plane is a 3x3 homography `image_from_plane`; two cameras seeing one plane are related by the
+//! plane-induced homography; a pixel back-projects to one point of a known plane.
+//!
+//! # Coordinates on a plane
+//! A plane n^T P_w = d (n != 0, any length) gets the frame [`PlaneFrame::from_plane`]:
+//! - origin: the plane's point closest to the world origin, d n / |n|^2;
+//! - normal n̂ = n / |n|;
+//! - e1: the world X axis projected onto the plane and normalised, or the world Y axis projected
+//!   if the plane is nearly perpendicular to X (|n̂_x| > 0.9, which keeps the projection longer
+//!   than 0.43, so e1 is accurate to rounding);
+//! - e2 = n̂ x e1, so (e1, e2, n̂) is right-handed.
+//!
+//! A point with plane coordinates (a, b) is P_w = origin + a e1 + b e2 (world units). For the
+//! plane Z_w = 0 (n = (0, 0, 1), d = 0) this is (a, b) = (X_w, Y_w) and `image_from_plane` is the
+//! chapter's Eq. 28, the columns (m1, m2, m4) of M. Planes with n_z = 0 (walls, seen by a camera
+//! looking along them) are covered by the same rule.
+
+use super::check_finite_camera;
+use crate::error::{check_finite, check_finite_points, Error, Result};
+use nalgebra::{Matrix3, Matrix3x4, Matrix4x3, Vector3, Vector4};
+
+/// A 2D orthonormal coordinate frame on a world plane (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlaneFrame {
+    /// World point with plane coordinates (0, 0).
+    pub origin: Vector3<f64>,
+    /// World direction of the plane's first axis (unit).
+    pub e1: Vector3<f64>,
+    /// World direction of the plane's second axis (unit, orthogonal to e1).
+    pub e2: Vector3<f64>,
+}
+
+impl PlaneFrame {
+    /// The documented frame of the plane n^T P_w = d.
+    pub fn from_plane(normal: &Vector3<f64>, d: f64) -> Result<Self> {
+        check_finite("d", d)?;
+        let len = normal.norm();
+        if !len.is_finite() || !(len > 0.0) {
+            return Err(Error::invalid("normal", format!("expected a finite non-zero vector, got {:?}", normal.as_slice())));
+        }
+        let n = normal / len;
+        let axis = if n.x.abs() > 0.9 { Vector3::y() } else { Vector3::x() };
+        let e1 = (axis - n * n.dot(&axis)).normalize();
+        let e2 = n.cross(&e1);
+        Ok(PlaneFrame { origin: n * (d / len), e1, e2 })
+    }
+
+    /// A frame from an origin and two orthonormal in-plane axes (checked to 1e-9).
+    pub fn new(origin: Vector3<f64>, e1: Vector3<f64>, e2: Vector3<f64>) -> Result<Self> {
+        if origin.iter().chain(e1.iter()).chain(e2.iter()).any(|v| !v.is_finite()) {
+            return Err(Error::invalid("plane frame", "expected finite origin, e1, e2"));
+        }
+        // 1e-9: orthonormality to what a user typing or computing the axes in float64 reaches.
+        if (e1.norm() - 1.0).abs() > 1e-9 || (e2.norm() - 1.0).abs() > 1e-9 || e1.dot(&e2).abs() > 1e-9 {
+            return Err(Error::invalid("plane frame", "expected orthonormal axes e1, e2"));
+        }
+        Ok(PlaneFrame { origin, e1, e2 })
+    }
+
+    /// Unit normal e1 x e2.
+    pub fn normal(&self) -> Vector3<f64> {
+        self.e1.cross(&self.e2)
+    }
+
+    /// The 4x3 matrix taking homogeneous plane coordinates (a, b, 1) to homogeneous world points.
+    pub fn world_from_plane(&self) -> Matrix4x3<f64> {
+        let mut b = Matrix4x3::zeros();
+        b.fixed_view_mut::<3, 1>(0, 0).copy_from(&self.e1);
+        b.fixed_view_mut::<3, 1>(0, 1).copy_from(&self.e2);
+        b.fixed_view_mut::<3, 1>(0, 2).copy_from(&self.origin);
+        b[(3, 2)] = 1.0;
+        b
+    }
+
+    /// World points of plane coordinates (a, b).
+    pub fn points_world(&self, plane_points: &[[f64; 2]]) -> Result<Vec<[f64; 3]>> {
+        check_finite_points("plane_points", plane_points)?;
+        Ok(plane_points
+            .iter()
+            .map(|q| {
+                let p = self.origin + self.e1 * q[0] + self.e2 * q[1];
+                [p.x, p.y, p.z]
+            })
+            .collect())
+    }
+}
+
+fn check_matrix(arg: &str, p: &Matrix3x4<f64>) -> Result<()> {
+    if p.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid(arg, "expected a 3x4 matrix with finite entries"));
+    }
+    Ok(())
+}
+
+/// `image_from_plane` = M B: pixel ~ H (a, b, 1) for plane coordinates (a, b) of `frame`, where M
+/// is the camera's 3x4 matrix (perspective or affine, any scale). Eq. 28 for Z_w = 0.
+pub fn image_from_plane(camera: &Matrix3x4<f64>, frame: &PlaneFrame) -> Result<Matrix3<f64>> {
+    check_matrix("camera", camera)?;
+    Ok(camera * frame.world_from_plane())
+}
+
+/// Refuse a homography that cannot be inverted: the camera sees the plane edge-on (its centre is
+/// on the plane).
+fn invertible(arg: &str, h: &Matrix3<f64>) -> Result<Matrix3<f64>> {
+    let sv = h.singular_values();
+    // Singular values of a 3x3 homography; 1e-12 relative is where its inverse has lost all but
+    // ~4 significant digits.
+    if !(sv.min() > 1e-12 * sv.max()) {
+        return Err(Error::degenerate(format!(
+            "{arg} sees the plane edge-on (its centre lies on the plane): image_from_plane is singular"
+        )));
+    }
+    Ok(h.try_inverse().expect("checked non-singular"))
+}
+
+/// Scale a homography to H[2, 2] = 1 where that entry is not ~0, else to unit Frobenius norm.
+fn normalised(h: Matrix3<f64>) -> Matrix3<f64> {
+    let s = if h[(2, 2)].abs() > 1e-12 * h.norm() { h[(2, 2)] } else { h.norm() };
+    h / s
+}
+
+/// `cam2_from_cam1`: the homography induced by the plane of `frame` between two cameras (3x4
+/// matrices, world frame, any scale): pixel_2 ~ H pixel_1 for the image of every plane point.
+/// H = image_from_plane_2 (image_from_plane_1)^{-1}, scaled to H[2, 2] = 1 where that entry is
+/// not ~0. Degenerate if camera 1 sees the plane edge-on.
+pub fn homography_from_plane(camera1: &Matrix3x4<f64>, camera2: &Matrix3x4<f64>, frame: &PlaneFrame) -> Result<Matrix3<f64>> {
+    check_matrix("camera1", camera1)?;
+    check_matrix("camera2", camera2)?;
+    let h1 = invertible("camera1", &image_from_plane(camera1, frame)?)?;
+    let h2 = image_from_plane(camera2, frame)?;
+    Ok(normalised(h2 * h1))
+}
+
+/// Back-projection of pixels onto the plane of `frame`: the world points (world frame, world
+/// units) where each pixel's ray meets the plane, with the pixel-centre convention of the crate.
+/// `mask[i]` is false (point NaN) where the ray is parallel to the plane or meets it behind the
+/// camera. Degenerate if the camera sees the plane edge-on. The camera is a 3x4 matrix
+/// (perspective or affine, any scale).
+pub fn backproject_to_plane(
+    camera: &Matrix3x4<f64>,
+    frame: &PlaneFrame,
+    pixels: &[[f64; 2]],
+) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
+    check_matrix("camera", camera)?;
+    check_finite_points("pixels", pixels)?;
+    let plane_from_image = invertible("camera", &image_from_plane(camera, frame)?)?;
+    // Affine cameras have no "behind"; perspective ones have a depth sign.
+    let depth_sign = check_finite_camera("camera", camera).ok();
+    let b = frame.world_from_plane();
+    let out: Vec<([f64; 3], bool)> = pixels
+        .iter()
+        .map(|px| {
+            let q = plane_from_image * Vector3::new(px[0], px[1], 1.0);
+            // |w| tiny against (a, b): the ray meets the plane at infinity.
+            if !(q.z.abs() > 1e-14 * q.norm()) {
+                return ([f64::NAN; 3], false);
+            }
+            let x: Vector4<f64> = b * (q / q.z);
+            let in_front = match depth_sign {
+                Some(s) => s * (camera.row(2) * x)[0] > 0.0,
+                None => true,
+            };
+            if in_front {
+                ([x.x, x.y, x.z], true)
+            } else {
+                ([f64::NAN; 3], false)
+            }
+        })
+        .collect();
+    Ok(out.into_iter().unzip())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::intrinsics::Intrinsics;
+    use crate::models::{CameraModel, ProjectiveCamera};
+    use crate::pose::Rigid3;
+    use crate::rotation::matrix_from_rvec;
+
+    fn look_at(centre: Vector3<f64>, target: Vector3<f64>) -> Rigid3 {
+        let z = (target - centre).normalize();
+        let x = Vector3::new(0.3, 0.1, 1.0).cross(&z).normalize();
+        let y = z.cross(&x);
+        let r = Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
+        Rigid3::new(r, -(r * centre))
+    }
+
+    fn camera(centre: Vector3<f64>, target: Vector3<f64>) -> ProjectiveCamera {
+        let k = Intrinsics::new(800.0, 810.0, 320.0, 240.0, 0.0).unwrap();
+        ProjectiveCamera::from_intrinsics_pose(&k, &look_at(centre, target))
+    }
+
+    #[test]
+    fn z0_frame_is_eq28() {
+        let f = PlaneFrame::from_plane(&Vector3::new(0.0, 0.0, 2.0), 0.0).unwrap();
+        assert_eq!(f.e1, Vector3::x());
+        assert_eq!(f.e2, Vector3::y());
+        let cam = camera(Vector3::new(1.0, -2.0, -6.0), Vector3::zeros());
+        let m = cam.matrix();
+        let h = image_from_plane(m, &f).unwrap();
+        for (j, col) in [0, 1, 3].into_iter().enumerate() {
+            assert_eq!(h.column(j), m.column(col));
+        }
+    }
+
+    #[test]
+    fn frames_are_orthonormal_and_on_the_plane() {
+        for n in [Vector3::new(1.0, 0.0, 0.0), Vector3::new(0.0, 3.0, 0.0), Vector3::new(1.0, 1.0, 0.0), Vector3::new(-0.2, 0.5, 0.9)] {
+            let f = PlaneFrame::from_plane(&n, 2.5).unwrap();
+            let nh = n.normalize();
+            assert!((f.e1.norm() - 1.0).abs() < 1e-15 && (f.e2.norm() - 1.0).abs() < 1e-15);
+            assert!(f.e1.dot(&nh).abs() < 1e-15 && f.e2.dot(&nh).abs() < 1e-15);
+            assert!((n.dot(&f.origin) - 2.5).abs() < 1e-14);
+            assert!((f.normal() - nh).norm() < 1e-15);
+        }
+        assert!(PlaneFrame::from_plane(&Vector3::zeros(), 1.0).is_err());
+    }
+
+    #[test]
+    fn induced_homography_and_backprojection_on_a_wall() {
+        // A wall X_w = 2 (n_z = 0), two cameras looking at it from different places.
+        let frame = PlaneFrame::from_plane(&Vector3::new(1.0, 0.0, 0.0), 2.0).unwrap();
+        let c1 = camera(Vector3::new(-5.0, 0.5, 0.3), Vector3::new(2.0, 0.0, 0.0));
+        let c2 = camera(Vector3::new(-4.0, -2.0, 1.5), Vector3::new(2.0, 0.3, 0.2));
+        let plane_pts: Vec<[f64; 2]> = (0..25).map(|i| [(i % 5) as f64 * 0.4 - 0.8, (i / 5) as f64 * 0.3 - 0.6]).collect();
+        let world = frame.points_world(&plane_pts).unwrap();
+        let (p1, _) = c1.project(&world).unwrap();
+        let (p2, _) = c2.project(&world).unwrap();
+        let h = homography_from_plane(c1.matrix(), c2.matrix(), &frame).unwrap();
+        for (a, b) in p1.iter().zip(&p2) {
+            let q = h * Vector3::new(a[0], a[1], 1.0);
+            // 1e-9 px: rounding of a 3x3 product and inverse on pixel values ~1e3.
+            assert!((q.x / q.z - b[0]).abs() < 1e-9 && (q.y / q.z - b[1]).abs() < 1e-9);
+        }
+        let (back, mask) = backproject_to_plane(c1.matrix(), &frame, &p1).unwrap();
+        for (p, w) in back.iter().zip(&world) {
+            assert!((Vector3::from(*p) - Vector3::from(*w)).norm() < 1e-9);
+        }
+        assert!(mask.iter().all(|m| *m));
+    }
+
+    #[test]
+    fn behind_and_edge_on() {
+        let frame = PlaneFrame::from_plane(&Vector3::z(), 0.0).unwrap();
+        let pose = Rigid3::new(matrix_from_rvec(&[0.0, 0.0, 0.0]), Vector3::new(0.0, 0.0, 5.0));
+        let k = Intrinsics::new(500.0, 500.0, 100.0, 100.0, 0.0).unwrap();
+        let cam = ProjectiveCamera::from_intrinsics_pose(&k, &pose);
+        // The camera looks along +Z at the plane Z_w = 0 from Z_w = -5: pixels all hit it in front.
+        let (_, mask) = backproject_to_plane(cam.matrix(), &frame, &[[100.0, 100.0], [0.0, 300.0]]).unwrap();
+        assert_eq!(mask, vec![true, true]);
+        // Camera turned away from the plane: the ray's backward extension meets it, flagged.
+        let away = Rigid3::new(matrix_from_rvec(&[std::f64::consts::PI, 0.0, 0.0]), Vector3::new(0.0, 0.0, -5.0));
+        let cam_away = ProjectiveCamera::from_intrinsics_pose(&k, &away);
+        let (pts, mask) = backproject_to_plane(cam_away.matrix(), &frame, &[[100.0, 100.0]]).unwrap();
+        assert_eq!(mask, vec![false]);
+        assert!(pts[0][0].is_nan());
+        // Camera centre on the plane: edge-on, degenerate.
+        let on = Rigid3::new(matrix_from_rvec(&[1.0, 0.0, 0.0]), Vector3::zeros());
+        let cam_on = ProjectiveCamera::from_intrinsics_pose(&k, &on);
+        assert!(matches!(backproject_to_plane(cam_on.matrix(), &frame, &[[0.0, 0.0]]), Err(Error::Degenerate(_))));
+        assert!(matches!(homography_from_plane(cam_on.matrix(), cam.matrix(), &frame), Err(Error::Degenerate(_))));
+    }
+}
