@@ -1,0 +1,104 @@
+"""``camgeom triangulate``: world points from their pixels in two or more cameras.
+
+Cameras are plain-text 3x4 projection matrices (three rows of four numbers, world frame to
+pixels, any scale, no distortion). Pixels come from a CSV file with one row per point and the
+columns u1, v1, u2, v2[, u3, v3 ...] (pixel (0, 0) = centre of the top-left pixel); a first line
+that is not numeric is taken as a header, lines starting with # are skipped. The output CSV has
+the columns x, y, z, reprojection_error_px, parallax_deg, in_front, valid.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def read_camera_matrix(path: str) -> np.ndarray:
+    """A 3x4 projection matrix from a plain-text file (whitespace or comma separated)."""
+    text = Path(path).read_text()
+    rows = [
+        [float(v) for v in line.replace(",", " ").split()]
+        for line in text.splitlines()
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
+    values = [v for r in rows for v in r]
+    if len(values) != 12:
+        raise ValueError(f"{path}: expected a 3x4 projection matrix (12 numbers), found {len(values)}")
+    return np.array(values, dtype=np.float64).reshape(3, 4)
+
+
+def read_pixels(path: str, n_cameras: int) -> list[np.ndarray]:
+    """One (N, 2) array per camera from the CSV described in the module docstring."""
+    rows: list[list[float]] = []
+    seen_first = False
+    for i, line in enumerate(Path(path).read_text().splitlines()):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        first, seen_first = not seen_first, True
+        try:
+            rows.append([float(f) for f in s.split(",")])
+        except ValueError:
+            if first:
+                continue  # a header line
+            raise ValueError(f"{path}, line {i + 1}: expected numbers, got {s!r}") from None
+    if not rows:
+        raise ValueError(f"{path}: no pixel rows")
+    width = 2 * n_cameras
+    bad = [k for k, r in enumerate(rows) if len(r) != width]
+    if bad:
+        raise ValueError(
+            f"{path}: expected {width} columns (u, v per camera for {n_cameras} cameras), "
+            f"row {bad[0] + 1} has {len(rows[bad[0]])}"
+        )
+    table = np.array(rows, dtype=np.float64)
+    return [np.ascontiguousarray(table[:, 2 * i : 2 * i + 2]) for i in range(n_cameras)]
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import triangulate_points
+
+    cameras = [read_camera_matrix(p) for p in args.cameras]
+    pixels = read_pixels(args.pixels, len(cameras))
+    result = triangulate_points(
+        cameras,
+        pixels,
+        refine=not args.no_refine,
+        min_parallax=math.radians(args.min_parallax_deg),
+    )
+    pts = result.points_world
+    lines = ["x,y,z,reprojection_error_px,parallax_deg,in_front,valid"]
+    for p, e, a, f, v in zip(pts, result.reprojection_error, result.parallax, result.in_front, result.valid):
+        lines.append(
+            f"{p[0]:.17g},{p[1]:.17g},{p[2]:.17g},{e:.6g},{math.degrees(a):.6g},{int(f)},{int(v)}"
+        )
+    text = "\n".join(lines) + "\n"
+    if args.out:
+        Path(args.out).write_text(text)
+    else:
+        sys.stdout.write(text)
+    n_valid = int(np.count_nonzero(result.valid))
+    print(f"camgeom triangulate: {len(pts)} points, {n_valid} valid", file=sys.stderr)
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "triangulate",
+        help="triangulate world points from pixels in two or more cameras",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("cameras", nargs="+", metavar="CAMERA", help="3x4 projection matrix text file, one per view (>= 2)")
+    p.add_argument("--pixels", required=True, metavar="CSV", help="pixels: u1,v1,u2,v2[,...] per row")
+    p.add_argument("--out", metavar="CSV", help="output file (default: standard output)")
+    p.add_argument("--no-refine", action="store_true", help="linear DLT only, no reprojection-error refinement")
+    p.add_argument(
+        "--min-parallax-deg", type=float, default=1.0, metavar="DEG",
+        help="points seen under a smaller angle between rays are marked invalid (default 1)",
+    )
+    p.set_defaults(func=run)
