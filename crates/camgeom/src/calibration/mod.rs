@@ -4,11 +4,16 @@
 //!   form ([`zhang`]), then Levenberg-Marquardt over the intrinsics, the Brown-Conrady distortion
 //!   (OpenCV order k1, k2, p1, p2, k3) and every pose ([`refine`], Schur complement on the
 //!   intrinsic block), with the standard deviation of every parameter ([`uncertainty`]).
+//! - [`dlt::calibrate_dlt`]: >= 6 non-coplanar image-world pairs: normalised DLT, the chapter's
+//!   ten parameters, Levenberg-Marquardt refinement and standard deviations.
+//! - [`pnp::solve_pnp`], [`pnp::solve_pnp_ransac`]: the pose from known intrinsics.
 //!
 //! Model: pixel = (fx x_d + skew y_d + cx, fy y_d + cy), (x_d, y_d) the distorted normalised
 //! coordinates of P_cam = R P_world + T (`cam_from_world`), pixel (0, 0) the centre of the
 //! top-left pixel; poses as rotation vectors (OpenCV's rvec) and translations in the board's units.
 
+pub mod dlt;
+pub mod pnp;
 pub mod projection_jacobian;
 pub mod refine;
 pub mod uncertainty;

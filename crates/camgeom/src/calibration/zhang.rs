@@ -188,15 +188,7 @@ pub fn pose_from_homography(k: &Matrix3<f64>, h: &Matrix3<f64>) -> Result<(Matri
     let sign = if m[(2, 2)] < 0.0 { -1.0 } else { 1.0 };
     let (r1, r2, t) = (m.column(0) * scale * sign, m.column(1) * scale * sign, m.column(2) * scale * sign);
     let r = Matrix3::from_columns(&[r1.into_owned(), r2.into_owned(), r1.cross(&r2)]);
-    Ok((nearest_rotation(&r), t.into_owned()))
-}
-
-/// The rotation nearest (Frobenius) to a 3x3 matrix, via the SVD.
-pub(crate) fn nearest_rotation(m: &Matrix3<f64>) -> Matrix3<f64> {
-    let svd = m.svd(true, true);
-    let (u, vt) = (svd.u.expect("computed"), svd.v_t.expect("computed"));
-    let d = (u * vt).determinant().signum();
-    u * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * vt
+    Ok((crate::rotation::nearest_rotation("rotation from homography", &r)?, t.into_owned()))
 }
 
 #[cfg(test)]
