@@ -1,10 +1,10 @@
 //! Bindings for the calibration area: planar calibration (Zhang + Levenberg-Marquardt), DLT and PnP.
 
-use crate::convert::{array1, array2, mask1, matrix_out, Points};
+use crate::convert::{array1, array2, mask1, matrix3, matrix_out, vector_of_len, Points};
 use crate::errors::{invalid, IntoPy};
 use camgeom::calibration::{self as core, PlanarOptions, INTRINSIC_NAMES};
 use nalgebra::SMatrix;
-use numpy::PyArray1;
+use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -218,8 +218,220 @@ fn calibrate_planar(
     })
 }
 
+
+/// A camera matrix [[fx, skew, cx], [0, fy, cy], [0, 0, 1]] as core intrinsics.
+fn intrinsics_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<camgeom::intrinsics::Intrinsics> {
+    let k = matrix3(obj, "K")?;
+    if k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 || k[(2, 2)] != 1.0 {
+        return Err(invalid(py, "K", "expected [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]"));
+    }
+    camgeom::intrinsics::Intrinsics::new(k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)], k[(0, 1)]).py_err(py)
+}
+
+/// Distortion (k1, k2, p1, p2[, k3]) or None for none, as five coefficients.
+fn dist_arg(obj: Option<&Bound<'_, PyAny>>) -> PyResult<[f64; 5]> {
+    let mut d = [0.0; 5];
+    if let Some(o) = obj.filter(|o| !o.is_none()) {
+        let v = vector_of_len(o, "dist", &[4, 5])?;
+        d[..v.len()].copy_from_slice(&v);
+    }
+    Ok(d)
+}
+
+fn names_dict<'py>(py: Python<'py>, names: &[&str], values: &[f64]) -> PyResult<Py<PyAny>> {
+    let d = PyDict::new(py);
+    for (n, v) in names.iter().zip(values) {
+        d.set_item(*n, *v)?;
+    }
+    Ok(d.into_any().unbind())
+}
+
+/// The linear projection matrix M (3, 4) with pixels ~ M [X, Y, Z, 1] from >= 6 non-coplanar
+/// pairs (normalised DLT), scaled so that M[2, :3] has unit norm and depths are positive.
+/// world_points (N, 3), image_points (N, 2) in pixels ((0, 0) = centre of the top-left pixel).
+/// Raises NotEnoughPointsError below 6 pairs, DegenerateGeometryError for coplanar points.
+#[pyfunction]
+fn dlt_projection_matrix<'py>(py: Python<'py>, world_points: &Bound<'py, PyAny>, image_points: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let w = Points::<3>::extract(world_points, "world_points")?;
+    let p = Points::<2>::extract(image_points, "image_points")?;
+    let (ws, ps) = (w.as_slice(), p.as_slice());
+    let m = py.detach(|| core::dlt::dlt_projection_matrix(ws, ps)).py_err(py)?;
+    matrix_out(py, &m)
+}
+
+/// A camera calibrated from image-world pairs by calibrate_dlt.
+#[pyclass(frozen, get_all, module = "camgeom._camgeom")]
+pub struct DltCalibration {
+    /// The linear DLT projection matrix (3, 4), before refinement.
+    #[pyo3(name = "M_dlt")]
+    m_dlt: Py<PyAny>,
+    /// Refined camera matrix (3, 3), skew 0.
+    #[pyo3(name = "K")]
+    k: Py<PyAny>,
+    /// Refined distortion (k1, k2, p1, p2, k3); zeros beyond the terms estimated.
+    dist: Py<PyAny>,
+    /// cam_from_world rotation (3, 3): P_cam = R P_world + T.
+    #[pyo3(name = "R")]
+    r: Py<PyAny>,
+    /// cam_from_world translation (3,), world units.
+    #[pyo3(name = "T")]
+    t: Py<PyAny>,
+    /// Rotation vector of R (3,).
+    rvec: Py<PyAny>,
+    /// The chapter's ten parameters by name: f_x, f_y, o_x, o_y (pixels), alpha, beta, gamma
+    /// (radians, R_ch = R_alpha R_beta R_gamma), T_x, T_y, T_z, of the chapter's camera
+    /// (R_ch = diag(-1, -1, 1) R, T_ch = diag(-1, -1, 1) T).
+    chapter: Py<PyAny>,
+    /// One standard deviation of each chapter parameter, by name.
+    chapter_std: Py<PyAny>,
+    /// One standard deviation of each intrinsic parameter (fx ... k3), by name; 0 if fixed.
+    std: Py<PyAny>,
+    /// One standard deviation of (rx, ry, rz, tx, ty, tz), shape (6,).
+    pose_std: Py<PyAny>,
+    /// RMS length of the residual vectors (pixels).
+    rms: f64,
+    /// sqrt(SSE / (2N - #parameters)) (pixels).
+    sigma: f64,
+    /// observed - predicted pixels (N, 2).
+    residuals: Py<PyAny>,
+    iterations: usize,
+}
+
+/// Calibrate a camera from >= 6 non-coplanar image-world pairs (the chapter's section 5.2):
+/// normalised DLT, decomposition into the chapter's ten parameters, then Levenberg-Marquardt on
+/// the reprojection error over f_x, f_y, o_x, o_y, the pose and `distortion` Brown-Conrady terms
+/// (0, 2: k1 k2, 4: + p1 p2, 5: + k3), with each parameter's standard deviation.
+/// world_points (N, 3) in any unit; image_points (N, 2) pixels, (0, 0) = centre of top-left pixel.
+/// Raises NotEnoughPointsError below 6 pairs, DegenerateGeometryError for coplanar points.
+#[pyfunction]
+#[pyo3(signature = (world_points, image_points, *, distortion=0, max_iterations=100))]
+fn calibrate_dlt(
+    py: Python<'_>,
+    world_points: &Bound<'_, PyAny>,
+    image_points: &Bound<'_, PyAny>,
+    distortion: usize,
+    max_iterations: usize,
+) -> PyResult<DltCalibration> {
+    let w = Points::<3>::extract(world_points, "world_points")?;
+    let p = Points::<2>::extract(image_points, "image_points")?;
+    let (ws, ps) = (w.as_slice(), p.as_slice());
+    let opts = core::dlt::DltOptions { distortion_terms: distortion, max_iterations };
+    let c = py.detach(|| core::dlt::calibrate_dlt(ws, ps, &opts)).py_err(py)?;
+    let rv = camgeom::rotation::rvec_from_matrix(&c.cam_from_world.r);
+    Ok(DltCalibration {
+        m_dlt: matrix_out(py, &c.projection_dlt)?.into_any().unbind(),
+        k: matrix_out(py, &c.intrinsics.k())?.into_any().unbind(),
+        dist: PyArray1::from_slice(py, &c.distortion).into_any().unbind(),
+        r: matrix_out(py, &c.cam_from_world.r)?.into_any().unbind(),
+        t: PyArray1::from_slice(py, c.cam_from_world.t.as_slice()).into_any().unbind(),
+        rvec: PyArray1::from_slice(py, &rv).into_any().unbind(),
+        chapter: names_dict(py, &core::dlt::CHAPTER_NAMES, &c.chapter)?,
+        chapter_std: names_dict(py, &core::dlt::CHAPTER_NAMES, &c.chapter_std)?,
+        std: names_dict(py, &INTRINSIC_NAMES, &c.intrinsic_std)?,
+        pose_std: PyArray1::from_slice(py, &c.pose_std).into_any().unbind(),
+        rms: c.quality.rms,
+        sigma: c.quality.sigma,
+        residuals: array2(py, c.residuals)?.into_any().unbind(),
+        iterations: c.iterations,
+    })
+}
+
+/// A camera pose found by solve_pnp or solve_pnp_ransac.
+#[pyclass(frozen, get_all, module = "camgeom._camgeom")]
+pub struct PnpResult {
+    /// cam_from_world rotation vector (3,): P_cam = R(rvec) P_world + tvec.
+    rvec: Py<PyAny>,
+    /// cam_from_world translation (3,), world units.
+    tvec: Py<PyAny>,
+    /// cam_from_world rotation matrix (3, 3).
+    #[pyo3(name = "R")]
+    r: Py<PyAny>,
+    /// One standard deviation of (rx, ry, rz, tx, ty, tz), shape (6,).
+    pose_std: Py<PyAny>,
+    /// RMS length of the residual vectors over the inliers (pixels).
+    rms: f64,
+    /// observed - predicted pixels for every input point (N, 2).
+    residuals: Py<PyAny>,
+    /// Points used in the final fit, shape (N,) (all True for solve_pnp).
+    inliers: Py<PyAny>,
+    /// RANSAC trials made (0 for solve_pnp).
+    trials: usize,
+}
+
+fn pnp_out(py: Python<'_>, r: core::pnp::Pnp) -> PyResult<PnpResult> {
+    Ok(PnpResult {
+        rvec: PyArray1::from_slice(py, &r.rvec).into_any().unbind(),
+        tvec: PyArray1::from_slice(py, &r.tvec).into_any().unbind(),
+        r: matrix_out(py, &r.cam_from_world.r)?.into_any().unbind(),
+        pose_std: PyArray1::from_slice(py, &r.pose_std).into_any().unbind(),
+        rms: r.rms,
+        residuals: array2(py, r.residuals)?.into_any().unbind(),
+        inliers: mask1(py, r.inliers).into_any().unbind(),
+        trials: r.trials,
+    })
+}
+
+/// The pose cam_from_world of a camera with known K (3, 3) and dist (k1, k2, p1, p2[, k3]) or
+/// None, from world_points (N, 3) and their image_points (N, 2) in pixels ((0, 0) = centre of
+/// the top-left pixel): >= 4 coplanar or >= 6 non-coplanar points. Linear start (homography or
+/// DLT on undistorted points), then Levenberg-Marquardt on the reprojection error.
+#[pyfunction]
+#[pyo3(signature = (world_points, image_points, K, dist=None, *, max_iterations=100))]
+#[allow(non_snake_case)]
+fn solve_pnp(
+    py: Python<'_>,
+    world_points: &Bound<'_, PyAny>,
+    image_points: &Bound<'_, PyAny>,
+    K: &Bound<'_, PyAny>,
+    dist: Option<&Bound<'_, PyAny>>,
+    max_iterations: usize,
+) -> PyResult<PnpResult> {
+    let w = Points::<3>::extract(world_points, "world_points")?;
+    let p = Points::<2>::extract(image_points, "image_points")?;
+    let k = intrinsics_arg(py, K)?;
+    let d = dist_arg(dist)?;
+    let (ws, ps) = (w.as_slice(), p.as_slice());
+    let r = py.detach(|| core::pnp::solve_pnp(ws, ps, &k, &d, max_iterations)).py_err(py)?;
+    pnp_out(py, r)
+}
+
+/// solve_pnp robust to outliers: RANSAC over minimal samples (4 coplanar / 6 general points),
+/// inliers within `threshold` pixels, adaptive trial count for `confidence`, seeded by `seed`;
+/// the best pose is refined on its inliers. Raises NoConsensusError if no pose is supported.
+#[pyfunction]
+#[pyo3(signature = (world_points, image_points, K, dist=None, *, threshold=2.0, confidence=0.999,
+    max_trials=10000, seed=0, max_iterations=100))]
+#[allow(non_snake_case, clippy::too_many_arguments)]
+fn solve_pnp_ransac(
+    py: Python<'_>,
+    world_points: &Bound<'_, PyAny>,
+    image_points: &Bound<'_, PyAny>,
+    K: &Bound<'_, PyAny>,
+    dist: Option<&Bound<'_, PyAny>>,
+    threshold: f64,
+    confidence: f64,
+    max_trials: usize,
+    seed: u64,
+    max_iterations: usize,
+) -> PyResult<PnpResult> {
+    let w = Points::<3>::extract(world_points, "world_points")?;
+    let p = Points::<2>::extract(image_points, "image_points")?;
+    let k = intrinsics_arg(py, K)?;
+    let d = dist_arg(dist)?;
+    let (ws, ps) = (w.as_slice(), p.as_slice());
+    let opts = core::pnp::RansacOptions { threshold, confidence, max_trials, seed, max_iterations };
+    let r = py.detach(|| core::pnp::solve_pnp_ransac(ws, ps, &k, &d, &opts)).py_err(py)?;
+    pnp_out(py, r)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PlanarCalibration>()?;
     m.add_function(wrap_pyfunction!(calibrate_planar, m)?)?;
+    m.add_class::<DltCalibration>()?;
+    m.add_function(wrap_pyfunction!(dlt_projection_matrix, m)?)?;
+    m.add_function(wrap_pyfunction!(calibrate_dlt, m)?)?;
+    m.add_class::<PnpResult>()?;
+    m.add_function(wrap_pyfunction!(solve_pnp, m)?)?;
+    m.add_function(wrap_pyfunction!(solve_pnp_ransac, m)?)?;
     Ok(())
 }
