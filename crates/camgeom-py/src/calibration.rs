@@ -4,7 +4,7 @@ use crate::convert::{array1, array2, mask1, matrix3, matrix_out, vector_of_len, 
 use crate::errors::{invalid, IntoPy};
 use camgeom::calibration::{self as core, PlanarOptions, INTRINSIC_NAMES};
 use nalgebra::SMatrix;
-use numpy::{PyArray1, PyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -50,6 +50,8 @@ pub struct PlanarCalibration {
     rvecs: Py<PyAny>,
     /// cam_from_board translations (board units), shape (V, 3).
     tvecs: Py<PyAny>,
+    /// cam_from_board rotation matrices R(rvec), shape (V, 3, 3).
+    rotations: Py<PyAny>,
     /// One standard deviation of each intrinsic parameter by name ("fx", "fy", "cx", "cy",
     /// "skew", "k1", "k2", "p1", "p2", "k3"); 0 for a fixed parameter.
     std: Py<PyAny>,
@@ -200,6 +202,10 @@ fn calibrate_planar(
         dist: PyArray1::from_slice(py, &c.distortion).into_any().unbind(),
         rvecs: array2(py, c.rvecs.clone())?.into_any().unbind(),
         tvecs: array2(py, c.tvecs.clone())?.into_any().unbind(),
+        rotations: PyArray1::from_vec(py, c.cam_from_board.iter().flat_map(|p| p.r.transpose().as_slice().to_vec()).collect())
+            .reshape([c.cam_from_board.len(), 3, 3])?
+            .into_any()
+            .unbind(),
         std: std.into_any().unbind(),
         pose_std: array2(py, c.pose_std.clone())?.into_any().unbind(),
         intrinsic_covariance: matrix_out(py, &cov)?.into_any().unbind(),
