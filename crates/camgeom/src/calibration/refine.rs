@@ -7,6 +7,7 @@
 use super::projection_jacobian::{project_with_jacobian, IntrinsicVector, PoseVector, RotationWithDerivatives, N_INTRINSIC};
 use crate::error::{Error, Result};
 use nalgebra::{DMatrix, DVector, Matrix6, SMatrix, Vector3, Vector6};
+use rayon::prelude::*;
 
 /// One view: world (board) points and their observed pixels, row for row.
 #[derive(Clone, Copy)]
@@ -59,38 +60,59 @@ fn pose_parts(p: &PoseVector) -> (RotationWithDerivatives, Vector3<f64>) {
     (RotationWithDerivatives::new(&[p[0], p[1], p[2]]), Vector3::new(p[3], p[4], p[5]))
 }
 
-/// Normal-equation blocks at (a, poses); None if a point falls at or behind a camera.
-fn linearise(views: &[View], a: &IntrinsicVector, poses: &[PoseVector]) -> Option<Blocks> {
-    let mut out = Blocks { h: Vec::with_capacity(views.len()), g: Vec::with_capacity(views.len()), sse: 0.0 };
-    for (view, pose) in views.iter().zip(poses) {
-        let (rot, t) = pose_parts(pose);
-        let mut h = SMatrix::<f64, 16, 16>::zeros();
-        let mut g = SMatrix::<f64, 16, 1>::zeros();
-        for (p, obs) in view.world.iter().zip(view.pixels) {
-            let (pix, j) = project_with_jacobian(a, &rot, &t, p)?;
-            let r = nalgebra::Vector2::new(pix[0] - obs[0], pix[1] - obs[1]);
-            out.sse += r.norm_squared();
-            h += j.transpose() * j;
-            g += j.transpose() * r;
+/// One view's normal-equation block J^T J (upper triangle filled, then mirrored), J^T r and SSE.
+fn linearise_view(view: &View, a: &IntrinsicVector, pose: &PoseVector) -> Option<(SMatrix<f64, 16, 16>, SMatrix<f64, 16, 1>, f64)> {
+    let (rot, t) = pose_parts(pose);
+    let mut h = SMatrix::<f64, 16, 16>::zeros();
+    let mut g = SMatrix::<f64, 16, 1>::zeros();
+    let mut sse = 0.0;
+    for (p, obs) in view.world.iter().zip(view.pixels) {
+        let (pix, j) = project_with_jacobian(a, &rot, &t, p)?;
+        let (r0, r1) = (pix[0] - obs[0], pix[1] - obs[1]);
+        sse += r0 * r0 + r1 * r1;
+        for c in 0..16 {
+            let (j0, j1) = (j[(0, c)], j[(1, c)]);
+            g[c] += j0 * r0 + j1 * r1;
+            for r in 0..=c {
+                h[(r, c)] += j[(0, r)] * j0 + j[(1, r)] * j1;
+            }
         }
-        out.h.push(h);
-        out.g.push(g);
     }
-    Some(out)
+    for c in 0..16 {
+        for r in 0..c {
+            h[(c, r)] = h[(r, c)];
+        }
+    }
+    Some((h, g, sse))
+}
+
+/// Normal-equation blocks at (a, poses), views in parallel; None if a point falls at or behind
+/// a camera.
+fn linearise(views: &[View], a: &IntrinsicVector, poses: &[PoseVector]) -> Option<Blocks> {
+    let per_view: Option<Vec<_>> = views.par_iter().zip(poses).map(|(v, p)| linearise_view(v, a, p)).collect();
+    let per_view = per_view?;
+    let sse = per_view.iter().map(|b| b.2).sum();
+    let (h, g) = per_view.into_iter().map(|(h, g, _)| (h, g)).unzip();
+    Some(Blocks { h, g, sse })
 }
 
 fn cost(views: &[View], a: &IntrinsicVector, poses: &[PoseVector]) -> Option<f64> {
-    let mut sse = 0.0;
-    for (view, pose) in views.iter().zip(poses) {
-        let rot = crate::rotation::matrix_from_rvec(&[pose[0], pose[1], pose[2]]);
-        let t = Vector3::new(pose[3], pose[4], pose[5]);
-        for (p, obs) in view.world.iter().zip(view.pixels) {
-            let pc = rot * Vector3::new(p[0], p[1], p[2]) + t;
-            let pix = super::projection_jacobian::pixel_from_cam(a, &pc)?;
-            sse += (pix[0] - obs[0]).powi(2) + (pix[1] - obs[1]).powi(2);
-        }
-    }
-    Some(sse)
+    let per_view: Option<Vec<f64>> = views
+        .par_iter()
+        .zip(poses)
+        .map(|(view, pose)| {
+            let rot = crate::rotation::matrix_from_rvec(&[pose[0], pose[1], pose[2]]);
+            let t = Vector3::new(pose[3], pose[4], pose[5]);
+            let mut sse = 0.0;
+            for (p, obs) in view.world.iter().zip(view.pixels) {
+                let pc = rot * Vector3::new(p[0], p[1], p[2]) + t;
+                let pix = super::projection_jacobian::pixel_from_cam(a, &pc)?;
+                sse += (pix[0] - obs[0]).powi(2) + (pix[1] - obs[1]).powi(2);
+            }
+            Some(sse)
+        })
+        .collect();
+    Some(per_view?.iter().sum())
 }
 
 /// The reduced blocks in the free-parameter space.

@@ -1,0 +1,119 @@
+"""``camgeom calibrate``: planar calibration from a CSV of corners (or images), with a report.
+
+The CSV has the columns of Bouguet's toolbox export: image, index, x_px, y_px, X_mm, Y_mm, Z_mm
+(one row per corner; (0, 0) = centre of the top-left pixel; board points with Z = 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .. import _camgeom
+from ..errors import InvalidArgumentError
+
+COLUMNS = ("image", "index", "x_px", "y_px", "X_mm", "Y_mm", "Z_mm")
+
+
+def read_corners_csv(path: str | Path) -> tuple[list[str], list[np.ndarray], list[np.ndarray]]:
+    """(view names, board points per view (N, 3), pixels per view (N, 2)) in file order."""
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise InvalidArgumentError(f"--corners: {path} lacks the columns {', '.join(missing)} (expected {', '.join(COLUMNS)})")
+        views: dict[str, list[list[float]]] = {}
+        for line, row in enumerate(reader, start=2):
+            try:
+                values = [float(row[c]) for c in COLUMNS[2:]]
+            except (TypeError, ValueError):
+                raise InvalidArgumentError(f"--corners: {path} line {line}: expected numbers, got {row}") from None
+            views.setdefault(row["image"], []).append(values)
+    if not views:
+        raise InvalidArgumentError(f"--corners: {path} holds no corners")
+    arrays = [np.asarray(v) for v in views.values()]
+    return list(views), [a[:, 2:5] for a in arrays], [a[:, 0:2] for a in arrays]
+
+
+def _size(text: str, what: str) -> tuple[int, int]:
+    try:
+        a, b = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {what} as AxB (e.g. 640x480), got {text!r}") from None
+    if a <= 0 or b <= 0:
+        raise argparse.ArgumentTypeError(f"expected positive {what}, got {text!r}")
+    return a, b
+
+
+class ProgressBar:
+    """A one-line text bar on stderr: Levenberg-Marquardt iteration and RMS error."""
+
+    def __init__(self, total: int, stream=sys.stderr, width: int = 30):
+        self.total, self.stream, self.width = total, stream, width
+
+    def __call__(self, iteration: int, rms: float) -> None:
+        done = int(self.width * min(iteration, self.total) / self.total)
+        self.stream.write(f"\rcalibrating [{'#' * done}{'.' * (self.width - done)}] iteration {iteration:3d}  rms {rms:.5f} px")
+        self.stream.flush()
+
+    def close(self) -> None:
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def _run(args: argparse.Namespace) -> int:
+    from ..calib_report import write_report
+
+    if args.images:
+        # Detection lives in the checkerboard area; until it is wired here, say so plainly.
+        raise InvalidArgumentError("--images: calibration from images needs the checkerboard detector, "
+                                   "which this build does not wire yet; pass --corners CSV")
+    if not args.corners:
+        raise InvalidArgumentError("give --corners CSV (or --images GLOB with --board and --square)")
+    if args.image_size is None:
+        raise InvalidArgumentError("--image-size WxH is needed with --corners (the CSV does not hold the image size)")
+    names, obj, img = read_corners_csv(args.corners)
+    bar = None if args.quiet else ProgressBar(args.max_iterations)
+    try:
+        cal = _camgeom.calibrate_planar(
+            obj, img, args.image_size,
+            fix_aspect_ratio=args.fix_aspect_ratio, fix_principal_point=args.fix_principal_point,
+            fix_skew=not args.estimate_skew, fix_k3=not args.estimate_k3, fix_tangential=args.fix_tangential,
+            max_iterations=args.max_iterations, progress=bar,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    files = write_report(cal, obj, img, args.output)
+    K = cal.K
+    print(f"{len(names)} views: fx {K[0, 0]:.5f} +- {3 * cal.std['fx']:.5f}, fy {K[1, 1]:.5f} +- {3 * cal.std['fy']:.5f}, "
+          f"cx {K[0, 2]:.5f} +- {3 * cal.std['cx']:.5f}, cy {K[1, 2]:.5f} +- {3 * cal.std['cy']:.5f} (3 std); "
+          f"rms {cal.rms:.5f} px")
+    outliers = [names[i] for i in np.flatnonzero(cal.view_outliers)]
+    if outliers:
+        print(f"outlier views: {', '.join(outliers)}")
+    print(f"report: {files['report']}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("calibrate", help="calibrate a camera from checkerboard corners (planar, Zhang + LM)",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--corners", metavar="CSV", help="corners with columns " + ", ".join(COLUMNS))
+    p.add_argument("--images", metavar="GLOB", help="images to detect the board in (needs the detector)")
+    p.add_argument("--board", metavar="COLSxROWS", type=lambda s: _size(s, "inner corners"), help="inner corners of the board")
+    p.add_argument("--square", metavar="MM", type=float, help="square size")
+    p.add_argument("--image-size", metavar="WxH", type=lambda s: _size(s, "image size"), help="image size in pixels")
+    p.add_argument("-o", "--output", metavar="OUTDIR", required=True, help="folder for the report and camera files")
+    p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx = fy")
+    p.add_argument("--fix-principal-point", action="store_true", help="hold the principal point at the image centre")
+    p.add_argument("--fix-tangential", action="store_true", help="hold p1 = p2 = 0")
+    p.add_argument("--estimate-skew", action="store_true", help="estimate the skew (held at 0 by default)")
+    p.add_argument("--estimate-k3", action="store_true", help="estimate k3 (held at 0 by default)")
+    p.add_argument("--max-iterations", type=int, default=100)
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_run)
