@@ -52,8 +52,8 @@ def _size(text: str, what: str) -> tuple[int, int]:
 class ProgressBar:
     """A one-line text bar on stderr: Levenberg-Marquardt iteration and RMS error."""
 
-    def __init__(self, total: int, stream=sys.stderr, width: int = 30):
-        self.total, self.stream, self.width = total, stream, width
+    def __init__(self, total: int, stream=None, width: int = 30):
+        self.total, self.stream, self.width = total, stream or sys.stderr, width
 
     def __call__(self, iteration: int, rms: float) -> None:
         done = int(self.width * min(iteration, self.total) / self.total)
