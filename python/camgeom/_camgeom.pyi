@@ -23,8 +23,9 @@ BoolArray = npt.NDArray[np.bool_]
 
 # --- calibration ---
 
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional, Sequence, final
 
+@final
 class PlanarCalibration:
     """Result of calibrate_planar: camera, per-view poses, parameter std and fit quality."""
 
@@ -87,6 +88,7 @@ def calibrate_planar(
 
 def dlt_projection_matrix(world_points: ArrayLike, image_points: ArrayLike) -> F64Array: ...
 
+@final
 class DltCalibration:
     """Result of calibrate_dlt: the chapter's ten parameters with their std, and the camera."""
 
@@ -127,6 +129,7 @@ def calibrate_dlt(
     max_iterations: int = 100,
 ) -> DltCalibration: ...
 
+@final
 class PnpResult:
     """Result of solve_pnp / solve_pnp_ransac: cam_from_world and the fit."""
 
