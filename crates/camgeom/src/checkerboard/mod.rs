@@ -1,1 +1,334 @@
-//! (to be written)
+//! Checkerboard detection: the inner corners of a board of known size, with sub-pixel positions
+//! in a defined order, or the reason the board was not found.
+//!
+//! Pipeline, each stage in its own file:
+//! 1. [`response`]: a saddle-point response (negative Hessian determinant of the smoothed image)
+//!    and its local maxima;
+//! 2. [`saddle`]: a circle test keeps the maxima that are X-junctions and measures their two edge
+//!    lines (after a first sub-pixel refinement, [`subpix`]);
+//! 3. [`grow`]: grids grown from seeds by local consistency (predictions from neighbours only,
+//!    edge directions, square colours), so strong lens distortion, oblique views, uneven lighting
+//!    and boards without a white margin (whose outer corners are not X-junctions, and are not
+//!    needed) are handled;
+//! 4. the grid of the requested size is selected, refined to sub-pixel accuracy by gradient
+//!    orthogonality ([`subpix`]), and ordered by the rule of [`order`].
+//!
+//! Pixel convention: (0, 0) is the centre of the top-left pixel, x right, y down.
+
+mod grow;
+mod order;
+mod plane;
+mod response;
+mod saddle;
+mod subpix;
+
+use crate::error::{Error, Result};
+use plane::Plane;
+use rayon::prelude::*;
+use saddle::Junction;
+use subpix::Gradients;
+
+/// A borrowed 8-bit grayscale image, row-major, `width * height` bytes, no padding.
+#[derive(Debug, Clone, Copy)]
+pub struct GrayImage<'a> {
+    data: &'a [u8],
+    width: usize,
+    height: usize,
+}
+
+impl<'a> GrayImage<'a> {
+    /// Checked constructor: `data.len() == width * height`, both at least 16 pixels.
+    pub fn new(data: &'a [u8], width: usize, height: usize) -> Result<Self> {
+        if width < 16 || height < 16 {
+            return Err(Error::invalid("image", format!("expected at least 16 x 16 pixels, got {width} x {height}")));
+        }
+        if data.len() != width * height {
+            return Err(Error::invalid(
+                "image",
+                format!("expected {width} x {height} = {} bytes, got {}", width * height, data.len()),
+            ));
+        }
+        Ok(GrayImage { data, width, height })
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    pub fn height(&self) -> usize {
+        self.height
+    }
+}
+
+/// Options of [`detect`]; `Default` suits boards whose squares are 8 pixels or more.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectOptions {
+    /// Gaussian smoothing of the corner response, pixels (default 1.5). Larger for blurred or
+    /// noisy images with big squares; it must stay below about a fifth of the square size.
+    pub sigma: f64,
+    /// Least contrast of a corner: mean absolute deviation from the local mid level on a circle
+    /// around it, grey levels (default 5).
+    pub min_contrast: f64,
+    /// Half-size of the sub-pixel refinement window, pixels; `None` (default) adapts it to the
+    /// local square size: 0.4 of the distance to the nearest neighbouring corner, at most 5
+    /// (Bouguet's toolbox default is 5, an 11 x 11 window).
+    pub refine_half_window: Option<usize>,
+    /// How many seed corners to grow grids from before giving up (default 60).
+    pub max_seeds: usize,
+}
+
+impl Default for DetectOptions {
+    fn default() -> Self {
+        DetectOptions { sigma: 1.5, min_contrast: 5.0, refine_half_window: None, max_seeds: 60 }
+    }
+}
+
+impl DetectOptions {
+    fn validate(&self) -> Result<()> {
+        if !(self.sigma.is_finite() && (0.5..=10.0).contains(&self.sigma)) {
+            return Err(Error::invalid("sigma", format!("expected a value in [0.5, 10] pixels, got {}", self.sigma)));
+        }
+        if !(self.min_contrast.is_finite() && self.min_contrast >= 0.0) {
+            return Err(Error::invalid("min_contrast", format!("expected a finite value >= 0, got {}", self.min_contrast)));
+        }
+        if let Some(h) = self.refine_half_window {
+            if !(1..=30).contains(&h) {
+                return Err(Error::invalid("refine_half_window", format!("expected 1 to 30 pixels, got {h}")));
+            }
+        }
+        if self.max_seeds == 0 {
+            return Err(Error::invalid("max_seeds", "expected at least 1, got 0"));
+        }
+        Ok(())
+    }
+}
+
+/// A detected board.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    /// The `inner_cols * inner_rows` inner corners, pixels ((0, 0) = centre of the top-left
+    /// pixel), row-major: corner k is column k % inner_cols of row k / inner_cols. Corner 0 and
+    /// the directions follow the rule documented at [`detect`] ("Corner order").
+    pub corners: Vec<[f64; 2]>,
+    pub inner_cols: usize,
+    pub inner_rows: usize,
+    /// How many X-junction candidates the image had (a diagnostic).
+    pub candidates: usize,
+}
+
+/// Why a board was not found.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum NotFound {
+    /// Fewer than 4 X-junctions in the whole image (blank, noise, no board).
+    NoCandidates { candidates: usize },
+    /// The largest consistent grid is smaller than the board asked for.
+    GridTooSmall { cols: usize, rows: usize, corners: usize, candidates: usize },
+    /// A consistent grid at least as large as the board asked for, but not exactly one complete
+    /// window of the requested size in it: the board has another size, or has holes.
+    WrongSize { cols: usize, rows: usize, corners: usize, candidates: usize },
+    /// A corner of the grid could not be refined (window off the image or no two edges);
+    /// `index` counts row-major in the grid as found, before ordering.
+    RefinementFailed { index: usize, candidates: usize },
+}
+
+impl NotFound {
+    /// How many X-junction candidates the image had (a diagnostic).
+    pub fn candidates(&self) -> usize {
+        match *self {
+            NotFound::NoCandidates { candidates }
+            | NotFound::GridTooSmall { candidates, .. }
+            | NotFound::WrongSize { candidates, .. }
+            | NotFound::RefinementFailed { candidates, .. } => candidates,
+        }
+    }
+}
+
+impl std::fmt::Display for NotFound {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NotFound::NoCandidates { candidates } => {
+                write!(f, "no board: only {candidates} checkerboard-corner candidates in the image")
+            }
+            NotFound::GridTooSmall { cols, rows, corners, candidates } => write!(
+                f,
+                "grid too small: the largest consistent grid spans {cols} x {rows} inner corners \
+                 ({corners} found, {candidates} candidates)"
+            ),
+            NotFound::WrongSize { cols, rows, corners, .. } => write!(
+                f,
+                "wrong size: found a grid spanning {cols} x {rows} inner corners ({corners} found) \
+                 that does not hold exactly one complete grid of the requested size"
+            ),
+            NotFound::RefinementFailed { index, .. } => {
+                write!(f, "sub-pixel refinement failed at grid corner {index} (too close to the image border?)")
+            }
+        }
+    }
+}
+
+/// Finds the inner corners of a checkerboard with `inner_cols x inner_rows` inner corners (for a
+/// board of (inner_cols + 1) x (inner_rows + 1) squares; either way round: the board may appear
+/// in any orientation, and the output always has `inner_rows` rows of `inner_cols` corners).
+///
+/// # Corner order
+/// Row-major from corner 0; rows run along the board's `inner_cols` direction. The orientation:
+/// the row direction turned clockwise on screen gives the column direction (as x and y); corner
+/// 0 is the one whose square diagonally inward (corners 0, 1, cols, cols + 1) is dark. When
+/// `inner_cols + inner_rows` is odd this fixes the order on the board, the same in every view;
+/// when it is even the board is symmetric under a half turn and corner 0 is taken nearest the
+/// image's top-left (smallest x + y).
+///
+/// Returns `Err` for bad arguments (pattern smaller than 2 x 2, bad options), `Ok(Err(reason))`
+/// when the board is not found.
+pub fn detect(
+    image: &GrayImage<'_>,
+    inner_cols: usize,
+    inner_rows: usize,
+    options: &DetectOptions,
+) -> Result<std::result::Result<Detection, NotFound>> {
+    if inner_cols < 2 || inner_rows < 2 {
+        return Err(Error::invalid(
+            "pattern_size",
+            format!("expected at least 2 x 2 inner corners, got {inner_cols} x {inner_rows}"),
+        ));
+    }
+    options.validate()?;
+    let raw = Plane::from_u8(image.data, image.width, image.height);
+    Ok(find(&raw, inner_cols, inner_rows, options))
+}
+
+/// Radius of the circle test, pixels: inside the four squares around a corner for squares of 8
+/// pixels or more, and wide enough that the smoothing does not blur the sectors together.
+fn circle_radius(sigma: f64) -> f64 {
+    (2.5 * sigma).max(3.0)
+}
+
+fn find(raw: &Plane, cols: usize, rows: usize, options: &DetectOptions) -> std::result::Result<Detection, NotFound> {
+    let smooth = raw.gaussian(options.sigma);
+    // Gradients for refinement from a lightly smoothed image: enough to tame pixel noise,
+    // little enough to keep the edges sharp near the corner.
+    let (gx, gy) = raw.gaussian(0.8).gradients();
+    let grad = Gradients { gx, gy };
+    let response = response::saddle_response(&smooth);
+    let threshold = response_threshold(&response);
+    let radius = circle_radius(options.sigma);
+    let margin = (radius.ceil() as usize + 2).max(4);
+    let peaks = response::local_maxima(&response, 3, threshold, margin);
+    let min_contrast = options.min_contrast as f32;
+    let mut junctions: Vec<Junction> = peaks
+        .par_iter()
+        .filter_map(|&(x, y, _)| {
+            let (x, y) = (x as f64, y as f64);
+            // The refined position makes the edge-line angles more accurate; the peak itself is
+            // the fallback when refinement wanders off (texture, two corners in the window).
+            subpix::refine(&grad, x, y, 3)
+                .and_then(|[qx, qy]| saddle::classify(&smooth, qx, qy, radius, min_contrast))
+                .or_else(|| saddle::classify(&smooth, x, y, radius, min_contrast))
+        })
+        .collect();
+    let candidates = junctions.len();
+    if candidates < 4 {
+        return Err(NotFound::NoCandidates { candidates });
+    }
+    let target = cols * rows;
+    let probe = |x: f64, y: f64, spacing: f64| -> Option<Junction> {
+        let half = ((0.4 * spacing).floor() as usize).clamp(2, 5);
+        let [qx, qy] = subpix::refine(&grad, x, y, half)?;
+        let r = radius.min(0.45 * spacing);
+        saddle::classify(&smooth, qx, qy, r, min_contrast)
+    };
+    let params = grow::GrowParams { radius_fraction: 0.3, angle_tolerance: 0.3 };
+    let grid = grow::best_grid(&mut junctions, &smooth, params, &probe, target, options.max_seeds);
+    let (i0, j0, a, b) = grid.bounds();
+    let found = grid.cells.len();
+    // Every placement of a requested-size window (either way round) fully inside the grid.
+    let mut windows = Vec::new();
+    for (w, h) in [(cols, rows), (rows, cols)] {
+        if a < w || b < h || (w == h && !windows.is_empty()) {
+            continue;
+        }
+        for dj in 0..=(b - h) as i32 {
+            for di in 0..=(a - w) as i32 {
+                let full = (0..h as i32)
+                    .all(|j| (0..w as i32).all(|i| grid.cells.contains_key(&(i0 + di + i, j0 + dj + j))));
+                if full {
+                    windows.push((i0 + di, j0 + dj, w, h));
+                }
+            }
+        }
+    }
+    if windows.len() != 1 {
+        return Err(if found < target || (a.max(b) < cols.max(rows)) || a.min(b) < cols.min(rows) {
+            NotFound::GridTooSmall { cols: a, rows: b, corners: found, candidates }
+        } else {
+            NotFound::WrongSize { cols: a, rows: b, corners: found, candidates }
+        });
+    }
+    let (wi, wj, w, h) = windows[0];
+    let cell = |i: usize, j: usize| {
+        let k = grid.cells[&(wi + i as i32, wj + j as i32)];
+        [junctions[k].x, junctions[k].y]
+    };
+    let coarse: Vec<Vec<[f64; 2]>> = (0..h).map(|j| (0..w).map(|i| cell(i, j)).collect()).collect();
+    let refined = refine_grid(&grad, &coarse, options.refine_half_window)
+        .map_err(|index| NotFound::RefinementFailed { index, candidates })?;
+    let mids: Vec<f32> = (0..h)
+        .flat_map(|j| (0..w).map(move |i| (i, j)))
+        .map(|(i, j)| junctions[grid.cells[&(wi + i as i32, wj + j as i32)]].mid)
+        .collect();
+    let mid_level = mids.iter().sum::<f32>() / mids.len() as f32;
+    let dark = |q: [[f64; 2]; 4]| {
+        let x = 0.25 * (q[0][0] + q[1][0] + q[2][0] + q[3][0]);
+        let y = 0.25 * (q[0][1] + q[1][1] + q[2][1] + q[3][1]);
+        smooth.sample(x, y) < mid_level
+    };
+    let corners = order::order(&refined, cols, rows, &dark);
+    Ok(Detection { corners, inner_cols: cols, inner_rows: rows, candidates })
+}
+
+/// The response level that counts as a peak: a small fraction of the strongest responses (a
+/// high quantile rather than the maximum, so one outlier pixel does not raise it).
+fn response_threshold(response: &Plane) -> f32 {
+    let mut positive: Vec<f32> = response.data.iter().copied().filter(|&v| v > 0.0).collect();
+    if positive.is_empty() {
+        return f32::INFINITY;
+    }
+    let k = ((positive.len() as f64) * 0.999) as usize;
+    let k = k.min(positive.len() - 1);
+    let (_, q, _) = positive.select_nth_unstable_by(k, f32::total_cmp);
+    // Below 1 grey level per pixel^2 of saddle curvature nothing is a board corner.
+    (0.01 * *q).max(0.5)
+}
+
+/// Final refinement of every grid corner, in parallel, with a window adapted to the local
+/// spacing unless one is given; `Err(k)` names the first corner that failed (row-major).
+fn refine_grid(
+    grad: &Gradients,
+    coarse: &[Vec<[f64; 2]>],
+    half: Option<usize>,
+) -> std::result::Result<Vec<Vec<[f64; 2]>>, usize> {
+    let h = coarse.len();
+    let w = coarse[0].len();
+    let flat: Vec<(usize, usize)> = (0..h).flat_map(|j| (0..w).map(move |i| (i, j))).collect();
+    let refined: Vec<Option<[f64; 2]>> = flat
+        .par_iter()
+        .map(|&(i, j)| {
+            let p = coarse[j][i];
+            let mut nearest = f64::INFINITY;
+            for (di, dj) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+                let (ni, nj) = (i as i64 + di, j as i64 + dj);
+                if ni >= 0 && nj >= 0 && (ni as usize) < w && (nj as usize) < h {
+                    let q = coarse[nj as usize][ni as usize];
+                    nearest = nearest.min((q[0] - p[0]).hypot(q[1] - p[1]));
+                }
+            }
+            let half = half.unwrap_or_else(|| ((0.4 * nearest).floor() as usize).clamp(2, 5));
+            subpix::refine(grad, p[0], p[1], half)
+        })
+        .collect();
+    let mut out = vec![vec![[0.0; 2]; w]; h];
+    for (k, (&(i, j), r)) in flat.iter().zip(refined).enumerate() {
+        out[j][i] = r.ok_or(k)?;
+    }
+    Ok(out)
+}

@@ -1,0 +1,351 @@
+//! Growing a grid of corners from a seed by local consistency.
+//!
+//! Each empty cell next to the grid gets a predicted position from its filled neighbours only
+//! (linear or quadratic extrapolation along a row or column, or the parallelogram rule from three
+//! corners of a square), never from a global model, so lens distortion and perspective
+//! foreshortening are followed as the grid grows. A candidate fills the cell if it is close to the
+//! prediction (relative to the local spacing), if its edge lines run along the grid lines to its
+//! neighbours (the neighbours of a corner lie on its own edges), and if every square it completes
+//! has the colour the checker pattern demands (judged against the local mid level, so uneven
+//! lighting does not matter).
+
+use super::plane::Plane;
+use super::saddle::{line_angle_diff, Junction};
+use std::collections::HashMap;
+
+/// Cells (column i, row j) of a grown grid and the junction index in each.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Grid {
+    pub cells: HashMap<(i32, i32), usize>,
+    /// Sign of (square centre - mid level) for the square whose lowest corner is cell (0, 0).
+    parity: Option<bool>,
+}
+
+impl Grid {
+    /// (min i, min j, number of columns, number of rows) of the bounding box.
+    pub fn bounds(&self) -> (i32, i32, usize, usize) {
+        let i0 = self.cells.keys().map(|c| c.0).min().unwrap_or(0);
+        let i1 = self.cells.keys().map(|c| c.0).max().unwrap_or(-1);
+        let j0 = self.cells.keys().map(|c| c.1).min().unwrap_or(0);
+        let j1 = self.cells.keys().map(|c| c.1).max().unwrap_or(-1);
+        (i0, j0, (i1 - i0 + 1) as usize, (j1 - j0 + 1) as usize)
+    }
+}
+
+/// Candidates bucketed on a coarse grid for neighbourhood queries.
+pub(crate) struct Index {
+    cell: f64,
+    buckets: HashMap<(i64, i64), Vec<usize>>,
+}
+
+impl Index {
+    pub fn new(junctions: &[Junction], cell: f64) -> Index {
+        let mut idx = Index { cell, buckets: HashMap::new() };
+        for (k, j) in junctions.iter().enumerate() {
+            idx.insert(k, j.x, j.y);
+        }
+        idx
+    }
+
+    fn key(&self, x: f64, y: f64) -> (i64, i64) {
+        ((x / self.cell).floor() as i64, (y / self.cell).floor() as i64)
+    }
+
+    pub fn insert(&mut self, k: usize, x: f64, y: f64) {
+        let key = self.key(x, y);
+        self.buckets.entry(key).or_default().push(k);
+    }
+
+    /// Indices of candidates that may lie within `r` of (x, y) (a superset).
+    pub fn near(&self, x: f64, y: f64, r: f64) -> Vec<usize> {
+        let (a0, b0) = self.key(x - r, y - r);
+        let (a1, b1) = self.key(x + r, y + r);
+        let mut out = Vec::new();
+        for a in a0..=a1 {
+            for b in b0..=b1 {
+                if let Some(v) = self.buckets.get(&(a, b)) {
+                    out.extend_from_slice(v);
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Tolerances of the growth, all relative or angular so they hold at any scale.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct GrowParams {
+    /// Accept a candidate within this fraction of the local spacing from the prediction.
+    pub radius_fraction: f64,
+    /// Largest angle between a grid line and a corner's edge line (radians).
+    pub angle_tolerance: f64,
+}
+
+/// Looks for a junction where the grid predicts one although the response peak was missed
+/// (low contrast, blur): returns it, already refined, or `None`.
+pub(crate) type Probe<'a> = dyn Fn(f64, f64, f64) -> Option<Junction> + Sync + 'a;
+
+struct Grower<'a> {
+    junctions: &'a mut Vec<Junction>,
+    index: &'a mut Index,
+    smooth: &'a Plane,
+    params: GrowParams,
+    probe: &'a Probe<'a>,
+    grid: Grid,
+    used: HashMap<usize, (i32, i32)>,
+}
+
+fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
+fn norm(a: [f64; 2]) -> f64 {
+    a[0].hypot(a[1])
+}
+
+impl Grower<'_> {
+    fn pos(&self, c: (i32, i32)) -> Option<[f64; 2]> {
+        self.grid.cells.get(&c).map(|&k| [self.junctions[k].x, self.junctions[k].y])
+    }
+
+    /// Predicted position of an empty cell and the local spacing, from its filled neighbours.
+    fn predict(&self, c: (i32, i32)) -> Option<([f64; 2], f64, usize)> {
+        let mut sum = [0.0, 0.0];
+        let mut n = 0usize;
+        let mut spacing = f64::INFINITY;
+        for d in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+            let at = |k: i32| self.pos((c.0 - k * d.0, c.1 - k * d.1));
+            if let (Some(a), Some(b)) = (at(1), at(2)) {
+                let p = match at(3) {
+                    Some(z) => [3.0 * a[0] - 3.0 * b[0] + z[0], 3.0 * a[1] - 3.0 * b[1] + z[1]],
+                    None => [2.0 * a[0] - b[0], 2.0 * a[1] - b[1]],
+                };
+                spacing = spacing.min(norm(sub(a, b)));
+                sum = [sum[0] + p[0], sum[1] + p[1]];
+                n += 1;
+            }
+        }
+        for (dx, dy) in [(1, 1), (1, -1), (-1, 1), (-1, -1)] {
+            let a = self.pos((c.0 - dx, c.1));
+            let b = self.pos((c.0, c.1 - dy));
+            let o = self.pos((c.0 - dx, c.1 - dy));
+            if let (Some(a), Some(b), Some(o)) = (a, b, o) {
+                spacing = spacing.min(norm(sub(a, o))).min(norm(sub(b, o)));
+                sum = [sum[0] + a[0] + b[0] - o[0], sum[1] + a[1] + b[1] - o[1]];
+                n += 1;
+            }
+        }
+        (n > 0).then(|| ([sum[0] / n as f64, sum[1] / n as f64], spacing, n))
+    }
+
+    /// The edge lines of junction `k` placed at cell `c` agree with the grid lines to its
+    /// filled 4-neighbours.
+    fn edges_agree(&self, k: usize, c: (i32, i32)) -> bool {
+        let q = &self.junctions[k];
+        let tol = self.params.angle_tolerance;
+        for d in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+            if let Some(&m) = self.grid.cells.get(&(c.0 + d.0, c.1 + d.1)) {
+                let n = &self.junctions[m];
+                let dir = (n.y - q.y).atan2(n.x - q.x);
+                let on_q = q.lines.iter().any(|&l| line_angle_diff(l, dir) < tol);
+                let on_n = n.lines.iter().any(|&l| line_angle_diff(l, dir) < tol);
+                if !on_q || !on_n {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// Colour of the square with lowest corner `c` if all four corners are filled (with `extra`
+    /// standing in for an empty cell): `Some(Some(dark?))`, `Some(None)` if not clearly either.
+    fn square_colour(&self, c: (i32, i32), extra: Option<((i32, i32), usize)>) -> Option<Option<bool>> {
+        let mut pts = [0usize; 4];
+        for (slot, d) in pts.iter_mut().zip([(0, 0), (1, 0), (0, 1), (1, 1)]) {
+            let cell = (c.0 + d.0, c.1 + d.1);
+            *slot = match (self.grid.cells.get(&cell), extra) {
+                (Some(&k), _) => k,
+                (None, Some((e, k))) if e == cell => k,
+                _ => return None,
+            };
+        }
+        let (mut x, mut y, mut mid, mut contrast) = (0.0, 0.0, 0f32, 0f32);
+        for &k in &pts {
+            let j = &self.junctions[k];
+            x += 0.25 * j.x;
+            y += 0.25 * j.y;
+            mid += 0.25 * j.mid;
+            contrast += 0.25 * j.contrast;
+        }
+        let v = self.smooth.sample(x, y) - mid;
+        Some((v.abs() > 0.5 * contrast).then_some(v < 0.0))
+    }
+
+    /// Every square that junction `k` at cell `c` completes has the checker pattern's colour.
+    fn colours_agree(&mut self, k: usize, c: (i32, i32)) -> bool {
+        let mut parity = self.grid.parity;
+        for d in [(0, 0), (-1, 0), (0, -1), (-1, -1)] {
+            let s = (c.0 + d.0, c.1 + d.1);
+            match self.square_colour(s, Some((c, k))) {
+                None => {}
+                Some(None) => return false,
+                Some(Some(dark)) => {
+                    let odd = (s.0 + s.1).rem_euclid(2) == 1;
+                    let dark_at_origin = dark != odd;
+                    match parity {
+                        None => parity = Some(dark_at_origin),
+                        Some(p) if p != dark_at_origin => return false,
+                        Some(_) => {}
+                    }
+                }
+            }
+        }
+        self.grid.parity = parity;
+        true
+    }
+
+    fn place(&mut self, k: usize, c: (i32, i32)) {
+        self.grid.cells.insert(c, k);
+        self.used.insert(k, c);
+    }
+
+    /// Tries to fill the empty cell `c`; true if it was filled.
+    fn fill(&mut self, c: (i32, i32)) -> bool {
+        let Some((p, spacing, _)) = self.predict(c) else { return false };
+        let r = self.params.radius_fraction * spacing;
+        let mut best: Option<(f64, usize)> = None;
+        for k in self.index.near(p[0], p[1], r) {
+            if self.used.contains_key(&k) {
+                continue;
+            }
+            let d = norm(sub([self.junctions[k].x, self.junctions[k].y], p));
+            if d < r && best.is_none_or(|(bd, _)| d < bd) && self.edges_agree(k, c) {
+                best = Some((d, k));
+            }
+        }
+        let k = match best {
+            Some((_, k)) => k,
+            None => {
+                let Some(j) = (self.probe)(p[0], p[1], spacing) else { return false };
+                if norm(sub([j.x, j.y], p)) >= r {
+                    return false;
+                }
+                let k = self.junctions.len();
+                self.junctions.push(j);
+                self.index.insert(k, j.x, j.y);
+                if !self.edges_agree(k, c) {
+                    return false;
+                }
+                k
+            }
+        };
+        if !self.colours_agree(k, c) {
+            return false;
+        }
+        self.place(k, c);
+        true
+    }
+
+    /// The nearest junction from `k` along direction `dir` (radians) that shares that edge.
+    fn along(&self, k: usize, dir: f64, max_dist: f64) -> Option<usize> {
+        let q = &self.junctions[k];
+        let tol = self.params.angle_tolerance;
+        let mut best: Option<(f64, usize)> = None;
+        for m in self.index.near(q.x, q.y, max_dist) {
+            if m == k || self.used.contains_key(&m) {
+                continue;
+            }
+            let n = &self.junctions[m];
+            let d = (n.x - q.x).hypot(n.y - q.y);
+            if d < 3.0 || d > max_dist {
+                continue;
+            }
+            let a = (n.y - q.y).atan2(n.x - q.x);
+            let off = super::saddle::wrap(a - dir).abs();
+            if off < tol && n.lines.iter().any(|&l| line_angle_diff(l, a) < tol) && best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, m));
+            }
+        }
+        best.map(|(_, m)| m)
+    }
+
+    fn grow(&mut self, max_cells: usize) {
+        loop {
+            let mut frontier: Vec<((i32, i32), usize)> = Vec::new();
+            let mut seen = std::collections::HashSet::new();
+            for &c in self.grid.cells.keys() {
+                for d in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+                    let e = (c.0 + d.0, c.1 + d.1);
+                    if !self.grid.cells.contains_key(&e) && seen.insert(e) {
+                        if let Some((_, _, n)) = self.predict(e) {
+                            frontier.push((e, n));
+                        }
+                    }
+                }
+            }
+            // Best-supported cells first; ties in a fixed order so the result is deterministic.
+            frontier.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+            let mut added = false;
+            for (c, _) in frontier {
+                if self.grid.cells.len() >= max_cells {
+                    return;
+                }
+                if !self.grid.cells.contains_key(&c) && self.fill(c) {
+                    added = true;
+                }
+            }
+            if !added {
+                return;
+            }
+        }
+    }
+}
+
+/// Grows grids from the strongest candidates in turn and returns the largest one found; stops
+/// early once a grid reaches `target` corners. `max_cells` bounds a runaway growth.
+pub(crate) fn best_grid(
+    junctions: &mut Vec<Junction>,
+    smooth: &Plane,
+    params: GrowParams,
+    probe: &Probe<'_>,
+    target: usize,
+    max_seeds: usize,
+) -> Grid {
+    let max_dist = 0.25 * smooth.width.max(smooth.height) as f64;
+    let mut index = Index::new(junctions, 16.0);
+    let mut best = Grid::default();
+    let mut consumed = std::collections::HashSet::new();
+    let seeds = junctions.len();
+    let mut tried = 0;
+    for seed in 0..seeds {
+        if tried >= max_seeds || best.cells.len() >= target {
+            break;
+        }
+        if consumed.contains(&seed) {
+            continue;
+        }
+        tried += 1;
+        let mut g = Grower { junctions, index: &mut index, smooth, params, probe, grid: Grid::default(), used: HashMap::new() };
+        g.place(seed, (0, 0));
+        let [l0, l1] = g.junctions[seed].lines;
+        let mut arms = 0;
+        for (line, cells) in [(l0, [(1, 0), (-1, 0)]), (l1, [(0, 1), (0, -1)])] {
+            for (dir, cell) in [(line, cells[0]), (line + std::f64::consts::PI, cells[1])] {
+                if let Some(m) = g.along(seed, dir, max_dist) {
+                    g.place(m, cell);
+                    arms += 1;
+                }
+            }
+        }
+        if arms < 3 {
+            continue;
+        }
+        g.grow(4 * target + 16);
+        let grid = g.grid;
+        consumed.extend(grid.cells.values().copied());
+        if grid.cells.len() > best.cells.len() {
+            best = grid;
+        }
+    }
+    best
+}

@@ -1,0 +1,126 @@
+//! A float image plane with the few operations the detector needs: Gaussian smoothing, bilinear
+//! sampling and central-difference gradients. Pixel (0, 0) is the centre of the top-left pixel.
+
+use rayon::prelude::*;
+
+/// Row-major f32 samples, `width * height` of them.
+#[derive(Debug, Clone)]
+pub(crate) struct Plane {
+    pub width: usize,
+    pub height: usize,
+    pub data: Vec<f32>,
+}
+
+impl Plane {
+    pub fn from_u8(data: &[u8], width: usize, height: usize) -> Plane {
+        Plane { width, height, data: data.iter().map(|&v| v as f32).collect() }
+    }
+
+    #[inline]
+    pub fn at(&self, x: usize, y: usize) -> f32 {
+        self.data[y * self.width + x]
+    }
+
+    /// Bilinear sample at (x, y); coordinates outside the image are clamped to the border, which
+    /// callers avoid by checking `inside` first where it matters.
+    #[inline]
+    pub fn sample(&self, x: f64, y: f64) -> f32 {
+        let xm = (self.width - 1) as f64;
+        let ym = (self.height - 1) as f64;
+        let x = x.clamp(0.0, xm);
+        let y = y.clamp(0.0, ym);
+        let x0 = (x.floor() as usize).min(self.width.saturating_sub(2));
+        let y0 = (y.floor() as usize).min(self.height.saturating_sub(2));
+        let fx = (x - x0 as f64) as f32;
+        let fy = (y - y0 as f64) as f32;
+        let x1 = (x0 + 1).min(self.width - 1);
+        let y1 = (y0 + 1).min(self.height - 1);
+        let top = self.at(x0, y0) * (1.0 - fx) + self.at(x1, y0) * fx;
+        let bottom = self.at(x0, y1) * (1.0 - fx) + self.at(x1, y1) * fx;
+        top * (1.0 - fy) + bottom * fy
+    }
+
+    /// True if a disc of radius `margin` around (x, y) lies inside the pixel centres.
+    #[inline]
+    pub fn inside(&self, x: f64, y: f64, margin: f64) -> bool {
+        x >= margin && y >= margin && x <= self.width as f64 - 1.0 - margin && y <= self.height as f64 - 1.0 - margin
+    }
+
+    /// Separable Gaussian smoothing (kernel truncated at 3 sigma, borders replicated), rows in
+    /// parallel. `sigma <= 0` returns a copy.
+    pub fn gaussian(&self, sigma: f64) -> Plane {
+        if sigma <= 0.0 {
+            return self.clone();
+        }
+        let radius = (3.0 * sigma).ceil() as isize;
+        let mut kernel: Vec<f32> = (-radius..=radius)
+            .map(|i| (-(i as f64).powi(2) / (2.0 * sigma * sigma)).exp() as f32)
+            .collect();
+        let total: f32 = kernel.iter().sum();
+        kernel.iter_mut().for_each(|k| *k /= total);
+        let (w, h) = (self.width as isize, self.height as isize);
+        let mut horizontal = vec![0f32; self.data.len()];
+        horizontal.par_chunks_mut(self.width).enumerate().for_each(|(y, row)| {
+            let src = &self.data[y * self.width..(y + 1) * self.width];
+            for (x, out) in row.iter_mut().enumerate() {
+                let mut acc = 0f32;
+                for (k, &kv) in kernel.iter().enumerate() {
+                    let xi = (x as isize + k as isize - radius).clamp(0, w - 1) as usize;
+                    acc += kv * src[xi];
+                }
+                *out = acc;
+            }
+        });
+        let mut out = vec![0f32; self.data.len()];
+        out.par_chunks_mut(self.width).enumerate().for_each(|(y, row)| {
+            for (k, &kv) in kernel.iter().enumerate() {
+                let yi = (y as isize + k as isize - radius).clamp(0, h - 1) as usize;
+                let src = &horizontal[yi * self.width..(yi + 1) * self.width];
+                for (o, &s) in row.iter_mut().zip(src) {
+                    *o += kv * s;
+                }
+            }
+        });
+        Plane { width: self.width, height: self.height, data: out }
+    }
+
+    /// Central-difference gradients (d/dx, d/dy); one-sided at the border.
+    pub fn gradients(&self) -> (Plane, Plane) {
+        let (w, h) = (self.width, self.height);
+        let mut gx = vec![0f32; w * h];
+        let mut gy = vec![0f32; w * h];
+        gx.par_chunks_mut(w).zip(gy.par_chunks_mut(w)).enumerate().for_each(|(y, (rx, ry))| {
+            let ya = y.saturating_sub(1);
+            let yb = (y + 1).min(h - 1);
+            for x in 0..w {
+                let xa = x.saturating_sub(1);
+                let xb = (x + 1).min(w - 1);
+                rx[x] = (self.at(xb, y) - self.at(xa, y)) / (xb - xa).max(1) as f32;
+                ry[x] = (self.at(x, yb) - self.at(x, ya)) / (yb - ya).max(1) as f32;
+            }
+        });
+        (Plane { width: w, height: h, data: gx }, Plane { width: w, height: h, data: gy })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gaussian_keeps_a_constant_image_and_mass() {
+        let p = Plane { width: 9, height: 7, data: vec![3.0; 63] };
+        let g = p.gaussian(1.5);
+        assert!(g.data.iter().all(|&v| (v - 3.0).abs() < 1e-5));
+    }
+
+    #[test]
+    fn bilinear_sample_reproduces_a_linear_ramp() {
+        let data: Vec<f32> = (0..20).flat_map(|y| (0..30).map(move |x| 2.0 * x as f32 + 0.5 * y as f32)).collect();
+        let p = Plane { width: 30, height: 20, data };
+        let v = p.sample(3.25, 4.75);
+        assert!((v - (6.5 + 2.375)).abs() < 1e-5);
+        let (gx, gy) = p.gradients();
+        assert!((gx.at(10, 10) - 2.0).abs() < 1e-6 && (gy.at(10, 10) - 0.5).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,105 @@
+//! Sub-pixel corner position by gradient orthogonality (Foerstner; the method of Bouguet's
+//! `cornerfinder` and OpenCV's `cornerSubPix`): at the true corner q, every image gradient g(p)
+//! in a window around it is orthogonal to p - q (on an edge through q the gradient is normal to
+//! the edge; inside a square it vanishes). q minimises the weighted sum of squared distances
+//! from q to the edge lines through each pixel (normal g / |g|, weight |g| times a Gaussian in the
+//! distance to q): a 2x2 linear solve, iterated because the window moves with q.
+
+use super::plane::Plane;
+
+/// Gradient planes of the image the corners are refined on.
+pub(crate) struct Gradients {
+    pub gx: Plane,
+    pub gy: Plane,
+}
+
+/// Refines (x, y) with a window of (2 half + 1)^2 pixels, Gaussian-weighted with sigma = half / 2
+/// so that the window's ends, nearer the neighbouring corners, count little. `None` if the
+/// window leaves the image, the structure tensor is degenerate (no two edge directions), or the
+/// point runs away by more than `half`.
+pub(crate) fn refine(grad: &Gradients, x: f64, y: f64, half: usize) -> Option<[f64; 2]> {
+    let h = half as f64;
+    let sigma = 0.5 * h.max(1.0);
+    let (mut qx, mut qy) = (x, y);
+    for _ in 0..30 {
+        if !grad.gx.inside(qx, qy, h + 1.0) {
+            return None;
+        }
+        // Gradients at pixel centres (interpolating them would bias the weighted centroid of a
+        // sharp edge's gradient profile towards the pixel grid), weighted by distance to q.
+        let (cx, cy) = (qx.round() as i64, qy.round() as i64);
+        let (mut a, mut b, mut c, mut bx, mut by) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for py in cy - half as i64..=cy + half as i64 {
+            for px in cx - half as i64..=cx + half as i64 {
+                let (dx, dy) = (px as f64 - qx, py as f64 - qy);
+                let gx = grad.gx.at(px as usize, py as usize) as f64;
+                let gy = grad.gy.at(px as usize, py as usize) as f64;
+                // Each edge pixel counts with its gradient magnitude, not its square: the
+                // |g|-weighted centroid of a sampled edge profile is the edge, the g^2-weighted
+                // one is pulled towards the nearest pixel (0.02-0.05 px on sharp edges).
+                let mag = gx.hypot(gy);
+                if mag < 1e-6 {
+                    continue;
+                }
+                let w = (-(dx * dx + dy * dy) / (2.0 * sigma * sigma)).exp() / mag;
+                let (gxx, gxy, gyy) = (w * gx * gx, w * gx * gy, w * gy * gy);
+                let (px, py) = (px as f64, py as f64);
+                a += gxx;
+                b += gxy;
+                c += gyy;
+                bx += gxx * px + gxy * py;
+                by += gxy * px + gyy * py;
+            }
+        }
+        let det = a * c - b * b;
+        // Both eigenvalues of the structure tensor must be sizeable: two edge directions.
+        let trace = a + c;
+        if !(det > 1e-3 * trace * trace) {
+            return None;
+        }
+        let nx = (c * bx - b * by) / det;
+        let ny = (a * by - b * bx) / det;
+        let step = (nx - qx).hypot(ny - qy);
+        qx = nx;
+        qy = ny;
+        if (qx - x).hypot(qy - y) > h {
+            return None;
+        }
+        if step < 1e-3 {
+            break;
+        }
+    }
+    Some([qx, qy])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recovers_an_off_grid_corner_to_a_hundredth_of_a_pixel() {
+        // An anti-aliased quadrant corner at (20.37, 18.81), supersampled 16 x 16 per pixel.
+        let (cx, cy) = (20.37, 18.81);
+        let (w, h) = (41, 41);
+        let mut data = vec![0f32; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = 0.0;
+                for sy in 0..16 {
+                    for sx in 0..16 {
+                        let px = x as f64 - 0.5 + (sx as f64 + 0.5) / 16.0;
+                        let py = y as f64 - 0.5 + (sy as f64 + 0.5) / 16.0;
+                        acc += if (px < cx) == (py < cy) { 220.0 } else { 20.0 };
+                    }
+                }
+                data[y * w + x] = acc / 256.0;
+            }
+        }
+        let img = Plane { width: w, height: h, data }.gaussian(1.0);
+        let (gx, gy) = img.gradients();
+        let q = refine(&Gradients { gx, gy }, 21.0, 18.0, 5).expect("converges");
+        // Pixel sampling of the blurred corner leaves about 0.01 px (a numpy model of the same
+        // estimator gives 0.0098, 0.0020).
+        assert!((q[0] - cx).abs() < 0.015 && (q[1] - cy).abs() < 0.015, "{q:?}");
+    }
+}
