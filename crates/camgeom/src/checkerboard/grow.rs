@@ -178,7 +178,7 @@ impl Grower<'_> {
             contrast += 0.25 * j.contrast;
         }
         let v = self.smooth.sample(x, y) - mid;
-        Some((v.abs() > 0.5 * contrast).then_some(v < 0.0))
+        Some((v.abs() > 0.15 * contrast).then_some(v < 0.0))
     }
 
     /// Every square that junction `k` at cell `c` completes has the checker pattern's colour.

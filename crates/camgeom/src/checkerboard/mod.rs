@@ -237,7 +237,7 @@ fn find(raw: &Plane, cols: usize, rows: usize, options: &DetectOptions) -> std::
         let r = radius.min(0.45 * spacing);
         saddle::classify(&smooth, qx, qy, r, min_contrast)
     };
-    let params = grow::GrowParams { radius_fraction: 0.3, angle_tolerance: 0.3 };
+    let params = grow::GrowParams { radius_fraction: 0.4, angle_tolerance: 0.45 };
     let grid = grow::best_grid(&mut junctions, &smooth, params, &probe, target, options.max_seeds);
     let (i0, j0, a, b) = grid.bounds();
     let found = grid.cells.len();
