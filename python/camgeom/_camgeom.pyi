@@ -21,4 +21,29 @@ BoolArray = npt.NDArray[np.bool_]
 
 # --- checkerboard ---
 
+class CheckerboardResult:
+    """Outcome of find_checkerboard for one image; bool(result) is result.found."""
+
+    @property
+    def found(self) -> bool: ...
+    @property
+    def corners(self) -> F64Array | None: ...
+    @property
+    def reason(self) -> str | None: ...
+    @property
+    def pattern_size(self) -> tuple[int, int]: ...
+    @property
+    def candidates(self) -> int: ...
+    def __bool__(self) -> bool: ...
+
+def find_checkerboard(
+    image: ArrayLike,
+    pattern_size: tuple[int, int],
+    *,
+    sigma: float = 1.5,
+    min_contrast: float = 5.0,
+    refine_half_window: int | None = None,
+    max_seeds: int = 60,
+) -> CheckerboardResult: ...
+
 # --- calibration ---
