@@ -12,6 +12,9 @@
 //! coordinates of P_cam = R P_world + T (`cam_from_world`), pixel (0, 0) the centre of the
 //! top-left pixel; poses as rotation vectors (OpenCV's rvec) and translations in the board's units.
 
+// Checks are written `!(x > 0.0)` on purpose: a NaN must fail them.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod dlt;
 pub mod pnp;
 pub mod projection_jacobian;

@@ -183,8 +183,11 @@ pub struct RansacOptions {
 /// the refined pose and refined again. `NoConsensus` if no hypothesis has a minimal set of inliers.
 pub fn solve_pnp_ransac(world: &[[f64; 3]], pixels: &[[f64; 2]], k: &Intrinsics, dist: &[f64; 5], opts: &RansacOptions) -> Result<Pnp> {
     check(world, pixels, dist)?;
-    if !(opts.threshold > 0.0) || !(opts.confidence > 0.0 && opts.confidence < 1.0) {
-        return Err(Error::invalid("threshold/confidence", "expected threshold > 0 and 0 < confidence < 1"));
+    if !(opts.threshold > 0.0 && opts.threshold.is_finite()) {
+        return Err(Error::invalid("threshold", format!("expected a positive number of pixels, got {}", opts.threshold)));
+    }
+    if !(opts.confidence > 0.0 && opts.confidence < 1.0) {
+        return Err(Error::invalid("confidence", format!("expected 0 < confidence < 1, got {}", opts.confidence)));
     }
     let a = intrinsic_vector(k, dist);
     let normalized = normalize_all(k, dist, pixels)?;

@@ -24,11 +24,8 @@ pub struct FreeIntrinsics {
 }
 
 impl FreeIntrinsics {
-    pub fn len(&self) -> usize {
-        self.directions.len()
-    }
     fn g(&self) -> DMatrix<f64> {
-        DMatrix::from_fn(N_INTRINSIC, self.len(), |r, c| self.directions[c][r])
+        DMatrix::from_fn(N_INTRINSIC, self.directions.len(), |r, c| self.directions[c][r])
     }
 }
 
@@ -143,9 +140,12 @@ fn reduce(b: &Blocks, gm: &DMatrix<f64>) -> Reduced {
     Reduced { u: gm.transpose() * u_full * gm, ga: gm.transpose() * g_full, w, v, gb }
 }
 
-/// Solve (H + mu D) delta = -g by the Schur complement on the intrinsic block. Returns
-/// (delta_a, delta_b per view, S^-1 undamped when mu = 0 is asked for covariance).
-fn solve(red: &Reduced, mu: f64) -> Option<(DVector<f64>, Vec<Vector6<f64>>, DMatrix<f64>, Vec<Matrix6<f64>>)> {
+/// A damped step and the inverses it used: (delta_a, delta_b per view, S^-1, V_i^-1).
+type Step = (DVector<f64>, Vec<Vector6<f64>>, DMatrix<f64>, Vec<Matrix6<f64>>);
+
+/// Solve (H + mu D) delta = -g by the Schur complement on the intrinsic block; with mu = 0 the
+/// inverses are the blocks of (J^T J)^-1 needed for the covariance.
+fn solve(red: &Reduced, mu: f64) -> Option<Step> {
     let p = red.u.nrows();
     let mut s = red.u.clone();
     for i in 0..p {
@@ -198,7 +198,7 @@ pub fn refine(
 ) -> Result<Fit> {
     let gm = free.g();
     let n_obs: usize = views.iter().map(|v| v.world.len()).sum();
-    let n_params = free.len() + 6 * views.len();
+    let n_params = free.directions.len() + 6 * views.len();
     if 2 * n_obs <= n_params {
         return Err(Error::not_enough("the refinement (2 residuals per point > parameters)", n_params / 2 + 1, n_obs));
     }
