@@ -65,10 +65,23 @@ def test_reproduces_bouguets_uncertainties(bouguet):
 def test_reproduces_bouguets_poses(bouguet):
     _, _, c = bouguet
     omc, tc = bouguet_poses()
-    # Calib_Results.m prints poses to 7 significant digits: 1e-5 rad and ~1e-3 mm at 850 mm;
-    # the remaining difference is Bouguet's stopping point.
-    np.testing.assert_allclose(c.rvecs, omc, atol=1e-4)
-    np.testing.assert_allclose(c.tvecs, tc, atol=5e-3)
+    # Calib_Results.m prints poses to 7 significant digits (rounding up to 5e-7 relative); the
+    # poses agree to that rounding (measured: 4.8e-7 rad, 5.0e-5 mm).
+    np.testing.assert_allclose(c.rvecs, omc, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(c.tvecs, tc, rtol=1e-6, atol=1e-6)
+
+
+def test_std_equals_opencvs():
+    obj, img = bouguet_corners()
+    c = camgeom.calibrate_planar(obj, img, (640, 480))
+    r = cv2.calibrateCameraExtended(obj, img, (640, 480), None, None, flags=cv2.CALIB_FIX_K3,
+                                    criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-15))
+    std_intrinsics, std_extrinsics = r[5].ravel(), r[6].ravel().reshape(-1, 6)
+    # Same estimator (sigma^2 (J^T J)^-1, sigma^2 = SSE / (2N - p)) at the same optimum:
+    # agreement to the optimum's precision (measured ratio 1 +- 4e-9).
+    ours = [c.std[k] for k in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")]
+    np.testing.assert_allclose(ours, std_intrinsics[:8], rtol=1e-6)
+    np.testing.assert_allclose(c.pose_std, std_extrinsics, rtol=1e-6)
 
 
 def test_fit_quality_is_consistent(bouguet):
