@@ -296,4 +296,34 @@ mod tests {
         let flat: Vec<[f64; 3]> = world.iter().map(|p| [p[0], p[1], 2.0 * p[0] - p[1]]).collect();
         assert!(matches!(calibrate_dlt(&flat, &px, &DltOptions::default()), Err(Error::Degenerate(_))));
     }
+
+    proptest::proptest! {
+        #[test]
+        fn exact_pairs_any_pose(rx in -3.0f64..3.0, ry in -1.5f64..1.5, rz in -3.0f64..3.0, tz in 3.0f64..20.0, f in 200.0f64..3000.0) {
+            let k = Matrix3::new(f, 0.0, 320.0, 0.0, 1.02 * f, 240.0, 0.0, 0.0, 1.0);
+            let pose = Rigid3::new(matrix_from_rvec(&[rx, ry, rz]), Vector3::new(0.3, -0.2, tz));
+            // World points placed in front of the camera whatever the pose.
+            let inv = pose.inverse();
+            let world: Vec<[f64; 3]> = (0..20)
+                .map(|i| {
+                    let g = i as f64;
+                    inv.apply(&[(g * 0.37).sin(), (g * 0.73).cos(), tz + (g * 1.31).sin()])
+                })
+                .collect();
+            let px: Vec<[f64; 2]> = world
+                .iter()
+                .map(|p| {
+                    let q = k * Vector3::from(pose.apply(p));
+                    [q.x / q.z, q.y / q.z]
+                })
+                .collect();
+            let m = dlt_projection_matrix(&world, &px).unwrap();
+            let (ke, pe) = decompose(&m).unwrap();
+            // Exact data: rounding only, amplified by the depth range (~1e-10 relative).
+            proptest::prop_assert!((ke - k).abs().max() < 1e-7 * f, "{}", ke);
+            proptest::prop_assert!((pe.r - pose.r).abs().max() < 1e-8);
+            proptest::prop_assert!((pe.t - pose.t).abs().max() < 1e-7 * tz);
+        }
+    }
 }
+

@@ -163,6 +163,7 @@ pub fn undistort_normalized(k: &[f64], d: [f64; 2]) -> Option<[f64; 2]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rotation::matrix_from_rvec;
 
     const A: IntrinsicVector = [812.0, 790.0, 320.5, 241.0, 1.5, -0.28, 0.11, 0.0012, -0.0007, 0.02];
 
@@ -223,4 +224,35 @@ mod tests {
             assert!((u[0] - x).abs() < 1e-11 && (u[1] - y).abs() < 1e-11);
         }
     }
+
+    proptest::proptest! {
+        #[test]
+        fn jacobian_matches_differences_everywhere(
+            f in 300.0f64..2000.0, cx in 200.0f64..800.0, k1 in -0.4f64..0.4, p1 in -0.01f64..0.01,
+            rx in -3.0f64..3.0, ry in -3.0f64..3.0, rz in -3.0f64..3.0,
+            px in -0.5f64..0.5, py in -0.5f64..0.5, pz in 1.0f64..4.0,
+        ) {
+            let a: IntrinsicVector = [f, 0.97 * f, cx, 0.8 * cx, 0.3, k1, -0.3 * k1, p1, -p1, 0.01];
+            // Rotate the point with the pose's inverse so that the camera-frame point stays in
+            // front of the camera whatever the rotation.
+            let pose: PoseVector = [rx, ry, rz, 0.05, -0.02, 0.0];
+            let r = matrix_from_rvec(&[rx, ry, rz]);
+            let pw = r.transpose() * (Vector3::new(px, py, pz) - Vector3::new(0.05, -0.02, 0.0));
+            let p = [pw.x, pw.y, pw.z];
+            let rot = RotationWithDerivatives::new(&[rx, ry, rz]);
+            let (_, j) = project_with_jacobian(&a, &rot, &Vector3::new(0.05, -0.02, 0.0), &p).unwrap();
+            for c in 0..16 {
+                let h = 1e-6 * if c < 10 { a[c].abs().max(1e-3) } else { 1.0 };
+                let (mut ap, mut am, mut pp, mut pm) = (a, a, pose, pose);
+                if c < 10 { ap[c] += h; am[c] -= h; } else { pp[c - 10] += h; pm[c - 10] -= h; }
+                let (up, um) = (pixel(&ap, &pp, &p), pixel(&am, &pm, &p));
+                for row in 0..2 {
+                    let num = (up[row] - um[row]) / (2.0 * h);
+                    // Central differences: truncation O(h^2), rounding ~1e-13 / h relative.
+                    proptest::prop_assert!((num - j[(row, c)]).abs() < 1e-4 * (1.0 + num.abs()), "col {} row {}: {} vs {}", c, row, num, j[(row, c)]);
+                }
+            }
+        }
+    }
 }
+
