@@ -229,15 +229,18 @@ def test_bad_input_names_the_argument():
         camgeom.calibrate_planar([], [], (640, 480))
     with pytest.raises(camgeom.NotEnoughPointsError):
         camgeom.calibrate_planar([o[:3] for o in obj], [i[:3] for i in img], (640, 480))
+    # One view fixes two camera-matrix constraints: fx, fy, cx, cy need two views.
+    with pytest.raises(camgeom.InvalidArgumentError, match="at least 2 views"):
+        camgeom.calibrate_planar(obj[:1], img[:1], (640, 480))
 
 
 def test_degenerate_views_raise():
     board = np.array([[i * 25.0, j * 25.0, 0.0] for i in range(8) for j in range(6)])
     K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
-    # One view of a board parallel to the sensor: its homography is affine and fixes no focal length.
+    # A board parallel to the sensor: its homography is affine and fixes no focal length.
     px, _ = cv2.projectPoints(board, np.zeros(3), np.array([-90.0, -60.0, 500.0]), K, None)
     with pytest.raises(camgeom.DegenerateGeometryError):
-        camgeom.calibrate_planar([board], [px[:, 0]], (640, 480))
+        camgeom.calibrate_planar([board], [px[:, 0]], (640, 480), fix_principal_point=True, fix_aspect_ratio=True)
     line = np.array([[i * 25.0, 0.0, 0.0] for i in range(8)])
     lpx, _ = cv2.projectPoints(line, np.array([0.2, 0.1, 0]), np.array([0, 0, 500.0]), K, None)
     with pytest.raises(camgeom.DegenerateGeometryError, match="collinear"):

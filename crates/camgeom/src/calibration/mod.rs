@@ -181,6 +181,19 @@ pub fn calibrate_planar(
     if !(opts.corner_outlier_sigmas > 0.0 && opts.view_outlier_ratio > 0.0) {
         return Err(Error::invalid("outlier thresholds", "expected positive values"));
     }
+    // Each view's homography gives two constraints on (fx, fy, cx, cy, skew) (Zhang, section 3.1).
+    let linear_unknowns = 2 - usize::from(opts.fix_aspect_ratio) + 2 * usize::from(!opts.fix_principal_point) + usize::from(!opts.fix_skew);
+    let views_needed = linear_unknowns.div_ceil(2);
+    if board_points.len() < views_needed {
+        return Err(Error::invalid(
+            "object_points_per_view",
+            format!(
+                "expected at least {views_needed} views for {linear_unknowns} free camera-matrix parameters (each view \
+                 gives two constraints; fix the principal point or the aspect ratio for fewer views), got {}",
+                board_points.len()
+            ),
+        ));
+    }
     let centre = [(image_size[0] as f64 - 1.0) / 2.0, (image_size[1] as f64 - 1.0) / 2.0];
     let scale = image_size[0].max(image_size[1]) as f64 / 2.0;
 
