@@ -223,6 +223,8 @@ def test_bad_input_names_the_argument():
         camgeom.calibrate_planar(bad, img, (640, 480))
     with pytest.raises(camgeom.InvalidArgumentError, match="image_size"):
         camgeom.calibrate_planar(obj, img, (0, 480))
+    with pytest.raises(camgeom.InvalidArgumentError, match="image_size"):
+        camgeom.calibrate_planar(obj, img, (-640, 480))
     with pytest.raises(camgeom.InvalidArgumentError, match="object_points_per_view"):
         camgeom.calibrate_planar(5, img, (640, 480))
     with pytest.raises(ValueError):  # InvalidArgumentError is also a ValueError

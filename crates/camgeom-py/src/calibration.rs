@@ -142,7 +142,7 @@ fn calibrate_planar(
     py: Python<'_>,
     object_points_per_view: &Bound<'_, PyAny>,
     image_points_per_view: &Bound<'_, PyAny>,
-    image_size: (usize, usize),
+    image_size: (i64, i64),
     fix_aspect_ratio: bool,
     fix_principal_point: bool,
     fix_skew: bool,
@@ -158,6 +158,10 @@ fn calibrate_planar(
             return Err(invalid(py, "progress", "expected a callable progress(iteration, rms) or None"));
         }
     }
+    if image_size.0 <= 0 || image_size.1 <= 0 {
+        return Err(invalid(py, "image_size", format!("expected (width, height) > 0, got {image_size:?}")));
+    }
+    let image_size = (image_size.0 as usize, image_size.1 as usize);
     let world = per_view::<3>(object_points_per_view, "object_points_per_view")?;
     let pixels = per_view::<2>(image_points_per_view, "image_points_per_view")?;
     let w: Vec<&[[f64; 3]]> = world.iter().map(|p| p.as_slice()).collect();
