@@ -65,10 +65,23 @@ def test_reproduces_bouguets_uncertainties(bouguet):
 def test_reproduces_bouguets_poses(bouguet):
     _, _, c = bouguet
     omc, tc = bouguet_poses()
-    # Calib_Results.m prints poses to 7 significant digits: 1e-5 rad and ~1e-3 mm at 850 mm;
-    # the remaining difference is Bouguet's stopping point.
-    np.testing.assert_allclose(c.rvecs, omc, atol=1e-4)
-    np.testing.assert_allclose(c.tvecs, tc, atol=5e-3)
+    # Calib_Results.m prints poses to 7 significant digits (rounding up to 5e-7 relative); the
+    # poses agree to that rounding (measured: 4.8e-7 rad, 5.0e-5 mm).
+    np.testing.assert_allclose(c.rvecs, omc, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(c.tvecs, tc, rtol=1e-6, atol=1e-6)
+
+
+def test_std_equals_opencvs():
+    obj, img = bouguet_corners()
+    c = camgeom.calibrate_planar(obj, img, (640, 480))
+    r = cv2.calibrateCameraExtended(obj, img, (640, 480), None, None, flags=cv2.CALIB_FIX_K3,
+                                    criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-15))
+    std_intrinsics, std_extrinsics = r[5].ravel(), r[6].ravel().reshape(-1, 6)
+    # Same estimator (sigma^2 (J^T J)^-1, sigma^2 = SSE / (2N - p)) at the same optimum:
+    # agreement to the optimum's precision (measured ratio 1 +- 4e-9).
+    ours = [c.std[k] for k in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")]
+    np.testing.assert_allclose(ours, std_intrinsics[:8], rtol=1e-6)
+    np.testing.assert_allclose(c.pose_std, std_extrinsics, rtol=1e-6)
 
 
 def test_fit_quality_is_consistent(bouguet):
@@ -210,21 +223,26 @@ def test_bad_input_names_the_argument():
         camgeom.calibrate_planar(bad, img, (640, 480))
     with pytest.raises(camgeom.InvalidArgumentError, match="image_size"):
         camgeom.calibrate_planar(obj, img, (0, 480))
+    with pytest.raises(camgeom.InvalidArgumentError, match="image_size"):
+        camgeom.calibrate_planar(obj, img, (-640, 480))
     with pytest.raises(camgeom.InvalidArgumentError, match="object_points_per_view"):
         camgeom.calibrate_planar(5, img, (640, 480))
     with pytest.raises(ValueError):  # InvalidArgumentError is also a ValueError
         camgeom.calibrate_planar([], [], (640, 480))
     with pytest.raises(camgeom.NotEnoughPointsError):
         camgeom.calibrate_planar([o[:3] for o in obj], [i[:3] for i in img], (640, 480))
+    # One view fixes two camera-matrix constraints: fx, fy, cx, cy need two views.
+    with pytest.raises(camgeom.InvalidArgumentError, match="at least 2 views"):
+        camgeom.calibrate_planar(obj[:1], img[:1], (640, 480))
 
 
 def test_degenerate_views_raise():
     board = np.array([[i * 25.0, j * 25.0, 0.0] for i in range(8) for j in range(6)])
     K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
-    # One view of a board parallel to the sensor: its homography is affine and fixes no focal length.
+    # A board parallel to the sensor: its homography is affine and fixes no focal length.
     px, _ = cv2.projectPoints(board, np.zeros(3), np.array([-90.0, -60.0, 500.0]), K, None)
     with pytest.raises(camgeom.DegenerateGeometryError):
-        camgeom.calibrate_planar([board], [px[:, 0]], (640, 480))
+        camgeom.calibrate_planar([board], [px[:, 0]], (640, 480), fix_principal_point=True, fix_aspect_ratio=True)
     line = np.array([[i * 25.0, 0.0, 0.0] for i in range(8)])
     lpx, _ = cv2.projectPoints(line, np.array([0.2, 0.1, 0]), np.array([0, 0, 500.0]), K, None)
     with pytest.raises(camgeom.DegenerateGeometryError, match="collinear"):

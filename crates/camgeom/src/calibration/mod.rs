@@ -12,6 +12,9 @@
 //! coordinates of P_cam = R P_world + T (`cam_from_world`), pixel (0, 0) the centre of the
 //! top-left pixel; poses as rotation vectors (OpenCV's rvec) and translations in the board's units.
 
+// Checks are written `!(x > 0.0)` on purpose: a NaN must fail them.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod dlt;
 pub mod pnp;
 pub mod projection_jacobian;
@@ -177,6 +180,19 @@ pub fn calibrate_planar(
     }
     if !(opts.corner_outlier_sigmas > 0.0 && opts.view_outlier_ratio > 0.0) {
         return Err(Error::invalid("outlier thresholds", "expected positive values"));
+    }
+    // Each view's homography gives two constraints on (fx, fy, cx, cy, skew) (Zhang, section 3.1).
+    let linear_unknowns = 2 - usize::from(opts.fix_aspect_ratio) + 2 * usize::from(!opts.fix_principal_point) + usize::from(!opts.fix_skew);
+    let views_needed = linear_unknowns.div_ceil(2);
+    if board_points.len() < views_needed {
+        return Err(Error::invalid(
+            "object_points_per_view",
+            format!(
+                "expected at least {views_needed} views for {linear_unknowns} free camera-matrix parameters (each view \
+                 gives two constraints; fix the principal point or the aspect ratio for fewer views), got {}",
+                board_points.len()
+            ),
+        ));
     }
     let centre = [(image_size[0] as f64 - 1.0) / 2.0, (image_size[1] as f64 - 1.0) / 2.0];
     let scale = image_size[0].max(image_size[1]) as f64 / 2.0;
