@@ -69,14 +69,15 @@ def _run(args: argparse.Namespace) -> int:
     from ..calib_report import write_report
 
     if args.images:
-        # Detection lives in the checkerboard area; until it is wired here, say so plainly.
-        raise InvalidArgumentError("--images: calibration from images needs the checkerboard detector, "
-                                   "which this build does not wire yet; pass --corners CSV")
-    if not args.corners:
-        raise InvalidArgumentError("give --corners CSV (or --images GLOB with --board and --square)")
-    if args.image_size is None:
-        raise InvalidArgumentError("--image-size WxH is needed with --corners (the CSV does not hold the image size)")
-    names, obj, img = read_corners_csv(args.corners)
+        names, obj, img, size = _views_from_images(args)
+        if args.image_size is None:
+            args.image_size = size
+    elif args.corners:
+        if args.image_size is None:
+            raise InvalidArgumentError("--image-size WxH is needed with --corners (the CSV does not hold the image size)")
+        names, obj, img = read_corners_csv(args.corners)
+    else:
+        raise InvalidArgumentError("give --corners CSV, or --images GLOB with --board COLSxROWS and --square SIZE")
     bar = None if args.quiet else ProgressBar(args.max_iterations)
     try:
         cal = _camgeom.calibrate_planar(
@@ -100,11 +101,30 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _views_from_images(args: argparse.Namespace):
+    import glob
+
+    from ..boards import detect_boards, print_progress
+
+    if args.board is None or args.square is None:
+        raise InvalidArgumentError("--images needs --board COLSxROWS (inner corners) and --square SIZE")
+    paths = sorted({p for pattern in args.images for p in glob.glob(pattern)})
+    if not paths:
+        raise InvalidArgumentError(f"--images: no file matches {' '.join(args.images)}")
+    views = detect_boards(paths, args.board, args.square, progress=None if args.quiet else print_progress)
+    print(f"board found in {len(views.names)} of {len(paths)} images")
+    for name, reason in views.failures.items():
+        print(f"  {name}: {reason}")
+    if views.image_size is None or len(views.names) < 2:
+        raise InvalidArgumentError(f"--images: the board was found in {len(views.names)} image(s); calibration needs at least 2")
+    return views.names, views.object_points, views.image_points, views.image_size
+
+
 def register(sub) -> None:
     p = sub.add_parser("calibrate", help="calibrate a camera from checkerboard corners (planar, Zhang + LM)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--corners", metavar="CSV", help="corners with columns " + ", ".join(COLUMNS))
-    p.add_argument("--images", metavar="GLOB", help="images to detect the board in (needs the detector)")
+    p.add_argument("--images", metavar="GLOB", nargs="+", help="image files or globs to detect the board in")
     p.add_argument("--board", metavar="COLSxROWS", type=lambda s: _size(s, "inner corners"), help="inner corners of the board")
     p.add_argument("--square", metavar="MM", type=float, help="square size")
     p.add_argument("--image-size", metavar="WxH", type=lambda s: _size(s, "image size"), help="image size in pixels")
