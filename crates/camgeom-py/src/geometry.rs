@@ -22,12 +22,20 @@ use pyo3::prelude::*;
 // ---------------------------------------------------------------------------------------------
 
 /// Rows of length D from a (D,) array (single) or an (N, D) array, all finite.
+/// A shape as numpy prints it: (3,), (2, 3).
+fn shape_str(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => format!("({})", shape.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")),
+    }
+}
+
 fn rows_in<const D: usize>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<[f64; D]>, bool)> {
     let arr = f64_array(obj, name)?;
     let single = match arr.shape() {
         [d] if *d == D => true,
         [_, d] if *d == D => false,
-        s => return Err(invalid(obj.py(), name, format!("expected an array of shape ({D},) or (N, {D}), got shape {s:?}"))),
+        s => return Err(invalid(obj.py(), name, format!("expected an array of shape ({D},) or (N, {D}), got shape {}", shape_str(s)))),
     };
     let flat = arr.as_slice()?;
     if let Some(v) = flat.iter().find(|v| !v.is_finite()) {
@@ -43,7 +51,7 @@ fn matrices_in(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Matrix3<f64>
     let single = match arr.shape() {
         [3, 3] => true,
         [_, 3, 3] => false,
-        s => return Err(invalid(obj.py(), name, format!("expected an array of shape (3, 3) or (N, 3, 3), got shape {s:?}"))),
+        s => return Err(invalid(obj.py(), name, format!("expected an array of shape (3, 3) or (N, 3, 3), got shape {}", shape_str(s)))),
     };
     let flat = arr.as_slice()?;
     if let Some(v) = flat.iter().find(|v| !v.is_finite()) {
