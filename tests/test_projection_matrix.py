@@ -57,8 +57,8 @@ def test_opencv_gets_the_negative_scale_wrong():
     P = -2.0 * camgeom.projection_matrix(K, R, T)
     Kcv, Rcv, Ccv = cv2.decomposeProjectionMatrix(P)[:3]
     Kcv = Kcv / Kcv[2, 2]
-    # OpenCV returns a K whose focal lengths are not the camera's (negative, or with the rotation
-    # absorbing a reflection): far from the true K.
+    # OpenCV (4.x, measured) returns negative focal lengths, and R' = diag(-1, -1, 1) R to match.
+    assert Kcv[0, 0] < 0 and Kcv[1, 1] < 0
     assert np.abs(Kcv - K).max() > 1.0
     Kd, Rd, Td, _ = camgeom.decompose_projection_matrix(P)
     assert_recovered(Kd, Rd, Td)
