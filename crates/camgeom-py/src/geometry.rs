@@ -79,13 +79,18 @@ fn rows_out<'py, const D: usize>(py: Python<'py>, rows: Vec<[f64; D]>, single: b
     }
 }
 
-fn matrices_out<'py>(py: Python<'py>, mats: Vec<Matrix3<f64>>, single: bool) -> PyResult<Bound<'py, PyAny>> {
-    let n = mats.len();
-    let mut flat = Vec::with_capacity(9 * n);
-    for m in &mats {
-        // nalgebra stores columns; numpy rows.
+/// Matrices flattened row by row (numpy's layout), built inside the GIL-free section.
+fn row_major(mats: impl ExactSizeIterator<Item = Matrix3<f64>>) -> Vec<f64> {
+    let mut flat = Vec::with_capacity(9 * mats.len());
+    for m in mats {
+        // nalgebra stores columns: the transpose's storage is the row-major order.
         flat.extend_from_slice(m.transpose().as_slice());
     }
+    flat
+}
+
+fn matrices_out<'py>(py: Python<'py>, flat: Vec<f64>, single: bool) -> PyResult<Bound<'py, PyAny>> {
+    let n = flat.len() / 9;
     let arr = PyArray1::from_vec(py, flat);
     if single {
         Ok(arr.reshape([3, 3])?.into_any())
@@ -112,7 +117,7 @@ fn parse_seq(py: Python<'_>, seq: &str) -> PyResult<EulerSequence> {
 #[pyfunction]
 fn matrix_from_chapter_angles<'py>(py: Python<'py>, angles: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
     let (rows, single) = rows_in::<3>(angles, "angles")?;
-    let mats = py.detach(|| rows.iter().map(|a| rotation::matrix_from_chapter_angles(a[0], a[1], a[2])).collect());
+    let mats = py.detach(|| row_major(rows.iter().map(|a| rotation::matrix_from_chapter_angles(a[0], a[1], a[2]))));
     matrices_out(py, mats, single)
 }
 
@@ -145,7 +150,7 @@ fn chapter_angles_from_matrix_py<'py>(py: Python<'py>, R: &Bound<'py, PyAny>) ->
 fn matrix_from_euler<'py>(py: Python<'py>, seq: &str, angles: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
     let seq = parse_seq(py, seq)?;
     let (rows, single) = rows_in::<3>(angles, "angles")?;
-    let mats = py.detach(|| rows.iter().map(|a| rotation::matrix_from_euler(seq, a)).collect());
+    let mats = py.detach(|| row_major(rows.iter().map(|a| rotation::matrix_from_euler(seq, a))));
     matrices_out(py, mats, single)
 }
 
@@ -173,7 +178,7 @@ fn euler_from_matrix<'py>(py: Python<'py>, seq: &str, R: &Bound<'py, PyAny>) -> 
 #[pyfunction]
 fn matrix_from_rvec<'py>(py: Python<'py>, rvec: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
     let (rows, single) = rows_in::<3>(rvec, "rvec")?;
-    let mats = py.detach(|| rows.iter().map(rotation::matrix_from_rvec).collect());
+    let mats = py.detach(|| row_major(rows.iter().map(rotation::matrix_from_rvec)));
     matrices_out(py, mats, single)
 }
 
@@ -210,6 +215,7 @@ fn matrix_from_quat_xyzw<'py>(py: Python<'py>, quat: &Bound<'py, PyAny>) -> PyRe
                     rotation::matrix_from_quat_xyzw_checked(&name, q)
                 })
                 .collect::<camgeom::Result<Vec<_>>>()
+                .map(|m| row_major(m.into_iter()))
         })
         .py_err(py)?;
     matrices_out(py, mats, single)
@@ -249,6 +255,7 @@ fn nearest_rotation_py<'py>(py: Python<'py>, M: &Bound<'py, PyAny>) -> PyResult<
                     rotation::nearest_rotation(&name, m)
                 })
                 .collect::<camgeom::Result<Vec<_>>>()
+                .map(|m| row_major(m.into_iter()))
         })
         .py_err(py)?;
     matrices_out(py, out, single)
@@ -417,6 +424,9 @@ fn projection_matrix<'py>(
     matrix_out(py, &projection::projection_matrix(&k, &pose))
 }
 
+/// (K, R, T, scale) as returned to Python.
+type Decomposed<'py> = (Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray2<f64>>, Bound<'py, PyArray1<f64>>, f64);
+
 /// Decompose a (3, 4) projection matrix at any non-zero scale, negative included, as
 /// P = scale * K [R | T]: K with a positive diagonal and K[2, 2] = 1 (skew kept), R a rotation
 /// (det +1, so points in front of the camera have positive depth), T of `cam_from_world`.
@@ -429,7 +439,7 @@ fn projection_matrix<'py>(
 fn decompose_projection_matrix_py<'py>(
     py: Python<'py>,
     P: &Bound<'py, PyAny>,
-) -> PyResult<(Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray2<f64>>, Bound<'py, PyArray1<f64>>, f64)> {
+) -> PyResult<Decomposed<'py>> {
     let p: Matrix3x4<f64> = matrix::<3, 4>(P, "P")?;
     let d = py.detach(|| projection::decompose_projection_matrix(&p)).py_err(py)?;
     Ok((

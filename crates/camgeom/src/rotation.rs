@@ -68,7 +68,21 @@ fn axis_angle_of(axis: usize, m: &Matrix3<f64>) -> f64 {
 /// the product; the chapter's printed Eq. 17 has a misprint in r33 (cos(alpha) cos(gamma)): the
 /// product gives r33 = cos(alpha) cos(beta), which is what is returned.
 pub fn matrix_from_chapter_angles(alpha: f64, beta: f64, gamma: f64) -> Matrix3<f64> {
-    axis_rotation(0, alpha) * axis_rotation(1, -beta) * axis_rotation(2, gamma)
+    let (sa, ca) = alpha.sin_cos();
+    let (sb, cb) = beta.sin_cos();
+    let (sg, cg) = gamma.sin_cos();
+    // The product R_alpha R_beta R_gamma written out (the test checks it against the product).
+    Matrix3::new(
+        cb * cg,
+        -cb * sg,
+        -sb,
+        ca * sg - sa * sb * cg,
+        ca * cg + sa * sb * sg,
+        -sa * cb,
+        sa * sg + ca * sb * cg,
+        sa * cg - ca * sb * sg,
+        ca * cb,
+    )
 }
 
 /// The chapter's angles (alpha, beta, gamma) of a rotation matrix (chapter Question 1), the
@@ -226,8 +240,10 @@ pub fn matrix_from_rvec(rvec: &[f64; 3]) -> Matrix3<f64> {
     let (a, b) = if t < 1e-4 {
         (1.0 - t2 / 6.0 + t2 * t2 / 120.0, 0.5 - t2 / 24.0 + t2 * t2 / 720.0)
     } else {
-        let half = (0.5 * t).sin() / t;
-        (t.sin() / t, 2.0 * half * half)
+        // One sin_cos of t/2: sin t = 2 s c and 1 - cos t = 2 s^2.
+        let (s, c) = (0.5 * t).sin_cos();
+        let s_t = s / t;
+        (2.0 * s_t * c, 2.0 * s_t * s_t)
     };
     Matrix3::new(
         1.0 - b * (y * y + z * z),
@@ -391,6 +407,8 @@ mod tests {
         let r = matrix_from_chapter_angles(a, b, g);
         // Both sides are a few flops of sin/cos: rounding only.
         assert!(mat_close(&r, &expected, 1e-15));
+        let product = axis_rotation(0, a) * axis_rotation(1, -b) * axis_rotation(2, g);
+        assert!(mat_close(&r, &product, 1e-15));
         check_rotation("R", &r).unwrap();
     }
 
