@@ -82,7 +82,7 @@ def test_chapter_angles_at_and_near_gimbal_lock(beta):
     a, b, g = camgeom.chapter_angles_from_matrix(R)
     assert abs(b) <= np.pi / 2
     np.testing.assert_allclose(camgeom.matrix_from_chapter_angles([a, b, g]), R, rtol=0, atol=TOL)
-    if abs(np.cos(beta)) < 1e-12:
+    if abs(np.cos(beta)) < 1e-14:  # camgeom's lock threshold (~100 eps)
         assert a == 0.0  # the documented choice at gimbal lock
 
 

@@ -12,10 +12,10 @@ use nalgebra::Matrix3;
 pub const ROTATION_TOLERANCE: f64 = 1e-6;
 
 /// Below this value of cos(middle angle) (Tait-Bryan) or sin(middle angle) (proper Euler) the
-/// first and third axes coincide (gimbal lock) and the third angle is set to 0. Matrices are then
-/// still reproduced to within ~1e-12; the value only decides which of the equivalent answers is
-/// returned.
-const GIMBAL_LOCK: f64 = 1e-12;
+/// first and third axes are taken to coincide (gimbal lock) and one outer angle is set to 0. It
+/// is ~100 eps: above the rounding noise of a matrix built at exact lock, and small enough that
+/// forcing the angle to 0 changes the reproduced matrix by at most ~4e-14.
+const GIMBAL_LOCK: f64 = 1e-14;
 
 /// Refuse a matrix that is not a rotation: non-finite entries, R^T R != I or det R != +1 beyond
 /// [`ROTATION_TOLERANCE`]. The error names `arg` and says how far off the matrix is.
@@ -91,7 +91,7 @@ pub fn matrix_from_chapter_angles(alpha: f64, beta: f64, gamma: f64) -> Matrix3<
 /// gamma = atan2(-r12, r11) in [-pi, pi], alpha in [-pi, pi] from R (R_beta R_gamma)^T, which equals
 /// the chapter's atan2(-r23, r33) and keeps R exactly reproduced near gimbal lock.
 ///
-/// Gimbal lock (cos beta = 0, below 1e-12): only alpha - gamma (beta = pi/2) or alpha + gamma
+/// Gimbal lock (cos beta = 0, below 1e-14): only alpha - gamma (beta = pi/2) or alpha + gamma
 /// (beta = -pi/2) is determined; the answer returned has alpha = 0, gamma = atan2(r21, r22).
 ///
 /// Angles round-trip to ~1e-16 / |cos beta|; the matrix always round-trips to ~1e-15. `r` is not
@@ -184,7 +184,7 @@ pub fn matrix_from_euler(seq: EulerSequence, angles: &[f64; 3]) -> Matrix3<f64> 
 /// Euler angles (a, b, c) of a rotation matrix in the order and form of `seq`, the inverse of
 /// [`matrix_from_euler`]: a, c in [-pi, pi]; b in [-pi/2, pi/2] for Tait-Bryan orders and in
 /// [0, pi] for proper Euler orders (scipy's ranges). At gimbal lock (cos b = 0, resp. sin b = 0,
-/// below 1e-12) only the sum or difference of a and c is determined and c = 0 is returned (as
+/// below 1e-14) only the sum or difference of a and c is determined and c = 0 is returned (as
 /// scipy does). The matrix always round-trips to ~1e-15. `r` is not checked: call
 /// [`check_rotation`] first for untrusted input.
 pub fn euler_from_matrix(seq: EulerSequence, r: &Matrix3<f64>) -> [f64; 3] {
@@ -573,11 +573,32 @@ mod tests {
         }
 
         #[test]
-        fn chapter_angles_near_lock_still_reproduce_r(a in -PI..PI, db in -1e-7..1e-7f64, g in -PI..PI, up in proptest::bool::ANY) {
-            let b = if up { FRAC_PI_2 - db.abs() } else { -FRAC_PI_2 + db.abs() };
+        fn euler_near_lock_still_reproduces_r(s in 0usize..24, a in -PI..PI, k in 3.0..16.0f64, side in proptest::bool::ANY, c in -PI..PI) {
+            let seq = all_sequences()[s];
+            let proper = seq.axes[0] == seq.axes[2];
+            let d = 10f64.powf(-k);
+            let b = match (proper, side) {
+                (true, false) => d,
+                (true, true) => PI - d,
+                (false, false) => -FRAC_PI_2 + d,
+                (false, true) => FRAC_PI_2 - d,
+            };
+            let r = matrix_from_euler(seq, &[a, b, c]);
+            let ang = euler_from_matrix(seq, &r);
+            // Rounding, plus up to ~2 d where the lock rule forces the third angle to 0.
+            let tol = if d <= GIMBAL_LOCK { 2e-15 + 4.0 * d } else { 2e-15 };
+            prop_assert!(mat_close(&matrix_from_euler(seq, &ang), &r, tol), "{}: {ang:?}", seq.name());
+        }
+
+        #[test]
+        fn chapter_angles_near_lock_still_reproduce_r(a in -PI..PI, k in 3.0..16.0f64, g in -PI..PI, up in proptest::bool::ANY) {
+            let d = 10f64.powf(-k);
+            let b = if up { FRAC_PI_2 - d } else { -FRAC_PI_2 + d };
             let r = matrix_from_chapter_angles(a, b, g);
             let [a2, b2, g2] = chapter_angles_from_matrix(&r);
-            prop_assert!(mat_close(&matrix_from_chapter_angles(a2, b2, g2), &r, 2e-15));
+            // Rounding, plus up to ~2 d where the lock rule forces alpha to 0.
+            let tol = if d <= GIMBAL_LOCK { 2e-15 + 4.0 * d } else { 2e-15 };
+            prop_assert!(mat_close(&matrix_from_chapter_angles(a2, b2, g2), &r, tol));
         }
 
         #[test]
@@ -594,6 +615,30 @@ mod tests {
                 prop_assert!((0..3).all(|i| (back[i] - rv[i]).abs() <= tol), "{rv:?} -> {back:?}");
             }
             prop_assert!(mat_close(&matrix_from_rvec(&back), &r, 1e-14));
+        }
+
+        #[test]
+        fn rvec_near_zero_and_pi(x in -1.0..1.0f64, y in -1.0..1.0f64, z in -1.0..1.0f64, k in 1.0..15.0f64, near_pi in proptest::bool::ANY) {
+            let n = (x * x + y * y + z * z).sqrt();
+            prop_assume!(n > 1e-3);
+            let d = 10f64.powf(-k);
+            let t = if near_pi { PI - d } else { d };
+            let rv = [x / n * t, y / n * t, z / n * t];
+            let r = matrix_from_rvec(&rv);
+            prop_assert!(check_rotation("R", &r).is_ok());
+            let back = rvec_from_matrix(&r);
+            // Two conversions of unit-scale entries: a few eps.
+            prop_assert!(mat_close(&matrix_from_rvec(&back), &r, 1e-14));
+            let q = quat_xyzw_from_matrix(&r);
+            prop_assert!(mat_close(&matrix_from_quat_xyzw(&q), &r, 1e-14));
+            // Near 0 the rvec is exact to rounding relative to t; near pi to ~eps / (pi - t), and
+            // the axis may legitimately flip once R no longer resolves pi - t (below ~1e-16).
+            let err = (0..3).map(|i| (back[i] - rv[i]).abs()).fold(0.0, f64::max);
+            if !near_pi {
+                prop_assert!(err <= 1e-15 * t.max(1e-300) + 1e-300, "{rv:?} -> {back:?}");
+            } else if d >= 1e-7 {
+                prop_assert!(err <= 1e-15 / d, "{rv:?} -> {back:?}");
+            }
         }
 
         #[test]
