@@ -94,7 +94,8 @@ pub fn matrix_from_chapter_angles(alpha: f64, beta: f64, gamma: f64) -> Matrix3<
 /// Gimbal lock (cos beta = 0, below 1e-14): only alpha - gamma (beta = pi/2) or alpha + gamma
 /// (beta = -pi/2) is determined; the answer returned has alpha = 0, gamma = atan2(r21, r22).
 ///
-/// Angles round-trip to ~1e-16 / |cos beta|; the matrix always round-trips to ~1e-15. `r` is not
+/// Angles round-trip to ~1e-16 / |cos beta|; the matrix always round-trips to ~1e-15 (to ~4e-14
+/// within 1e-14 of gimbal lock, where alpha is forced to 0). `r` is not
 /// checked: call [`check_rotation`] first for untrusted input.
 pub fn chapter_angles_from_matrix(r: &Matrix3<f64>) -> [f64; 3] {
     let cos_beta = r[(0, 0)].hypot(r[(0, 1)]);
@@ -185,7 +186,7 @@ pub fn matrix_from_euler(seq: EulerSequence, angles: &[f64; 3]) -> Matrix3<f64> 
 /// [`matrix_from_euler`]: a, c in [-pi, pi]; b in [-pi/2, pi/2] for Tait-Bryan orders and in
 /// [0, pi] for proper Euler orders (scipy's ranges). At gimbal lock (cos b = 0, resp. sin b = 0,
 /// below 1e-14) only the sum or difference of a and c is determined and c = 0 is returned (as
-/// scipy does). The matrix always round-trips to ~1e-15. `r` is not checked: call
+/// scipy does). The matrix always round-trips to ~1e-15 (~4e-14 within 1e-14 of the lock). `r` is not checked: call
 /// [`check_rotation`] first for untrusted input.
 pub fn euler_from_matrix(seq: EulerSequence, r: &Matrix3<f64>) -> [f64; 3] {
     if seq.intrinsic {
