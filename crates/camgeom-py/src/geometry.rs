@@ -22,12 +22,20 @@ use pyo3::prelude::*;
 // ---------------------------------------------------------------------------------------------
 
 /// Rows of length D from a (D,) array (single) or an (N, D) array, all finite.
+/// A shape as numpy prints it: (3,), (2, 3).
+fn shape_str(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => format!("({})", shape.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")),
+    }
+}
+
 fn rows_in<const D: usize>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<[f64; D]>, bool)> {
     let arr = f64_array(obj, name)?;
     let single = match arr.shape() {
         [d] if *d == D => true,
         [_, d] if *d == D => false,
-        s => return Err(invalid(obj.py(), name, format!("expected an array of shape ({D},) or (N, {D}), got shape {s:?}"))),
+        s => return Err(invalid(obj.py(), name, format!("expected an array of shape ({D},) or (N, {D}), got shape {}", shape_str(s)))),
     };
     let flat = arr.as_slice()?;
     if let Some(v) = flat.iter().find(|v| !v.is_finite()) {
@@ -43,7 +51,7 @@ fn matrices_in(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Matrix3<f64>
     let single = match arr.shape() {
         [3, 3] => true,
         [_, 3, 3] => false,
-        s => return Err(invalid(obj.py(), name, format!("expected an array of shape (3, 3) or (N, 3, 3), got shape {s:?}"))),
+        s => return Err(invalid(obj.py(), name, format!("expected an array of shape (3, 3) or (N, 3, 3), got shape {}", shape_str(s)))),
     };
     let flat = arr.as_slice()?;
     if let Some(v) = flat.iter().find(|v| !v.is_finite()) {
@@ -71,13 +79,18 @@ fn rows_out<'py, const D: usize>(py: Python<'py>, rows: Vec<[f64; D]>, single: b
     }
 }
 
-fn matrices_out<'py>(py: Python<'py>, mats: Vec<Matrix3<f64>>, single: bool) -> PyResult<Bound<'py, PyAny>> {
-    let n = mats.len();
-    let mut flat = Vec::with_capacity(9 * n);
-    for m in &mats {
-        // nalgebra stores columns; numpy rows.
+/// Matrices flattened row by row (numpy's layout), built inside the GIL-free section.
+fn row_major(mats: impl ExactSizeIterator<Item = Matrix3<f64>>) -> Vec<f64> {
+    let mut flat = Vec::with_capacity(9 * mats.len());
+    for m in mats {
+        // nalgebra stores columns: the transpose's storage is the row-major order.
         flat.extend_from_slice(m.transpose().as_slice());
     }
+    flat
+}
+
+fn matrices_out<'py>(py: Python<'py>, flat: Vec<f64>, single: bool) -> PyResult<Bound<'py, PyAny>> {
+    let n = flat.len() / 9;
     let arr = PyArray1::from_vec(py, flat);
     if single {
         Ok(arr.reshape([3, 3])?.into_any())
@@ -104,7 +117,7 @@ fn parse_seq(py: Python<'_>, seq: &str) -> PyResult<EulerSequence> {
 #[pyfunction]
 fn matrix_from_chapter_angles<'py>(py: Python<'py>, angles: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
     let (rows, single) = rows_in::<3>(angles, "angles")?;
-    let mats = py.detach(|| rows.iter().map(|a| rotation::matrix_from_chapter_angles(a[0], a[1], a[2])).collect());
+    let mats = py.detach(|| row_major(rows.iter().map(|a| rotation::matrix_from_chapter_angles(a[0], a[1], a[2]))));
     matrices_out(py, mats, single)
 }
 
@@ -137,7 +150,7 @@ fn chapter_angles_from_matrix_py<'py>(py: Python<'py>, R: &Bound<'py, PyAny>) ->
 fn matrix_from_euler<'py>(py: Python<'py>, seq: &str, angles: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
     let seq = parse_seq(py, seq)?;
     let (rows, single) = rows_in::<3>(angles, "angles")?;
-    let mats = py.detach(|| rows.iter().map(|a| rotation::matrix_from_euler(seq, a)).collect());
+    let mats = py.detach(|| row_major(rows.iter().map(|a| rotation::matrix_from_euler(seq, a))));
     matrices_out(py, mats, single)
 }
 
@@ -165,7 +178,7 @@ fn euler_from_matrix<'py>(py: Python<'py>, seq: &str, R: &Bound<'py, PyAny>) -> 
 #[pyfunction]
 fn matrix_from_rvec<'py>(py: Python<'py>, rvec: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
     let (rows, single) = rows_in::<3>(rvec, "rvec")?;
-    let mats = py.detach(|| rows.iter().map(rotation::matrix_from_rvec).collect());
+    let mats = py.detach(|| row_major(rows.iter().map(rotation::matrix_from_rvec)));
     matrices_out(py, mats, single)
 }
 
@@ -202,6 +215,7 @@ fn matrix_from_quat_xyzw<'py>(py: Python<'py>, quat: &Bound<'py, PyAny>) -> PyRe
                     rotation::matrix_from_quat_xyzw_checked(&name, q)
                 })
                 .collect::<camgeom::Result<Vec<_>>>()
+                .map(|m| row_major(m.into_iter()))
         })
         .py_err(py)?;
     matrices_out(py, mats, single)
@@ -241,6 +255,7 @@ fn nearest_rotation_py<'py>(py: Python<'py>, M: &Bound<'py, PyAny>) -> PyResult<
                     rotation::nearest_rotation(&name, m)
                 })
                 .collect::<camgeom::Result<Vec<_>>>()
+                .map(|m| row_major(m.into_iter()))
         })
         .py_err(py)?;
     matrices_out(py, out, single)
@@ -409,6 +424,9 @@ fn projection_matrix<'py>(
     matrix_out(py, &projection::projection_matrix(&k, &pose))
 }
 
+/// (K, R, T, scale) as returned to Python.
+type Decomposed<'py> = (Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray2<f64>>, Bound<'py, PyArray1<f64>>, f64);
+
 /// Decompose a (3, 4) projection matrix at any non-zero scale, negative included, as
 /// P = scale * K [R | T]: K with a positive diagonal and K[2, 2] = 1 (skew kept), R a rotation
 /// (det +1, so points in front of the camera have positive depth), T of `cam_from_world`.
@@ -421,7 +439,7 @@ fn projection_matrix<'py>(
 fn decompose_projection_matrix_py<'py>(
     py: Python<'py>,
     P: &Bound<'py, PyAny>,
-) -> PyResult<(Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray2<f64>>, Bound<'py, PyArray1<f64>>, f64)> {
+) -> PyResult<Decomposed<'py>> {
     let p: Matrix3x4<f64> = matrix::<3, 4>(P, "P")?;
     let d = py.detach(|| projection::decompose_projection_matrix(&p)).py_err(py)?;
     Ok((
