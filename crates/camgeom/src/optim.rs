@@ -32,7 +32,9 @@ pub trait LeastSquares {
     /// Number of residuals m.
     fn num_residuals(&self) -> usize;
     /// Write `r(x)` into `residuals` (length m) and, when `jacobian` is given, the Jacobian
-    /// `d r_i / d x_j` into it, row-major (length m * n, entry (i, j) at `i * n + j`).
+    /// `d r_i / d x_j` into it, column-major like nalgebra's `DMatrix` (length m * n, entry (i, j)
+    /// at `j * m + i`): each parameter's column is contiguous, which makes `J^T J` a set of
+    /// contiguous dot products.
     ///
     /// Return `false` when `x` lies outside the problem's domain (for example a point mapped to
     /// infinity); the solver then treats the step as a failed one and damps harder.
@@ -108,25 +110,30 @@ fn half_sq_norm(v: &[f64]) -> f64 {
     0.5 * v.iter().map(|a| a * a).sum::<f64>()
 }
 
-/// `J^T J` and `J^T r` from a row-major m x n Jacobian.
-fn normal_equations(jac: &[f64], r: &[f64], n: usize, jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) {
-    jtj.fill(0.0);
-    jtr.fill(0.0);
-    for (row, &ri) in jac.chunks_exact(n).zip(r) {
-        for a in 0..n {
-            let ja = row[a];
-            if ja == 0.0 {
-                continue;
-            }
-            jtr[a] += ja * ri;
-            for b in a..n {
-                jtj[(a, b)] += ja * row[b];
-            }
+/// Dot product with four independent accumulators, so that the compiler can vectorise it.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
         }
     }
+    acc[0] + acc[1] + acc[2] + acc[3] + tail
+}
+
+/// `J^T J` and `J^T r` from a column-major m x n Jacobian.
+fn normal_equations(jac: &[f64], r: &[f64], n: usize, jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) {
+    let m = r.len();
     for a in 0..n {
-        for b in 0..a {
-            jtj[(a, b)] = jtj[(b, a)];
+        let ca = &jac[a * m..(a + 1) * m];
+        jtr[a] = dot(ca, r);
+        for b in a..n {
+            let v = dot(ca, &jac[b * m..(b + 1) * m]);
+            jtj[(a, b)] = v;
+            jtj[(b, a)] = v;
         }
     }
 }
@@ -154,8 +161,9 @@ pub fn levenberg_marquardt<P: LeastSquares + ?Sized>(problem: &P, x: &mut [f64],
     let mut jtr = DVector::<f64>::zeros(n);
 
     let mut evaluations = 1;
-    if !problem.evaluate(x, &mut r, Some(&mut jac)) || r.iter().chain(&jac).any(|v| !v.is_finite()) {
-        return Err(Error::invalid("x", "expected a starting point where the residuals and Jacobian are finite"));
+    let finite = |jtj: &DMatrix<f64>, jtr: &DVector<f64>| jtj.iter().chain(jtr.iter()).all(|v| v.is_finite());
+    if !problem.evaluate(x, &mut r, Some(&mut jac)) || r.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid("x", "expected a starting point where the residuals are finite"));
     }
     let initial_cost = half_sq_norm(&r);
     let mut cost = initial_cost;
@@ -164,6 +172,10 @@ pub fn levenberg_marquardt<P: LeastSquares + ?Sized>(problem: &P, x: &mut [f64],
         return Ok(report(0, evaluations, cost, StopReason::ZeroCost));
     }
     normal_equations(&jac, &r, n, &mut jtj, &mut jtr);
+    // A non-finite Jacobian shows in J^T J (n^2 values, cheaper to scan than the m x n Jacobian).
+    if !finite(&jtj, &jtr) {
+        return Err(Error::invalid("x", "expected a starting point where the Jacobian is finite"));
+    }
     let max_diag = (0..n).map(|j| jtj[(j, j)]).fold(0.0, f64::max);
     let mut mu = options.initial_damping * max_diag.max(f64::MIN_POSITIVE);
     let mut nu = 2.0;
@@ -202,8 +214,8 @@ pub fn levenberg_marquardt<P: LeastSquares + ?Sized>(problem: &P, x: &mut [f64],
             let decrease = cost - new_cost;
             x.copy_from_slice(&x_new);
             evaluations += 1;
-            if !problem.evaluate(x, &mut r, Some(&mut jac)) || jac.iter().any(|v| !v.is_finite()) {
-                return Err(Error::NotConverged("the Jacobian became non-finite".into()));
+            if !problem.evaluate(x, &mut r, Some(&mut jac)) {
+                return Err(Error::NotConverged("the problem could not be evaluated at an accepted point".into()));
             }
             cost = half_sq_norm(&r);
             if cost == 0.0 {
@@ -213,6 +225,9 @@ pub fn levenberg_marquardt<P: LeastSquares + ?Sized>(problem: &P, x: &mut [f64],
                 return Ok(report(iteration, evaluations, cost, StopReason::Cost));
             }
             normal_equations(&jac, &r, n, &mut jtj, &mut jtr);
+            if !finite(&jtj, &jtr) {
+                return Err(Error::NotConverged("the Jacobian became non-finite".into()));
+            }
             mu *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
             nu = 2.0;
         } else {
@@ -240,7 +255,7 @@ mod tests {
             r[0] = 10.0 * (x[1] - x[0] * x[0]);
             r[1] = 1.0 - x[0];
             if let Some(j) = jac {
-                j.copy_from_slice(&[-20.0 * x[0], 10.0, -1.0, 0.0]);
+                j.copy_from_slice(&[-20.0 * x[0], -1.0, 10.0, 0.0]);
             }
             true
         }
@@ -263,9 +278,12 @@ mod tests {
                 r[i] = p[0] * (-p[1] * t).exp() + p[2] - y;
             }
             if let Some(j) = jac {
+                let m = self.t.len();
                 for (i, &t) in self.t.iter().enumerate() {
                     let e = (-p[1] * t).exp();
-                    j[3 * i..3 * i + 3].copy_from_slice(&[e, -p[0] * t * e, 1.0]);
+                    j[i] = e;
+                    j[m + i] = -p[0] * t * e;
+                    j[2 * m + i] = 1.0;
                 }
             }
             true
@@ -313,7 +331,7 @@ mod tests {
         let mut j = vec![0.0; 240];
         problem.evaluate(&p, &mut r, Some(&mut j));
         for c in 0..3 {
-            let g: f64 = (0..80).map(|i| j[3 * i + c] * r[i]).sum();
+            let g: f64 = (0..80).map(|i| j[80 * c + i] * r[i]).sum();
             // Residuals are ~1e-2 and Jacobian entries <= 2, so 1e-9 is far below any real slope.
             assert!(g.abs() < 1e-9, "gradient {c} = {g}");
         }

@@ -50,6 +50,13 @@ pub trait Estimator {
     /// Return `f64::INFINITY` for a datum the model cannot explain at all (e.g. mapped behind the
     /// camera).
     fn residual_sq(&self, model: &Self::Model, i: usize) -> f64;
+    /// `out[k] = residual_sq(model, start + k)` for a block of data. Override it with a loop the
+    /// compiler can vectorise: scoring calls it on blocks of [`BLOCK`] data.
+    fn residuals_sq(&self, model: &Self::Model, start: usize, out: &mut [f64]) {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = self.residual_sq(model, start + k);
+        }
+    }
     /// Least-squares fit to the data `inliers` (more than `SAMPLE_SIZE` of them), used for local
     /// optimisation. `None` if the fit fails.
     fn fit_inliers(&self, inliers: &[usize]) -> Option<Self::Model>;
@@ -123,29 +130,60 @@ pub struct RansacResult<M> {
     pub cost: f64,
 }
 
+/// Local optimisation stops once a refit lowers the cost by less than this fraction: the
+/// remaining gain would not change the inlier set, and the final refit polishes the model anyway.
+const LO_MIN_GAIN: f64 = 1e-3;
+
+/// Data scored per call of [`Estimator::residuals_sq`]; the early exit is checked once per block.
+pub const BLOCK: usize = 64;
+
 /// MSAC cost of `model` and its inlier count; gives up (returning a cost above `bound`) as soon
 /// as the running cost exceeds `bound`.
 fn score<E: Estimator>(est: &E, model: &E::Model, t2: f64, bound: f64) -> (f64, usize) {
+    let mut buf = [0.0; BLOCK];
     let mut cost = 0.0;
     let mut count = 0;
-    for i in 0..est.num_data() {
-        let r2 = est.residual_sq(model, i);
-        if r2 < t2 {
-            cost += r2;
-            count += 1;
-        } else {
-            cost += t2;
+    let n = est.num_data();
+    let mut start = 0;
+    while start < n {
+        let len = BLOCK.min(n - start);
+        let block = &mut buf[..len];
+        est.residuals_sq(model, start, block);
+        // Four partial sums: a single running sum is a chain of dependent additions.
+        let mut part = [0.0; 4];
+        let mut hits = [0usize; 4];
+        let chunks = block.chunks_exact(4);
+        for &r2 in chunks.remainder() {
+            part[0] += r2.min(t2);
+            hits[0] += (r2 < t2) as usize;
         }
+        for c in chunks {
+            for k in 0..4 {
+                part[k] += c[k].min(t2);
+                hits[k] += (c[k] < t2) as usize;
+            }
+        }
+        cost += (part[0] + part[1]) + (part[2] + part[3]);
+        count += hits.iter().sum::<usize>();
         if cost > bound {
             return (f64::INFINITY, count);
         }
+        start += len;
     }
     (cost, count)
 }
 
 fn collect_inliers<E: Estimator>(est: &E, model: &E::Model, t2: f64, out: &mut Vec<usize>) {
     out.clear();
-    out.extend((0..est.num_data()).filter(|&i| est.residual_sq(model, i) < t2));
+    let mut buf = [0.0; BLOCK];
+    let n = est.num_data();
+    let mut start = 0;
+    while start < n {
+        let len = BLOCK.min(n - start);
+        est.residuals_sq(model, start, &mut buf[..len]);
+        out.extend(buf[..len].iter().enumerate().filter(|(_, &r2)| r2 < t2).map(|(k, _)| start + k));
+        start += len;
+    }
 }
 
 /// Samples needed so that an all-inlier sample has been drawn with probability `confidence`.
@@ -215,7 +253,11 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
                     if c >= cost {
                         break;
                     }
+                    let converged = c > (1.0 - LO_MIN_GAIN) * cost;
                     (model, cost, count) = (refit, c, k);
+                    if converged {
+                        break;
+                    }
                 }
             }
             if best.as_ref().is_some_and(|b| b.1 <= cost) {

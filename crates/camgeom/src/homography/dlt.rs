@@ -54,24 +54,34 @@ pub(crate) fn dlt_svd(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Option<Matrix3<f64>
 pub(crate) fn dlt_normal(src: &[[f64; 2]], dst: &[[f64; 2]], idx: &[usize]) -> Option<Matrix3<f64>> {
     let ts = Similarity::fit(idx.iter().map(|&i| &src[i]))?;
     let td = Similarity::fit(idx.iter().map(|&i| &dst[i]))?;
-    let mut ata = SMatrix::<f64, 9, 9>::zeros();
+    // With a = (x, y, 1), the rows are [0, -a, v a] and [a, 0, -u a], so A^T A is made of the
+    // blocks S = sum a a^T, -sum u a a^T, -sum v a a^T and sum (u^2 + v^2) a a^T: 24 sums per
+    // point instead of 2 x 45 products.
+    let mut sums = [[0.0; 6]; 4];
     for &i in idx {
-        for r in rows(ts.apply(&src[i]), td.apply(&dst[i])) {
-            for a in 0..9 {
-                if r[a] == 0.0 {
-                    continue;
-                }
-                for b in a..9 {
-                    ata[(a, b)] += r[a] * r[b];
-                }
+        let [x, y] = ts.apply(&src[i]);
+        let [u, v] = td.apply(&dst[i]);
+        let aa = [x * x, x * y, x, y * y, y, 1.0];
+        let w = [1.0, u, v, u * u + v * v];
+        for (acc, wk) in sums.iter_mut().zip(w) {
+            for (s, a) in acc.iter_mut().zip(aa) {
+                *s += wk * a;
             }
         }
     }
-    for a in 0..9 {
-        for b in 0..a {
-            ata[(a, b)] = ata[(b, a)];
-        }
-    }
+    let block = |k: usize, sign: f64| {
+        let s = sums[k];
+        Matrix3::new(s[0], s[1], s[2], s[1], s[3], s[4], s[2], s[4], s[5]) * sign
+    };
+    let (s1, su, sv, suv) = (block(0, 1.0), block(1, -1.0), block(2, -1.0), block(3, 1.0));
+    let mut ata = SMatrix::<f64, 9, 9>::zeros();
+    ata.fixed_view_mut::<3, 3>(0, 0).copy_from(&s1);
+    ata.fixed_view_mut::<3, 3>(3, 3).copy_from(&s1);
+    ata.fixed_view_mut::<3, 3>(6, 6).copy_from(&suv);
+    ata.fixed_view_mut::<3, 3>(0, 6).copy_from(&su);
+    ata.fixed_view_mut::<3, 3>(6, 0).copy_from(&su);
+    ata.fixed_view_mut::<3, 3>(3, 6).copy_from(&sv);
+    ata.fixed_view_mut::<3, 3>(6, 3).copy_from(&sv);
     let eig = SymmetricEigen::new(ata);
     let k = eig.eigenvalues.imin();
     let mut h = [0.0; 9];

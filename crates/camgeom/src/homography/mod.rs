@@ -176,8 +176,10 @@ pub fn fit_homography(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Result<HomographyFi
 pub fn find_homography_ransac(src: &[[f64; 2]], dst: &[[f64; 2]], options: &RansacOptions) -> Result<HomographyFit> {
     check_pairs(src, dst)?;
     options.check()?;
-    let refine_options = LmOptions { max_iterations: 30, ..LmOptions::default() };
-    let est = robust::HomographyEstimator { src, dst, refine_options };
+    // A relative cost decrease of 1e-7 leaves the model ~1e-3 of its statistical error (about
+    // 8 sigma^2 over a cost of ~N sigma^2) from the optimum: further iterations buy nothing.
+    let refine_options = LmOptions { max_iterations: 30, cost_tolerance: 1e-7, ..LmOptions::default() };
+    let est = robust::HomographyEstimator::new(src, dst, refine_options);
     let r = ransac(&est, options)?;
     check_invertible(&r.model)
         .map_err(|_| Error::NoConsensus("the best model is a singular homography".into()))?;

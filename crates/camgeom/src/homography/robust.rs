@@ -12,12 +12,25 @@ use nalgebra::Matrix3;
 const SAMPLE_MIN_DET: f64 = 1e-3;
 
 pub(crate) struct HomographyEstimator<'a> {
-    pub src: &'a [[f64; 2]],
-    pub dst: &'a [[f64; 2]],
-    pub refine_options: LmOptions,
+    src: &'a [[f64; 2]],
+    dst: &'a [[f64; 2]],
+    refine_options: LmOptions,
+    /// The coordinates again as separate arrays (x_src, y_src, x_dst, y_dst), so that scoring
+    /// runs in SIMD lanes.
+    soa: [Vec<f64>; 4],
 }
 
-impl HomographyEstimator<'_> {
+impl<'a> HomographyEstimator<'a> {
+    pub fn new(src: &'a [[f64; 2]], dst: &'a [[f64; 2]], refine_options: LmOptions) -> Self {
+        let soa = [
+            src.iter().map(|p| p[0]).collect(),
+            src.iter().map(|p| p[1]).collect(),
+            dst.iter().map(|p| p[0]).collect(),
+            dst.iter().map(|p| p[1]).collect(),
+        ];
+        HomographyEstimator { src, dst, refine_options, soa }
+    }
+
     /// Flip the sign of `h` so that most of `idx` map with w > 0 (DLT and LM leave it arbitrary,
     /// and [`Estimator::residual_sq`] treats w <= 0 as "behind").
     fn oriented(&self, h: Matrix3<f64>, idx: &[usize]) -> Matrix3<f64> {
@@ -57,9 +70,27 @@ impl Estimator for HomographyEstimator<'_> {
         if !(w > 0.0) {
             return f64::INFINITY;
         }
-        let dx = (h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w - self.dst[i][0];
-        let dy = (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w - self.dst[i][1];
+        let iw = 1.0 / w;
+        let dx = (h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) * iw - self.dst[i][0];
+        let dy = (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) * iw - self.dst[i][1];
         dx * dx + dy * dy
+    }
+
+    fn residuals_sq(&self, h: &Matrix3<f64>, start: usize, out: &mut [f64]) {
+        let end = start + out.len();
+        let [xs, ys, us, vs] = &self.soa;
+        let (xs, ys, us, vs) = (&xs[start..end], &ys[start..end], &us[start..end], &vs[start..end]);
+        let [h00, h10, h20, h01, h11, h21, h02, h12, h22] = h.as_slice().try_into().expect("3x3");
+        for k in 0..out.len() {
+            let (x, y) = (xs[k], ys[k]);
+            let w = h20 * x + h21 * y + h22;
+            let iw = 1.0 / w;
+            let dx = (h00 * x + h01 * y + h02) * iw - us[k];
+            let dy = (h10 * x + h11 * y + h12) * iw - vs[k];
+            let r2 = dx * dx + dy * dy;
+            // Same as residual_sq, written branch-free (a select) so that it vectorises.
+            out[k] = if w > 0.0 { r2 } else { f64::INFINITY };
+        }
     }
 
     fn fit_inliers(&self, idx: &[usize]) -> Option<Matrix3<f64>> {
