@@ -15,6 +15,9 @@ BoolArray = npt.NDArray[np.bool_]
 
 # --- homography ---
 
+from typing import final
+
+@final
 class HomographyFit:
     """The result of find_homography: dst_from_src, the inlier mask and diagnostics."""
 

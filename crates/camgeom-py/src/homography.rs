@@ -80,7 +80,9 @@ impl HomographyFit {
 ///     method: ``"lsq"`` (default): least squares on all pairs, exact for 4 pairs; for more, the
 ///         Hartley-normalised DLT refined by Levenberg-Marquardt on the symmetric transfer error.
 ///         ``"ransac"``: robust to outliers: LO-MSAC with adaptive stopping, then the same
-///         refinement on the inliers.
+///         refinement on the pairs within 1.5 x threshold (refitting only on the pairs that
+///         already agree with the model biases it towards itself); ``inliers`` and
+///         ``rms_error`` use the threshold itself.
 ///     threshold: ``"ransac"`` only: inlier threshold on the forward transfer error, in
 ///         destination pixels (default 3.0).
 ///     confidence: ``"ransac"`` only: stop once an all-inlier sample has been drawn with this

@@ -188,11 +188,7 @@ pub fn levenberg_marquardt<P: LeastSquares + ?Sized>(problem: &P, x: &mut [f64],
         for j in 0..n {
             damped[(j, j)] += mu;
         }
-        let step = match damped.cholesky() {
-            Some(chol) => Some(-chol.solve(&jtr)),
-            None => None,
-        };
-        let Some(h) = step else {
+        let Some(h) = damped.cholesky().map(|chol| -chol.solve(&jtr)) else {
             mu *= nu;
             nu *= 2.0;
             continue;

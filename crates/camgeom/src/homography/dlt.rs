@@ -41,7 +41,9 @@ pub(crate) fn dlt_svd(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Option<Matrix3<f64>
     let mut order: Vec<usize> = (0..9).collect();
     order.sort_by(|&i, &j| svd.singular_values[i].total_cmp(&svd.singular_values[j]));
     let (smallest, second, largest) = (order[0], order[1], order[8]);
-    if !(svd.singular_values[second] > RANK_TOLERANCE * svd.singular_values[largest]) {
+    let determined = svd.singular_values[second] > RANK_TOLERANCE * svd.singular_values[largest];
+    // A NaN singular value (from non-finite input) fails the comparison: refused too.
+    if !determined {
         return None;
     }
     let h: Vec<f64> = (0..9).map(|j| v_t[(smallest, j)]).collect();

@@ -169,7 +169,10 @@ pub fn fit_homography(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Result<HomographyFi
 /// Robust `dst_from_src` (pixels) from pairs containing outliers: RANSAC with MSAC scoring of the
 /// forward transfer error against `options.threshold` (destination pixels), LO-RANSAC, adaptive
 /// stopping at `options.confidence`, sampling seeded by `options.seed` (the same seed and data give
-/// the same answer), then the symmetric-transfer refinement on the final inliers.
+/// the same answer), then the symmetric-transfer refinement on the pairs within
+/// `options.refit_factor` (default 1.5) times the threshold, which avoids the bias of refitting
+/// only on the points that already agree with the model (see [`crate::ransac`]). The returned
+/// mask and RMS use the threshold itself.
 ///
 /// Errors: those of [`fit_homography`] for the pairs themselves, `InvalidArgument` for options out
 /// of range, `NoConsensus` when no model is supported by more than its own 4 sample pairs.

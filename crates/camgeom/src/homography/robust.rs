@@ -67,7 +67,7 @@ impl Estimator for HomographyEstimator<'_> {
     fn residual_sq(&self, h: &Matrix3<f64>, i: usize) -> f64 {
         let [x, y] = self.src[i];
         let w = h[(2, 0)] * x + h[(2, 1)] * y + h[(2, 2)];
-        if !(w > 0.0) {
+        if w <= 0.0 || w.is_nan() {
             return f64::INFINITY;
         }
         let iw = 1.0 / w;
