@@ -30,12 +30,12 @@ def test_four_points_are_exact_to_1e_9_px(rng):
         except errors.DegenerateGeometryError:
             continue  # a random quadrilateral with a near-collinear triple
         worst_cg = max(worst_cg, np.abs(project(est, src) - dst).max())
-        hc = cv2.getPerspectiveTransform(src.astype(np.float32), dst.astype(np.float32))
+        hc, _ = cv2.findHomography(src, dst, 0)
         worst_cv = max(worst_cv, np.abs(project(hc, src) - dst).max())
         assert est[2, 2] == 1.0
-    # The claim; OpenCV works in float32 here and is ~1e-4 px off.
+    # The claim (OpenCV's findHomography is ~1e-5 px off on the same exact data).
     assert worst_cg < 1e-9, worst_cg
-    assert worst_cv > worst_cg
+    assert worst_cv > 100 * worst_cg, (worst_cv, worst_cg)
 
 
 def test_find_homography_with_4_pairs_is_the_exact_one():

@@ -28,6 +28,16 @@ fn four_points_exact_to_1e_9_px() {
 }
 
 #[test]
+fn normalisation_prefers_h22_and_falls_back_to_frobenius() {
+    let h = truth() * -3.0;
+    assert_eq!(normalized(&h)[(2, 2)], 1.0);
+    // Pixel (0, 0) mapped to infinity: H[2,2] = 0, so unit Frobenius norm, largest entry positive.
+    let z = Matrix3::new(0.0, -2.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0);
+    let n = normalized(&z);
+    assert!((n.norm() - 1.0).abs() < 1e-15 && n[(0, 1)] > 0.0 && n[(2, 2)] == 0.0);
+}
+
+#[test]
 fn degenerate_inputs_are_typed_errors() {
     let dst = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
     let collinear = [[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [0.0, 5.0]];
