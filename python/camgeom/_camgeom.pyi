@@ -226,6 +226,9 @@ class ChapterCamera:
 
 # --- homography ---
 
+from typing import final
+
+@final
 class HomographyFit:
     """The result of find_homography: dst_from_src, the inlier mask and diagnostics."""
 

@@ -169,15 +169,20 @@ pub fn fit_homography(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Result<HomographyFi
 /// Robust `dst_from_src` (pixels) from pairs containing outliers: RANSAC with MSAC scoring of the
 /// forward transfer error against `options.threshold` (destination pixels), LO-RANSAC, adaptive
 /// stopping at `options.confidence`, sampling seeded by `options.seed` (the same seed and data give
-/// the same answer), then the symmetric-transfer refinement on the final inliers.
+/// the same answer), then the symmetric-transfer refinement on the pairs within
+/// `options.refit_factor` (default 1.5) times the threshold, which avoids the bias of refitting
+/// only on the points that already agree with the model (see [`crate::ransac`]). The returned
+/// mask and RMS use the threshold itself.
 ///
 /// Errors: those of [`fit_homography`] for the pairs themselves, `InvalidArgument` for options out
 /// of range, `NoConsensus` when no model is supported by more than its own 4 sample pairs.
 pub fn find_homography_ransac(src: &[[f64; 2]], dst: &[[f64; 2]], options: &RansacOptions) -> Result<HomographyFit> {
     check_pairs(src, dst)?;
     options.check()?;
-    let refine_options = LmOptions { max_iterations: 30, ..LmOptions::default() };
-    let est = robust::HomographyEstimator { src, dst, refine_options };
+    // A relative cost decrease of 1e-7 leaves the model ~1e-3 of its statistical error (about
+    // 8 sigma^2 over a cost of ~N sigma^2) from the optimum: further iterations buy nothing.
+    let refine_options = LmOptions { max_iterations: 30, cost_tolerance: 1e-7, ..LmOptions::default() };
+    let est = robust::HomographyEstimator::new(src, dst, refine_options);
     let r = ransac(&est, options)?;
     check_invertible(&r.model)
         .map_err(|_| Error::NoConsensus("the best model is a singular homography".into()))?;
