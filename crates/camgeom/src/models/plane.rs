@@ -262,4 +262,36 @@ mod tests {
         assert!(matches!(backproject_to_plane(cam_on.matrix(), &frame, &[[0.0, 0.0]]), Err(Error::Degenerate(_))));
         assert!(matches!(homography_from_plane(cam_on.matrix(), cam.matrix(), &frame), Err(Error::Degenerate(_))));
     }
+
+    proptest::proptest! {
+        /// Any plane (any normal, n_z = 0 included) and two cameras looking at it from the same
+        /// side: the induced homography maps plane points' pixels to 1e-9 px, back-projection
+        /// recovers them to 1e-9.
+        #[test]
+        fn random_planes(nx in -1.0f64..1.0, ny in -1.0f64..1.0, nz in -1.0f64..1.0, d in -3.0f64..3.0,
+                         s1 in -2.0f64..2.0, s2 in -2.0f64..2.0) {
+            let n = Vector3::new(nx, ny, nz);
+            proptest::prop_assume!(n.norm() > 0.2);
+            let nh = n.normalize();
+            let frame = PlaneFrame::from_plane(&n, d).unwrap();
+            let side = nh.cross(&Vector3::new(0.3, 0.5, 0.8)).normalize();
+            let other = nh.cross(&side);
+            let c1 = camera(frame.origin + nh * 6.0 + side * s1, frame.origin);
+            let c2 = camera(frame.origin + nh * 5.0 + other * s2 - side, frame.origin + side * 0.2);
+            let plane_pts: Vec<[f64; 2]> = (0..16).map(|i| [(i % 4) as f64 * 0.5 - 0.75, (i / 4) as f64 * 0.5 - 0.75]).collect();
+            let world = frame.points_world(&plane_pts).unwrap();
+            let (p1, _) = c1.project(&world).unwrap();
+            let (p2, _) = c2.project(&world).unwrap();
+            let h = homography_from_plane(c1.matrix(), c2.matrix(), &frame).unwrap();
+            for (a, b) in p1.iter().zip(&p2) {
+                let q = h * Vector3::new(a[0], a[1], 1.0);
+                proptest::prop_assert!((q.x / q.z - b[0]).abs() < 1e-9 && (q.y / q.z - b[1]).abs() < 1e-9);
+            }
+            let (back, mask) = backproject_to_plane(c1.matrix(), &frame, &p1).unwrap();
+            proptest::prop_assert!(mask.iter().all(|m| *m));
+            for (p, w) in back.iter().zip(&world) {
+                proptest::prop_assert!((Vector3::from(*p) - Vector3::from(*w)).norm() < 1e-9);
+            }
+        }
+    }
 }

@@ -102,32 +102,57 @@ fn normaliser(pixels: &[[f64; 2]]) -> Matrix3<f64> {
     Matrix3::new(s, 0.0, -s * mx, 0.0, s, -s * my, 0.0, 0.0, 1.0)
 }
 
-/// Homogeneous DLT solution for one point from normalised cameras and pixels.
+/// Inverse iteration for the eigenvector of the smallest eigenvalue of a symmetric positive
+/// semi-definite 4x4 matrix. The DLT's gap between the two smallest eigenvalues is large for
+/// points seen under a useful angle, so this settles in 2-3 solves; `None` (then the caller takes
+/// the SVD) where it does not settle within 8 or the matrix is exactly singular.
+fn smallest_eigenvector(b: &Matrix4<f64>) -> Option<Vector4<f64>> {
+    let lu = b.lu();
+    let mut x = Vector4::new(0.5, 0.5, 0.5, 0.5);
+    for _ in 0..8 {
+        let y = lu.solve(&x)?;
+        let n = y.norm();
+        if !(n.is_finite() && n > 0.0) {
+            return None;
+        }
+        let y = if y.dot(&x) < 0.0 { -y / n } else { y / n };
+        // Unit vectors agreeing to 1e-14: converged to the last digits float64 can resolve.
+        if (y - x).norm() < 1e-14 {
+            return Some(y);
+        }
+        x = y;
+    }
+    None
+}
+
+/// Homogeneous DLT solution for one point from normalised cameras and pixels: the unit X
+/// minimising |A X| (rows u p3 - p1, v p3 - p2 of each view).
 fn dlt(pn: &[Matrix3x4<f64>], tn: &[Matrix3<f64>], pixels: &[&[[f64; 2]]], j: usize) -> Vector4<f64> {
     let row = |i: usize, k: usize| -> RowVector4<f64> {
         let q = tn[i] * Vector3::new(pixels[i][j][0], pixels[i][j][1], 1.0);
         let c = if k == 0 { q.x } else { q.y };
         pn[i].row(2) * c - pn[i].row(k)
     };
-    let null_vector = |v_t: &DMatrix<f64>, sv: &nalgebra::DVector<f64>| -> Vector4<f64> {
-        let k = sv.imin();
-        Vector4::new(v_t[(k, 0)], v_t[(k, 1)], v_t[(k, 2)], v_t[(k, 3)])
-    };
-    if pn.len() == 2 {
-        let a = Matrix4::from_rows(&[row(0, 0), row(0, 1), row(1, 0), row(1, 1)]);
-        let svd = a.svd(false, true);
-        let v_t = svd.v_t.expect("requested");
-        let k = svd.singular_values.imin();
-        return v_t.row(k).transpose();
-    }
     let m = pn.len();
+    let mut b = Matrix4::zeros();
+    for i in 0..m {
+        for k in 0..2 {
+            let r = row(i, k);
+            b += r.transpose() * r;
+        }
+    }
+    if let Some(x) = smallest_eigenvector(&b) {
+        return x;
+    }
     let mut a = DMatrix::zeros(2 * m, 4);
     for i in 0..m {
         a.set_row(2 * i, &row(i, 0));
         a.set_row(2 * i + 1, &row(i, 1));
     }
     let svd = a.svd(false, true);
-    null_vector(&svd.v_t.expect("requested"), &svd.singular_values)
+    let v_t = svd.v_t.expect("requested");
+    let k = svd.singular_values.imin();
+    Vector4::new(v_t[(k, 0)], v_t[(k, 1)], v_t[(k, 2)], v_t[(k, 3)])
 }
 
 /// Sum of squared reprojection errors, or None if the point is at a camera's principal plane.
@@ -185,7 +210,9 @@ fn refine(cams: &Cameras, pixels: &[&[[f64; 2]]], j: usize, x0: Vector3<f64>, ma
             });
             match cost(cams, pixels, j, &cand) {
                 Some(c) if same_side && c <= current => {
-                    let tiny = step.norm() <= 1e-15 * (1.0 + x.norm()) || current - c <= 1e-16 * current;
+                    // A step below 1e-12 of the point's size, or a cost change at rounding level: converged
+                    // far beyond any pixel noise.
+                    let tiny = step.norm() <= 1e-12 * (1.0 + x.norm()) || current - c <= 1e-15 * current;
                     x = cand;
                     current = c;
                     lambda = (lambda * 0.1).max(1e-15);
@@ -399,5 +426,19 @@ mod tests {
         let mut sing = m;
         sing.fixed_view_mut::<1, 3>(2, 0).fill(0.0);
         assert!(matches!(triangulate_points(&[sing, *cs[1].matrix()], &two, &Default::default()), Err(Error::Degenerate(_))));
+    }
+
+    proptest::proptest! {
+        /// Random points in front of the rig are recovered exactly (1e-9) from exact pixels.
+        #[test]
+        fn random_points_exact(x in -2.0f64..2.0, y in -2.0f64..2.0, z in -2.0f64..4.0) {
+            let cs = cams();
+            let ms: Vec<Matrix3x4<f64>> = cs.iter().map(|c| *c.matrix()).collect();
+            let px: Vec<Vec<[f64; 2]>> = cs.iter().map(|c| c.project(&[[x, y, z]]).unwrap().0).collect();
+            let views: Vec<&[[f64; 2]]> = px[..2].iter().map(|v| v.as_slice()).collect();
+            let t = triangulate_points(&ms[..2], &views, &TriangulationOptions::default()).unwrap();
+            proptest::prop_assert!((Vector3::from(t.points_world[0]) - Vector3::new(x, y, z)).norm() < 1e-9);
+            proptest::prop_assert!(t.in_front[0]);
+        }
     }
 }
