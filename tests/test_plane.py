@@ -155,3 +155,16 @@ def test_degenerate_and_bad_arguments():
         camgeom.backproject_to_plane(M, [[np.nan, 0.0]], [0, 0, 1], 1.0)
     with pytest.raises(errors.InvalidArgumentError, match="d"):
         camgeom.plane_basis([0.0, 0.0, 1.0], float("inf"))
+
+
+def test_backprojection_with_affine_cameras(rng):
+    """Affine cameras (orthographic, weak perspective) have a plane camera too; no 'behind'."""
+    normal, d = PLANES["tilted"]
+    X = on_plane(rng, normal, d)
+    (k, R, t), _ = cameras_seeing(normal, d)
+    for cam in (camgeom.OrthographicCamera(100.0, 100.0, 320.0, 240.0, R, t), camgeom.WeakPerspectiveCamera(k, R, t, 6.0)):
+        px, _ = cam.project(X)
+        pts, mask = camgeom.backproject_to_plane(cam, px, normal, d)
+        assert mask.all()
+        # 1e-9 world units: a 3x3 inverse on well-conditioned data.
+        np.testing.assert_allclose(pts, X, atol=1e-9, rtol=0)
