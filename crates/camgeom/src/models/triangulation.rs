@@ -192,6 +192,13 @@ fn refine(cams: &Cameras, pixels: &[&[[f64; 2]]], j: usize, x0: Vector3<f64>, ma
             jtj += ju * ju.transpose() + jv * jv.transpose();
             jtr += ju * ru + jv * rv;
         }
+        // The Gauss-Newton step already below 1e-12 of the point's size: converged (this also
+        // spares the cascade of rejected damped steps that rounding causes at the minimum).
+        if let Some(gn) = jtj.cholesky().map(|c| c.solve(&(-jtr))) {
+            if gn.norm() <= 1e-12 * (1.0 + x.norm()) {
+                break;
+            }
+        }
         let mut improved = false;
         while lambda < 1e10 {
             let mut damped = jtj;

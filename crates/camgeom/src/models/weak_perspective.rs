@@ -134,6 +134,10 @@ impl CameraModel for WeakPerspectiveCamera {
 /// residuals (Gauss-Newton with Levenberg-Marquardt damping, started from the affine
 /// least-squares fit projected onto scaled rotations). t_z is set so that Z̄ is the depth of the
 /// world points' centroid. Exact on exact data.
+///
+/// With unknown intrinsics a weak-perspective camera is an affine camera and nothing more: any
+/// full-rank 2x3 A factors as K_2x2 [r1; r2] / Z̄ (RQ decomposition), and the principal point is
+/// absorbed into b. Use [`super::estimate_affine_camera`] then.
 pub fn estimate_weak_perspective_camera(
     intrinsics: &Intrinsics,
     points_world: &[[f64; 3]],
