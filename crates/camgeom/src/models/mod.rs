@@ -69,17 +69,30 @@ pub trait CameraModel: Sync {
     /// `points_world`.
     fn project(&self, points_world: &[[f64; 3]]) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
         check_finite_points("points_world", points_world)?;
-        let one = |p: &[f64; 3]| match self.project_point(p) {
-            Some(px) => (px, true),
-            None => ([f64::NAN; 2], false),
-        };
-        let pairs: Vec<([f64; 2], bool)> = if points_world.len() >= PARALLEL_MIN_POINTS {
-            points_world.par_iter().map(one).collect()
-        } else {
-            points_world.iter().map(one).collect()
-        };
-        Ok(pairs.into_iter().unzip())
+        Ok(map_points(points_world, |p| self.project_point(p)))
     }
+}
+
+/// Apply `f` to every input row: its value and `true`, or NaN and `false` where it gives `None`.
+/// Writes straight into the two outputs, in parallel for large inputs.
+pub(crate) fn map_points<const I: usize, const O: usize>(
+    input: &[[f64; I]],
+    f: impl Fn(&[f64; I]) -> Option<[f64; O]> + Sync,
+) -> (Vec<[f64; O]>, Vec<bool>) {
+    let mut out = vec![[f64::NAN; O]; input.len()];
+    let mut mask = vec![false; input.len()];
+    let one = |((o, m), p): ((&mut [f64; O], &mut bool), &[f64; I])| {
+        if let Some(v) = f(p) {
+            *o = v;
+            *m = true;
+        }
+    };
+    if input.len() >= PARALLEL_MIN_POINTS {
+        out.par_iter_mut().zip(mask.par_iter_mut()).zip(input.par_iter()).for_each(one);
+    } else {
+        out.iter_mut().zip(mask.iter_mut()).zip(input.iter()).for_each(one);
+    }
+    (out, mask)
 }
 
 /// Refuse a 3x3 matrix that is not a rotation (orthonormal to 1e-6, det +1), naming `arg`.

@@ -19,7 +19,6 @@
 use super::check_finite_camera;
 use crate::error::{check_finite, check_finite_points, Error, Result};
 use nalgebra::{Matrix3, Matrix3x4, Matrix4x3, Vector3, Vector4};
-use rayon::prelude::*;
 
 /// A 2D orthonormal coordinate frame on a world plane (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -149,29 +148,19 @@ pub fn backproject_to_plane(
     // Affine cameras have no "behind"; perspective ones have a depth sign.
     let depth_sign = check_finite_camera("camera", camera).ok();
     let b = frame.world_from_plane();
-    let one = |px: &[f64; 2]| {
+    Ok(super::map_points(pixels, |px| {
         let q = plane_from_image * Vector3::new(px[0], px[1], 1.0);
         // |w| tiny against (a, b): the ray meets the plane at infinity.
-        if !(q.z.abs() > 1e-14 * q.norm()) {
-            return ([f64::NAN; 3], false);
+        if !(q.z.abs() > 1e-14 * (q.x.abs() + q.y.abs() + q.z.abs())) {
+            return None;
         }
         let x: Vector4<f64> = b * (q / q.z);
         let in_front = match depth_sign {
             Some(s) => s * (camera.row(2) * x)[0] > 0.0,
             None => true,
         };
-        if in_front {
-            ([x.x, x.y, x.z], true)
-        } else {
-            ([f64::NAN; 3], false)
-        }
-    };
-    let out: Vec<([f64; 3], bool)> = if pixels.len() >= super::PARALLEL_MIN_POINTS {
-        pixels.par_iter().map(one).collect()
-    } else {
-        pixels.iter().map(one).collect()
-    };
-    Ok(out.into_iter().unzip())
+        in_front.then(|| [x.x, x.y, x.z])
+    }))
 }
 
 #[cfg(test)]
