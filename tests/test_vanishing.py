@@ -96,10 +96,10 @@ def test_focal_length_principal_point_and_rotation_exact(seed):
     v, mask = camgeom.vanishing_points(M, np.eye(3))
     assert mask.all()
     f_est, cx_est, cy_est = camgeom.intrinsics_from_vanishing_points(v)
-    # 1e-7 px: exact data; the orthocentre solve loses digits in proportion to how far the
-    # vanishing points lie from the image (up to ~1e4 px here).
-    assert f_est == pytest.approx(f, abs=1e-7)
-    assert cx_est == pytest.approx(cx, abs=1e-7) and cy_est == pytest.approx(cy, abs=1e-7)
+    # 1e-9 px: exact data; the orthocentre solve loses digits in proportion to how far the
+    # vanishing points lie from the image (up to ~1e4 px here; measured errors <= 5e-13 px).
+    assert f_est == pytest.approx(f, abs=1e-9)
+    assert cx_est == pytest.approx(cx, abs=1e-9) and cy_est == pytest.approx(cy, abs=1e-9)
     R_est = camgeom.rotation_from_vanishing_points(k, v)
     # Equal to the truth up to the documented signs R diag(s1, s2, s1 s2).
     S = R_est.T @ R
@@ -128,3 +128,14 @@ def test_degenerate_and_bad_arguments():
         camgeom.interpretation_plane(M0, [0.0, 0.0, 1.0])
     with pytest.raises(errors.DegenerateGeometryError):
         camgeom.directions_from_vanishing_points(np.hstack([np.zeros((3, 3)), np.ones((3, 1))]), [[0.0, 0.0]])
+
+
+def test_interpretation_plane_of_an_affine_camera(rng):
+    """For an affine camera the plane holds the line and the projection direction."""
+    cam = camgeom.OrthographicCamera(100.0, 100.0, 320.0, 240.0, R0, T0)
+    p, d = rng.uniform(-1, 1, 3), rng.normal(size=3)
+    x = cam.project(np.array([p, p + d]))[0]
+    line = line_through(x[0], x[1])
+    n, dd = camgeom.interpretation_plane(cam, line)
+    for q in (p, p + 2 * d, p + 5 * R0[2]):  # R0[2]: the viewing direction in the world
+        assert n @ q == pytest.approx(dd, abs=1e-9)

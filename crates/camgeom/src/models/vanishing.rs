@@ -95,9 +95,12 @@ pub fn project_line(camera: &Matrix3x4<f64>, point_world: &Vector3<f64>, directi
 }
 
 /// The interpretation plane of an image line (a, b, c): the world plane through the camera
-/// centre that projects onto it, as (unit normal n, d) with n^T P_w = d.
+/// centre (for an affine camera: containing the projection direction) that projects onto it, as
+/// (unit normal n, d) with n^T P_w = d.
 pub fn interpretation_plane(camera: &Matrix3x4<f64>, line: &Vector3<f64>) -> Result<(Vector3<f64>, f64)> {
-    check_finite_camera("camera", camera)?;
+    if camera.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid("camera", "expected a 3x4 matrix with finite entries"));
+    }
     finite3("line", line)?;
     if line.x == 0.0 && line.y == 0.0 {
         return Err(Error::invalid("line", "expected an image line with (a, b) != (0, 0)"));
@@ -105,6 +108,10 @@ pub fn interpretation_plane(camera: &Matrix3x4<f64>, line: &Vector3<f64>) -> Res
     let pi = camera.transpose() * line;
     let n = Vector3::new(pi[0], pi[1], pi[2]);
     let len = n.norm();
+    // A normal negligible against the camera's scale: the camera is rank-deficient.
+    if !(len > 1e-12 * camera.norm() * line.norm()) {
+        return Err(Error::degenerate("interpretation_plane: the camera matrix maps no plane onto this line"));
+    }
     Ok((n / len, -pi[3] / len))
 }
 
