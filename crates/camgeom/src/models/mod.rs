@@ -16,6 +16,9 @@
 //! [`AffineCamera`] (Eq. 26). The test module runs one suite over every kind; a new kind (the
 //! pinhole camera with distortion, for instance) implements the trait and adds one line to it.
 
+// `!(x > tol)` is deliberate throughout: it refuses NaN along with values below the tolerance.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod affine;
 pub mod orthographic;
 pub mod plane;
