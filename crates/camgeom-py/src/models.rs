@@ -329,7 +329,9 @@ fn frame(py: Python<'_>, normal: &Bound<'_, PyAny>, d: f64) -> PyResult<PlaneFra
     PlaneFrame::from_plane(&vector3(normal, "normal")?, d).py_err(py)
 }
 
-fn vec_out<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {
+type Vec1<'py> = Bound<'py, PyArray1<f64>>;
+
+fn vec_out<'py>(py: Python<'py>, v: &Vector3<f64>) -> Vec1<'py> {
     array1(py, vec![v.x, v.y, v.z])
 }
 
@@ -338,7 +340,7 @@ fn vec_out<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> 
 /// normalised; e2 = (n / |n|) x e1. Plane coordinates (a, b) are P_world = origin + a e1 + b e2;
 /// for Z_world = 0 they are (X_world, Y_world).
 #[pyfunction]
-fn plane_basis<'py>(py: Python<'py>, normal: &Bound<'py, PyAny>, d: f64) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+fn plane_basis<'py>(py: Python<'py>, normal: &Bound<'py, PyAny>, d: f64) -> PyResult<(Vec1<'py>, Vec1<'py>, Vec1<'py>)> {
     let f = frame(py, normal, d)?;
     Ok((vec_out(py, &f.origin), vec_out(py, &f.e1), vec_out(py, &f.e2)))
 }
