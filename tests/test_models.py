@@ -194,3 +194,32 @@ def test_projective_camera_masks_points_behind(rng):
         px, mask = c.project(X)
         assert mask.tolist() == [True, False]
         assert np.isnan(px[1]).all()
+
+
+def test_weak_perspective_estimation_matches_scipy_least_squares(rng):
+    """Independent optimiser: scipy's least_squares on (rotation vector, tx, ty, z_bar), started
+    at the truth; camgeom's fit reaches the same minimum of the pixel residuals."""
+    from scipy.optimize import least_squares
+    from scipy.spatial.transform import Rotation
+
+    X = cloud(rng, n=20)
+    truth = camgeom.WeakPerspectiveCamera.from_points(K0, R0, T0, X)
+    noisy = truth.project(X)[0] + rng.normal(0, 0.5, size=(20, 2))
+
+    def residuals(q):
+        R = Rotation.from_rotvec(q[:3]).as_matrix()
+        Xc = X @ R.T
+        x = (Xc[:, 0] + q[3]) / q[5]
+        y = (Xc[:, 1] + q[4]) / q[5]
+        u = K0[0, 0] * x + K0[0, 1] * y + K0[0, 2]
+        v = K0[1, 1] * y + K0[1, 2]
+        return np.concatenate([u - noisy[:, 0], v - noisy[:, 1]])
+
+    q0 = np.concatenate([Rotation.from_matrix(R0).as_rotvec(), T0[:2], [truth.z_bar]])
+    ref = least_squares(residuals, q0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    fit = camgeom.WeakPerspectiveCamera.estimate(K0, X, noisy)
+    ours = ((fit.project(X)[0] - noisy) ** 2).sum()
+    # 1e-9 relative: both optimisers stop at the same minimum, to their stopping tolerances.
+    assert ours <= (ref.fun**2).sum() * (1 + 1e-9)
+    # The minimiser itself is flat along z_bar to ~1e-10 relative (measured <= 6e-10).
+    np.testing.assert_allclose(fit.z_bar, ref.x[5], rtol=1e-8)
