@@ -230,7 +230,8 @@ def test_bouguet_corners_agree_with_the_toolbox(bouguet_results):
         # interlaced video; OpenCV's cornerSubPix started at the toolbox corners moves them by
         # a median 0.13-0.16 px too. A wrong correspondence would be off by a square (>= 13 px).
         assert e.max() < 1.0
-    assert np.median(medians) < 0.35
+    # Measured: median of the per-image medians 0.165 px (0.08-0.26 px per image).
+    assert np.median(medians) < 0.25
 
 
 def test_bouguet_order_is_the_same_board_corner_in_every_view(bouguet_results):

@@ -13,13 +13,14 @@ pub(crate) struct Gradients {
     pub gy: Plane,
 }
 
-/// Refines (x, y) with a window of (2 half + 1)^2 pixels, Gaussian-weighted with sigma = half / 2
-/// so that the window's ends, nearer the neighbouring corners, count little. `None` if the
+/// Refines (x, y) with a window of (2 half + 1)^2 pixels, Gaussian-weighted exp(-(d / half)^2)
+/// (sigma = half / sqrt 2, the mask of Bouguet's cornerfinder)
+/// so that the window's ends, nearer the neighbouring corners, count less. `None` if the
 /// window leaves the image, the structure tensor is degenerate (no two edge directions), or the
 /// point runs away by more than `half`.
 pub(crate) fn refine(grad: &Gradients, x: f64, y: f64, half: usize) -> Option<[f64; 2]> {
     let h = half as f64;
-    let sigma = 0.5 * h.max(1.0);
+    let sigma = h.max(1.0) / std::f64::consts::SQRT_2;
     let (mut qx, mut qy) = (x, y);
     for _ in 0..30 {
         if !grad.gx.inside(qx, qy, h + 1.0) {
