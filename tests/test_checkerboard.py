@@ -230,7 +230,7 @@ def test_bouguet_corners_agree_with_the_toolbox(bouguet_results):
         # interlaced video; OpenCV's cornerSubPix started at the toolbox corners moves them by
         # a median 0.13-0.16 px too. A wrong correspondence would be off by a square (>= 13 px).
         assert e.max() < 1.0
-    # Measured: median of the per-image medians 0.165 px (0.08-0.26 px per image).
+    # Measured: median of the per-image medians 0.158 px (0.09-0.25 px per image).
     assert np.median(medians) < 0.25
 
 

@@ -110,8 +110,7 @@ impl Grower<'_> {
 
     /// Predicted position of an empty cell and the local spacing, from its filled neighbours.
     fn predict(&self, c: (i32, i32)) -> Option<([f64; 2], f64, usize)> {
-        let mut sum = [0.0, 0.0];
-        let mut n = 0usize;
+        let mut preds: Vec<[f64; 2]> = Vec::with_capacity(8);
         let mut spacing = f64::INFINITY;
         for d in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
             let at = |k: i32| self.pos((c.0 - k * d.0, c.1 - k * d.1));
@@ -121,8 +120,7 @@ impl Grower<'_> {
                     None => [2.0 * a[0] - b[0], 2.0 * a[1] - b[1]],
                 };
                 spacing = spacing.min(norm(sub(a, b)));
-                sum = [sum[0] + p[0], sum[1] + p[1]];
-                n += 1;
+                preds.push(p);
             }
         }
         for (dx, dy) in [(1, 1), (1, -1), (-1, 1), (-1, -1)] {
@@ -131,11 +129,20 @@ impl Grower<'_> {
             let o = self.pos((c.0 - dx, c.1 - dy));
             if let (Some(a), Some(b), Some(o)) = (a, b, o) {
                 spacing = spacing.min(norm(sub(a, o))).min(norm(sub(b, o)));
-                sum = [sum[0] + a[0] + b[0] - o[0], sum[1] + a[1] + b[1] - o[1]];
-                n += 1;
+                preds.push([a[0] + b[0] - o[0], a[1] + b[1] - o[1]]);
             }
         }
-        (n > 0).then(|| ([sum[0] / n as f64, sum[1] / n as f64], spacing, n))
+        let n = preds.len();
+        if n == 0 {
+            return None;
+        }
+        let mean = [preds.iter().map(|p| p[0]).sum::<f64>() / n as f64, preds.iter().map(|p| p[1]).sum::<f64>() / n as f64];
+        // Predictions that disagree (strong foreshortening, a wrong neighbour) are not averaged
+        // into a position between two corners: the cell waits, or stays empty.
+        if preds.iter().any(|p| norm(sub(*p, mean)) > 0.5 * self.params.radius_fraction * spacing) {
+            return None;
+        }
+        Some((mean, spacing, n))
     }
 
     /// The edge lines of junction `k` placed at cell `c` agree with the grid lines to its
@@ -150,6 +157,15 @@ impl Grower<'_> {
                 let on_q = q.lines.iter().any(|&l| line_angle_diff(l, dir) < tol);
                 let on_n = n.lines.iter().any(|&l| line_angle_diff(l, dir) < tol);
                 if !on_q || !on_n {
+                    return false;
+                }
+                // No other candidate half-way between: the link would skip over a corner.
+                let (mx, my) = (0.5 * (n.x + q.x), 0.5 * (n.y + q.y));
+                let reach = 0.3 * (n.x - q.x).hypot(n.y - q.y);
+                let skipped = self.index.near(mx, my, reach).into_iter().any(|o| {
+                    o != k && o != m && (self.junctions[o].x - mx).hypot(self.junctions[o].y - my) < reach
+                });
+                if skipped {
                     return false;
                 }
             }

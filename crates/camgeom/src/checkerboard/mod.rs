@@ -207,7 +207,7 @@ fn find(raw: &Plane, cols: usize, rows: usize, options: &DetectOptions) -> std::
     let smooth = raw.gaussian(options.sigma);
     // Gradients for refinement from a lightly smoothed image: enough to tame pixel noise,
     // little enough to keep the edges sharp near the corner.
-    let (gx, gy) = raw.gaussian(0.8).gradients();
+    let (gx, gy) = raw.gaussian(1.0).gradients();
     let grad = Gradients { gx, gy };
     let response = response::saddle_response(&smooth);
     let threshold = response_threshold(&response);
