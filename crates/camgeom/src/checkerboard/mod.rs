@@ -332,3 +332,82 @@ fn refine_grid(
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A board of (cols + 1) x (rows + 1) squares of `square` pixels with no white margin,
+    /// rotated by `angle` about its origin at `offset`, on a grey background, 4 x 4 supersampled
+    /// and rounded to u8; returns the image and its true inner corners, row-major.
+    fn render(cols: usize, rows: usize, square: f64, angle: f64, offset: [f64; 2], w: usize, h: usize) -> (Vec<u8>, Vec<[f64; 2]>) {
+        let (c, s) = (angle.cos(), angle.sin());
+        let to_board = |x: f64, y: f64| {
+            let (dx, dy) = (x - offset[0], y - offset[1]);
+            ((c * dx + s * dy) / square, (-s * dx + c * dy) / square)
+        };
+        let mut img = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = 0.0f64;
+                for sy in 0..4 {
+                    for sx in 0..4 {
+                        let (bx, by) = to_board(x as f64 - 0.375 + 0.25 * sx as f64, y as f64 - 0.375 + 0.25 * sy as f64);
+                        let inside = bx >= 0.0 && by >= 0.0 && bx < (cols + 1) as f64 && by < (rows + 1) as f64;
+                        acc += if !inside {
+                            120.0
+                        } else if (bx.floor() + by.floor()) as i64 % 2 == 0 {
+                            30.0
+                        } else {
+                            220.0
+                        };
+                    }
+                }
+                img[y * w + x] = (acc / 16.0).round() as u8;
+            }
+        }
+        let corners = (0..rows)
+            .flat_map(|j| (0..cols).map(move |i| (i, j)))
+            .map(|(i, j)| {
+                let (bx, by) = ((i + 1) as f64 * square, (j + 1) as f64 * square);
+                [offset[0] + c * bx - s * by, offset[1] + s * bx + c * by]
+            })
+            .collect();
+        (img, corners)
+    }
+
+    #[test]
+    fn finds_a_rotated_board_without_margin_in_the_defined_order() {
+        let (w, h) = (220, 180);
+        let (img, truth) = render(7, 4, 18.0, 0.25, [50.0, 20.0], w, h);
+        let image = GrayImage::new(&img, w, h).unwrap();
+        let d = detect(&image, 7, 4, &DetectOptions::default()).unwrap().expect("found");
+        assert_eq!(d.corners.len(), 28);
+        // The board's first square (from the origin corner) is dark and the rows run along
+        // board x with the handedness of the image axes, so the order is the rendered one.
+        // Unblurred edges rendered with 4 x 4 supersampling (coverage in steps of 1/16) and u8
+        // rounding: up to 0.07 px measured; blurred, finely rendered boards reach < 0.05 px
+        // (tests/test_checkerboard.py).
+        for (p, t) in d.corners.iter().zip(&truth) {
+            assert!((p[0] - t[0]).hypot(p[1] - t[1]) < 0.1, "{p:?} vs {t:?}");
+        }
+    }
+
+    #[test]
+    fn not_found_reasons_and_bad_arguments() {
+        let blank = vec![128u8; 100 * 80];
+        let image = GrayImage::new(&blank, 100, 80).unwrap();
+        let r = detect(&image, 5, 4, &DetectOptions::default()).unwrap();
+        assert!(matches!(r, Err(NotFound::NoCandidates { .. })), "{r:?}");
+        let (img, _) = render(7, 4, 18.0, 0.25, [50.0, 20.0], 220, 180);
+        let image = GrayImage::new(&img, 220, 180).unwrap();
+        let r = detect(&image, 9, 6, &DetectOptions::default()).unwrap();
+        assert!(matches!(r, Err(NotFound::GridTooSmall { cols: 7, rows: 4, .. } | NotFound::GridTooSmall { cols: 4, rows: 7, .. })), "{r:?}");
+        let r = detect(&image, 5, 3, &DetectOptions::default()).unwrap();
+        assert!(matches!(r, Err(NotFound::WrongSize { .. })), "{r:?}");
+        assert!(GrayImage::new(&blank, 100, 81).is_err());
+        assert!(detect(&image, 1, 4, &DetectOptions::default()).is_err());
+        let bad = DetectOptions { sigma: f64::NAN, ..DetectOptions::default() };
+        assert!(detect(&image, 7, 4, &bad).is_err());
+    }
+}

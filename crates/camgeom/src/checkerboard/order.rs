@@ -88,3 +88,41 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod props {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Any rotation of a distorted board's grid (as the grower may return it) gives the same
+        /// order: the board's symmetries are resolved by handedness and colour alone when
+        /// cols + rows is odd.
+        #[test]
+        fn order_is_independent_of_how_the_grid_was_grown(
+            cols in 2usize..8, extra in 0usize..4, turn in 0usize..4,
+            wobble in proptest::collection::vec(-0.2f64..0.2, 128),
+        ) {
+            let rows = if (cols + 2 + extra) % 2 == 0 { cols + 3 + extra } else { cols + 2 + extra };
+            prop_assume!((cols + rows) % 2 == 1);
+            let pos = |i: usize, j: usize| {
+                let k = (j * cols + i) % wobble.len();
+                [10.0 * i as f64 + wobble[k] + 0.01 * (j * j) as f64, 10.0 * j as f64 - wobble[(k + 7) % wobble.len()]]
+            };
+            // Square (i, j) between corners (i, j) and (i + 1, j + 1) is dark when i + j is even.
+            let dark = |q: [[f64; 2]; 4]| {
+                let (cx, cy) = ((q[0][0] + q[3][0]) / 20.0, (q[0][1] + q[3][1]) / 20.0);
+                (cx.floor() as i64 + cy.floor() as i64) % 2 == 0
+            };
+            let truth: Vec<[f64; 2]> = (0..rows).flat_map(|j| (0..cols).map(move |i| (i, j))).map(|(i, j)| pos(i, j)).collect();
+            // A quarter turn k times of the index grid (a rotation, never a mirror).
+            let grid: Vec<Vec<[f64; 2]>> = match turn {
+                0 => (0..rows).map(|j| (0..cols).map(|i| pos(i, j)).collect()).collect(),
+                1 => (0..cols).map(|j| (0..rows).map(|i| pos(cols - 1 - j, i)).collect()).collect(),
+                2 => (0..rows).map(|j| (0..cols).map(|i| pos(cols - 1 - i, rows - 1 - j)).collect()).collect(),
+                _ => (0..cols).map(|j| (0..rows).map(|i| pos(j, rows - 1 - i)).collect()).collect(),
+            };
+            prop_assert_eq!(order(&grid, cols, rows, &dark), truth);
+        }
+    }
+}
