@@ -219,11 +219,13 @@ fn find(raw: &Plane, cols: usize, rows: usize, options: &DetectOptions) -> std::
         .par_iter()
         .filter_map(|&(x, y, _)| {
             let (x, y) = (x as f64, y as f64);
-            // The refined position makes the edge-line angles more accurate; the peak itself is
-            // the fallback when refinement wanders off (texture, two corners in the window).
+            // The cheap circle test at the peak first (most clutter and noise peaks fail it),
+            // then again at the refined position, whose edge-line angles are more accurate; the
+            // peak's own result stands where refinement wanders off.
+            let coarse = saddle::classify(&smooth, x, y, radius, min_contrast)?;
             subpix::refine(&grad, x, y, 3)
                 .and_then(|[qx, qy]| saddle::classify(&smooth, qx, qy, radius, min_contrast))
-                .or_else(|| saddle::classify(&smooth, x, y, radius, min_contrast))
+                .or(Some(coarse))
         })
         .collect();
     let candidates = junctions.len();

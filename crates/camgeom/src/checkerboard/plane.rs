@@ -90,13 +90,19 @@ impl Plane {
         let mut gx = vec![0f32; w * h];
         let mut gy = vec![0f32; w * h];
         gx.par_chunks_mut(w).zip(gy.par_chunks_mut(w)).enumerate().for_each(|(y, (rx, ry))| {
-            let ya = y.saturating_sub(1);
-            let yb = (y + 1).min(h - 1);
+            let row = &self.data[y * w..(y + 1) * w];
+            let up = &self.data[y.saturating_sub(1) * w..][..w];
+            let down = &self.data[(y + 1).min(h - 1) * w..][..w];
+            let dy_scale = if y == 0 || y == h - 1 { 1.0 } else { 0.5 };
             for x in 0..w {
-                let xa = x.saturating_sub(1);
-                let xb = (x + 1).min(w - 1);
-                rx[x] = (self.at(xb, y) - self.at(xa, y)) / (xb - xa).max(1) as f32;
-                ry[x] = (self.at(x, yb) - self.at(x, ya)) / (yb - ya).max(1) as f32;
+                ry[x] = (down[x] - up[x]) * dy_scale;
+            }
+            if w >= 2 {
+                for x in 1..w - 1 {
+                    rx[x] = 0.5 * (row[x + 1] - row[x - 1]);
+                }
+                rx[0] = row[1] - row[0];
+                rx[w - 1] = row[w - 1] - row[w - 2];
             }
         });
         (Plane { width: w, height: h, data: gx }, Plane { width: w, height: h, data: gy })

@@ -24,6 +24,17 @@ pub(crate) struct Junction {
 
 const SAMPLES: usize = 48;
 
+/// (cos, sin) of the sample angles 2 pi k / SAMPLES, computed once.
+fn circle() -> &'static [(f64, f64); SAMPLES] {
+    static TABLE: std::sync::OnceLock<[(f64, f64); SAMPLES]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        std::array::from_fn(|k| {
+            let t = 2.0 * PI * k as f64 / SAMPLES as f64;
+            (t.cos(), t.sin())
+        })
+    })
+}
+
 /// Wraps an angle into (-pi, pi].
 #[inline]
 pub(crate) fn wrap(a: f64) -> f64 {
@@ -50,9 +61,8 @@ pub(crate) fn classify(smooth: &Plane, x: f64, y: f64, radius: f64, min_contrast
         return None;
     }
     let mut raw = [0f32; SAMPLES];
-    for (k, v) in raw.iter_mut().enumerate() {
-        let t = 2.0 * PI * k as f64 / SAMPLES as f64;
-        *v = smooth.sample(x + radius * t.cos(), y + radius * t.sin());
+    for (v, &(c, s)) in raw.iter_mut().zip(circle()) {
+        *v = smooth.sample(x + radius * c, y + radius * s);
     }
     // A [1 2 1] smoothing along the circle keeps pixel noise from adding sign changes.
     let mut prof = [0f32; SAMPLES];
@@ -60,7 +70,7 @@ pub(crate) fn classify(smooth: &Plane, x: f64, y: f64, radius: f64, min_contrast
         prof[k] = 0.25 * raw[(k + SAMPLES - 1) % SAMPLES] + 0.5 * raw[k] + 0.25 * raw[(k + 1) % SAMPLES];
     }
     let mid = prof.iter().sum::<f32>() / SAMPLES as f32;
-    let dev: Vec<f32> = prof.iter().map(|v| v - mid).collect();
+    let dev = prof.map(|v| v - mid);
     let contrast = dev.iter().map(|v| v.abs()).sum::<f32>() / SAMPLES as f32;
     if contrast < min_contrast {
         return None;

@@ -30,9 +30,12 @@ pub(crate) fn refine(grad: &Gradients, x: f64, y: f64, half: usize) -> Option<[f
         // sharp edge's gradient profile towards the pixel grid), weighted by distance to q.
         let (cx, cy) = (qx.round() as i64, qy.round() as i64);
         let (mut a, mut b, mut c, mut bx, mut by) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        // The Gaussian weight is separable: one exp per row and per column, not per pixel.
+        let gauss = |d: f64| (-(d * d) / (2.0 * sigma * sigma)).exp();
+        let wxs: Vec<f64> = (cx - half as i64..=cx + half as i64).map(|px| gauss(px as f64 - qx)).collect();
         for py in cy - half as i64..=cy + half as i64 {
-            for px in cx - half as i64..=cx + half as i64 {
-                let (dx, dy) = (px as f64 - qx, py as f64 - qy);
+            let wy = gauss(py as f64 - qy);
+            for (px, wx) in (cx - half as i64..=cx + half as i64).zip(&wxs) {
                 let gx = grad.gx.at(px as usize, py as usize) as f64;
                 let gy = grad.gy.at(px as usize, py as usize) as f64;
                 // Each edge pixel counts with its gradient magnitude, not its square: the
@@ -42,7 +45,7 @@ pub(crate) fn refine(grad: &Gradients, x: f64, y: f64, half: usize) -> Option<[f
                 if mag < 1e-6 {
                     continue;
                 }
-                let w = (-(dx * dx + dy * dy) / (2.0 * sigma * sigma)).exp() / mag;
+                let w = wx * wy / mag;
                 let (gxx, gxy, gyy) = (w * gx * gx, w * gx * gy, w * gy * gy);
                 let (px, py) = (px as f64, py as f64);
                 a += gxx;
