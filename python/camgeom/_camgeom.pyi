@@ -21,6 +21,9 @@ BoolArray = npt.NDArray[np.bool_]
 
 # --- checkerboard ---
 
+from typing import final
+
+@final
 class CheckerboardResult:
     """Outcome of find_checkerboard for one image; bool(result) is result.found."""
 
