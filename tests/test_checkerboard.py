@@ -265,3 +265,29 @@ def test_opencv_finds_fewer_bouguet_boards(bouguet_results):
 def test_exported_names():
     assert camgeom.find_checkerboard is find_checkerboard
     assert camgeom.CheckerboardResult.__name__ == "CheckerboardResult"
+
+
+def test_half_turn_symmetric_board_starts_nearest_the_top_left():
+    # 8 + 6 is even: the board looks the same after a half turn, so the rule falls back to the
+    # image: corner 0 is the candidate with the smallest x + y.
+    cols, rows = 8, 6
+    img, truth = render_board(cols, rows, oblique_homography(angle=0.1), (320, 400), blur=0.8)
+    r = find_checkerboard(img, (cols, rows))
+    assert r.found, r.reason
+    c = r.corners
+    assert c[0].sum() < c[-1].sum()
+    turned = find_checkerboard(np.ascontiguousarray(img[::-1, ::-1]), (cols, rows))
+    assert turned.found, turned.reason
+    # The same rule in the turned image: corner 0 is again the top-left candidate, i.e. the
+    # physical corner opposite the first one.
+    flipped_back = np.array([399, 319]) - turned.corners
+    assert np.abs(flipped_back[::-1] - c).max() < 0.05
+
+
+def test_result_object():
+    img, _ = render_board(5, 4, oblique_homography(), (200, 240), blur=0.7)
+    r = find_checkerboard(img, (5, 4))
+    assert bool(r) and r.pattern_size == (5, 4) and r.reason is None and r.candidates >= 20
+    assert "found=True" in repr(r)
+    miss = find_checkerboard(np.zeros((50, 60), np.uint8), (5, 4))
+    assert not miss and miss.corners is None and "found=False" in repr(miss)
