@@ -429,6 +429,9 @@ def refine_points(
 
 # --- checkerboard ---
 
+from typing import final
+
+@final
 class CheckerboardResult:
     """Outcome of find_checkerboard for one image; bool(result) is result.found."""
 
