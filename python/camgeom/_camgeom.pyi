@@ -61,6 +61,38 @@ def remap(
     dst: ImageArray | None = None,
 ) -> tuple[ImageArray, BoolArray]: ...
 
+# -- mosaic --
+
+from typing import Callable  # noqa: E402  (kept in this section)
+
+BlendMode = Literal["first", "last", "average", "feather", "multiband"]
+
+class MosaicResult:
+    @property
+    def image(self) -> ImageArray: ...
+    @property
+    def offset(self) -> tuple[int, int]: ...
+    @property
+    def gains(self) -> F64Array: ...
+    @property
+    def canvas_from_image(self) -> F64Array: ...
+
+def mosaic(
+    images: Sequence[ImageArray],
+    homographies: Sequence[ArrayLike] | ArrayLike,
+    *,
+    blend: BlendMode = "feather",
+    levels: int = 5,
+    gain_compensation: bool | Literal["image", "channel"] = False,
+    gain_sigma_n: float = ...,
+    gain_sigma_g: float = 0.1,
+    interpolation: Interpolation = "bilinear",
+    reference: int | None = None,
+    use_alpha: bool = True,
+    progress: Callable[[int, int], object] | None = None,
+) -> MosaicResult: ...
+def feather_weights(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.float32]: ...
+
 # --- models (chapter models, plane camera, vanishing points, triangulation, DLT, PnP) ---
 
 # --- checkerboard ---
