@@ -63,10 +63,9 @@ def remap(
 
 # -- mosaic --
 
-from typing import Callable  # noqa: E402  (kept in this section)
+from typing import Callable, final  # noqa: E402  (kept in this section)
 
-BlendMode = Literal["first", "last", "average", "feather", "multiband"]
-
+@final
 class MosaicResult:
     @property
     def image(self) -> ImageArray: ...
@@ -81,7 +80,7 @@ def mosaic(
     images: Sequence[ImageArray],
     homographies: Sequence[ArrayLike] | ArrayLike,
     *,
-    blend: BlendMode = "feather",
+    blend: Literal["first", "last", "average", "feather", "multiband"] = "feather",
     levels: int = 5,
     gain_compensation: bool | Literal["image", "channel"] = False,
     gain_sigma_n: float = ...,

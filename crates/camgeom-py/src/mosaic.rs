@@ -197,7 +197,10 @@ fn parse_interpolation(py: Python<'_>, s: &str) -> PyResult<Interpolation> {
 #[pyfunction]
 #[pyo3(signature = (images, homographies, *, blend = "feather", levels = 5, gain_compensation = GainArg::Flag(false),
     gain_sigma_n = 10.0 / 255.0, gain_sigma_g = 0.1, interpolation = "bilinear", reference = None,
-    use_alpha = true, progress = None))]
+    use_alpha = true, progress = None),
+    text_signature = "(images, homographies, *, blend='feather', levels=5, gain_compensation=False, \
+        gain_sigma_n=0.0392156862745098, gain_sigma_g=0.1, interpolation='bilinear', reference=None, use_alpha=True, \
+        progress=None)")]
 #[allow(clippy::too_many_arguments)]
 fn mosaic(
     py: Python<'_>,

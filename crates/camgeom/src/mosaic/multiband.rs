@@ -243,6 +243,10 @@ pub fn multiband(
     let mut acc: Vec<Plane> = (0..=levels).map(|k| Plane::zeros(grid_w >> k, grid_h >> k, channels)).collect();
     let mut wacc: Vec<Plane> = (0..=levels).map(|k| Plane::zeros(grid_w >> k, grid_h >> k, 1)).collect();
     for (layer, seam) in layers.iter().zip(seams) {
+        if layer.mask.is_empty() {
+            step();
+            continue;
+        }
         let crop = crop_of(layer, seam, levels, grid_w, grid_h);
         let mut gauss = vec![fill_outside(&crop.colour, &crop.mask, levels)];
         let mut wpyr = vec![crop.weight.clone()];
