@@ -44,24 +44,42 @@ fn clamp(i: isize, n: usize) -> usize {
     i.clamp(0, n as isize - 1) as usize
 }
 
-/// Blur with K5 and keep every other pixel (borders replicated); sizes are even here.
+/// Blur with K5 and keep every other pixel (borders replicated).
 fn down(p: &Plane) -> Plane {
-    let (w2, h2, c) = (p.w.div_ceil(2), p.h.div_ceil(2), p.c);
-    let mut out = Plane::zeros(w2, h2, c);
-    out.data.par_chunks_mut(w2 * c).enumerate().for_each(|(y2, orow)| {
-        let mut tmp = vec![0f32; p.w * c];
+    match p.c {
+        1 => down_c::<1>(p),
+        2 => down_c::<2>(p),
+        3 => down_c::<3>(p),
+        _ => down_c::<4>(p),
+    }
+}
+
+fn down_c<const C: usize>(p: &Plane) -> Plane {
+    let (w2, h2) = (p.w.div_ceil(2), p.h.div_ceil(2));
+    let mut out = Plane::zeros(w2, h2, C);
+    out.data.par_chunks_mut(w2 * C).enumerate().for_each(|(y2, orow)| {
+        let mut tmp = vec![0f32; p.w * C];
         for (j, kj) in K5.iter().enumerate() {
             let sy = clamp(2 * y2 as isize + j as isize - 2, p.h);
-            let srow = &p.data[sy * p.w * c..(sy + 1) * p.w * c];
+            let srow = &p.data[sy * p.w * C..(sy + 1) * p.w * C];
             for (t, s) in tmp.iter_mut().zip(srow) {
                 *t += kj * s;
             }
         }
         for x2 in 0..w2 {
-            for (i, ki) in K5.iter().enumerate() {
-                let sx = clamp(2 * x2 as isize + i as isize - 2, p.w);
-                for ch in 0..c {
-                    orow[x2 * c + ch] += ki * tmp[sx * c + ch];
+            let o = &mut orow[x2 * C..(x2 + 1) * C];
+            if x2 >= 1 && 2 * x2 + 2 < p.w {
+                // Interior: the five taps are in the row, no clamping.
+                let t = &tmp[(2 * x2 - 2) * C..(2 * x2 + 3) * C];
+                for ch in 0..C {
+                    o[ch] = K5[0] * t[ch] + K5[1] * t[C + ch] + K5[2] * t[2 * C + ch] + K5[3] * t[3 * C + ch] + K5[4] * t[4 * C + ch];
+                }
+            } else {
+                for (i, ki) in K5.iter().enumerate() {
+                    let sx = clamp(2 * x2 as isize + i as isize - 2, p.w);
+                    for ch in 0..C {
+                        o[ch] += ki * tmp[sx * C + ch];
+                    }
                 }
             }
         }
@@ -82,23 +100,45 @@ fn up_taps(i: usize, n: usize) -> [(usize, f32); 3] {
 
 /// Expand a coarse plane to `w` x `h` (the inverse grid step of [`down`]).
 fn up(p: &Plane, w: usize, h: usize) -> Plane {
-    let c = p.c;
-    let mut out = Plane::zeros(w, h, c);
-    out.data.par_chunks_mut(w * c).enumerate().for_each(|(y, orow)| {
-        let mut tmp = vec![0f32; p.w * c];
+    match p.c {
+        1 => up_c::<1>(p, w, h),
+        2 => up_c::<2>(p, w, h),
+        3 => up_c::<3>(p, w, h),
+        _ => up_c::<4>(p, w, h),
+    }
+}
+
+fn up_c<const C: usize>(p: &Plane, w: usize, h: usize) -> Plane {
+    let mut out = Plane::zeros(w, h, C);
+    out.data.par_chunks_mut(w * C).enumerate().for_each(|(y, orow)| {
+        let mut tmp = vec![0f32; p.w * C];
         for (sy, ky) in up_taps(y, p.h) {
             if ky == 0.0 {
                 continue;
             }
-            let srow = &p.data[sy * p.w * c..(sy + 1) * p.w * c];
+            let srow = &p.data[sy * p.w * C..(sy + 1) * p.w * C];
             for (t, s) in tmp.iter_mut().zip(srow) {
                 *t += ky * s;
             }
         }
         for x in 0..w {
-            for (sx, kx) in up_taps(x, p.w) {
-                for ch in 0..c {
-                    orow[x * c + ch] += kx * tmp[sx * c + ch];
+            let o = &mut orow[x * C..(x + 1) * C];
+            let m = x / 2;
+            if m >= 1 && m + 1 < p.w {
+                // Interior: coarse neighbours m - 1, m, m + 1 exist.
+                let t = &tmp[(m - 1) * C..(m + 2) * C];
+                for ch in 0..C {
+                    o[ch] = if x % 2 == 0 {
+                        0.125 * t[ch] + 0.75 * t[C + ch] + 0.125 * t[2 * C + ch]
+                    } else {
+                        0.5 * t[C + ch] + 0.5 * t[2 * C + ch]
+                    };
+                }
+            } else {
+                for (sx, kx) in up_taps(x, p.w) {
+                    for ch in 0..C {
+                        o[ch] += kx * tmp[sx * C + ch];
+                    }
                 }
             }
         }
