@@ -1,6 +1,6 @@
-//! The row engine shared by perspective warps and remaps: rows in parallel, each row in chunks
-//! whose source coordinates are computed first (a tight loop the compiler vectorises), then
-//! sampled. The whole row loop is compiled for baseline x86-64 and again for AVX2+FMA.
+//! The engine shared by perspective warps and remaps: blocks of rows in parallel, each block in
+//! tiles of row chunks whose source coordinates are computed first (a tight loop the compiler
+//! vectorises), then sampled. The block loop is compiled for baseline x86-64 and for AVX2+FMA.
 
 use super::image::{Image, ImageView, Pixel};
 use super::interp::{run_chunk, Ctx};
@@ -10,8 +10,9 @@ use rayon::prelude::*;
 
 /// Pixels per chunk: coordinates of a chunk stay in L1 (2 x 8 x CHUNK bytes).
 const CHUNK: usize = 128;
-/// Rows per parallel task: enough tasks to balance, few enough to amortise scheduling.
-const ROWS_PER_TASK: usize = 4;
+/// Rows per parallel task (processed in tiles of CHUNK columns): enough tasks to balance,
+/// tall enough tiles for cache locality.
+const ROWS_PER_TASK: usize = 16;
 
 /// Where each destination pixel samples the source.
 pub(crate) trait CoordSource: Sync {
@@ -77,17 +78,14 @@ fn rows<T: Pixel, const C: usize, S: CoordSource>(
     threads: usize,
     isa: Isa,
 ) {
-    let task = |(t, (o, m)): (usize, (&mut [T], &mut [bool]))| {
-        for (r, (orow, mrow)) in o.chunks_mut(w * C).zip(m.chunks_mut(w)).enumerate() {
-            row::<T, C, S>(ctx, coords, t * ROWS_PER_TASK + r, orow, mrow, isa);
-        }
-    };
+    let task = |(t, (o, m)): (usize, (&mut [T], &mut [bool]))| block::<T, C, S>(ctx, coords, t * ROWS_PER_TASK, o, m, w, isa);
     if threads == 1 {
         out.chunks_mut(w * C * ROWS_PER_TASK).zip(mask.chunks_mut(w * ROWS_PER_TASK)).enumerate().for_each(task);
         return;
     }
     let blocks = out.par_chunks_mut(w * C * ROWS_PER_TASK).zip(mask.par_chunks_mut(w * ROWS_PER_TASK)).enumerate();
-    let pool = (threads > 1).then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build());
+    // A pool of the requested size, unless the global pool already is one.
+    let pool = (threads > 1 && threads != rayon::current_num_threads()).then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build());
     match pool {
         Some(Ok(pool)) => pool.install(|| blocks.for_each(task)),
         // threads == 0, or no new threads available: the global pool (the answer is the same).
@@ -95,31 +93,43 @@ fn rows<T: Pixel, const C: usize, S: CoordSource>(
     }
 }
 
-fn row<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y: usize, out: &mut [T], mask: &mut [bool], isa: Isa) {
+fn block<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut [T], mask: &mut [bool], w: usize, isa: Isa) {
     match isa {
-        Isa::Baseline => row_body::<T, C, S>(ctx, coords, y, out, mask),
+        Isa::Baseline => block_body::<T, C, S, false>(ctx, coords, y0, out, mask, w),
         // SAFETY: Isa::Avx2 is only chosen after detecting AVX2 and FMA on this CPU.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { row_avx2::<T, C, S>(ctx, coords, y, out, mask) },
+        Isa::Avx2 => unsafe { block_avx2::<T, C, S>(ctx, coords, y0, out, mask, w) },
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn row_avx2<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y: usize, out: &mut [T], mask: &mut [bool]) {
-    row_body::<T, C, S>(ctx, coords, y, out, mask)
+unsafe fn block_avx2<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut [T], mask: &mut [bool], w: usize) {
+    block_body::<T, C, S, true>(ctx, coords, y0, out, mask, w)
 }
 
+/// A block of rows (starting at row y0), in tiles of CHUNK columns: the source pixels a tile
+/// reads stay close together in the cache even when the warp rotates the image.
 #[inline(always)]
-fn row_body<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y: usize, out: &mut [T], mask: &mut [bool]) {
+fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(
+    ctx: &Ctx<T>,
+    coords: &S,
+    y0: usize,
+    out: &mut [T],
+    mask: &mut [bool],
+    w: usize,
+) {
     let mut xs = [0.0f64; CHUNK];
     let mut ys = [0.0f64; CHUNK];
-    let w = mask.len();
+    let rows = mask.len() / w;
     let mut x0 = 0;
     while x0 < w {
         let n = CHUNK.min(w - x0);
-        coords.fill(y, x0, &mut xs[..n], &mut ys[..n]);
-        run_chunk::<T, C>(ctx, &xs[..n], &ys[..n], &mut out[x0 * C..(x0 + n) * C], &mut mask[x0..x0 + n]);
+        for r in 0..rows {
+            coords.fill(y0 + r, x0, &mut xs[..n], &mut ys[..n]);
+            let o = &mut out[(r * w + x0) * C..(r * w + x0 + n) * C];
+            run_chunk::<T, C, AVX2>(ctx, &xs[..n], &ys[..n], o, &mut mask[r * w + x0..r * w + x0 + n]);
+        }
         x0 += n;
     }
 }

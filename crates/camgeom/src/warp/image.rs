@@ -13,6 +13,17 @@ pub trait Pixel: Copy + Send + Sync + Default + PartialEq + std::fmt::Debug + 's
     fn from_f32(v: f32) -> Self;
     /// Whether `v` is representable exactly (used to validate border values).
     fn fits(v: f64) -> bool;
+
+    /// The warp engine's AVX2 bilinear kernel for 8 interior pixels of this type with `C`
+    /// channels, where one exists; `false` = not handled (nothing written).
+    ///
+    /// # Safety
+    /// AVX2 must be available and the preconditions of `warp::avx2` hold.
+    #[doc(hidden)]
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn bilinear8_avx2<const C: usize>(_src: &ImageView<Self>, _xs: &[f64], _ys: &[f64], _out: &mut [Self]) -> bool {
+        false
+    }
 }
 
 impl Pixel for u8 {
@@ -29,6 +40,10 @@ impl Pixel for u8 {
     }
     fn fits(v: f64) -> bool {
         (0.0..=255.0).contains(&v)
+    }
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [Self]) -> bool {
+        super::avx2::bilinear8_u8::<C>(src, xs, ys, out)
     }
 }
 
@@ -59,6 +74,10 @@ impl Pixel for f32 {
     }
     fn fits(v: f64) -> bool {
         v.is_finite()
+    }
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [Self]) -> bool {
+        C == 1 && super::avx2::bilinear8_f32_gray(src, xs, ys, out)
     }
 }
 

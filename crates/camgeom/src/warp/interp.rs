@@ -83,6 +83,14 @@ impl<T: Pixel> Ctx<'_, T> {
         }
     }
 
+    /// Whether any tap of the kernel at (x, y) can fall inside the source (false for NaN).
+    #[inline(always)]
+    fn within_reach(&self, x: f64, y: f64) -> bool {
+        // Bicubic taps reach 2 pixels from the point; the others less.
+        let (w, h) = (self.src.width() as f64, self.src.height() as f64);
+        x > -2.0 && x < w + 1.0 && y > -2.0 && y < h + 1.0
+    }
+
     /// A pixel off the fast path: near or beyond the edge, or without a source point.
     #[inline(never)]
     fn edge_pixel<const C: usize>(&self, x: f64, y: f64, valid: bool, out: &mut [T]) {
@@ -91,6 +99,8 @@ impl<T: Pixel> Ctx<'_, T> {
                 return;
             }
             self.sample_general(x, y, Border::Replicate)
+        } else if self.border == Border::Constant && !self.within_reach(x, y) {
+            std::array::from_fn(|c| self.value[c])
         } else if x.is_finite() && y.is_finite() {
             self.sample_general(x, y, self.border)
         } else {
@@ -131,9 +141,10 @@ fn footprint(xs: &[f64], ys: &[f64], w: usize, h: usize, mask: &mut [bool]) {
 }
 
 /// Sample the source at (xs[i], ys[i]) into pixel i of `out` (`C` samples each) and flag it in
-/// `mask`. Coordinates are NaN where there is no source point.
+/// `mask`. Coordinates are NaN where there is no source point. `AVX2`: whether the caller runs
+/// with AVX2 enabled (then the explicit kernels are used where they exist).
 #[inline(always)]
-pub(crate) fn run_chunk<T: Pixel, const C: usize>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64], out: &mut [T], mask: &mut [bool]) {
+pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64], out: &mut [T], mask: &mut [bool]) {
     let (w, h) = (ctx.src.width(), ctx.src.height());
     footprint(xs, ys, w, h, mask);
     let stride = ctx.src.row_stride();
@@ -155,10 +166,24 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize>(ctx: &Ctx<T>, xs: &[f64], ys: 
         }
         Interpolation::Bilinear => {
             let (xlim, ylim) = (w as f64 - 1.0, h as f64 - 1.0);
-            for i in 0..xs.len() {
+            let interior = |x: f64, y: f64| x >= 0.0 && x < xlim && y >= 0.0 && y < ylim;
+            let n = xs.len();
+            let mut i = 0;
+            while i < n {
+                // Eight pixels at a time through the explicit kernel when all their taps are inside.
+                #[cfg(target_arch = "x86_64")]
+                if AVX2 && i + 8 <= n {
+                    let all = (i..i + 8).fold(true, |a, k| a & interior(xs[k], ys[k]));
+                    // SAFETY: AVX2 is enabled in this instantiation (the caller runs with
+                    // target_feature avx2) and the eight source points are interior.
+                    if all && unsafe { T::bilinear8_avx2::<C>(&ctx.src, &xs[i..], &ys[i..], &mut out[i * C..]) } {
+                        i += 8;
+                        continue;
+                    }
+                }
                 let (x, y) = (xs[i], ys[i]);
                 let o = &mut out[i * C..i * C + C];
-                if x >= 0.0 && x < xlim && y >= 0.0 && y < ylim {
+                if interior(x, y) {
                     let (ix, iy) = (x as i64 as usize, y as i64 as usize);
                     let fx = (x - ix as f64) as f32;
                     let fy = (y - iy as f64) as f32;
@@ -184,6 +209,7 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize>(ctx: &Ctx<T>, xs: &[f64], ys: 
                 } else {
                     ctx.edge_pixel::<C>(x, y, mask[i], o);
                 }
+                i += 1;
             }
         }
         Interpolation::Bicubic => {

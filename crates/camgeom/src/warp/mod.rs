@@ -14,6 +14,8 @@
 //! - Rows are processed in parallel with rayon (`threads`: 0 = all cores of the global pool) and
 //!   the inner loops are compiled twice, for baseline x86-64 and for AVX2+FMA, chosen at run time.
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 mod border;
 mod engine;
 mod image;

@@ -90,9 +90,10 @@ impl CoordSource for Perspective {
             let xw = g[0] * i + bx;
             let yw = g[3] * i + by;
             let w = g[6] * i + bw;
-            let behind = !(w > 0.0);
-            *sx = if behind { f64::NAN } else { xw / w };
-            *sy = if behind { f64::NAN } else { yw / w };
+            // One division per pixel (the extra rounding of the product is 1e-16 relative).
+            let inv = if w > 0.0 { 1.0 / w } else { f64::NAN };
+            *sx = xw * inv;
+            *sy = yw * inv;
         }
     }
 }

@@ -1,0 +1,71 @@
+"""Warp throughput: camgeom.warp_perspective vs cv2.warpPerspective, same image, same thread count.
+
+Cases: 1920x1080 RGB uint8 and gray float32, bilinear, constant border, a homography with
+rotation, scale and perspective that keeps most of the output inside the source. Each timing is
+the median of repeated runs; MP/s = output megapixels per second. Usage:
+    python benchmarks/bench_warp.py [--repeat N] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import cv2
+import numpy as np
+
+import camgeom
+
+W, H = 1920, 1080
+HOMOGRAPHY = np.array([[0.92, 0.08, 40.0], [-0.06, 0.95, 30.0], [2e-5, 1e-5, 1.0]])
+
+
+def median_seconds(f, repeat: int) -> float:
+    f()  # warm-up (page faults, thread pool start)
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        f()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--out", help="also write the markdown table to this file")
+    args = ap.parse_args()
+
+    rng = np.random.default_rng(0)
+    images = {
+        "RGB uint8": rng.integers(0, 256, (H, W, 3), dtype=np.uint8),
+        "gray float32": rng.random((H, W), dtype=np.float32),
+    }
+    ncpu = os.cpu_count() or 1
+    rows = []
+    for name, img in images.items():
+        for threads in (1, ncpu):
+            cv2.setNumThreads(threads)
+            t_cv = median_seconds(lambda: cv2.warpPerspective(img, HOMOGRAPHY, (W, H), flags=cv2.INTER_LINEAR), args.repeat)
+            t_cg = median_seconds(lambda: camgeom.warp_perspective(img, HOMOGRAPHY, size=(W, H), threads=threads), args.repeat)
+            mp = W * H / 1e6
+            rows.append((name, threads, mp / t_cg, mp / t_cv, t_cv / t_cg))
+    cv2.setNumThreads(ncpu)
+    lines = [
+        f"Warp {W}x{H}, bilinear, medians of {args.repeat} runs (OpenCV {cv2.__version__}, {ncpu} CPUs)",
+        "",
+        "| image | threads | camgeom MP/s | OpenCV MP/s | camgeom / OpenCV |",
+        "|---|---|---|---|---|",
+    ]
+    lines += [f"| {n} | {t} | {a:.0f} | {b:.0f} | {r:.2f} |" for n, t, a, b, r in rows]
+    text = "\n".join(lines)
+    print(text)
+    if args.out:
+        with open(args.out, "w") as f:
+            f.write(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
