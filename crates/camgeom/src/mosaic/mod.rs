@@ -27,7 +27,6 @@ mod gain;
 mod layer;
 mod multiband;
 
-pub use canvas::Canvas;
 pub use feather::distance_to_outside;
 pub use multiband::MAX_LEVELS;
 
