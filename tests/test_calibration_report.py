@@ -79,14 +79,16 @@ def test_cli_options_and_errors(tmp_path, capsys):
     cam = json.loads((out / "camera.json").read_text())
     assert cam["fx"] == cam["fy"] and cam["distortion"]["p1"] == 0.0
     assert "calibrating" not in capsys.readouterr().err
-    # Missing image size, a CSV with wrong columns, images without the detector: clear errors, rc 2.
+    # Missing image size, a CSV with wrong columns, a glob that matches nothing: clear errors, rc 2.
     assert main(["calibrate", "--corners", str(shared(*CSV)), "-o", str(out)]) == 2
     assert "--image-size" in capsys.readouterr().err
     bad = tmp_path / "bad.csv"
     bad.write_text("a,b\n1,2\n")
     assert main(["calibrate", "--corners", str(bad), "--image-size", "640x480", "-o", str(out)]) == 2
     assert "lacks the columns" in capsys.readouterr().err
-    assert main(["calibrate", "--images", "*.tif", "--board", "12x13", "--square", "30", "-o", str(out)]) == 2
-    assert "detector" in capsys.readouterr().err
+    assert main(["calibrate", "--images", str(tmp_path / "*.tif"), "--board", "12x13", "--square", "30", "-o", str(out)]) == 2
+    assert "no file matches" in capsys.readouterr().err
+    assert main(["calibrate", "--images", str(tmp_path / "*.tif"), "-o", str(out)]) == 2
+    assert "--board" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["calibrate", "--corners", "x.csv", "--image-size", "640", "-o", str(out)])
