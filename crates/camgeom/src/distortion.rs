@@ -45,6 +45,13 @@ impl ChapterRadial {
         [d[0] * s, d[1] * s]
     }
 
+    /// The radial factor 1 + k1 r^2 + k2 r^4 at (x_d, y_d).
+    #[inline]
+    fn factor(&self, d: [f64; 2]) -> f64 {
+        let r2 = d[0] * d[0] + d[1] * d[1];
+        1.0 + r2 * (self.k1 + r2 * self.k2)
+    }
+
     /// Eq. 4 and its Jacobian with respect to (x_d, y_d).
     #[inline]
     fn eval(&self, d: [f64; 2]) -> ([f64; 2], [[f64; 2]; 2]) {
@@ -60,7 +67,11 @@ impl ChapterRadial {
     /// where it does not converge.
     #[inline]
     pub fn distorted_from_corrected(&self, c: [f64; 2]) -> Option<[f64; 2]> {
-        newton_invert(c, |d| self.eval(d))
+        // one fixed-point step as the start: d = c / s(c)
+        let r2 = c[0] * c[0] + c[1] * c[1];
+        let s = 1.0 + r2 * (self.k1 + r2 * self.k2);
+        let start = if s > 0.0 { [c[0] / s, c[1] / s] } else { c };
+        newton_invert(c, start, |d| self.eval(d), |d| self.factor(d) > 0.0)
     }
 }
 
@@ -134,13 +145,86 @@ impl BrownConrady {
         (f, j)
     }
 
+    /// One step of OpenCV's fixed-point iteration from x = d: x = (d - tangential(d)) / radial(d).
+    #[inline]
+    fn fixed_point_start(&self, d: [f64; 2]) -> [f64; 2] {
+        let [k1, k2, p1, p2, k3, k4, k5, k6] = self.c;
+        let (x, y) = (d[0], d[1]);
+        let r2 = x * x + y * y;
+        let mut radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        if self.count == 8 {
+            radial /= 1.0 + r2 * (k4 + r2 * (k5 + r2 * k6));
+        }
+        if !(radial > 0.0) {
+            return d;
+        }
+        let xy2 = 2.0 * x * y;
+        [(x - p1 * xy2 - p2 * (r2 + 2.0 * x * x)) / radial, (y - p1 * (r2 + 2.0 * y * y) - p2 * xy2) / radial]
+    }
+
     /// Ideal normalised coordinates from distorted ones: the model inverted by Newton's method;
     /// `None` where it does not converge.
     #[inline]
     pub fn ideal_from_distorted(&self, d: [f64; 2]) -> Option<[f64; 2]> {
-        newton_invert(d, |p| self.eval(p))
+        newton_invert(d, self.fixed_point_start(d), |p| self.eval(p), |p| self.radial(p) > 0.0)
+    }
+
+    /// The radial factor (1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6) at (x, y).
+    #[inline]
+    fn radial(&self, p: [f64; 2]) -> f64 {
+        let [k1, k2, _, _, k3, k4, k5, k6] = self.c;
+        let r2 = p[0] * p[0] + p[1] * p[1];
+        let a = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        if self.count == 8 {
+            a / (1.0 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+        } else {
+            a
+        }
+    }
+
+    /// [`Self::ideal_from_distorted`] for up to [`LANES`] points at once: a few plain Newton steps
+    /// on all lanes interleaved (independent dependency chains keep the core busy), then every
+    /// lane is verified (residual at rounding level, positive Jacobian determinant) and any lane
+    /// that is not goes through the safeguarded scalar iteration from where it stands. The
+    /// answers are those of the scalar method's convergence test, only faster.
+    #[inline]
+    pub fn ideal_from_distorted_block(&self, d: &[[f64; 2]], out: &mut [Option<[f64; 2]>]) {
+        let n = d.len().min(LANES);
+        let mut x = [[0.0; 2]; LANES];
+        for i in 0..n {
+            x[i] = self.fixed_point_start(d[i]);
+        }
+        for _ in 0..BLOCK_STEPS {
+            for i in 0..n {
+                let (v, j) = self.eval(x[i]);
+                let (r0, r1) = (v[0] - d[i][0], v[1] - d[i][1]);
+                let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+                x[i][0] -= (j[1][1] * r0 - j[0][1] * r1) / det;
+                x[i][1] -= (j[0][0] * r1 - j[1][0] * r0) / det;
+            }
+        }
+        for i in 0..n {
+            let (v, j) = self.eval(x[i]);
+            let rn = (v[0] - d[i][0]).abs().max((v[1] - d[i][1]).abs());
+            let tight = 4.0 * f64::EPSILON * (1.0 + d[i][0].abs().max(d[i][1].abs()));
+            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+            out[i] = if rn <= tight && det > 0.0 && self.radial(x[i]) > 0.0 {
+                Some(x[i])
+            } else {
+                // restart from the fixed-point start: a lane that went astray may sit near a
+                // mirror root, which the safeguarded iteration must not start from
+                let d = d[i];
+                newton_invert(d, self.fixed_point_start(d), |p| self.eval(p), |p| self.radial(p) > 0.0)
+            };
+        }
     }
 }
+
+/// Points per block of the interleaved Newton iteration.
+pub const LANES: usize = 8;
+/// Plain Newton steps taken on a block before verification: from the fixed-point start, 3 steps
+/// reach rounding level for typical lenses (k1 = -0.3, k2 = 0.1 over a 1280x720 image at f = 1000).
+const BLOCK_STEPS: usize = 3;
 
 /// A lens model of a camera, in normalised camera coordinates (X/Z, Y/Z).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -176,6 +260,19 @@ impl Distortion {
         }
     }
 
+    /// [`Self::ideal_from_distorted`] for up to [`LANES`] points (interleaved for Brown-Conrady).
+    #[inline]
+    pub fn ideal_from_distorted_block(&self, d: &[[f64; 2]], out: &mut [Option<[f64; 2]>]) {
+        match self {
+            Distortion::BrownConrady(m) => m.ideal_from_distorted_block(d, out),
+            _ => {
+                for (o, p) in out.iter_mut().zip(d) {
+                    *o = self.ideal_from_distorted(*p);
+                }
+            }
+        }
+    }
+
     /// Apply [`Self::distorted_from_ideal`] to every point (in parallel); failed points are NaN
     /// with `false` in the returned mask. Non-finite input is an error naming `arg`.
     pub fn distort_points(&self, points: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
@@ -187,7 +284,7 @@ impl Distortion {
     /// with `false` in the returned mask. Non-finite input is an error naming `arg`.
     pub fn undistort_points(&self, points: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
         crate::error::check_finite_points(arg, points)?;
-        Ok(map_points(points, |p| self.ideal_from_distorted(*p)))
+        Ok(map_blocks(points, |src, dst| self.ideal_from_distorted_block(src, dst)))
     }
 }
 
@@ -224,26 +321,77 @@ pub(crate) fn map_points<const A: usize, const B: usize>(
     (out, ok)
 }
 
+/// As [`map_points`], with `f` mapping blocks of up to [`LANES`] points at a time.
+pub(crate) fn map_blocks<const A: usize, const B: usize>(
+    points: &[[f64; A]],
+    f: impl Fn(&[[f64; A]], &mut [Option<[f64; B]>]) + Sync,
+) -> (Vec<[f64; B]>, Vec<bool>) {
+    use rayon::prelude::*;
+    let mut out = vec![[0.0; B]; points.len()];
+    let mut ok = vec![false; points.len()];
+    points
+        .par_chunks(CHUNK)
+        .zip(out.par_chunks_mut(CHUNK))
+        .zip(ok.par_chunks_mut(CHUNK))
+        .for_each(|((src, dst), flags)| {
+            let mut res = [None; LANES];
+            for ((s, d), fl) in src.chunks(LANES).zip(dst.chunks_mut(LANES)).zip(flags.chunks_mut(LANES)) {
+                f(s, &mut res[..s.len()]);
+                for ((q, flag), r) in d.iter_mut().zip(fl.iter_mut()).zip(&res) {
+                    match r {
+                        Some(v) if v.iter().all(|c| c.is_finite()) => {
+                            *q = *v;
+                            *flag = true;
+                        }
+                        _ => {
+                            *q = [f64::NAN; B];
+                            *flag = false;
+                        }
+                    }
+                }
+            }
+        });
+    (out, ok)
+}
+
 const MAX_ITERATIONS: usize = 40;
 const MAX_HALVINGS: usize = 30;
 
-/// Solve g(x) = target by Newton's method from x = target, with step halving when a step does
-/// not reduce the residual. Converged means the residual is at rounding level (or the step is,
-/// with a residual close to it) and the Jacobian determinant at the root is positive: a root
-/// beyond a fold of g is a mirror image, not the point the lens imaged, and is refused.
+/// Solve g(x) = target by Newton's method from `start`, halving a step that does not reduce the
+/// residual while the residual is above rounding level. Converged means the residual reached
+/// rounding level (`tight`, or `loose` once no step improves it any more), the Jacobian
+/// determinant at the root is positive and the root is `principal` (its radial factor is
+/// positive): a root beyond a fold of g, or one mirrored through the centre, is not the point the
+/// lens imaged and is refused.
 #[inline]
-fn newton_invert(target: [f64; 2], g: impl Fn([f64; 2]) -> ([f64; 2], [[f64; 2]; 2])) -> Option<[f64; 2]> {
+fn newton_invert(
+    target: [f64; 2],
+    start: [f64; 2],
+    g: impl Fn([f64; 2]) -> ([f64; 2], [[f64; 2]; 2]),
+    principal: impl Fn([f64; 2]) -> bool,
+) -> Option<[f64; 2]> {
+    newton_root(target, start, g).filter(|x| principal(*x))
+}
+
+/// The iteration of [`newton_invert`], before the principal-region test.
+#[inline]
+fn newton_root(
+    target: [f64; 2],
+    start: [f64; 2],
+    g: impl Fn([f64; 2]) -> ([f64; 2], [[f64; 2]; 2]),
+) -> Option<[f64; 2]> {
     let scale = 1.0 + target[0].abs().max(target[1].abs());
-    let tight = 8.0 * f64::EPSILON * scale;
-    let loose = 1024.0 * f64::EPSILON * scale;
+    let tight = 4.0 * f64::EPSILON * scale;
+    let loose = 256.0 * f64::EPSILON * scale;
     let res = |v: [f64; 2]| [v[0] - target[0], v[1] - target[1]];
     let norm = |r: [f64; 2]| r[0].abs().max(r[1].abs());
-    let mut x = target;
+    let det_of = |j: &[[f64; 2]; 2]| j[0][0] * j[1][1] - j[0][1] * j[1][0];
+    let mut x = start;
     let (v, mut j) = g(x);
     let mut r = res(v);
     let mut rn = norm(r);
     for _ in 0..MAX_ITERATIONS {
-        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        let det = det_of(&j);
         if rn <= tight {
             return (det > 0.0).then_some(x);
         }
@@ -255,32 +403,26 @@ fn newton_invert(target: [f64; 2], g: impl Fn([f64; 2]) -> ([f64; 2], [[f64; 2];
             (j[0][0] * r[1] - j[1][0] * r[0]) / det,
         ];
         let mut t = 1.0;
-        let mut accepted = false;
-        for _ in 0..MAX_HALVINGS {
+        let mut halvings = 0;
+        loop {
             let xn = [x[0] - t * step[0], x[1] - t * step[1]];
             let (vn, jn) = g(xn);
             let rnew = res(vn);
             let rnn = norm(rnew);
-            if rnn < rn || (rnn <= loose && rnn == rn) {
-                let tiny = norm([t * step[0], t * step[1]]) <= 4.0 * f64::EPSILON * (1.0 + norm(xn));
-                x = xn;
-                j = jn;
-                r = rnew;
-                rn = rnn;
-                accepted = true;
-                if tiny && rn <= loose {
-                    let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-                    return (det > 0.0).then_some(x);
-                }
+            if rnn < rn {
+                (x, j, r, rn) = (xn, jn, rnew, rnn);
                 break;
             }
+            if rn <= loose {
+                // at rounding level no step can improve the residual: this is the root
+                return (det > 0.0).then_some(x);
+            }
+            halvings += 1;
+            if halvings > MAX_HALVINGS {
+                // no descent along the Newton direction: a stationary point, no preimage here
+                return None;
+            }
             t *= 0.5;
-        }
-        if !accepted {
-            // No step reduces the residual: at rounding level this is the root, otherwise a
-            // stationary point of the residual (no preimage nearby).
-            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-            return (rn <= loose && det > 0.0).then_some(x);
         }
     }
     None
@@ -345,8 +487,29 @@ mod tests {
         // have no preimage.
         let m = BrownConrady::new(&[-0.3, 0.0, 0.0, 0.0]).unwrap();
         assert!(m.ideal_from_distorted([0.8, 0.0]).is_none());
+        // y = -2.17 maps to y_d = +0.9 with a positive Jacobian determinant (both diagonal terms
+        // negative): a mirror root through the centre, refused by its negative radial factor
+        assert!(m.ideal_from_distorted([0.0, 0.9]).is_none());
+        let mut out = [None; 2];
+        m.ideal_from_distorted_block(&[[0.0, 0.9], [0.9, 0.0]], &mut out);
+        assert_eq!(out, [None, None]);
         let (out, ok) = Distortion::BrownConrady(m).undistort_points(&[[0.8, 0.0], [0.1, 0.1]], "p").unwrap();
         assert!(out[0][0].is_nan() && !ok[0] && ok[1]);
+    }
+
+    #[test]
+    fn block_and_scalar_inversions_agree() {
+        // r (1 - 0.3 r^2) folds at r ~ 1.05 (distorted radius ~0.70): the last point has no preimage
+        let m = BrownConrady::new(&[-0.3, 0.0, 0.001, -0.002, 0.0]).unwrap();
+        let pts: Vec<[f64; 2]> = (0..37).map(|i| [0.02 * i as f64 - 0.4, 0.3 - 0.015 * i as f64]).chain([[0.9, 0.0]]).collect();
+        let (blocked, ok) = Distortion::BrownConrady(m).undistort_points(&pts, "p").unwrap();
+        for ((p, b), f) in pts.iter().zip(&blocked).zip(&ok) {
+            match m.ideal_from_distorted(*p) {
+                Some(s) => assert!(*f && (s[0] - b[0]).abs() < 1e-15 && (s[1] - b[1]).abs() < 1e-15),
+                None => assert!(!*f && b[0].is_nan()),
+            }
+        }
+        assert!(!ok[37]);
     }
 
     proptest! {

@@ -1,7 +1,7 @@
 //! The standard pinhole camera with lens distortion.
 
 use super::{chapter_flip, ChapterCamera};
-use crate::distortion::{map_points, Distortion};
+use crate::distortion::{map_blocks, map_points, Distortion, LANES};
 use crate::error::{check_finite_points, Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
@@ -100,7 +100,7 @@ impl PinholeCamera {
     /// converge are NaN with `false` in the mask.
     pub fn rays_camera(&self, pixels: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
         check_finite_points(arg, pixels)?;
-        Ok(map_points(pixels, |p| self.ray(p)))
+        Ok(map_blocks(pixels, |src, dst| self.rays_block(src, dst, |d| d)))
     }
 
     /// Rays through pixels (N, 2) in the world frame: R^T (x, y, 1), starting at the camera
@@ -108,14 +108,22 @@ impl PinholeCamera {
     pub fn rays_world(&self, pixels: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
         check_finite_points(arg, pixels)?;
         let pose = FlatPose::new(&self.cam_from_world);
-        Ok(map_points(pixels, |p| self.ray(p).map(|d| pose.rotate_back(&d))))
+        Ok(map_blocks(pixels, |src, dst| self.rays_block(src, dst, |d| pose.rotate_back(&d))))
     }
 
+    /// Rays (x, y, 1) through up to [`LANES`] pixels, mapped by `frame`.
     #[inline(always)]
-    fn ray(&self, p: &[f64; 2]) -> Option<[f64; 3]> {
-        let d = self.intrinsics.normalized_from_pixel(p[0], p[1]);
-        let n = self.distortion.ideal_from_distorted(d)?;
-        Some([n[0], n[1], 1.0])
+    fn rays_block(&self, pixels: &[[f64; 2]], out: &mut [Option<[f64; 3]>], frame: impl Fn([f64; 3]) -> [f64; 3]) {
+        let mut d = [[0.0; 2]; LANES];
+        let mut n = [None; LANES];
+        let k = pixels.len();
+        for (di, p) in d.iter_mut().zip(pixels) {
+            *di = self.intrinsics.normalized_from_pixel(p[0], p[1]);
+        }
+        self.distortion.ideal_from_distorted_block(&d[..k], &mut n[..k]);
+        for (o, ni) in out.iter_mut().zip(&n[..k]) {
+            *o = ni.map(|v| frame([v[0], v[1], 1.0]));
+        }
     }
 
     /// Camera centre in world coordinates, -R^T T.

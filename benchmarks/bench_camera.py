@@ -1,0 +1,93 @@
+"""Camera benchmark: camgeom vs OpenCV on the same machine, in one run.
+
+- project 1,000,000 world points with 5 distortion coefficients: PinholeCamera.project vs
+  cv2.projectPoints (target: >= 10x its throughput);
+- undistort 1,000,000 pixels of a k1 = -0.3, k2 = 0.1, f = 1000 lens at full precision:
+  PinholeCamera.rays vs cv2.undistortPoints with its default (5 iterations, inexact) settings
+  (target: at least as fast). The maximum error of each against the exact answer is reported.
+
+Prints a markdown table (medians of repeated runs); ``--out FILE`` writes it to FILE.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import cv2
+import numpy as np
+
+import camgeom
+
+N = 1_000_000
+
+
+def median_seconds(fn, repeats):
+    fn()  # warm-up (page faults, thread pool start)
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def bench_project(repeats):
+    rng = np.random.default_rng(1)
+    xy = rng.uniform(-0.6, 0.6, (N, 2))
+    z = rng.uniform(1.0, 10.0, N)
+    pts = np.column_stack([xy * z[:, None], z])
+    K = np.array([[1000.0, 0, 640], [0, 1000.0, 360], [0, 0, 1]])
+    dist = np.array([-0.25, 0.12, -0.0011, 0.0007, -0.03])
+    rvec, tvec = np.array([0.01, -0.02, 0.03]), np.array([0.01, 0.02, 0.5])
+    cam = camgeom.PinholeCamera(camgeom.Intrinsics.from_matrix(K), distortion=dist, rvec=rvec, tvec=tvec)
+    t_cg = median_seconds(lambda: cam.project(pts), repeats)
+    t_cv = median_seconds(lambda: cv2.projectPoints(pts, rvec, tvec, K, dist), max(3, repeats // 2))
+    ours = cam.project(pts)[0]
+    ref = cv2.projectPoints(pts, rvec, tvec, K, dist)[0].reshape(-1, 2)
+    diff = np.abs(ours - ref).max()
+    return ("project 1e6 points, 5 coefficients", t_cg, t_cv, "cv2.projectPoints",
+            f"max |camgeom - cv2| = {diff:.1e} px")
+
+
+def bench_undistort(repeats):
+    rng = np.random.default_rng(2)
+    pixels = rng.uniform([0, 0], [1279, 719], (N, 2))
+    K = np.array([[1000.0, 0, 639.5], [0, 1000.0, 359.5], [0, 0, 1]])
+    dist = np.array([-0.3, 0.1, 0.0, 0.0])
+    cam = camgeom.PinholeCamera(camgeom.Intrinsics.from_matrix(K), distortion=dist)
+    src = pixels.reshape(-1, 1, 2)
+    t_cg = median_seconds(lambda: cam.rays(pixels), repeats)
+    t_cv = median_seconds(lambda: cv2.undistortPoints(src, K, dist), repeats)
+    rays, ok = cam.rays(pixels)
+    cv_n = cv2.undistortPoints(src, K, dist).reshape(-1, 2)
+    # error in ideal pixels: camgeom's answer is certified by its forward residual
+    back = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), K, dist)[0].reshape(-1, 2)
+    residual = np.abs(back - pixels).max()
+    cv_err = 1000.0 * np.linalg.norm(cv_n - rays[:, :2], axis=1).max()
+    return ("undistort 1e6 pixels, k1=-0.3, k2=0.1, f=1000", t_cg, t_cv, "cv2.undistortPoints (default)",
+            f"camgeom residual {residual:.1e} px (all {ok.sum()} converged); cv2 error up to {cv_err:.2f} px")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", help="write the markdown table to this file")
+    ap.add_argument("--repeats", type=int, default=9)
+    args = ap.parse_args()
+    rows = [bench_project(args.repeats), bench_undistort(args.repeats)]
+    lines = [
+        "| job | camgeom (Mpts/s) | peer | peer (Mpts/s) | camgeom / peer | accuracy |",
+        "|---|---|---|---|---|---|",
+    ]
+    for job, t_cg, t_cv, peer, acc in rows:
+        lines.append(f"| {job} | {N / t_cg / 1e6:.1f} | {peer} | {N / t_cv / 1e6:.1f} | {t_cv / t_cg:.1f}x | {acc} |")
+    table = "\n".join(lines)
+    print(table)
+    if args.out:
+        with open(args.out, "w") as f:
+            f.write(table + "\n")
+
+
+if __name__ == "__main__":
+    main()
