@@ -9,7 +9,7 @@ from typing import Callable, Sequence
 from ..errors import CamgeomError
 
 # Each module here exposes register(subparsers); a subcommand sets func(args) -> int.
-_AREAS = []  # type: list[str]
+_AREAS = ["camera"]  # type: list[str]
 
 
 def build_parser() -> argparse.ArgumentParser:
