@@ -173,6 +173,15 @@ def test_pose_arguments():
     np.testing.assert_allclose(b.rvec, [0.1, 0.2, 0.3], atol=1e-15)
     np.testing.assert_allclose(a.center, -R.T @ np.array([1, 2, 3.0]), atol=1e-14)
     np.testing.assert_allclose(a.projection_matrix, k.K @ np.column_stack([R, [1, 2, 3]]), atol=1e-12)
+    pose = camgeom.Rigid3(R, [1, 2, 3])
+    c = PinholeCamera(k, cam_from_world=pose)
+    np.testing.assert_array_equal(c.R, a.R)
+    np.testing.assert_array_equal(c.cam_from_world.T, [1, 2, 3])
+    np.testing.assert_array_equal(ChapterCamera(k, cam_from_world=pose).cam_from_world.R, R)
+    with pytest.raises(InvalidArgumentError, match="^cam_from_world: "):
+        PinholeCamera(k, cam_from_world=pose, T=[0, 0, 1])
+    with pytest.raises(InvalidArgumentError, match="^cam_from_world: "):
+        PinholeCamera(k, cam_from_world="not a pose")
     with pytest.raises(InvalidArgumentError, match="^R: "):
         PinholeCamera(k, R=np.diag([1.0, 1.0, -1.0]))
     with pytest.raises(InvalidArgumentError, match="^R: "):

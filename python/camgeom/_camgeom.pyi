@@ -158,6 +158,7 @@ class PinholeCamera:
         intrinsics: Intrinsics,
         *,
         distortion: Distortion | ArrayLike | None = None,
+        cam_from_world: Rigid3 | None = None,
         R: ArrayLike | None = None,
         T: ArrayLike | None = None,
         rvec: ArrayLike | None = None,
@@ -167,6 +168,8 @@ class PinholeCamera:
     def intrinsics(self) -> Intrinsics: ...
     @property
     def distortion(self) -> Distortion: ...
+    @property
+    def cam_from_world(self) -> Rigid3: ...
     @property
     def R(self) -> F64Array: ...
     @property
@@ -188,6 +191,7 @@ class ChapterCamera:
         cls,
         intrinsics: Intrinsics,
         *,
+        cam_from_world: Rigid3 | None = None,
         R: ArrayLike | None = None,
         T: ArrayLike | None = None,
         radial: ArrayLike | None = None,
@@ -205,6 +209,8 @@ class ChapterCamera:
     ) -> ChapterCamera: ...
     @property
     def intrinsics(self) -> Intrinsics: ...
+    @property
+    def cam_from_world(self) -> Rigid3: ...
     @property
     def R(self) -> F64Array: ...
     @property

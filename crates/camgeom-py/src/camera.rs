@@ -246,9 +246,10 @@ fn distortion_arg(d: Option<&Bound<'_, PyAny>>) -> PyResult<Distortion> {
 }
 
 /// The pose from keyword arguments: R or rvec (not both), T or tvec (not both); identity and
-/// zero by default. R must be a rotation.
+/// zero by default; or `cam_from_world`, a Rigid3. R must be a rotation.
 fn pose_arg<'py>(
     py: Python<'py>,
+    cam_from_world: Option<&Bound<'py, PyAny>>,
     r: Option<&Bound<'py, PyAny>>,
     t: Option<&Bound<'py, PyAny>>,
     rvec: Option<&Bound<'py, PyAny>>,
@@ -258,6 +259,17 @@ fn pose_arg<'py>(
         o.filter(|v| !v.is_none()).cloned()
     }
     let (r, t, rvec, tvec) = (given(r), given(t), given(rvec), given(tvec));
+    if let Some(pose) = given(cam_from_world) {
+        if r.is_some() || t.is_some() || rvec.is_some() || tvec.is_some() {
+            return Err(invalid(py, "cam_from_world", "expected either cam_from_world or R/rvec and T/tvec, got both"));
+        }
+        let (pr, pt) = match (pose.getattr("R"), pose.getattr("T")) {
+            (Ok(pr), Ok(pt)) => (pr, pt),
+            _ => return Err(invalid(py, "cam_from_world", "expected a Rigid3 (an object with R and T)")),
+        };
+        return checked_pose(matrix3(&pr, "cam_from_world.R")?, vector3(&pt, "cam_from_world.T")?, "cam_from_world.R")
+            .py_err(py);
+    }
     if r.is_some() && rvec.is_some() {
         return Err(invalid(py, "rvec", "expected either R or rvec, got both"));
     }
@@ -280,6 +292,13 @@ fn pose_arg<'py>(
     checked_pose(rot, trans, rname).py_err(py)
 }
 
+/// The pose as the geometry area's Rigid3.
+fn rigid3_out<'py>(py: Python<'py>, pose: &Rigid3) -> PyResult<Bound<'py, PyAny>> {
+    let r = matrix_out(py, &pose.r)?;
+    let t = vec3_out(py, &pose.t);
+    py.import("camgeom._camgeom")?.getattr("Rigid3")?.call1((r, t))
+}
+
 fn vec3_out<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {
     array1(py, vec![v.x, v.y, v.z])
 }
@@ -287,9 +306,10 @@ fn vec3_out<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>>
 /// A pinhole camera in the standard convention (OpenCV, COLMAP): p_cam = R p_world + T
 /// (``cam_from_world``), camera frame X right, Y down, Z forward; normalised (X/Z, Y/Z), then the
 /// lens ``distortion``, then ``intrinsics``; pixel (0, 0) is the centre of the top-left pixel.
-/// ``PinholeCamera(intrinsics, *, distortion=None, R=None, T=None, rvec=None, tvec=None)``:
-/// ``distortion`` is a Distortion or 4/5/8 OpenCV coefficients; the pose is R (3x3 rotation) or
-/// rvec (OpenCV's rotation vector), and T or tvec (3,); identity and zero by default.
+/// ``PinholeCamera(intrinsics, *, distortion=None, cam_from_world=None, R=None, T=None, rvec=None,
+/// tvec=None)``: ``distortion`` is a Distortion or 4/5/8 OpenCV coefficients; the pose is a
+/// Rigid3 ``cam_from_world``, or R (3x3 rotation) or rvec (OpenCV's rotation vector) with T or
+/// tvec (3,); identity and zero by default.
 #[pyclass(name = "PinholeCamera", module = "camgeom._camgeom", frozen)]
 #[derive(Clone, Copy)]
 pub struct PyPinholeCamera(pub PinholeCamera);
@@ -297,19 +317,20 @@ pub struct PyPinholeCamera(pub PinholeCamera);
 #[pymethods]
 impl PyPinholeCamera {
     #[new]
-    #[pyo3(signature = (intrinsics, *, distortion = None, R = None, T = None, rvec = None, tvec = None))]
-    #[allow(non_snake_case)]
+    #[pyo3(signature = (intrinsics, *, distortion = None, cam_from_world = None, R = None, T = None, rvec = None, tvec = None))]
+    #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         intrinsics: PyRef<'_, PyIntrinsics>,
         distortion: Option<&Bound<'_, PyAny>>,
+        cam_from_world: Option<&Bound<'_, PyAny>>,
         R: Option<&Bound<'_, PyAny>>,
         T: Option<&Bound<'_, PyAny>>,
         rvec: Option<&Bound<'_, PyAny>>,
         tvec: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let d = distortion_arg(distortion)?;
-        let pose = pose_arg(py, R, T, rvec, tvec)?;
+        let pose = pose_arg(py, cam_from_world, R, T, rvec, tvec)?;
         Ok(PyPinholeCamera(PinholeCamera::new(intrinsics.0, d, pose)))
     }
 
@@ -320,6 +341,11 @@ impl PyPinholeCamera {
     #[getter]
     fn distortion(&self) -> PyDistortion {
         PyDistortion(self.0.distortion)
+    }
+    /// The pose p_cam = R p_world + T as a Rigid3.
+    #[getter]
+    fn cam_from_world<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        rigid3_out(py, &self.0.cam_from_world)
     }
     /// R of cam_from_world, a new (3, 3) array.
     #[getter]
@@ -419,7 +445,8 @@ fn pixel_size_opt(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<[f64; 2]>> 
 /// The chapter's camera exactly: p = R p_w + T; ideal physical image point f (X/Z, Y/Z) in mm;
 /// pixels x_im = o_x - x / s_x, y_im = o_y - y / s_y (Eq. 3), i.e. M_int = [[-fx, 0, ox],
 /// [0, -fy, oy], [0, 0, 1]] (Eq. 23); optionally the lens of Eq. 4 in mm (distorted -> ideal).
-/// ``ChapterCamera(intrinsics, *, R=None, T=None, radial=None, pixel_size_mm=None)``: ``radial``
+/// ``ChapterCamera(intrinsics, *, cam_from_world=None, R=None, T=None, radial=None,
+/// pixel_size_mm=None)`` (the pose a Rigid3, or R and T): ``radial``
 /// is (k1, k2) in mm^-2, mm^-4 and then needs ``pixel_size_mm`` (sx, sy) with fx sx = fy sy.
 /// It gives the same pixels as ``to_standard()`` (R' = D R, T' = D T, D = diag(-1, -1, 1)).
 #[pyclass(name = "ChapterCamera", module = "camgeom._camgeom", frozen)]
@@ -439,17 +466,18 @@ fn radial_opt(py: Python<'_>, obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option
 #[pymethods]
 impl PyChapterCamera {
     #[new]
-    #[pyo3(signature = (intrinsics, *, R = None, T = None, radial = None, pixel_size_mm = None))]
+    #[pyo3(signature = (intrinsics, *, cam_from_world = None, R = None, T = None, radial = None, pixel_size_mm = None))]
     #[allow(non_snake_case)]
     fn new(
         py: Python<'_>,
         intrinsics: PyRef<'_, PyIntrinsics>,
+        cam_from_world: Option<&Bound<'_, PyAny>>,
         R: Option<&Bound<'_, PyAny>>,
         T: Option<&Bound<'_, PyAny>>,
         radial: Option<&Bound<'_, PyAny>>,
         pixel_size_mm: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let pose = pose_arg(py, R, T, None, None)?;
+        let pose = pose_arg(py, cam_from_world, R, T, None, None)?;
         let cam = ChapterCamera::new(intrinsics.0, pose);
         match (radial_opt(py, radial)?, pixel_size_opt(pixel_size_mm)?) {
             (None, _) => Ok(PyChapterCamera(cam)),
@@ -474,7 +502,7 @@ impl PyChapterCamera {
     ) -> PyResult<Self> {
         let s = vector(pixel_size_mm, "pixel_size_mm", 2)?;
         let c = vector(center_px, "center_px", 2)?;
-        let pose = pose_arg(py, R, T, None, None)?;
+        let pose = pose_arg(py, None, R, T, None, None)?;
         let m = radial_opt(py, radial)?;
         Ok(PyChapterCamera(ChapterCamera::from_physical(f_mm, [s[0], s[1]], [c[0], c[1]], m, pose).py_err(py)?))
     }
@@ -482,6 +510,11 @@ impl PyChapterCamera {
     #[getter]
     fn intrinsics(&self) -> PyIntrinsics {
         PyIntrinsics(self.0.intrinsics)
+    }
+    /// The chapter's pose p = R p_w + T (Eq. 5) as a Rigid3.
+    #[getter]
+    fn cam_from_world<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        rigid3_out(py, &self.0.cam_from_world)
     }
     /// The chapter's R (3, 3).
     #[getter]
