@@ -198,9 +198,9 @@ impl BrownConrady {
             for i in 0..n {
                 let (v, j) = self.eval(x[i]);
                 let (r0, r1) = (v[0] - d[i][0], v[1] - d[i][1]);
-                let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-                x[i][0] -= (j[1][1] * r0 - j[0][1] * r1) / det;
-                x[i][1] -= (j[0][0] * r1 - j[1][0] * r0) / det;
+                let inv_det = 1.0 / (j[0][0] * j[1][1] - j[0][1] * j[1][0]);
+                x[i][0] -= (j[1][1] * r0 - j[0][1] * r1) * inv_det;
+                x[i][1] -= (j[0][0] * r1 - j[1][0] * r0) * inv_det;
             }
         }
         for i in 0..n {

@@ -169,6 +169,25 @@ mod tests {
         assert!(px[0][0] < 320.0 && px[0][1] < 240.0);
     }
 
+    proptest::proptest! {
+        #[test]
+        fn chapter_equals_standard_for_any_pose(a in -3.1f64..3.1, b in -1.5f64..1.5, g in -3.1f64..3.1,
+                                                 tz in 2.0f64..20.0, k1 in -3e-3f64..3e-3,
+                                                 x in -1.0f64..1.0, y in -1.0f64..1.0, z in -1.0f64..1.0) {
+            let r = crate::rotation::matrix_from_chapter_angles(a, b, g);
+            let pose = Rigid3::new(r, Vector3::new(0.1, -0.3, tz));
+            let lens = ChapterRadial::new(k1, 1e-6).unwrap();
+            let ch = ChapterCamera::from_physical(6.0, [0.005, 0.006], [640.0, 360.0], Some(lens), pose).unwrap();
+            let (p, okp) = ch.project(&[[x, y, z]], "p").unwrap();
+            let (q, okq) = ch.to_standard().project(&[[x, y, z]], "p").unwrap();
+            proptest::prop_assert_eq!(&okp, &okq);
+            if okp[0] {
+                // identical arithmetic up to sign flips and the mm <-> normalised rescaling
+                proptest::prop_assert!((p[0][0] - q[0][0]).abs() < 1e-9 && (p[0][1] - q[0][1]).abs() < 1e-9);
+            }
+        }
+    }
+
     #[test]
     fn inconsistent_pixel_size_is_refused() {
         let k = Intrinsics::new(800.0, 700.0, 320.0, 240.0, 0.0).unwrap();
