@@ -2,9 +2,10 @@
 
 - project 1,000,000 world points with 5 distortion coefficients: PinholeCamera.project vs
   cv2.projectPoints (target: >= 10x its throughput);
-- undistort 1,000,000 pixels of a k1 = -0.3, k2 = 0.1, f = 1000 lens at full precision:
-  PinholeCamera.rays vs cv2.undistortPoints with its default (5 iterations, inexact) settings
-  (target: at least as fast). The maximum error of each against the exact answer is reported.
+- undistort 1,000,000 pixels of a k1 = -0.3, k2 = 0.1, f = 1000 lens at full precision (and of
+  the same lens with tangential terms): PinholeCamera.rays vs cv2.undistortPoints with its default
+  (5 iterations, inexact) settings (target: at least as fast). camgeom's forward residual and
+  OpenCV's maximum error against camgeom's verified answer are reported.
 
 Prints a markdown table (medians of repeated runs); ``--out FILE`` writes it to FILE.
 """
@@ -51,11 +52,10 @@ def bench_project(repeats):
             f"max |camgeom - cv2| = {diff:.1e} px")
 
 
-def bench_undistort(repeats):
+def bench_undistort(repeats, dist, label):
     rng = np.random.default_rng(2)
     pixels = rng.uniform([0, 0], [1279, 719], (N, 2))
     K = np.array([[1000.0, 0, 639.5], [0, 1000.0, 359.5], [0, 0, 1]])
-    dist = np.array([-0.3, 0.1, 0.0, 0.0])
     cam = camgeom.PinholeCamera(camgeom.Intrinsics.from_matrix(K), distortion=dist)
     src = pixels.reshape(-1, 1, 2)
     t_cg = median_seconds(lambda: cam.rays(pixels), repeats)
@@ -66,7 +66,7 @@ def bench_undistort(repeats):
     back = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), K, dist)[0].reshape(-1, 2)
     residual = np.abs(back - pixels).max()
     cv_err = 1000.0 * np.linalg.norm(cv_n - rays[:, :2], axis=1).max()
-    return ("undistort 1e6 pixels, k1=-0.3, k2=0.1, f=1000", t_cg, t_cv, "cv2.undistortPoints (default)",
+    return (f"undistort 1e6 pixels, {label}, f=1000", t_cg, t_cv, "cv2.undistortPoints (default)",
             f"camgeom residual {residual:.1e} px (all {ok.sum()} converged); cv2 error up to {cv_err:.2f} px")
 
 
@@ -75,7 +75,13 @@ def main():
     ap.add_argument("--out", help="write the markdown table to this file")
     ap.add_argument("--repeats", type=int, default=9)
     args = ap.parse_args()
-    rows = [bench_project(args.repeats), bench_undistort(args.repeats)]
+    rows = [
+        bench_project(args.repeats),
+        # radial only: Newton on the radius (an exact reduction), verified in 2D
+        bench_undistort(args.repeats, np.array([-0.3, 0.1, 0.0, 0.0]), "k1=-0.3, k2=0.1"),
+        # with tangential terms: the 2x2 Newton iteration
+        bench_undistort(args.repeats, np.array([-0.3, 0.1, 0.001, -0.002, 0.01]), "k1=-0.3, k2=0.1, p1=0.001, p2=-0.002, k3=0.01"),
+    ]
     lines = [
         "| job | camgeom (Mpts/s) | peer | peer (Mpts/s) | camgeom / peer | accuracy |",
         "|---|---|---|---|---|---|",

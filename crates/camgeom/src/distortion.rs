@@ -169,6 +169,21 @@ impl BrownConrady {
         newton_invert(d, self.fixed_point_start(d), |p| self.eval(p), |p| self.radial(p) > 0.0)
     }
 
+    /// The radial factor at r^2 = u and its derivative with respect to u.
+    #[inline]
+    fn radial_and_slope(&self, u: f64) -> (f64, f64) {
+        let [k1, k2, _, _, k3, k4, k5, k6] = self.c;
+        let a = 1.0 + u * (k1 + u * (k2 + u * k3));
+        let da = k1 + u * (2.0 * k2 + 3.0 * k3 * u);
+        if self.count == 8 {
+            let b = 1.0 + u * (k4 + u * (k5 + u * k6));
+            let db = k4 + u * (2.0 * k5 + 3.0 * k6 * u);
+            (a / b, (da * b - a * db) / (b * b))
+        } else {
+            (a, da)
+        }
+    }
+
     /// The radial factor (1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6) at (x, y).
     #[inline]
     fn radial(&self, p: [f64; 2]) -> f64 {
@@ -183,7 +198,8 @@ impl BrownConrady {
     }
 
     /// [`Self::ideal_from_distorted`] for up to [`LANES`] points at once: a few plain Newton steps
-    /// on all lanes interleaved (independent dependency chains keep the core busy), then every
+    /// on all lanes interleaved (independent dependency chains keep the core busy; without
+    /// tangential terms the steps are taken on the radius alone, an exact reduction), then every
     /// lane is verified (residual at rounding level, positive Jacobian determinant) and any lane
     /// that is not goes through the safeguarded scalar iteration from where it stands. The
     /// answers are those of the scalar method's convergence test, only faster.
@@ -191,9 +207,40 @@ impl BrownConrady {
     pub fn ideal_from_distorted_block(&self, d: &[[f64; 2]], out: &mut [Option<[f64; 2]>]) {
         let n = d.len().min(LANES);
         let mut x = [[0.0; 2]; LANES];
-        for i in 0..n {
-            x[i] = self.fixed_point_start(d[i]);
+        if self.c[2] == 0.0 && self.c[3] == 0.0 {
+            // No tangential terms: the model scales each point along its radius, so the 2x2
+            // system reduces exactly to one equation in the radius, r radial(r^2) = r_d; the 2D
+            // verification below is unchanged.
+            let mut r = [0.0; LANES];
+            let mut rd = [0.0; LANES];
+            for i in 0..n {
+                rd[i] = d[i][0].hypot(d[i][1]);
+                r[i] = rd[i] / self.radial_and_slope(rd[i] * rd[i]).0;
+            }
+            for _ in 0..BLOCK_STEPS {
+                for i in 0..n {
+                    let u = r[i] * r[i];
+                    let (rad, drad) = self.radial_and_slope(u);
+                    r[i] -= (r[i] * rad - rd[i]) / (rad + 2.0 * u * drad);
+                }
+            }
+            for i in 0..n {
+                let s = if rd[i] > 0.0 { r[i] / rd[i] } else { 1.0 };
+                x[i] = [d[i][0] * s, d[i][1] * s];
+            }
+        } else {
+            for i in 0..n {
+                x[i] = self.fixed_point_start(d[i]);
+            }
+            self.newton_steps(&d[..n], &mut x[..n]);
         }
+        self.verify_block(d, &x[..n], out);
+    }
+
+    /// [`BLOCK_STEPS`] plain 2D Newton steps on every lane.
+    #[inline]
+    fn newton_steps(&self, d: &[[f64; 2]], x: &mut [[f64; 2]]) {
+        let n = d.len();
         for _ in 0..BLOCK_STEPS {
             for i in 0..n {
                 let (v, j) = self.eval(x[i]);
@@ -203,7 +250,12 @@ impl BrownConrady {
                 x[i][1] -= (j[0][0] * r1 - j[1][0] * r0) * inv_det;
             }
         }
-        for i in 0..n {
+    }
+
+    /// Accept the lanes at a verified root; send the others through the safeguarded iteration.
+    #[inline]
+    fn verify_block(&self, d: &[[f64; 2]], x: &[[f64; 2]], out: &mut [Option<[f64; 2]>]) {
+        for i in 0..x.len() {
             let (v, j) = self.eval(x[i]);
             let rn = (v[0] - d[i][0]).abs().max((v[1] - d[i][1]).abs());
             let tight = 4.0 * f64::EPSILON * (1.0 + d[i][0].abs().max(d[i][1].abs()));
@@ -276,15 +328,13 @@ impl Distortion {
     /// Apply [`Self::distorted_from_ideal`] to every point (in parallel); failed points are NaN
     /// with `false` in the returned mask. Non-finite input is an error naming `arg`.
     pub fn distort_points(&self, points: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
-        crate::error::check_finite_points(arg, points)?;
-        Ok(map_points(points, |p| self.distorted_from_ideal(*p)))
+        map_points(arg, points, |p| self.distorted_from_ideal(*p))
     }
 
     /// Apply [`Self::ideal_from_distorted`] to every point (in parallel); failed points are NaN
     /// with `false` in the returned mask. Non-finite input is an error naming `arg`.
     pub fn undistort_points(&self, points: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
-        crate::error::check_finite_points(arg, points)?;
-        Ok(map_blocks(points, |src, dst| self.ideal_from_distorted_block(src, dst)))
+        map_blocks(arg, points, |src, dst| self.ideal_from_distorted_block(src, dst))
     }
 }
 
@@ -292,48 +342,42 @@ impl Distortion {
 pub(crate) const CHUNK: usize = 8192;
 
 /// `f` over all points in parallel chunks, writing into preallocated outputs; `None` and
-/// non-finite results (overflow far from the optical axis) become NaN and `false`.
+/// non-finite results (overflow far from the optical axis) become NaN and `false`. Input rows are
+/// checked for finiteness chunk by chunk in the same pass (one read of the input): a non-finite
+/// row is an error naming `arg` and the first such row.
 pub(crate) fn map_points<const A: usize, const B: usize>(
+    arg: &str,
     points: &[[f64; A]],
     f: impl Fn(&[f64; A]) -> Option<[f64; B]> + Sync,
-) -> (Vec<[f64; B]>, Vec<bool>) {
-    use rayon::prelude::*;
-    let mut out = vec![[0.0; B]; points.len()];
-    let mut ok = vec![false; points.len()];
-    points
-        .par_chunks(CHUNK)
-        .zip(out.par_chunks_mut(CHUNK))
-        .zip(ok.par_chunks_mut(CHUNK))
-        .for_each(|((src, dst), flags)| {
-            for ((p, q), flag) in src.iter().zip(dst.iter_mut()).zip(flags.iter_mut()) {
-                match f(p) {
-                    Some(v) if v.iter().all(|c| c.is_finite()) => {
-                        *q = v;
-                        *flag = true;
-                    }
-                    _ => {
-                        *q = [f64::NAN; B];
-                        *flag = false;
-                    }
-                }
-            }
-        });
-    (out, ok)
+) -> Result<(Vec<[f64; B]>, Vec<bool>)> {
+    map_blocks(arg, points, |src, dst| {
+        for (d, p) in dst.iter_mut().zip(src) {
+            *d = f(p);
+        }
+    })
 }
 
 /// As [`map_points`], with `f` mapping blocks of up to [`LANES`] points at a time.
 pub(crate) fn map_blocks<const A: usize, const B: usize>(
+    arg: &str,
     points: &[[f64; A]],
     f: impl Fn(&[[f64; A]], &mut [Option<[f64; B]>]) + Sync,
-) -> (Vec<[f64; B]>, Vec<bool>) {
+) -> Result<(Vec<[f64; B]>, Vec<bool>)> {
     use rayon::prelude::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let first_bad = AtomicUsize::new(usize::MAX);
     let mut out = vec![[0.0; B]; points.len()];
     let mut ok = vec![false; points.len()];
     points
         .par_chunks(CHUNK)
         .zip(out.par_chunks_mut(CHUNK))
         .zip(ok.par_chunks_mut(CHUNK))
-        .for_each(|((src, dst), flags)| {
+        .enumerate()
+        .for_each(|(c, ((src, dst), flags))| {
+            if let Some(i) = src.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+                first_bad.fetch_min(c * CHUNK + i, Ordering::Relaxed);
+                return;
+            }
             let mut res = [None; LANES];
             for ((s, d), fl) in src.chunks(LANES).zip(dst.chunks_mut(LANES)).zip(flags.chunks_mut(LANES)) {
                 f(s, &mut res[..s.len()]);
@@ -351,7 +395,10 @@ pub(crate) fn map_blocks<const A: usize, const B: usize>(
                 }
             }
         });
-    (out, ok)
+    match first_bad.into_inner() {
+        usize::MAX => Ok((out, ok)),
+        i => Err(Error::invalid(arg, format!("expected finite coordinates, row {i} is {:?}", points[i]))),
+    }
 }
 
 const MAX_ITERATIONS: usize = 40;
@@ -495,6 +542,22 @@ mod tests {
         assert_eq!(out, [None, None]);
         let (out, ok) = Distortion::BrownConrady(m).undistort_points(&[[0.8, 0.0], [0.1, 0.1]], "p").unwrap();
         assert!(out[0][0].is_nan() && !ok[0] && ok[1]);
+    }
+
+    #[test]
+    fn radial_only_block_agrees_with_the_2d_iteration() {
+        for c in [&[-0.3, 0.1, 0.0, 0.0][..], &[-0.25, 0.12, 0.0, 0.0, -0.03, 0.05, 0.01, -0.002][..]] {
+            let m = BrownConrady::new(c).unwrap();
+            let pts: Vec<[f64; 2]> = (0..40).map(|i| [0.017 * i as f64 - 0.64, 0.36 - 0.018 * i as f64]).chain([[0.0, 0.0], [0.8, 0.5]]).collect();
+            let (blocked, ok) = Distortion::BrownConrady(m).undistort_points(&pts, "p").unwrap();
+            for ((p, b), f) in pts.iter().zip(&blocked).zip(&ok) {
+                match m.ideal_from_distorted(*p) {
+                    // both at rounding level of values ~1
+                    Some(s) => assert!(*f && (s[0] - b[0]).abs() < 1e-15 && (s[1] - b[1]).abs() < 1e-15, "{p:?}"),
+                    None => assert!(!*f && b[0].is_nan()),
+                }
+            }
+        }
     }
 
     #[test]

@@ -2,7 +2,7 @@
 
 use super::{chapter_flip, PinholeCamera};
 use crate::distortion::{map_points, ChapterRadial, Distortion};
-use crate::error::{check_finite, check_finite_points, Error, Result};
+use crate::error::{check_finite, Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
 
@@ -103,9 +103,8 @@ impl ChapterCamera {
     /// Project world points (N, 3) to pixels (N, 2); points at or behind the camera (Z <= 0 in
     /// the chapter's frame) or where Eq. 4 cannot be inverted are NaN with `false` in the mask.
     pub fn project(&self, points_world: &[[f64; 3]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
-        check_finite_points(arg, points_world)?;
         let pose = super::pinhole::FlatPose::new(&self.cam_from_world);
-        Ok(map_points(points_world, |p| self.pixel_from_camera(&pose.apply(p))))
+        map_points(arg, points_world, |p| self.pixel_from_camera(&pose.apply(p)))
     }
 
     /// The standard camera giving the same pixels: R' = D R, T' = D T, D = diag(-1, -1, 1); the

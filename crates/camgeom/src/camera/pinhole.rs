@@ -2,7 +2,7 @@
 
 use super::{chapter_flip, ChapterCamera};
 use crate::distortion::{map_blocks, map_points, Distortion, LANES};
-use crate::error::{check_finite_points, Error, Result};
+use crate::error::{Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
 
@@ -84,31 +84,27 @@ impl PinholeCamera {
     /// the distortion is not invertible) are NaN with `false` in the mask. Non-finite input is
     /// an error naming `arg`.
     pub fn project(&self, points_world: &[[f64; 3]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
-        check_finite_points(arg, points_world)?;
         let pose = FlatPose::new(&self.cam_from_world);
-        Ok(map_points(points_world, |p| self.pixel_from_camera(&pose.apply(p))))
+        map_points(arg, points_world, |p| self.pixel_from_camera(&pose.apply(p)))
     }
 
     /// Project camera-frame points (N, 3) to pixels (N, 2), as [`Self::project`] without the pose.
     pub fn project_camera_points(&self, points_cam: &[[f64; 3]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
-        check_finite_points(arg, points_cam)?;
-        Ok(map_points(points_cam, |p| self.pixel_from_camera(p)))
+        map_points(arg, points_cam, |p| self.pixel_from_camera(p))
     }
 
     /// Rays through pixels (N, 2), undistorted first: directions (x, y, 1) in the camera frame
     /// (so the point at depth Z along the ray is Z * ray). Pixels whose undistortion does not
     /// converge are NaN with `false` in the mask.
     pub fn rays_camera(&self, pixels: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
-        check_finite_points(arg, pixels)?;
-        Ok(map_blocks(pixels, |src, dst| self.rays_block(src, dst, |d| d)))
+        map_blocks(arg, pixels, |src, dst| self.rays_block(src, dst, |d| d))
     }
 
     /// Rays through pixels (N, 2) in the world frame: R^T (x, y, 1), starting at the camera
     /// centre [`Self::center`]. Failed pixels as in [`Self::rays_camera`].
     pub fn rays_world(&self, pixels: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
-        check_finite_points(arg, pixels)?;
         let pose = FlatPose::new(&self.cam_from_world);
-        Ok(map_blocks(pixels, |src, dst| self.rays_block(src, dst, |d| pose.rotate_back(&d))))
+        map_blocks(arg, pixels, |src, dst| self.rays_block(src, dst, |d| pose.rotate_back(&d)))
     }
 
     /// Rays (x, y, 1) through up to [`LANES`] pixels, mapped by `frame`.
