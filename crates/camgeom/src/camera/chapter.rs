@@ -2,7 +2,7 @@
 
 use super::{chapter_flip, PinholeCamera};
 use crate::distortion::{map_points, ChapterRadial, Distortion};
-use crate::error::{check_finite, check_finite_points, Error, Result};
+use crate::error::{check_finite, Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
 
@@ -103,9 +103,8 @@ impl ChapterCamera {
     /// Project world points (N, 3) to pixels (N, 2); points at or behind the camera (Z <= 0 in
     /// the chapter's frame) or where Eq. 4 cannot be inverted are NaN with `false` in the mask.
     pub fn project(&self, points_world: &[[f64; 3]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
-        check_finite_points(arg, points_world)?;
         let pose = super::pinhole::FlatPose::new(&self.cam_from_world);
-        Ok(map_points(points_world, |p| self.pixel_from_camera(&pose.apply(p))))
+        map_points(arg, points_world, |p| self.pixel_from_camera(&pose.apply(p)))
     }
 
     /// The standard camera giving the same pixels: R' = D R, T' = D T, D = diag(-1, -1, 1); the
@@ -167,6 +166,25 @@ mod tests {
         assert!(ok[0] && (px[0][0] - h.x / h.z).abs() < 1e-12 && (px[0][1] - h.y / h.z).abs() < 1e-12);
         // x = f X / Z > 0 lands left of the image centre: the pixel axes are flipped.
         assert!(px[0][0] < 320.0 && px[0][1] < 240.0);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn chapter_equals_standard_for_any_pose(a in -3.1f64..3.1, b in -1.5f64..1.5, g in -3.1f64..3.1,
+                                                 tz in 2.0f64..20.0, k1 in -3e-3f64..3e-3,
+                                                 x in -1.0f64..1.0, y in -1.0f64..1.0, z in -1.0f64..1.0) {
+            let r = crate::rotation::matrix_from_chapter_angles(a, b, g);
+            let pose = Rigid3::new(r, Vector3::new(0.1, -0.3, tz));
+            let lens = ChapterRadial::new(k1, 1e-6).unwrap();
+            let ch = ChapterCamera::from_physical(6.0, [0.005, 0.006], [640.0, 360.0], Some(lens), pose).unwrap();
+            let (p, okp) = ch.project(&[[x, y, z]], "p").unwrap();
+            let (q, okq) = ch.to_standard().project(&[[x, y, z]], "p").unwrap();
+            proptest::prop_assert_eq!(&okp, &okq);
+            if okp[0] {
+                // identical arithmetic up to sign flips and the mm <-> normalised rescaling
+                proptest::prop_assert!((p[0][0] - q[0][0]).abs() < 1e-9 && (p[0][1] - q[0][1]).abs() < 1e-9);
+            }
+        }
     }
 
     #[test]
