@@ -87,7 +87,7 @@ def _cameras() -> list[cg.PinholeCamera]:
     cams = []
     for eye, target in zip(eyes, targets):
         pose = cg.Rigid3.look_at(eye, target, up)
-        cams.append(cg.PinholeCamera(K, R=pose.R, T=pose.T))
+        cams.append(cg.PinholeCamera(K, cam_from_world=pose))
     return cams
 
 
