@@ -2,7 +2,7 @@
 
 Cases: 1920x1080 RGB uint8 and gray float32, bilinear, constant border, a homography with
 rotation, scale and perspective that keeps most of the output inside the source. Each timing is
-the median of repeated runs; MP/s = output megapixels per second. Usage:
+the median of repeated runs (the two alternate, so both see the same machine load); MP/s = output megapixels per second. Usage:
     python benchmarks/bench_warp.py [--repeat N] [--out FILE]
 """
 
@@ -22,14 +22,16 @@ W, H = 1920, 1080
 HOMOGRAPHY = np.array([[0.92, 0.08, 40.0], [-0.06, 0.95, 30.0], [2e-5, 1e-5, 1.0]])
 
 
-def median_seconds(f, repeat: int) -> float:
-    f()  # warm-up (page faults, thread pool start)
-    times = []
+def median_seconds(fa, fb, repeat: int) -> tuple[float, float]:
+    """Medians of `repeat` runs of fa and fb, alternated so both see the same machine load."""
+    fa(), fb()  # warm-up (page faults, thread pool start)
+    ta, tb = [], []
     for _ in range(repeat):
-        t = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+        for f, ts in ((fa, ta), (fb, tb)):
+            t = time.perf_counter()
+            f()
+            ts.append(time.perf_counter() - t)
+    return statistics.median(ta), statistics.median(tb)
 
 
 def main() -> None:
@@ -48,8 +50,11 @@ def main() -> None:
     for name, img in images.items():
         for threads in (1, ncpu):
             cv2.setNumThreads(threads)
-            t_cv = median_seconds(lambda: cv2.warpPerspective(img, HOMOGRAPHY, (W, H), flags=cv2.INTER_LINEAR), args.repeat)
-            t_cg = median_seconds(lambda: camgeom.warp_perspective(img, HOMOGRAPHY, size=(W, H), threads=threads), args.repeat)
+            t_cv, t_cg = median_seconds(
+                lambda: cv2.warpPerspective(img, HOMOGRAPHY, (W, H), flags=cv2.INTER_LINEAR),
+                lambda: camgeom.warp_perspective(img, HOMOGRAPHY, size=(W, H), threads=threads),
+                args.repeat,
+            )
             mp = W * H / 1e6
             rows.append((name, threads, mp / t_cg, mp / t_cv, t_cv / t_cg))
     cv2.setNumThreads(ncpu)

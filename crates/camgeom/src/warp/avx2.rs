@@ -10,17 +10,34 @@
 use super::image::ImageView;
 use std::arch::x86_64::*;
 
-/// Integer part and f32 fraction of 8 non-negative coordinates, exactly as the scalar path.
+/// Byte offsets `y * stride + x * c` of the top-left taps, and the f32 fractions, of 8
+/// non-negative coordinates (as the scalar path: floor, then the f64 remainder rounded to f32).
+/// Built in registers: assembling vectors through small stores would stall store forwarding.
 #[inline(always)]
-fn split(v: &[f64]) -> ([usize; 8], [f32; 8]) {
-    let mut i = [0usize; 8];
-    let mut f = [0f32; 8];
-    for k in 0..8 {
-        let x = v[k];
-        i[k] = x as i64 as usize;
-        f[k] = (x - i[k] as f64) as f32;
-    }
+unsafe fn coords8(xs: &[f64], ys: &[f64], stride: usize, c: usize) -> ([i32; 8], __m256, __m256) {
+    let (ix, fx) = split8(xs.as_ptr());
+    let (iy, fy) = split8(ys.as_ptr());
+    let off = _mm256_add_epi32(_mm256_mullo_epi32(iy, _mm256_set1_epi32(stride as i32)), _mm256_mullo_epi32(ix, _mm256_set1_epi32(c as i32)));
+    let mut o = [0i32; 8];
+    _mm256_storeu_si256(o.as_mut_ptr() as *mut __m256i, off);
+    (o, fx, fy)
+}
+
+// Helpers are functions, not closures: closures do not inherit the caller's target features, so
+// the intrinsics in them would not be inlined.
+#[inline(always)]
+unsafe fn split8(p: *const f64) -> (__m256i, __m256) {
+    let lo = _mm256_loadu_pd(p);
+    let hi = _mm256_loadu_pd(p.add(4));
+    let (flo, fhi) = (_mm256_floor_pd(lo), _mm256_floor_pd(hi));
+    let i = _mm256_set_m128i(_mm256_cvttpd_epi32(fhi), _mm256_cvttpd_epi32(flo));
+    let f = _mm256_set_m128(_mm256_cvtpd_ps(_mm256_sub_pd(hi, fhi)), _mm256_cvtpd_ps(_mm256_sub_pd(lo, flo)));
     (i, f)
+}
+
+/// Whether every byte offset of the view fits an i32 (the kernels compute offsets in i32 lanes).
+fn small(len: usize) -> bool {
+    len < i32::MAX as usize / 2
 }
 
 #[inline(always)]
@@ -56,20 +73,23 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
     if C == 3 && ys[..8].iter().any(|&y| y >= src.height() as f64 - 2.0) {
         return false;
     }
-    let (ix, fx) = split(xs);
-    let (iy, fy) = split(ys);
+    if !small(src.data().len()) {
+        return false;
+    }
+    let (off, fx, fy) = coords8(xs, ys, stride, C);
     let data = src.data().as_ptr();
     let half = _mm256_set1_ps(0.5);
     let o = out.as_mut_ptr();
     for k in (0..8).step_by(2) {
-        let p = data.add(iy[k] * stride + ix[k] * C);
-        let q = data.add(iy[k + 1] * stride + ix[k + 1] * C);
+        let p = data.add(off[k] as usize);
+        let q = data.add(off[k + 1] as usize);
         let p00 = two_pixels(p, q);
         let p01 = two_pixels(p.add(C), q.add(C));
         let p10 = two_pixels(p.add(stride), q.add(stride));
         let p11 = two_pixels(p.add(stride + C), q.add(stride + C));
-        let wx = _mm256_set_m128(_mm_set1_ps(fx[k + 1]), _mm_set1_ps(fx[k]));
-        let wy = _mm256_set_m128(_mm_set1_ps(fy[k + 1]), _mm_set1_ps(fy[k]));
+        let pick = _mm256_set_epi32(k as i32 + 1, k as i32 + 1, k as i32 + 1, k as i32 + 1, k as i32, k as i32, k as i32, k as i32);
+        let wx = _mm256_permutevar8x32_ps(fx, pick);
+        let wy = _mm256_permutevar8x32_ps(fy, pick);
         // A convex combination of bytes, in [0, 255]: truncating v + 0.5 is the scalar path's
         // round-half-up with saturation.
         let r = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, wx, wy), half));
@@ -93,64 +113,121 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
 #[target_feature(enable = "avx2,fma")]
 unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) -> bool {
     let stride = src.row_stride();
-    let (ix, fx) = split(xs);
-    let (iy, fy) = split(ys);
+    if !small(src.data().len()) {
+        return false;
+    }
+    let (off, fx, fy) = coords8(xs, ys, stride, 1);
     let data = src.data().as_ptr();
-    let mut top = [0u16; 8];
-    let mut bot = [0u16; 8];
-    for k in 0..8 {
-        let p = data.add(iy[k] * stride + ix[k]);
-        top[k] = (p as *const u16).read_unaligned();
-        bot[k] = (p.add(stride) as *const u16).read_unaligned();
-    }
-    let t = _mm_loadu_si128(top.as_ptr() as *const __m128i);
-    let b = _mm_loadu_si128(bot.as_ptr() as *const __m128i);
+    let (t, b) = (pairs_u8(data, &off, 0), pairs_u8(data, &off, stride));
     let lo = _mm_set1_epi16(0xff);
-    let f = |v: __m128i| _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(v));
     // Little-endian: the low byte of each pair is the left tap.
-    let p00 = f(_mm_and_si128(t, lo));
-    let p01 = f(_mm_srli_epi16::<8>(t));
-    let p10 = f(_mm_and_si128(b, lo));
-    let p11 = f(_mm_srli_epi16::<8>(b));
-    let wx = _mm256_loadu_ps(fx.as_ptr());
-    let wy = _mm256_loadu_ps(fy.as_ptr());
-    let r = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, wx, wy), _mm256_set1_ps(0.5)));
-    let mut v = [0i32; 8];
-    _mm256_storeu_si256(v.as_mut_ptr() as *mut __m256i, r);
-    for k in 0..8 {
-        out[k] = v[k] as u8;
-    }
+    let p00 = u16_ps(_mm_and_si128(t, lo));
+    let p01 = u16_ps(_mm_srli_epi16::<8>(t));
+    let p10 = u16_ps(_mm_and_si128(b, lo));
+    let p11 = u16_ps(_mm_srli_epi16::<8>(b));
+    let r = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, fx, fy), _mm256_set1_ps(0.5)));
+    let b16 = _mm256_packus_epi32(r, r);
+    let b8 = _mm256_packus_epi16(b16, b16);
+    let lo4 = _mm256_cvtsi256_si32(b8);
+    let hi4 = _mm_cvtsi128_si32(_mm256_extracti128_si256::<1>(b8));
+    out[..4].copy_from_slice(&lo4.to_le_bytes());
+    out[4..8].copy_from_slice(&hi4.to_le_bytes());
     true
+}
+
+/// The byte pairs at `data + off[k] + below`, k < 8, as eight 16-bit lanes.
+#[inline(always)]
+unsafe fn pairs_u8(data: *const u8, off: &[i32; 8], below: usize) -> __m128i {
+    let p = |k: usize| (data.add(off[k] as usize + below) as *const i16).read_unaligned();
+    _mm_setr_epi16(p(0), p(1), p(2), p(3), p(4), p(5), p(6), p(7))
+}
+
+#[inline(always)]
+unsafe fn u16_ps(v: __m128i) -> __m256 {
+    _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(v))
+}
+
+/// The (left, right) tap pairs of pixels k and k + 1 at `data + off + below` (in f32 elements).
+#[inline(always)]
+unsafe fn quad(data: *const f32, off: &[i32; 8], k: usize, below: usize) -> __m128 {
+    let at = |k: usize| data.add(off[k] as usize + below) as *const f64;
+    _mm_castpd_ps(_mm_loadh_pd(_mm_load_sd(at(k)), at(k + 1)))
+}
+
+/// Lefts and rights of the tap pairs of 8 pixels: [l0 r0 l1 r1 | l2 r2 l3 r3] and
+/// [l4 r4 l5 r5 | l6 r6 l7 r7] shuffle to lane order 0 1 4 5 | 2 3 6 7, restored by the permute.
+#[inline(always)]
+unsafe fn split_pairs(data: *const f32, off: &[i32; 8], below: usize) -> (__m256, __m256) {
+    let a = _mm256_set_m128(quad(data, off, 2, below), quad(data, off, 0, below));
+    let c = _mm256_set_m128(quad(data, off, 6, below), quad(data, off, 4, below));
+    let l = _mm256_shuffle_ps::<0b10_00_10_00>(a, c);
+    let r = _mm256_shuffle_ps::<0b11_01_11_01>(a, c);
+    let order = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
+    (_mm256_permutevar8x32_ps(l, order), _mm256_permutevar8x32_ps(r, order))
 }
 
 /// f32 gray: the (left, right) tap pairs of 8 pixels loaded as 64-bit values, de-interleaved.
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn bilinear8_f32_gray(src: &ImageView<f32>, xs: &[f64], ys: &[f64], out: &mut [f32]) -> bool {
     let stride = src.row_stride();
-    let (ix, fx) = split(xs);
-    let (iy, fy) = split(ys);
-    let data = src.data().as_ptr();
-    let mut top = [0f32; 16];
-    let mut bot = [0f32; 16];
-    for k in 0..8 {
-        let p = data.add(iy[k] * stride + ix[k]);
-        (top.as_mut_ptr().add(2 * k) as *mut u64).write_unaligned((p as *const u64).read_unaligned());
-        (bot.as_mut_ptr().add(2 * k) as *mut u64).write_unaligned((p.add(stride) as *const u64).read_unaligned());
+    if !small(src.data().len() * 4) {
+        return false;
     }
-    let split_pairs = |v: &[f32; 16]| {
-        let a = _mm256_loadu_ps(v.as_ptr());
-        let b = _mm256_loadu_ps(v.as_ptr().add(8));
-        // [l0 r0 l1 r1 | l2 r2 l3 r3] and [l4 r4 l5 r5 | l6 r6 l7 r7] -> lefts and rights, in
-        // lane order 0 1 4 5 | 2 3 6 7, fixed by the permute.
-        let l = _mm256_shuffle_ps::<0b10_00_10_00>(a, b);
-        let r = _mm256_shuffle_ps::<0b11_01_11_01>(a, b);
-        let order = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
-        (_mm256_permutevar8x32_ps(l, order), _mm256_permutevar8x32_ps(r, order))
-    };
-    let (p00, p01) = split_pairs(&top);
-    let (p10, p11) = split_pairs(&bot);
-    let wx = _mm256_loadu_ps(fx.as_ptr());
-    let wy = _mm256_loadu_ps(fy.as_ptr());
-    _mm256_storeu_ps(out.as_mut_ptr(), lerp2(p00, p01, p10, p11, wx, wy));
+    let (off, fx, fy) = coords8(xs, ys, stride, 1);
+    let data = src.data().as_ptr();
+    let (p00, p01) = split_pairs(data, &off, 0);
+    let (p10, p11) = split_pairs(data, &off, stride);
+    _mm256_storeu_ps(out.as_mut_ptr(), lerp2(p00, p01, p10, p11, fx, fy));
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::image::{Image, Pixel};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The scalar path's bilinear (same operations, in f32).
+    fn scalar<T: Pixel>(img: &Image<T>, x: f64, y: f64, c: usize) -> T {
+        let (ix, iy) = (x as usize, y as usize);
+        let (fx, fy) = ((x - ix as f64) as f32, (y - iy as f64) as f32);
+        let p = |i: usize, j: usize| img.pixel(i, j)[c].to_f32();
+        let top = p(ix, iy) + fx * (p(ix + 1, iy) - p(ix, iy));
+        let bot = p(ix, iy + 1) + fx * (p(ix + 1, iy + 1) - p(ix, iy + 1));
+        T::from_f32(top + fy * (bot - top))
+    }
+
+    fn check<T: Pixel, const C: usize>(img: &Image<T>, seed: u64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (w, h) = (img.width() as f64, img.height() as f64);
+        for _ in 0..200 {
+            let xs: Vec<f64> = (0..8).map(|_| rng.random_range(0.0..w - 1.0)).collect();
+            let ys: Vec<f64> = (0..8).map(|_| rng.random_range(0.0..h - 2.0)).collect();
+            let mut out = vec![T::default(); 8 * C];
+            // SAFETY: AVX2 checked; the points are interior and above the last two rows.
+            assert!(unsafe { T::bilinear8_avx2::<C>(&img.view(), &xs, &ys, &mut out) });
+            for k in 0..8 {
+                for c in 0..C {
+                    assert_eq!(out[k * C + c], scalar(img, xs[k], ys[k], c));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn kernels_equal_the_scalar_path() {
+        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+            return; // nothing to compare on this CPU: the baseline path is the only one
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut u8img = |c: usize| Image::from_vec((0..37 * 23 * c).map(|_| rng.random::<u8>()).collect(), 37, 23, c).unwrap();
+        check::<u8, 1>(&u8img(1), 2);
+        check::<u8, 3>(&u8img(3), 3);
+        check::<u8, 4>(&u8img(4), 4);
+        let f = Image::from_vec((0..37 * 23).map(|i| (i as f32 * 0.37).sin()).collect(), 37, 23, 1).unwrap();
+        check::<f32, 1>(&f, 5);
+        // No kernel for these: the engine falls back to the scalar path.
+        let mut out = vec![0u8; 16];
+        assert!(!unsafe { u8::bilinear8_avx2::<2>(&u8img(2).view(), &[1.0; 8], &[1.0; 8], &mut out) });
+    }
 }

@@ -3,13 +3,13 @@
 //! vectorises), then sampled. The block loop is compiled for baseline x86-64 and for AVX2+FMA.
 
 use super::image::{Image, ImageView, Pixel};
-use super::interp::{run_chunk, Ctx};
+use super::interp::{run_chunk, Ctx, CHUNK_MAX};
 use super::{Border, WarpOptions};
 use crate::{Error, Result};
 use rayon::prelude::*;
 
 /// Pixels per chunk: coordinates of a chunk stay in L1 (2 x 8 x CHUNK bytes).
-const CHUNK: usize = 128;
+const CHUNK: usize = CHUNK_MAX;
 /// Rows per parallel task (processed in tiles of CHUNK columns): enough tasks to balance,
 /// tall enough tiles for cache locality.
 const ROWS_PER_TASK: usize = 16;

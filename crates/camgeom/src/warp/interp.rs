@@ -140,8 +140,11 @@ fn footprint(xs: &[f64], ys: &[f64], w: usize, h: usize, mask: &mut [bool]) {
     }
 }
 
+/// The longest run `run_chunk` takes.
+pub(crate) const CHUNK_MAX: usize = 128;
+
 /// Sample the source at (xs[i], ys[i]) into pixel i of `out` (`C` samples each) and flag it in
-/// `mask`. Coordinates are NaN where there is no source point. `AVX2`: whether the caller runs
+/// `mask` (at most CHUNK_MAX pixels). Coordinates are NaN where there is no source point. `AVX2`: whether the caller runs
 /// with AVX2 enabled (then the explicit kernels are used where they exist).
 #[inline(always)]
 pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64], out: &mut [T], mask: &mut [bool]) {
@@ -168,12 +171,17 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ctx<T>
             let (xlim, ylim) = (w as f64 - 1.0, h as f64 - 1.0);
             let interior = |x: f64, y: f64| x >= 0.0 && x < xlim && y >= 0.0 && y < ylim;
             let n = xs.len();
+            // All taps inside, per pixel, in one pass the compiler vectorises.
+            let mut inner = [false; CHUNK_MAX];
+            for ((m, &x), &y) in inner.iter_mut().zip(xs).zip(ys) {
+                *m = interior(x, y);
+            }
             let mut i = 0;
             while i < n {
                 // Eight pixels at a time through the explicit kernel when all their taps are inside.
                 #[cfg(target_arch = "x86_64")]
                 if AVX2 && i + 8 <= n {
-                    let all = (i..i + 8).fold(true, |a, k| a & interior(xs[k], ys[k]));
+                    let all = inner[i..i + 8].iter().all(|&b| b);
                     // SAFETY: AVX2 is enabled in this instantiation (the caller runs with
                     // target_feature avx2) and the eight source points are interior.
                     if all && unsafe { T::bilinear8_avx2::<C>(&ctx.src, &xs[i..], &ys[i..], &mut out[i * C..]) } {
@@ -183,7 +191,7 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ctx<T>
                 }
                 let (x, y) = (xs[i], ys[i]);
                 let o = &mut out[i * C..i * C + C];
-                if interior(x, y) {
+                if inner[i] {
                     let (ix, iy) = (x as i64 as usize, y as i64 as usize);
                     let fx = (x - ix as f64) as f32;
                     let fy = (y - iy as f64) as f32;
