@@ -91,16 +91,26 @@ impl<T: Pixel> Ctx<'_, T> {
         x > -2.0 && x < w + 1.0 && y > -2.0 && y < h + 1.0
     }
 
-    /// A pixel off the fast path: near or beyond the edge, or without a source point.
-    #[inline(never)]
+    /// A pixel off the fast path: near or beyond the edge, or without a source point. The
+    /// common case far outside with a constant border is handled inline.
+    #[inline(always)]
     fn edge_pixel<const C: usize>(&self, x: f64, y: f64, valid: bool, out: &mut [T]) {
+        if self.border == Border::Constant && !self.within_reach(x, y) {
+            for c in 0..C {
+                out[c] = T::from_f32(self.value[c]);
+            }
+        } else {
+            self.edge_general::<C>(x, y, valid, out)
+        }
+    }
+
+    #[inline(never)]
+    fn edge_general<const C: usize>(&self, x: f64, y: f64, valid: bool, out: &mut [T]) {
         let v: [f32; C] = if self.border == Border::Transparent {
             if !valid {
                 return;
             }
             self.sample_general(x, y, Border::Replicate)
-        } else if self.border == Border::Constant && !self.within_reach(x, y) {
-            std::array::from_fn(|c| self.value[c])
         } else if x.is_finite() && y.is_finite() {
             self.sample_general(x, y, self.border)
         } else {

@@ -71,3 +71,52 @@ pub fn remap<T: Pixel>(src: &ImageView<T>, maps: &RemapMaps, opts: &WarpOptions)
     let mask = remap_into(src, maps, &mut image, opts)?;
     Ok(Warped { image, mask })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::{warp_perspective, Border, Interpolation};
+    use super::*;
+    use nalgebra::{Matrix3, Vector3};
+
+    #[test]
+    fn remap_by_a_homography_map_is_the_perspective_warp() {
+        let (w, h) = (31, 22);
+        let src = Image::from_vec((0..w * h * 3).map(|i| ((i * 37) % 251) as u8).collect(), w, h, 3).unwrap();
+        let hm = Matrix3::new(0.9, 0.1, 2.0, -0.05, 1.1, -1.0, 0.002, -0.001, 1.0);
+        let g = hm.try_inverse().unwrap();
+        let (mut mx, mut my) = (vec![0.0; 35 * 25], vec![0.0; 35 * 25]);
+        for y in 0..25 {
+            for x in 0..35 {
+                let p = g * Vector3::new(x as f64, y as f64, 1.0);
+                mx[y * 35 + x] = p[0] / p[2];
+                my[y * 35 + x] = p[1] / p[2];
+            }
+        }
+        mx[0] = f64::NAN;
+        let maps = RemapMaps::new(&mx, &my, 35, 25).unwrap();
+        let opts = WarpOptions { interpolation: Interpolation::Bilinear, border: Border::Constant, border_value: [5.0; 4], threads: 0 };
+        let r = remap(&src.view(), &maps, &opts).unwrap();
+        let p = warp_perspective(&src.view(), &hm, 35, 25, &opts).unwrap();
+        assert!(!r.mask[0] && r.image.pixel(0, 0) == [5, 5, 5]);
+        for i in 1..35 * 25 {
+            assert_eq!(r.mask[i], p.mask[i]);
+            for c in 0..3 {
+                // The two compute the same point with different roundings (1e-13 px): the
+                // rounded outputs can differ by one where the exact value is near a half.
+                let d = (r.image.data()[i * 3 + c] as i32 - p.image.data()[i * 3 + c] as i32).abs();
+                assert!(d <= 1);
+            }
+        }
+    }
+
+    #[test]
+    fn maps_are_checked() {
+        let m = vec![0.0; 6];
+        assert!(RemapMaps::new(&m, &m[..5], 3, 2).is_err());
+        assert!(RemapMaps::new(&m, &m, 0, 2).is_err());
+        let maps = RemapMaps::new(&m, &m, 3, 2).unwrap();
+        let src = Image::<u8>::new(4, 4, 1).unwrap();
+        let mut dst = Image::<u8>::new(2, 3, 1).unwrap();
+        assert!(remap_into(&src.view(), &maps, &mut dst, &WarpOptions::default()).is_err());
+    }
+}
