@@ -172,7 +172,7 @@ def test_graf_img1_warped_by_H1to3p_lines_up_with_img3():
 
     aligned = ncc(warped, img3, mask)
     unwarped = ncc(img1, img3, np.ones((h, w), bool))
-    # Measured 0.87 vs 0.13: the ground-truth homography aligns the wall.
+    # Measured 0.876 vs 0.078: the ground-truth homography aligns the wall.
     assert aligned > 0.8 and unwarped < 0.4, (aligned, unwarped)
     # Pixels mapped from outside img1 are invalid; those whose bilinear taps are all outside
     # (source point beyond the centres' rectangle by 1 px) are the border value, black.

@@ -59,6 +59,7 @@ unsafe fn two_pixels(p: *const u8, q: *const u8) -> __m256 {
 /// `out` must hold at least 8 * C bytes.
 /// Returns false (nothing written) where this kernel does not apply: other channel counts, or
 /// (C = 3) taps in the last two rows, where the 4-byte loads would read past the buffer's end.
+#[inline]
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) -> bool {
     if C == 1 {
@@ -110,6 +111,7 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
 }
 
 /// u8 gray: the 2-byte pairs of taps of 8 pixels, split into lanes.
+#[inline]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) -> bool {
     let stride = src.row_stride();
@@ -167,6 +169,7 @@ unsafe fn split_pairs(data: *const f32, off: &[i32; 8], below: usize) -> (__m256
 }
 
 /// f32 gray: the (left, right) tap pairs of 8 pixels loaded as 64-bit values, de-interleaved.
+#[inline]
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn bilinear8_f32_gray(src: &ImageView<f32>, xs: &[f64], ys: &[f64], out: &mut [f32]) -> bool {
     let stride = src.row_stride();

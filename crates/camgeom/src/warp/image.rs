@@ -42,6 +42,7 @@ impl Pixel for u8 {
         (0.0..=255.0).contains(&v)
     }
     #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
     unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [Self]) -> bool {
         super::avx2::bilinear8_u8::<C>(src, xs, ys, out)
     }
@@ -76,6 +77,7 @@ impl Pixel for f32 {
         v.is_finite()
     }
     #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
     unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [Self]) -> bool {
         C == 1 && super::avx2::bilinear8_f32_gray(src, xs, ys, out)
     }

@@ -328,9 +328,11 @@ mod tests {
                         ($src:expr) => {{
                             let mut base = Image::new(61, 45, c).unwrap();
                             let m0 = warp_into_isa(&$src.view(), &h, &mut base, &o, Isa::Baseline).unwrap();
-                            let mut best = Image::new(61, 45, c).unwrap();
-                            let m1 = warp_into_isa(&$src.view(), &h, &mut best, &o, Isa::best()).unwrap();
-                            assert_eq!((&base, &m0), (&best, &m1), "{interp:?} {border:?} c={c}");
+                            for isa in Isa::available() {
+                                let mut best = Image::new(61, 45, c).unwrap();
+                                let m1 = warp_into_isa(&$src.view(), &h, &mut best, &o, isa).unwrap();
+                                assert_eq!((&base, &m0), (&best, &m1), "{interp:?} {border:?} c={c} {isa:?}");
+                            }
                             for threads in [0, 3] {
                                 let mut par = Image::new(61, 45, c).unwrap();
                                 let m2 = warp_into_isa(&$src.view(), &h, &mut par, &WarpOptions { threads, ..o }, Isa::best()).unwrap();
