@@ -26,19 +26,12 @@ pub(crate) enum Isa {
     Baseline,
     #[cfg(target_arch = "x86_64")]
     Avx2,
-    /// AVX-512 for the compiler-vectorised loops (8 f64 lanes for the coordinate divisions),
-    /// with the same AVX2 kernels.
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
 }
 
 impl Isa {
     pub(crate) fn best() -> Isa {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq") {
-                return Isa::Avx512;
-            }
             return Isa::Avx2;
         }
         Isa::Baseline
@@ -50,12 +43,8 @@ impl Isa {
         let mut v = vec![Isa::Baseline];
         #[cfg(target_arch = "x86_64")]
         {
-            let best = Isa::best();
-            if best != Isa::Baseline {
+            if Isa::best() != Isa::Baseline {
                 v.push(Isa::Avx2);
-            }
-            if best == Isa::Avx512 {
-                v.push(Isa::Avx512);
             }
         }
         v
@@ -123,21 +112,12 @@ fn block<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0:
         // SAFETY: Isa::Avx2 is only chosen after detecting AVX2 and FMA on this CPU.
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 => unsafe { block_avx2::<T, C, S>(ctx, coords, y0, out, mask, w) },
-        // SAFETY: Isa::Avx512 is only chosen after detecting AVX-512 F/DQ, AVX2 and FMA.
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { block_avx512::<T, C, S>(ctx, coords, y0, out, mask, w) },
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn block_avx2<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut [T], mask: &mut [bool], w: usize) {
-    block_body::<T, C, S, true>(ctx, coords, y0, out, mask, w)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx2,fma")]
-unsafe fn block_avx512<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut [T], mask: &mut [bool], w: usize) {
     block_body::<T, C, S, true>(ctx, coords, y0, out, mask, w)
 }
 

@@ -101,7 +101,7 @@ fn check_dims(arg: &str, width: usize, height: usize, channels: usize) -> Result
     if !(1..=4).contains(&channels) {
         return Err(Error::invalid(arg, format!("expected 1 to 4 channels, got {channels}")));
     }
-    if width.checked_mul(height).and_then(|n| n.checked_mul(channels)).is_none_or(|n| n > isize::MAX as usize / 8) {
+    if width.checked_mul(height).and_then(|n| n.checked_mul(channels)).map_or(true, |n| n > isize::MAX as usize / 8) {
         return Err(Error::invalid(arg, format!("image of {width}x{height}x{channels} is too large")));
     }
     Ok(())
