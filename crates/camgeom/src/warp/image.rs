@@ -42,6 +42,7 @@ impl Pixel for u8 {
         (0.0..=255.0).contains(&v)
     }
     #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
     unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [Self]) -> bool {
         super::avx2::bilinear8_u8::<C>(src, xs, ys, out)
     }
@@ -76,6 +77,7 @@ impl Pixel for f32 {
         v.is_finite()
     }
     #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
     unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [Self]) -> bool {
         C == 1 && super::avx2::bilinear8_f32_gray(src, xs, ys, out)
     }
@@ -99,7 +101,7 @@ fn check_dims(arg: &str, width: usize, height: usize, channels: usize) -> Result
     if !(1..=4).contains(&channels) {
         return Err(Error::invalid(arg, format!("expected 1 to 4 channels, got {channels}")));
     }
-    if width.checked_mul(height).and_then(|n| n.checked_mul(channels)).is_none_or(|n| n > isize::MAX as usize / 8) {
+    if width.checked_mul(height).and_then(|n| n.checked_mul(channels)).map_or(true, |n| n > isize::MAX as usize / 8) {
         return Err(Error::invalid(arg, format!("image of {width}x{height}x{channels} is too large")));
     }
     Ok(())
