@@ -334,7 +334,7 @@ from typing import Callable, final  # noqa: E402  (kept in this section)
 @final
 class MosaicResult:
     @property
-    def image(self) -> ImageArray: ...
+    def image(self) -> _ImageArray: ...
     @property
     def offset(self) -> tuple[int, int]: ...
     @property
@@ -343,7 +343,7 @@ class MosaicResult:
     def canvas_from_image(self) -> F64Array: ...
 
 def mosaic(
-    images: Sequence[ImageArray],
+    images: Sequence[_ImageArray],
     homographies: Sequence[ArrayLike] | ArrayLike,
     *,
     blend: Literal["first", "last", "average", "feather", "multiband"] = "feather",
@@ -351,7 +351,7 @@ def mosaic(
     gain_compensation: bool | Literal["image", "channel"] = False,
     gain_sigma_n: float = ...,
     gain_sigma_g: float = 0.1,
-    interpolation: Interpolation = "bilinear",
+    interpolation: _Interpolation = "bilinear",
     reference: int | None = None,
     use_alpha: bool = True,
     progress: Callable[[int, int], object] | None = None,
