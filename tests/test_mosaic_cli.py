@@ -43,3 +43,26 @@ def test_cli_quiet_first(tmp_path, capsys):
     assert main(["mosaic", str(img1), str(img3), "--homographies", str(h13), "identity", "-o", str(out), "--blend", "first", "--quiet"]) == 0
     assert capsys.readouterr().err == ""
     assert np.asarray(PIL.open(out)).shape[2] == 4
+
+
+def test_mosaic_from_correspondences_equals_the_mosaic_from_their_homography(tmp_path):
+    # The shipped demo scene: the homography estimated by the CLI from pairs.csv must give the
+    # same mosaic as find_homography on the same pairs (same seed, same threshold).
+    import numpy as np
+
+    import camgeom
+    from camgeom import demo
+    from camgeom.cli import main
+    from camgeom.cli.homography import read_pairs
+    from camgeom.imageio import read_image
+
+    scene = demo.SCENE_DIR
+    out = tmp_path / "m.png"
+    code = main(["mosaic", str(scene / "view1.png"), str(scene / "view2.png"), "--homographies",
+                 str(scene / "pairs.csv"), "identity", "-o", str(out), "--quiet"])
+    assert code == 0
+    src, dst = read_pairs(str(scene / "pairs.csv"))
+    H = camgeom.find_homography(src, dst, method="ransac", threshold=3.0, seed=0).dst_from_src
+    views = [read_image(scene / "view1.png"), read_image(scene / "view2.png")]
+    expected = camgeom.mosaic(views, [H, np.eye(3)]).image
+    np.testing.assert_array_equal(read_image(out), expected)

@@ -27,8 +27,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         nargs="+",
         required=True,
         metavar="H.txt",
-        help="one ref_from_image homography per image, in the same order ('identity' for the reference)",
+        help="one ref_from_image homography per image, in the same order: a 3x3 text file, 'identity' "
+        "for the reference, or a CSV of correspondences (x_src,y_src = image pixels, x_dst,y_dst = "
+        "reference pixels) from which it is estimated robustly",
     )
+    p.add_argument("--threshold", type=float, default=3.0,
+                   help="inlier threshold (px) when a homography is estimated from correspondences")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output image (PNG keeps the alpha channel)")
     p.add_argument("--blend", choices=["feather", "multiband", "average", "first", "last"], default="feather")
     p.add_argument("--levels", type=int, default=5, help="multiband pyramid levels (1 to 7, default 5)")
@@ -40,9 +44,17 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=run)
 
 
-def _homography(text: str) -> np.ndarray:
+def _homography(text: str, threshold: float) -> np.ndarray:
     if text == "identity":
         return np.eye(3)
+    if text.lower().endswith(".csv"):
+        from .. import find_homography
+        from .homography import read_pairs
+
+        src, dst = read_pairs(text)
+        fit = find_homography(src, dst, method="ransac", threshold=threshold, seed=0)
+        print(f"{text}: {fit.num_inliers}/{len(src)} inliers, RMS {fit.rms_error:.3f} px", file=sys.stderr)
+        return fit.dst_from_src
     try:
         h = np.loadtxt(text, dtype=np.float64)
     except ValueError as e:
@@ -73,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(
             f"homographies: expected one per image ({len(args.images)}), got {len(args.homographies)}"
         )
-    homographies = [_homography(h) for h in args.homographies]
+    homographies = [_homography(h, args.threshold) for h in args.homographies]
     images = [read_image(path) for path in args.images]
     gain: bool | str = "channel" if args.gain_per_channel else bool(args.gain)
     result = mosaic(
