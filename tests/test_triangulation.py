@@ -145,3 +145,37 @@ def test_cli_triangulate(tmp_path, rng, capsys):
     assert main(["triangulate", str(tmp_path / "badcam.txt"), str(tmp_path / "cam1.txt"), "--pixels", str(tmp_path / "px.csv")]) == 2
     err = capsys.readouterr().err
     assert "expected 4 columns" in err and "12 numbers" in err
+
+
+def test_triangulate_cli_reads_camera_files_and_undistorts(tmp_path):
+    # Two camgeom JSON cameras with strong distortion: the CLI must undistort the observed pixels
+    # and recover the world points as exactly as triangulation of exact data does.
+    import camgeom
+    from camgeom.camera_io import CameraFile, write_camera
+    from camgeom.cli import main
+
+    rng = np.random.default_rng(3)
+    K = camgeom.Intrinsics(900.0, 905.0, 320.0, 240.0)
+    cams = [
+        camgeom.PinholeCamera(K, distortion=[-0.3, 0.1, 0.001, -0.002, 0.0],
+                              cam_from_world=camgeom.Rigid3.look_at(eye, [0, 0, 0], [0, -1, 0]))
+        for eye in ([-1.0, 0.0, -6.0], [1.2, 0.3, -6.0])
+    ]
+    world = rng.uniform(-1, 1, (25, 3))
+    paths, pixels = [], []
+    for i, cam in enumerate(cams):
+        p = tmp_path / f"cam{i}.json"
+        write_camera(p, CameraFile(cam))
+        paths.append(str(p))
+        px, ok = cam.project(world)
+        assert ok.all()
+        pixels.append(px)
+    csv = tmp_path / "pixels.csv"
+    csv.write_text("u1,v1,u2,v2\n" + "".join(
+        ",".join(f"{v:.17g}" for v in (*a, *b)) + "\n" for a, b in zip(*pixels)))
+    out = tmp_path / "points.csv"
+    assert main(["triangulate", *paths, "--pixels", str(csv), "--out", str(out)]) == 0
+    got = np.loadtxt(out, delimiter=",", skiprows=1)
+    # Newton undistortion is exact to ~1e-12 px, so the points come back to ~1e-9 world units.
+    np.testing.assert_allclose(got[:, :3], world, atol=1e-8)
+    assert got[:, 6].all()

@@ -1,7 +1,9 @@
 """``camgeom triangulate``: world points from their pixels in two or more cameras.
 
-Cameras are plain-text 3x4 projection matrices (three rows of four numbers, world frame to
-pixels, any scale, no distortion). Pixels come from a CSV file with one row per point and the
+Each camera is a camera file with its pose (camgeom JSON; OpenCV YAML or COLMAP cameras.txt hold
+no pose, so they place the camera at the world origin), or a plain-text 3x4 projection matrix
+(three rows of four numbers, world frame to pixels, any scale, no distortion). Pixels of a camera
+with distortion are undistorted (Newton's method) before triangulation. Pixels come from a CSV file with one row per point and the
 columns u1, v1, u2, v2[, u3, v3 ...] (pixel (0, 0) = centre of the top-left pixel); a first line
 that is not numeric is taken as a header, lines starting with # are skipped. The output CSV has
 the columns x, y, z, reprojection_error_px, parallax_deg, in_front, valid.
@@ -29,6 +31,37 @@ def read_camera_matrix(path: str) -> np.ndarray:
     if len(values) != 12:
         raise ValueError(f"{path}: expected a 3x4 projection matrix (12 numbers), found {len(values)}")
     return np.array(values, dtype=np.float64).reshape(3, 4)
+
+
+def load_camera(path: str):
+    """(3x4 projection matrix, the camera if it came from a camera file, else None)."""
+    from ..camera_io import read_camera
+
+    lines = [ln for ln in Path(path).read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    try:
+        [float(v) for ln in lines for v in ln.replace(",", " ").split()]
+    except ValueError:
+        pass  # not a plain matrix: a camera file
+    else:
+        return read_camera_matrix(path), None
+
+    cam = read_camera(path).camera
+    if hasattr(cam, "to_standard"):  # a ChapterCamera: the same pixels as its standard twin
+        cam = cam.to_standard()
+    return cam.projection_matrix, cam
+
+
+def ideal_pixels(cam, pixels: np.ndarray) -> np.ndarray:
+    """Pixels with the camera's lens distortion removed (the pinhole pixels of the same rays)."""
+    if cam is None or cam.distortion.model == "none":
+        return pixels
+    rays, ok = cam.rays(pixels, frame="camera")
+    if not ok.all():
+        from ..errors import InvalidArgumentError
+
+        row = int(np.flatnonzero(~ok)[0])
+        raise InvalidArgumentError(f"pixels: row {row + 1} cannot be undistorted with this camera's lens model")
+    return cam.intrinsics.pixel_from_normalized(rays[:, :2] / rays[:, 2:3])
 
 
 def read_pixels(path: str, n_cameras: int) -> list[np.ndarray]:
@@ -62,8 +95,9 @@ def read_pixels(path: str, n_cameras: int) -> list[np.ndarray]:
 def run(args: argparse.Namespace) -> int:
     from .. import triangulate_points
 
-    cameras = [read_camera_matrix(p) for p in args.cameras]
-    pixels = read_pixels(args.pixels, len(cameras))
+    loaded = [load_camera(p) for p in args.cameras]
+    cameras = [m for m, _ in loaded]
+    pixels = [ideal_pixels(cam, px) for (_, cam), px in zip(loaded, read_pixels(args.pixels, len(cameras)))]
     result = triangulate_points(
         cameras,
         pixels,
@@ -93,7 +127,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("cameras", nargs="+", metavar="CAMERA", help="3x4 projection matrix text file, one per view (>= 2)")
+    p.add_argument("cameras", nargs="+", metavar="CAMERA", help="camera file (.json/.yaml/.txt) or 3x4 projection matrix text file, one per view (>= 2)")
     p.add_argument("--pixels", required=True, metavar="CSV", help="pixels: u1,v1,u2,v2[,...] per row")
     p.add_argument("--out", metavar="CSV", help="output file (default: standard output)")
     p.add_argument("--no-refine", action="store_true", help="linear DLT only, no reprojection-error refinement")
