@@ -255,7 +255,7 @@ fn pose_arg<'py>(
     rvec: Option<&Bound<'py, PyAny>>,
     tvec: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Rigid3> {
-    fn given<'a, 'py>(o: Option<&'a Bound<'py, PyAny>>) -> Option<Bound<'py, PyAny>> {
+    fn given<'py>(o: Option<&Bound<'py, PyAny>>) -> Option<Bound<'py, PyAny>> {
         o.filter(|v| !v.is_none()).cloned()
     }
     let (r, t, rvec, tvec) = (given(r), given(t), given(rvec), given(tvec));
@@ -311,7 +311,7 @@ fn vec3_out<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>>
 /// Rigid3 ``cam_from_world``, or R (3x3 rotation) or rvec (OpenCV's rotation vector) with T or
 /// tvec (3,); identity and zero by default.
 #[pyclass(name = "PinholeCamera", module = "camgeom._camgeom", frozen)]
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 pub struct PyPinholeCamera(pub PinholeCamera);
 
 #[pymethods]
@@ -450,7 +450,7 @@ fn pixel_size_opt(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<[f64; 2]>> 
 /// is (k1, k2) in mm^-2, mm^-4 and then needs ``pixel_size_mm`` (sx, sy) with fx sx = fy sy.
 /// It gives the same pixels as ``to_standard()`` (R' = D R, T' = D T, D = diag(-1, -1, 1)).
 #[pyclass(name = "ChapterCamera", module = "camgeom._camgeom", frozen)]
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 pub struct PyChapterCamera(pub ChapterCamera);
 
 fn radial_opt(py: Python<'_>, obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<ChapterRadial>> {

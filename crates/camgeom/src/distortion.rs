@@ -155,7 +155,7 @@ impl BrownConrady {
         if self.count == 8 {
             radial /= 1.0 + r2 * (k4 + r2 * (k5 + r2 * k6));
         }
-        if !(radial > 0.0) {
+        if radial.is_nan() || radial <= 0.0 {
             return d;
         }
         let xy2 = 2.0 * x * y;

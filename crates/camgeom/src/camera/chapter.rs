@@ -84,7 +84,7 @@ impl ChapterCamera {
     /// f (X/Z, Y/Z), Eq. 4 inverted, then x_im = o_x - x_d / s_x (M_int for skew 0).
     #[inline(always)]
     fn pixel_from_camera(&self, p: &[f64; 3]) -> Option<[f64; 2]> {
-        if !(p[2] > 0.0) {
+        if p[2].is_nan() || p[2] <= 0.0 {
             return None;
         }
         let (x, y) = (p[0] / p[2], p[1] / p[2]);

@@ -72,7 +72,7 @@ impl PinholeCamera {
     /// distortion cannot be applied (a chapter-model inversion that does not converge).
     #[inline(always)]
     pub fn pixel_from_camera(&self, p: &[f64; 3]) -> Option<[f64; 2]> {
-        if !(p[2] > 0.0) {
+        if p[2].is_nan() || p[2] <= 0.0 {
             return None;
         }
         let iz = 1.0 / p[2];
