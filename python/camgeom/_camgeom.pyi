@@ -232,10 +232,427 @@ class ChapterCamera:
 
 # --- homography ---
 
+from typing import final
+
+@final
+class HomographyFit:
+    """The result of find_homography: dst_from_src, the inlier mask and diagnostics."""
+
+    @property
+    def dst_from_src(self) -> F64Array: ...
+    @property
+    def inliers(self) -> BoolArray: ...
+    @property
+    def num_inliers(self) -> int: ...
+    @property
+    def rms_error(self) -> float: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def local_optimizations(self) -> int: ...
+    @property
+    def threshold(self) -> float | None: ...
+    @property
+    def method(self) -> str: ...
+
+def find_homography(
+    src: ArrayLike,
+    dst: ArrayLike,
+    *,
+    method: str = "lsq",
+    threshold: float | None = None,
+    confidence: float | None = None,
+    max_iterations: int | None = None,
+    seed: int | None = None,
+) -> HomographyFit: ...
+def homography_from_4_points(src: ArrayLike, dst: ArrayLike) -> F64Array: ...
+def apply_homography(dst_from_src: ArrayLike, points: ArrayLike) -> tuple[F64Array, BoolArray]: ...
+
 # --- warp and mosaic ---
+
+from typing import Literal, Sequence, overload  # noqa: E402  (kept in this section)
+
+_ImageArray = npt.NDArray[np.uint8] | npt.NDArray[np.uint16] | npt.NDArray[np.float32]
+_Interpolation = Literal["nearest", "bilinear", "bicubic"]
+_BorderMode = Literal["constant", "replicate", "reflect", "reflect101", "transparent"]
+
+@overload
+def warp_perspective(
+    image: _ImageArray,
+    dst_from_src: ArrayLike,
+    *,
+    size: tuple[int, int] | None = None,
+    interpolation: _Interpolation = "bilinear",
+    border: _BorderMode = "constant",
+    border_value: float | Sequence[float] = ...,
+    auto_bounds: Literal[False] = False,
+    threads: int = 0,
+    dst: _ImageArray | None = None,
+) -> tuple[_ImageArray, BoolArray]: ...
+@overload
+def warp_perspective(
+    image: _ImageArray,
+    dst_from_src: ArrayLike,
+    *,
+    size: None = None,
+    interpolation: _Interpolation = "bilinear",
+    border: _BorderMode = "constant",
+    border_value: float | Sequence[float] = ...,
+    auto_bounds: Literal[True],
+    threads: int = 0,
+    dst: None = None,
+) -> tuple[_ImageArray, BoolArray, tuple[int, int]]: ...
+@overload
+def warp_perspective(
+    image: _ImageArray,
+    dst_from_src: ArrayLike,
+    *,
+    size: tuple[int, int] | None = None,
+    interpolation: _Interpolation = "bilinear",
+    border: _BorderMode = "constant",
+    border_value: float | Sequence[float] = ...,
+    auto_bounds: bool = False,
+    threads: int = 0,
+    dst: _ImageArray | None = None,
+) -> tuple[_ImageArray, BoolArray] | tuple[_ImageArray, BoolArray, tuple[int, int]]: ...
+def remap(
+    image: _ImageArray,
+    map_x: ArrayLike,
+    map_y: ArrayLike,
+    *,
+    interpolation: _Interpolation = "bilinear",
+    border: _BorderMode = "constant",
+    border_value: float | Sequence[float] = ...,
+    threads: int = 0,
+    dst: _ImageArray | None = None,
+) -> tuple[_ImageArray, BoolArray]: ...
+
+# -- mosaic --
+
+from typing import Callable, final  # noqa: E402  (kept in this section)
+
+@final
+class MosaicResult:
+    @property
+    def image(self) -> ImageArray: ...
+    @property
+    def offset(self) -> tuple[int, int]: ...
+    @property
+    def gains(self) -> F64Array: ...
+    @property
+    def canvas_from_image(self) -> F64Array: ...
+
+def mosaic(
+    images: Sequence[ImageArray],
+    homographies: Sequence[ArrayLike] | ArrayLike,
+    *,
+    blend: Literal["first", "last", "average", "feather", "multiband"] = "feather",
+    levels: int = 5,
+    gain_compensation: bool | Literal["image", "channel"] = False,
+    gain_sigma_n: float = ...,
+    gain_sigma_g: float = 0.1,
+    interpolation: Interpolation = "bilinear",
+    reference: int | None = None,
+    use_alpha: bool = True,
+    progress: Callable[[int, int], object] | None = None,
+) -> MosaicResult: ...
+def feather_weights(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.float32]: ...
 
 # --- models (chapter models, plane camera, vanishing points, triangulation, DLT, PnP) ---
 
+from typing import Any, Sequence
+
+from typing_extensions import Self, final
+
+@final
+class ProjectiveCamera:
+    """Perspective camera from a 3x4 matrix M = K [R | t] (any non-zero scale, no distortion)."""
+    def __new__(cls, matrix: ArrayLike) -> Self: ...
+    @staticmethod
+    def from_intrinsics_pose(K: ArrayLike, R: ArrayLike, t: ArrayLike) -> ProjectiveCamera: ...
+    def project(self, points_world: ArrayLike) -> tuple[F64Array, BoolArray]: ...
+    def matrix(self) -> F64Array: ...
+    def parameters(self) -> dict[str, float]: ...
+    @property
+    def kind(self) -> str: ...
+
+@final
+class AffineCamera:
+    """Affine camera (Eq. 26): pixel = A P_world + b."""
+    def __new__(cls, A: ArrayLike, b: ArrayLike) -> Self: ...
+    @staticmethod
+    def from_matrix(matrix: ArrayLike) -> AffineCamera: ...
+    @staticmethod
+    def estimate(points_world: ArrayLike, pixels: ArrayLike) -> AffineCamera: ...
+    def project(self, points_world: ArrayLike) -> tuple[F64Array, BoolArray]: ...
+    def matrix(self) -> F64Array: ...
+    def parameters(self) -> dict[str, float]: ...
+    @property
+    def kind(self) -> str: ...
+    @property
+    def A(self) -> F64Array: ...
+    @property
+    def b(self) -> F64Array: ...
+
+@final
+class WeakPerspectiveCamera:
+    """Weak-perspective camera (Eq. 2, Eq. 25): every depth replaced by z_bar."""
+    def __new__(cls, K: ArrayLike, R: ArrayLike, t: ArrayLike, z_bar: float) -> Self: ...
+    @staticmethod
+    def from_points(K: ArrayLike, R: ArrayLike, t: ArrayLike, points_world: ArrayLike) -> WeakPerspectiveCamera: ...
+    @staticmethod
+    def estimate(K: ArrayLike, points_world: ArrayLike, pixels: ArrayLike) -> WeakPerspectiveCamera: ...
+    def project(self, points_world: ArrayLike) -> tuple[F64Array, BoolArray]: ...
+    def matrix(self) -> F64Array: ...
+    def parameters(self) -> dict[str, float]: ...
+    def diagnose(self, points_world: ArrayLike) -> dict[str, float]: ...
+    def perspective(self) -> ProjectiveCamera: ...
+    @property
+    def kind(self) -> str: ...
+    @property
+    def K(self) -> F64Array: ...
+    @property
+    def R(self) -> F64Array: ...
+    @property
+    def t(self) -> F64Array: ...
+    @property
+    def z_bar(self) -> float: ...
+
+@final
+class OrthographicCamera:
+    """Orthographic camera: u = mx X_c + cx, v = my Y_c + cy."""
+    def __new__(cls, mx: float, my: float, cx: float, cy: float, R: ArrayLike, t: ArrayLike) -> Self: ...
+    def project(self, points_world: ArrayLike) -> tuple[F64Array, BoolArray]: ...
+    def matrix(self) -> F64Array: ...
+    def parameters(self) -> dict[str, float]: ...
+    @property
+    def kind(self) -> str: ...
+
+@final
+class Triangulation:
+    """Triangulated points (N, 3) and per-point quality arrays."""
+    @property
+    def points_world(self) -> F64Array: ...
+    @property
+    def reprojection_error(self) -> F64Array: ...
+    @property
+    def parallax(self) -> F64Array: ...
+    @property
+    def in_front(self) -> BoolArray: ...
+    @property
+    def valid(self) -> BoolArray: ...
+    def __len__(self) -> int: ...
+
+# A camera argument: a (3, 4) matrix or any object with a matrix() method.
+_CameraLike = Any
+
+def plane_basis(normal: ArrayLike, d: float) -> tuple[F64Array, F64Array, F64Array]: ...
+def world_from_plane(normal: ArrayLike, d: float, plane_points: ArrayLike) -> F64Array: ...
+def image_from_plane(camera: _CameraLike, normal: ArrayLike, d: float) -> F64Array: ...
+def homography_from_plane(camera1: _CameraLike, camera2: _CameraLike, normal: ArrayLike, d: float) -> F64Array: ...
+def backproject_to_plane(camera: _CameraLike, pixels: ArrayLike, normal: ArrayLike, d: float) -> tuple[F64Array, BoolArray]: ...
+def vanishing_points(camera: _CameraLike, directions: ArrayLike) -> tuple[F64Array, BoolArray]: ...
+def directions_from_vanishing_points(camera: _CameraLike, pixels: ArrayLike) -> F64Array: ...
+def project_line(camera: _CameraLike, point: ArrayLike, direction: ArrayLike) -> F64Array: ...
+def interpretation_plane(camera: _CameraLike, line: ArrayLike) -> tuple[F64Array, float]: ...
+def vanishing_line(camera: _CameraLike, normal: ArrayLike) -> F64Array: ...
+def intrinsics_from_vanishing_points(vanishing_points: ArrayLike) -> tuple[float, float, float]: ...
+def rotation_from_vanishing_points(K: ArrayLike, vanishing_points: ArrayLike) -> F64Array: ...
+def triangulate_points(
+    cameras: Sequence[_CameraLike],
+    pixels: Sequence[ArrayLike] | ArrayLike,
+    *,
+    refine: bool = True,
+    min_parallax: float = 0.017453292519943295,
+    max_iterations: int = 30,
+) -> Triangulation: ...
+def refine_points(
+    cameras: Sequence[_CameraLike],
+    pixels: Sequence[ArrayLike] | ArrayLike,
+    points_world: ArrayLike,
+    *,
+    refine: bool = True,
+    min_parallax: float = 0.017453292519943295,
+    max_iterations: int = 30,
+) -> Triangulation: ...
+
+
 # --- checkerboard ---
 
+from typing import final
+
+@final
+class CheckerboardResult:
+    """Outcome of find_checkerboard for one image; bool(result) is result.found."""
+
+    @property
+    def found(self) -> bool: ...
+    @property
+    def corners(self) -> F64Array | None: ...
+    @property
+    def reason(self) -> str | None: ...
+    @property
+    def pattern_size(self) -> tuple[int, int]: ...
+    @property
+    def candidates(self) -> int: ...
+    def __bool__(self) -> bool: ...
+
+def find_checkerboard(
+    image: ArrayLike,
+    pattern_size: tuple[int, int],
+    *,
+    sigma: float = 1.5,
+    min_contrast: float = 5.0,
+    refine_half_window: int | None = None,
+    max_seeds: int = 60,
+) -> CheckerboardResult: ...
+
 # --- calibration ---
+
+from typing import Callable, Optional, Sequence, final
+
+@final
+class PlanarCalibration:
+    """Result of calibrate_planar: camera, per-view poses, parameter std and fit quality."""
+
+    @property
+    def K(self) -> F64Array: ...
+    @property
+    def dist(self) -> F64Array: ...
+    @property
+    def rvecs(self) -> F64Array: ...
+    @property
+    def tvecs(self) -> F64Array: ...
+    @property
+    def rotations(self) -> F64Array: ...
+    @property
+    def std(self) -> dict[str, float]: ...
+    @property
+    def pose_std(self) -> F64Array: ...
+    @property
+    def intrinsic_covariance(self) -> F64Array: ...
+    @property
+    def parameter_names(self) -> list[str]: ...
+    @property
+    def fixed(self) -> list[str]: ...
+    @property
+    def rms(self) -> float: ...
+    @property
+    def per_view_rms(self) -> F64Array: ...
+    @property
+    def pixel_error_std(self) -> F64Array: ...
+    @property
+    def sigma(self) -> float: ...
+    @property
+    def residuals(self) -> list[F64Array]: ...
+    @property
+    def corner_outliers(self) -> list[BoolArray]: ...
+    @property
+    def corner_threshold(self) -> float: ...
+    @property
+    def view_outliers(self) -> BoolArray: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def image_size(self) -> tuple[int, int]: ...
+
+def calibrate_planar(
+    object_points_per_view: Sequence[ArrayLike],
+    image_points_per_view: Sequence[ArrayLike],
+    image_size: tuple[int, int],
+    *,
+    fix_aspect_ratio: bool = False,
+    fix_principal_point: bool = False,
+    fix_skew: bool = True,
+    fix_k3: bool = True,
+    fix_tangential: bool = False,
+    max_iterations: int = 100,
+    corner_outlier_sigmas: float = 5.0,
+    view_outlier_ratio: float = 2.0,
+    progress: Optional[Callable[[int, float], object]] = None,
+) -> PlanarCalibration: ...
+
+def dlt_projection_matrix(world_points: ArrayLike, image_points: ArrayLike) -> F64Array: ...
+
+@final
+class DltCalibration:
+    """Result of calibrate_dlt: the chapter's ten parameters with their std, and the camera."""
+
+    @property
+    def M_dlt(self) -> F64Array: ...
+    @property
+    def K(self) -> F64Array: ...
+    @property
+    def dist(self) -> F64Array: ...
+    @property
+    def R(self) -> F64Array: ...
+    @property
+    def T(self) -> F64Array: ...
+    @property
+    def rvec(self) -> F64Array: ...
+    @property
+    def chapter(self) -> dict[str, float]: ...
+    @property
+    def chapter_std(self) -> dict[str, float]: ...
+    @property
+    def std(self) -> dict[str, float]: ...
+    @property
+    def pose_std(self) -> F64Array: ...
+    @property
+    def rms(self) -> float: ...
+    @property
+    def sigma(self) -> float: ...
+    @property
+    def residuals(self) -> F64Array: ...
+    @property
+    def iterations(self) -> int: ...
+
+def calibrate_dlt(
+    world_points: ArrayLike,
+    image_points: ArrayLike,
+    *,
+    distortion: int = 0,
+    max_iterations: int = 100,
+) -> DltCalibration: ...
+
+@final
+class PnpResult:
+    """Result of solve_pnp / solve_pnp_ransac: cam_from_world and the fit."""
+
+    @property
+    def rvec(self) -> F64Array: ...
+    @property
+    def tvec(self) -> F64Array: ...
+    @property
+    def R(self) -> F64Array: ...
+    @property
+    def pose_std(self) -> F64Array: ...
+    @property
+    def rms(self) -> float: ...
+    @property
+    def residuals(self) -> F64Array: ...
+    @property
+    def inliers(self) -> BoolArray: ...
+    @property
+    def trials(self) -> int: ...
+
+def solve_pnp(
+    world_points: ArrayLike,
+    image_points: ArrayLike,
+    K: ArrayLike,
+    dist: ArrayLike | None = None,
+    *,
+    max_iterations: int = 100,
+) -> PnpResult: ...
+def solve_pnp_ransac(
+    world_points: ArrayLike,
+    image_points: ArrayLike,
+    K: ArrayLike,
+    dist: ArrayLike | None = None,
+    *,
+    threshold: float = 2.0,
+    confidence: float = 0.999,
+    max_trials: int = 10000,
+    seed: int = 0,
+    max_iterations: int = 100,
+) -> PnpResult: ...

@@ -5,6 +5,7 @@ use pyo3::prelude::*;
 
 mod convert;
 mod errors;
+mod image;
 
 mod calibration;
 mod camera;
@@ -12,6 +13,7 @@ mod checkerboard;
 mod geometry;
 mod homography;
 mod models;
+mod mosaic;
 mod warp;
 
 #[pymodule]
@@ -21,6 +23,7 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     camera::register(m)?;
     homography::register(m)?;
     warp::register(m)?;
+    mosaic::register(m)?;
     models::register(m)?;
     checkerboard::register(m)?;
     calibration::register(m)?;
