@@ -200,9 +200,10 @@ pub fn calibrate_planar(
     let hs: Vec<Matrix3<f64>> = board_points
         .iter()
         .zip(image_points)
-        .map(|(w, p)| {
+        .enumerate()
+        .map(|(v, (w, p))| {
             let plane: Vec<[f64; 2]> = w.iter().map(|q| [q[0], q[1]]).collect();
-            zhang::homography_dlt(&plane, p)
+            zhang::view_homography(v, &plane, p)
         })
         .collect::<Result<_>>()?;
     let cf = zhang::ClosedFormOptions {

@@ -65,7 +65,7 @@ fn linear_pose(world: &[[f64; 3]], normalized: &[[f64; 2]]) -> Option<Rigid3> {
                 [q.x, q.y]
             })
             .collect();
-        let h = super::zhang::homography_dlt(&plane, normalized).ok()?;
+        let h = crate::homography::fit_homography(&plane, normalized).ok()?.dst_from_src;
         let (r, t) = super::zhang::pose_from_homography(&Matrix3::identity(), &h).ok()?;
         // cam_from_plane composed with plane_from_world = (basis^T, -basis^T c).
         let r_w = r * basis.transpose();

@@ -2,8 +2,8 @@
 //! homography per view of a planar board (Z = 0), the image of the absolute conic B = K^-T K^-1
 //! from the two constraints each homography gives, K from B, then each pose from K^-1 H.
 //!
-//! The per-view homography is a small normalised DLT kept here so calibration does not depend on
-//! the homography area; it only seeds the Levenberg-Marquardt refinement.
+//! The per-view homography is the homography module's least-squares fit; it only seeds the
+//! Levenberg-Marquardt refinement.
 
 use crate::error::{Error, Result};
 use nalgebra::{DMatrix, Matrix3, Vector3};
@@ -20,25 +20,6 @@ pub(crate) fn normalising_transform(pts: impl Iterator<Item = [f64; 2]> + Clone)
     Ok(Matrix3::new(s, 0.0, -s * mx, 0.0, s, -s * my, 0.0, 0.0, 1.0))
 }
 
-/// True when 2-D points lie on one line (to 1e-9 of their spread).
-pub(crate) fn collinear(pts: &[[f64; 2]]) -> bool {
-    let n = pts.len() as f64;
-    let (mx, my) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + p[0] / n, b + p[1] / n));
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for p in pts {
-        let (dx, dy) = (p[0] - mx, p[1] - my);
-        sxx += dx * dx;
-        sxy += dx * dy;
-        syy += dy * dy;
-    }
-    let tr = sxx + syy;
-    let det = sxx * syy - sxy * sxy;
-    // Smallest eigenvalue of the scatter matrix against the largest.
-    let disc = ((sxx - syy).powi(2) + 4.0 * sxy * sxy).sqrt();
-    let (lmax, lmin) = ((tr + disc) / 2.0, det / ((tr + disc) / 2.0).max(1e-300));
-    !(lmin > 1e-18 * lmax)
-}
-
 /// The unit right singular vector of the smallest singular value of `a` (rows >= columns).
 pub(crate) fn null_vector(a: &DMatrix<f64>) -> Vec<f64> {
     // A zero row changes nothing but gives the SVD a full set of right singular vectors.
@@ -51,34 +32,13 @@ pub(crate) fn null_vector(a: &DMatrix<f64>) -> Vec<f64> {
     vt.row(k).iter().copied().collect()
 }
 
-/// image_from_plane homography from plane points (X, Y) to pixels, by the normalised DLT.
-pub fn homography_dlt(plane: &[[f64; 2]], pixels: &[[f64; 2]]) -> Result<Matrix3<f64>> {
-    if plane.len() < 4 {
-        return Err(Error::not_enough("a homography", 4, plane.len()));
-    }
-    let tp = normalising_transform(plane.iter().copied())?;
-    let ti = normalising_transform(pixels.iter().copied())?;
-    let mut a = DMatrix::zeros(2 * plane.len(), 9);
-    for (k, (p, q)) in plane.iter().zip(pixels).enumerate() {
-        let x = tp * Vector3::new(p[0], p[1], 1.0);
-        let u = ti * Vector3::new(q[0], q[1], 1.0);
-        let (x, y) = (x.x, x.y);
-        let (u, v) = (u.x, u.y);
-        let r0 = [-x, -y, -1.0, 0.0, 0.0, 0.0, u * x, u * y, u];
-        let r1 = [0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v];
-        for c in 0..9 {
-            a[(2 * k, c)] = r0[c];
-            a[(2 * k + 1, c)] = r1[c];
-        }
-    }
-    if collinear(plane) || collinear(pixels) {
-        return Err(Error::degenerate("the points of a view are collinear: no homography"));
-    }
-    let h = null_vector(&a);
-    let hn = Matrix3::from_row_slice(&h);
-    let ti_inv = ti.try_inverse().expect("normalising transforms are invertible");
-    let hm = ti_inv * hn * tp;
-    Ok(hm / hm[(2, 2)])
+/// image_from_plane homography from plane points (X, Y) to pixels: [`crate::homography::fit_homography`]
+/// (normalised DLT refined on the symmetric transfer error), its Degenerate error naming the view.
+pub fn view_homography(view: usize, plane: &[[f64; 2]], pixels: &[[f64; 2]]) -> Result<Matrix3<f64>> {
+    crate::homography::fit_homography(plane, pixels).map(|f| f.dst_from_src).map_err(|e| match e {
+        Error::Degenerate(m) => Error::degenerate(format!("view {view}: the points are collinear or do not determine a homography ({m})")),
+        other => other,
+    })
 }
 
 /// Options of the closed form (the same constraints the refinement keeps).
@@ -224,7 +184,7 @@ mod tests {
         let mut hs = Vec::new();
         for (rv, t) in poses {
             let (_, px) = view(&k, rv, t);
-            hs.push(homography_dlt(&board(), &px).unwrap());
+            hs.push(view_homography(0, &board(), &px).unwrap());
         }
         let opts = ClosedFormOptions { fix_skew: true, fix_aspect_ratio: false, principal_point: None };
         let ke = intrinsics_from_homographies(&hs, opts, [319.5, 239.5], 320.0).unwrap();
@@ -239,6 +199,6 @@ mod tests {
     fn collinear_board_is_degenerate() {
         let plane: Vec<[f64; 2]> = (0..6).map(|i| [i as f64, 2.0 * i as f64]).collect();
         let px: Vec<[f64; 2]> = (0..6).map(|i| [10.0 + i as f64, 3.0 * i as f64]).collect();
-        assert!(matches!(homography_dlt(&plane, &px), Err(Error::Degenerate(_))));
+        assert!(matches!(view_homography(0, &plane, &px), Err(Error::Degenerate(m)) if m.contains("collinear")));
     }
 }
