@@ -1,6 +1,6 @@
 //! Calibration from >= 6 non-coplanar image-world pairs (the chapter's section 5.2): the direct
-//! linear transform for M = K [R | T] with Hartley normalisation, its decomposition into the
-//! chapter's ten parameters, then Levenberg-Marquardt on the reprojection error (optionally with
+//! linear transform for M = K [R | T] with Hartley normalisation, its decomposition
+//! ([`crate::projection::decompose_projection_matrix`]) into the chapter's ten parameters, then Levenberg-Marquardt on the reprojection error (optionally with
 //! distortion) and each parameter's standard deviation.
 //!
 //! The chapter's parameters: its camera is the standard one with R_ch = D R, T_ch = D T,
@@ -14,6 +14,7 @@ use super::uncertainty::{self, FitQuality};
 use crate::error::{check_finite_points, Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
+use crate::projection::decompose_projection_matrix;
 use crate::rotation::{chapter_angles_from_matrix, matrix_from_rvec, rvec_from_matrix};
 use nalgebra::{DMatrix, Matrix3, Matrix3x4, Matrix4, Matrix6, Vector3};
 
@@ -97,31 +98,6 @@ pub fn dlt_projection_matrix(world: &[[f64; 3]], pixels: &[[f64; 2]]) -> Result<
     Ok(mm)
 }
 
-/// K (upper triangular, positive diagonal, K[2, 2] = 1) and `cam_from_world` of a projection
-/// matrix of any non-zero scale (RQ decomposition of its left 3x3 block).
-pub(crate) fn decompose(m: &Matrix3x4<f64>) -> Result<(Matrix3<f64>, Rigid3)> {
-    let mut a: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
-    let mut b: Vector3<f64> = m.column(3).into_owned();
-    if a.determinant() < 0.0 {
-        a = -a;
-        b = -b;
-    }
-    if !(a.determinant().abs() > 1e-300) {
-        return Err(Error::degenerate("the projection matrix's left 3x3 block is singular (camera at infinity)"));
-    }
-    // RQ by QR of the row-reversed transpose: P A = U^T Q^T, so A = (P U^T P)(P Q^T).
-    let p = Matrix3::new(0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0);
-    let qr = (p * a).transpose().qr();
-    let (q, u) = (qr.q(), qr.r());
-    let mut k = p * u.transpose() * p;
-    let mut r = p * q.transpose();
-    let s = Matrix3::from_diagonal(&Vector3::new(k[(0, 0)].signum(), k[(1, 1)].signum(), k[(2, 2)].signum()));
-    k *= s;
-    r = s * r;
-    let t = k.try_inverse().ok_or_else(|| Error::degenerate("singular camera matrix"))? * b;
-    Ok((k / k[(2, 2)], Rigid3::new(r, t)))
-}
-
 /// Options of [`calibrate_dlt`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DltOptions {
@@ -179,9 +155,10 @@ pub fn calibrate_dlt(world: &[[f64; 3]], pixels: &[[f64; 2]], opts: &DltOptions)
         return Err(Error::invalid("distortion", format!("expected 0, 2, 4 or 5 coefficients, got {n_dist}")));
     }
     let m = dlt_projection_matrix(world, pixels)?;
-    let (k, pose) = decompose(&m)?;
+    let d = decompose_projection_matrix(&m)?;
+    let (k, pose) = (d.intrinsics, d.cam_from_world);
     let rv = rvec_from_matrix(&pose.r);
-    let a0: IntrinsicVector = [k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let a0: IntrinsicVector = [k.fx, k.fy, k.cx, k.cy, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     let p0: PoseVector = [rv[0], rv[1], rv[2], pose.t.x, pose.t.y, pose.t.z];
     let unit = |i: usize| -> IntrinsicVector { std::array::from_fn(|k| if k == i { 1.0 } else { 0.0 }) };
     let mut dirs: Vec<IntrinsicVector> = vec![unit(0), unit(1), unit(2), unit(3)];
@@ -262,7 +239,8 @@ mod tests {
         let (k, pose, world, px) = scene();
         let m = dlt_projection_matrix(&world, &px).unwrap();
         for scale in [1.0, -2.0, 1e-3] {
-            let (ke, pe) = decompose(&(m * scale)).unwrap();
+            let d = decompose_projection_matrix(&(m * scale)).unwrap();
+            let (ke, pe) = (d.intrinsics.k(), d.cam_from_world);
             // Exact data: DLT + RQ are exact up to rounding (~1e-12 relative).
             assert!((ke - k).abs().max() < 1e-8 * 900.0, "{ke}");
             assert!((pe.r - pose.r).abs().max() < 1e-10);
@@ -318,7 +296,8 @@ mod tests {
                 })
                 .collect();
             let m = dlt_projection_matrix(&world, &px).unwrap();
-            let (ke, pe) = decompose(&m).unwrap();
+            let d = decompose_projection_matrix(&m).unwrap();
+            let (ke, pe) = (d.intrinsics.k(), d.cam_from_world);
             // Exact data: rounding only, amplified by the depth range (~1e-10 relative).
             proptest::prop_assert!((ke - k).abs().max() < 1e-7 * f, "{}", ke);
             proptest::prop_assert!((pe.r - pose.r).abs().max() < 1e-8);
