@@ -98,54 +98,21 @@ pub(crate) fn map_points<const I: usize, const O: usize>(
     (out, mask)
 }
 
-/// Refuse a 3x3 matrix that is not a rotation (orthonormal to 1e-6, det +1), naming `arg`.
-pub(crate) fn check_rotation(arg: &str, r: &Matrix3<f64>) -> Result<()> {
-    if r.iter().any(|v| !v.is_finite()) {
-        return Err(Error::invalid(arg, "expected a finite rotation matrix"));
-    }
-    let off = (r.transpose() * r - Matrix3::identity()).norm();
-    // 1e-6: loose enough for rotations printed to ~7 digits, tight enough to refuse scaled or
-    // sheared matrices.
-    if off > 1e-6 || r.determinant() <= 0.0 {
-        return Err(Error::invalid(
-            arg,
-            format!(
-                "expected a rotation matrix (R^T R = I, det R = +1), got |R^T R - I| = {off:.3e}, det = {:.6}",
-                r.determinant()
-            ),
-        ));
-    }
-    Ok(())
-}
-
-/// A checked `cam_from_world` pose from (R, T).
+/// A checked `cam_from_world` pose from (R, t): R by [`crate::rotation::check_rotation`] (named
+/// "R"), t finite (named "t", as the models' Python arguments; [`crate::camera::checked_pose`]
+/// names it "T").
 pub fn checked_pose(r: &Matrix3<f64>, t: &Vector3<f64>) -> Result<Rigid3> {
-    check_rotation("R", r)?;
+    crate::rotation::check_rotation("R", r)?;
     if t.iter().any(|v| !v.is_finite()) {
         return Err(Error::invalid("t", "expected a finite translation"));
     }
     Ok(Rigid3::new(*r, *t))
 }
 
-/// Intrinsics from a K matrix [[fx, skew, cx], [0, fy, cy], [0, 0, 1]], checked.
+/// Intrinsics from a K matrix [[fx, skew, cx], [0, fy, cy], [0, 0, 1]], checked by
+/// [`Intrinsics::from_k`] (errors name "K").
 pub fn intrinsics_from_k(k: &Matrix3<f64>) -> Result<Intrinsics> {
-    if k.iter().any(|v| !v.is_finite()) {
-        return Err(Error::invalid("K", "expected finite entries"));
-    }
-    if k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 || k[(2, 2)] != 1.0 {
-        return Err(Error::invalid(
-            "K",
-            format!(
-                "expected [[fx, skew, cx], [0, fy, cy], [0, 0, 1]], got last rows [{}, {}, {}], [{}, {}, {}]",
-                k[(1, 0)], k[(1, 1)], k[(1, 2)], k[(2, 0)], k[(2, 1)], k[(2, 2)]
-            ),
-        ));
-    }
-    Intrinsics::new(k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)], k[(0, 1)])
-        .map_err(|e| match e {
-            Error::InvalidArgument { expected, .. } => Error::invalid("K", expected),
-            other => other,
-        })
+    Intrinsics::from_k(k, "K")
 }
 
 /// Refuse a non-finite 3x4 matrix or one whose left 3x3 block is singular (a camera at infinity
