@@ -1,9 +1,8 @@
 //! Pose from known intrinsics and distortion (PnP): `cam_from_world` of a camera seeing world
 //! points at given pixels. Start: the pixels are undistorted to normalised coordinates (Newton),
 //! then a homography (coplanar points, >= 4) or a DLT (non-coplanar, >= 6) gives [R | t] up to
-//! scale; Levenberg-Marquardt on the pixel reprojection error finishes. The robust variant is a
-//! plain RANSAC over minimal samples (4 coplanar / 6 general) with an adaptive trial count,
-//! kept here so PnP does not depend on the homography area's generic RANSAC.
+//! scale; Levenberg-Marquardt on the pixel reprojection error finishes. The robust variant runs
+//! the generic loop of [`crate::ransac`] over minimal samples (4 coplanar / 6 general).
 
 use super::dlt::coplanar;
 use super::projection_jacobian::{pixel_from_cam, undistort_normalized, IntrinsicVector, PoseVector};
@@ -13,8 +12,7 @@ use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
 use crate::rotation::{matrix_from_rvec, nearest_rotation, rvec_from_matrix};
 use nalgebra::{Matrix3, Matrix6, Vector3};
-use rand::seq::index::sample;
-use rand::SeedableRng;
+use crate::ransac::{ransac, Estimator};
 
 /// A PnP solution.
 #[derive(Debug, Clone)]
@@ -178,9 +176,61 @@ pub struct RansacOptions {
     pub max_iterations: usize,
 }
 
-/// [`solve_pnp`] robust to outliers: RANSAC over minimal samples (4 if all points are coplanar,
-/// else 6), the hypothesis with the most inliers refined on its inliers, inliers recomputed with
-/// the refined pose and refined again. `NoConsensus` if no hypothesis has a minimal set of inliers.
+/// PnP for [`crate::ransac`]: minimal and inlier fits are the linear start, residuals the pixel
+/// reprojection errors, the final refinement Levenberg-Marquardt. `S` is the minimal sample: 4
+/// when all points are coplanar, else 6.
+struct PnpEstimator<'a, const S: usize> {
+    world: &'a [[f64; 3]],
+    pixels: &'a [[f64; 2]],
+    normalized: &'a [[f64; 2]],
+    a: IntrinsicVector,
+    max_iterations: usize,
+}
+
+impl<const S: usize> PnpEstimator<'_, S> {
+    fn linear(&self, idx: &[usize]) -> Option<Rigid3> {
+        let (w, q): (Vec<[f64; 3]>, Vec<[f64; 2]>) = idx.iter().map(|&i| (self.world[i], self.normalized[i])).unzip();
+        linear_pose(&w, &q)
+    }
+}
+
+impl<const S: usize> Estimator for PnpEstimator<'_, S> {
+    type Model = Rigid3;
+    const SAMPLE_SIZE: usize = S;
+
+    fn num_data(&self) -> usize {
+        self.world.len()
+    }
+
+    fn fit_minimal(&self, sample: &[usize], models: &mut Vec<Rigid3>) {
+        models.extend(self.linear(sample));
+    }
+
+    fn residual_sq(&self, pose: &Rigid3, i: usize) -> f64 {
+        let (p, q) = (self.world[i], self.pixels[i]);
+        let pc = pose.r * Vector3::new(p[0], p[1], p[2]) + pose.t;
+        pixel_from_cam(&self.a, &pc).map_or(f64::INFINITY, |u| (u[0] - q[0]).powi(2) + (u[1] - q[1]).powi(2))
+    }
+
+    fn fit_inliers(&self, inliers: &[usize]) -> Option<Rigid3> {
+        self.linear(inliers)
+    }
+
+    fn refine(&self, pose: &Rigid3, inliers: &[usize]) -> Option<Rigid3> {
+        let (w, p): (Vec<[f64; 3]>, Vec<[f64; 2]>) = inliers.iter().map(|&i| (self.world[i], self.pixels[i])).unzip();
+        let views = [View { world: &w, pixels: &p }];
+        let free = FreeIntrinsics { directions: Vec::new() };
+        let fit = refine::refine(&views, &free, self.a, vec![pose_vector(pose)], LmOptions { max_iterations: self.max_iterations }, None).ok()?;
+        let q = fit.poses[0];
+        Some(Rigid3::new(matrix_from_rvec(&[q[0], q[1], q[2]]), Vector3::new(q[3], q[4], q[5])))
+    }
+}
+
+/// [`solve_pnp`] robust to outliers, by [`crate::ransac::ransac`]: seeded minimal samples (4 if
+/// all points are coplanar, else 6), MSAC scoring of the reprojection error against `threshold`,
+/// local optimisation, adaptive stopping at `confidence` within `max_trials`, then the best pose
+/// refined on its inliers (within the threshold itself), the inliers re-selected with the refined
+/// pose until they settle. `NoConsensus` if no pose is supported by more than its own sample.
 pub fn solve_pnp_ransac(world: &[[f64; 3]], pixels: &[[f64; 2]], k: &Intrinsics, dist: &[f64; 5], opts: &RansacOptions) -> Result<Pnp> {
     check(world, pixels, dist)?;
     if !(opts.threshold > 0.0 && opts.threshold.is_finite()) {
@@ -189,48 +239,30 @@ pub fn solve_pnp_ransac(world: &[[f64; 3]], pixels: &[[f64; 2]], k: &Intrinsics,
     if !(opts.confidence > 0.0 && opts.confidence < 1.0) {
         return Err(Error::invalid("confidence", format!("expected 0 < confidence < 1, got {}", opts.confidence)));
     }
+    if opts.max_trials == 0 {
+        return Err(Error::NoConsensus("no trial allowed (max_trials = 0)".into()));
+    }
     let a = intrinsic_vector(k, dist);
     let normalized = normalize_all(k, dist, pixels)?;
-    let s = if coplanar(world) { 4 } else { 6 };
-    let n = world.len();
-    let inliers_of = |pose: &Rigid3| -> Vec<bool> {
-        world
-            .iter()
-            .zip(pixels)
-            .map(|(p, q)| {
-                let pc = pose.r * Vector3::new(p[0], p[1], p[2]) + pose.t;
-                pixel_from_cam(&a, &pc).is_some_and(|u| (u[0] - q[0]).hypot(u[1] - q[1]) < opts.threshold)
-            })
-            .collect()
+    let generic = crate::ransac::RansacOptions {
+        threshold: opts.threshold,
+        confidence: opts.confidence,
+        max_iterations: opts.max_trials,
+        local_optimization: true,
+        seed: opts.seed,
+        // The final refit keeps to the threshold's inliers, as solve_pnp_ransac always has.
+        refit_factor: 1.0,
     };
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
-    let (mut best, mut best_count) = (None, 0usize);
-    let mut needed = opts.max_trials;
-    let mut trials = 0;
-    while trials < needed.min(opts.max_trials) {
-        trials += 1;
-        let idx = sample(&mut rng, n, s);
-        let (w, q): (Vec<[f64; 3]>, Vec<[f64; 2]>) = idx.iter().map(|i| (world[i], normalized[i])).unzip();
-        let Some(pose) = linear_pose(&w, &q) else { continue };
-        let inl = inliers_of(&pose);
-        let count = inl.iter().filter(|&&b| b).count();
-        if count > best_count {
-            best_count = count;
-            best = Some(pose);
-            let w_in = count as f64 / n as f64;
-            let fail = 1.0 - w_in.powi(s as i32);
-            needed = if fail <= 0.0 { trials } else { ((1.0 - opts.confidence).ln() / fail.ln()).ceil() as usize };
-        }
-    }
-    let Some(pose) = best.filter(|_| best_count >= s.max(4)) else {
-        return Err(Error::NoConsensus(format!("no pose explains more than {best_count} of {n} points within {} px", opts.threshold)));
+    let (pose, mask, trials) = if coplanar(world) {
+        let est = PnpEstimator::<4> { world, pixels, normalized: &normalized, a, max_iterations: opts.max_iterations };
+        let r = ransac(&est, &generic)?;
+        (r.model, r.inliers, r.iterations)
+    } else {
+        let est = PnpEstimator::<6> { world, pixels, normalized: &normalized, a, max_iterations: opts.max_iterations };
+        let r = ransac(&est, &generic)?;
+        (r.model, r.inliers, r.iterations)
     };
-    let mut fit = finish(&a, world, pixels, inliers_of(&pose), &pose, opts.max_iterations, trials)?;
-    let refined = inliers_of(&fit.cam_from_world);
-    if refined.iter().filter(|&&b| b).count() >= s {
-        fit = finish(&a, world, pixels, refined, &fit.cam_from_world.clone(), opts.max_iterations, trials)?;
-    }
-    Ok(fit)
+    finish(&a, world, pixels, mask, &pose, opts.max_iterations, trials)
 }
 
 #[cfg(test)]
