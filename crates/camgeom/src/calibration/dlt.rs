@@ -12,6 +12,7 @@ use super::projection_jacobian::{IntrinsicVector, PoseVector};
 use super::refine::{self, FreeIntrinsics, LmOptions, View};
 use super::uncertainty::{self, FitQuality};
 use crate::error::{check_finite_points, Error, Result};
+use crate::homography::normalize::Similarity;
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
 use crate::projection::decompose_projection_matrix;
@@ -69,22 +70,21 @@ pub fn dlt_projection_matrix(world: &[[f64; 3]], pixels: &[[f64; 2]]) -> Result<
         ));
     }
     let tw = normalising_transform_3d(world)?;
-    let ti = super::zhang::normalising_transform(pixels.iter().copied())?;
+    let ti = Similarity::fit(pixels.iter()).ok_or_else(|| Error::degenerate("all image points coincide"))?;
     let mut a = DMatrix::zeros(2 * world.len(), 12);
     for (k, (p, q)) in world.iter().zip(pixels).enumerate() {
         let x = tw * nalgebra::Vector4::new(p[0], p[1], p[2], 1.0);
-        let u = ti * Vector3::new(q[0], q[1], 1.0);
+        let u = ti.apply(q);
         for c in 0..4 {
             a[(2 * k, c)] = x[c];
-            a[(2 * k, 8 + c)] = -u.x * x[c];
+            a[(2 * k, 8 + c)] = -u[0] * x[c];
             a[(2 * k + 1, 4 + c)] = x[c];
-            a[(2 * k + 1, 8 + c)] = -u.y * x[c];
+            a[(2 * k + 1, 8 + c)] = -u[1] * x[c];
         }
     }
     let m = super::zhang::null_vector(&a);
     let mn = Matrix3x4::from_row_slice(&m);
-    let ti_inv = ti.try_inverse().expect("normalising transforms are invertible");
-    let mut mm = ti_inv * mn * tw;
+    let mut mm = ti.inverse_matrix() * mn * tw;
     let scale = mm.fixed_view::<1, 3>(2, 0).norm();
     if !(scale > 0.0) || !mm.iter().all(|v| v.is_finite()) {
         return Err(Error::degenerate("the pairs do not determine a projection matrix"));

@@ -8,18 +8,6 @@
 use crate::error::{Error, Result};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
-/// Hartley normalisation of 2-D points: T with T p centred at the origin, mean distance sqrt 2.
-pub(crate) fn normalising_transform(pts: impl Iterator<Item = [f64; 2]> + Clone) -> Result<Matrix3<f64>> {
-    let n = pts.clone().count() as f64;
-    let (mx, my) = pts.clone().fold((0.0, 0.0), |(a, b), p| (a + p[0] / n, b + p[1] / n));
-    let d = pts.map(|p| ((p[0] - mx).powi(2) + (p[1] - my).powi(2)).sqrt()).sum::<f64>() / n;
-    if !(d > 0.0) {
-        return Err(Error::degenerate("all points coincide"));
-    }
-    let s = std::f64::consts::SQRT_2 / d;
-    Ok(Matrix3::new(s, 0.0, -s * mx, 0.0, s, -s * my, 0.0, 0.0, 1.0))
-}
-
 /// The unit right singular vector of the smallest singular value of `a` (rows >= columns).
 pub(crate) fn null_vector(a: &DMatrix<f64>) -> Vec<f64> {
     // A zero row changes nothing but gives the SVD a full set of right singular vectors.

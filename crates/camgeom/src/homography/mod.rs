@@ -26,7 +26,7 @@
 
 mod dlt;
 mod minimal;
-mod normalize;
+pub(crate) mod normalize;
 mod refine;
 mod robust;
 
