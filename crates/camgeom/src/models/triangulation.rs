@@ -171,6 +171,10 @@ fn cost(cams: &Cameras, pixels: &[&[[f64; 2]]], j: usize, x: &Vector3<f64>) -> O
 
 /// Levenberg-Marquardt on the point's 3 coordinates. Steps that would cross a camera's principal
 /// plane are rejected (their cost is undefined), so a point stays on its side of every camera.
+// Its own 3x3 stack-allocated loop rather than crate::optim::levenberg_marquardt: it runs once
+// per point, and optim's dynamically sized buffers cost ~2x the run time (measured on 200 000
+// noisy two-view points, release build: 95-140 ms here, 194-265 ms through optim, same points to
+// 6e-9).
 fn refine(cams: &Cameras, pixels: &[&[[f64; 2]]], j: usize, x0: Vector3<f64>, max_iterations: usize) -> Vector3<f64> {
     let mut x = x0;
     let Some(mut current) = cost(cams, pixels, j, &x) else { return x };

@@ -171,6 +171,9 @@ pub fn estimate_weak_perspective_camera(
             })
             .sum()
     };
+    // Its own loop rather than crate::optim::levenberg_marquardt: the rotation is updated on the
+    // manifold (R <- exp([w]_x) R, the Jacobian taken at w = 0), which optim's additive update of
+    // a flat parameter vector cannot express without re-parametrising R around a fixed start.
     let mut current = cost(&rot, m, &b);
     let mut lambda = 1e-3;
     let mut converged = false;
