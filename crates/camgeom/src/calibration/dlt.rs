@@ -22,19 +22,21 @@ use nalgebra::{DMatrix, Matrix3, Matrix3x4, Matrix4, Matrix6, Vector3};
 /// Names of the chapter's ten parameters, in the order of [`DltCalibration::chapter`].
 pub const CHAPTER_NAMES: [&str; 10] = ["f_x", "f_y", "o_x", "o_y", "alpha", "beta", "gamma", "T_x", "T_y", "T_z"];
 
-/// True when 3-D points lie on one plane (or line), to 1e-12 of their spread.
-pub(crate) fn coplanar(points: &[[f64; 3]]) -> bool {
+/// Centroid and scatter matrix sum (p - c)(p - c)^T of 3-D points.
+pub(crate) fn centroid_scatter(points: &[[f64; 3]]) -> (Vector3<f64>, Matrix3<f64>) {
     let n = points.len() as f64;
-    let mut c = Vector3::zeros();
-    for p in points {
-        c += Vector3::new(p[0], p[1], p[2]) / n;
-    }
+    let c = points.iter().fold(Vector3::zeros(), |a, p| a + Vector3::new(p[0], p[1], p[2]) / n);
     let mut s = Matrix3::zeros();
     for p in points {
         let d = Vector3::new(p[0], p[1], p[2]) - c;
         s += d * d.transpose();
     }
-    let e = s.symmetric_eigenvalues();
+    (c, s)
+}
+
+/// True when 3-D points lie on one plane (or line), to 1e-12 of their spread.
+pub(crate) fn coplanar(points: &[[f64; 3]]) -> bool {
+    let e = centroid_scatter(points).1.symmetric_eigenvalues();
     !(e.min() > 1e-12 * e.max())
 }
 

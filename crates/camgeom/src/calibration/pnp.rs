@@ -4,7 +4,7 @@
 //! scale; Levenberg-Marquardt on the pixel reprojection error finishes. The robust variant runs
 //! the generic loop of [`crate::ransac`] over minimal samples (4 coplanar / 6 general).
 
-use super::dlt::coplanar;
+use super::dlt::{centroid_scatter, coplanar};
 use super::projection_jacobian::{pixel_from_cam, undistort_normalized, IntrinsicVector, PoseVector};
 use super::refine::{self, FreeIntrinsics, LmOptions, View};
 use crate::error::{check_finite_points, Error, Result};
@@ -41,13 +41,7 @@ fn intrinsic_vector(k: &Intrinsics, dist: &[f64; 5]) -> IntrinsicVector {
 fn linear_pose(world: &[[f64; 3]], normalized: &[[f64; 2]]) -> Option<Rigid3> {
     if coplanar(world) {
         // Plane frame: origin at the centroid, axes the scatter's eigenvectors (normal last).
-        let n = world.len() as f64;
-        let c = world.iter().fold(Vector3::zeros(), |a, p| a + Vector3::new(p[0], p[1], p[2]) / n);
-        let mut s = Matrix3::zeros();
-        for p in world {
-            let d = Vector3::new(p[0], p[1], p[2]) - c;
-            s += d * d.transpose();
-        }
+        let (c, s) = centroid_scatter(world);
         let eig = s.symmetric_eigen();
         let mut idx = [0, 1, 2];
         idx.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
