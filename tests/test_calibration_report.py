@@ -58,8 +58,16 @@ def test_opencv_yaml_reads_back_in_opencv(bouguet, tmp_path):
         fs.release()
     cam = json.loads(files["camera_json"].read_text())
     assert cam["format"] == "camgeom-camera" and cam["image_size"] == [640, 480]
-    assert cam["fx"] == cal.K[0, 0] and cam["distortion"]["k1"] == cal.dist[0]
+    assert cam["intrinsics"]["fx"] == cal.K[0, 0] and cam["distortion"]["coefficients"][0] == cal.dist[0]
     assert cam["calibration"]["std"]["fx"] == cal.std["fx"]
+    # Both files are camera files camgeom reads back: the same camera, to the last bit.
+    from camgeom.camera_io import read_camera
+
+    for key in ("camera_json", "camera_yaml"):
+        back = read_camera(files[key])
+        np.testing.assert_array_equal(back.camera.intrinsics.K, cal.K)
+        np.testing.assert_array_equal(back.camera.distortion.coefficients, cal.dist)
+        assert back.image_size == (640, 480)
 
 
 def test_cli_calibrates_from_corners(tmp_path, capsys):
@@ -77,7 +85,7 @@ def test_cli_options_and_errors(tmp_path, capsys):
     assert main(["calibrate", "--corners", str(shared(*CSV)), "--image-size", "640x480", "-o", str(out), "-q",
                  "--fix-aspect-ratio", "--fix-tangential"]) == 0
     cam = json.loads((out / "camera.json").read_text())
-    assert cam["fx"] == cam["fy"] and cam["distortion"]["p1"] == 0.0
+    assert cam["intrinsics"]["fx"] == cam["intrinsics"]["fy"] and cam["distortion"]["coefficients"][2] == 0.0
     assert "calibrating" not in capsys.readouterr().err
     # Missing image size, a CSV with wrong columns, a glob that matches nothing: clear errors, rc 2.
     assert main(["calibrate", "--corners", str(shared(*CSV)), "-o", str(out)]) == 2

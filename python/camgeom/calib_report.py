@@ -27,7 +27,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from . import _camgeom
 
-__all__ = ["write_report", "camera_dict", "opencv_yaml"]
+__all__ = ["write_report", "camera_dict", "camera_file"]
 
 WHITE, BLACK, GREY, RED = (255, 255, 255), (0, 0, 0), (170, 170, 170), (220, 30, 30)
 
@@ -229,42 +229,27 @@ def _poses_png(cal, object_points, path: Path) -> None:
     img.save(path)
 
 
+def camera_file(cal):
+    """The calibrated camera (intrinsics and distortion; pose the identity) with its image size."""
+    from .camera_io import CameraFile
+
+    cam = _camgeom.PinholeCamera(_camgeom.Intrinsics.from_matrix(np.asarray(cal.K)), distortion=np.asarray(cal.dist))
+    return CameraFile(cam, tuple(cal.image_size))
+
+
 def camera_dict(cal) -> dict:
-    """The calibrated camera in camgeom's JSON camera format (model, size, K, distortion)."""
-    K, dist = np.asarray(cal.K), np.asarray(cal.dist)
-    return {
-        "format": "camgeom-camera",
-        "version": 1,
-        "model": "pinhole+brown_conrady",
-        "pixel_origin": "centre of the top-left pixel is (0, 0)",
-        "image_size": list(cal.image_size),
-        "fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2], "skew": K[0, 1],
-        "distortion": dict(zip(["k1", "k2", "p1", "p2", "k3"], map(float, dist))),
-        "calibration": {
-            "rms_px": cal.rms,
-            "std": dict(cal.std),
-            "fixed": list(cal.fixed),
-            "views": len(cal.per_view_rms),
-        },
+    """The calibrated camera in camgeom's JSON camera format (camera_io's schema), with a
+    "calibration" block: RMS error, the standard deviation of each parameter, what was fixed."""
+    from .camera_io import camera_to_dict
+
+    d = camera_to_dict(camera_file(cal))
+    d["calibration"] = {
+        "rms_px": cal.rms,
+        "std": dict(cal.std),
+        "fixed": list(cal.fixed),
+        "views": len(cal.per_view_rms),
     }
-
-
-def _yaml_matrix(name: str, m: np.ndarray) -> str:
-    m = np.atleast_2d(m)
-    data = ", ".join(repr(float(v)) for v in m.ravel())
-    return f"{name}: !!opencv-matrix\n   rows: {m.shape[0]}\n   cols: {m.shape[1]}\n   dt: d\n   data: [ {data} ]\n"
-
-
-def opencv_yaml(cal) -> str:
-    """The camera as OpenCV FileStorage YAML (readable by cv2.FileStorage and OpenCV's samples)."""
-    w, h = cal.image_size
-    return (
-        "%YAML:1.0\n---\n"
-        f"image_width: {w}\nimage_height: {h}\n"
-        + _yaml_matrix("camera_matrix", np.asarray(cal.K))
-        + _yaml_matrix("distortion_coefficients", np.asarray(cal.dist).reshape(1, 5))
-        + f"avg_reprojection_error: {cal.rms!r}\n"
-    )
+    return d
 
 
 def _markdown(cal, files: dict[str, Path]) -> str:
@@ -307,7 +292,9 @@ def write_report(cal: _camgeom.PlanarCalibration, object_points_per_view: Sequen
     files["camera_json"] = out / "camera.json"
     files["camera_json"].write_text(json.dumps(camera_dict(cal), indent=2, default=float) + "\n")
     files["camera_yaml"] = out / "camera.yaml"
-    files["camera_yaml"].write_text(opencv_yaml(cal))
+    from .camera_io import write_opencv_yaml
+
+    write_opencv_yaml(files["camera_yaml"], camera_file(cal))
     files["report"] = out / "report.md"
     files["report"].write_text(_markdown(cal, files))
     return files
