@@ -12,9 +12,11 @@
 
 pub mod chapter;
 pub mod pinhole;
+pub mod undistort_map;
 
 pub use chapter::ChapterCamera;
 pub use pinhole::PinholeCamera;
+pub use undistort_map::{new_intrinsics_for_undistortion, undistortion_map, Keep};
 
 use nalgebra::Matrix3;
 
