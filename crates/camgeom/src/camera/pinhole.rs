@@ -160,6 +160,57 @@ impl PinholeCamera {
     }
 }
 
+/// The pinhole camera behind the shared camera interface: kind "pinhole"; a 3x4 matrix K [R | T]
+/// only without distortion (a lens model makes projection non-linear in homogeneous
+/// coordinates); parameters fx, fy, cx, cy, skew, rx, ry, rz (rotation vector), tx, ty, tz, then
+/// the lens coefficients (k1, k2, p1, p2[, k3[, k4, k5, k6]] for Brown-Conrady, k1, k2 of Eq. 4
+/// in normalised coordinates for the chapter's model).
+impl crate::models::CameraModel for PinholeCamera {
+    fn kind(&self) -> &'static str {
+        "pinhole"
+    }
+
+    fn project_point(&self, point_world: &[f64; 3]) -> Option<[f64; 2]> {
+        self.pixel_from_camera(&FlatPose::new(&self.cam_from_world).apply(point_world))
+    }
+
+    fn matrix3x4(&self) -> Option<nalgebra::Matrix3x4<f64>> {
+        matches!(self.distortion, Distortion::None).then(|| self.projection_matrix())
+    }
+
+    fn parameters(&self) -> Vec<(&'static str, f64)> {
+        let k = &self.intrinsics;
+        let r = crate::rotation::rvec_from_matrix(&self.cam_from_world.r);
+        let t = &self.cam_from_world.t;
+        let mut v = vec![
+            ("fx", k.fx),
+            ("fy", k.fy),
+            ("cx", k.cx),
+            ("cy", k.cy),
+            ("skew", k.skew),
+            ("rx", r[0]),
+            ("ry", r[1]),
+            ("rz", r[2]),
+            ("tx", t.x),
+            ("ty", t.y),
+            ("tz", t.z),
+        ];
+        match &self.distortion {
+            Distortion::None => {}
+            Distortion::BrownConrady(m) => {
+                const NAMES: [&str; 8] = ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"];
+                v.extend(NAMES.iter().zip(m.coefficients()).map(|(n, c)| (*n, *c)));
+            }
+            Distortion::ChapterRadial(m) => v.extend([("k1", m.k1), ("k2", m.k2)]),
+        }
+        v
+    }
+
+    fn project(&self, points_world: &[[f64; 3]]) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
+        PinholeCamera::project(self, points_world, "points_world")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -237,10 +237,20 @@ mod tests {
         let wp = WeakPerspectiveCamera::new(k(), pose(), 5.0).unwrap();
         let orth = OrthographicCamera::new(100.0, 110.0, 320.0, 240.0, pose()).unwrap();
         let aff = AffineCamera::from_matrix(&wp.matrix3x4().unwrap()).unwrap();
-        let cams: [&dyn CameraModel; 4] = [&proj, &wp, &orth, &aff];
+        let pin = crate::camera::PinholeCamera::new(k(), crate::distortion::Distortion::None, pose());
+        let lens = crate::distortion::BrownConrady::new(&[-0.2, 0.05, 0.001, -0.002, 0.01]).unwrap();
+        let pin_bc = crate::camera::PinholeCamera::new(k(), crate::distortion::Distortion::BrownConrady(lens), pose());
+        let chapter = crate::distortion::ChapterRadial::new(0.1, 0.01).unwrap();
+        let pin_ch = crate::camera::PinholeCamera::new(k(), crate::distortion::Distortion::ChapterRadial(chapter), pose());
+        let cams: [&dyn CameraModel; 7] = [&proj, &wp, &orth, &aff, &pin, &pin_bc, &pin_ch];
         for cam in cams {
             shared_suite(cam);
         }
+        // the pinhole camera is a matrix camera exactly when it has no lens model, and then it
+        // is the projective camera of K [R | T]
+        assert!(pin_bc.matrix3x4().is_none() && pin_ch.matrix3x4().is_none());
+        assert_eq!(pin.matrix3x4(), proj.matrix3x4());
+        assert_eq!(pin_bc.parameters().len(), 11 + 5);
     }
 
     #[test]
