@@ -1,4 +1,4 @@
-"""The chapter's camera kinds behind one interface: weak perspective, orthographic, affine, projective."""
+"""The camera kinds behind one interface: weak perspective, orthographic, affine, projective, pinhole."""
 
 from __future__ import annotations
 
@@ -25,14 +25,36 @@ def make_kinds():
         "weak_perspective": wp,
         "orthographic": camgeom.OrthographicCamera(100.0, 110.0, 320.0, 240.0, R0, T0),
         "affine": camgeom.AffineCamera.from_matrix(wp.matrix()),
+        "pinhole": camgeom.PinholeCamera(camgeom.Intrinsics.from_matrix(K0), R=R0, T=T0),
+        "pinhole_lens": camgeom.PinholeCamera(camgeom.Intrinsics.from_matrix(K0), distortion=LENS, R=R0, T=T0),
     }
 
 
-@pytest.mark.parametrize("kind", ["projective", "weak_perspective", "orthographic", "affine"])
+LENS = [-0.2, 0.05, 0.001, -0.002, 0.01]
+
+
+@pytest.mark.parametrize("kind", ["projective", "weak_perspective", "orthographic", "affine", "pinhole", "pinhole_lens"])
 def test_shared_interface(kind, rng):
-    """The suite every camera kind passes: same method names, projection agrees with its matrix."""
+    """The suite every camera kind passes: same method names, projection agrees with its matrix
+    (or, for a camera with a lens, which has none, with OpenCV's projectPoints)."""
     cam = make_kinds()[kind]
-    assert cam.kind == kind
+    assert cam.kind == kind.removesuffix("_lens")
+    if kind == "pinhole_lens":
+        cv2 = pytest.importorskip("cv2")
+        X = cloud(rng)
+        px, mask = cam.project(X)
+        # OpenCV's projectPoints ignores K's skew: distort with K = I, then apply K0
+        dn = cv2.projectPoints(X, cv2.Rodrigues(R0)[0], T0, np.eye(3), np.array(LENS))[0].reshape(-1, 2)
+        ref = dn @ K0[:2, :2].T + K0[:2, 2]
+        # 1e-9 px: both evaluate the same closed-form polynomial in float64 on pixels ~1e3
+        np.testing.assert_allclose(px, ref, atol=1e-9, rtol=0)
+        assert mask.all()
+        with pytest.raises(errors.InvalidArgumentError, match="not a matrix camera"):
+            cam.matrix()
+        params = cam.parameters()
+        assert list(params)[-5:] == ["k1", "k2", "p1", "p2", "k3"] and list(params.values())[-5:] == LENS
+        np.testing.assert_allclose([params[n] for n in ("rx", "ry", "rz")], cam.rvec, atol=0, rtol=0)
+        return
     X = cloud(rng)
     X_before = X.copy()
     px, mask = cam.project(X)

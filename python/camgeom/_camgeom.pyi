@@ -184,6 +184,10 @@ class PinholeCamera:
     def project_camera_points(self, points_cam: ArrayLike) -> tuple[F64Array, BoolArray]: ...
     def rays(self, pixels: ArrayLike, *, frame: str = "camera") -> tuple[F64Array, BoolArray]: ...
     def to_chapter(self, *, pixel_size_mm: ArrayLike | None = None) -> ChapterCamera: ...
+    def matrix(self) -> F64Array: ...
+    def parameters(self) -> dict[str, float]: ...
+    @property
+    def kind(self) -> str: ...
 
 @final
 class ChapterCamera:
@@ -656,3 +660,25 @@ def solve_pnp_ransac(
     seed: int = 0,
     max_iterations: int = 100,
 ) -> PnpResult: ...
+
+# --- undistort (undistortion maps and images, via remap) ---
+
+def undistortion_maps(
+    camera: PinholeCamera,
+    image_size: tuple[int, int],
+    *,
+    keep: Literal["all", "valid"] = "all",
+    size: tuple[int, int] | None = None,
+    new_intrinsics: Intrinsics | None = None,
+) -> tuple[F64Array, F64Array, Intrinsics]: ...
+def undistort_image(
+    image: _ImageArray,
+    camera: PinholeCamera,
+    *,
+    keep: Literal["all", "valid"] = "all",
+    size: tuple[int, int] | None = None,
+    interpolation: _Interpolation = "bilinear",
+    border_value: float | Sequence[float] = ...,
+    new_intrinsics: Intrinsics | None = None,
+    threads: int = 0,
+) -> tuple[_ImageArray, BoolArray, Intrinsics]: ...

@@ -9,7 +9,9 @@ use camgeom::pose::Rigid3;
 use camgeom::rotation::{matrix_from_rvec, rvec_from_matrix};
 use nalgebra::Vector3;
 use numpy::{PyArray1, PyArray2};
+use camgeom::models::CameraModel;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 type Out2<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>);
 
@@ -418,6 +420,42 @@ impl PyPinholeCamera {
     fn to_chapter(&self, py: Python<'_>, pixel_size_mm: Option<&Bound<'_, PyAny>>) -> PyResult<PyChapterCamera> {
         let s = pixel_size_opt(pixel_size_mm)?;
         Ok(PyChapterCamera(self.0.to_chapter(s).py_err(py)?))
+    }
+
+    /// The (3, 4) matrix K [R | T], pixel ~ M (X_w, 1), as for the other camera kinds. A camera
+    /// with a lens model is not a matrix camera (projection is not linear in homogeneous
+    /// coordinates): InvalidArgumentError, as for ``matrix`` of any kind without one. Use
+    /// ``projection_matrix`` for K [R | T] that ignores the lens.
+    fn matrix<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        match CameraModel::matrix3x4(&self.0) {
+            Some(m) => matrix_out(py, &m),
+            None => Err(invalid(
+                py,
+                "camera",
+                format!(
+                    "a pinhole camera with a {} lens is not a matrix camera (projection is not linear in homogeneous \
+                     coordinates); use projection_matrix for K [R | T] ignoring the lens, or project()",
+                    PyDistortion(self.0.distortion).model()
+                ),
+            )),
+        }
+    }
+
+    /// The parameters by name, in order: fx, fy, cx, cy, skew (pixels), rx, ry, rz (rotation
+    /// vector, radians), tx, ty, tz (world units), then the lens coefficients (k1, k2, p1, p2[,
+    /// k3[, k4, k5, k6]] for Brown-Conrady; k1, k2 for the chapter's model, normalised units).
+    fn parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (name, value) in CameraModel::parameters(&self.0) {
+            d.set_item(name, value)?;
+        }
+        Ok(d)
+    }
+
+    /// "pinhole".
+    #[getter]
+    fn kind(&self) -> &'static str {
+        CameraModel::kind(&self.0)
     }
 
     fn __repr__(&self) -> String {

@@ -14,6 +14,7 @@ mod geometry;
 mod homography;
 mod models;
 mod mosaic;
+mod undistort;
 mod warp;
 
 #[pymodule]
@@ -27,5 +28,6 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     models::register(m)?;
     checkerboard::register(m)?;
     calibration::register(m)?;
+    undistort::register(m)?;
     Ok(())
 }

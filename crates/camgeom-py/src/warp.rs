@@ -16,7 +16,7 @@ pub enum BorderValue {
     PerChannel(Vec<f64>),
 }
 
-fn options(
+pub(crate) fn options(
     py: Python<'_>,
     interpolation: &str,
     border: &str,
@@ -69,7 +69,7 @@ fn initial_dst<T: SampleType>(py: Python<'_>, dst: &Bound<'_, PyAny>, image: &Im
     Ok(typed.to_image())
 }
 
-fn size_arg(py: Python<'_>, size: (i64, i64)) -> PyResult<(usize, usize)> {
+pub(crate) fn size_arg(py: Python<'_>, size: (i64, i64)) -> PyResult<(usize, usize)> {
     let (w, h) = size;
     if w <= 0 || h <= 0 || w > 1 << 20 || h > 1 << 20 {
         return Err(invalid(py, "size", format!("expected (width, height) with each in 1..=2^20, got ({w}, {h})")));

@@ -1,0 +1,146 @@
+//! Bindings for image undistortion: the ideal camera of an undistorted view, its maps, and the
+//! undistorted image (the maps resampled by the warp engine's remap).
+
+use crate::camera::{PyIntrinsics, PyPinholeCamera};
+use crate::errors::{invalid, IntoPy};
+use crate::image::{image_out, mask_out, AnyImage, ImageIn, SampleType};
+use crate::warp::{options, size_arg, BorderValue};
+use camgeom::camera::{new_intrinsics_for_undistortion, undistortion_map, Keep, PinholeCamera};
+use camgeom::intrinsics::Intrinsics;
+use camgeom::warp::{self, RemapMaps, WarpOptions};
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyTuple;
+
+fn keep_arg(py: Python<'_>, keep: &str) -> PyResult<Keep> {
+    match keep {
+        "all" => Ok(Keep::All),
+        "valid" => Ok(Keep::Valid),
+        s => Err(invalid(py, "keep", format!("expected 'all' or 'valid', got {s:?}"))),
+    }
+}
+
+/// The new intrinsics (given, or chosen for `keep`) and the output size.
+fn view(
+    py: Python<'_>,
+    cam: &PinholeCamera,
+    image_size: (usize, usize),
+    keep: &str,
+    size: Option<(i64, i64)>,
+    new_intrinsics: Option<PyRef<'_, PyIntrinsics>>,
+) -> PyResult<(Intrinsics, (usize, usize))> {
+    let keep = keep_arg(py, keep)?;
+    let (ow, oh) = match size {
+        Some(s) => size_arg(py, s)?,
+        None => image_size,
+    };
+    let k = match new_intrinsics {
+        Some(k) => k.0,
+        None => {
+            let (k, d) = (cam.intrinsics, cam.distortion);
+            py.detach(|| new_intrinsics_for_undistortion(&k, &d, image_size.0, image_size.1, keep, ow, oh)).py_err(py)?
+        }
+    };
+    Ok((k, (ow, oh)))
+}
+
+fn maps(py: Python<'_>, cam: &PinholeCamera, new_k: &Intrinsics, (w, h): (usize, usize)) -> PyResult<(Vec<f64>, Vec<f64>)> {
+    let (k, d, nk) = (cam.intrinsics, cam.distortion, *new_k);
+    py.detach(|| undistortion_map(&k, &d, &nk, w, h)).py_err(py)
+}
+
+/// The maps that undistort a `image_size` = (width, height) image taken with `camera` (its
+/// intrinsics and lens; the pose is not used).
+///
+/// The undistorted view is an ideal pinhole camera (no lens, no skew, the source's f_x / f_y)
+/// with intrinsics `new_intrinsics`, or, by default, the ones chosen for `keep`:
+/// - "all": every source pixel centre lands inside the output (OpenCV's
+///   getOptimalNewCameraMatrix with alpha=1); output pixels with no source are invalid.
+/// - "valid": every output pixel has a source point (alpha=0), with the largest such view
+///   (the largest rectangle of the output's shape inside the undistorted image border).
+///
+/// `size`: (width, height) of the output, default `image_size`. Output pixel (x, y) samples the
+/// source at (map_x[y, x], map_y[y, x]) in source pixels, (0, 0) the centre of the top-left
+/// pixel: the pixel centre through K'^-1, the lens model (closed form for Brown-Conrady, Newton
+/// for the chapter's model) and K. Entries are NaN where the lens model has no answer (beyond a
+/// Brown-Conrady model's fold, where its polynomial wraps round). Feed them to ``remap``.
+///
+/// Returns (map_x, map_y, new_intrinsics), maps of shape (h, w) float64. Raises
+/// DegenerateGeometryError when the lens model folds over inside the image (some border pixels
+/// have no undistorted position), InvalidArgumentError for bad arguments.
+#[pyfunction]
+#[pyo3(signature = (camera, image_size, *, keep = "all", size = None, new_intrinsics = None))]
+fn undistortion_maps<'py>(
+    py: Python<'py>,
+    camera: PyRef<'py, PyPinholeCamera>,
+    image_size: (i64, i64),
+    keep: &str,
+    size: Option<(i64, i64)>,
+    new_intrinsics: Option<PyRef<'py, PyIntrinsics>>,
+) -> PyResult<Bound<'py, PyTuple>> {
+    let src = size_arg(py, image_size).map_err(|_| invalid(py, "image_size", format!("expected (width, height) with each in 1..=2^20, got {image_size:?}")))?;
+    let cam = camera.0;
+    let (nk, (w, h)) = view(py, &cam, src, keep, size, new_intrinsics)?;
+    let (mx, my) = maps(py, &cam, &nk, (w, h))?;
+    let mx = PyArray1::from_vec(py, mx).reshape([h, w])?.into_any();
+    let my = PyArray1::from_vec(py, my).reshape([h, w])?.into_any();
+    PyTuple::new(py, [mx, my, Bound::new(py, PyIntrinsics(nk))?.into_any()])
+}
+
+fn undistort_typed<'py, T: SampleType>(
+    py: Python<'py>,
+    image: &ImageIn<'py, T>,
+    maps: &RemapMaps,
+    opts: WarpOptions,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let src = image.view();
+    let r = py.detach(|| warp::remap(&src, maps, &opts)).py_err(py)?;
+    let (w, h) = (r.image.width(), r.image.height());
+    Ok((image_out(py, r.image, image.channel_axis)?, mask_out(py, r.mask, w, h)?))
+}
+
+/// Undistort an image taken with `camera` (its intrinsics and lens; the pose is not used).
+///
+/// `image`: (H, W) or (H, W, C) array of uint8, uint16 or float32 (never modified). The view
+/// (`keep`, `size`, `new_intrinsics`) is as for ``undistortion_maps``; the maps are resampled by
+/// the warp engine (``remap``) with `interpolation` ("nearest", "bilinear" or "bicubic") and
+/// `border_value` (a number or one per channel) outside the source.
+///
+/// Returns (undistorted, mask, new_intrinsics): the image of the output size, an (h, w) bool
+/// mask True where the source point lies inside the source footprint
+/// [-0.5, W - 0.5) x [-0.5, H - 0.5) (all True with keep="valid"), and the ideal camera's
+/// intrinsics (pixels of the undistorted image are K' (X/Z, Y/Z)).
+#[pyfunction]
+#[pyo3(signature = (image, camera, *, keep = "all", size = None, interpolation = "bilinear", border_value = BorderValue::Scalar(0.0), new_intrinsics = None, threads = 0))]
+#[allow(clippy::too_many_arguments)]
+fn undistort_image<'py>(
+    py: Python<'py>,
+    image: &Bound<'py, PyAny>,
+    camera: PyRef<'py, PyPinholeCamera>,
+    keep: &str,
+    size: Option<(i64, i64)>,
+    interpolation: &str,
+    border_value: BorderValue,
+    new_intrinsics: Option<PyRef<'py, PyIntrinsics>>,
+    threads: i64,
+) -> PyResult<Bound<'py, PyTuple>> {
+    let img = AnyImage::extract(image, "image")?;
+    let (iw, ih, c, _) = img.geometry();
+    let opts = options(py, interpolation, "constant", &border_value, threads, c)?;
+    let cam = camera.0;
+    let (nk, (w, h)) = view(py, &cam, (iw, ih), keep, size, new_intrinsics)?;
+    let (mx, my) = maps(py, &cam, &nk, (w, h))?;
+    let rm = RemapMaps::new(&mx, &my, w, h).py_err(py)?;
+    let (out, mask) = match &img {
+        AnyImage::U8(i) => undistort_typed(py, i, &rm, opts)?,
+        AnyImage::U16(i) => undistort_typed(py, i, &rm, opts)?,
+        AnyImage::F32(i) => undistort_typed(py, i, &rm, opts)?,
+    };
+    PyTuple::new(py, [out, mask, Bound::new(py, PyIntrinsics(nk))?.into_any()])
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(undistortion_maps, m)?)?;
+    m.add_function(wrap_pyfunction!(undistort_image, m)?)?;
+    Ok(())
+}

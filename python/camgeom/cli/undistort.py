@@ -1,0 +1,73 @@
+"""``camgeom undistort``: undistort images with a calibrated camera file."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InvalidArgumentError
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
+    return w, h
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "undistort",
+        help="undistort images with a camera file",
+        description="Undistort each IMAGE taken with the camera in CAMERA_FILE (camgeom JSON, OpenCV "
+        "YAML or COLMAP cameras.txt, e.g. the camera.json written by 'camgeom calibrate') and write "
+        "it to OUTDIR under the same name. The undistorted images are views of one ideal pinhole "
+        "camera (no lens), whose K is printed: '--keep all' keeps every source pixel (pixels with no "
+        "source are black), '--keep valid' keeps only pixels that have a source.",
+    )
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="input images (PNG, TIFF, JPEG...)")
+    p.add_argument("--camera", required=True, metavar="CAMERA_FILE", help="camera file (.json, .yaml, .txt)")
+    p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output directory (created)")
+    p.add_argument("--keep", choices=["all", "valid"], default="all", help="which pixels to keep (default: all)")
+    p.add_argument("--size", type=_size, metavar="WxH", help="output size (default: the input's)")
+    p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import ChapterCamera, undistort_image
+    from ..camera_io import read_camera
+    from ..imageio import read_image, write_image
+
+    cf = read_camera(args.camera)
+    cam = cf.camera.to_standard() if isinstance(cf.camera, ChapterCamera) else cf.camera
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    new_k = None
+    first_size: tuple[int, int] | None = None
+    for name in args.images:
+        image = read_image(name)
+        h, w = image.shape[:2]
+        if cf.image_size is not None and tuple(cf.image_size) != (w, h):
+            raise InvalidArgumentError(
+                f"image: {name} is {w} x {h} px, the camera in {args.camera} was calibrated for "
+                f"{cf.image_size[0]} x {cf.image_size[1]} px"
+            )
+        if first_size is None:
+            first_size = (w, h)
+        elif (w, h) != first_size:
+            raise InvalidArgumentError(f"image: {name} is {w} x {h} px, expected {first_size[0]} x {first_size[1]} px like the first image")
+        # the first image's view is used for all, so that every output is the same ideal camera
+        if new_k is None:
+            result, _, new_k = undistort_image(image, cam, keep=args.keep, size=args.size, interpolation=args.interpolation)
+        else:
+            result, _, _ = undistort_image(image, cam, new_intrinsics=new_k, size=args.size, interpolation=args.interpolation)
+        write_image(out / Path(name).name, result)
+        print(f"{name} -> {out / Path(name).name}")
+    assert new_k is not None  # argparse requires at least one image
+    with np.printoptions(precision=6, suppress=True):
+        print(f"new K (keep={args.keep}):\n{new_k.K}")
+    return 0
