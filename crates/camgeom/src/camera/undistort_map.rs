@@ -103,7 +103,17 @@ pub fn new_intrinsics_for_undistortion(
     let poly: Vec<[f64; 2]> = ideal.iter().map(|p| [p[0] / sw, p[1] / sh]).collect();
     let (centre, t) = match keep {
         Keep::All => bounding_square(&poly),
-        Keep::Valid => largest_inner_square(&poly),
+        Keep::Valid => {
+            // search the centre on the samples 4 px apart and the corners (the chord error, below
+            // 1e-2 px, only moves the optimum negligibly), then size the square on the dense
+            // polygon so that it is inside the border to the dense polygon's accuracy
+            let (xm, ym) = ((width - 1) as f64, (height - 1) as f64);
+            let on_grid = |v: f64, end: f64| v % 4.0 == 0.0 || v == end;
+            let coarse: Vec<[f64; 2]> =
+                pixels.iter().zip(&poly).filter(|(p, _)| on_grid(p[0], xm) && on_grid(p[1], ym)).map(|(_, q)| *q).collect();
+            let c = largest_inner_square(&coarse).0;
+            (c, inner_half_size(&poly, c))
+        }
     };
     if !(t > 1e-12) || !t.is_finite() {
         return Err(Error::degenerate(format!(
@@ -182,7 +192,8 @@ fn largest_inner_square(poly: &[[f64; 2]]) -> ([f64; 2], f64) {
         let mut c = start;
         let mut t = inner_half_size(poly, c);
         let mut step = bbox_half / 4.0;
-        while step > 1e-10 * bbox_half {
+        // down to 1e-9 of the image: far below a pixel, so the centre is converged
+        while step > 1e-9 * bbox_half {
             let mut moved = false;
             for (dx, dy) in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
                 let q = [c[0] + dx * step, c[1] + dy * step];
@@ -224,6 +235,18 @@ pub fn undistortion_map(
         return Err(Error::invalid("out_size", format!("expected a width and height in 1..=2^20, got {out_width} x {out_height}")));
     }
     let n = out_width * out_height;
+    // the ideal radius of the view's farthest corner bounds every pixel's
+    let r_view = [(0.0, 0.0), ((out_width - 1) as f64, 0.0), (0.0, (out_height - 1) as f64), ((out_width - 1) as f64, (out_height - 1) as f64)]
+        .iter()
+        .map(|&(x, y)| {
+            let p = new_intrinsics.normalized_from_pixel(x, y);
+            p[0].hypot(p[1])
+        })
+        .fold(0.0, f64::max);
+    let check_fold = match distortion {
+        Distortion::BrownConrady(m) => !injective_on_disc(m.coefficients(), r_view),
+        _ => false,
+    };
     let (mut map_x, mut map_y) = (vec![0.0; n], vec![0.0; n]);
     map_x.par_chunks_mut(out_width).zip(map_y.par_chunks_mut(out_width)).enumerate().for_each(|(y, (mx, my))| {
         let mut ideal = [[0.0; 2]; LANES];
@@ -235,7 +258,7 @@ pub fn undistortion_map(
                 ideal[i] = new_intrinsics.normalized_from_pixel((x0 + i) as f64, y as f64);
                 dist[i] = distortion.distorted_from_ideal(ideal[i]).unwrap_or([f64::NAN; 2]);
             }
-            if let Distortion::BrownConrady(_) = distortion {
+            if check_fold {
                 distortion.ideal_from_distorted_block(&dist[..k], &mut back[..k]);
                 for i in 0..k {
                     let same = back[i].is_some_and(|b| {
@@ -257,6 +280,38 @@ pub fn undistortion_map(
         }
     });
     Ok((map_x, map_y))
+}
+
+/// Samples of the radius in [`injective_on_disc`].
+const DISC_SAMPLES: usize = 4096;
+
+/// Is the Brown-Conrady model (coefficients in OpenCV's order) one-to-one on the disc of ideal
+/// radius `r_max`? Its Jacobian is symmetric (the model is a gradient field), and a map whose
+/// symmetric Jacobian is positive definite on a convex set is one-to-one there (Gale-Nikaido).
+/// J = radial I + 2 radial' x x^T + T with T linear in (p1, p2) and ||T|| <= c r, so
+/// lambda_min(J) >= min(radial, radial + 2 r^2 radial') - c r, checked at 4096 radii up to
+/// 1.01 r_max with a 1e-3 margin (the bound varies smoothly with r). False means "not shown",
+/// and the caller verifies every point instead.
+fn injective_on_disc(c: &[f64], r_max: f64) -> bool {
+    let g = |i: usize| c.get(i).copied().unwrap_or(0.0);
+    let (k1, k2, p1, p2, k3, k4, k5, k6) = (g(0), g(1), g(2), g(3), g(4), g(5), g(6), g(7));
+    let (a, b) = (p1.abs(), p2.abs());
+    let tangential = ((2.0 * a + 6.0 * b).powi(2) + 2.0 * (2.0 * a + 2.0 * b).powi(2) + (6.0 * a + 2.0 * b).powi(2)).sqrt();
+    let r_end = 1.01 * r_max;
+    (0..=DISC_SAMPLES).all(|i| {
+        let r = r_end * i as f64 / DISC_SAMPLES as f64;
+        let u = r * r;
+        let num = 1.0 + u * (k1 + u * (k2 + u * k3));
+        let dnum = k1 + u * (2.0 * k2 + 3.0 * k3 * u);
+        let den = 1.0 + u * (k4 + u * (k5 + u * k6));
+        let dden = k4 + u * (2.0 * k5 + 3.0 * k6 * u);
+        if !(den > 0.0) {
+            return false;
+        }
+        let radial = num / den;
+        let slope = (dnum * den - num * dden) / (den * den);
+        radial.min(radial + 2.0 * u * slope) - tangential * r > 1e-3
+    })
 }
 
 #[cfg(test)]
@@ -381,6 +436,26 @@ mod tests {
         let wide = Intrinsics::new(20.0, 20.0, 50.0, 50.0, 0.0).unwrap(); // r up to 2.5
         let (mx, _) = undistortion_map(&kk, &d, &wide, 101, 101).unwrap();
         assert!(mx[50 * 101 + 100].is_nan());
+    }
+
+    #[test]
+    fn injectivity_criterion_agrees_with_the_fold() {
+        // r (1 - 0.3 r^2): slope 1 - 0.9 r^2, zero at r = 1.054
+        assert!(injective_on_disc(&[-0.3, 0.0, 0.0, 0.0], 1.0));
+        assert!(!injective_on_disc(&[-0.3, 0.0, 0.0, 0.0], 1.1));
+        // Bouguet's lens has no fold at all
+        assert!(injective_on_disc(&[-0.25403, 0.12143, -0.00021, 0.00002, 0.0], 3.0));
+        // and the maps agree with the checked ones where the check is skipped
+        let (w, h) = (64, 48);
+        let kk = Intrinsics::new(60.0, 60.0, 31.5, 23.5, 0.0).unwrap(); // corner radius ~0.66
+        let d = Distortion::BrownConrady(BrownConrady::new(&[-0.3, 0.0, 0.001, 0.0]).unwrap());
+        let (mx, my) = undistortion_map(&kk, &d, &kk, w, h).unwrap();
+        for (i, (x, y)) in mx.iter().zip(&my).enumerate() {
+            let n = kk.normalized_from_pixel((i % w) as f64, (i / w) as f64);
+            let back = d.ideal_from_distorted(kk.normalized_from_pixel(*x, *y)).unwrap();
+            // Newton at rounding level on values < 1
+            assert!((back[0] - n[0]).abs() < 1e-12 && (back[1] - n[1]).abs() < 1e-12);
+        }
     }
 
     #[test]
