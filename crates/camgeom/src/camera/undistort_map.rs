@@ -19,9 +19,10 @@ pub enum Keep {
     /// are invalid in the remap mask). OpenCV's getOptimalNewCameraMatrix with alpha = 1.
     All,
     /// Every output pixel centre has a source point inside the source's pixel-centre rectangle
-    /// (the mask is all true): the largest rectangle inside the undistorted image border.
-    /// OpenCV's alpha = 0, which takes the rectangle between the innermost border samples
-    /// instead of the largest one.
+    /// (the mask is all true): the largest rectangle of the output's shape inside the
+    /// undistorted image border. OpenCV's alpha = 0 instead takes the rectangle between the
+    /// innermost border samples and stretches it to the output with f'_x / f'_y free (0.97 for
+    /// Bouguet's example lens: non-square pixels); here the pixel aspect is kept.
     Valid,
 }
 
@@ -115,7 +116,7 @@ pub fn new_intrinsics_for_undistortion(
             (c, inner_half_size(&poly, c))
         }
     };
-    if !(t > 1e-12) || !t.is_finite() {
+    if !t.is_finite() || t <= 1e-12 {
         return Err(Error::degenerate(format!(
             "the undistorted border of the {width}x{height} image encloses no area (half-size {t:e} in ideal coordinates)"
         )));
@@ -305,7 +306,7 @@ fn injective_on_disc(c: &[f64], r_max: f64) -> bool {
         let dnum = k1 + u * (2.0 * k2 + 3.0 * k3 * u);
         let den = 1.0 + u * (k4 + u * (k5 + u * k6));
         let dden = k4 + u * (2.0 * k5 + 3.0 * k6 * u);
-        if !(den > 0.0) {
+        if den.is_nan() || den <= 0.0 {
             return false;
         }
         let radial = num / den;
