@@ -171,6 +171,8 @@ def test_bad_arguments():
         camgeom.undistortion_maps(cam, (0, 480))
     with pytest.raises(errors.InvalidArgumentError, match="image_size"):
         camgeom.undistortion_maps(cam, (1, 480))
+    with pytest.raises(errors.InvalidArgumentError, match="keep"):
+        camgeom.undistortion_maps(cam, (W, H), keep="valid", new_intrinsics=cam.intrinsics)
     with pytest.raises(TypeError):
         camgeom.undistortion_maps(cam, (W, H), "valid")  # options are keyword-only
     # a lens that folds over inside the image: no undistorted view of the whole image exists

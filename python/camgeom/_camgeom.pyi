@@ -667,7 +667,7 @@ def undistortion_maps(
     camera: PinholeCamera,
     image_size: tuple[int, int],
     *,
-    keep: Literal["all", "valid"] = "all",
+    keep: Literal["all", "valid"] | None = None,
     size: tuple[int, int] | None = None,
     new_intrinsics: Intrinsics | None = None,
 ) -> tuple[F64Array, F64Array, Intrinsics]: ...
@@ -675,7 +675,7 @@ def undistort_image(
     image: _ImageArray,
     camera: PinholeCamera,
     *,
-    keep: Literal["all", "valid"] = "all",
+    keep: Literal["all", "valid"] | None = None,
     size: tuple[int, int] | None = None,
     interpolation: _Interpolation = "bilinear",
     border_value: float | Sequence[float] = ...,

@@ -25,11 +25,14 @@ fn view(
     py: Python<'_>,
     cam: &PinholeCamera,
     image_size: (usize, usize),
-    keep: &str,
+    keep: Option<&str>,
     size: Option<(i64, i64)>,
     new_intrinsics: Option<PyRef<'_, PyIntrinsics>>,
 ) -> PyResult<(Intrinsics, (usize, usize))> {
-    let keep = keep_arg(py, keep)?;
+    if keep.is_some() && new_intrinsics.is_some() {
+        return Err(invalid(py, "keep", "expected None with new_intrinsics (the given intrinsics set the view)"));
+    }
+    let keep = keep_arg(py, keep.unwrap_or("all"))?;
     let (ow, oh) = match size {
         Some(s) => size_arg(py, s)?,
         None => image_size,
@@ -53,7 +56,8 @@ fn maps(py: Python<'_>, cam: &PinholeCamera, new_k: &Intrinsics, (w, h): (usize,
 /// intrinsics and lens; the pose is not used).
 ///
 /// The undistorted view is an ideal pinhole camera (no lens, no skew, the source's f_x / f_y)
-/// with intrinsics `new_intrinsics`, or, by default, the ones chosen for `keep`:
+/// with intrinsics `new_intrinsics`, or else the ones chosen for `keep` (default "all"; give
+/// one of the two):
 /// - "all": every source pixel centre lands inside the output (OpenCV's
 ///   getOptimalNewCameraMatrix with alpha=1); output pixels with no source are invalid.
 /// - "valid": every output pixel has a source point (alpha=0), with the largest such view
@@ -69,12 +73,12 @@ fn maps(py: Python<'_>, cam: &PinholeCamera, new_k: &Intrinsics, (w, h): (usize,
 /// DegenerateGeometryError when the lens model folds over inside the image (some border pixels
 /// have no undistorted position), InvalidArgumentError for bad arguments.
 #[pyfunction]
-#[pyo3(signature = (camera, image_size, *, keep = "all", size = None, new_intrinsics = None))]
+#[pyo3(signature = (camera, image_size, *, keep = None, size = None, new_intrinsics = None))]
 fn undistortion_maps<'py>(
     py: Python<'py>,
     camera: PyRef<'py, PyPinholeCamera>,
     image_size: (i64, i64),
-    keep: &str,
+    keep: Option<&str>,
     size: Option<(i64, i64)>,
     new_intrinsics: Option<PyRef<'py, PyIntrinsics>>,
 ) -> PyResult<Bound<'py, PyTuple>> {
@@ -111,13 +115,13 @@ fn undistort_typed<'py, T: SampleType>(
 /// [-0.5, W - 0.5) x [-0.5, H - 0.5) (all True with keep="valid"), and the ideal camera's
 /// intrinsics (pixels of the undistorted image are K' (X/Z, Y/Z)).
 #[pyfunction]
-#[pyo3(signature = (image, camera, *, keep = "all", size = None, interpolation = "bilinear", border_value = BorderValue::Scalar(0.0), new_intrinsics = None, threads = 0))]
+#[pyo3(signature = (image, camera, *, keep = None, size = None, interpolation = "bilinear", border_value = BorderValue::Scalar(0.0), new_intrinsics = None, threads = 0))]
 #[allow(clippy::too_many_arguments)]
 fn undistort_image<'py>(
     py: Python<'py>,
     image: &Bound<'py, PyAny>,
     camera: PyRef<'py, PyPinholeCamera>,
-    keep: &str,
+    keep: Option<&str>,
     size: Option<(i64, i64)>,
     interpolation: &str,
     border_value: BorderValue,
