@@ -15,6 +15,7 @@ import numpy as np
 
 from .. import _camgeom
 from ..errors import InvalidArgumentError
+from ._args import pair
 
 COLUMNS = ("image", "index", "x_px", "y_px", "X_mm", "Y_mm", "Z_mm")
 
@@ -37,16 +38,6 @@ def read_corners_csv(path: str | Path) -> tuple[list[str], list[np.ndarray], lis
         raise InvalidArgumentError(f"--corners: {path} holds no corners")
     arrays = [np.asarray(v) for v in views.values()]
     return list(views), [a[:, 2:5] for a in arrays], [a[:, 0:2] for a in arrays]
-
-
-def _size(text: str, what: str) -> tuple[int, int]:
-    try:
-        a, b = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected {what} as AxB (e.g. 640x480), got {text!r}") from None
-    if a <= 0 or b <= 0:
-        raise argparse.ArgumentTypeError(f"expected positive {what}, got {text!r}")
-    return a, b
 
 
 class ProgressBar:
@@ -125,9 +116,9 @@ def register(sub) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--corners", metavar="CSV", help="corners with columns " + ", ".join(COLUMNS))
     p.add_argument("--images", metavar="GLOB", nargs="+", help="image files or globs to detect the board in")
-    p.add_argument("--board", metavar="COLSxROWS", type=lambda s: _size(s, "inner corners"), help="inner corners of the board")
+    p.add_argument("--board", metavar="COLSxROWS", type=pair("inner corners"), help="inner corners of the board")
     p.add_argument("--square", metavar="MM", type=float, help="square size")
-    p.add_argument("--image-size", metavar="WxH", type=lambda s: _size(s, "image size"), help="image size in pixels")
+    p.add_argument("--image-size", metavar="WxH", type=pair("image size"), help="image size in pixels")
     p.add_argument("-o", "--output", metavar="OUTDIR", required=True, help="folder for the report and camera files")
     p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx = fy")
     p.add_argument("--fix-principal-point", action="store_true", help="hold the principal point at the image centre")

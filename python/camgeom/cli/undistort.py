@@ -8,14 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidArgumentError
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
-    return w, h
+from ._args import pair
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -32,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--camera", required=True, metavar="CAMERA_FILE", help="camera file (.json, .yaml, .txt)")
     p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output directory (created)")
     p.add_argument("--keep", choices=["all", "valid"], default="all", help="which pixels to keep (default: all)")
-    p.add_argument("--size", type=_size, metavar="WxH", help="output size (default: the input's)")
+    p.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
     p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
     p.set_defaults(func=run)
 

@@ -7,14 +7,7 @@ import argparse
 import numpy as np
 
 from ..errors import InvalidArgumentError
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
-    return w, h
+from ._args import pair
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -28,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--homography", required=True, metavar="H.txt", help="3x3 dst_from_src homography, plain text")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output image")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--size", type=_size, metavar="WxH", help="output size (default: the input's)")
+    g.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
     g.add_argument("--auto-bounds", action="store_true", help="output on a canvas holding the whole warped image")
     p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
     p.add_argument("--border", choices=["constant", "replicate", "reflect", "reflect101"], default="constant")
