@@ -12,6 +12,7 @@ import numpy as np
 from .. import camera_io
 from .._camgeom import ChapterCamera, PinholeCamera
 from ..errors import InvalidArgumentError
+from ._args import pair
 
 
 def register(sub) -> None:
@@ -37,7 +38,7 @@ def register(sub) -> None:
 
     p = sub.add_parser("camera-info", help="print a camera's parameters, field of view and chapter-form matrices")
     p.add_argument("camera", metavar="FILE", help="camera file")
-    p.add_argument("--size", metavar="WxH", help="image size for the field of view, if the file has none")
+    p.add_argument("--size", metavar="WxH", type=pair("image size"), help="image size for the field of view, if the file has none")
     p.set_defaults(func=_info)
 
 
@@ -87,11 +88,7 @@ def _info(args: argparse.Namespace) -> int:
     f = camera_io.read_camera(args.camera)
     cam, size = f.camera, f.image_size
     if args.size:
-        try:
-            w, h = (int(v) for v in args.size.lower().split("x"))
-        except ValueError:
-            raise InvalidArgumentError(f"size: expected WxH, got {args.size!r}") from None
-        size = (w, h)
+        size = args.size
     k = cam.intrinsics
     chapter = cam if isinstance(cam, ChapterCamera) else None
     standard = cam.to_standard() if isinstance(cam, ChapterCamera) else cam
