@@ -47,18 +47,27 @@ unsafe fn lerp2(p00: __m256, p01: __m256, p10: __m256, p11: __m256, fx: __m256, 
     _mm256_add_ps(top, _mm256_mul_ps(fy, _mm256_sub_ps(bot, top)))
 }
 
-/// The 4 bytes at `p` and at `q` as f32 lanes [p0 p1 p2 p3 q0 q1 q2 q3].
+/// The 16 bytes at `p` (low half) and at `q` (high half): one plain load and one load into
+/// the high half, no shuffle-port work.
 #[inline(always)]
-unsafe fn two_pixels(p: *const u8, q: *const u8) -> __m256 {
-    let a = _mm_cvtsi32_si128((p as *const i32).read_unaligned());
-    let ab = _mm_insert_epi32::<1>(a, (q as *const i32).read_unaligned());
-    _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(ab))
+unsafe fn two_loads(p: *const u8, q: *const u8) -> __m256i {
+    let lo = _mm256_castsi128_si256(_mm_loadu_si128(p as *const __m128i));
+    _mm256_inserti128_si256::<1>(lo, _mm_loadu_si128(q as *const __m128i))
+}
+
+/// A byte shuffle zero-extending bytes `at .. at + 4` of each 128-bit half to four u32 lanes.
+#[inline(always)]
+unsafe fn widen(at: i8) -> __m256i {
+    let z = -1;
+    let h = _mm_setr_epi8(at, z, z, z, at + 1, z, z, z, at + 2, z, z, z, at + 3, z, z, z);
+    _mm256_set_m128i(h, h)
 }
 
 /// u8, C in {3, 4}: two pixels per 256-bit step, one per 128-bit half, channels in lanes.
 /// `out` must hold at least 8 * C bytes.
 /// Returns false (nothing written) where this kernel does not apply: other channel counts, or
-/// (C = 3) taps in the last two rows, where the 4-byte loads would read past the buffer's end.
+/// taps in the last two rows, or a source narrower than 4 pixels, where the 16-byte loads of a
+/// tap pair would read past the buffer's end.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) -> bool {
@@ -69,9 +78,9 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
         return false;
     }
     let stride = src.row_stride();
-    // A 4-byte load of the right tap of row y + 1 reads one byte past the pixel (C = 3): inside
-    // the buffer whenever row y + 2 exists.
-    if C == 3 && ys[..8].iter().any(|&y| y >= src.height() as f64 - 2.0) {
+    // The 16 bytes loaded from the left tap of row y + 1 end at most 16 - 2 * C bytes past the
+    // right tap: inside the buffer whenever row y + 2 exists and holds 16 - 2 * C bytes.
+    if src.width() < 4 || ys[..8].iter().any(|&y| y >= src.height() as f64 - 2.0) {
         return false;
     }
     if !small(src.data().len()) {
@@ -80,32 +89,42 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
     let (off, fx, fy) = coords8(xs, ys, stride, C);
     let data = src.data().as_ptr();
     let half = _mm256_set1_ps(0.5);
-    let o = out.as_mut_ptr();
-    for k in (0..8).step_by(2) {
+    let (left, right) = (widen(0), widen(C as i8));
+    let mut r = [_mm256_setzero_si256(); 4];
+    for (j, rj) in r.iter_mut().enumerate() {
+        let k = 2 * j;
         let p = data.add(off[k] as usize);
         let q = data.add(off[k + 1] as usize);
-        let p00 = two_pixels(p, q);
-        let p01 = two_pixels(p.add(C), q.add(C));
-        let p10 = two_pixels(p.add(stride), q.add(stride));
-        let p11 = two_pixels(p.add(stride + C), q.add(stride + C));
+        let top = two_loads(p, q);
+        let bot = two_loads(p.add(stride), q.add(stride));
+        let p00 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, left));
+        let p01 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, right));
+        let p10 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, left));
+        let p11 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, right));
         let pick = _mm256_set_epi32(k as i32 + 1, k as i32 + 1, k as i32 + 1, k as i32 + 1, k as i32, k as i32, k as i32, k as i32);
         let wx = _mm256_permutevar8x32_ps(fx, pick);
         let wy = _mm256_permutevar8x32_ps(fy, pick);
         // A convex combination of bytes, in [0, 255]: truncating v + 0.5 is the scalar path's
         // round-half-up with saturation.
-        let r = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, wx, wy), half));
-        let b16 = _mm256_packus_epi32(r, r);
-        let b8 = _mm256_packus_epi16(b16, b16);
-        let (a, b) = (_mm256_cvtsi256_si32(b8), _mm_cvtsi128_si32(_mm256_extracti128_si256::<1>(b8)));
-        // Pixels are written 4 bytes at a time (C = 3: the 4th byte is overwritten by the next
-        // pixel), except the last, which must not write past its own 3 bytes.
-        (o.add(k * C) as *mut i32).write_unaligned(a);
-        if C == 4 || k + 1 < 7 {
-            (o.add((k + 1) * C) as *mut i32).write_unaligned(b);
-        } else {
-            let bytes = b.to_le_bytes();
-            out[(k + 1) * C..(k + 2) * C].copy_from_slice(&bytes[..C]);
-        }
+        *rj = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, wx, wy), half));
+    }
+    // Pixels as u32 lanes [0 2 4 6 | 1 3 5 7] after the in-half packs, then in order.
+    let b16a = _mm256_packus_epi32(r[0], r[1]);
+    let b16b = _mm256_packus_epi32(r[2], r[3]);
+    let b8 = _mm256_permutevar8x32_epi32(_mm256_packus_epi16(b16a, b16b), _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7));
+    let o = out.as_mut_ptr();
+    if C == 4 {
+        _mm256_storeu_si256(o as *mut __m256i, b8);
+    } else {
+        // Drop every 4th byte: 12 bytes of 4 pixels at the bottom of each half.
+        let z = -1;
+        let h = _mm_setr_epi8(0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, z, z, z, z);
+        let packed = _mm256_shuffle_epi8(b8, _mm256_set_m128i(h, h));
+        // The low half's 4 spare bytes land where the high half's pixels are written next.
+        _mm_storeu_si128(o as *mut __m128i, _mm256_castsi256_si128(packed));
+        let hi = _mm256_extracti128_si256::<1>(packed);
+        _mm_storel_epi64(o.add(12) as *mut __m128i, hi);
+        (o.add(20) as *mut i32).write_unaligned(_mm_extract_epi32::<2>(hi));
     }
     true
 }

@@ -1,0 +1,36 @@
+//! The warp engine alone (no Python): 1920x1080 RGB uint8, bilinear, constant border, the
+//! homography of benchmarks/bench_warp.py, 1 and 2 threads. Usage: cargo bench -p camgeom --bench warp
+
+use camgeom::warp::{warp_perspective, Image, WarpOptions};
+use nalgebra::Matrix3;
+use std::time::Instant;
+
+fn main() {
+    let (w, h) = (1920, 1080);
+    let mut state = 1u32;
+    let data: Vec<u8> = (0..w * h * 3)
+        .map(|_| {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state as u8
+        })
+        .collect();
+    let src = Image::from_vec(data, w, h, 3).unwrap();
+    let hm = Matrix3::new(0.92, 0.08, 40.0, -0.06, 0.95, 30.0, 2e-5, 1e-5, 1.0);
+    for threads in [1, 2] {
+        let opts = WarpOptions { threads, ..WarpOptions::default() };
+        let mut times: Vec<f64> = (0..21)
+            .map(|_| {
+                let t = Instant::now();
+                std::hint::black_box(warp_perspective(&src.view(), &hm, w, h, &opts).unwrap());
+                t.elapsed().as_secs_f64()
+            })
+            .collect();
+        times.sort_by(f64::total_cmp);
+        // The minimum is the least disturbed by other processes on a shared machine.
+        let (best, median) = (times[0], times[times.len() / 2]);
+        let mps = |t: f64| (w * h) as f64 / t / 1e6;
+        println!("threads {threads}: best {:.2} ms ({:.0} MP/s), median {:.2} ms", best * 1e3, mps(best), median * 1e3);
+    }
+}
