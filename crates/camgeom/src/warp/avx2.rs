@@ -3,6 +3,9 @@
 //! the Gather Data Sampling mitigation), blend in f32 lanes with the same operations
 //! as the scalar path (no FMA contraction), so both paths give identical results.
 //!
+//! The kernels are inlined into the engine's AVX2 block loop, whose target features their
+//! intrinsics then compile with (a call per eight pixels kept the coordinates in memory).
+//!
 //! Preconditions shared by every kernel (checked by the caller): the CPU has AVX2, the eight
 //! source points satisfy 0 <= x < w - 1 and 0 <= y < h - 1 (all four taps inside the source),
 //! `xs`, `ys` hold at least 8 entries and `out` at least 8 pixels.
@@ -68,8 +71,7 @@ unsafe fn widen(at: i8) -> __m256i {
 /// Returns false (nothing written) where this kernel does not apply: other channel counts, or
 /// taps in the last two rows, or a source narrower than 4 pixels, where the 16-byte loads of a
 /// tap pair would read past the buffer's end.
-#[inline]
-#[target_feature(enable = "avx2,fma")]
+#[inline(always)]
 pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) -> bool {
     if C == 1 {
         return bilinear8_u8_gray(src, xs, ys, out);
@@ -130,8 +132,7 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
 }
 
 /// u8 gray: the 2-byte pairs of taps of 8 pixels, split into lanes.
-#[inline]
-#[target_feature(enable = "avx2,fma")]
+#[inline(always)]
 unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) -> bool {
     let stride = src.row_stride();
     if !small(src.data().len()) {
@@ -188,8 +189,7 @@ unsafe fn split_pairs(data: *const f32, off: &[i32; 8], below: usize) -> (__m256
 }
 
 /// f32 gray: the (left, right) tap pairs of 8 pixels loaded as 64-bit values, de-interleaved.
-#[inline]
-#[target_feature(enable = "avx2,fma")]
+#[inline(always)]
 pub(crate) unsafe fn bilinear8_f32_gray(src: &ImageView<f32>, xs: &[f64], ys: &[f64], out: &mut [f32]) -> bool {
     let stride = src.row_stride();
     if !small(src.data().len() * 4) {
