@@ -1,5 +1,6 @@
 //! The warp engine alone (no Python): 1920x1080 RGB uint8, bilinear, constant border, the
-//! homography of benchmarks/bench_warp.py, 1 and 2 threads. Usage: cargo bench -p camgeom --bench warp
+//! homography of benchmarks/bench_warp.py, 1 and 2 threads.
+//! Usage: cargo bench -p camgeom --bench warp [-- THREADS]
 
 use camgeom::warp::{warp_perspective, Image, WarpOptions};
 use nalgebra::Matrix3;
@@ -18,7 +19,12 @@ fn main() {
         .collect();
     let src = Image::from_vec(data, w, h, 3).unwrap();
     let hm = Matrix3::new(0.92, 0.08, 40.0, -0.06, 0.95, 30.0, 2e-5, 1e-5, 1.0);
-    for threads in [1, 2] {
+    // `cargo bench -p camgeom --bench warp -- N` measures N threads only.
+    let counts: Vec<usize> = match std::env::args().nth(1).and_then(|a| a.parse().ok()) {
+        Some(n) => vec![n],
+        None => vec![1, 2],
+    };
+    for threads in counts {
         let opts = WarpOptions { threads, ..WarpOptions::default() };
         let mut times: Vec<f64> = (0..21)
             .map(|_| {
