@@ -159,7 +159,9 @@ pub(crate) const CHUNK_MAX: usize = 128;
 #[inline(always)]
 pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64], out: &mut [T], mask: &mut [bool]) {
     let (w, h) = (ctx.src.width(), ctx.src.height());
-    footprint(xs, ys, w, h, mask);
+    if ctx.interpolation != Interpolation::Bilinear {
+        footprint(xs, ys, w, h, mask);
+    }
     let stride = ctx.src.row_stride();
     let data = ctx.src.data();
     let transparent = ctx.border == Border::Transparent;
@@ -180,14 +182,28 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ctx<T>
         Interpolation::Bilinear => {
             let (xlim, ylim) = (w as f64 - 1.0, h as f64 - 1.0);
             let interior = |x: f64, y: f64| x >= 0.0 && x < xlim && y >= 0.0 && y < ylim;
+            let (xmax, ymax) = (w as f64 - 0.5, h as f64 - 0.5);
             let n = xs.len();
-            // All taps inside, per pixel, in one pass the compiler vectorises.
+            // One pass the compiler vectorises flags, per pixel: the mask (footprint); all taps
+            // inside; and, with a constant border, beyond the reach of every tap or without a
+            // source point (then the border value, written without the per-pixel edge logic:
+            // a fifth of a typical warp's output).
+            let constant = ctx.border == Border::Constant;
             let mut inner = [false; CHUNK_MAX];
-            for ((m, &x), &y) in inner.iter_mut().zip(xs).zip(ys) {
+            let mut far = [false; CHUNK_MAX];
+            for ((((m, f), k), &x), &y) in inner.iter_mut().zip(far.iter_mut()).zip(mask.iter_mut()).zip(xs).zip(ys) {
                 *m = interior(x, y);
+                *f = constant && !ctx.within_reach(x, y);
+                *k = x >= -0.5 && x < xmax && y >= -0.5 && y < ymax;
             }
+            let fill: [T; C] = std::array::from_fn(|c| T::from_f32(ctx.value[c]));
             let mut i = 0;
             while i < n {
+                if far[i] {
+                    out[i * C..i * C + C].copy_from_slice(&fill);
+                    i += 1;
+                    continue;
+                }
                 // Eight pixels at a time through the explicit kernel when all their taps are inside.
                 #[cfg(target_arch = "x86_64")]
                 if AVX2 && i + 8 <= n {
