@@ -50,7 +50,10 @@ def main() -> int:
         with tempfile.NamedTemporaryFile("r", suffix=".md") as out:
             print(f"== {script.name}", file=sys.stderr, flush=True)
             subprocess.run([sys.executable, str(script), "--out", out.name], check=True)
-            sections.append(Path(out.name).read_text().strip())
+            text = Path(out.name).read_text().strip()
+            if not text.startswith("#"):
+                text = f"### {script.stem.removeprefix('bench_')}\n\n{text}"
+            sections.append(text)
     body = "\n\n".join([f"Measured on: {machine()}.", *sections])
     print(body)
     if not args.no_readme:
