@@ -84,6 +84,11 @@ impl Intrinsics {
         Intrinsics::new(k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)], k[(0, 1)])
     }
 
+    /// The intrinsics by name, as camera models list them: fx, fy, cx, cy, skew (pixels).
+    pub fn named_parameters(&self) -> [(&'static str, f64); 5] {
+        [("fx", self.fx), ("fy", self.fy), ("cx", self.cx), ("cy", self.cy), ("skew", self.skew)]
+    }
+
     /// K = [[fx, skew, cx], [0, fy, cy], [0, 0, 1]].
     pub fn k(&self) -> Matrix3<f64> {
         Matrix3::new(self.fx, self.skew, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)

@@ -50,6 +50,12 @@ impl Rigid3 {
         rvec_from_matrix(&self.r)
     }
 
+    /// The pose by name, as camera models list it: rotation vector (rx, ry, rz), then T (tx, ty, tz).
+    pub fn named_parameters(&self) -> [(&'static str, f64); 6] {
+        let r = self.rvec();
+        [("rx", r[0]), ("ry", r[1]), ("rz", r[2]), ("tx", self.t.x), ("ty", self.t.y), ("tz", self.t.z)]
+    }
+
     /// A `cam_from_world` for a camera at `eye` looking at `target` (world coordinates), in the
     /// camera frame X right, Y down, Z forward. `up` is the world direction that appears upwards
     /// in the image: the camera's -Y axis is `up` made orthogonal to the viewing direction (it need

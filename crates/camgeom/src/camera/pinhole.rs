@@ -179,22 +179,8 @@ impl crate::models::CameraModel for PinholeCamera {
     }
 
     fn parameters(&self) -> Vec<(&'static str, f64)> {
-        let k = &self.intrinsics;
-        let r = crate::rotation::rvec_from_matrix(&self.cam_from_world.r);
-        let t = &self.cam_from_world.t;
-        let mut v = vec![
-            ("fx", k.fx),
-            ("fy", k.fy),
-            ("cx", k.cx),
-            ("cy", k.cy),
-            ("skew", k.skew),
-            ("rx", r[0]),
-            ("ry", r[1]),
-            ("rz", r[2]),
-            ("tx", t.x),
-            ("ty", t.y),
-            ("tz", t.z),
-        ];
+        let mut v: Vec<_> =
+            self.intrinsics.named_parameters().into_iter().chain(self.cam_from_world.named_parameters()).collect();
         match &self.distortion {
             Distortion::None => {}
             Distortion::BrownConrady(m) => {

@@ -6,7 +6,6 @@
 use super::CameraModel;
 use crate::error::{check_finite, Error, Result};
 use crate::pose::Rigid3;
-use crate::rotation::rvec_from_matrix;
 use nalgebra::Matrix3x4;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,19 +60,9 @@ impl CameraModel for OrthographicCamera {
     }
 
     fn parameters(&self) -> Vec<(&'static str, f64)> {
-        let r = rvec_from_matrix(&self.cam_from_world.r);
-        let t = &self.cam_from_world.t;
-        vec![
-            ("mx", self.mx),
-            ("my", self.my),
-            ("cx", self.cx),
-            ("cy", self.cy),
-            ("rx", r[0]),
-            ("ry", r[1]),
-            ("rz", r[2]),
-            ("tx", t.x),
-            ("ty", t.y),
-        ]
+        // Depth does not reach the image, so tz is not a parameter of this model.
+        let pose = self.cam_from_world.named_parameters();
+        [("mx", self.mx), ("my", self.my), ("cx", self.cx), ("cy", self.cy)].into_iter().chain(pose[..5].iter().copied()).collect()
     }
 }
 

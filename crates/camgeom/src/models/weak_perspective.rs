@@ -12,7 +12,7 @@ use super::{CameraModel, ProjectiveCamera};
 use crate::error::{check_finite, check_finite_points, Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
-use crate::rotation::{matrix_from_rvec, rvec_from_matrix};
+use crate::rotation::matrix_from_rvec;
 use nalgebra::{Matrix2, Matrix2x3, Matrix3x4, Matrix6, Vector2, Vector3, Vector6};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -110,22 +110,9 @@ impl CameraModel for WeakPerspectiveCamera {
     }
 
     fn parameters(&self) -> Vec<(&'static str, f64)> {
-        let k = &self.intrinsics;
-        let r = rvec_from_matrix(&self.cam_from_world.r);
-        let t = &self.cam_from_world.t;
-        vec![
-            ("fx", k.fx),
-            ("fy", k.fy),
-            ("cx", k.cx),
-            ("cy", k.cy),
-            ("skew", k.skew),
-            ("rx", r[0]),
-            ("ry", r[1]),
-            ("rz", r[2]),
-            ("tx", t.x),
-            ("ty", t.y),
-            ("z_bar", self.z_bar),
-        ]
+        // Depth enters only through z_bar, so tz is not a parameter of this model.
+        let pose = self.cam_from_world.named_parameters();
+        self.intrinsics.named_parameters().into_iter().chain(pose[..5].iter().copied()).chain([("z_bar", self.z_bar)]).collect()
     }
 }
 
