@@ -9,28 +9,17 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 import camgeom
+from _timing import median_seconds
 
 DATA = Path(os.environ.get("CAMGEOM_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 CSV = DATA / "bouguet_calib_example" / "reference" / "corners_Calib_Results_images1-20.csv"
-
-
-def median_seconds(fn, repeats):
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
 
 
 def main(argv=None) -> int:

@@ -13,25 +13,14 @@ Prints a markdown table (medians of repeated runs); ``--out FILE`` writes it to 
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import cv2
 import numpy as np
 
 import camgeom
+from _timing import median_seconds, emit
 
 N = 1_000_000
-
-
-def median_seconds(fn, repeats):
-    fn()  # warm-up (page faults, thread pool start)
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
 
 
 def bench_project(repeats):
@@ -89,10 +78,7 @@ def main():
     for job, t_cg, t_cv, peer, acc in rows:
         lines.append(f"| {job} | {N / t_cg / 1e6:.1f} | {peer} | {N / t_cv / 1e6:.1f} | {t_cv / t_cg:.1f}x | {acc} |")
     table = "\n".join(lines)
-    print(table)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(table + "\n")
+    emit(table, args.out)
 
 
 if __name__ == "__main__":

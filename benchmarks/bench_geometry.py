@@ -9,24 +9,13 @@ ratio camgeom / OpenCV.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 import camgeom
-
-
-def median_time(fn, repeats: int = 7) -> float:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+from _timing import emit, median_seconds
 
 
 def main() -> None:
@@ -64,9 +53,9 @@ def main() -> None:
             lambda: Rotation.from_matrix(R).as_rotvec(),
         ),
     ]:
-        t_cg = n / median_time(cg)
-        t_cv = n_cv / median_time(cv)
-        t_sp = n / median_time(sp)
+        t_cg = n / median_seconds(cg, 7)
+        t_cv = n_cv / median_seconds(cv, 7)
+        t_sp = n / median_seconds(sp, 7)
         rows.append((name, t_cg, t_cv, t_sp))
 
     lines = [
@@ -78,10 +67,7 @@ def main() -> None:
     for name, a, b, c in rows:
         lines.append(f"| {name} | {a / 1e6:.2f} M/s | {b / 1e6:.2f} M/s | {c / 1e6:.2f} M/s | {a / b:.1f}x |")
     table = "\n".join(lines)
-    print(table)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(table + "\n")
+    emit(table, args.out)
 
 
 if __name__ == "__main__":

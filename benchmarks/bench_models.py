@@ -7,23 +7,12 @@ Prints a markdown table of throughputs (medians of repeated runs) and the ratio 
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import cv2
 import numpy as np
 
 import camgeom
-
-
-def median_seconds(fn, repeat):
-    fn()  # warm-up
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+from _timing import median_seconds
 
 
 def look_at(centre, target, up=(0.3, 0.1, 1.0)):

@@ -13,8 +13,6 @@ ratio = camgeom / OpenCV (above 1: camgeom faster). Medians of repeated runs, on
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 from pathlib import Path
 
 import cv2
@@ -22,6 +20,7 @@ import numpy as np
 from PIL import Image
 
 import camgeom
+from _timing import median_seconds
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "graf"
 
@@ -44,16 +43,6 @@ def opencv_mosaic(images, homographies, offset, size, blender):
     return out, out_mask
 
 
-def median_time(fn, repeats):
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=7)
@@ -70,10 +59,10 @@ def main() -> None:
         ("feather", "feather", lambda: cv2.detail.FeatherBlender(0.02)),
         ("multiband, 5 levels", "multiband", lambda: cv2.detail.MultiBandBlender(0, 5)),
     ]:
-        t_cg = median_time(lambda: camgeom.mosaic([img1, img3], hs, blend=blend, levels=5), args.repeats)
-        t_cv = median_time(lambda: opencv_mosaic([img1, img3], hs, ref.offset, size, make()), args.repeats)
+        t_cg = median_seconds(lambda: camgeom.mosaic([img1, img3], hs, blend=blend, levels=5), args.repeats)
+        t_cv = median_seconds(lambda: opencv_mosaic([img1, img3], hs, ref.offset, size, make()), args.repeats)
         rows.append((name, mp / t_cg, mp / t_cv, t_cv / t_cg))
-    t_gain = median_time(lambda: camgeom.mosaic([img1, img3], hs, blend="feather", gain_compensation=True), args.repeats)
+    t_gain = median_seconds(lambda: camgeom.mosaic([img1, img3], hs, blend="feather", gain_compensation=True), args.repeats)
     rows.append(("feather + gain compensation", mp / t_gain, float("nan"), float("nan")))
     lines = [
         f"### Mosaic: graf img1 + img3, canvas {size[0]}x{size[1]} RGB uint8 (canvas MP/s, medians of {args.repeats})",

@@ -10,28 +10,15 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
-import time
 
 import cv2
 import numpy as np
 
 import camgeom
+from _timing import median_seconds_alternated as median_seconds
 
 W, H = 1920, 1080
 HOMOGRAPHY = np.array([[0.92, 0.08, 40.0], [-0.06, 0.95, 30.0], [2e-5, 1e-5, 1.0]])
-
-
-def median_seconds(fa, fb, repeat: int) -> tuple[float, float]:
-    """Medians of `repeat` runs of fa and fb, alternated so both see the same machine load."""
-    fa(), fb()  # warm-up (page faults, thread pool start)
-    ta, tb = [], []
-    for _ in range(repeat):
-        for f, ts in ((fa, ta), (fb, tb)):
-            t = time.perf_counter()
-            f()
-            ts.append(time.perf_counter() - t)
-    return statistics.median(ta), statistics.median(tb)
 
 
 def main() -> None:
