@@ -26,6 +26,44 @@ unsafe fn coords8(xs: &[f64], ys: &[f64], stride: usize, c: usize) -> ([i32; 8],
     (o, fx, fy)
 }
 
+/// The top-left tap offsets and f32 fractions of 8 points, in memory: the kernels read them
+/// with scalar and broadcast loads, which keep the shuffle port free for the pixels.
+struct Taps {
+    /// `2^52 + offset` as f64 bits: the low 32 bits are the offset.
+    off: [u64; 8],
+    fx: [f32; 8],
+    fy: [f32; 8],
+}
+
+impl Taps {
+    #[inline(always)]
+    fn offset(&self, k: usize) -> usize {
+        self.off[k] as u32 as usize
+    }
+}
+
+/// Offsets `y * stride + x * c` and fractions of 8 non-negative coordinates (as the scalar path:
+/// floor, then the f64 remainder rounded to f32). The offsets are computed in f64, exactly (the
+/// caller guarantees they are below 2^31): adding 2^52 puts the integer in the low mantissa bits.
+#[inline(always)]
+unsafe fn taps8(xs: &[f64], ys: &[f64], stride: usize, c: usize) -> Taps {
+    let magic = _mm256_set1_pd(4503599627370496.0);
+    let (s, cc) = (_mm256_set1_pd(stride as f64), _mm256_set1_pd(c as f64));
+    let mut t = Taps { off: [0; 8], fx: [0.0; 8], fy: [0.0; 8] };
+    for h in 0..2 {
+        let x = _mm256_loadu_pd(xs.as_ptr().add(4 * h));
+        let y = _mm256_loadu_pd(ys.as_ptr().add(4 * h));
+        let (x0, y0) = (_mm256_floor_pd(x), _mm256_floor_pd(y));
+        let off = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(y0, s), _mm256_mul_pd(x0, cc)), magic);
+        _mm256_storeu_pd(t.off.as_mut_ptr().add(4 * h) as *mut f64, off);
+        _mm_storeu_ps(t.fx.as_mut_ptr().add(4 * h), _mm256_cvtpd_ps(_mm256_sub_pd(x, x0)));
+        _mm_storeu_ps(t.fy.as_mut_ptr().add(4 * h), _mm256_cvtpd_ps(_mm256_sub_pd(y, y0)));
+    }
+    // Through memory on purpose: otherwise the compiler extracts the lanes with shuffles.
+    std::hint::black_box(&mut t);
+    t
+}
+
 // Helpers are functions, not closures: closures do not inherit the caller's target features, so
 // the intrinsics in them would not be inlined.
 #[inline(always)]
@@ -66,46 +104,50 @@ unsafe fn widen(at: i8) -> __m256i {
     _mm256_set_m128i(h, h)
 }
 
-/// u8, C in {3, 4}: two pixels per 256-bit step, one per 128-bit half, channels in lanes.
-/// `out` must hold at least 8 * C bytes.
-/// Returns false (nothing written) where this kernel does not apply: other channel counts, or
-/// taps in the last two rows, or a source narrower than 4 pixels, where the 16-byte loads of a
-/// tap pair would read past the buffer's end.
+/// The exclusive bound on source y below which `bilinear8_u8::<C>` may be called (the points'
+/// x interior as well), or None where no kernel applies: other channel counts, a source
+/// narrower than 4 pixels or too large for i32 offsets. For C in {3, 4} the 16-byte loads of
+/// a tap pair reach `16 - 2 * C` bytes past the right tap of row y + 1: inside the buffer
+/// whenever row y + 2 exists, so the bound is h - 2; for gray it is h - 1 (all interior points).
+pub(crate) fn u8_y_limit<const C: usize>(src: &ImageView<u8>) -> Option<f64> {
+    if !small(src.data().len()) {
+        return None;
+    }
+    match C {
+        1 => Some(src.height() as f64 - 1.0),
+        3 | 4 if src.width() >= 4 => Some(src.height() as f64 - 2.0),
+        _ => None,
+    }
+}
+
+/// u8, C in {1, 3, 4}. For C in {3, 4}: two pixels per 256-bit step, one per 128-bit half,
+/// channels in lanes. `out` must hold at least 8 * C bytes.
+/// Precondition (besides the module's): `u8_y_limit::<C>(src)` is `Some(l)` and every y < l.
 #[inline(always)]
-pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) -> bool {
+pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) {
     if C == 1 {
         return bilinear8_u8_gray(src, xs, ys, out);
     }
-    if !matches!(C, 3 | 4) {
-        return false;
-    }
     let stride = src.row_stride();
-    // The 16 bytes loaded from the left tap of row y + 1 end at most 16 - 2 * C bytes past the
-    // right tap: inside the buffer whenever row y + 2 exists and holds 16 - 2 * C bytes.
-    if src.width() < 4 || ys[..8].iter().any(|&y| y >= src.height() as f64 - 2.0) {
-        return false;
-    }
-    if !small(src.data().len()) {
-        return false;
-    }
-    let (off, fx, fy) = coords8(xs, ys, stride, C);
+    let t = taps8(xs, ys, stride, C);
     let data = src.data().as_ptr();
     let half = _mm256_set1_ps(0.5);
     let (left, right) = (widen(0), widen(C as i8));
     let mut r = [_mm256_setzero_si256(); 4];
     for (j, rj) in r.iter_mut().enumerate() {
         let k = 2 * j;
-        let p = data.add(off[k] as usize);
-        let q = data.add(off[k + 1] as usize);
+        let p = data.add(t.offset(k));
+        let q = data.add(t.offset(k + 1));
         let top = two_loads(p, q);
         let bot = two_loads(p.add(stride), q.add(stride));
         let p00 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, left));
         let p01 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, right));
         let p10 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, left));
         let p11 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, right));
-        let pick = _mm256_set_epi32(k as i32 + 1, k as i32 + 1, k as i32 + 1, k as i32 + 1, k as i32, k as i32, k as i32, k as i32);
-        let wx = _mm256_permutevar8x32_ps(fx, pick);
-        let wy = _mm256_permutevar8x32_ps(fy, pick);
+        // Pixel k's fractions in the low half, pixel k + 1's in the high half: broadcast loads
+        // and a blend, which use no shuffle port.
+        let wx = _mm256_blend_ps::<0xF0>(_mm256_broadcast_ss(&t.fx[k]), _mm256_broadcast_ss(&t.fx[k + 1]));
+        let wy = _mm256_blend_ps::<0xF0>(_mm256_broadcast_ss(&t.fy[k]), _mm256_broadcast_ss(&t.fy[k + 1]));
         // A convex combination of bytes, in [0, 255]: truncating v + 0.5 is the scalar path's
         // round-half-up with saturation.
         *rj = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, wx, wy), half));
@@ -128,16 +170,12 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
         _mm_storel_epi64(o.add(12) as *mut __m128i, hi);
         (o.add(20) as *mut i32).write_unaligned(_mm_extract_epi32::<2>(hi));
     }
-    true
 }
 
 /// u8 gray: the 2-byte pairs of taps of 8 pixels, split into lanes.
 #[inline(always)]
-unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) -> bool {
+unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) {
     let stride = src.row_stride();
-    if !small(src.data().len()) {
-        return false;
-    }
     let (off, fx, fy) = coords8(xs, ys, stride, 1);
     let data = src.data().as_ptr();
     let (t, b) = (pairs_u8(data, &off, 0), pairs_u8(data, &off, stride));
@@ -154,7 +192,6 @@ unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &m
     let hi4 = _mm_cvtsi128_si32(_mm256_extracti128_si256::<1>(b8));
     out[..4].copy_from_slice(&lo4.to_le_bytes());
     out[4..8].copy_from_slice(&hi4.to_le_bytes());
-    true
 }
 
 /// The byte pairs at `data + off[k] + below`, k < 8, as eight 16-bit lanes.
@@ -188,19 +225,22 @@ unsafe fn split_pairs(data: *const f32, off: &[i32; 8], below: usize) -> (__m256
     (_mm256_permutevar8x32_ps(l, order), _mm256_permutevar8x32_ps(r, order))
 }
 
+/// The bound on y for `bilinear8_f32_gray` (h - 1: any interior point), None where offsets
+/// would overflow i32.
+pub(crate) fn f32_y_limit(src: &ImageView<f32>) -> Option<f64> {
+    small(src.data().len() * 4).then(|| src.height() as f64 - 1.0)
+}
+
 /// f32 gray: the (left, right) tap pairs of 8 pixels loaded as 64-bit values, de-interleaved.
+/// Precondition: `f32_y_limit(src)` is Some (and the module's).
 #[inline(always)]
-pub(crate) unsafe fn bilinear8_f32_gray(src: &ImageView<f32>, xs: &[f64], ys: &[f64], out: &mut [f32]) -> bool {
+pub(crate) unsafe fn bilinear8_f32_gray(src: &ImageView<f32>, xs: &[f64], ys: &[f64], out: &mut [f32]) {
     let stride = src.row_stride();
-    if !small(src.data().len() * 4) {
-        return false;
-    }
     let (off, fx, fy) = coords8(xs, ys, stride, 1);
     let data = src.data().as_ptr();
     let (p00, p01) = split_pairs(data, &off, 0);
     let (p10, p11) = split_pairs(data, &off, stride);
     _mm256_storeu_ps(out.as_mut_ptr(), lerp2(p00, p01, p10, p11, fx, fy));
-    true
 }
 
 #[cfg(test)]
@@ -226,8 +266,10 @@ mod tests {
             let xs: Vec<f64> = (0..8).map(|_| rng.random_range(0.0..w - 1.0)).collect();
             let ys: Vec<f64> = (0..8).map(|_| rng.random_range(0.0..h - 2.0)).collect();
             let mut out = vec![T::default(); 8 * C];
+            let want = if C == 1 { h - 1.0 } else { h - 2.0 };
+            assert_eq!(T::bilinear8_avx2_y_limit::<C>(&img.view()), Some(want));
             // SAFETY: AVX2 checked; the points are interior and above the last two rows.
-            assert!(unsafe { T::bilinear8_avx2::<C>(&img.view(), &xs, &ys, &mut out) });
+            unsafe { T::bilinear8_avx2::<C>(&img.view(), &xs, &ys, &mut out) };
             for k in 0..8 {
                 for c in 0..C {
                     assert_eq!(out[k * C + c], scalar(img, xs[k], ys[k], c));
@@ -249,7 +291,9 @@ mod tests {
         let f = Image::from_vec((0..37 * 23).map(|i| (i as f32 * 0.37).sin()).collect(), 37, 23, 1).unwrap();
         check::<f32, 1>(&f, 5);
         // No kernel for these: the engine falls back to the scalar path.
-        let mut out = vec![0u8; 16];
-        assert!(!unsafe { u8::bilinear8_avx2::<2>(&u8img(2).view(), &[1.0; 8], &[1.0; 8], &mut out) });
+        assert_eq!(u8::bilinear8_avx2_y_limit::<2>(&u8img(2).view()), None);
+        assert_eq!(f32::bilinear8_avx2_y_limit::<3>(&f.view()), None);
+        let narrow = Image::from_vec(vec![0u8; 3 * 5 * 3], 3, 5, 3).unwrap();
+        assert_eq!(u8::bilinear8_avx2_y_limit::<3>(&narrow.view()), None);
     }
 }

@@ -140,9 +140,42 @@ fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(
         let n = CHUNK.min(w - x0);
         for r in 0..rows {
             coords.fill(y0 + r, x0, &mut xs[..n], &mut ys[..n]);
+            if x0 + n < w {
+                prefetch_next::<T, C, S>(ctx, coords, y0 + r, x0 + n, CHUNK.min(w - x0 - n));
+            }
             let o = &mut out[(r * w + x0) * C..(r * w + x0 + n) * C];
             run_chunk::<T, C, AVX2>(ctx, &xs[..n], &ys[..n], o, &mut mask[r * w + x0..r * w + x0 + n]);
         }
         x0 += n;
     }
+}
+
+/// Ask for the source lines that the next tile will read in row `y` (pixels `x0 .. x0 + n`),
+/// one point every 16 pixels and both its tap rows: the tile after this one starts with them in
+/// the cache instead of waiting for each miss in turn (the tiles' diagonal walks through the
+/// source defeat the hardware prefetcher).
+#[inline(always)]
+fn prefetch_next<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y: usize, x0: usize, n: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let (w, h) = (ctx.src.width() as f64, ctx.src.height() as f64);
+        let stride = ctx.src.row_stride();
+        let base = ctx.src.data().as_ptr();
+        for k in (0..n).step_by(16) {
+            let (mut px, mut py) = ([0.0f64], [0.0f64]);
+            coords.fill(y, x0 + k, &mut px, &mut py);
+            let (x, yy) = (px[0], py[0]);
+            if x >= 0.0 && yy >= 0.0 && x < w && yy < h {
+                let p = base.wrapping_add(yy as usize * stride + x as usize * C) as *const i8;
+                // SAFETY: prefetching has no architectural effect, whatever the address.
+                unsafe {
+                    _mm_prefetch::<_MM_HINT_T0>(p);
+                    _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(stride * std::mem::size_of::<T>()));
+                }
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (ctx, coords, y, x0, n);
 }

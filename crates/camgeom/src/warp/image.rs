@@ -14,15 +14,24 @@ pub trait Pixel: Copy + Send + Sync + Default + PartialEq + std::fmt::Debug + 's
     /// Whether `v` is representable exactly (used to validate border values).
     fn fits(v: f64) -> bool;
 
-    /// The warp engine's AVX2 bilinear kernel for 8 interior pixels of this type with `C`
-    /// channels, where one exists; `false` = not handled (nothing written).
-    ///
-    /// # Safety
-    /// AVX2 must be available and the preconditions of `warp::avx2` hold.
+    /// Where the warp engine's AVX2 bilinear kernel for 8 interior pixels of this type with `C`
+    /// channels exists for `src`: the exclusive bound on the source y of the points it may be
+    /// given; `None` = no kernel (the scalar path runs).
     #[doc(hidden)]
     #[cfg(target_arch = "x86_64")]
-    unsafe fn bilinear8_avx2<const C: usize>(_src: &ImageView<Self>, _xs: &[f64], _ys: &[f64], _out: &mut [Self]) -> bool {
-        false
+    fn bilinear8_avx2_y_limit<const C: usize>(_src: &ImageView<Self>) -> Option<f64> {
+        None
+    }
+
+    /// The kernel itself (8 pixels into `out[..8 * C]`).
+    ///
+    /// # Safety
+    /// AVX2 must be available, `bilinear8_avx2_y_limit::<C>(src)` must be `Some(l)`, every point
+    /// must satisfy `0 <= x < w - 1`, `0 <= y < l`, and the preconditions of `warp::avx2` hold.
+    #[doc(hidden)]
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn bilinear8_avx2<const C: usize>(_src: &ImageView<Self>, _xs: &[f64], _ys: &[f64], _out: &mut [Self]) {
+        unreachable!("no AVX2 kernel: bilinear8_avx2_y_limit is None")
     }
 }
 
@@ -43,7 +52,12 @@ impl Pixel for u8 {
     }
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [Self]) -> bool {
+    fn bilinear8_avx2_y_limit<const C: usize>(src: &ImageView<Self>) -> Option<f64> {
+        super::avx2::u8_y_limit::<C>(src)
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [Self]) {
         super::avx2::bilinear8_u8::<C>(src, xs, ys, out)
     }
 }
@@ -78,8 +92,17 @@ impl Pixel for f32 {
     }
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [Self]) -> bool {
-        C == 1 && super::avx2::bilinear8_f32_gray(src, xs, ys, out)
+    fn bilinear8_avx2_y_limit<const C: usize>(src: &ImageView<Self>) -> Option<f64> {
+        if C == 1 {
+            super::avx2::f32_y_limit(src)
+        } else {
+            None
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [Self]) {
+        super::avx2::bilinear8_f32_gray(src, xs, ys, out)
     }
 }
 

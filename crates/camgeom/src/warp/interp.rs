@@ -83,12 +83,19 @@ impl<T: Pixel> Ctx<'_, T> {
         }
     }
 
+    /// The open rectangle (x0, x1) x (y0, y1) of points some tap of whose kernel can fall inside
+    /// the source: bicubic taps reach 2 pixels from the point; the others less.
+    #[inline(always)]
+    fn reach(&self) -> (f64, f64, f64, f64) {
+        let (w, h) = (self.src.width() as f64, self.src.height() as f64);
+        (-2.0, w + 1.0, -2.0, h + 1.0)
+    }
+
     /// Whether any tap of the kernel at (x, y) can fall inside the source (false for NaN).
     #[inline(always)]
     fn within_reach(&self, x: f64, y: f64) -> bool {
-        // Bicubic taps reach 2 pixels from the point; the others less.
-        let (w, h) = (self.src.width() as f64, self.src.height() as f64);
-        x > -2.0 && x < w + 1.0 && y > -2.0 && y < h + 1.0
+        let (x0, x1, y0, y1) = self.reach();
+        x > x0 && x < x1 && y > y0 && y < y1
     }
 
     /// A pixel off the fast path: near or beyond the edge, or without a source point. The
@@ -150,6 +157,60 @@ fn footprint(xs: &[f64], ys: &[f64], w: usize, h: usize, mask: &mut [bool]) {
     }
 }
 
+/// Bilinear at an interior point into `o` (C samples), the scalar path.
+///
+/// # Safety
+/// 0 <= x < w - 1 and 0 <= y < h - 1 for the view `data`, `stride` come from.
+#[inline(always)]
+unsafe fn bilinear_interior<T: Pixel, const C: usize>(data: &[T], stride: usize, x: f64, y: f64, o: &mut [T]) {
+    let (ix, iy) = (x as i64 as usize, y as i64 as usize);
+    let fx = (x - ix as f64) as f32;
+    let fy = (y - iy as f64) as f32;
+    // The 2x2 taps base + {0, C, stride, stride + C} + c, c < C, are within the view, whose
+    // buffer ImageView checked to hold (h - 1) * stride + w * C elements.
+    let p = data.as_ptr().add(iy * stride + ix * C);
+    let q = p.add(stride);
+    for c in 0..C {
+        let v = lerp2((*p.add(c)).to_f32(), (*p.add(C + c)).to_f32(), (*q.add(c)).to_f32(), (*q.add(C + c)).to_f32(), fx, fy);
+        *o.get_unchecked_mut(c) = T::from_f32(v);
+    }
+}
+
+/// The explicit kernel over a run of at least 8 points, all interior and below its bound.
+#[inline(always)]
+fn kernel_run<T: Pixel, const C: usize>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64], out: &mut [T]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let n = xs.len();
+        let mut i = 0;
+        while i < n {
+            // The last step overlaps the previous one when 8 does not divide n: its pixels are
+            // computed again, to the same values.
+            let j = i.min(n - 8);
+            // SAFETY: only called from the AVX2 instantiation (kylim is None otherwise), with
+            // the kernel's existence and the points' bounds checked by the caller.
+            unsafe { T::bilinear8_avx2::<C>(&ctx.src, &xs[j..], &ys[j..], &mut out[j * C..]) };
+            i = j + 8;
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (ctx, xs, ys, out);
+        unreachable!("no explicit kernel on this architecture");
+    }
+}
+
+/// Whether every point satisfies 0 <= x < xlim and 0 <= y < ylim (false for NaN). Written
+/// without early exit so that it vectorises.
+#[inline(always)]
+fn all_inside(xs: &[f64], ys: &[f64], xlim: f64, ylim: f64) -> bool {
+    let mut ok = true;
+    for (&x, &y) in xs.iter().zip(ys) {
+        ok &= (x >= 0.0) & (x < xlim) & (y >= 0.0) & (y < ylim);
+    }
+    ok
+}
+
 /// The longest run `run_chunk` takes.
 pub(crate) const CHUNK_MAX: usize = 128;
 
@@ -181,67 +242,76 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ctx<T>
         }
         Interpolation::Bilinear => {
             let (xlim, ylim) = (w as f64 - 1.0, h as f64 - 1.0);
-            let interior = |x: f64, y: f64| x >= 0.0 && x < xlim && y >= 0.0 && y < ylim;
-            let (xmax, ymax) = (w as f64 - 0.5, h as f64 - 0.5);
             let n = xs.len();
-            // One pass the compiler vectorises flags, per pixel: the mask (footprint); all taps
-            // inside; and, with a constant border, beyond the reach of every tap or without a
-            // source point (then the border value, written without the per-pixel edge logic:
-            // a fifth of a typical warp's output).
+            // The explicit kernel's bound on y (None: no kernel for this type, channel count or
+            // CPU): points with 0 <= x < w - 1 and 0 <= y < kylim go through it.
+            #[cfg(target_arch = "x86_64")]
+            let kylim = if AVX2 { T::bilinear8_avx2_y_limit::<C>(&ctx.src).map(|l| l.min(ylim)) } else { None };
+            #[cfg(not(target_arch = "x86_64"))]
+            let kylim: Option<f64> = None;
+            // Most chunks of a warp lie wholly inside the source: one vectorised test, then the
+            // kernel over every pixel, without per-pixel flags.
+            if let Some(yl) = kylim {
+                if n >= 8 && all_inside(xs, ys, xlim, yl) {
+                    mask.fill(true);
+                    kernel_run::<T, C>(ctx, xs, ys, out);
+                    return;
+                }
+            }
+            // A chunk across an edge: flags in one pass the compiler vectorises (all taps inside;
+            // through the kernel), then runs of kernel pixels and single pixels for the rest.
+            let kyl = kylim.unwrap_or(f64::NEG_INFINITY);
             let constant = ctx.border == Border::Constant;
             let mut inner = [false; CHUNK_MAX];
+            let mut kern = [false; CHUNK_MAX];
             let mut far = [false; CHUNK_MAX];
-            for ((((m, f), k), &x), &y) in inner.iter_mut().zip(far.iter_mut()).zip(mask.iter_mut()).zip(xs).zip(ys) {
-                *m = interior(x, y);
-                *f = constant && !ctx.within_reach(x, y);
-                *k = x >= -0.5 && x < xmax && y >= -0.5 && y < ymax;
+            // Pixels left alone, invalid: with a constant border, those no tap reaches (or
+            // without a source point), which take the border value (a fifth of a typical
+            // warp's pixels); with a transparent one, those outside the footprint.
+            let (xmax, ymax) = (w as f64 - 0.5, h as f64 - 0.5);
+            let (rx0, rx1, ry0, ry1) = match ctx.border {
+                Border::Transparent => (-0.5, xmax, -0.5, ymax),
+                _ => ctx.reach(),
+            };
+            let skippable = constant || ctx.border == Border::Transparent;
+            // (The footprint is half-open, the reach open: the test below is the reach's, and
+            // the footprint's points x = -0.5 or y = -0.5 are not skipped but take the general
+            // path, which gets them right.)
+            for ((((i, k), f), &x), &y) in inner.iter_mut().zip(kern.iter_mut()).zip(far.iter_mut()).zip(xs).zip(ys) {
+                *i = (x >= 0.0) & (x < xlim) & (y >= 0.0) & (y < ylim);
+                *k = *i & (y < kyl);
+                *f = skippable & !((x > rx0) & (x < rx1) & (y > ry0) & (y < ry1));
             }
             let fill: [T; C] = std::array::from_fn(|c| T::from_f32(ctx.value[c]));
             let mut i = 0;
             while i < n {
                 if far[i] {
-                    out[i * C..i * C + C].copy_from_slice(&fill);
-                    i += 1;
+                    let j = i + far[i..n].iter().take_while(|&&f| f).count();
+                    mask[i..j].fill(false);
+                    if constant {
+                        for px in out[i * C..j * C].chunks_exact_mut(C) {
+                            px.copy_from_slice(&fill);
+                        }
+                    }
+                    i = j;
                     continue;
                 }
-                // Eight pixels at a time through the explicit kernel when all their taps are inside.
-                #[cfg(target_arch = "x86_64")]
-                if AVX2 && i + 8 <= n {
-                    let all = inner[i..i + 8].iter().all(|&b| b);
-                    // SAFETY: AVX2 is enabled in this instantiation (the caller runs with
-                    // target_feature avx2) and the eight source points are interior.
-                    if all && unsafe { T::bilinear8_avx2::<C>(&ctx.src, &xs[i..], &ys[i..], &mut out[i * C..]) } {
-                        i += 8;
-                        continue;
-                    }
+                let j = i + kern[i..n].iter().take_while(|&&k| k).count();
+                if j - i >= 8 {
+                    mask[i..j].fill(true);
+                    kernel_run::<T, C>(ctx, &xs[i..j], &ys[i..j], &mut out[i * C..j * C]);
+                    i = j;
+                    continue;
                 }
                 let (x, y) = (xs[i], ys[i]);
                 let o = &mut out[i * C..i * C + C];
                 if inner[i] {
-                    let (ix, iy) = (x as i64 as usize, y as i64 as usize);
-                    let fx = (x - ix as f64) as f32;
-                    let fy = (y - iy as f64) as f32;
-                    let base = iy * stride + ix * C;
-                    // SAFETY: 0 <= ix < w - 1 and 0 <= iy < h - 1, so the 2x2 taps
-                    // base + {0, C, stride, stride + C} + c, c < C, are within the view, whose
-                    // buffer ImageView checked to hold (h - 1) * stride + w * C elements.
-                    unsafe {
-                        let p = data.as_ptr().add(base);
-                        let q = p.add(stride);
-                        for c in 0..C {
-                            let v = lerp2(
-                                (*p.add(c)).to_f32(),
-                                (*p.add(C + c)).to_f32(),
-                                (*q.add(c)).to_f32(),
-                                (*q.add(C + c)).to_f32(),
-                                fx,
-                                fy,
-                            );
-                            *o.get_unchecked_mut(c) = T::from_f32(v);
-                        }
-                    }
+                    mask[i] = true;
+                    // SAFETY: the point is interior (0 <= x < w - 1, 0 <= y < h - 1).
+                    unsafe { bilinear_interior::<T, C>(data, stride, x, y, o) };
                 } else {
-                    ctx.edge_pixel::<C>(x, y, mask[i], o);
+                    mask[i] = x >= -0.5 && x < xmax && y >= -0.5 && y < ymax;
+                    ctx.edge_general::<C>(x, y, mask[i], o);
                 }
                 i += 1;
             }
