@@ -88,12 +88,13 @@ unsafe fn lerp2(p00: __m256, p01: __m256, p10: __m256, p11: __m256, fx: __m256, 
     _mm256_add_ps(top, _mm256_mul_ps(fy, _mm256_sub_ps(bot, top)))
 }
 
-/// The 16 bytes at `p` (low half) and at `q` (high half): one plain load and one load into
-/// the high half, no shuffle-port work.
+/// The 8 bytes at `p` (low half) and at `q` (high half): a plain load, a broadcast load and a
+/// blend, no shuffle-port work; 8-byte loads straddle cache lines half as often as 16-byte ones.
 #[inline(always)]
 unsafe fn two_loads(p: *const u8, q: *const u8) -> __m256i {
-    let lo = _mm256_castsi128_si256(_mm_loadu_si128(p as *const __m128i));
-    _mm256_inserti128_si256::<1>(lo, _mm_loadu_si128(q as *const __m128i))
+    let lo = _mm256_castsi128_si256(_mm_loadl_epi64(p as *const __m128i));
+    let hi = _mm256_set1_epi64x((q as *const i64).read_unaligned());
+    _mm256_blend_epi32::<0xF0>(lo, hi)
 }
 
 /// A byte shuffle zero-extending bytes `at .. at + 4` of each 128-bit half to four u32 lanes.
@@ -105,17 +106,17 @@ unsafe fn widen(at: i8) -> __m256i {
 }
 
 /// The exclusive bound on source y below which `bilinear8_u8::<C>` may be called (the points'
-/// x interior as well), or None where no kernel applies: other channel counts, a source
-/// narrower than 4 pixels or too large for i32 offsets. For C in {3, 4} the 16-byte loads of
-/// a tap pair reach `16 - 2 * C` bytes past the right tap of row y + 1: inside the buffer
-/// whenever row y + 2 exists, so the bound is h - 2; for gray it is h - 1 (all interior points).
+/// x interior as well), or None where no kernel applies: other channel counts, or a source too
+/// large for i32 offsets. For C = 3 the 8-byte loads of a tap pair reach 2 bytes past the right
+/// tap of row y + 1: inside the buffer whenever row y + 2 exists, so the bound is h - 2; for
+/// gray and C = 4 the loads read the taps only, and the bound is h - 1 (all interior points).
 pub(crate) fn u8_y_limit<const C: usize>(src: &ImageView<u8>) -> Option<f64> {
     if !small(src.data().len()) {
         return None;
     }
     match C {
-        1 => Some(src.height() as f64 - 1.0),
-        3 | 4 if src.width() >= 4 => Some(src.height() as f64 - 2.0),
+        1 | 4 => Some(src.height() as f64 - 1.0),
+        3 => Some(src.height() as f64 - 2.0),
         _ => None,
     }
 }
@@ -264,11 +265,12 @@ mod tests {
         let (w, h) = (img.width() as f64, img.height() as f64);
         for _ in 0..200 {
             let xs: Vec<f64> = (0..8).map(|_| rng.random_range(0.0..w - 1.0)).collect();
-            let ys: Vec<f64> = (0..8).map(|_| rng.random_range(0.0..h - 2.0)).collect();
+            // The kernels' bound: C = 3 over-reads 2 bytes, so row y + 2 must exist.
+            let ylim = if C == 3 { h - 2.0 } else { h - 1.0 };
+            assert_eq!(T::bilinear8_avx2_y_limit::<C>(&img.view()), Some(ylim));
+            let ys: Vec<f64> = (0..8).map(|_| rng.random_range(0.0..ylim)).collect();
             let mut out = vec![T::default(); 8 * C];
-            let want = if C == 1 { h - 1.0 } else { h - 2.0 };
-            assert_eq!(T::bilinear8_avx2_y_limit::<C>(&img.view()), Some(want));
-            // SAFETY: AVX2 checked; the points are interior and above the last two rows.
+            // SAFETY: AVX2 checked; the points are interior and below the kernel's bound.
             unsafe { T::bilinear8_avx2::<C>(&img.view(), &xs, &ys, &mut out) };
             for k in 0..8 {
                 for c in 0..C {
@@ -293,7 +295,5 @@ mod tests {
         // No kernel for these: the engine falls back to the scalar path.
         assert_eq!(u8::bilinear8_avx2_y_limit::<2>(&u8img(2).view()), None);
         assert_eq!(f32::bilinear8_avx2_y_limit::<3>(&f.view()), None);
-        let narrow = Image::from_vec(vec![0u8; 3 * 5 * 3], 3, 5, 3).unwrap();
-        assert_eq!(u8::bilinear8_avx2_y_limit::<3>(&narrow.view()), None);
     }
 }

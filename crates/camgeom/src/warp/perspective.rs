@@ -81,15 +81,17 @@ impl CoordSource for Perspective {
     fn fill(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64]) {
         let g = &self.g;
         let (yf, xf) = (y as f64, x0 as f64);
-        // Affine in x along a row: X, Y, W are a base plus x times a constant.
-        let bx = g[1] * yf + g[2] + g[0] * xf;
-        let by = g[4] * yf + g[5] + g[3] * xf;
-        let bw = g[7] * yf + g[8] + g[6] * xf;
+        // Affine in x along a row: X, Y, W are a row's base plus x times a constant. The column
+        // x = x0 + i is exact in f64, so a pixel's point does not depend on the run it is in.
+        let bx = g[1] * yf + g[2];
+        let by = g[4] * yf + g[5];
+        let bw = g[7] * yf + g[8];
         let n = xs.len().min(IOTA.len());
         for ((sx, sy), &i) in xs[..n].iter_mut().zip(ys[..n].iter_mut()).zip(&IOTA[..n]) {
-            let xw = g[0] * i + bx;
-            let yw = g[3] * i + by;
-            let w = g[6] * i + bw;
+            let x = xf + i;
+            let xw = g[0] * x + bx;
+            let yw = g[3] * x + by;
+            let w = g[6] * x + bw;
             // One division per pixel (the extra rounding of the product is 1e-16 relative).
             let inv = if w > 0.0 { 1.0 / w } else { f64::NAN };
             *sx = xw * inv;
