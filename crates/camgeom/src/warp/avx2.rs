@@ -13,18 +13,8 @@
 use super::image::ImageView;
 use std::arch::x86_64::*;
 
-/// Byte offsets `y * stride + x * c` of the top-left taps, and the f32 fractions, of 8
-/// non-negative coordinates (as the scalar path: floor, then the f64 remainder rounded to f32).
-/// Built in registers: assembling vectors through small stores would stall store forwarding.
-#[inline(always)]
-unsafe fn coords8(xs: &[f64], ys: &[f64], stride: usize, c: usize) -> ([i32; 8], __m256, __m256) {
-    let (ix, fx) = split8(xs.as_ptr());
-    let (iy, fy) = split8(ys.as_ptr());
-    let off = _mm256_add_epi32(_mm256_mullo_epi32(iy, _mm256_set1_epi32(stride as i32)), _mm256_mullo_epi32(ix, _mm256_set1_epi32(c as i32)));
-    let mut o = [0i32; 8];
-    _mm256_storeu_si256(o.as_mut_ptr() as *mut __m256i, off);
-    (o, fx, fy)
-}
+// Helpers are functions, not closures: closures do not inherit the caller's target features, so
+// the intrinsics in them would not be inlined.
 
 /// The top-left tap offsets and f32 fractions of 8 points, in memory: the kernels read them
 /// with scalar and broadcast loads, which keep the shuffle port free for the pixels.
@@ -40,6 +30,13 @@ impl Taps {
     fn offset(&self, k: usize) -> usize {
         self.off[k] as u32 as usize
     }
+
+    /// The 8 fractions as one vector (each array was written by a single 256-bit store, which
+    /// the load takes over whole).
+    #[inline(always)]
+    unsafe fn fractions(&self) -> (__m256, __m256) {
+        (_mm256_loadu_ps(self.fx.as_ptr()), _mm256_loadu_ps(self.fy.as_ptr()))
+    }
 }
 
 /// Offsets `y * stride + x * c` and fractions of 8 non-negative coordinates (as the scalar path:
@@ -50,33 +47,25 @@ unsafe fn taps8(xs: &[f64], ys: &[f64], stride: usize, c: usize) -> Taps {
     let magic = _mm256_set1_pd(4503599627370496.0);
     let (s, cc) = (_mm256_set1_pd(stride as f64), _mm256_set1_pd(c as f64));
     let mut t = Taps { off: [0; 8], fx: [0.0; 8], fy: [0.0; 8] };
-    for h in 0..2 {
+    // The fractions of points 0..4 and 4..8, each as (x, y).
+    let mut f = [(_mm_setzero_ps(), _mm_setzero_ps()); 2];
+    for (h, fh) in f.iter_mut().enumerate() {
         let x = _mm256_loadu_pd(xs.as_ptr().add(4 * h));
         let y = _mm256_loadu_pd(ys.as_ptr().add(4 * h));
         let (x0, y0) = (_mm256_floor_pd(x), _mm256_floor_pd(y));
         let off = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(y0, s), _mm256_mul_pd(x0, cc)), magic);
         _mm256_storeu_pd(t.off.as_mut_ptr().add(4 * h) as *mut f64, off);
-        _mm_storeu_ps(t.fx.as_mut_ptr().add(4 * h), _mm256_cvtpd_ps(_mm256_sub_pd(x, x0)));
-        _mm_storeu_ps(t.fy.as_mut_ptr().add(4 * h), _mm256_cvtpd_ps(_mm256_sub_pd(y, y0)));
+        *fh = (_mm256_cvtpd_ps(_mm256_sub_pd(x, x0)), _mm256_cvtpd_ps(_mm256_sub_pd(y, y0)));
     }
+    _mm256_storeu_ps(t.fx.as_mut_ptr(), _mm256_set_m128(f[1].0, f[0].0));
+    _mm256_storeu_ps(t.fy.as_mut_ptr(), _mm256_set_m128(f[1].1, f[0].1));
     // Through memory on purpose: otherwise the compiler extracts the lanes with shuffles.
     std::hint::black_box(&mut t);
     t
 }
 
-// Helpers are functions, not closures: closures do not inherit the caller's target features, so
-// the intrinsics in them would not be inlined.
-#[inline(always)]
-unsafe fn split8(p: *const f64) -> (__m256i, __m256) {
-    let lo = _mm256_loadu_pd(p);
-    let hi = _mm256_loadu_pd(p.add(4));
-    let (flo, fhi) = (_mm256_floor_pd(lo), _mm256_floor_pd(hi));
-    let i = _mm256_set_m128i(_mm256_cvttpd_epi32(fhi), _mm256_cvttpd_epi32(flo));
-    let f = _mm256_set_m128(_mm256_cvtpd_ps(_mm256_sub_pd(hi, fhi)), _mm256_cvtpd_ps(_mm256_sub_pd(lo, flo)));
-    (i, f)
-}
-
-/// Whether every byte offset of the view fits an i32 (the kernels compute offsets in i32 lanes).
+/// Whether every byte offset of the view is below 2^30 (the kernels' offsets are exact in f64
+/// and read back as 32-bit integers).
 fn small(len: usize) -> bool {
     len < i32::MAX as usize / 2
 }
@@ -177,9 +166,10 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
 #[inline(always)]
 unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) {
     let stride = src.row_stride();
-    let (off, fx, fy) = coords8(xs, ys, stride, 1);
+    let taps = taps8(xs, ys, stride, 1);
+    let (fx, fy) = taps.fractions();
     let data = src.data().as_ptr();
-    let (t, b) = (pairs_u8(data, &off, 0), pairs_u8(data, &off, stride));
+    let (t, b) = (pairs_u8(data, &taps, 0), pairs_u8(data, &taps, stride));
     let lo = _mm_set1_epi16(0xff);
     // Little-endian: the low byte of each pair is the left tap.
     let p00 = u16_ps(_mm_and_si128(t, lo));
@@ -195,10 +185,10 @@ unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &m
     out[4..8].copy_from_slice(&hi4.to_le_bytes());
 }
 
-/// The byte pairs at `data + off[k] + below`, k < 8, as eight 16-bit lanes.
+/// The byte pairs at `data + offset(k) + below`, k < 8, as eight 16-bit lanes.
 #[inline(always)]
-unsafe fn pairs_u8(data: *const u8, off: &[i32; 8], below: usize) -> __m128i {
-    let p = |k: usize| (data.add(off[k] as usize + below) as *const i16).read_unaligned();
+unsafe fn pairs_u8(data: *const u8, t: &Taps, below: usize) -> __m128i {
+    let p = |k: usize| (data.add(t.offset(k) + below) as *const i16).read_unaligned();
     _mm_setr_epi16(p(0), p(1), p(2), p(3), p(4), p(5), p(6), p(7))
 }
 
@@ -207,19 +197,19 @@ unsafe fn u16_ps(v: __m128i) -> __m256 {
     _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(v))
 }
 
-/// The (left, right) tap pairs of pixels k and k + 1 at `data + off + below` (in f32 elements).
+/// The (left, right) tap pairs of pixels k and k + 1 at `data + offset + below` (in f32 elements).
 #[inline(always)]
-unsafe fn quad(data: *const f32, off: &[i32; 8], k: usize, below: usize) -> __m128 {
-    let at = |k: usize| data.add(off[k] as usize + below) as *const f64;
+unsafe fn quad(data: *const f32, t: &Taps, k: usize, below: usize) -> __m128 {
+    let at = |k: usize| data.add(t.offset(k) + below) as *const f64;
     _mm_castpd_ps(_mm_loadh_pd(_mm_load_sd(at(k)), at(k + 1)))
 }
 
 /// Lefts and rights of the tap pairs of 8 pixels: [l0 r0 l1 r1 | l2 r2 l3 r3] and
 /// [l4 r4 l5 r5 | l6 r6 l7 r7] shuffle to lane order 0 1 4 5 | 2 3 6 7, restored by the permute.
 #[inline(always)]
-unsafe fn split_pairs(data: *const f32, off: &[i32; 8], below: usize) -> (__m256, __m256) {
-    let a = _mm256_set_m128(quad(data, off, 2, below), quad(data, off, 0, below));
-    let c = _mm256_set_m128(quad(data, off, 6, below), quad(data, off, 4, below));
+unsafe fn split_pairs(data: *const f32, t: &Taps, below: usize) -> (__m256, __m256) {
+    let a = _mm256_set_m128(quad(data, t, 2, below), quad(data, t, 0, below));
+    let c = _mm256_set_m128(quad(data, t, 6, below), quad(data, t, 4, below));
     let l = _mm256_shuffle_ps::<0b10_00_10_00>(a, c);
     let r = _mm256_shuffle_ps::<0b11_01_11_01>(a, c);
     let order = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
@@ -237,10 +227,11 @@ pub(crate) fn f32_y_limit(src: &ImageView<f32>) -> Option<f64> {
 #[inline(always)]
 pub(crate) unsafe fn bilinear8_f32_gray(src: &ImageView<f32>, xs: &[f64], ys: &[f64], out: &mut [f32]) {
     let stride = src.row_stride();
-    let (off, fx, fy) = coords8(xs, ys, stride, 1);
+    let t = taps8(xs, ys, stride, 1);
+    let (fx, fy) = t.fractions();
     let data = src.data().as_ptr();
-    let (p00, p01) = split_pairs(data, &off, 0);
-    let (p10, p11) = split_pairs(data, &off, stride);
+    let (p00, p01) = split_pairs(data, &t, 0);
+    let (p10, p11) = split_pairs(data, &t, stride);
     _mm256_storeu_ps(out.as_mut_ptr(), lerp2(p00, p01, p10, p11, fx, fy));
 }
 
