@@ -148,12 +148,24 @@ fn keys(t: f32) -> [f32; 4] {
     [w0, w1, w2, 1.0 - w0 - w1 - w2]
 }
 
-/// Whether each source point lies in the footprint `[-0.5, w - 0.5) x [-0.5, h - 0.5)`.
+/// Whether `lo <= x < xlim` and `lo <= y < ylim` (false for NaN), without branches, so that
+/// loops of it vectorise.
+#[inline(always)]
+fn in_rect(x: f64, y: f64, lo: f64, xlim: f64, ylim: f64) -> bool {
+    (x >= lo) & (x < xlim) & (y >= lo) & (y < ylim)
+}
+
+/// Whether a source point lies in the footprint `[-0.5, w - 0.5) x [-0.5, h - 0.5)`.
+#[inline(always)]
+fn in_footprint(x: f64, y: f64, w: usize, h: usize) -> bool {
+    in_rect(x, y, -0.5, w as f64 - 0.5, h as f64 - 0.5)
+}
+
+/// Whether each source point lies in the footprint.
 #[inline(always)]
 fn footprint(xs: &[f64], ys: &[f64], w: usize, h: usize, mask: &mut [bool]) {
-    let (xmax, ymax) = (w as f64 - 0.5, h as f64 - 0.5);
     for ((m, &x), &y) in mask.iter_mut().zip(xs).zip(ys) {
-        *m = x >= -0.5 && x < xmax && y >= -0.5 && y < ymax;
+        *m = in_footprint(x, y, w, h);
     }
 }
 
@@ -206,7 +218,7 @@ fn kernel_run<T: Pixel, const C: usize>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64], ou
 fn all_inside(xs: &[f64], ys: &[f64], xlim: f64, ylim: f64) -> bool {
     let mut ok = true;
     for (&x, &y) in xs.iter().zip(ys) {
-        ok &= (x >= 0.0) & (x < xlim) & (y >= 0.0) & (y < ylim);
+        ok &= in_rect(x, y, 0.0, xlim, ylim);
     }
     ok
 }
@@ -278,7 +290,7 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ctx<T>
             // the footprint's points x = -0.5 or y = -0.5 are not skipped but take the general
             // path, which gets them right.)
             for ((((i, k), f), &x), &y) in inner.iter_mut().zip(kern.iter_mut()).zip(far.iter_mut()).zip(xs).zip(ys) {
-                *i = (x >= 0.0) & (x < xlim) & (y >= 0.0) & (y < ylim);
+                *i = in_rect(x, y, 0.0, xlim, ylim);
                 *k = *i & (y < kyl);
                 *f = skippable & !((x > rx0) & (x < rx1) & (y > ry0) & (y < ry1));
             }
@@ -310,7 +322,7 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ctx<T>
                     // SAFETY: the point is interior (0 <= x < w - 1, 0 <= y < h - 1).
                     unsafe { bilinear_interior::<T, C>(data, stride, x, y, o) };
                 } else {
-                    mask[i] = x >= -0.5 && x < xmax && y >= -0.5 && y < ymax;
+                    mask[i] = in_footprint(x, y, w, h);
                     ctx.edge_general::<C>(x, y, mask[i], o);
                 }
                 i += 1;
