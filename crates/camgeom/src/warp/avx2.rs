@@ -21,32 +21,51 @@ use std::arch::x86_64::*;
 struct Taps {
     /// `2^52 + offset` as f64 bits: the low 32 bits are the offset.
     off: [u64; 8],
+    /// Written as two 128-bit halves: every read of them is a 4-byte load inside one half, so
+    /// it is forwarded from the store (a load spanning both halves would wait for them to
+    /// reach the cache, which is what a compiler-merged pair of broadcasts did).
     fx: [f32; 8],
     fy: [f32; 8],
 }
 
 impl Taps {
+    /// Filled in place by [`taps8`]: a struct returned by value is copied, and the copy's wide
+    /// loads would span the halves the fractions are written in.
+    #[inline(always)]
+    fn new() -> Taps {
+        Taps { off: [0; 8], fx: [0.0; 8], fy: [0.0; 8] }
+    }
+
     #[inline(always)]
     fn offset(&self, k: usize) -> usize {
         self.off[k] as u32 as usize
     }
 
-    /// The 8 fractions as one vector (each array was written by a single 256-bit store, which
-    /// the load takes over whole).
+    /// Fraction `k` of `fx` or `fy` in every lane of the low half, fraction `k + 1` in the high.
     #[inline(always)]
-    unsafe fn fractions(&self) -> (__m256, __m256) {
-        (_mm256_loadu_ps(self.fx.as_ptr()), _mm256_loadu_ps(self.fy.as_ptr()))
+    unsafe fn pair(f: &[f32; 8], k: usize) -> __m256 {
+        _mm256_blend_ps::<0xF0>(broadcast(&f[k]), broadcast(&f[k + 1]))
     }
+}
+
+/// `vbroadcastss` from memory, a load-port-only instruction, written out so that the compiler
+/// cannot merge two of them into a wider load and a shuffle.
+#[inline]
+#[target_feature(enable = "avx")]
+unsafe fn broadcast(v: &f32) -> __m256 {
+    let r: __m256;
+    std::arch::asm!("vbroadcastss {r}, dword ptr [{p}]", p = in(reg) v as *const f32, r = out(ymm_reg) r,
+        options(pure, readonly, nostack, preserves_flags));
+    r
 }
 
 /// Offsets `y * stride + x * c` and fractions of 8 non-negative coordinates (as the scalar path:
 /// floor, then the f64 remainder rounded to f32). The offsets are computed in f64, exactly (the
 /// caller guarantees they are below 2^31): adding 2^52 puts the integer in the low mantissa bits.
 #[inline(always)]
-unsafe fn taps8(xs: &[f64], ys: &[f64], stride: usize, c: usize) -> Taps {
+unsafe fn taps8(xs: &[f64], ys: &[f64], stride: usize, c: usize, t: &mut Taps) -> (__m256, __m256) {
     let magic = _mm256_set1_pd(4503599627370496.0);
     let (s, cc) = (_mm256_set1_pd(stride as f64), _mm256_set1_pd(c as f64));
-    let mut t = Taps { off: [0; 8], fx: [0.0; 8], fy: [0.0; 8] };
     // The fractions of points 0..4 and 4..8, each as (x, y).
     let mut f = [(_mm_setzero_ps(), _mm_setzero_ps()); 2];
     for (h, fh) in f.iter_mut().enumerate() {
@@ -56,12 +75,12 @@ unsafe fn taps8(xs: &[f64], ys: &[f64], stride: usize, c: usize) -> Taps {
         let off = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(y0, s), _mm256_mul_pd(x0, cc)), magic);
         _mm256_storeu_pd(t.off.as_mut_ptr().add(4 * h) as *mut f64, off);
         *fh = (_mm256_cvtpd_ps(_mm256_sub_pd(x, x0)), _mm256_cvtpd_ps(_mm256_sub_pd(y, y0)));
+        _mm_storeu_ps(t.fx.as_mut_ptr().add(4 * h), fh.0);
+        _mm_storeu_ps(t.fy.as_mut_ptr().add(4 * h), fh.1);
     }
-    _mm256_storeu_ps(t.fx.as_mut_ptr(), _mm256_set_m128(f[1].0, f[0].0));
-    _mm256_storeu_ps(t.fy.as_mut_ptr(), _mm256_set_m128(f[1].1, f[0].1));
     // Through memory on purpose: otherwise the compiler extracts the lanes with shuffles.
-    std::hint::black_box(&mut t);
-    t
+    std::hint::black_box(&mut *t);
+    (_mm256_set_m128(f[1].0, f[0].0), _mm256_set_m128(f[1].1, f[0].1))
 }
 
 /// Whether every byte offset of the view is below 2^30 (the kernels' offsets are exact in f64
@@ -119,7 +138,8 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
         return bilinear8_u8_gray(src, xs, ys, out);
     }
     let stride = src.row_stride();
-    let t = taps8(xs, ys, stride, C);
+    let mut t = Taps::new();
+    taps8(xs, ys, stride, C, &mut t);
     let data = src.data().as_ptr();
     let half = _mm256_set1_ps(0.5);
     let (left, right) = (widen(0), widen(C as i8));
@@ -136,8 +156,7 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
         let p11 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, right));
         // Pixel k's fractions in the low half, pixel k + 1's in the high half: broadcast loads
         // and a blend, which use no shuffle port.
-        let wx = _mm256_blend_ps::<0xF0>(_mm256_broadcast_ss(&t.fx[k]), _mm256_broadcast_ss(&t.fx[k + 1]));
-        let wy = _mm256_blend_ps::<0xF0>(_mm256_broadcast_ss(&t.fy[k]), _mm256_broadcast_ss(&t.fy[k + 1]));
+        let (wx, wy) = (Taps::pair(&t.fx, k), Taps::pair(&t.fy, k));
         // A convex combination of bytes, in [0, 255]: truncating v + 0.5 is the scalar path's
         // round-half-up with saturation.
         *rj = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, wx, wy), half));
@@ -166,8 +185,8 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
 #[inline(always)]
 unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) {
     let stride = src.row_stride();
-    let taps = taps8(xs, ys, stride, 1);
-    let (fx, fy) = taps.fractions();
+    let mut taps = Taps::new();
+    let (fx, fy) = taps8(xs, ys, stride, 1, &mut taps);
     let data = src.data().as_ptr();
     let (t, b) = (pairs_u8(data, &taps, 0), pairs_u8(data, &taps, stride));
     let lo = _mm_set1_epi16(0xff);
@@ -227,8 +246,8 @@ pub(crate) fn f32_y_limit(src: &ImageView<f32>) -> Option<f64> {
 #[inline(always)]
 pub(crate) unsafe fn bilinear8_f32_gray(src: &ImageView<f32>, xs: &[f64], ys: &[f64], out: &mut [f32]) {
     let stride = src.row_stride();
-    let t = taps8(xs, ys, stride, 1);
-    let (fx, fy) = t.fractions();
+    let mut t = Taps::new();
+    let (fx, fy) = taps8(xs, ys, stride, 1, &mut t);
     let data = src.data().as_ptr();
     let (p00, p01) = split_pairs(data, &t, 0);
     let (p10, p11) = split_pairs(data, &t, stride);
