@@ -72,7 +72,8 @@ unsafe fn taps8(xs: &[f64], ys: &[f64], stride: usize, c: usize, t: &mut Taps) -
         let x = _mm256_loadu_pd(xs.as_ptr().add(4 * h));
         let y = _mm256_loadu_pd(ys.as_ptr().add(4 * h));
         let (x0, y0) = (_mm256_floor_pd(x), _mm256_floor_pd(y));
-        let off = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(y0, s), _mm256_mul_pd(x0, cc)), magic);
+        // Integers below 2^52: the fused operations are exact.
+        let off = _mm256_fmadd_pd(x0, cc, _mm256_fmadd_pd(y0, s, magic));
         _mm256_storeu_pd(t.off.as_mut_ptr().add(4 * h) as *mut f64, off);
         *fh = (_mm256_cvtpd_ps(_mm256_sub_pd(x, x0)), _mm256_cvtpd_ps(_mm256_sub_pd(y, y0)));
         _mm_storeu_ps(t.fx.as_mut_ptr().add(4 * h), fh.0);

@@ -3,7 +3,7 @@
 //! vectorises), then sampled. The block loop is compiled for baseline x86-64 and for AVX2+FMA.
 
 use super::image::{Image, ImageView, Pixel};
-use super::interp::{run_chunk, Ctx, CHUNK_MAX};
+use super::interp::{kernel_domain, run_chunk, Ctx, FarRect, CHUNK_MAX};
 use super::{Border, WarpOptions};
 use crate::{Error, Result};
 use rayon::prelude::*;
@@ -17,7 +17,18 @@ const ROWS_PER_TASK: usize = 16;
 /// Where each destination pixel samples the source.
 pub(crate) trait CoordSource: Sync {
     /// Source coordinates of destination pixels (x0 + i, y), i < xs.len(); NaN where none.
-    fn fill(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64]);
+    /// Returns whether every point lies in `[0, lim.0) x [0, lim.1)` (the explicit kernel's
+    /// domain): tested while the coordinates are in registers, where it costs nothing next to
+    /// the division (false for NaN).
+    /// `AVX2`: whether the caller runs with AVX2 enabled (the points are the same either way).
+    fn fill<const AVX2: bool>(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64], lim: (f64, f64)) -> bool;
+
+    /// Whether the points of pixels `x0 .. x0 + n` of row `y` all lie outside `rect` (or do
+    /// not exist), so that they need not be computed; false where that cannot be told cheaply.
+    fn all_outside(&self, y: usize, x0: usize, n: usize, rect: &FarRect) -> bool {
+        let _ = (y, x0, n, rect);
+        false
+    }
 }
 
 /// Which compiled version of the row loop runs.
@@ -135,16 +146,26 @@ fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(
     let mut xs = [0.0f64; CHUNK];
     let mut ys = [0.0f64; CHUNK];
     let rows = mask.len() / w;
+    // No kernel: an empty domain, no point is in it.
+    let lim = kernel_domain::<T, C, AVX2>(ctx).unwrap_or((f64::NEG_INFINITY, f64::NEG_INFINITY));
+    let far = ctx.far_rect();
     let mut x0 = 0;
     while x0 < w {
         let n = CHUNK.min(w - x0);
         for r in 0..rows {
-            coords.fill(y0 + r, x0, &mut xs[..n], &mut ys[..n]);
             if x0 + n < w {
                 prefetch_next::<T, C, S>(ctx, coords, y0 + r, x0 + n, CHUNK.min(w - x0 - n));
             }
             let o = &mut out[(r * w + x0) * C..(r * w + x0 + n) * C];
-            run_chunk::<T, C, AVX2>(ctx, &xs[..n], &ys[..n], o, &mut mask[r * w + x0..r * w + x0 + n]);
+            let m = &mut mask[r * w + x0..r * w + x0 + n];
+            // A fifth of a typical warp's pixels are in chunks wholly outside the source: no
+            // coordinates, no flags.
+            if far.is_some_and(|f| coords.all_outside(y0 + r, x0, n, &f)) {
+                ctx.far_run::<C>(o, m);
+                continue;
+            }
+            let inside = coords.fill::<AVX2>(y0 + r, x0, &mut xs[..n], &mut ys[..n], lim);
+            run_chunk::<T, C, AVX2>(ctx, &xs[..n], &ys[..n], inside, o, m);
         }
         x0 += n;
     }
@@ -164,7 +185,7 @@ fn prefetch_next<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords:
         let base = ctx.src.data().as_ptr();
         for k in (0..n).step_by(16) {
             let (mut px, mut py) = ([0.0f64], [0.0f64]);
-            coords.fill(y, x0 + k, &mut px, &mut py);
+            coords.fill::<false>(y, x0 + k, &mut px, &mut py, (0.0, 0.0));
             let (x, yy) = (px[0], py[0]);
             if x >= 0.0 && yy >= 0.0 && x < w && yy < h {
                 let p = base.wrapping_add(yy as usize * stride + x as usize * C) as *const i8;

@@ -91,6 +91,36 @@ impl<T: Pixel> Ctx<'_, T> {
         (-2.0, w + 1.0, -2.0, h + 1.0)
     }
 
+    /// The region outside which a pixel is left alone and invalid, whatever its exact source
+    /// point: with a constant border, points no tap reaches (they take the border value, a
+    /// fifth of a typical warp's pixels); with a transparent one, points outside the footprint
+    /// (they keep the destination's value). None for the other borders, where every pixel
+    /// samples the source.
+    #[inline(always)]
+    pub(crate) fn far_rect(&self) -> Option<FarRect> {
+        let (w, h) = (self.src.width() as f64, self.src.height() as f64);
+        match self.border {
+            Border::Constant => {
+                let (x0, x1, y0, y1) = self.reach();
+                Some(FarRect { x0, x1, y0, y1, closed_low: false })
+            }
+            Border::Transparent => Some(FarRect { x0: -0.5, x1: w - 0.5, y0: -0.5, y1: h - 0.5, closed_low: true }),
+            _ => None,
+        }
+    }
+
+    /// Pixels outside [`Self::far_rect`]: invalid, and the border value with a constant border.
+    #[inline(always)]
+    pub(crate) fn far_run<const C: usize>(&self, out: &mut [T], mask: &mut [bool]) {
+        mask.fill(false);
+        if self.border == Border::Constant {
+            let fill: [T; C] = std::array::from_fn(|c| T::from_f32(self.value[c]));
+            for px in out.chunks_exact_mut(C) {
+                px.copy_from_slice(&fill);
+            }
+        }
+    }
+
     /// Whether any tap of the kernel at (x, y) can fall inside the source (false for NaN).
     #[inline(always)]
     fn within_reach(&self, x: f64, y: f64) -> bool {
@@ -126,6 +156,40 @@ impl<T: Pixel> Ctx<'_, T> {
         for c in 0..C {
             out[c] = T::from_f32(v[c]);
         }
+    }
+}
+
+/// A rectangle of source points, open, or closed on its low sides (`closed_low`: the
+/// footprint `[-0.5, w - 0.5) x [-0.5, h - 0.5)`).
+#[derive(Clone, Copy)]
+pub(crate) struct FarRect {
+    pub x0: f64,
+    pub x1: f64,
+    pub y0: f64,
+    pub y1: f64,
+    pub closed_low: bool,
+}
+
+impl FarRect {
+    /// Whether (x, y) lies outside (true for NaN: no source point).
+    #[inline(always)]
+    pub(crate) fn excludes(&self, x: f64, y: f64) -> bool {
+        let low = if self.closed_low { (x >= self.x0) & (y >= self.y0) } else { (x > self.x0) & (y > self.y0) };
+        !(low & (x < self.x1) & (y < self.y1))
+    }
+
+    /// Whether the whole segment from a to b lies outside, by a margin that covers the
+    /// rounding of the points between them: both ends beyond the same side (the points of a
+    /// destination row lie on a line of the source).
+    #[inline(always)]
+    pub(crate) fn excludes_segment(&self, a: (f64, f64), b: (f64, f64)) -> bool {
+        let m = |v: f64| 1e-9 * v.abs().max(1.0);
+        let below = |u: f64, lim: f64| u <= lim - m(u);
+        let above = |u: f64, lim: f64| u >= lim + m(u);
+        (below(a.0, self.x0) && below(b.0, self.x0))
+            || (above(a.0, self.x1) && above(b.0, self.x1))
+            || (below(a.1, self.y0) && below(b.1, self.y0))
+            || (above(a.1, self.y1) && above(b.1, self.y1))
     }
 }
 
@@ -212,15 +276,29 @@ fn kernel_run<T: Pixel, const C: usize>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64], ou
     }
 }
 
-/// Whether every point satisfies 0 <= x < xlim and 0 <= y < ylim (false for NaN). Written
+/// Whether every point satisfies 0 <= x < lim.0 and 0 <= y < lim.1 (false for NaN). Written
 /// without early exit so that it vectorises.
 #[inline(always)]
-fn all_inside(xs: &[f64], ys: &[f64], xlim: f64, ylim: f64) -> bool {
+pub(crate) fn all_in_rect(xs: &[f64], ys: &[f64], lim: (f64, f64)) -> bool {
     let mut ok = true;
     for (&x, &y) in xs.iter().zip(ys) {
-        ok &= in_rect(x, y, 0.0, xlim, ylim);
+        ok &= in_rect(x, y, 0.0, lim.0, lim.1);
     }
     ok
+}
+
+/// The rectangle `[0, x) x [0, y)` of source points the explicit bilinear kernel takes (all
+/// four taps inside, and below the kernel's bound on y), or None where no kernel runs: other
+/// interpolations, types or channel counts, or the baseline instruction set.
+#[inline(always)]
+pub(crate) fn kernel_domain<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ctx<T>) -> Option<(f64, f64)> {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 && ctx.interpolation == Interpolation::Bilinear {
+        let (w, h) = (ctx.src.width() as f64, ctx.src.height() as f64);
+        return T::bilinear8_avx2_y_limit::<C>(&ctx.src).map(|l| (w - 1.0, l.min(h - 1.0)));
+    }
+    let _ = ctx;
+    None
 }
 
 /// The longest run `run_chunk` takes.
@@ -228,9 +306,17 @@ pub(crate) const CHUNK_MAX: usize = 128;
 
 /// Sample the source at (xs[i], ys[i]) into pixel i of `out` (`C` samples each) and flag it in
 /// `mask` (at most CHUNK_MAX pixels). Coordinates are NaN where there is no source point. `AVX2`: whether the caller runs
-/// with AVX2 enabled (then the explicit kernels are used where they exist).
+/// with AVX2 enabled (then the explicit kernels are used where they exist). `inside`: whether
+/// every point lies in [`kernel_domain`] (which is then Some).
 #[inline(always)]
-pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64], out: &mut [T], mask: &mut [bool]) {
+pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
+    ctx: &Ctx<T>,
+    xs: &[f64],
+    ys: &[f64],
+    inside: bool,
+    out: &mut [T],
+    mask: &mut [bool],
+) {
     let (w, h) = (ctx.src.width(), ctx.src.height());
     if ctx.interpolation != Interpolation::Bilinear {
         footprint(xs, ys, w, h, mask);
@@ -257,54 +343,31 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ctx<T>
             let n = xs.len();
             // The explicit kernel's bound on y (None: no kernel for this type, channel count or
             // CPU): points with 0 <= x < w - 1 and 0 <= y < kylim go through it.
-            #[cfg(target_arch = "x86_64")]
-            let kylim = if AVX2 { T::bilinear8_avx2_y_limit::<C>(&ctx.src).map(|l| l.min(ylim)) } else { None };
-            #[cfg(not(target_arch = "x86_64"))]
-            let kylim: Option<f64> = None;
-            // Most chunks of a warp lie wholly inside the source: one vectorised test, then the
-            // kernel over every pixel, without per-pixel flags.
-            if let Some(yl) = kylim {
-                if n >= 8 && all_inside(xs, ys, xlim, yl) {
-                    mask.fill(true);
-                    kernel_run::<T, C>(ctx, xs, ys, out);
-                    return;
-                }
+            let kylim = kernel_domain::<T, C, AVX2>(ctx).map(|d| d.1);
+            // Most chunks of a warp lie wholly inside the source: the kernel over every pixel,
+            // without per-pixel flags.
+            if inside && n >= 8 {
+                mask.fill(true);
+                kernel_run::<T, C>(ctx, xs, ys, out);
+                return;
             }
             // A chunk across an edge: flags in one pass the compiler vectorises (all taps inside;
             // through the kernel), then runs of kernel pixels and single pixels for the rest.
             let kyl = kylim.unwrap_or(f64::NEG_INFINITY);
-            let constant = ctx.border == Border::Constant;
             let mut inner = [false; CHUNK_MAX];
             let mut kern = [false; CHUNK_MAX];
             let mut far = [false; CHUNK_MAX];
-            // Pixels left alone, invalid: with a constant border, those no tap reaches (or
-            // without a source point), which take the border value (a fifth of a typical
-            // warp's pixels); with a transparent one, those outside the footprint.
-            let (xmax, ymax) = (w as f64 - 0.5, h as f64 - 0.5);
-            let (rx0, rx1, ry0, ry1) = match ctx.border {
-                Border::Transparent => (-0.5, xmax, -0.5, ymax),
-                _ => ctx.reach(),
-            };
-            let skippable = constant || ctx.border == Border::Transparent;
-            // (The footprint is half-open, the reach open: the test below is the reach's, and
-            // the footprint's points x = -0.5 or y = -0.5 are not skipped but take the general
-            // path, which gets them right.)
+            let far_rect = ctx.far_rect();
             for ((((i, k), f), &x), &y) in inner.iter_mut().zip(kern.iter_mut()).zip(far.iter_mut()).zip(xs).zip(ys) {
                 *i = in_rect(x, y, 0.0, xlim, ylim);
                 *k = *i & (y < kyl);
-                *f = skippable & !((x > rx0) & (x < rx1) & (y > ry0) & (y < ry1));
+                *f = far_rect.is_some_and(|r| r.excludes(x, y));
             }
-            let fill: [T; C] = std::array::from_fn(|c| T::from_f32(ctx.value[c]));
             let mut i = 0;
             while i < n {
                 if far[i] {
                     let j = i + far[i..n].iter().take_while(|&&f| f).count();
-                    mask[i..j].fill(false);
-                    if constant {
-                        for px in out[i * C..j * C].chunks_exact_mut(C) {
-                            px.copy_from_slice(&fill);
-                        }
-                    }
+                    ctx.far_run::<C>(&mut out[i * C..j * C], &mut mask[i..j]);
                     i = j;
                     continue;
                 }

@@ -1,6 +1,7 @@
 //! Perspective warps: every destination pixel samples the source at `dst_from_src^-1 * dst`.
 
 use super::engine::{self, CoordSource, Isa};
+use super::interp::FarRect;
 use super::image::{Image, ImageView, Pixel};
 use super::{WarpOptions, Warped};
 use crate::{Error, Result};
@@ -76,17 +77,28 @@ struct Perspective {
     g: [f64; 9],
 }
 
-impl CoordSource for Perspective {
+/// Below this homogeneous w (and above 0) a point's 1 / w may overflow and its coordinates be
+/// NaN (0 * inf); such points are far beyond the source anyway.
+const W_MIN: f64 = 1e-300;
+
+impl Perspective {
+    /// X, Y, W of a row's column 0: along a row they are this base plus x times a constant.
     #[inline(always)]
-    fn fill(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64]) {
+    fn base(&self, y: usize) -> (f64, f64, f64) {
+        let (g, yf) = (&self.g, y as f64);
+        (g[1] * yf + g[2], g[4] * yf + g[5], g[7] * yf + g[8])
+    }
+
+    /// The points of pixels x0 + i: the reference that [`Self::fill_avx2`] matches bit for bit.
+    /// The column x = x0 + i is exact in f64, so a pixel's point does not depend on the run it
+    /// is in.
+    #[inline(always)]
+    fn fill_scalar(&self, base: (f64, f64, f64), x0: usize, xs: &mut [f64], ys: &mut [f64], lim: (f64, f64)) -> bool {
         let g = &self.g;
-        let (yf, xf) = (y as f64, x0 as f64);
-        // Affine in x along a row: X, Y, W are a row's base plus x times a constant. The column
-        // x = x0 + i is exact in f64, so a pixel's point does not depend on the run it is in.
-        let bx = g[1] * yf + g[2];
-        let by = g[4] * yf + g[5];
-        let bw = g[7] * yf + g[8];
+        let (bx, by, bw) = base;
+        let xf = x0 as f64;
         let n = xs.len().min(IOTA.len());
+        let mut inside = true;
         for ((sx, sy), &i) in xs[..n].iter_mut().zip(ys[..n].iter_mut()).zip(&IOTA[..n]) {
             let x = xf + i;
             let xw = g[0] * x + bx;
@@ -96,7 +108,109 @@ impl CoordSource for Perspective {
             let inv = if w > 0.0 { 1.0 / w } else { f64::NAN };
             *sx = xw * inv;
             *sy = yw * inv;
+            inside &= (*sx >= 0.0) & (*sx < lim.0) & (*sy >= 0.0) & (*sy < lim.1);
         }
+        inside
+    }
+
+    /// [`Self::fill_scalar`] four points at a time, with fewer operations per point: the
+    /// rectangle test from the points' extremes (min and max pass over NaN, so the points are
+    /// also required to have w >= W_MIN, which keeps them free of NaN), and the points with
+    /// w <= 0 set to NaN afterwards, only in rows that have any.
+    ///
+    /// # Safety
+    /// The CPU has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn fill_avx2(&self, base: (f64, f64, f64), x0: usize, xs: &mut [f64], ys: &mut [f64], lim: (f64, f64)) -> bool {
+        use std::arch::x86_64::*;
+        let g = &self.g;
+        let n = xs.len().min(ys.len());
+        let v = _mm256_set1_pd;
+        let (g0, g3, g6) = (v(g[0]), v(g[3]), v(g[6]));
+        let (bx, by, bw) = (v(base.0), v(base.1), v(base.2));
+        let (one, four, wmin) = (v(1.0), v(4.0), v(W_MIN));
+        let mut x = _mm256_add_pd(v(x0 as f64), _mm256_setr_pd(0.0, 1.0, 2.0, 3.0));
+        let (mut lx, mut hx) = (v(f64::INFINITY), v(f64::NEG_INFINITY));
+        let (mut ly, mut hy) = (lx, hx);
+        let mut front = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+        let mut i = 0;
+        while i + 4 <= n {
+            let xw = _mm256_add_pd(_mm256_mul_pd(g0, x), bx);
+            let yw = _mm256_add_pd(_mm256_mul_pd(g3, x), by);
+            let w = _mm256_add_pd(_mm256_mul_pd(g6, x), bw);
+            let inv = _mm256_div_pd(one, w);
+            let (px, py) = (_mm256_mul_pd(xw, inv), _mm256_mul_pd(yw, inv));
+            _mm256_storeu_pd(xs.as_mut_ptr().add(i), px);
+            _mm256_storeu_pd(ys.as_mut_ptr().add(i), py);
+            front = _mm256_and_pd(front, _mm256_cmp_pd::<_CMP_GE_OQ>(w, wmin));
+            lx = _mm256_min_pd(px, lx);
+            hx = _mm256_max_pd(px, hx);
+            ly = _mm256_min_pd(py, ly);
+            hy = _mm256_max_pd(py, hy);
+            x = _mm256_add_pd(x, four);
+            i += 4;
+        }
+        let lanes = |a: __m256d| {
+            let mut l = [0.0f64; 4];
+            _mm256_storeu_pd(l.as_mut_ptr(), a);
+            l
+        };
+        let mut front = _mm256_movemask_pd(front) == 0xF;
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for (k, (l, h)) in [(lx, hx), (ly, hy)].into_iter().enumerate() {
+            lo[k] = lanes(l).into_iter().fold(lo[k], f64::min);
+            hi[k] = lanes(h).into_iter().fold(hi[k], f64::max);
+        }
+        if !front {
+            // Some point with w < W_MIN: the ones with w <= 0 have no source point.
+            for j in 0..i {
+                let w = g[6] * (x0 + j) as f64 + base.2;
+                if !(w > 0.0) {
+                    xs[j] = f64::NAN;
+                    ys[j] = f64::NAN;
+                }
+            }
+        }
+        // The last n % 4 points as the scalar path computes them.
+        for j in i..n {
+            let xj = (x0 + j) as f64;
+            let w = g[6] * xj + base.2;
+            let inv = if w > 0.0 { 1.0 / w } else { f64::NAN };
+            let (px, py) = ((g[0] * xj + base.0) * inv, (g[3] * xj + base.1) * inv);
+            xs[j] = px;
+            ys[j] = py;
+            front &= w >= W_MIN;
+            lo = [lo[0].min(px), lo[1].min(py)];
+            hi = [hi[0].max(px), hi[1].max(py)];
+        }
+        front & (lo[0] >= 0.0) & (hi[0] < lim.0) & (lo[1] >= 0.0) & (hi[1] < lim.1)
+    }
+}
+
+impl CoordSource for Perspective {
+    #[inline(always)]
+    fn fill<const AVX2: bool>(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64], lim: (f64, f64)) -> bool {
+        let base = self.base(y);
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 {
+            // SAFETY: AVX2 is only true in the engine's AVX2 instantiation.
+            return unsafe { self.fill_avx2(base, x0, xs, ys, lim) };
+        }
+        self.fill_scalar(base, x0, xs, ys, lim)
+    }
+
+    fn all_outside(&self, y: usize, x0: usize, n: usize, rect: &FarRect) -> bool {
+        let g = &self.g;
+        let yf = y as f64;
+        let at = |x: f64| (g[0] * x + g[1] * yf + g[2], g[3] * x + g[4] * yf + g[5], g[6] * x + g[7] * yf + g[8]);
+        let (a, b) = (at(x0 as f64), at((x0 + n - 1) as f64));
+        // w is affine along the row: w <= 0 at both ends means no source point anywhere, and
+        // w > 0 at both ends means the points are the segment between the ends' points.
+        if a.2 <= 0.0 && b.2 <= 0.0 {
+            return true;
+        }
+        a.2 > 0.0 && b.2 > 0.0 && rect.excludes_segment((a.0 / a.2, a.1 / a.2), (b.0 / b.2, b.1 / b.2))
     }
 }
 
@@ -384,6 +498,118 @@ mod tests {
                 assert_eq!(mask[y * 12 + x], x >= 4);
             }
         }
+    }
+
+    /// The AVX2 point computation against the scalar one, bit for bit, with the rectangle test:
+    /// rows across the horizon, every run length and start.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_points_equal_the_scalar_points() {
+        if Isa::best() == Isa::Baseline {
+            return; // no AVX2 on this CPU: the scalar path is the only one
+        }
+        // The destination line x = 20 is the horizon; rows also leave the source sideways.
+        let hs = [Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0 / 20.0, 0.0, 1.0), some_homography()];
+        let (mut inside, mut outside) = (0, 0);
+        for h in hs {
+            let g = src_from_dst(&h, 16, 8).unwrap();
+            let p = Perspective { g: [g[(0, 0)], g[(0, 1)], g[(0, 2)], g[(1, 0)], g[(1, 1)], g[(1, 2)], g[(2, 0)], g[(2, 1)], g[(2, 2)]] };
+            for lim in [(15.0, 7.0), (1e9, 1e9)] {
+                for y in [0, 3, 7] {
+                    for x0 in [0, 1, 5, 17] {
+                        for n in [1, 3, 4, 7, 8, 30, 128] {
+                            let (mut a, mut b) = ((vec![0.0; n], vec![0.0; n]), (vec![0.0; n], vec![0.0; n]));
+                            let base = p.base(y);
+                            let fa = p.fill_scalar(base, x0, &mut a.0, &mut a.1, lim);
+                            // SAFETY: AVX2 checked above.
+                            let fb = unsafe { p.fill_avx2(base, x0, &mut b.0, &mut b.1, lim) };
+                            let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                            assert_eq!((bits(&a.0), bits(&a.1)), (bits(&b.0), bits(&b.1)), "y {y} x0 {x0} n {n}");
+                            assert_eq!(fa, fb, "y {y} x0 {x0} n {n} lim {lim:?}");
+                            if fa {
+                                inside += 1;
+                            } else {
+                                outside += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(inside > 20 && outside > 20, "inside {inside}, outside {outside}");
+    }
+
+    #[test]
+    fn transparent_keeps_the_footprints_closed_edge() {
+        // A shift by half a pixel puts destination column 0 on the source's edge x = -0.5,
+        // which is in the half-open footprint: valid, sampled (replicate) like any other point.
+        let src = u8_image(30, 20, 3, 11);
+        let h = Matrix3::new(1.0, 0.0, 0.5, 0.0, 1.0, 0.5, 0.0, 0.0, 1.0);
+        let t = warp_perspective(&src.view(), &h, 30, 20, &opts(Interpolation::Bilinear, Border::Transparent)).unwrap();
+        let r = warp_perspective(&src.view(), &h, 30, 20, &opts(Interpolation::Bilinear, Border::Replicate)).unwrap();
+        assert!(t.mask.iter().all(|&m| m));
+        assert_eq!(t.image, r.image);
+    }
+
+    /// Every pixel of a wide canvas (many chunks wholly outside the source, some beyond the
+    /// horizon) against the exact point: validity, the border value or the kept destination
+    /// outside, and bilinear within half an LSB inside.
+    #[test]
+    fn chunks_outside_the_source_match_the_per_pixel_rule() {
+        let src = u8_image(300, 200, 3, 12);
+        // Rotated, shrunk, with a horizon crossing the canvas's right part.
+        let h = Matrix3::new(1.6, -0.5, 400.0, 0.6, 1.4, 40.0, 0.0012, 0.0003, 1.0);
+        let g = h.try_inverse().unwrap();
+        let (cw, ch) = (1300, 500);
+        for border in [Border::Constant, Border::Transparent] {
+            let mut dst = Image::from_vec(vec![123u8; cw * ch * 3], cw, ch, 3).unwrap();
+            let mask = warp_perspective_into(&src.view(), &h, &mut dst, &opts(Interpolation::Bilinear, border)).unwrap();
+            let (mut far, mut inside) = (0, 0);
+            for y in 0..ch {
+                for x in 0..cw {
+                    let (sx, sy, w) = apply(&g, x as f64, y as f64);
+                    // h maps the source centre to w > 0, so the source side of the horizon is
+                    // where g = h^-1 gives w > 0.
+                    let front = w > 0.0;
+                    let valid = front && (-0.5..299.5).contains(&sx) && (-0.5..199.5).contains(&sy);
+                    assert_eq!(mask[y * cw + x], valid, "{border:?} ({x}, {y})");
+                    let px = dst.pixel(x, y);
+                    if valid {
+                        inside += 1;
+                        for c in 0..3 {
+                            let e = (px[c] as f64 - reference_bilinear_border(&src, sx, sy, c, border)).abs();
+                            // Rounded to nearest: 0.5 LSB, plus f32 blending error.
+                            assert!(e <= 0.5 + 1e-3, "{border:?} ({x}, {y}) channel {c}: error {e}");
+                        }
+                    } else if !front || !(sx > -2.0 && sx < 301.0 && sy > -2.0 && sy < 201.0) {
+                        far += 1;
+                        let want: &[u8] = if border == Border::Constant { &[7, 8, 9] } else { &[123, 123, 123] };
+                        assert_eq!(px, want, "{border:?} ({x}, {y})");
+                    }
+                }
+            }
+            assert!(far > cw * ch / 2 && inside > 30_000, "far {far}, inside {inside}");
+        }
+    }
+
+    /// Bilinear of the exact f64 source point with f64 weights; taps outside take the border
+    /// value 7, 8, 9 (constant) or replicate (transparent, whose valid points are sampled so).
+    fn reference_bilinear_border(src: &Image<u8>, x: f64, y: f64, c: usize, border: Border) -> f64 {
+        if border == Border::Transparent {
+            return reference_bilinear(src, x, y, c);
+        }
+        let (w, h) = (src.width() as i64, src.height() as i64);
+        let at = |i: i64, j: i64| {
+            if (0..w).contains(&i) && (0..h).contains(&j) {
+                src.pixel(i as usize, j as usize)[c] as f64
+            } else {
+                [7.0, 8.0, 9.0][c]
+            }
+        };
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let (i, j) = (x0 as i64, y0 as i64);
+        (1.0 - fy) * ((1.0 - fx) * at(i, j) + fx * at(i + 1, j)) + fy * ((1.0 - fx) * at(i, j + 1) + fx * at(i + 1, j + 1))
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! (undistortion maps, lens models, any inverse mapping).
 
 use super::engine::{self, CoordSource, Isa};
+use super::interp::all_in_rect;
 use super::image::{Image, ImageView, Pixel};
 use super::{WarpOptions, Warped};
 use crate::{Error, Result};
@@ -40,10 +41,11 @@ impl<'a> RemapMaps<'a> {
 
 impl CoordSource for RemapMaps<'_> {
     #[inline(always)]
-    fn fill(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64]) {
+    fn fill<const AVX2: bool>(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64], lim: (f64, f64)) -> bool {
         let i = y * self.width + x0;
         xs.copy_from_slice(&self.map_x[i..i + xs.len()]);
         ys.copy_from_slice(&self.map_y[i..i + ys.len()]);
+        all_in_rect(xs, ys, lim)
     }
 }
 
