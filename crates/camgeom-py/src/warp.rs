@@ -100,25 +100,25 @@ fn warp_typed<'py, T: SampleType>(
         let mask = mask_out(py, warped.mask, w, hh)?;
         return PyTuple::new(py, [img, mask, (b.x0, b.y0).into_pyobject(py)?.into_any()]);
     }
-    let mut out = match (dst, size) {
-        (Some(d), s) => {
-            let out = initial_dst(py, d, image, dtype)?;
-            if let Some(s) = s {
-                if size_arg(py, s)? != (out.width(), out.height()) {
-                    return Err(invalid(py, "size", format!("expected None or dst's size ({}, {}), got {s:?}", out.width(), out.height())));
-                }
-            }
-            out
-        }
-        (None, Some(s)) => {
-            let (w, hh) = size_arg(py, s)?;
-            Image::new(w, hh, image.channels).py_err(py)?
-        }
-        (None, None) => Image::new(image.width, image.height, image.channels).py_err(py)?,
+    let out = |warped: warp::Warped<T>| {
+        let (w, hh) = (warped.image.width(), warped.image.height());
+        PyTuple::new(py, [image_out(py, warped.image, image.channel_axis)?, mask_out(py, warped.mask, w, hh)?])
     };
-    let mask = py.detach(|| warp::warp_perspective_into(&src, &h, &mut out, &opts)).py_err(py)?;
-    let (w, hh) = (out.width(), out.height());
-    PyTuple::new(py, [image_out(py, out, image.channel_axis)?, mask_out(py, mask, w, hh)?])
+    let Some(d) = dst else {
+        let (w, hh) = match size {
+            Some(s) => size_arg(py, s)?,
+            None => (image.width, image.height),
+        };
+        return out(py.detach(|| warp::warp_perspective(&src, &h, w, hh, &opts)).py_err(py)?);
+    };
+    let mut image_dst = initial_dst(py, d, image, dtype)?;
+    if let Some(s) = size {
+        if size_arg(py, s)? != (image_dst.width(), image_dst.height()) {
+            return Err(invalid(py, "size", format!("expected None or dst's size ({}, {}), got {s:?}", image_dst.width(), image_dst.height())));
+        }
+    }
+    let mask = py.detach(|| warp::warp_perspective_into(&src, &h, &mut image_dst, &opts)).py_err(py)?;
+    out(warp::Warped { image: image_dst, mask })
 }
 
 /// Warp an image by a homography, by inverse mapping.
@@ -179,13 +179,16 @@ fn remap_typed<'py, T: SampleType>(
     dst: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let src = image.view();
-    let mut out = match dst {
-        Some(d) => initial_dst(py, d, image, dtype)?,
-        None => Image::new(maps.width(), maps.height(), image.channels).py_err(py)?,
+    let warped = match dst {
+        Some(d) => {
+            let mut image_dst = initial_dst(py, d, image, dtype)?;
+            let mask = py.detach(|| warp::remap_into(&src, maps, &mut image_dst, &opts)).py_err(py)?;
+            warp::Warped { image: image_dst, mask }
+        }
+        None => py.detach(|| warp::remap(&src, maps, &opts)).py_err(py)?,
     };
-    let mask = py.detach(|| warp::remap_into(&src, maps, &mut out, &opts)).py_err(py)?;
-    let (w, hh) = (out.width(), out.height());
-    PyTuple::new(py, [image_out(py, out, image.channel_axis)?, mask_out(py, mask, w, hh)?])
+    let (w, hh) = (warped.image.width(), warped.image.height());
+    PyTuple::new(py, [image_out(py, warped.image, image.channel_axis)?, mask_out(py, warped.mask, w, hh)?])
 }
 
 /// Remap an image: output pixel (x, y) samples `image` at (map_x[y, x], map_y[y, x]).

@@ -12,6 +12,7 @@
 
 use super::image::ImageView;
 use std::arch::x86_64::*;
+use std::mem::MaybeUninit;
 
 // Helpers are functions, not closures: closures do not inherit the caller's target features, so
 // the intrinsics in them would not be inlined.
@@ -134,7 +135,7 @@ pub(crate) fn u8_y_limit<const C: usize>(src: &ImageView<u8>) -> Option<f64> {
 /// channels in lanes. `out` must hold at least 8 * C bytes.
 /// Precondition (besides the module's): `u8_y_limit::<C>(src)` is `Some(l)` and every y < l.
 #[inline(always)]
-pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) {
+pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [MaybeUninit<u8>]) {
     if C == 1 {
         return bilinear8_u8_gray(src, xs, ys, out);
     }
@@ -166,7 +167,7 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
     let b16a = _mm256_packus_epi32(r[0], r[1]);
     let b16b = _mm256_packus_epi32(r[2], r[3]);
     let b8 = _mm256_permutevar8x32_epi32(_mm256_packus_epi16(b16a, b16b), _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7));
-    let o = out.as_mut_ptr();
+    let o = out.as_mut_ptr() as *mut u8;
     if C == 4 {
         _mm256_storeu_si256(o as *mut __m256i, b8);
     } else {
@@ -184,7 +185,7 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
 
 /// u8 gray: the 2-byte pairs of taps of 8 pixels, split into lanes.
 #[inline(always)]
-unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [u8]) {
+unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [MaybeUninit<u8>]) {
     let stride = src.row_stride();
     let mut taps = Taps::new();
     let (fx, fy) = taps8(xs, ys, stride, 1, &mut taps);
@@ -201,8 +202,8 @@ unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &m
     let b8 = _mm256_packus_epi16(b16, b16);
     let lo4 = _mm256_cvtsi256_si32(b8);
     let hi4 = _mm_cvtsi128_si32(_mm256_extracti128_si256::<1>(b8));
-    out[..4].copy_from_slice(&lo4.to_le_bytes());
-    out[4..8].copy_from_slice(&hi4.to_le_bytes());
+    out[..4].write_copy_of_slice(&lo4.to_le_bytes());
+    out[4..8].write_copy_of_slice(&hi4.to_le_bytes());
 }
 
 /// The byte pairs at `data + offset(k) + below`, k < 8, as eight 16-bit lanes.
@@ -245,19 +246,19 @@ pub(crate) fn f32_y_limit(src: &ImageView<f32>) -> Option<f64> {
 /// f32 gray: the (left, right) tap pairs of 8 pixels loaded as 64-bit values, de-interleaved.
 /// Precondition: `f32_y_limit(src)` is Some (and the module's).
 #[inline(always)]
-pub(crate) unsafe fn bilinear8_f32_gray(src: &ImageView<f32>, xs: &[f64], ys: &[f64], out: &mut [f32]) {
+pub(crate) unsafe fn bilinear8_f32_gray(src: &ImageView<f32>, xs: &[f64], ys: &[f64], out: &mut [MaybeUninit<f32>]) {
     let stride = src.row_stride();
     let mut t = Taps::new();
     let (fx, fy) = taps8(xs, ys, stride, 1, &mut t);
     let data = src.data().as_ptr();
     let (p00, p01) = split_pairs(data, &t, 0);
     let (p10, p11) = split_pairs(data, &t, stride);
-    _mm256_storeu_ps(out.as_mut_ptr(), lerp2(p00, p01, p10, p11, fx, fy));
+    _mm256_storeu_ps(out.as_mut_ptr() as *mut f32, lerp2(p00, p01, p10, p11, fx, fy));
 }
 
 #[cfg(test)]
 mod tests {
-    use super::super::image::{Image, Pixel};
+    use super::super::image::{as_uninit_mut, Image, Pixel};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -281,8 +282,9 @@ mod tests {
             assert_eq!(T::bilinear8_avx2_y_limit::<C>(&img.view()), Some(ylim));
             let ys: Vec<f64> = (0..8).map(|_| rng.random_range(0.0..ylim)).collect();
             let mut out = vec![T::default(); 8 * C];
-            // SAFETY: AVX2 checked; the points are interior and below the kernel's bound.
-            unsafe { T::bilinear8_avx2::<C>(&img.view(), &xs, &ys, &mut out) };
+            // SAFETY: AVX2 checked; the points are interior and below the kernel's bound; the
+            // kernel writes initialised samples only.
+            unsafe { T::bilinear8_avx2::<C>(&img.view(), &xs, &ys, as_uninit_mut(&mut out)) };
             for k in 0..8 {
                 for c in 0..C {
                     assert_eq!(out[k * C + c], scalar(img, xs[k], ys[k], c));

@@ -2,9 +2,10 @@
 //! tiles of row chunks whose source coordinates are computed first (a tight loop the compiler
 //! vectorises), then sampled. The block loop is compiled for baseline x86-64 and for AVX2+FMA.
 
-use super::image::{Image, ImageView, Pixel};
+use super::image::{as_uninit_mut, Image, ImageView, Pixel};
 use super::interp::{kernel_domain, run_chunk, Ctx, FarRect, CHUNK_MAX};
-use super::{Border, WarpOptions};
+use super::{Border, WarpOptions, Warped};
+use std::mem::MaybeUninit;
 use crate::{Error, Result};
 use rayon::prelude::*;
 
@@ -74,6 +75,41 @@ pub(crate) fn run<T: Pixel, S: CoordSource>(
     if dst.channels() != c {
         return Err(Error::invalid("dst", format!("expected {c} channels like the image, got {}", dst.channels())));
     }
+    let w = dst.width();
+    // SAFETY: the engine writes initialised samples only.
+    run_uninit(src, coords, unsafe { as_uninit_mut(dst.data_mut()) }, w, opts, isa)
+}
+
+/// Warp into a new `width x height` image. With a transparent border, which leaves the pixels
+/// no source point reaches unwritten, the image starts zeroed; otherwise uninitialised, as
+/// the engine writes every sample then.
+pub(crate) fn run_new<T: Pixel, S: CoordSource>(
+    src: &ImageView<T>,
+    coords: &S,
+    width: usize,
+    height: usize,
+    opts: &WarpOptions,
+    isa: Isa,
+) -> Result<Warped<T>> {
+    let zeroed = opts.border == Border::Transparent;
+    // SAFETY: without a transparent border, `run_uninit` writes every sample (see `run_chunk`
+    // and `Ctx::far_run`: each pixel is a kernel, interior, edge or far pixel, and each of
+    // those writes all its samples).
+    let (image, mask) = unsafe { Image::from_writer(width, height, src.channels(), zeroed, |out| run_uninit(src, coords, out, width, opts, isa))? };
+    Ok(Warped { image, mask })
+}
+
+/// The engine on a row-major `out` of rows of `w` pixels (`src.channels()` samples each):
+/// every sample written except those [`run_chunk`] leaves alone (with a transparent border).
+fn run_uninit<T: Pixel, S: CoordSource>(
+    src: &ImageView<T>,
+    coords: &S,
+    out: &mut [MaybeUninit<T>],
+    w: usize,
+    opts: &WarpOptions,
+    isa: Isa,
+) -> Result<Vec<bool>> {
+    let c = src.channels();
     opts.validate::<T>(c)?;
     let mut value = [0.0f32; 4];
     if opts.border == Border::Constant {
@@ -82,27 +118,31 @@ pub(crate) fn run<T: Pixel, S: CoordSource>(
         }
     }
     let ctx = Ctx { src: *src, interpolation: opts.interpolation, border: opts.border, value };
-    let mut mask = vec![false; dst.width() * dst.height()];
-    let w = dst.width();
+    let n = out.len() / c;
+    let mut mask = Vec::with_capacity(n);
+    let m = &mut mask.spare_capacity_mut()[..n];
     match c {
-        1 => rows::<T, 1, S>(&ctx, coords, dst.data_mut(), &mut mask, w, opts.threads, isa),
-        2 => rows::<T, 2, S>(&ctx, coords, dst.data_mut(), &mut mask, w, opts.threads, isa),
-        3 => rows::<T, 3, S>(&ctx, coords, dst.data_mut(), &mut mask, w, opts.threads, isa),
-        _ => rows::<T, 4, S>(&ctx, coords, dst.data_mut(), &mut mask, w, opts.threads, isa),
+        1 => rows::<T, 1, S>(&ctx, coords, out, m, w, opts.threads, isa),
+        2 => rows::<T, 2, S>(&ctx, coords, out, m, w, opts.threads, isa),
+        3 => rows::<T, 3, S>(&ctx, coords, out, m, w, opts.threads, isa),
+        _ => rows::<T, 4, S>(&ctx, coords, out, m, w, opts.threads, isa),
     }
+    // SAFETY: run_chunk and far_run write every entry of the mask of the pixels they are given,
+    // and the rows cover all n pixels.
+    unsafe { mask.set_len(n) };
     Ok(mask)
 }
 
 fn rows<T: Pixel, const C: usize, S: CoordSource>(
     ctx: &Ctx<T>,
     coords: &S,
-    out: &mut [T],
-    mask: &mut [bool],
+    out: &mut [MaybeUninit<T>],
+    mask: &mut [MaybeUninit<bool>],
     w: usize,
     threads: usize,
     isa: Isa,
 ) {
-    let task = |(t, (o, m)): (usize, (&mut [T], &mut [bool]))| block::<T, C, S>(ctx, coords, t * ROWS_PER_TASK, o, m, w, isa);
+    let task = |(t, (o, m)): (usize, (&mut [MaybeUninit<T>], &mut [MaybeUninit<bool>]))| block::<T, C, S>(ctx, coords, t * ROWS_PER_TASK, o, m, w, isa);
     if threads == 1 {
         out.chunks_mut(w * C * ROWS_PER_TASK).zip(mask.chunks_mut(w * ROWS_PER_TASK)).enumerate().for_each(task);
         return;
@@ -117,7 +157,7 @@ fn rows<T: Pixel, const C: usize, S: CoordSource>(
     }
 }
 
-fn block<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut [T], mask: &mut [bool], w: usize, isa: Isa) {
+fn block<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut [MaybeUninit<T>], mask: &mut [MaybeUninit<bool>], w: usize, isa: Isa) {
     match isa {
         Isa::Baseline => block_body::<T, C, S, false>(ctx, coords, y0, out, mask, w),
         // SAFETY: Isa::Avx2 is only chosen after detecting AVX2 and FMA on this CPU.
@@ -128,7 +168,14 @@ fn block<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0:
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn block_avx2<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut [T], mask: &mut [bool], w: usize) {
+unsafe fn block_avx2<T: Pixel, const C: usize, S: CoordSource>(
+    ctx: &Ctx<T>,
+    coords: &S,
+    y0: usize,
+    out: &mut [MaybeUninit<T>],
+    mask: &mut [MaybeUninit<bool>],
+    w: usize,
+) {
     block_body::<T, C, S, true>(ctx, coords, y0, out, mask, w)
 }
 
@@ -139,8 +186,8 @@ fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(
     ctx: &Ctx<T>,
     coords: &S,
     y0: usize,
-    out: &mut [T],
-    mask: &mut [bool],
+    out: &mut [MaybeUninit<T>],
+    mask: &mut [MaybeUninit<bool>],
     w: usize,
 ) {
     let mut xs = [0.0f64; CHUNK];

@@ -1,6 +1,7 @@
 //! Images as the warp engine sees them: row-major, interleaved channels, a row stride in elements.
 
 use crate::{Error, Result};
+use std::mem::MaybeUninit;
 
 /// A sample type the warp engine reads and writes: `u8`, `u16` or `f32`.
 ///
@@ -30,7 +31,7 @@ pub trait Pixel: Copy + Send + Sync + Default + PartialEq + std::fmt::Debug + 's
     /// must satisfy `0 <= x < w - 1`, `0 <= y < l`, and the preconditions of `warp::avx2` hold.
     #[doc(hidden)]
     #[cfg(target_arch = "x86_64")]
-    unsafe fn bilinear8_avx2<const C: usize>(_src: &ImageView<Self>, _xs: &[f64], _ys: &[f64], _out: &mut [Self]) {
+    unsafe fn bilinear8_avx2<const C: usize>(_src: &ImageView<Self>, _xs: &[f64], _ys: &[f64], _out: &mut [MaybeUninit<Self>]) {
         unreachable!("no AVX2 kernel: bilinear8_avx2_y_limit is None")
     }
 }
@@ -57,7 +58,7 @@ impl Pixel for u8 {
     }
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [Self]) {
+    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [MaybeUninit<Self>]) {
         super::avx2::bilinear8_u8::<C>(src, xs, ys, out)
     }
 }
@@ -101,7 +102,7 @@ impl Pixel for f32 {
     }
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [Self]) {
+    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [MaybeUninit<Self>]) {
         super::avx2::bilinear8_f32_gray(src, xs, ys, out)
     }
 }
@@ -115,6 +116,16 @@ pub struct ImageView<'a, T> {
     height: usize,
     channels: usize,
     row_stride: usize,
+}
+
+/// `s` seen as possibly uninitialised memory, to be written by code that also writes
+/// uninitialised buffers.
+///
+/// # Safety
+/// Only initialised values may be written through the result (it must stay initialised).
+pub(crate) unsafe fn as_uninit_mut<T>(s: &mut [T]) -> &mut [MaybeUninit<T>] {
+    // SAFETY: MaybeUninit<T> has the layout of T; the caller keeps the contents initialised.
+    unsafe { &mut *(s as *mut [T] as *mut [MaybeUninit<T>]) }
 }
 
 fn check_dims(arg: &str, width: usize, height: usize, channels: usize) -> Result<()> {
@@ -190,6 +201,35 @@ impl<T: Pixel> Image<T> {
     pub fn new(width: usize, height: usize, channels: usize) -> Result<Self> {
         check_dims("size", width, height, channels)?;
         Ok(Image { data: vec![T::default(); width * height * channels], width, height, channels })
+    }
+
+    /// A new image whose samples `write` produces, returning its result too. With `zeroed` the
+    /// samples start at zero; without, uninitialised (zeroing a large image is a tenth of the
+    /// time of a fast warp into it).
+    ///
+    /// # Safety
+    /// Without `zeroed`, `write` must write every sample when it returns `Ok`.
+    pub(crate) unsafe fn from_writer<R>(
+        width: usize,
+        height: usize,
+        channels: usize,
+        zeroed: bool,
+        write: impl FnOnce(&mut [MaybeUninit<T>]) -> Result<R>,
+    ) -> Result<(Self, R)> {
+        check_dims("size", width, height, channels)?;
+        let n = width * height * channels;
+        if zeroed {
+            let mut img = Image::new(width, height, channels)?;
+            // SAFETY: only initialised values are written through the slice (MaybeUninit<T>
+            // has T's layout).
+            let r = write(unsafe { as_uninit_mut(&mut img.data) })?;
+            return Ok((img, r));
+        }
+        let mut data = Vec::with_capacity(n);
+        let r = write(&mut data.spare_capacity_mut()[..n])?;
+        // SAFETY: the caller's `write` wrote all n samples.
+        unsafe { data.set_len(n) };
+        Ok((Image { data, width, height, channels }, r))
     }
 
     /// Take ownership of a packed buffer of `width * height * channels` samples.

@@ -6,6 +6,7 @@
 
 use super::border::Border;
 use super::image::{ImageView, Pixel};
+use std::mem::MaybeUninit;
 
 /// How the source is sampled between pixel centres.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -111,12 +112,12 @@ impl<T: Pixel> Ctx<'_, T> {
 
     /// Pixels outside [`Self::far_rect`]: invalid, and the border value with a constant border.
     #[inline(always)]
-    pub(crate) fn far_run<const C: usize>(&self, out: &mut [T], mask: &mut [bool]) {
-        mask.fill(false);
+    pub(crate) fn far_run<const C: usize>(&self, out: &mut [MaybeUninit<T>], mask: &mut [MaybeUninit<bool>]) {
+        mask.fill(MaybeUninit::new(false));
         if self.border == Border::Constant {
             let fill: [T; C] = std::array::from_fn(|c| T::from_f32(self.value[c]));
             for px in out.chunks_exact_mut(C) {
-                px.copy_from_slice(&fill);
+                px.write_copy_of_slice(&fill);
             }
         }
     }
@@ -131,10 +132,10 @@ impl<T: Pixel> Ctx<'_, T> {
     /// A pixel off the fast path: near or beyond the edge, or without a source point. The
     /// common case far outside with a constant border is handled inline.
     #[inline(always)]
-    fn edge_pixel<const C: usize>(&self, x: f64, y: f64, valid: bool, out: &mut [T]) {
+    fn edge_pixel<const C: usize>(&self, x: f64, y: f64, valid: bool, out: &mut [MaybeUninit<T>]) {
         if self.border == Border::Constant && !self.within_reach(x, y) {
             for c in 0..C {
-                out[c] = T::from_f32(self.value[c]);
+                out[c].write(T::from_f32(self.value[c]));
             }
         } else {
             self.edge_general::<C>(x, y, valid, out)
@@ -142,7 +143,8 @@ impl<T: Pixel> Ctx<'_, T> {
     }
 
     #[inline(never)]
-    fn edge_general<const C: usize>(&self, x: f64, y: f64, valid: bool, out: &mut [T]) {
+    /// Writes all C samples of `out`, except with a transparent border at an invalid point.
+    fn edge_general<const C: usize>(&self, x: f64, y: f64, valid: bool, out: &mut [MaybeUninit<T>]) {
         let v: [f32; C] = if self.border == Border::Transparent {
             if !valid {
                 return;
@@ -154,7 +156,7 @@ impl<T: Pixel> Ctx<'_, T> {
             std::array::from_fn(|c| self.value[c])
         };
         for c in 0..C {
-            out[c] = T::from_f32(v[c]);
+            out[c].write(T::from_f32(v[c]));
         }
     }
 }
@@ -225,11 +227,12 @@ fn in_footprint(x: f64, y: f64, w: usize, h: usize) -> bool {
     in_rect(x, y, -0.5, w as f64 - 0.5, h as f64 - 0.5)
 }
 
-/// Whether each source point lies in the footprint.
+/// Whether each source point lies in the footprint, into `valid` and `mask`.
 #[inline(always)]
-fn footprint(xs: &[f64], ys: &[f64], w: usize, h: usize, mask: &mut [bool]) {
-    for ((m, &x), &y) in mask.iter_mut().zip(xs).zip(ys) {
-        *m = in_footprint(x, y, w, h);
+fn footprint(xs: &[f64], ys: &[f64], w: usize, h: usize, valid: &mut [bool], mask: &mut [MaybeUninit<bool>]) {
+    for (((v, m), &x), &y) in valid.iter_mut().zip(mask.iter_mut()).zip(xs).zip(ys) {
+        *v = in_footprint(x, y, w, h);
+        m.write(*v);
     }
 }
 
@@ -238,7 +241,7 @@ fn footprint(xs: &[f64], ys: &[f64], w: usize, h: usize, mask: &mut [bool]) {
 /// # Safety
 /// 0 <= x < w - 1 and 0 <= y < h - 1 for the view `data`, `stride` come from.
 #[inline(always)]
-unsafe fn bilinear_interior<T: Pixel, const C: usize>(data: &[T], stride: usize, x: f64, y: f64, o: &mut [T]) {
+unsafe fn bilinear_interior<T: Pixel, const C: usize>(data: &[T], stride: usize, x: f64, y: f64, o: &mut [MaybeUninit<T>]) {
     let (ix, iy) = (x as i64 as usize, y as i64 as usize);
     let fx = (x - ix as f64) as f32;
     let fy = (y - iy as f64) as f32;
@@ -248,13 +251,13 @@ unsafe fn bilinear_interior<T: Pixel, const C: usize>(data: &[T], stride: usize,
     let q = p.add(stride);
     for c in 0..C {
         let v = lerp2((*p.add(c)).to_f32(), (*p.add(C + c)).to_f32(), (*q.add(c)).to_f32(), (*q.add(C + c)).to_f32(), fx, fy);
-        *o.get_unchecked_mut(c) = T::from_f32(v);
+        o.get_unchecked_mut(c).write(T::from_f32(v));
     }
 }
 
 /// The explicit kernel over a run of at least 8 points, all interior and below its bound.
 #[inline(always)]
-fn kernel_run<T: Pixel, const C: usize>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64], out: &mut [T]) {
+fn kernel_run<T: Pixel, const C: usize>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64], out: &mut [MaybeUninit<T>]) {
     #[cfg(target_arch = "x86_64")]
     {
         let n = xs.len();
@@ -305,21 +308,25 @@ pub(crate) fn kernel_domain<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ct
 pub(crate) const CHUNK_MAX: usize = 128;
 
 /// Sample the source at (xs[i], ys[i]) into pixel i of `out` (`C` samples each) and flag it in
-/// `mask` (at most CHUNK_MAX pixels). Coordinates are NaN where there is no source point. `AVX2`: whether the caller runs
-/// with AVX2 enabled (then the explicit kernels are used where they exist). `inside`: whether
-/// every point lies in [`kernel_domain`] (which is then Some).
+/// `mask` (at most CHUNK_MAX pixels). Coordinates are NaN where there is no source point.
+/// `AVX2`: whether the caller runs with AVX2 enabled (then the explicit kernels are used where
+/// they exist). `inside`: whether every point lies in [`kernel_domain`] (which is then Some).
+///
+/// Every entry of `mask` is written, and every sample of `out` except, with a transparent
+/// border, those of invalid pixels: `out` may start uninitialised for the other borders.
 #[inline(always)]
 pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
     ctx: &Ctx<T>,
     xs: &[f64],
     ys: &[f64],
     inside: bool,
-    out: &mut [T],
-    mask: &mut [bool],
+    out: &mut [MaybeUninit<T>],
+    mask: &mut [MaybeUninit<bool>],
 ) {
     let (w, h) = (ctx.src.width(), ctx.src.height());
+    let mut valid = [false; CHUNK_MAX];
     if ctx.interpolation != Interpolation::Bilinear {
-        footprint(xs, ys, w, h, mask);
+        footprint(xs, ys, w, h, &mut valid, mask);
     }
     let stride = ctx.src.row_stride();
     let data = ctx.src.data();
@@ -328,11 +335,11 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
         Interpolation::Nearest => {
             for i in 0..xs.len() {
                 let o = &mut out[i * C..i * C + C];
-                if mask[i] {
+                if valid[i] {
                     let ix = (xs[i] + 0.5).floor() as usize;
                     let iy = (ys[i] + 0.5).floor() as usize;
                     let base = iy * stride + ix * C;
-                    o.copy_from_slice(&data[base..base + C]);
+                    o.write_copy_of_slice(&data[base..base + C]);
                 } else if !transparent {
                     ctx.edge_pixel::<C>(xs[i], ys[i], false, o);
                 }
@@ -347,7 +354,7 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
             // Most chunks of a warp lie wholly inside the source: the kernel over every pixel,
             // without per-pixel flags.
             if inside && n >= 8 {
-                mask.fill(true);
+                mask.fill(MaybeUninit::new(true));
                 kernel_run::<T, C>(ctx, xs, ys, out);
                 return;
             }
@@ -373,7 +380,7 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
                 }
                 let j = i + kern[i..n].iter().take_while(|&&k| k).count();
                 if j - i >= 8 {
-                    mask[i..j].fill(true);
+                    mask[i..j].fill(MaybeUninit::new(true));
                     kernel_run::<T, C>(ctx, &xs[i..j], &ys[i..j], &mut out[i * C..j * C]);
                     i = j;
                     continue;
@@ -381,12 +388,13 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
                 let (x, y) = (xs[i], ys[i]);
                 let o = &mut out[i * C..i * C + C];
                 if inner[i] {
-                    mask[i] = true;
+                    mask[i].write(true);
                     // SAFETY: the point is interior (0 <= x < w - 1, 0 <= y < h - 1).
                     unsafe { bilinear_interior::<T, C>(data, stride, x, y, o) };
                 } else {
-                    mask[i] = in_footprint(x, y, w, h);
-                    ctx.edge_general::<C>(x, y, mask[i], o);
+                    let v = in_footprint(x, y, w, h);
+                    mask[i].write(v);
+                    ctx.edge_general::<C>(x, y, v, o);
                 }
                 i += 1;
             }
@@ -413,10 +421,10 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
                         }
                     }
                     for c in 0..C {
-                        o[c] = T::from_f32(acc[c]);
+                        o[c].write(T::from_f32(acc[c]));
                     }
                 } else {
-                    ctx.edge_pixel::<C>(x, y, mask[i], o);
+                    ctx.edge_pixel::<C>(x, y, valid[i], o);
                 }
             }
         }

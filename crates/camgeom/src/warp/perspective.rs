@@ -82,6 +82,11 @@ struct Perspective {
 const W_MIN: f64 = 1e-300;
 
 impl Perspective {
+    fn new<T: Pixel>(dst_from_src: &Matrix3<f64>, src: &ImageView<T>) -> Result<Perspective> {
+        let g = src_from_dst(dst_from_src, src.width(), src.height())?;
+        Ok(Perspective { g: [g[(0, 0)], g[(0, 1)], g[(0, 2)], g[(1, 0)], g[(1, 1)], g[(1, 2)], g[(2, 0)], g[(2, 1)], g[(2, 2)]] })
+    }
+
     /// X, Y, W of a row's column 0: along a row they are this base plus x times a constant.
     #[inline(always)]
     fn base(&self, y: usize) -> (f64, f64, f64) {
@@ -221,9 +226,7 @@ pub(crate) fn warp_into_isa<T: Pixel>(
     opts: &WarpOptions,
     isa: Isa,
 ) -> Result<Vec<bool>> {
-    let g = src_from_dst(dst_from_src, src.width(), src.height())?;
-    let coords = Perspective { g: [g[(0, 0)], g[(0, 1)], g[(0, 2)], g[(1, 0)], g[(1, 1)], g[(1, 2)], g[(2, 0)], g[(2, 1)], g[(2, 2)]] };
-    engine::run(src, &coords, dst, opts, isa)
+    engine::run(src, &Perspective::new(dst_from_src, src)?, dst, opts, isa)
 }
 
 /// Warp `src` by the homography `dst_from_src` (x_dst ~ H x_src, pixels, (0, 0) = centre of the
@@ -253,9 +256,7 @@ pub fn warp_perspective<T: Pixel>(
     height: usize,
     opts: &WarpOptions,
 ) -> Result<Warped<T>> {
-    let mut image = Image::new(width, height, src.channels())?;
-    let mask = warp_perspective_into(src, dst_from_src, &mut image, opts)?;
-    Ok(Warped { image, mask })
+    engine::run_new(src, &Perspective::new(dst_from_src, src)?, width, height, opts, Isa::best())
 }
 
 /// The pixel rectangle of the destination plane containing the whole warped footprint of a
@@ -537,6 +538,32 @@ mod tests {
             }
         }
         assert!(inside > 20 && outside > 20, "inside {inside}, outside {outside}");
+    }
+
+    /// A new output starts uninitialised for every border but transparent: the engine must
+    /// write every sample. Warping into a NaN-filled float image shows which it writes (the
+    /// results are never NaN), on a canvas with wholly outside chunks, edges and a horizon.
+    #[test]
+    fn every_sample_is_written_except_transparent_ones() {
+        let hs = [
+            Matrix3::new(1.6, -0.5, 400.0, 0.6, 1.4, 40.0, 0.0012, 0.0003, 1.0),
+            Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0 / 300.0, 0.0, 1.0),
+        ];
+        for c in 1..=4 {
+            let src: Image<f32> = random_image(150, 100, c, 40 + c as u64, |r| r as f32);
+            for h in &hs {
+                for interp in [Interpolation::Nearest, Interpolation::Bilinear, Interpolation::Bicubic] {
+                    for border in [Border::Constant, Border::Replicate, Border::Reflect, Border::Reflect101] {
+                        let o = opts(interp, border);
+                        let mut dst = Image::from_vec(vec![f32::NAN; 700 * 300 * c], 700, 300, c).unwrap();
+                        let m0 = warp_perspective_into(&src.view(), h, &mut dst, &o).unwrap();
+                        assert!(dst.data().iter().all(|v| !v.is_nan()), "{interp:?} {border:?} c={c}");
+                        let fresh = warp_perspective(&src.view(), h, 700, 300, &o).unwrap();
+                        assert_eq!((&fresh.image, &fresh.mask), (&dst, &m0), "{interp:?} {border:?} c={c}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -69,9 +69,7 @@ pub fn remap_into<T: Pixel>(src: &ImageView<T>, maps: &RemapMaps, dst: &mut Imag
 
 /// Remap `src` into a new image of the maps' size. See [`remap_into`].
 pub fn remap<T: Pixel>(src: &ImageView<T>, maps: &RemapMaps, opts: &WarpOptions) -> Result<Warped<T>> {
-    let mut image = Image::new(maps.width(), maps.height(), src.channels())?;
-    let mask = remap_into(src, maps, &mut image, opts)?;
-    Ok(Warped { image, mask })
+    engine::run_new(src, maps, maps.width(), maps.height(), opts, Isa::best())
 }
 
 #[cfg(test)]
