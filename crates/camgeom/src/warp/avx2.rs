@@ -10,7 +10,7 @@
 //! source points satisfy 0 <= x < w - 1 and 0 <= y < h - 1 (all four taps inside the source),
 //! `xs`, `ys` hold at least 8 entries and `out` at least 8 pixels.
 
-use super::image::ImageView;
+use super::image::{write_slice, ImageView};
 use std::arch::x86_64::*;
 use std::mem::MaybeUninit;
 
@@ -202,8 +202,8 @@ unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &m
     let b8 = _mm256_packus_epi16(b16, b16);
     let lo4 = _mm256_cvtsi256_si32(b8);
     let hi4 = _mm_cvtsi128_si32(_mm256_extracti128_si256::<1>(b8));
-    out[..4].write_copy_of_slice(&lo4.to_le_bytes());
-    out[4..8].write_copy_of_slice(&hi4.to_le_bytes());
+    write_slice(&mut out[..4], &lo4.to_le_bytes());
+    write_slice(&mut out[4..8], &hi4.to_le_bytes());
 }
 
 /// The byte pairs at `data + offset(k) + below`, k < 8, as eight 16-bit lanes.

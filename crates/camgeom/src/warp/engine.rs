@@ -32,6 +32,9 @@ pub(crate) trait CoordSource: Sync {
     }
 }
 
+/// Output memory the engine writes, possibly uninitialised.
+type Out<T> = [MaybeUninit<T>];
+
 /// Which compiled version of the row loop runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Isa {
@@ -142,7 +145,7 @@ fn rows<T: Pixel, const C: usize, S: CoordSource>(
     threads: usize,
     isa: Isa,
 ) {
-    let task = |(t, (o, m)): (usize, (&mut [MaybeUninit<T>], &mut [MaybeUninit<bool>]))| block::<T, C, S>(ctx, coords, t * ROWS_PER_TASK, o, m, w, isa);
+    let task = |(t, (o, m)): (usize, (&mut Out<T>, &mut Out<bool>))| block::<T, C, S>(ctx, coords, t * ROWS_PER_TASK, o, m, w, isa);
     if threads == 1 {
         out.chunks_mut(w * C * ROWS_PER_TASK).zip(mask.chunks_mut(w * ROWS_PER_TASK)).enumerate().for_each(task);
         return;

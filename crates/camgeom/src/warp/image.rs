@@ -128,6 +128,16 @@ pub(crate) unsafe fn as_uninit_mut<T>(s: &mut [T]) -> &mut [MaybeUninit<T>] {
     unsafe { &mut *(s as *mut [T] as *mut [MaybeUninit<T>]) }
 }
 
+/// Copy `src` into the start of `dst` (`<[MaybeUninit<T>]>::write_copy_of_slice`, which is
+/// newer than the crate's minimum Rust).
+#[inline(always)]
+pub(crate) fn write_slice<T: Copy>(dst: &mut [MaybeUninit<T>], src: &[T]) {
+    assert_eq!(dst.len(), src.len());
+    for (d, &v) in dst.iter_mut().zip(src) {
+        d.write(v);
+    }
+}
+
 fn check_dims(arg: &str, width: usize, height: usize, channels: usize) -> Result<()> {
     if width == 0 || height == 0 {
         return Err(Error::invalid(arg, format!("expected a non-empty image, got {width}x{height}")));

@@ -5,7 +5,7 @@
 //! the exact `f64` fractional offsets.
 
 use super::border::Border;
-use super::image::{ImageView, Pixel};
+use super::image::{write_slice, ImageView, Pixel};
 use std::mem::MaybeUninit;
 
 /// How the source is sampled between pixel centres.
@@ -117,7 +117,7 @@ impl<T: Pixel> Ctx<'_, T> {
         if self.border == Border::Constant {
             let fill: [T; C] = std::array::from_fn(|c| T::from_f32(self.value[c]));
             for px in out.chunks_exact_mut(C) {
-                px.write_copy_of_slice(&fill);
+                write_slice(px, &fill);
             }
         }
     }
@@ -339,7 +339,7 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
                     let ix = (xs[i] + 0.5).floor() as usize;
                     let iy = (ys[i] + 0.5).floor() as usize;
                     let base = iy * stride + ix * C;
-                    o.write_copy_of_slice(&data[base..base + C]);
+                    write_slice(o, &data[base..base + C]);
                 } else if !transparent {
                     ctx.edge_pixel::<C>(xs[i], ys[i], false, o);
                 }
