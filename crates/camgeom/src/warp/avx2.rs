@@ -1,7 +1,7 @@
 //! Explicit AVX2 bilinear kernels for the common cases (uint8 with 1, 3 or 4 channels, float32
 //! gray), eight pixels per step: load the 2x2 taps with plain loads (vector gathers are slow on CPUs with
 //! the Gather Data Sampling mitigation), blend in f32 lanes with the same operations
-//! as the scalar path (no FMA contraction), so both paths give identical results.
+//! as the scalar path (the same fused multiply-adds), so both paths give identical results.
 //!
 //! The kernels are inlined into the engine's AVX2 block loop, whose target features their
 //! intrinsics then compile with (a call per eight pixels kept the coordinates in memory).
@@ -93,9 +93,9 @@ fn small(len: usize) -> bool {
 
 #[inline(always)]
 unsafe fn lerp2(p00: __m256, p01: __m256, p10: __m256, p11: __m256, fx: __m256, fy: __m256) -> __m256 {
-    let top = _mm256_add_ps(p00, _mm256_mul_ps(fx, _mm256_sub_ps(p01, p00)));
-    let bot = _mm256_add_ps(p10, _mm256_mul_ps(fx, _mm256_sub_ps(p11, p10)));
-    _mm256_add_ps(top, _mm256_mul_ps(fy, _mm256_sub_ps(bot, top)))
+    let top = _mm256_fmadd_ps(fx, _mm256_sub_ps(p01, p00), p00);
+    let bot = _mm256_fmadd_ps(fx, _mm256_sub_ps(p11, p10), p10);
+    _mm256_fmadd_ps(fy, _mm256_sub_ps(bot, top), top)
 }
 
 /// The 8 bytes at `p` (low half) and at `q` (high half): a plain load, a broadcast load and a
@@ -267,9 +267,9 @@ mod tests {
         let (ix, iy) = (x as usize, y as usize);
         let (fx, fy) = ((x - ix as f64) as f32, (y - iy as f64) as f32);
         let p = |i: usize, j: usize| img.pixel(i, j)[c].to_f32();
-        let top = p(ix, iy) + fx * (p(ix + 1, iy) - p(ix, iy));
-        let bot = p(ix, iy + 1) + fx * (p(ix + 1, iy + 1) - p(ix, iy + 1));
-        T::from_f32(top + fy * (bot - top))
+        let top = fx.mul_add(p(ix + 1, iy) - p(ix, iy), p(ix, iy));
+        let bot = fx.mul_add(p(ix + 1, iy + 1) - p(ix, iy + 1), p(ix, iy + 1));
+        T::from_f32(fy.mul_add(bot - top, top))
     }
 
     fn check<T: Pixel, const C: usize>(img: &Image<T>, seed: u64) {

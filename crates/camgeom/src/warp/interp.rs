@@ -197,9 +197,12 @@ impl FarRect {
 
 #[inline(always)]
 fn lerp2(p00: f32, p01: f32, p10: f32, p11: f32, fx: f32, fy: f32) -> f32 {
-    let top = p00 + fx * (p01 - p00);
-    let bot = p10 + fx * (p11 - p10);
-    top + fy * (bot - top)
+    // Fused multiply-adds: one rounding each, and the operations the AVX2 kernels use (their
+    // vector units run short of slots, not of memory). Without FMA hardware (the baseline
+    // instruction set) these are exact library calls, slower but the same numbers.
+    let top = fx.mul_add(p01 - p00, p00);
+    let bot = fx.mul_add(p11 - p10, p10);
+    fy.mul_add(bot - top, top)
 }
 
 /// Keys' cubic convolution weights (a = -0.5) of the taps at -1, 0, 1, 2 for offset t in [0, 1).
