@@ -6,51 +6,26 @@
 //! The kernels are inlined into the engine's AVX2 block loop, whose target features their
 //! intrinsics then compile with (a call per eight pixels kept the coordinates in memory).
 //!
+//! The kernels take their points as [`ChunkTaps`] (tap offsets and fractions), which the point
+//! computation writes with the points ([`taps4`]), in a loop whose speed the division bounds
+//! and which has room for that work.
+//!
 //! Preconditions shared by every kernel (checked by the caller): the CPU has AVX2, the eight
-//! source points satisfy 0 <= x < w - 1 and 0 <= y < h - 1 (all four taps inside the source),
-//! `xs`, `ys` hold at least 8 entries and `out` at least 8 pixels.
+//! source points k .. k + 8 of the taps satisfy 0 <= x < w - 1 and 0 <= y < h - 1 (all four
+//! taps inside the source), their entries were written by [`taps4`] for this source, and `out`
+//! holds at least 8 pixels.
 
 use super::image::{write_slice, ImageView};
+use super::interp::{ChunkTaps, TapSpec, CHUNK_MAX};
 use std::arch::x86_64::*;
 use std::mem::MaybeUninit;
 
 // Helpers are functions, not closures: closures do not inherit the caller's target features, so
 // the intrinsics in them would not be inlined.
 
-/// The top-left tap offsets and f32 fractions of 8 points, in memory: the kernels read them
-/// with scalar and broadcast loads, which keep the shuffle port free for the pixels.
-struct Taps {
-    /// `2^52 + offset` as f64 bits: the low 32 bits are the offset.
-    off: [u64; 8],
-    /// Written as two 128-bit halves: every read of them is a 4-byte load inside one half, so
-    /// it is forwarded from the store (a load spanning both halves would wait for them to
-    /// reach the cache, which is what a compiler-merged pair of broadcasts did).
-    fx: [f32; 8],
-    fy: [f32; 8],
-}
-
-impl Taps {
-    /// Filled in place by [`taps8`]: a struct returned by value is copied, and the copy's wide
-    /// loads would span the halves the fractions are written in.
-    #[inline(always)]
-    fn new() -> Taps {
-        Taps { off: [0; 8], fx: [0.0; 8], fy: [0.0; 8] }
-    }
-
-    #[inline(always)]
-    fn offset(&self, k: usize) -> usize {
-        self.off[k] as u32 as usize
-    }
-
-    /// Fraction `k` of `fx` or `fy` in every lane of the low half, fraction `k + 1` in the high.
-    #[inline(always)]
-    unsafe fn pair(f: &[f32; 8], k: usize) -> __m256 {
-        _mm256_blend_ps::<0xF0>(broadcast(&f[k]), broadcast(&f[k + 1]))
-    }
-}
-
 /// `vbroadcastss` from memory, a load-port-only instruction, written out so that the compiler
-/// cannot merge two of them into a wider load and a shuffle.
+/// cannot merge two of them into a wider load and a shuffle (a load spanning two stores waits
+/// for them to reach the cache).
 #[inline]
 #[target_feature(enable = "avx")]
 unsafe fn broadcast(v: &f32) -> __m256 {
@@ -60,29 +35,42 @@ unsafe fn broadcast(v: &f32) -> __m256 {
     r
 }
 
-/// Offsets `y * stride + x * c` and fractions of 8 non-negative coordinates (as the scalar path:
-/// floor, then the f64 remainder rounded to f32). The offsets are computed in f64, exactly (the
-/// caller guarantees they are below 2^31): adding 2^52 puts the integer in the low mantissa bits.
+/// Fraction `k` of `f` in every lane of the low half, fraction `k + 1` in the high.
 #[inline(always)]
-unsafe fn taps8(xs: &[f64], ys: &[f64], stride: usize, c: usize, t: &mut Taps) -> (__m256, __m256) {
+unsafe fn pair(f: &[f32; CHUNK_MAX], k: usize) -> __m256 {
+    _mm256_blend_ps::<0xF0>(broadcast(&f[k]), broadcast(&f[k + 1]))
+}
+
+/// Offsets `y * stride + x * c` and fractions of 4 non-negative points (the lanes of x, y)
+/// into entries `i .. i + 4` of `t` (`i + 4 <= CHUNK_MAX`), as the scalar path computes them:
+/// floor, then the f64 remainder rounded to f32. The offsets are computed in f64, exactly (the
+/// caller guarantees they are below 2^31): adding 2^52 puts the integer in the low mantissa
+/// bits. Points outside the kernel's domain get entries the kernels never read.
+#[inline(always)]
+pub(crate) unsafe fn taps4(x: __m256d, y: __m256d, spec: TapSpec, t: &mut ChunkTaps, i: usize) {
+    debug_assert!(i + 4 <= CHUNK_MAX);
     let magic = _mm256_set1_pd(4503599627370496.0);
-    let (s, cc) = (_mm256_set1_pd(stride as f64), _mm256_set1_pd(c as f64));
-    // The fractions of points 0..4 and 4..8, each as (x, y).
-    let mut f = [(_mm_setzero_ps(), _mm_setzero_ps()); 2];
-    for (h, fh) in f.iter_mut().enumerate() {
-        let x = _mm256_loadu_pd(xs.as_ptr().add(4 * h));
-        let y = _mm256_loadu_pd(ys.as_ptr().add(4 * h));
-        let (x0, y0) = (_mm256_floor_pd(x), _mm256_floor_pd(y));
-        // Integers below 2^52: the fused operations are exact.
-        let off = _mm256_fmadd_pd(x0, cc, _mm256_fmadd_pd(y0, s, magic));
-        _mm256_storeu_pd(t.off.as_mut_ptr().add(4 * h) as *mut f64, off);
-        *fh = (_mm256_cvtpd_ps(_mm256_sub_pd(x, x0)), _mm256_cvtpd_ps(_mm256_sub_pd(y, y0)));
-        _mm_storeu_ps(t.fx.as_mut_ptr().add(4 * h), fh.0);
-        _mm_storeu_ps(t.fy.as_mut_ptr().add(4 * h), fh.1);
+    let (x0, y0) = (_mm256_floor_pd(x), _mm256_floor_pd(y));
+    // Integers below 2^52: the fused operations are exact.
+    let off = _mm256_fmadd_pd(x0, _mm256_set1_pd(spec.channels), _mm256_fmadd_pd(y0, _mm256_set1_pd(spec.stride), magic));
+    _mm256_storeu_pd(t.off.as_mut_ptr().add(i) as *mut f64, off);
+    _mm_storeu_ps(t.fx.as_mut_ptr().add(i), _mm256_cvtpd_ps(_mm256_sub_pd(x, x0)));
+    _mm_storeu_ps(t.fy.as_mut_ptr().add(i), _mm256_cvtpd_ps(_mm256_sub_pd(y, y0)));
+}
+
+/// [`taps4`] of every point of a chunk (at least 4; the last group overlaps the one before).
+#[inline(always)]
+pub(crate) unsafe fn taps_all(xs: &[f64], ys: &[f64], spec: TapSpec, t: &mut ChunkTaps) {
+    let n = xs.len().min(ys.len()).min(CHUNK_MAX);
+    if n < 4 {
+        return;
     }
-    // Through memory on purpose: otherwise the compiler extracts the lanes with shuffles.
-    std::hint::black_box(&mut *t);
-    (_mm256_set_m128(f[1].0, f[0].0), _mm256_set_m128(f[1].1, f[0].1))
+    let mut i = 0;
+    while i < n {
+        let j = i.min(n - 4);
+        taps4(_mm256_loadu_pd(xs.as_ptr().add(j)), _mm256_loadu_pd(ys.as_ptr().add(j)), spec, t, j);
+        i = j + 4;
+    }
 }
 
 /// Whether every byte offset of the view is below 2^30 (the kernels' offsets are exact in f64
@@ -135,30 +123,28 @@ pub(crate) fn u8_y_limit<const C: usize>(src: &ImageView<u8>) -> Option<f64> {
 /// channels in lanes. `out` must hold at least 8 * C bytes.
 /// Precondition (besides the module's): `u8_y_limit::<C>(src)` is `Some(l)` and every y < l.
 #[inline(always)]
-pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [MaybeUninit<u8>]) {
+pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, t: &ChunkTaps, k: usize, out: &mut [MaybeUninit<u8>]) {
     if C == 1 {
-        return bilinear8_u8_gray(src, xs, ys, out);
+        return bilinear8_u8_gray(src, t, k, out);
     }
     let stride = src.row_stride();
-    let mut t = Taps::new();
-    taps8(xs, ys, stride, C, &mut t);
     let data = src.data().as_ptr();
     let half = _mm256_set1_ps(0.5);
     let (left, right) = (widen(0), widen(C as i8));
     let mut r = [_mm256_setzero_si256(); 4];
     for (j, rj) in r.iter_mut().enumerate() {
-        let k = 2 * j;
-        let p = data.add(t.offset(k));
-        let q = data.add(t.offset(k + 1));
+        let m = k + 2 * j;
+        let p = data.add(t.offset(m));
+        let q = data.add(t.offset(m + 1));
         let top = two_loads(p, q);
         let bot = two_loads(p.add(stride), q.add(stride));
         let p00 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, left));
         let p01 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, right));
         let p10 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, left));
         let p11 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, right));
-        // Pixel k's fractions in the low half, pixel k + 1's in the high half: broadcast loads
+        // Pixel m's fractions in the low half, pixel m + 1's in the high half: broadcast loads
         // and a blend, which use no shuffle port.
-        let (wx, wy) = (Taps::pair(&t.fx, k), Taps::pair(&t.fy, k));
+        let (wx, wy) = (pair(&t.fx, m), pair(&t.fy, m));
         // A convex combination of bytes, in [0, 255]: truncating v + 0.5 is the scalar path's
         // round-half-up with saturation.
         *rj = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, wx, wy), half));
@@ -185,12 +171,11 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, xs: &[f64
 
 /// u8 gray: the 2-byte pairs of taps of 8 pixels, split into lanes.
 #[inline(always)]
-unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &mut [MaybeUninit<u8>]) {
+unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, taps: &ChunkTaps, k: usize, out: &mut [MaybeUninit<u8>]) {
     let stride = src.row_stride();
-    let mut taps = Taps::new();
-    let (fx, fy) = taps8(xs, ys, stride, 1, &mut taps);
+    let (fx, fy) = taps.fractions(k);
     let data = src.data().as_ptr();
-    let (t, b) = (pairs_u8(data, &taps, 0), pairs_u8(data, &taps, stride));
+    let (t, b) = (pairs_u8(data, taps, k, 0), pairs_u8(data, taps, k, stride));
     let lo = _mm_set1_epi16(0xff);
     // Little-endian: the low byte of each pair is the left tap.
     let p00 = u16_ps(_mm_and_si128(t, lo));
@@ -206,10 +191,10 @@ unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, xs: &[f64], ys: &[f64], out: &m
     write_slice(&mut out[4..8], &hi4.to_le_bytes());
 }
 
-/// The byte pairs at `data + offset(k) + below`, k < 8, as eight 16-bit lanes.
+/// The byte pairs at `data + offset(k + m) + below`, m < 8, as eight 16-bit lanes.
 #[inline(always)]
-unsafe fn pairs_u8(data: *const u8, t: &Taps, below: usize) -> __m128i {
-    let p = |k: usize| (data.add(t.offset(k) + below) as *const i16).read_unaligned();
+unsafe fn pairs_u8(data: *const u8, t: &ChunkTaps, k: usize, below: usize) -> __m128i {
+    let p = |m: usize| (data.add(t.offset(k + m) + below) as *const i16).read_unaligned();
     _mm_setr_epi16(p(0), p(1), p(2), p(3), p(4), p(5), p(6), p(7))
 }
 
@@ -220,17 +205,17 @@ unsafe fn u16_ps(v: __m128i) -> __m256 {
 
 /// The (left, right) tap pairs of pixels k and k + 1 at `data + offset + below` (in f32 elements).
 #[inline(always)]
-unsafe fn quad(data: *const f32, t: &Taps, k: usize, below: usize) -> __m128 {
+unsafe fn quad(data: *const f32, t: &ChunkTaps, k: usize, below: usize) -> __m128 {
     let at = |k: usize| data.add(t.offset(k) + below) as *const f64;
     _mm_castpd_ps(_mm_loadh_pd(_mm_load_sd(at(k)), at(k + 1)))
 }
 
-/// Lefts and rights of the tap pairs of 8 pixels: [l0 r0 l1 r1 | l2 r2 l3 r3] and
+/// Lefts and rights of the tap pairs of pixels k .. k + 8: [l0 r0 l1 r1 | l2 r2 l3 r3] and
 /// [l4 r4 l5 r5 | l6 r6 l7 r7] shuffle to lane order 0 1 4 5 | 2 3 6 7, restored by the permute.
 #[inline(always)]
-unsafe fn split_pairs(data: *const f32, t: &Taps, below: usize) -> (__m256, __m256) {
-    let a = _mm256_set_m128(quad(data, t, 2, below), quad(data, t, 0, below));
-    let c = _mm256_set_m128(quad(data, t, 6, below), quad(data, t, 4, below));
+unsafe fn split_pairs(data: *const f32, t: &ChunkTaps, k: usize, below: usize) -> (__m256, __m256) {
+    let a = _mm256_set_m128(quad(data, t, k + 2, below), quad(data, t, k, below));
+    let c = _mm256_set_m128(quad(data, t, k + 6, below), quad(data, t, k + 4, below));
     let l = _mm256_shuffle_ps::<0b10_00_10_00>(a, c);
     let r = _mm256_shuffle_ps::<0b11_01_11_01>(a, c);
     let order = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
@@ -246,19 +231,32 @@ pub(crate) fn f32_y_limit(src: &ImageView<f32>) -> Option<f64> {
 /// f32 gray: the (left, right) tap pairs of 8 pixels loaded as 64-bit values, de-interleaved.
 /// Precondition: `f32_y_limit(src)` is Some (and the module's).
 #[inline(always)]
-pub(crate) unsafe fn bilinear8_f32_gray(src: &ImageView<f32>, xs: &[f64], ys: &[f64], out: &mut [MaybeUninit<f32>]) {
+pub(crate) unsafe fn bilinear8_f32_gray(src: &ImageView<f32>, t: &ChunkTaps, k: usize, out: &mut [MaybeUninit<f32>]) {
     let stride = src.row_stride();
-    let mut t = Taps::new();
-    let (fx, fy) = taps8(xs, ys, stride, 1, &mut t);
+    let (fx, fy) = t.fractions(k);
     let data = src.data().as_ptr();
-    let (p00, p01) = split_pairs(data, &t, 0);
-    let (p10, p11) = split_pairs(data, &t, stride);
+    let (p00, p01) = split_pairs(data, t, k, 0);
+    let (p10, p11) = split_pairs(data, t, k, stride);
     _mm256_storeu_ps(out.as_mut_ptr() as *mut f32, lerp2(p00, p01, p10, p11, fx, fy));
+}
+
+impl ChunkTaps {
+    #[inline(always)]
+    fn offset(&self, k: usize) -> usize {
+        self.off[k] as u32 as usize
+    }
+
+    /// The fractions of points k .. k + 8 as vectors.
+    #[inline(always)]
+    unsafe fn fractions(&self, k: usize) -> (__m256, __m256) {
+        (_mm256_loadu_ps(self.fx.as_ptr().add(k)), _mm256_loadu_ps(self.fy.as_ptr().add(k)))
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::super::image::{as_uninit_mut, Image, Pixel};
+    use super::super::interp::{ChunkTaps, TapSpec};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -282,9 +280,13 @@ mod tests {
             assert_eq!(T::bilinear8_avx2_y_limit::<C>(&img.view()), Some(ylim));
             let ys: Vec<f64> = (0..8).map(|_| rng.random_range(0.0..ylim)).collect();
             let mut out = vec![T::default(); 8 * C];
-            // SAFETY: AVX2 checked; the points are interior and below the kernel's bound; the
-            // kernel writes initialised samples only.
-            unsafe { T::bilinear8_avx2::<C>(&img.view(), &xs, &ys, as_uninit_mut(&mut out)) };
+            let mut taps = ChunkTaps::new();
+            // SAFETY: AVX2 checked; the points are interior and below the kernel's bound, their
+            // taps written for this image; the kernel writes initialised samples only.
+            unsafe {
+                super::taps_all(&xs, &ys, TapSpec::new(&img.view(), C), &mut taps);
+                T::bilinear8_avx2::<C>(&img.view(), &taps, 0, as_uninit_mut(&mut out));
+            }
             for k in 0..8 {
                 for c in 0..C {
                     assert_eq!(out[k * C + c], scalar(img, xs[k], ys[k], c));

@@ -3,7 +3,7 @@
 //! vectorises), then sampled. The block loop is compiled for baseline x86-64 and for AVX2+FMA.
 
 use super::image::{as_uninit_mut, Image, ImageView, Pixel};
-use super::interp::{kernel_domain, run_chunk, Ctx, FarRect, CHUNK_MAX};
+use super::interp::{kernel_domain, run_chunk, ChunkTaps, Ctx, FarRect, TapSpec, CHUNK_MAX};
 use super::{Border, WarpOptions, Warped};
 use std::mem::MaybeUninit;
 use crate::{Error, Result};
@@ -22,7 +22,17 @@ pub(crate) trait CoordSource: Sync {
     /// domain): tested while the coordinates are in registers, where it costs nothing next to
     /// the division (false for NaN).
     /// `AVX2`: whether the caller runs with AVX2 enabled (the points are the same either way).
-    fn fill<const AVX2: bool>(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64], lim: (f64, f64)) -> bool;
+    /// With `taps` (only with AVX2, at most CHUNK_MAX points), also the points' taps for the
+    /// explicit kernels, for every point when there are at least 4.
+    fn fill<const AVX2: bool>(
+        &self,
+        y: usize,
+        x0: usize,
+        xs: &mut [f64],
+        ys: &mut [f64],
+        lim: (f64, f64),
+        taps: Option<(TapSpec, &mut ChunkTaps)>,
+    ) -> bool;
 
     /// Whether the points of pixels `x0 .. x0 + n` of row `y` all lie outside `rect` (or do
     /// not exist), so that they need not be computed; false where that cannot be told cheaply.
@@ -197,7 +207,10 @@ fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(
     let mut ys = [0.0f64; CHUNK];
     let rows = mask.len() / w;
     // No kernel: an empty domain, no point is in it.
-    let lim = kernel_domain::<T, C, AVX2>(ctx).unwrap_or((f64::NEG_INFINITY, f64::NEG_INFINITY));
+    let domain = kernel_domain::<T, C, AVX2>(ctx);
+    let lim = domain.unwrap_or((f64::NEG_INFINITY, f64::NEG_INFINITY));
+    let spec = domain.map(|_| TapSpec::new(&ctx.src, C));
+    let mut taps = ChunkTaps::new();
     let far = ctx.far_rect();
     let mut x0 = 0;
     while x0 < w {
@@ -214,8 +227,8 @@ fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(
                 ctx.far_run::<C>(o, m);
                 continue;
             }
-            let inside = coords.fill::<AVX2>(y0 + r, x0, &mut xs[..n], &mut ys[..n], lim);
-            run_chunk::<T, C, AVX2>(ctx, &xs[..n], &ys[..n], inside, o, m);
+            let inside = coords.fill::<AVX2>(y0 + r, x0, &mut xs[..n], &mut ys[..n], lim, spec.map(|s| (s, &mut taps)));
+            run_chunk::<T, C, AVX2>(ctx, &xs[..n], &ys[..n], inside, &taps, o, m);
         }
         x0 += n;
     }
@@ -235,7 +248,7 @@ fn prefetch_next<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords:
         let base = ctx.src.data().as_ptr();
         for k in (0..n).step_by(16) {
             let (mut px, mut py) = ([0.0f64], [0.0f64]);
-            coords.fill::<false>(y, x0 + k, &mut px, &mut py, (0.0, 0.0));
+            coords.fill::<false>(y, x0 + k, &mut px, &mut py, (0.0, 0.0), None);
             let (x, yy) = (px[0], py[0]);
             if x >= 0.0 && yy >= 0.0 && x < w && yy < h {
                 let p = base.wrapping_add(yy as usize * stride + x as usize * C) as *const i8;

@@ -1,6 +1,7 @@
 //! Images as the warp engine sees them: row-major, interleaved channels, a row stride in elements.
 
 use crate::{Error, Result};
+use super::interp::ChunkTaps;
 use std::mem::MaybeUninit;
 
 /// A sample type the warp engine reads and writes: `u8`, `u16` or `f32`.
@@ -24,14 +25,14 @@ pub trait Pixel: Copy + Send + Sync + Default + PartialEq + std::fmt::Debug + 's
         None
     }
 
-    /// The kernel itself (8 pixels into `out[..8 * C]`).
+    /// The kernel itself (points k .. k + 8 of `taps` into `out[..8 * C]`).
     ///
     /// # Safety
     /// AVX2 must be available, `bilinear8_avx2_y_limit::<C>(src)` must be `Some(l)`, every point
     /// must satisfy `0 <= x < w - 1`, `0 <= y < l`, and the preconditions of `warp::avx2` hold.
     #[doc(hidden)]
     #[cfg(target_arch = "x86_64")]
-    unsafe fn bilinear8_avx2<const C: usize>(_src: &ImageView<Self>, _xs: &[f64], _ys: &[f64], _out: &mut [MaybeUninit<Self>]) {
+    unsafe fn bilinear8_avx2<const C: usize>(_src: &ImageView<Self>, _taps: &ChunkTaps, _k: usize, _out: &mut [MaybeUninit<Self>]) {
         unreachable!("no AVX2 kernel: bilinear8_avx2_y_limit is None")
     }
 }
@@ -58,8 +59,8 @@ impl Pixel for u8 {
     }
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [MaybeUninit<Self>]) {
-        super::avx2::bilinear8_u8::<C>(src, xs, ys, out)
+    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, taps: &ChunkTaps, k: usize, out: &mut [MaybeUninit<Self>]) {
+        super::avx2::bilinear8_u8::<C>(src, taps, k, out)
     }
 }
 
@@ -102,8 +103,8 @@ impl Pixel for f32 {
     }
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, xs: &[f64], ys: &[f64], out: &mut [MaybeUninit<Self>]) {
-        super::avx2::bilinear8_f32_gray(src, xs, ys, out)
+    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, taps: &ChunkTaps, k: usize, out: &mut [MaybeUninit<Self>]) {
+        super::avx2::bilinear8_f32_gray(src, taps, k, out)
     }
 }
 

@@ -258,26 +258,26 @@ unsafe fn bilinear_interior<T: Pixel, const C: usize>(data: &[T], stride: usize,
     }
 }
 
-/// The explicit kernel over a run of at least 8 points, all interior and below its bound.
+/// The explicit kernel over points `i0 .. i1` of a chunk (at least 8, all interior and below
+/// its bound, their taps written) into the chunk's `out`.
 #[inline(always)]
-fn kernel_run<T: Pixel, const C: usize>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64], out: &mut [MaybeUninit<T>]) {
+fn kernel_run<T: Pixel, const C: usize>(ctx: &Ctx<T>, taps: &ChunkTaps, i0: usize, i1: usize, out: &mut [MaybeUninit<T>]) {
     #[cfg(target_arch = "x86_64")]
     {
-        let n = xs.len();
-        let mut i = 0;
-        while i < n {
-            // The last step overlaps the previous one when 8 does not divide n: its pixels are
-            // computed again, to the same values.
-            let j = i.min(n - 8);
-            // SAFETY: only called from the AVX2 instantiation (kylim is None otherwise), with
-            // the kernel's existence and the points' bounds checked by the caller.
-            unsafe { T::bilinear8_avx2::<C>(&ctx.src, &xs[j..], &ys[j..], &mut out[j * C..]) };
+        let mut i = i0;
+        while i < i1 {
+            // The last step overlaps the previous one when 8 does not divide the run: its
+            // pixels are computed again, to the same values.
+            let j = i.min(i1 - 8);
+            // SAFETY: only called from the AVX2 instantiation (kernel_domain is None otherwise),
+            // with the kernel's existence, the points' bounds and their taps ensured by the caller.
+            unsafe { T::bilinear8_avx2::<C>(&ctx.src, taps, j, &mut out[j * C..]) };
             i = j + 8;
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        let _ = (ctx, xs, ys, out);
+        let _ = (ctx, taps, i0, i1, out);
         unreachable!("no explicit kernel on this architecture");
     }
 }
@@ -310,10 +310,43 @@ pub(crate) fn kernel_domain<T: Pixel, const C: usize, const AVX2: bool>(ctx: &Ct
 /// The longest run `run_chunk` takes.
 pub(crate) const CHUNK_MAX: usize = 128;
 
+/// A chunk's points as the explicit kernels take them: each point's top-left tap offset in the
+/// source (as `2^52 + offset` in f64 bits: the low 32 bits are the offset) and its f32
+/// fractions. Written with the points, read by the kernels with scalar and broadcast loads.
+/// (Public only because [`Pixel`]'s hidden kernel method names it; not reachable outside.)
+#[doc(hidden)]
+#[repr(C, align(32))]
+pub struct ChunkTaps {
+    pub(crate) off: [u64; CHUNK_MAX],
+    pub(crate) fx: [f32; CHUNK_MAX],
+    pub(crate) fy: [f32; CHUNK_MAX],
+}
+
+impl ChunkTaps {
+    pub(crate) fn new() -> ChunkTaps {
+        ChunkTaps { off: [0; CHUNK_MAX], fx: [0.0; CHUNK_MAX], fy: [0.0; CHUNK_MAX] }
+    }
+}
+
+/// The source layout tap offsets are computed for: row stride and channels, as f64 for the
+/// exact offset arithmetic.
+#[derive(Clone, Copy)]
+pub(crate) struct TapSpec {
+    pub stride: f64,
+    pub channels: f64,
+}
+
+impl TapSpec {
+    pub(crate) fn new<T: Pixel>(src: &ImageView<T>, channels: usize) -> TapSpec {
+        TapSpec { stride: src.row_stride() as f64, channels: channels as f64 }
+    }
+}
+
 /// Sample the source at (xs[i], ys[i]) into pixel i of `out` (`C` samples each) and flag it in
 /// `mask` (at most CHUNK_MAX pixels). Coordinates are NaN where there is no source point.
 /// `AVX2`: whether the caller runs with AVX2 enabled (then the explicit kernels are used where
 /// they exist). `inside`: whether every point lies in [`kernel_domain`] (which is then Some).
+/// `taps`: the points' taps, written for every point when `kernel_domain` is Some.
 ///
 /// Every entry of `mask` is written, and every sample of `out` except, with a transparent
 /// border, those of invalid pixels: `out` may start uninitialised for the other borders.
@@ -323,6 +356,7 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
     xs: &[f64],
     ys: &[f64],
     inside: bool,
+    taps: &ChunkTaps,
     out: &mut [MaybeUninit<T>],
     mask: &mut [MaybeUninit<bool>],
 ) {
@@ -358,7 +392,7 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
             // without per-pixel flags.
             if inside && n >= 8 {
                 mask.fill(MaybeUninit::new(true));
-                kernel_run::<T, C>(ctx, xs, ys, out);
+                kernel_run::<T, C>(ctx, taps, 0, n, out);
                 return;
             }
             // A chunk across an edge: flags in one pass the compiler vectorises (all taps inside;
@@ -384,7 +418,7 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
                 let j = i + kern[i..n].iter().take_while(|&&k| k).count();
                 if j - i >= 8 {
                     mask[i..j].fill(MaybeUninit::new(true));
-                    kernel_run::<T, C>(ctx, &xs[i..j], &ys[i..j], &mut out[i * C..j * C]);
+                    kernel_run::<T, C>(ctx, taps, i, j, out);
                     i = j;
                     continue;
                 }

@@ -1,7 +1,7 @@
 //! Perspective warps: every destination pixel samples the source at `dst_from_src^-1 * dst`.
 
 use super::engine::{self, CoordSource, Isa};
-use super::interp::FarRect;
+use super::interp::{ChunkTaps, FarRect, TapSpec};
 use super::image::{Image, ImageView, Pixel};
 use super::{WarpOptions, Warped};
 use crate::{Error, Result};
@@ -127,10 +127,41 @@ impl Perspective {
     /// The CPU has AVX2.
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn fill_avx2(&self, base: (f64, f64, f64), x0: usize, xs: &mut [f64], ys: &mut [f64], lim: (f64, f64)) -> bool {
+    unsafe fn fill_avx2(
+        &self,
+        base: (f64, f64, f64),
+        x0: usize,
+        xs: &mut [f64],
+        ys: &mut [f64],
+        lim: (f64, f64),
+        taps: Option<(TapSpec, &mut ChunkTaps)>,
+    ) -> bool {
+        // Two loops, with and without the taps, rather than a test in the loop.
+        match taps {
+            Some((spec, t)) => self.fill_avx2_impl::<true>(base, x0, xs, ys, lim, spec, t),
+            None => self.fill_avx2_impl::<false>(base, x0, xs, ys, lim, TapSpec { stride: 0.0, channels: 0.0 }, &mut ChunkTaps::new()),
+        }
+    }
+
+    /// [`Self::fill_avx2`], with the taps written when `TAPS` (at most CHUNK_MAX points then):
+    /// the division bounds this loop's speed, and the taps' operations fit beside it.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn fill_avx2_impl<const TAPS: bool>(
+        &self,
+        base: (f64, f64, f64),
+        x0: usize,
+        xs: &mut [f64],
+        ys: &mut [f64],
+        lim: (f64, f64),
+        spec: TapSpec,
+        t: &mut ChunkTaps,
+    ) -> bool {
         use std::arch::x86_64::*;
         let g = &self.g;
         let n = xs.len().min(ys.len());
+        assert!(!TAPS || n <= super::interp::CHUNK_MAX);
         let v = _mm256_set1_pd;
         let (g0, g3, g6) = (v(g[0]), v(g[3]), v(g[6]));
         let (bx, by, bw) = (v(base.0), v(base.1), v(base.2));
@@ -148,6 +179,9 @@ impl Perspective {
             let (px, py) = (_mm256_mul_pd(xw, inv), _mm256_mul_pd(yw, inv));
             _mm256_storeu_pd(xs.as_mut_ptr().add(i), px);
             _mm256_storeu_pd(ys.as_mut_ptr().add(i), py);
+            if TAPS {
+                super::avx2::taps4(px, py, spec, t, i);
+            }
             front = _mm256_and_pd(front, _mm256_cmp_pd::<_CMP_GE_OQ>(w, wmin));
             lx = _mm256_min_pd(px, lx);
             hx = _mm256_max_pd(px, hx);
@@ -189,19 +223,33 @@ impl Perspective {
             lo = [lo[0].min(px), lo[1].min(py)];
             hi = [hi[0].max(px), hi[1].max(py)];
         }
+        if TAPS && i < n && n >= 4 {
+            // The last points' taps from the four last points (overlapping written ones).
+            let j = n - 4;
+            super::avx2::taps4(_mm256_loadu_pd(xs.as_ptr().add(j)), _mm256_loadu_pd(ys.as_ptr().add(j)), spec, t, j);
+        }
         front & (lo[0] >= 0.0) & (hi[0] < lim.0) & (lo[1] >= 0.0) & (hi[1] < lim.1)
     }
 }
 
 impl CoordSource for Perspective {
     #[inline(always)]
-    fn fill<const AVX2: bool>(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64], lim: (f64, f64)) -> bool {
+    fn fill<const AVX2: bool>(
+        &self,
+        y: usize,
+        x0: usize,
+        xs: &mut [f64],
+        ys: &mut [f64],
+        lim: (f64, f64),
+        taps: Option<(TapSpec, &mut ChunkTaps)>,
+    ) -> bool {
         let base = self.base(y);
         #[cfg(target_arch = "x86_64")]
         if AVX2 {
             // SAFETY: AVX2 is only true in the engine's AVX2 instantiation.
-            return unsafe { self.fill_avx2(base, x0, xs, ys, lim) };
+            return unsafe { self.fill_avx2(base, x0, xs, ys, lim, taps) };
         }
+        let _ = taps;
         self.fill_scalar(base, x0, xs, ys, lim)
     }
 
@@ -523,7 +571,7 @@ mod tests {
                             let base = p.base(y);
                             let fa = p.fill_scalar(base, x0, &mut a.0, &mut a.1, lim);
                             // SAFETY: AVX2 checked above.
-                            let fb = unsafe { p.fill_avx2(base, x0, &mut b.0, &mut b.1, lim) };
+                            let fb = unsafe { p.fill_avx2(base, x0, &mut b.0, &mut b.1, lim, None) };
                             let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
                             assert_eq!((bits(&a.0), bits(&a.1)), (bits(&b.0), bits(&b.1)), "y {y} x0 {x0} n {n}");
                             assert_eq!(fa, fb, "y {y} x0 {x0} n {n} lim {lim:?}");
