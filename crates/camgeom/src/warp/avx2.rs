@@ -23,22 +23,29 @@ use std::mem::MaybeUninit;
 // Helpers are functions, not closures: closures do not inherit the caller's target features, so
 // the intrinsics in them would not be inlined.
 
-/// `vbroadcastss` from memory, a load-port-only instruction, written out so that the compiler
-/// cannot merge two of them into a wider load and a shuffle (a load spanning two stores waits
-/// for them to reach the cache).
+/// `vbroadcastss` of `p[i]` from memory, a load-port-only instruction, written out so that the
+/// compiler cannot merge two of them into a wider load and a shuffle, with the index in the
+/// address (no address arithmetic on the ALU ports the kernels are short of).
+///
+/// # Safety
+/// `p.add(i)` is readable.
 #[inline]
 #[target_feature(enable = "avx")]
-unsafe fn broadcast(v: &f32) -> __m256 {
+unsafe fn broadcast(p: *const f32, i: usize) -> __m256 {
     let r: __m256;
-    std::arch::asm!("vbroadcastss {r}, dword ptr [{p}]", p = in(reg) v as *const f32, r = out(ymm_reg) r,
+    std::arch::asm!("vbroadcastss {r}, dword ptr [{p} + {i} * 4]", p = in(reg) p, i = in(reg) i, r = out(ymm_reg) r,
         options(pure, readonly, nostack, preserves_flags));
     r
 }
 
 /// Fraction `k` of `f` in every lane of the low half, fraction `k + 1` in the high.
+///
+/// # Safety
+/// `k + 1 < CHUNK_MAX`.
 #[inline(always)]
 unsafe fn pair(f: &[f32; CHUNK_MAX], k: usize) -> __m256 {
-    _mm256_blend_ps::<0xF0>(broadcast(&f[k]), broadcast(&f[k + 1]))
+    debug_assert!(k + 1 < CHUNK_MAX);
+    _mm256_blend_ps::<0xF0>(broadcast(f.as_ptr(), k), broadcast(f.as_ptr(), k + 1))
 }
 
 /// Offsets `y * stride + x * c` and fractions of 4 non-negative points (the lanes of x, y)
@@ -241,9 +248,12 @@ pub(crate) unsafe fn bilinear8_f32_gray(src: &ImageView<f32>, t: &ChunkTaps, k: 
 }
 
 impl ChunkTaps {
+    /// # Safety
+    /// `k < CHUNK_MAX` (unchecked: the kernels' indices are k .. k + 8 of a chunk).
     #[inline(always)]
-    fn offset(&self, k: usize) -> usize {
-        self.off[k] as u32 as usize
+    unsafe fn offset(&self, k: usize) -> usize {
+        debug_assert!(k < CHUNK_MAX);
+        *self.off.get_unchecked(k) as u32 as usize
     }
 
     /// The fractions of points k .. k + 8 as vectors.
