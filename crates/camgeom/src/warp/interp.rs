@@ -113,7 +113,7 @@ impl<T: Pixel> Ctx<'_, T> {
     /// Pixels outside [`Self::far_rect`]: invalid, and the border value with a constant border.
     #[inline(always)]
     pub(crate) fn far_run<const C: usize>(&self, out: &mut [MaybeUninit<T>], mask: &mut [MaybeUninit<bool>]) {
-        mask.fill(MaybeUninit::new(false));
+        fill_mask(mask, false);
         if self.border == Border::Constant {
             let fill: [T; C] = std::array::from_fn(|c| T::from_f32(self.value[c]));
             for px in out.chunks_exact_mut(C) {
@@ -228,6 +228,19 @@ fn in_rect(x: f64, y: f64, lo: f64, xlim: f64, ylim: f64) -> bool {
 #[inline(always)]
 fn in_footprint(x: f64, y: f64, w: usize, h: usize) -> bool {
     in_rect(x, y, -0.5, w as f64 - 0.5, h as f64 - 0.5)
+}
+
+/// Set every flag of `mask`: 32 at a time with fixed-size copies, which compile to single
+/// stores (a fill of a run's length is a call to memset per chunk).
+#[inline(always)]
+fn fill_mask(mask: &mut [MaybeUninit<bool>], v: bool) {
+    let mut parts = mask.chunks_exact_mut(32);
+    for p in &mut parts {
+        p.copy_from_slice(&[MaybeUninit::new(v); 32]);
+    }
+    for m in parts.into_remainder() {
+        m.write(v);
+    }
 }
 
 /// Whether each source point lies in the footprint, into `valid` and `mask`.
@@ -391,7 +404,7 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
             // Most chunks of a warp lie wholly inside the source: the kernel over every pixel,
             // without per-pixel flags.
             if inside && n >= 8 {
-                mask.fill(MaybeUninit::new(true));
+                fill_mask(mask, true);
                 kernel_run::<T, C>(ctx, taps, 0, n, out);
                 return;
             }
@@ -417,7 +430,7 @@ pub(crate) fn run_chunk<T: Pixel, const C: usize, const AVX2: bool>(
                 }
                 let j = i + kern[i..n].iter().take_while(|&&k| k).count();
                 if j - i >= 8 {
-                    mask[i..j].fill(MaybeUninit::new(true));
+                    fill_mask(&mut mask[i..j], true);
                     kernel_run::<T, C>(ctx, taps, i, j, out);
                     i = j;
                     continue;
