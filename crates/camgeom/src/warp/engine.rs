@@ -130,7 +130,7 @@ fn run_uninit<T: Pixel, S: CoordSource>(
             *v = b as f32;
         }
     }
-    let ctx = Ctx { src: *src, interpolation: opts.interpolation, border: opts.border, value };
+    let ctx = Ctx::new(*src, opts.interpolation, opts.border, value);
     let n = out.len() / c;
     let mut mask = Vec::with_capacity(n);
     let m = &mut mask.spare_capacity_mut()[..n];

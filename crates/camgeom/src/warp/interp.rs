@@ -28,6 +28,20 @@ pub(crate) struct Ctx<'a, T> {
     /// The constant for `Border::Constant`; zero otherwise (used where a source point does not
     /// exist at all: non-finite coordinates).
     pub value: [f32; 4],
+    /// `value` as samples, FILL_PIXELS pixels of the source's channel count in a row: runs of
+    /// constant pixels are copied from it in blocks.
+    pub fill: [T; FILL_PIXELS * 4],
+}
+
+/// Pixels per block of a constant run.
+pub(crate) const FILL_PIXELS: usize = 32;
+
+impl<'a, T: Pixel> Ctx<'a, T> {
+    pub(crate) fn new(src: ImageView<'a, T>, interpolation: Interpolation, border: Border, value: [f32; 4]) -> Self {
+        let c = src.channels();
+        let fill = std::array::from_fn(|i| T::from_f32(value[i % c]));
+        Ctx { src, interpolation, border, value, fill }
+    }
 }
 
 impl<T: Pixel> Ctx<'_, T> {
@@ -115,10 +129,13 @@ impl<T: Pixel> Ctx<'_, T> {
     pub(crate) fn far_run<const C: usize>(&self, out: &mut [MaybeUninit<T>], mask: &mut [MaybeUninit<bool>]) {
         fill_mask(mask, false);
         if self.border == Border::Constant {
-            let fill: [T; C] = std::array::from_fn(|c| T::from_f32(self.value[c]));
-            for px in out.chunks_exact_mut(C) {
-                write_slice(px, &fill);
+            let mut blocks = out.chunks_exact_mut(FILL_PIXELS * C);
+            for b in &mut blocks {
+                write_slice(b, &self.fill[..FILL_PIXELS * C]);
             }
+            let rest = blocks.into_remainder();
+            let n = rest.len();
+            write_slice(rest, &self.fill[..n]);
         }
     }
 
