@@ -106,9 +106,11 @@ impl Perspective {
         let mut inside = true;
         for ((sx, sy), &i) in xs[..n].iter_mut().zip(ys[..n].iter_mut()).zip(&IOTA[..n]) {
             let x = xf + i;
-            let xw = g[0] * x + bx;
-            let yw = g[3] * x + by;
-            let w = g[6] * x + bw;
+            // Fused: one rounding, and one operation where the vector path is short of them
+            // (without FMA hardware, exact library calls).
+            let xw = g[0].mul_add(x, bx);
+            let yw = g[3].mul_add(x, by);
+            let w = g[6].mul_add(x, bw);
             // One division per pixel (the extra rounding of the product is 1e-16 relative).
             let inv = if w > 0.0 { 1.0 / w } else { f64::NAN };
             *sx = xw * inv;
@@ -169,12 +171,12 @@ impl Perspective {
         let mut x = _mm256_add_pd(v(x0 as f64), _mm256_setr_pd(0.0, 1.0, 2.0, 3.0));
         let (mut lx, mut hx) = (v(f64::INFINITY), v(f64::NEG_INFINITY));
         let (mut ly, mut hy) = (lx, hx);
-        let mut front = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+        let mut wlo = v(f64::INFINITY);
         let mut i = 0;
         while i + 4 <= n {
-            let xw = _mm256_add_pd(_mm256_mul_pd(g0, x), bx);
-            let yw = _mm256_add_pd(_mm256_mul_pd(g3, x), by);
-            let w = _mm256_add_pd(_mm256_mul_pd(g6, x), bw);
+            let xw = _mm256_fmadd_pd(g0, x, bx);
+            let yw = _mm256_fmadd_pd(g3, x, by);
+            let w = _mm256_fmadd_pd(g6, x, bw);
             let inv = _mm256_div_pd(one, w);
             let (px, py) = (_mm256_mul_pd(xw, inv), _mm256_mul_pd(yw, inv));
             _mm256_storeu_pd(xs.as_mut_ptr().add(i), px);
@@ -182,7 +184,8 @@ impl Perspective {
             if TAPS {
                 super::avx2::taps4(px, py, spec, t, i);
             }
-            front = _mm256_and_pd(front, _mm256_cmp_pd::<_CMP_GE_OQ>(w, wmin));
+            // w is never NaN (finite matrix and columns): its minimum decides.
+            wlo = _mm256_min_pd(w, wlo);
             lx = _mm256_min_pd(px, lx);
             hx = _mm256_max_pd(px, hx);
             ly = _mm256_min_pd(py, ly);
@@ -195,7 +198,7 @@ impl Perspective {
             _mm256_storeu_pd(l.as_mut_ptr(), a);
             l
         };
-        let mut front = _mm256_movemask_pd(front) == 0xF;
+        let mut front = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(wlo, wmin)) == 0xF;
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for (k, (l, h)) in [(lx, hx), (ly, hy)].into_iter().enumerate() {
             lo[k] = lanes(l).into_iter().fold(lo[k], f64::min);
@@ -204,7 +207,7 @@ impl Perspective {
         if !front {
             // Some point with w < W_MIN: the ones with w <= 0 have no source point.
             for j in 0..i {
-                let w = g[6] * (x0 + j) as f64 + base.2;
+                let w = g[6].mul_add((x0 + j) as f64, base.2);
                 if !(w > 0.0) {
                     xs[j] = f64::NAN;
                     ys[j] = f64::NAN;
@@ -214,9 +217,9 @@ impl Perspective {
         // The last n % 4 points as the scalar path computes them.
         for j in i..n {
             let xj = (x0 + j) as f64;
-            let w = g[6] * xj + base.2;
+            let w = g[6].mul_add(xj, base.2);
             let inv = if w > 0.0 { 1.0 / w } else { f64::NAN };
-            let (px, py) = ((g[0] * xj + base.0) * inv, (g[3] * xj + base.1) * inv);
+            let (px, py) = (g[0].mul_add(xj, base.0) * inv, g[3].mul_add(xj, base.1) * inv);
             xs[j] = px;
             ys[j] = py;
             front &= w >= W_MIN;
