@@ -1,6 +1,8 @@
 //! The engine shared by perspective warps and remaps: blocks of rows in parallel, each block in
-//! tiles of row chunks whose source coordinates are computed first (a tight loop the compiler
-//! vectorises), then sampled. The block loop is compiled for baseline x86-64 and for AVX2+FMA.
+//! tiles of row chunks whose source coordinates (and, for the explicit kernels, tap offsets and
+//! fractions) are computed first in one vectorised loop, then sampled. Chunks wholly outside the
+//! source are filled without coordinates. The block loop is compiled for baseline x86-64 and for
+//! AVX2+FMA.
 
 use super::image::{as_uninit_mut, Image, ImageView, Pixel};
 use super::interp::{kernel_domain, run_chunk, ChunkTaps, Ctx, FarRect, TapSpec, CHUNK_MAX};

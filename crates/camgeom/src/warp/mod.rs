@@ -9,10 +9,14 @@
 //!   lies in the footprint; pixels that no source pixel reaches, including those whose source is
 //!   at infinity or behind the projection (homogeneous `w <= 0`), are invalid.
 //! - Interpolation weights are computed from the exact `f64` source coordinates (no 1/32-pixel
-//!   quantisation as in OpenCV) and blended in `f32`; integer outputs are rounded to nearest and
-//!   saturated.
+//!   quantisation as in OpenCV) and blended in `f32` with fused multiply-adds; integer outputs
+//!   are rounded to nearest and saturated.
 //! - Rows are processed in parallel with rayon (`threads`: 0 = all cores of the global pool) and
-//!   the inner loops are compiled twice, for baseline x86-64 and for AVX2+FMA, chosen at run time.
+//!   the inner loops are compiled twice, for baseline x86-64 and for AVX2+FMA, chosen at run time;
+//!   both give the same bits (on a CPU without FMA the fused operations are exact library calls,
+//!   slower).
+//! - New outputs are not zeroed before the warp writes every pixel (except with a transparent
+//!   border, which leaves pixels unwritten and so starts from zero).
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
