@@ -5,7 +5,7 @@
 //! AVX2+FMA.
 
 use super::image::{as_uninit_mut, Image, ImageView, Pixel};
-use super::interp::{kernel_domain, run_chunk, ChunkTaps, Ctx, FarRect, TapSpec, CHUNK_MAX};
+use super::interp::{kernel_domain, run_chunk, ChunkTaps, Ctx, FarRect, ForKernel, TapSpec, CHUNK_MAX};
 use super::{Border, WarpOptions, Warped};
 use std::mem::MaybeUninit;
 use crate::{Error, Result};
@@ -20,21 +20,11 @@ const ROWS_PER_TASK: usize = 16;
 /// Where each destination pixel samples the source.
 pub(crate) trait CoordSource: Sync {
     /// Source coordinates of destination pixels (x0 + i, y), i < xs.len(); NaN where none.
-    /// Returns whether every point lies in `[0, lim.0) x [0, lim.1)` (the explicit kernel's
-    /// domain): tested while the coordinates are in registers, where it costs nothing next to
-    /// the division (false for NaN).
-    /// `AVX2`: whether the caller runs with AVX2 enabled (the points are the same either way).
-    /// With `taps` (only with AVX2, at most CHUNK_MAX points), also the points' taps for the
-    /// explicit kernels, for every point when there are at least 4.
-    fn fill<const AVX2: bool>(
-        &self,
-        y: usize,
-        x0: usize,
-        xs: &mut [f64],
-        ys: &mut [f64],
-        lim: (f64, f64),
-        taps: Option<(TapSpec, &mut ChunkTaps)>,
-    ) -> bool;
+    /// Returns whether every point lies in `kernel.lim`'s rectangle `[0, lim.0) x [0, lim.1)`
+    /// (false for NaN). With `kernel.taps` (only with AVX2, at most CHUNK_MAX points), also
+    /// writes the points' taps, for every point when there are at least 4. `AVX2`: whether the
+    /// caller runs with AVX2 enabled (the points are the same either way).
+    fn fill<const AVX2: bool>(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64], kernel: ForKernel<'_>) -> bool;
 
     /// Whether the points of pixels `x0 .. x0 + n` of row `y` all lie outside `rect` (or do
     /// not exist), so that they need not be computed; false where that cannot be told cheaply.
@@ -119,7 +109,7 @@ pub(crate) fn run_new<T: Pixel, S: CoordSource>(
 fn run_uninit<T: Pixel, S: CoordSource>(
     src: &ImageView<T>,
     coords: &S,
-    out: &mut [MaybeUninit<T>],
+    out: &mut Out<T>,
     w: usize,
     opts: &WarpOptions,
     isa: Isa,
@@ -151,8 +141,8 @@ fn run_uninit<T: Pixel, S: CoordSource>(
 fn rows<T: Pixel, const C: usize, S: CoordSource>(
     ctx: &Ctx<T>,
     coords: &S,
-    out: &mut [MaybeUninit<T>],
-    mask: &mut [MaybeUninit<bool>],
+    out: &mut Out<T>,
+    mask: &mut Out<bool>,
     w: usize,
     threads: usize,
     isa: Isa,
@@ -172,7 +162,7 @@ fn rows<T: Pixel, const C: usize, S: CoordSource>(
     }
 }
 
-fn block<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut [MaybeUninit<T>], mask: &mut [MaybeUninit<bool>], w: usize, isa: Isa) {
+fn block<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut Out<T>, mask: &mut Out<bool>, w: usize, isa: Isa) {
     match isa {
         Isa::Baseline => block_body::<T, C, S, false>(ctx, coords, y0, out, mask, w),
         // SAFETY: Isa::Avx2 is only chosen after detecting AVX2 and FMA on this CPU.
@@ -183,35 +173,20 @@ fn block<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0:
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn block_avx2<T: Pixel, const C: usize, S: CoordSource>(
-    ctx: &Ctx<T>,
-    coords: &S,
-    y0: usize,
-    out: &mut [MaybeUninit<T>],
-    mask: &mut [MaybeUninit<bool>],
-    w: usize,
-) {
+unsafe fn block_avx2<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut Out<T>, mask: &mut Out<bool>, w: usize) {
     block_body::<T, C, S, true>(ctx, coords, y0, out, mask, w)
 }
 
 /// A block of rows (starting at row y0), in tiles of CHUNK columns: the source pixels a tile
 /// reads stay close together in the cache even when the warp rotates the image.
 #[inline(always)]
-fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(
-    ctx: &Ctx<T>,
-    coords: &S,
-    y0: usize,
-    out: &mut [MaybeUninit<T>],
-    mask: &mut [MaybeUninit<bool>],
-    w: usize,
-) {
+fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut Out<T>, mask: &mut Out<bool>, w: usize) {
     let mut xs = [0.0f64; CHUNK];
     let mut ys = [0.0f64; CHUNK];
     let rows = mask.len() / w;
     // No kernel: an empty domain, no point is in it.
     let domain = kernel_domain::<T, C, AVX2>(ctx);
-    let lim = domain.unwrap_or((f64::NEG_INFINITY, f64::NEG_INFINITY));
-    let spec = domain.map(|_| TapSpec::new(&ctx.src, C));
+    let spec = TapSpec::new(&ctx.src, C);
     let mut taps = ChunkTaps::new();
     let far = ctx.far_rect();
     let mut x0 = 0;
@@ -229,7 +204,11 @@ fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(
                 ctx.far_run::<C>(o, m);
                 continue;
             }
-            let inside = coords.fill::<AVX2>(y0 + r, x0, &mut xs[..n], &mut ys[..n], lim, spec.map(|s| (s, &mut taps)));
+            let kernel = match domain {
+                Some(lim) => ForKernel { lim, taps: Some((spec, &mut taps)) },
+                None => ForKernel::none(),
+            };
+            let inside = coords.fill::<AVX2>(y0 + r, x0, &mut xs[..n], &mut ys[..n], kernel);
             run_chunk::<T, C, AVX2>(ctx, &xs[..n], &ys[..n], inside, &taps, o, m);
         }
         x0 += n;
@@ -250,7 +229,7 @@ fn prefetch_next<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords:
         let base = ctx.src.data().as_ptr();
         for k in (0..n).step_by(16) {
             let (mut px, mut py) = ([0.0f64], [0.0f64]);
-            coords.fill::<false>(y, x0 + k, &mut px, &mut py, (0.0, 0.0), None);
+            coords.fill::<false>(y, x0 + k, &mut px, &mut py, ForKernel::none());
             let (x, yy) = (px[0], py[0]);
             if x >= 0.0 && yy >= 0.0 && x < w && yy < h {
                 let p = base.wrapping_add(yy as usize * stride + x as usize * C) as *const i8;

@@ -366,6 +366,21 @@ pub(crate) struct TapSpec {
     pub channels: f64,
 }
 
+/// What the explicit kernel needs from the point computation: the rectangle of points it takes
+/// ([`kernel_domain`]; empty without a kernel), and where to write the points' taps (with a
+/// kernel, on AVX2).
+pub(crate) struct ForKernel<'a> {
+    pub lim: (f64, f64),
+    pub taps: Option<(TapSpec, &'a mut ChunkTaps)>,
+}
+
+impl ForKernel<'_> {
+    /// No kernel: no point is in its domain, no taps.
+    pub(crate) fn none() -> ForKernel<'static> {
+        ForKernel { lim: (f64::NEG_INFINITY, f64::NEG_INFINITY), taps: None }
+    }
+}
+
 impl TapSpec {
     pub(crate) fn new<T: Pixel>(src: &ImageView<T>, channels: usize) -> TapSpec {
         TapSpec { stride: src.row_stride() as f64, channels: channels as f64 }

@@ -1,7 +1,7 @@
 //! Perspective warps: every destination pixel samples the source at `dst_from_src^-1 * dst`.
 
 use super::engine::{self, CoordSource, Isa};
-use super::interp::{ChunkTaps, FarRect, TapSpec};
+use super::interp::{ChunkTaps, FarRect, ForKernel, TapSpec};
 use super::image::{Image, ImageView, Pixel};
 use super::{WarpOptions, Warped};
 use crate::{Error, Result};
@@ -125,44 +125,25 @@ impl Perspective {
     /// also required to have w >= W_MIN, which keeps them free of NaN), and the points with
     /// w <= 0 set to NaN afterwards, only in rows that have any.
     ///
+    /// With `TAPS` (and `kernel.taps`, at most CHUNK_MAX points) the points' taps are written
+    /// in the same loop: the division bounds its speed, and their operations fit beside it.
+    ///
     /// # Safety
     /// The CPU has AVX2.
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn fill_avx2(
-        &self,
-        base: (f64, f64, f64),
-        x0: usize,
-        xs: &mut [f64],
-        ys: &mut [f64],
-        lim: (f64, f64),
-        taps: Option<(TapSpec, &mut ChunkTaps)>,
-    ) -> bool {
-        // Two loops, with and without the taps, rather than a test in the loop.
-        match taps {
-            Some((spec, t)) => self.fill_avx2_impl::<true>(base, x0, xs, ys, lim, spec, t),
-            None => self.fill_avx2_impl::<false>(base, x0, xs, ys, lim, TapSpec { stride: 0.0, channels: 0.0 }, &mut ChunkTaps::new()),
-        }
-    }
-
-    /// [`Self::fill_avx2`], with the taps written when `TAPS` (at most CHUNK_MAX points then):
-    /// the division bounds this loop's speed, and the taps' operations fit beside it.
-    #[cfg(target_arch = "x86_64")]
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn fill_avx2_impl<const TAPS: bool>(
-        &self,
-        base: (f64, f64, f64),
-        x0: usize,
-        xs: &mut [f64],
-        ys: &mut [f64],
-        lim: (f64, f64),
-        spec: TapSpec,
-        t: &mut ChunkTaps,
-    ) -> bool {
+    unsafe fn fill_avx2<const TAPS: bool>(&self, base: (f64, f64, f64), x0: usize, xs: &mut [f64], ys: &mut [f64], kernel: ForKernel<'_>) -> bool {
         use std::arch::x86_64::*;
         let g = &self.g;
         let n = xs.len().min(ys.len());
+        let lim = kernel.lim;
+        let (spec, t) = match kernel.taps {
+            Some(st) => st,
+            None => {
+                assert!(!TAPS, "taps to write without a place for them");
+                (TapSpec { stride: 0.0, channels: 0.0 }, &mut ChunkTaps::new())
+            }
+        };
         assert!(!TAPS || n <= super::interp::CHUNK_MAX);
         let v = _mm256_set1_pd;
         let (g0, g3, g6) = (v(g[0]), v(g[3]), v(g[6]));
@@ -237,23 +218,20 @@ impl Perspective {
 
 impl CoordSource for Perspective {
     #[inline(always)]
-    fn fill<const AVX2: bool>(
-        &self,
-        y: usize,
-        x0: usize,
-        xs: &mut [f64],
-        ys: &mut [f64],
-        lim: (f64, f64),
-        taps: Option<(TapSpec, &mut ChunkTaps)>,
-    ) -> bool {
+    fn fill<const AVX2: bool>(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64], kernel: ForKernel<'_>) -> bool {
         let base = self.base(y);
         #[cfg(target_arch = "x86_64")]
         if AVX2 {
-            // SAFETY: AVX2 is only true in the engine's AVX2 instantiation.
-            return unsafe { self.fill_avx2(base, x0, xs, ys, lim, taps) };
+            // SAFETY: AVX2 is only true in the engine's AVX2 instantiation. Two loops, with and
+            // without the taps, rather than a test in the loop.
+            return unsafe {
+                match kernel.taps {
+                    Some(_) => self.fill_avx2::<true>(base, x0, xs, ys, kernel),
+                    None => self.fill_avx2::<false>(base, x0, xs, ys, kernel),
+                }
+            };
         }
-        let _ = taps;
-        self.fill_scalar(base, x0, xs, ys, lim)
+        self.fill_scalar(base, x0, xs, ys, kernel.lim)
     }
 
     fn all_outside(&self, y: usize, x0: usize, n: usize, rect: &FarRect) -> bool {
@@ -574,7 +552,7 @@ mod tests {
                             let base = p.base(y);
                             let fa = p.fill_scalar(base, x0, &mut a.0, &mut a.1, lim);
                             // SAFETY: AVX2 checked above.
-                            let fb = unsafe { p.fill_avx2(base, x0, &mut b.0, &mut b.1, lim, None) };
+                            let fb = unsafe { p.fill_avx2::<false>(base, x0, &mut b.0, &mut b.1, ForKernel { lim, taps: None }) };
                             let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
                             assert_eq!((bits(&a.0), bits(&a.1)), (bits(&b.0), bits(&b.1)), "y {y} x0 {x0} n {n}");
                             assert_eq!(fa, fb, "y {y} x0 {x0} n {n} lim {lim:?}");

@@ -2,7 +2,7 @@
 //! (undistortion maps, lens models, any inverse mapping).
 
 use super::engine::{self, CoordSource, Isa};
-use super::interp::{all_in_rect, ChunkTaps, TapSpec};
+use super::interp::{all_in_rect, ForKernel};
 use super::image::{Image, ImageView, Pixel};
 use super::{WarpOptions, Warped};
 use crate::{Error, Result};
@@ -41,26 +41,16 @@ impl<'a> RemapMaps<'a> {
 
 impl CoordSource for RemapMaps<'_> {
     #[inline(always)]
-    fn fill<const AVX2: bool>(
-        &self,
-        y: usize,
-        x0: usize,
-        xs: &mut [f64],
-        ys: &mut [f64],
-        lim: (f64, f64),
-        taps: Option<(TapSpec, &mut ChunkTaps)>,
-    ) -> bool {
+    fn fill<const AVX2: bool>(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64], kernel: ForKernel<'_>) -> bool {
         let i = y * self.width + x0;
         xs.copy_from_slice(&self.map_x[i..i + xs.len()]);
         ys.copy_from_slice(&self.map_y[i..i + ys.len()]);
         #[cfg(target_arch = "x86_64")]
-        if let (true, Some((spec, t))) = (AVX2, taps) {
+        if let (true, Some((spec, t))) = (AVX2, kernel.taps) {
             // SAFETY: AVX2 is only true in the engine's AVX2 instantiation.
             unsafe { super::avx2::taps_all(xs, ys, spec, t) };
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = taps;
-        all_in_rect(xs, ys, lim)
+        all_in_rect(xs, ys, kernel.lim)
     }
 }
 
