@@ -1,5 +1,5 @@
-//! Explicit AVX2 bilinear kernels for the common cases (uint8 with 1, 3 or 4 channels, float32
-//! gray), eight pixels per step: load the 2x2 taps with plain loads (vector gathers are slow on CPUs with
+//! Explicit AVX2 bilinear kernels for the common cases (uint8 with 1, 3 or 4 channels, uint16
+//! with 3 or 4, float32 gray), eight pixels per step: load the 2x2 taps with plain loads (vector gathers are slow on CPUs with
 //! the Gather Data Sampling mitigation), blend in f32 lanes with the same operations
 //! as the scalar path (the same fused multiply-adds), so both paths give identical results.
 //!
@@ -176,6 +176,81 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, t: &Chunk
     }
 }
 
+/// The exclusive bound on source y below which `bilinear8_u16::<C>` may be called, or None
+/// where no kernel applies (other channel counts, or a source too large for i32 offsets). For
+/// C = 3 the 16-byte loads of a tap pair reach 4 bytes past the right tap of row y + 1, inside
+/// the buffer whenever row y + 2 exists: the bound is h - 2; for C = 4 they read the taps only.
+pub(crate) fn u16_y_limit<const C: usize>(src: &ImageView<u16>) -> Option<f64> {
+    if !small(src.data().len() * 2) {
+        return None;
+    }
+    match C {
+        4 => Some(src.height() as f64 - 1.0),
+        3 => Some(src.height() as f64 - 2.0),
+        _ => None,
+    }
+}
+
+/// A byte shuffle zero-extending 16-bit samples `at .. at + 4` of each 128-bit half to four
+/// u32 lanes.
+#[inline(always)]
+unsafe fn widen16(at: i8) -> __m256i {
+    let (z, b) = (-1, 2 * at);
+    let h = _mm_setr_epi8(b, b + 1, z, z, b + 2, b + 3, z, z, b + 4, b + 5, z, z, b + 6, b + 7, z, z);
+    _mm256_set_m128i(h, h)
+}
+
+/// u16, C in {3, 4}: as [`bilinear8_u8`], two pixels per 256-bit step with channels in lanes;
+/// a pixel's tap pair is one 16-byte load. `out` must hold at least 8 * C samples.
+/// Precondition (besides the module's): `u16_y_limit::<C>(src)` is `Some(l)` and every y < l.
+#[inline(always)]
+pub(crate) unsafe fn bilinear8_u16<const C: usize>(src: &ImageView<u16>, t: &ChunkTaps, k: usize, out: &mut [MaybeUninit<u16>]) {
+    let stride = src.row_stride();
+    let data = src.data().as_ptr();
+    let half = _mm256_set1_ps(0.5);
+    let (left, right) = (widen16(0), widen16(C as i8));
+    let pair16 = |p: *const u16, q: *const u16| {
+        _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(_mm_loadu_si128(p as *const __m128i)), _mm_loadu_si128(q as *const __m128i))
+    };
+    let mut r = [_mm256_setzero_si256(); 4];
+    for (j, rj) in r.iter_mut().enumerate() {
+        let m = k + 2 * j;
+        let p = data.add(t.offset(m));
+        let q = data.add(t.offset(m + 1));
+        let top = pair16(p, q);
+        let bot = pair16(p.add(stride), q.add(stride));
+        let p00 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, left));
+        let p01 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, right));
+        let p10 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, left));
+        let p11 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, right));
+        let (wx, wy) = (pair(&t.fx, m), pair(&t.fy, m));
+        // A convex combination of samples in [0, 65535]: truncating v + 0.5 is the scalar
+        // path's round-half-up.
+        *rj = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, wx, wy), half));
+    }
+    // After the in-half packs the pixels are the 64-bit lanes [0 2 1 3]: put them in order.
+    let a = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi32(r[0], r[1]));
+    let b = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi32(r[2], r[3]));
+    let o = out.as_mut_ptr() as *mut u8;
+    if C == 4 {
+        _mm256_storeu_si256(o as *mut __m256i, a);
+        _mm256_storeu_si256(o.add(32) as *mut __m256i, b);
+    } else {
+        // Drop every 4th sample: 12 bytes of 2 pixels at the bottom of each half.
+        let z = -1;
+        let h = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 8, 9, 10, 11, 12, 13, z, z, z, z);
+        let h = _mm256_set_m128i(h, h);
+        let (a, b) = (_mm256_shuffle_epi8(a, h), _mm256_shuffle_epi8(b, h));
+        // Each store's 4 spare bytes land where the next one writes; the last stays in bounds.
+        _mm_storeu_si128(o as *mut __m128i, _mm256_castsi256_si128(a));
+        _mm_storeu_si128(o.add(12) as *mut __m128i, _mm256_extracti128_si256::<1>(a));
+        _mm_storeu_si128(o.add(24) as *mut __m128i, _mm256_castsi256_si128(b));
+        let hb = _mm256_extracti128_si256::<1>(b);
+        _mm_storel_epi64(o.add(36) as *mut __m128i, hb);
+        (o.add(44) as *mut i32).write_unaligned(_mm_extract_epi32::<2>(hb));
+    }
+}
+
 /// u8 gray: the 2-byte pairs of taps of 8 pixels, split into lanes.
 #[inline(always)]
 unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, taps: &ChunkTaps, k: usize, out: &mut [MaybeUninit<u8>]) {
@@ -315,6 +390,10 @@ mod tests {
         check::<u8, 1>(&u8img(1), 2);
         check::<u8, 3>(&u8img(3), 3);
         check::<u8, 4>(&u8img(4), 4);
+        let mut rng16 = ChaCha8Rng::seed_from_u64(8);
+        let mut u16img = |c: usize| Image::from_vec((0..37 * 23 * c).map(|_| rng16.random::<u16>()).collect(), 37, 23, c).unwrap();
+        check::<u16, 3>(&u16img(3), 6);
+        check::<u16, 4>(&u16img(4), 7);
         let f = Image::from_vec((0..37 * 23).map(|i| (i as f32 * 0.37).sin()).collect(), 37, 23, 1).unwrap();
         check::<f32, 1>(&f, 5);
         // No kernel for these: the engine falls back to the scalar path.

@@ -77,6 +77,16 @@ impl Pixel for u16 {
     fn fits(v: f64) -> bool {
         (0.0..=65535.0).contains(&v)
     }
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn bilinear8_avx2_y_limit<const C: usize>(src: &ImageView<Self>) -> Option<f64> {
+        super::avx2::u16_y_limit::<C>(src)
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, taps: &ChunkTaps, k: usize, out: &mut [MaybeUninit<Self>]) {
+        super::avx2::bilinear8_u16::<C>(src, taps, k, out)
+    }
 }
 
 impl Pixel for f32 {
