@@ -1,5 +1,5 @@
-//! Explicit AVX2 bilinear kernels for the common cases (uint8 with 1, 3 or 4 channels, uint16
-//! with 3 or 4, float32 gray), eight pixels per step: load the 2x2 taps with plain loads (vector gathers are slow on CPUs with
+//! Explicit AVX2 bilinear kernels for the common cases (uint8 and uint16 with 1, 3 or 4
+//! channels, float32 gray), eight pixels per step: load the 2x2 taps with plain loads (vector gathers are slow on CPUs with
 //! the Gather Data Sampling mitigation), blend in f32 lanes with the same operations
 //! as the scalar path (the same fused multiply-adds), so both paths give identical results.
 //!
@@ -179,16 +179,30 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, t: &Chunk
 /// The exclusive bound on source y below which `bilinear8_u16::<C>` may be called, or None
 /// where no kernel applies (other channel counts, or a source too large for i32 offsets). For
 /// C = 3 the 16-byte loads of a tap pair reach 4 bytes past the right tap of row y + 1, inside
-/// the buffer whenever row y + 2 exists: the bound is h - 2; for C = 4 they read the taps only.
+/// the buffer whenever row y + 2 exists: the bound is h - 2; for gray and C = 4 they read the
+/// taps only.
 pub(crate) fn u16_y_limit<const C: usize>(src: &ImageView<u16>) -> Option<f64> {
     if !small(src.data().len() * 2) {
         return None;
     }
     match C {
-        4 => Some(src.height() as f64 - 1.0),
+        1 | 4 => Some(src.height() as f64 - 1.0),
         3 => Some(src.height() as f64 - 2.0),
         _ => None,
     }
+}
+
+/// The 16 bytes at `p` (low half) and at `q` (high half).
+#[inline(always)]
+unsafe fn pair16(p: *const u16, q: *const u16) -> __m256i {
+    _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(_mm_loadu_si128(p as *const __m128i)), _mm_loadu_si128(q as *const __m128i))
+}
+
+/// The 4 bytes at `data + offset(k + m) + below` (in u16 elements), m < 8, as eight 32-bit lanes.
+#[inline(always)]
+unsafe fn pairs_u16(data: *const u16, t: &ChunkTaps, k: usize, below: usize) -> __m256i {
+    let p = |m: usize| (data.add(t.offset(k + m) + below) as *const i32).read_unaligned();
+    _mm256_setr_epi32(p(0), p(1), p(2), p(3), p(4), p(5), p(6), p(7))
 }
 
 /// A byte shuffle zero-extending 16-bit samples `at .. at + 4` of each 128-bit half to four
@@ -200,18 +214,19 @@ unsafe fn widen16(at: i8) -> __m256i {
     _mm256_set_m128i(h, h)
 }
 
-/// u16, C in {3, 4}: as [`bilinear8_u8`], two pixels per 256-bit step with channels in lanes;
-/// a pixel's tap pair is one 16-byte load. `out` must hold at least 8 * C samples.
+/// u16, C in {1, 3, 4}. For C in {3, 4}: as [`bilinear8_u8`], two pixels per 256-bit step
+/// with channels in lanes; a pixel's tap pair is one 16-byte load. `out` must hold at least
+/// 8 * C samples.
 /// Precondition (besides the module's): `u16_y_limit::<C>(src)` is `Some(l)` and every y < l.
 #[inline(always)]
 pub(crate) unsafe fn bilinear8_u16<const C: usize>(src: &ImageView<u16>, t: &ChunkTaps, k: usize, out: &mut [MaybeUninit<u16>]) {
+    if C == 1 {
+        return bilinear8_u16_gray(src, t, k, out);
+    }
     let stride = src.row_stride();
     let data = src.data().as_ptr();
     let half = _mm256_set1_ps(0.5);
     let (left, right) = (widen16(0), widen16(C as i8));
-    let pair16 = |p: *const u16, q: *const u16| {
-        _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(_mm_loadu_si128(p as *const __m128i)), _mm_loadu_si128(q as *const __m128i))
-    };
     let mut r = [_mm256_setzero_si256(); 4];
     for (j, rj) in r.iter_mut().enumerate() {
         let m = k + 2 * j;
@@ -249,6 +264,25 @@ pub(crate) unsafe fn bilinear8_u16<const C: usize>(src: &ImageView<u16>, t: &Chu
         _mm_storel_epi64(o.add(36) as *mut __m128i, hb);
         (o.add(44) as *mut i32).write_unaligned(_mm_extract_epi32::<2>(hb));
     }
+}
+
+/// u16 gray: the 4-byte tap pairs of 8 pixels, one pixel per 32-bit lane.
+#[inline(always)]
+unsafe fn bilinear8_u16_gray(src: &ImageView<u16>, t: &ChunkTaps, k: usize, out: &mut [MaybeUninit<u16>]) {
+    let stride = src.row_stride();
+    let (fx, fy) = t.fractions(k);
+    let data = src.data().as_ptr();
+    let (top, bot) = (pairs_u16(data, t, k, 0), pairs_u16(data, t, k, stride));
+    let lo = _mm256_set1_epi32(0xffff);
+    // Little-endian: the low 16 bits are the left tap.
+    let p00 = _mm256_cvtepi32_ps(_mm256_and_si256(top, lo));
+    let p01 = _mm256_cvtepi32_ps(_mm256_srli_epi32::<16>(top));
+    let p10 = _mm256_cvtepi32_ps(_mm256_and_si256(bot, lo));
+    let p11 = _mm256_cvtepi32_ps(_mm256_srli_epi32::<16>(bot));
+    let r = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, fx, fy), _mm256_set1_ps(0.5)));
+    // In-half pack: pixels 0..4 in the low 64 bits of the low half, 4..8 in the high half's.
+    let packed = _mm256_permute4x64_epi64::<0b00_00_10_00>(_mm256_packus_epi32(r, r));
+    _mm_storeu_si128(out.as_mut_ptr() as *mut __m128i, _mm256_castsi256_si128(packed));
 }
 
 /// u8 gray: the 2-byte pairs of taps of 8 pixels, split into lanes.
@@ -392,6 +426,7 @@ mod tests {
         check::<u8, 4>(&u8img(4), 4);
         let mut rng16 = ChaCha8Rng::seed_from_u64(8);
         let mut u16img = |c: usize| Image::from_vec((0..37 * 23 * c).map(|_| rng16.random::<u16>()).collect(), 37, 23, c).unwrap();
+        check::<u16, 1>(&u16img(1), 9);
         check::<u16, 3>(&u16img(3), 6);
         check::<u16, 4>(&u16img(4), 7);
         let f = Image::from_vec((0..37 * 23).map(|i| (i as f32 * 0.37).sin()).collect(), 37, 23, 1).unwrap();
