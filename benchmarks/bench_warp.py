@@ -1,7 +1,8 @@
 """Warp throughput: camgeom.warp_perspective vs cv2.warpPerspective, same image, same thread count.
 
-Cases: 1920x1080 RGB uint8 and gray float32, bilinear, constant border, a homography with
-rotation, scale and perspective that keeps most of the output inside the source. Each timing is
+Cases: 1920x1080 RGB uint8 (the target), gray uint8, RGB uint16 and gray float32, bilinear,
+constant border, a homography with rotation, scale and perspective that keeps most of the output
+inside the source. Each timing is
 the median of repeated runs (the two alternate, so both see the same machine load); MP/s = output megapixels per second. Usage:
     python benchmarks/bench_warp.py [--repeat N] [--out FILE]
 """
@@ -30,6 +31,8 @@ def main() -> None:
     rng = np.random.default_rng(0)
     images = {
         "RGB uint8": rng.integers(0, 256, (H, W, 3), dtype=np.uint8),
+        "gray uint8": rng.integers(0, 256, (H, W), dtype=np.uint8),
+        "RGB uint16": rng.integers(0, 65536, (H, W, 3), dtype=np.uint16),
         "gray float32": rng.random((H, W), dtype=np.float32),
     }
     ncpu = os.cpu_count() or 1
