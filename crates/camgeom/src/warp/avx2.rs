@@ -126,6 +126,55 @@ pub(crate) fn u8_y_limit<const C: usize>(src: &ImageView<u8>) -> Option<f64> {
     }
 }
 
+/// How a colour kernel reads the tap pairs (left and right tap) of two pixels at `p` and `q`
+/// into the low and high 128-bit halves.
+trait PairLoad: Sized {
+    unsafe fn load(p: *const Self, q: *const Self) -> __m256i;
+}
+
+impl PairLoad for u8 {
+    #[inline(always)]
+    unsafe fn load(p: *const u8, q: *const u8) -> __m256i {
+        two_loads(p, q)
+    }
+}
+
+impl PairLoad for u16 {
+    #[inline(always)]
+    unsafe fn load(p: *const u16, q: *const u16) -> __m256i {
+        pair16(p, q)
+    }
+}
+
+/// The colour kernels' work on points k .. k + 8, two pixels per 256-bit step, one per 128-bit
+/// half, channels in lanes: [`PairLoad`] reads the tap pairs of two pixels into the halves,
+/// `left` and `right` zero-extend the left and right taps to u32 lanes. Returns the blended
+/// samples rounded to i32 lanes: pixel k + 2j in the low half of element j, k + 2j + 1 in its
+/// high half.
+#[inline(always)]
+unsafe fn blend_pairs<T: PairLoad>(data: *const T, stride: usize, t: &ChunkTaps, k: usize, left: __m256i, right: __m256i) -> [__m256i; 4] {
+    let half = _mm256_set1_ps(0.5);
+    let mut r = [_mm256_setzero_si256(); 4];
+    for (j, rj) in r.iter_mut().enumerate() {
+        let m = k + 2 * j;
+        let p = data.add(t.offset(m));
+        let q = data.add(t.offset(m + 1));
+        let top = T::load(p, q);
+        let bot = T::load(p.add(stride), q.add(stride));
+        let p00 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, left));
+        let p01 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, right));
+        let p10 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, left));
+        let p11 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, right));
+        // Pixel m's fractions in the low half, pixel m + 1's in the high half: broadcast loads
+        // and a blend, which use no shuffle port.
+        let (wx, wy) = (pair(&t.fx, m), pair(&t.fy, m));
+        // A convex combination of samples in [0, MAX]: truncating v + 0.5 is the scalar path's
+        // round-half-up with saturation.
+        *rj = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, wx, wy), half));
+    }
+    r
+}
+
 /// u8, C in {1, 3, 4}. For C in {3, 4}: two pixels per 256-bit step, one per 128-bit half,
 /// channels in lanes. `out` must hold at least 8 * C bytes.
 /// Precondition (besides the module's): `u8_y_limit::<C>(src)` is `Some(l)` and every y < l.
@@ -134,28 +183,7 @@ pub(crate) unsafe fn bilinear8_u8<const C: usize>(src: &ImageView<u8>, t: &Chunk
     if C == 1 {
         return bilinear8_u8_gray(src, t, k, out);
     }
-    let stride = src.row_stride();
-    let data = src.data().as_ptr();
-    let half = _mm256_set1_ps(0.5);
-    let (left, right) = (widen(0), widen(C as i8));
-    let mut r = [_mm256_setzero_si256(); 4];
-    for (j, rj) in r.iter_mut().enumerate() {
-        let m = k + 2 * j;
-        let p = data.add(t.offset(m));
-        let q = data.add(t.offset(m + 1));
-        let top = two_loads(p, q);
-        let bot = two_loads(p.add(stride), q.add(stride));
-        let p00 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, left));
-        let p01 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, right));
-        let p10 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, left));
-        let p11 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, right));
-        // Pixel m's fractions in the low half, pixel m + 1's in the high half: broadcast loads
-        // and a blend, which use no shuffle port.
-        let (wx, wy) = (pair(&t.fx, m), pair(&t.fy, m));
-        // A convex combination of bytes, in [0, 255]: truncating v + 0.5 is the scalar path's
-        // round-half-up with saturation.
-        *rj = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, wx, wy), half));
-    }
+    let r = blend_pairs(src.data().as_ptr(), src.row_stride(), t, k, widen(0), widen(C as i8));
     // Pixels as u32 lanes [0 2 4 6 | 1 3 5 7] after the in-half packs, then in order.
     let b16a = _mm256_packus_epi32(r[0], r[1]);
     let b16b = _mm256_packus_epi32(r[2], r[3]);
@@ -223,26 +251,7 @@ pub(crate) unsafe fn bilinear8_u16<const C: usize>(src: &ImageView<u16>, t: &Chu
     if C == 1 {
         return bilinear8_u16_gray(src, t, k, out);
     }
-    let stride = src.row_stride();
-    let data = src.data().as_ptr();
-    let half = _mm256_set1_ps(0.5);
-    let (left, right) = (widen16(0), widen16(C as i8));
-    let mut r = [_mm256_setzero_si256(); 4];
-    for (j, rj) in r.iter_mut().enumerate() {
-        let m = k + 2 * j;
-        let p = data.add(t.offset(m));
-        let q = data.add(t.offset(m + 1));
-        let top = pair16(p, q);
-        let bot = pair16(p.add(stride), q.add(stride));
-        let p00 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, left));
-        let p01 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(top, right));
-        let p10 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, left));
-        let p11 = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(bot, right));
-        let (wx, wy) = (pair(&t.fx, m), pair(&t.fy, m));
-        // A convex combination of samples in [0, 65535]: truncating v + 0.5 is the scalar
-        // path's round-half-up.
-        *rj = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, wx, wy), half));
-    }
+    let r = blend_pairs(src.data().as_ptr(), src.row_stride(), t, k, widen16(0), widen16(C as i8));
     // After the in-half packs the pixels are the 64-bit lanes [0 2 1 3]: put them in order.
     let a = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi32(r[0], r[1]));
     let b = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi32(r[2], r[3]));
