@@ -137,6 +137,7 @@ impl Perspective {
         let g = &self.g;
         let n = xs.len().min(ys.len());
         let lim = kernel.lim;
+        debug_assert_eq!(TAPS, kernel.taps.is_some(), "TAPS says whether there are taps to write");
         let (spec, t) = match kernel.taps {
             Some(st) => st,
             None => {
