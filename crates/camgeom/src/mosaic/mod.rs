@@ -222,9 +222,10 @@ fn warp_layer<T: Pixel>(
     };
     let src = to_f32(img, index, colour, alpha)?;
     let rect_from_canvas = Matrix3::new(1.0, 0.0, -(r.x0 as f64), 0.0, 1.0, -(r.y0 as f64), 0.0, 0.0, 1.0);
-    // Replicated edges: a pixel just inside the footprint interpolates the image's own edge
-    // pixels, never a border colour (which would darken the seams).
-    let opts = WarpOptions { interpolation, border: Border::Replicate, ..WarpOptions::default() };
+    // Transparent: a pixel just inside the footprint interpolates the image's own edge pixels
+    // (replicated), never a border colour (which would darken the seams), and the pixels outside,
+    // which no blend reads (they are masked out), are skipped instead of sampled.
+    let opts = WarpOptions { interpolation, border: Border::Transparent, ..WarpOptions::default() };
     let warped = warp_perspective(&src.view(), &(rect_from_canvas * canvas_from_image), r.width, r.height, &opts)?;
     let mut mask = warped.mask;
     let data = warped.image.into_vec();
