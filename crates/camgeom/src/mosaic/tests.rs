@@ -155,3 +155,36 @@ fn bad_inputs_are_refused() {
     let f = Image::from_vec(vec![f32::NAN; 4], 2, 2, 1).unwrap();
     assert!(matches!(mosaic(&[f.view()], &[id], &o, None), Err(Error::InvalidArgument { .. })));
 }
+
+/// Layers are warped with a transparent border, which leaves the values outside a layer's
+/// footprint at zero: every blend and the gain estimate must read values only where the mask is
+/// set. Two overlapping layers with ragged masks, their masked-out values NaN or zero: the same
+/// result, and no NaN.
+#[test]
+fn blends_never_read_values_outside_a_layers_mask() {
+    let layer = |x0: usize, y0: usize, poison: f32| {
+        let (w, h, c) = (30usize, 20usize, 3usize);
+        let mask: Vec<bool> = (0..w * h).map(|i| (i % w + 2 * (i / w)) % 7 != 0 && i % w < 27).collect();
+        let values = (0..w * h * c).map(|i| if mask[i / c] { 20.0 + ((i * 13) % 200) as f32 } else { poison }).collect();
+        Layer { x0, y0, width: w, height: h, channels: c, values, mask }
+    };
+    let run = |poison: f32| {
+        let mut layers = vec![layer(0, 0, poison), layer(11, 6, poison)];
+        let gains = gain::gains(&layers, true, 10.0, 0.1).unwrap();
+        gain::apply(&mut layers, &gains);
+        let weights: Vec<Vec<f32>> = layers.iter().map(blend::feather_weights).collect();
+        let mut outs = vec![];
+        for mode in [Composite::First, Composite::Last, Composite::Average, Composite::Feather] {
+            outs.push(blend::composite(&layers, &weights, 41, 26, 3, mode));
+        }
+        outs.push(multiband::multiband(&layers, &seams(&layers, &weights, 41, 26), 41, 26, 3, 3, &|| {}));
+        (gains, outs)
+    };
+    let (clean, poisoned) = (run(0.0), run(f32::NAN));
+    assert_eq!(clean.0, poisoned.0);
+    for ((v0, c0), (v1, c1)) in clean.1.iter().zip(&poisoned.1) {
+        assert_eq!(c0, c1);
+        assert!(v1.iter().all(|v| !v.is_nan()));
+        assert_eq!(v0, v1);
+    }
+}
