@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from typing import Callable
@@ -31,7 +32,7 @@ def median_seconds_alternated(fa: Callable[[], object], fb: Callable[[], object]
     return statistics.median(ta), statistics.median(tb)
 
 
-def emit(table: str, out: str | None) -> None:
+def emit(table: str, out: str | os.PathLike[str] | None) -> None:
     """Print the markdown table and, if asked, write it to `out` (what run_all.py collects)."""
     print(table)
     if out:

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 import camgeom
-from _timing import median_seconds
+from _timing import emit, median_seconds
 
 DATA = Path(os.environ.get("CAMGEOM_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 CSV = DATA / "bouguet_calib_example" / "reference" / "corners_Calib_Results_images1-20.csv"
@@ -59,10 +59,7 @@ def main(argv=None) -> int:
     ]
     for label, a, b, r, ra, rb, dk in rows:
         lines.append(f"| {label} | {a:.1f} | {b:.1f} | {r:.2f}x | {ra:.6f} | {rb:.6f} | {dk:.1e} |")
-    table = "\n".join(lines)
-    print(table)
-    if args.out:
-        args.out.write_text(table + "\n")
+    emit("\n".join(lines), args.out)
     return 0
 
 

@@ -21,6 +21,7 @@ import numpy as np
 from PIL import Image
 
 import camgeom
+from _timing import emit
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "bouguet_calib_example"
 
@@ -80,10 +81,7 @@ def main():
             f"| {name} | {ours_rate:.1f} | {cv_rate:.1f} | {ours_rate / cv_rate:.2f} | "
             f"{ours_found}/{len(images)} | {cv_found}/{len(images)} |"
         )
-    text = "\n".join(lines)
-    print(text)
-    if args.out:
-        Path(args.out).write_text(text + "\n")
+    emit("\n".join(lines), args.out)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 import camgeom as cg
+from _timing import emit
 
 H_TRUE = np.array([[0.9, 0.05, 30.0], [-0.08, 1.1, 12.0], [2e-4, -1e-4, 1.0]])
 W, H = 800, 640
@@ -92,11 +93,7 @@ def main() -> None:
     ours = np.median(times["camgeom ransac (LO-MSAC)"])
     lines += ["", f"camgeom / cv2 RANSAC time ratio: {ours / ref_t:.2f} (target <= 0.5); "
               f"camgeom / cv2 MAGSAC error ratio: {np.mean(errs['camgeom ransac (LO-MSAC)']) / np.mean(errs['cv2 USAC_MAGSAC']):.3f} (target <= 1)"]
-    text = "\n".join(lines)
-    print(text)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(text + "\n")
+    emit("\n".join(lines), args.out)
 
 
 if __name__ == "__main__":

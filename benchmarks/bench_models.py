@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 
 import camgeom
-from _timing import median_seconds
+from _timing import emit, median_seconds
 
 
 def look_at(centre, target, up=(0.3, 0.1, 1.0)):
@@ -81,11 +81,7 @@ def main():
     ]
     for job, peer, ours, theirs, unit, ratio in rows:
         lines.append(f"| {job} | {peer} | {ours:.2f} | {theirs:.2f} | {unit} | {ratio:.2f} |")
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(text)
+    emit("\n".join(lines), args.out)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ import numpy as np
 from PIL import Image
 
 import camgeom
-from _timing import median_seconds
+from _timing import emit, median_seconds
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "graf"
 
@@ -72,10 +72,7 @@ def main() -> None:
     ]
     for name, a, b, r in rows:
         lines.append(f"| {name} | {a:.1f} | {'-' if np.isnan(b) else f'{b:.1f}'} | {'-' if np.isnan(r) else f'{r:.2f}'} |")
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if args.out:
-        Path(args.out).write_text(text)
+    emit("\n".join(lines), args.out)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 import camgeom
-from _timing import median_seconds_alternated as median_seconds
+from _timing import emit, median_seconds_alternated as median_seconds
 
 W, H = 1920, 1080
 KC = np.array([-0.25403, 0.12143, -0.00021, 0.00002, 0.0])
@@ -74,11 +74,7 @@ def main() -> None:
     for n, a, b, mp, r in rows:
         mps = f"{mp / a * 1e3:.0f} | {mp / b * 1e3:.0f}" if mp else "- | -"
         lines.append(f"| {n} | {a:.2f} | {b:.2f} | {mps} | {r:.2f} |")
-    text = "\n".join(lines)
-    print(text)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(text + "\n")
+    emit("\n".join(lines), args.out)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 import camgeom
-from _timing import median_seconds_alternated as median_seconds
+from _timing import emit, median_seconds_alternated as median_seconds
 
 W, H = 1920, 1080
 HOMOGRAPHY = np.array([[0.92, 0.08, 40.0], [-0.06, 0.95, 30.0], [2e-5, 1e-5, 1.0]])
@@ -55,11 +55,7 @@ def main() -> None:
         "|---|---|---|---|---|",
     ]
     lines += [f"| {n} | {t} | {a:.0f} | {b:.0f} | {r:.2f} |" for n, t, a, b, r in rows]
-    text = "\n".join(lines)
-    print(text)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(text + "\n")
+    emit("\n".join(lines), args.out)
 
 
 if __name__ == "__main__":
