@@ -93,6 +93,14 @@ unsafe fn lerp2(p00: __m256, p01: __m256, p10: __m256, p11: __m256, fx: __m256, 
     _mm256_fmadd_ps(fy, _mm256_sub_ps(bot, top), top)
 }
 
+/// [`lerp2`] of integer samples, rounded to i32 lanes as the scalar path rounds: the blend is a
+/// convex combination of samples in [0, MAX], so truncating v + 0.5 is its round-half-up with
+/// saturation.
+#[inline(always)]
+unsafe fn lerp2_rounded(p00: __m256, p01: __m256, p10: __m256, p11: __m256, fx: __m256, fy: __m256) -> __m256i {
+    _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, fx, fy), _mm256_set1_ps(0.5)))
+}
+
 /// The 8 bytes at `p` (low half) and at `q` (high half): a plain load, a broadcast load and a
 /// blend, no shuffle-port work; 8-byte loads straddle cache lines half as often as 16-byte ones.
 #[inline(always)]
@@ -153,7 +161,6 @@ impl PairLoad for u16 {
 /// high half.
 #[inline(always)]
 unsafe fn blend_pairs<T: PairLoad>(data: *const T, stride: usize, t: &ChunkTaps, k: usize, left: __m256i, right: __m256i) -> [__m256i; 4] {
-    let half = _mm256_set1_ps(0.5);
     let mut r = [_mm256_setzero_si256(); 4];
     for (j, rj) in r.iter_mut().enumerate() {
         let m = k + 2 * j;
@@ -168,9 +175,7 @@ unsafe fn blend_pairs<T: PairLoad>(data: *const T, stride: usize, t: &ChunkTaps,
         // Pixel m's fractions in the low half, pixel m + 1's in the high half: broadcast loads
         // and a blend, which use no shuffle port.
         let (wx, wy) = (pair(&t.fx, m), pair(&t.fy, m));
-        // A convex combination of samples in [0, MAX]: truncating v + 0.5 is the scalar path's
-        // round-half-up with saturation.
-        *rj = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, wx, wy), half));
+        *rj = lerp2_rounded(p00, p01, p10, p11, wx, wy);
     }
     r
 }
@@ -288,7 +293,7 @@ unsafe fn bilinear8_u16_gray(src: &ImageView<u16>, t: &ChunkTaps, k: usize, out:
     let p01 = _mm256_cvtepi32_ps(_mm256_srli_epi32::<16>(top));
     let p10 = _mm256_cvtepi32_ps(_mm256_and_si256(bot, lo));
     let p11 = _mm256_cvtepi32_ps(_mm256_srli_epi32::<16>(bot));
-    let r = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, fx, fy), _mm256_set1_ps(0.5)));
+    let r = lerp2_rounded(p00, p01, p10, p11, fx, fy);
     // In-half pack: pixels 0..4 in the low 64 bits of the low half, 4..8 in the high half's.
     let packed = _mm256_permute4x64_epi64::<0b00_00_10_00>(_mm256_packus_epi32(r, r));
     _mm_storeu_si128(out.as_mut_ptr() as *mut __m128i, _mm256_castsi256_si128(packed));
@@ -307,7 +312,7 @@ unsafe fn bilinear8_u8_gray(src: &ImageView<u8>, taps: &ChunkTaps, k: usize, out
     let p01 = u16_ps(_mm_srli_epi16::<8>(t));
     let p10 = u16_ps(_mm_and_si128(b, lo));
     let p11 = u16_ps(_mm_srli_epi16::<8>(b));
-    let r = _mm256_cvttps_epi32(_mm256_add_ps(lerp2(p00, p01, p10, p11, fx, fy), _mm256_set1_ps(0.5)));
+    let r = lerp2_rounded(p00, p01, p10, p11, fx, fy);
     let b16 = _mm256_packus_epi32(r, r);
     let b8 = _mm256_packus_epi16(b16, b16);
     let lo4 = _mm256_cvtsi256_si32(b8);
