@@ -98,27 +98,17 @@ impl<T: Pixel> Ctx<'_, T> {
         }
     }
 
-    /// The open rectangle (x0, x1) x (y0, y1) of points some tap of whose kernel can fall inside
-    /// the source: bicubic taps reach 2 pixels from the point; the others less.
-    #[inline(always)]
-    fn reach(&self) -> (f64, f64, f64, f64) {
-        let (w, h) = (self.src.width() as f64, self.src.height() as f64);
-        (-2.0, w + 1.0, -2.0, h + 1.0)
-    }
-
     /// The region outside which a pixel is left alone and invalid, whatever its exact source
-    /// point: with a constant border, points no tap reaches (they take the border value, a
-    /// fifth of a typical warp's pixels); with a transparent one, points outside the footprint
-    /// (they keep the destination's value). None for the other borders, where every pixel
-    /// samples the source.
+    /// point: with a constant border, points no tap reaches (the open rectangle; bicubic taps
+    /// reach 2 pixels from the point, the others less; they take the border value, a fifth of a
+    /// typical warp's pixels); with a transparent one, points outside the footprint (they keep
+    /// the destination's value). None for the other borders, where every pixel samples the
+    /// source.
     #[inline(always)]
     pub(crate) fn far_rect(&self) -> Option<FarRect> {
         let (w, h) = (self.src.width() as f64, self.src.height() as f64);
         match self.border {
-            Border::Constant => {
-                let (x0, x1, y0, y1) = self.reach();
-                Some(FarRect { x0, x1, y0, y1, closed_low: false })
-            }
+            Border::Constant => Some(FarRect { x0: -2.0, x1: w + 1.0, y0: -2.0, y1: h + 1.0, closed_low: false }),
             Border::Transparent => Some(FarRect { x0: -0.5, x1: w - 0.5, y0: -0.5, y1: h - 0.5, closed_low: true }),
             _ => None,
         }
@@ -139,21 +129,12 @@ impl<T: Pixel> Ctx<'_, T> {
         }
     }
 
-    /// Whether any tap of the kernel at (x, y) can fall inside the source (false for NaN).
-    #[inline(always)]
-    fn within_reach(&self, x: f64, y: f64) -> bool {
-        let (x0, x1, y0, y1) = self.reach();
-        x > x0 && x < x1 && y > y0 && y < y1
-    }
-
     /// A pixel off the fast path: near or beyond the edge, or without a source point. The
     /// common case far outside with a constant border is handled inline.
     #[inline(always)]
     fn edge_pixel<const C: usize>(&self, x: f64, y: f64, valid: bool, out: &mut [MaybeUninit<T>]) {
-        if self.border == Border::Constant && !self.within_reach(x, y) {
-            for c in 0..C {
-                out[c].write(T::from_f32(self.value[c]));
-            }
+        if self.border == Border::Constant && self.far_rect().is_some_and(|r| r.excludes(x, y)) {
+            write_slice(&mut out[..C], &self.fill[..C]);
         } else {
             self.edge_general::<C>(x, y, valid, out)
         }
@@ -237,7 +218,7 @@ fn keys(t: f32) -> [f32; 4] {
 /// Whether `lo <= x < xlim` and `lo <= y < ylim` (false for NaN), without branches, so that
 /// loops of it vectorise.
 #[inline(always)]
-fn in_rect(x: f64, y: f64, lo: f64, xlim: f64, ylim: f64) -> bool {
+pub(crate) fn in_rect(x: f64, y: f64, lo: f64, xlim: f64, ylim: f64) -> bool {
     (x >= lo) & (x < xlim) & (y >= lo) & (y < ylim)
 }
 

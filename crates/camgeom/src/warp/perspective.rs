@@ -1,7 +1,7 @@
 //! Perspective warps: every destination pixel samples the source at `dst_from_src^-1 * dst`.
 
 use super::engine::{self, CoordSource, Isa};
-use super::interp::{ChunkTaps, FarRect, ForKernel, TapSpec};
+use super::interp::{in_rect, ChunkTaps, FarRect, ForKernel, TapSpec};
 use super::image::{Image, ImageView, Pixel};
 use super::{WarpOptions, Warped};
 use crate::{Error, Result};
@@ -94,28 +94,26 @@ impl Perspective {
         (g[1] * yf + g[2], g[4] * yf + g[5], g[7] * yf + g[8])
     }
 
+    /// X, Y, W of destination column `x` of the row whose base is `base`. Fused: one rounding,
+    /// and one operation where the vector path is short of them (without FMA hardware, exact
+    /// library calls).
+    #[inline(always)]
+    fn homogeneous(&self, base: (f64, f64, f64), x: f64) -> (f64, f64, f64) {
+        let g = &self.g;
+        (g[0].mul_add(x, base.0), g[3].mul_add(x, base.1), g[6].mul_add(x, base.2))
+    }
+
     /// The points of pixels x0 + i: the reference that [`Self::fill_avx2`] matches bit for bit.
     /// The column x = x0 + i is exact in f64, so a pixel's point does not depend on the run it
     /// is in.
     #[inline(always)]
     fn fill_scalar(&self, base: (f64, f64, f64), x0: usize, xs: &mut [f64], ys: &mut [f64], lim: (f64, f64)) -> bool {
-        let g = &self.g;
-        let (bx, by, bw) = base;
         let xf = x0 as f64;
         let n = xs.len().min(IOTA.len());
         let mut inside = true;
         for ((sx, sy), &i) in xs[..n].iter_mut().zip(ys[..n].iter_mut()).zip(&IOTA[..n]) {
-            let x = xf + i;
-            // Fused: one rounding, and one operation where the vector path is short of them
-            // (without FMA hardware, exact library calls).
-            let xw = g[0].mul_add(x, bx);
-            let yw = g[3].mul_add(x, by);
-            let w = g[6].mul_add(x, bw);
-            // One division per pixel (the extra rounding of the product is 1e-16 relative).
-            let inv = if w > 0.0 { 1.0 / w } else { f64::NAN };
-            *sx = xw * inv;
-            *sy = yw * inv;
-            inside &= (*sx >= 0.0) & (*sx < lim.0) & (*sy >= 0.0) & (*sy < lim.1);
+            (*sx, *sy) = project(self.homogeneous(base, xf + i));
+            inside &= in_rect(*sx, *sy, 0.0, lim.0, lim.1);
         }
         inside
     }
@@ -189,8 +187,7 @@ impl Perspective {
         if !front {
             // Some point with w < W_MIN: the ones with w <= 0 have no source point.
             for j in 0..i {
-                let w = g[6].mul_add((x0 + j) as f64, base.2);
-                if !(w > 0.0) {
+                if !(self.homogeneous(base, (x0 + j) as f64).2 > 0.0) {
                     xs[j] = f64::NAN;
                     ys[j] = f64::NAN;
                 }
@@ -198,13 +195,11 @@ impl Perspective {
         }
         // The last n % 4 points as the scalar path computes them.
         for j in i..n {
-            let xj = (x0 + j) as f64;
-            let w = g[6].mul_add(xj, base.2);
-            let inv = if w > 0.0 { 1.0 / w } else { f64::NAN };
-            let (px, py) = (g[0].mul_add(xj, base.0) * inv, g[3].mul_add(xj, base.1) * inv);
+            let h = self.homogeneous(base, (x0 + j) as f64);
+            let (px, py) = project(h);
             xs[j] = px;
             ys[j] = py;
-            front &= w >= W_MIN;
+            front &= h.2 >= W_MIN;
             lo = [lo[0].min(px), lo[1].min(py)];
             hi = [hi[0].max(px), hi[1].max(py)];
         }
@@ -215,6 +210,14 @@ impl Perspective {
         }
         front & (lo[0] >= 0.0) & (hi[0] < lim.0) & (lo[1] >= 0.0) & (hi[1] < lim.1)
     }
+}
+
+/// The source point of homogeneous (X, Y, W): NaN where w <= 0 (beyond the horizon, no source
+/// point). One division per pixel (the extra rounding of the products is 1e-16 relative).
+#[inline(always)]
+fn project((xw, yw, w): (f64, f64, f64)) -> (f64, f64) {
+    let inv = if w > 0.0 { 1.0 / w } else { f64::NAN };
+    (xw * inv, yw * inv)
 }
 
 impl CoordSource for Perspective {
@@ -236,10 +239,8 @@ impl CoordSource for Perspective {
     }
 
     fn all_outside(&self, y: usize, x0: usize, n: usize, rect: &FarRect) -> bool {
-        let g = &self.g;
-        let yf = y as f64;
-        let at = |x: f64| (g[0] * x + g[1] * yf + g[2], g[3] * x + g[4] * yf + g[5], g[6] * x + g[7] * yf + g[8]);
-        let (a, b) = (at(x0 as f64), at((x0 + n - 1) as f64));
+        let base = self.base(y);
+        let (a, b) = (self.homogeneous(base, x0 as f64), self.homogeneous(base, (x0 + n - 1) as f64));
         // w is affine along the row: w <= 0 at both ends means no source point anywhere, and
         // w > 0 at both ends means the points are the segment between the ends' points.
         if a.2 <= 0.0 && b.2 <= 0.0 {
