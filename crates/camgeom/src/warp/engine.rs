@@ -198,8 +198,8 @@ fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(ctx: &
             }
             let o = &mut out[(r * w + x0) * C..(r * w + x0 + n) * C];
             let m = &mut mask[r * w + x0..r * w + x0 + n];
-            // A fifth of a typical warp's pixels are in chunks wholly outside the source: no
-            // coordinates, no flags.
+            // Chunks wholly outside the source (the benchmark's right margin, most of a mosaic
+            // canvas's corners) need no coordinates and no flags: two end points decide.
             if far.is_some_and(|f| coords.all_outside(y0 + r, x0, n, &f)) {
                 ctx.far_run::<C>(o, m);
                 continue;
