@@ -4,7 +4,7 @@
 //! source are filled without coordinates. The block loop is compiled for baseline x86-64 and for
 //! AVX2+FMA.
 
-use super::image::{as_uninit_mut, Image, ImageView, Pixel};
+use super::image::{as_uninit_mut, vec_from_writer, Image, ImageView, Pixel};
 use super::interp::{kernel_domain, run_chunk, ChunkTaps, Ctx, FarRect, ForKernel, TapSpec, CHUNK_MAX};
 use super::{Border, WarpOptions, Warped};
 use std::mem::MaybeUninit;
@@ -123,18 +123,19 @@ fn run_uninit<T: Pixel, S: CoordSource>(
         }
     }
     let ctx = Ctx::new(*src, opts.interpolation, opts.border, value);
-    let n = out.len() / c;
-    let mut mask = Vec::with_capacity(n);
-    let m = &mut mask.spare_capacity_mut()[..n];
-    match c {
-        1 => rows::<T, 1, S>(&ctx, coords, out, m, w, opts.threads, isa),
-        2 => rows::<T, 2, S>(&ctx, coords, out, m, w, opts.threads, isa),
-        3 => rows::<T, 3, S>(&ctx, coords, out, m, w, opts.threads, isa),
-        _ => rows::<T, 4, S>(&ctx, coords, out, m, w, opts.threads, isa),
-    }
     // SAFETY: run_chunk and far_run write every entry of the mask of the pixels they are given,
-    // and the rows cover all n pixels.
-    unsafe { mask.set_len(n) };
+    // and the rows cover all out.len() / c pixels.
+    let (mask, ()) = unsafe {
+        vec_from_writer(out.len() / c, |m| {
+            match c {
+                1 => rows::<T, 1, S>(&ctx, coords, out, m, w, opts.threads, isa),
+                2 => rows::<T, 2, S>(&ctx, coords, out, m, w, opts.threads, isa),
+                3 => rows::<T, 3, S>(&ctx, coords, out, m, w, opts.threads, isa),
+                _ => rows::<T, 4, S>(&ctx, coords, out, m, w, opts.threads, isa),
+            }
+            Ok(())
+        })?
+    };
     Ok(mask)
 }
 

@@ -139,6 +139,18 @@ pub(crate) unsafe fn as_uninit_mut<T>(s: &mut [T]) -> &mut [MaybeUninit<T>] {
     unsafe { &mut *(s as *mut [T] as *mut [MaybeUninit<T>]) }
 }
 
+/// A vector of `n` elements that `write` produces from uninitialised memory, with its result.
+///
+/// # Safety
+/// `write` must write every element when it returns `Ok` (on `Err` the vector is dropped empty).
+pub(crate) unsafe fn vec_from_writer<T, R>(n: usize, write: impl FnOnce(&mut [MaybeUninit<T>]) -> Result<R>) -> Result<(Vec<T>, R)> {
+    let mut v = Vec::with_capacity(n);
+    let r = write(&mut v.spare_capacity_mut()[..n])?;
+    // SAFETY: the caller's `write` wrote all n elements.
+    unsafe { v.set_len(n) };
+    Ok((v, r))
+}
+
 /// Copy `src` into the start of `dst` (`<[MaybeUninit<T>]>::write_copy_of_slice`, which is
 /// newer than the crate's minimum Rust).
 #[inline(always)]
@@ -246,10 +258,8 @@ impl<T: Pixel> Image<T> {
             let r = write(unsafe { as_uninit_mut(&mut img.data) })?;
             return Ok((img, r));
         }
-        let mut data = Vec::with_capacity(n);
-        let r = write(&mut data.spare_capacity_mut()[..n])?;
-        // SAFETY: the caller's `write` wrote all n samples.
-        unsafe { data.set_len(n) };
+        // SAFETY: the caller's `write` writes all n samples.
+        let (data, r) = unsafe { vec_from_writer(n, write)? };
         Ok((Image { data, width, height, channels }, r))
     }
 
