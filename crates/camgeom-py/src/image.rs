@@ -3,7 +3,7 @@
 //! copied to a contiguous array otherwise. Never written to.
 
 use crate::errors::invalid;
-use camgeom::warp::{Image, ImageView, Pixel};
+use camgeom::warp::{Image, ImageView, Pixel, Warped};
 use numpy::{Element, PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
@@ -124,6 +124,12 @@ pub fn image_out<'py, T: Element + Pixel>(py: Python<'py>, img: Image<T>, channe
 /// A row-major mask of an image as an (H, W) bool array.
 pub fn mask_out(py: Python<'_>, mask: Vec<bool>, width: usize, height: usize) -> PyResult<Bound<'_, PyAny>> {
     Ok(PyArray1::from_vec(py, mask).reshape([height, width])?.into_any())
+}
+
+/// A warp's result as (image, mask) arrays: the image as [`image_out`], the mask (H, W) bool.
+pub fn warped_out<'py, T: Element + Pixel>(py: Python<'py>, warped: Warped<T>, channel_axis: bool) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let (w, h) = (warped.image.width(), warped.image.height());
+    Ok((image_out(py, warped.image, channel_axis)?, mask_out(py, warped.mask, w, h)?))
 }
 
 impl<T: Element + Pixel> ImageIn<'_, T> {

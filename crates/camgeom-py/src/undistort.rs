@@ -3,7 +3,7 @@
 
 use crate::camera::{PyIntrinsics, PyPinholeCamera};
 use crate::errors::{invalid, IntoPy};
-use crate::image::{image_out, mask_out, AnyImage, ImageIn, SampleType};
+use crate::image::{warped_out, AnyImage, ImageIn, SampleType};
 use crate::warp::{options, size_arg, BorderValue};
 use camgeom::camera::{new_intrinsics_for_undistortion, undistortion_map, Keep, PinholeCamera};
 use camgeom::intrinsics::Intrinsics;
@@ -99,8 +99,7 @@ fn undistort_typed<'py, T: SampleType>(
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     let src = image.view();
     let r = py.detach(|| warp::remap(&src, maps, &opts)).py_err(py)?;
-    let (w, h) = (r.image.width(), r.image.height());
-    Ok((image_out(py, r.image, image.channel_axis)?, mask_out(py, r.mask, w, h)?))
+    warped_out(py, r, image.channel_axis)
 }
 
 /// Undistort an image taken with `camera` (its intrinsics and lens; the pose is not used).

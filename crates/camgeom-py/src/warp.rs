@@ -2,7 +2,7 @@
 
 use crate::convert::{f64_array, matrix3};
 use crate::errors::{invalid, IntoPy};
-use crate::image::{image_out, mask_out, AnyImage, ImageIn, SampleType};
+use crate::image::{warped_out, AnyImage, ImageIn, SampleType};
 use camgeom::warp::{self, Border, Image, Interpolation, RemapMaps, WarpOptions};
 use nalgebra::Matrix3;
 use numpy::PyUntypedArrayMethods;
@@ -95,14 +95,12 @@ fn warp_typed<'py, T: SampleType>(
             return Err(invalid(py, arg, "expected None with auto_bounds=True (the bounds set the size)"));
         }
         let (warped, b) = py.detach(|| warp::warp_perspective_auto(&src, &h, &opts)).py_err(py)?;
-        let (w, hh) = (warped.image.width(), warped.image.height());
-        let img = image_out(py, warped.image, image.channel_axis)?;
-        let mask = mask_out(py, warped.mask, w, hh)?;
+        let (img, mask) = warped_out(py, warped, image.channel_axis)?;
         return PyTuple::new(py, [img, mask, (b.x0, b.y0).into_pyobject(py)?.into_any()]);
     }
     let out = |warped: warp::Warped<T>| {
-        let (w, hh) = (warped.image.width(), warped.image.height());
-        PyTuple::new(py, [image_out(py, warped.image, image.channel_axis)?, mask_out(py, warped.mask, w, hh)?])
+        let (img, mask) = warped_out(py, warped, image.channel_axis)?;
+        PyTuple::new(py, [img, mask])
     };
     let Some(d) = dst else {
         let (w, hh) = match size {
@@ -187,8 +185,8 @@ fn remap_typed<'py, T: SampleType>(
         }
         None => py.detach(|| warp::remap(&src, maps, &opts)).py_err(py)?,
     };
-    let (w, hh) = (warped.image.width(), warped.image.height());
-    PyTuple::new(py, [image_out(py, warped.image, image.channel_axis)?, mask_out(py, warped.mask, w, hh)?])
+    let (img, mask) = warped_out(py, warped, image.channel_axis)?;
+    PyTuple::new(py, [img, mask])
 }
 
 /// Remap an image: output pixel (x, y) samples `image` at (map_x[y, x], map_y[y, x]).
