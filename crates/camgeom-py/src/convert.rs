@@ -14,7 +14,8 @@ use pyo3::prelude::*;
 pub fn f64_array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyReadonlyArrayDyn<'py, f64>> {
     let py = obj.py();
     if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
-        if a.is_c_contiguous() {
+        // An unaligned buffer (`np.frombuffer(b, offset=1)`) cannot be read as f64 slices.
+        if a.is_c_contiguous() && (a.data() as usize) % std::mem::align_of::<f64>() == 0 {
             return Ok(a.readonly());
         }
     }
@@ -28,7 +29,13 @@ pub fn f64_array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyReadonl
         let dname: String = dtype.getattr("name")?.extract()?;
         return Err(invalid(py, name, format!("expected an array of real numbers, got dtype {dname}")));
     }
-    let arr = np.call_method1("ascontiguousarray", (arr, "float64"))?;
+    // A fresh native-order float64 copy: `ascontiguousarray` returns an already contiguous
+    // float64 array as it is, unaligned or byte-swapped.
+    let kwargs = pyo3::types::PyDict::new(py);
+    kwargs.set_item("dtype", "float64")?;
+    kwargs.set_item("order", "C")?;
+    kwargs.set_item("copy", true)?;
+    let arr = np.call_method("array", (arr,), Some(&kwargs))?;
     Ok(arr.cast_into::<PyArrayDyn<f64>>()?.readonly())
 }
 

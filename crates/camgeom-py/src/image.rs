@@ -45,17 +45,26 @@ impl<'py, T: Element + Pixel> ImageIn<'py, T> {
         }
         let item = std::mem::size_of::<T>() as isize;
         let strides = a.strides();
-        let pixel_contiguous = (!channel_axis || channels == 1 || strides[2] == item)
-            && (strides[1] == channels as isize * item || width == 1)
-            && strides[0] >= 0
-            && strides[0] % item == 0
-            && (strides[0] / item) as usize >= width * channels;
-        let (a, row_stride) = if pixel_contiguous || height == 1 {
+        // Borrowed only when the core's layout describes the memory exactly: the samples of a
+        // row packed (pixel after pixel, channel after channel), rows a non-negative whole number
+        // of samples apart and not overlapping, and the first sample aligned for T. A single row
+        // needs no row stride, but its pixels must still be packed: `img[:1, ::-1]` is not.
+        let aligned = (a.data() as usize) % std::mem::align_of::<T>() == 0;
+        let pixels_packed = (!channel_axis || channels == 1 || strides[2] == item)
+            && (strides[1] == channels as isize * item || width == 1);
+        let rows_ok = height == 1
+            || (strides[0] >= 0 && strides[0] % item == 0 && (strides[0] / item) as usize >= width * channels);
+        let (a, row_stride) = if aligned && pixels_packed && rows_ok {
             let rs = if height == 1 { width * channels } else { (strides[0] / item) as usize };
             (a.clone(), rs)
         } else {
+            // A fresh C-ordered copy: `ascontiguousarray` would hand back an unaligned array
+            // that is already contiguous.
             let np = py.import("numpy")?;
-            let c = np.call_method1("ascontiguousarray", (a,))?.cast_into::<PyArrayDyn<T>>()?;
+            let kwargs = pyo3::types::PyDict::new(py);
+            kwargs.set_item("order", "C")?;
+            kwargs.set_item("copy", true)?;
+            let c = np.call_method("array", (a,), Some(&kwargs))?.cast_into::<PyArrayDyn<T>>()?;
             (c, width * channels)
         };
         Ok(ImageIn { arr: a.readonly(), width, height, channels, channel_axis, row_stride })
@@ -74,6 +83,17 @@ impl<'py, T: Element + Pixel> ImageIn<'py, T> {
     }
 }
 
+/// `arr` in the machine's byte order (a converted copy where it is not): a big-endian uint16
+/// image is a uint16 image.
+pub fn native_byte_order<'py>(arr: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    let dtype = arr.getattr("dtype")?;
+    if dtype.getattr("isnative")?.extract::<bool>()? {
+        return Ok(arr.clone());
+    }
+    let native = dtype.call_method1("newbyteorder", ("=",))?;
+    arr.call_method1("astype", (native,))
+}
+
 impl<'py> AnyImage<'py> {
     /// Extract argument `name`: a numpy array (or array-like) of uint8, uint16 or float32.
     pub fn extract(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Self> {
@@ -83,6 +103,7 @@ impl<'py> AnyImage<'py> {
         } else {
             py.import("numpy")?.call_method1("asarray", (obj,)).map_err(|_| invalid(py, name, "expected an image array"))?
         };
+        let arr = native_byte_order(&arr)?;
         if let Ok(a) = arr.cast::<PyArrayDyn<u8>>() {
             return Ok(AnyImage::U8(ImageIn::new(obj, a, name)?));
         }

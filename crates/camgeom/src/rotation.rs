@@ -352,7 +352,12 @@ pub fn nearest_rotation(arg: &str, m: &Matrix3<f64>) -> Result<Matrix3<f64>> {
     if let Some(v) = m.iter().find(|v| !v.is_finite()) {
         return Err(Error::invalid(arg, format!("expected finite entries, found {v}")));
     }
-    let svd = m.svd(true, true);
+    // The nearest rotation of c M is that of M for c > 0: scaling the largest entry to 1 keeps
+    // the SVD's arithmetic in range for entries near the float limit (their squares overflow).
+    let scale = m.amax();
+    let m = if scale > 0.0 { m / scale } else { *m };
+    let svd = crate::linalg::svd(m, true, true)
+        .ok_or_else(|| Error::invalid(arg, "expected a matrix whose SVD converges"))?;
     let (u, v_t) = (svd.u.expect("requested U"), svd.v_t.expect("requested V^T"));
     let mut s = svd.singular_values;
     s.as_mut_slice().sort_by(|a, b| b.total_cmp(a));

@@ -84,12 +84,25 @@ pub fn dlt_projection_matrix(world: &[[f64; 3]], pixels: &[[f64; 2]]) -> Result<
             a[(2 * k + 1, 8 + c)] = -u[1] * x[c];
         }
     }
-    let m = super::zhang::null_vector(&a);
+    let undetermined = || Error::degenerate("the pairs do not determine a projection matrix (collinear or coincident image points?)");
+    let (m, gap) = super::zhang::null_space(&a).ok_or_else(undetermined)?;
+    // A second null direction (at rounding level of the normalised system): a family of
+    // matrices fits, e.g. when the image points are collinear.
+    if !(gap > 1e-10) {
+        return Err(undetermined());
+    }
     let mn = Matrix3x4::from_row_slice(&m);
     let mut mm = ti.inverse_matrix() * mn * tw;
     let scale = mm.fixed_view::<1, 3>(2, 0).norm();
     if !(scale > 0.0) || !mm.iter().all(|v| v.is_finite()) {
-        return Err(Error::degenerate("the pairs do not determine a projection matrix"));
+        return Err(undetermined());
+    }
+    // A camera maps onto the whole image: a singular left 3x3 block (rank-deficient P, the image
+    // of every point on one line) is no camera. The normalised block has unit-order entries.
+    let block = (ti.inverse_matrix() * mn * tw).fixed_view::<3, 3>(0, 0).into_owned();
+    let bn = block / block.norm();
+    if !(bn.determinant().abs() > 1e-12) {
+        return Err(undetermined());
     }
     mm /= scale;
     // Depth of the first point: positive for a point in front of the camera.

@@ -9,15 +9,23 @@ use crate::error::{Error, Result};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
 /// The unit right singular vector of the smallest singular value of `a` (rows >= columns).
-pub(crate) fn null_vector(a: &DMatrix<f64>) -> Vec<f64> {
+/// `None` when `a` is not finite.
+pub(crate) fn null_vector(a: &DMatrix<f64>) -> Option<Vec<f64>> {
+    null_space(a).map(|(v, _)| v)
+}
+
+/// [`null_vector`] and the ratio of the second-smallest to the largest singular value: near zero,
+/// the null space has more than one dimension and the vector is not determined by `a`.
+pub(crate) fn null_space(a: &DMatrix<f64>) -> Option<(Vec<f64>, f64)> {
     // A zero row changes nothing but gives the SVD a full set of right singular vectors.
     let a = if a.nrows() < a.ncols() { a.clone().resize_vertically(a.ncols(), 0.0) } else { a.clone() };
-    let svd = a.svd(false, true);
+    let svd = crate::linalg::svd(a, false, true)?;
     let vt = svd.v_t.expect("computed");
-    let k = (0..svd.singular_values.len())
-        .min_by(|&i, &j| svd.singular_values[i].total_cmp(&svd.singular_values[j]))
-        .expect("at least one column");
-    vt.row(k).iter().copied().collect()
+    let mut order: Vec<usize> = (0..svd.singular_values.len()).collect();
+    order.sort_by(|&i, &j| svd.singular_values[i].total_cmp(&svd.singular_values[j]));
+    let s = &svd.singular_values;
+    let gap = if order.len() > 1 { s[order[1]] / s[order[order.len() - 1]] } else { 1.0 };
+    Some((vt.row(order[0]).iter().copied().collect(), gap))
 }
 
 /// image_from_plane homography from plane points (X, Y) to pixels: [`crate::homography::fit_homography`]
@@ -96,7 +104,7 @@ fn solve_b(hs: &[Matrix3<f64>], opts: ClosedFormOptions, centre: [f64; 2], scale
             a[(2 * k + 1, c)] = (0..6).map(|i| (v11[i] - v22[i]) * d[i]).sum::<f64>();
         }
     }
-    let c = null_vector(&a);
+    let c = null_vector(&a)?;
     let mut b = [0.0; 6];
     for (ci, d) in c.iter().zip(&dirs) {
         for i in 0..6 {

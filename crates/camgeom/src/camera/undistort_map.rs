@@ -82,7 +82,7 @@ pub fn new_intrinsics_for_undistortion(
     out_height: usize,
 ) -> Result<Intrinsics> {
     check_size("image_size", width, height)?;
-    check_size("out_size", out_width, out_height)?;
+    check_size("size", out_width, out_height)?;
     let pixels = border_pixels(width, height);
     let normalized: Vec<[f64; 2]> = pixels.iter().map(|p| intrinsics.normalized_from_pixel(p[0], p[1])).collect();
     let (ideal, ok) = distortion.undistort_points(&normalized, "image_size")?;
@@ -233,7 +233,7 @@ pub fn undistortion_map(
     out_height: usize,
 ) -> Result<(Vec<f64>, Vec<f64>)> {
     if !(1..=MAX_SIDE).contains(&out_width) || !(1..=MAX_SIDE).contains(&out_height) {
-        return Err(Error::invalid("out_size", format!("expected a width and height in 1..=2^20, got {out_width} x {out_height}")));
+        return Err(Error::invalid("size", format!("expected a width and height in 1..=2^20, got {out_width} x {out_height}")));
     }
     let n = out_width * out_height;
     // the ideal radius of the view's farthest corner bounds every pixel's
@@ -248,7 +248,9 @@ pub fn undistortion_map(
         Distortion::BrownConrady(m) => !injective_on_disc(m.coefficients(), r_view),
         _ => false,
     };
-    let (mut map_x, mut map_y) = (vec![0.0; n], vec![0.0; n]);
+    let what = || format!("two {out_width} x {out_height} float64 maps");
+    crate::memory::check("size", &what, crate::memory::bytes_of::<f64>(n).map(|b| 2 * b))?;
+    let (mut map_x, mut map_y) = (crate::memory::try_filled("size", &what, n, 0.0)?, crate::memory::try_filled("size", &what, n, 0.0)?);
     map_x.par_chunks_mut(out_width).zip(map_y.par_chunks_mut(out_width)).enumerate().for_each(|(y, (mx, my))| {
         let mut ideal = [[0.0; 2]; LANES];
         let mut dist = [[0.0; 2]; LANES];

@@ -36,7 +36,7 @@ pub(crate) fn dlt_svd(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Option<Matrix3<f64>
             a[(2 * i + 1, j)] = r1[j];
         }
     }
-    let svd = a.svd(false, true);
+    let svd = crate::linalg::svd(a, false, true)?;
     let v_t = svd.v_t?;
     let mut order: Vec<usize> = (0..9).collect();
     order.sort_by(|&i, &j| svd.singular_values[i].total_cmp(&svd.singular_values[j]));

@@ -127,7 +127,8 @@ pub fn estimate_affine_camera(points_world: &[[f64; 3]], pixels: &[[f64; 2]]) ->
     let n = points_world.len();
     let x = nalgebra::DMatrix::from_fn(n, 3, |i, j| points_world[i][j] - cw[j]);
     let y = nalgebra::DMatrix::from_fn(n, 2, |i, j| pixels[i][j] - cp[j]);
-    let svd = x.svd(true, true);
+    let svd = crate::linalg::svd(x, true, true)
+        .ok_or_else(|| Error::degenerate("estimate_affine_camera: the centred points overflow"))?;
     let at = svd
         .solve(&y, 0.0)
         .map_err(|e| Error::degenerate(format!("estimate_affine_camera: {e}")))?;

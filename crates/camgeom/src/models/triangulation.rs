@@ -8,7 +8,7 @@
 //! any non-zero scale, no distortion: undistort pixels first) with a finite centre.
 
 use super::{camera_centre, check_finite_camera};
-use crate::error::{check_finite, check_finite_points, Error, Result};
+use crate::error::{check_bounded_points, check_finite, check_finite_points, Error, Result};
 use nalgebra::{DMatrix, Matrix3, Matrix3x4, Matrix4, RowVector4, Vector3, Vector4};
 use rayon::prelude::*;
 
@@ -70,7 +70,7 @@ fn check_inputs(cameras: &[Matrix3x4<f64>], pixels: &[&[[f64; 2]]], options: &Tr
         ));
     }
     for (i, p) in pixels.iter().enumerate() {
-        check_finite_points(&format!("pixels[{i}]"), p)?;
+        check_bounded_points(&format!("pixels[{i}]"), p)?;
     }
     check_finite("min_parallax", options.min_parallax)?;
     if options.min_parallax < 0.0 {
@@ -149,7 +149,8 @@ fn dlt(pn: &[Matrix3x4<f64>], tn: &[Matrix3<f64>], pixels: &[&[[f64; 2]]], j: us
         a.set_row(2 * i, &row(i, 0));
         a.set_row(2 * i + 1, &row(i, 1));
     }
-    let svd = a.svd(false, true);
+    // A matrix that is not finite has no solution: NaN, which the assessment flags invalid.
+    let Some(svd) = crate::linalg::svd(a, false, true) else { return Vector4::repeat(f64::NAN) };
     let v_t = svd.v_t.expect("requested");
     let k = svd.singular_values.imin();
     Vector4::new(v_t[(k, 0)], v_t[(k, 1)], v_t[(k, 2)], v_t[(k, 3)])

@@ -177,9 +177,10 @@ pub fn rotation_from_vanishing_points(intrinsics: &Intrinsics, vps: &[[f64; 2]; 
         r3 = -r3;
     }
     let m = Matrix3::from_columns(&[cols[0], cols[1], r3]);
-    let svd = m.svd(true, true);
+    let svd = crate::linalg::svd(m, true, true)
+        .ok_or_else(|| Error::degenerate("rotation_from_vanishing_points: the directions are not finite"))?;
     let (u, vt) = (svd.u.expect("requested"), svd.v_t.expect("requested"));
-    if svd.singular_values.min() < 1e-6 * svd.singular_values.max() {
+    if !(svd.singular_values.min() >= 1e-6 * svd.singular_values.max()) {
         return Err(Error::degenerate("rotation_from_vanishing_points: two vanishing points coincide"));
     }
     let r = u * vt;

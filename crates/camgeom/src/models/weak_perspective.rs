@@ -139,7 +139,8 @@ pub fn estimate_weak_perspective_camera(
     let norm: Vec<[f64; 2]> = pixels.iter().map(|p| intrinsics.normalized_from_pixel(p[0], p[1])).collect();
     let shifted: Vec<[f64; 3]> = pts.iter().map(|p| [p.x, p.y, p.z]).collect();
     let aff = super::estimate_affine_camera(&shifted, &norm)?;
-    let svd = aff.a.svd(true, true);
+    let svd = crate::linalg::svd(aff.a, true, true)
+        .ok_or_else(|| Error::degenerate("estimate_weak_perspective_camera: the affine fit is not finite"))?;
     let (u, vt) = (svd.u.expect("requested"), svd.v_t.expect("requested"));
     let r2: Matrix2x3<f64> = u * vt;
     let r1v = r2.row(0).transpose();

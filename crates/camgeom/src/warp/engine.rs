@@ -97,6 +97,12 @@ pub(crate) fn run_new<T: Pixel, S: CoordSource>(
     isa: Isa,
 ) -> Result<Warped<T>> {
     let zeroed = opts.border == Border::Transparent;
+    let c = src.channels();
+    // The image and its mask, checked together before either is allocated.
+    let per_pixel = (c * std::mem::size_of::<T>() + 1) as u128;
+    let bytes = (width as u128).checked_mul(height as u128).and_then(|n| n.checked_mul(per_pixel));
+    let what = || format!("a {width} x {height} output with {c} channel(s) of {} byte(s) and its mask", std::mem::size_of::<T>());
+    crate::memory::check("size", &what, bytes)?;
     // SAFETY: without a transparent border, `run_uninit` writes every sample (see `run_chunk`
     // and `Ctx::far_run`: each pixel is a kernel, interior, edge or far pixel, and each of
     // those writes all its samples).

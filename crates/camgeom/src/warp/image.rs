@@ -144,7 +144,7 @@ pub(crate) unsafe fn as_uninit_mut<T>(s: &mut [T]) -> &mut [MaybeUninit<T>] {
 /// # Safety
 /// `write` must write every element when it returns `Ok` (on `Err` the vector is dropped empty).
 pub(crate) unsafe fn vec_from_writer<T, R>(n: usize, write: impl FnOnce(&mut [MaybeUninit<T>]) -> Result<R>) -> Result<(Vec<T>, R)> {
-    let mut v = Vec::with_capacity(n);
+    let mut v = crate::memory::try_vec("size", &|| format!("an output of {n} values"), n)?;
     let r = write(&mut v.spare_capacity_mut()[..n])?;
     // SAFETY: the caller's `write` wrote all n elements.
     unsafe { v.set_len(n) };
@@ -233,7 +233,9 @@ impl<T: Pixel> Image<T> {
     /// An image filled with `T::default()` (zero).
     pub fn new(width: usize, height: usize, channels: usize) -> Result<Self> {
         check_dims("size", width, height, channels)?;
-        Ok(Image { data: vec![T::default(); width * height * channels], width, height, channels })
+        let what = || format!("a {width} x {height} x {channels} image of {}-byte samples", std::mem::size_of::<T>());
+        let data = crate::memory::try_filled("size", &what, width * height * channels, T::default())?;
+        Ok(Image { data, width, height, channels })
     }
 
     /// A new image whose samples `write` produces, returning its result too. With `zeroed` the

@@ -1,0 +1,83 @@
+"""Regression tests for bad input that used to read out of bounds, panic, abort, hang or give a
+silently wrong answer. Each case runs in this process: a crash would fail the whole run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import camgeom as cg
+from camgeom.errors import CamgeomError, InvalidArgumentError
+
+
+def _image(h: int, w: int, c: int) -> np.ndarray:
+    return (np.arange(h * w * c) % 251).astype(np.uint8).reshape(h, w, c)
+
+
+@pytest.mark.parametrize("view", [lambda a: a[:1, ::-1], lambda a: a[:1, :, ::-1], lambda a: a[:1, ::2], lambda a: a[:, ::-1], lambda a: a[::-1, :, ::-2]])
+def test_strided_images_are_read_as_their_values(view):
+    a = view(_image(5, 9, 3))
+    for u in [view(_image(5, 9, 3)), np.ascontiguousarray(a)]:
+        out, mask = cg.warp_perspective(u, np.eye(3), size=(a.shape[1], a.shape[0]))
+        assert mask.all()
+        np.testing.assert_array_equal(out, a)
+
+
+def test_unaligned_arrays_are_copied_not_misread():
+    pts = np.array([[1.5, -2.0], [3.25, 4.0], [0.0, 1e3]])
+    buf = bytearray(pts.nbytes + 1)
+    unaligned = np.frombuffer(buf, np.float64, count=pts.size, offset=1).reshape(3, 2)
+    assert not unaligned.flags.aligned
+    unaligned[...] = pts
+    H = np.array([[1.1, 0.1, 3.0], [0.0, 0.9, -1.0], [1e-4, 0.0, 1.0]])
+    np.testing.assert_array_equal(cg.apply_homography(H, unaligned)[0], cg.apply_homography(H, pts)[0])
+    img = _image(4, 6, 1)[..., 0].astype(np.uint16)
+    raw = bytearray(img.nbytes + 1)
+    u16 = np.frombuffer(raw, np.uint16, count=img.size, offset=1).reshape(img.shape)
+    u16[...] = img
+    np.testing.assert_array_equal(cg.warp_perspective(u16, np.eye(3), size=(6, 4))[0], img)
+
+
+def test_big_endian_arrays_are_their_values():
+    img = (np.arange(12, dtype=np.uint16) * 5000).reshape(3, 4)
+    np.testing.assert_array_equal(cg.warp_perspective(img.astype(">u2"), np.eye(3), size=(4, 3))[0], img)
+    f = np.linspace(0, 1, 12, dtype=np.float32).reshape(3, 4)
+    np.testing.assert_array_equal(cg.warp_perspective(f.astype(">f4"), np.eye(3), size=(4, 3))[0], f)
+
+
+@pytest.mark.parametrize("size", [(1 << 20, 1 << 20), (100000, 100000)])
+def test_outputs_beyond_memory_are_refused_before_allocating(size):
+    img = _image(10, 10, 3)
+    cam = cg.PinholeCamera(cg.Intrinsics(500, 500, 5, 5), distortion=[-0.1, 0, 0, 0])
+    for call in [
+        lambda: cg.warp_perspective(img, np.eye(3), size=size),
+        lambda: cg.undistortion_maps(cam, (10, 10), size=size),
+        lambda: cg.undistort_image(img, cam, size=size),
+    ]:
+        with pytest.raises(InvalidArgumentError, match=r"size: .* needs [0-9.]+ [GTP]B, more than"):
+            call()
+
+
+def test_overflowing_pixels_are_refused_not_spun_on():
+    P1 = np.hstack([np.eye(3), np.zeros((3, 1))])
+    P2 = np.hstack([np.eye(3), [[-1.0], [0.0], [0.0]]])
+    px = np.array([[1e308, 0.0]])
+    with pytest.raises(InvalidArgumentError, match="pixels"):
+        cg.triangulate_points([P1, P2], [px, np.array([[0.0, 0.0]])])
+
+
+def test_nearest_rotation_of_huge_entries():
+    R = cg.matrix_from_rvec([0.3, -0.2, 0.5])
+    for scale in [1e155, 1e300, 1e-300]:
+        got = cg.nearest_rotation(R * scale)
+        assert np.isfinite(got).all()
+        # the scaled SVD loses nothing: a rotation scaled back is itself to rounding
+        np.testing.assert_allclose(got, R, atol=1e-14)
+
+
+@pytest.mark.parametrize("kind", ["equal", "collinear"])
+def test_dlt_refuses_image_points_that_do_not_determine_a_camera(rng, kind):
+    world = rng.uniform(-1, 1, (12, 3)) + [0, 0, 5]
+    pixels = np.full((12, 2), 100.0) if kind == "equal" else np.c_[np.linspace(0, 500, 12), np.linspace(10, 300, 12)]
+    with pytest.raises(CamgeomError):
+        cg.dlt_projection_matrix(world, pixels)
