@@ -1,49 +1,12 @@
-"""``camgeom warp`` and the Pillow image I/O it uses."""
+"""``camgeom warp``."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
 import camgeom
 from camgeom.cli import main
-from camgeom.errors import InvalidArgumentError
 from camgeom.imageio import read_image, write_image
 from conftest import shared
-
-
-@pytest.mark.parametrize(
-    "name, dtype, shape",
-    [
-        ("a.png", np.uint8, (5, 7)),
-        ("a.png", np.uint8, (5, 7, 2)),
-        ("a.png", np.uint8, (5, 7, 3)),
-        ("a.png", np.uint8, (5, 7, 4)),
-        ("a.png", np.uint16, (5, 7)),
-        ("a.tif", np.uint16, (5, 7)),
-        ("a.tif", np.uint8, (5, 7, 3)),
-        ("a.tif", np.float32, (5, 7)),
-    ],
-)
-def test_lossless_round_trip(tmp_path, rng, name, dtype, shape):
-    a = rng.random(shape, dtype=np.float32) if dtype == np.float32 else rng.integers(0, np.iinfo(dtype).max + 1, shape, dtype=dtype)
-    write_image(tmp_path / name, a)
-    b = read_image(tmp_path / name)
-    assert b.dtype == dtype
-    np.testing.assert_array_equal(a, b)
-
-
-def test_jpeg_and_refusals(tmp_path, rng):
-    a = rng.integers(0, 256, (16, 16, 3), dtype=np.uint8)
-    write_image(tmp_path / "a.jpg", a)
-    b = read_image(tmp_path / "a.jpg")
-    assert b.shape == a.shape and b.dtype == np.uint8
-    with pytest.raises(InvalidArgumentError):
-        write_image(tmp_path / "b.png", np.zeros((4, 4, 3), np.uint16))
-    with pytest.raises(InvalidArgumentError):
-        write_image(tmp_path / "b.png", np.zeros((4, 4), np.float64))
-    with pytest.raises(InvalidArgumentError):
-        write_image(tmp_path / "b.png", np.zeros((4, 4), np.float32))
 
 
 def test_cli_warps_graf_like_the_api(tmp_path):

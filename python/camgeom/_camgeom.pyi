@@ -1,5 +1,6 @@
 """Type stubs of the native module. One section per area, in the order of crates/camgeom-py/src/lib.rs."""
 
+import os
 from typing import final
 
 import numpy as np
@@ -682,3 +683,11 @@ def undistort_image(
     new_intrinsics: Intrinsics | None = None,
     threads: int = 0,
 ) -> tuple[_ImageArray, BoolArray, Intrinsics]: ...
+
+# --- image files (PNG, JPEG, TIFF, PNM, BMP; 16-bit colour and float TIFF included) ---
+
+DEFAULT_MAX_IMAGE_PIXELS: int
+
+def read_image(path: str | os.PathLike[str], *, max_pixels: int | None = None) -> _ImageArray: ...
+def write_image(path: str | os.PathLike[str], image: _ImageArray) -> None: ...
+def check_image_writable(path: str | os.PathLike[str], dtype: str, channels: int) -> None: ...

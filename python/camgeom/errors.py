@@ -12,6 +12,13 @@ class InvalidArgumentError(CamgeomError, ValueError):
     """An argument has the wrong shape, dtype, length, or a non-finite or out-of-range value."""
 
 
+class FileAccessError(CamgeomError, OSError):
+    """A file could not be opened, read or written (missing, a folder, no permission, disk full).
+
+    A file that opens but whose content is malformed raises ``InvalidArgumentError`` instead.
+    """
+
+
 class DegenerateGeometryError(CamgeomError):
     """The geometry does not determine the answer (collinear or coplanar points, parallel rays...)."""
 
@@ -35,6 +42,7 @@ class NotConvergedError(EstimationError):
 __all__ = [
     "CamgeomError",
     "InvalidArgumentError",
+    "FileAccessError",
     "DegenerateGeometryError",
     "NotEnoughPointsError",
     "EstimationError",

@@ -24,6 +24,7 @@ pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
         Error::Degenerate(_) => "DegenerateGeometryError",
         Error::NoConsensus(_) => "NoConsensusError",
         Error::NotConverged(_) => "NotConvergedError",
+        Error::Io { .. } => "FileAccessError",
     };
     raise(py, class, e.to_string())
 }

@@ -12,6 +12,7 @@ mod camera;
 mod checkerboard;
 mod geometry;
 mod homography;
+mod imageio;
 mod models;
 mod mosaic;
 mod undistort;
@@ -29,5 +30,6 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     checkerboard::register(m)?;
     calibration::register(m)?;
     undistort::register(m)?;
+    imageio::register(m)?;
     Ok(())
 }

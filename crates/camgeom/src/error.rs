@@ -21,6 +21,10 @@ pub enum Error {
     /// An iterative method did not reach its tolerance.
     #[error("did not converge: {0}")]
     NotConverged(String),
+    /// A file could not be opened, read or written (missing, a folder, no permission, disk
+    /// full). A file whose content is malformed is an [`Error::InvalidArgument`] instead.
+    #[error("{path}: {message}")]
+    Io { path: String, message: String },
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
@@ -44,6 +48,24 @@ pub fn check_finite(arg: &str, value: f64) -> Result<()> {
         Ok(())
     } else {
         Err(Error::invalid(arg, format!("expected a finite number, got {value}")))
+    }
+}
+
+/// Largest coordinate magnitude the estimators accept: their design matrices multiply two
+/// coordinates (and normalisations square them), which stays finite up to about 1e154; beyond
+/// that the arithmetic overflows to inf and an answer would be NaN or wrong.
+pub const MAX_COORDINATE: f64 = 1e150;
+
+/// Refuse points with a coordinate that is non-finite or larger in magnitude than
+/// [`MAX_COORDINATE`], naming the first offending row.
+pub fn check_bounded_points<const D: usize>(arg: &str, points: &[[f64; D]]) -> Result<()> {
+    check_finite_points(arg, points)?;
+    match points.iter().position(|p| p.iter().any(|v| v.abs() > MAX_COORDINATE)) {
+        None => Ok(()),
+        Some(i) => Err(Error::invalid(
+            arg,
+            format!("expected coordinates of magnitude at most {MAX_COORDINATE:e} (larger ones overflow), row {i} is {:?}", points[i]),
+        )),
     }
 }
 
