@@ -81,3 +81,25 @@ def test_dlt_refuses_image_points_that_do_not_determine_a_camera(rng, kind):
     pixels = np.full((12, 2), 100.0) if kind == "equal" else np.c_[np.linspace(0, 500, 12), np.linspace(10, 300, 12)]
     with pytest.raises(CamgeomError):
         cg.dlt_projection_matrix(world, pixels)
+
+
+def test_chapter_parameters_keep_the_skew_of_the_matrix():
+    K = np.array([[900.0, 3.5, 320.0], [0.0, 880.0, 240.0], [0.0, 0.0, 1.0]])
+    R = cg.matrix_from_rvec([0.1, 0.2, -0.3])
+    M = cg.projection_matrix(K, R, [0.5, -1.0, 7.0]) * -2.5
+    ten = cg.chapter_parameters_from_projection_matrix(M)
+    assert ten.skew == pytest.approx(3.5, rel=1e-12)
+    # P = scale * M_int M_ext: rounding of a QR on entries of ~1e3
+    np.testing.assert_allclose(ten.scale * ten.projection_matrix(), M, rtol=0, atol=1e-9 * np.abs(M).max())
+    again = cg.ChapterParameters(ten.fx, ten.fy, ten.ox, ten.oy, ten.alpha, ten.beta, ten.gamma, ten.tx, ten.ty, ten.tz, skew=ten.skew)
+    np.testing.assert_array_equal(again.m_int(), ten.m_int())
+
+
+def test_decomposition_near_the_float_limit_is_finite():
+    K = np.array([[900.0, 0.0, 320.0], [0.0, 880.0, 240.0], [0.0, 0.0, 1.0]])
+    M = cg.projection_matrix(K, np.eye(3), [0.5, -1.0, 7.0])
+    for s in [1e305 / np.abs(M).max(), 1e-300]:
+        K2, R2, T2, scale = cg.decompose_projection_matrix(M * s)
+        assert np.isfinite(K2).all() and np.isfinite(T2).all() and np.isfinite(scale)
+        np.testing.assert_allclose(K2, K, rtol=1e-12)
+        assert scale == pytest.approx(s, rel=1e-12)

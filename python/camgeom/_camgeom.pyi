@@ -71,6 +71,8 @@ class ChapterParameters:
         tx: float,
         ty: float,
         tz: float,
+        *,
+        skew: float = 0.0,
     ) -> ChapterParameters: ...
     @property
     def fx(self) -> float: ...

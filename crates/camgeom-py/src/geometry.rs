@@ -455,14 +455,13 @@ fn decompose_projection_matrix_py<'py>(
 /// the chapter's angles (alpha, beta, gamma) (Eq. 16), in the chapter's camera frame (image plane
 /// at Z = -f). Equivalent to the standard camera K [D R | D T], D = diag(-1, -1, 1).
 ///
-/// ChapterParameters(fx, fy, ox, oy, alpha, beta, gamma, tx, ty, tz): pixels, radians, world
-/// units. From `chapter_parameters_from_projection_matrix`, `skew` (the standard K[0, 1], which
-/// the chapter cannot represent) and `scale` (P / (M_int M_ext)) are also set; otherwise 0 and 1.
+/// ChapterParameters(fx, fy, ox, oy, alpha, beta, gamma, tx, ty, tz, *, skew=0): pixels, radians,
+/// world units. `skew` is the standard K[0, 1] (the chapter's cameras have none; M_int carries
+/// -skew so that M_int M_ext reproduces a matrix with skew). From
+/// `chapter_parameters_from_projection_matrix`, `scale` (P / (M_int M_ext)) is also set; otherwise 1.
 #[pyclass(name = "ChapterParameters", module = "camgeom", frozen)]
 pub struct PyChapterParameters {
     inner: CoreChapter,
-    #[pyo3(get)]
-    skew: f64,
     #[pyo3(get)]
     scale: f64,
 }
@@ -470,17 +469,18 @@ pub struct PyChapterParameters {
 #[pymethods]
 impl PyChapterParameters {
     #[new]
+    #[pyo3(signature = (fx, fy, ox, oy, alpha, beta, gamma, tx, ty, tz, *, skew=0.0))]
     #[allow(clippy::too_many_arguments)]
-    fn new(py: Python<'_>, fx: f64, fy: f64, ox: f64, oy: f64, alpha: f64, beta: f64, gamma: f64, tx: f64, ty: f64, tz: f64) -> PyResult<Self> {
-        let values = [("fx", fx), ("fy", fy), ("ox", ox), ("oy", oy), ("alpha", alpha), ("beta", beta), ("gamma", gamma), ("tx", tx), ("ty", ty), ("tz", tz)];
+    fn new(py: Python<'_>, fx: f64, fy: f64, ox: f64, oy: f64, alpha: f64, beta: f64, gamma: f64, tx: f64, ty: f64, tz: f64, skew: f64) -> PyResult<Self> {
+        let values = [("fx", fx), ("fy", fy), ("ox", ox), ("oy", oy), ("alpha", alpha), ("beta", beta), ("gamma", gamma), ("tx", tx), ("ty", ty), ("tz", tz), ("skew", skew)];
         for (name, v) in values {
             camgeom::error::check_finite(name, v).py_err(py)?;
         }
         if fx <= 0.0 || fy <= 0.0 {
             return Err(invalid(py, if fx <= 0.0 { "fx" } else { "fy" }, format!("expected a positive focal length in pixels, got fx={fx}, fy={fy}")));
         }
-        let inner = CoreChapter { fx, fy, ox, oy, alpha, beta, gamma, tx, ty, tz };
-        Ok(PyChapterParameters { inner, skew: 0.0, scale: 1.0 })
+        let inner = CoreChapter { fx, fy, ox, oy, alpha, beta, gamma, tx, ty, tz, skew };
+        Ok(PyChapterParameters { inner, scale: 1.0 })
     }
 
     #[getter]
@@ -503,8 +503,10 @@ impl PyChapterParameters {
     fn ty(&self) -> f64 { self.inner.ty }
     #[getter]
     fn tz(&self) -> f64 { self.inner.tz }
+    #[getter]
+    fn skew(&self) -> f64 { self.inner.skew }
 
-    /// M_int = [[-fx, 0, ox], [0, -fy, oy], [0, 0, 1]] (Eq. 23), shape (3, 3).
+    /// M_int = [[-fx, -skew, ox], [0, -fy, oy], [0, 0, 1]] (Eq. 23; skew 0 in the chapter), shape (3, 3).
     fn m_int<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
         matrix_out(py, &self.inner.m_int())
     }
@@ -523,7 +525,7 @@ impl PyChapterParameters {
         let c = &self.inner;
         format!(
             "ChapterParameters(fx={:?}, fy={:?}, ox={:?}, oy={:?}, alpha={:?}, beta={:?}, gamma={:?}, tx={:?}, ty={:?}, tz={:?}, skew={:?}, scale={:?})",
-            c.fx, c.fy, c.ox, c.oy, c.alpha, c.beta, c.gamma, c.tx, c.ty, c.tz, self.skew, self.scale
+            c.fx, c.fy, c.ox, c.oy, c.alpha, c.beta, c.gamma, c.tx, c.ty, c.tz, c.skew, self.scale
         )
     }
 }
@@ -537,7 +539,7 @@ impl PyChapterParameters {
 fn chapter_parameters_from_projection_matrix_py(py: Python<'_>, P: &Bound<'_, PyAny>) -> PyResult<PyChapterParameters> {
     let p: Matrix3x4<f64> = matrix::<3, 4>(P, "P")?;
     let d = py.detach(|| projection::chapter_parameters_from_projection_matrix(&p)).py_err(py)?;
-    Ok(PyChapterParameters { inner: d.parameters, skew: d.skew, scale: d.scale })
+    Ok(PyChapterParameters { inner: d.parameters, scale: d.scale })
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

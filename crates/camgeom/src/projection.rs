@@ -37,6 +37,14 @@ pub fn decompose_projection_matrix(p: &Matrix3x4<f64>) -> Result<ProjectionDecom
     if let Some(v) = p.iter().find(|v| !v.is_finite()) {
         return Err(Error::invalid("P", format!("expected finite entries, found {v}")));
     }
+    // K, R and T do not depend on P's scale: dividing by the largest entry keeps the
+    // factorisation's arithmetic (sums of squares) finite for entries near the float limit, and
+    // the scale is multiplied back into `scale` alone.
+    let unit = p.amax();
+    if unit == 0.0 {
+        return Err(Error::degenerate("P: the left 3x3 block is singular (the matrix is zero): not a finite projective camera"));
+    }
+    let p = &(p / unit);
     let a: Matrix3<f64> = p.fixed_view::<3, 3>(0, 0).into_owned();
     let s = a.singular_values();
     let (smax, smin) = (s.max(), s.min());
@@ -80,7 +88,11 @@ pub fn decompose_projection_matrix(p: &Matrix3x4<f64>) -> Result<ProjectionDecom
         k[(1, 2)] / k22,
         k[(0, 1)] / k22,
     )?;
-    Ok(ProjectionDecomposition { intrinsics, cam_from_world: Rigid3::new(rot, t), scale: sign * k22 })
+    let scale = sign * k22 * unit;
+    if !(scale.is_finite() && t.iter().all(|v| v.is_finite())) {
+        return Err(Error::invalid("P", "expected a matrix whose decomposition is finite (its translation or scale overflows)"));
+    }
+    Ok(ProjectionDecomposition { intrinsics, cam_from_world: Rigid3::new(rot, t), scale })
 }
 
 /// The chapter's ten camera parameters (section 4): M = M_int M_ext with
@@ -110,12 +122,16 @@ pub struct ChapterParameters {
     pub ty: f64,
     /// T_z (world units).
     pub tz: f64,
+    /// The standard K[0, 1] (pixels). The chapter's cameras have none (0); a projection matrix
+    /// with skew keeps it here, so that M_int M_ext reproduces the matrix.
+    pub skew: f64,
 }
 
 impl ChapterParameters {
-    /// M_int = [[-f_x, 0, o_x], [0, -f_y, o_y], [0, 0, 1]] (Eq. 23).
+    /// M_int = [[-f_x, -skew, o_x], [0, -f_y, o_y], [0, 0, 1]] (Eq. 23, skew 0 in the chapter):
+    /// the standard K with its first two columns negated.
     pub fn m_int(&self) -> Matrix3<f64> {
-        Matrix3::new(-self.fx, 0.0, self.ox, 0.0, -self.fy, self.oy, 0.0, 0.0, 1.0)
+        Matrix3::new(-self.fx, -self.skew, self.ox, 0.0, -self.fy, self.oy, 0.0, 0.0, 1.0)
     }
 
     /// M_ext = [R | T] (Eq. 22) with the chapter's R (Eq. 16).
@@ -130,14 +146,11 @@ impl ChapterParameters {
     }
 }
 
-/// A projection matrix taken apart into the chapter's parameters: P = scale * M_skew M_ext, where
-/// M_skew is the chapter's M_int with -skew in its [0, 1] entry. The chapter has no skew; it is
-/// reported separately (0 for any M built from the ten parameters) and equals the standard K[0, 1].
+/// A projection matrix taken apart into the chapter's parameters: P = scale * M_int M_ext, with
+/// the skew (0 for any M built from the ten parameters) in `parameters.skew`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChapterDecomposition {
     pub parameters: ChapterParameters,
-    /// The standard K[0, 1] (pixels), which the ten parameters cannot represent.
-    pub skew: f64,
     /// The non-zero factor (of either sign) by which P differs from M_int M_ext.
     pub scale: f64,
 }
@@ -165,8 +178,8 @@ pub fn chapter_parameters_from_projection_matrix(p: &Matrix3x4<f64>) -> Result<C
             tx: t.x,
             ty: t.y,
             tz: t.z,
+            skew: k.skew,
         },
-        skew: k.skew,
         scale: d.scale,
     })
 }
@@ -221,7 +234,7 @@ mod tests {
 
     #[test]
     fn chapter_parameters_round_trip() {
-        let c = ChapterParameters { fx: 900.0, fy: 880.0, ox: 320.0, oy: 240.0, alpha: 0.2, beta: -0.3, gamma: 2.9, tx: 0.5, ty: -1.0, tz: 7.0 };
+        let c = ChapterParameters { fx: 900.0, fy: 880.0, ox: 320.0, oy: 240.0, alpha: 0.2, beta: -0.3, gamma: 2.9, tx: 0.5, ty: -1.0, tz: 7.0, skew: 0.0 };
         for scale in [1.0, 3.7, -2.0] {
             let d = chapter_parameters_from_projection_matrix(&(c.projection_matrix() * scale)).unwrap();
             let g = d.parameters;
@@ -231,14 +244,14 @@ mod tests {
                 // Relative to each value's magnitude (pixels ~1e3, angles and translations ~1).
                 assert!((got - want).abs() <= 1e-12 * want.abs().max(1.0), "{got} vs {want}");
             }
-            assert!(d.skew.abs() < 1e-12 * c.fx);
+            assert!(d.parameters.skew.abs() < 1e-12 * c.fx);
             assert!((d.scale - scale).abs() < 1e-12);
         }
     }
 
     #[test]
     fn chapter_camera_is_the_standard_camera_with_flipped_axes() {
-        let c = ChapterParameters { fx: 900.0, fy: 880.0, ox: 320.0, oy: 240.0, alpha: 0.2, beta: -0.3, gamma: 2.9, tx: 0.5, ty: -1.0, tz: 7.0 };
+        let c = ChapterParameters { fx: 900.0, fy: 880.0, ox: 320.0, oy: 240.0, alpha: 0.2, beta: -0.3, gamma: 2.9, tx: 0.5, ty: -1.0, tz: 7.0, skew: 0.0 };
         let d = decompose_projection_matrix(&c.projection_matrix()).unwrap();
         let flip = Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, 1.0));
         let r = matrix_from_chapter_angles(c.alpha, c.beta, c.gamma);
