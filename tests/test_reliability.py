@@ -103,3 +103,12 @@ def test_decomposition_near_the_float_limit_is_finite():
         assert np.isfinite(K2).all() and np.isfinite(T2).all() and np.isfinite(scale)
         np.testing.assert_allclose(K2, K, rtol=1e-12)
         assert scale == pytest.approx(s, rel=1e-12)
+
+
+def test_plane_homography_refuses_a_zero_second_camera():
+    P = np.hstack([np.diag([800.0, 800.0, 1.0]), [[0.0], [0.0], [5.0]]])
+    for bad in [np.zeros((3, 4)), np.outer([1.0, 2.0, 3.0], [1.0, 0.0, 0.0, 1.0])]:
+        with pytest.raises(CamgeomError, match="camera2"):
+            cg.homography_from_plane(P, bad, [0.0, 0.0, 1.0], 0.0)
+        with pytest.raises(CamgeomError, match="camera1"):
+            cg.homography_from_plane(bad, P, [0.0, 0.0, 1.0], 0.0)

@@ -127,6 +127,13 @@ fn normalised(h: Matrix3<f64>) -> Matrix3<f64> {
 pub fn homography_from_plane(camera1: &Matrix3x4<f64>, camera2: &Matrix3x4<f64>, frame: &PlaneFrame) -> Result<Matrix3<f64>> {
     check_matrix("camera1", camera1)?;
     check_matrix("camera2", camera2)?;
+    // A 3x4 matrix of rank below 3 (the zero matrix, among others) images the world onto a line
+    // or a point: no camera, and its "homography" would come out NaN after normalisation.
+    let m = camera2 / camera2.amax().max(f64::MIN_POSITIVE);
+    let sv = (m * m.transpose()).singular_values();
+    if !(sv.min() > 1e-24 * sv.max()) {
+        return Err(Error::degenerate("camera2: the 3x4 matrix has rank below 3 (the zero matrix, for one): not a camera"));
+    }
     let h1 = invertible("camera1", &image_from_plane(camera1, frame)?)?;
     let h2 = image_from_plane(camera2, frame)?;
     Ok(normalised(h2 * h1))
