@@ -53,7 +53,7 @@ def test_project_refuses_bad_points(tmp_path, camera_file, capsys):
     src = tmp_path / "points.csv"
     src.write_text("x,y,z\n1,2\n")
     assert main(["project", "--camera", str(camera_file), str(src)]) == 2
-    assert "points: expected 3 columns" in capsys.readouterr().err
+    assert "points.csv, line 2: expected 3 values on the line (x,y,z values), got 2" in capsys.readouterr().err
 
 
 def test_convert_camera_between_all_formats(tmp_path, camera_file):

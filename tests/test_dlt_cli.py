@@ -52,4 +52,4 @@ def test_calibrate_dlt_needs_the_columns(tmp_path, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("a,b\n1,2\n")
     assert main(["calibrate-dlt", str(bad)]) == 2
-    assert "lacks the columns" in capsys.readouterr().err
+    assert "line 1: expected a header with columns u, v, X, Y, Z; missing" in capsys.readouterr().err

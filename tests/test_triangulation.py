@@ -144,7 +144,7 @@ def test_cli_triangulate(tmp_path, rng, capsys):
     (tmp_path / "badcam.txt").write_text("1 2 3\n")
     assert main(["triangulate", str(tmp_path / "badcam.txt"), str(tmp_path / "cam1.txt"), "--pixels", str(tmp_path / "px.csv")]) == 2
     err = capsys.readouterr().err
-    assert "expected 4 columns" in err and "12 numbers" in err
+    assert "expected 4 columns" in err and "3 lines of 4 numbers" in err
 
 
 def test_triangulate_cli_reads_camera_files_and_undistorts(tmp_path):

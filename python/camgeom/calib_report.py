@@ -26,6 +26,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from . import _camgeom
+from ._files import save_picture, write_text
 
 __all__ = ["write_report", "camera_dict", "camera_file"]
 
@@ -108,7 +109,7 @@ def _residuals_png(cal, path: Path) -> None:
     u1, v1 = ax.px(t, t)
     d.ellipse([u0, v0, u1, v1], outline=RED)
     ax.frame("x residual (px)", "y residual (px, down)", f"residuals per view (rms {cal.rms:.4f} px; red: outlier threshold)")
-    img.save(path)
+    save_picture(img, path)
 
 
 def _per_view_png(cal, path: Path) -> None:
@@ -129,7 +130,7 @@ def _per_view_png(cal, path: Path) -> None:
     d.line([(70, y), (x1, y)], fill=GREY, width=1)
     d.rectangle(ax.box, outline=BLACK)
     ax.frame("view", "rms (px)", f"RMS error per view (grey: median {med:.4f} px; red: outlier views)", xticks=False)
-    img.save(path)
+    save_picture(img, path)
 
 
 def _coverage_png(cal, image_points, path: Path) -> None:
@@ -145,7 +146,7 @@ def _coverage_png(cal, image_points, path: Path) -> None:
             if o:
                 d.ellipse([u - 6, v - 6, u + 6, v + 6], outline=RED, width=2)
     ax.frame("x (px)", "y (px)", "corners on the sensor (one colour per view; red rings: outlier corners)")
-    img.save(path)
+    save_picture(img, path)
 
 
 def _distort(K, dist, x, y):
@@ -184,7 +185,7 @@ def _distortion_png(cal, path: Path) -> None:
     d.line([(u - 8, v), (u + 8, v)], fill=RED, width=2)
     d.line([(u, v - 8), (u, v + 8)], fill=RED, width=2)
     ax.frame("x (px)", "y (px)", f"distortion: ideal -> distorted, arrows x{gain:.2g} (max {disp.max():.1f} px; red: principal point)")
-    img.save(path)
+    save_picture(img, path)
 
 
 def _poses_png(cal, object_points, path: Path) -> None:
@@ -226,7 +227,7 @@ def _poses_png(cal, object_points, path: Path) -> None:
         d.text(c, str(k + 1), fill=colour, font=_font())
     d.text((60, 14), f"boards in the camera frame (black: camera, Z forward; depth up to {depth:.0f} board units)",
            fill=BLACK, font=_font())
-    img.save(path)
+    save_picture(img, path)
 
 
 def camera_file(cal):
@@ -290,11 +291,11 @@ def write_report(cal: _camgeom.PlanarCalibration, object_points_per_view: Sequen
     _distortion_png(cal, files["distortion"])
     _poses_png(cal, object_points_per_view, files["poses"])
     files["camera_json"] = out / "camera.json"
-    files["camera_json"].write_text(json.dumps(camera_dict(cal), indent=2, default=float) + "\n")
+    write_text(files["camera_json"], json.dumps(camera_dict(cal), indent=2, default=float) + "\n")
     files["camera_yaml"] = out / "camera.yaml"
     from .camera_io import write_opencv_yaml
 
     write_opencv_yaml(files["camera_yaml"], camera_file(cal))
     files["report"] = out / "report.md"
-    files["report"].write_text(_markdown(cal, files))
+    write_text(files["report"], _markdown(cal, files))
     return files

@@ -39,7 +39,11 @@ from typing import Union
 import numpy as np
 
 from ._camgeom import ChapterCamera, Distortion, Intrinsics, PinholeCamera
+from ._files import read_text, write_text
 from .errors import InvalidArgumentError
+
+#: Camera files are small; a larger file (or a link to /dev/zero) is refused before it is read.
+MAX_CAMERA_FILE_BYTES = 16 * 1024 * 1024
 
 Camera = Union[PinholeCamera, ChapterCamera]
 FORMATS = ("json", "opencv-yaml", "colmap")
@@ -186,15 +190,17 @@ def _image_size(size) -> tuple[int, int]:
 def read_json(path: str | Path) -> CameraFile:
     """Read camgeom's JSON camera file."""
     try:
-        d = json.loads(Path(path).read_text())
+        d = json.loads(read_text(path, max_bytes=MAX_CAMERA_FILE_BYTES))
     except json.JSONDecodeError as e:
         raise _bad("path", f"expected a JSON camera file, {path}: {e}") from None
+    except RecursionError:
+        raise _bad("path", f"{path}: nested too deeply to be a camera file") from None
     return camera_from_dict(d)
 
 
 def write_json(path: str | Path, cam: CameraFile) -> None:
     """Write camgeom's JSON camera file (floats written with full round-trip precision)."""
-    Path(path).write_text(json.dumps(camera_to_dict(cam), indent=2) + "\n")
+    write_text(path, json.dumps(camera_to_dict(cam), indent=2) + "\n")
 
 
 # --- OpenCV calibration YAML (cv2.FileStorage) ---
@@ -234,7 +240,7 @@ def write_opencv_yaml(path: str | Path, cam: CameraFile, *, drop_pose: bool = Fa
     coeffs = c.distortion.coefficients
     if len(coeffs):
         matrix("distortion_coefficients", coeffs, len(coeffs), 1)
-    Path(path).write_text("\n".join(lines) + "\n")
+    write_text(path, "\n".join(lines) + "\n")
 
 
 _MATRIX_FIELD = re.compile(r"^\s+(rows|cols|dt|data)\s*:\s*(.*)$")
@@ -278,7 +284,7 @@ def _parse_opencv_yaml(text: str) -> dict:
 def read_opencv_yaml(path: str | Path) -> CameraFile:
     """Read OpenCV's calibration YAML (camera_matrix, distortion_coefficients with 4, 5 or 8
     values or absent, image_width/image_height if present)."""
-    d = _parse_opencv_yaml(Path(path).read_text())
+    d = _parse_opencv_yaml(read_text(path, max_bytes=MAX_CAMERA_FILE_BYTES))
     if "camera_matrix" not in d:
         raise _bad("camera_matrix", f"expected a camera_matrix entry in {path}")
     intr = Intrinsics.from_matrix(d["camera_matrix"])
@@ -327,7 +333,7 @@ def read_colmap_cameras(path: str | Path) -> dict[int, CameraFile]:
     """Read COLMAP's cameras.txt: {camera_id: CameraFile}. Models SIMPLE_PINHOLE, PINHOLE,
     SIMPLE_RADIAL, RADIAL, OPENCV, FULL_OPENCV; principal points are shifted by -0.5 px."""
     cams: dict[int, CameraFile] = {}
-    for n, line in enumerate(Path(path).read_text().splitlines(), 1):
+    for n, line in enumerate(read_text(path, max_bytes=MAX_CAMERA_FILE_BYTES).splitlines(), 1):
         line = line.strip()
         if not line or line.startswith("#"):
             continue
@@ -384,5 +390,5 @@ def write_colmap_cameras(path: str | Path, cams: dict[int, CameraFile], *, drop_
         model, params = colmap_model(c)
         lines.append(" ".join([str(cid), model, str(cam.image_size[0]), str(cam.image_size[1])]
                               + [repr(float(v)) for v in params]))
-    Path(path).write_text("\n".join(lines) + "\n")
+    write_text(path, "\n".join(lines) + "\n")
 

@@ -1,6 +1,6 @@
 """The main job, end to end: map a planar surface from one image into another, and mosaic them.
 
-The scene ships with camgeom (``examples/plane_scene``); :func:`make_scene` made it: a poster on
+The scene ships with camgeom (``camgeom/scenes/plane_scene``, inside the package so that an installed camgeom has it); :func:`make_scene` made it: a poster on
 the world plane Z_w = 0, seen by two pinhole cameras through camgeom's own model, so the true
 homography between the views is known exactly (chapter Eq. 28: ``image_from_plane = K [r1 r2 T]``
 per view, and ``view2_from_view1 = image2_from_plane @ inv(image1_from_plane)``). Its
@@ -23,9 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from . import _camgeom as cg
+from ._files import save_picture, write_text
 from .imageio import read_image, write_image
 
-SCENE_DIR = Path(__file__).resolve().parents[2] / "examples" / "plane_scene"
+SCENE_DIR = Path(__file__).resolve().parent / "scenes" / "plane_scene"
 
 VIEW_SIZE = (640, 480)  # (width, height) of both views, pixels
 POSTER_SIZE = (1800, 1100)  # poster texture, pixels; one texture pixel = 1 mm on the plane
@@ -98,7 +99,7 @@ def _image_from_texture(cam: cg.PinholeCamera) -> np.ndarray:
 
 
 def make_scene(out_dir: Path = SCENE_DIR, *, seed: int = 7, n_pairs: int = 400) -> None:
-    """Render the two views and their correspondences into ``out_dir`` (what ships in examples/)."""
+    """Render the two views and their correspondences into ``out_dir`` (what ships in camgeom/scenes/)."""
     rng = np.random.default_rng(seed)
     out_dir.mkdir(parents=True, exist_ok=True)
     poster = _poster(rng)
@@ -146,7 +147,7 @@ def make_scene(out_dir: Path = SCENE_DIR, *, seed: int = 7, n_pairs: int = 400) 
         ],
         "made_by": "python -m camgeom.demo make-scene",
     }
-    (out_dir / "scene.json").write_text(json.dumps(meta, indent=2) + "\n")
+    write_text(out_dir / "scene.json", json.dumps(meta, indent=2) + "\n")
 
 
 def _read_pairs(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -207,7 +208,7 @@ def run(out_dir: Path, scene_dir: Path = SCENE_DIR, *, blend: str = "multiband",
         "mosaic_offset": list(mos.offset),
         "seconds": {"homography": t_fit, "warp": t_warp, "mosaic": t_mosaic},
     }
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_text(out_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 
 
@@ -227,7 +228,7 @@ def overview(out_dir: Path, scene_dir: Path = SCENE_DIR) -> Path:
         x += v.width + gap
     canvas.paste(mos, (x, (height - mos.height) // 2), mos)
     path = out_dir / "overview.png"
-    canvas.save(path)
+    save_picture(canvas, path)
     return path
 
 

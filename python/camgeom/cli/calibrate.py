@@ -14,26 +14,33 @@ from pathlib import Path
 import numpy as np
 
 from .. import _camgeom
+from .._files import read_text
 from ..errors import InvalidArgumentError
-from ._args import pair
+from ._args import ITERATIONS, POSITIVE, pair
 
 COLUMNS = ("image", "index", "x_px", "y_px", "X_mm", "Y_mm", "Z_mm")
 
 
 def read_corners_csv(path: str | Path) -> tuple[list[str], list[np.ndarray], list[np.ndarray]]:
     """(view names, board points per view (N, 3), pixels per view (N, 2)) in file order."""
-    with open(path, newline="") as f:
-        reader = csv.DictReader(f)
-        missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
-        if missing:
-            raise InvalidArgumentError(f"--corners: {path} lacks the columns {', '.join(missing)} (expected {', '.join(COLUMNS)})")
-        views: dict[str, list[list[float]]] = {}
+    import io
+
+    reader = csv.DictReader(io.StringIO(read_text(path), newline=""))
+    missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
+    if missing:
+        raise InvalidArgumentError(f"--corners: {path} lacks the columns {', '.join(missing)} (expected {', '.join(COLUMNS)})")
+    views: dict[str, list[list[float]]] = {}
+    try:
         for line, row in enumerate(reader, start=2):
             try:
                 values = [float(row[c]) for c in COLUMNS[2:]]
             except (TypeError, ValueError):
-                raise InvalidArgumentError(f"--corners: {path} line {line}: expected numbers, got {row}") from None
+                raise InvalidArgumentError(f"--corners: {path}, line {line}: expected numbers in columns {', '.join(COLUMNS[2:])}") from None
+            if not all(np.isfinite(values)):
+                raise InvalidArgumentError(f"--corners: {path}, line {line}: expected finite numbers")
             views.setdefault(row["image"], []).append(values)
+    except csv.Error as e:
+        raise InvalidArgumentError(f"--corners: {path}, line {reader.line_num}: {e}") from None
     if not views:
         raise InvalidArgumentError(f"--corners: {path} holds no corners")
     arrays = [np.asarray(v) for v in views.values()]
@@ -61,8 +68,11 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.images:
         names, obj, img, size = _views_from_images(args)
-        if args.image_size is None:
-            args.image_size = size
+        if args.image_size is not None and tuple(args.image_size) != tuple(size):
+            raise InvalidArgumentError(
+                f"--image-size: {args.image_size[0]}x{args.image_size[1]} was given, but the images are {size[0]}x{size[1]}"
+            )
+        args.image_size = size
     elif args.corners:
         if args.image_size is None:
             raise InvalidArgumentError("--image-size WxH is needed with --corners (the CSV does not hold the image size)")
@@ -117,7 +127,7 @@ def register(sub) -> None:
     p.add_argument("--corners", metavar="CSV", help="corners with columns " + ", ".join(COLUMNS))
     p.add_argument("--images", metavar="GLOB", nargs="+", help="image files or globs to detect the board in")
     p.add_argument("--board", metavar="COLSxROWS", type=pair("inner corners"), help="inner corners of the board")
-    p.add_argument("--square", metavar="MM", type=float, help="square size")
+    p.add_argument("--square", metavar="MM", type=POSITIVE, help="square size")
     p.add_argument("--image-size", metavar="WxH", type=pair("image size"), help="image size in pixels")
     p.add_argument("-o", "--output", metavar="OUTDIR", required=True, help="folder for the report and camera files")
     p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx = fy")
@@ -125,6 +135,6 @@ def register(sub) -> None:
     p.add_argument("--fix-tangential", action="store_true", help="hold p1 = p2 = 0")
     p.add_argument("--estimate-skew", action="store_true", help="estimate the skew (held at 0 by default)")
     p.add_argument("--estimate-k3", action="store_true", help="estimate k3 (held at 0 by default)")
-    p.add_argument("--max-iterations", type=int, default=100)
+    p.add_argument("--max-iterations", type=ITERATIONS, default=100)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)

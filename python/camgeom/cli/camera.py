@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 
 from .. import camera_io
+from .._files import read_table, write_text
 from .._camgeom import ChapterCamera, PinholeCamera
 from ..errors import InvalidArgumentError
 from ._args import pair
@@ -43,22 +43,7 @@ def register(sub) -> None:
 
 
 def _read_points(path: str) -> np.ndarray:
-    rows = []
-    for n, line in enumerate(Path(path).read_text().splitlines(), 1):
-        line = line.strip()
-        if not line or line.startswith("#"):
-            continue
-        parts = [v.strip() for v in line.split(",")]
-        try:
-            values = [float(v) for v in parts]
-        except ValueError:
-            if not rows and n == 1:
-                continue  # a header line
-            raise InvalidArgumentError(f"points: expected numbers at {path}:{n}, got {line!r}") from None
-        if len(values) != 3:
-            raise InvalidArgumentError(f"points: expected 3 columns x,y,z at {path}:{n}, got {len(values)}")
-        rows.append(values)
-    return np.array(rows, dtype=float).reshape(-1, 3)
+    return read_table(path, 3, delimiter=",", header=("x", "y", "z"), what="x,y,z values")
 
 
 def _project(args: argparse.Namespace) -> int:
@@ -67,7 +52,7 @@ def _project(args: argparse.Namespace) -> int:
     out = ["u,v,valid"] + [f"{u!r},{v!r},{int(ok)}" for (u, v), ok in zip(pixels.tolist(), valid.tolist())]
     text = "\n".join(out) + "\n"
     if args.output:
-        Path(args.output).write_text(text)
+        write_text(args.output, text)
     else:
         sys.stdout.write(text)
     return 0

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from ._args import SEED
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -16,9 +18,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "compare with the true homography.",
     )
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
-    p.add_argument("--scene", type=Path, default=None, help="scene folder (default: the shipped examples/plane_scene)")
+    p.add_argument("--scene", type=Path, default=None, help="scene folder (default: the scene shipped inside the package)")
     p.add_argument("--blend", default="multiband", choices=["first", "last", "average", "feather", "multiband"])
-    p.add_argument("--seed", type=int, default=0, help="RANSAC seed")
+    p.add_argument("--seed", type=SEED, default=0, help="RANSAC seed")
     p.set_defaults(func=_run)
 
 

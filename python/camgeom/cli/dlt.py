@@ -10,30 +10,19 @@ deviation, and the camera is written to a camera file (.json, .yaml, or COLMAP .
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidArgumentError
+from .._files import read_csv_columns
+from ._args import ITERATIONS
 
 COLUMNS = ("u", "v", "X", "Y", "Z")
 
 
 def read_pairs(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """(world points (N, 3), pixels (N, 2)) from the CSV described above."""
-    with open(path, newline="") as f:
-        reader = csv.DictReader(f)
-        missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
-        if missing:
-            raise InvalidArgumentError(f"pairs: {path} lacks the columns {', '.join(missing)} (expected {', '.join(COLUMNS)})")
-        rows = []
-        for line, row in enumerate(reader, start=2):
-            try:
-                rows.append([float(row[c]) for c in COLUMNS])
-            except (TypeError, ValueError):
-                raise InvalidArgumentError(f"pairs: {path} line {line}: expected numbers, got {row}") from None
-    table = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
+    table = read_csv_columns(path, COLUMNS, what="u,v,X,Y,Z pairs")
     return np.ascontiguousarray(table[:, 2:5]), np.ascontiguousarray(table[:, 0:2])
 
 
@@ -63,6 +52,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", help="camera file to write (.json keeps the pose; .yaml/.txt need --drop-pose)")
     p.add_argument("--distortion", type=int, default=0, choices=[0, 2, 4, 5],
                    help="Brown-Conrady terms to estimate: 0, 2 (k1, k2), 4 (+ p1, p2), 5 (+ k3)")
-    p.add_argument("--max-iterations", type=int, default=100)
+    p.add_argument("--max-iterations", type=ITERATIONS, default=100)
     p.add_argument("--drop-pose", action="store_true", help="write intrinsics only (OpenCV YAML, COLMAP)")
     p.set_defaults(func=_run)

@@ -7,30 +7,49 @@ import sys
 
 import numpy as np
 
+from .._files import check_output_folder, format_matrix, read_csv_columns, write_text
+from ..errors import EstimationError, InvalidArgumentError
+from ._args import ITERATIONS, POSITIVE, SEED, real
+
 COLUMNS = ("x_src", "y_src", "x_dst", "y_dst")
+
+#: Pairs farther than this from a robust fit make a least-squares fit untrustworthy (pixels).
+OUTLIER_CHECK_PX = 3.0
 
 
 def read_pairs(path: str) -> tuple[np.ndarray, np.ndarray]:
     """src, dst as (N, 2) float64 from a CSV with a header naming the columns x_src, y_src,
     x_dst, y_dst (in any order; other columns are ignored)."""
-    with open(path, newline="") as f:
-        header = [h.strip() for h in f.readline().strip().split(",")]
-        missing = [c for c in COLUMNS if c not in header]
-        if missing:
-            raise ValueError(f"{path}: expected a header with columns {', '.join(COLUMNS)}; missing {', '.join(missing)}")
-        cols = [header.index(c) for c in COLUMNS]
-        data = np.loadtxt(f, delimiter=",", usecols=cols, ndmin=2, dtype=np.float64)
+    data = read_csv_columns(path, COLUMNS, what="x_src,y_src,x_dst,y_dst pairs")
     return data[:, :2].copy(), data[:, 2:].copy()
 
 
 def write_matrix(path: str, h: np.ndarray) -> None:
-    """A plain 3x3 text matrix, rows on lines (like the Oxford dataset's H1to2p files)."""
-    np.savetxt(path, h, fmt="%.17g")
+    """A plain 3x3 text matrix, rows on lines (like the Oxford dataset's H1to2p files), written
+    atomically at full precision."""
+    write_text(path, format_matrix(h))
+
+
+def outliers_of_least_squares(src: np.ndarray, dst: np.ndarray) -> tuple[int, int] | None:
+    """(outliers, pairs) when a robust fit finds pairs farther than OUTLIER_CHECK_PX from it, which a
+    least-squares fit would follow; None when every pair agrees with the robust fit."""
+    from .. import find_homography
+
+    if len(src) < 5:
+        return None
+    try:
+        robust = find_homography(src, dst, method="ransac", threshold=OUTLIER_CHECK_PX, seed=0)
+    except EstimationError:
+        return None
+    bad = int(len(src) - robust.num_inliers)
+    return (bad, len(src)) if bad > 0 else None
 
 
 def run(args: argparse.Namespace) -> int:
     from .. import find_homography
 
+    if args.output:
+        check_output_folder(args.output)
     src, dst = read_pairs(args.pairs)
     if args.ransac:
         fit = find_homography(src, dst, method="ransac", threshold=args.threshold,
@@ -38,12 +57,20 @@ def run(args: argparse.Namespace) -> int:
     else:
         for name in ("threshold", "confidence", "max_iterations", "seed"):
             if getattr(args, name) is not None:
-                raise ValueError(f"--{name.replace('_', '-')} needs --ransac")
+                raise InvalidArgumentError(f"--{name.replace('_', '-')} needs --ransac")
+        bad = outliers_of_least_squares(src, dst)
+        if bad is not None and not args.keep_outliers:
+            raise InvalidArgumentError(
+                f"{bad[0]} of {bad[1]} pairs are more than {OUTLIER_CHECK_PX:g} px from a robust fit: a least-squares "
+                "homography would follow these outliers. Use --ransac (or --keep-outliers to fit every pair anyway)"
+            )
         fit = find_homography(src, dst)
+        if bad is not None:
+            print(f"warning: {bad[0]} of {bad[1]} pairs are outliers of a robust fit; fitted anyway (--keep-outliers)", file=sys.stderr)
     if args.output:
         write_matrix(args.output, fit.dst_from_src)
     else:
-        np.savetxt(sys.stdout, fit.dst_from_src, fmt="%.17g")
+        sys.stdout.write(format_matrix(fit.dst_from_src))
     extra = f", {fit.iterations} iterations, threshold {fit.threshold:g} px" if args.ransac else ""
     print(f"inliers: {fit.num_inliers} / {len(src)}, rms error: {fit.rms_error:.4f} px{extra}", file=sys.stderr)
     return 0
@@ -61,8 +88,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("pairs", help="CSV file with a header x_src,y_src,x_dst,y_dst")
     p.add_argument("-o", "--output", help="write H here (default: standard output)")
     p.add_argument("--ransac", action="store_true", help="robust estimation (outliers present)")
-    p.add_argument("--threshold", type=float, help="RANSAC inlier threshold, destination pixels (default 3)")
-    p.add_argument("--confidence", type=float, help="RANSAC confidence in (0, 1) (default 0.999)")
-    p.add_argument("--max-iterations", type=int, help="RANSAC sample limit (default 10000)")
-    p.add_argument("--seed", type=int, help="RANSAC seed (default 0); the same seed gives the same H")
+    p.add_argument("--keep-outliers", action="store_true",
+                   help="without --ransac, fit every pair even when some are outliers of a robust fit (refused otherwise)")
+    p.add_argument("--threshold", type=POSITIVE, help="RANSAC inlier threshold, destination pixels (default 3)")
+    p.add_argument("--confidence", type=real(0.0, 1.0, open_lo=True, open_hi=True), help="RANSAC confidence in (0, 1) (default 0.999)")
+    p.add_argument("--max-iterations", type=ITERATIONS, help="RANSAC sample limit (default 10000)")
+    p.add_argument("--seed", type=SEED, help="RANSAC seed (default 0); the same seed gives the same H")
     p.set_defaults(func=run)

@@ -8,7 +8,9 @@ from typing import Callable, TextIO
 
 import numpy as np
 
+from .._files import read_matrix3
 from ..errors import InvalidArgumentError
+from ._args import POSITIVE, add_max_image_pixels, integer
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -31,16 +33,17 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "for the reference, or a CSV of correspondences (x_src,y_src = image pixels, x_dst,y_dst = "
         "reference pixels) from which it is estimated robustly",
     )
-    p.add_argument("--threshold", type=float, default=3.0,
+    p.add_argument("--threshold", type=POSITIVE, default=3.0,
                    help="inlier threshold (px) when a homography is estimated from correspondences")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output image (PNG keeps the alpha channel)")
     p.add_argument("--blend", choices=["feather", "multiband", "average", "first", "last"], default="feather")
-    p.add_argument("--levels", type=int, default=5, help="multiband pyramid levels (1 to 7, default 5)")
+    p.add_argument("--levels", type=integer(1, 7), default=5, help="multiband pyramid levels (1 to 7, default 5)")
     p.add_argument("--gain", action="store_true", help="compensate gains between images (one per image)")
     p.add_argument("--gain-per-channel", action="store_true", help="compensate gains per image and channel")
     p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
-    p.add_argument("--reference", type=int, metavar="K", help="re-express the homographies relative to image K")
+    p.add_argument("--reference", type=integer(0, 2**31), metavar="K", help="re-express the homographies relative to image K (0-based)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_max_image_pixels(p)
     p.set_defaults(func=run)
 
 
@@ -55,13 +58,7 @@ def _homography(text: str, threshold: float) -> np.ndarray:
         fit = find_homography(src, dst, method="ransac", threshold=threshold, seed=0)
         print(f"{text}: {fit.num_inliers}/{len(src)} inliers, RMS {fit.rms_error:.3f} px", file=sys.stderr)
         return fit.dst_from_src
-    try:
-        h = np.loadtxt(text, dtype=np.float64)
-    except ValueError as e:
-        raise InvalidArgumentError(f"homographies: {text}: {e}") from None
-    if h.shape != (3, 3):
-        raise InvalidArgumentError(f"homographies: {text}: expected a 3x3 matrix, got shape {h.shape}")
-    return h
+    return read_matrix3(text)
 
 
 def progress_bar(stream: TextIO, label: str = "mosaic", width: int = 30) -> Callable[[int, int], None]:
@@ -79,14 +76,20 @@ def progress_bar(stream: TextIO, label: str = "mosaic", width: int = 30) -> Call
 
 def run(args: argparse.Namespace) -> int:
     from .. import mosaic
-    from ..imageio import read_image, write_image
+    from ..imageio import check_image_writable, read_image, write_image
 
     if len(args.homographies) != len(args.images):
         raise InvalidArgumentError(
             f"homographies: expected one per image ({len(args.images)}), got {len(args.homographies)}"
         )
+    if args.reference is not None and args.reference >= len(args.images):
+        raise InvalidArgumentError(f"reference: expected an image index from 0 to {len(args.images) - 1}, got {args.reference}")
     homographies = [_homography(h, args.threshold) for h in args.homographies]
-    images = [read_image(path) for path in args.images]
+    images = [read_image(path, max_pixels=args.max_image_pixels) for path in args.images]
+    # the mosaic carries an alpha channel: refuse a format without one before the work
+    first = images[0]
+    colour = 1 if first.ndim == 2 else first.shape[2] - (first.shape[2] in (2, 4))
+    check_image_writable(args.output, first.dtype.name, colour + 1)
     gain: bool | str = "channel" if args.gain_per_channel else bool(args.gain)
     result = mosaic(
         images,

@@ -14,30 +14,28 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from pathlib import Path
-
 import numpy as np
+
+from .._files import read_text, write_text
+from ..errors import InvalidArgumentError
+from ._args import real
 
 
 def read_camera_matrix(path: str) -> np.ndarray:
     """A 3x4 projection matrix from a plain-text file (whitespace or comma separated)."""
-    text = Path(path).read_text()
-    rows = [
-        [float(v) for v in line.replace(",", " ").split()]
-        for line in text.splitlines()
-        if line.strip() and not line.lstrip().startswith("#")
-    ]
-    values = [v for r in rows for v in r]
-    if len(values) != 12:
-        raise ValueError(f"{path}: expected a 3x4 projection matrix (12 numbers), found {len(values)}")
-    return np.array(values, dtype=np.float64).reshape(3, 4)
+    from .._files import read_table
+
+    m = read_table(path, 4, what="a 3x4 projection matrix: 3 lines of 4 numbers")
+    if m.shape != (3, 4):
+        raise InvalidArgumentError(f"{path}: expected a 3x4 projection matrix (3 lines of 4 numbers), got {m.shape[0]} lines")
+    return m
 
 
 def load_camera(path: str):
     """(3x4 projection matrix, the camera if it came from a camera file, else None)."""
     from ..camera_io import read_camera
 
-    lines = [ln for ln in Path(path).read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    lines = [ln for ln in read_text(path).splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     try:
         [float(v) for ln in lines for v in ln.replace(",", " ").split()]
     except ValueError:
@@ -57,8 +55,6 @@ def ideal_pixels(cam, pixels: np.ndarray) -> np.ndarray:
         return pixels
     rays, ok = cam.rays(pixels, frame="camera")
     if not ok.all():
-        from ..errors import InvalidArgumentError
-
         row = int(np.flatnonzero(~ok)[0])
         raise InvalidArgumentError(f"pixels: row {row + 1} cannot be undistorted with this camera's lens model")
     return cam.intrinsics.pixel_from_normalized(rays[:, :2] / rays[:, 2:3])
@@ -68,7 +64,7 @@ def read_pixels(path: str, n_cameras: int) -> list[np.ndarray]:
     """One (N, 2) array per camera from the CSV described in the module docstring."""
     rows: list[list[float]] = []
     seen_first = False
-    for i, line in enumerate(Path(path).read_text().splitlines()):
+    for i, line in enumerate(read_text(path).splitlines()):
         s = line.strip()
         if not s or s.startswith("#"):
             continue
@@ -78,13 +74,13 @@ def read_pixels(path: str, n_cameras: int) -> list[np.ndarray]:
         except ValueError:
             if first:
                 continue  # a header line
-            raise ValueError(f"{path}, line {i + 1}: expected numbers, got {s!r}") from None
+            raise InvalidArgumentError(f"{path}, line {i + 1}: expected numbers, got {s!r}") from None
     if not rows:
-        raise ValueError(f"{path}: no pixel rows")
+        raise InvalidArgumentError(f"{path}: no pixel rows")
     width = 2 * n_cameras
     bad = [k for k, r in enumerate(rows) if len(r) != width]
     if bad:
-        raise ValueError(
+        raise InvalidArgumentError(
             f"{path}: expected {width} columns (u, v per camera for {n_cameras} cameras), "
             f"row {bad[0] + 1} has {len(rows[bad[0]])}"
         )
@@ -112,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
         )
     text = "\n".join(lines) + "\n"
     if args.out:
-        Path(args.out).write_text(text)
+        write_text(args.out, text)
     else:
         sys.stdout.write(text)
     n_valid = int(np.count_nonzero(result.valid))
@@ -132,7 +128,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="CSV", help="output file (default: standard output)")
     p.add_argument("--no-refine", action="store_true", help="linear DLT only, no reprojection-error refinement")
     p.add_argument(
-        "--min-parallax-deg", type=float, default=1.0, metavar="DEG",
+        "--min-parallax-deg", type=real(0.0, 180.0), default=1.0, metavar="DEG",
         help="points seen under a smaller angle between rays are marked invalid (default 1)",
     )
     p.set_defaults(func=run)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidArgumentError
-from ._args import pair
+from ._args import add_max_image_pixels, pair
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -27,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--keep", choices=["all", "valid"], default="all", help="which pixels to keep (default: all)")
     p.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
     p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
+    add_max_image_pixels(p)
     p.set_defaults(func=run)
 
 
@@ -42,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     new_k = None
     first_size: tuple[int, int] | None = None
     for name in args.images:
-        image = read_image(name)
+        image = read_image(name, max_pixels=args.max_image_pixels)
         h, w = image.shape[:2]
         if cf.image_size is not None and tuple(cf.image_size) != (w, h):
             raise InvalidArgumentError(

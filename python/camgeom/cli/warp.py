@@ -6,8 +6,9 @@ import argparse
 
 import numpy as np
 
+from .._files import read_matrix3
 from ..errors import InvalidArgumentError
-from ._args import pair
+from ._args import THREADS, add_max_image_pixels, pair
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -26,21 +27,23 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
     p.add_argument("--border", choices=["constant", "replicate", "reflect", "reflect101"], default="constant")
     p.add_argument("--alpha", action="store_true", help="add the validity mask as an alpha channel (8-bit images)")
-    p.add_argument("--threads", type=int, default=0, help="worker threads (0 = all cores)")
+    p.add_argument("--threads", type=THREADS, default=0, help="worker threads (0 = all cores)")
+    add_max_image_pixels(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from .. import warp_perspective
-    from ..imageio import read_image, write_image
+    from ..imageio import check_image_writable, read_image, write_image
 
-    image = read_image(args.image)
-    try:
-        Hm = np.loadtxt(args.homography, dtype=np.float64)
-    except ValueError as e:
-        raise InvalidArgumentError(f"homography: {args.homography}: {e}") from None
-    if Hm.shape != (3, 3):
-        raise InvalidArgumentError(f"homography: {args.homography}: expected a 3x3 matrix, got shape {Hm.shape}")
+    Hm = read_matrix3(args.homography)
+    image = read_image(args.image, max_pixels=args.max_image_pixels)
+    channels = 1 if image.ndim == 2 else image.shape[2]
+    if args.alpha:
+        if image.dtype != np.uint8:
+            raise InvalidArgumentError("alpha: --alpha needs an 8-bit image")
+        channels = channels + 1 if channels in (1, 3) else channels
+    check_image_writable(args.output, image.dtype.name, channels)
     opts = dict(interpolation=args.interpolation, border=args.border, threads=args.threads)
     if args.auto_bounds:
         out, mask, (x0, y0) = warp_perspective(image, Hm, auto_bounds=True, **opts)
@@ -48,8 +51,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         out, mask = warp_perspective(image, Hm, size=args.size, **opts)
     if args.alpha:
-        if out.dtype != np.uint8:
-            raise InvalidArgumentError("alpha: --alpha needs an 8-bit image")
         colour = out[..., None] if out.ndim == 2 else out
         if colour.shape[2] in (2, 4):
             colour = colour[..., :-1]

@@ -1,0 +1,7 @@
+"""``python -m camgeom``: the camgeom command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
