@@ -24,3 +24,21 @@ def rng():
     import numpy as np
 
     return np.random.default_rng(12345)
+
+
+_skipped: list[str] = []
+
+
+def pytest_runtest_logreport(report):
+    if report.skipped:
+        _skipped.append(report.nodeid)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """With CAMGEOM_NO_SKIP=1 (CI, beside ../shared), a skipped test fails the run: every
+    data-driven and cross-check test must run there."""
+    if os.environ.get("CAMGEOM_NO_SKIP") == "1" and _skipped:
+        reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+        if reporter is not None:
+            reporter.write_line(f"CAMGEOM_NO_SKIP=1: {len(_skipped)} test(s) skipped, which fails the run: " + ", ".join(_skipped[:10]), red=True)
+        session.exitstatus = 1
