@@ -164,24 +164,25 @@ pub fn read_image(path: &Path, opts: &ReadOptions) -> Result<AnyImage> {
     if file.metadata().map(|m| m.is_dir()).unwrap_or(false) {
         return Err(io_error(path, "is a directory"));
     }
-    let mut reader = BufReader::new(file);
-    let mut magic = [0u8; 4];
-    let n = std::io::Read::read(&mut reader, &mut magic).map_err(|e| io_error(path, e))?;
-    drop(reader);
-    if n == 4 && (magic == *b"II*\0" || magic == *b"MM\0*" || magic == *b"II+\0" || magic == *b"MM\0+") {
+    let mut head = Vec::with_capacity(64);
+    std::io::Read::read_to_end(&mut std::io::Read::take(file, 64), &mut head).map_err(|e| io_error(path, e))?;
+    if head.starts_with(b"II*\0") || head.starts_with(b"MM\0*") || head.starts_with(b"II+\0") || head.starts_with(b"MM\0+") {
         return read_tiff(path, opts);
     }
-    read_with_image_crate(path, opts)
+    // The content decides, not the name: a CSV named .jpg is not a JPEG.
+    let format = image::guess_format(&head).map_err(|_| {
+        malformed(path, "not an image file camgeom reads (its content is not PNG, JPEG, TIFF, PNM or BMP)")
+    })?;
+    read_with_image_crate(path, format, opts)
 }
 
-fn read_with_image_crate(path: &Path, opts: &ReadOptions) -> Result<AnyImage> {
+fn read_with_image_crate(path: &Path, format: image::ImageFormat, opts: &ReadOptions) -> Result<AnyImage> {
     let open = || -> Result<image::ImageReader<BufReader<std::fs::File>>> {
-        image::ImageReader::open(path).map_err(|e| io_error(path, e))?.with_guessed_format().map_err(|e| io_error(path, e))
+        let mut r = image::ImageReader::open(path).map_err(|e| io_error(path, e))?;
+        r.set_format(format);
+        Ok(r)
     };
     let header = open()?;
-    if header.format().is_none() {
-        return Err(malformed(path, "not an image file camgeom reads (PNG, JPEG, TIFF, PNM, BMP)"));
-    }
     let (w, h) = header.into_dimensions().map_err(|e| malformed(path, e))?;
     check_size(path, w as u64, h as u64, opts)?;
     let mut reader = open()?;
