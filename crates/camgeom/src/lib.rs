@@ -34,3 +34,4 @@ pub mod mosaic;
 pub mod checkerboard;
 pub mod calibration;
 pub mod models;
+pub mod render;

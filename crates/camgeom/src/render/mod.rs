@@ -1,0 +1,267 @@
+//! Rendering: triangle meshes, point clouds and 3D lines drawn through any camera of the crate,
+//! exactly through its lens model.
+//!
+//! # How it is exact through any lens
+//! Moving a mesh's vertices through the lens and drawing straight edges between them is wrong
+//! for every lens that bends lines (a long edge should come out curved), and rasterising in the
+//! ideal image then resampling through the inverse lens blurs the picture and cannot show a
+//! fisheye's field past 180 degrees. camgeom traces each output sample's exact ray instead, but
+//! finds the triangles under a ray the way a rasteriser does:
+//! 1. Every output sample (one per pixel, or s x s with supersampling) gets its exact ray from
+//!    the camera's inverse ([`RenderCamera::ray_from_pixel`]: Newton's method for Brown-Conrady).
+//! 2. The rays are binned by where they meet an ideal pinhole image plane ([`SampleGrid`]): the
+//!    faces of a cube around the camera centre, of which a narrow camera uses one (the ideal
+//!    plane z = 1) and a fisheye past 90 degrees several. Straight 3D edges stay straight there.
+//! 3. Each triangle is projected onto those planes, and only the samples binned under its
+//!    bounding box are tested, with exact edge functions on the 3D ray (`raster`): the
+//!    barycentrics of the hit point come out of the same numbers, perspective-correct, and so
+//!    do depth and texture coordinates.
+//!
+//! The grid depends only on the camera's intrinsic part, so a sequence of poses (an orbit, a
+//! fly-through) reuses it ([`Renderer`]). For a pinhole camera the grid has one sample per cell
+//! and this is ordinary rasterisation at pixel centres; through a lens, the samples are simply
+//! not on a regular grid any more. Points are splats centred on each point's exact pixel
+//! ([`RenderCamera::pixel_from_cam`]); lines are subdivided in 3D until their image is within
+//! 0.05 px of the curve the lens makes of them.
+//!
+//! # Conventions
+//! World points are `[f64; 3]`; the camera's pose is `cam_from_world` (P_cam = R P_world + T);
+//! pixel (0, 0) is the centre of the top-left pixel. Outputs are row-major: colour RGBA in
+//! [0, 1] (alpha = the covered fraction of the pixel), depth = camera-frame Z of the visible
+//! surface (NaN where nothing is), triangle id (counted over the scene's meshes in order, -1
+//! where no triangle is visible), unit normals in the world frame (NaN where nothing is).
+
+mod camera;
+mod grid;
+mod mesh;
+mod overlay;
+mod raster;
+mod shade;
+mod texture;
+
+pub mod paths;
+pub mod scenes;
+
+#[cfg(test)]
+mod tests;
+
+pub use camera::{pinhole, AffineRenderCamera, RayModel, RenderCamera};
+pub use grid::SampleGrid;
+pub use mesh::{LineSet, Mesh, PointSet, Scene};
+pub use texture::{Texture, Wrap};
+
+use crate::pose::Rigid3;
+use crate::{Error, Result};
+use rayon::prelude::*;
+
+/// How surfaces are coloured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shading {
+    /// The surface colour as it is (texture, vertex colours or mesh colour), unlit.
+    Flat,
+    /// colour * (ambient + (1 - ambient) |n . l|) with one directional light (two-sided: the
+    /// side the camera sees is lit).
+    Lambert { ambient: f32 },
+}
+
+/// Options of a rendering.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderOptions {
+    pub shading: Shading,
+    /// Direction towards the light in the world frame; `None`: a headlight (light from the
+    /// camera along each ray).
+    pub light: Option<[f64; 3]>,
+    /// Skip triangles seen from the back (front = counter-clockwise, normal (v1 - v0) x (v2 - v0)
+    /// towards the camera).
+    pub cull_back_faces: bool,
+    /// Samples per pixel side, odd (1, 3, 5, 7): anti-aliasing by supersampling. Depth, triangle
+    /// id and normals are those of the centre sample, on the pixel centre.
+    pub supersample: usize,
+    /// RGB where nothing is drawn, in [0, 1].
+    pub background: [f32; 3],
+    /// Nearest distance drawn along the ray, for central cameras (parallel cameras project every
+    /// point, as the chapter's orthographic, weak-perspective and affine models do).
+    pub near: f64,
+    /// Whether to output normals.
+    pub normals: bool,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            shading: Shading::Lambert { ambient: 0.25 },
+            light: None,
+            cull_back_faces: false,
+            supersample: 1,
+            background: [0.0; 3],
+            near: 0.0,
+            normals: false,
+        }
+    }
+}
+
+impl RenderOptions {
+    fn validate(&self) -> Result<()> {
+        if let Shading::Lambert { ambient } = self.shading {
+            if !(0.0..=1.0).contains(&ambient) {
+                return Err(Error::invalid("ambient", format!("expected a value in [0, 1], got {ambient}")));
+            }
+        }
+        if let Some(l) = self.light {
+            if !l.iter().all(|v| v.is_finite()) || l.iter().all(|&v| v == 0.0) {
+                return Err(Error::invalid("light", format!("expected a finite non-zero direction, got {l:?}")));
+            }
+        }
+        if !self.background.iter().all(|v| (0.0..=1.0).contains(v)) {
+            return Err(Error::invalid("background", format!("expected RGB in [0, 1], got {:?}", self.background)));
+        }
+        if !(self.near >= 0.0 && self.near.is_finite()) {
+            return Err(Error::invalid("near", format!("expected a finite distance >= 0, got {}", self.near)));
+        }
+        Ok(())
+    }
+}
+
+/// A rendered image: every buffer row-major, `width * height` entries.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rendered {
+    pub width: usize,
+    pub height: usize,
+    /// RGBA in [0, 1]; alpha = covered fraction (1 where a surface covers every sample).
+    pub color: Vec<[f32; 4]>,
+    /// Camera-frame Z of the surface seen at the pixel centre; NaN where none.
+    pub depth: Vec<f32>,
+    /// The triangle seen at the pixel centre (over all meshes, in order); -1 where none (or where
+    /// a point or line is in front).
+    pub triangle_id: Vec<i32>,
+    /// Unit normals in the world frame (interpolated vertex normals where the mesh has them);
+    /// NaN where no triangle is seen. Only with [`RenderOptions::normals`].
+    pub normals: Option<Vec<[f32; 3]>>,
+}
+
+impl Rendered {
+    /// The colour as 8-bit RGB (or RGBA with `alpha`), rounded to nearest.
+    pub fn color_u8(&self, alpha: bool) -> Vec<u8> {
+        let c = if alpha { 4 } else { 3 };
+        let mut out = Vec::with_capacity(self.color.len() * c);
+        for p in &self.color {
+            for v in &p[..c] {
+                out.push((v * 255.0 + 0.5).clamp(0.0, 255.0) as u8);
+            }
+        }
+        out
+    }
+}
+
+/// A renderer for one camera and image size: the sample grid is built once and reused for every
+/// scene and pose drawn with it.
+pub struct Renderer<C: RenderCamera> {
+    camera: C,
+    grid: SampleGrid,
+    options: RenderOptions,
+}
+
+impl<C: RenderCamera> Renderer<C> {
+    /// A `width` x `height` renderer through `camera` (its rays, with the supersampling of
+    /// `options`).
+    pub fn new(camera: C, width: usize, height: usize, options: RenderOptions) -> Result<Self> {
+        options.validate()?;
+        let grid = SampleGrid::new(&camera, width, height, options.supersample)?;
+        Ok(Renderer { camera, grid, options })
+    }
+
+    pub fn camera(&self) -> &C {
+        &self.camera
+    }
+
+    pub fn grid(&self) -> &SampleGrid {
+        &self.grid
+    }
+
+    pub fn options(&self) -> &RenderOptions {
+        &self.options
+    }
+
+    /// Draw `scene` with the camera at `cam_from_world` (default: the camera's own pose).
+    pub fn render(&self, scene: &Scene, cam_from_world: Option<&Rigid3>) -> Result<Rendered> {
+        scene.validate()?;
+        let pose = cam_from_world.copied().unwrap_or_else(|| self.camera.cam_from_world());
+        if !pose.r.iter().chain(pose.t.iter()).all(|v| v.is_finite()) {
+            return Err(Error::invalid("cam_from_world", "expected a finite pose"));
+        }
+        let mut offsets = vec![0usize];
+        for m in &scene.meshes {
+            offsets.push(offsets.last().unwrap() + m.triangles.len());
+        }
+        let n_tris = *offsets.last().unwrap();
+        let flat = crate::camera::pinhole::FlatPose::new(&pose);
+        // Camera-frame vertices of every triangle, and their set-ups.
+        let mut verts_cam = vec![[[0.0; 3]; 3]; n_tris];
+        for (mi, m) in scene.meshes.iter().enumerate() {
+            let cam: Vec<[f64; 3]> = m.vertices.par_iter().map(|p| flat.apply(p)).collect();
+            verts_cam[offsets[mi]..offsets[mi + 1]]
+                .par_iter_mut()
+                .zip(m.triangles.par_iter())
+                .for_each(|(v, t)| *v = t.map(|i| cam[i as usize]));
+        }
+        let model = self.grid.model;
+        let cull = self.options.cull_back_faces;
+        let setups: Vec<_> = verts_cam.par_iter().map(|v| raster::TriSetup::new(v, model, cull)).collect();
+        // The chapter's parallel cameras project every point, behind their reference plane too.
+        let near = if model == RayModel::Central { self.options.near } else { f64::NEG_INFINITY };
+        let (keys, ids) = raster::visibility(&self.grid, &verts_cam, &setups, near);
+        drop(verts_cam);
+        let mut px = shade::shade(&self.grid, scene, &offsets, &setups, &keys, &ids, &pose, &self.options);
+        drop((keys, ids, setups));
+        let ov = overlay::Overlay { camera: &self.camera, pose: &flat, model, width: self.grid.width, height: self.grid.height, near };
+        for p in &scene.points {
+            ov.points(p, &mut px);
+        }
+        for l in &scene.lines {
+            ov.lines(l, &mut px);
+        }
+        Ok(Rendered {
+            width: self.grid.width,
+            height: self.grid.height,
+            color: px.iter().map(|s| s.color).collect(),
+            depth: px.iter().map(|s| s.depth).collect(),
+            triangle_id: px.iter().map(|s| s.id).collect(),
+            normals: self.options.normals.then(|| px.iter().map(|s| s.normal).collect()),
+        })
+    }
+}
+
+/// Draw `scene` once through `camera` (at its own pose) into a `width` x `height` image.
+pub fn render<C: RenderCamera>(scene: &Scene, camera: &C, width: usize, height: usize, options: &RenderOptions) -> Result<Rendered> {
+    Renderer::new(camera, width, height, *options)?.render(scene, None)
+}
+
+impl<C: RenderCamera + ?Sized> RenderCamera for &C {
+    fn cam_from_world(&self) -> Rigid3 {
+        (**self).cam_from_world()
+    }
+    fn ray_model(&self) -> RayModel {
+        (**self).ray_model()
+    }
+    fn pixel_from_cam(&self, points_cam: &[[f64; 3]], pixels: &mut [[f64; 2]], valid: &mut [bool]) {
+        (**self).pixel_from_cam(points_cam, pixels, valid)
+    }
+    fn ray_from_pixel(&self, pixels: &[[f64; 2]], rays: &mut [[f64; 3]], valid: &mut [bool]) {
+        (**self).ray_from_pixel(pixels, rays, valid)
+    }
+}
+
+impl<C: RenderCamera + ?Sized + Send> RenderCamera for Box<C> {
+    fn cam_from_world(&self) -> Rigid3 {
+        (**self).cam_from_world()
+    }
+    fn ray_model(&self) -> RayModel {
+        (**self).ray_model()
+    }
+    fn pixel_from_cam(&self, points_cam: &[[f64; 3]], pixels: &mut [[f64; 2]], valid: &mut [bool]) {
+        (**self).pixel_from_cam(points_cam, pixels, valid)
+    }
+    fn ray_from_pixel(&self, pixels: &[[f64; 2]], rays: &mut [[f64; 3]], valid: &mut [bool]) {
+        (**self).ray_from_pixel(pixels, rays, valid)
+    }
+}
