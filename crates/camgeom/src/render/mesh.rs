@@ -2,6 +2,7 @@
 //! line segments, all in world coordinates.
 
 use super::texture::Texture;
+use std::sync::Arc;
 use crate::error::check_finite_points;
 use crate::{Error, Result};
 
@@ -19,7 +20,8 @@ pub struct Mesh {
     /// Per-vertex texture coordinates (u right, v up, (0, 0) = bottom-left corner of the texture,
     /// (1, 1) its top-right corner, as OBJ and OpenGL).
     pub uvs: Option<Vec<[f64; 2]>>,
-    pub texture: Option<Texture>,
+    /// Shared, so meshes and scenes copy cheaply.
+    pub texture: Option<Arc<Texture>>,
     /// The colour without texture or vertex colours, RGB in [0, 1].
     pub color: [f32; 3],
 }

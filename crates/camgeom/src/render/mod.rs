@@ -33,6 +33,7 @@
 
 mod camera;
 mod grid;
+pub mod io;
 mod mesh;
 mod overlay;
 mod raster;

@@ -19,7 +19,7 @@ fn positive(arg: &str, v: f64) -> Result<()> {
 /// A `size[0]` x `size[1]` rectangle on the plane Z = 0 of `world_from_plane`, covering plane
 /// coordinates [0, size[0]] x [0, size[1]], showing `texture` upright: texel (i, j) (column i,
 /// row j) has its centre at plane point ((i + 0.5) size[0] / W, (j + 0.5) size[1] / H).
-pub fn textured_plane(texture: Texture, size: [f64; 2], world_from_plane: &Rigid3) -> Result<Mesh> {
+pub fn textured_plane(texture: std::sync::Arc<Texture>, size: [f64; 2], world_from_plane: &Rigid3) -> Result<Mesh> {
     positive("size", size[0])?;
     positive("size", size[1])?;
     let corners = [[0.0, 0.0], [size[0], 0.0], [size[0], size[1]], [0.0, size[1]]];

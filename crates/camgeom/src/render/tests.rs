@@ -355,7 +355,7 @@ fn textured_plane_shows_its_texels() {
     // (i, j) has its centre at pixel (10 i + 5, 10 j + 5).
     let data: Vec<u8> = (0..16).map(|i| (i * 16) as u8).collect();
     let tex = Texture::new(&crate::warp::ImageView::new(&data, 4, 4, 1).unwrap(), Wrap::Clamp).unwrap();
-    let plane = scenes::textured_plane(tex, [4.0, 4.0], &Rigid3::identity()).unwrap();
+    let plane = scenes::textured_plane(std::sync::Arc::new(tex), [4.0, 4.0], &Rigid3::identity()).unwrap();
     let k = Intrinsics::new(100.0, 100.0, 0.0, 0.0, 0.0).unwrap();
     let cam = PinholeCamera::new(k, Distortion::None, Rigid3::new(Matrix3::identity(), Vector3::new(0.0, 0.0, 10.0)));
     let out = render(&Scene::from_mesh(plane), &cam, 50, 50, &flat()).unwrap();
@@ -381,4 +381,45 @@ fn orbit_cameras_look_at_the_target_from_the_radius() {
     let z0 = dz[0].1.apply(&[0.0, 0.0, 0.0])[2];
     let z1 = dz[1].1.apply(&[0.0, 0.0, 0.0])[2];
     assert!((z1 - 2.0 * z0).abs() < 1e-12 && (dz[1].0.fx - 2.0 * k().fx).abs() < 1e-12);
+}
+
+#[test]
+fn obj_and_ply_files_give_the_same_mesh() {
+    let dir = std::env::temp_dir().join(format!("camgeom_render_io_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let obj = dir.join("quad.obj");
+    std::fs::write(dir.join("quad.mtl"), "newmtl red\nKd 1 0 0\nmap_Kd tex.png\n").unwrap();
+    std::fs::write(&obj, "mtllib quad.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl red\nf 1/1 2/2 3/3 4/4\n").unwrap();
+    let ascii = dir.join("quad.ply");
+    std::fs::write(&ascii, "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0 255 0 0\n1 0 0 255 0 0\n1 1 0 255 0 0\n0 1 0 255 0 0\n4 0 1 2 3\n").unwrap();
+    let binary = dir.join("quad_bin.ply");
+    let mut b = b"ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty double x\nproperty double y\nproperty double z\nelement face 2\nproperty list uchar uint vertex_indices\nend_header\n".to_vec();
+    for v in [[0.0f64, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]] {
+        for c in v {
+            b.extend(c.to_le_bytes());
+        }
+    }
+    for t in [[0u32, 1, 2], [0, 2, 3]] {
+        b.push(3);
+        for i in t {
+            b.extend(i.to_le_bytes());
+        }
+    }
+    std::fs::write(&binary, b).unwrap();
+    let o = io::load(&obj).unwrap();
+    assert_eq!(o.len(), 1);
+    assert_eq!(o[0].mesh.triangles.len(), 2);
+    assert_eq!(o[0].mesh.color, [1.0, 0.0, 0.0]);
+    assert_eq!(o[0].texture_path.as_deref(), Some(dir.join("tex.png").as_path()));
+    assert!(o[0].mesh.uvs.is_some());
+    let a = io::load(&ascii).unwrap();
+    assert_eq!(a[0].mesh.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+    assert_eq!(a[0].mesh.colors.as_ref().unwrap()[0], [1.0, 0.0, 0.0]);
+    let bm = io::load(&binary).unwrap();
+    assert_eq!(bm[0].mesh.vertices, a[0].mesh.vertices);
+    assert_eq!(bm[0].mesh.triangles, a[0].mesh.triangles);
+    assert!(matches!(io::load(&dir.join("none.ply")), Err(Error::InvalidArgument { .. })));
+    std::fs::write(dir.join("bad.ply"), "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n0\n").unwrap();
+    assert!(io::load(&dir.join("bad.ply")).is_err());
+    std::fs::remove_dir_all(&dir).ok();
 }
