@@ -682,3 +682,100 @@ def undistort_image(
     new_intrinsics: Intrinsics | None = None,
     threads: int = 0,
 ) -> tuple[_ImageArray, BoolArray, Intrinsics]: ...
+
+# --- render (meshes, point and line sets, the renderer, camera paths) ---
+
+import os  # noqa: E402  (kept in this section)
+from typing import Literal, Sequence, final  # noqa: E402
+
+_RenderCamera = PinholeCamera | ChapterCamera | WeakPerspectiveCamera | OrthographicCamera | AffineCamera
+
+@final
+class Mesh:
+    def __new__(
+        cls,
+        vertices: ArrayLike,
+        triangles: ArrayLike,
+        *,
+        colors: ArrayLike | None = None,
+        normals: ArrayLike | None = None,
+        uvs: ArrayLike | None = None,
+        texture: npt.NDArray[np.uint8] | None = None,
+        texture_wrap: Literal["repeat", "clamp"] = "repeat",
+        color: ArrayLike | None = None,
+    ) -> Mesh: ...
+    def with_texture(self, texture: npt.NDArray[np.uint8], *, texture_wrap: Literal["repeat", "clamp"] = "repeat") -> Mesh: ...
+    @staticmethod
+    def textured_plane(
+        texture: npt.NDArray[np.uint8],
+        size: tuple[float, float],
+        *,
+        R: ArrayLike | None = None,
+        T: ArrayLike | None = None,
+        texture_wrap: Literal["repeat", "clamp"] = "clamp",
+    ) -> Mesh: ...
+    @staticmethod
+    def checkerboard(
+        squares: tuple[int, int], square: float, *, margin: float = 0.0, R: ArrayLike | None = None, T: ArrayLike | None = None
+    ) -> Mesh: ...
+    @staticmethod
+    def box(center: ArrayLike, size: ArrayLike) -> Mesh: ...
+    @staticmethod
+    def sphere(center: ArrayLike, radius: float, *, rings: int = 32, segments: int = 64) -> Mesh: ...
+    @staticmethod
+    def load_file(path: str | os.PathLike[str]) -> list[tuple[Mesh, str | None]]: ...
+    @property
+    def vertices(self) -> F64Array: ...
+    @property
+    def triangles(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def uvs(self) -> F64Array | None: ...
+    @property
+    def has_texture(self) -> bool: ...
+    def __len__(self) -> int: ...
+
+def checkerboard_corners(squares: tuple[int, int], square: float, *, R: ArrayLike | None = None, T: ArrayLike | None = None) -> F64Array: ...
+
+@final
+class PointSet:
+    def __new__(cls, points: ArrayLike, *, colors: ArrayLike | None = None, color: ArrayLike | None = None, size: float = 2.0) -> PointSet: ...
+    def __len__(self) -> int: ...
+
+@final
+class LineSet:
+    def __new__(
+        cls, points: ArrayLike, segments: ArrayLike, *, colors: ArrayLike | None = None, color: ArrayLike | None = None, width: float = 1.0
+    ) -> LineSet: ...
+    def __len__(self) -> int: ...
+
+_SceneItem = Mesh | PointSet | LineSet
+
+@final
+class Renderer:
+    def __new__(
+        cls,
+        camera: _RenderCamera,
+        size: tuple[int, int],
+        *,
+        shading: Literal["flat", "lambert"] | None = None,
+        ambient: float | None = None,
+        light: ArrayLike | None = None,
+        cull_back_faces: bool | None = None,
+        supersample: int | None = None,
+        background: ArrayLike | None = None,
+        near: float | None = None,
+        normals: bool | None = None,
+    ) -> Renderer: ...
+    def render(
+        self, scene: _SceneItem | Sequence[_SceneItem], *, cam_from_world: Rigid3 | None = None
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.int32], npt.NDArray[np.float32] | None]: ...
+    @property
+    def size(self) -> tuple[int, int]: ...
+    @property
+    def supersample(self) -> int: ...
+
+def orbit(target: ArrayLike, start: ArrayLike, up: ArrayLike, radius: float, frames: int, *, elevation: float = 0.0) -> list[Rigid3]: ...
+def look_at_path(eyes: ArrayLike, targets: ArrayLike, up: ArrayLike) -> list[Rigid3]: ...
+def fly_through(waypoints: ArrayLike, up: ArrayLike, look_ahead: float, frames: int) -> list[Rigid3]: ...
+def zoom_sweep(camera: PinholeCamera, factors: Sequence[float]) -> list[PinholeCamera]: ...
+def dolly_zoom(camera: PinholeCamera, target: ArrayLike, factors: Sequence[float]) -> list[PinholeCamera]: ...

@@ -249,7 +249,7 @@ fn distortion_arg(d: Option<&Bound<'_, PyAny>>) -> PyResult<Distortion> {
 
 /// The pose from keyword arguments: R or rvec (not both), T or tvec (not both); identity and
 /// zero by default; or `cam_from_world`, a Rigid3. R must be a rotation.
-fn pose_arg<'py>(
+pub(crate) fn pose_arg<'py>(
     py: Python<'py>,
     cam_from_world: Option<&Bound<'py, PyAny>>,
     r: Option<&Bound<'py, PyAny>>,
@@ -295,7 +295,7 @@ fn pose_arg<'py>(
 }
 
 /// The pose as the geometry area's Rigid3.
-fn rigid3_out<'py>(py: Python<'py>, pose: &Rigid3) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn rigid3_out<'py>(py: Python<'py>, pose: &Rigid3) -> PyResult<Bound<'py, PyAny>> {
     let r = matrix_out(py, &pose.r)?;
     let t = vec3_out(py, &pose.t);
     py.import("camgeom._camgeom")?.getattr("Rigid3")?.call1((r, t))

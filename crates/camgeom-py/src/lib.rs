@@ -13,6 +13,7 @@ mod checkerboard;
 mod geometry;
 mod homography;
 mod models;
+mod render;
 mod mosaic;
 mod undistort;
 mod warp;
@@ -29,5 +30,6 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     checkerboard::register(m)?;
     calibration::register(m)?;
     undistort::register(m)?;
+    render::register(m)?;
     Ok(())
 }
