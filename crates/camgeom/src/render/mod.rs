@@ -155,11 +155,21 @@ impl Rendered {
 }
 
 /// A renderer for one camera and image size: the sample grid is built once and reused for every
-/// scene and pose drawn with it.
+/// scene and pose drawn with it, and so are its working buffers.
 pub struct Renderer<C: RenderCamera> {
     camera: C,
     grid: SampleGrid,
     options: RenderOptions,
+    scratch: std::sync::Mutex<Scratch>,
+}
+
+/// Buffers a rendering needs and does not return.
+#[derive(Default)]
+struct Scratch {
+    verts_cam: Vec<[[f64; 3]; 3]>,
+    setups: Vec<Option<raster::TriSetup>>,
+    keys: Vec<f64>,
+    ids: Vec<u32>,
 }
 
 impl<C: RenderCamera> Renderer<C> {
@@ -168,7 +178,7 @@ impl<C: RenderCamera> Renderer<C> {
     pub fn new(camera: C, width: usize, height: usize, options: RenderOptions) -> Result<Self> {
         options.validate()?;
         let grid = SampleGrid::new(&camera, width, height, options.supersample)?;
-        Ok(Renderer { camera, grid, options })
+        Ok(Renderer { camera, grid, options, scratch: Default::default() })
     }
 
     pub fn camera(&self) -> &C {
@@ -196,38 +206,45 @@ impl<C: RenderCamera> Renderer<C> {
         }
         let n_tris = *offsets.last().unwrap();
         let flat = crate::camera::pinhole::FlatPose::new(&pose);
+        // Another thread rendering with this renderer holds the buffers: use fresh ones.
+        let mut own = Scratch::default();
+        let mut guard = self.scratch.try_lock();
+        let sc: &mut Scratch = match guard.as_mut() {
+            Ok(g) => g,
+            Err(_) => &mut own,
+        };
         // Camera-frame vertices of every triangle, and their set-ups.
-        let mut verts_cam = vec![[[0.0; 3]; 3]; n_tris];
+        sc.verts_cam.resize(n_tris, [[0.0; 3]; 3]);
         for (mi, m) in scene.meshes.iter().enumerate() {
             let cam: Vec<[f64; 3]> = m.vertices.par_iter().map(|p| flat.apply(p)).collect();
-            verts_cam[offsets[mi]..offsets[mi + 1]]
+            sc.verts_cam[offsets[mi]..offsets[mi + 1]]
                 .par_iter_mut()
                 .zip(m.triangles.par_iter())
                 .for_each(|(v, t)| *v = t.map(|i| cam[i as usize]));
         }
         let model = self.grid.model;
         let cull = self.options.cull_back_faces;
-        let setups: Vec<_> = verts_cam.par_iter().map(|v| raster::TriSetup::new(v, model, cull)).collect();
+        sc.setups.clear();
+        sc.verts_cam.par_iter().map(|v| raster::TriSetup::new(v, model, cull)).collect_into_vec(&mut sc.setups);
         // The chapter's parallel cameras project every point, behind their reference plane too.
         let near = if model == RayModel::Central { self.options.near } else { f64::NEG_INFINITY };
-        let (keys, ids) = raster::visibility(&self.grid, &verts_cam, &setups, near);
-        drop(verts_cam);
-        let mut px = shade::shade(&self.grid, scene, &offsets, &setups, &keys, &ids, &pose, &self.options);
-        drop((keys, ids, setups));
+        raster::visibility(&self.grid, &sc.verts_cam, &sc.setups, near, &mut sc.keys, &mut sc.ids);
+        let overlays = !scene.points.is_empty() || !scene.lines.is_empty();
+        let mut frame = shade::shade(&self.grid, scene, &offsets, &sc.setups, &sc.keys, &sc.ids, &pose, &self.options, overlays);
         let ov = overlay::Overlay { camera: &self.camera, pose: &flat, model, width: self.grid.width, height: self.grid.height, near };
         for p in &scene.points {
-            ov.points(p, &mut px);
+            ov.points(p, &mut frame);
         }
         for l in &scene.lines {
-            ov.lines(l, &mut px);
+            ov.lines(l, &mut frame);
         }
         Ok(Rendered {
-            width: self.grid.width,
-            height: self.grid.height,
-            color: px.iter().map(|s| s.color).collect(),
-            depth: px.iter().map(|s| s.depth).collect(),
-            triangle_id: px.iter().map(|s| s.id).collect(),
-            normals: self.options.normals.then(|| px.iter().map(|s| s.normal).collect()),
+            width: frame.width,
+            height: frame.height,
+            color: frame.color,
+            depth: frame.depth,
+            triangle_id: frame.ids,
+            normals: self.options.normals.then_some(frame.normals),
         })
     }
 }

@@ -10,7 +10,7 @@
 
 use super::camera::{RayModel, RenderCamera};
 use super::mesh::{LineSet, PointSet};
-use super::shade::Sample;
+use super::shade::Frame;
 use crate::camera::pinhole::FlatPose;
 use rayon::prelude::*;
 
@@ -37,11 +37,11 @@ fn overlap(a0: f64, a1: f64, b0: f64, b1: f64) -> f64 {
 }
 
 #[inline]
-fn blend(px: &mut Sample, rgb: &[f32; 3], cov: f32) {
+fn blend(px: &mut [f32; 4], rgb: &[f32; 3], cov: f32) {
     for k in 0..3 {
-        px.color[k] = cov * rgb[k] + (1.0 - cov) * px.color[k];
+        px[k] = cov * rgb[k] + (1.0 - cov) * px[k];
     }
-    px.color[3] = cov + (1.0 - cov) * px.color[3];
+    px[3] = cov + (1.0 - cov) * px[3];
 }
 
 /// A camera-frame point's depth key (distance for central cameras, Z for parallel ones).
@@ -66,7 +66,7 @@ impl<C: RenderCamera> Overlay<'_, C> {
         (cam, out)
     }
 
-    pub fn points(&self, set: &PointSet, out: &mut [Sample]) {
+    pub fn points(&self, set: &PointSet, out: &mut Frame) {
         let (cam, px) = self.project(&set.points);
         let half = 0.5 * set.size;
         let (w, h) = (self.width as i64, self.height as i64);
@@ -83,17 +83,14 @@ impl<C: RenderCamera> Overlay<'_, C> {
                 for x in x0..=x1 {
                     let ox = overlap(x as f64 - 0.5, x as f64 + 0.5, p[0] - half, p[0] + half);
                     let cov = (ox * oy) as f32;
-                    let o = &mut out[(y * w + x) as usize];
-                    if cov <= 0.0 || !(key < o.key) {
+                    let i = (y * w + x) as usize;
+                    if cov <= 0.0 || !out.in_front(i, key, 0.0) {
                         continue;
                     }
-                    blend(o, &rgb, cov);
+                    blend(&mut out.color[i], &rgb, cov);
                     let inside = |q: f64, c: f64| q >= c - half && q < c + half;
                     if inside(x as f64, p[0]) && inside(y as f64, p[1]) {
-                        o.key = key;
-                        o.depth = c[2] as f32;
-                        o.id = -1;
-                        o.normal = [f32::NAN; 3];
+                        out.cover(i, key, c[2] as f32);
                     }
                 }
             }
@@ -147,11 +144,12 @@ impl<C: RenderCamera> Overlay<'_, C> {
         }
     }
 
-    pub fn lines(&self, set: &LineSet, out: &mut [Sample]) {
+    pub fn lines(&self, set: &LineSet, out: &mut Frame) {
         let cam: Vec<[f64; 3]> = set.points.iter().map(|p| self.pose.apply(p)).collect();
         let px: Vec<Option<[f64; 2]>> = cam.iter().map(|p| self.pixel(p)).collect();
         // Fragments (pixel, coverage, key, depth, segment) of every piece; per pixel the most
         // covering one wins, so the joints of a polyline are not drawn twice.
+        let view: &Frame = out;
         let frags: Vec<Vec<(u32, f32, f64, f32, u32)>> = set
             .segments
             .par_iter()
@@ -162,7 +160,7 @@ impl<C: RenderCamera> Overlay<'_, C> {
                 self.pieces(cam[i], cam[j], px[i], px[j], 0, &mut pieces);
                 let mut f = Vec::new();
                 for pc in &pieces {
-                    self.band(pc, set.width, si as u32, out, &mut f);
+                    self.band(pc, set.width, si as u32, view, &mut f);
                 }
                 f
             })
@@ -176,19 +174,15 @@ impl<C: RenderCamera> Overlay<'_, C> {
             }
             last = pix;
             let rgb = set.colors.as_ref().map_or(set.color, |cs| cs[si as usize]);
-            let o = &mut out[pix as usize];
-            blend(o, &rgb, cov);
+            blend(&mut out.color[pix as usize], &rgb, cov);
             if cov >= 0.5 {
-                o.key = key;
-                o.depth = depth;
-                o.id = -1;
-                o.normal = [f32::NAN; 3];
+                out.cover(pix as usize, key, depth);
             }
         }
     }
 
     /// Fragments of one straight piece drawn `width` px wide, depth-tested against `out`.
-    fn band(&self, pc: &[[f64; 3]; 4], width: f64, si: u32, out: &[Sample], frags: &mut Vec<(u32, f32, f64, f32, u32)>) {
+    fn band(&self, pc: &[[f64; 3]; 4], width: f64, si: u32, out: &Frame, frags: &mut Vec<(u32, f32, f64, f32, u32)>) {
         let ([ax, ay, _], [bx, by, _]) = (pc[0], pc[1]);
         let (ka, kb) = (key_of(self.model, &pc[2]), key_of(self.model, &pc[3]));
         let (za, zb) = (pc[2][2], pc[3][2]);
@@ -211,7 +205,7 @@ impl<C: RenderCamera> Overlay<'_, C> {
                 }
                 let key = ka + t * (kb - ka);
                 let i = (y * w + x) as usize;
-                if key <= out[i].key + LINE_DEPTH_BIAS * out[i].key.abs() {
+                if out.in_front(i, key, LINE_DEPTH_BIAS) {
                     frags.push((i as u32, cov, key, (za + t * (zb - za)) as f32, si));
                 }
             }

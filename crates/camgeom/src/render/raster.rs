@@ -142,15 +142,63 @@ fn face_bbox(v: &[[f64; 3]; 3], face: &Face, model: RayModel) -> Option<[f64; 4]
     Some([lo[0] - m(lo[0]), lo[1] - m(lo[1]), hi[0] + m(hi[0]), hi[1] + m(hi[1])])
 }
 
-/// The nearest triangle and its depth key for every sample with a ray, in sorted order
-/// (`u32::MAX` and infinity where no triangle is hit). `setups[t]` is `None` for triangles not
+/// The triangle's vertices projected on `face`, when all three are in front of it (then its
+/// projection is the triangle of these points); `None` otherwise.
+#[inline]
+fn projected(v: &[[f64; 3]; 3], face: &Face, model: RayModel) -> Option<[[f64; 2]; 3]> {
+    match model {
+        RayModel::Parallel => Some(v.map(|p| [p[0], p[1]])),
+        RayModel::Central => {
+            let [u, vv, n] = &face.axes;
+            let mut q = [[0.0; 2]; 3];
+            for (qi, p) in q.iter_mut().zip(v) {
+                let w = dot(p, n);
+                if !(w > 0.0) {
+                    return None;
+                }
+                *qi = [dot(p, u) / w, dot(p, vv) / w];
+            }
+            Some(q)
+        }
+    }
+}
+
+/// The u-extent of triangle `q` within the band lo <= v <= hi (widened by the rounding margin),
+/// or `None` if it misses the band.
+#[inline]
+fn row_span(q: &[[f64; 2]; 3], lo: f64, hi: f64) -> Option<(f64, f64)> {
+    let m = |x: f64| 1e-9 * (1.0 + x.abs());
+    let (lo, hi) = (lo - m(lo), hi + m(hi));
+    let (mut u0, mut u1) = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in 0..3 {
+        let (p, r) = (q[i], q[(i + 1) % 3]);
+        if p[1] >= lo && p[1] <= hi {
+            u0 = u0.min(p[0]);
+            u1 = u1.max(p[0]);
+        }
+        for line in [lo, hi] {
+            if (p[1] - line) * (r[1] - line) < 0.0 {
+                let t = (line - p[1]) / (r[1] - p[1]);
+                let u = p[0] + t * (r[0] - p[0]);
+                u0 = u0.min(u);
+                u1 = u1.max(u);
+            }
+        }
+    }
+    (u0 <= u1).then(|| (u0 - m(u0), u1 + m(u1)))
+}
+
+/// The nearest triangle and its depth key for every sample with a ray, in sorted order, into
+/// `keys` and `ids` (resized; `u32::MAX` and infinity where no triangle is hit). `setups[t]` is `None` for triangles not
 /// drawn; `verts_cam[t]` are triangle t's camera-frame vertices.
 pub(crate) fn visibility(
     grid: &SampleGrid,
     verts_cam: &[[[f64; 3]; 3]],
     setups: &[Option<TriSetup>],
     near: f64,
-) -> (Vec<f64>, Vec<u32>) {
+    keys: &mut Vec<f64>,
+    ids: &mut Vec<u32>,
+) {
     let n_tiles = grid.tiles.len();
     // Bin: every drawn triangle into the tiles its box covers, in triangle order per tile.
     const CHUNK: usize = 2048;
@@ -201,9 +249,9 @@ pub(crate) fn visibility(
     drop(chunks);
 
     let n = grid.sorted.len();
-    let mut keys = vec![f64::INFINITY; n];
-    let mut ids = vec![u32::MAX; n];
-    // Each tile owns its contiguous range of samples.
+    keys.resize(n, f64::INFINITY);
+    ids.resize(n, u32::MAX);
+    // Each tile owns its contiguous range of samples (and clears it: the buffers are reused).
     let mut work = Vec::with_capacity(n_tiles);
     let (mut kr, mut ir) = (&mut keys[..], &mut ids[..]);
     for (ti, tile) in grid.tiles.iter().enumerate() {
@@ -212,11 +260,13 @@ pub(crate) fn visibility(
         let (i, irest) = std::mem::take(&mut ir).split_at_mut(len);
         kr = krest;
         ir = irest;
-        if len > 0 && start[ti + 1] > start[ti] {
+        if len > 0 {
             work.push((ti, k, i));
         }
     }
     work.into_par_iter().for_each(|(ti, zb, id)| {
+        zb.fill(f64::INFINITY);
+        id.fill(u32::MAX);
         let tile = &grid.tiles[ti];
         let face = &grid.faces[tile.face];
         let (a_lo, b_lo) = (tile.t[0] * TILE, tile.t[1] * TILE);
@@ -228,9 +278,22 @@ pub(crate) fn visibility(
             if a0 > a1 || b0 > b1 {
                 continue;
             }
+            let proj = projected(&verts_cam[e.tri as usize], face, grid.model);
             for b in b0..=b1 {
-                let c0 = face.cell_index(a0, b);
-                let c1 = c0 + (a1 - a0);
+                // Only the cells of this row the projected triangle reaches.
+                let (mut ra0, mut ra1) = (a0, a1);
+                if let Some(q) = &proj {
+                    let lo = face.origin[1] + b as f64 * face.cell[1];
+                    let Some((u0, u1)) = row_span(q, lo, lo + face.cell[1]) else { continue };
+                    let Some((c0, c1)) = face.cell_range(0, u0, u1) else { continue };
+                    ra0 = ra0.max(c0);
+                    ra1 = ra1.min(c1);
+                    if ra0 > ra1 {
+                        continue;
+                    }
+                }
+                let c0 = face.cell_index(ra0, b);
+                let c1 = c0 + (ra1 - ra0);
                 let (p0, p1) = (grid.cell_start[c0] as usize, grid.cell_start[c1 + 1] as usize);
                 for p in p0..p1 {
                     let d = &grid.sorted[p];
@@ -259,5 +322,4 @@ pub(crate) fn visibility(
             }
         }
     });
-    (keys, ids)
 }

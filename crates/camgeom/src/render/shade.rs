@@ -27,6 +27,38 @@ impl Sample {
     }
 }
 
+/// The output buffers of a rendering, row-major. `keys` (the depth key of each pixel, for the
+/// depth test of points and lines) and `normals` are empty when not needed.
+pub(crate) struct Frame {
+    pub width: usize,
+    pub height: usize,
+    pub color: Vec<[f32; 4]>,
+    pub depth: Vec<f32>,
+    pub ids: Vec<i32>,
+    pub normals: Vec<[f32; 3]>,
+    pub keys: Vec<f64>,
+}
+
+impl Frame {
+    /// Whether pixel `i` may be drawn over at depth key `key` (within a relative `bias`).
+    #[inline]
+    pub fn in_front(&self, i: usize, key: f64, bias: f64) -> bool {
+        let k = self.keys[i];
+        key < k || key <= k + bias * k.abs()
+    }
+
+    /// Pixel `i` now shows a point or line at (`key`, `depth`): no triangle, no normal.
+    #[inline]
+    pub fn cover(&mut self, i: usize, key: f64, depth: f32) {
+        self.keys[i] = key;
+        self.depth[i] = depth;
+        self.ids[i] = -1;
+        if !self.normals.is_empty() {
+            self.normals[i] = [f32::NAN; 3];
+        }
+    }
+}
+
 /// Where triangle `id` (counted over all meshes) lives: (mesh, triangle within it).
 #[inline]
 pub(crate) fn locate(offsets: &[usize], id: usize) -> (usize, usize) {
@@ -98,7 +130,11 @@ impl Ctx<'_> {
         let mesh: &Mesh = &self.scene.meshes[m];
         let tri = &mesh.triangles[local];
         let vw = tri.map(|i| mesh.vertices[i as usize]);
-        let normal = match &mesh.normals {
+        let need_normal = self.opts.normals || matches!(self.opts.shading, Shading::Lambert { .. });
+        let normal = if !need_normal {
+            [f64::NAN; 3]
+        } else {
+            match &mesh.normals {
             Some(nr) => {
                 let (p, q, r) = (nr[tri[0] as usize], nr[tri[1] as usize], nr[tri[2] as usize]);
                 normalise([
@@ -111,6 +147,7 @@ impl Ctx<'_> {
                 let e1 = [vw[1][0] - vw[0][0], vw[1][1] - vw[0][1], vw[1][2] - vw[0][2]];
                 let e2 = [vw[2][0] - vw[0][0], vw[2][1] - vw[0][1], vw[2][2] - vw[0][2]];
                 normalise(cross(&e1, &e2))
+            }
             }
         };
         let mut color = match (&mesh.texture, &mesh.uvs) {
@@ -168,7 +205,7 @@ impl Ctx<'_> {
 }
 
 /// Shade every sample and reduce each pixel's samples: colour and coverage averaged; depth,
-/// key, triangle id and normal of the centre sample. Returns the pixels in row-major order.
+/// key, triangle id and normal of the centre sample.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn shade(
     grid: &SampleGrid,
@@ -179,38 +216,74 @@ pub(crate) fn shade(
     ids: &[u32],
     pose: &Rigid3,
     opts: &RenderOptions,
-) -> Vec<Sample> {
+    with_keys: bool,
+) -> Frame {
     let light = opts.light.map(normalise);
     let ctx = Ctx { grid, scene, offsets, setups, pose, opts, light };
     let s = grid.supersample;
-    let sw = grid.width * s;
+    let (w, h) = (grid.width, grid.height);
+    let sw = w * s;
     let bg = opts.background;
-    let mut out = vec![Sample::empty(bg); grid.width * grid.height];
-    out.par_chunks_mut(grid.width).enumerate().for_each(|(py, row)| {
-        let mut acc = vec![[0.0f32; 4]; grid.width];
+    let n = w * h;
+    // Every buffer starts empty (background, NaN, -1): samples that hit nothing are not written.
+    let e = Sample::empty(bg);
+    let mut f = Frame {
+        width: w,
+        height: h,
+        color: vec![if s == 1 { e.color } else { [0.0; 4] }; n],
+        depth: vec![e.depth; n],
+        ids: vec![e.id; n],
+        normals: if opts.normals { vec![e.normal; n] } else { Vec::new() },
+        keys: if with_keys { vec![e.key; n] } else { Vec::new() },
+    };
+    // One work item per output row, holding that row of every buffer.
+    let mut normals = f.normals.chunks_mut(w);
+    let mut keys_out = f.keys.chunks_mut(w);
+    let rows: Vec<_> = f
+        .color
+        .chunks_mut(w)
+        .zip(f.depth.chunks_mut(w))
+        .zip(f.ids.chunks_mut(w))
+        .enumerate()
+        .map(|(py, ((c, d), i))| (py, c, d, i, normals.next(), keys_out.next()))
+        .collect();
+    rows.into_par_iter().for_each(|(py, color, depth, id_row, mut nrow, mut krow)| {
         for sy in 0..s {
             let y = py * s + sy;
             for x in 0..sw {
                 let i = y * sw + x;
                 let p = grid.pos[i];
-                let hit = if p == u32::MAX { None } else { Some((keys[p as usize], ids[p as usize])) };
-                let smp = match hit {
-                    Some((k, id)) if id != u32::MAX => ctx.shade(x, y, k, id),
-                    _ => Sample::empty(bg),
-                };
-                let a = &mut acc[x / s];
-                for c in 0..4 {
-                    a[c] += smp.color[c];
+                let hit = p != u32::MAX && ids[p as usize] != u32::MAX;
+                if !hit && s == 1 {
+                    continue;
+                }
+                let smp = if hit { ctx.shade(x, y, keys[p as usize], ids[p as usize]) } else { e };
+                let px = x / s;
+                if s == 1 {
+                    color[px] = smp.color;
+                } else {
+                    for c in 0..4 {
+                        color[px][c] += smp.color[c];
+                    }
                 }
                 if sy == s / 2 && x % s == s / 2 {
-                    row[x / s] = smp;
+                    depth[px] = smp.depth;
+                    id_row[px] = smp.id;
+                    if let Some(nr) = nrow.as_mut() {
+                        nr[px] = smp.normal;
+                    }
+                    if let Some(kr) = krow.as_mut() {
+                        kr[px] = smp.key;
+                    }
                 }
             }
         }
-        let inv = 1.0 / (s * s) as f32;
-        for (o, a) in row.iter_mut().zip(&acc) {
-            o.color = a.map(|v| v * inv);
+        if s > 1 {
+            let inv = 1.0 / (s * s) as f32;
+            for c in color.iter_mut() {
+                *c = c.map(|v| v * inv);
+            }
         }
     });
-    out
+    f
 }

@@ -423,3 +423,22 @@ fn obj_and_ply_files_give_the_same_mesh() {
     assert!(io::load(&dir.join("bad.ply")).is_err());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn fly_through_follows_the_path_and_looks_ahead() {
+    let way = [[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [10.0, 0.0, 10.0]];
+    let poses = paths::fly_through(&way, &[0.0, -1.0, 0.0], 1.0, 4).unwrap();
+    // Equal arc-length steps of 5 along the 20-unit path.
+    let centres: Vec<_> = poses.iter().map(|p| p.origin_of_b_in_a()).collect();
+    for (c, e) in centres.iter().zip([[0.0, 0.0, 0.0], [5.0, 0.0, 0.0], [10.0, 0.0, 0.0], [10.0, 0.0, 5.0]]) {
+        assert!((c - Vector3::from(e)).norm() < 1e-12, "{c:?}");
+    }
+    // Frame 1 looks along +X (the point 1 ahead is straight in front), frame 3 along +Z.
+    let ahead = poses[1].apply(&[6.0, 0.0, 0.0]);
+    assert!(ahead[0].abs() < 1e-12 && ahead[1].abs() < 1e-12 && (ahead[2] - 1.0).abs() < 1e-12);
+    let ahead = poses[3].apply(&[10.0, 0.0, 6.0]);
+    assert!(ahead[0].abs() < 1e-12 && (ahead[2] - 1.0).abs() < 1e-12);
+    assert!(paths::fly_through(&way[..1], &[0.0, -1.0, 0.0], 1.0, 4).is_err());
+    let lp = paths::look_at_path(&[[0.0, 0.0, -5.0]], &[[0.0; 3]], &[0.0, -1.0, 0.0]).unwrap();
+    assert!((lp[0].apply(&[0.0; 3])[2] - 5.0).abs() < 1e-12);
+}

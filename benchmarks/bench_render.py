@@ -1,0 +1,98 @@
+"""Benchmark of the renderer against Open3D's ray casting (Embree) and against warping, in one run.
+
+A 115k-triangle mesh at 1920x1080 through a pinhole and a Brown-Conrady camera: camgeom's
+renderer (rays computed once per camera, as for a sequence of poses; and once per call) against
+Open3D's RaycastingScene.cast_rays fed the same rays (built once: the peer's ray set-up is not
+timed either). And a textured plane filling a 1920x1080 view against camgeom's and OpenCV's
+warp_perspective of the same texture. Usage: python benchmarks/bench_render.py [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+import numpy as np
+
+import camgeom as cg
+from _timing import emit, median_seconds_alternated
+
+W, H = 1920, 1080
+
+
+def opencv_rays(cam):
+    import cv2
+
+    xs, ys = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+    pix = np.c_[xs.ravel(), ys.ravel()]
+    K = cam.intrinsics.K
+    dist = np.asarray(cam.distortion.coefficients, np.float64)
+    if dist.size:
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+        n = cv2.undistortPoints(pix.reshape(-1, 1, 2), K, dist, None, None, criteria=crit).reshape(-1, 2)
+    else:
+        n = (np.linalg.inv(K) @ np.c_[pix, np.ones(len(pix))].T).T[:, :2]
+    d = np.c_[n, np.ones(len(n))]
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return np.c_[np.tile(cam.center, (len(d), 1)), d @ cam.R].astype(np.float32)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out")
+    ap.add_argument("--repeat", type=int, default=7)
+    args = ap.parse_args()
+    import open3d as o3d
+    import cv2
+
+    mesh = cg.Mesh.sphere([0.0, 0.0, 0.0], 1.0, rings=240, segments=241)
+    ntri = len(mesh)
+    pose = cg.Rigid3.look_at([0.4, -0.8, -3.2], [0.0, 0.0, 0.0], [0.0, -1.0, 0.0])
+    K = cg.Intrinsics(1400.0, 1400.0, (W - 1) / 2, (H - 1) / 2)
+    cams = {
+        "pinhole": cg.PinholeCamera(K, cam_from_world=pose),
+        "Brown-Conrady": cg.PinholeCamera(K, distortion=[-0.28, 0.09, 0.001, -0.0015, 0.0], cam_from_world=pose),
+    }
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)), o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
+    rows = []
+    for name, cam in cams.items():
+        rays = o3d.core.Tensor(opencv_rays(cam))
+        r = cg.Renderer(cam, (W, H), shading="flat")
+        ours = lambda: r.render(mesh)  # noqa: E731
+        peer = lambda: scene.cast_rays(rays)  # noqa: E731
+        t_ours, t_peer = median_seconds_alternated(ours, peer, args.repeat)
+        t_once, _ = median_seconds_alternated(lambda: cg.Renderer(cam, (W, H), shading="flat").render(mesh), lambda: None, max(3, args.repeat // 2))
+        hit = int((r.render(mesh)[2] >= 0).sum())
+        rows.append((f"{ntri // 1000}k triangles, {name}", t_ours * 1e3, t_once * 1e3, t_peer * 1e3, t_peer / t_ours, hit))
+        print(f"{name}: camgeom {t_ours * 1e3:.1f} ms (with rays {t_once * 1e3:.1f} ms), Open3D {t_peer * 1e3:.1f} ms", file=sys.stderr)
+
+    # A textured plane filling the view, against warping the texture by the same homography.
+    rng = np.random.default_rng(0)
+    tex = rng.integers(0, 256, (1080, 1920, 3), dtype=np.uint8)
+    plane = cg.Mesh.textured_plane(tex, (1920.0, 1080.0))
+    cam = cg.PinholeCamera(cg.Intrinsics(2000.0, 2000.0, 959.5, 539.5), cam_from_world=cg.Rigid3.look_at([1000.0, 500.0, -1900.0], [960.0, 540.0, 0.0], [0.0, -1.0, 0.0]))
+    Hm = cg.image_from_plane(cam, [0.0, 0.0, 1.0], 0.0) @ np.array([[1.0, 0, 0.5], [0, 1.0, 0.5], [0, 0, 1.0]])
+    r = cg.Renderer(cam, (W, H), shading="flat")
+    t_plane, t_warp = median_seconds_alternated(lambda: r.render(plane), lambda: cg.warp_perspective(tex, Hm, size=(W, H)), args.repeat)
+    _, t_cv = median_seconds_alternated(lambda: None, lambda: cv2.warpPerspective(tex, Hm, (W, H)), args.repeat)
+
+    lines = [
+        f"Rendering 1920x1080, medians of {args.repeat} runs, {os.cpu_count()} CPUs; Open3D {o3d.__version__} RaycastingScene.cast_rays fed the same rays (from OpenCV's undistortion, converged).",
+        "",
+        "| scene, camera | camgeom (ms) | camgeom incl. rays (ms) | Open3D (ms) | speed camgeom / Open3D | pixels hit |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [f"| {a} | {b:.1f} | {c:.1f} | {d:.1f} | {e:.2f} | {f} |" for a, b, c, d, e, f in rows]
+    lines += [
+        "",
+        "| textured plane 1920x1080 RGB | camgeom render (ms) | camgeom warp_perspective (ms) | cv2.warpPerspective (ms) | speed render / camgeom warp |",
+        "|---|---|---|---|---|",
+        f"| bilinear, level 0 | {t_plane * 1e3:.1f} | {t_warp * 1e3:.1f} | {t_cv * 1e3:.1f} | {t_warp / t_plane:.2f} |",
+    ]
+    emit("### render\n\n" + "\n".join(lines), args.out)
+
+
+if __name__ == "__main__":
+    main()
