@@ -116,7 +116,13 @@ pub(crate) fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 #[inline]
 fn central_face(d: &[f64; 3]) -> (usize, [f64; 2]) {
     let (ax, ay, az) = (d[0].abs(), d[1].abs(), d[2].abs());
-    let k = if az >= ax && az >= ay { 2 } else if ax >= ay { 0 } else { 1 };
+    let k = if az >= ax && az >= ay {
+        2
+    } else if ax >= ay {
+        0
+    } else {
+        1
+    };
     let f = 2 * k + usize::from(d[k] < 0.0);
     let w = d[k].abs();
     (f, [d[(k + 1) % 3] / w, d[(k + 2) % 3] / w])
@@ -125,9 +131,17 @@ fn central_face(d: &[f64; 3]) -> (usize, [f64; 2]) {
 impl SampleGrid {
     /// The samples of a `width` x `height` image through `camera`, `supersample` x
     /// `supersample` per pixel (odd, 1 to 7; the centre sample sits on the pixel centre).
-    pub fn new(camera: &dyn RenderCamera, width: usize, height: usize, supersample: usize) -> Result<Self> {
+    pub fn new(
+        camera: &dyn RenderCamera,
+        width: usize,
+        height: usize,
+        supersample: usize,
+    ) -> Result<Self> {
         if width == 0 || height == 0 || width > 1 << 14 || height > 1 << 14 {
-            return Err(Error::invalid("size", format!("expected a width and height in 1..=16384, got {width} x {height}")));
+            return Err(Error::invalid(
+                "size",
+                format!("expected a width and height in 1..=16384, got {width} x {height}"),
+            ));
         }
         if !(1..=7).contains(&supersample) || supersample % 2 == 0 {
             return Err(Error::invalid(
@@ -138,30 +152,42 @@ impl SampleGrid {
         let s = supersample;
         let (sw, sh) = (width * s, height * s);
         if sw * sh > u32::MAX as usize / 2 {
-            return Err(Error::invalid("supersample", format!("{sw} x {sh} samples are too many")));
+            return Err(Error::invalid(
+                "supersample",
+                format!("{sw} x {sh} samples are too many"),
+            ));
         }
         let model = camera.ray_model();
         // Rays, row by row in parallel.
         let mut rays = vec![[f64::NAN; 3]; sw * sh];
         let mut valid = vec![false; sw * sh];
-        rays.par_chunks_mut(sw).zip(valid.par_chunks_mut(sw)).enumerate().for_each(|(j, (r, v))| {
-            let y = (j as f64 + 0.5) / s as f64 - 0.5;
-            let px: Vec<[f64; 2]> = (0..sw).map(|i| [(i as f64 + 0.5) / s as f64 - 0.5, y]).collect();
-            camera.ray_from_pixel(&px, r, v);
-            for (ri, vi) in r.iter_mut().zip(v.iter_mut()) {
-                if *vi && !ri.iter().all(|x| x.is_finite()) {
-                    *vi = false;
+        rays.par_chunks_mut(sw)
+            .zip(valid.par_chunks_mut(sw))
+            .enumerate()
+            .for_each(|(j, (r, v))| {
+                let y = (j as f64 + 0.5) / s as f64 - 0.5;
+                let px: Vec<[f64; 2]> = (0..sw)
+                    .map(|i| [(i as f64 + 0.5) / s as f64 - 0.5, y])
+                    .collect();
+                camera.ray_from_pixel(&px, r, v);
+                for (ri, vi) in r.iter_mut().zip(v.iter_mut()) {
+                    if *vi && !ri.iter().all(|x| x.is_finite()) {
+                        *vi = false;
+                    }
+                    if !*vi {
+                        *ri = [f64::NAN; 3];
+                    } else if model == RayModel::Parallel {
+                        // (x, y, 1): the homogeneous form the edge functions take.
+                        ri[2] = 1.0;
+                    }
                 }
-                if !*vi {
-                    *ri = [f64::NAN; 3];
-                } else if model == RayModel::Parallel {
-                    // (x, y, 1): the homogeneous form the edge functions take.
-                    ri[2] = 1.0;
-                }
-            }
-        });
+            });
         // Face and face coordinates of every sample.
-        let nfaces = if model == RayModel::Central { CENTRAL_FACES } else { 1 };
+        let nfaces = if model == RayModel::Central {
+            CENTRAL_FACES
+        } else {
+            1
+        };
         let coords: Vec<(u8, [f64; 2])> = rays
             .par_iter()
             .zip(valid.par_iter())
@@ -177,8 +203,10 @@ impl SampleGrid {
         let mut faces = Vec::new();
         let (mut cell_base, mut tile_base) = (0usize, 0usize);
         let mut face_of = [usize::MAX; CENTRAL_FACES];
-        for f in 0..nfaces {
-            let Some(mut face) = face_grid(&coords, sw, sh, f as u8) else { continue };
+        for (f, slot) in face_of.iter_mut().enumerate().take(nfaces) {
+            let Some(mut face) = face_grid(&coords, sw, sh, f as u8) else {
+                continue;
+            };
             face.axes = if model == RayModel::Central {
                 cube_axes(f)
             } else {
@@ -188,11 +216,14 @@ impl SampleGrid {
             face.tile_base = tile_base;
             cell_base += face.tiles[0] * face.tiles[1] * TILE * TILE;
             tile_base += face.tiles[0] * face.tiles[1];
-            face_of[f] = faces.len();
+            *slot = faces.len();
             faces.push(face);
         }
         if cell_base > u32::MAX as usize / 2 {
-            return Err(Error::invalid("size", "too many binning cells for this camera's rays"));
+            return Err(Error::invalid(
+                "size",
+                "too many binning cells for this camera's rays",
+            ));
         }
         // Cell of every sample, then a counting sort by cell.
         let cell_of: Vec<u32> = coords
@@ -202,8 +233,10 @@ impl SampleGrid {
                     return u32::MAX;
                 }
                 let face = &faces[face_of[*f as usize]];
-                let a = (((c[0] - face.origin[0]) / face.cell[0]).floor().max(0.0) as usize).min(face.cells[0] - 1);
-                let b = (((c[1] - face.origin[1]) / face.cell[1]).floor().max(0.0) as usize).min(face.cells[1] - 1);
+                let a = (((c[0] - face.origin[0]) / face.cell[0]).floor().max(0.0) as usize)
+                    .min(face.cells[0] - 1);
+                let b = (((c[1] - face.origin[1]) / face.cell[1]).floor().max(0.0) as usize)
+                    .min(face.cells[1] - 1);
                 face.cell_index(a, b) as u32
             })
             .collect();
@@ -242,7 +275,18 @@ impl SampleGrid {
                 }
             }
         }
-        Ok(SampleGrid { width, height, supersample: s, model, rays, pos, sorted, cell_start, faces, tiles })
+        Ok(SampleGrid {
+            width,
+            height,
+            supersample: s,
+            model,
+            rays,
+            pos,
+            sorted,
+            cell_start,
+            faces,
+            tiles,
+        })
     }
 
     /// Output width and height in pixels.
@@ -295,10 +339,12 @@ fn face_grid(coords: &[(u8, [f64; 2])], sw: usize, sh: usize, f: u8) -> Option<F
         if r.0 != f || d.0 != f {
             continue;
         }
-        for k in 0..2 {
-            let s = (r.1[k] - coords[i].1[k]).abs().max((d.1[k] - coords[i].1[k]).abs());
+        for (k, spk) in sp.iter_mut().enumerate() {
+            let s = (r.1[k] - coords[i].1[k])
+                .abs()
+                .max((d.1[k] - coords[i].1[k]).abs());
             if s > 0.0 && s.is_finite() {
-                sp[k].push(s);
+                spk.push(s);
             }
         }
     }
@@ -333,5 +379,13 @@ fn face_grid(coords: &[(u8, [f64; 2])], sw: usize, sh: usize, f: u8) -> Option<F
         ((hi[1] - origin[1]) / cell[1]).floor() as usize + 1,
     ];
     let tiles = [cells[0].div_ceil(TILE), cells[1].div_ceil(TILE)];
-    Some(Face { axes: [[0.0; 3]; 3], origin, cell, cells, tiles, cell_base: 0, tile_base: 0 })
+    Some(Face {
+        axes: [[0.0; 3]; 3],
+        origin,
+        cell,
+        cells,
+        tiles,
+        cell_base: 0,
+        tile_base: 0,
+    })
 }

@@ -31,6 +31,9 @@
 //! surface (NaN where nothing is), triangle id (counted over the scene's meshes in order, -1
 //! where no triangle is visible), unit normals in the world frame (NaN where nothing is).
 
+// `!(x > tol)` is deliberate throughout: it refuses NaN along with values below the tolerance.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod camera;
 mod grid;
 pub mod io;
@@ -105,19 +108,31 @@ impl RenderOptions {
     fn validate(&self) -> Result<()> {
         if let Shading::Lambert { ambient } = self.shading {
             if !(0.0..=1.0).contains(&ambient) {
-                return Err(Error::invalid("ambient", format!("expected a value in [0, 1], got {ambient}")));
+                return Err(Error::invalid(
+                    "ambient",
+                    format!("expected a value in [0, 1], got {ambient}"),
+                ));
             }
         }
         if let Some(l) = self.light {
             if !l.iter().all(|v| v.is_finite()) || l.iter().all(|&v| v == 0.0) {
-                return Err(Error::invalid("light", format!("expected a finite non-zero direction, got {l:?}")));
+                return Err(Error::invalid(
+                    "light",
+                    format!("expected a finite non-zero direction, got {l:?}"),
+                ));
             }
         }
         if !self.background.iter().all(|v| (0.0..=1.0).contains(v)) {
-            return Err(Error::invalid("background", format!("expected RGB in [0, 1], got {:?}", self.background)));
+            return Err(Error::invalid(
+                "background",
+                format!("expected RGB in [0, 1], got {:?}", self.background),
+            ));
         }
         if !(self.near >= 0.0 && self.near.is_finite()) {
-            return Err(Error::invalid("near", format!("expected a finite distance >= 0, got {}", self.near)));
+            return Err(Error::invalid(
+                "near",
+                format!("expected a finite distance >= 0, got {}", self.near),
+            ));
         }
         Ok(())
     }
@@ -178,7 +193,12 @@ impl<C: RenderCamera> Renderer<C> {
     pub fn new(camera: C, width: usize, height: usize, options: RenderOptions) -> Result<Self> {
         options.validate()?;
         let grid = SampleGrid::new(&camera, width, height, options.supersample)?;
-        Ok(Renderer { camera, grid, options, scratch: Default::default() })
+        Ok(Renderer {
+            camera,
+            grid,
+            options,
+            scratch: Default::default(),
+        })
     }
 
     pub fn camera(&self) -> &C {
@@ -196,7 +216,9 @@ impl<C: RenderCamera> Renderer<C> {
     /// Draw `scene` with the camera at `cam_from_world` (default: the camera's own pose).
     pub fn render(&self, scene: &Scene, cam_from_world: Option<&Rigid3>) -> Result<Rendered> {
         scene.validate()?;
-        let pose = cam_from_world.copied().unwrap_or_else(|| self.camera.cam_from_world());
+        let pose = cam_from_world
+            .copied()
+            .unwrap_or_else(|| self.camera.cam_from_world());
         if !pose.r.iter().chain(pose.t.iter()).all(|v| v.is_finite()) {
             return Err(Error::invalid("cam_from_world", "expected a finite pose"));
         }
@@ -225,13 +247,44 @@ impl<C: RenderCamera> Renderer<C> {
         let model = self.grid.model;
         let cull = self.options.cull_back_faces;
         sc.setups.clear();
-        sc.verts_cam.par_iter().map(|v| raster::TriSetup::new(v, model, cull)).collect_into_vec(&mut sc.setups);
+        sc.verts_cam
+            .par_iter()
+            .map(|v| raster::TriSetup::new(v, model, cull))
+            .collect_into_vec(&mut sc.setups);
         // The chapter's parallel cameras project every point, behind their reference plane too.
-        let near = if model == RayModel::Central { self.options.near } else { f64::NEG_INFINITY };
-        raster::visibility(&self.grid, &sc.verts_cam, &sc.setups, near, &mut sc.keys, &mut sc.ids);
+        let near = if model == RayModel::Central {
+            self.options.near
+        } else {
+            f64::NEG_INFINITY
+        };
+        raster::visibility(
+            &self.grid,
+            &sc.verts_cam,
+            &sc.setups,
+            near,
+            &mut sc.keys,
+            &mut sc.ids,
+        );
         let overlays = !scene.points.is_empty() || !scene.lines.is_empty();
-        let mut frame = shade::shade(&self.grid, scene, &offsets, &sc.setups, &sc.keys, &sc.ids, &pose, &self.options, overlays);
-        let ov = overlay::Overlay { camera: &self.camera, pose: &flat, model, width: self.grid.width, height: self.grid.height, near };
+        let mut frame = shade::shade(
+            &self.grid,
+            scene,
+            &offsets,
+            &sc.setups,
+            &sc.keys,
+            &sc.ids,
+            &pose,
+            &self.options,
+            overlays,
+        );
+        let ov = overlay::Overlay {
+            camera: &self.camera,
+            pose: &flat,
+            model,
+            width: self.grid.width,
+            height: self.grid.height,
+            near,
+        };
         for p in &scene.points {
             ov.points(p, &mut frame);
         }
@@ -250,7 +303,13 @@ impl<C: RenderCamera> Renderer<C> {
 }
 
 /// Draw `scene` once through `camera` (at its own pose) into a `width` x `height` image.
-pub fn render<C: RenderCamera>(scene: &Scene, camera: &C, width: usize, height: usize, options: &RenderOptions) -> Result<Rendered> {
+pub fn render<C: RenderCamera>(
+    scene: &Scene,
+    camera: &C,
+    width: usize,
+    height: usize,
+    options: &RenderOptions,
+) -> Result<Rendered> {
     Renderer::new(camera, width, height, *options)?.render(scene, None)
 }
 

@@ -26,7 +26,11 @@ pub(crate) struct TriSetup {
 
 #[inline(always)]
 pub(crate) fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 impl TriSetup {
@@ -38,9 +42,17 @@ impl TriSetup {
     pub fn new(v: &[[f64; 3]; 3], model: RayModel, cull_back: bool) -> Option<Self> {
         let w = match model {
             RayModel::Central => *v,
-            RayModel::Parallel => [[v[0][0], v[0][1], 1.0], [v[1][0], v[1][1], 1.0], [v[2][0], v[2][1], 1.0]],
+            RayModel::Parallel => [
+                [v[0][0], v[0][1], 1.0],
+                [v[1][0], v[1][1], 1.0],
+                [v[2][0], v[2][1], 1.0],
+            ],
         };
-        let n = [cross(&w[1], &w[2]), cross(&w[2], &w[0]), cross(&w[0], &w[1])];
+        let n = [
+            cross(&w[1], &w[2]),
+            cross(&w[2], &w[0]),
+            cross(&w[0], &w[1]),
+        ];
         let det = dot(&w[0], &n[0]);
         if det == 0.0 || !det.is_finite() || (cull_back && det > 0.0) {
             return None;
@@ -48,8 +60,16 @@ impl TriSetup {
         let s = det.signum();
         let n = n.map(|e| e.map(|x| x * s));
         Some(match model {
-            RayModel::Central => TriSetup { n, a: det.abs(), c: [0.0; 3] },
-            RayModel::Parallel => TriSetup { n, a: 0.0, c: [v[0][2], v[1][2], v[2][2]] },
+            RayModel::Central => TriSetup {
+                n,
+                a: det.abs(),
+                c: [0.0; 3],
+            },
+            RayModel::Parallel => TriSetup {
+                n,
+                a: 0.0,
+                c: [v[0][2], v[1][2], v[2][2]],
+            },
         })
     }
 
@@ -139,7 +159,12 @@ fn face_bbox(v: &[[f64; 3]; 3], face: &Face, model: RayModel) -> Option<[f64; 4]
     }
     // A sample on the box's edge must not fall out of it by the rounding of its own coordinates.
     let m = |x: f64| 1e-9 * (1.0 + x.abs());
-    Some([lo[0] - m(lo[0]), lo[1] - m(lo[1]), hi[0] + m(hi[0]), hi[1] + m(hi[1])])
+    Some([
+        lo[0] - m(lo[0]),
+        lo[1] - m(lo[1]),
+        hi[0] + m(hi[0]),
+        hi[1] + m(hi[1]),
+    ])
 }
 
 /// The triangle's vertices projected on `face`, when all three are in front of it (then its
@@ -213,8 +238,13 @@ pub(crate) fn visibility(
                 }
                 let t = ci * CHUNK + k;
                 for face in &grid.faces {
-                    let Some(bb) = face_bbox(&verts_cam[t], face, grid.model) else { continue };
-                    let (Some(a), Some(b)) = (face.cell_range(0, bb[0], bb[2]), face.cell_range(1, bb[1], bb[3])) else {
+                    let Some(bb) = face_bbox(&verts_cam[t], face, grid.model) else {
+                        continue;
+                    };
+                    let (Some(a), Some(b)) = (
+                        face.cell_range(0, bb[0], bb[2]),
+                        face.cell_range(1, bb[1], bb[3]),
+                    ) else {
                         continue;
                     };
                     for tb in b.0 / TILE..=b.1 / TILE {
@@ -240,7 +270,15 @@ pub(crate) fn visibility(
         start[i + 1] += start[i];
     }
     let mut next = start.clone();
-    let mut entries = vec![Entry { tile: 0, tri: 0, a: [0; 2], b: [0; 2] }; start[n_tiles]];
+    let mut entries = vec![
+        Entry {
+            tile: 0,
+            tri: 0,
+            a: [0; 2],
+            b: [0; 2]
+        };
+        start[n_tiles]
+    ];
     for e in chunks.iter().flatten() {
         let p = &mut next[e.tile as usize];
         entries[*p] = *e;
@@ -272,7 +310,9 @@ pub(crate) fn visibility(
         let (a_lo, b_lo) = (tile.t[0] * TILE, tile.t[1] * TILE);
         let (a_hi, b_hi) = (a_lo + TILE - 1, b_lo + TILE - 1);
         for e in &entries[start[ti]..start[ti + 1]] {
-            let s = setups[e.tri as usize].as_ref().expect("binned triangles are set up");
+            let s = setups[e.tri as usize]
+                .as_ref()
+                .expect("binned triangles are set up");
             let (a0, a1) = ((e.a[0] as usize).max(a_lo), (e.a[1] as usize).min(a_hi));
             let (b0, b1) = ((e.b[0] as usize).max(b_lo), (e.b[1] as usize).min(b_hi));
             if a0 > a1 || b0 > b1 {
@@ -284,8 +324,12 @@ pub(crate) fn visibility(
                 let (mut ra0, mut ra1) = (a0, a1);
                 if let Some(q) = &proj {
                     let lo = face.origin[1] + b as f64 * face.cell[1];
-                    let Some((u0, u1)) = row_span(q, lo, lo + face.cell[1]) else { continue };
-                    let Some((c0, c1)) = face.cell_range(0, u0, u1) else { continue };
+                    let Some((u0, u1)) = row_span(q, lo, lo + face.cell[1]) else {
+                        continue;
+                    };
+                    let Some((c0, c1)) = face.cell_range(0, u0, u1) else {
+                        continue;
+                    };
                     ra0 = ra0.max(c0);
                     ra1 = ra1.min(c1);
                     if ra0 > ra1 {
@@ -294,7 +338,10 @@ pub(crate) fn visibility(
                 }
                 let c0 = face.cell_index(ra0, b);
                 let c1 = c0 + (ra1 - ra0);
-                let (p0, p1) = (grid.cell_start[c0] as usize, grid.cell_start[c1 + 1] as usize);
+                let (p0, p1) = (
+                    grid.cell_start[c0] as usize,
+                    grid.cell_start[c1 + 1] as usize,
+                );
                 for p in p0..p1 {
                     let d = &grid.sorted[p];
                     let e0 = dot(&s.n[0], d);

@@ -23,7 +23,13 @@ pub(crate) struct Sample {
 
 impl Sample {
     pub fn empty(bg: [f32; 3]) -> Self {
-        Sample { color: [bg[0], bg[1], bg[2], 0.0], key: f64::INFINITY, depth: f32::NAN, id: -1, normal: [f32::NAN; 3] }
+        Sample {
+            color: [bg[0], bg[1], bg[2], 0.0],
+            key: f64::INFINITY,
+            depth: f32::NAN,
+            id: -1,
+            normal: [f32::NAN; 3],
+        }
     }
 }
 
@@ -89,36 +95,72 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     /// Texture coordinates of the triangle's plane at ray `d` (`None` if the ray misses the plane).
     #[inline]
-    fn uv_at(&self, s: &TriSetup, uvs: &[[f64; 2]], tri: &[u32; 3], d: &[f64; 3]) -> Option<[f64; 2]> {
+    fn uv_at(
+        &self,
+        s: &TriSetup,
+        uvs: &[[f64; 2]],
+        tri: &[u32; 3],
+        d: &[f64; 3],
+    ) -> Option<[f64; 2]> {
         let e = s.edges(d);
         let sum = e[0] + e[1] + e[2];
         if !(sum.abs() > 0.0) {
             return None;
         }
         let b = [e[0] / sum, e[1] / sum, e[2] / sum];
-        let (p, q, r) = (uvs[tri[0] as usize], uvs[tri[1] as usize], uvs[tri[2] as usize]);
-        Some([b[0] * p[0] + b[1] * q[0] + b[2] * r[0], b[0] * p[1] + b[1] * q[1] + b[2] * r[1]])
+        let (p, q, r) = (
+            uvs[tri[0] as usize],
+            uvs[tri[1] as usize],
+            uvs[tri[2] as usize],
+        );
+        Some([
+            b[0] * p[0] + b[1] * q[0] + b[2] * r[0],
+            b[0] * p[1] + b[1] * q[1] + b[2] * r[1],
+        ])
     }
 
     /// The ray of the sample at (x + dx, y), or (x, y + dy): the neighbour, if it has a ray.
     #[inline]
     fn neighbour(&self, x: usize, y: usize, horizontal: bool) -> Option<(&[f64; 3], f64)> {
-        let (sw, sh) = (self.grid.width * self.grid.supersample, self.grid.height * self.grid.supersample);
+        let (sw, sh) = (
+            self.grid.width * self.grid.supersample,
+            self.grid.height * self.grid.supersample,
+        );
         let at = |i: usize| {
             let r = &self.grid.rays[i];
             r[0].is_finite().then_some(r)
         };
         if horizontal {
-            (x + 1 < sw).then(|| at(y * sw + x + 1)).flatten().map(|r| (r, 1.0)).or_else(|| (x > 0).then(|| at(y * sw + x - 1)).flatten().map(|r| (r, -1.0)))
+            (x + 1 < sw)
+                .then(|| at(y * sw + x + 1))
+                .flatten()
+                .map(|r| (r, 1.0))
+                .or_else(|| {
+                    (x > 0)
+                        .then(|| at(y * sw + x - 1))
+                        .flatten()
+                        .map(|r| (r, -1.0))
+                })
         } else {
-            (y + 1 < sh).then(|| at((y + 1) * sw + x)).flatten().map(|r| (r, 1.0)).or_else(|| (y > 0).then(|| at((y - 1) * sw + x)).flatten().map(|r| (r, -1.0)))
+            (y + 1 < sh)
+                .then(|| at((y + 1) * sw + x))
+                .flatten()
+                .map(|r| (r, 1.0))
+                .or_else(|| {
+                    (y > 0)
+                        .then(|| at((y - 1) * sw + x))
+                        .flatten()
+                        .map(|r| (r, -1.0))
+                })
         }
     }
 
     fn shade(&self, x: usize, y: usize, key: f64, id: u32) -> Sample {
         let sw = self.grid.width * self.grid.supersample;
         let d = &self.grid.rays[y * sw + x];
-        let s = self.setups[id as usize].as_ref().expect("visible triangles are set up");
+        let s = self.setups[id as usize]
+            .as_ref()
+            .expect("visible triangles are set up");
         let e = s.edges(d);
         let sum = e[0] + e[1] + e[2];
         let b = [e[0] / sum, e[1] / sum, e[2] / sum];
@@ -135,19 +177,31 @@ impl Ctx<'_> {
             [f64::NAN; 3]
         } else {
             match &mesh.normals {
-            Some(nr) => {
-                let (p, q, r) = (nr[tri[0] as usize], nr[tri[1] as usize], nr[tri[2] as usize]);
-                normalise([
-                    b[0] * p[0] + b[1] * q[0] + b[2] * r[0],
-                    b[0] * p[1] + b[1] * q[1] + b[2] * r[1],
-                    b[0] * p[2] + b[1] * q[2] + b[2] * r[2],
-                ])
-            }
-            None => {
-                let e1 = [vw[1][0] - vw[0][0], vw[1][1] - vw[0][1], vw[1][2] - vw[0][2]];
-                let e2 = [vw[2][0] - vw[0][0], vw[2][1] - vw[0][1], vw[2][2] - vw[0][2]];
-                normalise(cross(&e1, &e2))
-            }
+                Some(nr) => {
+                    let (p, q, r) = (
+                        nr[tri[0] as usize],
+                        nr[tri[1] as usize],
+                        nr[tri[2] as usize],
+                    );
+                    normalise([
+                        b[0] * p[0] + b[1] * q[0] + b[2] * r[0],
+                        b[0] * p[1] + b[1] * q[1] + b[2] * r[1],
+                        b[0] * p[2] + b[1] * q[2] + b[2] * r[2],
+                    ])
+                }
+                None => {
+                    let e1 = [
+                        vw[1][0] - vw[0][0],
+                        vw[1][1] - vw[0][1],
+                        vw[1][2] - vw[0][2],
+                    ];
+                    let e2 = [
+                        vw[2][0] - vw[0][0],
+                        vw[2][1] - vw[0][1],
+                        vw[2][2] - vw[0][2],
+                    ];
+                    normalise(cross(&e1, &e2))
+                }
             }
         };
         let mut color = match (&mesh.texture, &mesh.uvs) {
@@ -169,7 +223,11 @@ impl Ctx<'_> {
             }
             _ => match &mesh.colors {
                 Some(cs) => {
-                    let (p, q, r) = (cs[tri[0] as usize], cs[tri[1] as usize], cs[tri[2] as usize]);
+                    let (p, q, r) = (
+                        cs[tri[0] as usize],
+                        cs[tri[1] as usize],
+                        cs[tri[2] as usize],
+                    );
                     let bf = b.map(|x| x as f32);
                     [0, 1, 2].map(|k| bf[0] * p[k] + bf[1] * q[k] + bf[2] * r[k])
                 }
@@ -187,11 +245,18 @@ impl Ctx<'_> {
                     };
                     let r = &self.pose.r;
                     // -R^T d: from the surface back towards the camera, in the world frame.
-                    [0, 1, 2].map(|k| -(r[(0, k)] * dir[0] + r[(1, k)] * dir[1] + r[(2, k)] * dir[2]))
+                    [0, 1, 2]
+                        .map(|k| -(r[(0, k)] * dir[0] + r[(1, k)] * dir[1] + r[(2, k)] * dir[2]))
                 }
             };
             let lambert = dot(&normal, &l).abs();
-            let f = ambient + (1.0 - ambient) * if lambert.is_finite() { lambert as f32 } else { 0.0 };
+            let f = ambient
+                + (1.0 - ambient)
+                    * if lambert.is_finite() {
+                        lambert as f32
+                    } else {
+                        0.0
+                    };
             color = color.map(|c| c * f);
         }
         Sample {
@@ -219,7 +284,15 @@ pub(crate) fn shade(
     with_keys: bool,
 ) -> Frame {
     let light = opts.light.map(normalise);
-    let ctx = Ctx { grid, scene, offsets, setups, pose, opts, light };
+    let ctx = Ctx {
+        grid,
+        scene,
+        offsets,
+        setups,
+        pose,
+        opts,
+        light,
+    };
     let s = grid.supersample;
     let (w, h) = (grid.width, grid.height);
     let sw = w * s;
@@ -233,8 +306,16 @@ pub(crate) fn shade(
         color: vec![if s == 1 { e.color } else { [0.0; 4] }; n],
         depth: vec![e.depth; n],
         ids: vec![e.id; n],
-        normals: if opts.normals { vec![e.normal; n] } else { Vec::new() },
-        keys: if with_keys { vec![e.key; n] } else { Vec::new() },
+        normals: if opts.normals {
+            vec![e.normal; n]
+        } else {
+            Vec::new()
+        },
+        keys: if with_keys {
+            vec![e.key; n]
+        } else {
+            Vec::new()
+        },
     };
     // One work item per output row, holding that row of every buffer.
     let mut normals = f.normals.chunks_mut(w);
@@ -247,43 +328,48 @@ pub(crate) fn shade(
         .enumerate()
         .map(|(py, ((c, d), i))| (py, c, d, i, normals.next(), keys_out.next()))
         .collect();
-    rows.into_par_iter().for_each(|(py, color, depth, id_row, mut nrow, mut krow)| {
-        for sy in 0..s {
-            let y = py * s + sy;
-            for x in 0..sw {
-                let i = y * sw + x;
-                let p = grid.pos[i];
-                let hit = p != u32::MAX && ids[p as usize] != u32::MAX;
-                if !hit && s == 1 {
-                    continue;
-                }
-                let smp = if hit { ctx.shade(x, y, keys[p as usize], ids[p as usize]) } else { e };
-                let px = x / s;
-                if s == 1 {
-                    color[px] = smp.color;
-                } else {
-                    for c in 0..4 {
-                        color[px][c] += smp.color[c];
+    rows.into_par_iter()
+        .for_each(|(py, color, depth, id_row, mut nrow, mut krow)| {
+            for sy in 0..s {
+                let y = py * s + sy;
+                for x in 0..sw {
+                    let i = y * sw + x;
+                    let p = grid.pos[i];
+                    let hit = p != u32::MAX && ids[p as usize] != u32::MAX;
+                    if !hit && s == 1 {
+                        continue;
                     }
-                }
-                if sy == s / 2 && x % s == s / 2 {
-                    depth[px] = smp.depth;
-                    id_row[px] = smp.id;
-                    if let Some(nr) = nrow.as_mut() {
-                        nr[px] = smp.normal;
+                    let smp = if hit {
+                        ctx.shade(x, y, keys[p as usize], ids[p as usize])
+                    } else {
+                        e
+                    };
+                    let px = x / s;
+                    if s == 1 {
+                        color[px] = smp.color;
+                    } else {
+                        for (a, v) in color[px].iter_mut().zip(smp.color) {
+                            *a += v;
+                        }
                     }
-                    if let Some(kr) = krow.as_mut() {
-                        kr[px] = smp.key;
+                    if sy == s / 2 && x % s == s / 2 {
+                        depth[px] = smp.depth;
+                        id_row[px] = smp.id;
+                        if let Some(nr) = nrow.as_mut() {
+                            nr[px] = smp.normal;
+                        }
+                        if let Some(kr) = krow.as_mut() {
+                            kr[px] = smp.key;
+                        }
                     }
                 }
             }
-        }
-        if s > 1 {
-            let inv = 1.0 / (s * s) as f32;
-            for c in color.iter_mut() {
-                *c = c.map(|v| v * inv);
+            if s > 1 {
+                let inv = 1.0 / (s * s) as f32;
+                for c in color.iter_mut() {
+                    *c = c.map(|v| v * inv);
+                }
             }
-        }
-    });
+        });
     f
 }
