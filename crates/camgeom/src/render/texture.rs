@@ -109,9 +109,10 @@ impl Texture {
         let (p00, p10, p01, p11) = (t(xa, ya), t(xb, ya), t(xa, yb), t(xb, yb));
         let mut out = [0.0f32; 4];
         for k in 0..4 {
-            let top = (p00[k] as f32).mul_add(1.0 - fx, p10[k] as f32 * fx);
-            let bot = (p01[k] as f32).mul_add(1.0 - fx, p11[k] as f32 * fx);
-            out[k] = top.mul_add(1.0 - fy, bot * fy);
+            // Plain products: `mul_add` is a library call on CPUs compiled for without FMA.
+            let top = p00[k] as f32 * (1.0 - fx) + p10[k] as f32 * fx;
+            let bot = p01[k] as f32 * (1.0 - fx) + p11[k] as f32 * fx;
+            out[k] = top * (1.0 - fy) + bot * fy;
         }
         out
     }
