@@ -14,6 +14,7 @@ mod geometry;
 mod homography;
 mod imageio;
 mod models;
+mod render;
 mod mosaic;
 mod undistort;
 mod warp;
@@ -31,5 +32,6 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     calibration::register(m)?;
     undistort::register(m)?;
     imageio::register(m)?;
+    render::register(m)?;
     Ok(())
 }
