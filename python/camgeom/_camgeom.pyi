@@ -693,9 +693,10 @@ DEFAULT_MAX_IMAGE_PIXELS: int
 def read_image(path: str | os.PathLike[str], *, max_pixels: int | None = None) -> _ImageArray: ...
 def write_image(path: str | os.PathLike[str], image: _ImageArray) -> None: ...
 def check_image_writable(path: str | os.PathLike[str], dtype: str, channels: int) -> None: ...
+
 # --- render (meshes, point and line sets, the renderer, camera paths) ---
 
-import os  # noqa: E402  (kept in this section)
+
 from typing import Literal, Sequence, final  # noqa: E402
 
 _RenderCamera = PinholeCamera | ChapterCamera | WeakPerspectiveCamera | OrthographicCamera | AffineCamera
