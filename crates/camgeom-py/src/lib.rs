@@ -10,6 +10,7 @@ mod image;
 mod calibration;
 mod camera;
 mod checkerboard;
+mod features;
 mod geometry;
 mod homography;
 mod models;
@@ -23,6 +24,7 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     geometry::register(m)?;
     camera::register(m)?;
     homography::register(m)?;
+    features::register(m)?;
     warp::register(m)?;
     mosaic::register(m)?;
     models::register(m)?;

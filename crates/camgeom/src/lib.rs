@@ -29,6 +29,8 @@ pub mod projection;
 pub mod optim;
 pub mod homography;
 pub mod ransac;
+pub mod features;
+mod simd;
 pub mod warp;
 pub mod mosaic;
 pub mod checkerboard;

@@ -37,36 +37,7 @@ pub(crate) trait CoordSource: Sync {
 /// Output memory the engine writes, possibly uninitialised.
 type Out<T> = [MaybeUninit<T>];
 
-/// Which compiled version of the row loop runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Isa {
-    Baseline,
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-}
-
-impl Isa {
-    pub(crate) fn best() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            return Isa::Avx2;
-        }
-        Isa::Baseline
-    }
-
-    /// Every version this CPU can run (for tests comparing them).
-    #[cfg(test)]
-    pub(crate) fn available() -> Vec<Isa> {
-        let mut v = vec![Isa::Baseline];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if Isa::best() != Isa::Baseline {
-                v.push(Isa::Avx2);
-            }
-        }
-        v
-    }
-}
+pub(crate) use crate::simd::Isa;
 
 /// Warp into `dst` (its size is the output size), returning the validity mask.
 pub(crate) fn run<T: Pixel, S: CoordSource>(
