@@ -337,7 +337,158 @@ pub fn knn_match<'py>(
     Ok((PyArray1::from_vec(py, idx).reshape([n, k])?, PyArray1::from_vec(py, dist).reshape([n, k])?))
 }
 
+/// The result of :func:`homography_from_images`.
+///
+/// Attributes:
+///     dst_from_src: (3, 3) float64 homography, x_dst ~ H x_src (pixels, H[2, 2] = 1).
+///     fit: the HomographyFit (``inliers`` is over ``matches``).
+///     inliers: (M,) bool, matches consistent with H within the threshold.
+///     num_inliers, rms_error, threshold: as in ``fit``.
+///     matches: Matches from source (query) to destination (train) keypoints.
+///     src_points, dst_points: (M, 2) float64 keypoint positions of every match.
+///     src_features, dst_features: the Features of both images.
+#[pyclass(frozen, module = "camgeom._camgeom")]
+pub struct ImageHomography {
+    inner: camgeom::features::pipeline::ImageHomography,
+}
+
+impl ImageHomography {
+    fn points(&self, src: bool) -> Vec<[f64; 2]> {
+        let r = &self.inner;
+        r.matches
+            .iter()
+            .map(|m| {
+                let k = if src { r.src_features.keypoints[m.query] } else { r.dst_features.keypoints[m.train] };
+                [k.x, k.y]
+            })
+            .collect()
+    }
+}
+
+#[pymethods]
+impl ImageHomography {
+    #[getter]
+    fn dst_from_src<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        crate::convert::matrix_out(py, &self.inner.fit.dst_from_src)
+    }
+    #[getter]
+    fn fit(&self) -> crate::homography::HomographyFit {
+        crate::homography::HomographyFit { fit: self.inner.fit.clone(), method: "ransac" }
+    }
+    #[getter]
+    fn inliers<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        PyArray1::from_vec(py, self.inner.fit.inliers.clone())
+    }
+    #[getter]
+    fn num_inliers(&self) -> usize {
+        self.inner.fit.num_inliers
+    }
+    #[getter]
+    fn rms_error(&self) -> f64 {
+        self.inner.fit.rms_error
+    }
+    #[getter]
+    fn threshold(&self) -> Option<f64> {
+        self.inner.fit.threshold
+    }
+    #[getter]
+    fn matches(&self) -> Matches {
+        Matches { inner: self.inner.matches.clone() }
+    }
+    #[getter]
+    fn src_points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        crate::convert::array2(py, self.points(true))
+    }
+    #[getter]
+    fn dst_points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        crate::convert::array2(py, self.points(false))
+    }
+    #[getter]
+    fn src_features(&self) -> Features {
+        Features { inner: self.inner.src_features.clone() }
+    }
+    #[getter]
+    fn dst_features(&self) -> Features {
+        Features { inner: self.inner.dst_features.clone() }
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "ImageHomography(num_inliers={}/{} matches, rms_error={:.4} px, keypoints {} and {})",
+            self.inner.fit.num_inliers,
+            self.inner.matches.len(),
+            self.inner.fit.rms_error,
+            self.inner.src_features.keypoints.len(),
+            self.inner.dst_features.keypoints.len()
+        )
+    }
+}
+
+macro_rules! with_view {
+    ($img:expr, |$v:ident| $body:expr) => {
+        match $img {
+            AnyImage::U8(i) => {
+                let $v = i.view();
+                $body
+            }
+            AnyImage::U16(i) => {
+                let $v = i.view();
+                $body
+            }
+            AnyImage::F32(i) => {
+                let $v = i.view();
+                $body
+            }
+        }
+    };
+}
+
+/// The homography ``dst_from_src`` between two photographs of a plane, from the images alone:
+/// SIFT features in both, nearest-neighbour matches with the ratio test, then the robust fit of
+/// :func:`find_homography` (``method="ransac"``: MAGSAC++ scoring, the noise scale re-estimated
+/// for the final refit, and a significance test that refuses a consensus no larger than chance).
+///
+/// Args:
+///     src, dst: images ((H, W) or (H, W, C), uint8, uint16 or float32); H maps src pixels to
+///         dst pixels.
+///     threshold: largest transfer error of an inlier, destination pixels (default 3).
+///     confidence, max_iterations, seed: as in :func:`find_homography`.
+///     ratio, mutual: as in :func:`match_features` (default 0.8, False).
+///     max_features, root_sift, upsample: as in :func:`detect_features`.
+///     threads: worker threads, 0 = all cores (default).
+///
+/// Raises:
+///     NotEnoughPointsError: fewer than 4 matches.
+///     NoConsensusError: no homography supported by more matches than chance.
+#[pyfunction]
+#[pyo3(signature = (src, dst, *, threshold=None, confidence=None, max_iterations=None, seed=None, ratio=None, mutual=None, max_features=None, root_sift=None, upsample=None, threads=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn homography_from_images(
+    py: Python<'_>,
+    src: &Bound<'_, PyAny>,
+    dst: &Bound<'_, PyAny>,
+    threshold: Option<f64>,
+    confidence: Option<f64>,
+    max_iterations: Option<i64>,
+    seed: Option<i64>,
+    ratio: Option<f64>,
+    mutual: Option<bool>,
+    max_features: Option<i64>,
+    root_sift: Option<bool>,
+    upsample: Option<bool>,
+    threads: Option<i64>,
+) -> PyResult<ImageHomography> {
+    let sift = sift_options(py, max_features, None, None, None, None, upsample, root_sift, threads)?;
+    let matching = match_options(py, ratio, mutual, "auto", None, None, None, threads)?;
+    let ransac = crate::homography::ransac_options(py, threshold, confidence, max_iterations, seed)?;
+    let a = AnyImage::extract(src, "src")?;
+    let b = AnyImage::extract(dst, "dst")?;
+    let r = with_view!(&a, |va| with_view!(&b, |vb| py.detach(|| camgeom::features::pipeline::homography_from_images(&va, &vb, &sift, &matching, &ransac))));
+    Ok(ImageHomography { inner: r.py_err(py)? })
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<ImageHomography>()?;
+    m.add_function(wrap_pyfunction!(homography_from_images, m)?)?;
     m.add_class::<Features>()?;
     m.add_class::<Matches>()?;
     m.add_function(wrap_pyfunction!(detect_features, m)?)?;

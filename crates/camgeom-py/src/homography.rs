@@ -22,9 +22,9 @@ use pyo3::prelude::*;
 ///     method: ``"lsq"`` or ``"ransac"``.
 #[pyclass(frozen, module = "camgeom._camgeom")]
 pub struct HomographyFit {
-    fit: CoreFit,
+    pub(crate) fit: CoreFit,
     #[pyo3(get)]
-    method: &'static str,
+    pub(crate) method: &'static str,
 }
 
 #[pymethods]
@@ -126,27 +126,32 @@ pub fn find_homography(
             Ok(HomographyFit { fit, method: "lsq" })
         }
         "ransac" => {
-            let defaults = RansacOptions::default();
-            let max_iterations = match max_iterations {
-                Some(m) if m < 1 => return Err(invalid(py, "max_iterations", format!("expected at least 1, got {m}"))),
-                m => m.map(|m| m as usize),
-            };
-            let seed = match seed {
-                Some(s) if s < 0 => return Err(invalid(py, "seed", format!("expected a non-negative integer, got {s}"))),
-                s => s.map(|s| s as u64),
-            };
-            let options = RansacOptions {
-                threshold: threshold.unwrap_or(defaults.threshold),
-                confidence: confidence.unwrap_or(defaults.confidence),
-                max_iterations: max_iterations.unwrap_or(defaults.max_iterations),
-                seed: seed.unwrap_or(defaults.seed),
-                ..defaults
-            };
+            let options = ransac_options(py, threshold, confidence, max_iterations, seed)?;
             let fit = py.detach(|| homography::find_homography_ransac(s, d, &options)).py_err(py)?;
             Ok(HomographyFit { fit, method: "ransac" })
         }
         other => Err(invalid(py, "method", format!("expected \"lsq\" or \"ransac\", got {other:?}"))),
     }
+}
+
+/// Robust-fit options from the binding's optional arguments (defaults: the core's).
+pub(crate) fn ransac_options(py: Python<'_>, threshold: Option<f64>, confidence: Option<f64>, max_iterations: Option<i64>, seed: Option<i64>) -> PyResult<RansacOptions> {
+    let defaults = RansacOptions::default();
+    let max_iterations = match max_iterations {
+        Some(m) if m < 1 => return Err(invalid(py, "max_iterations", format!("expected at least 1, got {m}"))),
+        m => m.map(|m| m as usize),
+    };
+    let seed = match seed {
+        Some(s) if s < 0 => return Err(invalid(py, "seed", format!("expected a non-negative integer, got {s}"))),
+        s => s.map(|s| s as u64),
+    };
+    Ok(RansacOptions {
+        threshold: threshold.unwrap_or(defaults.threshold),
+        confidence: confidence.unwrap_or(defaults.confidence),
+        max_iterations: max_iterations.unwrap_or(defaults.max_iterations),
+        seed: seed.unwrap_or(defaults.seed),
+        ..defaults
+    })
 }
 
 /// The exact homography ``dst_from_src`` of 4 pairs: maps each ``src[i]`` to ``dst[i]`` to

@@ -65,6 +65,18 @@ pub trait Estimator {
         let _ = model;
         self.fit_inliers(inliers)
     }
+    /// Weighted least-squares fit (weights in [0, 1], one per index), for MAGSAC's local
+    /// optimisation; by default the unweighted fit.
+    fn fit_weighted(&self, idx: &[usize], weights: &[f64]) -> Option<Self::Model> {
+        let _ = weights;
+        self.fit_inliers(idx)
+    }
+    /// The probability that a datum unrelated to `model` has a residual below `threshold` by
+    /// chance; `None` (the default) when unknown, which skips the significance test.
+    fn chance_rate(&self, model: &Self::Model, threshold: f64) -> Option<f64> {
+        let _ = (model, threshold);
+        None
+    }
 }
 
 /// Options of [`ransac`].
@@ -84,11 +96,40 @@ pub struct RansacOptions {
     /// The final refit uses the data within `refit_factor * threshold` (>= 1; see the module
     /// documentation).
     pub refit_factor: f64,
+    /// How models are scored and locally optimised.
+    pub scoring: Scoring,
+    /// Refuse a consensus unless the chance of one at least as large among the models tried,
+    /// were the data unrelated to any model, is below this (in (0, 1]; 1 = no test). Only for
+    /// estimators that can tell the chance rate ([`Estimator::chance_rate`]).
+    pub significance: f64,
+}
+
+/// How [`ransac`] scores a model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scoring {
+    /// Truncated quadratic `min(e^2, t^2)` (Torr and Zisserman 2000); least-squares local
+    /// optimisation on the inliers; the final refit within `refit_factor * threshold`.
+    Msac,
+    /// Marginalised over the noise scale (MAGSAC++, Barath et al. 2020): the threshold is the
+    /// largest residual an inlier may have, `sigma_max = threshold / kappa`; local optimisation by
+    /// iteratively reweighted fits (sigma-consensus++); then the noise scale is estimated from the
+    /// residuals and the final refit uses `min(threshold, kappa sigma)`, so that a generous
+    /// threshold does not pull in a nearby second structure (see the module documentation).
+    Magsac,
 }
 
 impl Default for RansacOptions {
     fn default() -> Self {
-        RansacOptions { threshold: 3.0, confidence: 0.999, max_iterations: 10_000, local_optimization: true, seed: 0, refit_factor: 1.5 }
+        RansacOptions {
+            threshold: 3.0,
+            confidence: 0.999,
+            max_iterations: 10_000,
+            local_optimization: true,
+            seed: 0,
+            refit_factor: 1.5,
+            scoring: Scoring::Magsac,
+            significance: 0.01,
+        }
     }
 }
 
@@ -103,6 +144,9 @@ impl RansacOptions {
         }
         if !(self.refit_factor >= 1.0 && self.refit_factor.is_finite()) {
             return Err(Error::invalid("refit_factor", format!("expected a finite number >= 1, got {}", self.refit_factor)));
+        }
+        if !(self.significance > 0.0 && self.significance <= 1.0) {
+            return Err(Error::invalid("significance", format!("expected a number in (0, 1], got {}", self.significance)));
         }
         if self.max_iterations == 0 {
             return Err(Error::invalid("max_iterations", "expected at least 1, got 0"));
@@ -126,7 +170,7 @@ pub struct RansacResult<M> {
     pub local_optimizations: usize,
     /// Root mean square residual over the inliers, in the threshold's units.
     pub rms_error: f64,
-    /// MSAC cost `sum_i min(e_i^2, t^2)` of `model`.
+    /// Cost of `model`: `sum_i min(e_i^2, t^2)` (MSAC) or `t^2 sum_i rho(e_i) / rho(t)` (MAGSAC).
     pub cost: f64,
 }
 
@@ -137,12 +181,49 @@ const LO_MIN_GAIN: f64 = 1e-3;
 /// Data scored per call of [`Estimator::residuals_sq`]; the early exit is checked once per block.
 pub const BLOCK: usize = 64;
 
-/// MSAC cost of `model` and its inlier count; gives up (returning a cost above `bound`) as soon
-/// as the running cost exceeds `bound`.
-fn score<E: Estimator>(est: &E, model: &E::Model, t2: f64, bound: f64) -> (f64, usize) {
+mod magsac;
+mod scale;
+mod significance;
+
+/// The per-datum cost of a squared residual, in the units of `t^2` (an outlier costs `t^2`).
+#[derive(Clone, Copy)]
+enum Loss {
+    Msac { t2: f64 },
+    Magsac { t2: f64, inv_sigma2: f64, table: &'static magsac::Table },
+}
+
+impl Loss {
+    fn new(scoring: Scoring, threshold: f64) -> Loss {
+        let t2 = threshold * threshold;
+        match scoring {
+            Scoring::Msac => Loss::Msac { t2 },
+            Scoring::Magsac => {
+                let sigma = threshold / magsac::KAPPA;
+                Loss::Magsac { t2, inv_sigma2: 1.0 / (sigma * sigma), table: magsac::table() }
+            }
+        }
+    }
+    #[inline(always)]
+    fn cost(&self, r2: f64) -> f64 {
+        match *self {
+            Loss::Msac { t2 } => r2.min(t2),
+            Loss::Magsac { t2, inv_sigma2, table } => t2 * table.loss(r2 * inv_sigma2),
+        }
+    }
+    fn t2(&self) -> f64 {
+        match *self {
+            Loss::Msac { t2 } | Loss::Magsac { t2, .. } => t2,
+        }
+    }
+}
+
+/// Cost of `model` and its inlier count (residual below the threshold); gives up (returning a
+/// cost above `bound`) as soon as the running cost exceeds `bound`.
+fn score<E: Estimator>(est: &E, model: &E::Model, loss: Loss, bound: f64) -> (f64, usize) {
     let mut buf = [0.0; BLOCK];
     let mut cost = 0.0;
     let mut count = 0;
+    let t2 = loss.t2();
     let n = est.num_data();
     let mut start = 0;
     while start < n {
@@ -154,12 +235,12 @@ fn score<E: Estimator>(est: &E, model: &E::Model, t2: f64, bound: f64) -> (f64, 
         let mut hits = [0usize; 4];
         let chunks = block.chunks_exact(4);
         for &r2 in chunks.remainder() {
-            part[0] += r2.min(t2);
+            part[0] += loss.cost(r2);
             hits[0] += (r2 < t2) as usize;
         }
         for c in chunks {
             for k in 0..4 {
-                part[k] += c[k].min(t2);
+                part[k] += loss.cost(c[k]);
                 hits[k] += (c[k] < t2) as usize;
             }
         }
@@ -186,6 +267,19 @@ fn collect_inliers<E: Estimator>(est: &E, model: &E::Model, t2: f64, out: &mut V
     }
 }
 
+fn residuals<E: Estimator>(est: &E, model: &E::Model) -> Vec<f64> {
+    let n = est.num_data();
+    let mut out = vec![0.0; n];
+    let mut start = 0;
+    while start < n {
+        let len = BLOCK.min(n - start);
+        est.residuals_sq(model, start, &mut out[start..start + len]);
+        start += len;
+    }
+    out.iter_mut().for_each(|r| *r = r.sqrt());
+    out
+}
+
 /// Samples needed so that an all-inlier sample has been drawn with probability `confidence`.
 fn iterations_needed(confidence: f64, inlier_fraction: f64, sample_size: usize) -> f64 {
     let all_inliers = inlier_fraction.powi(sample_size as i32);
@@ -198,11 +292,43 @@ fn iterations_needed(confidence: f64, inlier_fraction: f64, sample_size: usize) 
     ((1.0 - confidence).ln() / (-all_inliers).ln_1p()).ceil()
 }
 
+/// Local optimisation of a new best minimal model: MSAC refits on the inliers, MAGSAC refits
+/// weighted by the marginalised inlier weights; while the cost falls (a few rounds in practice).
+fn local_optimization<E: Estimator>(est: &E, loss: Loss, threshold: f64, start: (E::Model, f64, usize), inliers: &mut Vec<usize>) -> (E::Model, f64, usize) {
+    let (mut model, mut cost, mut count) = start;
+    let t2 = loss.t2();
+    let mut weights = Vec::new();
+    for _ in 0..10 {
+        collect_inliers(est, &model, t2, inliers);
+        let refit = match loss {
+            Loss::Msac { .. } => est.fit_inliers(inliers),
+            Loss::Magsac { .. } => {
+                let sigma = threshold / magsac::KAPPA;
+                weights.clear();
+                weights.extend(inliers.iter().map(|&i| magsac::weight(est.residual_sq(&model, i).sqrt() / sigma)));
+                est.fit_weighted(inliers, &weights)
+            }
+        };
+        let Some(refit) = refit else { break };
+        let (c, k) = score(est, &refit, loss, cost);
+        if c >= cost {
+            break;
+        }
+        let converged = c > (1.0 - LO_MIN_GAIN) * cost;
+        (model, cost, count) = (refit, c, k);
+        if converged {
+            break;
+        }
+    }
+    (model, cost, count)
+}
+
 /// Robustly estimate a model: see the module documentation for the algorithm.
 ///
 /// Errors: `NotEnoughPoints` with fewer than `SAMPLE_SIZE` data; `InvalidArgument` for options out
-/// of range; `NoConsensus` if no sample gave a model, or the best model is supported only by its
-/// own minimal sample while more data exist.
+/// of range; `NoConsensus` if no sample gave a model, the best model is supported only by its
+/// own minimal sample while more data exist, or its support is no larger than chance (see
+/// [`RansacOptions::significance`]).
 pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacResult<E::Model>> {
     options.check()?;
     let n = est.num_data();
@@ -210,7 +336,8 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
     if n < s {
         return Err(Error::not_enough("robust estimation", s, n));
     }
-    let t2 = options.threshold * options.threshold;
+    let widen = if options.scoring == Scoring::Magsac { magsac::SAMPLING_WIDENING } else { 1.0 };
+    let loss = Loss::new(options.scoring, options.threshold * widen);
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let mut sample = vec![0usize; s];
     let mut models: Vec<E::Model> = Vec::with_capacity(4);
@@ -237,7 +364,7 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
             // Minimal models compete with the best *minimal* model so far, not with the locally
             // optimised best: a raw 4-point fit rarely beats a refitted model, and comparing
             // against that would stop local optimisation from ever exploring a second basin.
-            let (cost, count) = score(est, &model, t2, best_sample_cost);
+            let (cost, count) = score(est, &model, loss, best_sample_cost);
             if cost >= best_sample_cost {
                 continue;
             }
@@ -245,20 +372,7 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
             let (mut model, mut cost, mut count) = (model, cost, count);
             if options.local_optimization && count > s {
                 local_optimizations += 1;
-                // Refit on the inliers while the cost falls (a few rounds at most in practice).
-                for _ in 0..10 {
-                    collect_inliers(est, &model, t2, &mut inliers);
-                    let Some(refit) = est.fit_inliers(&inliers) else { break };
-                    let (c, k) = score(est, &refit, t2, cost);
-                    if c >= cost {
-                        break;
-                    }
-                    let converged = c > (1.0 - LO_MIN_GAIN) * cost;
-                    (model, cost, count) = (refit, c, k);
-                    if converged {
-                        break;
-                    }
-                }
+                (model, cost, count) = local_optimization(est, loss, options.threshold * widen, (model, cost, count), &mut inliers);
             }
             if best.as_ref().is_some_and(|b| b.1 <= cost) {
                 continue;
@@ -278,22 +392,55 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
             options.threshold
         )));
     }
-    let refit_t2 = t2 * options.refit_factor * options.refit_factor;
+    // MAGSAC: move the model to the noise scale its residuals show (refits on the data within
+    // kappa sigma, sigma re-estimated each time), which pulls it off a compromise with a nearby
+    // second structure that the threshold admitted; then the final refit as MSAC's, on that
+    // radius instead of the threshold.
+    let mut radius = options.threshold;
+    if options.scoring == Scoring::Magsac {
+        for _ in 0..8 {
+            let r = adapted_radius(est, &model, options.threshold);
+            let settled = (r - radius).abs() <= 0.01 * radius;
+            radius = r;
+            let before = inliers.clone();
+            collect_inliers(est, &model, radius * radius, &mut inliers);
+            if inliers.len() <= s || (settled && inliers == before) {
+                break;
+            }
+            let Some(refined) = est.refine(&model, &inliers) else { break };
+            model = refined;
+        }
+    }
+    let user_t2 = options.threshold * options.threshold;
+    let refit_t2 = (radius * options.refit_factor).powi(2);
     collect_inliers(est, &model, refit_t2, &mut inliers);
     for _ in 0..3 {
         let Some(refined) = est.refine(&model, &inliers) else { break };
         let before = inliers.clone();
-        let (c, k) = score(est, &refined, t2, f64::INFINITY);
+        let (c, k) = score(est, &refined, loss, f64::INFINITY);
         if k < s {
             break;
         }
-        (model, cost, count) = (refined, c, k);
+        (model, cost) = (refined, c);
         collect_inliers(est, &model, refit_t2, &mut inliers);
         if inliers == before {
             break;
         }
     }
-    collect_inliers(est, &model, t2, &mut inliers);
+    collect_inliers(est, &model, user_t2, &mut inliers);
+    count = inliers.len();
+    if let Some(p) = est.chance_rate(&model, options.threshold) {
+        // Bonferroni over the models tried: a sample's own points fit it exactly.
+        let tests = (iterations + local_optimizations).max(1) as f64;
+        let ln_tail = significance::ln_binomial_tail(n - s, count.saturating_sub(s), p.clamp(0.0, 1.0));
+        if tests.ln() + ln_tail > options.significance.ln() && n > s {
+            return Err(Error::NoConsensus(format!(
+                "{count} of {n} data within the threshold {} is no more than chance among {} models \
+                 (each datum falls within it by chance with probability {p:.2e})",
+                options.threshold, tests as usize
+            )));
+        }
+    }
     let mut mask = vec![false; n];
     let mut sum_sq = 0.0;
     for &i in &inliers {
@@ -304,98 +451,22 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
     Ok(RansacResult { model, inliers: mask, num_inliers: count, iterations, local_optimizations, rms_error, cost })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A line y = a x + b through 2 points; residual = vertical distance.
-    struct Line<'a> {
-        pts: &'a [[f64; 2]],
-    }
-    impl Estimator for Line<'_> {
-        type Model = (f64, f64);
-        const SAMPLE_SIZE: usize = 2;
-        fn num_data(&self) -> usize {
-            self.pts.len()
+/// `kappa sigma` with sigma the noise scale of `model`'s inliers, estimated on the residuals
+/// within the threshold, then within twice the radius that scale implies when that is wider
+/// (a threshold below the noise cuts off the inliers' tail, and the scale with it): at most
+/// the threshold when the data show less noise than it allows, at most 4 thresholds otherwise.
+fn adapted_radius<E: Estimator>(est: &E, model: &E::Model, threshold: f64) -> f64 {
+    let e = residuals(est, model);
+    let mut window = threshold;
+    let mut radius = threshold;
+    for _ in 0..4 {
+        let Some(sigma) = scale::noise_scale(&e, window, radius / magsac::KAPPA) else { break };
+        radius = magsac::KAPPA * sigma;
+        let wider = (2.0 * radius).min(4.0 * threshold);
+        if wider <= window * 1.01 {
+            break;
         }
-        fn fit_minimal(&self, s: &[usize], out: &mut Vec<(f64, f64)>) {
-            let (p, q) = (self.pts[s[0]], self.pts[s[1]]);
-            if (q[0] - p[0]).abs() > 1e-9 {
-                let a = (q[1] - p[1]) / (q[0] - p[0]);
-                out.push((a, p[1] - a * p[0]));
-            }
-        }
-        fn residual_sq(&self, m: &(f64, f64), i: usize) -> f64 {
-            let p = self.pts[i];
-            (p[1] - m.0 * p[0] - m.1).powi(2)
-        }
-        fn fit_inliers(&self, idx: &[usize]) -> Option<(f64, f64)> {
-            let n = idx.len() as f64;
-            let (mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0);
-            for &i in idx {
-                let [x, y] = self.pts[i];
-                sx += x;
-                sy += y;
-                sxx += x * x;
-                sxy += x * y;
-            }
-            let d = n * sxx - sx * sx;
-            (d.abs() > 1e-12).then(|| {
-                let a = (n * sxy - sx * sy) / d;
-                (a, (sy - a * sx) / n)
-            })
-        }
+        window = wider;
     }
-
-    fn line_data() -> Vec<[f64; 2]> {
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
-        (0..200)
-            .map(|i| {
-                let x = i as f64;
-                if i % 3 == 0 {
-                    [x, rng.random_range(-100.0..300.0)]
-                } else {
-                    [x, 0.5 * x + 2.0 + rng.random_range(-0.5..0.5)]
-                }
-            })
-            .collect()
-    }
-
-    #[test]
-    fn finds_a_line_among_outliers_and_is_reproducible() {
-        let pts = line_data();
-        let opts = RansacOptions { threshold: 1.0, seed: 3, ..Default::default() };
-        let a = ransac(&Line { pts: &pts }, &opts).unwrap();
-        // Uniform noise of +-0.5 on 133 points: the slope is known to ~1e-3.
-        assert!((a.model.0 - 0.5).abs() < 5e-3 && (a.model.1 - 2.0).abs() < 0.3, "{a:?}");
-        // Every true inlier is within 0.5 of the line; a few outliers may fall inside by chance.
-        for (i, &m) in a.inliers.iter().enumerate() {
-            if i % 3 != 0 {
-                assert!(m, "true inlier {i} rejected");
-            }
-        }
-        assert!(a.iterations < 100, "adaptive stopping should end early: {}", a.iterations);
-        let b = ransac(&Line { pts: &pts }, &opts).unwrap();
-        assert_eq!(a, b);
-    }
-
-    #[test]
-    fn errors_are_typed() {
-        let pts = [[0.0, 0.0]];
-        assert!(matches!(ransac(&Line { pts: &pts }, &RansacOptions::default()), Err(Error::NotEnoughPoints { .. })));
-        let same = [[1.0, 1.0]; 10];
-        assert!(matches!(ransac(&Line { pts: &same }, &RansacOptions::default()), Err(Error::NoConsensus(_))));
-        let pts = line_data();
-        let bad = RansacOptions { confidence: 1.0, ..Default::default() };
-        assert!(matches!(ransac(&Line { pts: &pts }, &bad), Err(Error::InvalidArgument { .. })));
-    }
-
-    #[test]
-    fn iteration_count_formula() {
-        // Classic table value: 50% inliers, sample 4, 99.9% confidence -> 107 samples.
-        let k = iterations_needed(0.999, 0.5, 4);
-        assert!((k - 107.0).abs() <= 1.0, "{k}");
-        assert_eq!(iterations_needed(0.99, 1.0, 4), 1.0);
-        assert!(iterations_needed(0.99, 0.0, 4).is_infinite());
-    }
+    radius.min(4.0 * threshold)
 }

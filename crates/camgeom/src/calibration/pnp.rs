@@ -246,6 +246,8 @@ pub fn solve_pnp_ransac(world: &[[f64; 3]], pixels: &[[f64; 2]], k: &Intrinsics,
         seed: opts.seed,
         // The final refit keeps to the threshold's inliers, as solve_pnp_ransac always has.
         refit_factor: 1.0,
+        scoring: crate::ransac::Scoring::Msac,
+        ..Default::default()
     };
     let (pose, mask, trials) = if coplanar(world) {
         let est = PnpEstimator::<4> { world, pixels, normalized: &normalized, a, max_iterations: opts.max_iterations };

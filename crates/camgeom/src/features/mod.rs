@@ -32,6 +32,7 @@ mod extrema;
 mod kdtree;
 pub mod matching;
 mod orientation;
+pub mod pipeline;
 mod plane;
 mod pyramid;
 

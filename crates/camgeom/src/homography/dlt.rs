@@ -53,17 +53,20 @@ pub(crate) fn dlt_svd(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Option<Matrix3<f64>
 /// DLT by the eigenvectors of A^T A, accumulated without allocating (used for RANSAC's local
 /// optimisation on many inliers, where the SVD of a 2N x 9 matrix would dominate the run time;
 /// the geometric refinement that follows removes the small loss of precision).
-pub(crate) fn dlt_normal(src: &[[f64; 2]], dst: &[[f64; 2]], idx: &[usize]) -> Option<Matrix3<f64>> {
+/// With `weights` (one per index of `idx`), each correspondence's rows are weighted (weighted
+/// least squares on the algebraic error).
+pub(crate) fn dlt_normal(src: &[[f64; 2]], dst: &[[f64; 2]], idx: &[usize], weights: Option<&[f64]>) -> Option<Matrix3<f64>> {
     let ts = Similarity::fit(idx.iter().map(|&i| &src[i]))?;
     let td = Similarity::fit(idx.iter().map(|&i| &dst[i]))?;
     // With a = (x, y, 1), the rows are [0, -a, v a] and [a, 0, -u a], so A^T A is made of the
     // blocks S = sum a a^T, -sum u a a^T, -sum v a a^T and sum (u^2 + v^2) a a^T: 24 sums per
     // point instead of 2 x 45 products.
     let mut sums = [[0.0; 6]; 4];
-    for &i in idx {
+    for (k, &i) in idx.iter().enumerate() {
         let [x, y] = ts.apply(&src[i]);
         let [u, v] = td.apply(&dst[i]);
-        let aa = [x * x, x * y, x, y * y, y, 1.0];
+        let c = weights.map_or(1.0, |w| w[k]);
+        let aa = [c * x * x, c * x * y, c * x, c * y * y, c * y, c];
         let w = [1.0, u, v, u * u + v * v];
         for (acc, wk) in sums.iter_mut().zip(w) {
             for (s, a) in acc.iter_mut().zip(aa) {

@@ -94,7 +94,51 @@ impl Estimator for HomographyEstimator<'_> {
     }
 
     fn fit_inliers(&self, idx: &[usize]) -> Option<Matrix3<f64>> {
-        dlt_normal(self.src, self.dst, idx).map(|h| self.oriented(h, idx))
+        dlt_normal(self.src, self.dst, idx, None).map(|h| self.oriented(h, idx))
+    }
+
+    fn fit_weighted(&self, idx: &[usize], weights: &[f64]) -> Option<Matrix3<f64>> {
+        dlt_normal(self.src, self.dst, idx, Some(weights)).map(|h| self.oriented(h, idx))
+    }
+
+    /// The rate at which a re-pairing of the same points agrees with `h` within `threshold`:
+    /// the share of pairs (i, j), i != j, with dst_j within the threshold of H src_i. It holds
+    /// the points' own clustering, which a uniform density over the image would miss.
+    fn chance_rate(&self, h: &Matrix3<f64>, threshold: f64) -> Option<f64> {
+        let n = self.src.len();
+        if n < 2 {
+            return None;
+        }
+        let cell = threshold;
+        let key = |p: &[f64; 2]| ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
+        let mut grid: std::collections::HashMap<(i64, i64), Vec<u32>> = std::collections::HashMap::with_capacity(n);
+        for (j, q) in self.dst.iter().enumerate() {
+            grid.entry(key(q)).or_default().push(j as u32);
+        }
+        let t2 = threshold * threshold;
+        let mut hits = 0usize;
+        for (i, &[x, y]) in self.src.iter().enumerate() {
+            let w = h[(2, 0)] * x + h[(2, 1)] * y + h[(2, 2)];
+            if w.is_nan() || w <= 0.0 {
+                continue;
+            }
+            let m = [(h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w, (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w];
+            if !(m[0].is_finite() && m[1].is_finite()) || m[0].abs() > 1e12 || m[1].abs() > 1e12 {
+                continue;
+            }
+            let (cx, cy) = key(&m);
+            for gy in cy - 1..=cy + 1 {
+                for gx in cx - 1..=cx + 1 {
+                    if let Some(list) = grid.get(&(gx, gy)) {
+                        hits += list
+                            .iter()
+                            .filter(|&&j| j as usize != i && (self.dst[j as usize][0] - m[0]).powi(2) + (self.dst[j as usize][1] - m[1]).powi(2) < t2)
+                            .count();
+                    }
+                }
+            }
+        }
+        Some(hits as f64 / (n as f64 * (n - 1) as f64))
     }
 
     fn refine(&self, h: &Matrix3<f64>, idx: &[usize]) -> Option<Matrix3<f64>> {

@@ -1,0 +1,68 @@
+//! The noise scale of a model's inliers from its residuals: expectation-maximisation of a
+//! mixture of inliers (2-d Gaussian noise of scale sigma: residuals Rayleigh(sigma)) and
+//! outliers spread uniformly over the disc of radius `radius` around each prediction (residual
+//! density `2 e / radius^2`), on the residuals below `radius`.
+
+/// EM iterations (the estimate settles to ~1e-4 in about ten).
+const ITERATIONS: usize = 25;
+
+/// sigma of the inliers among residuals `e` (those below `radius` are used), starting from
+/// `start`; `None` with fewer than 3 residuals below `radius`.
+pub(crate) fn noise_scale(e: &[f64], radius: f64, start: f64) -> Option<f64> {
+    let used: Vec<f64> = e.iter().copied().filter(|&r| r < radius).collect();
+    if used.len() < 3 {
+        return None;
+    }
+    let r2 = radius * radius;
+    let mut sigma = start.min(radius / 2.0);
+    let mut frac = 0.5;
+    for _ in 0..ITERATIONS {
+        let s2 = sigma * sigma;
+        // Truncated Rayleigh density on [0, radius).
+        let norm = 1.0 - (-r2 / (2.0 * s2)).exp();
+        let (mut sw, mut swr2) = (0.0, 0.0);
+        for &r in &used {
+            let pin = frac * r / s2 * (-r * r / (2.0 * s2)).exp() / norm;
+            let pout = (1.0 - frac) * 2.0 * r / r2;
+            let g = if pin + pout > 0.0 { pin / (pin + pout) } else { 0.0 };
+            sw += g;
+            swr2 += g * r * r;
+        }
+        if sw.is_nan() || sw <= 1.0 {
+            return None;
+        }
+        frac = (sw / used.len() as f64).clamp(1e-3, 1.0 - 1e-9);
+        let next = (swr2 / (2.0 * sw)).sqrt().max(1e-6 * radius);
+        let done = (next - sigma).abs() < 1e-5 * sigma;
+        sigma = next;
+        if done {
+            break;
+        }
+    }
+    Some(sigma)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn finds_the_inlier_scale_among_outliers() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut e = Vec::new();
+        for _ in 0..600 {
+            // Rayleigh(0.5) by inversion.
+            let u: f64 = rng.random_range(1e-12..1.0);
+            e.push(0.5 * (-2.0 * u.ln()).sqrt());
+        }
+        for _ in 0..400 {
+            // Uniform over a disc of radius 5: e = 5 sqrt(u).
+            e.push(5.0 * rng.random_range(0.0f64..1.0).sqrt());
+        }
+        let s = noise_scale(&e, 5.0, 1.6).unwrap();
+        // 600 samples: the scale is known to ~3%.
+        assert!((s - 0.5).abs() < 0.05, "{s}");
+    }
+}
