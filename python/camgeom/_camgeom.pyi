@@ -272,6 +272,108 @@ def find_homography(
 def homography_from_4_points(src: ArrayLike, dst: ArrayLike) -> F64Array: ...
 def apply_homography(dst_from_src: ArrayLike, points: ArrayLike) -> tuple[F64Array, BoolArray]: ...
 
+@final
+class Features:
+    """SIFT keypoints (x, y, scale, angle, response) and their 128-byte descriptors."""
+
+    @property
+    def keypoints(self) -> F64Array: ...
+    @property
+    def points(self) -> F64Array: ...
+    @property
+    def descriptors(self) -> npt.NDArray[np.uint8]: ...
+    @property
+    def octaves(self) -> npt.NDArray[np.int32]: ...
+    def __len__(self) -> int: ...
+
+@final
+class Matches:
+    """Matches as (M, 2) indices (query, train) and (M,) descriptor distances."""
+
+    @property
+    def indices(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def distances(self) -> F64Array: ...
+    def __len__(self) -> int: ...
+
+@final
+class ImageHomography:
+    """The result of homography_from_images: H, its fit, matches and features."""
+
+    @property
+    def dst_from_src(self) -> F64Array: ...
+    @property
+    def fit(self) -> HomographyFit: ...
+    @property
+    def inliers(self) -> BoolArray: ...
+    @property
+    def num_inliers(self) -> int: ...
+    @property
+    def rms_error(self) -> float: ...
+    @property
+    def threshold(self) -> float | None: ...
+    @property
+    def matches(self) -> Matches: ...
+    @property
+    def src_points(self) -> F64Array: ...
+    @property
+    def dst_points(self) -> F64Array: ...
+    @property
+    def src_features(self) -> Features: ...
+    @property
+    def dst_features(self) -> Features: ...
+
+def detect_features(
+    image: ArrayLike,
+    *,
+    mask: ArrayLike | None = None,
+    max_features: int | None = None,
+    layers: int | None = None,
+    sigma: float | None = None,
+    contrast_threshold: float | None = None,
+    edge_threshold: float | None = None,
+    upsample: bool | None = None,
+    root_sift: bool | None = None,
+    threads: int | None = None,
+) -> Features: ...
+def match_features(
+    query: Features | ArrayLike,
+    train: Features | ArrayLike,
+    *,
+    ratio: float | None = None,
+    mutual: bool | None = None,
+    index: str = "auto",
+    trees: int | None = None,
+    checks: int | None = None,
+    seed: int | None = None,
+    threads: int | None = None,
+) -> Matches: ...
+def knn_match(
+    query: Features | ArrayLike,
+    train: Features | ArrayLike,
+    k: int = 2,
+    *,
+    index: str = "auto",
+    trees: int | None = None,
+    checks: int | None = None,
+    threads: int | None = None,
+) -> tuple[npt.NDArray[np.int64], F64Array]: ...
+def homography_from_images(
+    src: ArrayLike,
+    dst: ArrayLike,
+    *,
+    threshold: float | None = None,
+    confidence: float | None = None,
+    max_iterations: int | None = None,
+    seed: int | None = None,
+    ratio: float | None = None,
+    mutual: bool | None = None,
+    max_features: int | None = None,
+    root_sift: bool | None = None,
+    upsample: bool | None = None,
+    threads: int | None = None,
+) -> ImageHomography: ...
+
 # --- warp and mosaic ---
 
 from typing import Literal, Sequence, overload  # noqa: E402  (kept in this section)

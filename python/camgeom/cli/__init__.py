@@ -9,7 +9,7 @@ from typing import Callable, Sequence
 from ..errors import CamgeomError
 
 # Each module here exposes register(subparsers); a subcommand sets func(args) -> int.
-_AREAS = ["demo", "camera", "homography", "warp", "mosaic", "undistort", "calibrate", "dlt", "triangulate"]  # type: list[str]
+_AREAS = ["demo", "camera", "match", "homography", "warp", "mosaic", "undistort", "calibrate", "dlt", "triangulate"]  # type: list[str]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,4 +1,5 @@
-"""``camgeom homography PAIRS.csv``: estimate dst_from_src from a file of correspondences."""
+"""``camgeom homography PAIRS.csv`` or ``camgeom homography SRC DST``: estimate dst_from_src from
+a file of correspondences, or from two images (features, matches and the robust fit)."""
 
 from __future__ import annotations
 
@@ -28,10 +29,32 @@ def write_matrix(path: str, h: np.ndarray) -> None:
     np.savetxt(path, h, fmt="%.17g")
 
 
+def _output(path: str | None, h: np.ndarray) -> None:
+    if path:
+        from .match import atomic_path, finish
+
+        tmp, path = atomic_path(path)
+        write_matrix(tmp, h)
+        finish(tmp, path)
+    else:
+        np.savetxt(sys.stdout, h, fmt="%.17g")
+
+
 def run(args: argparse.Namespace) -> int:
     from .. import find_homography
 
-    src, dst = read_pairs(args.pairs)
+    if len(args.inputs) == 2:
+        from .match import find_homography_between
+
+        for name in ("confidence", "max_iterations"):
+            if getattr(args, name) is not None:
+                raise ValueError(f"--{name.replace('_', '-')} applies to a CSV of correspondences")
+        _, _, r = find_homography_between(args.inputs[0], args.inputs[1], args.threshold, args.seed)
+        _output(args.output, r.dst_from_src)
+        return 0
+    if len(args.inputs) != 1:
+        raise ValueError(f"expected a CSV of correspondences or two images, got {len(args.inputs)} inputs")
+    src, dst = read_pairs(args.inputs[0])
     if args.ransac:
         fit = find_homography(src, dst, method="ransac", threshold=args.threshold,
                               confidence=args.confidence, max_iterations=args.max_iterations, seed=args.seed)
@@ -40,10 +63,7 @@ def run(args: argparse.Namespace) -> int:
             if getattr(args, name) is not None:
                 raise ValueError(f"--{name.replace('_', '-')} needs --ransac")
         fit = find_homography(src, dst)
-    if args.output:
-        write_matrix(args.output, fit.dst_from_src)
-    else:
-        np.savetxt(sys.stdout, fit.dst_from_src, fmt="%.17g")
+    _output(args.output, fit.dst_from_src)
     extra = f", {fit.iterations} iterations, threshold {fit.threshold:g} px" if args.ransac else ""
     print(f"inliers: {fit.num_inliers} / {len(src)}, rms error: {fit.rms_error:.4f} px{extra}", file=sys.stderr)
     return 0
@@ -52,13 +72,15 @@ def run(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "homography",
-        help="estimate the homography dst_from_src from a CSV of correspondences",
+        help="estimate the homography dst_from_src from a CSV of correspondences or two images",
         description="Estimate the homography H mapping source pixels to destination pixels "
         "(x_dst ~ H x_src, pixel (0,0) = centre of the top-left pixel) from a CSV with columns "
-        "x_src,y_src,x_dst,y_dst. Writes H as a plain 3x3 text matrix (H[2,2] = 1) and prints the "
+        "x_src,y_src,x_dst,y_dst, or from two images directly (SIFT features, ratio-test matches, robust "
+        "fit; --ransac is implied). Writes H as a plain 3x3 text matrix (H[2,2] = 1) and prints the "
         "inlier count and RMS transfer error to stderr.",
     )
-    p.add_argument("pairs", help="CSV file with a header x_src,y_src,x_dst,y_dst")
+    p.add_argument("inputs", nargs="+", metavar="PAIRS.csv | SRC DST",
+                   help="CSV file with a header x_src,y_src,x_dst,y_dst, or two images (H maps SRC pixels to DST pixels)")
     p.add_argument("-o", "--output", help="write H here (default: standard output)")
     p.add_argument("--ransac", action="store_true", help="robust estimation (outliers present)")
     p.add_argument("--threshold", type=float, help="RANSAC inlier threshold, destination pixels (default 3)")

@@ -25,11 +25,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--homographies",
         nargs="+",
-        required=True,
         metavar="H.txt",
         help="one ref_from_image homography per image, in the same order: a 3x3 text file, 'identity' "
         "for the reference, or a CSV of correspondences (x_src,y_src = image pixels, x_dst,y_dst = "
-        "reference pixels) from which it is estimated robustly",
+        "reference pixels) from which it is estimated robustly. Without it, the first image is the "
+        "reference and each other image's homography to it is found from the images themselves",
     )
     p.add_argument("--threshold", type=float, default=3.0,
                    help="inlier threshold (px) when a homography is estimated from correspondences")
@@ -81,11 +81,18 @@ def run(args: argparse.Namespace) -> int:
     from .. import mosaic
     from ..imageio import read_image, write_image
 
-    if len(args.homographies) != len(args.images):
+    if args.homographies is None:
+        from .match import find_homography_between
+
+        homographies = [np.eye(3)]
+        for path in args.images[1:]:
+            homographies.append(find_homography_between(path, args.images[0], args.threshold, 0)[2].dst_from_src)
+    elif len(args.homographies) != len(args.images):
         raise InvalidArgumentError(
             f"homographies: expected one per image ({len(args.images)}), got {len(args.homographies)}"
         )
-    homographies = [_homography(h, args.threshold) for h in args.homographies]
+    else:
+        homographies = [_homography(h, args.threshold) for h in args.homographies]
     images = [read_image(path) for path in args.images]
     gain: bool | str = "channel" if args.gain_per_channel else bool(args.gain)
     result = mosaic(

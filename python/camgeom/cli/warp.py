@@ -18,7 +18,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "(0, 0) = centre of the top-left pixel, as in the Oxford graf H1to3p files).",
     )
     p.add_argument("image", metavar="IMAGE", help="input image (PNG, TIFF, JPEG...)")
-    p.add_argument("--homography", required=True, metavar="H.txt", help="3x3 dst_from_src homography, plain text")
+    p.add_argument("reference", metavar="REFERENCE", nargs="?",
+                   help="without --homography: warp IMAGE onto this image's plane, the homography found "
+                   "from the two images (features, matches, robust fit); the output has its size")
+    p.add_argument("--homography", metavar="H.txt", help="3x3 dst_from_src homography, plain text")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output image")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
@@ -34,13 +37,23 @@ def run(args: argparse.Namespace) -> int:
     from .. import warp_perspective
     from ..imageio import read_image, write_image
 
+    if (args.homography is None) == (args.reference is None):
+        raise InvalidArgumentError("homography: give either --homography H.txt or a REFERENCE image to find it from")
     image = read_image(args.image)
-    try:
-        Hm = np.loadtxt(args.homography, dtype=np.float64)
-    except ValueError as e:
-        raise InvalidArgumentError(f"homography: {args.homography}: {e}") from None
-    if Hm.shape != (3, 3):
-        raise InvalidArgumentError(f"homography: {args.homography}: expected a 3x3 matrix, got shape {Hm.shape}")
+    if args.reference is not None:
+        from .match import find_homography_between
+
+        _, ref, r = find_homography_between(args.image, args.reference, None, None)
+        Hm = r.dst_from_src
+        if args.size is None and not args.auto_bounds:
+            args.size = (ref.shape[1], ref.shape[0])
+    else:
+        try:
+            Hm = np.loadtxt(args.homography, dtype=np.float64)
+        except ValueError as e:
+            raise InvalidArgumentError(f"homography: {args.homography}: {e}") from None
+        if Hm.shape != (3, 3):
+            raise InvalidArgumentError(f"homography: {args.homography}: expected a 3x3 matrix, got shape {Hm.shape}")
     opts = dict(interpolation=args.interpolation, border=args.border, threads=args.threads)
     if args.auto_bounds:
         out, mask, (x0, y0) = warp_perspective(image, Hm, auto_bounds=True, **opts)
