@@ -59,7 +59,7 @@ def main() -> None:
     t = args.threshold
     cv2.setNumThreads(1)  # camgeom's estimator is single-threaded: compare at the same thread count
     methods = {
-        "camgeom ransac (LO-MSAC)": lambda s, d, seed: cg.find_homography(s, d, method="ransac", threshold=t, seed=seed).dst_from_src,
+        "camgeom ransac (MAGSAC++)": lambda s, d, seed: cg.find_homography(s, d, method="ransac", threshold=t, seed=seed).dst_from_src,
         "cv2 RANSAC": lambda s, d, seed: cv2.findHomography(s, d, cv2.RANSAC, t)[0],
         "cv2 USAC_MAGSAC": lambda s, d, seed: cv2.findHomography(s, d, cv2.USAC_MAGSAC, t)[0],
     }
@@ -90,9 +90,9 @@ def main() -> None:
         tm = np.median(times[name])
         lines.append(f"| {name} | {tm * 1e3:.2f} | {1 / tm:.0f} | {np.mean(errs[name]):.4f} | {tm / ref_t:.2f} | {tm / ref_m:.2f} |")
     lines.append(f"| least squares on the true inliers (reference) | | | {np.mean(lsq):.4f} | | |")
-    ours = np.median(times["camgeom ransac (LO-MSAC)"])
+    ours = np.median(times["camgeom ransac (MAGSAC++)"])
     lines += ["", f"camgeom / cv2 RANSAC time ratio: {ours / ref_t:.2f} (target <= 0.5); "
-              f"camgeom / cv2 MAGSAC error ratio: {np.mean(errs['camgeom ransac (LO-MSAC)']) / np.mean(errs['cv2 USAC_MAGSAC']):.3f} (target <= 1)"]
+              f"camgeom / cv2 MAGSAC error ratio: {np.mean(errs['camgeom ransac (MAGSAC++)']) / np.mean(errs['cv2 USAC_MAGSAC']):.3f} (target <= 1)"]
     emit("\n".join(lines), args.out)
 
 

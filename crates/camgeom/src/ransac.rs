@@ -294,7 +294,7 @@ fn iterations_needed(confidence: f64, inlier_fraction: f64, sample_size: usize) 
 
 /// Local optimisation of a new best minimal model: MSAC refits on the inliers, MAGSAC refits
 /// weighted by the marginalised inlier weights; while the cost falls (a few rounds in practice).
-fn local_optimization<E: Estimator>(est: &E, loss: Loss, threshold: f64, start: (E::Model, f64, usize), inliers: &mut Vec<usize>) -> (E::Model, f64, usize) {
+fn local_optimization<E: Estimator>(est: &E, loss: Loss, start: (E::Model, f64, usize), inliers: &mut Vec<usize>) -> (E::Model, f64, usize) {
     let (mut model, mut cost, mut count) = start;
     let t2 = loss.t2();
     let mut weights = Vec::new();
@@ -302,10 +302,9 @@ fn local_optimization<E: Estimator>(est: &E, loss: Loss, threshold: f64, start: 
         collect_inliers(est, &model, t2, inliers);
         let refit = match loss {
             Loss::Msac { .. } => est.fit_inliers(inliers),
-            Loss::Magsac { .. } => {
-                let sigma = threshold / magsac::KAPPA;
+            Loss::Magsac { inv_sigma2, table, .. } => {
                 weights.clear();
-                weights.extend(inliers.iter().map(|&i| magsac::weight(est.residual_sq(&model, i).sqrt() / sigma)));
+                weights.extend(inliers.iter().map(|&i| table.weight(est.residual_sq(&model, i) * inv_sigma2)));
                 est.fit_weighted(inliers, &weights)
             }
         };
@@ -372,7 +371,7 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
             let (mut model, mut cost, mut count) = (model, cost, count);
             if options.local_optimization && count > s {
                 local_optimizations += 1;
-                (model, cost, count) = local_optimization(est, loss, options.threshold * widen, (model, cost, count), &mut inliers);
+                (model, cost, count) = local_optimization(est, loss, (model, cost, count), &mut inliers);
             }
             if best.as_ref().is_some_and(|b| b.1 <= cost) {
                 continue;
@@ -400,15 +399,16 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
     if options.scoring == Scoring::Magsac {
         for _ in 0..8 {
             let r = adapted_radius(est, &model, options.threshold);
-            let settled = (r - radius).abs() <= 0.01 * radius;
+            // 3% of the radius changes the cut by a few hundredths of a pixel; the final refit
+            // below polishes the model anyway, so the cheap least-squares fit moves it here.
+            let settled = (r - radius).abs() <= 0.03 * radius;
             radius = r;
-            let before = inliers.clone();
             collect_inliers(est, &model, radius * radius, &mut inliers);
-            if inliers.len() <= s || (settled && inliers == before) {
+            if inliers.len() <= s || settled {
                 break;
             }
-            let Some(refined) = est.refine(&model, &inliers) else { break };
-            model = refined;
+            let Some(refit) = est.fit_inliers(&inliers) else { break };
+            model = refit;
         }
     }
     let user_t2 = options.threshold * options.threshold;

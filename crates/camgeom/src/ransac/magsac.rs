@@ -68,6 +68,8 @@ const ENTRIES: usize = 1024;
 /// away from 0, where it is ~ s^2 / 2: the table is exact to ~1e-6 of the outlier cost).
 pub(crate) struct Table {
     v: Vec<f64>,
+    /// `weight(s)` on the same grid (local optimisation reads it for every inlier).
+    w: Vec<f64>,
     scale: f64,
 }
 
@@ -80,11 +82,24 @@ pub(crate) fn table() -> &'static Table {
         let v = (0..=ENTRIES + 1)
             .map(|i| ((rho((i as f64 * k2 / ENTRIES as f64).min(k2).sqrt()) - zero) / (top - zero)).min(1.0))
             .collect();
-        Table { v, scale: ENTRIES as f64 / k2 }
+        let w = (0..=ENTRIES + 1).map(|i| weight((i as f64 * k2 / ENTRIES as f64).sqrt())).collect();
+        Table { v, w, scale: ENTRIES as f64 / k2 }
     })
 }
 
 impl Table {
+    /// `weight(s)` for `s2 = s^2`, linearly interpolated (0 from kappa^2 on).
+    #[inline(always)]
+    pub fn weight(&self, s2: f64) -> f64 {
+        let x = s2 * self.scale;
+        if x.is_nan() || x >= ENTRIES as f64 {
+            return 0.0;
+        }
+        let i = x as usize;
+        let f = x - i as f64;
+        self.w[i] + f * (self.w[i + 1] - self.w[i])
+    }
+
     /// `rho(s) / rho(kappa)` for `s2 = s^2` (1 from kappa^2 on).
     #[inline(always)]
     pub fn loss(&self, s2: f64) -> f64 {

@@ -3,8 +3,9 @@
 //! outliers spread uniformly over the disc of radius `radius` around each prediction (residual
 //! density `2 e / radius^2`), on the residuals below `radius`.
 
-/// EM iterations (the estimate settles to ~1e-4 in about ten).
-const ITERATIONS: usize = 25;
+/// EM iterations at most; it stops once sigma moves by less than 1e-3 of itself (the final
+/// refit's radius needs no more: 1e-3 of sigma moves the cut by ~1e-3 px).
+const ITERATIONS: usize = 20;
 
 /// sigma of the inliers among residuals `e` (those below `radius` are used), starting from
 /// `start`; `None` with fewer than 3 residuals below `radius`.
@@ -33,7 +34,7 @@ pub(crate) fn noise_scale(e: &[f64], radius: f64, start: f64) -> Option<f64> {
         }
         frac = (sw / used.len() as f64).clamp(1e-3, 1.0 - 1e-9);
         let next = (swr2 / (2.0 * sw)).sqrt().max(1e-6 * radius);
-        let done = (next - sigma).abs() < 1e-5 * sigma;
+        let done = (next - sigma).abs() < 1e-3 * sigma;
         sigma = next;
         if done {
             break;
