@@ -32,6 +32,8 @@ pub mod memory;
 pub mod imageio;
 pub mod homography;
 pub mod ransac;
+pub mod features;
+mod simd;
 pub mod warp;
 pub mod mosaic;
 pub mod checkerboard;

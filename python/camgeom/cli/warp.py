@@ -19,7 +19,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "(0, 0) = centre of the top-left pixel, as in the Oxford graf H1to3p files).",
     )
     p.add_argument("image", metavar="IMAGE", help="input image (PNG, TIFF, JPEG...)")
-    p.add_argument("--homography", required=True, metavar="H.txt", help="3x3 dst_from_src homography, plain text")
+    p.add_argument("reference", metavar="REFERENCE", nargs="?",
+                   help="without --homography: warp IMAGE onto this image's plane, the homography found "
+                   "from the two images (features, matches, robust fit); the output has its size")
+    p.add_argument("--homography", metavar="H.txt", help="3x3 dst_from_src homography, plain text")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output image")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
@@ -36,7 +39,9 @@ def run(args: argparse.Namespace) -> int:
     from .. import warp_perspective
     from ..imageio import check_image_writable, read_image, write_image
 
-    Hm = read_matrix3(args.homography)
+    if (args.homography is None) == (args.reference is None):
+        raise InvalidArgumentError("homography: give either --homography H.txt or a REFERENCE image to find it from")
+    Hm = read_matrix3(args.homography) if args.homography is not None else None
     image = read_image(args.image, max_pixels=args.max_image_pixels)
     channels = 1 if image.ndim == 2 else image.shape[2]
     if args.alpha:
@@ -44,6 +49,13 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidArgumentError("alpha: --alpha needs an 8-bit image")
         channels = channels + 1 if channels in (1, 3) else channels
     check_image_writable(args.output, image.dtype.name, channels)
+    if args.reference is not None:
+        from .match import find_homography_between
+
+        _, ref, r = find_homography_between(args.image, args.reference, None, None, args.max_image_pixels)
+        Hm = r.dst_from_src
+        if args.size is None and not args.auto_bounds:
+            args.size = (ref.shape[1], ref.shape[0])
     opts = dict(interpolation=args.interpolation, border=args.border, threads=args.threads)
     if args.auto_bounds:
         out, mask, (x0, y0) = warp_perspective(image, Hm, auto_bounds=True, **opts)
