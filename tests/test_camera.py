@@ -97,10 +97,14 @@ def test_projection_matches_cv2_project_points(rng, n):
     world[:, 2] += 1.0
     px, ok = cam.project(world)
     ref, _ = cv2.projectPoints(world, rvec, tvec, k.K, np.array(coeffs))
-    assert ok.all()
+    # the scene reaches past these lenses' fold (r ~ 1.43-1.49, where r (radial factor) stops
+    # increasing): there OpenCV's pixels are wrong and camgeom flags the points instead
+    pc = world @ camgeom.matrix_from_rvec(rvec).T + tvec
+    r = np.hypot(pc[:, 0], pc[:, 1]) / pc[:, 2]
+    assert ok[r < 1.4].all() and not ok[r > 1.5].any() and ok.sum() > 1500
     # both evaluate the same closed-form polynomial in float64 on pixel values ~1e3:
     # differences are rounding (~1e-12 px); the must-hold bound is 1e-8 px
-    assert np.abs(px - ref.reshape(-1, 2)).max() < 1e-8
+    assert np.abs(px[ok] - ref.reshape(-1, 2)[ok]).max() < 1e-8
 
 
 def test_mrcal_reference_projections():
@@ -125,11 +129,12 @@ def test_mrcal_reference_projections():
 
 def test_points_at_or_behind_the_camera_are_nan_and_flagged():
     cam = PinholeCamera(Intrinsics(500.0, 500.0, 320.0, 240.0), distortion=COEFFS[5])
-    pts = np.array([[0.0, 0.0, 1.0], [1.0, 1.0, 0.0], [0.5, 0.2, -3.0], [0.1, 0.1, 1e-300], [0.1, 0.1, 1e-6]])
+    pts = np.array([[0.0, 0.0, 1.0], [1.0, 1.0, 0.0], [0.5, 0.2, -3.0], [0.1, 0.1, 1e-300], [0.1, 0.1, 1e-6], [0.1, 0.1, 0.2]])
     px, ok = cam.project(pts)
-    # 1e-300: the distortion polynomial overflows, which is flagged, not returned as inf
-    assert ok.tolist() == [True, False, False, False, True]
-    assert np.isnan(px[1:4]).all() and np.isfinite(px[[0, 4]]).all()
+    # 1e-300 and 1e-6: far past this lens's fold (r ~ 1.49), flagged rather than returned as an
+    # overflowing or wrapped-round polynomial
+    assert ok.tolist() == [True, False, False, False, False, True]
+    assert np.isnan(px[1:5]).all() and np.isfinite(px[[0, 5]]).all()
 
 
 def test_rays_reproject_to_their_pixels(rng):

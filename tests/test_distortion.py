@@ -101,12 +101,15 @@ def test_points_without_a_preimage_are_nan_and_flagged():
     out, ok = d.ideal_from_distorted(np.array([[0.8, 0.0], [0.0, 0.9], [0.3, 0.2]]))
     assert ok.tolist() == [False, False, True]
     assert np.isnan(out[:2]).all() and np.isfinite(out[2]).all()
-    # an ideal radius of 1.5 lies beyond the fold (r = 1/sqrt(0.9)) and shares its distorted
-    # point with r ~ 0.533 inside it: the root returned is the one where the lens is invertible
-    far = d.distorted_from_ideal(np.array([[1.5, 0.0]]))[0]
-    back, ok = d.ideal_from_distorted(far)
+    # an ideal radius of 1.5 lies beyond the fold (r = 1/sqrt(0.9)), where the polynomial wraps
+    # round onto the distorted point of r ~ 0.533: the forward map flags it, and that distorted
+    # point inverts to the root inside the fold
+    far, fok = d.distorted_from_ideal(np.array([[1.5, 0.0]]))
+    assert not fok[0] and np.isnan(far).all()
+    wrapped = np.array([[1.5 * (1 - 0.3 * 1.5**2), 0.0]])
+    back, ok = d.ideal_from_distorted(wrapped)
     assert ok[0] and 0 < back[0, 0] < 1 / math.sqrt(0.9)
-    np.testing.assert_allclose(d.distorted_from_ideal(back)[0], far, atol=1e-15)
+    np.testing.assert_allclose(d.distorted_from_ideal(back)[0], wrapped, atol=1e-15)
 
 
 def test_none_is_the_identity(rng):
@@ -118,8 +121,8 @@ def test_none_is_the_identity(rng):
 
 
 @pytest.mark.parametrize("bad, match", [
-    ([0.1, 0.2, 0.3], "coefficients: expected a vector of 4 or 5 or 8 values, got shape"),
-    ([0.1] * 6, "coefficients: expected a vector of 4 or 5 or 8 values"),
+    ([0.1, 0.2, 0.3], "coefficients: expected a vector of 4 or 5 or 8 or 12 or 14 values, got shape"),
+    ([0.1] * 6, "coefficients: expected a vector of 4 or 5 or 8 or 12 or 14 values"),
     ([0.1, math.nan, 0, 0], "coefficients: expected finite values"),
     ([[0.1, 0.2], [0.0, 0.0]], "coefficients: expected a vector"),
     (["a", "b", "c", "d"], "coefficients: expected an array of real numbers"),

@@ -9,7 +9,7 @@ use camgeom::pose::Rigid3;
 use camgeom::rotation::{matrix_from_rvec, rvec_from_matrix};
 use nalgebra::Vector3;
 use numpy::{PyArray1, PyArray2};
-use camgeom::models::CameraModel;
+use camgeom::models::CameraKind;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -154,8 +154,8 @@ impl PyDistortion {
     /// OpenCV's Brown-Conrady model from 4, 5 or 8 coefficients in OpenCV's order.
     #[staticmethod]
     fn brown_conrady(py: Python<'_>, coefficients: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let c = vector_of_len(coefficients, "coefficients", &[4, 5, 8])?;
-        Ok(PyDistortion(Distortion::BrownConrady(BrownConrady::new(&c).py_err(py)?)))
+        let c = vector_of_len(coefficients, "coefficients", &[4, 5, 8, 12, 14])?;
+        Ok(PyDistortion(Distortion::BrownConrady(BrownConrady::from_opencv(&c).py_err(py)?)))
     }
 
     /// The chapter's radial model (Eq. 4) in normalised coordinates (distorted -> ideal).
@@ -218,8 +218,8 @@ impl PyDistortion {
     fn __repr__(&self) -> String {
         match self.0 {
             Distortion::None => "Distortion.none()".into(),
-            Distortion::BrownConrady(m) => format!("Distortion.brown_conrady({:?})", m.coefficients()),
-            Distortion::ChapterRadial(m) => format!("Distortion.chapter_radial(k1={:?}, k2={:?})", m.k1, m.k2),
+            Distortion::BrownConrady(m) => format!("Distortion.brown_conrady({:?})", m.opencv_coefficients()),
+            Distortion::ChapterRadial(m) => format!("Distortion.chapter_radial(k1={:?}, k2={:?})", m.k1(), m.k2()),
         }
     }
 }
@@ -227,8 +227,8 @@ impl PyDistortion {
 fn coefficients(d: &Distortion) -> Vec<f64> {
     match d {
         Distortion::None => vec![],
-        Distortion::BrownConrady(m) => m.coefficients().to_vec(),
-        Distortion::ChapterRadial(m) => vec![m.k1, m.k2],
+        Distortion::BrownConrady(m) => m.opencv_coefficients(),
+        Distortion::ChapterRadial(m) => vec![m.k1(), m.k2()],
     }
 }
 
@@ -241,15 +241,15 @@ fn distortion_arg(d: Option<&Bound<'_, PyAny>>) -> PyResult<Distortion> {
             if let Ok(d) = obj.cast::<PyDistortion>() {
                 return Ok(d.get().0);
             }
-            let c = vector_of_len(obj, "distortion", &[4, 5, 8])?;
-            BrownConrady::new(&c).map(Distortion::BrownConrady).py_err(obj.py())
+            let c = vector_of_len(obj, "distortion", &[4, 5, 8, 12, 14])?;
+            BrownConrady::from_opencv(&c).map(Distortion::BrownConrady).py_err(obj.py())
         }
     }
 }
 
 /// The pose from keyword arguments: R or rvec (not both), T or tvec (not both); identity and
 /// zero by default; or `cam_from_world`, a Rigid3. R must be a rotation.
-fn pose_arg<'py>(
+pub(crate) fn pose_arg<'py>(
     py: Python<'py>,
     cam_from_world: Option<&Bound<'py, PyAny>>,
     r: Option<&Bound<'py, PyAny>>,
@@ -295,13 +295,13 @@ fn pose_arg<'py>(
 }
 
 /// The pose as the geometry area's Rigid3.
-fn rigid3_out<'py>(py: Python<'py>, pose: &Rigid3) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn rigid3_out<'py>(py: Python<'py>, pose: &Rigid3) -> PyResult<Bound<'py, PyAny>> {
     let r = matrix_out(py, &pose.r)?;
     let t = vec3_out(py, &pose.t);
     py.import("camgeom._camgeom")?.getattr("Rigid3")?.call1((r, t))
 }
 
-fn vec3_out<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {
+pub(crate) fn vec3_out<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {
     array1(py, vec![v.x, v.y, v.z])
 }
 
@@ -427,7 +427,7 @@ impl PyPinholeCamera {
     /// coordinates): InvalidArgumentError, as for ``matrix`` of any kind without one. Use
     /// ``projection_matrix`` for K [R | T] that ignores the lens.
     fn matrix<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        match CameraModel::matrix3x4(&self.0) {
+        match CameraKind::matrix3x4(&self.0) {
             Some(m) => matrix_out(py, &m),
             None => Err(invalid(
                 py,
@@ -446,7 +446,7 @@ impl PyPinholeCamera {
     /// k3[, k4, k5, k6]] for Brown-Conrady; k1, k2 for the chapter's model, normalised units).
     fn parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
-        for (name, value) in CameraModel::parameters(&self.0) {
+        for (name, value) in CameraKind::parameters(&self.0) {
             d.set_item(name, value)?;
         }
         Ok(d)
@@ -455,7 +455,7 @@ impl PyPinholeCamera {
     /// "pinhole".
     #[getter]
     fn kind(&self) -> &'static str {
-        CameraModel::kind(&self.0)
+        CameraKind::kind(&self.0)
     }
 
     fn __repr__(&self) -> String {
@@ -569,7 +569,7 @@ impl PyChapterCamera {
     /// Eq. 4's (k1, k2) in mm^-2, mm^-4, or None for an ideal lens.
     #[getter]
     fn radial(&self) -> Option<(f64, f64)> {
-        self.0.radial.map(|(m, _)| (m.k1, m.k2))
+        self.0.radial.map(|(m, _)| (m.k1(), m.k2()))
     }
     /// Pixel size (sx, sy) in mm, known when a radial lens is set; else None.
     #[getter]
@@ -618,7 +618,7 @@ impl PyChapterCamera {
         let c = &self.0;
         let lens = match c.radial {
             None => String::new(),
-            Some((m, s)) => format!(", radial=({:?}, {:?}), pixel_size_mm=({:?}, {:?})", m.k1, m.k2, s[0], s[1]),
+            Some((m, s)) => format!(", radial=({:?}, {:?}), pixel_size_mm=({:?}, {:?})", m.k1(), m.k2(), s[0], s[1]),
         };
         format!(
             "ChapterCamera({}, R={:?}, T={:?}{lens})",

@@ -120,6 +120,16 @@ pub fn vector3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vector3<f64>> {
     Ok(Vector3::new(v[0], v[1], v[2]))
 }
 
+/// A 1-D vector of any length (shape (n,)), finite.
+pub fn vector_any(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
+    let arr = f64_array(obj, name)?;
+    if arr.shape().len() != 1 {
+        return Err(invalid(obj.py(), name, format!("expected a 1-D sequence of numbers, got shape {}", shape_str(arr.shape()))));
+    }
+    let n = arr.len();
+    vector(obj, name, n)
+}
+
 /// A vector whose length is one of `allowed` (e.g. distortion coefficients: 4, 5 or 8).
 pub fn vector_of_len(obj: &Bound<'_, PyAny>, name: &str, allowed: &[usize]) -> PyResult<Vec<f64>> {
     let arr = f64_array(obj, name)?;

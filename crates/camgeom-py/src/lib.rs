@@ -9,6 +9,7 @@ mod image;
 
 mod calibration;
 mod camera;
+mod central;
 mod checkerboard;
 mod geometry;
 mod homography;
@@ -22,6 +23,7 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     geometry::register(m)?;
     camera::register(m)?;
+    central::register(m)?;
     homography::register(m)?;
     warp::register(m)?;
     mosaic::register(m)?;

@@ -8,7 +8,7 @@ use crate::errors::{invalid, IntoPy};
 use camgeom::models::plane::{self, PlaneFrame};
 use camgeom::models::triangulation::{self, Triangulation, TriangulationOptions};
 use camgeom::models::{
-    self as core, vanishing, AffineCamera, CameraModel, OrthographicCamera, ProjectiveCamera,
+    self as core, vanishing, AffineCamera, CameraKind, OrthographicCamera, ProjectiveCamera,
     WeakPerspectiveCamera,
 };
 use nalgebra::{Matrix2x3, Matrix3x4, Vector2, Vector3};
@@ -31,21 +31,21 @@ fn camera_matrix(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Matrix3x4<f64>>
 
 type Projected<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>);
 
-fn project_any<'py>(py: Python<'py>, cam: &dyn CameraModel, points_world: &Bound<'py, PyAny>) -> PyResult<Projected<'py>> {
+fn project_any<'py>(py: Python<'py>, cam: &dyn CameraKind, points_world: &Bound<'py, PyAny>) -> PyResult<Projected<'py>> {
     let pts = Points::<3>::extract(points_world, "points_world")?;
     let s = pts.as_slice();
     let (px, mask) = py.detach(|| cam.project(s)).py_err(py)?;
     Ok((array2(py, px)?, mask1(py, mask)))
 }
 
-fn matrix_any<'py>(py: Python<'py>, cam: &dyn CameraModel) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn matrix_any<'py>(py: Python<'py>, cam: &dyn CameraKind) -> PyResult<Bound<'py, PyArray2<f64>>> {
     match cam.matrix3x4() {
         Some(m) => matrix_out(py, &m),
         None => Err(invalid(py, "camera", format!("a {} camera has no 3x4 matrix", cam.kind()))),
     }
 }
 
-fn parameters_any<'py>(py: Python<'py>, cam: &dyn CameraModel) -> PyResult<Bound<'py, PyDict>> {
+fn parameters_any<'py>(py: Python<'py>, cam: &dyn CameraKind) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, value) in cam.parameters() {
         d.set_item(name, value)?;

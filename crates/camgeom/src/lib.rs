@@ -23,6 +23,8 @@ pub use error::{Error, Result};
 pub mod rotation;
 pub mod pose;
 pub mod intrinsics;
+pub mod batch;
+pub mod lens;
 pub mod distortion;
 pub mod camera;
 pub mod projection;

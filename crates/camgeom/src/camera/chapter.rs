@@ -1,7 +1,8 @@
 //! The chapter's camera, exactly as the chapter writes it.
 
 use super::{chapter_flip, PinholeCamera};
-use crate::distortion::{map_points, ChapterRadial, Distortion};
+use crate::batch::map_points;
+use crate::distortion::{ChapterRadial, Distortion};
 use crate::error::{check_finite, Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
@@ -115,7 +116,7 @@ impl ChapterCamera {
         let distortion = match &self.radial {
             None => Distortion::None,
             // x_n = x_mm / f: coefficients scale by f^2, f^4
-            Some((m, s)) => Distortion::ChapterRadial(m.rescaled(1.0 / (self.intrinsics.fx * s[0]))),
+            Some((m, s)) => Distortion::ChapterRadial(m.rescaled(1.0 / (self.intrinsics.fx * s[0])).expect("finite coefficients rescale to finite ones")),
         };
         PinholeCamera::new(self.intrinsics, distortion, pose)
     }
@@ -153,7 +154,7 @@ mod tests {
             let back = st.to_chapter(Some([0.01, 0.011])).unwrap();
             assert!((back.cam_from_world.r - r).abs().max() < 1e-15);
             if let (Some((m1, _)), Some((m2, _))) = (back.radial, ch.radial) {
-                assert!((m1.k1 - m2.k1).abs() < 1e-15 && (m1.k2 - m2.k2).abs() < 1e-18);
+                assert!((m1.k1() - m2.k1()).abs() < 1e-15 && (m1.k2() - m2.k2()).abs() < 1e-18);
             }
         }
     }

@@ -10,11 +10,15 @@
 //!   in millimetres. It is the standard camera with R' = D R, T' = D T, D = diag(-1, -1, 1);
 //!   [`ChapterCamera::to_standard`] and [`PinholeCamera::to_chapter`] convert without loss.
 
+pub mod central;
 pub mod chapter;
+pub mod models;
 pub mod pinhole;
 pub mod undistort_map;
 
+pub use central::{Camera, CameraVisitor, Kernel};
 pub use chapter::ChapterCamera;
+pub use models::{CameraModel, PixelMap};
 pub use pinhole::PinholeCamera;
 pub use undistort_map::{new_intrinsics_for_undistortion, undistortion_map, Keep};
 

@@ -1,7 +1,8 @@
 //! The standard pinhole camera with lens distortion.
 
 use super::{chapter_flip, ChapterCamera};
-use crate::distortion::{map_blocks, map_points, Distortion, LANES};
+use crate::batch::{map_blocks, map_points, LANES};
+use crate::distortion::Distortion;
 use crate::error::{Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
@@ -146,7 +147,7 @@ impl PinholeCamera {
             (Distortion::ChapterRadial(m), Some(s)) => {
                 // normalised x_n = x_mm / f, so the mm coefficients are k1 / f^2, k2 / f^4
                 let f = self.intrinsics.fx * s[0];
-                cam.with_radial(m.rescaled(f), s)
+                cam.with_radial(m.rescaled(f)?, s)
             }
             (Distortion::ChapterRadial(_), None) => Err(Error::invalid(
                 "pixel_size_mm",
@@ -165,7 +166,7 @@ impl PinholeCamera {
 /// coordinates); parameters fx, fy, cx, cy, skew, rx, ry, rz (rotation vector), tx, ty, tz, then
 /// the lens coefficients (k1, k2, p1, p2[, k3[, k4, k5, k6]] for Brown-Conrady, k1, k2 of Eq. 4
 /// in normalised coordinates for the chapter's model).
-impl crate::models::CameraModel for PinholeCamera {
+impl crate::models::CameraKind for PinholeCamera {
     fn kind(&self) -> &'static str {
         "pinhole"
     }
@@ -184,10 +185,10 @@ impl crate::models::CameraModel for PinholeCamera {
         match &self.distortion {
             Distortion::None => {}
             Distortion::BrownConrady(m) => {
-                const NAMES: [&str; 8] = ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"];
-                v.extend(NAMES.iter().zip(m.coefficients()).map(|(n, c)| (*n, *c)));
+                const NAMES: [&str; 14] = ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tau_x", "tau_y"];
+                v.extend(NAMES.iter().zip(m.opencv_coefficients()).map(|(n, c)| (*n, c)));
             }
-            Distortion::ChapterRadial(m) => v.extend([("k1", m.k1), ("k2", m.k2)]),
+            Distortion::ChapterRadial(m) => v.extend([("k1", m.k1()), ("k2", m.k2())]),
         }
         v
     }
@@ -233,7 +234,7 @@ mod tests {
 
     #[test]
     fn rays_reproject_to_their_pixels() {
-        let c = cam(Distortion::BrownConrady(BrownConrady::new(&[-0.25, 0.1, 0.001, -0.002, 0.01]).unwrap()));
+        let c = cam(Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.25, 0.1, 0.001, -0.002, 0.01]).unwrap()));
         let pixels = [[10.0, 20.0], [320.0, 240.0], [630.0, 470.0]];
         let (rays, ok) = c.rays_world(&pixels, "pixels").unwrap();
         let ctr = c.center();

@@ -7,7 +7,8 @@
 //! (no distortion) with the same optical axis and new intrinsics K' (no skew, f'_x / f'_y equal
 //! to the source's f_x / f_y so that the pixel aspect is not changed).
 
-use crate::distortion::{Distortion, LANES};
+use crate::batch::LANES;
+use crate::distortion::Distortion;
 use crate::error::{Error, Result};
 use crate::intrinsics::Intrinsics;
 use rayon::prelude::*;
@@ -245,7 +246,7 @@ pub fn undistortion_map(
         })
         .fold(0.0, f64::max);
     let check_fold = match distortion {
-        Distortion::BrownConrady(m) => !injective_on_disc(m.coefficients(), r_view),
+        Distortion::BrownConrady(m) => !injective_on_disc(&m.opencv_coefficients(), r_view),
         _ => false,
     };
     let (mut map_x, mut map_y) = (vec![0.0; n], vec![0.0; n]);
@@ -294,6 +295,10 @@ const DISC_SAMPLES: usize = 4096;
 /// 1.01 r_max with a 1e-3 margin (the bound varies smoothly with r). False means "not shown",
 /// and the caller verifies every point instead.
 fn injective_on_disc(c: &[f64], r_max: f64) -> bool {
+    if c.len() > 8 {
+        // prism or tilt terms: the criterion does not cover them
+        return false;
+    }
     let g = |i: usize| c.get(i).copied().unwrap_or(0.0);
     let (k1, k2, p1, p2, k3, k4, k5, k6) = (g(0), g(1), g(2), g(3), g(4), g(5), g(6), g(7));
     let (a, b) = (p1.abs(), p2.abs());
@@ -325,11 +330,11 @@ mod tests {
     }
 
     fn barrel() -> Distortion {
-        Distortion::BrownConrady(BrownConrady::new(&[-0.25403, 0.12143, -0.00021, 0.00002, 0.0]).unwrap())
+        Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.25403, 0.12143, -0.00021, 0.00002, 0.0]).unwrap())
     }
 
     fn pincushion() -> Distortion {
-        Distortion::BrownConrady(BrownConrady::new(&[0.2, 0.05, 0.001, -0.001]).unwrap())
+        Distortion::BrownConrady(BrownConrady::from_opencv(&[0.2, 0.05, 0.001, -0.001]).unwrap())
     }
 
     /// The source point of every output pixel, and whether it lies in [lo, w - 1 + (-lo)].
@@ -429,7 +434,7 @@ mod tests {
     #[test]
     fn beyond_the_fold_is_nan_not_a_ghost() {
         // r (1 - 0.3 r^2) folds at r ~ 1.05: a wide view reaches past it
-        let d = Distortion::BrownConrady(BrownConrady::new(&[-0.3, 0.0, 0.0, 0.0]).unwrap());
+        let d = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.0, 0.0, 0.0]).unwrap());
         let kk = Intrinsics::new(100.0, 100.0, 50.0, 50.0, 0.0).unwrap();
         let (mx, _) = undistortion_map(&kk, &d, &kk, 101, 101).unwrap();
         assert!(mx[50 * 101 + 50].is_finite());
@@ -449,7 +454,7 @@ mod tests {
         // and the maps agree with the checked ones where the check is skipped
         let (w, h) = (64, 48);
         let kk = Intrinsics::new(60.0, 60.0, 31.5, 23.5, 0.0).unwrap(); // corner radius ~0.66
-        let d = Distortion::BrownConrady(BrownConrady::new(&[-0.3, 0.0, 0.001, 0.0]).unwrap());
+        let d = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.0, 0.001, 0.0]).unwrap());
         let (mx, my) = undistortion_map(&kk, &d, &kk, w, h).unwrap();
         for (i, (x, y)) in mx.iter().zip(&my).enumerate() {
             let n = kk.normalized_from_pixel((i % w) as f64, (i / w) as f64);
@@ -461,7 +466,7 @@ mod tests {
 
     #[test]
     fn folding_border_and_bad_sizes_are_refused() {
-        let d = Distortion::BrownConrady(BrownConrady::new(&[-0.3, 0.0, 0.0, 0.0]).unwrap());
+        let d = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.0, 0.0, 0.0]).unwrap());
         let kk = Intrinsics::new(40.0, 40.0, 50.0, 50.0, 0.0).unwrap(); // border at r = 1.25 > fold
         assert!(matches!(new_intrinsics_for_undistortion(&kk, &d, 101, 101, Keep::All, 101, 101), Err(Error::Degenerate(_))));
         assert!(matches!(new_intrinsics_for_undistortion(&k(), &barrel(), 1, 480, Keep::All, 640, 480), Err(Error::InvalidArgument { .. })));

@@ -9,7 +9,7 @@
 //! this one with R' = diag(-1, -1, 1) R and T' = diag(-1, -1, 1) T.
 //!
 //! # The shared interface
-//! [`CameraModel`] is what code written for "a camera" uses: project world points to pixels (with
+//! [`CameraKind`] is what code written for "a camera" uses: project world points to pixels (with
 //! a mask of points that cannot be projected), the 3x4 matrix where the model has one, and the
 //! parameters by name. The kinds here: [`ProjectiveCamera`] (any finite 3x4 matrix, the chapter's
 //! M = M_int M_ext), [`WeakPerspectiveCamera`] (Eq. 2, Eq. 25), [`OrthographicCamera`] and
@@ -46,17 +46,17 @@ const PARALLEL_MIN_POINTS: usize = 4096;
 /// One interface for every camera kind.
 ///
 /// Implementing it for another camera (e.g. the pinhole camera with distortion): give
-/// [`CameraModel::kind`], [`CameraModel::project_point`] (`None` for a point that cannot be
-/// projected, e.g. at or behind the camera), [`CameraModel::matrix3x4`] (`None` where projection
+/// [`CameraKind::kind`], [`CameraKind::project_point`] (`None` for a point that cannot be
+/// projected, e.g. at or behind the camera), [`CameraKind::matrix3x4`] (`None` where projection
 /// is not linear in homogeneous coordinates, e.g. with distortion) and
-/// [`CameraModel::parameters`]; [`CameraModel::project`] then validates the input and runs the
+/// [`CameraKind::parameters`]; [`CameraKind::project`] then validates the input and runs the
 /// loop (in parallel for large inputs). Add the kind to the shared suite in this module's tests.
-pub trait CameraModel: Sync {
+pub trait CameraKind: Sync {
     /// A short lowercase name of the model ("affine", "weak_perspective", ...).
     fn kind(&self) -> &'static str;
 
     /// The pixel (u, v) of one world point, or `None` where the model cannot project it.
-    /// The point is finite (checked by [`CameraModel::project`]).
+    /// The point is finite (checked by [`CameraKind::project`]).
     fn project_point(&self, point_world: &[f64; 3]) -> Option<[f64; 2]>;
 
     /// The 3x4 matrix M with pixel ~ M [P_w; 1] (up to scale), where the model has one.
@@ -166,7 +166,7 @@ mod tests {
     }
 
     /// The suite every camera kind passes.
-    fn shared_suite(cam: &dyn CameraModel) {
+    fn shared_suite(cam: &dyn CameraKind) {
         let pts = points();
         let (px, mask) = cam.project(&pts).unwrap();
         assert_eq!(px.len(), pts.len());
@@ -205,11 +205,11 @@ mod tests {
         let orth = OrthographicCamera::new(100.0, 110.0, 320.0, 240.0, pose()).unwrap();
         let aff = AffineCamera::from_matrix(&wp.matrix3x4().unwrap()).unwrap();
         let pin = crate::camera::PinholeCamera::new(k(), crate::distortion::Distortion::None, pose());
-        let lens = crate::distortion::BrownConrady::new(&[-0.2, 0.05, 0.001, -0.002, 0.01]).unwrap();
+        let lens = crate::distortion::BrownConrady::from_opencv(&[-0.2, 0.05, 0.001, -0.002, 0.01]).unwrap();
         let pin_bc = crate::camera::PinholeCamera::new(k(), crate::distortion::Distortion::BrownConrady(lens), pose());
         let chapter = crate::distortion::ChapterRadial::new(0.1, 0.01).unwrap();
         let pin_ch = crate::camera::PinholeCamera::new(k(), crate::distortion::Distortion::ChapterRadial(chapter), pose());
-        let cams: [&dyn CameraModel; 7] = [&proj, &wp, &orth, &aff, &pin, &pin_bc, &pin_ch];
+        let cams: [&dyn CameraKind; 7] = [&proj, &wp, &orth, &aff, &pin, &pin_bc, &pin_ch];
         for cam in cams {
             shared_suite(cam);
         }

@@ -167,7 +167,7 @@ pub fn backproject_to_plane(
 mod tests {
     use super::*;
     use crate::intrinsics::Intrinsics;
-    use crate::models::{CameraModel, ProjectiveCamera};
+    use crate::models::{CameraKind, ProjectiveCamera};
     use crate::pose::Rigid3;
     use crate::rotation::matrix_from_rvec;
 

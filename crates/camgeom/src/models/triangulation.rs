@@ -339,7 +339,7 @@ pub fn refine_points(
 mod tests {
     use super::*;
     use crate::intrinsics::Intrinsics;
-    use crate::models::{CameraModel, ProjectiveCamera};
+    use crate::models::{CameraKind, ProjectiveCamera};
     use crate::pose::Rigid3;
     use crate::rotation::matrix_from_rvec;
     use rand::{Rng, SeedableRng};

@@ -192,7 +192,7 @@ pub fn rotation_from_vanishing_points(intrinsics: &Intrinsics, vps: &[[f64; 2]; 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::{CameraModel, ProjectiveCamera};
+    use crate::models::{CameraKind, ProjectiveCamera};
     use crate::pose::Rigid3;
     use crate::rotation::matrix_from_rvec;
 

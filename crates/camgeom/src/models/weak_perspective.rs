@@ -8,7 +8,7 @@
 //! pixels. Only Z̄ enters the projection, never t_z.
 
 use super::affine::check_pairs;
-use super::{CameraModel, ProjectiveCamera};
+use super::{CameraKind, ProjectiveCamera};
 use crate::error::{check_finite, check_finite_points, Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
@@ -92,7 +92,7 @@ impl WeakPerspectiveCamera {
     }
 }
 
-impl CameraModel for WeakPerspectiveCamera {
+impl CameraKind for WeakPerspectiveCamera {
     fn kind(&self) -> &'static str {
         "weak_perspective"
     }

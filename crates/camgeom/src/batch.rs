@@ -1,0 +1,118 @@
+//! The one loop over points: a function applied to every row of an (N, A) input, in parallel
+//! chunks, writing an (N, B) output and a validity mask. Every per-point map of the crate
+//! (projection, back-projection, distortion, plane back-projection) runs through it, so the input
+//! check, the NaN-and-false convention and the threading are written once.
+
+use crate::error::{Error, Result};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Points per block handed to a block function: enough independent dependency chains to keep
+/// the core busy in an interleaved Newton iteration, few enough to stay in registers.
+pub const LANES: usize = 8;
+
+/// Points per parallel task: large enough to amortise scheduling, small enough to balance.
+pub const CHUNK: usize = 8192;
+
+/// `f` over all points in parallel chunks, writing into preallocated outputs; `None` and
+/// non-finite results (overflow far from the optical axis) become NaN and `false`. Input rows are
+/// checked for finiteness chunk by chunk in the same pass (one read of the input): a non-finite
+/// row is an error naming `arg` and the first such row.
+pub fn map_points<const A: usize, const B: usize>(
+    arg: &str,
+    points: &[[f64; A]],
+    f: impl Fn(&[f64; A]) -> Option<[f64; B]> + Sync,
+) -> Result<(Vec<[f64; B]>, Vec<bool>)> {
+    map_blocks(arg, points, |src, dst| {
+        for (d, p) in dst.iter_mut().zip(src) {
+            *d = f(p);
+        }
+    })
+}
+
+/// As [`map_points`], with `f` mapping blocks of up to [`LANES`] points at a time.
+pub fn map_blocks<const A: usize, const B: usize>(
+    arg: &str,
+    points: &[[f64; A]],
+    f: impl Fn(&[[f64; A]], &mut [Option<[f64; B]>]) + Sync,
+) -> Result<(Vec<[f64; B]>, Vec<bool>)> {
+    let mut out = vec![[0.0; B]; points.len()];
+    let mut ok = vec![false; points.len()];
+    map_blocks_into(arg, points, &mut out, &mut ok, f)?;
+    Ok((out, ok))
+}
+
+/// [`map_blocks`] into caller-provided outputs of the input's length (for callers that reuse
+/// buffers, e.g. a renderer's tiles). `out` and `ok` are overwritten entirely.
+pub fn map_blocks_into<const A: usize, const B: usize>(
+    arg: &str,
+    points: &[[f64; A]],
+    out: &mut [[f64; B]],
+    ok: &mut [bool],
+    f: impl Fn(&[[f64; A]], &mut [Option<[f64; B]>]) + Sync,
+) -> Result<()> {
+    if out.len() != points.len() || ok.len() != points.len() {
+        return Err(Error::invalid(
+            "out",
+            format!("expected output buffers of {} rows, got {} and {}", points.len(), out.len(), ok.len()),
+        ));
+    }
+    let first_bad = AtomicUsize::new(usize::MAX);
+    let task = |c: usize, src: &[[f64; A]], dst: &mut [[f64; B]], flags: &mut [bool]| {
+        if let Some(i) = src.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+            first_bad.fetch_min(c * CHUNK + i, Ordering::Relaxed);
+            return;
+        }
+        let mut res = [None; LANES];
+        for ((s, d), fl) in src.chunks(LANES).zip(dst.chunks_mut(LANES)).zip(flags.chunks_mut(LANES)) {
+            f(s, &mut res[..s.len()]);
+            for ((q, flag), r) in d.iter_mut().zip(fl.iter_mut()).zip(&res) {
+                match r {
+                    Some(v) if v.iter().all(|c| c.is_finite()) => {
+                        *q = *v;
+                        *flag = true;
+                    }
+                    _ => {
+                        *q = [f64::NAN; B];
+                        *flag = false;
+                    }
+                }
+            }
+        }
+    };
+    if points.len() <= CHUNK {
+        task(0, points, out, ok);
+    } else {
+        points
+            .par_chunks(CHUNK)
+            .zip(out.par_chunks_mut(CHUNK))
+            .zip(ok.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, ((src, dst), flags))| task(c, src, dst, flags));
+    }
+    match first_bad.into_inner() {
+        usize::MAX => Ok(()),
+        i => Err(Error::invalid(arg, format!("expected finite coordinates, row {i} is {:?}", points[i]))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failures_are_nan_and_false_and_bad_rows_are_named() {
+        let pts: Vec<[f64; 1]> = (0..3 * CHUNK + 5).map(|i| [i as f64]).collect();
+        let (out, ok) = map_points("x", &pts, |p| (p[0] as usize % 3 != 0).then(|| [p[0], 1.0 / (p[0] - 7.0)])).unwrap();
+        for (i, (o, k)) in out.iter().zip(&ok).enumerate() {
+            // i = 7 gives an infinite result: refused like a None
+            let want = i % 3 != 0 && i != 7;
+            assert_eq!(*k, want, "{i}");
+            assert_eq!(o[0].is_nan(), !want);
+        }
+        let mut bad = pts.clone();
+        bad[2 * CHUNK + 1][0] = f64::NAN;
+        let e = map_points("x", &bad, |p| Some(*p)).unwrap_err().to_string();
+        assert!(e.contains(&format!("row {}", 2 * CHUNK + 1)), "{e}");
+    }
+}

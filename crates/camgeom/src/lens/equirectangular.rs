@@ -1,0 +1,65 @@
+//! The equirectangular (longitude-latitude) lens: the lens-plane point is (longitude, latitude)
+//! = (atan2(X, Z), atan2(Y, sqrt(X^2 + Z^2))) in radians, latitude positive downwards (the camera
+//! frame's Y), so every direction has a point. COLMAP's EQUIRECTANGULAR camera is this lens with
+//! the pixel map f_x = w / (2 pi), f_y = h / pi at the image centre; mrcal's LENSMODEL_LONLAT is
+//! it with a free pixel map.
+
+use super::{check_coefficients, CoeffJacobian, LensModel, PointJacobian};
+use crate::error::Result;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// The longitude-latitude lens (no coefficients).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Equirectangular;
+
+impl LensModel for Equirectangular {
+    const NAME: &'static str = "equirectangular";
+    const COEFFS: &'static [&'static str] = &[];
+    const DEFAULTS: &'static [f64] = &[];
+    const WIDE: bool = true;
+
+    fn new(c: &[f64]) -> Result<Self> {
+        check_coefficients(Self::NAME, Self::COEFFS, c)?;
+        Ok(Equirectangular)
+    }
+
+    fn coefficients(&self) -> Vec<f64> {
+        Vec::new()
+    }
+
+    #[inline(always)]
+    fn project(&self, p: &[f64; 3]) -> Option<[f64; 2]> {
+        let h = p[0].hypot(p[2]);
+        if !(h > 0.0 || p[1] != 0.0) {
+            return None;
+        }
+        Some([p[0].atan2(p[2]), p[1].atan2(h)])
+    }
+
+    fn project_jacobian(&self, p: &[f64; 3], d_point: &mut PointJacobian, _: &mut CoeffJacobian) -> Option<[f64; 2]> {
+        let (x, y, z) = (p[0], p[1], p[2]);
+        let h2 = x * x + z * z;
+        let h = h2.sqrt();
+        if !(h > 0.0) {
+            // at a pole the longitude has no derivative
+            return None;
+        }
+        let n2 = h2 + y * y;
+        *d_point = [[z / h2, 0.0, -x / h2], [-y * x / (h * n2), h / n2, -y * z / (h * n2)]];
+        Some([x.atan2(z), y.atan2(h)])
+    }
+
+    #[inline]
+    fn unproject(&self, d: [f64; 2]) -> Option<[f64; 3]> {
+        if !(d[0].abs() <= PI && d[1].abs() <= FRAC_PI_2) {
+            return None;
+        }
+        let (so, co) = d[0].sin_cos();
+        let (sa, ca) = d[1].sin_cos();
+        Some([ca * so, sa, ca * co])
+    }
+
+    fn max_angle(&self) -> f64 {
+        PI
+    }
+}

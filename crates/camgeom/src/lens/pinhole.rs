@@ -1,0 +1,46 @@
+//! The ideal perspective lens: the lens-plane point is the normalised point (X/Z, Y/Z), defined
+//! for Z > 0. COLMAP's SIMPLE_PINHOLE and PINHOLE.
+
+use super::{check_coefficients, perspective, perspective_point, ray_from_normalized, CoeffJacobian, LensModel, PointJacobian};
+use crate::error::Result;
+
+/// No distortion.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pinhole;
+
+impl LensModel for Pinhole {
+    const NAME: &'static str = "pinhole";
+    const COEFFS: &'static [&'static str] = &[];
+    const DEFAULTS: &'static [f64] = &[];
+    const WIDE: bool = false;
+
+    fn new(c: &[f64]) -> Result<Self> {
+        check_coefficients(Self::NAME, Self::COEFFS, c)?;
+        Ok(Pinhole)
+    }
+
+    fn coefficients(&self) -> Vec<f64> {
+        Vec::new()
+    }
+
+    #[inline(always)]
+    fn project(&self, p: &[f64; 3]) -> Option<[f64; 2]> {
+        perspective_point(p)
+    }
+
+    #[inline(always)]
+    fn project_jacobian(&self, p: &[f64; 3], d_point: &mut PointJacobian, _: &mut CoeffJacobian) -> Option<[f64; 2]> {
+        let (x, j) = perspective(p)?;
+        *d_point = j;
+        Some(x)
+    }
+
+    #[inline(always)]
+    fn unproject(&self, d: [f64; 2]) -> Option<[f64; 3]> {
+        Some(ray_from_normalized(d[0], d[1]))
+    }
+
+    fn max_angle(&self) -> f64 {
+        std::f64::consts::FRAC_PI_2
+    }
+}
