@@ -39,8 +39,8 @@ def main(argv=None) -> int:
     rows = []
     for label, options, flags in [
         ("k1 k2 p1 p2 (k3 fixed)", {}, cv2.CALIB_FIX_K3),
-        ("k1 k2 p1 p2 k3", {"fix_k3": False}, 0),
-        ("k1 k2, fx = fy", {"fix_tangential": True, "fix_aspect_ratio": True},
+        ("k1 k2 p1 p2 k3", {"fixed": []}, 0),
+        ("k1 k2, fx = fy", {"fixed": ["k3", "p1", "p2"], "fix_aspect_ratio": True},
          cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_ASPECT_RATIO),
     ]:
         K0 = np.eye(3) if flags & cv2.CALIB_FIX_ASPECT_RATIO else None

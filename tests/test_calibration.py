@@ -115,8 +115,8 @@ def cv2_calibrate(obj, img, flags, K0=None):
     "options, flags",
     [
         ({}, cv2.CALIB_FIX_K3),
-        ({"fix_k3": False}, 0),
-        ({"fix_tangential": True}, cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST),
+        ({"fixed": []}, 0),
+        ({"fixed": ["k3", "p1", "p2"]}, cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST),
         ({"fix_aspect_ratio": True}, cv2.CALIB_FIX_K3 | cv2.CALIB_FIX_ASPECT_RATIO),
         ({"fix_principal_point": True}, cv2.CALIB_FIX_K3 | cv2.CALIB_FIX_PRINCIPAL_POINT),
     ],

@@ -58,16 +58,17 @@ def test_opencv_yaml_reads_back_in_opencv(bouguet, tmp_path):
         fs.release()
     cam = json.loads(files["camera_json"].read_text())
     assert cam["format"] == "camgeom-camera" and cam["image_size"] == [640, 480]
-    assert cam["intrinsics"]["fx"] == cal.K[0, 0] and cam["distortion"]["coefficients"][0] == cal.dist[0]
+    assert cam["model"] == "OPENCV5" and cam["params"][0] == cal.K[0, 0] and cam["params"][4] == cal.dist[0]
     assert cam["calibration"]["std"]["fx"] == cal.std["fx"]
     # Both files are camera files camgeom reads back: the same camera, to the last bit.
     from camgeom.camera_io import read_camera
 
-    for key in ("camera_json", "camera_yaml"):
-        back = read_camera(files[key])
-        np.testing.assert_array_equal(back.camera.intrinsics.K, cal.K)
-        np.testing.assert_array_equal(back.camera.distortion.coefficients, cal.dist)
-        assert back.image_size == (640, 480)
+    back = read_camera(files["camera_json"])
+    assert back.camera == cal.camera and back.image_size == (640, 480)
+    back = read_camera(files["camera_yaml"])
+    np.testing.assert_array_equal(back.camera.intrinsics.K, cal.K)
+    np.testing.assert_array_equal(back.camera.distortion.coefficients, cal.dist)
+    assert back.image_size == (640, 480)
 
 
 def test_cli_calibrates_from_corners(tmp_path, capsys):
@@ -85,7 +86,8 @@ def test_cli_options_and_errors(tmp_path, capsys):
     assert main(["calibrate", "--corners", str(shared(*CSV)), "--image-size", "640x480", "-o", str(out), "-q",
                  "--fix-aspect-ratio", "--fix-tangential"]) == 0
     cam = json.loads((out / "camera.json").read_text())
-    assert cam["intrinsics"]["fx"] == cam["intrinsics"]["fy"] and cam["distortion"]["coefficients"][2] == 0.0
+    # OPENCV5's parameters: fx, fy, cx, cy, k1, k2, p1, p2, k3
+    assert cam["params"][0] == cam["params"][1] and cam["params"][6] == cam["params"][7] == 0.0
     assert "calibrating" not in capsys.readouterr().err
     # Missing image size, a CSV with wrong columns, a glob that matches nothing: clear errors, rc 2.
     assert main(["calibrate", "--corners", str(shared(*CSV)), "-o", str(out)]) == 2
@@ -100,3 +102,17 @@ def test_cli_options_and_errors(tmp_path, capsys):
     assert "--board" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["calibrate", "--corners", "x.csv", "--image-size", "640", "-o", str(out)])
+
+
+def test_cli_calibrates_any_model_and_rejects_unknown_ones(tmp_path, capsys):
+    out = tmp_path / "fish"
+    assert main(["calibrate", "--corners", str(shared(*CSV)), "--image-size", "640x480", "-o", str(out), "-q",
+                 "--model", "OPENCV_FISHEYE"]) == 0
+    cam = json.loads((out / "camera.json").read_text())
+    assert cam["model"] == "OPENCV_FISHEYE" and len(cam["params"]) == 8
+    # OpenCV's calibration YAML has no fisheye form (yet): only the JSON is written
+    assert not (out / "camera.yaml").exists()
+    assert "OPENCV_FISHEYE" in capsys.readouterr().out
+    assert main(["calibrate", "--corners", str(shared(*CSV)), "--image-size", "640x480", "-o", str(out), "-q",
+                 "--model", "NOPE"]) == 2
+    assert "model" in capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""PnP: pose from known intrinsics and distortion, plain and robust, against cv2.solvePnP."""
+"""PnP: pose from a known camera (any model), plain and robust, against cv2.solvePnP."""
 
 from __future__ import annotations
 
@@ -15,6 +15,14 @@ RVEC = np.array([0.3, -0.2, 0.15])
 TVEC = np.array([-0.2, 0.1, 4.0])
 
 
+def opencv_camera(K, dist):
+    """The camera of OpenCV's K and (k1, k2, p1, p2, k3)."""
+    return camgeom.Camera("OPENCV5", [K[0, 0], K[1, 1], K[0, 2], K[1, 2], *dist])
+
+
+CAM = opencv_camera(K, DIST)
+
+
 def scene(n=40, planar=False, noise=0.0, seed=0):
     rng = np.random.default_rng(seed)
     world = rng.uniform(-1, 1, (n, 3))
@@ -27,7 +35,7 @@ def scene(n=40, planar=False, noise=0.0, seed=0):
 @pytest.mark.parametrize("planar", [False, True])
 def test_exact_pose(planar):
     world, px = scene(planar=planar)
-    r = camgeom.solve_pnp(world, px, K, DIST)
+    r = camgeom.solve_pnp(world, px, CAM)
     # Exact data: LM lands on the true pose to rounding.
     np.testing.assert_allclose(r.rvec, RVEC, atol=1e-9)
     np.testing.assert_allclose(r.tvec, TVEC, atol=1e-9)
@@ -38,7 +46,7 @@ def test_exact_pose(planar):
 @pytest.mark.parametrize("planar", [False, True])
 def test_agrees_with_opencv_on_noisy_points(planar):
     world, px = scene(planar=planar, noise=0.5, seed=3)
-    r = camgeom.solve_pnp(world, px, K, DIST)
+    r = camgeom.solve_pnp(world, px, CAM)
     ok, rv, tv = cv2.solvePnP(world, px, K, DIST, flags=cv2.SOLVEPNP_ITERATIVE)
     assert ok
     rv, tv = cv2.solvePnPRefineLM(world, px, K, DIST, rv, tv,
@@ -58,7 +66,7 @@ def test_bouguet_poses_from_published_intrinsics():
     kc = np.array([-0.25403, 0.12143, -0.00021, 0.00002, 0.0])
     v = d[d[:, 0] == 1]
     obj, img = np.ascontiguousarray(v[:, 4:7]), np.ascontiguousarray(v[:, 2:4])
-    r = camgeom.solve_pnp(obj, img, Kb, kc)
+    r = camgeom.solve_pnp(obj, img, opencv_camera(Kb, kc))
     ok, rv, tv = cv2.solvePnP(obj, img, Kb, kc)
     # Calib_Results.m: omc_1 = [1.654927, 1.651990, -0.6694056], Tc_1 = [-177.7722, -83.87717, 853.1470];
     # the intrinsics here are the published 5-digit values, so poses agree to ~1e-4 rad / 0.05 mm.
@@ -74,18 +82,18 @@ def test_ransac_rejects_outliers(planar):
     bad = rng.choice(80, 24, replace=False)
     px = px.copy()
     px[bad] += rng.uniform(20, 80, (24, 2)) * rng.choice([-1, 1], (24, 2))
-    r = camgeom.solve_pnp_ransac(world, px, K, DIST, threshold=2.0, seed=1)
+    r = camgeom.solve_pnp_ransac(world, px, CAM, threshold=2.0, seed=1)
     truth = np.ones(80, bool)
     truth[bad] = False
     np.testing.assert_array_equal(r.inliers, truth)
     ok, rv, tv, inl = cv2.solvePnPRansac(world, px, K, DIST, reprojectionError=2.0, confidence=0.999)
     assert ok and sorted(inl.ravel()) == np.flatnonzero(truth).tolist()
     # The pose refined on the inliers equals a plain fit on the true inliers.
-    clean = camgeom.solve_pnp(world[truth], px[truth], K, DIST)
+    clean = camgeom.solve_pnp(world[truth], px[truth], CAM)
     np.testing.assert_allclose(r.rvec, clean.rvec, atol=1e-10)
     np.testing.assert_allclose(r.tvec, clean.tvec, atol=1e-9)
     # Same seed, same answer.
-    again = camgeom.solve_pnp_ransac(world, px, K, DIST, threshold=2.0, seed=1)
+    again = camgeom.solve_pnp_ransac(world, px, CAM, threshold=2.0, seed=1)
     assert again.trials == r.trials
     np.testing.assert_array_equal(again.rvec, r.rvec)
 
@@ -94,22 +102,38 @@ def test_no_consensus_and_bad_input():
     world, px = scene()
     rng = np.random.default_rng(0)
     with pytest.raises(camgeom.NoConsensusError):
-        camgeom.solve_pnp_ransac(world, rng.uniform(0, 640, px.shape), K, DIST, threshold=0.01, max_trials=200)
+        camgeom.solve_pnp_ransac(world, rng.uniform(0, 640, px.shape), CAM, threshold=0.01, max_trials=200)
     with pytest.raises(camgeom.NotEnoughPointsError, match="6"):
-        camgeom.solve_pnp(world[:5], px[:5], K, DIST)
+        camgeom.solve_pnp(world[:5], px[:5], CAM)
     flat, fpx = scene(planar=True)
     with pytest.raises(camgeom.NotEnoughPointsError, match="4"):
-        camgeom.solve_pnp(flat[:3], fpx[:3], K, DIST)
-    camgeom.solve_pnp(flat[:4], fpx[:4], K, DIST)  # four coplanar points suffice
-    with pytest.raises(camgeom.InvalidArgumentError, match="K"):
+        camgeom.solve_pnp(flat[:3], fpx[:3], CAM)
+    camgeom.solve_pnp(flat[:4], fpx[:4], CAM)  # four coplanar points suffice
+    with pytest.raises(TypeError):
         camgeom.solve_pnp(world, px, np.eye(3) * 2)
-    with pytest.raises(camgeom.InvalidArgumentError, match="dist"):
-        camgeom.solve_pnp(world, px, K, [0.1, 0.2, 0.3])
     with pytest.raises(camgeom.InvalidArgumentError, match="image_points"):
-        camgeom.solve_pnp(world, px[:-1], K)
+        camgeom.solve_pnp(world, px[:-1], CAM)
     with pytest.raises(camgeom.InvalidArgumentError, match="threshold"):
-        camgeom.solve_pnp_ransac(world, px, K, threshold=-1.0)
+        camgeom.solve_pnp_ransac(world, px, CAM, threshold=-1.0)
     before = world.copy(), px.copy()
-    camgeom.solve_pnp_ransac(world, px, K, DIST)
+    camgeom.solve_pnp_ransac(world, px, CAM)
     np.testing.assert_array_equal(world, before[0])
     np.testing.assert_array_equal(px, before[1])
+
+
+def test_pnp_with_a_fisheye_camera_beyond_90_degrees():
+    # a Kannala-Brandt lens seeing points up to ~100 degrees off its axis: the linear start uses
+    # the rays in front of the image plane, the refinement every point
+    cam = camgeom.Camera("OPENCV_FISHEYE", [300.0, 300.0, 320.0, 240.0, -0.01, 0.002, 0.0, 0.0])
+    rng = np.random.default_rng(3)
+    t = rng.uniform(0, np.radians(100), 60)
+    ph = rng.uniform(-np.pi, np.pi, 60)
+    pc = np.stack([np.sin(t) * np.cos(ph), np.sin(t) * np.sin(ph), np.cos(t)], 1) * rng.uniform(2, 5, (60, 1))
+    pose = camgeom.Rigid3.from_rvec_tvec(RVEC, TVEC)
+    world = pose.inverse().apply(pc)
+    px, ok = cam.pixel_from_cam(pc)
+    assert ok.all()
+    r = camgeom.solve_pnp(world, px, cam)
+    # exact data: the true pose to rounding
+    np.testing.assert_allclose(r.R, pose.R, atol=1e-9)
+    np.testing.assert_allclose(r.tvec, TVEC, atol=1e-9)

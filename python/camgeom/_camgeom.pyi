@@ -579,6 +579,14 @@ class PlanarCalibration:
     """Result of calibrate_planar: camera, per-view poses, parameter std and fit quality."""
 
     @property
+    def camera(self) -> Camera: ...
+    @property
+    def model(self) -> str: ...
+    @property
+    def views_used(self) -> BoolArray: ...
+    @property
+    def corners_used(self) -> list[BoolArray]: ...
+    @property
     def K(self) -> F64Array: ...
     @property
     def dist(self) -> F64Array: ...
@@ -624,14 +632,15 @@ def calibrate_planar(
     image_points_per_view: Sequence[ArrayLike],
     image_size: tuple[int, int],
     *,
-    fix_aspect_ratio: bool = False,
-    fix_principal_point: bool = False,
-    fix_skew: bool = True,
-    fix_k3: bool = True,
-    fix_tangential: bool = False,
-    max_iterations: int = 100,
-    corner_outlier_sigmas: float = 5.0,
-    view_outlier_ratio: float = 2.0,
+    model: str | None = None,
+    fix_aspect_ratio: bool | None = None,
+    fix_principal_point: bool | None = None,
+    fix_skew: bool | None = None,
+    fixed: Sequence[str] | None = None,
+    max_iterations: int | None = None,
+    corner_outlier_sigmas: float | None = None,
+    view_outlier_ratio: float | None = None,
+    reject_outliers: bool | None = None,
     progress: Optional[Callable[[int, float], object]] = None,
 ) -> PlanarCalibration: ...
 
@@ -702,22 +711,20 @@ class PnpResult:
 def solve_pnp(
     world_points: ArrayLike,
     image_points: ArrayLike,
-    K: ArrayLike,
-    dist: ArrayLike | None = None,
+    camera: Camera,
     *,
-    max_iterations: int = 100,
+    max_iterations: int | None = None,
 ) -> PnpResult: ...
 def solve_pnp_ransac(
     world_points: ArrayLike,
     image_points: ArrayLike,
-    K: ArrayLike,
-    dist: ArrayLike | None = None,
+    camera: Camera,
     *,
-    threshold: float = 2.0,
-    confidence: float = 0.999,
-    max_trials: int = 10000,
-    seed: int = 0,
-    max_iterations: int = 100,
+    threshold: float | None = None,
+    confidence: float | None = None,
+    max_trials: int | None = None,
+    seed: int | None = None,
+    max_iterations: int | None = None,
 ) -> PnpResult: ...
 
 # --- undistort (undistortion maps and images, via remap) ---

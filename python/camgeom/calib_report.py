@@ -7,7 +7,8 @@
 - ``coverage.png``: where on the sensor the corners fell (outlier corners ringed);
 - ``distortion.png``: the distortion field, arrows from ideal to distorted pixels on a grid;
 - ``poses.png``: the boards in the camera frame, in a simple oblique 3-D view;
-- ``camera.json`` (camgeom's camera format) and ``camera.yaml`` (OpenCV FileStorage YAML);
+- ``camera.json`` (camgeom's camera format) and, for models OpenCV has, ``camera.yaml`` (OpenCV
+  FileStorage YAML);
 - ``report.md``: the parameters with their uncertainties and the per-view errors, linking the
   pictures.
 
@@ -148,23 +149,17 @@ def _coverage_png(cal, image_points, path: Path) -> None:
     img.save(path)
 
 
-def _distort(K, dist, x, y):
-    """Brown-Conrady (OpenCV order) of normalised (x, y), for drawing only (a 20 x 15 grid)."""
-    k1, k2, p1, p2, k3 = dist
-    r2 = x * x + y * y
-    rad = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
-    xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-    return K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]
-
-
 def _distortion_png(cal, path: Path) -> None:
-    K, dist = np.asarray(cal.K), np.asarray(cal.dist)
+    K = np.asarray(cal.K)
     w, h = cal.image_size
     gu, gv = np.meshgrid(np.linspace(0, w - 1, 21), np.linspace(0, h - 1, 16))
+    # the ideal (pinhole, same pixel map) pixel's ray, through the calibrated camera's own lens
     y = (gv - K[1, 2]) / K[1, 1]
     x = (gu - K[0, 2] - K[0, 1] * y) / K[0, 0]
-    du, dv = _distort(K, dist, x, y)
+    rays = np.stack([x.ravel(), y.ravel(), np.ones(x.size)], axis=1)
+    lensed, ok = cal.camera.pixel_from_cam(rays)
+    lensed[~ok] = np.stack([gu.ravel(), gv.ravel()], axis=1)[~ok]
+    du, dv = lensed[:, 0].reshape(gu.shape), lensed[:, 1].reshape(gu.shape)
     disp = np.hypot(du - gu, dv - gv)
     scale = min(800 / w, 600 / h)
     img = Image.new("RGB", (int(w * scale) + 100, int(h * scale) + 80), WHITE)
@@ -230,11 +225,10 @@ def _poses_png(cal, object_points, path: Path) -> None:
 
 
 def camera_file(cal):
-    """The calibrated camera (intrinsics and distortion; pose the identity) with its image size."""
+    """The calibrated camera (pose the identity) with its image size."""
     from .camera_io import CameraFile
 
-    cam = _camgeom.PinholeCamera(_camgeom.Intrinsics.from_matrix(np.asarray(cal.K)), distortion=np.asarray(cal.dist))
-    return CameraFile(cam, tuple(cal.image_size))
+    return CameraFile(cal.camera, tuple(cal.image_size))
 
 
 def camera_dict(cal) -> dict:
@@ -253,11 +247,10 @@ def camera_dict(cal) -> dict:
 
 
 def _markdown(cal, files: dict[str, Path]) -> str:
-    K, dist = np.asarray(cal.K), np.asarray(cal.dist)
-    values = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2], "skew": K[0, 1],
-              **dict(zip(["k1", "k2", "p1", "p2", "k3"], dist))}
+    values = dict(zip(cal.camera.parameters(), cal.camera.parameters().values()))
+    values["skew"] = float(np.asarray(cal.K)[0, 1])
     lines = ["# Calibration report", "",
-             f"{len(cal.per_view_rms)} views, image {cal.image_size[0]} x {cal.image_size[1]} px, "
+             f"model {cal.model}; {len(cal.per_view_rms)} views, image {cal.image_size[0]} x {cal.image_size[1]} px, "
              f"{cal.iterations} Levenberg-Marquardt iterations.", "",
              f"- RMS error: {cal.rms:.5f} px; pixel error (std x, y): "
              f"[{cal.pixel_error_std[0]:.5f}, {cal.pixel_error_std[1]:.5f}] px; sigma {cal.sigma:.5f} px",
@@ -291,10 +284,11 @@ def write_report(cal: _camgeom.PlanarCalibration, object_points_per_view: Sequen
     _poses_png(cal, object_points_per_view, files["poses"])
     files["camera_json"] = out / "camera.json"
     files["camera_json"].write_text(json.dumps(camera_dict(cal), indent=2, default=float) + "\n")
-    files["camera_yaml"] = out / "camera.yaml"
-    from .camera_io import write_opencv_yaml
+    from .camera_io import opencv_expressible, write_opencv_yaml
 
-    write_opencv_yaml(files["camera_yaml"], camera_file(cal))
+    if opencv_expressible(cal.camera):
+        files["camera_yaml"] = out / "camera.yaml"
+        write_opencv_yaml(files["camera_yaml"], camera_file(cal))
     files["report"] = out / "report.md"
     files["report"].write_text(_markdown(cal, files))
     return files

@@ -17,6 +17,8 @@ camgeom's JSON schema (version 1)::
       "cam_from_world": {"R": [[3 x 3]], "T": [3]}
     }
 
+- with "model" and "params" (and "skew") instead of "intrinsics" and "distortion": a Camera of
+  that model (``camgeom.Camera.models()``), parameters in camgeom's pixel convention.
 - "standard": a PinholeCamera (camera frame X right, Y down, Z forward; p_cam = R p_world + T).
   "brown_conrady" lists OpenCV's (k1, k2, p1, p2[, k3[, k4, k5, k6]]) in normalised coordinates;
   "chapter_radial" lists (k1, k2) of the chapter's Eq. 4 in normalised coordinates.
@@ -38,10 +40,11 @@ from typing import Union
 
 import numpy as np
 
+from ._camgeom import Camera as ModelCamera
 from ._camgeom import ChapterCamera, Distortion, Intrinsics, PinholeCamera
 from .errors import InvalidArgumentError
 
-Camera = Union[PinholeCamera, ChapterCamera]
+Camera = Union[ModelCamera, PinholeCamera, ChapterCamera]
 FORMATS = ("json", "opencv-yaml", "colmap")
 
 
@@ -103,9 +106,39 @@ def write_camera(path: str | Path, cam: CameraFile, *, format: str | None = None
 # --- camgeom JSON ---
 
 
+# OpenCV's coefficient list of the Brown-Conrady models: (number of them, their places)
+_OPENCV_LAYOUT = {"SIMPLE_PINHOLE": (0, []), "PINHOLE": (0, []), "SIMPLE_RADIAL": (4, [0]), "RADIAL": (4, [0, 1]),
+                  "OPENCV": (4, [0, 1, 2, 3]), "OPENCV5": (5, list(range(5))), "FULL_OPENCV": (8, list(range(8))),
+                  "OPENCV12": (12, list(range(12))), "OPENCV14": (14, list(range(14)))}
+
+
+def opencv_expressible(c) -> bool:
+    """Can cv2.calibrateCamera's K and distortion vector express this camera?"""
+    return not isinstance(c, ModelCamera) or c.model in _OPENCV_LAYOUT
+
+
+def _pinhole_of(c: ModelCamera) -> PinholeCamera:
+    """The PinholeCamera (K and OpenCV's coefficients) of a Brown-Conrady model's camera."""
+    if c.model not in _OPENCV_LAYOUT:
+        raise _bad("camera", f"the {c.model} model has no OpenCV camera matrix + distortion form")
+    n, places = _OPENCV_LAYOUT[c.model]
+    names = ModelCamera.param_names(c.model)
+    coeffs = list(c.params[len(names) - len(places):])
+    d = [0.0] * n
+    for i, v in zip(places, coeffs):
+        d[i] = float(v)
+    dist = Distortion.brown_conrady(d) if n else Distortion.none()
+    return PinholeCamera(Intrinsics.from_matrix(c.K), distortion=dist, R=c.R, T=c.T)
+
+
 def camera_to_dict(cam: CameraFile) -> dict:
     """The JSON object (schema above) of a camera."""
     c = cam.camera
+    if isinstance(c, ModelCamera):
+        return {"format": "camgeom-camera", "version": 1, "convention": "standard",
+                "image_size": list(cam.image_size) if cam.image_size else None,
+                "model": c.model, "params": c.params.tolist(), "skew": float(c.K[0, 1]),
+                "cam_from_world": {"R": c.R.tolist(), "T": c.T.tolist()}}
     k = c.intrinsics
     d: dict = {
         "format": "camgeom-camera",
@@ -136,6 +169,12 @@ def camera_from_dict(d: dict) -> CameraFile:
     """A camera from its JSON object (schema above); malformed objects raise InvalidArgumentError."""
     if _get(d, "format", "camera") != "camgeom-camera" or d.get("version") != 1:
         raise _bad("format", f"expected format 'camgeom-camera' version 1, got {d.get('format')!r} {d.get('version')!r}")
+    if "model" in d:
+        pose = _get(d, "cam_from_world", "camera")
+        size = d.get("image_size")
+        cam_m = ModelCamera(str(d["model"]), list(_get(d, "params", "camera")), R=_get(pose, "R", "cam_from_world"),
+                            T=_get(pose, "T", "cam_from_world"), skew=float(d.get("skew", 0.0)))
+        return CameraFile(cam_m, _image_size(size) if size is not None else None)
     k = _get(d, "intrinsics", "camera")
     try:
         intr = Intrinsics(float(_get(k, "fx", "intrinsics")), float(_get(k, "fy", "intrinsics")),
@@ -204,6 +243,8 @@ def _standard_intrinsic_only(cam: CameraFile, drop_pose: bool, fmt: str) -> Pinh
     c = cam.camera
     if isinstance(c, ChapterCamera):
         c = c.to_standard()
+    if isinstance(c, ModelCamera):
+        c = _pinhole_of(c)
     if not drop_pose and not (np.array_equal(c.R, np.eye(3)) and not c.T.any()):
         raise _bad("camera", f"{fmt} holds intrinsics only; pass drop_pose=True to write this posed camera without its pose")
     if c.distortion.model == "chapter_radial":

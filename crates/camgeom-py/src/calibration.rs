@@ -1,9 +1,11 @@
 //! Bindings for the calibration area: planar calibration (Zhang + Levenberg-Marquardt), DLT and PnP.
 
-use crate::convert::{array1, array2, mask1, matrix3, matrix_out, vector_of_len, Points};
+use crate::convert::{array1, array2, mask1, matrix_out, Points};
 use crate::errors::{invalid, IntoPy};
-use camgeom::calibration::{self as core, PlanarOptions, INTRINSIC_NAMES};
-use nalgebra::SMatrix;
+use crate::central::{model_arg, PyCamera};
+use camgeom::calibration::{self as core, PlanarOptions};
+use camgeom::optim::LmOptions;
+use camgeom::ransac::RansacOptions;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -41,10 +43,14 @@ impl Progress {
 /// every parameter and the quality of the fit. Pixels: (0, 0) = centre of the top-left pixel.
 #[pyclass(frozen, get_all, module = "camgeom._camgeom")]
 pub struct PlanarCalibration {
-    /// Camera matrix [[fx, skew, cx], [0, fy, cy], [0, 0, 1]] (pixels), shape (3, 3).
+    /// The calibrated Camera (pose the identity): projects, undistorts and saves directly.
+    camera: Py<PyAny>,
+    /// The camera model's name.
+    model: String,
+    /// Camera matrix [[fx, skew, cx], [0, fy, cy], [0, 0, 1]] of the pixel map (pixels), (3, 3).
     #[pyo3(name = "K")]
     k: Py<PyAny>,
-    /// Distortion (k1, k2, p1, p2, k3), OpenCV's order, shape (5,).
+    /// The model's lens coefficients in its order (for OPENCV5: k1, k2, p1, p2, k3, OpenCV's).
     dist: Py<PyAny>,
     /// cam_from_board rotation vectors (radians), shape (V, 3): P_cam = R(rvec) P_board + tvec.
     rvecs: Py<PyAny>,
@@ -52,33 +58,37 @@ pub struct PlanarCalibration {
     tvecs: Py<PyAny>,
     /// cam_from_board rotation matrices R(rvec), shape (V, 3, 3).
     rotations: Py<PyAny>,
-    /// One standard deviation of each intrinsic parameter by name ("fx", "fy", "cx", "cy",
-    /// "skew", "k1", "k2", "p1", "p2", "k3"); 0 for a fixed parameter.
+    /// One standard deviation of each intrinsic parameter by name (``parameter_names``); 0 for a
+    /// fixed parameter.
     std: Py<PyAny>,
     /// One standard deviation of each pose parameter (rx, ry, rz, tx, ty, tz), shape (V, 6).
     pose_std: Py<PyAny>,
-    /// Covariance sigma^2 (J^T J)^-1 of the intrinsics, in the order of `parameter_names`, (10, 10).
+    /// Covariance sigma^2 (J^T J)^-1 of the intrinsics, in the order of `parameter_names`.
     intrinsic_covariance: Py<PyAny>,
-    /// Names of the intrinsic parameters, in the order of `intrinsic_covariance`.
+    /// Names of the intrinsic parameters: the model's pixel map, "skew", its coefficients.
     parameter_names: Vec<String>,
     /// Names of the parameters held fixed.
     fixed: Vec<String>,
-    /// RMS length of the residual vectors over all corners (pixels), as cv2.calibrateCamera's.
+    /// RMS length of the residual vectors over all corners used (pixels), as cv2.calibrateCamera's.
     rms: f64,
-    /// The same per view, shape (V,).
+    /// The same per view used, shape (V,).
     per_view_rms: Py<PyAny>,
     /// Standard deviation of the x and y residuals (pixels): Bouguet's "pixel error", shape (2,).
     pixel_error_std: Py<PyAny>,
     /// sqrt(SSE / (2N - #free parameters)): residual standard deviation per coordinate (pixels).
     sigma: f64,
-    /// observed - predicted pixels, one (N_v, 2) array per view.
+    /// observed - predicted pixels, one (N_v, 2) array per view used (its corners used).
     residuals: Py<PyAny>,
-    /// Per view, a (N_v,) bool array: the corner's residual exceeds `corner_threshold`.
+    /// Per view used, a (N_v,) bool array: the corner's residual exceeds `corner_threshold`.
     corner_outliers: Py<PyAny>,
     /// Residual length (pixels) above which a corner is flagged.
     corner_threshold: f64,
-    /// Views whose RMS exceeds the outlier ratio times the median per-view RMS, shape (V,).
+    /// Views used whose RMS exceeds the outlier ratio times the median per-view RMS, shape (V,).
     view_outliers: Py<PyAny>,
+    /// Per input view: used in the final fit (False: rejected with reject_outliers).
+    views_used: Py<PyAny>,
+    /// Per input view, a bool array per corner: used in the final fit.
+    corners_used: Py<PyAny>,
     /// Levenberg-Marquardt iterations used.
     iterations: usize,
     /// (width, height) in pixels.
@@ -88,69 +98,43 @@ pub struct PlanarCalibration {
 #[pymethods]
 impl PlanarCalibration {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let k = self.k.bind(py);
-        let get = |r: usize, c: usize| -> PyResult<f64> { k.get_item((r, c))?.extract() };
-        Ok(format!(
-            "PlanarCalibration(fx={:.5}, fy={:.5}, cx={:.5}, cy={:.5}, views={}, rms={:.5} px)",
-            get(0, 0)?,
-            get(1, 1)?,
-            get(0, 2)?,
-            get(1, 2)?,
-            self.per_view_rms.bind(py).len()?,
-            self.rms
-        ))
+        Ok(format!("PlanarCalibration(camera={}, views={}, rms={:.5} px)", self.camera.bind(py).repr()?, self.per_view_rms.bind(py).len()?, self.rms))
     }
 }
 
-fn fixed_names(o: &PlanarOptions) -> Vec<String> {
-    let mut out = Vec::new();
-    if o.fix_aspect_ratio {
-        out.push("fy");
-    }
-    if o.fix_principal_point {
-        out.extend(["cx", "cy"]);
-    }
-    if o.fix_skew {
-        out.push("skew");
-    }
-    if o.fix_tangential {
-        out.extend(["p1", "p2"]);
-    }
-    if o.fix_k3 {
-        out.push("k3");
-    }
-    out.into_iter().map(String::from).collect()
-}
-
-/// Calibrate a camera from views of a planar board: Zhang's closed form, then
-/// Levenberg-Marquardt over intrinsics, distortion (k1, k2, p1, p2, k3) and every pose.
+/// Calibrate a camera of any model from views of a planar board: Zhang's closed form (for wide
+/// lenses, an equidistant start with a searched focal length), then Levenberg-Marquardt over the
+/// model's parameters and every pose.
 ///
 /// object_points_per_view: one (N_v, 3) array per view of board points with Z = 0 (any unit,
 /// e.g. mm; translations come out in it). image_points_per_view: the matching (N_v, 2) pixels,
-/// (0, 0) = centre of the top-left pixel. image_size: (width, height).
-/// fix_aspect_ratio holds fx = fy; fix_principal_point holds (cx, cy) at ((w-1)/2, (h-1)/2);
-/// fix_skew, fix_k3 and fix_tangential hold those at 0. progress(iteration, rms) is called after
-/// each accepted step; an exception raised by it stops the calibration and is re-raised.
-/// Returns a PlanarCalibration. Raises InvalidArgumentError, NotEnoughPointsError,
-/// DegenerateGeometryError or NotConvergedError.
+/// (0, 0) = centre of the top-left pixel. image_size: (width, height). model: a name of
+/// ``Camera.models()`` (default OPENCV5, OpenCV's k1, k2, p1, p2, k3). fix_aspect_ratio holds
+/// fx = fy; fix_principal_point holds (cx, cy) at ((w-1)/2, (h-1)/2); fix_skew holds the skew at 0;
+/// fixed: lens coefficients held at their start, by the model's names (default: k3 for OPENCV5,
+/// none otherwise). reject_outliers: drop the outlier corners, then views, and refit.
+/// progress(iteration, rms) is called after each accepted step; an exception raised by it stops
+/// the calibration and is re-raised. Returns a PlanarCalibration. Raises InvalidArgumentError,
+/// NotEnoughPointsError, DegenerateGeometryError or NotConvergedError.
 #[pyfunction]
-#[pyo3(signature = (object_points_per_view, image_points_per_view, image_size, *, fix_aspect_ratio=false,
-    fix_principal_point=false, fix_skew=true, fix_k3=true, fix_tangential=false, max_iterations=100,
-    corner_outlier_sigmas=5.0, view_outlier_ratio=2.0, progress=None))]
+#[pyo3(signature = (object_points_per_view, image_points_per_view, image_size, *, model=None, fix_aspect_ratio=None,
+    fix_principal_point=None, fix_skew=None, fixed=None, max_iterations=None, corner_outlier_sigmas=None,
+    view_outlier_ratio=None, reject_outliers=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn calibrate_planar(
     py: Python<'_>,
     object_points_per_view: &Bound<'_, PyAny>,
     image_points_per_view: &Bound<'_, PyAny>,
     image_size: (i64, i64),
-    fix_aspect_ratio: bool,
-    fix_principal_point: bool,
-    fix_skew: bool,
-    fix_k3: bool,
-    fix_tangential: bool,
-    max_iterations: usize,
-    corner_outlier_sigmas: f64,
-    view_outlier_ratio: f64,
+    model: Option<&str>,
+    fix_aspect_ratio: Option<bool>,
+    fix_principal_point: Option<bool>,
+    fix_skew: Option<bool>,
+    fixed: Option<Vec<String>>,
+    max_iterations: Option<usize>,
+    corner_outlier_sigmas: Option<f64>,
+    view_outlier_ratio: Option<f64>,
+    reject_outliers: Option<bool>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<PlanarCalibration> {
     if let Some(cb) = &progress {
@@ -166,22 +150,27 @@ fn calibrate_planar(
     let pixels = per_view::<2>(image_points_per_view, "image_points_per_view")?;
     let w: Vec<&[[f64; 3]]> = world.iter().map(|p| p.as_slice()).collect();
     let p: Vec<&[[f64; 2]]> = pixels.iter().map(|p| p.as_slice()).collect();
+    let d = PlanarOptions::default();
     let opts = PlanarOptions {
-        fix_aspect_ratio,
-        fix_principal_point,
-        fix_skew,
-        fix_k3,
-        fix_tangential,
-        max_iterations,
-        corner_outlier_sigmas,
-        view_outlier_ratio,
+        model: match model {
+            Some(m) => model_arg(py, m)?,
+            None => d.model,
+        },
+        fix_aspect_ratio: fix_aspect_ratio.unwrap_or(d.fix_aspect_ratio),
+        fix_principal_point: fix_principal_point.unwrap_or(d.fix_principal_point),
+        fix_skew: fix_skew.unwrap_or(d.fix_skew),
+        fixed: fixed.or(d.fixed.clone()),
+        lm: LmOptions { max_iterations: max_iterations.unwrap_or(d.lm.max_iterations), ..d.lm },
+        corner_outlier_sigmas: corner_outlier_sigmas.unwrap_or(d.corner_outlier_sigmas),
+        view_outlier_ratio: view_outlier_ratio.unwrap_or(d.view_outlier_ratio),
+        reject_outliers: reject_outliers.unwrap_or(d.reject_outliers),
+        max_rejection_rounds: d.max_rejection_rounds,
     };
     let has_callback = progress.is_some();
     let mut prog = Progress { callback: progress, error: None };
     let result = py.detach(|| {
         let mut cb = |i: usize, rms: f64| prog.call(i, rms);
-        let cb_ref: Option<&mut dyn FnMut(usize, f64) -> bool> =
-            if has_callback { Some(&mut cb) } else { None };
+        let cb_ref: Option<&mut dyn FnMut(usize, f64) -> bool> = if has_callback { Some(&mut cb) } else { None };
         core::calibrate_planar(&w, &p, [image_size.0, image_size.1], &opts, cb_ref)
     });
     if let Some(e) = prog.error.take() {
@@ -189,8 +178,8 @@ fn calibrate_planar(
     }
     let c = result.py_err(py)?;
     let std = PyDict::new(py);
-    for (name, s) in INTRINSIC_NAMES.iter().zip(c.intrinsic_std) {
-        std.set_item(*name, s)?;
+    for (name, s) in c.names.iter().zip(&c.std) {
+        std.set_item(*name, *s)?;
     }
     let residuals = PyList::empty(py);
     for r in &c.residuals {
@@ -200,10 +189,17 @@ fn calibrate_planar(
     for o in &c.quality.corner_outliers {
         outliers.append(mask1(py, o.clone()))?;
     }
-    let cov: SMatrix<f64, 10, 10> = c.intrinsic_covariance;
+    let used = PyList::empty(py);
+    for o in &c.corners_used {
+        used.append(mask1(py, o.clone()))?;
+    }
+    let n = c.covariance.nrows();
+    let cov = PyArray1::from_vec(py, (0..n * n).map(|i| c.covariance[(i / n, i % n)]).collect()).reshape([n, n])?;
     Ok(PlanarCalibration {
-        k: matrix_out(py, &c.intrinsics.k())?.into_any().unbind(),
-        dist: PyArray1::from_slice(py, &c.distortion).into_any().unbind(),
+        camera: Bound::new(py, PyCamera(c.camera))?.into_any().unbind(),
+        model: c.camera.model().name().to_string(),
+        k: matrix_out(py, &c.camera.intrinsics().k())?.into_any().unbind(),
+        dist: PyArray1::from_vec(py, c.camera.coefficients()).into_any().unbind(),
         rvecs: array2(py, c.rvecs.clone())?.into_any().unbind(),
         tvecs: array2(py, c.tvecs.clone())?.into_any().unbind(),
         rotations: PyArray1::from_vec(py, c.cam_from_board.iter().flat_map(|p| p.r.transpose().as_slice().to_vec()).collect())
@@ -212,9 +208,9 @@ fn calibrate_planar(
             .unbind(),
         std: std.into_any().unbind(),
         pose_std: array2(py, c.pose_std.clone())?.into_any().unbind(),
-        intrinsic_covariance: matrix_out(py, &cov)?.into_any().unbind(),
-        parameter_names: INTRINSIC_NAMES.iter().map(|s| s.to_string()).collect(),
-        fixed: fixed_names(&opts),
+        intrinsic_covariance: cov.into_any().unbind(),
+        parameter_names: c.names.iter().map(|s| s.to_string()).collect(),
+        fixed: c.fixed.iter().map(|s| s.to_string()).collect(),
         rms: c.quality.rms,
         per_view_rms: array1(py, c.quality.per_view_rms.clone()).into_any().unbind(),
         pixel_error_std: PyArray1::from_slice(py, &c.quality.pixel_error_std).into_any().unbind(),
@@ -223,29 +219,11 @@ fn calibrate_planar(
         corner_outliers: outliers.into_any().unbind(),
         corner_threshold: c.quality.corner_threshold,
         view_outliers: mask1(py, c.quality.view_outliers.clone()).into_any().unbind(),
+        views_used: mask1(py, c.views_used.clone()).into_any().unbind(),
+        corners_used: used.into_any().unbind(),
         iterations: c.iterations,
         image_size,
     })
-}
-
-
-/// A camera matrix [[fx, skew, cx], [0, fy, cy], [0, 0, 1]] as core intrinsics.
-fn intrinsics_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<camgeom::intrinsics::Intrinsics> {
-    let k = matrix3(obj, "K")?;
-    if k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 || k[(2, 2)] != 1.0 {
-        return Err(invalid(py, "K", "expected [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]"));
-    }
-    camgeom::intrinsics::Intrinsics::new(k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)], k[(0, 1)]).py_err(py)
-}
-
-/// Distortion (k1, k2, p1, p2[, k3]) or None for none, as five coefficients.
-fn dist_arg(obj: Option<&Bound<'_, PyAny>>) -> PyResult<[f64; 5]> {
-    let mut d = [0.0; 5];
-    if let Some(o) = obj.filter(|o| !o.is_none()) {
-        let v = vector_of_len(o, "dist", &[4, 5])?;
-        d[..v.len()].copy_from_slice(&v);
-    }
-    Ok(d)
 }
 
 fn names_dict<'py>(py: Python<'py>, names: &[&str], values: &[f64]) -> PyResult<Py<PyAny>> {
@@ -337,7 +315,7 @@ fn calibrate_dlt(
         rvec: PyArray1::from_slice(py, &rv).into_any().unbind(),
         chapter: names_dict(py, &core::dlt::CHAPTER_NAMES, &c.chapter)?,
         chapter_std: names_dict(py, &core::dlt::CHAPTER_NAMES, &c.chapter_std)?,
-        std: names_dict(py, &INTRINSIC_NAMES, &c.intrinsic_std)?,
+        std: names_dict(py, &["fx", "fy", "cx", "cy", "skew", "k1", "k2", "p1", "p2", "k3"], &c.intrinsic_std)?,
         pose_std: PyArray1::from_slice(py, &c.pose_std).into_any().unbind(),
         rms: c.quality.rms,
         sigma: c.quality.sigma,
@@ -381,56 +359,61 @@ fn pnp_out(py: Python<'_>, r: core::pnp::Pnp) -> PyResult<PnpResult> {
     })
 }
 
-/// The pose cam_from_world of a camera with known K (3, 3) and dist (k1, k2, p1, p2[, k3]) or
-/// None, from world_points (N, 3) and their image_points (N, 2) in pixels ((0, 0) = centre of
-/// the top-left pixel): >= 4 coplanar or >= 6 non-coplanar points. Linear start (homography or
-/// DLT on undistorted points), then Levenberg-Marquardt on the reprojection error.
+/// The pose cam_from_world of a known camera (any model; its own pose is not used) from
+/// world_points (N, 3) and their image_points (N, 2) in pixels ((0, 0) = centre of the top-left
+/// pixel): >= 4 coplanar or >= 6 non-coplanar points. Linear start (homography or DLT on the
+/// pixels' rays), then Levenberg-Marquardt on the reprojection error.
 #[pyfunction]
-#[pyo3(signature = (world_points, image_points, K, dist=None, *, max_iterations=100))]
-#[allow(non_snake_case)]
+#[pyo3(signature = (world_points, image_points, camera, *, max_iterations=None))]
 fn solve_pnp(
     py: Python<'_>,
     world_points: &Bound<'_, PyAny>,
     image_points: &Bound<'_, PyAny>,
-    K: &Bound<'_, PyAny>,
-    dist: Option<&Bound<'_, PyAny>>,
-    max_iterations: usize,
+    camera: PyRef<'_, PyCamera>,
+    max_iterations: Option<usize>,
 ) -> PyResult<PnpResult> {
     let w = Points::<3>::extract(world_points, "world_points")?;
     let p = Points::<2>::extract(image_points, "image_points")?;
-    let k = intrinsics_arg(py, K)?;
-    let d = dist_arg(dist)?;
-    let (ws, ps) = (w.as_slice(), p.as_slice());
-    let r = py.detach(|| core::pnp::solve_pnp(ws, ps, &k, &d, max_iterations)).py_err(py)?;
+    let (ws, ps, cam) = (w.as_slice(), p.as_slice(), camera.0);
+    let d = LmOptions::default();
+    let lm = LmOptions { max_iterations: max_iterations.unwrap_or(d.max_iterations), ..d };
+    let r = py.detach(|| core::pnp::solve_pnp(ws, ps, &cam, &lm)).py_err(py)?;
     pnp_out(py, r)
 }
 
 /// solve_pnp robust to outliers: RANSAC over minimal samples (4 coplanar / 6 general points),
-/// inliers within `threshold` pixels, adaptive trial count for `confidence`, seeded by `seed`;
-/// the best pose is refined on its inliers. Raises NoConsensusError if no pose is supported.
+/// inliers within `threshold` pixels, adaptive trial count for `confidence` (at most
+/// `max_trials`), seeded by `seed`; the best pose is refined on its inliers. Defaults are
+/// camgeom's RANSAC defaults. Raises NoConsensusError if no pose is supported.
 #[pyfunction]
-#[pyo3(signature = (world_points, image_points, K, dist=None, *, threshold=2.0, confidence=0.999,
-    max_trials=10000, seed=0, max_iterations=100))]
-#[allow(non_snake_case, clippy::too_many_arguments)]
+#[pyo3(signature = (world_points, image_points, camera, *, threshold=None, confidence=None,
+    max_trials=None, seed=None, max_iterations=None))]
+#[allow(clippy::too_many_arguments)]
 fn solve_pnp_ransac(
     py: Python<'_>,
     world_points: &Bound<'_, PyAny>,
     image_points: &Bound<'_, PyAny>,
-    K: &Bound<'_, PyAny>,
-    dist: Option<&Bound<'_, PyAny>>,
-    threshold: f64,
-    confidence: f64,
-    max_trials: usize,
-    seed: u64,
-    max_iterations: usize,
+    camera: PyRef<'_, PyCamera>,
+    threshold: Option<f64>,
+    confidence: Option<f64>,
+    max_trials: Option<usize>,
+    seed: Option<u64>,
+    max_iterations: Option<usize>,
 ) -> PyResult<PnpResult> {
     let w = Points::<3>::extract(world_points, "world_points")?;
     let p = Points::<2>::extract(image_points, "image_points")?;
-    let k = intrinsics_arg(py, K)?;
-    let d = dist_arg(dist)?;
-    let (ws, ps) = (w.as_slice(), p.as_slice());
-    let opts = core::pnp::RansacOptions { threshold, confidence, max_trials, seed, max_iterations };
-    let r = py.detach(|| core::pnp::solve_pnp_ransac(ws, ps, &k, &d, &opts)).py_err(py)?;
+    let (ws, ps, cam) = (w.as_slice(), p.as_slice(), camera.0);
+    let d = RansacOptions::default();
+    let opts = RansacOptions {
+        threshold: threshold.unwrap_or(d.threshold),
+        confidence: confidence.unwrap_or(d.confidence),
+        max_iterations: max_trials.unwrap_or(d.max_iterations),
+        seed: seed.unwrap_or(d.seed),
+        ..d
+    };
+    let dl = LmOptions::default();
+    let lm = LmOptions { max_iterations: max_iterations.unwrap_or(dl.max_iterations), ..dl };
+    let r = py.detach(|| core::pnp::solve_pnp_ransac(ws, ps, &cam, &opts, &lm)).py_err(py)?;
     pnp_out(py, r)
 }
 

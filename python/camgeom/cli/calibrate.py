@@ -60,32 +60,47 @@ def _run(args: argparse.Namespace) -> int:
     from ..calib_report import write_report
 
     if args.images:
-        names, obj, img, size = _views_from_images(args)
+        views, obj, img, size = _views_from_images(args)
         if args.image_size is None:
             args.image_size = size
     elif args.corners:
         if args.image_size is None:
             raise InvalidArgumentError("--image-size WxH is needed with --corners (the CSV does not hold the image size)")
-        names, obj, img = read_corners_csv(args.corners)
+        views, obj, img = read_corners_csv(args.corners)
     else:
         raise InvalidArgumentError("give --corners CSV, or --images GLOB with --board COLSxROWS and --square SIZE")
+    names = _camgeom.Camera.param_names(args.model)
+    fixed = None
+    if args.fix is not None:
+        fixed = [n.strip() for n in args.fix.split(",") if n.strip()]
+    elif args.estimate_k3 or args.fix_tangential:
+        fixed = ["k3"] if args.model.upper() == "OPENCV5" else []
+        if args.estimate_k3:
+            fixed = [n for n in fixed if n != "k3"]
+        if args.fix_tangential:
+            if "p1" not in names:
+                raise InvalidArgumentError(f"--fix-tangential: the {args.model} model has no tangential coefficients p1, p2")
+            fixed += ["p1", "p2"]
     bar = None if args.quiet else ProgressBar(args.max_iterations)
     try:
         cal = _camgeom.calibrate_planar(
-            obj, img, args.image_size,
+            obj, img, args.image_size, model=args.model,
             fix_aspect_ratio=args.fix_aspect_ratio, fix_principal_point=args.fix_principal_point,
-            fix_skew=not args.estimate_skew, fix_k3=not args.estimate_k3, fix_tangential=args.fix_tangential,
+            fix_skew=not args.estimate_skew, fixed=fixed, reject_outliers=args.reject_outliers,
             max_iterations=args.max_iterations, progress=bar,
         )
     finally:
         if bar is not None:
             bar.close()
     files = write_report(cal, obj, img, args.output)
-    K = cal.K
-    print(f"{len(names)} views: fx {K[0, 0]:.5f} +- {3 * cal.std['fx']:.5f}, fy {K[1, 1]:.5f} +- {3 * cal.std['fy']:.5f}, "
-          f"cx {K[0, 2]:.5f} +- {3 * cal.std['cx']:.5f}, cy {K[1, 2]:.5f} +- {3 * cal.std['cy']:.5f} (3 std); "
-          f"rms {cal.rms:.5f} px")
-    outliers = [names[i] for i in np.flatnonzero(cal.view_outliers)]
+    values = cal.camera.parameters()
+    shown = ", ".join(f"{n} {values[n]:.5f} +- {3 * cal.std[n]:.5f}" for n in cal.parameter_names[:4] if n in values)
+    print(f"{len(views)} views, {cal.model}: {shown} (3 std); rms {cal.rms:.5f} px")
+    rejected = [views[i] for i in np.flatnonzero(~cal.views_used)]
+    if rejected:
+        print(f"rejected views (outliers, refitted without them): {', '.join(rejected)}")
+    used = [views[i] for i in np.flatnonzero(cal.views_used)]
+    outliers = [used[i] for i in np.flatnonzero(cal.view_outliers)]
     if outliers:
         print(f"outlier views: {', '.join(outliers)}")
     print(f"report: {files['report']}")
@@ -120,6 +135,11 @@ def register(sub) -> None:
     p.add_argument("--square", metavar="MM", type=float, help="square size")
     p.add_argument("--image-size", metavar="WxH", type=pair("image size"), help="image size in pixels")
     p.add_argument("-o", "--output", metavar="OUTDIR", required=True, help="folder for the report and camera files")
+    p.add_argument("--model", default="OPENCV5", metavar="NAME",
+                   help="camera model to fit (default OPENCV5: k1, k2, p1, p2, k3); e.g. OPENCV_FISHEYE, FULL_OPENCV, "
+                        "DOUBLE_SPHERE, EUCM (any name of camgeom.Camera.models())")
+    p.add_argument("--fix", metavar="NAMES", help="comma-separated lens coefficients to hold (default: k3 for OPENCV5)")
+    p.add_argument("--reject-outliers", action="store_true", help="drop the outlier corners and views and refit")
     p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx = fy")
     p.add_argument("--fix-principal-point", action="store_true", help="hold the principal point at the image centre")
     p.add_argument("--fix-tangential", action="store_true", help="hold p1 = p2 = 0")

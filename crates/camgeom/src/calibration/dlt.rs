@@ -8,8 +8,10 @@
 //! [0, -f_y, o_y], [0, 0, 1]]); (alpha, beta, gamma) are the angles of R_ch = R_alpha R_beta
 //! R_gamma (Eq. 16). Both cameras give the same pixels for every world point.
 
-use super::projection_jacobian::{IntrinsicVector, PoseVector};
-use super::refine::{self, FreeIntrinsics, LmOptions, View};
+use super::camera_jacobian::{Layout, PoseVector};
+use super::refine::{self, FreeIntrinsics, View};
+use crate::camera::CameraModel;
+use crate::optim::LmOptions;
 use super::uncertainty::{self, FitQuality};
 use crate::error::{check_finite_points, Error, Result};
 use crate::homography::normalize::Similarity;
@@ -139,7 +141,7 @@ pub struct DltCalibration {
 }
 
 /// The chapter's ten parameters of a standard camera (intrinsics, cam_from_world rvec and T).
-fn chapter_parameters(a: &IntrinsicVector, pose: &PoseVector) -> [f64; 10] {
+fn chapter_parameters(a: &[f64], pose: &PoseVector) -> [f64; 10] {
     let d = Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, 1.0));
     let ang = chapter_angles_from_matrix(&(d * matrix_from_rvec(&[pose[0], pose[1], pose[2]])));
     [a[0], a[1], a[2], a[3], ang[0], ang[1], ang[2], -pose[3], -pose[4], pose[5]]
@@ -160,17 +162,21 @@ pub fn calibrate_dlt(world: &[[f64; 3]], pixels: &[[f64; 2]], opts: &DltOptions)
     let d = decompose_projection_matrix(&m)?;
     let (k, pose) = (d.intrinsics, d.cam_from_world);
     let rv = rvec_from_matrix(&pose.r);
-    let a0: IntrinsicVector = [k.fx, k.fy, k.cx, k.cy, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    // OpenCV's 5-coefficient model (fx, fy, cx, cy, skew, k1, k2, p1, p2, k3), skew held at 0 as
+    // the chapter has none, the coefficients beyond `distortion_terms` held at 0
+    let layout = Layout::new(CameraModel::OpenCv5)?;
+    let a0 = vec![k.fx, k.fy, k.cx, k.cy, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     let p0: PoseVector = [rv[0], rv[1], rv[2], pose.t.x, pose.t.y, pose.t.z];
-    let unit = |i: usize| -> IntrinsicVector { std::array::from_fn(|k| if k == i { 1.0 } else { 0.0 }) };
-    let mut dirs: Vec<IntrinsicVector> = vec![unit(0), unit(1), unit(2), unit(3)];
+    let unit = |i: usize| -> Vec<f64> { (0..10).map(|k| if k == i { 1.0 } else { 0.0 }).collect() };
+    let mut dirs: Vec<Vec<f64>> = vec![unit(0), unit(1), unit(2), unit(3)];
     dirs.extend((0..n_dist).map(|i| unit(5 + i)));
     let views = [View { world, pixels }];
-    let fit = refine::refine(&views, &FreeIntrinsics { directions: dirs }, a0, vec![p0], LmOptions { max_iterations: opts.max_iterations }, None)?;
+    let lm = LmOptions { max_iterations: opts.max_iterations, ..LmOptions::default() };
+    let fit = refine::refine(&views, &layout, &FreeIntrinsics { directions: dirs }, a0, vec![p0], false, &lm, None)?;
     let quality = uncertainty::fit_quality(&fit.residuals, fit.n_params, 5.0, 2.0);
-    let (a, p) = (fit.intrinsics, fit.poses[0]);
+    let (a, p) = (fit.intrinsics.clone(), fit.poses[0]);
     let sigma = quality.sigma;
-    let intrinsic_std = uncertainty::std_from_cov(fit.intrinsic_cov.diagonal().iter().copied(), sigma);
+    let intrinsic_std: [f64; 10] = std::array::from_fn(|i| sigma * fit.intrinsic_cov[(i, i)].max(0.0).sqrt());
     let pose_cov: Matrix6<f64> = fit.pose_cov[0] * (sigma * sigma);
     let pose_std = std::array::from_fn(|i| pose_cov[(i, i)].max(0.0).sqrt());
     // Angle std by the delta method: (d angles / d rvec) Cov(rvec) (d angles / d rvec)^T, the

@@ -4,9 +4,12 @@
 //! complement S = U - sum W_i V_i^-1 W_i^T, solves the small intrinsic system, then each view's
 //! pose independently. The cost per iteration is linear in the number of views.
 
-use super::projection_jacobian::{project_with_jacobian, IntrinsicVector, PoseVector, RotationWithDerivatives, N_INTRINSIC};
+use super::camera_jacobian::{project_with_jacobian, Layout, PoseVector, RotationWithDerivatives, MAX_COLUMNS};
+use crate::camera::{Camera, CameraVisitor, Kernel};
 use crate::error::{Error, Result};
-use nalgebra::{DMatrix, DVector, Matrix6, SMatrix, Vector3, Vector6};
+use crate::lens::LensModel;
+use crate::optim::LmOptions;
+use nalgebra::{DMatrix, DVector, Matrix6, Vector3, Vector6};
 use rayon::prelude::*;
 
 /// One view: world (board) points and their observed pixels, row for row.
@@ -16,40 +19,41 @@ pub struct View<'a> {
     pub pixels: &'a [[f64; 2]],
 }
 
-/// Which intrinsic parameters move: each free parameter is a direction in the full ten-parameter
-/// space (a unit vector, or (1, 1, 0, ...) for fx = fy when the aspect ratio is fixed).
+/// Which intrinsic parameters move: each free parameter is a direction in the full intrinsic
+/// space of the layout (a unit vector, or (1, 1, 0, ...) for fx = fy when the aspect ratio is
+/// fixed).
 #[derive(Clone, Debug)]
 pub struct FreeIntrinsics {
-    pub directions: Vec<IntrinsicVector>,
+    pub directions: Vec<Vec<f64>>,
 }
 
 impl FreeIntrinsics {
-    fn g(&self) -> DMatrix<f64> {
-        DMatrix::from_fn(N_INTRINSIC, self.directions.len(), |r, c| self.directions[c][r])
+    fn g(&self, n: usize) -> DMatrix<f64> {
+        DMatrix::from_fn(n, self.directions.len(), |r, c| self.directions[c][r])
     }
 }
 
 /// What one refinement returns: the estimate, its residuals, and the unscaled covariance blocks
 /// (J^T J)^-1 of the free parameters (multiply by sigma^2 for a covariance).
 pub struct Fit {
-    pub intrinsics: IntrinsicVector,
+    pub intrinsics: Vec<f64>,
     pub poses: Vec<PoseVector>,
     /// observed - predicted, per view and point (pixels).
     pub residuals: Vec<Vec<[f64; 2]>>,
     pub sse: f64,
     pub iterations: usize,
-    /// (J^T J)^-1 restricted to the intrinsics, mapped to the full ten parameters (10x10).
-    pub intrinsic_cov: SMatrix<f64, N_INTRINSIC, N_INTRINSIC>,
+    /// (J^T J)^-1 restricted to the intrinsics, mapped to the full intrinsic vector (n x n).
+    pub intrinsic_cov: DMatrix<f64>,
     /// (J^T J)^-1 restricted to each view's pose.
     pub pose_cov: Vec<Matrix6<f64>>,
     /// Number of free parameters (intrinsic + 6 per view).
     pub n_params: usize,
 }
 
-/// Per-view normal-equation blocks over [intrinsics (10) | pose (6)], and the cost.
+/// Per-view normal-equation blocks over [intrinsics (n) | pose (6)], and the cost.
 struct Blocks {
-    h: Vec<SMatrix<f64, 16, 16>>,
-    g: Vec<SMatrix<f64, 16, 1>>,
+    h: Vec<DMatrix<f64>>,
+    g: Vec<DVector<f64>>,
     sse: f64,
 }
 
@@ -58,58 +62,84 @@ fn pose_parts(p: &PoseVector) -> (RotationWithDerivatives, Vector3<f64>) {
 }
 
 /// One view's normal-equation block J^T J (upper triangle filled, then mirrored), J^T r and SSE.
-fn linearise_view(view: &View, a: &IntrinsicVector, pose: &PoseVector) -> Option<(SMatrix<f64, 16, 16>, SMatrix<f64, 16, 1>, f64)> {
+fn linearise_view<L: LensModel>(k: &Kernel<L>, layout: &Layout, view: &View, pose: &PoseVector) -> Option<(DMatrix<f64>, DVector<f64>, f64)> {
     let (rot, t) = pose_parts(pose);
-    let mut h = SMatrix::<f64, 16, 16>::zeros();
-    let mut g = SMatrix::<f64, 16, 1>::zeros();
+    let m = layout.len() + 6;
+    let mut h = [[0.0; MAX_COLUMNS]; MAX_COLUMNS];
+    let mut g = [0.0; MAX_COLUMNS];
     let mut sse = 0.0;
+    let mut j = [[0.0; MAX_COLUMNS]; 2];
     for (p, obs) in view.world.iter().zip(view.pixels) {
-        let (pix, j) = project_with_jacobian(a, &rot, &t, p)?;
+        let pix = project_with_jacobian(k, layout, &rot, &t, p, &mut j)?;
         let (r0, r1) = (pix[0] - obs[0], pix[1] - obs[1]);
         sse += r0 * r0 + r1 * r1;
-        for c in 0..16 {
-            let (j0, j1) = (j[(0, c)], j[(1, c)]);
+        for c in 0..m {
+            let (j0, j1) = (j[0][c], j[1][c]);
             g[c] += j0 * r0 + j1 * r1;
-            for r in 0..=c {
-                h[(r, c)] += j[(0, r)] * j0 + j[(1, r)] * j1;
+            let hc = &mut h[c];
+            for r in c..m {
+                hc[r] += j[0][r] * j0 + j[1][r] * j1;
             }
         }
     }
-    for c in 0..16 {
-        for r in 0..c {
-            h[(c, r)] = h[(r, c)];
-        }
-    }
-    Some((h, g, sse))
+    let hm = DMatrix::from_fn(m, m, |r, c| if r >= c { h[c][r] } else { h[r][c] });
+    Some((hm, DVector::from_fn(m, |r, _| g[r]), sse))
 }
 
-/// Normal-equation blocks at (a, poses), views in parallel; None if a point falls at or behind
-/// a camera.
-fn linearise(views: &[View], a: &IntrinsicVector, poses: &[PoseVector]) -> Option<Blocks> {
-    let per_view: Option<Vec<_>> = views.par_iter().zip(poses).map(|(v, p)| linearise_view(v, a, p)).collect();
-    let per_view = per_view?;
+/// Normal-equation blocks at (camera, poses), views in parallel; None if a point falls outside
+/// the lens's valid domain.
+fn linearise(cam: &Camera, layout: &Layout, views: &[View], poses: &[PoseVector]) -> Option<Blocks> {
+    struct V<'a>(&'a Layout, &'a [View<'a>], &'a [PoseVector]);
+    impl CameraVisitor for V<'_> {
+        type Output = Option<Vec<(DMatrix<f64>, DVector<f64>, f64)>>;
+        fn visit<L: LensModel>(self, k: &Kernel<L>) -> Self::Output {
+            self.1.par_iter().zip(self.2).map(|(v, p)| linearise_view(k, self.0, v, p)).collect()
+        }
+    }
+    let per_view = cam.visit(V(layout, views, poses))?;
     let sse = per_view.iter().map(|b| b.2).sum();
     let (h, g) = per_view.into_iter().map(|(h, g, _)| (h, g)).unzip();
     Some(Blocks { h, g, sse })
 }
 
-fn cost(views: &[View], a: &IntrinsicVector, poses: &[PoseVector]) -> Option<f64> {
-    let per_view: Option<Vec<f64>> = views
-        .par_iter()
-        .zip(poses)
-        .map(|(view, pose)| {
-            let rot = crate::rotation::matrix_from_rvec(&[pose[0], pose[1], pose[2]]);
-            let t = Vector3::new(pose[3], pose[4], pose[5]);
-            let mut sse = 0.0;
-            for (p, obs) in view.world.iter().zip(view.pixels) {
-                let pc = rot * Vector3::new(p[0], p[1], p[2]) + t;
-                let pix = super::projection_jacobian::pixel_from_cam(a, &pc)?;
-                sse += (pix[0] - obs[0]).powi(2) + (pix[1] - obs[1]).powi(2);
-            }
-            Some(sse)
-        })
-        .collect();
-    Some(per_view?.iter().sum())
+/// observed - predicted pixels of every point of every view (`None` for a point outside the
+/// lens's valid domain).
+fn view_residuals(cam: &Camera, views: &[View], poses: &[PoseVector]) -> Vec<Vec<Option<[f64; 2]>>> {
+    struct V<'a>(&'a [View<'a>], &'a [PoseVector]);
+    impl CameraVisitor for V<'_> {
+        type Output = Vec<Vec<Option<[f64; 2]>>>;
+        fn visit<L: LensModel>(self, k: &Kernel<L>) -> Self::Output {
+            self.0
+                .par_iter()
+                .zip(self.1)
+                .map(|(view, pose)| {
+                    let rot = crate::rotation::matrix_from_rvec(&[pose[0], pose[1], pose[2]]);
+                    let t = Vector3::new(pose[3], pose[4], pose[5]);
+                    view.world
+                        .iter()
+                        .zip(view.pixels)
+                        .map(|(p, obs)| {
+                            let pc = rot * Vector3::new(p[0], p[1], p[2]) + t;
+                            k.pixel_from_cam(&[pc.x, pc.y, pc.z]).map(|q| [obs[0] - q[0], obs[1] - q[1]])
+                        })
+                        .collect()
+                })
+                .collect()
+        }
+    }
+    cam.visit(V(views, poses))
+}
+
+fn cost(layout: &Layout, a: &[f64], views: &[View], poses: &[PoseVector]) -> Option<f64> {
+    let cam = layout.camera(a).ok()?;
+    let mut s = 0.0;
+    for v in view_residuals(&cam, views, poses) {
+        for r in v {
+            let r = r?;
+            s += r[0] * r[0] + r[1] * r[1];
+        }
+    }
+    Some(s)
 }
 
 /// The reduced blocks in the free-parameter space.
@@ -122,21 +152,19 @@ struct Reduced {
 }
 
 fn reduce(b: &Blocks, gm: &DMatrix<f64>) -> Reduced {
-    let mut u_full = SMatrix::<f64, N_INTRINSIC, N_INTRINSIC>::zeros();
-    let mut g_full = SMatrix::<f64, N_INTRINSIC, 1>::zeros();
+    let n = gm.nrows();
+    let mut u_full = DMatrix::<f64>::zeros(n, n);
+    let mut g_full = DVector::<f64>::zeros(n);
     let mut w = Vec::with_capacity(b.h.len());
     let mut v = Vec::with_capacity(b.h.len());
     let mut gb = Vec::with_capacity(b.h.len());
     for (h, g) in b.h.iter().zip(&b.g) {
-        u_full += h.fixed_view::<10, 10>(0, 0);
-        g_full += g.fixed_view::<10, 1>(0, 0);
-        let w_full = h.fixed_view::<10, 6>(0, 10);
-        w.push(gm.transpose() * DMatrix::from_fn(10, 6, |r, c| w_full[(r, c)]));
-        v.push(h.fixed_view::<6, 6>(10, 10).into_owned());
-        gb.push(g.fixed_view::<6, 1>(10, 0).into_owned());
+        u_full += h.view((0, 0), (n, n));
+        g_full += g.rows(0, n);
+        w.push(gm.transpose() * h.view((0, n), (n, 6)));
+        v.push(Matrix6::from_fn(|r, c| h[(n + r, n + c)]));
+        gb.push(Vector6::from_fn(|r, _| g[n + r]));
     }
-    let u_full = DMatrix::from_fn(10, 10, |r, c| u_full[(r, c)]);
-    let g_full = DVector::from_fn(10, |r, _| g_full[r]);
     Reduced { u: gm.transpose() * u_full * gm, ga: gm.transpose() * g_full, w, v, gb }
 }
 
@@ -180,31 +208,48 @@ fn solve(red: &Reduced, mu: f64) -> Option<Step> {
     Some((da, db, s_inv, vinv))
 }
 
-/// Options of the refinement.
-#[derive(Clone, Copy, Debug)]
-pub struct LmOptions {
-    pub max_iterations: usize,
-}
-
-/// Refine intrinsics `a0` (only along `free`) and every pose from `poses0`. The progress callback
-/// gets (iteration, RMS pixel error) after each accepted step and returns false to stop.
+/// Refine intrinsics `a0` (in `layout`'s order, only along `free`) and every pose from `poses0`
+/// (held where `fix_poses`). Stops when an accepted step lowers the cost by at most
+/// `opts.cost_tolerance` of it or no damped step lowers it at all; `opts.max_iterations` reached
+/// first is `NotConverged`. The progress callback gets (iteration, RMS pixel error) after each
+/// accepted step and returns false to stop.
+#[allow(clippy::too_many_arguments)]
 pub fn refine(
     views: &[View],
+    layout: &Layout,
     free: &FreeIntrinsics,
-    a0: IntrinsicVector,
+    a0: Vec<f64>,
     poses0: Vec<PoseVector>,
-    opts: LmOptions,
+    fix_poses: bool,
+    opts: &LmOptions,
     mut progress: Option<&mut dyn FnMut(usize, f64) -> bool>,
 ) -> Result<Fit> {
-    let gm = free.g();
+    let n = layout.len();
+    let gm = free.g(n);
     let n_obs: usize = views.iter().map(|v| v.world.len()).sum();
-    let n_params = free.directions.len() + 6 * views.len();
+    let n_params = free.directions.len() + if fix_poses { 0 } else { 6 * views.len() };
     if 2 * n_obs <= n_params {
         return Err(Error::not_enough("the refinement (2 residuals per point > parameters)", n_params / 2 + 1, n_obs));
     }
     let (mut a, mut poses) = (a0, poses0);
-    let mut blocks = linearise(views, &a, &poses)
-        .ok_or_else(|| Error::degenerate("a point lies at or behind the camera at the starting estimate"))?;
+    let lin = |a: &[f64], poses: &[PoseVector]| -> Option<Blocks> {
+        let mut b = linearise(&layout.camera(a).ok()?, layout, views, poses)?;
+        if fix_poses {
+            // a held pose: no coupling, and a unit block that the steps leave at zero
+            for (h, g) in b.h.iter_mut().zip(b.g.iter_mut()) {
+                for r in n..n + 6 {
+                    for c in 0..n + 6 {
+                        h[(r, c)] = 0.0;
+                        h[(c, r)] = 0.0;
+                    }
+                    h[(r, r)] = 1.0;
+                    g[r] = 0.0;
+                }
+            }
+        }
+        Some(b)
+    };
+    let mut blocks = lin(&a, &poses).ok_or_else(|| Error::degenerate("a point lies outside the lens's valid domain (behind the camera, past the fold) at the starting estimate"))?;
     let mut red = reduce(&blocks, &gm);
     let (mut mu, mut nu) = (1e-3, 2.0);
     let mut converged = false;
@@ -216,17 +261,13 @@ pub fn refine(
             nu *= 2.0;
             continue;
         };
-        let mut a_new = a;
+        let mut a_new = a.clone();
         for (k, dir) in free.directions.iter().enumerate() {
-            for i in 0..N_INTRINSIC {
+            for i in 0..n {
                 a_new[i] += dir[i] * da[k];
             }
         }
-        let poses_new: Vec<PoseVector> = poses
-            .iter()
-            .zip(&db)
-            .map(|(p, d)| std::array::from_fn(|i| p[i] + d[i]))
-            .collect();
+        let poses_new: Vec<PoseVector> = poses.iter().zip(&db).map(|(p, d)| std::array::from_fn(|i| p[i] + d[i])).collect();
         // Predicted decrease of SSE/2 for the damped step: (mu delta^T D delta - g^T delta) / 2.
         let mut pred = 0.0;
         for k in 0..da.len() {
@@ -237,16 +278,17 @@ pub fn refine(
                 pred += mu * v[(i, i)].max(1e-12) * d[i] * d[i] - gb[i] * d[i];
             }
         }
-        let new_cost = cost(views, &a_new, &poses_new);
+        let new_cost = cost(layout, &a_new, views, &poses_new);
         let rho = match new_cost {
             Some(c) if pred > 0.0 => (blocks.sse - c) / pred,
             _ => -1.0,
         };
-        if rho > 0.0 {
+        let new_blocks = if rho > 0.0 { lin(&a_new, &poses_new) } else { None };
+        if let Some(nb) = new_blocks {
             let old = blocks.sse;
             a = a_new;
             poses = poses_new;
-            blocks = linearise(views, &a, &poses).expect("cost was finite at this estimate");
+            blocks = nb;
             red = reduce(&blocks, &gm);
             mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
             nu = 2.0;
@@ -255,8 +297,8 @@ pub fn refine(
                     return Err(Error::NotConverged(format!("stopped by the progress callback after {iterations} iterations")));
                 }
             }
-            // Converged when a full step no longer changes the cost beyond rounding.
-            if old - blocks.sse <= 1e-12 * old.max(1e-300) {
+            // Converged when a full step no longer changes the cost beyond the tolerance.
+            if old - blocks.sse <= opts.cost_tolerance * old.max(1e-300) {
                 converged = true;
                 break;
             }
@@ -278,42 +320,27 @@ pub fn refine(
     }
     let (_, _, s_inv, vinv) = solve(&red, 0.0)
         .ok_or_else(|| Error::degenerate("the normal equations are singular at the solution: the views do not determine every free parameter"))?;
-    let cov_full = &gm * &s_inv * gm.transpose();
-    let intrinsic_cov = SMatrix::<f64, 10, 10>::from_fn(|r, c| cov_full[(r, c)]);
-    // Pose covariance: V^-1 + V^-1 W^T S^-1 W V^-1.
+    let intrinsic_cov = &gm * &s_inv * gm.transpose();
+    // Pose covariance: V^-1 + V^-1 W^T S^-1 W V^-1 (zero for held poses).
     let pose_cov = vinv
         .iter()
         .zip(&red.w)
         .map(|(vi, w)| {
+            if fix_poses {
+                return Matrix6::zeros();
+            }
             let m = DMatrix::from_fn(6, 6, |r, c| vi[(r, c)]);
             let x = w.transpose() * &s_inv * w;
             let full = &m + &m * x * &m;
             Matrix6::from_fn(|r, c| full[(r, c)])
         })
         .collect();
-    let residuals = residuals(views, &a, &poses);
+    let cam = layout.camera(&a)?;
+    let residuals = residuals(&cam, views, &poses);
     Ok(Fit { intrinsics: a, poses, residuals, sse: blocks.sse, iterations, intrinsic_cov, pose_cov, n_params })
 }
 
 /// observed - predicted pixels for every point of every view (NaN where not projectable).
-pub fn residuals(views: &[View], a: &IntrinsicVector, poses: &[PoseVector]) -> Vec<Vec<[f64; 2]>> {
-    views
-        .iter()
-        .zip(poses)
-        .map(|(view, pose)| {
-            let rot = crate::rotation::matrix_from_rvec(&[pose[0], pose[1], pose[2]]);
-            let t = Vector3::new(pose[3], pose[4], pose[5]);
-            view.world
-                .iter()
-                .zip(view.pixels)
-                .map(|(p, obs)| {
-                    let pc = rot * Vector3::new(p[0], p[1], p[2]) + t;
-                    match super::projection_jacobian::pixel_from_cam(a, &pc) {
-                        Some(pix) => [obs[0] - pix[0], obs[1] - pix[1]],
-                        None => [f64::NAN, f64::NAN],
-                    }
-                })
-                .collect()
-        })
-        .collect()
+pub fn residuals(cam: &Camera, views: &[View], poses: &[PoseVector]) -> Vec<Vec<[f64; 2]>> {
+    view_residuals(cam, views, poses).into_iter().map(|v| v.into_iter().map(|r| r.unwrap_or([f64::NAN; 2])).collect()).collect()
 }

@@ -74,15 +74,6 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-/// Standard deviations from the diagonal of an unscaled covariance (J^T J)^-1 and sigma.
-pub fn std_from_cov<const N: usize>(diag: impl Iterator<Item = f64>, sigma: f64) -> [f64; N] {
-    let mut out = [0.0; N];
-    for (o, d) in out.iter_mut().zip(diag) {
-        *o = sigma * d.max(0.0).sqrt();
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
