@@ -168,3 +168,16 @@ def test_backprojection_with_affine_cameras(rng):
         assert mask.all()
         # 1e-9 world units: a 3x3 inverse on well-conditioned data.
         np.testing.assert_allclose(pts, X, atol=1e-9, rtol=0)
+
+
+def test_backprojection_through_a_distorted_camera():
+    import camgeom as cg
+
+    cam = cg.Camera("OPENCV5", [800.0, 790.0, 320.0, 240.0, -0.25, 0.1, 0.001, -0.002, 0.0],
+                    cam_from_world=cg.Rigid3.look_at([0.5, -0.4, -4.0], [0.0, 0.0, 0.0], [0.0, -1.0, 0.0]))
+    rng = np.random.default_rng(0)
+    world = np.column_stack([rng.uniform(-1, 1, 200), rng.uniform(-1, 1, 200), np.zeros(200)])
+    px, ok = cam.project(world)
+    back, mask = cg.backproject_to_plane(cam, px, [0.0, 0.0, 1.0], 0.0)
+    # the lens inverted by the core, then a ray-plane intersection: rounding on ~4 world units
+    assert ok.all() and mask.all() and np.abs(back - world).max() < 1e-9

@@ -513,7 +513,7 @@ def plane_basis(normal: ArrayLike, d: float) -> tuple[F64Array, F64Array, F64Arr
 def world_from_plane(normal: ArrayLike, d: float, plane_points: ArrayLike) -> F64Array: ...
 def image_from_plane(camera: _CameraLike, normal: ArrayLike, d: float) -> F64Array: ...
 def homography_from_plane(camera1: _CameraLike, camera2: _CameraLike, normal: ArrayLike, d: float) -> F64Array: ...
-def backproject_to_plane(camera: _CameraLike, pixels: ArrayLike, normal: ArrayLike, d: float) -> tuple[F64Array, BoolArray]: ...
+def backproject_to_plane(camera: _CameraLike | Camera, pixels: ArrayLike, normal: ArrayLike, d: float) -> tuple[F64Array, BoolArray]: ...
 def vanishing_points(camera: _CameraLike, directions: ArrayLike) -> tuple[F64Array, BoolArray]: ...
 def directions_from_vanishing_points(camera: _CameraLike, pixels: ArrayLike) -> F64Array: ...
 def project_line(camera: _CameraLike, point: ArrayLike, direction: ArrayLike) -> F64Array: ...
@@ -730,16 +730,19 @@ def solve_pnp_ransac(
 # --- undistort (undistortion maps and images, via remap) ---
 
 def undistortion_maps(
-    camera: PinholeCamera,
+    camera: PinholeCamera | Camera,
     image_size: tuple[int, int],
     *,
     keep: Literal["all", "valid"] | None = None,
     size: tuple[int, int] | None = None,
     new_intrinsics: Intrinsics | None = None,
-) -> tuple[F64Array, F64Array, Intrinsics]: ...
+    target: Camera | None = None,
+    view: Literal["pinhole", "lonlat", "cylindrical"] | None = None,
+    fov: float | None = None,
+) -> tuple[F64Array, F64Array, Intrinsics | Camera]: ...
 def undistort_image(
     image: _ImageArray,
-    camera: PinholeCamera,
+    camera: PinholeCamera | Camera,
     *,
     keep: Literal["all", "valid"] | None = None,
     size: tuple[int, int] | None = None,
@@ -747,4 +750,7 @@ def undistort_image(
     border_value: float | Sequence[float] = ...,
     new_intrinsics: Intrinsics | None = None,
     threads: int = 0,
-) -> tuple[_ImageArray, BoolArray, Intrinsics]: ...
+    target: Camera | None = None,
+    view: Literal["pinhole", "lonlat", "cylindrical"] | None = None,
+    fov: float | None = None,
+) -> tuple[_ImageArray, BoolArray, Intrinsics | Camera]: ...

@@ -376,13 +376,19 @@ fn homography_from_plane<'py>(py: Python<'py>, camera1: &Bound<'py, PyAny>, came
 
 /// World points (N, 3) where the rays of pixels (N, 2) meet the plane normal . P_world = d, and
 /// a mask (N,): False (point NaN) where the ray is parallel to the plane or meets it behind the
-/// camera. Depth from a single image (chapter section 4.3).
+/// camera. Depth from a single image (chapter section 4.3). The camera is a (3, 4) matrix, a
+/// camera object with ``matrix()``, or a Camera of any model (its lens inverted per pixel).
 #[pyfunction]
 fn backproject_to_plane<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, pixels: &Bound<'py, PyAny>, normal: &Bound<'py, PyAny>, d: f64) -> PyResult<Projected<'py>> {
-    let m = camera_matrix(camera, "camera")?;
     let f = frame(py, normal, d)?;
     let p = Points::<2>::extract(pixels, "pixels")?;
     let ps = p.as_slice();
+    if let Ok(c) = camera.cast::<crate::central::PyCamera>() {
+        let cam = c.get().0;
+        let (pts, mask) = py.detach(|| plane::backproject_camera_to_plane(&cam, &f, ps)).py_err(py)?;
+        return Ok((array2(py, pts)?, mask1(py, mask)));
+    }
+    let m = camera_matrix(camera, "camera")?;
     let (pts, mask) = py.detach(|| plane::backproject_to_plane(&m, &f, ps)).py_err(py)?;
     Ok((array2(py, pts)?, mask1(py, mask)))
 }

@@ -2,10 +2,11 @@
 //! undistorted image (the maps resampled by the warp engine's remap).
 
 use crate::camera::{PyIntrinsics, PyPinholeCamera};
+use crate::central::PyCamera;
 use crate::errors::{invalid, IntoPy};
 use crate::image::{warped_out, AnyImage, ImageIn, SampleType};
 use crate::warp::{options, size_arg, BorderValue};
-use camgeom::camera::{new_intrinsics_for_undistortion, undistortion_map, Keep, PinholeCamera};
+use camgeom::camera::{new_intrinsics_for_undistortion, panorama_view, pinhole_view, pinhole_view_fov, reprojection_maps, undistortion_map, Camera, CameraModel, Keep, PinholeCamera};
 use camgeom::intrinsics::Intrinsics;
 use camgeom::warp::{self, RemapMaps, WarpOptions};
 use numpy::{PyArray1, PyArrayMethods};
@@ -21,7 +22,7 @@ fn keep_arg(py: Python<'_>, keep: &str) -> PyResult<Keep> {
 }
 
 /// The new intrinsics (given, or chosen for `keep`) and the output size.
-fn view(
+fn pinhole_intrinsics_view(
     py: Python<'_>,
     cam: &PinholeCamera,
     image_size: (usize, usize),
@@ -72,23 +73,99 @@ fn maps(py: Python<'_>, cam: &PinholeCamera, new_k: &Intrinsics, (w, h): (usize,
 /// Returns (map_x, map_y, new_intrinsics), maps of shape (h, w) float64. Raises
 /// DegenerateGeometryError when the lens model folds over inside the image (some border pixels
 /// have no undistorted position), InvalidArgumentError for bad arguments.
+///
+/// With a Camera of any model instead: the target is `target` (any Camera with the same centre),
+/// or the `view` "pinhole" (chosen for `keep`, or of horizontal field of view `fov` degrees),
+/// "lonlat" (equirectangular) or "cylindrical" (`fov` degrees across, default the lens's whole
+/// field); returns (map_x, map_y, target camera).
 #[pyfunction]
-#[pyo3(signature = (camera, image_size, *, keep = None, size = None, new_intrinsics = None))]
+#[pyo3(signature = (camera, image_size, *, keep = None, size = None, new_intrinsics = None, target = None, view = None, fov = None))]
+#[allow(clippy::too_many_arguments)]
 fn undistortion_maps<'py>(
     py: Python<'py>,
-    camera: PyRef<'py, PyPinholeCamera>,
+    camera: &Bound<'py, PyAny>,
     image_size: (i64, i64),
     keep: Option<&str>,
     size: Option<(i64, i64)>,
     new_intrinsics: Option<PyRef<'py, PyIntrinsics>>,
+    target: Option<PyRef<'py, PyCamera>>,
+    view: Option<&str>,
+    fov: Option<f64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let src = size_arg(py, image_size).map_err(|_| invalid(py, "image_size", format!("expected (width, height) with each in 1..=2^20, got {image_size:?}")))?;
+    if let Ok(c) = camera.cast::<PyCamera>() {
+        if new_intrinsics.is_some() {
+            return Err(invalid(py, "new_intrinsics", "expected target= (a Camera) with a Camera"));
+        }
+        let cam = c.get().0;
+        let (t, (w, h)) = target_view(py, &cam, src, keep, size, target, view, fov)?;
+        let (mx, my) = py.detach(|| reprojection_maps(&cam, &t, w, h)).py_err(py)?;
+        let mx = PyArray1::from_vec(py, mx).reshape([h, w])?.into_any();
+        let my = PyArray1::from_vec(py, my).reshape([h, w])?.into_any();
+        return PyTuple::new(py, [mx, my, Bound::new(py, PyCamera(t))?.into_any()]);
+    }
+    if target.is_some() || view.is_some() || fov.is_some() {
+        return Err(invalid(py, "target", "expected a Camera for target, view or fov (a PinholeCamera has the pinhole view only)"));
+    }
+    let camera: PyRef<'py, PyPinholeCamera> = camera.extract().map_err(|_| invalid(py, "camera", "expected a Camera or a PinholeCamera"))?;
     let cam = camera.0;
-    let (nk, (w, h)) = view(py, &cam, src, keep, size, new_intrinsics)?;
+    let (nk, (w, h)) = pinhole_intrinsics_view(py, &cam, src, keep, size, new_intrinsics)?;
     let (mx, my) = maps(py, &cam, &nk, (w, h))?;
     let mx = PyArray1::from_vec(py, mx).reshape([h, w])?.into_any();
     let my = PyArray1::from_vec(py, my).reshape([h, w])?.into_any();
     PyTuple::new(py, [mx, my, Bound::new(py, PyIntrinsics(nk))?.into_any()])
+}
+
+/// The camera of the undistorted view of a Camera (any model): `target` as given, or a pinhole
+/// view (of field of view `fov` degrees, or chosen for `keep`), or a lon-lat or cylindrical one.
+#[allow(clippy::too_many_arguments)]
+fn target_view(
+    py: Python<'_>,
+    cam: &Camera,
+    image_size: (usize, usize),
+    keep: Option<&str>,
+    size: Option<(i64, i64)>,
+    target: Option<PyRef<'_, PyCamera>>,
+    view: Option<&str>,
+    fov: Option<f64>,
+) -> PyResult<(Camera, (usize, usize))> {
+    let (ow, oh) = match size {
+        Some(s) => size_arg(py, s)?,
+        None => image_size,
+    };
+    if let Some(t) = target {
+        if keep.is_some() || view.is_some() || fov.is_some() {
+            return Err(invalid(py, "target", "expected keep, view and fov to be None with a target camera (it sets the view)"));
+        }
+        return Ok((t.0, (ow, oh)));
+    }
+    let fov_rad = match fov {
+        Some(f) if !(f > 0.0) => return Err(invalid(py, "fov", format!("expected a positive field of view in degrees, got {f}"))),
+        Some(f) => Some(f.to_radians()),
+        None => None,
+    };
+    let c = *cam;
+    let v = match view.unwrap_or("pinhole") {
+        "pinhole" => {
+            if let Some(f) = fov_rad {
+                if keep.is_some() {
+                    return Err(invalid(py, "keep", "expected None with fov (the field of view sets the view)"));
+                }
+                pinhole_view_fov(&c, f, ow, oh)
+            } else {
+                let k = keep_arg(py, keep.unwrap_or("all"))?;
+                py.detach(|| pinhole_view(&c, image_size.0, image_size.1, k, ow, oh))
+            }
+        }
+        name @ ("lonlat" | "cylindrical") => {
+            let model = if name == "lonlat" { CameraModel::LonLat } else { CameraModel::Cylindrical };
+            let f = fov_rad.unwrap_or(2.0 * c.lens().max_angle().min(std::f64::consts::PI));
+            panorama_view(&c, model, f, ow, oh)
+        }
+        other => return Err(invalid(py, "view", format!("expected \"pinhole\", \"lonlat\" or \"cylindrical\", got {other:?}"))),
+    }
+    .py_err(py)?;
+    Ok((v, (ow, oh)))
 }
 
 fn undistort_typed<'py, T: SampleType>(
@@ -113,33 +190,54 @@ fn undistort_typed<'py, T: SampleType>(
 /// mask True where the source point lies inside the source footprint
 /// [-0.5, W - 0.5) x [-0.5, H - 0.5) (all True with keep="valid"), and the ideal camera's
 /// intrinsics (pixels of the undistorted image are K' (X/Z, Y/Z)).
+///
+/// With a Camera of any model: `target`, `view` and `fov` as for ``undistortion_maps``; the
+/// third result is then the target camera.
 #[pyfunction]
-#[pyo3(signature = (image, camera, *, keep = None, size = None, interpolation = "bilinear", border_value = BorderValue::Scalar(0.0), new_intrinsics = None, threads = 0))]
+#[pyo3(signature = (image, camera, *, keep = None, size = None, interpolation = "bilinear", border_value = BorderValue::Scalar(0.0), new_intrinsics = None, threads = 0, target = None, view = None, fov = None))]
 #[allow(clippy::too_many_arguments)]
 fn undistort_image<'py>(
     py: Python<'py>,
     image: &Bound<'py, PyAny>,
-    camera: PyRef<'py, PyPinholeCamera>,
+    camera: &Bound<'py, PyAny>,
     keep: Option<&str>,
     size: Option<(i64, i64)>,
     interpolation: &str,
     border_value: BorderValue,
     new_intrinsics: Option<PyRef<'py, PyIntrinsics>>,
     threads: i64,
+    target: Option<PyRef<'py, PyCamera>>,
+    view: Option<&str>,
+    fov: Option<f64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let img = AnyImage::extract(image, "image")?;
     let (iw, ih, c, _) = img.geometry();
     let opts = options(py, interpolation, "constant", &border_value, threads, c)?;
-    let cam = camera.0;
-    let (nk, (w, h)) = view(py, &cam, (iw, ih), keep, size, new_intrinsics)?;
-    let (mx, my) = maps(py, &cam, &nk, (w, h))?;
+    let (mx, my, w, h, third) = if let Ok(cm) = camera.cast::<PyCamera>() {
+        if new_intrinsics.is_some() {
+            return Err(invalid(py, "new_intrinsics", "expected target= (a Camera) with a Camera"));
+        }
+        let cam = cm.get().0;
+        let (t, (w, h)) = target_view(py, &cam, (iw, ih), keep, size, target, view, fov)?;
+        let (mx, my) = py.detach(|| reprojection_maps(&cam, &t, w, h)).py_err(py)?;
+        (mx, my, w, h, Bound::new(py, PyCamera(t))?.into_any())
+    } else {
+        if target.is_some() || view.is_some() || fov.is_some() {
+            return Err(invalid(py, "target", "expected a Camera for target, view or fov (a PinholeCamera has the pinhole view only)"));
+        }
+        let camera: PyRef<'py, PyPinholeCamera> = camera.extract().map_err(|_| invalid(py, "camera", "expected a Camera or a PinholeCamera"))?;
+        let cam = camera.0;
+        let (nk, (w, h)) = pinhole_intrinsics_view(py, &cam, (iw, ih), keep, size, new_intrinsics)?;
+        let (mx, my) = maps(py, &cam, &nk, (w, h))?;
+        (mx, my, w, h, Bound::new(py, PyIntrinsics(nk))?.into_any())
+    };
     let rm = RemapMaps::new(&mx, &my, w, h).py_err(py)?;
     let (out, mask) = match &img {
         AnyImage::U8(i) => undistort_typed(py, i, &rm, opts)?,
         AnyImage::U16(i) => undistort_typed(py, i, &rm, opts)?,
         AnyImage::F32(i) => undistort_typed(py, i, &rm, opts)?,
     };
-    PyTuple::new(py, [out, mask, Bound::new(py, PyIntrinsics(nk))?.into_any()])
+    PyTuple::new(py, [out, mask, third])
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -27,11 +27,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--keep", choices=["all", "valid"], default="all", help="which pixels to keep (default: all)")
     p.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
     p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
+    p.add_argument("--view", choices=["pinhole", "lonlat", "cylindrical"],
+                   help="the undistorted view (default pinhole; lonlat or cylindrical for lenses wider than a pinhole shows)")
+    p.add_argument("--fov", type=float, metavar="DEG", help="horizontal field of view of the view, degrees")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import ChapterCamera, undistort_image
+    from .. import Camera, ChapterCamera, undistort_image
     from ..camera_io import read_camera
     from ..imageio import read_image, write_image
 
@@ -54,13 +57,22 @@ def run(args: argparse.Namespace) -> int:
         elif (w, h) != first_size:
             raise InvalidArgumentError(f"image: {name} is {w} x {h} px, expected {first_size[0]} x {first_size[1]} px like the first image")
         # the first image's view is used for all, so that every output is the same ideal camera
+        wide = args.view is not None or args.fov is not None
+        if wide and not isinstance(cam, Camera):
+            raise InvalidArgumentError("--view/--fov: expected a camera file of a model (camgeom JSON with a model)")
         if new_k is None:
-            result, _, new_k = undistort_image(image, cam, keep=args.keep, size=args.size, interpolation=args.interpolation)
+            keep = None if (args.fov is not None or args.view in ("lonlat", "cylindrical")) else args.keep
+            extra = {"view": args.view, "fov": args.fov} if isinstance(cam, Camera) else {}
+            result, _, new_k = undistort_image(image, cam, keep=keep, size=args.size, interpolation=args.interpolation, **extra)
+        elif isinstance(cam, Camera):
+            result, _, _ = undistort_image(image, cam, target=new_k, size=args.size, interpolation=args.interpolation)
         else:
             result, _, _ = undistort_image(image, cam, new_intrinsics=new_k, size=args.size, interpolation=args.interpolation)
         write_image(out / Path(name).name, result)
         print(f"{name} -> {out / Path(name).name}")
     assert new_k is not None  # argparse requires at least one image
     with np.printoptions(precision=6, suppress=True):
+        if isinstance(new_k, Camera):
+            print(f"view: {new_k.model} {new_k.params.tolist()}")
         print(f"new K (keep={args.keep}):\n{new_k.K}")
     return 0

@@ -14,11 +14,13 @@ pub mod central;
 pub mod chapter;
 pub mod models;
 pub mod pinhole;
+pub mod reproject;
 pub mod undistort_map;
 
 pub use central::{Camera, CameraVisitor, Kernel};
 pub use chapter::ChapterCamera;
 pub use models::{CameraModel, PixelMap};
+pub use reproject::{panorama_view, pinhole_view, pinhole_view_fov, reprojection_maps};
 pub use pinhole::PinholeCamera;
 pub use undistort_map::{new_intrinsics_for_undistortion, undistortion_map, Keep};
 

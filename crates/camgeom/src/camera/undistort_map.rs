@@ -35,7 +35,7 @@ const BORDER_SAMPLES_PER_PIXEL: usize = 4;
 /// Largest image side accepted (as the warp engine's).
 const MAX_SIDE: usize = 1 << 20;
 
-fn check_size(arg: &str, w: usize, h: usize) -> Result<()> {
+pub(crate) fn check_size(arg: &str, w: usize, h: usize) -> Result<()> {
     if !(2..=MAX_SIDE).contains(&w) || !(2..=MAX_SIDE).contains(&h) {
         return Err(Error::invalid(arg, format!("expected a width and height in 2..=2^20, got {w} x {h}")));
     }
@@ -44,7 +44,7 @@ fn check_size(arg: &str, w: usize, h: usize) -> Result<()> {
 
 /// Pixel centres along the border of a `w x h` image, clockwise from (0, 0), closed (the first
 /// point is not repeated).
-fn border_pixels(w: usize, h: usize) -> Vec<[f64; 2]> {
+pub(crate) fn border_pixels(w: usize, h: usize) -> Vec<[f64; 2]> {
     let (xm, ym) = ((w - 1) as f64, (h - 1) as f64);
     let (nx, ny) = ((w - 1) * BORDER_SAMPLES_PER_PIXEL, (h - 1) * BORDER_SAMPLES_PER_PIXEL);
     let step = 1.0 / BORDER_SAMPLES_PER_PIXEL as f64;
@@ -98,10 +98,26 @@ pub fn new_intrinsics_for_undistortion(
             first[1]
         )));
     }
+    view_from_border((intrinsics.fx, intrinsics.fy), &pixels, &ideal, width, height, keep, out_width, out_height)
+}
+
+/// The ideal intrinsics of an `out_width x out_height` view from the source border's pixel
+/// centres `pixels` ([`border_pixels`] of a `width x height` image) and their ideal normalised
+/// points `ideal`, the view's f_x / f_y that of `focal` (see [`new_intrinsics_for_undistortion`]).
+pub(crate) fn view_from_border(
+    focal: (f64, f64),
+    pixels: &[[f64; 2]],
+    ideal: &[[f64; 2]],
+    width: usize,
+    height: usize,
+    keep: Keep,
+    out_width: usize,
+    out_height: usize,
+) -> Result<Intrinsics> {
     // Scaled ideal coordinates in which the output is a square: x / W, y / H with W, H the ideal
     // extent of the output at the source's focal lengths. A square of half-size t centred at c
     // then gives f' = f / (2 t) and c'_x = (out_w - 1) / 2 (1 - c_x / t).
-    let (sw, sh) = ((out_width - 1) as f64 / intrinsics.fx, (out_height - 1) as f64 / intrinsics.fy);
+    let (sw, sh) = ((out_width - 1) as f64 / focal.0, (out_height - 1) as f64 / focal.1);
     let poly: Vec<[f64; 2]> = ideal.iter().map(|p| [p[0] / sw, p[1] / sh]).collect();
     let (centre, t) = match keep {
         Keep::All => bounding_square(&poly),
@@ -122,7 +138,7 @@ pub fn new_intrinsics_for_undistortion(
             "the undistorted border of the {width}x{height} image encloses no area (half-size {t:e} in ideal coordinates)"
         )));
     }
-    let (fx, fy) = (intrinsics.fx / (2.0 * t), intrinsics.fy / (2.0 * t));
+    let (fx, fy) = (focal.0 / (2.0 * t), focal.1 / (2.0 * t));
     let cx = (out_width - 1) as f64 / 2.0 * (1.0 - centre[0] / t);
     let cy = (out_height - 1) as f64 / 2.0 * (1.0 - centre[1] / t);
     Intrinsics::new(fx, fy, cx, cy, 0.0)

@@ -163,6 +163,40 @@ pub fn backproject_to_plane(
     }))
 }
 
+/// Back-projection of pixels onto the plane of `frame` through a camera of any model
+/// (distortion included): each pixel's ray from the camera's own inverse, from its centre, met
+/// with the plane. World points (world frame, world units); `mask[i]` false (point NaN) where the
+/// pixel has no ray, the ray is parallel to the plane or meets it behind the camera. Degenerate if
+/// the camera's centre lies on the plane (every ray meets it there or nowhere).
+pub fn backproject_camera_to_plane(camera: &crate::camera::Camera, frame: &PlaneFrame, pixels: &[[f64; 2]]) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
+    let n = frame.normal();
+    let c = Vector3::from(camera.center());
+    let dist = n.dot(&(frame.origin - c));
+    let scale = frame.origin.norm().max(c.norm()).max(1.0);
+    if !(dist.abs() > 1e-12 * scale) {
+        return Err(Error::degenerate("camera sees the plane edge-on (its centre lies on the plane)"));
+    }
+    let (mut rays, ok) = camera.rays_world(pixels, "pixels")?;
+    let mut mask = ok;
+    for (r, m) in rays.iter_mut().zip(mask.iter_mut()) {
+        if !*m {
+            continue;
+        }
+        let d = Vector3::from(*r);
+        let den = n.dot(&d);
+        // the ray parallel to the plane (to rounding), or meeting it behind the camera
+        let s = dist / den;
+        if !(den.abs() > 1e-14 && s > 0.0) {
+            *r = [f64::NAN; 3];
+            *m = false;
+            continue;
+        }
+        let p = c + d * s;
+        *r = [p.x, p.y, p.z];
+    }
+    Ok((rays, mask))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -253,6 +287,29 @@ mod tests {
         let cam_on = ProjectiveCamera::from_intrinsics_pose(&k, &on);
         assert!(matches!(backproject_to_plane(cam_on.matrix(), &frame, &[[0.0, 0.0]]), Err(Error::Degenerate(_))));
         assert!(matches!(homography_from_plane(cam_on.matrix(), cam.matrix(), &frame), Err(Error::Degenerate(_))));
+    }
+
+    #[test]
+    fn any_camera_backprojects_onto_a_plane() {
+        use crate::camera::{Camera, CameraModel};
+        let frame = PlaneFrame::from_plane(&Vector3::new(0.1, -0.2, 1.0), 0.3).unwrap();
+        let pose = look_at(Vector3::new(0.5, -0.4, -4.0), frame.origin);
+        let plane_pts: Vec<[f64; 2]> = (0..49).map(|i| [(i % 7) as f64 * 0.5 - 1.5, (i / 7) as f64 * 0.5 - 1.5]).collect();
+        let world = frame.points_world(&plane_pts).unwrap();
+        for cam in [
+            Camera::new(CameraModel::OpenCv5, &[800.0, 790.0, 320.0, 240.0, -0.25, 0.1, 0.001, -0.002, 0.0]).unwrap(),
+            Camera::new(CameraModel::OpenCvFisheye, &[300.0, 300.0, 320.0, 240.0, -0.01, 0.002, 0.0, 0.0]).unwrap(),
+        ] {
+            let cam = cam.with_pose(pose);
+            let (px, ok) = cam.project(&world, "w").unwrap();
+            assert!(ok.iter().all(|o| *o));
+            let (back, mask) = backproject_camera_to_plane(&cam, &frame, &px).unwrap();
+            for (p, w) in back.iter().zip(&world) {
+                // rounding through the lens's inverse and a ray-plane intersection ~4 units away
+                assert!((Vector3::from(*p) - Vector3::from(*w)).norm() < 1e-9);
+            }
+            assert!(mask.iter().all(|m| *m));
+        }
     }
 
     proptest::proptest! {
