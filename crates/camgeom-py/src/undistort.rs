@@ -140,7 +140,7 @@ fn target_view(
         return Ok((t.0, (ow, oh)));
     }
     let fov_rad = match fov {
-        Some(f) if !(f > 0.0) => return Err(invalid(py, "fov", format!("expected a positive field of view in degrees, got {f}"))),
+        Some(f) if f.is_nan() || f <= 0.0 => return Err(invalid(py, "fov", format!("expected a positive field of view in degrees, got {f}"))),
         Some(f) => Some(f.to_radians()),
         None => None,
     };

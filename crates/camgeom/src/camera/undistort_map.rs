@@ -104,6 +104,7 @@ pub fn new_intrinsics_for_undistortion(
 /// The ideal intrinsics of an `out_width x out_height` view from the source border's pixel
 /// centres `pixels` ([`border_pixels`] of a `width x height` image) and their ideal normalised
 /// points `ideal`, the view's f_x / f_y that of `focal` (see [`new_intrinsics_for_undistortion`]).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn view_from_border(
     focal: (f64, f64),
     pixels: &[[f64; 2]],
