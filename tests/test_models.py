@@ -176,7 +176,7 @@ def test_weak_perspective_estimation(rng):
     est = camgeom.WeakPerspectiveCamera.estimate(K0, X, px)
     # Exact data: 1e-9 on R (unitless), 1e-8 on t and z_bar (world units ~20).
     np.testing.assert_allclose(est.R, R0, atol=1e-9, rtol=0)
-    np.testing.assert_allclose(est.t, T0, atol=1e-8, rtol=0)
+    np.testing.assert_allclose(est.T, T0, atol=1e-8, rtol=0)
     assert est.z_bar == pytest.approx(truth.z_bar, abs=1e-8)
     # Noisy data: the fit is a local minimum of the pixel residuals (checked against
     # perturbations of its own parameters), and close to the truth.
@@ -185,7 +185,7 @@ def test_weak_perspective_estimation(rng):
     res = ((fit.project(X)[0] - noisy) ** 2).sum()
     for _ in range(10):
         dR = rotation(rng.normal(0, 1e-4, 3))
-        other = camgeom.WeakPerspectiveCamera(K0, dR @ fit.R, fit.t + rng.normal(0, 1e-4, 3), fit.z_bar * (1 + rng.normal(0, 1e-5)))
+        other = camgeom.WeakPerspectiveCamera(K0, dR @ fit.R, fit.T + rng.normal(0, 1e-4, 3), fit.z_bar * (1 + rng.normal(0, 1e-5)))
         assert ((other.project(X)[0] - noisy) ** 2).sum() > res
     # 0.3 px noise on 12 points with Z̄/f ~ 0.02 world units per pixel: rotation to ~1e-2.
     assert np.abs(fit.R - R0).max() < 2e-2

@@ -54,7 +54,7 @@ fn parameters_any<'py>(py: Python<'py>, cam: &dyn CameraKind) -> PyResult<Bound<
 }
 
 fn pose(py: Python<'_>, r: &Bound<'_, PyAny>, t: &Bound<'_, PyAny>) -> PyResult<camgeom::pose::Rigid3> {
-    core::checked_pose(&matrix3(r, "R")?, &vector3(t, "t")?).py_err(py)
+    core::checked_pose(&matrix3(r, "R")?, &vector3(t, "T")?).py_err(py)
 }
 
 fn intrinsics(py: Python<'_>, k: &Bound<'_, PyAny>) -> PyResult<camgeom::intrinsics::Intrinsics> {
@@ -77,11 +77,11 @@ impl PyProjectiveCamera {
         Ok(PyProjectiveCamera { inner: ProjectiveCamera::from_matrix(&m).py_err(py)? })
     }
 
-    /// M = K [R | t] from K (3, 3) and the pose cam_from_world (R (3, 3), t (3,)): P_cam = R P_world + t.
+    /// M = K [R | T] from K (3, 3) and the pose cam_from_world (R (3, 3), T (3,)): P_cam = R P_world + T.
     #[staticmethod]
-    fn from_intrinsics_pose(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, t: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn from_intrinsics_pose(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, T: &Bound<'_, PyAny>) -> PyResult<Self> {
         let k = intrinsics(py, K)?;
-        let p = pose(py, R, t)?;
+        let p = pose(py, R, T)?;
         Ok(PyProjectiveCamera { inner: ProjectiveCamera::from_intrinsics_pose(&k, &p) })
     }
 
@@ -193,17 +193,17 @@ pub struct PyWeakPerspectiveCamera {
 
 #[pymethods]
 impl PyWeakPerspectiveCamera {
-    /// From K (3, 3), the pose cam_from_world (R (3, 3), t (3,)) and the reference depth z_bar > 0.
+    /// From K (3, 3), the pose cam_from_world (R (3, 3), T (3,)) and the reference depth z_bar > 0.
     #[new]
-    fn new(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, t: &Bound<'_, PyAny>, z_bar: f64) -> PyResult<Self> {
-        let inner = WeakPerspectiveCamera::new(intrinsics(py, K)?, pose(py, R, t)?, z_bar).py_err(py)?;
+    fn new(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, T: &Bound<'_, PyAny>, z_bar: f64) -> PyResult<Self> {
+        let inner = WeakPerspectiveCamera::new(intrinsics(py, K)?, pose(py, R, T)?, z_bar).py_err(py)?;
         Ok(PyWeakPerspectiveCamera { inner })
     }
 
     /// z_bar = the camera-frame depth of the centroid of points_world (N, 3).
     #[staticmethod]
-    fn from_points(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, t: &Bound<'_, PyAny>, points_world: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let (k, p) = (intrinsics(py, K)?, pose(py, R, t)?);
+    fn from_points(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, T: &Bound<'_, PyAny>, points_world: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let (k, p) = (intrinsics(py, K)?, pose(py, R, T)?);
         let w = Points::<3>::extract(points_world, "points_world")?;
         Ok(PyWeakPerspectiveCamera { inner: WeakPerspectiveCamera::from_points(k, p, w.as_slice()).py_err(py)? })
     }
@@ -271,7 +271,7 @@ impl PyWeakPerspectiveCamera {
     }
 
     #[getter]
-    fn t<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+    fn T<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         array1(py, self.inner.cam_from_world.t.as_slice().to_vec())
     }
 
@@ -295,8 +295,8 @@ pub struct PyOrthographicCamera {
 #[pymethods]
 impl PyOrthographicCamera {
     #[new]
-    fn new(py: Python<'_>, mx: f64, my: f64, cx: f64, cy: f64, R: &Bound<'_, PyAny>, t: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let p = pose(py, R, t)?;
+    fn new(py: Python<'_>, mx: f64, my: f64, cx: f64, cy: f64, R: &Bound<'_, PyAny>, T: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let p = pose(py, R, T)?;
         Ok(PyOrthographicCamera { inner: OrthographicCamera::new(mx, my, cx, cy, p).py_err(py)? })
     }
 

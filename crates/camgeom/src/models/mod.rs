@@ -34,14 +34,11 @@ pub use weak_perspective::{
     estimate_weak_perspective_camera, WeakPerspectiveCamera, WeakPerspectiveDiagnostic,
 };
 
-use crate::error::{check_finite_points, Error, Result};
+use crate::error::{Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
 use nalgebra::{Matrix3, Matrix3x4, Vector3};
-use rayon::prelude::*;
 
-/// Below this many points a projection runs on one thread (spawning costs more than it saves).
-const PARALLEL_MIN_POINTS: usize = 4096;
 
 /// One interface for every camera kind.
 ///
@@ -71,42 +68,13 @@ pub trait CameraKind: Sync {
     /// NaN) where the point cannot be projected. Non-finite input is an error naming
     /// `points_world`.
     fn project(&self, points_world: &[[f64; 3]]) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
-        check_finite_points("points_world", points_world)?;
-        Ok(map_points(points_world, |p| self.project_point(p)))
+        crate::batch::map_points("points_world", points_world, |p| self.project_point(p))
     }
 }
 
-/// Apply `f` to every input row: its value and `true`, or NaN and `false` where it gives `None`.
-/// Writes straight into the two outputs, in parallel for large inputs.
-pub(crate) fn map_points<const I: usize, const O: usize>(
-    input: &[[f64; I]],
-    f: impl Fn(&[f64; I]) -> Option<[f64; O]> + Sync,
-) -> (Vec<[f64; O]>, Vec<bool>) {
-    let mut out = vec![[f64::NAN; O]; input.len()];
-    let mut mask = vec![false; input.len()];
-    let one = |((o, m), p): ((&mut [f64; O], &mut bool), &[f64; I])| {
-        if let Some(v) = f(p) {
-            *o = v;
-            *m = true;
-        }
-    };
-    if input.len() >= PARALLEL_MIN_POINTS {
-        out.par_iter_mut().zip(mask.par_iter_mut()).zip(input.par_iter()).for_each(one);
-    } else {
-        out.iter_mut().zip(mask.iter_mut()).zip(input.iter()).for_each(one);
-    }
-    (out, mask)
-}
-
-/// A checked `cam_from_world` pose from (R, t): R by [`crate::rotation::check_rotation`] (named
-/// "R"), t finite (named "t", as the models' Python arguments; [`crate::camera::checked_pose`]
-/// names it "T").
+/// A checked `cam_from_world` pose from (R, T): [`crate::camera::checked_pose`] (R named "R").
 pub fn checked_pose(r: &Matrix3<f64>, t: &Vector3<f64>) -> Result<Rigid3> {
-    crate::rotation::check_rotation("R", r)?;
-    if t.iter().any(|v| !v.is_finite()) {
-        return Err(Error::invalid("t", "expected a finite translation"));
-    }
-    Ok(Rigid3::new(*r, *t))
+    crate::camera::checked_pose(*r, *t, "R")
 }
 
 /// Intrinsics from a K matrix [[fx, skew, cx], [0, fy, cy], [0, 0, 1]], checked by
@@ -191,7 +159,7 @@ mod tests {
             Err(Error::InvalidArgument { .. })
         ));
         // The parallel path gives the same answer as the sequential one.
-        let many: Vec<[f64; 3]> = (0..PARALLEL_MIN_POINTS + 3).map(|i| pts[i % pts.len()]).collect();
+        let many: Vec<[f64; 3]> = (0..crate::batch::CHUNK + 3).map(|i| pts[i % pts.len()]).collect();
         let (pm, _) = cam.project(&many).unwrap();
         for (i, q) in pm.iter().enumerate() {
             assert_eq!(*q, px[i % pts.len()]);

@@ -148,7 +148,7 @@ pub fn backproject_to_plane(
     // Affine cameras have no "behind"; perspective ones have a depth sign.
     let depth_sign = check_finite_camera("camera", camera).ok();
     let b = frame.world_from_plane();
-    Ok(super::map_points(pixels, |px| {
+    crate::batch::map_points("pixels", pixels, |px| {
         let q = plane_from_image * Vector3::new(px[0], px[1], 1.0);
         // |w| tiny against (a, b): the ray meets the plane at infinity.
         if !(q.z.abs() > 1e-14 * (q.x.abs() + q.y.abs() + q.z.abs())) {
@@ -160,7 +160,7 @@ pub fn backproject_to_plane(
             None => true,
         };
         in_front.then(|| [x.x, x.y, x.z])
-    }))
+    })
 }
 
 /// Back-projection of pixels onto the plane of `frame` through a camera of any model

@@ -34,11 +34,11 @@ pub fn vanishing_points(camera: &Matrix3x4<f64>, directions_world: &[[f64; 3]]) 
         return Err(Error::invalid("directions", format!("expected non-zero directions, row {i} is zero")));
     }
     let m3 = block(camera);
-    Ok(super::map_points(directions_world, |d| {
+    crate::batch::map_points("directions", directions_world, |d| {
         let v = m3 * Vector3::from(*d);
         // w tiny against (x, y): the direction is parallel to the image plane to rounding.
         (v.z.abs() > 1e-14 * v.norm()).then(|| [v.x / v.z, v.y / v.z])
-    }))
+    })
 }
 
 /// Unit world directions whose vanishing points are the given pixels, chosen pointing into the
