@@ -2,6 +2,8 @@
 
 - project 1,000,000 world points with 5 distortion coefficients: PinholeCamera.project vs
   cv2.projectPoints (target: >= 10x its throughput);
+- project 1,000,000 camera-frame points with OpenCV's fisheye model: Camera.pixel_from_cam vs
+  cv2.fisheye.projectPoints (target: >= 10x);
 - undistort 1,000,000 pixels of a k1 = -0.3, k2 = 0.1, f = 1000 lens at full precision (and of
   the same lens with tangential terms): PinholeCamera.rays vs cv2.undistortPoints with its default
   (5 iterations, inexact) settings (target: at least as fast). camgeom's forward residual and
@@ -41,6 +43,23 @@ def bench_project(repeats):
             f"max |camgeom - cv2| = {diff:.1e} px")
 
 
+def bench_project_model(repeats):
+    # OpenCV's fisheye (Kannala-Brandt) within 90 degrees, where cv2.fisheye.projectPoints is right
+    rng = np.random.default_rng(3)
+    t = rng.uniform(0, np.radians(85), N)
+    ph = rng.uniform(-np.pi, np.pi, N)
+    pts = np.stack([np.sin(t) * np.cos(ph), np.sin(t) * np.sin(ph), np.cos(t)], 1) * rng.uniform(1, 5, (N, 1))
+    K = np.array([[400.0, 0, 639.5], [0, 400.0, 359.5], [0, 0, 1]])
+    D = np.array([-0.013, -0.0034, 0.0021, -0.0005])
+    cam = camgeom.Camera("OPENCV_FISHEYE", [400.0, 400.0, 639.5, 359.5, *D])
+    src = pts.reshape(-1, 1, 3)
+    t_cg = median_seconds(lambda: cam.pixel_from_cam(pts), repeats)
+    t_cv = median_seconds(lambda: cv2.fisheye.projectPoints(src, np.zeros(3), np.zeros(3), K, D), max(3, repeats // 2))
+    diff = np.abs(cam.pixel_from_cam(pts)[0] - cv2.fisheye.projectPoints(src, np.zeros(3), np.zeros(3), K, D)[0].reshape(-1, 2)).max()
+    return ("project 1e6 points, OpenCV fisheye (Camera.pixel_from_cam)", t_cg, t_cv, "cv2.fisheye.projectPoints",
+            f"max |camgeom - cv2| = {diff:.1e} px")
+
+
 def bench_undistort(repeats, dist, label):
     rng = np.random.default_rng(2)
     pixels = rng.uniform([0, 0], [1279, 719], (N, 2))
@@ -66,6 +85,7 @@ def main():
     args = ap.parse_args()
     rows = [
         bench_project(args.repeats),
+        bench_project_model(args.repeats),
         # radial only: Newton on the radius (an exact reduction), verified in 2D
         bench_undistort(args.repeats, np.array([-0.3, 0.1, 0.0, 0.0]), "k1=-0.3, k2=0.1"),
         # with tangential terms: the 2x2 Newton iteration

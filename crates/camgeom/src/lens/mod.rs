@@ -147,7 +147,9 @@ const SERIES_RATIO: f64 = 1e-4;
 /// azimuth).
 #[inline(always)]
 pub fn fisheye_point(p: &[f64; 3]) -> Option<([f64; 2], f64)> {
-    let r = p[0].hypot(p[1]);
+    // sqrt of the squares, not hypot: a third of the time, and the squares of a camera-frame
+    // point's coordinates are far from overflowing
+    let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
     let z = p[2];
     if r < SERIES_RATIO * z.abs() && z > 0.0 {
         let iz = 1.0 / z;
