@@ -9,6 +9,7 @@ mod image;
 
 mod calibration;
 mod camera;
+mod central;
 mod checkerboard;
 mod features;
 mod geometry;
@@ -25,6 +26,7 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     geometry::register(m)?;
     camera::register(m)?;
+    central::register(m)?;
     homography::register(m)?;
     features::register(m)?;
     warp::register(m)?;
