@@ -76,6 +76,8 @@ def _same_bits(x, y, where: str) -> None:
 
 # ---------------------------------------------------------------------------------------------
 # The functions under test: name -> (call taking the array argument, strategy for the array)
+# (any scaling of the values is in the strategy, so that a float32 layout is offered only when
+# the values the function sees are exact in float32)
 # ---------------------------------------------------------------------------------------------
 
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False, width=64)
@@ -102,12 +104,12 @@ BC = cg.Distortion.brown_conrady([-0.2, 0.05, 0.001, -0.001])
 POINT_FUNCTIONS: dict[str, tuple[Callable[[np.ndarray], object], st.SearchStrategy]] = {
     "apply_homography": (lambda p: cg.apply_homography(H, p), points(2)),
     "normalized_from_pixel": (lambda p: K.normalized_from_pixel(p), points(2)),
-    "distorted_from_ideal": (lambda p: BC.distorted_from_ideal(p / 2e3), points(2)),
-    "ideal_from_distorted": (lambda p: BC.ideal_from_distorted(p / 2e3), points(2)),
-    "pinhole.project": (lambda p: PIN.project(in_front(p)), points(3)),
-    "pinhole.rays": (lambda p: PIN.rays(p / 3.0 + 300.0), points(2)),
+    "distorted_from_ideal": (BC.distorted_from_ideal, points(2).map(lambda p: p / 2e3)),
+    "ideal_from_distorted": (BC.ideal_from_distorted, points(2).map(lambda p: p / 2e3)),
+    "pinhole.project": (PIN.project, points(3).map(in_front)),
+    "pinhole.rays": (PIN.rays, points(2).map(lambda p: p / 3.0 + 300.0)),
     "projective.project": (lambda p: PROJ.project(p), points(3)),
-    "matrix_from_rvec": (lambda p: cg.matrix_from_rvec(p / 500.0), points(3)),
+    "matrix_from_rvec": (cg.matrix_from_rvec, points(3).map(lambda p: p / 500.0)),
     "find_homography": (lambda p: cg.find_homography(p[:, :2], p[:, :2] @ H[:2, :2].T + p[:, 2:] * 1e-3, method="ransac", seed=3), points(4, lo=8)),
 }
 

@@ -32,11 +32,25 @@ def _cameras():
     return {
         "pinhole": cg.PinholeCamera(K, cam_from_world=pose),
         "brown_conrady": cg.PinholeCamera(K, distortion=[-0.28, 0.09, 0.001, -0.0015, 0.0], cam_from_world=pose),
+        # a wide fisheye (rays to ~80 degrees off axis at the corners, where OpenCV's undistortion
+        # still holds; camgeom itself renders past 90 degrees, tested in render/tests.rs)
+        # (closer to the scene than the others, so that the scene still fills a quarter of the frame)
+        "opencv_fisheye": cg.Camera(
+            "OPENCV_FISHEYE",
+            [140.0, 138.0, 159.5, 119.5, 0.05, -0.01, 0.004, -0.001],
+            cam_from_world=cg.Rigid3.look_at([0.5, -0.8, -2.6], [0.2, 0.2, 0.0], [0.0, -1.0, 0.0]),
+        ),
     }
 
 
 def opencv_rays(cam, pixels):
     """Unit camera-frame rays of pixels by OpenCV's undistortion, iterated to convergence."""
+    if isinstance(cam, cg.Camera):
+        assert cam.model == "OPENCV_FISHEYE"
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-14)
+        n = cv2.fisheye.undistortPoints(pixels.reshape(-1, 1, 2), cam.K, cam.params[4:8], criteria=crit).reshape(-1, 2)
+        d = np.c_[n, np.ones(len(n))]
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
     K = cam.intrinsics.K
     dist = np.asarray(cam.distortion.coefficients, np.float64)
     if dist.size:
@@ -78,7 +92,9 @@ def test_hits_and_depths_agree_with_open3d(name):
     # float32 (relative 6e-8 per operation on coordinates of ~5).
     ring = _silhouettes(out.depth)
     ok = rel[~ring[both]]
-    assert ok.size > 0.9 * both.sum()
+    # most hit pixels are away from a silhouette (the fisheye, squeezing the scene, has more
+    # silhouette pixels: 13% of its hits)
+    assert ok.size > 0.8 * both.sum()
     assert ok.max() < 1e-4, (name, ok.max())
 
 

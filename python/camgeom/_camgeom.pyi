@@ -873,7 +873,7 @@ def check_image_writable(path: str | os.PathLike[str], dtype: str, channels: int
 
 from typing import Literal, Sequence, final  # noqa: E402
 
-_RenderCamera = PinholeCamera | ChapterCamera | WeakPerspectiveCamera | OrthographicCamera | AffineCamera
+_RenderCamera = Camera | PinholeCamera | ChapterCamera | WeakPerspectiveCamera | OrthographicCamera | AffineCamera
 
 @final
 class Mesh:

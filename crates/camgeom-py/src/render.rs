@@ -30,11 +30,14 @@ fn camera_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<BoxCamera> {
     if let Ok(c) = obj.cast::<PyChapterCamera>() {
         return Ok(Box::new(c.get().0.to_standard()));
     }
+    if let Ok(c) = obj.cast::<crate::central::PyCamera>() {
+        return Ok(Box::new(c.get().0.clone()));
+    }
     let kind: Option<String> = obj.getattr("kind").ok().and_then(|k| k.extract().ok());
     let pose = |r: &str, t: &str| -> PyResult<Rigid3> {
         core_models::checked_pose(
             &matrix3(&obj.getattr(r)?, "camera.R")?,
-            &vector3(&obj.getattr(t)?, "camera.t")?,
+            &vector3(&obj.getattr(t)?, "camera.T")?,
         )
         .py_err(py)
     };
@@ -42,7 +45,7 @@ fn camera_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<BoxCamera> {
         Some("weak_perspective") => {
             let k = core_models::intrinsics_from_k(&matrix3(&obj.getattr("K")?, "camera.K")?).py_err(py)?;
             let z: f64 = obj.getattr("z_bar")?.extract()?;
-            Ok(Box::new(WeakPerspectiveCamera::new(k, pose("R", "t")?, z).py_err(py)?))
+            Ok(Box::new(WeakPerspectiveCamera::new(k, pose("R", "T")?, z).py_err(py)?))
         }
         Some("orthographic") => {
             let p = obj.call_method0("parameters")?;
@@ -60,7 +63,7 @@ fn camera_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<BoxCamera> {
         _ => Err(invalid(
             py,
             "camera",
-            "expected a PinholeCamera, ChapterCamera, WeakPerspectiveCamera, OrthographicCamera or AffineCamera",
+            "expected a Camera, PinholeCamera, ChapterCamera, WeakPerspectiveCamera, OrthographicCamera or AffineCamera",
         )),
     }
 }

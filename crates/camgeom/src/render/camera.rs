@@ -115,6 +115,32 @@ impl RenderCamera for PinholeCamera {
     }
 }
 
+/// Every camera model of the crate's one list (COLMAP's, OpenCV's fisheye, the unified and
+/// double-sphere models...): rays by the lens's own inverse, unit directions, so fields of view past
+/// 180 degrees are rendered through the cube faces.
+impl RenderCamera for crate::camera::Camera {
+    fn cam_from_world(&self) -> Rigid3 {
+        self.cam_from_world
+    }
+
+    fn ray_model(&self) -> RayModel {
+        RayModel::Central
+    }
+
+    fn pixel_from_cam(&self, points_cam: &[[f64; 3]], pixels: &mut [[f64; 2]], valid: &mut [bool]) {
+        // Non-finite points (rare: a degenerate vertex) are the only error; they are invalid.
+        if crate::camera::Camera::pixel_from_cam_into(self, points_cam, pixels, valid, "points_cam").is_err() {
+            each(points_cam, pixels, valid, |p| self.pixel_of(p));
+        }
+    }
+
+    fn ray_from_pixel(&self, pixels: &[[f64; 2]], rays: &mut [[f64; 3]], valid: &mut [bool]) {
+        if crate::camera::Camera::ray_from_pixel_into(self, pixels, rays, valid, "pixels").is_err() {
+            each(pixels, rays, valid, |p| self.ray_of(p));
+        }
+    }
+}
+
 /// The weak-perspective camera (Eq. 25): pixel = K (X / Z̄, Y / Z̄); the ray of a pixel starts at
 /// (x Z̄, y Z̄, 0) for its normalised coordinates (x, y).
 impl RenderCamera for WeakPerspectiveCamera {

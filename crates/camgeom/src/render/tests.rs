@@ -68,7 +68,7 @@ fn k() -> Intrinsics {
 
 /// Every camera the renderer is tested through, with a name.
 fn cameras() -> Vec<(&'static str, Box<dyn RenderCamera + Send>)> {
-    let bc = Distortion::BrownConrady(BrownConrady::new(&[-0.3, 0.1, 0.001, -0.002, 0.0]).unwrap());
+    let bc = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.1, 0.001, -0.002, 0.0]).unwrap());
     let wide = Intrinsics::new(30.0, 30.0, 79.5, 59.5, 0.0).unwrap();
     let wp = WeakPerspectiveCamera::new(k(), pose(), 3.0).unwrap();
     vec![
@@ -94,7 +94,7 @@ fn cameras() -> Vec<(&'static str, Box<dyn RenderCamera + Send>)> {
             "affine",
             Box::new(
                 AffineRenderCamera::new(
-                    AffineCamera::from_matrix(&crate::models::CameraModel::matrix3x4(&wp).unwrap())
+                    AffineCamera::from_matrix(&crate::models::CameraKind::matrix3x4(&wp).unwrap())
                         .unwrap(),
                 )
                 .unwrap(),
