@@ -74,6 +74,13 @@ def test_pixel_normalized_round_trip(rng):
     p = rng.uniform(-1, 1, (100, 2))
     # two affine maps with coefficients ~1e3: rounding ~1e-13 in normalised units
     np.testing.assert_allclose(k.normalized_from_pixel(k.pixel_from_normalized(p)), p, atol=1e-13)
+    # nothing to leave out here, so a NaN or an overflowing row is an error naming the argument
+    with pytest.raises(InvalidArgumentError, match="^points: expected finite coordinates, row 1"):
+        k.pixel_from_normalized([[0.0, 0.0], [math.nan, 0.0]])
+    with pytest.raises(InvalidArgumentError, match="^points: .*row 0 .*float range"):
+        k.pixel_from_normalized([[1e306, 0.0]])
+    with pytest.raises(InvalidArgumentError, match="^pixels: expected finite coordinates, row 0"):
+        k.normalized_from_pixel([[math.inf, 0.0]])
 
 
 def test_repr():
@@ -204,13 +211,18 @@ def test_pose_arguments():
     (np.zeros(3), r"points_world: expected an array of shape \(N, 3\), got shape \(3,\)"),
     (np.array([["a", "b", "c"]]), "points_world: expected an array of real numbers"),
     (np.zeros((2, 3), complex), "points_world: expected an array of real numbers, got dtype complex128"),
-    (np.array([[0.0, math.nan, 1.0]]), "points_world: expected finite coordinates, row 0"),
-    (np.array([[0.0, 0.0, math.inf]]), "points_world: expected finite coordinates, row 0"),
 ])
 def test_bad_points_are_refused(bad, match):
     cam = PinholeCamera(Intrinsics(500.0, 500.0, 320.0, 240.0))
     with pytest.raises(InvalidArgumentError, match=match):
         cam.project(bad)
+
+
+def test_a_non_finite_row_is_nan_and_invalid_and_its_neighbours_are_kept():
+    cam = PinholeCamera(Intrinsics(500.0, 500.0, 320.0, 240.0))
+    px, ok = cam.project(np.array([[0.0, math.nan, 1.0], [0.0, 0.0, 2.0], [0.0, 0.0, math.inf]]))
+    assert ok.tolist() == [False, True, False]
+    assert np.isnan(px[[0, 2]]).all() and px[1].tolist() == [320.0, 240.0]
 
 
 def test_inputs_are_not_modified_and_any_layout_works(rng):
@@ -302,6 +314,16 @@ def test_chapter_conversion_refusals():
         ChapterCamera(k, radial=(math.nan, 0.0), pixel_size_mm=(0.01, 0.01 * 800 / 700))
     with pytest.raises(InvalidArgumentError, match="^f_mm: "):
         ChapterCamera.from_physical(-8.0, (0.01, 0.01), (0, 0))
+
+
+def test_chapter_camera_from_physical_keeps_f_and_pixel_size_without_a_lens():
+    ch = ChapterCamera.from_physical(8.0, [0.005, 0.0052], [320.0, 240.0])
+    assert ch.radial is None and ch.pixel_size_mm == (0.005, 0.0052)
+    # f = (f / s_x) s_x: one rounding each way
+    assert ch.focal_length_mm == pytest.approx(8.0, rel=1e-15)
+    assert "pixel_size_mm=(0.005, 0.0052)" in repr(ch)
+    with pytest.raises(InvalidArgumentError, match="^pixel_size_mm: "):
+        ChapterCamera(ch.intrinsics, pixel_size_mm=(0.005, 0.006))
 
 
 def test_package_exports():

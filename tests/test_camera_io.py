@@ -34,6 +34,8 @@ CAMERAS = [
     CameraFile(ChapterCamera.from_physical(8.0, (0.01, 0.011), (320.0, 240.0), R=np.diag([1.0, -1, -1]),
                                            T=[0, 0, 5], radial=(-2e-3, 5e-6)), (640, 480)),
     CameraFile(ChapterCamera(BOUGUET, T=[0.5, 0, 2])),
+    # an ideal lens from physical parameters keeps its pixel size (and so its focal length in mm)
+    CameraFile(ChapterCamera.from_physical(8.0, (0.005, 0.0052), (320.0, 240.0), T=[0, 0, 5])),
 ]
 
 

@@ -184,4 +184,7 @@ def test_bad_parameters_are_named():
     with pytest.raises(cg.InvalidArgumentError, match="alpha"):
         cg.Camera("EUCM", [400.0, 400.0, 320.0, 240.0, 1.5, 1.0])
     with pytest.raises(cg.InvalidArgumentError, match="points_cam"):
-        cg.Camera("PINHOLE", params("PINHOLE")).pixel_from_cam([[np.nan, 0.0, 1.0]])
+        cg.Camera("PINHOLE", params("PINHOLE")).pixel_from_cam([[0.0, 1.0]])
+    # a NaN row is no error: NaN and invalid
+    px, ok = cg.Camera("PINHOLE", params("PINHOLE")).pixel_from_cam([[np.nan, 0.0, 1.0]])
+    assert np.isnan(px).all() and not ok.any()

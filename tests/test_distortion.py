@@ -138,8 +138,8 @@ def test_bad_parameters_and_points_are_refused():
     d = Distortion.brown_conrady([-0.3, 0.1, 0, 0])
     with pytest.raises(InvalidArgumentError, match=r"points: expected an array of shape \(N, 2\)"):
         d.ideal_from_distorted(np.zeros((3, 3)))
-    with pytest.raises(InvalidArgumentError, match="points: expected finite coordinates, row 1"):
-        d.distorted_from_ideal(np.array([[0.0, 0.0], [math.nan, 0.0]]))
+    out, ok = d.distorted_from_ideal(np.array([[0.0, 0.0], [math.nan, 0.0]]))
+    assert ok.tolist() == [True, False] and np.isnan(out[1]).all()
     with pytest.raises(InvalidArgumentError, match="^distortion: "):
         PinholeCamera(Intrinsics(1.0, 1.0, 0.0, 0.0), distortion=[0.1, 0.2])
 

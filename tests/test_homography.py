@@ -152,4 +152,7 @@ def test_apply_homography_matches_opencv_and_flags_infinity(rng):
     with pytest.raises(errors.InvalidArgumentError, match="dst_from_src"):
         cg.apply_homography(np.eye(2), pts)
     with pytest.raises(errors.InvalidArgumentError, match="points"):
-        cg.apply_homography(H_TRUE, [[np.nan, 0.0]])
+        cg.apply_homography(H_TRUE, [[0.0, 1.0, 2.0]])
+    # a NaN or infinite row is NaN and invalid like a point mapped to infinity
+    mapped, valid = cg.apply_homography(H_TRUE, [[np.nan, 0.0], [np.inf, 0.0], [1.0, 1.0]])
+    assert valid.tolist() == [False, False, True] and np.isnan(mapped[:2]).all()

@@ -72,8 +72,11 @@ def test_shared_interface(kind, rng):
     np.testing.assert_allclose(cam.project(X.tolist())[0], px, atol=0, rtol=0)
     with pytest.raises(errors.InvalidArgumentError, match="points_world"):
         cam.project(np.zeros((3, 2)))
-    with pytest.raises(errors.InvalidArgumentError, match="points_world"):
-        cam.project(np.array([[0.0, np.nan, 1.0]]))
+    # a NaN row is NaN and invalid; points far enough to overflow are invalid too, never an inf
+    # flagged valid
+    q, ok = cam.project(np.array([[0.0, np.nan, 1.0], [1e300, -1e300, 1e300], [1e308, 1e308, 1e308]]))
+    assert np.isnan(q[0]).all() and not ok[0]
+    assert np.array_equal(ok[1:], np.isfinite(q[1:]).all(axis=1))
     with pytest.raises(errors.InvalidArgumentError, match="points_world"):
         cam.project(np.array([["a", "b", "c"]]))
 

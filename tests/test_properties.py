@@ -5,6 +5,8 @@ reliability defects:
   buffers, the other byte order, integer or float32 dtypes where the values are exact) give the
   same bits;
 - an input array is never changed;
+- a NaN (or infinite) row of a per-point function with a validity mask gives NaN and
+  valid=False in that row, and the other rows the bits they have without it;
 - sizes beyond the memory limit are refused with a typed error before anything is allocated.
 
 Each function under test is one line of a registry below; CI runs this file with a bounded number
@@ -134,6 +136,51 @@ def test_any_layout_gives_the_same_bits_and_inputs_do_not_change(name):
                 assert not isinstance(want, Exception), f"{name} {label}: raised {want!r} for the C layout only"
                 _same_bits(want, got, f"{name} {label}")
             assert np.array_equal(b, before, equal_nan=True) and b.dtype == before.dtype, f"{name} changed its {label} input"
+
+    check()
+
+
+FISHEYE = cg.Camera("OPENCV_FISHEYE", [300.0, 310.0, 320.0, 240.0, 0.05, -0.01, 0.004, -0.001], R=cg.matrix_from_rvec([0.1, 0.2, -0.1]), T=[0.2, 0.1, 1.0])
+FOV = cg.Camera("FOV", [300.0, 310.0, 320.0, 240.0, 0.9])
+OPENCV = cg.Camera("OPENCV", [800.0, 780.0, 320.0, 240.0, -0.2, 0.05, 0.001, -0.001], R=PIN.R, T=PIN.T)
+
+# per-point functions returning (values, valid): name -> (call, number of columns, scale of the values)
+MASKED_FUNCTIONS: dict[str, tuple[Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], int, float]] = {
+    "apply_homography": (lambda p: cg.apply_homography(H, p), 2, 1e3),
+    "distorted_from_ideal": (BC.distorted_from_ideal, 2, 1.0),
+    "ideal_from_distorted": (BC.ideal_from_distorted, 2, 1.0),
+    "pinhole.project": (PIN.project, 3, 10.0),
+    "pinhole.rays": (PIN.rays, 2, 1e3),
+    "projective.project": (PROJ.project, 3, 10.0),
+    "fisheye.project": (FISHEYE.project, 3, 10.0),
+    "fisheye.pixel_from_cam": (FISHEYE.pixel_from_cam, 3, 10.0),
+    "fisheye.ray_from_pixel": (FISHEYE.ray_from_pixel, 2, 1e3),
+    "fov.ray_from_pixel": (FOV.ray_from_pixel, 2, 1e3),
+    "backproject_to_plane": (lambda p: cg.backproject_to_plane(OPENCV, p, [0.0, 0.0, 1.0], -1.0), 2, 1e3),
+    # (a zero direction is refused, so the directions are kept off zero)
+    "vanishing_points": (lambda p: cg.vanishing_points(PROJ, p + [0.0, 0.0, 2.0]), 3, 1.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(MASKED_FUNCTIONS))
+def test_a_non_finite_row_gives_nan_and_invalid_and_leaves_the_others(name):
+    call, d, scale = MASKED_FUNCTIONS[name]
+
+    @given(points(d, lo=1, hi=20), st.data())
+    def check(a: np.ndarray, data: st.DataObject) -> None:
+        a = a / 1e3 * scale
+        i = data.draw(st.integers(0, len(a)), label="row")
+        bad = data.draw(st.sampled_from([np.nan, np.inf, -np.inf]), label="value")
+        col = data.draw(st.integers(0, d - 1), label="column")
+        row = np.zeros((1, d)) + a[:1] if len(a) else np.zeros((1, d))
+        row[0, col] = bad
+        b = np.concatenate([a[:i], row, a[i:]])
+        want, want_ok = call(a)
+        got, got_ok = call(b)
+        assert np.isnan(got[i]).all() and not got_ok[i], f"{name}: row {i} = {row}"
+        keep = np.arange(len(b)) != i
+        assert np.array_equal(got_ok[keep], want_ok), name
+        assert got[keep].tobytes() == np.asarray(want).tobytes(), name
 
     check()
 

@@ -24,7 +24,8 @@ camgeom's JSON schema (version 1)::
   "chapter_radial" lists (k1, k2) of the chapter's Eq. 4 in normalised coordinates.
 - "chapter": a ChapterCamera: fx, fy, cx, cy are the chapter's f_x, f_y, o_x, o_y; R, T are the
   chapter's; the distortion is "none" or "chapter_radial" with (k1, k2) in mm^-2, mm^-4 on the
-  physical image plane, and then "pixel_size_mm" (s_x, s_y) is required.
+  physical image plane, and then "pixel_size_mm" (s_x, s_y) is required (it is kept for an
+  ideal lens too, which then still knows its focal length in mm).
 
 OpenCV's YAML and COLMAP's cameras.txt hold intrinsics only: writing a camera with a pose other
 than the identity is refused unless ``drop_pose=True``.
@@ -197,7 +198,7 @@ def camera_from_dict(d: dict) -> CameraFile:
     convention = _get(d, "convention", "camera")
     if convention == "chapter":
         if model == "none":
-            cam: Camera = ChapterCamera(intr, R=R, T=T)
+            cam: Camera = ChapterCamera(intr, R=R, T=T, pixel_size_mm=d.get("pixel_size_mm"))
         elif model == "chapter_radial":
             cam = ChapterCamera(intr, R=R, T=T, radial=coeffs, pixel_size_mm=d.get("pixel_size_mm"))
         else:

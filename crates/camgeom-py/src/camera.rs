@@ -105,7 +105,7 @@ impl PyIntrinsics {
         let p = Points::<2>::extract(points, "points")?;
         let k = self.0;
         let s = p.as_slice();
-        let out = py.detach(|| s.iter().map(|q| k.pixel_from_normalized(q[0], q[1])).collect::<Vec<_>>());
+        let out = py.detach(|| k.pixels_from_normalized(s, "points")).py_err(py)?;
         array2(py, out)
     }
 
@@ -114,7 +114,7 @@ impl PyIntrinsics {
         let p = Points::<2>::extract(pixels, "pixels")?;
         let k = self.0;
         let s = p.as_slice();
-        let out = py.detach(|| s.iter().map(|q| k.normalized_from_pixel(q[0], q[1])).collect::<Vec<_>>());
+        let out = py.detach(|| k.normalized_from_pixels(s, "pixels")).py_err(py)?;
         array2(py, out)
     }
 
@@ -518,7 +518,8 @@ impl PyChapterCamera {
         let pose = pose_arg(py, cam_from_world, R, T, None, None)?;
         let cam = ChapterCamera::new(intrinsics.0, pose);
         match (radial_opt(py, radial)?, pixel_size_opt(pixel_size_mm)?) {
-            (None, _) => Ok(PyChapterCamera(cam)),
+            (None, None) => Ok(PyChapterCamera(cam)),
+            (None, Some(s)) => Ok(PyChapterCamera(cam.with_pixel_size(s).py_err(py)?)),
             (Some(m), Some(s)) => Ok(PyChapterCamera(cam.with_radial(m, s).py_err(py)?)),
             (Some(_), None) => Err(invalid(py, "pixel_size_mm", "expected the pixel size (sx, sy) in mm with radial=, got none")),
         }
@@ -569,12 +570,12 @@ impl PyChapterCamera {
     /// Eq. 4's (k1, k2) in mm^-2, mm^-4, or None for an ideal lens.
     #[getter]
     fn radial(&self) -> Option<(f64, f64)> {
-        self.0.radial.map(|(m, _)| (m.k1(), m.k2()))
+        self.0.radial.map(|m| (m.k1(), m.k2()))
     }
-    /// Pixel size (sx, sy) in mm, known when a radial lens is set; else None.
+    /// Pixel size (sx, sy) in mm, when known (from_physical, or given); else None.
     #[getter]
     fn pixel_size_mm(&self) -> Option<(f64, f64)> {
-        self.0.radial.map(|(_, s)| (s[0], s[1]))
+        self.0.pixel_size_mm.map(|s| (s[0], s[1]))
     }
     /// f = fx sx in mm, when the pixel size is known; else None.
     #[getter]
@@ -616,10 +617,9 @@ impl PyChapterCamera {
 
     fn __repr__(&self) -> String {
         let c = &self.0;
-        let lens = match c.radial {
-            None => String::new(),
-            Some((m, s)) => format!(", radial=({:?}, {:?}), pixel_size_mm=({:?}, {:?})", m.k1(), m.k2(), s[0], s[1]),
-        };
+        let radial = c.radial.map(|m| format!(", radial=({:?}, {:?})", m.k1(), m.k2())).unwrap_or_default();
+        let size = c.pixel_size_mm.map(|s| format!(", pixel_size_mm=({:?}, {:?})", s[0], s[1])).unwrap_or_default();
+        let lens = radial + &size;
         format!(
             "ChapterCamera({}, R={:?}, T={:?}{lens})",
             PyIntrinsics(c.intrinsics).__repr__(),

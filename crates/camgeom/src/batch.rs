@@ -5,7 +5,6 @@
 
 use crate::error::{Error, Result};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Points per block handed to a block function: enough independent dependency chains to keep
 /// the core busy in an interleaved Newton iteration, few enough to stay in registers.
@@ -15,9 +14,9 @@ pub const LANES: usize = 8;
 pub const CHUNK: usize = 8192;
 
 /// `f` over all points in parallel chunks, writing into preallocated outputs; `None` and
-/// non-finite results (overflow far from the optical axis) become NaN and `false`. Input rows are
-/// checked for finiteness chunk by chunk in the same pass (one read of the input): a non-finite
-/// row is an error naming `arg` and the first such row.
+/// non-finite results (overflow far from the optical axis) become NaN and `false`, and so does a
+/// non-finite input row (never passed to `f`): one bad point does not cost the others their
+/// answer, and a NaN never comes out flagged valid. `arg` names the input in errors.
 pub fn map_points<const A: usize, const B: usize>(
     arg: &str,
     points: &[[f64; A]],
@@ -54,18 +53,30 @@ pub fn map_blocks_into<const A: usize, const B: usize>(
     if out.len() != points.len() || ok.len() != points.len() {
         return Err(Error::invalid(
             "out",
-            format!("expected output buffers of {} rows, got {} and {}", points.len(), out.len(), ok.len()),
+            format!("expected output buffers of {} rows (those of {arg}), got {} and {}", points.len(), out.len(), ok.len()),
         ));
     }
-    let first_bad = AtomicUsize::new(usize::MAX);
-    let task = |c: usize, src: &[[f64; A]], dst: &mut [[f64; B]], flags: &mut [bool]| {
-        if let Some(i) = src.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
-            first_bad.fetch_min(c * CHUNK + i, Ordering::Relaxed);
-            return;
-        }
+    let task = |src: &[[f64; A]], dst: &mut [[f64; B]], flags: &mut [bool]| {
         let mut res = [None; LANES];
+        let mut clean = [[0.0; A]; LANES];
         for ((s, d), fl) in src.chunks(LANES).zip(dst.chunks_mut(LANES)).zip(flags.chunks_mut(LANES)) {
-            f(s, &mut res[..s.len()]);
+            let finite = |p: &[f64; A]| p.iter().all(|v| v.is_finite());
+            let all_finite = s.iter().all(finite);
+            if all_finite {
+                f(s, &mut res[..s.len()]);
+            } else {
+                // a non-finite row never reaches `f` (an iteration on NaN proves nothing): it is
+                // replaced by the origin for the block call and its answer discarded
+                for (c, p) in clean.iter_mut().zip(s) {
+                    *c = if finite(p) { *p } else { [0.0; A] };
+                }
+                f(&clean[..s.len()], &mut res[..s.len()]);
+                for (r, p) in res.iter_mut().zip(s) {
+                    if !finite(p) {
+                        *r = None;
+                    }
+                }
+            }
             for ((q, flag), r) in d.iter_mut().zip(fl.iter_mut()).zip(&res) {
                 match r {
                     Some(v) if v.iter().all(|c| c.is_finite()) => {
@@ -81,19 +92,15 @@ pub fn map_blocks_into<const A: usize, const B: usize>(
         }
     };
     if points.len() <= CHUNK {
-        task(0, points, out, ok);
+        task(points, out, ok);
     } else {
         points
             .par_chunks(CHUNK)
             .zip(out.par_chunks_mut(CHUNK))
             .zip(ok.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(c, ((src, dst), flags))| task(c, src, dst, flags));
+            .for_each(|((src, dst), flags)| task(src, dst, flags));
     }
-    match first_bad.into_inner() {
-        usize::MAX => Ok(()),
-        i => Err(Error::invalid(arg, format!("expected finite coordinates, row {i} is {:?}", points[i]))),
-    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -112,7 +119,16 @@ mod tests {
         }
         let mut bad = pts.clone();
         bad[2 * CHUNK + 1][0] = f64::NAN;
-        let e = map_points("x", &bad, |p| Some(*p)).unwrap_err().to_string();
-        assert!(e.contains(&format!("row {}", 2 * CHUNK + 1)), "{e}");
+        bad[5][0] = f64::INFINITY;
+        let (out, ok) = map_points("x", &bad, |p| {
+            assert!(p[0].is_finite(), "a non-finite row reached f");
+            Some(*p)
+        })
+        .unwrap();
+        for (i, (o, k)) in out.iter().zip(&ok).enumerate() {
+            let want = i != 5 && i != 2 * CHUNK + 1;
+            assert_eq!(*k, want, "{i}");
+            assert_eq!(o[0].is_nan(), !want, "{i}");
+        }
     }
 }

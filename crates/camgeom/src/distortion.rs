@@ -59,13 +59,13 @@ impl Distortion {
     }
 
     /// Apply [`Self::distorted_from_ideal`] to every point (in parallel); failed points are NaN
-    /// with `false` in the returned mask. Non-finite input is an error naming `arg`.
+    /// with `false` in the returned mask. A non-finite input row is NaN and false too.
     pub fn distort_points(&self, points: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
         map_points(arg, points, |p| self.distorted_from_ideal(*p))
     }
 
     /// Apply [`Self::ideal_from_distorted`] to every point (in parallel); failed points are NaN
-    /// with `false` in the returned mask. Non-finite input is an error naming `arg`.
+    /// with `false` in the returned mask. A non-finite input row is NaN and false too.
     pub fn undistort_points(&self, points: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
         map_blocks(arg, points, |src, dst| self.ideal_from_distorted_block(src, dst))
     }

@@ -141,11 +141,45 @@ impl Intrinsics {
         let y = (v - self.cy) / self.fy;
         [(u - self.cx - self.skew * y) / self.fx, y]
     }
+
+    /// Pixels (N, 2) of normalised coordinates (N, 2). These maps have no points to leave out, so
+    /// a non-finite row, or one whose pixel overflows, is an error naming `arg` and the row.
+    pub fn pixels_from_normalized(&self, points: &[[f64; 2]], arg: &str) -> Result<Vec<[f64; 2]>> {
+        self.map_all(points, arg, |p| self.pixel_from_normalized(p[0], p[1]))
+    }
+
+    /// Normalised coordinates (N, 2) of pixels (N, 2); errors as [`Self::pixels_from_normalized`].
+    pub fn normalized_from_pixels(&self, pixels: &[[f64; 2]], arg: &str) -> Result<Vec<[f64; 2]>> {
+        self.map_all(pixels, arg, |p| self.normalized_from_pixel(p[0], p[1]))
+    }
+
+    fn map_all(&self, points: &[[f64; 2]], arg: &str, f: impl Fn(&[f64; 2]) -> [f64; 2] + Sync) -> Result<Vec<[f64; 2]>> {
+        let (out, ok) = crate::batch::map_points(arg, points, |p| Some(f(p)))?;
+        match ok.iter().position(|&v| !v) {
+            None => Ok(out),
+            Some(i) if points[i].iter().all(|v| v.is_finite()) => {
+                Err(Error::invalid(arg, format!("row {i} ({:?}) maps beyond the float range", points[i])))
+            }
+            Some(i) => Err(Error::invalid(arg, format!("expected finite coordinates, row {i} is {:?}", points[i]))),
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn batch_maps_refuse_non_finite_and_overflowing_rows() {
+        let k = Intrinsics::new(800.0, 780.0, 320.0, 240.0, 0.0).unwrap();
+        let px = k.pixels_from_normalized(&[[0.0, 0.0], [0.1, -0.2]], "points").unwrap();
+        assert_eq!(px[0], [320.0, 240.0]);
+        assert_eq!(k.normalized_from_pixels(&px, "pixels").unwrap()[1], [0.1, -0.2]);
+        let e = k.pixels_from_normalized(&[[0.0, 0.0], [f64::NAN, 0.0]], "points").unwrap_err().to_string();
+        assert!(e.starts_with("points: expected finite coordinates, row 1"), "{e}");
+        let e = k.pixels_from_normalized(&[[1e307, 0.0]], "points").unwrap_err().to_string();
+        assert!(e.contains("row 0") && e.contains("float range"), "{e}");
+    }
 
     #[test]
     fn physical_parameters_give_eq19() {

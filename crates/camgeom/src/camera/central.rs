@@ -226,8 +226,7 @@ impl Camera {
     }
 
     /// Pixels (N, 2) of camera-frame points (N, 3), and a mask: false (pixel NaN) outside the
-    /// lens's valid domain (behind a perspective camera, past the fold). Non-finite input is an
-    /// error naming `arg`.
+    /// lens's valid domain (behind a perspective camera, past the fold). A non-finite input row is NaN and false too.
     pub fn pixel_from_cam(&self, points_cam: &[[f64; 3]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
         let mut out = vec![[0.0; 2]; points_cam.len()];
         let mut ok = vec![false; points_cam.len()];
@@ -280,7 +279,7 @@ impl Camera {
 
     /// Unit rays (N, 3) in the camera frame through pixels (N, 2), and a mask: false (ray NaN)
     /// where the lens has no inverse (outside its image, beyond the fold, an iteration that did
-    /// not converge). Non-finite input is an error naming `arg`.
+    /// not converge). A non-finite input row is NaN and false too.
     pub fn ray_from_pixel(&self, pixels: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
         let mut out = vec![[0.0; 3]; pixels.len()];
         let mut ok = vec![false; pixels.len()];
@@ -489,6 +488,8 @@ pub(crate) mod tests {
                 assert!((back[i][0] - px[i][0]).abs() < 1e-9 && (back[i][1] - px[i][1]).abs() < 1e-9, "{m:?}");
             }
         }
-        assert!(example(CameraModel::Pinhole).project(&[[f64::NAN, 0.0, 1.0]], "points_world").is_err());
+        // a NaN row is NaN and false, its neighbours unaffected
+        let (px, ok) = example(CameraModel::Pinhole).project(&[[f64::NAN, 0.0, 1.0], [0.0, 0.0, 1.0]], "points_world").unwrap();
+        assert!(px[0][0].is_nan() && px[0][1].is_nan() && !ok[0] && ok[1]);
     }
 }

@@ -22,15 +22,18 @@ pub struct ChapterCamera {
     pub intrinsics: Intrinsics,
     /// The chapter's R, T: p = R p_w + T.
     pub cam_from_world: Rigid3,
-    /// Eq. 4 in mm of the physical image plane, with the pixel size (s_x, s_y) in mm that puts
-    /// pixels on that plane; `None` for an ideal lens.
-    pub radial: Option<(ChapterRadial, [f64; 2])>,
+    /// Eq. 4 in mm of the physical image plane; `None` for an ideal lens. Set only together with
+    /// `pixel_size_mm` (the lens needs it to put pixels on that plane).
+    pub radial: Option<ChapterRadial>,
+    /// The pixel size (s_x, s_y) in mm, with f_x s_x = f_y s_y = f (the focal length in mm);
+    /// `None` where only the pixel-unit intrinsics are known.
+    pub pixel_size_mm: Option<[f64; 2]>,
 }
 
 impl ChapterCamera {
     /// An ideal-lens chapter camera.
     pub fn new(intrinsics: Intrinsics, cam_from_world: Rigid3) -> Self {
-        ChapterCamera { intrinsics, cam_from_world, radial: None }
+        ChapterCamera { intrinsics, cam_from_world, radial: None, pixel_size_mm: None }
     }
 
     /// From the chapter's physical parameters: focal length `f_mm`, pixel size (s_x, s_y) in mm,
@@ -43,17 +46,17 @@ impl ChapterCamera {
         cam_from_world: Rigid3,
     ) -> Result<Self> {
         let k = Intrinsics::from_physical(f_mm, pixel_size_mm[0], pixel_size_mm[1], center_px[0], center_px[1])?;
-        let cam = ChapterCamera::new(k, cam_from_world);
+        let cam = ChapterCamera::new(k, cam_from_world).with_pixel_size(pixel_size_mm)?;
         match radial {
             None => Ok(cam),
             Some(m) => cam.with_radial(m, pixel_size_mm),
         }
     }
 
-    /// The same camera with the lens of Eq. 4 (k1, k2 in mm^-2, mm^-4) on a sensor of pixel size
-    /// (s_x, s_y) mm. The focal length in mm, f = f_x s_x, must equal f_y s_y (to 1e-12
-    /// relative): otherwise the pixel size does not belong to these intrinsics.
-    pub fn with_radial(mut self, radial: ChapterRadial, pixel_size_mm: [f64; 2]) -> Result<Self> {
+    /// The same camera on a sensor of pixel size (s_x, s_y) mm. The focal length in mm,
+    /// f = f_x s_x, must equal f_y s_y (to 1e-12 relative): otherwise the pixel size does not
+    /// belong to these intrinsics.
+    pub fn with_pixel_size(mut self, pixel_size_mm: [f64; 2]) -> Result<Self> {
         for v in pixel_size_mm {
             check_finite("pixel_size_mm", v)?;
             if v <= 0.0 {
@@ -61,19 +64,32 @@ impl ChapterCamera {
             }
         }
         let (fx_mm, fy_mm) = (self.intrinsics.fx * pixel_size_mm[0], self.intrinsics.fy * pixel_size_mm[1]);
-        if (fx_mm - fy_mm).abs() > 1e-12 * fx_mm.max(fy_mm) {
+        if !fx_mm.is_finite() || (fx_mm - fy_mm).abs() > 1e-12 * fx_mm.max(fy_mm) {
             return Err(Error::invalid(
                 "pixel_size_mm",
                 format!("expected f_x s_x = f_y s_y (one focal length in mm), got {fx_mm} and {fy_mm}"),
             ));
         }
-        self.radial = Some((radial, pixel_size_mm));
+        self.pixel_size_mm = Some(pixel_size_mm);
         Ok(self)
+    }
+
+    /// The same camera with the lens of Eq. 4 (k1, k2 in mm^-2, mm^-4) on a sensor of pixel size
+    /// (s_x, s_y) mm, checked as [`Self::with_pixel_size`].
+    pub fn with_radial(self, radial: ChapterRadial, pixel_size_mm: [f64; 2]) -> Result<Self> {
+        let mut cam = self.with_pixel_size(pixel_size_mm)?;
+        cam.radial = Some(radial);
+        Ok(cam)
+    }
+
+    /// The lens of Eq. 4 and the pixel size it works with, if the camera has that lens.
+    pub fn radial_lens(&self) -> Option<(ChapterRadial, [f64; 2])> {
+        self.radial.zip(self.pixel_size_mm)
     }
 
     /// The chapter's focal length in mm (f = f_x s_x), if the pixel size is known.
     pub fn focal_length_mm(&self) -> Option<f64> {
-        self.radial.map(|(_, s)| self.intrinsics.fx * s[0])
+        self.pixel_size_mm.map(|s| self.intrinsics.fx * s[0])
     }
 
     /// M = M_int M_ext = M_int [R | T] (Eq. 21-23), ignoring the lens.
@@ -90,7 +106,7 @@ impl ChapterCamera {
         }
         let (x, y) = (p[0] / p[2], p[1] / p[2]);
         let k = &self.intrinsics;
-        let (xd, yd) = match &self.radial {
+        let (xd, yd) = match &self.radial_lens() {
             None => (x, y),
             Some((m, s)) => {
                 let f = k.fx * s[0];
@@ -113,7 +129,7 @@ impl ChapterCamera {
     pub fn to_standard(&self) -> PinholeCamera {
         let d = chapter_flip();
         let pose = Rigid3::new(d * self.cam_from_world.r, d * self.cam_from_world.t);
-        let distortion = match &self.radial {
+        let distortion = match &self.radial_lens() {
             None => Distortion::None,
             // x_n = x_mm / f: coefficients scale by f^2, f^4
             Some((m, s)) => Distortion::ChapterRadial(m.rescaled(1.0 / (self.intrinsics.fx * s[0])).expect("finite coefficients rescale to finite ones")),
@@ -126,6 +142,16 @@ impl ChapterCamera {
 mod tests {
     use super::*;
     use nalgebra::Vector3;
+
+    #[test]
+    fn an_ideal_lens_keeps_its_focal_length_in_mm_and_pixel_size() {
+        let c = ChapterCamera::from_physical(8.0, [0.005, 0.0052], [320.0, 240.0], None, Rigid3::identity()).unwrap();
+        assert_eq!(c.pixel_size_mm, Some([0.005, 0.0052]));
+        // f = f_x s_x = (8 / 0.005) 0.005, one rounding
+        assert!((c.focal_length_mm().unwrap() - 8.0).abs() < 1e-14);
+        assert!(c.radial.is_none() && c.radial_lens().is_none());
+        assert!(ChapterCamera::new(c.intrinsics, Rigid3::identity()).with_pixel_size([0.005, 0.006]).is_err());
+    }
 
     fn scene() -> Vec<[f64; 3]> {
         let mut v = Vec::new();
@@ -153,7 +179,7 @@ mod tests {
             }
             let back = st.to_chapter(Some([0.01, 0.011])).unwrap();
             assert!((back.cam_from_world.r - r).abs().max() < 1e-15);
-            if let (Some((m1, _)), Some((m2, _))) = (back.radial, ch.radial) {
+            if let (Some(m1), Some(m2)) = (back.radial, ch.radial) {
                 assert!((m1.k1() - m2.k1()).abs() < 1e-15 && (m1.k2() - m2.k2()).abs() < 1e-18);
             }
         }

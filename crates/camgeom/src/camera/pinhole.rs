@@ -82,8 +82,7 @@ impl PinholeCamera {
     }
 
     /// Project world points (N, 3) to pixels (N, 2). Points at or behind the camera (or where
-    /// the distortion is not invertible) are NaN with `false` in the mask. Non-finite input is
-    /// an error naming `arg`.
+    /// the distortion is not invertible) are NaN with `false` in the mask. A non-finite input row is NaN and false too.
     pub fn project(&self, points_world: &[[f64; 3]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
         let pose = FlatPose::new(&self.cam_from_world);
         map_points(arg, points_world, |p| self.pixel_from_camera(&pose.apply(p)))
@@ -142,6 +141,10 @@ impl PinholeCamera {
         let d = chapter_flip();
         let pose = Rigid3::new(d * self.cam_from_world.r, d * self.cam_from_world.t);
         let cam = ChapterCamera::new(self.intrinsics, pose);
+        let cam = match pixel_size_mm {
+            Some(s) => cam.with_pixel_size(s)?,
+            None => cam,
+        };
         match (&self.distortion, pixel_size_mm) {
             (Distortion::None, _) => Ok(cam),
             (Distortion::ChapterRadial(m), Some(s)) => {
@@ -229,7 +232,8 @@ mod tests {
         let (px, ok) = c.project(&[[0.0, 0.0, 0.0], [1.0, 0.0, -2.0], [1.0, 2.0, 2.0]], "p").unwrap();
         assert!(px[0][0].is_nan() && px[1][1].is_nan() && !ok[0] && !ok[1]);
         assert_eq!((px[2], ok[2]), ([0.5, 1.0], true));
-        assert!(c.project(&[[f64::NAN, 0.0, 1.0]], "points_world").is_err());
+        let (px, ok) = c.project(&[[f64::NAN, 0.0, 1.0], [f64::INFINITY, 0.0, 1.0]], "points_world").unwrap();
+        assert!(px.iter().all(|p| p[0].is_nan() && p[1].is_nan()) && !ok[0] && !ok[1]);
     }
 
     #[test]

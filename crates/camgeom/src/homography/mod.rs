@@ -219,13 +219,18 @@ fn apply(h: &Matrix3<f64>, points: &[[f64; 2]]) -> (Vec<[f64; 2]>, Vec<bool>) {
 /// (on the line w = 0) is NaN with `valid[i] = false`; points beyond that line (w < 0) are mapped
 /// like any other, as projective geometry does.
 ///
-/// Errors: `InvalidArgument` for a non-finite or zero matrix or non-finite points.
+/// A non-finite point, or one whose image overflows, is NaN with `valid[i] = false` too.
+///
+/// Errors: `InvalidArgument` for a non-finite or zero matrix.
 pub fn apply_homography(dst_from_src: &Matrix3<f64>, points: &[[f64; 2]]) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
     if dst_from_src.iter().any(|v| !v.is_finite()) || dst_from_src.iter().all(|&v| v == 0.0) {
         return Err(Error::invalid("dst_from_src", "expected a finite, non-zero 3x3 matrix"));
     }
-    check_finite_points("points", points)?;
-    Ok(apply(dst_from_src, points))
+    let h = dst_from_src;
+    crate::batch::map_points("points", points, |&[x, y]| {
+        let w = h[(2, 0)] * x + h[(2, 1)] * y + h[(2, 2)];
+        (w != 0.0).then(|| [(h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w, (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w])
+    })
 }
 
 #[cfg(test)]

@@ -65,8 +65,7 @@ pub trait CameraKind: Sync {
     fn parameters(&self) -> Vec<(&'static str, f64)>;
 
     /// Pixels of world points (N x 3, world frame) and a mask: `mask[i]` is false (and the pixel
-    /// NaN) where the point cannot be projected. Non-finite input is an error naming
-    /// `points_world`.
+    /// NaN) where the point cannot be projected. A non-finite input row is NaN and false too.
     fn project(&self, points_world: &[[f64; 3]]) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
         crate::batch::map_points("points_world", points_world, |p| self.project_point(p))
     }
@@ -154,10 +153,10 @@ mod tests {
         names.sort();
         names.dedup();
         assert_eq!(names.len(), params.len(), "parameter names of {} repeat", cam.kind());
-        assert!(matches!(
-            cam.project(&[[0.0, f64::NAN, 1.0]]),
-            Err(Error::InvalidArgument { .. })
-        ));
+        // a NaN row is NaN and false; huge finite points overflow to a pixel flagged invalid
+        let (q, ok) = cam.project(&[[0.0, f64::NAN, 1.0], [1e300, -1e300, 1e300], pts[0]]).unwrap();
+        assert!(q[0][0].is_nan() && !ok[0] && ok[2], "{}", cam.kind());
+        assert!(ok[1] == (q[1][0].is_finite() && q[1][1].is_finite()), "{}", cam.kind());
         // The parallel path gives the same answer as the sequential one.
         let many: Vec<[f64; 3]> = (0..crate::batch::CHUNK + 3).map(|i| pts[i % pts.len()]).collect();
         let (pm, _) = cam.project(&many).unwrap();

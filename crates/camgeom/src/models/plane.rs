@@ -150,7 +150,6 @@ pub fn backproject_to_plane(
     pixels: &[[f64; 2]],
 ) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
     check_matrix("camera", camera)?;
-    check_finite_points("pixels", pixels)?;
     let plane_from_image = invertible("camera", &image_from_plane(camera, frame)?)?;
     // Affine cameras have no "behind"; perspective ones have a depth sign.
     let depth_sign = check_finite_camera("camera", camera).ok();

@@ -29,7 +29,6 @@ pub fn vanishing_points(camera: &Matrix3x4<f64>, directions_world: &[[f64; 3]]) 
     if camera.iter().any(|v| !v.is_finite()) {
         return Err(Error::invalid("camera", "expected a 3x4 matrix with finite entries"));
     }
-    check_finite_points("directions", directions_world)?;
     if let Some(i) = directions_world.iter().position(|d| d.iter().all(|x| *x == 0.0)) {
         return Err(Error::invalid("directions", format!("expected non-zero directions, row {i} is zero")));
     }
