@@ -66,9 +66,9 @@ def test_opencv_yaml_reads_back_in_opencv(bouguet, tmp_path):
     back = read_camera(files["camera_json"])
     assert back.camera == cal.camera and back.image_size == (640, 480)
     back = read_camera(files["camera_yaml"])
-    np.testing.assert_array_equal(back.camera.intrinsics.K, cal.K)
-    np.testing.assert_array_equal(back.camera.distortion.coefficients, cal.dist)
-    assert back.image_size == (640, 480)
+    # OpenCV's 5-vector is read as the OPENCV5 model the calibration used
+    assert back.camera == cal.camera and back.image_size == (640, 480)
+    np.testing.assert_array_equal(back.camera.K, cal.K)
 
 
 def test_cli_calibrates_from_corners(tmp_path, capsys):
@@ -110,8 +110,12 @@ def test_cli_calibrates_any_model_and_rejects_unknown_ones(tmp_path, capsys):
                  "--model", "OPENCV_FISHEYE"]) == 0
     cam = json.loads((out / "camera.json").read_text())
     assert cam["model"] == "OPENCV_FISHEYE" and len(cam["params"]) == 8
-    # OpenCV's calibration YAML has no fisheye form (yet): only the JSON is written
-    assert not (out / "camera.yaml").exists()
+    # and OpenCV's YAML in cv2.fisheye's form (K, 4 coefficients, distortion_model: fisheye)
+    from camgeom.camera_io import read_camera
+
+    yaml = read_camera(out / "camera.yaml").camera
+    assert yaml.model == "OPENCV_FISHEYE" and yaml.params.tolist() == cam["params"]
+    assert "distortion_model: fisheye" in (out / "camera.yaml").read_text()
     assert "OPENCV_FISHEYE" in capsys.readouterr().out
     assert main(["calibrate", "--corners", str(shared(*CSV)), "--image-size", "640x480", "-o", str(out), "-q",
                  "--model", "NOPE"]) == 2

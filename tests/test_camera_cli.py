@@ -68,7 +68,9 @@ def test_convert_camera_between_all_formats(tmp_path, camera_file):
     k, k0 = cam.camera.intrinsics, CAM.camera.intrinsics
     assert (k.fx, k.fy) == (k0.fx, k0.fy)
     assert abs(k.cx - k0.cx) < 1e-12 and abs(k.cy - k0.cy) < 1e-12
-    np.testing.assert_array_equal(cam.camera.distortion.coefficients, CAM.camera.distortion.coefficients[:4])
+    # k3 = 0: COLMAP's OPENCV model holds the camera exactly, and it comes back as that model
+    assert cam.camera.model == "OPENCV"
+    np.testing.assert_array_equal(cam.camera.params[4:], CAM.camera.distortion.coefficients[:4])
     assert "OPENCV 640 480" in txt.read_text()
 
 

@@ -51,19 +51,21 @@ def test_json_round_trip_is_exact(tmp_path, cam):
 def test_json_errors_name_the_field(tmp_path):
     good = camera_io.camera_to_dict(CAMERAS[0])
     for mutate, match in [
-        (lambda d: d.pop("intrinsics"), "^camera: expected a key 'intrinsics'"),
-        (lambda d: d["intrinsics"].update(fx=float("nan")), "^fx: "),
-        (lambda d: d.update(convention="mirror"), "^convention: "),
-        (lambda d: d["distortion"].update(coefficients=[0.1, 0.2]), "^coefficients: "),
-        (lambda d: d["cam_from_world"].update(R=[[1, 0, 0], [0, 1, 0], [0, 0, -1]]), "^R: "),
-        (lambda d: d.update(image_size=[640, -1]), "^image_size: "),
-        (lambda d: d.update(format="something"), "^format: "),
+        (lambda d: d.pop("intrinsics"), "camera: expected a key 'intrinsics'"),
+        (lambda d: d["intrinsics"].update(fx=float("nan")), "fx: expected a finite number"),
+        (lambda d: d["intrinsics"].update(fx=True), "fx: expected a number, got true"),
+        (lambda d: d.update(convention="mirror"), "convention: "),
+        (lambda d: d["distortion"].update(coefficients=[0.1, 0.2]), "coefficients: "),
+        (lambda d: d["cam_from_world"].update(R=[[1, 0, 0], [0, 1, 0], [0, 0, -1]]), "R: "),
+        (lambda d: d.update(image_size=[640, -1]), "image_size: "),
+        (lambda d: d.update(format="something"), "format: "),
     ]:
         d = json.loads(json.dumps(good))
         mutate(d)
         path = tmp_path / "bad.json"
         path.write_text(json.dumps(d))
-        with pytest.raises(InvalidArgumentError, match=match):
+        # the file, then the key
+        with pytest.raises(InvalidArgumentError, match=f"^{path}: {match}"):
             camera_io.read_camera(path)
 
 
@@ -78,9 +80,10 @@ def test_opencv_yaml_written_by_cv2_is_read(tmp_path):
         fs.write("distortion_coefficients", dist.reshape(shape))
         fs.release()
         f = camera_io.read_camera(path)
-        # cv2 writes 17 significant digits: values come back exactly
+        # cv2 writes 17 significant digits: values come back exactly, as OpenCV's 5-vector model
         assert f.camera.intrinsics == BOUGUET and f.image_size == (640, 480)
-        np.testing.assert_array_equal(f.camera.distortion.coefficients, dist)
+        assert f.camera.model == "OPENCV5"
+        np.testing.assert_array_equal(f.camera.params[4:], dist)
 
 
 @pytest.mark.parametrize("cam", [CAMERAS[0], CameraFile(PinholeCamera(BOUGUET), None),
@@ -100,7 +103,8 @@ def test_opencv_yaml_written_by_camgeom_is_read_by_cv2(tmp_path, cam):
     fs.release()
     back = camera_io.read_camera(path)
     assert back.camera.intrinsics == cam.camera.intrinsics
-    assert back.camera.distortion == cam.camera.distortion
+    # read as the Camera of OpenCV's model of that many coefficients, the PinholeCamera's twin
+    assert back.camera == cam.camera.to_camera().with_pose()
 
 
 def test_formats_without_pose_refuse_a_posed_camera(tmp_path):
@@ -108,7 +112,7 @@ def test_formats_without_pose_refuse_a_posed_camera(tmp_path):
         camera_io.write_opencv_yaml(tmp_path / "c.yaml", CAMERAS[2])
     with pytest.raises(InvalidArgumentError, match="drop_pose"):
         camera_io.write_colmap_cameras(tmp_path / "cameras.txt", {1: CAMERAS[2]})
-    with pytest.raises(InvalidArgumentError, match="^distortion: "):
+    with pytest.raises(InvalidArgumentError, match="cannot express the CHAPTER_RADIAL model"):
         camera_io.write_opencv_yaml(tmp_path / "c.yaml", CAMERAS[1], drop_pose=True)
 
 
@@ -130,9 +134,9 @@ def test_colmap_round_trip_keeps_every_model_and_value(tmp_path):
     assert sorted(cams) == [1, 2, 3, 4, 5]
     # COLMAP's (0.5, 0.5) pixel centre becomes camgeom's (0, 0)
     assert cams[1].camera.intrinsics == BOUGUET
-    assert cams[2].camera.distortion == Distortion.brown_conrady([-0.0204997, 0, 0, 0])
+    assert cams[2].camera.model == "SIMPLE_RADIAL" and cams[2].camera.params.tolist() == [2559.81, 1535.5, 1151.5, -0.0204997]
     assert cams[3].camera.intrinsics.fx == cams[3].camera.intrinsics.fy == 1400.5
-    assert len(cams[5].camera.distortion.coefficients) == 8
+    assert cams[5].camera.model == "FULL_OPENCV" and len(cams[5].camera.params) == 12
     out = tmp_path / "out.txt"
     camera_io.write_colmap_cameras(out, cams)
     data = lambda t: [line.split() for line in t.splitlines() if not line.startswith("#")]
@@ -157,9 +161,9 @@ def test_colmap_projection_matches_the_same_camera_in_opencv(tmp_path):
 
 def test_colmap_errors(tmp_path):
     path = tmp_path / "cameras.txt"
-    for text, match in [("1 THIN_PRISM_FISHEYE 10 10 1 2 3 4 5 6 7 8 9 10 11 12\n", "expected a model"),
-                        ("1 PINHOLE 640 480 1 2 3\n", "expected 4 parameters for PINHOLE"),
-                        ("1 PINHOLE 640 480 a b c d\n", "expected integers and numbers"),
+    for text, match in [("1 THIN_PRISM 10 10 1 2 3 4 5 6 7 8 9 10 11 12\n", "expected a model"),
+                        ("1 PINHOLE 640 480 1 2 3\n", r"expected 4 parameters \(fx, fy, cx, cy\) for PINHOLE"),
+                        ("1 PINHOLE 640 480 a b c d\n", "expected a number"),
                         ("# nothing\n", "expected at least one camera")]:
         path.write_text(text)
         with pytest.raises(InvalidArgumentError, match=match):

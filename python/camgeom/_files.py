@@ -33,8 +33,8 @@ def _access_error(path: PathLike, e: OSError) -> FileAccessError:
     return FileAccessError(f"{os.fspath(path)}: {reason}")
 
 
-def read_text(path: PathLike, *, max_bytes: int = MAX_TEXT_BYTES) -> str:
-    """The file's text (UTF-8), refusing files larger than ``max_bytes`` before reading them."""
+def read_bytes(path: PathLike, *, max_bytes: int = MAX_TEXT_BYTES) -> bytes:
+    """The file's bytes, refusing files larger than ``max_bytes`` before reading them."""
     p = Path(path)
     try:
         if p.is_dir():
@@ -46,11 +46,17 @@ def read_text(path: PathLike, *, max_bytes: int = MAX_TEXT_BYTES) -> str:
     except OSError as e:
         raise _access_error(p, e) from None
     if len(data) > max_bytes:
-        raise InvalidArgumentError(f"{p}: larger than {max_bytes} bytes, not a text file camgeom reads")
+        raise InvalidArgumentError(f"{p}: larger than {max_bytes} bytes, not a file camgeom reads")
+    return data
+
+
+def read_text(path: PathLike, *, max_bytes: int = MAX_TEXT_BYTES) -> str:
+    """The file's text (UTF-8), refusing files larger than ``max_bytes`` before reading them."""
+    data = read_bytes(path, max_bytes=max_bytes)
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as e:
-        raise InvalidArgumentError(f"{p}: not UTF-8 text (byte {e.start}): is it a binary file?") from None
+        raise InvalidArgumentError(f"{Path(path)}: not UTF-8 text (byte {e.start}): is it a binary file?") from None
 
 
 def _rows(text: str, delimiter: str | None) -> Iterator[tuple[int, list[str]]]:

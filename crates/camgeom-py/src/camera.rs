@@ -452,6 +452,13 @@ impl PyPinholeCamera {
         Ok(d)
     }
 
+    /// The Camera (of the one model list) that projects exactly as this one: PINHOLE, OPENCV,
+    /// OPENCV5, FULL_OPENCV, OPENCV12 or OPENCV14 by the number of Brown-Conrady coefficients,
+    /// CHAPTER_RADIAL for the chapter's model; skew and pose kept.
+    fn to_camera(&self) -> crate::central::PyCamera {
+        crate::central::PyCamera(camgeom::camera::Camera::from(&self.0))
+    }
+
     /// "pinhole".
     #[getter]
     fn kind(&self) -> &'static str {

@@ -67,6 +67,13 @@ impl PyCamera {
         CameraModel::ALL.iter().map(|m| m.name()).collect()
     }
 
+    /// The names of the models COLMAP has (those cameras.txt and cameras.bin hold), in the order
+    /// of the one list (COLMAP's model ids 0, 1, ...).
+    #[staticmethod]
+    fn colmap_models() -> Vec<&'static str> {
+        CameraModel::ALL.iter().filter(|m| m.is_colmap()).map(|m| m.name()).collect()
+    }
+
     /// The same camera with another pose (Rigid3 ``cam_from_world``, or R/rvec and T/tvec).
     #[pyo3(signature = (*, cam_from_world = None, R = None, T = None, rvec = None, tvec = None))]
     #[allow(non_snake_case)]
@@ -80,6 +87,20 @@ impl PyCamera {
         tvec: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         Ok(PyCamera(self.0.with_pose(pose_arg(py, cam_from_world, R, T, rvec, tvec)?)))
+    }
+
+    /// This camera as a camera of ``model``, every pixel unchanged (same lens, pixel map and pose),
+    /// or InvalidArgumentError naming the parameter that model cannot hold (no approximation).
+    fn to_model(&self, py: Python<'_>, model: &str) -> PyResult<Self> {
+        let m = model_arg(py, model)?;
+        Ok(PyCamera(self.0.to_model(m).py_err(py)?))
+    }
+
+    /// The camera whose pixels are this camera's plus (dx, dy): the principal point moves (+0.5
+    /// takes camgeom's / OpenCV's pixels to COLMAP's, +1 to MATLAB's). An EQUIRECTANGULAR camera
+    /// becomes its LONLAT equivalent first (its pixel map is fixed by the image size).
+    fn with_pixel_offset(&self, py: Python<'_>, dx: f64, dy: f64) -> PyResult<Self> {
+        Ok(PyCamera(self.0.with_pixel_offset(dx, dy).py_err(py)?))
     }
 
     /// The model's name.

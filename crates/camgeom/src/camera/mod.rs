@@ -12,6 +12,7 @@
 
 pub mod central;
 pub mod chapter;
+pub mod convert;
 pub mod models;
 pub mod pinhole;
 pub mod reproject;
