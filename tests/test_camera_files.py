@@ -379,3 +379,22 @@ def test_convert_camera_refuses_what_the_target_cannot_hold(tmp_path, capsys):
     assert main(["convert-camera", str(bin_path), str(tmp_path / "fov.json")]) == 0
     assert camera_io.read_camera(tmp_path / "fov.json").camera == cg.Camera("FOV", params("FOV"))
     assert COEFFS["FOV"]  # the table the parameters come from
+
+
+def test_convert_camera_keeps_every_camera_of_a_colmap_file(tmp_path, capsys):
+    cams = {3: CameraFile(cg.Camera("SIMPLE_RADIAL", params("SIMPLE_RADIAL")), SIZE),
+            8: CameraFile(cg.Camera("OPENCV_FISHEYE", params("OPENCV_FISHEYE")), (1280, 960))}
+    src = tmp_path / "cameras.txt"
+    camera_io.write_colmap_cameras(src, cams)
+    assert main(["convert-camera", str(src), str(tmp_path / "cameras.bin")]) == 0
+    back = camera_io.read_colmap_cameras(tmp_path / "cameras.bin")
+    assert {k: (v.camera, v.image_size) for k, v in back.items()} == {k: (v.camera, v.image_size) for k, v in cams.items()}
+    # one camera into a single-camera format: --camera-id picks it, without it the error says so
+    assert main(["convert-camera", str(src), str(tmp_path / "one.yaml")]) == 2
+    assert "holds cameras [3, 8]" in capsys.readouterr().err
+    assert main(["convert-camera", str(src), str(tmp_path / "one.yaml"), "--camera-id", "8"]) == 0
+    assert camera_io.read_camera(tmp_path / "one.yaml").camera == cams[8].camera
+    assert main(["convert-camera", str(src), str(tmp_path / "one.yaml"), "--camera-id", "5"]) == 2
+    # the text format asked for explicitly is text, whatever the name
+    assert main(["convert-camera", str(src), str(tmp_path / "odd.bin"), "--to", "colmap"]) == 0
+    assert (tmp_path / "odd.bin").read_text().startswith("# Camera list")

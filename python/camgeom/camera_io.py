@@ -134,7 +134,7 @@ def write_camera(path: str | Path, cam: CameraFile, *, format: str | None = None
     elif fmt == "opencv-json":
         write_opencv_json(path, cam, drop_pose=drop_pose)
     elif fmt == "colmap":
-        write_colmap_cameras(path, {1: cam}, drop_pose=drop_pose)
+        write_colmap_cameras_text(path, {1: cam}, drop_pose=drop_pose)
     elif fmt == "colmap-bin":
         write_colmap_cameras_bin(path, {1: cam}, drop_pose=drop_pose)
     else:
@@ -645,8 +645,10 @@ def _colmap_camera_file(model: str, width: int, height: int, params: list[float]
 
 
 def read_colmap_cameras(path: str | Path) -> dict[int, CameraFile]:
-    """Read COLMAP's cameras.txt: {camera_id: CameraFile}, every COLMAP model, principal points
-    shifted by -0.5 px to camgeom's convention."""
+    """Read COLMAP's cameras.txt (or cameras.bin if ``path`` ends in .bin): {camera_id:
+    CameraFile}, every COLMAP model, principal points shifted by -0.5 px to camgeom's convention."""
+    if Path(path).suffix.lower() == ".bin":
+        return read_colmap_cameras_bin(path)
     cams: dict[int, CameraFile] = {}
     first_line: dict[int, int] = {}
     models = colmap_models()
@@ -683,7 +685,12 @@ def write_colmap_cameras(path: str | Path, cams: dict[int, CameraFile], *, drop_
     its image size."""
     if Path(path).suffix.lower() == ".bin":
         write_colmap_cameras_bin(path, cams, drop_pose=drop_pose)
-        return
+    else:
+        write_colmap_cameras_text(path, cams, drop_pose=drop_pose)
+
+
+def write_colmap_cameras_text(path: str | Path, cams: dict[int, CameraFile], *, drop_pose: bool = False) -> None:
+    """Write COLMAP's cameras.txt whatever the file's name (see :func:`write_colmap_cameras`)."""
     rows = _colmap_entries(cams, drop_pose, "COLMAP's cameras.txt")
     lines = ["# Camera list with one line of data per camera:",
              "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]",

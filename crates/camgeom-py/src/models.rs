@@ -7,6 +7,10 @@ use crate::convert::{array1, array2, mask1, matrix, matrix3, matrix_out, vector3
 use crate::errors::{invalid, IntoPy};
 use camgeom::models::plane::{self, PlaneFrame};
 use camgeom::models::triangulation::{self, Triangulation, TriangulationOptions};
+use camgeom::models::triangulation_camera;
+use camgeom::camera::Camera;
+use crate::camera::PyPinholeCamera;
+use crate::central::PyCamera;
 use camgeom::models::{
     self as core, vanishing, AffineCamera, CameraKind, OrthographicCamera, ProjectiveCamera,
     WeakPerspectiveCamera,
@@ -514,6 +518,42 @@ fn cameras_arg(obj: &Bound<'_, PyAny>) -> PyResult<Vec<Matrix3x4<f64>>> {
     it.enumerate().map(|(i, c)| camera_matrix(&c?, &format!("cameras[{i}]"))).collect()
 }
 
+/// The cameras as lens cameras when one of them is a Camera (of any model) or a PinholeCamera
+/// with distortion (a lens a 3x4 matrix cannot hold): then every one must be a Camera or a
+/// PinholeCamera. `None` when all are matrices (the DLT path).
+fn lens_cameras_arg(obj: &Bound<'_, PyAny>) -> PyResult<Option<Vec<Camera>>> {
+    let py = obj.py();
+    let items: Vec<Bound<'_, PyAny>> = match obj.try_iter() {
+        Ok(it) => it.collect::<PyResult<_>>()?,
+        Err(_) => return Ok(None),
+    };
+    let as_camera = |c: &Bound<'_, PyAny>| -> Option<Camera> {
+        if let Ok(c) = c.cast::<PyCamera>() {
+            return Some(c.get().0);
+        }
+        c.cast::<PyPinholeCamera>().ok().map(|p| Camera::from(&p.get().0))
+    };
+    // a Camera always (it has no 3x4 `matrix()`), a PinholeCamera when it distorts
+    let lens = items.iter().any(|c| c.cast::<PyCamera>().is_ok() || as_camera(c).is_some_and(|c| !c.is_pinhole()));
+    if !lens {
+        return Ok(None);
+    }
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            as_camera(c).ok_or_else(|| {
+                invalid(
+                    py,
+                    &format!("cameras[{i}]"),
+                    "expected a Camera or PinholeCamera: another camera has a lens (distortion) that a 3x4 matrix cannot express, so every camera needs its model",
+                )
+            })
+        })
+        .collect::<PyResult<Vec<_>>>()
+        .map(Some)
+}
+
 fn pixels_arg<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Vec<Points<'py, 2>>> {
     let py = obj.py();
     let it = obj.try_iter().map_err(|_| invalid(py, "pixels", "expected a sequence of (N, 2) pixel arrays, one per camera"))?;
@@ -525,18 +565,26 @@ fn options(refine: bool, min_parallax: f64, max_iterations: usize) -> Triangulat
 }
 
 /// Triangulate N points seen by M >= 2 cameras: cameras is a sequence of M (3, 4) matrices (or
-/// camera objects), pixels a sequence of M arrays (N, 2) (or one (M, N, 2) array), undistorted,
-/// pixel (0, 0) = centre of the top-left pixel. Linear DLT (Hartley-normalised), then, if refine,
+/// camera objects), pixels a sequence of M arrays (N, 2) (or one (M, N, 2) array), pixel (0, 0) =
+/// centre of the top-left pixel. With a Camera of any lens model (distortion, fisheye) or a
+/// PinholeCamera with distortion among them, pixels are as the lenses image them: each becomes its
+/// ray through the lens's inverse, the linear estimate is the point nearest to the rays and the
+/// refinement minimises the reprojection error through the lenses (every camera must then be a
+/// Camera or PinholeCamera); with matrices, pixels are undistorted and the linear step is the DLT. Linear DLT (Hartley-normalised), then, if refine,
 /// the point minimising the sum of squared reprojection errors (Levenberg-Marquardt, at most
 /// max_iterations). Points behind a camera or with parallax below min_parallax (radians) are
 /// flagged in the result's valid mask.
 #[pyfunction]
 #[pyo3(signature = (cameras, pixels, *, refine = true, min_parallax = 0.017453292519943295, max_iterations = 30))]
 fn triangulate_points(py: Python<'_>, cameras: &Bound<'_, PyAny>, pixels: &Bound<'_, PyAny>, refine: bool, min_parallax: f64, max_iterations: usize) -> PyResult<PyTriangulation> {
-    let cams = cameras_arg(cameras)?;
     let views = pixels_arg(pixels)?;
     let slices: Vec<&[[f64; 2]]> = views.iter().map(|v| v.as_slice()).collect();
     let opts = options(refine, min_parallax, max_iterations);
+    if let Some(cams) = lens_cameras_arg(cameras)? {
+        let inner = py.detach(|| triangulation_camera::triangulate_with_cameras(&cams, &slices, &opts)).py_err(py)?;
+        return Ok(PyTriangulation { inner });
+    }
+    let cams = cameras_arg(cameras)?;
     let inner = py.detach(|| triangulation::triangulate_points(&cams, &slices, &opts)).py_err(py)?;
     Ok(PyTriangulation { inner })
 }

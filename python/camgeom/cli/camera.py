@@ -75,8 +75,10 @@ def _convert(args: argparse.Namespace) -> int:
                 raise InvalidArgumentError(f"--camera-id: expected one of {sorted(cams)}, got {args.camera_id}")
             cams = {args.camera_id: cams[args.camera_id]}
         if dst_fmt in ("colmap", "colmap-bin"):
-            write = camera_io.write_colmap_cameras if dst_fmt == "colmap" else camera_io.write_colmap_cameras_bin
-            write(args.output, cams, drop_pose=args.drop_pose)
+            if dst_fmt == "colmap-bin":
+                camera_io.write_colmap_cameras_bin(args.output, cams, drop_pose=args.drop_pose)
+            else:
+                camera_io.write_colmap_cameras_text(args.output, cams, drop_pose=args.drop_pose)
             return 0
         if len(cams) > 1:
             raise InvalidArgumentError(f"--camera-id: {args.input} holds cameras {sorted(cams)}; {dst_fmt} holds one, pick it")

@@ -2,8 +2,11 @@
 
 Each camera is a camera file with its pose (camgeom JSON; OpenCV YAML or COLMAP cameras.txt hold
 no pose, so they place the camera at the world origin), or a plain-text 3x4 projection matrix
-(three rows of four numbers, world frame to pixels, any scale, no distortion). Pixels of a camera
-with distortion are undistorted (Newton's method) before triangulation. Pixels come from a CSV file with one row per point and the
+(three rows of four numbers, world frame to pixels, any scale, no distortion). When every view is
+a camera file, any lens model triangulates (fisheye rays past 90 degrees included): each pixel
+becomes its ray through the lens's inverse and the refinement minimises the reprojection error
+through the lenses. Beside a plain matrix, pixels of a camera with distortion are undistorted
+(Newton's method) first. Pixels come from a CSV file with one row per point and the
 columns u1, v1, u2, v2[, u3, v3 ...] (pixel (0, 0) = centre of the top-left pixel); a first line
 that is not numeric is taken as a header, lines starting with # are skipped. The output CSV has
 the columns x, y, z, reprojection_error_px, parallax_deg, in_front, valid.
@@ -50,8 +53,9 @@ def load_camera(path: str):
 
 
 def ideal_pixels(cam, pixels: np.ndarray) -> np.ndarray:
-    """Pixels with the camera's lens distortion removed (the pinhole pixels of the same rays)."""
-    if cam is None or cam.distortion.model == "none":
+    """Pixels with the camera's lens distortion removed (the pinhole pixels of the same rays),
+    for triangulating beside a plain 3x4 matrix."""
+    if cam is None or (cam.lens == "pinhole" if hasattr(cam, "lens") else cam.distortion.model == "none"):
         return pixels
     rays, ok = cam.rays(pixels, frame="camera")
     if not ok.all():
@@ -92,8 +96,15 @@ def run(args: argparse.Namespace) -> int:
     from .. import triangulate_points
 
     loaded = [load_camera(p) for p in args.cameras]
-    cameras = [m for m, _ in loaded]
-    pixels = [ideal_pixels(cam, px) for (_, cam), px in zip(loaded, read_pixels(args.pixels, len(cameras)))]
+    views = read_pixels(args.pixels, len(loaded))
+    if all(cam is not None for _, cam in loaded):
+        # every view a camera file: triangulate through the lenses (rays by the lens inverse,
+        # reprojection error through the lens), fisheye rays past 90 degrees included
+        cameras = [cam for _, cam in loaded]
+        pixels = views
+    else:
+        cameras = [m for m, _ in loaded]
+        pixels = [ideal_pixels(cam, px) for (_, cam), px in zip(loaded, views)]
     result = triangulate_points(
         cameras,
         pixels,

@@ -24,6 +24,7 @@ pub mod orthographic;
 pub mod plane;
 pub mod projective;
 pub mod triangulation;
+pub mod triangulation_camera;
 pub mod vanishing;
 pub mod weak_perspective;
 

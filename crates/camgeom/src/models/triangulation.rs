@@ -268,7 +268,7 @@ fn assess(cams: &Cameras, pixels: &[&[[f64; 2]]], j: usize, x: Option<Vector3<f6
 /// Parallel over points above this count.
 const PARALLEL_MIN_POINTS: usize = 512;
 
-fn collect(n: usize, f: impl Fn(usize) -> ([f64; 3], f64, f64, bool, bool) + Sync) -> Triangulation {
+pub(crate) fn collect(n: usize, f: impl Fn(usize) -> ([f64; 3], f64, f64, bool, bool) + Sync) -> Triangulation {
     let rows: Vec<_> = if n >= PARALLEL_MIN_POINTS {
         (0..n).into_par_iter().map(&f).collect()
     } else {
