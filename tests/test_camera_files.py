@@ -398,3 +398,46 @@ def test_convert_camera_keeps_every_camera_of_a_colmap_file(tmp_path, capsys):
     # the text format asked for explicitly is text, whatever the name
     assert main(["convert-camera", str(src), str(tmp_path / "odd.bin"), "--to", "colmap"]) == 0
     assert (tmp_path / "odd.bin").read_text().startswith("# Camera list")
+
+
+# --- mrcal ---
+
+
+def test_mrcal_files_of_mrcals_test_suite(tmp_path):
+    from conftest import shared
+
+    f = camera_io.read_camera(shared("mrcal_projection_reference", "cam0.opencv8.cameramodel"))
+    assert f.camera.model == "FULL_OPENCV" and f.image_size == (4000, 2200)
+    # the same camera as the FULL_OPENCV line of COLMAP's cameras.txt in test_camera_io (its
+    # principal point 0.5 px larger: COLMAP's convention; mrcal's is camgeom's)
+    assert f.camera.params.tolist()[:4] == [1761.181055, 1761.250444, 1965.706996, 1087.518797]
+    np.testing.assert_array_equal(f.camera.T, [1.0, 2.0, -3.0])
+    np.testing.assert_allclose(f.camera.R, cv2.Rodrigues(np.array([2e-2, -3e-1, -1e-2]))[0], atol=1e-15)
+    # written back and read again: parameters exact, the pose through the rotation vector to rounding
+    out = tmp_path / "back.cameramodel"
+    camera_io.write_camera(out, f)
+    back = camera_io.read_camera(out)
+    assert back.camera.params.tolist() == f.camera.params.tolist() and back.image_size == f.image_size
+    np.testing.assert_allclose(back.camera.R, f.camera.R, atol=1e-15)
+    np.testing.assert_array_equal(back.camera.T, f.camera.T)
+    # every model mrcal shares, through convert-camera from camgeom JSON
+    for model in ("PINHOLE", "OPENCV", "OPENCV5", "FULL_OPENCV", "OPENCV12", "SIMPLE_RADIAL"):
+        src = tmp_path / f"{model}.json"
+        camera_io.write_json(src, CameraFile(cg.Camera(model, params(model)), SIZE))
+        assert main(["convert-camera", str(src), str(tmp_path / f"{model}.cameramodel")]) == 0
+        got = camera_io.read_camera(tmp_path / f"{model}.cameramodel").camera
+        expected = cg.Camera(model, params(model))
+        assert got == (expected if model != "SIMPLE_RADIAL" else expected.to_model("OPENCV"))
+    path = tmp_path / "bad.cameramodel"
+    for text, match in [("{'lensmodel': 'LENSMODEL_CAHVOR', 'intrinsics': [], 'imagersize': [4, 4]}", "lensmodel: expected one of"),
+                        ("{'lensmodel': 'LENSMODEL_OPENCV4', 'intrinsics': [1, 1, 0, 0, 0, 0, 0], 'imagersize': [4, 4]}",
+                         "intrinsics: expected 8 numbers, got 7"),
+                        ("{'lensmodel': 'LENSMODEL_PINHOLE', 'intrinsics': [1, 1, 0, True], 'imagersize': [4, 4]}",
+                         r"intrinsics\[3\]: expected a number, got true"),
+                        ("{'lensmodel': 'LENSMODEL_PINHOLE',\n 'intrinsics': [1, 1, 0, 0],, }", "bad.cameramodel:2: expected mrcal's"),
+                        ("{'lensmodel': 'LENSMODEL_PINHOLE', 'intrinsics': [1, 1, 0, 0]}", "image_size: ")]:
+        path.write_text(text)
+        with pytest.raises(InvalidArgumentError, match=match):
+            camera_io.read_camera(path)
+    with pytest.raises(InvalidArgumentError, match="no model of mrcal"):
+        camera_io.write_camera(path, CameraFile(cg.Camera("OPENCV_FISHEYE", params("OPENCV_FISHEYE")), SIZE))

@@ -16,6 +16,10 @@ What each format holds:
   ``cv2.fisheye`` when ``distortion_model`` is ``fisheye`` (also read: ``equidistant``,
   ``kannala_brandt``); ``image_width``, ``image_height``. Read as a Camera of the OPENCV,
   OPENCV5, FULL_OPENCV, OPENCV12, OPENCV14, OPENCV_FISHEYE or PINHOLE model.
+- mrcal ``.cameramodel``: the models mrcal and camgeom share (LENSMODEL_PINHOLE and
+  LENSMODEL_OPENCV4/5/8/12: PINHOLE, OPENCV, OPENCV5, FULL_OPENCV, OPENCV12), with the pose
+  (``extrinsics`` = rt_fromref, mrcal's cam_from_world as a rotation vector and T) and the
+  image size; pixels in camgeom's convention, as mrcal's.
 - COLMAP cameras.txt / cameras.bin: several cameras, every COLMAP model with COLMAP's
   parameter names and order (``Camera.colmap_models()``), each with its image size. Read as
   Cameras of those models (principal points shifted to camgeom's convention).
@@ -54,6 +58,7 @@ belongs, wrong lengths, unknown models.
 
 from __future__ import annotations
 
+import ast
 import json
 import math
 import re
@@ -65,7 +70,7 @@ from typing import Union
 import numpy as np
 
 from ._camgeom import Camera as ModelCamera
-from ._camgeom import ChapterCamera, Distortion, Intrinsics, PinholeCamera
+from ._camgeom import ChapterCamera, Distortion, Intrinsics, PinholeCamera, rvec_from_matrix
 from ._files import read_bytes, read_text, write_bytes, write_text
 from .errors import InvalidArgumentError
 
@@ -73,7 +78,7 @@ from .errors import InvalidArgumentError
 MAX_CAMERA_FILE_BYTES = 16 * 1024 * 1024
 
 Camera = Union[ModelCamera, PinholeCamera, ChapterCamera]
-FORMATS = ("json", "opencv-yaml", "opencv-json", "colmap", "colmap-bin")
+FORMATS = ("json", "opencv-yaml", "opencv-json", "colmap", "colmap-bin", "mrcal")
 
 
 @dataclass(frozen=True)
@@ -100,7 +105,9 @@ def detect_format(path: str | Path) -> str:
         return "colmap"
     if suffix == ".bin":
         return "colmap-bin"
-    raise _bad("path", f"expected a .json, .yaml/.yml, .txt or .bin (COLMAP) camera file, got {str(path)!r}")
+    if suffix == ".cameramodel":
+        return "mrcal"
+    raise _bad("path", f"expected a .json, .yaml/.yml, .txt or .bin (COLMAP) or .cameramodel (mrcal) camera file, got {str(path)!r}")
 
 
 def read_camera(path: str | Path, *, format: str | None = None, camera_id: int | None = None) -> CameraFile:
@@ -114,6 +121,8 @@ def read_camera(path: str | Path, *, format: str | None = None, camera_id: int |
         return read_opencv_yaml(path)
     if fmt == "opencv-json":
         return read_opencv_json(path)
+    if fmt == "mrcal":
+        return read_mrcal(path)
     if fmt in ("colmap", "colmap-bin"):
         cams = read_colmap_cameras(path) if fmt == "colmap" else read_colmap_cameras_bin(path)
         if camera_id is None:
@@ -137,6 +146,8 @@ def write_camera(path: str | Path, cam: CameraFile, *, format: str | None = None
         write_colmap_cameras_text(path, {1: cam}, drop_pose=drop_pose)
     elif fmt == "colmap-bin":
         write_colmap_cameras_bin(path, {1: cam}, drop_pose=drop_pose)
+    elif fmt == "mrcal":
+        write_mrcal(path, cam)
     else:
         raise _bad("format", f"expected one of {FORMATS}, got {fmt!r}")
 
@@ -752,3 +763,60 @@ def write_colmap_cameras_bin(path: str | Path, cams: dict[int, CameraFile], *, d
     for cid, model, w, h, params in rows:
         out.append(_BIN_HEAD.pack(cid, models.index(model), w, h) + struct.pack(f"<{len(params)}d", *params))
     write_bytes(path, b"".join(out))
+
+
+# --- mrcal .cameramodel ---
+
+# mrcal's lens models that are camgeom models (same coefficients, same order)
+_MRCAL_MODELS = {"LENSMODEL_PINHOLE": "PINHOLE", "LENSMODEL_OPENCV4": "OPENCV", "LENSMODEL_OPENCV5": "OPENCV5",
+                 "LENSMODEL_OPENCV8": "FULL_OPENCV", "LENSMODEL_OPENCV12": "OPENCV12"}
+
+
+def read_mrcal(path: str | Path) -> CameraFile:
+    """Read mrcal's ``.cameramodel`` (a Python dict literal: lensmodel, intrinsics, extrinsics
+    rt_fromref, imagersize); other keys (valid_intrinsics_region, optimization_inputs) are
+    ignored."""
+    text = read_text(path, max_bytes=MAX_CAMERA_FILE_BYTES)
+    try:
+        d = ast.literal_eval(text)
+    except (ValueError, SyntaxError, MemoryError, RecursionError) as e:
+        line = getattr(e, "lineno", None)
+        raise _bad(f"{path}:{line}" if line else str(path), f"expected mrcal's .cameramodel (a dict literal): {e}") from None
+    if not isinstance(d, dict):
+        raise _bad(str(path), f"expected a dict, got {type(d).__name__}")
+    where = lambda key: f"{path}: {key}"  # noqa: E731
+    lens = d.get("lensmodel")
+    if lens not in _MRCAL_MODELS:
+        raise _bad(where("lensmodel"), f"expected one of the models camgeom shares with mrcal {sorted(_MRCAL_MODELS)}, got {lens!r}")
+    model = _MRCAL_MODELS[lens]
+    try:
+        intr = _numbers(d.get("intrinsics"), "intrinsics", len(ModelCamera.param_names(model)))
+        rt = _numbers(d.get("extrinsics", [0.0] * 6), "extrinsics", 6)
+        size = _image_size(d.get("imagersize"))
+        cam = ModelCamera(model, intr, rvec=rt[:3], T=rt[3:])
+    except InvalidArgumentError as e:
+        raise _bad(str(path), str(e)) from None
+    return CameraFile(cam, size)
+
+
+def write_mrcal(path: str | Path, cam: CameraFile) -> None:
+    """Write mrcal's ``.cameramodel`` of a camera whose model mrcal has (after an exact
+    conversion: a SIMPLE_RADIAL camera is LENSMODEL_OPENCV4 with k2 = p1 = p2 = 0); mrcal needs
+    the image size."""
+    c = as_model_camera(cam.camera)
+    if c.K[0, 1] != 0:
+        raise _bad("intrinsics", f"expected zero skew for mrcal, got {c.K[0, 1]}")
+    if cam.image_size is None:
+        raise _bad("image_size", "expected the image size: mrcal's imagersize is required")
+    by_model = {m: name for name, m in _MRCAL_MODELS.items()}
+    if c.model not in by_model:
+        c = _simplest(c, list(by_model), "mrcal")
+    rvec = rvec_from_matrix(c.R).tolist()
+    lines = ["{", f"    'lensmodel':  '{by_model[c.model]}',", "",
+             "    # intrinsics are fx,fy,cx,cy,distortion0,distortion1,....",
+             "    'intrinsics': [ " + ", ".join(repr(float(v)) for v in c.params) + ",],", "",
+             "    # extrinsics are rt_fromref",
+             "    'extrinsics': [ " + ", ".join(repr(float(v)) for v in [*rvec, *c.T]) + ",],", "",
+             f"    'imagersize': [ {cam.image_size[0]}, {cam.image_size[1]} ]", "}"]
+    write_text(path, "\n".join(lines) + "\n")
+
