@@ -124,3 +124,17 @@ def test_cli_triangulates_through_fisheye_camera_files(tmp_path, rng):
     rows = np.loadtxt(out, delimiter=",", skiprows=1)
     assert (rows[:, 6] == 1).all()
     np.testing.assert_allclose(rows[:, :3], X, atol=1e-8, rtol=0)
+
+
+def test_refine_points_through_the_lenses(rng):
+    cams = rig("DOUBLE_SPHERE")
+    X = cloud(rng, 100)
+    pixels = [c.project(X)[0] for c in cams]
+    start = X + rng.normal(0, 0.05, X.shape)
+    t = cg.refine_points(cams, pixels, start)
+    assert t.valid.all()
+    # exact pixels: the zero-residual point, 1e-8 of the depth
+    np.testing.assert_allclose(t.points_world, X, atol=1e-8, rtol=0)
+    a = cg.refine_points(cams, pixels, start, refine=False)
+    np.testing.assert_array_equal(a.points_world, start)
+    assert (a.reprojection_error > t.reprojection_error).all()

@@ -590,16 +590,21 @@ fn triangulate_points(py: Python<'_>, cameras: &Bound<'_, PyAny>, pixels: &Bound
 }
 
 /// Refine world points (N, 3) from any triangulator by the same reprojection-error minimisation
-/// as triangulate_points, and assess them the same way (refine=False only assesses).
+/// as triangulate_points (through the lenses when a camera is a Camera or a distorting
+/// PinholeCamera), and assess them the same way (refine=False only assesses).
 #[pyfunction]
 #[pyo3(signature = (cameras, pixels, points_world, *, refine = true, min_parallax = 0.017453292519943295, max_iterations = 30))]
 fn refine_points(py: Python<'_>, cameras: &Bound<'_, PyAny>, pixels: &Bound<'_, PyAny>, points_world: &Bound<'_, PyAny>, refine: bool, min_parallax: f64, max_iterations: usize) -> PyResult<PyTriangulation> {
-    let cams = cameras_arg(cameras)?;
     let views = pixels_arg(pixels)?;
     let w = Points::<3>::extract(points_world, "points_world")?;
     let slices: Vec<&[[f64; 2]]> = views.iter().map(|v| v.as_slice()).collect();
     let ws = w.as_slice();
     let opts = options(refine, min_parallax, max_iterations);
+    if let Some(cams) = lens_cameras_arg(cameras)? {
+        let inner = py.detach(|| triangulation_camera::refine_with_cameras(&cams, &slices, ws, &opts)).py_err(py)?;
+        return Ok(PyTriangulation { inner });
+    }
+    let cams = cameras_arg(cameras)?;
     let inner = py.detach(|| triangulation::refine_points(&cams, &slices, ws, &opts)).py_err(py)?;
     Ok(PyTriangulation { inner })
 }

@@ -200,7 +200,18 @@ mod tests {
             e.starts_with("k3: OPENCV cannot express this FULL_OPENCV camera exactly"),
             "{e}"
         );
+        // the first parameter that does not fit is named: p1 here, then f_y once p1, p2 are zero
         let e = example(CameraModel::OpenCv)
+            .to_model(CameraModel::Radial)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("p1: "), "{e}");
+        let radial_only = Camera::new(
+            CameraModel::OpenCv,
+            &[500.0, 490.0, 319.5, 239.5, -0.2, 0.05, 0.0, 0.0],
+        )
+        .unwrap();
+        let e = radial_only
             .to_model(CameraModel::Radial)
             .unwrap_err()
             .to_string();

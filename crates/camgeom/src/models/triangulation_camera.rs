@@ -283,6 +283,37 @@ pub fn triangulate_with_cameras(
     }))
 }
 
+/// Refine given world points (e.g. from another triangulator) by the reprojection-error
+/// minimisation through the lenses of [`triangulate_with_cameras`], and assess them the same way;
+/// `options.refine` false only assesses.
+pub fn refine_with_cameras(
+    cameras: &[Camera],
+    pixels: &[&[[f64; 2]]],
+    points_world: &[[f64; 3]],
+    options: &TriangulationOptions,
+) -> Result<Triangulation> {
+    let (v, n) = check_views(cameras, pixels, options)?;
+    if points_world.len() != n {
+        return Err(Error::invalid(
+            "points_world",
+            format!(
+                "expected {n} points (one per pixel), got {}",
+                points_world.len()
+            ),
+        ));
+    }
+    crate::error::check_finite_points("points_world", points_world)?;
+    Ok(collect(n, |j| {
+        let x0 = Vector3::from(points_world[j]);
+        let x = if options.refine {
+            refine(&v, pixels, j, x0, options.max_iterations)
+        } else {
+            x0
+        };
+        assess(&v, pixels, j, Some(x), options)
+    }))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -375,6 +406,33 @@ mod tests {
             .sum::<f64>()
             .sqrt();
         assert!(e < 1e-8, "{e}");
+    }
+
+    #[test]
+    fn refining_a_perturbed_point_returns_it() {
+        let cams = rig(CameraModel::OpenCvFisheye);
+        let x = [0.3, -0.2, 4.0];
+        let px: Vec<Vec<[f64; 2]>> = cams
+            .iter()
+            .map(|c| c.project(&[x], "p").unwrap().0)
+            .collect();
+        let slices: Vec<&[[f64; 2]]> = px.iter().map(|v| v.as_slice()).collect();
+        let start = [[0.35, -0.1, 3.7]];
+        let t =
+            refine_with_cameras(&cams, &slices, &start, &TriangulationOptions::default()).unwrap();
+        let e: f64 = (0..3)
+            .map(|c| (t.points_world[0][c] - x[c]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(e < 1e-8 && t.valid[0], "{e}");
+        let opts = TriangulationOptions {
+            refine: false,
+            ..Default::default()
+        };
+        let a = refine_with_cameras(&cams, &slices, &start, &opts).unwrap();
+        assert_eq!(a.points_world[0], start[0]);
+        assert!(a.reprojection_error[0] > 1.0);
+        assert!(refine_with_cameras(&cams, &slices, &[], &opts).is_err());
     }
 
     #[test]
