@@ -67,7 +67,7 @@ def test_fisheye_points_past_90_degrees(rng):
 def test_noisy_fisheye_pixels_beat_opencv_undistortion_and_triangulation(rng):
     """cv2.fisheye.undistortPoints + cv2.triangulatePoints minimise an algebraic error in the
     normalised plane; camgeom minimises the reprojection error in pixels through the lens: it
-    must reach a lower (or equal) pixel error on every point, and not a worse 3D error on average."""
+    must reach a lower (or equal) pixel error on every point, and no worse a 3D error."""
     cams = rig("OPENCV_FISHEYE", 2)
     X = cloud(rng, 400)
     pixels = [c.project(X)[0] + rng.normal(0, 0.5, (len(X), 2)) for c in cams]
@@ -90,7 +90,8 @@ def test_noisy_fisheye_pixels_beat_opencv_undistortion_and_triangulation(rng):
     assert (ours_rms <= their_rms + 1e-9).all()
     e_ours = np.linalg.norm(t.points_world - X, axis=1).mean()
     e_theirs = np.linalg.norm(theirs - X, axis=1).mean()
-    # the maximum-likelihood point under pixel noise: measured 1-3% closer to the truth here
+    # with this wide baseline both land near the same point: measured within 0.2% of OpenCV's 3D
+    # error over 5 seeds (either side), the pixel error 0.15% lower; 1% leaves room for the seed
     assert e_ours <= e_theirs * 1.01, (e_ours, e_theirs)
 
 
