@@ -235,11 +235,19 @@ def test_progress_is_reported_and_its_errors_raised():
     rng = np.random.default_rng(2)
     img = rng.integers(0, 256, size=(30, 40, 3), dtype=np.uint8)
     calls = []
-    camgeom.mosaic([img, img], [np.eye(3), H], blend="multiband", progress=lambda d, t: calls.append((d, t)))
-    # 2 warps, the weights, 2 multi-band layers.
-    assert calls == [(k, 5) for k in range(6)]
+    res = camgeom.mosaic([img, img], [np.eye(3), H], blend="multiband", gain_compensation=True, tile_size=16,
+                         progress=lambda d, t, s: calls.append((s, d, t)))
+    # The gains (one step), then the canvas's 16-pixel tiles, made in batches (of 4 per thread),
+    # each batch reported.
+    h, w = res.image.shape[:2]
+    tiles = -(-h // 16) * -(-w // 16)
+    assert calls[:2] == [("gains", 0, 1), ("gains", 1, 1)]
+    blend = [c for c in calls if c[0] == "blend"]
+    assert blend[0] == ("blend", 0, tiles) and blend[-1] == ("blend", tiles, tiles)
+    assert all(b[1] < a[1] for b, a in zip(blend, blend[1:]))
+    assert len(calls) == 2 + len(blend)
 
-    def boom(d, t):
+    def boom(d, t, s):
         raise KeyError("stop")
 
     with pytest.raises(KeyError):
@@ -288,3 +296,66 @@ def test_inputs_are_not_modified_and_bad_inputs_are_refused():
         camgeom.mosaic([img], [huge])
     with pytest.raises(InvalidArgumentError, match="mask"):
         camgeom.feather_weights(np.ones((3, 3, 3), bool))
+
+
+@pytest.mark.parametrize("blend", ["feather", "multiband"])
+def test_tiles_do_not_show_on_graf(blend):
+    # The canvas is made tile by tile; a tile's warp composes its own offset into the homography,
+    # so a source point is computed with different roundings in different tilings (~1e-13 px)
+    # and a rounded output can move by one where the exact value is near a half. Beyond that,
+    # every tile holds the pixels the whole canvas would: any two tilings agree to 1 LSB, almost
+    # everywhere exactly.
+    img1, img3, h13 = graf()
+    hs = [h13, np.eye(3)]
+    a = camgeom.mosaic([img1, img3], hs, blend=blend, tile_size=4096).image.astype(int)
+    b = camgeom.mosaic([img1, img3], hs, blend=blend, tile_size=48).image.astype(int)
+    assert a.shape == b.shape
+    d = np.abs(a - b)
+    assert d.max() <= 1
+    assert (d > 0).mean() < 1e-3
+
+
+def test_feather_with_perspective_is_the_distance_to_each_warped_edge():
+    # float32 images (no rounding), img1 warped by H1to3p: the blend is the mean of the warped
+    # images weighted by the distance of each canvas pixel to the nearest edge line of each
+    # warped footprint, plus 1/2, computed here independently with numpy.
+    img1, img3, h13 = graf()
+    a, b = img1.astype(np.float32), img3.astype(np.float32)
+    res = camgeom.mosaic([a, b], [h13, np.eye(3)], blend="feather")
+    shape = res.image.shape[:2]
+    acc = np.zeros(shape + (3,))
+    wsum = np.zeros(shape)
+    for img, m in zip([a, b], res.canvas_from_image):
+        warped, mask = camgeom.warp_perspective(img, m, size=shape[::-1], border="replicate")
+        ref_from_image = np.array([[1.0, 0, res.offset[0]], [0, 1, res.offset[1]], [0, 0, 1]]) @ m
+        _, dist = footprint_in_canvas(ref_from_image, img.shape[1], img.shape[0], res.offset, shape)
+        w = np.where(mask, dist + 0.5, 0.0)
+        acc += w[..., None] * warped
+        wsum += w
+    covered = wsum > 0
+    expect = acc[covered] / wsum[covered][:, None]
+    got = res.image[..., :3][covered]
+    # float32 weights and sums against float64 here, and the warps' source points rounded
+    # differently in the tiles (1e-13 px): a few 1e-5 of the 0..255 range.
+    np.testing.assert_allclose(got, expect, atol=2e-3)
+    assert np.array_equal(res.image[..., 3] > 0, covered)
+
+
+def test_flattened_output_and_seam_choices():
+    img1, img3, h13 = graf()
+    hs = [h13, np.eye(3)]
+    with_alpha = camgeom.mosaic([img1, img3], hs, blend="multiband").image
+    flat = camgeom.mosaic([img1, img3], hs, blend="multiband", alpha=False).image
+    assert flat.shape == with_alpha.shape[:2] + (3,)
+    np.testing.assert_array_equal(flat, with_alpha[..., :3])
+    gray = camgeom.mosaic([img3[..., 0]], [np.eye(3)], alpha=False).image
+    assert gray.shape == img3.shape[:2]
+    # Seams change the multi-band result only near the overlap; 'none' blends the whole overlap.
+    none = camgeom.mosaic([img1, img3], hs, blend="multiband", seams="none").image
+    dist = camgeom.mosaic([img1, img3], hs, blend="multiband", seams="distance").image
+    np.testing.assert_array_equal(dist, with_alpha)
+    assert np.abs(none.astype(int) - dist).max() > 20
+    with pytest.raises(InvalidArgumentError, match="seams"):
+        camgeom.mosaic([img1], [np.eye(3)], seams="graph")
+    with pytest.raises(InvalidArgumentError, match="tile_size"):
+        camgeom.mosaic([img1], [np.eye(3)], tile_size=8)

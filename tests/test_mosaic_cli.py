@@ -18,8 +18,8 @@ def test_cli_mosaic_of_graf(tmp_path, capsys):
     rc = main(["mosaic", str(img1), str(img3), "--homographies", str(h13), "identity", "-o", str(out), "--blend", "multiband", "--gain"])
     assert rc == 0
     captured = capsys.readouterr()
-    # The bar reaches its total: 2 warps, 1 gain step, 1 weights step, 2 multi-band layers.
-    assert "mosaic [" in captured.err and "6/6" in captured.err
+    # One bar per stage, each reaching its total: the gains (one step), the canvas's one tile.
+    assert "mosaic gains" in captured.err and "1/1" in captured.err and "mosaic blend" in captured.err
     assert "offset" in captured.out and "gains:" in captured.out
     written = np.asarray(PIL.open(out))
     a = np.asarray(PIL.open(img1).convert("RGB"))

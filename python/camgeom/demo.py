@@ -165,9 +165,10 @@ def transfer_error(H: np.ndarray, H_true: np.ndarray, size: tuple[int, int], ste
     return float(d.mean()), float(d.max())
 
 
-def _progress(done: int, total: int) -> None:
+def _progress(done: int, total: int, stage: str) -> None:
     bar = "#" * int(30 * done / max(total, 1))
-    print(f"\r  mosaic [{bar:<30}] {done}/{total}", end="" if done < total else "\n", file=sys.stderr, flush=True)
+    label = f"mosaic {stage}"
+    print(f"\r  {label:<13} [{bar:<30}] {done}/{total}", end="" if done < total else "\n", file=sys.stderr, flush=True)
 
 
 def run(out_dir: Path, scene_dir: Path = SCENE_DIR, *, blend: str = "multiband", seed: int = 0) -> dict:

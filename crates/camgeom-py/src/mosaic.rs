@@ -2,7 +2,7 @@
 
 use crate::convert::matrix3;
 use crate::errors::{invalid, IntoPy};
-use camgeom::mosaic::{self as core, Blend, GainCompensation, MosaicOptions};
+use camgeom::mosaic::{self as core, Blend, GainCompensation, MosaicOptions, Seams, Stage};
 use crate::image::{image_out, AnyImage, SampleType};
 use camgeom::warp::{ImageView, Interpolation};
 use nalgebra::Matrix3;
@@ -48,13 +48,13 @@ struct PyProgress {
 }
 
 impl PyProgress {
-    fn call(&self, done: usize, total: usize) {
+    fn call(&self, stage: Stage, done: usize, total: usize) {
         let mut err = self.error.lock().unwrap_or_else(|e| e.into_inner());
         if err.is_some() {
             return;
         }
         Python::attach(|py| {
-            if let Err(e) = self.callback.call1(py, (done, total)) {
+            if let Err(e) = self.callback.call1(py, (done, total, stage.name())) {
                 *err = Some(e);
             }
         });
@@ -81,9 +81,9 @@ fn run<T: SampleType>(
             })
         })
         .collect::<PyResult<Vec<ImageView<T>>>>()?;
-    let cb = |d: usize, t: usize| {
+    let cb = |s: Stage, d: usize, t: usize| {
         if let Some(p) = progress {
-            p.call(d, t)
+            p.call(s, d, t)
         }
     };
     let result = py.detach(|| core::mosaic(&views, &homographies, &options, Some(&cb)));
@@ -93,7 +93,9 @@ fn run<T: SampleType>(
         }
     }
     let m = result.py_err(py)?;
-    let image = image_out(py, m.image, true)?;
+    // A flattened gray mosaic is (H, W), like a gray input.
+    let channel_axis = m.image.channels() > 1;
+    let image = image_out(py, m.image, channel_axis)?;
     let k = m.gains.first().map_or(1, |g| g.len());
     let gains = PyArray1::from_vec(py, m.gains.concat()).reshape([m.gains.len(), k])?;
     let n = m.canvas_from_image.len();
@@ -136,6 +138,15 @@ fn parse_blend(py: Python<'_>, blend: &str, levels: usize) -> PyResult<Blend> {
     })
 }
 
+fn parse_seams(py: Python<'_>, seams: Option<&str>) -> PyResult<Option<Seams>> {
+    Ok(match seams {
+        None => None,
+        Some("none") => Some(Seams::None),
+        Some("distance") => Some(Seams::Distance),
+        Some(other) => return Err(invalid(py, "seams", format!("expected None, 'none' or 'distance', got {other:?}"))),
+    })
+}
+
 fn parse_gain(py: Python<'_>, gain: &GainArg) -> PyResult<GainCompensation> {
     match gain {
         GainArg::Flag(false) => Ok(GainCompensation::Off),
@@ -172,48 +183,63 @@ fn parse_interpolation(py: Python<'_>, s: &str) -> PyResult<Interpolation> {
 ///         range belong to the footprint (otherwise alpha is ignored).
 ///     homographies: N 3x3 arrays (or an (N, 3, 3) array), ``ref_from_image``.
 ///     blend: overlapping pixels take 'first' (the first image covering them, in input order),
-///         'last', 'average', 'feather' (mean weighted by each image's distance, in canvas
-///         pixels, to the nearest pixel outside its footprint) or 'multiband' (Burt-Adelson
-///         Laplacian pyramids with ``levels`` levels; each pixel belongs to the image of largest
-///         feather weight, the masks blurred per band weight the bands).
-///     levels: multiband pyramid levels, 1 to 7.
-///     gain_compensation: False, True or 'image' (one gain per image, on the mean of the
-///         channels), 'channel' (one gain per image and channel): Brown & Lowe's least squares
-///         over the overlaps' means.
+///         'last', 'average', 'feather' (the default: mean weighted by each image's distance, in
+///         canvas pixels, to its footprint's edge, plus 1/2) or 'multiband' (Burt-Adelson
+///         Laplacian pyramids with ``levels`` levels; the seam masks, blurred per band, weight
+///         the bands).
+///     levels: multiband pyramid levels, 1 to 7 (default 5).
+///     seams: how overlaps are divided: 'none' (every image keeps its whole footprint; overlaps
+///         are blended throughout), 'distance' (each pixel to the covering image farthest from
+///         its edge: the seam runs along the middle of the overlap); None: 'distance' for
+///         'multiband', 'none' otherwise. 'first' and 'last' ignore seams.
+///     gain_compensation: False (the default), True or 'image' (one gain per image, on the mean
+///         of the channels), 'channel' (one gain per image and channel): Brown & Lowe's least
+///         squares over the overlaps' means (sampled every pixel up to 2^20 canvas pixels, on a
+///         coarser grid beyond).
 ///     gain_sigma_n: intensity noise of the gain objective, as a fraction of the full range
-///         (Brown & Lowe: 10/255).
-///     gain_sigma_g: spread of the gains about 1 (Brown & Lowe: 0.1). It also pulls gain ratios
-///         towards 1; a larger value follows the data more closely.
-///     interpolation: 'nearest', 'bilinear' or 'bicubic'.
+///         (default Brown & Lowe's 10/255).
+///     gain_sigma_g: spread of the gains about 1 (default Brown & Lowe's 0.1). It also pulls
+///         gain ratios towards 1; a larger value follows the data more closely.
+///     interpolation: 'nearest', 'bilinear' (the default) or 'bicubic'.
 ///     reference: if given, the index of the image whose plane is the canvas: the homographies
 ///         may then map to any common plane (they are re-expressed as H[reference]^-1 H[i]).
-///     use_alpha: read the alpha of 2- and 4-channel images (see ``images``).
-///     progress: a callable ``progress(done, total)`` called after each step, from the calling
-///         thread; an exception it raises is re-raised once the mosaic is done.
+///     use_alpha: read the alpha of 2- and 4-channel images (see ``images``; default True).
+///     alpha: give the output an alpha channel (coverage); False: the colour channels only,
+///         black where no image covers the canvas (for formats without alpha, such as JPEG).
+///     tile_size: side of the square tiles the canvas is made in (16 to 4096 pixels; None: 256,
+///         512 for 'multiband'). Memory is the output plus a few tiles' buffers per thread.
+///     progress: a callable ``progress(done, total, stage)`` called as each stage advances
+///         ('gains', 'seams', 'blend'; ``done`` counts up to ``total`` within a stage), from any
+///         thread but never concurrently; an exception it raises is re-raised once the mosaic is
+///         done.
 ///
 /// Returns:
-///     MosaicResult with ``image`` ((H, W, C + 1), alpha = coverage), ``offset`` ((x, y)),
+///     MosaicResult with ``image`` ((H, W, C + 1), alpha = coverage; (H, W, C) or (H, W) without
+///     alpha), ``offset`` ((x, y)),
 ///     ``gains`` and ``canvas_from_image``.
 #[pyfunction]
-#[pyo3(signature = (images, homographies, *, blend = "feather", levels = 5, gain_compensation = GainArg::Flag(false),
-    gain_sigma_n = 10.0 / 255.0, gain_sigma_g = 0.1, interpolation = "bilinear", reference = None,
-    use_alpha = true, progress = None),
-    text_signature = "(images, homographies, *, blend='feather', levels=5, gain_compensation=False, \
-        gain_sigma_n=0.0392156862745098, gain_sigma_g=0.1, interpolation='bilinear', reference=None, use_alpha=True, \
-        progress=None)")]
+#[pyo3(signature = (images, homographies, *, blend = None, levels = None, seams = None, gain_compensation = None,
+    gain_sigma_n = None, gain_sigma_g = None, interpolation = None, reference = None,
+    use_alpha = None, alpha = None, tile_size = None, progress = None),
+    text_signature = "(images, homographies, *, blend=None, levels=None, seams=None, gain_compensation=None, \
+        gain_sigma_n=None, gain_sigma_g=None, interpolation=None, reference=None, use_alpha=None, alpha=None, \
+        tile_size=None, progress=None)")]
 #[allow(clippy::too_many_arguments)]
 fn mosaic(
     py: Python<'_>,
     images: &Bound<'_, PyAny>,
     homographies: &Bound<'_, PyAny>,
-    blend: &str,
-    levels: usize,
-    gain_compensation: GainArg,
-    gain_sigma_n: f64,
-    gain_sigma_g: f64,
-    interpolation: &str,
+    blend: Option<&str>,
+    levels: Option<usize>,
+    seams: Option<&str>,
+    gain_compensation: Option<GainArg>,
+    gain_sigma_n: Option<f64>,
+    gain_sigma_g: Option<f64>,
+    interpolation: Option<&str>,
     reference: Option<usize>,
-    use_alpha: bool,
+    use_alpha: Option<bool>,
+    alpha: Option<bool>,
+    tile_size: Option<usize>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<MosaicResult> {
     let items: Vec<Bound<'_, PyAny>> = images
@@ -235,15 +261,28 @@ fn mosaic(
         .enumerate()
         .map(|(i, h)| matrix3(h, &format!("homographies[{i}]")))
         .collect::<PyResult<Vec<_>>>()?;
+    let d = MosaicOptions::default();
     let options = MosaicOptions {
-        blend: parse_blend(py, blend, levels)?,
-        gain: parse_gain(py, &gain_compensation)?,
-        gain_sigma_n,
-        gain_sigma_g,
-        interpolation: parse_interpolation(py, interpolation)?,
+        blend: match blend {
+            Some(b) => parse_blend(py, b, levels.unwrap_or(core::DEFAULT_LEVELS))?,
+            None => d.blend,
+        },
+        seams: parse_seams(py, seams)?,
+        gain: match &gain_compensation {
+            Some(g) => parse_gain(py, g)?,
+            None => d.gain,
+        },
+        gain_sigma_n: gain_sigma_n.unwrap_or(d.gain_sigma_n),
+        gain_sigma_g: gain_sigma_g.unwrap_or(d.gain_sigma_g),
+        interpolation: match interpolation {
+            Some(i) => parse_interpolation(py, i)?,
+            None => d.interpolation,
+        },
         reference,
-        use_alpha,
-        ..MosaicOptions::default()
+        use_alpha: use_alpha.unwrap_or(d.use_alpha),
+        output_alpha: alpha.unwrap_or(d.output_alpha),
+        tile_size,
+        ..d
     };
     if let Some(cb) = &progress {
         if !cb.bind(py).is_callable() {

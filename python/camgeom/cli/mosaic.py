@@ -64,12 +64,12 @@ def _homography(text: str, threshold: float) -> np.ndarray:
     return h
 
 
-def progress_bar(stream: TextIO, label: str = "mosaic", width: int = 30) -> Callable[[int, int], None]:
-    """A progress(done, total) callback drawing one updating line on ``stream``."""
+def progress_bar(stream: TextIO, label: str = "mosaic", width: int = 30) -> Callable[[int, int, str], None]:
+    """A progress(done, total, stage) callback drawing one updating line per stage on ``stream``."""
 
-    def show(done: int, total: int) -> None:
+    def show(done: int, total: int, stage: str) -> None:
         filled = width * done // max(total, 1)
-        stream.write(f"\r{label} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
+        stream.write(f"\r{label} {stage:<6} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
         if done >= total:
             stream.write("\n")
         stream.flush()

@@ -6,58 +6,153 @@
 //! where N_ij is the number of canvas pixels both images cover and m_ij the mean of image i over
 //! them. The second term keeps the gains near 1 (without it g = 0 would be optimal); it also pulls
 //! the gain ratios slightly towards 1, by an amount that shrinks as sigma_g grows. The minimiser
-//! is the solution of a small symmetric positive-definite linear system.
+//! is the solution of a small symmetric positive-definite linear system. N_ij and m_ij are taken
+//! at the canvas points of a grid: every pixel up to [`GAIN_SAMPLES`] points, every s-th pixel in
+//! both directions on larger canvases.
 
-use super::layer::Layer;
+use super::area::Area;
+use super::placed::Grid;
+use super::plan::TileJob;
+use crate::warp::{Border, Pixel};
 use crate::{Error, Result};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
+use std::collections::BTreeMap;
 
-/// What two layers share: pixel count and per-channel sums of each over the shared pixels.
-struct Overlap {
-    i: usize,
-    j: usize,
-    count: f64,
-    sum_i: Vec<f64>,
-    sum_j: Vec<f64>,
+/// What two images share: pixel count and per-channel sums of each over the shared pixels.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Overlap {
+    pub i: usize,
+    pub j: usize,
+    pub count: f64,
+    pub sum_i: Vec<f64>,
+    pub sum_j: Vec<f64>,
 }
 
-fn overlap(layers: &[Layer], i: usize, j: usize) -> Option<Overlap> {
-    let (a, b) = (&layers[i], &layers[j]);
-    let x0 = a.x0.max(b.x0);
-    let x1 = (a.x0 + a.width).min(b.x0 + b.width);
-    let y0 = a.y0.max(b.y0);
-    let y1 = (a.y0 + a.height).min(b.y0 + b.height);
-    if x1 <= x0 || y1 <= y0 {
-        return None;
+/// Canvas points sampled for the gains, at most: on a larger canvas they are every `step`-th
+/// pixel in both directions, which estimates overlap means to far better than the gains need.
+pub(crate) const GAIN_SAMPLES: usize = 1 << 20;
+
+/// The grid step giving at most [`GAIN_SAMPLES`] points on a `width` x `height` canvas.
+pub(crate) fn gain_step(width: usize, height: usize) -> usize {
+    let mut s = 1;
+    while width.div_ceil(s) * height.div_ceil(s) > GAIN_SAMPLES {
+        s += 1;
     }
-    let c = a.channels;
-    let mut o = Overlap { i, j, count: 0.0, sum_i: vec![0.0; c], sum_j: vec![0.0; c] };
-    for y in y0..y1 {
-        let (va, ma) = a.row(y);
-        let (vb, mb) = b.row(y);
-        for x in x0..x1 {
-            let (ka, kb) = (x - a.x0, x - b.x0);
-            if ma[ka] && mb[kb] {
-                o.count += 1.0;
-                for ch in 0..c {
-                    o.sum_i[ch] += va[ka * c + ch] as f64;
-                    o.sum_j[ch] += vb[kb * c + ch] as f64;
+    s
+}
+
+/// The overlap statistics of every pair of images, from the canvas points whose coordinates
+/// are multiples of `step` (colour channels only, values as sampled, before any gain). Made
+/// tile by tile (tiles of `tile * step` canvas pixels), summed in tile order: the same numbers
+/// on any number of threads.
+pub(crate) fn overlaps<T: Pixel>(
+    job: &TileJob<'_, T>,
+    step: usize,
+    tile: usize,
+) -> Result<Vec<Overlap>> {
+    let plan = job.plan;
+    let colour = plan.colour;
+    let span = tile * step;
+    let (nx, ny) = (
+        plan.width.div_ceil(span) as i64,
+        plan.height.div_ceil(span) as i64,
+    );
+    let span = span as i64;
+    let tiles: Vec<Area> = (0..ny)
+        .flat_map(|ty| {
+            (0..nx).map(move |tx| Area::new(tx * span, ty * span, (tx + 1) * span, (ty + 1) * span))
+        })
+        .map(|a| a.intersect(&plan.canvas()))
+        .collect();
+    let s = step as i64;
+    let per_tile: Vec<Vec<Overlap>> = tiles
+        .par_iter()
+        .map(|area| {
+            // The grid of multiples of step inside the tile.
+            let (gx, gy) = (area.x0.div_euclid(s) * s, area.y0.div_euclid(s) * s);
+            let (gx, gy) = (
+                if gx < area.x0 { gx + s } else { gx },
+                if gy < area.y0 { gy + s } else { gy },
+            );
+            let grid = Grid {
+                x0: gx,
+                y0: gy,
+                step,
+                width: ((area.x1 - gx).max(0) as usize).div_ceil(step),
+                height: ((area.y1 - gy).max(0) as usize).div_ceil(step),
+            };
+            if grid.width == 0 || grid.height == 0 {
+                return Ok(Vec::new());
+            }
+            let mut layers = Vec::new();
+            for (i, (p, img)) in plan.placed.iter().zip(job.images).enumerate() {
+                if p.reaches(area) {
+                    layers.push((
+                        i,
+                        p.sample(img, &grid, Border::Transparent, plan.interpolation, false)?,
+                    ));
                 }
+            }
+            let mut out = Vec::new();
+            for a in 0..layers.len() {
+                for b in a + 1..layers.len() {
+                    let ((i, sa), (j, sb)) = (&layers[a], &layers[b]);
+                    let (ca, cb) = (sa.values.channels(), sb.values.channels());
+                    let mut o = Overlap {
+                        i: *i,
+                        j: *j,
+                        count: 0.0,
+                        sum_i: vec![0.0; colour],
+                        sum_j: vec![0.0; colour],
+                    };
+                    for (k, (&ma, &mb)) in sa.mask.iter().zip(&sb.mask).enumerate() {
+                        if ma && mb {
+                            o.count += 1.0;
+                            for ch in 0..colour {
+                                o.sum_i[ch] += sa.values.data()[k * ca + ch].to_f32() as f64;
+                                o.sum_j[ch] += sb.values.data()[k * cb + ch].to_f32() as f64;
+                            }
+                        }
+                    }
+                    if o.count > 0.0 {
+                        out.push(o);
+                    }
+                }
+            }
+            Ok(out)
+        })
+        .collect::<Result<_>>()?;
+    let mut total: BTreeMap<(usize, usize), Overlap> = BTreeMap::new();
+    for o in per_tile.into_iter().flatten() {
+        match total.get_mut(&(o.i, o.j)) {
+            Some(t) => {
+                t.count += o.count;
+                for ch in 0..colour {
+                    t.sum_i[ch] += o.sum_i[ch];
+                    t.sum_j[ch] += o.sum_j[ch];
+                }
+            }
+            None => {
+                total.insert((o.i, o.j), o);
             }
         }
     }
-    (o.count > 0.0).then_some(o)
+    Ok(total.into_values().collect())
 }
 
-/// The gains of `layers`: `gains[i]` has one entry per channel if `per_channel`, else one entry
-/// (computed on the mean of the channels) that applies to every channel. `sigma_n` is in the
-/// layers' value units, `sigma_g` is dimensionless. An image that overlaps no other keeps gain 1.
-pub fn gains(layers: &[Layer], per_channel: bool, sigma_n: f64, sigma_g: f64) -> Result<Vec<Vec<f64>>> {
-    let n = layers.len();
-    let pairs: Vec<(usize, usize)> = (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect();
-    let overlaps: Vec<Overlap> = pairs.par_iter().filter_map(|&(i, j)| overlap(layers, i, j)).collect();
-    let channels = layers.first().map_or(1, |l| l.channels);
+/// The gains of `n` images from their overlaps: `gains[i]` has one entry per channel if
+/// `per_channel`, else one entry (computed on the mean of the channels) that applies to every
+/// channel. `sigma_n` is in the images' value units, `sigma_g` is dimensionless. An image that
+/// overlaps no other keeps gain 1.
+pub(crate) fn gains(
+    overlaps: &[Overlap],
+    n: usize,
+    channels: usize,
+    per_channel: bool,
+    sigma_n: f64,
+    sigma_g: f64,
+) -> Result<Vec<Vec<f64>>> {
     let systems = if per_channel { channels } else { 1 };
     let (inv_n2, inv_g2) = (1.0 / (sigma_n * sigma_n), 1.0 / (sigma_g * sigma_g));
     let mut out = vec![vec![1.0; systems]; n];
@@ -71,7 +166,7 @@ pub fn gains(layers: &[Layer], per_channel: bool, sigma_n: f64, sigma_g: f64) ->
         };
         let mut a = DMatrix::<f64>::zeros(n, n);
         let mut b = DVector::<f64>::zeros(n);
-        for o in &overlaps {
+        for o in overlaps {
             let (mi, mj) = (mean(&o.sum_i, o.count), mean(&o.sum_j, o.count));
             a[(o.i, o.i)] += o.count * (2.0 * mi * mi * inv_n2 + inv_g2);
             a[(o.j, o.j)] += o.count * (2.0 * mj * mj * inv_n2 + inv_g2);
@@ -86,12 +181,13 @@ pub fn gains(layers: &[Layer], per_channel: bool, sigma_n: f64, sigma_g: f64) ->
                 b[k] = 1.0;
             }
         }
-        let g = a
-            .cholesky()
-            .map(|ch| ch.solve(&b))
-            .ok_or_else(|| Error::degenerate("gain compensation: the overlap system is singular"))?;
+        let g = a.cholesky().map(|ch| ch.solve(&b)).ok_or_else(|| {
+            Error::degenerate("gain compensation: the overlap system is singular")
+        })?;
         if g.iter().any(|v| !v.is_finite() || *v <= 0.0) {
-            return Err(Error::degenerate("gain compensation gave a non-positive gain"));
+            return Err(Error::degenerate(
+                "gain compensation gave a non-positive gain",
+            ));
         }
         for k in 0..n {
             out[k][s] = g[k];
@@ -100,53 +196,41 @@ pub fn gains(layers: &[Layer], per_channel: bool, sigma_n: f64, sigma_g: f64) ->
     Ok(out)
 }
 
-/// Multiply each layer's values by its gains (one per channel, or one for all channels).
-pub fn apply(layers: &mut [Layer], gains: &[Vec<f64>]) {
-    layers.par_iter_mut().zip(gains).for_each(|(layer, g)| {
-        let c = layer.channels;
-        for px in layer.values.chunks_mut(c) {
-            for (ch, v) in px.iter_mut().enumerate() {
-                *v *= g[if g.len() == 1 { 0 } else { ch }] as f32;
-            }
-        }
-    });
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn textured(x0: usize, w: usize, gain: f32, channels: usize) -> Layer {
-        let h = 10;
-        let mut values = Vec::new();
-        for y in 0..h {
-            for x in x0..x0 + w {
-                for ch in 0..channels {
-                    values.push(gain * (50.0 + ((x * 7 + y * 13 + ch * 29) % 60) as f32));
-                }
-            }
+    /// The overlap of two images of means m and gain * m over `count` pixels.
+    fn pair(m: f64, gain: f64, count: f64, channels: usize) -> Overlap {
+        Overlap {
+            i: 0,
+            j: 1,
+            count,
+            sum_i: vec![m * count; channels],
+            sum_j: vec![gain * m * count; channels],
         }
-        Layer { x0, y0: 0, width: w, height: h, channels, values, mask: vec![true; w * h] }
     }
 
     #[test]
     fn a_weak_prior_recovers_the_gain_ratio() {
-        let layers = [textured(0, 30, 1.0, 3), textured(10, 30, 1.3, 3)];
-        let g = gains(&layers, false, 10.0, 1e3).unwrap();
-        // Prior weight 1e-6 against a data weight ~ 2 m^2 / sigma_n^2 ~ 160: bias ~ 1e-8.
+        let g = gains(&[pair(80.0, 1.3, 200.0, 3)], 2, 3, false, 10.0, 1e3).unwrap();
+        // Prior weight 1e-6 against a data weight ~ 2 m^2 / sigma_n^2 ~ 130: bias ~ 1e-8.
         assert!((g[0][0] / g[1][0] - 1.3).abs() < 1e-6, "{g:?}");
     }
 
     #[test]
     fn brown_lowe_defaults_match_the_closed_form() {
-        let layers = [textured(0, 30, 1.0, 1), textured(10, 30, 1.3, 1)];
         let (sn, sg) = (10.0, 0.1);
-        let g = gains(&layers, true, sn, sg).unwrap();
-        // The 2x2 system written out by hand for means m and 1.3 m over the 20x10 overlap.
-        let ov = overlap(&layers, 0, 1).unwrap();
-        let (m1, m2) = (ov.sum_i[0] / ov.count, ov.sum_j[0] / ov.count);
+        let g = gains(&[pair(80.0, 1.3, 200.0, 1)], 2, 1, true, sn, sg).unwrap();
+        // The 2x2 system written out by hand for means m and 1.3 m.
+        let (m1, m2) = (80.0, 104.0);
         let (p, q) = (1.0 / (sn * sn), 1.0 / (sg * sg));
-        let a = nalgebra::Matrix2::new(2.0 * m1 * m1 * p + q, -2.0 * m1 * m2 * p, -2.0 * m1 * m2 * p, 2.0 * m2 * m2 * p + q);
+        let a = nalgebra::Matrix2::new(
+            2.0 * m1 * m1 * p + q,
+            -2.0 * m1 * m2 * p,
+            -2.0 * m1 * m2 * p,
+            2.0 * m2 * m2 * p + q,
+        );
         let x = a.lu().solve(&nalgebra::Vector2::new(q, q)).unwrap();
         assert!((g[0][0] - x[0]).abs() < 1e-12 && (g[1][0] - x[1]).abs() < 1e-12);
         // The prior pulls the ratio towards 1 (here to about 1.25).
@@ -155,18 +239,26 @@ mod tests {
 
     #[test]
     fn per_channel_gains_are_independent() {
-        let mut b = textured(10, 30, 1.0, 2);
-        for px in b.values.chunks_mut(2) {
-            px[1] *= 0.8;
-        }
-        let g = gains(&[textured(0, 30, 1.0, 2), b], true, 10.0, 1e3).unwrap();
+        let mut o = pair(80.0, 1.0, 200.0, 2);
+        o.sum_j[1] *= 0.8;
+        let g = gains(&[o], 2, 2, true, 10.0, 1e3).unwrap();
         assert!((g[0][0] / g[1][0] - 1.0).abs() < 1e-6);
         assert!((g[0][1] / g[1][1] - 0.8).abs() < 1e-6);
     }
 
     #[test]
     fn an_isolated_image_keeps_gain_one() {
-        let layers = [textured(0, 10, 1.0, 1), textured(20, 10, 2.0, 1)];
-        assert_eq!(gains(&layers, false, 10.0, 0.1).unwrap(), vec![vec![1.0], vec![1.0]]);
+        assert_eq!(
+            gains(&[], 2, 1, false, 10.0, 0.1).unwrap(),
+            vec![vec![1.0], vec![1.0]]
+        );
+    }
+
+    #[test]
+    fn the_step_keeps_the_samples_bounded() {
+        assert_eq!(gain_step(800, 739), 1);
+        let s = gain_step(40_000, 30_000);
+        assert!(40_000usize.div_ceil(s) * 30_000usize.div_ceil(s) <= GAIN_SAMPLES);
+        assert!(40_000usize.div_ceil(s - 1) * 30_000usize.div_ceil(s - 1) > GAIN_SAMPLES);
     }
 }

@@ -1,4 +1,5 @@
 use super::*;
+use crate::warp::Image;
 use std::sync::Mutex;
 
 fn translation(tx: f64, ty: f64) -> Matrix3<f64> {
@@ -120,18 +121,28 @@ fn gain_compensation_equalises_a_brightened_copy() {
 }
 
 #[test]
-fn progress_counts_up_to_the_total() {
+fn progress_counts_up_to_the_total_in_each_stage() {
     let img = textured(16, 16, 3);
     let hs = [Matrix3::identity(), translation(5.0, 5.0), translation(-3.0, 9.0)];
     let seen = Mutex::new(Vec::new());
-    let cb = |d: usize, t: usize| seen.lock().unwrap().push((d, t));
-    let opts = MosaicOptions { blend: Blend::MultiBand { levels: 2 }, gain: GainCompensation::PerChannel, ..Default::default() };
+    let cb = |s: Stage, d: usize, t: usize| seen.lock().unwrap().push((s, d, t));
+    let opts = MosaicOptions {
+        blend: Blend::MultiBand { levels: 2 },
+        gain: GainCompensation::PerChannel,
+        tile_size: Some(16),
+        ..Default::default()
+    };
     mosaic(&[img.view(), img.view(), img.view()], &hs, &opts, Some(&cb)).unwrap();
     let seen = seen.into_inner().unwrap();
-    // 3 warps + 1 gain + 1 weights + 3 multi-band layers.
-    assert_eq!(seen.first(), Some(&(0, 8)));
-    assert_eq!(seen.last(), Some(&(8, 8)));
-    assert!(seen.windows(2).all(|w| w[1].0 == w[0].0 + 1));
+    // The 24 x 30 canvas in 16-pixel tiles: 2 x 2 tiles.
+    assert_eq!(seen.first(), Some(&(Stage::Gains, 0, 1)));
+    assert!(seen.contains(&(Stage::Gains, 1, 1)));
+    assert_eq!(seen.iter().find(|s| s.0 == Stage::Blend), Some(&(Stage::Blend, 0, 4)));
+    assert_eq!(seen.last(), Some(&(Stage::Blend, 4, 4)));
+    for stage in [Stage::Gains, Stage::Blend] {
+        let done: Vec<usize> = seen.iter().filter(|s| s.0 == stage).map(|s| s.1).collect();
+        assert!(done.windows(2).all(|w| w[1] > w[0]), "{stage:?}: {done:?}");
+    }
 }
 
 #[test]
@@ -156,35 +167,69 @@ fn bad_inputs_are_refused() {
     assert!(matches!(mosaic(&[f.view()], &[id], &o, None), Err(Error::InvalidArgument { .. })));
 }
 
-/// Layers are warped with a transparent border, which leaves the values outside a layer's
-/// footprint at zero: every blend and the gain estimate must read values only where the mask is
-/// set. Two overlapping layers with ragged masks, their masked-out values NaN or zero: the same
-/// result, and no NaN.
+/// Three overlapping images with perspective (so that tiles cut every overlap at an angle).
+fn three_views() -> (Vec<Image<u8>>, Vec<Matrix3<f64>>) {
+    let imgs = vec![textured(60, 45, 3), textured(50, 40, 3), textured(55, 50, 3)];
+    let hs = vec![Matrix3::identity(), perspective(), Matrix3::new(0.95, -0.08, 25.0, 0.06, 1.02, 18.0, -0.0006, 0.0004, 1.0)];
+    (imgs, hs)
+}
+
+const EVERY: [Blend; 5] = [Blend::First, Blend::Last, Blend::Average, Blend::Feather, Blend::MultiBand { levels: 2 }];
+
+/// A region made alone has the bits of the same pixels of the whole canvas, whatever the region
+/// (the tiles it needs are made the same way), for every blend and seam choice.
 #[test]
-fn blends_never_read_values_outside_a_layers_mask() {
-    let layer = |x0: usize, y0: usize, poison: f32| {
-        let (w, h, c) = (30usize, 20usize, 3usize);
-        let mask: Vec<bool> = (0..w * h).map(|i| (i % w + 2 * (i / w)) % 7 != 0 && i % w < 27).collect();
-        let values = (0..w * h * c).map(|i| if mask[i / c] { 20.0 + ((i * 13) % 200) as f32 } else { poison }).collect();
-        Layer { x0, y0, width: w, height: h, channels: c, values, mask }
-    };
-    let run = |poison: f32| {
-        let mut layers = vec![layer(0, 0, poison), layer(11, 6, poison)];
-        let gains = gain::gains(&layers, true, 10.0, 0.1).unwrap();
-        gain::apply(&mut layers, &gains);
-        let weights: Vec<Vec<f32>> = layers.iter().map(blend::feather_weights).collect();
-        let mut outs = vec![];
-        for mode in [Composite::First, Composite::Last, Composite::Average, Composite::Feather] {
-            outs.push(blend::composite(&layers, &weights, 41, 26, 3, mode));
+fn a_region_made_alone_has_the_bits_of_the_whole_canvas() {
+    let (imgs, hs) = three_views();
+    let views: Vec<_> = imgs.iter().map(|i| i.view()).collect();
+    for blend in EVERY {
+        for seams in [Seams::None, Seams::Distance] {
+            let opts = MosaicOptions { blend, seams: Some(seams), gain: GainCompensation::PerImage, tile_size: Some(16), ..Default::default() };
+            let (plan, _, _) = plan_mosaic(&views, &hs, &opts, None).unwrap();
+            let whole = plan.render(&views, plan.canvas(), None).unwrap();
+            for area in [Area::new(7, 5, 41, 29), Area::new(16, 16, 32, 48), Area::new(0, 30, plan.width as i64, 31)] {
+                let part = plan.render(&views, area, None).unwrap();
+                let c = whole.channels();
+                for y in 0..area.height() {
+                    for x in 0..area.width() {
+                        let (gx, gy) = (x + area.x0 as usize, y + area.y0 as usize);
+                        assert_eq!(part.pixel(x, y), &whole.data()[(gy * whole.width() + gx) * c..][..c], "{blend:?} {seams:?} {area:?}");
+                    }
+                }
+            }
+            assert!(plan.render(&views, Area::new(-1, 0, 4, 4), None).is_err());
         }
-        outs.push(multiband::multiband(&layers, &seams(&layers, &weights, 41, 26), 41, 26, 3, 3, &|| {}));
-        (gains, outs)
-    };
-    let (clean, poisoned) = (run(0.0), run(f32::NAN));
-    assert_eq!(clean.0, poisoned.0);
-    for ((v0, c0), (v1, c1)) in clean.1.iter().zip(&poisoned.1) {
-        assert_eq!(c0, c1);
-        assert!(v1.iter().all(|v| !v.is_nan()));
-        assert_eq!(v0, v1);
+    }
+}
+
+/// Multi-band tiles compute the pixels a pass over the whole canvas would: with warps that are
+/// exact (integer translations, so no tile-dependent rounding of the source points), any tile
+/// size gives the same bits, down to tiles smaller than the pyramid's reach.
+#[test]
+fn multiband_tiles_meet_without_a_trace() {
+    let imgs = [textured(70, 50, 3), textured(60, 55, 3), textured(40, 40, 3)];
+    let views: Vec<_> = imgs.iter().map(|i| i.view()).collect();
+    let hs = [Matrix3::identity(), translation(37.0, 11.0), translation(20.0, 30.0)];
+    for seams in [Seams::None, Seams::Distance] {
+        let run = |tile| {
+            let opts = MosaicOptions { blend: Blend::MultiBand { levels: 4 }, seams: Some(seams), tile_size: Some(tile), ..Default::default() };
+            mosaic(&views, &hs, &opts, None).unwrap().image
+        };
+        let big = run(4096);
+        for tile in [16, 23, 64] {
+            assert!(run(tile) == big, "{seams:?}, tile {tile}");
+        }
+    }
+}
+
+#[test]
+fn flattened_output_has_no_alpha() {
+    let (imgs, hs) = three_views();
+    let views: Vec<_> = imgs.iter().map(|i| i.view()).collect();
+    let with = mosaic(&views, &hs, &MosaicOptions::default(), None).unwrap().image;
+    let flat = mosaic(&views, &hs, &MosaicOptions { output_alpha: false, ..Default::default() }, None).unwrap().image;
+    assert_eq!(flat.channels(), 3);
+    for (a, b) in with.data().chunks(4).zip(flat.data().chunks(3)) {
+        assert_eq!(&a[..3], b);
     }
 }
