@@ -352,7 +352,7 @@ def mosaic(
     *,
     blend: Literal["first", "last", "average", "feather", "multiband"] | None = None,
     levels: int | None = None,
-    seams: Literal["none", "distance"] | None = None,
+    seams: Literal["none", "distance", "graphcut"] | None = None,
     gain_compensation: bool | Literal["image", "channel"] | None = None,
     gain_sigma_n: float | None = None,
     gain_sigma_g: float | None = None,

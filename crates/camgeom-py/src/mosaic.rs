@@ -143,7 +143,8 @@ fn parse_seams(py: Python<'_>, seams: Option<&str>) -> PyResult<Option<Seams>> {
         None => None,
         Some("none") => Some(Seams::None),
         Some("distance") => Some(Seams::Distance),
-        Some(other) => return Err(invalid(py, "seams", format!("expected None, 'none' or 'distance', got {other:?}"))),
+        Some("graphcut") => Some(Seams::GraphCut),
+        Some(other) => return Err(invalid(py, "seams", format!("expected None, 'none', 'distance' or 'graphcut', got {other:?}"))),
     })
 }
 
@@ -190,8 +191,10 @@ fn parse_interpolation(py: Python<'_>, s: &str) -> PyResult<Interpolation> {
 ///     levels: multiband pyramid levels, 1 to 7 (default 5).
 ///     seams: how overlaps are divided: 'none' (every image keeps its whole footprint; overlaps
 ///         are blended throughout), 'distance' (each pixel to the covering image farthest from
-///         its edge: the seam runs along the middle of the overlap); None: 'distance' for
-///         'multiband', 'none' otherwise. 'first' and 'last' ignore seams.
+///         its edge: the seam runs along the middle of the overlap), 'graphcut' (minimum cuts
+///         on the images' colour and gradient differences, found on a canvas downsampled to at
+///         most 0.1 megapixel: the seams run where the images agree, around what moved); None:
+///         'distance' for 'multiband', 'none' otherwise. 'first' and 'last' ignore seams.
 ///     gain_compensation: False (the default), True or 'image' (one gain per image, on the mean
 ///         of the channels), 'channel' (one gain per image and channel): Brown & Lowe's least
 ///         squares over the overlaps' means (sampled every pixel up to 2^20 canvas pixels, on a

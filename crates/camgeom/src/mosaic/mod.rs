@@ -30,6 +30,8 @@ mod canvas;
 mod composite;
 mod feather;
 mod gain;
+mod graphcut;
+mod maxflow;
 mod multiband;
 mod placed;
 mod plan;
@@ -405,6 +407,14 @@ fn plan<T: Pixel>(
     plan.seams = match options.seams_used() {
         Seams::None => SeamPlan::None,
         Seams::Distance => SeamPlan::Distance,
+        Seams::GraphCut => {
+            let job = TileJob {
+                plan: &plan,
+                images,
+                pool: &plan::POOL,
+            };
+            SeamPlan::Labels(graphcut::find(&job, progress)?)
+        }
     };
     Ok(plan)
 }

@@ -2,6 +2,7 @@
 //! ownership weights in [0, 1] that the blends multiply their own weights by.
 
 use super::area::Area;
+use super::graphcut::LabelMap;
 use super::plan::Layer;
 use rayon::prelude::*;
 
@@ -16,6 +17,12 @@ pub enum Seams {
     /// feather weight; ties to the lower index): the seam runs along the middle of the overlap.
     /// Cheap and local, but blind to the content.
     Distance,
+    /// Seams found by minimum graph cuts on the images' colour and gradient differences, on a
+    /// downsampled canvas (at most 0.1 megapixel), starting from the distance seams: they run
+    /// where the images agree, around what moved between them or what parallax displaced. A
+    /// pixel's ownership is the bilinear interpolation of the coarse grid's; where no covering
+    /// image owns any of its four grid points, the distance seam decides.
+    GraphCut,
 }
 
 /// The seams a plan uses.
@@ -23,6 +30,7 @@ pub enum Seams {
 pub(crate) enum SeamPlan {
     None,
     Distance,
+    Labels(LabelMap),
 }
 
 /// Which layers of a tile own which pixels.
@@ -31,6 +39,11 @@ pub(crate) enum Ownership {
     All,
     /// Each pixel of `hull` belongs to one layer (its index; `u32::MAX`: none).
     Owner { hull: Area, owner: Vec<u32> },
+    /// Each layer's share of each pixel of its area.
+    Shares {
+        areas: Vec<Area>,
+        shares: Vec<Vec<f32>>,
+    },
 }
 
 impl Ownership {
@@ -45,6 +58,12 @@ impl Ownership {
                 for (o, &w) in out.iter_mut().zip(&owner[s..s + n]) {
                     *o = (w == li as u32) as u8 as f32;
                 }
+            }
+            Ownership::Shares { areas, shares } => {
+                let a = areas[li];
+                let s = (y - a.y0) as usize * a.width() + (x0 - a.x0) as usize;
+                let n = out.len();
+                out.copy_from_slice(&shares[li][s..s + n]);
             }
         }
     }
@@ -64,7 +83,57 @@ impl SeamPlan {
         match self {
             SeamPlan::None => Ownership::All,
             SeamPlan::Distance => distance_ownership(layers),
+            SeamPlan::Labels(map) => label_ownership(map, layers),
         }
+    }
+}
+
+/// Soft ownership from a label map, the distance seam where it leaves a covered pixel to no
+/// covering image.
+fn label_ownership<T: Sync>(map: &LabelMap, layers: &[Layer<T>]) -> Ownership {
+    let mut shares: Vec<Vec<f32>> = layers
+        .par_iter()
+        .map(|l| {
+            let w = l.area.width();
+            let mut v = vec![0f32; l.area.pixels()];
+            v.par_chunks_mut(w.max(1)).enumerate().for_each(|(r, row)| {
+                let y = l.area.y0 + r as i64;
+                for (k, o) in row.iter_mut().enumerate() {
+                    if l.samples.mask[r * w + k] {
+                        *o = map.share(l.image, l.area.x0 + k as i64, y);
+                    }
+                }
+            });
+            v
+        })
+        .collect();
+    let Ownership::Owner { hull, owner } = distance_ownership(layers) else {
+        unreachable!("distance ownership")
+    };
+    let hw = hull.width();
+    let mut owned = vec![false; hull.pixels()];
+    for (l, sh) in layers.iter().zip(&shares) {
+        let lw = l.area.width();
+        for (k, &v) in sh.iter().enumerate() {
+            if v > 0.0 {
+                let (x, y) = (l.area.x0 + (k % lw) as i64, l.area.y0 + (k / lw) as i64);
+                owned[(y - hull.y0) as usize * hw + (x - hull.x0) as usize] = true;
+            }
+        }
+    }
+    for (li, (l, sh)) in layers.iter().zip(shares.iter_mut()).enumerate() {
+        let lw = l.area.width();
+        for (k, v) in sh.iter_mut().enumerate() {
+            let (x, y) = (l.area.x0 + (k % lw) as i64, l.area.y0 + (k / lw) as i64);
+            let h = (y - hull.y0) as usize * hw + (x - hull.x0) as usize;
+            if !owned[h] && owner[h] == li as u32 {
+                *v = 1.0;
+            }
+        }
+    }
+    Ownership::Shares {
+        areas: layers.iter().map(|l| l.area).collect(),
+        shares,
     }
 }
 
