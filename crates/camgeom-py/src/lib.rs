@@ -7,6 +7,7 @@ mod convert;
 mod errors;
 mod image;
 
+mod align;
 mod calibration;
 mod camera;
 mod checkerboard;
@@ -25,6 +26,7 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     homography::register(m)?;
     warp::register(m)?;
     mosaic::register(m)?;
+    align::register(m)?;
     models::register(m)?;
     checkerboard::register(m)?;
     calibration::register(m)?;

@@ -31,6 +31,7 @@ pub mod homography;
 pub mod ransac;
 pub mod warp;
 pub mod mosaic;
+pub mod align;
 pub mod checkerboard;
 pub mod calibration;
 pub mod models;
