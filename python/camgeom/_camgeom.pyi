@@ -363,6 +363,41 @@ def mosaic(
     tile_size: int | None = None,
     progress: Callable[[int, int, str], object] | None = None,
 ) -> MosaicResult: ...
+@final
+class SurfaceMosaicResult:
+    @property
+    def image(self) -> _ImageArray: ...
+    @property
+    def surface(self) -> Literal["cylinder", "sphere"]: ...
+    @property
+    def pixels_per_radian(self) -> float: ...
+    @property
+    def origin(self) -> tuple[float, float]: ...
+    @property
+    def wraps(self) -> bool: ...
+    @property
+    def gains(self) -> F64Array: ...
+
+def mosaic_rotations(
+    images: Sequence[_ImageArray],
+    rotations: Sequence[ArrayLike] | ArrayLike,
+    intrinsics: Sequence[ArrayLike] | ArrayLike,
+    *,
+    surface: Literal["cylinder", "sphere"] | None = None,
+    pixels_per_radian: float | None = None,
+    blend: Literal["first", "last", "average", "feather", "multiband"] | None = None,
+    levels: int | None = None,
+    seams: Literal["none", "distance", "graphcut"] | None = None,
+    gain_compensation: bool | Literal["image", "channel"] | None = None,
+    gain_sigma_n: float | None = None,
+    gain_sigma_g: float | None = None,
+    interpolation: _Interpolation | None = None,
+    reference: int | None = None,
+    use_alpha: bool | None = None,
+    alpha: bool | None = None,
+    tile_size: int | None = None,
+    progress: Callable[[int, int, str], object] | None = None,
+) -> SurfaceMosaicResult: ...
 def feather_weights(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.float32]: ...
 
 # -- alignment --

@@ -54,6 +54,7 @@ impl AlignmentResult {
     fn motion(&self) -> &'static str {
         match self.a.motion {
             Motion::Planar => "planar",
+            Motion::Rotation => "rotation",
         }
     }
     #[getter]
@@ -138,7 +139,10 @@ impl AlignmentResult {
 ///     sizes: N (width, height) pairs.
 ///     matches: sequence of (i, j, points_i, points_j): matched pixels of images i and j, (M, 2)
 ///         arrays each (pixel (0, 0) = centre of the top-left pixel), outliers allowed.
-///     motion: 'planar' (views of one plane; the default).
+///     motion: 'planar' (views of one plane; the default) or 'rotation' (a camera turning about
+///         its centre: a rotation per image and one focal length, estimated from the pairs'
+///         homographies then refined with the rotations; principal points at the image centres,
+///         square pixels, no distortion).
 ///     reference: the reference image; None: the centre of the match graph's spanning tree.
 ///     threshold: each pair's RANSAC inlier threshold, pixels (default 3).
 ///     seed: RANSAC seed (default 0).
@@ -205,11 +209,12 @@ fn align_images(
     let motion = match motion {
         None => d.motion,
         Some("planar") => Motion::Planar,
+        Some("rotation") => Motion::Rotation,
         Some(other) => {
             return Err(invalid(
                 py,
                 "motion",
-                format!("expected 'planar', got {other:?}"),
+                format!("expected 'planar' or 'rotation', got {other:?}"),
             ))
         }
     };

@@ -1,9 +1,11 @@
-//! Bindings for mosaics: numpy images in, the RGBA (or gray+alpha) canvas and its offset out.
+//! Bindings for mosaics: numpy images in, the canvas (colour, alpha) and where it lies out.
 
 use crate::convert::matrix3;
 use crate::errors::{invalid, IntoPy};
-use camgeom::mosaic::{self as core, Blend, GainCompensation, MosaicOptions, Seams, Stage};
 use crate::image::{image_out, AnyImage, SampleType};
+use camgeom::mosaic::{
+    self as core, Blend, GainCompensation, MosaicOptions, Seams, Stage, Surface,
+};
 use camgeom::warp::{ImageView, Interpolation};
 use nalgebra::Matrix3;
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
@@ -37,7 +39,10 @@ pub struct MosaicResult {
 impl MosaicResult {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let shape: Vec<usize> = self.image.bind(py).getattr("shape")?.extract()?;
-        Ok(format!("MosaicResult(image shape {shape:?}, offset {:?})", self.offset))
+        Ok(format!(
+            "MosaicResult(image shape {shape:?}, offset {:?})",
+            self.offset
+        ))
     }
 }
 
@@ -61,13 +66,14 @@ impl PyProgress {
     }
 }
 
-fn run<T: SampleType>(
+/// Run `job` on the images as views of one sample type (the first image's), with the GIL
+/// released and `progress` called back; re-raise the callback's first exception.
+fn with_views<T: SampleType, R: Send>(
     py: Python<'_>,
     images: &[AnyImage<'_>],
-    homographies: Vec<Matrix3<f64>>,
-    options: MosaicOptions,
     progress: Option<&PyProgress>,
-) -> PyResult<MosaicResult> {
+    job: impl FnOnce(&[ImageView<T>], core::Progress) -> camgeom::Result<R> + Send,
+) -> PyResult<R> {
     let views = images
         .iter()
         .enumerate()
@@ -76,7 +82,11 @@ fn run<T: SampleType>(
                 invalid(
                     py,
                     &format!("images[{i}]"),
-                    format!("expected the dtype of images[0] ({}), got {}", images[0].dtype_name(), im.dtype_name()),
+                    format!(
+                        "expected the dtype of images[0] ({}), got {}",
+                        images[0].dtype_name(),
+                        im.dtype_name()
+                    ),
                 )
             })
         })
@@ -86,18 +96,40 @@ fn run<T: SampleType>(
             p.call(s, d, t)
         }
     };
-    let result = py.detach(|| core::mosaic(&views, &homographies, &options, Some(&cb)));
+    let result = py.detach(|| job(&views, &cb));
     if let Some(p) = progress {
         if let Some(e) = p.error.lock().unwrap_or_else(|e| e.into_inner()).take() {
             return Err(e);
         }
     }
-    let m = result.py_err(py)?;
-    // A flattened gray mosaic is (H, W), like a gray input.
-    let channel_axis = m.image.channels() > 1;
-    let image = image_out(py, m.image, channel_axis)?;
-    let k = m.gains.first().map_or(1, |g| g.len());
-    let gains = PyArray1::from_vec(py, m.gains.concat()).reshape([m.gains.len(), k])?;
+    result.py_err(py)
+}
+
+/// A mosaic's canvas as an array: (H, W, C) with the colour channels and alpha, or (H, W) for
+/// a flattened gray one (like a gray input).
+fn canvas_out<T: SampleType>(py: Python<'_>, img: camgeom::warp::Image<T>) -> PyResult<Py<PyAny>> {
+    let channel_axis = img.channels() > 1;
+    Ok(image_out(py, img, channel_axis)?.unbind())
+}
+
+fn gains_out(py: Python<'_>, gains: &[Vec<f64>]) -> PyResult<Py<PyAny>> {
+    let k = gains.first().map_or(1, |g| g.len());
+    Ok(PyArray1::from_vec(py, gains.concat())
+        .reshape([gains.len(), k])?
+        .into_any()
+        .unbind())
+}
+
+fn run_planar<T: SampleType>(
+    py: Python<'_>,
+    images: &[AnyImage<'_>],
+    homographies: Vec<Matrix3<f64>>,
+    options: MosaicOptions,
+    progress: Option<&PyProgress>,
+) -> PyResult<MosaicResult> {
+    let m = with_views::<T, _>(py, images, progress, |views, p| {
+        core::mosaic(views, &homographies, &options, Some(p))
+    })?;
     let n = m.canvas_from_image.len();
     let mut flat = Vec::with_capacity(n * 9);
     for hm in &m.canvas_from_image {
@@ -109,10 +141,87 @@ fn run<T: SampleType>(
     }
     let canvas_from_image = PyArray1::from_vec(py, flat).reshape([n, 3, 3])?;
     Ok(MosaicResult {
-        image: image.unbind(),
+        gains: gains_out(py, &m.gains)?,
+        image: canvas_out(py, m.image)?,
         offset: (m.offset[0], m.offset[1]),
-        gains: gains.into_any().unbind(),
         canvas_from_image: canvas_from_image.into_any().unbind(),
+    })
+}
+
+/// The result of `mosaic_rotations`.
+///
+/// Attributes:
+///     image: the canvas, as ``MosaicResult.image``.
+///     surface: 'cylinder' or 'sphere'.
+///     pixels_per_radian: canvas pixels per radian f.
+///     origin: (u0, v0): canvas pixel (u, v) is longitude (u + u0) / f and, on the cylinder,
+///         height (v + v0) / f on the unit cylinder, on the sphere latitude (v + v0) / f
+///         (radians; longitude 0 on the world's +Z axis, positive towards +X; heights and
+///         latitudes positive downwards, along +Y).
+///     wraps: whether the canvas is a full turn (its width exactly 2 pi f pixels, column 0
+///         following the last).
+///     gains: as ``MosaicResult.gains``.
+#[pyclass(frozen, module = "camgeom._camgeom")]
+pub struct SurfaceMosaicResult {
+    #[pyo3(get)]
+    image: Py<PyAny>,
+    #[pyo3(get)]
+    surface: &'static str,
+    #[pyo3(get)]
+    pixels_per_radian: f64,
+    #[pyo3(get)]
+    origin: (f64, f64),
+    #[pyo3(get)]
+    wraps: bool,
+    #[pyo3(get)]
+    gains: Py<PyAny>,
+}
+
+#[pymethods]
+impl SurfaceMosaicResult {
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let shape: Vec<usize> = self.image.bind(py).getattr("shape")?.extract()?;
+        Ok(format!(
+            "SurfaceMosaicResult({} canvas {shape:?}, {:.2} px/rad, wraps={})",
+            self.surface, self.pixels_per_radian, self.wraps
+        ))
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_surface<T: SampleType>(
+    py: Python<'_>,
+    images: &[AnyImage<'_>],
+    rotations: Vec<Matrix3<f64>>,
+    intrinsics: Vec<Matrix3<f64>>,
+    surface: Surface,
+    pixels_per_radian: Option<f64>,
+    options: MosaicOptions,
+    progress: Option<&PyProgress>,
+) -> PyResult<SurfaceMosaicResult> {
+    let m = with_views::<T, _>(py, images, progress, |views, p| {
+        core::mosaic_rotations(
+            views,
+            &rotations,
+            &intrinsics,
+            surface,
+            pixels_per_radian,
+            &options,
+            Some(p),
+        )
+    })?;
+    let c = m.canvas;
+    Ok(SurfaceMosaicResult {
+        gains: gains_out(py, &m.gains)?,
+        image: canvas_out(py, m.image)?,
+        surface: if c.surface == Surface::Sphere {
+            "sphere"
+        } else {
+            "cylinder"
+        },
+        pixels_per_radian: c.pixels_per_radian,
+        origin: (c.u0, c.v0),
+        wraps: c.wraps,
     })
 }
 
@@ -133,7 +242,13 @@ fn parse_blend(py: Python<'_>, blend: &str, levels: usize) -> PyResult<Blend> {
         "feather" => Blend::Feather,
         "multiband" => Blend::MultiBand { levels },
         other => {
-            return Err(invalid(py, "blend", format!("expected 'first', 'last', 'average', 'feather' or 'multiband', got {other:?}")))
+            return Err(invalid(
+                py,
+                "blend",
+                format!(
+                    "expected 'first', 'last', 'average', 'feather' or 'multiband', got {other:?}"
+                ),
+            ))
         }
     })
 }
@@ -144,7 +259,13 @@ fn parse_seams(py: Python<'_>, seams: Option<&str>) -> PyResult<Option<Seams>> {
         Some("none") => Some(Seams::None),
         Some("distance") => Some(Seams::Distance),
         Some("graphcut") => Some(Seams::GraphCut),
-        Some(other) => return Err(invalid(py, "seams", format!("expected None, 'none', 'distance' or 'graphcut', got {other:?}"))),
+        Some(other) => {
+            return Err(invalid(
+                py,
+                "seams",
+                format!("expected None, 'none', 'distance' or 'graphcut', got {other:?}"),
+            ))
+        }
     })
 }
 
@@ -155,7 +276,11 @@ fn parse_gain(py: Python<'_>, gain: &GainArg) -> PyResult<GainCompensation> {
         GainArg::Mode(m) => match m.as_str() {
             "image" => Ok(GainCompensation::PerImage),
             "channel" => Ok(GainCompensation::PerChannel),
-            other => Err(invalid(py, "gain_compensation", format!("expected False, True, 'image' or 'channel', got {other:?}"))),
+            other => Err(invalid(
+                py,
+                "gain_compensation",
+                format!("expected False, True, 'image' or 'channel', got {other:?}"),
+            )),
         },
     }
 }
@@ -165,8 +290,110 @@ fn parse_interpolation(py: Python<'_>, s: &str) -> PyResult<Interpolation> {
         "nearest" => Ok(Interpolation::Nearest),
         "bilinear" => Ok(Interpolation::Bilinear),
         "bicubic" => Ok(Interpolation::Bicubic),
-        other => Err(invalid(py, "interpolation", format!("expected 'nearest', 'bilinear' or 'bicubic', got {other:?}"))),
+        other => Err(invalid(
+            py,
+            "interpolation",
+            format!("expected 'nearest', 'bilinear' or 'bicubic', got {other:?}"),
+        )),
     }
+}
+
+/// The blending options of `mosaic` and `mosaic_rotations`: the core's defaults where not given.
+#[allow(clippy::too_many_arguments)]
+fn blend_options(
+    py: Python<'_>,
+    blend: Option<&str>,
+    levels: Option<usize>,
+    seams: Option<&str>,
+    gain_compensation: Option<GainArg>,
+    gain_sigma_n: Option<f64>,
+    gain_sigma_g: Option<f64>,
+    interpolation: Option<&str>,
+    reference: Option<usize>,
+    use_alpha: Option<bool>,
+    alpha: Option<bool>,
+    tile_size: Option<usize>,
+) -> PyResult<MosaicOptions> {
+    let d = MosaicOptions::default();
+    Ok(MosaicOptions {
+        blend: match blend {
+            Some(b) => parse_blend(py, b, levels.unwrap_or(core::DEFAULT_LEVELS))?,
+            None => d.blend,
+        },
+        seams: parse_seams(py, seams)?,
+        gain: match &gain_compensation {
+            Some(g) => parse_gain(py, g)?,
+            None => d.gain,
+        },
+        gain_sigma_n: gain_sigma_n.unwrap_or(d.gain_sigma_n),
+        gain_sigma_g: gain_sigma_g.unwrap_or(d.gain_sigma_g),
+        interpolation: match interpolation {
+            Some(i) => parse_interpolation(py, i)?,
+            None => d.interpolation,
+        },
+        reference,
+        use_alpha: use_alpha.unwrap_or(d.use_alpha),
+        output_alpha: alpha.unwrap_or(d.output_alpha),
+        tile_size,
+        ..d
+    })
+}
+
+fn py_progress(py: Python<'_>, progress: Option<Py<PyAny>>) -> PyResult<Option<PyProgress>> {
+    match progress {
+        Some(cb) if !cb.bind(py).is_callable() => Err(invalid(
+            py,
+            "progress",
+            "expected a callable progress(done, total, stage) or None",
+        )),
+        p => Ok(p.map(|callback| PyProgress {
+            callback,
+            error: Mutex::new(None),
+        })),
+    }
+}
+
+fn extract_images<'py>(
+    py: Python<'py>,
+    images: &Bound<'py, PyAny>,
+) -> PyResult<Vec<AnyImage<'py>>> {
+    let items: Vec<Bound<'py, PyAny>> = images
+        .try_iter()
+        .map_err(|_| invalid(py, "images", "expected a sequence of arrays"))?
+        .collect::<PyResult<_>>()?;
+    if items.is_empty() {
+        return Err(invalid(py, "images", "expected at least one image"));
+    }
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, im)| AnyImage::extract(im, &format!("images[{i}]")))
+        .collect()
+}
+
+/// One 3x3 matrix per image, from a sequence or an (N, 3, 3) array.
+fn matrices(
+    py: Python<'_>,
+    obj: &Bound<'_, PyAny>,
+    name: &str,
+    n: usize,
+) -> PyResult<Vec<Matrix3<f64>>> {
+    let items: Vec<Bound<'_, PyAny>> = obj
+        .try_iter()
+        .map_err(|_| invalid(py, name, "expected a sequence of 3x3 arrays"))?
+        .collect::<PyResult<_>>()?;
+    if items.len() != n {
+        return Err(invalid(
+            py,
+            name,
+            format!("expected one per image ({n}), got {}", items.len()),
+        ));
+    }
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, h)| matrix3(h, &format!("{name}[{i}]")))
+        .collect()
 }
 
 /// Mosaic of N images on the plane of a reference image.
@@ -210,7 +437,7 @@ fn parse_interpolation(py: Python<'_>, s: &str) -> PyResult<Interpolation> {
 ///     alpha: give the output an alpha channel (coverage); False: the colour channels only,
 ///         black where no image covers the canvas (for formats without alpha, such as JPEG).
 ///     tile_size: side of the square tiles the canvas is made in (16 to 4096 pixels; None: 256,
-///         512 for 'multiband'). Memory is the output plus a few tiles' buffers per thread.
+///         1024 for 'multiband'). Memory is the output plus a few tiles' buffers per thread.
 ///     progress: a callable ``progress(done, total, stage)`` called as each stage advances
 ///         ('gains', 'seams', 'blend'; ``done`` counts up to ``total`` within a stage), from any
 ///         thread but never concurrently; an exception it raises is re-raised once the mosaic is
@@ -223,10 +450,7 @@ fn parse_interpolation(py: Python<'_>, s: &str) -> PyResult<Interpolation> {
 #[pyfunction]
 #[pyo3(signature = (images, homographies, *, blend = None, levels = None, seams = None, gain_compensation = None,
     gain_sigma_n = None, gain_sigma_g = None, interpolation = None, reference = None,
-    use_alpha = None, alpha = None, tile_size = None, progress = None),
-    text_signature = "(images, homographies, *, blend=None, levels=None, seams=None, gain_compensation=None, \
-        gain_sigma_n=None, gain_sigma_g=None, interpolation=None, reference=None, use_alpha=None, alpha=None, \
-        tile_size=None, progress=None)")]
+    use_alpha = None, alpha = None, tile_size = None, progress = None))]
 #[allow(clippy::too_many_arguments)]
 fn mosaic(
     py: Python<'_>,
@@ -245,64 +469,121 @@ fn mosaic(
     tile_size: Option<usize>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<MosaicResult> {
-    let items: Vec<Bound<'_, PyAny>> = images
-        .try_iter()
-        .map_err(|_| invalid(py, "images", "expected a sequence of arrays"))?
-        .collect::<PyResult<_>>()?;
-    let hs: Vec<Bound<'_, PyAny>> = homographies
-        .try_iter()
-        .map_err(|_| invalid(py, "homographies", "expected a sequence of 3x3 arrays"))?
-        .collect::<PyResult<_>>()?;
-    if items.is_empty() {
-        return Err(invalid(py, "images", "expected at least one image"));
-    }
-    if hs.len() != items.len() {
-        return Err(invalid(py, "homographies", format!("expected one per image ({}), got {}", items.len(), hs.len())));
-    }
-    let hs = hs
-        .iter()
-        .enumerate()
-        .map(|(i, h)| matrix3(h, &format!("homographies[{i}]")))
-        .collect::<PyResult<Vec<_>>>()?;
-    let d = MosaicOptions::default();
-    let options = MosaicOptions {
-        blend: match blend {
-            Some(b) => parse_blend(py, b, levels.unwrap_or(core::DEFAULT_LEVELS))?,
-            None => d.blend,
-        },
-        seams: parse_seams(py, seams)?,
-        gain: match &gain_compensation {
-            Some(g) => parse_gain(py, g)?,
-            None => d.gain,
-        },
-        gain_sigma_n: gain_sigma_n.unwrap_or(d.gain_sigma_n),
-        gain_sigma_g: gain_sigma_g.unwrap_or(d.gain_sigma_g),
-        interpolation: match interpolation {
-            Some(i) => parse_interpolation(py, i)?,
-            None => d.interpolation,
-        },
+    let images = extract_images(py, images)?;
+    let hs = matrices(py, homographies, "homographies", images.len())?;
+    let options = blend_options(
+        py,
+        blend,
+        levels,
+        seams,
+        gain_compensation,
+        gain_sigma_n,
+        gain_sigma_g,
+        interpolation,
         reference,
-        use_alpha: use_alpha.unwrap_or(d.use_alpha),
-        output_alpha: alpha.unwrap_or(d.output_alpha),
+        use_alpha,
+        alpha,
         tile_size,
-        ..d
-    };
-    if let Some(cb) = &progress {
-        if !cb.bind(py).is_callable() {
-            return Err(invalid(py, "progress", "expected a callable progress(done, total) or None"));
-        }
-    }
-    let progress = progress.map(|callback| PyProgress { callback, error: Mutex::new(None) });
-    let images = items
-        .iter()
-        .enumerate()
-        .map(|(i, im)| AnyImage::extract(im, &format!("images[{i}]")))
-        .collect::<PyResult<Vec<_>>>()?;
+    )?;
+    let progress = py_progress(py, progress)?;
     let p = progress.as_ref();
     match &images[0] {
-        AnyImage::U8(_) => run::<u8>(py, &images, hs, options, p),
-        AnyImage::U16(_) => run::<u16>(py, &images, hs, options, p),
-        AnyImage::F32(_) => run::<f32>(py, &images, hs, options, p),
+        AnyImage::U8(_) => run_planar::<u8>(py, &images, hs, options, p),
+        AnyImage::U16(_) => run_planar::<u16>(py, &images, hs, options, p),
+        AnyImage::F32(_) => run_planar::<f32>(py, &images, hs, options, p),
+    }
+}
+
+/// Mosaic of N images taken by a camera turning about its centre, on a cylinder or a sphere.
+///
+/// Image i has rotation ``rotations[i]`` (``cam_from_world``: X right, Y down, Z forward; the
+/// world frame is any common frame, typically the reference camera's) and camera matrix
+/// ``intrinsics[i]`` (pixels, [[fx, s, cx], [0, fy, cy], [0, 0, 1]], no distortion). Canvas pixel
+/// (u, v) is the direction at longitude (u + u0) / f (0 on the world's +Z axis, positive towards
+/// +X) and, on the cylinder, height (v + v0) / f on the unit cylinder about Y, on the sphere
+/// latitude (v + v0) / f (positive downwards); see ``SurfaceMosaicResult``. The canvas holds every
+/// footprint: a full turn when they leave no gap (a whole number of pixels per turn, the seam at
+/// longitude -pi), else the arc they cover.
+///
+/// Args:
+///     images: as in ``mosaic``.
+///     rotations: N rotation matrices (or an (N, 3, 3) array).
+///     intrinsics: N camera matrices (or an (N, 3, 3) array).
+///     surface: 'cylinder' (the default) or 'sphere'. A cylinder refuses an image that sees
+///         straight up or down (its footprint there is unbounded).
+///     pixels_per_radian: canvas resolution f (default: the reference image's fx; ``reference``
+///         defaults to image 0).
+///     blend, levels, seams, gain_compensation, gain_sigma_n, gain_sigma_g, interpolation,
+///         use_alpha, alpha, tile_size, progress: as in ``mosaic``. Feather weights are each
+///         image's source-pixel distance to its border times f / fx.
+///
+/// Returns:
+///     SurfaceMosaicResult.
+#[pyfunction]
+#[pyo3(signature = (images, rotations, intrinsics, *, surface = None, pixels_per_radian = None, blend = None, levels = None,
+    seams = None, gain_compensation = None, gain_sigma_n = None, gain_sigma_g = None, interpolation = None, reference = None,
+    use_alpha = None, alpha = None, tile_size = None, progress = None))]
+#[allow(clippy::too_many_arguments)]
+fn mosaic_rotations(
+    py: Python<'_>,
+    images: &Bound<'_, PyAny>,
+    rotations: &Bound<'_, PyAny>,
+    intrinsics: &Bound<'_, PyAny>,
+    surface: Option<&str>,
+    pixels_per_radian: Option<f64>,
+    blend: Option<&str>,
+    levels: Option<usize>,
+    seams: Option<&str>,
+    gain_compensation: Option<GainArg>,
+    gain_sigma_n: Option<f64>,
+    gain_sigma_g: Option<f64>,
+    interpolation: Option<&str>,
+    reference: Option<usize>,
+    use_alpha: Option<bool>,
+    alpha: Option<bool>,
+    tile_size: Option<usize>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<SurfaceMosaicResult> {
+    let images = extract_images(py, images)?;
+    let rs = matrices(py, rotations, "rotations", images.len())?;
+    let ks = matrices(py, intrinsics, "intrinsics", images.len())?;
+    let surface = match surface.unwrap_or("cylinder") {
+        "cylinder" => Surface::Cylinder,
+        "sphere" => Surface::Sphere,
+        other => {
+            return Err(invalid(
+                py,
+                "surface",
+                format!("expected 'cylinder' or 'sphere', got {other:?}"),
+            ))
+        }
+    };
+    let options = blend_options(
+        py,
+        blend,
+        levels,
+        seams,
+        gain_compensation,
+        gain_sigma_n,
+        gain_sigma_g,
+        interpolation,
+        reference,
+        use_alpha,
+        alpha,
+        tile_size,
+    )?;
+    let progress = py_progress(py, progress)?;
+    let p = progress.as_ref();
+    match &images[0] {
+        AnyImage::U8(_) => {
+            run_surface::<u8>(py, &images, rs, ks, surface, pixels_per_radian, options, p)
+        }
+        AnyImage::U16(_) => {
+            run_surface::<u16>(py, &images, rs, ks, surface, pixels_per_radian, options, p)
+        }
+        AnyImage::F32(_) => {
+            run_surface::<f32>(py, &images, rs, ks, surface, pixels_per_radian, options, p)
+        }
     }
 }
 
@@ -315,13 +596,19 @@ fn mosaic(
 ///     mask: (H, W) bool array.
 #[pyfunction]
 fn feather_weights<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-    let arr = py.import("numpy")?.call_method1("ascontiguousarray", (mask,))?;
+    let arr = py
+        .import("numpy")?
+        .call_method1("ascontiguousarray", (mask,))?;
     let arr = arr
         .cast_into::<PyArrayDyn<bool>>()
         .map_err(|_| invalid(py, "mask", "expected a bool array"))?;
     let shape = arr.shape().to_vec();
     let [h, w] = shape[..] else {
-        return Err(invalid(py, "mask", format!("expected an (H, W) array, got shape {shape:?}")));
+        return Err(invalid(
+            py,
+            "mask",
+            format!("expected an (H, W) array, got shape {shape:?}"),
+        ));
     };
     let ro = arr.readonly();
     let m = ro.as_slice()?;
@@ -331,7 +618,9 @@ fn feather_weights<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>) -> PyResult<B
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<MosaicResult>()?;
+    m.add_class::<SurfaceMosaicResult>()?;
     m.add_function(wrap_pyfunction!(mosaic, m)?)?;
+    m.add_function(wrap_pyfunction!(mosaic_rotations, m)?)?;
     m.add_function(wrap_pyfunction!(feather_weights, m)?)?;
     Ok(())
 }

@@ -20,6 +20,9 @@
 mod bundle;
 mod graph;
 mod planar;
+mod rotation;
+
+pub use rotation::focal_from_homography;
 
 use crate::homography::find_homography_ransac;
 use crate::ransac::RansacOptions;
@@ -34,6 +37,9 @@ use rayon::prelude::*;
 pub enum Motion {
     /// Views of one plane: a homography per image to the reference's plane.
     Planar,
+    /// A camera turning about its centre (any scene): a rotation per image and one focal
+    /// length (principal points at the image centres, square pixels, no distortion).
+    Rotation,
 }
 
 /// Matched pixels of images `i` and `j`: `points_i[k]` (in image i) and `points_j[k]` (in j).
@@ -354,6 +360,22 @@ pub fn align(
     };
     let refined = match options.motion {
         Motion::Planar => refine_planar(sizes, &initial, &tracks, &free, reference, &bundle_opts)?,
+        Motion::Rotation => {
+            let verified: Vec<(usize, usize, Matrix3<f64>)> = pairs
+                .iter()
+                .filter(|p| p.verified && inside[p.i])
+                .filter_map(|p| p.j_from_i.map(|h| (p.i, p.j, h)))
+                .collect();
+            rotation::refine(
+                sizes,
+                &initial,
+                &verified,
+                &tracks,
+                &free,
+                reference,
+                &bundle_opts,
+            )?
+        }
     };
     // Per-pair and overall residuals.
     let mut sums = vec![(0.0, 0usize); pairs.len()];

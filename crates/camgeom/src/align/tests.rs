@@ -300,3 +300,79 @@ fn bad_inputs_are_refused() {
         Err(Error::NoConsensus(_))
     ));
 }
+
+/// `cam_from_world` of `n` views turning a full circle about the vertical axis (with some tilt
+/// and roll), each with a ~60 degree horizontal field of view at f = 560 (640 x 480).
+pub(crate) fn circle(n: usize) -> Vec<Matrix3<f64>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    (0..n)
+        .map(|k| {
+            let yaw = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+            let tilt: f64 = rng.random_range(-0.08..0.08);
+            let roll: f64 = rng.random_range(-0.05..0.05);
+            // world_from_cam = Ry(yaw) Rx(tilt) Rz(roll); cam_from_world its transpose.
+            let w = crate::rotation::matrix_from_rvec(&[0.0, yaw, 0.0])
+                * crate::rotation::matrix_from_rvec(&[tilt, 0.0, 0.0])
+                * crate::rotation::matrix_from_rvec(&[0.0, 0.0, roll]);
+            w.transpose()
+        })
+        .collect()
+}
+
+#[test]
+fn a_full_turn_gives_the_rotations_within_a_tenth_of_a_degree_and_the_focal_within_a_percent() {
+    let (f, size) = (560.0, (640usize, 480usize));
+    let c = [(size.0 as f64 - 1.0) / 2.0, (size.1 as f64 - 1.0) / 2.0];
+    let k = Matrix3::new(f, 0.0, c[0], 0.0, f, c[1], 0.0, 0.0, 1.0);
+    let rs = circle(10);
+    // ref_from_image of each view as seen from view 0, so that correspondences() applies.
+    let hs: Vec<Matrix3<f64>> = rs
+        .iter()
+        .map(|r| k * rs[0] * r.transpose() * k.try_inverse().unwrap())
+        .collect();
+    // Pairs more than ~90 degrees apart map through the horizon: correspondences() keeps only
+    // points landing in front (they land inside the other image only for neighbours).
+    let corr: Vec<_> = correspondences(&hs, size, 0.5, 0.25, 13)
+        .into_iter()
+        .filter(|(i, j, _, _)| {
+            let d = (*j as i64 - *i as i64).rem_euclid(10);
+            d == 1 || d == 9
+        })
+        .collect();
+    assert_eq!(
+        corr.len(),
+        10,
+        "every neighbouring pair overlaps, the last closing the circle"
+    );
+    let m = as_matches(&corr);
+    let a = align(
+        &[size; 10],
+        &m,
+        &AlignOptions {
+            motion: Motion::Rotation,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(a.left_out.is_empty());
+    let focal = a.focal.unwrap();
+    let mut worst: f64 = 0.0;
+    for i in 0..10 {
+        for j in 0..10 {
+            let (ri, rj) = (a.rotations[i].unwrap(), a.rotations[j].unwrap());
+            let est = rj * ri.transpose();
+            let tru = rs[j] * rs[i].transpose();
+            let e = crate::rotation::rvec_from_matrix(&(est * tru.transpose()));
+            worst = worst.max(
+                (e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+                    .sqrt()
+                    .to_degrees(),
+            );
+        }
+    }
+    eprintln!("full turn: focal {focal:.3} (true {f}), worst relative rotation {worst:.4} deg, rms {:.3} px", a.rms);
+    // 0.5 px noise over ~300 inliers per pair: the angles are known to ~1e-3 degrees, the focal
+    // length to ~0.1%; the requirements are 0.1 degree and 1%.
+    assert!((focal - f).abs() < 0.01 * f, "focal {focal}");
+    assert!(worst < 0.1, "worst relative rotation {worst} degrees");
+}

@@ -46,7 +46,7 @@ pub use multiband::MAX_LEVELS;
 pub const DEFAULT_LEVELS: usize = 5;
 pub use plan::MosaicPlan;
 pub use seams::Seams;
-pub use surface::{Surface, SurfaceMap};
+pub use surface::{Surface, SurfaceCanvas, SurfaceMap};
 
 use crate::warp::{ImageView, Interpolation, Pixel};
 use crate::{Error, Result};
@@ -491,6 +491,162 @@ pub fn mosaic<T: Pixel>(
         offset,
         gains: plan.gains.clone(),
         canvas_from_image,
+    })
+}
+
+/// The result of [`mosaic_rotations`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceMosaic<T> {
+    /// The canvas: colour channels then alpha (coverage), in the input's sample type.
+    pub image: crate::warp::Image<T>,
+    /// Where the canvas lies on its surface.
+    pub canvas: SurfaceCanvas,
+    /// The gains applied to each image (as [`Mosaic::gains`]).
+    pub gains: Vec<Vec<f64>>,
+}
+
+/// Plan the mosaic of a camera turning about its centre on a cylinder or a sphere (see
+/// [`mosaic_rotations`]).
+pub fn plan_mosaic_rotations<T: Pixel>(
+    images: &[ImageView<T>],
+    cam_from_world: &[Matrix3<f64>],
+    intrinsics: &[Matrix3<f64>],
+    surface: Surface,
+    pixels_per_radian: Option<f64>,
+    options: &MosaicOptions,
+    progress: Option<Progress>,
+) -> Result<(MosaicPlan, SurfaceCanvas)> {
+    let n = images.len();
+    if n == 0 {
+        return Err(Error::not_enough("a mosaic (images)", 1, 0));
+    }
+    for (name, v) in [
+        ("cam_from_world", cam_from_world.len()),
+        ("intrinsics", intrinsics.len()),
+    ] {
+        if v != n {
+            return Err(Error::invalid(
+                name,
+                format!("expected one per image ({n}), got {v}"),
+            ));
+        }
+    }
+    for (i, r) in cam_from_world.iter().enumerate() {
+        crate::rotation::check_rotation(&format!("cam_from_world[{i}]"), r)?;
+    }
+    for (i, k) in intrinsics.iter().enumerate() {
+        let ok = k.iter().all(|v| v.is_finite())
+            && k[(2, 0)] == 0.0
+            && k[(2, 1)] == 0.0
+            && k[(2, 2)] == 1.0
+            && k[(0, 0)] > 0.0
+            && k[(1, 1)] > 0.0
+            && k[(1, 0)] == 0.0;
+        if !ok {
+            return Err(Error::invalid(
+                format!("intrinsics[{i}]"),
+                format!("expected a camera matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, got {k:?}"),
+            ));
+        }
+    }
+    if surface == Surface::Plane {
+        return Err(Error::invalid(
+            "surface",
+            "expected Cylinder or Sphere (a plane is a mosaic of homographies: see mosaic())",
+        ));
+    }
+    options.validate(n)?;
+    let reference = options.reference.unwrap_or(0);
+    let f = match pixels_per_radian {
+        Some(f) if f.is_finite() && f > 0.0 => f,
+        Some(f) => {
+            return Err(Error::invalid(
+                "pixels_per_radian",
+                format!("expected a positive number, got {f}"),
+            ))
+        }
+        None => intrinsics[reference][(0, 0)],
+    };
+    let image_from_world: Vec<Matrix3<f64>> = intrinsics
+        .iter()
+        .zip(cam_from_world)
+        .map(|(k, r)| k * r)
+        .collect();
+    let feet = image_from_world
+        .iter()
+        .zip(images)
+        .enumerate()
+        .map(|(i, (m, im))| surface::surface_footprint(surface, m, im.width(), im.height(), i))
+        .collect::<Result<Vec<_>>>()?;
+    let (canvas, thetas) = surface::surface_canvas(surface, &feet, f, options.max_canvas_pixels)?;
+    let area = Area::of_size(canvas.width, canvas.height);
+    let wrap = if canvas.wraps { canvas.width as i64 } else { 0 };
+    let ppr = canvas.pixels_per_radian;
+    let placed = image_from_world
+        .iter()
+        .zip(&feet)
+        .zip(&thetas)
+        .zip(intrinsics.iter().zip(images))
+        .map(|(((m, ft), th), (k, im))| {
+            let map = SurfaceMap {
+                surface,
+                pixels_per_radian: ppr,
+                u0: canvas.u0,
+                v0: canvas.v0,
+                image_from_world: *m,
+                scale: ppr / k[(0, 0)].max(k[(1, 1)]),
+            };
+            let u = (th.0 * ppr - canvas.u0, th.1 * ppr - canvas.u0);
+            let v = (ft.t.0 * ppr - canvas.v0, ft.t.1 * ppr - canvas.v0);
+            Placed::surface(map, u, v, &area, wrap, im.width(), im.height())
+        })
+        .collect();
+    let plan = plan(
+        images,
+        placed,
+        canvas.width,
+        canvas.height,
+        options,
+        progress,
+    )?;
+    Ok((plan, canvas))
+}
+
+/// Build the mosaic of `images` taken by a camera turning about its centre, on a cylinder or a
+/// sphere (see [`SurfaceMap`] for the frames): image i has rotation `cam_from_world[i]` and
+/// camera matrix `intrinsics[i]` (pixels, `[[fx, s, cx], [0, fy, cy], [0, 0, 1]]`, no
+/// distortion). The canvas has `pixels_per_radian` (default: the reference image's fx, options'
+/// `reference` or image 0) and holds every footprint: a full turn when they leave no gap (then
+/// exactly a whole number of pixels per turn, its seam at longitude -pi, behind the world's
+/// +Z), else the arc they cover. Blending options as in [`mosaic`] (`reference` only chooses
+/// the default resolution).
+///
+/// Errors: counts that differ, matrices that are not rotations or camera matrices, a plane
+/// surface, a cylinder and an image that sees straight up or down, a canvas beyond
+/// `max_canvas_pixels`, and those of [`mosaic`].
+pub fn mosaic_rotations<T: Pixel>(
+    images: &[ImageView<T>],
+    cam_from_world: &[Matrix3<f64>],
+    intrinsics: &[Matrix3<f64>],
+    surface: Surface,
+    pixels_per_radian: Option<f64>,
+    options: &MosaicOptions,
+    progress: Option<Progress>,
+) -> Result<SurfaceMosaic<T>> {
+    let (plan, canvas) = plan_mosaic_rotations(
+        images,
+        cam_from_world,
+        intrinsics,
+        surface,
+        pixels_per_radian,
+        options,
+        progress,
+    )?;
+    let image = plan.render(images, plan.canvas(), progress)?;
+    Ok(SurfaceMosaic {
+        image,
+        canvas,
+        gains: plan.gains.clone(),
     })
 }
 

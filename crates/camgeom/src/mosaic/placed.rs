@@ -132,6 +132,41 @@ impl Placed {
         }
     }
 
+    /// An image seen through `map` (cylinder or sphere) whose footprint's columns are `u`
+    /// (canvas pixels, continuous; beyond the canvas on a wrapping one) and rows `v`; `wrap`:
+    /// the canvas width if it wraps around, else 0.
+    pub fn surface(
+        map: SurfaceMap,
+        u: (f64, f64),
+        v: (f64, f64),
+        canvas: &Area,
+        wrap: i64,
+        width: usize,
+        height: usize,
+    ) -> Placed {
+        // A pixel of margin: the footprint's box comes from samples of its border.
+        let mut bbox = Area::new(
+            u.0.floor() as i64 - 1,
+            v.0.floor() as i64 - 1,
+            u.1.ceil() as i64 + 2,
+            v.1.ceil() as i64 + 2,
+        );
+        bbox.y0 = bbox.y0.max(0);
+        bbox.y1 = bbox.y1.min(canvas.y1);
+        if wrap == 0 {
+            bbox = bbox.intersect(canvas);
+        }
+        Placed {
+            proj: Projection::Surface(map),
+            width,
+            height,
+            alpha: false,
+            bbox,
+            wrap,
+            alpha_distance: None,
+        }
+    }
+
     /// Read the last channel of `img` as alpha: the footprint is restricted to alpha >= `half`,
     /// and feather weights fall to zero at its edges too.
     pub fn with_alpha<T: Pixel>(mut self, img: &ImageView<T>, half: f32) -> Placed {

@@ -233,3 +233,99 @@ fn flattened_output_has_no_alpha() {
         assert_eq!(&a[..3], b);
     }
 }
+
+/// A smooth texture on the sphere of directions (RGB, 0..255), periodic in longitude.
+fn sky(d: &nalgebra::Vector3<f64>) -> [f64; 3] {
+    let d = d.normalize();
+    let (th, ph) = (d.x.atan2(d.z), d.y.asin());
+    [
+        128.0 + 60.0 * (5.0 * th + 2.0 * (3.0 * ph).sin()).sin() + 30.0 * (7.0 * ph).cos(),
+        128.0 + 50.0 * (3.0 * th - 4.0 * ph).cos() + 20.0 * (11.0 * th).sin() * ph.cos(),
+        100.0 + 70.0 * (2.0 * th + 6.0 * ph).sin(),
+    ]
+}
+
+/// A view of the sky by a camera with `cam_from_world` r and camera matrix k.
+fn render(r: &Matrix3<f64>, k: &Matrix3<f64>, w: usize, h: usize) -> Image<u8> {
+    let ray = r.transpose() * k.try_inverse().unwrap();
+    let mut data = Vec::with_capacity(w * h * 3);
+    for y in 0..h {
+        for x in 0..w {
+            let c = sky(&(ray * nalgebra::Vector3::new(x as f64, y as f64, 1.0)));
+            data.extend(c.iter().map(|v| v.round().clamp(0.0, 255.0) as u8));
+        }
+    }
+    Image::from_vec(data, w, h, 3).unwrap()
+}
+
+/// Eight views of a full turn with tilts, on a sphere and on a cylinder: the canvas wraps, and
+/// every covered canvas pixel shows the sky in its direction.
+#[test]
+fn a_full_turn_on_a_sphere_and_a_cylinder_shows_the_sky() {
+    let (w, h, f) = (200usize, 150usize, 160.0);
+    let k = Matrix3::new(f, 0.0, (w as f64 - 1.0) / 2.0, 0.0, f, (h as f64 - 1.0) / 2.0, 0.0, 0.0, 1.0);
+    let rs: Vec<Matrix3<f64>> = (0..8)
+        .map(|i| {
+            let a = std::f64::consts::PI / 4.0 * i as f64;
+            let tilt = 0.1 * ((i % 3) as f64 - 1.0);
+            (crate::rotation::matrix_from_rvec(&[0.0, a, 0.0]) * crate::rotation::matrix_from_rvec(&[tilt, 0.0, 0.0])).transpose()
+        })
+        .collect();
+    let imgs: Vec<Image<u8>> = rs.iter().map(|r| render(r, &k, w, h)).collect();
+    let views: Vec<_> = imgs.iter().map(|i| i.view()).collect();
+    let ks = vec![k; 8];
+    for surface in [Surface::Sphere, Surface::Cylinder] {
+        for blend in [Blend::Feather, Blend::MultiBand { levels: 3 }] {
+            let opts = MosaicOptions { blend, ..Default::default() };
+            let m = mosaic_rotations(&views, &rs, &ks, surface, None, &opts, None).unwrap();
+            let c = m.canvas;
+            assert!(c.wraps && c.width == (2.0 * std::f64::consts::PI * f).round() as usize, "{c:?}");
+            let map = SurfaceMap { surface, pixels_per_radian: c.pixels_per_radian, u0: c.u0, v0: c.v0, image_from_world: Matrix3::identity(), scale: 1.0 };
+            let (mut worst, mut sum, mut count) = (0.0f64, 0.0, 0usize);
+            for v in 0..c.height {
+                for u in 0..c.width {
+                    let px = m.image.pixel(u, v);
+                    if px[3] == 0 {
+                        continue;
+                    }
+                    let truth = sky(&map.direction(u as f64, v as f64));
+                    for ch in 0..3 {
+                        let e = (px[ch] as f64 - truth[ch].clamp(0.0, 255.0)).abs();
+                        worst = worst.max(e);
+                        sum += e;
+                    }
+                    count += 1;
+                }
+            }
+            // The covered part is most of the band of latitudes the views see.
+            assert!(count as f64 > 0.6 * (c.width * c.height) as f64, "{surface:?}: {count} covered");
+            // Bilinear sampling of views rounded to integers, of a texture whose slope is up
+            // to ~15 levels per pixel: measured a mean of 0.3 level, 5.5 at worst (multi-band).
+            let mean = sum / (3 * count) as f64;
+            eprintln!("{surface:?} {blend:?}: {}x{} canvas, mean {mean:.2}, worst {worst:.1}", c.width, c.height);
+            assert!(mean < 0.6 && worst < 8.0, "{surface:?} {blend:?}: mean {mean:.2}, worst {worst:.1}");
+            // The seam of the turn: the first and last columns are neighbours on the sky.
+            let (a, b) = (m.image.pixel(0, c.height / 2), m.image.pixel(c.width - 1, c.height / 2));
+            assert!(a[3] == 255 && b[3] == 255 && (a[0] as i32 - b[0] as i32).abs() < 20);
+        }
+    }
+}
+
+#[test]
+fn rotation_mosaics_refuse_bad_input() {
+    let img = textured(20, 10, 3);
+    let k = Matrix3::new(30.0, 0.0, 9.5, 0.0, 30.0, 4.5, 0.0, 0.0, 1.0);
+    let r = Matrix3::identity();
+    let o = MosaicOptions::default();
+    let v = [img.view()];
+    assert!(matches!(mosaic_rotations(&v, &[r, r], &[k], Surface::Sphere, None, &o, None), Err(Error::InvalidArgument { .. })));
+    assert!(matches!(mosaic_rotations(&v, &[r * 2.0], &[k], Surface::Sphere, None, &o, None), Err(Error::InvalidArgument { .. })));
+    let mut bad_k = k;
+    bad_k[(2, 0)] = 0.1;
+    assert!(matches!(mosaic_rotations(&v, &[r], &[bad_k], Surface::Sphere, None, &o, None), Err(Error::InvalidArgument { .. })));
+    assert!(matches!(mosaic_rotations(&v, &[r], &[k], Surface::Plane, None, &o, None), Err(Error::InvalidArgument { .. })));
+    assert!(matches!(mosaic_rotations(&v, &[r], &[k], Surface::Cylinder, Some(-1.0), &o, None), Err(Error::InvalidArgument { .. })));
+    let up = crate::rotation::matrix_from_rvec(&[-1.5707963, 0.0, 0.0]);
+    assert!(matches!(mosaic_rotations(&v, &[up], &[k], Surface::Cylinder, None, &o, None), Err(Error::Degenerate(_))));
+    assert!(mosaic_rotations(&v, &[up], &[k], Surface::Sphere, None, &o, None).is_ok());
+}
