@@ -10,8 +10,8 @@ alternated between the two, so both see the same machine load); ratio = camgeom 
 1: camgeom faster).
 
 Memory: the peak resident memory a mosaic adds to a process that holds its input images, per
-canvas pixel, measured in a fresh process each (Linux's VmHWM after resetting it), on graf and on a 12-megapixel canvas
-of 16 synthetic 1000x800 views (where camgeom's tiles are a small part of the canvas).
+canvas pixel, measured in a fresh process each (Linux's VmHWM after resetting it), on graf and on a canvas
+of 16 synthetic 1000x800 views (10 MP, where camgeom's tiles are a small part of the canvas).
 
     .venv/bin/python benchmarks/bench_mosaic.py [--repeats 9] [--out FILE]
 """
@@ -159,12 +159,13 @@ def main() -> None:
     for name, kw in extra:
         t = median_seconds(lambda: camgeom.mosaic(images, hs, **kw), args.repeats)
         rows.append((name, mp / t, float("nan"), float("nan"), None))
+    _, big = canvas(*grid16())
     lines = [
         f"### Mosaic: graf img1 + img3, canvas {size[0]}x{size[1]} RGB uint8 (canvas MP/s, medians of {args.repeats} alternated runs)",
         "",
-        "Peak memory added, bytes per canvas pixel (inputs excluded): graf, and 16 views of 1000x800 on a 12 MP canvas.",
+        f"Peak memory added, bytes per canvas pixel (inputs excluded): graf, and 16 views of 1000x800 on a {big[0]}x{big[1]} canvas.",
         "",
-        "| blend | camgeom | OpenCV detail blender | camgeom / OpenCV | memory camgeom / OpenCV, graf | memory camgeom / OpenCV, 12 MP |",
+        f"| blend | camgeom | OpenCV detail blender | camgeom / OpenCV | memory camgeom / OpenCV, graf | memory camgeom / OpenCV, {big[0] * big[1] / 1e6:.0f} MP |",
         "|---|---|---|---|---|---|",
     ]
     for name, a, b, r, mem in rows:

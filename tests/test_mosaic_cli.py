@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import camgeom
+from camgeom.stitch import load_alignment
 from camgeom.cli import main
 from conftest import shared
 
@@ -66,3 +67,127 @@ def test_mosaic_from_correspondences_equals_the_mosaic_from_their_homography(tmp
     views = [read_image(scene / "view1.png"), read_image(scene / "view2.png")]
     expected = camgeom.mosaic(views, [H, np.eye(3)]).image
     np.testing.assert_array_equal(read_image(out), expected)
+
+
+def graf_paths(n=4):
+    return [str(shared("graf", f"img{k}.png")) for k in range(1, n + 1)]
+
+
+def write_matches(path, names, matches):
+    with open(path, "w") as f:
+        f.write("image_a,image_b,x_a,y_a,x_b,y_b\n")
+        for i, j, p, q in matches:
+            for a, b in zip(p, q):
+                f.write(f"{names[i]},{names[j]},{a[0]:.4f},{a[1]:.4f},{b[0]:.4f},{b[1]:.4f}\n")
+
+
+def test_homographies_inverted_and_chained_on_the_command_line(tmp_path, capsys):
+    # graf's H1toNp map img1 to imgN: on img3's plane, img2 is H1to3p @ inv(H1to2p).
+    paths = graf_paths()
+    h = {k: str(shared("graf", f"H1to{k}p")) for k in (2, 3, 4)}
+    out = tmp_path / "m.png"
+    specs = [h[3], f"{h[3]}@{h[2]}^-1", "identity", f"{h[3]}@{h[4]}^-1"]
+    assert main(["mosaic", *paths, "--homographies", *specs, "-o", str(out), "--quiet"]) == 0
+    H = {k: np.loadtxt(h[k]) for k in (2, 3, 4)}
+    hs = [H[3], H[3] @ np.linalg.inv(H[2]), np.eye(3), H[3] @ np.linalg.inv(H[4])]
+    images = [np.asarray(PIL.open(p).convert("RGB")) for p in paths]
+    np.testing.assert_array_equal(np.asarray(PIL.open(out)), camgeom.mosaic(images, hs).image)
+    # The same for warp: img3 back onto img1 is H1to3p^-1.
+    w = tmp_path / "w.png"
+    assert main(["warp", paths[2], "--homography", f"{h[3]}^-1", "-o", str(w)]) == 0
+    expect, _ = camgeom.warp_perspective(images[2], np.linalg.inv(H[3]))
+    np.testing.assert_array_equal(np.asarray(PIL.open(w)), expect)
+    assert main(["warp", paths[2], "--homography", f"{h[3]}@identity^-1^-1", "-o", str(w)]) == 2
+    assert "homography" in capsys.readouterr().err
+
+
+def test_mosaic_from_matches_leaves_out_the_unrelated_image_and_writes_what_others_read(tmp_path, capsys):
+    from test_align import graf_truth, gt_correspondences
+
+    paths = graf_paths()
+    rng = np.random.default_rng(0)
+    stranger = tmp_path / "stranger.png"
+    PIL.fromarray(rng.integers(0, 256, (640, 800, 3), dtype=np.uint8)).save(stranger)
+    paths.append(str(stranger))
+    names = [p.rsplit("/", 1)[-1] for p in paths]
+    matches = gt_correspondences(graf_truth(), (800, 640), n=300, seed=4)
+    for other in (0, 3):  # the stranger's matches are random
+        matches.append((other, 4, rng.uniform(0, 640, (120, 2)), rng.uniform(0, 640, (120, 2))))
+    csv = tmp_path / "matches.csv"
+    write_matches(csv, names, matches)
+    out, js, graph = tmp_path / "m.png", tmp_path / "align.json", tmp_path / "graph.png"
+    rc = main(["mosaic", *paths, "--matches", str(csv), "-o", str(out), "--save-alignment", str(js), "--graph", str(graph),
+               "--blend", "multiband", "--seams", "graphcut"])
+    assert rc == 0
+    cap = capsys.readouterr()
+    assert "left out: stranger.png: no pair with it was verified" in cap.out
+    assert "aligned 4 of 5 images" in cap.out
+    # Every stage reports on stderr.
+    for what in ("reading:", "correspondences:", "alignment:", "mosaic seams", "mosaic blend"):
+        assert what in cap.err, what
+    with PIL.open(graph) as g:
+        assert g.size[0] > 300
+    # The alignment file gives warp and mosaic the same homographies back.
+    a = load_alignment(js)
+    assert a.names == names and a.ref_from_image[4] is None and a.left_out == [(4, "no verified pair", [])]
+    w = tmp_path / "w.png"
+    assert main(["warp", paths[0], "--homography", f"{js}#img1.png", "--auto-bounds", "-o", str(w)]) == 0
+    expect, _, _ = camgeom.warp_perspective(np.asarray(PIL.open(paths[0]).convert("RGB")), a.ref_from_image[0], auto_bounds=True)
+    np.testing.assert_array_equal(np.asarray(PIL.open(w)), expect)
+    again = tmp_path / "again.png"
+    assert main(["mosaic", *paths[:4], "--homographies", str(js), "-o", str(again), "--blend", "multiband", "--seams", "graphcut", "--quiet"]) == 0
+    np.testing.assert_array_equal(np.asarray(PIL.open(again)), np.asarray(PIL.open(out)))
+
+
+def test_outputs_are_checked_before_the_work_and_jpeg_is_flattened(tmp_path, capsys):
+    img1, img3, h13 = shared("graf", "img1.png"), shared("graf", "img3.png"), shared("graf", "H1to3p")
+    args = ["mosaic", str(img1), str(img3), "--homographies", str(h13), "identity", "--quiet", "-o"]
+    assert main(args + [str(tmp_path / "no" / "such" / "m.png")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(args + [str(tmp_path / "m.xyz")]) == 2
+    assert "extension" in capsys.readouterr().err
+    jpg = tmp_path / "m.jpg"
+    assert main(args + [str(jpg)]) == 0
+    j = np.asarray(PIL.open(jpg))
+    png = tmp_path / "m.png"
+    assert main(args + [str(png)]) == 0
+    p = np.asarray(PIL.open(png))
+    assert j.shape == p.shape[:2] + (3,)
+    # JPEG is lossy: the flattened colours agree on average to a few levels.
+    assert np.abs(j.astype(int) - p[..., :3]).mean() < 4
+    # No temporary file is left behind.
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["m.jpg", "m.png"]
+
+
+def test_images_alone_need_feature_matching_and_say_so(tmp_path, capsys):
+    img1, img3 = shared("graf", "img1.png"), shared("graf", "img3.png")
+    assert main(["mosaic", str(img1), str(img3), "-o", str(tmp_path / "m.png"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "feature matching" in err and "not available" in err and "--matches" in err
+    assert err.count("\n") == 1
+
+
+def test_a_turning_camera_makes_a_cylindrical_panorama_from_matches(tmp_path, capsys):
+    from test_panorama import F, W, correspondences, render, turn
+
+    rs = turn()
+    names = [f"view{k}.png" for k in range(len(rs))]
+    for n, r in zip(names, rs):
+        PIL.fromarray(render(r)).save(tmp_path / n)
+    csv = tmp_path / "m.csv"
+    write_matches(csv, names, correspondences(rs))
+    out, js = tmp_path / "pano.png", tmp_path / "a.json"
+    paths = [str(tmp_path / n) for n in names]
+    assert main(["mosaic", *paths, "--matches", str(csv), "--surface", "auto", "-o", str(out), "--save-alignment", str(js), "--quiet"]) == 0
+    cap = capsys.readouterr().out
+    assert "(rotation)" in cap and "on a cylinder" in cap and "a full turn" in cap
+    a = load_alignment(js)
+    assert a.motion == "rotation" and abs(a.focal - F) < 0.01 * F
+    pano = np.asarray(PIL.open(out))
+    assert pano.shape[1] == round(2 * np.pi * a.focal) and pano.shape[2] == 4
+    # Read back as a sphere from the file alone.
+    sph = tmp_path / "sphere.png"
+    assert main(["mosaic", *paths, "--homographies", str(js), "--surface", "sphere", "-o", str(sph), "--quiet"]) == 0
+    assert np.asarray(PIL.open(sph)).shape[1] == pano.shape[1]
+    # A planar alignment has no rotations for a cylinder.
+    assert main(["mosaic", *paths[:2], "--homographies", "identity", "identity", "--surface", "cylinder", "-o", str(sph), "--quiet"]) == 2

@@ -7,7 +7,9 @@ grayscale) or float32 (32-bit float TIFF, one channel): exactly what the warp fu
 from __future__ import annotations
 
 import os
-from typing import Union
+import tempfile
+from pathlib import Path
+from typing import Callable, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -17,7 +19,24 @@ from .errors import InvalidArgumentError
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-__all__ = ["read_image", "write_image"]
+__all__ = ["read_image", "write_image", "write_atomically"]
+
+
+def write_atomically(path: PathLike, write: Callable[[str], object], suffix: str = "") -> None:
+    """Call ``write(tmp)`` on a temporary file in ``path``'s folder (its name ending in ``suffix``,
+    by default ``path``'s extension, so that writers that go by the extension still do), then
+    rename it to ``path``: a reader never sees a half-written file, and a failed write leaves
+    ``path`` as it was (the temporary file is removed)."""
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=suffix or p.suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
 
 
 def read_image(path: PathLike) -> npt.NDArray[np.generic]:
@@ -53,7 +72,8 @@ def read_image(path: PathLike) -> npt.NDArray[np.generic]:
 
 
 def write_image(path: PathLike, image: npt.ArrayLike) -> None:
-    """Write a numpy image; the format follows the file extension (.png, .tif/.tiff, .jpg...).
+    """Write a numpy image (atomically: see ``write_atomically``); the format follows the file
+    extension (.png, .tif/.tiff, .jpg...).
 
     uint8 (H, W), (H, W, 1..4) are written as L, LA, RGB, RGBA; uint16 only as one channel
     (Pillow writes 16-bit grayscale, not 16-bit colour); float32 only as one channel, to TIFF.
@@ -80,4 +100,4 @@ def write_image(path: PathLike, image: npt.ArrayLike) -> None:
         im = Image.fromarray(np.ascontiguousarray(a))
     else:
         raise InvalidArgumentError(f"image: expected dtype uint8, uint16 or float32, got {a.dtype}")
-    im.save(path)
+    write_atomically(path, im.save)

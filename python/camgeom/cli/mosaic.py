@@ -1,67 +1,80 @@
-"""``camgeom mosaic``: blend images onto the plane of a reference image, given homographies."""
+"""``camgeom mosaic``: blend N images into one canvas, from their homographies, from
+correspondences between them (aligned first: match graph, reference, bundle adjustment), or, once
+feature matching exists, from the images alone."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
-from typing import Callable, TextIO
+from pathlib import Path
+from typing import Any, Callable, TextIO
 
 import numpy as np
 
-from ..errors import InvalidArgumentError
+from ..errors import CamgeomError, InvalidArgumentError
+from ._homography_spec import parse_homography
+
+SURFACES = ["plane", "cylinder", "sphere", "auto"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
         "mosaic",
-        help="build a mosaic from images and their homographies to a reference plane",
-        description="Warp every IMAGE onto the plane of a reference image by its 3x3 homography "
-        "(ref_from_image: x_ref ~ H x_image, pixels, (0, 0) = centre of the top-left pixel; plain "
-        "text as the Oxford graf H1to3p files, or the word 'identity'), on a canvas holding the "
-        "union of the footprints, and blend the overlaps. The output has an alpha channel: opaque "
-        "where an image covers the canvas, transparent elsewhere.",
+        help="build a mosaic (or a panorama) from images",
+        description="Blend IMAGEs into one canvas. Where each image lands comes from --homographies "
+        "(one ref_from_image per image: x_ref ~ H x_image, pixels, (0, 0) = centre of the top-left pixel), "
+        "from --matches (correspondences between pairs of images: they are verified, the images that "
+        "match nothing or form a group apart are left out and named, the rest aligned by a bundle "
+        "adjustment), or from the images alone (this needs feature matching, which camgeom does not have "
+        "yet). The output has an alpha channel (coverage) where its format has one; JPEG is flattened on "
+        "black. Stages report progress on stderr; the results on stdout.",
     )
     p.add_argument("images", nargs="+", metavar="IMAGE", help="input images (PNG, TIFF, JPEG...)")
-    p.add_argument(
+    p.add_argument("-o", "--output", required=True, metavar="OUT", help="output image (PNG keeps the alpha channel)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument(
         "--homographies",
         nargs="+",
-        required=True,
-        metavar="H.txt",
-        help="one ref_from_image homography per image, in the same order: a 3x3 text file, 'identity' "
-        "for the reference, or a CSV of correspondences (x_src,y_src = image pixels, x_dst,y_dst = "
-        "reference pixels) from which it is estimated robustly",
+        metavar="SPEC",
+        help="one ref_from_image per image, in order: 'identity', a 3x3 text file, a CSV of correspondences "
+        "(x_src,y_src = image, x_dst,y_dst = reference pixels) to estimate it from, or ALIGNMENT.json#IMAGE; "
+        "factors joined by '@' are multiplied (A@B: B first), '^-1' inverts one (graf: img2 on img3's plane is "
+        "H1to3p@H1to2p^-1). A single ALIGNMENT.json gives every image its own entry, by file name",
     )
-    p.add_argument("--threshold", type=float, default=3.0,
-                   help="inlier threshold (px) when a homography is estimated from correspondences")
-    p.add_argument("-o", "--output", required=True, metavar="OUT", help="output image (PNG keeps the alpha channel)")
+    src.add_argument(
+        "--matches",
+        metavar="MATCHES.csv",
+        help="correspondences: a CSV with columns image_a,image_b,x_a,y_a,x_b,y_b, one row per matched "
+        "pixel pair, images named by file name, stem or 0-based index",
+    )
+    p.add_argument("--threshold", type=float, default=3.0, help="RANSAC inlier threshold, pixels (default 3)")
+    p.add_argument(
+        "--surface",
+        choices=SURFACES,
+        default="plane",
+        help="project onto the reference's plane (default), a cylinder or a sphere (a camera turning about its "
+        "centre: rotations and focal length are fitted), or 'auto': the rotation model where it explains the "
+        "matches, on a cylinder (a sphere if the views reach beyond 45 degrees of latitude) when they span "
+        "more than 100 degrees of longitude, the plane otherwise",
+    )
+    p.add_argument(
+        "--reference",
+        metavar="IMAGE",
+        help="the reference image (file name, stem or 0-based index): with --matches, the plane (or the "
+        "frame) the others are aligned on (default: the match graph's centre); with --homographies, they are "
+        "re-expressed relative to it",
+    )
+    p.add_argument("--save-alignment", metavar="FILE.json", help="write the homographies (and rotations, focal length) here")
+    p.add_argument("--graph", metavar="GRAPH.png", help="draw the match graph here (with --matches)")
     p.add_argument("--blend", choices=["feather", "multiband", "average", "first", "last"], default="feather")
-    p.add_argument("--levels", type=int, default=5, help="multiband pyramid levels (1 to 7, default 5)")
+    p.add_argument("--levels", type=int, help="multiband pyramid levels (1 to 7, default 5)")
+    p.add_argument("--seams", choices=["none", "distance", "graphcut"], help="seam finder (default: distance for multiband, none otherwise)")
     p.add_argument("--gain", action="store_true", help="compensate gains between images (one per image)")
     p.add_argument("--gain-per-channel", action="store_true", help="compensate gains per image and channel")
     p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
-    p.add_argument("--reference", type=int, metavar="K", help="re-express the homographies relative to image K")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
-
-
-def _homography(text: str, threshold: float) -> np.ndarray:
-    if text == "identity":
-        return np.eye(3)
-    if text.lower().endswith(".csv"):
-        from .. import find_homography
-        from .homography import read_pairs
-
-        src, dst = read_pairs(text)
-        fit = find_homography(src, dst, method="ransac", threshold=threshold, seed=0)
-        print(f"{text}: {fit.num_inliers}/{len(src)} inliers, RMS {fit.rms_error:.3f} px", file=sys.stderr)
-        return fit.dst_from_src
-    try:
-        h = np.loadtxt(text, dtype=np.float64)
-    except ValueError as e:
-        raise InvalidArgumentError(f"homographies: {text}: {e}") from None
-    if h.shape != (3, 3):
-        raise InvalidArgumentError(f"homographies: {text}: expected a 3x3 matrix, got shape {h.shape}")
-    return h
 
 
 def progress_bar(stream: TextIO, label: str = "mosaic", width: int = 30) -> Callable[[int, int, str], None]:
@@ -77,31 +90,201 @@ def progress_bar(stream: TextIO, label: str = "mosaic", width: int = 30) -> Call
     return show
 
 
-def run(args: argparse.Namespace) -> int:
-    from .. import mosaic
-    from ..imageio import read_image, write_image
+def output_alpha(path: str) -> bool:
+    """Check, before any work, that ``path`` can be written and has a format camgeom writes;
+    whether that format keeps an alpha channel."""
+    from PIL import Image
 
-    if len(args.homographies) != len(args.images):
-        raise InvalidArgumentError(
-            f"homographies: expected one per image ({len(args.images)}), got {len(args.homographies)}"
+    folder = Path(path).parent
+    if not folder.is_dir():
+        raise InvalidArgumentError(f"output: {path}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InvalidArgumentError(f"output: {path}: the folder {folder} is not writable")
+    ext = Path(path).suffix.lower()
+    fmt = Image.registered_extensions().get(ext)
+    if fmt is None or fmt not in Image.SAVE:
+        raise InvalidArgumentError(f"output: {path}: expected an image file name (.png, .tif, .jpg...), got the extension {ext!r}")
+    return fmt in ("PNG", "TIFF", "WEBP")
+
+
+def check_samples(path: str, dtype: np.dtype, colour: int) -> None:
+    """Refuse, before the work, an output the image writer cannot store (16-bit or float colour)."""
+    ext = Path(path).suffix.lower()
+    if dtype == np.uint16 and colour > 1:
+        raise InvalidArgumentError(f"output: {path}: 16-bit colour images cannot be written (16-bit gray can)")
+    if dtype == np.float32 and (colour > 1 or ext not in (".tif", ".tiff")):
+        raise InvalidArgumentError(f"output: {path}: float32 images are written as one-channel TIFF only")
+    if dtype != np.uint8 and ext in (".jpg", ".jpeg"):
+        raise InvalidArgumentError(f"output: {path}: JPEG stores 8-bit images only")
+
+
+def stage(args: argparse.Namespace, text: str) -> None:
+    if not args.quiet:
+        print(text, file=sys.stderr, flush=True)
+
+
+def image_sizes(paths: list[str]) -> list[tuple[int, int]]:
+    from PIL import Image
+
+    sizes = []
+    for p in paths:
+        with Image.open(p) as im:
+            sizes.append(im.size)
+    return sizes
+
+
+def homographies_from_specs(args: argparse.Namespace, names: list[str], sizes: list[tuple[int, int]]) -> Any:
+    """An Alignment (planar) from --homographies: one SPEC per image, or one alignment file."""
+    from ..stitch import Alignment, load_alignment
+
+    specs = args.homographies
+    if len(specs) == 1 and len(names) > 1 and specs[0].lower().endswith(".json") and "#" not in specs[0]:
+        a = load_alignment(specs[0])
+        order = [a.index(n) for n in names]
+        return Alignment(
+            motion=a.motion,
+            names=names,
+            sizes=sizes,
+            reference=order.index(a.reference) if a.reference in order else 0,
+            ref_from_image=[a.ref_from_image[k] for k in order],
+            cam_from_world=[a.cam_from_world[k] for k in order] if a.cam_from_world else [],
+            intrinsics=[a.intrinsics[k] for k in order] if a.intrinsics else [],
+            focal=a.focal,
+            left_out=[(order.index(k), why, [order.index(g) for g in group if g in order]) for k, why, group in a.left_out if k in order],
+            rms=a.rms,
         )
-    homographies = [_homography(h, args.threshold) for h in args.homographies]
-    images = [read_image(path) for path in args.images]
+    if len(specs) != len(names):
+        raise InvalidArgumentError(f"homographies: expected one per image ({len(names)}), got {len(specs)}")
+    hs = [parse_homography(s, threshold=args.threshold, what="homographies") for s in specs]
+    ref = next((k for k, h in enumerate(hs) if np.allclose(h, np.eye(3), atol=0, rtol=0)), 0)
+    return Alignment(motion="planar", names=names, sizes=sizes, reference=ref, ref_from_image=hs)
+
+
+def align(args: argparse.Namespace, names: list[str], paths: list[str], sizes: list[tuple[int, int]], images: list[np.ndarray]) -> tuple[Any, list[Any]]:
+    """Correspondences (from --matches, or the images alone), then the alignment for the surface."""
+    from .. import align_images
+    from ..stitch import alignment_from_result, match_pairs, read_matches
+
+    if args.matches:
+        matches = read_matches(args.matches, paths)
+        stage(args, f"correspondences: {sum(len(m[2]) for m in matches)} matched pixels in {len(matches)} pairs of images, from {args.matches}")
+    else:
+        stage(args, "correspondences: from the images alone (feature matching)")
+        matches = match_pairs(images)
+    reference = None
+    if args.reference is not None:
+        from ..stitch import Alignment
+
+        reference = Alignment(motion="planar", names=names, sizes=sizes, reference=0, ref_from_image=[]).index(args.reference)
+    kw = dict(reference=reference, threshold=args.threshold)
+    motion = "rotation" if args.surface in ("cylinder", "sphere") else "planar"
+    res = align_images(sizes, matches, motion=motion, **kw)
+    if args.surface == "auto":
+        try:
+            rot = align_images(sizes, matches, motion="rotation", **kw)
+        except CamgeomError as e:
+            stage(args, f"alignment: the rotation model does not fit ({e}); on the plane")
+            rot = None
+        # The rotation model (3 parameters per image and one focal length against 8) explains
+        # the matches when it fits about as well as free homographies.
+        if rot is not None and rot.rms <= 1.25 * res.rms + 0.2:
+            res = rot
+    verified = sum(1 for p in res.pairs if p[4])
+    stage(args, f"alignment: {verified} of {len(res.pairs)} pairs verified, bundle adjustment in {res.iterations} iterations")
+    return alignment_from_result(res, names, sizes), list(res.pairs)
+
+
+def surface_for(args: argparse.Namespace, a: Any) -> str:
+    """The surface to project on: as asked, or from the rotations' spread for 'auto'."""
+    if args.surface != "auto":
+        return str(args.surface)
+    if a.motion != "rotation":
+        return "plane"
+    dirs = np.array([r.T @ [0, 0, 1.0] for r in a.cam_from_world if r is not None])
+    lon = np.degrees(np.sort(np.arctan2(dirs[:, 0], dirs[:, 2])))
+    lat = np.degrees(np.arctan2(dirs[:, 1], np.hypot(dirs[:, 0], dirs[:, 2])))
+    hfov = max(np.degrees(2 * np.arctan(w / 2 / a.focal)) for w, _ in a.sizes)
+    vfov = max(np.degrees(2 * np.arctan(h / 2 / a.focal)) for _, h in a.sizes)
+    # The longitudes covered: the turn less the largest gap between optical axes, plus a view.
+    gaps = np.diff(np.concatenate([lon, [lon[0] + 360]]))
+    span = 360 - gaps.max() + hfov
+    if span < 100:
+        return "plane"
+    # A cylinder stretches heights as tan(latitude): beyond 45 degrees, a sphere.
+    return "sphere" if (np.abs(lat) + vfov / 2).max() > 45 else "cylinder"
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import mosaic, mosaic_rotations
+    from ..imageio import read_image, write_image
+    from ..stitch import describe_left_out, draw_match_graph, save_alignment
+
+    keep_alpha = output_alpha(args.output)
+    for extra in (args.save_alignment, args.graph):
+        if extra and not Path(extra).parent.is_dir():
+            raise InvalidArgumentError(f"output: {extra}: the folder {Path(extra).parent} does not exist")
+    if args.graph and not args.matches and args.homographies:
+        raise InvalidArgumentError("graph: a match graph needs correspondences (--matches)")
+    paths = list(args.images)
+    # Images are named by their file names (what an alignment file records), or by the paths
+    # given where two share a file name.
+    names = [Path(p).name for p in paths]
+    if len(set(names)) < len(names):
+        names = paths
+    sizes = image_sizes(paths)
+    stage(args, f"reading: {len(paths)} images")
+    images = [read_image(p) for p in paths]
+    colour = 1 if images[0].ndim == 2 or images[0].shape[2] <= 2 else 3
+    check_samples(args.output, images[0].dtype, colour)
+    pairs: list[Any] = []
+    if args.homographies:
+        if args.surface == "auto":
+            raise InvalidArgumentError("surface: 'auto' chooses from the correspondences' fit; give --matches, or a surface")
+        a = homographies_from_specs(args, names, sizes)
+    else:
+        a, pairs = align(args, names, paths, sizes, images)
+        for line in describe_left_out(a):
+            print(line)
+        kept = sum(h is not None for h in a.ref_from_image)
+        extra = f", focal length {a.focal:.2f} px" if a.focal else ""
+        print(f"aligned {kept} of {len(names)} images on {Path(names[a.reference]).name} ({a.motion}){extra}, RMS {a.rms:.3f} px")
+    if args.save_alignment:
+        save_alignment(args.save_alignment, a)
+        print(f"alignment written to {args.save_alignment}")
+    if args.graph:
+        draw_match_graph(args.graph, a, pairs)
+        print(f"match graph drawn in {args.graph}")
+    surface = surface_for(args, a)
+    idx = [k for k, h in enumerate(a.ref_from_image) if h is not None]
     gain: bool | str = "channel" if args.gain_per_channel else bool(args.gain)
-    result = mosaic(
-        images,
-        homographies,
+    opts = dict(
         blend=args.blend,
         levels=args.levels,
+        seams=args.seams,
         gain_compensation=gain,
         interpolation=args.interpolation,
-        reference=args.reference,
+        alpha=keep_alpha,
         progress=None if args.quiet else progress_bar(sys.stderr),
     )
-    write_image(args.output, result.image)
-    h, w = result.image.shape[:2]
-    x, y = result.offset
-    print(f"canvas {w}x{h}, offset ({x}, {y}): canvas pixel (u, v) is reference pixel (u + {x}, v + {y})")
+    used = [images[k] for k in idx]
+    if surface == "plane":
+        # With given homographies, --reference re-expresses them relative to that image.
+        reference = idx.index(a.index(args.reference)) if args.homographies and args.reference is not None else None
+        result = mosaic(used, [a.ref_from_image[k] for k in idx], reference=reference, **opts)
+        out = result.image
+        h, w = out.shape[:2]
+        x, y = result.offset
+        where = f"canvas {w}x{h}, offset ({x}, {y}): canvas pixel (u, v) is reference pixel (u + {x}, v + {y})"
+    else:
+        if a.motion != "rotation":
+            raise InvalidArgumentError(f"surface: a {surface} needs the rotations of a turning camera; the alignment is {a.motion}")
+        pano = mosaic_rotations(used, [a.cam_from_world[k] for k in idx], [a.intrinsics[k] for k in idx], surface=surface, **opts)
+        result, out = pano, pano.image
+        h, w = out.shape[:2]
+        turn = ", a full turn" if pano.wraps else ""
+        where = f"canvas {w}x{h} on a {surface}, {pano.pixels_per_radian:.2f} px per radian{turn}"
+    write_image(args.output, out)
+    print(where)
     if gain:
         print("gains: " + "; ".join(" ".join(f"{g:.4f}" for g in row) for row in result.gains))
     return 0

@@ -8,17 +8,25 @@ import numpy as np
 
 from ..errors import InvalidArgumentError
 from ._args import pair
+from ._homography_spec import parse_homography
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
         "warp",
         help="warp an image by a homography",
-        description="Warp IMAGE by the 3x3 homography in a text file (x_dst ~ H x_src, pixels, "
-        "(0, 0) = centre of the top-left pixel, as in the Oxford graf H1to3p files).",
+        description="Warp IMAGE by a homography (x_dst ~ H x_src, pixels, (0, 0) = centre of the top-left "
+        "pixel, as in the Oxford graf H1to3p files), from a file, an alignment, or a product of inverses.",
     )
     p.add_argument("image", metavar="IMAGE", help="input image (PNG, TIFF, JPEG...)")
-    p.add_argument("--homography", required=True, metavar="H.txt", help="3x3 dst_from_src homography, plain text")
+    p.add_argument(
+        "--homography",
+        required=True,
+        metavar="SPEC",
+        help="dst_from_src: a 3x3 text file, 'identity', ALIGNMENT.json#IMAGE (an image's ref_from_image from "
+        "camgeom mosaic --save-alignment), or a CSV of correspondences; factors joined by '@' are multiplied "
+        "(A@B: B first), '^-1' inverts one (graf: img3 to img1 is H1to3p^-1)",
+    )
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output image")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
@@ -34,13 +42,8 @@ def run(args: argparse.Namespace) -> int:
     from .. import warp_perspective
     from ..imageio import read_image, write_image
 
+    Hm = parse_homography(args.homography)
     image = read_image(args.image)
-    try:
-        Hm = np.loadtxt(args.homography, dtype=np.float64)
-    except ValueError as e:
-        raise InvalidArgumentError(f"homography: {args.homography}: {e}") from None
-    if Hm.shape != (3, 3):
-        raise InvalidArgumentError(f"homography: {args.homography}: expected a 3x3 matrix, got shape {Hm.shape}")
     opts = dict(interpolation=args.interpolation, border=args.border, threads=args.threads)
     if args.auto_bounds:
         out, mask, (x0, y0) = warp_perspective(image, Hm, auto_bounds=True, **opts)

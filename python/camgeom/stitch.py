@@ -1,0 +1,337 @@
+"""Stitching N photographs: correspondences in, an alignment out (to a file others read back), and
+a picture of the match graph.
+
+The steps (``camgeom mosaic`` runs them in turn):
+
+1. correspondences between pairs of images: ``match_pairs(images)`` from the images alone (needs
+   feature matching, not available yet), or ``read_matches(path, names)`` from a CSV;
+2. ``camgeom.align_images``: verification, match graph, reference, bundle adjustment;
+3. ``save_alignment`` / ``load_alignment``: the homographies (or rotations and focal length)
+   with the images' names, as JSON;
+4. ``camgeom.mosaic`` or ``camgeom.mosaic_rotations``; ``draw_match_graph`` for the picture.
+
+Conventions as everywhere in camgeom: pixels with (0, 0) the centre of the top-left pixel,
+``ref_from_image`` maps image pixels to reference pixels (x_ref ~ H x), ``cam_from_world``
+rotations with the world frame the reference camera's.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import InvalidArgumentError
+from .imageio import write_atomically
+
+__all__ = [
+    "Alignment",
+    "match_pairs",
+    "read_matches",
+    "save_alignment",
+    "load_alignment",
+    "alignment_from_result",
+    "describe_left_out",
+    "draw_match_graph",
+]
+
+FORMAT = "camgeom.alignment"
+MATCH_COLUMNS = ("image_a", "image_b", "x_a", "y_a", "x_b", "y_b")
+
+Match = tuple[int, int, npt.NDArray[np.float64], npt.NDArray[np.float64]]
+
+
+def match_pairs(images: Sequence[npt.ArrayLike]) -> list[Match]:
+    """Correspondences between pairs of images found from the images alone (features, matching).
+
+    Feature detection and matching are not part of camgeom yet: this raises, saying so. Give the
+    correspondences (``read_matches``) or the homographies instead.
+    """
+    raise InvalidArgumentError(
+        f"images: finding correspondences from the {len(images)} images alone needs feature matching, "
+        "which is not available in camgeom yet; give --matches (a CSV of correspondences) or --homographies"
+    )
+
+
+def read_matches(path: str | os.PathLike[str], names: Sequence[str]) -> list[Match]:
+    """Correspondences from a CSV with the header ``image_a,image_b,x_a,y_a,x_b,y_b`` (any column
+    order, other columns ignored): one row per matched pixel pair, images named as in ``names``
+    (file names, or their stems) or by 0-based index. Returns one (i, j, points_i, points_j) per
+    pair of images, i < j, in order of first appearance."""
+    keys: dict[str, int] = {}
+    for k, n in enumerate(names):
+        for key in {n, Path(n).name, Path(n).stem}:
+            keys.setdefault(key, k)
+
+    def index(token: str, row: int) -> int:
+        t = token.strip()
+        if t in keys:
+            return keys[t]
+        if t.isdigit() and int(t) < len(names):
+            return int(t)
+        raise InvalidArgumentError(f"matches: {path}: row {row}: {t!r} is none of the images ({', '.join(Path(n).name for n in names)})")
+
+    pairs: dict[tuple[int, int], tuple[list[list[float]], list[list[float]]]] = {}
+    with open(path, newline="") as f:
+        header = [h.strip() for h in f.readline().strip().split(",")]
+        missing = [c for c in MATCH_COLUMNS if c not in header]
+        if missing:
+            raise InvalidArgumentError(f"matches: {path}: expected a header with columns {','.join(MATCH_COLUMNS)}; missing {', '.join(missing)}")
+        cols = [header.index(c) for c in MATCH_COLUMNS]
+        for row, line in enumerate(f, start=2):
+            if not line.strip():
+                continue
+            cells = line.rstrip("\n").split(",")
+            if len(cells) < len(header):
+                raise InvalidArgumentError(f"matches: {path}: row {row}: expected {len(header)} columns, got {len(cells)}")
+            a, b = index(cells[cols[0]], row), index(cells[cols[1]], row)
+            if a == b:
+                raise InvalidArgumentError(f"matches: {path}: row {row}: an image matched with itself")
+            try:
+                xa, ya, xb, yb = (float(cells[c]) for c in cols[2:])
+            except ValueError:
+                raise InvalidArgumentError(f"matches: {path}: row {row}: expected numbers for the coordinates") from None
+            if a > b:
+                a, b, xa, ya, xb, yb = b, a, xb, yb, xa, ya
+            pa, pb = pairs.setdefault((a, b), ([], []))
+            pa.append([xa, ya])
+            pb.append([xb, yb])
+    return [(a, b, np.asarray(pa, np.float64), np.asarray(pb, np.float64)) for (a, b), (pa, pb) in pairs.items()]
+
+
+@dataclass
+class Alignment:
+    """An alignment with the images' names: what ``save_alignment`` writes.
+
+    ``ref_from_image[k]`` is None for images left out; ``cam_from_world``, ``intrinsics`` and
+    ``focal`` are set for a rotating camera ('rotation' motion) only.
+    """
+
+    motion: str
+    names: list[str]
+    sizes: list[tuple[int, int]]
+    reference: int
+    ref_from_image: list[npt.NDArray[np.float64] | None]
+    cam_from_world: list[npt.NDArray[np.float64] | None] = field(default_factory=list)
+    intrinsics: list[npt.NDArray[np.float64] | None] = field(default_factory=list)
+    focal: float | None = None
+    left_out: list[tuple[int, str, list[int]]] = field(default_factory=list)
+    rms: float | None = None
+
+    def index(self, name: str) -> int:
+        """The image named ``name`` (a file name, its stem, or a 0-based index)."""
+        for k, n in enumerate(self.names):
+            if name in (n, Path(n).name, Path(n).stem):
+                return k
+        if name.isdigit() and int(name) < len(self.names):
+            return int(name)
+        raise InvalidArgumentError(f"alignment: no image {name!r} (images: {', '.join(self.names)})")
+
+    def homography(self, name: str) -> npt.NDArray[np.float64]:
+        """``ref_from_image`` of the image named ``name``."""
+        k = self.index(name)
+        h = self.ref_from_image[k]
+        if h is None:
+            raise InvalidArgumentError(f"alignment: image {self.names[k]} was left out of the alignment ({self.reason(k)})")
+        return h
+
+    def reason(self, k: int) -> str:
+        for i, why, _ in self.left_out:
+            if i == k:
+                return why
+        return "aligned"
+
+
+def alignment_from_result(res: Any, names: Sequence[str], sizes: Sequence[tuple[int, int]]) -> Alignment:
+    """An ``Alignment`` from ``camgeom.align_images``'s result and the images' names and sizes."""
+    aligned = list(res.aligned)
+    hs = [np.array(res.ref_from_image[k]) if aligned[k] else None for k in range(len(names))]
+    a = Alignment(
+        motion=res.motion,
+        names=list(names),
+        sizes=[tuple(s) for s in sizes],  # type: ignore[misc]
+        reference=res.reference,
+        ref_from_image=hs,
+        left_out=[(k, why, list(group)) for k, why, group in res.left_out],
+        rms=float(res.rms),
+    )
+    if res.motion == "rotation":
+        a.focal = float(res.focal)
+        a.cam_from_world = [np.array(res.rotations[k]) if aligned[k] else None for k in range(len(names))]
+        a.intrinsics = [
+            np.array([[a.focal, 0, (w - 1) / 2], [0, a.focal, (h - 1) / 2], [0, 0, 1.0]]) if aligned[k] else None
+            for k, (w, h) in enumerate(sizes)
+        ]
+    return a
+
+
+def _matrix(m: npt.NDArray[np.float64] | None) -> list[list[float]] | None:
+    return None if m is None else [[float(v) for v in row] for row in m]
+
+
+def save_alignment(path: str | os.PathLike[str], a: Alignment) -> None:
+    """Write the alignment as JSON (atomically): per image its name, size and ``ref_from_image``
+    (null if left out), with a rotating camera also ``cam_from_world`` and ``K``; the reference's
+    name; the images left out with the reason."""
+    doc = {
+        "format": FORMAT,
+        "version": 1,
+        "motion": a.motion,
+        "reference": a.names[a.reference],
+        "focal": a.focal,
+        "rms_px": a.rms,
+        "images": [
+            {
+                "name": n,
+                "width": int(s[0]),
+                "height": int(s[1]),
+                "ref_from_image": _matrix(a.ref_from_image[k]),
+                **(
+                    {"cam_from_world": _matrix(a.cam_from_world[k]), "K": _matrix(a.intrinsics[k])}
+                    if a.motion == "rotation"
+                    else {}
+                ),
+            }
+            for k, (n, s) in enumerate(zip(a.names, a.sizes))
+        ],
+        "left_out": [{"name": a.names[k], "reason": why, "group": [a.names[g] for g in group]} for k, why, group in a.left_out],
+    }
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w") as f:
+            json.dump(doc, f, indent=1)
+            f.write("\n")
+
+    write_atomically(path, write, ".json")
+
+
+def load_alignment(path: str | os.PathLike[str]) -> Alignment:
+    """Read a file written by ``save_alignment``."""
+    try:
+        with open(path) as f:
+            doc = json.load(f)
+    except json.JSONDecodeError as e:
+        raise InvalidArgumentError(f"alignment: {path}: not JSON ({e})") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise InvalidArgumentError(f"alignment: {path}: expected a camgeom alignment file (format {FORMAT!r})")
+    try:
+        images = doc["images"]
+        names = [im["name"] for im in images]
+
+        def mat(v: Any) -> npt.NDArray[np.float64] | None:
+            if v is None:
+                return None
+            m = np.asarray(v, np.float64)
+            if m.shape != (3, 3) or not np.isfinite(m).all():
+                raise InvalidArgumentError(f"alignment: {path}: expected finite 3x3 matrices, got {v!r}")
+            return m
+
+        a = Alignment(
+            motion=doc["motion"],
+            names=names,
+            sizes=[(int(im["width"]), int(im["height"])) for im in images],
+            reference=names.index(doc["reference"]),
+            ref_from_image=[mat(im["ref_from_image"]) for im in images],
+            focal=doc.get("focal"),
+            rms=doc.get("rms_px"),
+            left_out=[(names.index(lo["name"]), lo["reason"], [names.index(g) for g in lo.get("group", [])]) for lo in doc.get("left_out", [])],
+        )
+        if a.motion == "rotation":
+            a.cam_from_world = [mat(im.get("cam_from_world")) for im in images]
+            a.intrinsics = [mat(im.get("K")) for im in images]
+    except (KeyError, ValueError, TypeError) as e:
+        raise InvalidArgumentError(f"alignment: {path}: malformed ({e})") from None
+    return a
+
+
+def describe_left_out(a: Alignment) -> list[str]:
+    """One line per image left out, naming it and saying why."""
+    lines = []
+    for k, why, group in a.left_out:
+        name = a.names[k]
+        if why == "no verified pair":
+            lines.append(f"left out: {name}: no pair with it was verified (it matches no other image)")
+        else:
+            others = ", ".join(a.names[g] for g in group if g != k)
+            lines.append(f"left out: {name}: it matches only {others}, a group apart from the reference {a.names[a.reference]}'s")
+    return lines
+
+
+def _outline(a: Alignment, k: int) -> npt.NDArray[np.float64] | None:
+    """Image k's border where it lands: on the reference's plane (pixels), or for a rotating
+    camera at its longitudes and latitudes (degrees)."""
+    h = a.ref_from_image[k]
+    if h is None:
+        return None
+    w, ht = a.sizes[k]
+    t = np.linspace(0, 1, 9)[:-1]
+    border = np.concatenate(
+        [np.column_stack([t * w, 0 * t]), np.column_stack([w + 0 * t, t * ht]), np.column_stack([(1 - t) * w, ht + 0 * t]), np.column_stack([0 * t, (1 - t) * ht])]
+    ) - 0.5
+    ones = np.column_stack([border, np.ones(len(border))])
+    if a.motion == "rotation" and a.cam_from_world and a.cam_from_world[k] is not None and a.intrinsics[k] is not None:
+        rays = ones @ np.linalg.inv(a.intrinsics[k]).T @ a.cam_from_world[k]
+        lon = np.unwrap(np.arctan2(rays[:, 0], rays[:, 2]))
+        lat = np.arctan2(rays[:, 1], np.hypot(rays[:, 0], rays[:, 2]))
+        return np.degrees(np.column_stack([lon, lat]))
+    q = ones @ h.T
+    return q[:, :2] / q[:, 2:]
+
+
+def draw_match_graph(path: str | os.PathLike[str], a: Alignment, pairs: Sequence[tuple[int, int, int, int, bool, float | None]], size: int = 560) -> None:
+    """A picture of the alignment (written atomically). Left: where each aligned image lands
+    (its outline on the reference's plane, or at its longitudes and latitudes for a rotating
+    camera; the reference in blue). Right: the match graph, every image on a circle, each pair
+    with correspondences a line (green and labelled with its inliers where verified, thicker with
+    more; grey where not), the reference in blue, images left out in red, with the reason below."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    font = ImageFont.load_default(size=13)
+    n = len(a.names)
+    label = [Path(nm).name for nm in a.names]
+    notes = describe_left_out(a)
+    im = Image.new("RGB", (2 * size + 160, size + 60 + 18 * len(notes)), "white")
+    d = ImageDraw.Draw(im)
+    blue, red, grey, green = (40, 90, 220), (200, 30, 30), (170, 170, 170), (30, 150, 60)
+    palette = [(228, 26, 28), (55, 126, 184), (77, 175, 74), (152, 78, 163), (255, 127, 0), (166, 86, 40), (247, 129, 191), (120, 120, 120)]
+    # Left panel: the footprints.
+    outlines = {k: o for k in range(n) if (o := _outline(a, k)) is not None}
+    d.text((20, 8), "where the images land" + (" (longitude, latitude)" if a.motion == "rotation" else " (reference plane)"), fill=(0, 0, 0), font=font)
+    if outlines:
+        pts = np.concatenate(list(outlines.values()))
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        scale = (size - 40) / max(float((hi - lo).max()), 1e-9)
+        for k, o in outlines.items():
+            xy = [(float((p[0] - lo[0]) * scale + 30), float((p[1] - lo[1]) * scale + 40)) for p in o]
+            colour = blue if k == a.reference else palette[k % len(palette)]
+            d.line(xy + [xy[0]], fill=colour, width=3 if k == a.reference else 2)
+            d.text(xy[0], label[k], fill=colour, font=font)
+    # Right panel: the graph.
+    cx, cy, r = size + 60 + size / 2, 40 + size / 2, size / 2 - 70
+    d.text((size + 60, 8), f"match graph: {sum(p[4] for p in pairs)} of {len(pairs)} pairs verified", fill=(0, 0, 0), font=font)
+    node = [(cx + r * np.cos(2 * np.pi * k / n - np.pi / 2), cy + r * np.sin(2 * np.pi * k / n - np.pi / 2)) for k in range(n)]
+    most = max([p[3] for p in pairs if p[4]] or [1])
+    for i, j, _, inliers, verified, _ in pairs:
+        if verified:
+            d.line([node[i], node[j]], fill=green, width=max(1, round(6 * inliers / most)))
+            d.text(((node[i][0] + node[j][0]) / 2, (node[i][1] + node[j][1]) / 2), str(inliers), fill=green, font=font)
+        else:
+            d.line([node[i], node[j]], fill=grey, width=1)
+    out = {k for k, _, _ in a.left_out}
+    for k in range(n):
+        colour = blue if k == a.reference else red if k in out else (40, 40, 40)
+        x, y = node[k]
+        d.ellipse([x - 6, y - 6, x + 6, y + 6], fill=colour)
+        ang = 2 * np.pi * k / n - np.pi / 2
+        tx, ty = x + 14 * np.cos(ang), y + 14 * np.sin(ang)
+        text = label[k] + (" (reference)" if k == a.reference else "")
+        width = d.textlength(text, font=font)
+        d.text((tx - width * (1 - np.cos(ang)) / 2, ty - 7 + 7 * np.sin(ang)), text, fill=colour, font=font)
+    for row, line in enumerate(notes):
+        d.text((20, size + 50 + 18 * row), line, fill=red, font=font)
+    write_atomically(path, lambda tmp: im.save(tmp), Path(path).suffix or ".png")
