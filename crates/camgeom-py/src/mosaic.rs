@@ -589,8 +589,10 @@ fn mosaic_rotations(
 
 /// Feather weights of a footprint mask: the Euclidean distance, in pixels, from each pixel of
 /// ``mask`` to the nearest pixel outside it (pixels beyond the array count as outside), as
-/// float32; 0 outside the mask, 1 along its edge. ``mosaic(..., blend='feather')`` weights each
-/// image by these distances computed on its footprint in the canvas.
+/// float32; 0 outside the mask, 1 along its edge. ``mosaic(..., blend='feather')`` weights an
+/// image by its distance to its footprint's edge lines plus 1/2, which this equals for a
+/// footprint aligned with the pixel grid; for an image with alpha, by these distances computed on
+/// its own alpha footprint (in source pixels, scaled to the canvas).
 ///
 /// Args:
 ///     mask: (H, W) bool array.
