@@ -145,7 +145,7 @@ def test_outputs_are_checked_before_the_work_and_jpeg_is_flattened(tmp_path, cap
     assert main(args + [str(tmp_path / "no" / "such" / "m.png")]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert main(args + [str(tmp_path / "m.xyz")]) == 2
-    assert "extension" in capsys.readouterr().err
+    assert "expected a file name ending in" in capsys.readouterr().err
     jpg = tmp_path / "m.jpg"
     assert main(args + [str(jpg)]) == 0
     j = np.asarray(PIL.open(jpg))
@@ -159,12 +159,58 @@ def test_outputs_are_checked_before_the_work_and_jpeg_is_flattened(tmp_path, cap
     assert sorted(x.name for x in tmp_path.iterdir()) == ["m.jpg", "m.png"]
 
 
-def test_images_alone_need_feature_matching_and_say_so(tmp_path, capsys):
-    img1, img3 = shared("graf", "img1.png"), shared("graf", "img3.png")
-    assert main(["mosaic", str(img1), str(img3), "-o", str(tmp_path / "m.png"), "--quiet"]) == 2
-    err = capsys.readouterr().err
-    assert "feature matching" in err and "not available" in err and "--matches" in err
-    assert err.count("\n") == 1
+def graf_worst_error(a, names):
+    """The largest distance, over a grid of each image's pixels, between where the alignment puts
+    them on its reference's plane and where graf's ground truth (H1toNp: img1 to imgN) does,
+    judged where the image overlaps the reference."""
+    truth = {f"img{k}.png": np.eye(3) if k == 1 else np.loadtxt(shared("graf", f"H1to{k}p")) for k in range(1, 7)}
+    ref = truth[a.names[a.reference]]
+    ys, xs = np.mgrid[0:640:16, 0:800:16]
+    grid = np.column_stack([xs.ravel(), ys.ravel(), np.ones(xs.size)])
+    worst = 0.0
+    for k, n in enumerate(names):
+        t = grid @ (ref @ np.linalg.inv(truth[n])).T
+        e = grid @ a.ref_from_image[k].T
+        t, e = t[:, :2] / t[:, 2:], e[:, :2] / e[:, 2:]
+        inside = (t[:, 0] >= 0) & (t[:, 1] >= 0) & (t[:, 0] < 800) & (t[:, 1] < 640)
+        worst = max(worst, np.hypot(*(t - e)[inside].T).max())
+    return worst
+
+
+def test_graf_from_the_images_alone_lands_within_1_5_px_of_the_truth(tmp_path, capsys):
+    names = [f"img{k}.png" for k in (1, 2, 3, 4)]
+    out, js, graph = tmp_path / "m.png", tmp_path / "a.json", tmp_path / "g.png"
+    rc = main(["mosaic", *(str(shared("graf", n)) for n in names), "-o", str(out), "--save-alignment", str(js), "--graph", str(graph)])
+    assert rc == 0
+    captured = capsys.readouterr()
+    for stage in ("mosaic features", "mosaic match", "alignment:", "mosaic blend"):
+        assert stage in captured.err
+    assert "aligned 4 of 4 images" in captured.out
+    a = load_alignment(js)
+    worst = graf_worst_error(a, names)
+    print(f"graf img1-img4 from the images alone: worst {worst:.3f} px on {a.names[a.reference]}'s plane")
+    # The bound asked of a mosaic from photographs; it includes the error of graf's own ground
+    # truth (itself a fit), and the wall's ledge, off the plane, which some matches fall on.
+    assert worst < 1.5, worst
+    with PIL.open(graph) as g:
+        assert g.size[0] > 500
+    m = np.asarray(PIL.open(out))
+    assert m.shape[2] == 4 and m[..., 3].mean() > 100
+
+
+def test_an_unrelated_photograph_is_left_out_and_named(tmp_path, capsys):
+    skdata = pytest.importorskip("skimage.data")
+    other = tmp_path / "astronaut.png"
+    PIL.fromarray(skdata.astronaut()).save(other)
+    paths = [shared("graf", "img1.png"), str(other), shared("graf", "img2.png"), shared("graf", "img3.png")]
+    js = tmp_path / "a.json"
+    assert main(["mosaic", *map(str, paths), "-o", str(tmp_path / "m.png"), "--save-alignment", str(js), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "left out: astronaut.png: no pair with it was verified" in out
+    assert "aligned 3 of 4 images" in out
+    a = load_alignment(js)
+    assert a.ref_from_image[1] is None and all(a.ref_from_image[k] is not None for k in (0, 2, 3))
+    assert [a.names[k] for k, _, _ in a.left_out] == ["astronaut.png"]
 
 
 def test_a_turning_camera_makes_a_cylindrical_panorama_from_matches(tmp_path, capsys):

@@ -3,8 +3,9 @@ a picture of the match graph.
 
 The steps (``camgeom mosaic`` runs them in turn):
 
-1. correspondences between pairs of images: ``match_pairs(images)`` from the images alone (needs
-   feature matching, not available yet), or ``read_matches(path, names)`` from a CSV;
+1. correspondences between pairs of images: ``match_pairs(images)`` from the images alone (SIFT
+   features, nearest-neighbour matching with the ratio test), or ``read_matches(path, names)``
+   from a CSV;
 2. ``camgeom.align_images``: verification, match graph, reference, bundle adjustment;
 3. ``save_alignment`` / ``load_alignment``: the homographies (or rotations and focal length)
    with the images' names, as JSON;
@@ -17,20 +18,23 @@ rotations with the world frame the reference camera's.
 
 from __future__ import annotations
 
+import io
 import json
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
 from .errors import InvalidArgumentError
-from .imageio import write_atomically
+from ._files import read_text, save_picture, write_text
 
 __all__ = [
     "Alignment",
+    "candidate_pairs",
     "match_pairs",
     "read_matches",
     "save_alignment",
@@ -46,16 +50,75 @@ MATCH_COLUMNS = ("image_a", "image_b", "x_a", "y_a", "x_b", "y_b")
 Match = tuple[int, int, npt.NDArray[np.float64], npt.NDArray[np.float64]]
 
 
-def match_pairs(images: Sequence[npt.ArrayLike]) -> list[Match]:
-    """Correspondences between pairs of images found from the images alone (features, matching).
+#: Sets up to this many images are matched pair by pair; larger ones along their file order.
+ALL_PAIRS_UP_TO = 20
+#: Along the file order, each image is matched with this many that follow it.
+ORDER_WINDOW = 4
+#: A pair with fewer matches cannot give a homography (4 points) with any check left over.
+MIN_PAIR_MATCHES = 8
 
-    Feature detection and matching are not part of camgeom yet: this raises, saying so. Give the
-    correspondences (``read_matches``) or the homographies instead.
+
+def candidate_pairs(n: int, window: int | None = None) -> list[tuple[int, int]]:
+    """The pairs of images worth matching: all of them for small sets (``n`` up to
+    ``ALL_PAIRS_UP_TO``), otherwise each image with the ``window`` (default ``ORDER_WINDOW``)
+    images after it in file order (a sweep of an aerial survey, a turn of a panorama: neighbours
+    in time overlap), the last with the first (a closed turn)."""
+    if window is None:
+        if n <= ALL_PAIRS_UP_TO:
+            return [(i, j) for i in range(n) for j in range(i + 1, n)]
+        window = ORDER_WINDOW
+    if window < 1:
+        raise InvalidArgumentError(f"window: expected at least 1 image, got {window}")
+    pairs = {(i, j) for i in range(n) for j in range(i + 1, min(n, i + window + 1))}
+    if n > 2:
+        pairs.add((0, n - 1))
+    return sorted(pairs)
+
+
+def match_pairs(
+    images: Sequence[npt.ArrayLike],
+    *,
+    pairs: Sequence[tuple[int, int]] | None = None,
+    window: int | None = None,
+    max_features: int | None = None,
+    ratio: float | None = None,
+    threads: int | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> list[Match]:
+    """Correspondences between pairs of images from the images alone: SIFT features in each
+    (``camgeom.detect_features``), then each candidate pair's descriptors matched
+    (``camgeom.match_features``: nearest neighbour with the ratio test). The matches are not
+    verified here: ``camgeom.align_images`` fits and checks each pair's homography.
+
+    ``pairs``: the pairs (i, j) to match; by default ``candidate_pairs(len(images), window)``.
+    ``progress(done, total, stage)`` is called after each image ('features') and each pair
+    ('match'). Returns (i, j, points_i, points_j) for every pair with at least
+    ``MIN_PAIR_MATCHES`` matches, i < j, points in pixels ((0, 0) = centre of the top-left pixel).
     """
-    raise InvalidArgumentError(
-        f"images: finding correspondences from the {len(images)} images alone needs feature matching, "
-        "which is not available in camgeom yet; give --matches (a CSV of correspondences) or --homographies"
-    )
+    from . import detect_features, match_features
+
+    n = len(images)
+    if n < 2:
+        raise InvalidArgumentError(f"images: expected at least 2 images to match, got {n}")
+    todo = candidate_pairs(n, window) if pairs is None else [(int(i), int(j)) for i, j in pairs]
+    for i, j in todo:
+        if not (0 <= i < n and 0 <= j < n) or i == j:
+            raise InvalidArgumentError(f"pairs: expected pairs of distinct image indices below {n}, got ({i}, {j})")
+    features = []
+    for k, im in enumerate(images):
+        features.append(detect_features(im, max_features=max_features, threads=threads))
+        if progress:
+            progress(k + 1, n, "features")
+    out: list[Match] = []
+    for done, (i, j) in enumerate(todo, 1):
+        a, b = (i, j) if i < j else (j, i)
+        m = match_features(features[a], features[b], ratio=ratio, threads=threads)
+        if len(m) >= MIN_PAIR_MATCHES:
+            idx = m.indices
+            out.append((a, b, features[a].points[idx[:, 0]], features[b].points[idx[:, 1]]))
+        if progress:
+            progress(done, len(todo), "match")
+    return out
 
 
 def read_matches(path: str | os.PathLike[str], names: Sequence[str]) -> list[Match]:
@@ -77,7 +140,7 @@ def read_matches(path: str | os.PathLike[str], names: Sequence[str]) -> list[Mat
         raise InvalidArgumentError(f"matches: {path}: row {row}: {t!r} is none of the images ({', '.join(Path(n).name for n in names)})")
 
     pairs: dict[tuple[int, int], tuple[list[list[float]], list[list[float]]]] = {}
-    with open(path, newline="") as f:
+    with io.StringIO(read_text(path), newline="") as f:
         header = [h.strip() for h in f.readline().strip().split(",")]
         missing = [c for c in MATCH_COLUMNS if c not in header]
         if missing:
@@ -96,6 +159,8 @@ def read_matches(path: str | os.PathLike[str], names: Sequence[str]) -> list[Mat
                 xa, ya, xb, yb = (float(cells[c]) for c in cols[2:])
             except ValueError:
                 raise InvalidArgumentError(f"matches: {path}: row {row}: expected numbers for the coordinates") from None
+            if not all(math.isfinite(v) for v in (xa, ya, xb, yb)):
+                raise InvalidArgumentError(f"matches: {path}: row {row}: expected finite coordinates")
             if a > b:
                 a, b, xa, ya, xb, yb = b, a, xb, yb, xa, ya
             pa, pb = pairs.setdefault((a, b), ([], []))
@@ -202,19 +267,13 @@ def save_alignment(path: str | os.PathLike[str], a: Alignment) -> None:
         "left_out": [{"name": a.names[k], "reason": why, "group": [a.names[g] for g in group]} for k, why, group in a.left_out],
     }
 
-    def write(tmp: str) -> None:
-        with open(tmp, "w") as f:
-            json.dump(doc, f, indent=1)
-            f.write("\n")
-
-    write_atomically(path, write, ".json")
+    write_text(path, json.dumps(doc, indent=1) + "\n")
 
 
 def load_alignment(path: str | os.PathLike[str]) -> Alignment:
     """Read a file written by ``save_alignment``."""
     try:
-        with open(path) as f:
-            doc = json.load(f)
+        doc = json.loads(read_text(path))
     except json.JSONDecodeError as e:
         raise InvalidArgumentError(f"alignment: {path}: not JSON ({e})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
@@ -334,4 +393,4 @@ def draw_match_graph(path: str | os.PathLike[str], a: Alignment, pairs: Sequence
         d.text((tx - width * (1 - np.cos(ang)) / 2, ty - 7 + 7 * np.sin(ang)), text, fill=colour, font=font)
     for row, line in enumerate(notes):
         d.text((20, size + 50 + 18 * row), line, fill=red, font=font)
-    write_atomically(path, lambda tmp: im.save(tmp), Path(path).suffix or ".png")
+    save_picture(im, path)

@@ -10,10 +10,14 @@ mod image;
 mod align;
 mod calibration;
 mod camera;
+mod central;
 mod checkerboard;
+mod features;
 mod geometry;
 mod homography;
+mod imageio;
 mod models;
+mod render;
 mod mosaic;
 mod undistort;
 mod warp;
@@ -23,7 +27,9 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     geometry::register(m)?;
     camera::register(m)?;
+    central::register(m)?;
     homography::register(m)?;
+    features::register(m)?;
     warp::register(m)?;
     mosaic::register(m)?;
     align::register(m)?;
@@ -31,5 +37,7 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     checkerboard::register(m)?;
     calibration::register(m)?;
     undistort::register(m)?;
+    imageio::register(m)?;
+    render::register(m)?;
     Ok(())
 }

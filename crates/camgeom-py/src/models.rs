@@ -8,7 +8,7 @@ use crate::errors::{invalid, IntoPy};
 use camgeom::models::plane::{self, PlaneFrame};
 use camgeom::models::triangulation::{self, Triangulation, TriangulationOptions};
 use camgeom::models::{
-    self as core, vanishing, AffineCamera, CameraModel, OrthographicCamera, ProjectiveCamera,
+    self as core, vanishing, AffineCamera, CameraKind, OrthographicCamera, ProjectiveCamera,
     WeakPerspectiveCamera,
 };
 use nalgebra::{Matrix2x3, Matrix3x4, Vector2, Vector3};
@@ -31,21 +31,21 @@ fn camera_matrix(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Matrix3x4<f64>>
 
 type Projected<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>);
 
-fn project_any<'py>(py: Python<'py>, cam: &dyn CameraModel, points_world: &Bound<'py, PyAny>) -> PyResult<Projected<'py>> {
+fn project_any<'py>(py: Python<'py>, cam: &dyn CameraKind, points_world: &Bound<'py, PyAny>) -> PyResult<Projected<'py>> {
     let pts = Points::<3>::extract(points_world, "points_world")?;
     let s = pts.as_slice();
     let (px, mask) = py.detach(|| cam.project(s)).py_err(py)?;
     Ok((array2(py, px)?, mask1(py, mask)))
 }
 
-fn matrix_any<'py>(py: Python<'py>, cam: &dyn CameraModel) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn matrix_any<'py>(py: Python<'py>, cam: &dyn CameraKind) -> PyResult<Bound<'py, PyArray2<f64>>> {
     match cam.matrix3x4() {
         Some(m) => matrix_out(py, &m),
         None => Err(invalid(py, "camera", format!("a {} camera has no 3x4 matrix", cam.kind()))),
     }
 }
 
-fn parameters_any<'py>(py: Python<'py>, cam: &dyn CameraModel) -> PyResult<Bound<'py, PyDict>> {
+fn parameters_any<'py>(py: Python<'py>, cam: &dyn CameraKind) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, value) in cam.parameters() {
         d.set_item(name, value)?;
@@ -54,7 +54,7 @@ fn parameters_any<'py>(py: Python<'py>, cam: &dyn CameraModel) -> PyResult<Bound
 }
 
 fn pose(py: Python<'_>, r: &Bound<'_, PyAny>, t: &Bound<'_, PyAny>) -> PyResult<camgeom::pose::Rigid3> {
-    core::checked_pose(&matrix3(r, "R")?, &vector3(t, "t")?).py_err(py)
+    core::checked_pose(&matrix3(r, "R")?, &vector3(t, "T")?).py_err(py)
 }
 
 fn intrinsics(py: Python<'_>, k: &Bound<'_, PyAny>) -> PyResult<camgeom::intrinsics::Intrinsics> {
@@ -77,11 +77,11 @@ impl PyProjectiveCamera {
         Ok(PyProjectiveCamera { inner: ProjectiveCamera::from_matrix(&m).py_err(py)? })
     }
 
-    /// M = K [R | t] from K (3, 3) and the pose cam_from_world (R (3, 3), t (3,)): P_cam = R P_world + t.
+    /// M = K [R | T] from K (3, 3) and the pose cam_from_world (R (3, 3), T (3,)): P_cam = R P_world + T.
     #[staticmethod]
-    fn from_intrinsics_pose(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, t: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn from_intrinsics_pose(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, T: &Bound<'_, PyAny>) -> PyResult<Self> {
         let k = intrinsics(py, K)?;
-        let p = pose(py, R, t)?;
+        let p = pose(py, R, T)?;
         Ok(PyProjectiveCamera { inner: ProjectiveCamera::from_intrinsics_pose(&k, &p) })
     }
 
@@ -193,17 +193,17 @@ pub struct PyWeakPerspectiveCamera {
 
 #[pymethods]
 impl PyWeakPerspectiveCamera {
-    /// From K (3, 3), the pose cam_from_world (R (3, 3), t (3,)) and the reference depth z_bar > 0.
+    /// From K (3, 3), the pose cam_from_world (R (3, 3), T (3,)) and the reference depth z_bar > 0.
     #[new]
-    fn new(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, t: &Bound<'_, PyAny>, z_bar: f64) -> PyResult<Self> {
-        let inner = WeakPerspectiveCamera::new(intrinsics(py, K)?, pose(py, R, t)?, z_bar).py_err(py)?;
+    fn new(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, T: &Bound<'_, PyAny>, z_bar: f64) -> PyResult<Self> {
+        let inner = WeakPerspectiveCamera::new(intrinsics(py, K)?, pose(py, R, T)?, z_bar).py_err(py)?;
         Ok(PyWeakPerspectiveCamera { inner })
     }
 
     /// z_bar = the camera-frame depth of the centroid of points_world (N, 3).
     #[staticmethod]
-    fn from_points(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, t: &Bound<'_, PyAny>, points_world: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let (k, p) = (intrinsics(py, K)?, pose(py, R, t)?);
+    fn from_points(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, T: &Bound<'_, PyAny>, points_world: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let (k, p) = (intrinsics(py, K)?, pose(py, R, T)?);
         let w = Points::<3>::extract(points_world, "points_world")?;
         Ok(PyWeakPerspectiveCamera { inner: WeakPerspectiveCamera::from_points(k, p, w.as_slice()).py_err(py)? })
     }
@@ -271,7 +271,7 @@ impl PyWeakPerspectiveCamera {
     }
 
     #[getter]
-    fn t<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+    fn T<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         array1(py, self.inner.cam_from_world.t.as_slice().to_vec())
     }
 
@@ -295,8 +295,8 @@ pub struct PyOrthographicCamera {
 #[pymethods]
 impl PyOrthographicCamera {
     #[new]
-    fn new(py: Python<'_>, mx: f64, my: f64, cx: f64, cy: f64, R: &Bound<'_, PyAny>, t: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let p = pose(py, R, t)?;
+    fn new(py: Python<'_>, mx: f64, my: f64, cx: f64, cy: f64, R: &Bound<'_, PyAny>, T: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let p = pose(py, R, T)?;
         Ok(PyOrthographicCamera { inner: OrthographicCamera::new(mx, my, cx, cy, p).py_err(py)? })
     }
 
@@ -376,13 +376,19 @@ fn homography_from_plane<'py>(py: Python<'py>, camera1: &Bound<'py, PyAny>, came
 
 /// World points (N, 3) where the rays of pixels (N, 2) meet the plane normal . P_world = d, and
 /// a mask (N,): False (point NaN) where the ray is parallel to the plane or meets it behind the
-/// camera. Depth from a single image (chapter section 4.3).
+/// camera. Depth from a single image (chapter section 4.3). The camera is a (3, 4) matrix, a
+/// camera object with ``matrix()``, or a Camera of any model (its lens inverted per pixel).
 #[pyfunction]
 fn backproject_to_plane<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, pixels: &Bound<'py, PyAny>, normal: &Bound<'py, PyAny>, d: f64) -> PyResult<Projected<'py>> {
-    let m = camera_matrix(camera, "camera")?;
     let f = frame(py, normal, d)?;
     let p = Points::<2>::extract(pixels, "pixels")?;
     let ps = p.as_slice();
+    if let Ok(c) = camera.cast::<crate::central::PyCamera>() {
+        let cam = c.get().0;
+        let (pts, mask) = py.detach(|| plane::backproject_camera_to_plane(&cam, &f, ps)).py_err(py)?;
+        return Ok((array2(py, pts)?, mask1(py, mask)));
+    }
+    let m = camera_matrix(camera, "camera")?;
     let (pts, mask) = py.detach(|| plane::backproject_to_plane(&m, &f, ps)).py_err(py)?;
     Ok((array2(py, pts)?, mask1(py, mask)))
 }

@@ -21,6 +21,7 @@ import sys
 
 import numpy as np
 
+from .._files import read_matrix3
 from ..errors import InvalidArgumentError
 
 INVERSE = "^-1"
@@ -67,12 +68,7 @@ def _matrix(name: str, threshold: float, what: str) -> np.ndarray:
         fit = find_homography(src, dst, method="ransac", threshold=threshold, seed=0)
         print(f"{name}: {fit.num_inliers}/{len(src)} inliers, RMS {fit.rms_error:.3f} px", file=sys.stderr)
         return fit.dst_from_src
-    try:
-        h = np.loadtxt(name, dtype=np.float64)
-    except ValueError as e:
-        raise InvalidArgumentError(f"{what}: {name}: {e}") from None
-    if h.shape != (3, 3):
-        raise InvalidArgumentError(f"{what}: {name}: expected a 3x3 matrix, got shape {h.shape}")
+    h = read_matrix3(name)
     if not np.isfinite(h).all():
         raise InvalidArgumentError(f"{what}: {name}: expected finite entries")
     return h

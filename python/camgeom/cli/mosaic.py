@@ -1,18 +1,19 @@
 """``camgeom mosaic``: blend N images into one canvas, from their homographies, from
-correspondences between them (aligned first: match graph, reference, bundle adjustment), or, once
-feature matching exists, from the images alone."""
+correspondences between them (aligned first: match graph, reference, bundle adjustment), or from
+the images alone (their features matched, then aligned as correspondences)."""
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 from typing import Any, Callable, TextIO
 
 import numpy as np
 
+from .._files import check_output_folder
 from ..errors import CamgeomError, InvalidArgumentError
+from ._args import POSITIVE, add_max_image_pixels, integer
 from ._homography_spec import parse_homography
 
 SURFACES = ["plane", "cylinder", "sphere", "auto"]
@@ -26,8 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "(one ref_from_image per image: x_ref ~ H x_image, pixels, (0, 0) = centre of the top-left pixel), "
         "from --matches (correspondences between pairs of images: they are verified, the images that "
         "match nothing or form a group apart are left out and named, the rest aligned by a bundle "
-        "adjustment), or from the images alone (this needs feature matching, which camgeom does not have "
-        "yet). The output has an alpha channel (coverage) where its format has one; JPEG is flattened on "
+        "adjustment), or from the images alone (SIFT features matched between every pair of images, or "
+        "along the file order for large sets, then aligned as --matches). The output has an alpha channel (coverage) where its format has one; JPEG is flattened on "
         "black. Stages report progress on stderr; the results on stdout.",
     )
     p.add_argument("images", nargs="+", metavar="IMAGE", help="input images (PNG, TIFF, JPEG...)")
@@ -48,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="correspondences: a CSV with columns image_a,image_b,x_a,y_a,x_b,y_b, one row per matched "
         "pixel pair, images named by file name, stem or 0-based index",
     )
-    p.add_argument("--threshold", type=float, default=3.0, help="RANSAC inlier threshold, pixels (default 3)")
+    p.add_argument("--threshold", type=POSITIVE, default=3.0, help="RANSAC inlier threshold, pixels (default 3)")
     p.add_argument(
         "--surface",
         choices=SURFACES,
@@ -60,21 +61,42 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument(
         "--reference",
+        type=image_name,
         metavar="IMAGE",
         help="the reference image (file name, stem or 0-based index): with --matches, the plane (or the "
         "frame) the others are aligned on (default: the match graph's centre); with --homographies, they are "
         "re-expressed relative to it",
     )
     p.add_argument("--save-alignment", metavar="FILE.json", help="write the homographies (and rotations, focal length) here")
-    p.add_argument("--graph", metavar="GRAPH.png", help="draw the match graph here (with --matches)")
+    p.add_argument("--graph", metavar="GRAPH.png", help="draw the match graph here (with --matches or from the images alone)")
     p.add_argument("--blend", choices=["feather", "multiband", "average", "first", "last"], default="feather")
-    p.add_argument("--levels", type=int, help="multiband pyramid levels (1 to 7, default 5)")
+    p.add_argument("--levels", type=integer(1, 7), help="multiband pyramid levels (1 to 7, default 5)")
     p.add_argument("--seams", choices=["none", "distance", "graphcut"], help="seam finder (default: distance for multiband, none otherwise)")
     p.add_argument("--gain", action="store_true", help="compensate gains between images (one per image)")
     p.add_argument("--gain-per-channel", action="store_true", help="compensate gains per image and channel")
     p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_max_image_pixels(p)
     p.set_defaults(func=run)
+
+
+def image_name(text: str) -> str:
+    """An argparse type for an image named by file name, stem or 0-based index (not negative)."""
+    if text.lstrip("-").isdigit() and text.startswith("-"):
+        raise argparse.ArgumentTypeError(f"expected an image name or a 0-based index, got {text}")
+    return text
+
+
+def reference_index(name: str, names: list[str]) -> int:
+    """The image ``--reference`` names: by file name, path, stem or 0-based index."""
+    for k, n in enumerate(names):
+        if name in (n, Path(n).name, Path(n).stem):
+            return k
+    if name.isdigit():
+        if int(name) < len(names):
+            return int(name)
+        raise InvalidArgumentError(f"reference: expected an image index from 0 to {len(names) - 1}, got {name}")
+    raise InvalidArgumentError(f"reference: expected one of the images ({', '.join(Path(n).name for n in names)}) or an index, got {name!r}")
 
 
 def progress_bar(stream: TextIO, label: str = "mosaic", width: int = 30) -> Callable[[int, int, str], None]:
@@ -82,7 +104,7 @@ def progress_bar(stream: TextIO, label: str = "mosaic", width: int = 30) -> Call
 
     def show(done: int, total: int, stage: str) -> None:
         filled = width * done // max(total, 1)
-        stream.write(f"\r{label} {stage:<6} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
+        stream.write(f"\r{label} {stage:<8} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
         if done >= total:
             stream.write("\n")
         stream.flush()
@@ -90,47 +112,23 @@ def progress_bar(stream: TextIO, label: str = "mosaic", width: int = 30) -> Call
     return show
 
 
-def output_alpha(path: str) -> bool:
-    """Check, before any work, that ``path`` can be written and has a format camgeom writes;
-    whether that format keeps an alpha channel."""
-    from PIL import Image
+def output_channels(path: str, dtype: np.dtype, colour: int) -> int:
+    """The channels the output gets: colour and alpha (coverage) where the format stores them,
+    colour alone (flattened) where it has no alpha; refused before the work where it stores
+    neither."""
+    from ..imageio import check_image_writable
 
-    folder = Path(path).parent
-    if not folder.is_dir():
-        raise InvalidArgumentError(f"output: {path}: the folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise InvalidArgumentError(f"output: {path}: the folder {folder} is not writable")
-    ext = Path(path).suffix.lower()
-    fmt = Image.registered_extensions().get(ext)
-    if fmt is None or fmt not in Image.SAVE:
-        raise InvalidArgumentError(f"output: {path}: expected an image file name (.png, .tif, .jpg...), got the extension {ext!r}")
-    return fmt in ("PNG", "TIFF", "WEBP")
-
-
-def check_samples(path: str, dtype: np.dtype, colour: int) -> None:
-    """Refuse, before the work, an output the image writer cannot store (16-bit or float colour)."""
-    ext = Path(path).suffix.lower()
-    if dtype == np.uint16 and colour > 1:
-        raise InvalidArgumentError(f"output: {path}: 16-bit colour images cannot be written (16-bit gray can)")
-    if dtype == np.float32 and (colour > 1 or ext not in (".tif", ".tiff")):
-        raise InvalidArgumentError(f"output: {path}: float32 images are written as one-channel TIFF only")
-    if dtype != np.uint8 and ext in (".jpg", ".jpeg"):
-        raise InvalidArgumentError(f"output: {path}: JPEG stores 8-bit images only")
+    try:
+        check_image_writable(path, dtype.name, colour + 1)
+        return colour + 1
+    except InvalidArgumentError:
+        check_image_writable(path, dtype.name, colour)
+        return colour
 
 
 def stage(args: argparse.Namespace, text: str) -> None:
     if not args.quiet:
         print(text, file=sys.stderr, flush=True)
-
-
-def image_sizes(paths: list[str]) -> list[tuple[int, int]]:
-    from PIL import Image
-
-    sizes = []
-    for p in paths:
-        with Image.open(p) as im:
-            sizes.append(im.size)
-    return sizes
 
 
 def homographies_from_specs(args: argparse.Namespace, names: list[str], sizes: list[tuple[int, int]]) -> Any:
@@ -163,19 +161,16 @@ def homographies_from_specs(args: argparse.Namespace, names: list[str], sizes: l
 def align(args: argparse.Namespace, names: list[str], paths: list[str], sizes: list[tuple[int, int]], images: list[np.ndarray]) -> tuple[Any, list[Any]]:
     """Correspondences (from --matches, or the images alone), then the alignment for the surface."""
     from .. import align_images
-    from ..stitch import alignment_from_result, match_pairs, read_matches
+    from ..stitch import alignment_from_result, candidate_pairs, match_pairs, read_matches
 
     if args.matches:
         matches = read_matches(args.matches, paths)
         stage(args, f"correspondences: {sum(len(m[2]) for m in matches)} matched pixels in {len(matches)} pairs of images, from {args.matches}")
     else:
-        stage(args, "correspondences: from the images alone (feature matching)")
-        matches = match_pairs(images)
-    reference = None
-    if args.reference is not None:
-        from ..stitch import Alignment
-
-        reference = Alignment(motion="planar", names=names, sizes=sizes, reference=0, ref_from_image=[]).index(args.reference)
+        stage(args, f"correspondences: from the images alone (SIFT features, matching {len(candidate_pairs(len(images)))} pairs)")
+        matches = match_pairs(images, progress=None if args.quiet else progress_bar(sys.stderr))
+        stage(args, f"correspondences: {sum(len(m[2]) for m in matches)} matches in {len(matches)} pairs of images")
+    reference = None if args.reference is None else reference_index(args.reference, names)
     kw = dict(reference=reference, threshold=args.threshold)
     motion = "rotation" if args.surface in ("cylinder", "sphere") else "planar"
     res = align_images(sizes, matches, motion=motion, **kw)
@@ -219,23 +214,25 @@ def run(args: argparse.Namespace) -> int:
     from ..imageio import read_image, write_image
     from ..stitch import describe_left_out, draw_match_graph, save_alignment
 
-    keep_alpha = output_alpha(args.output)
+    check_output_folder(args.output)
     for extra in (args.save_alignment, args.graph):
-        if extra and not Path(extra).parent.is_dir():
-            raise InvalidArgumentError(f"output: {extra}: the folder {Path(extra).parent} does not exist")
-    if args.graph and not args.matches and args.homographies:
-        raise InvalidArgumentError("graph: a match graph needs correspondences (--matches)")
+        if extra:
+            check_output_folder(extra)
+    if args.graph and args.homographies:
+        raise InvalidArgumentError("graph: a match graph needs correspondences (--matches or the images alone), not --homographies")
     paths = list(args.images)
     # Images are named by their file names (what an alignment file records), or by the paths
     # given where two share a file name.
     names = [Path(p).name for p in paths]
     if len(set(names)) < len(names):
         names = paths
-    sizes = image_sizes(paths)
+    if args.reference is not None:
+        reference_index(args.reference, names)
     stage(args, f"reading: {len(paths)} images")
-    images = [read_image(p) for p in paths]
+    images = [read_image(p, max_pixels=args.max_image_pixels) for p in paths]
+    sizes = [(im.shape[1], im.shape[0]) for im in images]
     colour = 1 if images[0].ndim == 2 or images[0].shape[2] <= 2 else 3
-    check_samples(args.output, images[0].dtype, colour)
+    keep_alpha = output_channels(args.output, images[0].dtype, colour) > colour
     pairs: list[Any] = []
     if args.homographies:
         if args.surface == "auto":
@@ -269,7 +266,7 @@ def run(args: argparse.Namespace) -> int:
     used = [images[k] for k in idx]
     if surface == "plane":
         # With given homographies, --reference re-expresses them relative to that image.
-        reference = idx.index(a.index(args.reference)) if args.homographies and args.reference is not None else None
+        reference = idx.index(reference_index(args.reference, names)) if args.homographies and args.reference is not None else None
         result = mosaic(used, [a.ref_from_image[k] for k in idx], reference=reference, **opts)
         out = result.image
         h, w = out.shape[:2]

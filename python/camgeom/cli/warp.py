@@ -7,7 +7,7 @@ import argparse
 import numpy as np
 
 from ..errors import InvalidArgumentError
-from ._args import pair
+from ._args import THREADS, add_max_image_pixels, pair
 from ._homography_spec import parse_homography
 
 
@@ -19,9 +19,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "pixel, as in the Oxford graf H1to3p files), from a file, an alignment, or a product of inverses.",
     )
     p.add_argument("image", metavar="IMAGE", help="input image (PNG, TIFF, JPEG...)")
+    p.add_argument("reference", metavar="REFERENCE", nargs="?",
+                   help="without --homography: warp IMAGE onto this image's plane, the homography found "
+                   "from the two images (features, matches, robust fit); the output has its size")
     p.add_argument(
         "--homography",
-        required=True,
         metavar="SPEC",
         help="dst_from_src: a 3x3 text file, 'identity', ALIGNMENT.json#IMAGE (an image's ref_from_image from "
         "camgeom mosaic --save-alignment), or a CSV of correspondences; factors joined by '@' are multiplied "
@@ -34,16 +36,32 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
     p.add_argument("--border", choices=["constant", "replicate", "reflect", "reflect101"], default="constant")
     p.add_argument("--alpha", action="store_true", help="add the validity mask as an alpha channel (8-bit images)")
-    p.add_argument("--threads", type=int, default=0, help="worker threads (0 = all cores)")
+    p.add_argument("--threads", type=THREADS, default=0, help="worker threads (0 = all cores)")
+    add_max_image_pixels(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from .. import warp_perspective
-    from ..imageio import read_image, write_image
+    from ..imageio import check_image_writable, read_image, write_image
 
-    Hm = parse_homography(args.homography)
-    image = read_image(args.image)
+    if (args.homography is None) == (args.reference is None):
+        raise InvalidArgumentError("homography: give either --homography SPEC or a REFERENCE image to find it from")
+    Hm = parse_homography(args.homography) if args.homography is not None else None
+    image = read_image(args.image, max_pixels=args.max_image_pixels)
+    channels = 1 if image.ndim == 2 else image.shape[2]
+    if args.alpha:
+        if image.dtype != np.uint8:
+            raise InvalidArgumentError("alpha: --alpha needs an 8-bit image")
+        channels = channels + 1 if channels in (1, 3) else channels
+    check_image_writable(args.output, image.dtype.name, channels)
+    if args.reference is not None:
+        from .match import find_homography_between
+
+        _, ref, r = find_homography_between(args.image, args.reference, None, None, args.max_image_pixels)
+        Hm = r.dst_from_src
+        if args.size is None and not args.auto_bounds:
+            args.size = (ref.shape[1], ref.shape[0])
     opts = dict(interpolation=args.interpolation, border=args.border, threads=args.threads)
     if args.auto_bounds:
         out, mask, (x0, y0) = warp_perspective(image, Hm, auto_bounds=True, **opts)
@@ -51,8 +69,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         out, mask = warp_perspective(image, Hm, size=args.size, **opts)
     if args.alpha:
-        if out.dtype != np.uint8:
-            raise InvalidArgumentError("alpha: --alpha needs an 8-bit image")
         colour = out[..., None] if out.ndim == 2 else out
         if colour.shape[2] in (2, 4):
             colour = colour[..., :-1]

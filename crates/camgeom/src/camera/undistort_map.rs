@@ -7,7 +7,8 @@
 //! (no distortion) with the same optical axis and new intrinsics K' (no skew, f'_x / f'_y equal
 //! to the source's f_x / f_y so that the pixel aspect is not changed).
 
-use crate::distortion::{Distortion, LANES};
+use crate::batch::LANES;
+use crate::distortion::Distortion;
 use crate::error::{Error, Result};
 use crate::intrinsics::Intrinsics;
 use rayon::prelude::*;
@@ -34,7 +35,7 @@ const BORDER_SAMPLES_PER_PIXEL: usize = 4;
 /// Largest image side accepted (as the warp engine's).
 const MAX_SIDE: usize = 1 << 20;
 
-fn check_size(arg: &str, w: usize, h: usize) -> Result<()> {
+pub(crate) fn check_size(arg: &str, w: usize, h: usize) -> Result<()> {
     if !(2..=MAX_SIDE).contains(&w) || !(2..=MAX_SIDE).contains(&h) {
         return Err(Error::invalid(arg, format!("expected a width and height in 2..=2^20, got {w} x {h}")));
     }
@@ -43,7 +44,7 @@ fn check_size(arg: &str, w: usize, h: usize) -> Result<()> {
 
 /// Pixel centres along the border of a `w x h` image, clockwise from (0, 0), closed (the first
 /// point is not repeated).
-fn border_pixels(w: usize, h: usize) -> Vec<[f64; 2]> {
+pub(crate) fn border_pixels(w: usize, h: usize) -> Vec<[f64; 2]> {
     let (xm, ym) = ((w - 1) as f64, (h - 1) as f64);
     let (nx, ny) = ((w - 1) * BORDER_SAMPLES_PER_PIXEL, (h - 1) * BORDER_SAMPLES_PER_PIXEL);
     let step = 1.0 / BORDER_SAMPLES_PER_PIXEL as f64;
@@ -82,7 +83,7 @@ pub fn new_intrinsics_for_undistortion(
     out_height: usize,
 ) -> Result<Intrinsics> {
     check_size("image_size", width, height)?;
-    check_size("out_size", out_width, out_height)?;
+    check_size("size", out_width, out_height)?;
     let pixels = border_pixels(width, height);
     let normalized: Vec<[f64; 2]> = pixels.iter().map(|p| intrinsics.normalized_from_pixel(p[0], p[1])).collect();
     let (ideal, ok) = distortion.undistort_points(&normalized, "image_size")?;
@@ -97,10 +98,27 @@ pub fn new_intrinsics_for_undistortion(
             first[1]
         )));
     }
+    view_from_border((intrinsics.fx, intrinsics.fy), &pixels, &ideal, width, height, keep, out_width, out_height)
+}
+
+/// The ideal intrinsics of an `out_width x out_height` view from the source border's pixel
+/// centres `pixels` ([`border_pixels`] of a `width x height` image) and their ideal normalised
+/// points `ideal`, the view's f_x / f_y that of `focal` (see [`new_intrinsics_for_undistortion`]).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn view_from_border(
+    focal: (f64, f64),
+    pixels: &[[f64; 2]],
+    ideal: &[[f64; 2]],
+    width: usize,
+    height: usize,
+    keep: Keep,
+    out_width: usize,
+    out_height: usize,
+) -> Result<Intrinsics> {
     // Scaled ideal coordinates in which the output is a square: x / W, y / H with W, H the ideal
     // extent of the output at the source's focal lengths. A square of half-size t centred at c
     // then gives f' = f / (2 t) and c'_x = (out_w - 1) / 2 (1 - c_x / t).
-    let (sw, sh) = ((out_width - 1) as f64 / intrinsics.fx, (out_height - 1) as f64 / intrinsics.fy);
+    let (sw, sh) = ((out_width - 1) as f64 / focal.0, (out_height - 1) as f64 / focal.1);
     let poly: Vec<[f64; 2]> = ideal.iter().map(|p| [p[0] / sw, p[1] / sh]).collect();
     let (centre, t) = match keep {
         Keep::All => bounding_square(&poly),
@@ -121,7 +139,7 @@ pub fn new_intrinsics_for_undistortion(
             "the undistorted border of the {width}x{height} image encloses no area (half-size {t:e} in ideal coordinates)"
         )));
     }
-    let (fx, fy) = (intrinsics.fx / (2.0 * t), intrinsics.fy / (2.0 * t));
+    let (fx, fy) = (focal.0 / (2.0 * t), focal.1 / (2.0 * t));
     let cx = (out_width - 1) as f64 / 2.0 * (1.0 - centre[0] / t);
     let cy = (out_height - 1) as f64 / 2.0 * (1.0 - centre[1] / t);
     Intrinsics::new(fx, fy, cx, cy, 0.0)
@@ -233,7 +251,7 @@ pub fn undistortion_map(
     out_height: usize,
 ) -> Result<(Vec<f64>, Vec<f64>)> {
     if !(1..=MAX_SIDE).contains(&out_width) || !(1..=MAX_SIDE).contains(&out_height) {
-        return Err(Error::invalid("out_size", format!("expected a width and height in 1..=2^20, got {out_width} x {out_height}")));
+        return Err(Error::invalid("size", format!("expected a width and height in 1..=2^20, got {out_width} x {out_height}")));
     }
     let n = out_width * out_height;
     // the ideal radius of the view's farthest corner bounds every pixel's
@@ -245,10 +263,12 @@ pub fn undistortion_map(
         })
         .fold(0.0, f64::max);
     let check_fold = match distortion {
-        Distortion::BrownConrady(m) => !injective_on_disc(m.coefficients(), r_view),
+        Distortion::BrownConrady(m) => !injective_on_disc(&m.opencv_coefficients(), r_view),
         _ => false,
     };
-    let (mut map_x, mut map_y) = (vec![0.0; n], vec![0.0; n]);
+    let what = || format!("two {out_width} x {out_height} float64 maps");
+    crate::memory::check("size", &what, crate::memory::bytes_of::<f64>(n).map(|b| 2 * b))?;
+    let (mut map_x, mut map_y) = (crate::memory::try_filled("size", &what, n, 0.0)?, crate::memory::try_filled("size", &what, n, 0.0)?);
     map_x.par_chunks_mut(out_width).zip(map_y.par_chunks_mut(out_width)).enumerate().for_each(|(y, (mx, my))| {
         let mut ideal = [[0.0; 2]; LANES];
         let mut dist = [[0.0; 2]; LANES];
@@ -294,6 +314,10 @@ const DISC_SAMPLES: usize = 4096;
 /// 1.01 r_max with a 1e-3 margin (the bound varies smoothly with r). False means "not shown",
 /// and the caller verifies every point instead.
 fn injective_on_disc(c: &[f64], r_max: f64) -> bool {
+    if c.len() > 8 {
+        // prism or tilt terms: the criterion does not cover them
+        return false;
+    }
     let g = |i: usize| c.get(i).copied().unwrap_or(0.0);
     let (k1, k2, p1, p2, k3, k4, k5, k6) = (g(0), g(1), g(2), g(3), g(4), g(5), g(6), g(7));
     let (a, b) = (p1.abs(), p2.abs());
@@ -325,11 +349,11 @@ mod tests {
     }
 
     fn barrel() -> Distortion {
-        Distortion::BrownConrady(BrownConrady::new(&[-0.25403, 0.12143, -0.00021, 0.00002, 0.0]).unwrap())
+        Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.25403, 0.12143, -0.00021, 0.00002, 0.0]).unwrap())
     }
 
     fn pincushion() -> Distortion {
-        Distortion::BrownConrady(BrownConrady::new(&[0.2, 0.05, 0.001, -0.001]).unwrap())
+        Distortion::BrownConrady(BrownConrady::from_opencv(&[0.2, 0.05, 0.001, -0.001]).unwrap())
     }
 
     /// The source point of every output pixel, and whether it lies in [lo, w - 1 + (-lo)].
@@ -429,7 +453,7 @@ mod tests {
     #[test]
     fn beyond_the_fold_is_nan_not_a_ghost() {
         // r (1 - 0.3 r^2) folds at r ~ 1.05: a wide view reaches past it
-        let d = Distortion::BrownConrady(BrownConrady::new(&[-0.3, 0.0, 0.0, 0.0]).unwrap());
+        let d = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.0, 0.0, 0.0]).unwrap());
         let kk = Intrinsics::new(100.0, 100.0, 50.0, 50.0, 0.0).unwrap();
         let (mx, _) = undistortion_map(&kk, &d, &kk, 101, 101).unwrap();
         assert!(mx[50 * 101 + 50].is_finite());
@@ -449,7 +473,7 @@ mod tests {
         // and the maps agree with the checked ones where the check is skipped
         let (w, h) = (64, 48);
         let kk = Intrinsics::new(60.0, 60.0, 31.5, 23.5, 0.0).unwrap(); // corner radius ~0.66
-        let d = Distortion::BrownConrady(BrownConrady::new(&[-0.3, 0.0, 0.001, 0.0]).unwrap());
+        let d = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.0, 0.001, 0.0]).unwrap());
         let (mx, my) = undistortion_map(&kk, &d, &kk, w, h).unwrap();
         for (i, (x, y)) in mx.iter().zip(&my).enumerate() {
             let n = kk.normalized_from_pixel((i % w) as f64, (i / w) as f64);
@@ -461,7 +485,7 @@ mod tests {
 
     #[test]
     fn folding_border_and_bad_sizes_are_refused() {
-        let d = Distortion::BrownConrady(BrownConrady::new(&[-0.3, 0.0, 0.0, 0.0]).unwrap());
+        let d = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.0, 0.0, 0.0]).unwrap());
         let kk = Intrinsics::new(40.0, 40.0, 50.0, 50.0, 0.0).unwrap(); // border at r = 1.25 > fold
         assert!(matches!(new_intrinsics_for_undistortion(&kk, &d, 101, 101, Keep::All, 101, 101), Err(Error::Degenerate(_))));
         assert!(matches!(new_intrinsics_for_undistortion(&k(), &barrel(), 1, 480, Keep::All, 640, 480), Err(Error::InvalidArgument { .. })));

@@ -1,7 +1,7 @@
 //! The affine camera (the chapter's Eq. 26): pixel = A P_w + b, M_af = [[A, b], [0, 0, 0, 1]],
 //! 8 independent entries. Weak-perspective and orthographic cameras are special affine cameras.
 
-use super::CameraModel;
+use super::CameraKind;
 use crate::error::{check_finite_points, Error, Result};
 use nalgebra::{Matrix2x3, Matrix3, Matrix3x4, Vector2, Vector3};
 
@@ -44,7 +44,7 @@ impl AffineCamera {
     }
 }
 
-impl CameraModel for AffineCamera {
+impl CameraKind for AffineCamera {
     fn kind(&self) -> &'static str {
         "affine"
     }
@@ -127,7 +127,8 @@ pub fn estimate_affine_camera(points_world: &[[f64; 3]], pixels: &[[f64; 2]]) ->
     let n = points_world.len();
     let x = nalgebra::DMatrix::from_fn(n, 3, |i, j| points_world[i][j] - cw[j]);
     let y = nalgebra::DMatrix::from_fn(n, 2, |i, j| pixels[i][j] - cp[j]);
-    let svd = x.svd(true, true);
+    let svd = crate::linalg::svd(x, true, true)
+        .ok_or_else(|| Error::degenerate("estimate_affine_camera: the centred points overflow"))?;
     let at = svd
         .solve(&y, 0.0)
         .map_err(|e| Error::degenerate(format!("estimate_affine_camera: {e}")))?;
