@@ -35,6 +35,7 @@ mod maxflow;
 mod multiband;
 mod placed;
 mod plan;
+mod region;
 mod seams;
 mod surface;
 
@@ -45,6 +46,7 @@ pub use multiband::MAX_LEVELS;
 /// Multi-band levels when none are named (Brown & Lowe's choice for images of a megapixel).
 pub const DEFAULT_LEVELS: usize = 5;
 pub use plan::MosaicPlan;
+pub use region::{plan_from_sizes, SeamLabels, Solved};
 pub use seams::Seams;
 pub use surface::{Surface, SurfaceCanvas, SurfaceMap};
 
@@ -331,6 +333,37 @@ fn check_images<T: Pixel>(images: &[ImageView<T>], use_alpha: bool) -> Result<us
     Ok(colour)
 }
 
+/// A plan of `placed` on a `width` x `height` canvas with `colour` channels, before anything
+/// is learnt from the images' pixels: no alpha, gains 1, seams none or by distance (graph-cut
+/// seams start as none).
+fn bare_plan<T: Pixel>(
+    placed: Vec<Placed>,
+    width: usize,
+    height: usize,
+    colour: usize,
+    options: &MosaicOptions,
+) -> MosaicPlan {
+    let n = placed.len();
+    MosaicPlan {
+        width,
+        height,
+        tile_size: options.tile_size_used(),
+        gains: vec![vec![1.0]; n],
+        placed,
+        gains_f32: vec![[1.0; 4]; n],
+        seams: match options.seams_used() {
+            Seams::Distance => SeamPlan::Distance,
+            _ => SeamPlan::None,
+        },
+        blend: options.blend,
+        interpolation: options.interpolation,
+        colour,
+        use_alpha: options.use_alpha,
+        output_alpha: options.output_alpha,
+        full_range: full_range::<T>(),
+    }
+}
+
 /// Plan the mosaic of `images` placed on a `width` x `height` canvas: alpha, gains, seams.
 fn plan<T: Pixel>(
     images: &[ImageView<T>],
@@ -341,33 +374,11 @@ fn plan<T: Pixel>(
     progress: Option<Progress>,
 ) -> Result<MosaicPlan> {
     let colour = check_images(images, options.use_alpha)?;
-    let range = full_range::<T>();
-    let placed: Vec<Placed> = placed
-        .into_iter()
-        .zip(images)
-        .map(|(p, img)| {
-            if colour_layout(img.channels(), options.use_alpha).1 {
-                p.with_alpha(img, 0.5 * range)
-            } else {
-                p
-            }
-        })
-        .collect();
-    let n = placed.len();
-    let mut plan = MosaicPlan {
-        width,
-        height,
-        tile_size: options.tile_size_used(),
-        gains: vec![vec![1.0]; n],
-        placed,
-        gains_f32: vec![[1.0; 4]; n],
-        seams: SeamPlan::None,
-        blend: options.blend,
-        interpolation: options.interpolation,
-        colour,
-        output_alpha: options.output_alpha,
-        full_range: range,
-    };
+    let mut plan = bare_plan::<T>(placed, width, height, colour, options);
+    for (p, img) in plan.placed.iter_mut().zip(images) {
+        p.apply_alpha(img, options.use_alpha, plan.full_range);
+    }
+    let n = plan.placed.len();
     if options.gain != GainCompensation::Off {
         if let Some(p) = progress {
             p(Stage::Gains, 0, 1);
@@ -378,7 +389,7 @@ fn plan<T: Pixel>(
             pool: &plan::POOL,
         };
         let overlaps = gain::overlaps(&job, gain::gain_step(width, height), plan.tile_size)?;
-        let sigma_n = options.gain_sigma_n * range as f64;
+        let sigma_n = options.gain_sigma_n * plan.full_range as f64;
         let g = gain::gains(
             &overlaps,
             n,
@@ -387,36 +398,70 @@ fn plan<T: Pixel>(
             sigma_n,
             options.gain_sigma_g,
         )?;
-        plan.gains_f32 = g
-            .iter()
-            .map(|gi| {
-                std::array::from_fn(|ch| {
-                    gi[if gi.len() == 1 {
-                        0
-                    } else {
-                        ch.min(gi.len() - 1)
-                    }] as f32
-                })
-            })
-            .collect();
-        plan.gains = g;
+        plan.set_gains(g);
         if let Some(p) = progress {
             p(Stage::Gains, 1, 1);
         }
     }
-    plan.seams = match options.seams_used() {
-        Seams::None => SeamPlan::None,
-        Seams::Distance => SeamPlan::Distance,
-        Seams::GraphCut => {
-            let job = TileJob {
-                plan: &plan,
-                images,
-                pool: &plan::POOL,
-            };
-            SeamPlan::Labels(graphcut::find(&job, progress)?)
-        }
-    };
+    if options.seams_used() == Seams::GraphCut {
+        let job = TileJob {
+            plan: &plan,
+            images,
+            pool: &plan::POOL,
+        };
+        plan.seams = SeamPlan::Labels(graphcut::find(&job, progress)?);
+    }
     Ok(plan)
+}
+
+/// Where images of `sizes` (width, height) land on the canvas of their footprints' union,
+/// image i mapped to the reference plane by `ref_from_image[i]`: each image placed, the canvas
+/// size, its offset and `canvas_from_image`.
+#[allow(clippy::type_complexity)]
+fn place_planar(
+    sizes: &[(usize, usize)],
+    ref_from_image: &[Matrix3<f64>],
+    options: &MosaicOptions,
+) -> Result<(Vec<Placed>, usize, usize, [i64; 2], Vec<Matrix3<f64>>)> {
+    check_homographies(sizes.len(), ref_from_image)?;
+    options.validate(sizes.len())?;
+    let homographies = to_reference(ref_from_image, options.reference)?;
+    let footprints = homographies
+        .iter()
+        .zip(sizes)
+        .enumerate()
+        .map(|(i, (h, &(w, ht)))| canvas::footprint_corners(h, w, ht, -0.5, i))
+        .collect::<Result<Vec<_>>>()?;
+    let canvas = canvas::canvas_for(&footprints, options.max_canvas_pixels)?;
+    let canvas_from_image: Vec<Matrix3<f64>> = homographies
+        .iter()
+        .map(|h| canvas.canvas_from_ref() * h)
+        .collect();
+    let off = [canvas.offset[0] as f64, canvas.offset[1] as f64];
+    let placed = footprints
+        .iter()
+        .zip(&canvas_from_image)
+        .zip(sizes)
+        .map(|((f, h), &(w, ht))| {
+            let corners = f.map(|c| [c[0] - off[0], c[1] - off[1]]);
+            let bbox = canvas.rect_of(f).map_or(Area::EMPTY, |r| {
+                Area::new(
+                    r.x0 as i64,
+                    r.y0 as i64,
+                    (r.x0 + r.width) as i64,
+                    (r.y0 + r.height) as i64,
+                )
+            });
+            Placed::planar(*h, &corners, bbox, w, ht)
+        })
+        .collect();
+    Ok((
+        placed,
+        canvas.width,
+        canvas.height,
+        canvas.offset,
+        canvas_from_image,
+    ))
 }
 
 /// Plan the mosaic of `images`, image i mapped to the reference plane by `ref_from_image[i]`
@@ -428,47 +473,11 @@ pub fn plan_mosaic<T: Pixel>(
     options: &MosaicOptions,
     progress: Option<Progress>,
 ) -> Result<(MosaicPlan, [i64; 2], Vec<Matrix3<f64>>)> {
-    check_homographies(images.len(), ref_from_image)?;
-    options.validate(images.len())?;
-    let homographies = to_reference(ref_from_image, options.reference)?;
-    let footprints = homographies
-        .iter()
-        .zip(images)
-        .enumerate()
-        .map(|(i, (h, im))| canvas::footprint_corners(h, im.width(), im.height(), -0.5, i))
-        .collect::<Result<Vec<_>>>()?;
-    let canvas = canvas::canvas_for(&footprints, options.max_canvas_pixels)?;
-    let canvas_from_image: Vec<Matrix3<f64>> = homographies
-        .iter()
-        .map(|h| canvas.canvas_from_ref() * h)
-        .collect();
-    let off = [canvas.offset[0] as f64, canvas.offset[1] as f64];
-    let placed = footprints
-        .iter()
-        .zip(&canvas_from_image)
-        .zip(images)
-        .map(|((f, h), img)| {
-            let corners = f.map(|c| [c[0] - off[0], c[1] - off[1]]);
-            let bbox = canvas.rect_of(f).map_or(Area::EMPTY, |r| {
-                Area::new(
-                    r.x0 as i64,
-                    r.y0 as i64,
-                    (r.x0 + r.width) as i64,
-                    (r.y0 + r.height) as i64,
-                )
-            });
-            Placed::planar(*h, &corners, bbox, img.width(), img.height())
-        })
-        .collect();
-    let plan = plan(
-        images,
-        placed,
-        canvas.width,
-        canvas.height,
-        options,
-        progress,
-    )?;
-    Ok((plan, canvas.offset, canvas_from_image))
+    let sizes: Vec<(usize, usize)> = images.iter().map(|im| (im.width(), im.height())).collect();
+    let (placed, width, height, offset, canvas_from_image) =
+        place_planar(&sizes, ref_from_image, options)?;
+    let plan = plan(images, placed, width, height, options, progress)?;
+    Ok((plan, offset, canvas_from_image))
 }
 
 /// Build the mosaic of `images`, image i mapped to the reference plane by `ref_from_image[i]`

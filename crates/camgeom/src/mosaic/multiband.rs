@@ -23,7 +23,7 @@
 //! weight at a level, its mask has too, so the division is always by a positive number there.
 
 use super::area::Area;
-use super::plan::{Layer, Pool, TileJob};
+use super::plan::{Layer, MosaicPlan, Pool, TileJob};
 use super::seams::Ownership;
 use crate::warp::{Border, Pixel};
 use crate::Result;
@@ -358,13 +358,16 @@ fn need(tile: &[Area], support: &[Area], lv: &Levels) -> Need {
 
 /// Blend the tile `core` with `levels` bands into its output samples (row-major, the plan's
 /// output channels).
-pub(crate) fn multiband_tile<T: Pixel>(
-    job: &TileJob<'_, T>,
-    core: Area,
-    levels: usize,
-) -> Result<Vec<T>> {
-    let plan = job.plan;
-    let colour = plan.colour;
+/// What making the tile `core` reads: the level pixels of its output at each level, each
+/// image's needs (None for images it does not need) and the level-0 canvas pixels every image
+/// reaching them is sampled over.
+struct Reads {
+    tile: Vec<Area>,
+    needs: Vec<Option<Need>>,
+    all: Area,
+}
+
+fn reads(plan: &MosaicPlan, core: Area, levels: usize) -> Reads {
     let lv = Levels::new(plan.width, plan.height, levels);
     // What the tile's output reads at each level: its own pixels, then what their expansion
     // reads, level by level.
@@ -393,6 +396,23 @@ pub(crate) fn multiband_tile<T: Pixel>(
         .iter()
         .flatten()
         .fold(Area::EMPTY, |h, n| h.hull(&n.planes[0]));
+    Reads { tile, needs, all }
+}
+
+/// The canvas pixels the multi-band tile `core` samples images over (see [`reads`]).
+pub(crate) fn tile_samples(plan: &MosaicPlan, core: Area, levels: usize) -> Area {
+    reads(plan, core, levels).all
+}
+
+pub(crate) fn multiband_tile<T: Pixel>(
+    job: &TileJob<'_, T>,
+    core: Area,
+    levels: usize,
+) -> Result<Vec<T>> {
+    let plan = job.plan;
+    let colour = plan.colour;
+    let lv = Levels::new(plan.width, plan.height, levels);
+    let Reads { tile, needs, all } = reads(plan, core, levels);
     let weights = plan.seams.needs_weights();
     let layers = job.layers(
         &all,

@@ -189,6 +189,16 @@ impl Placed {
         self
     }
 
+    /// [`Placed::with_alpha`] if `img`'s last channel is alpha (2 or 4 channels with
+    /// `use_alpha`) and it has not been read yet; `full_range` is the sample type's range.
+    pub fn apply_alpha<T: Pixel>(&mut self, img: &ImageView<T>, use_alpha: bool, full_range: f32) {
+        if self.alpha || !use_alpha || !matches!(img.channels(), 2 | 4) {
+            return;
+        }
+        // Without alpha read yet the clone holds no distance image: it is cheap.
+        *self = self.clone().with_alpha(img, 0.5 * full_range);
+    }
+
     /// Canvas pixels per source pixel at the image centre (square root of the area ratio).
     fn scale_at_centre(&self) -> f64 {
         match &self.proj {

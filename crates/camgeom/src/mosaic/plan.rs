@@ -48,6 +48,8 @@ pub struct MosaicPlan {
     pub(crate) interpolation: Interpolation,
     /// Colour channels of the output (1 or 3).
     pub(crate) colour: usize,
+    /// Whether the last channel of 2- and 4-channel images is alpha.
+    pub(crate) use_alpha: bool,
     /// Whether the output has an alpha channel (coverage).
     pub(crate) output_alpha: bool,
     /// Sample type range (1 for floats, the maximum for integers).
@@ -148,6 +150,30 @@ fn batch() -> usize {
 }
 
 impl MosaicPlan {
+    /// Set the gains (one per image, each one for all channels or one per colour channel).
+    pub(crate) fn set_gains(&mut self, g: Vec<Vec<f64>>) {
+        self.gains_f32 = g
+            .iter()
+            .map(|gi| std::array::from_fn(|ch| gi[ch.min(gi.len() - 1)] as f32))
+            .collect();
+        self.gains = g;
+    }
+
+    /// The tiles of the canvas grid that `area` crosses, each clipped to the canvas.
+    pub(crate) fn tiles_of(&self, area: &Area) -> Vec<Area> {
+        let ts = self.tile_size as i64;
+        let mut tiles = Vec::new();
+        for ty in area.y0.div_euclid(ts)..=(area.y1 - 1).div_euclid(ts) {
+            for tx in area.x0.div_euclid(ts)..=(area.x1 - 1).div_euclid(ts) {
+                tiles.push(
+                    Area::new(tx * ts, ty * ts, (tx + 1) * ts, (ty + 1) * ts)
+                        .intersect(&self.canvas()),
+                );
+            }
+        }
+        tiles
+    }
+
     /// The canvas as one area.
     pub fn canvas(&self) -> Area {
         Area::of_size(self.width, self.height)
@@ -219,16 +245,7 @@ impl MosaicPlan {
             images,
             pool: &POOL,
         };
-        let ts = self.tile_size as i64;
-        let mut tiles = Vec::new();
-        for ty in area.y0.div_euclid(ts)..=(area.y1 - 1).div_euclid(ts) {
-            for tx in area.x0.div_euclid(ts)..=(area.x1 - 1).div_euclid(ts) {
-                tiles.push(
-                    Area::new(tx * ts, ty * ts, (tx + 1) * ts, (ty + 1) * ts)
-                        .intersect(&self.canvas()),
-                );
-            }
-        }
+        let tiles = self.tiles_of(&area);
         let out_c = self.output_channels();
         let (aw, ah) = (area.width(), area.height());
         let mut data = vec![T::default(); aw * ah * out_c];

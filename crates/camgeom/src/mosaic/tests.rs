@@ -329,3 +329,48 @@ fn rotation_mosaics_refuse_bad_input() {
     assert!(matches!(mosaic_rotations(&v, &[up], &[k], Surface::Cylinder, None, &o, None), Err(Error::Degenerate(_))));
     assert!(mosaic_rotations(&v, &[up], &[k], Surface::Sphere, None, &o, None).is_ok());
 }
+
+/// A region made elsewhere, from a plan rebuilt from the images' sizes and what the whole plan
+/// solved, with only the images it needs, has the bits of the whole canvas: every blend, every
+/// seam choice (graph-cut labels renumbered for the images given), with gains.
+#[test]
+fn a_region_from_its_sources_alone_has_the_bits_of_the_whole_canvas() {
+    let (mut imgs, mut hs) = three_views();
+    // A fourth view far to the right: regions on the left do not need it.
+    imgs.push(textured(40, 40, 3));
+    hs.push(translation(90.0, 10.0));
+    let views: Vec<_> = imgs.iter().map(|i| i.view()).collect();
+    let sizes: Vec<_> = imgs.iter().map(|i| (i.width(), i.height())).collect();
+    for blend in EVERY {
+        for seams in [Seams::None, Seams::Distance, Seams::GraphCut] {
+            let opts = MosaicOptions { blend, seams: Some(seams), gain: GainCompensation::PerChannel, tile_size: Some(16), ..Default::default() };
+            let (whole_plan, offset, cfi) = plan_mosaic(&views, &hs, &opts, None).unwrap();
+            let whole = whole_plan.render(&views, whole_plan.canvas(), None).unwrap();
+            let solved = whole_plan.solved();
+            assert_eq!(solved.seams.is_some(), seams == Seams::GraphCut);
+            let (plan, off2, cfi2) = plan_from_sizes::<u8>(&sizes, 3, &hs, &opts, Some(&solved)).unwrap();
+            assert_eq!((offset, cfi), (off2, cfi2));
+            let mut skipped_one = false;
+            for area in [Area::new(7, 5, 41, 29), Area::new(0, 0, 30, 20), Area::new(100, 10, plan.width as i64, 40)] {
+                let need = plan.sources(&area);
+                skipped_one |= need.len() < imgs.len();
+                let given: Vec<_> = need.iter().map(|&i| (i, views[i])).collect();
+                let part = plan.render_from(&given, area, None).unwrap();
+                let c = whole.channels();
+                for y in 0..area.height() {
+                    for x in 0..area.width() {
+                        let (gx, gy) = (x + area.x0 as usize, y + area.y0 as usize);
+                        assert_eq!(part.pixel(x, y), &whole.data()[(gy * whole.width() + gx) * c..][..c], "{blend:?} {seams:?} {area:?}");
+                    }
+                }
+                if let Some(&first) = need.first() {
+                    let short: Vec<_> = given.iter().filter(|(i, _)| *i != first).copied().collect();
+                    assert!(plan.render_from(&short, area, None).is_err());
+                }
+            }
+            assert!(skipped_one, "some region needs fewer than all the images");
+        }
+    }
+    let opts = MosaicOptions { gain: GainCompensation::PerImage, ..Default::default() };
+    assert!(plan_from_sizes::<u8>(&sizes, 3, &hs, &opts, None).is_err());
+}
