@@ -562,6 +562,73 @@ def mosaic_rotations(
     tile_size: int | None = None,
     progress: Callable[[int, int, str], object] | None = None,
 ) -> SurfaceMosaicResult: ...
+@final
+class MosaicPlan:
+    """A mosaic's plan, from which any region of the canvas is made alone (camgeom.tiled)."""
+
+    @property
+    def size(self) -> tuple[int, int]: ...
+    @property
+    def offset(self) -> tuple[int, int]: ...
+    @property
+    def tile_size(self) -> int: ...
+    @property
+    def canvas_from_image(self) -> F64Array: ...
+    @property
+    def gains(self) -> F64Array: ...
+    @property
+    def seam_labels(self) -> tuple[int, npt.NDArray[np.uint32]] | None: ...
+    @property
+    def dtype(self) -> str: ...
+    @property
+    def channels(self) -> int: ...
+    def sources(self, area: tuple[int, int, int, int]) -> list[int]: ...
+    def render(
+        self,
+        images: Sequence[_ImageArray],
+        indices: Sequence[int],
+        area: tuple[int, int, int, int],
+        *,
+        progress: Callable[[int, int, str], object] | None = None,
+    ) -> _ImageArray: ...
+
+def mosaic_plan(
+    images: Sequence[_ImageArray],
+    homographies: Sequence[ArrayLike] | ArrayLike,
+    *,
+    blend: Literal["first", "last", "average", "feather", "multiband"] | None = None,
+    levels: int | None = None,
+    seams: Literal["none", "distance", "graphcut"] | None = None,
+    gain_compensation: bool | Literal["image", "channel"] | None = None,
+    gain_sigma_n: float | None = None,
+    gain_sigma_g: float | None = None,
+    interpolation: _Interpolation | None = None,
+    reference: int | None = None,
+    use_alpha: bool | None = None,
+    alpha: bool | None = None,
+    tile_size: int | None = None,
+    progress: Callable[[int, int, str], object] | None = None,
+) -> MosaicPlan: ...
+def mosaic_plan_from_sizes(
+    sizes: Sequence[tuple[int, int]],
+    channels: int,
+    dtype: str,
+    homographies: Sequence[ArrayLike] | ArrayLike,
+    *,
+    blend: Literal["first", "last", "average", "feather", "multiband"] | None = None,
+    levels: int | None = None,
+    seams: Literal["none", "distance", "graphcut"] | None = None,
+    gain_compensation: bool | Literal["image", "channel"] | None = None,
+    gain_sigma_n: float | None = None,
+    gain_sigma_g: float | None = None,
+    interpolation: _Interpolation | None = None,
+    reference: int | None = None,
+    use_alpha: bool | None = None,
+    alpha: bool | None = None,
+    tile_size: int | None = None,
+    gains: Sequence[Sequence[float]] | None = None,
+    seam_labels: tuple[int, npt.NDArray[np.uint32]] | None = None,
+) -> MosaicPlan: ...
 def feather_weights(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.float32]: ...
 
 # -- alignment --

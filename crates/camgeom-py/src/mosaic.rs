@@ -494,6 +494,299 @@ fn mosaic(
     }
 }
 
+/// A mosaic's plan: everything decided once for the whole canvas (where each image lands, the
+/// gains, the seams), from which any region of the canvas can be made alone, with only the
+/// images it needs, and have the bits of the same pixels of ``mosaic()``'s canvas. What a
+/// tiled or distributed mosaic (``camgeom.tiled``) is built on.
+///
+/// Attributes:
+///     size: (width, height) of the canvas, pixels.
+///     offset: (x, y): canvas pixel (u, v) is reference pixel (u + x, v + y).
+///     canvas_from_image: (N, 3, 3) float64 array.
+///     gains: (N, K) float64 array, as ``MosaicResult.gains``.
+///     seam_labels: None, or for graph-cut seams (step, labels): labels an (h, w) uint32 array,
+///         grid point (a, b) being canvas pixel (o + step a, o + step b), o = (step - 1) // 2,
+///         holding the image it is taken from (2**32 - 1 where none covers it).
+///     tile_size: side of the tiles the canvas is made in.
+///     dtype, channels: the sample type ('uint8', 'uint16', 'float32') and channel count of the
+///         images it was planned for.
+#[pyclass(frozen, module = "camgeom._camgeom", name = "MosaicPlan")]
+pub struct PyMosaicPlan {
+    plan: core::MosaicPlan,
+    #[pyo3(get)]
+    offset: (i64, i64),
+    canvas_from_image: Vec<Matrix3<f64>>,
+    #[pyo3(get)]
+    dtype: &'static str,
+    #[pyo3(get)]
+    channels: usize,
+}
+
+fn stack3(py: Python<'_>, ms: &[Matrix3<f64>]) -> PyResult<Py<PyAny>> {
+    let flat: Vec<f64> = ms
+        .iter()
+        .flat_map(|m| (0..9).map(move |k| m[(k / 3, k % 3)]))
+        .collect();
+    Ok(PyArray1::from_vec(py, flat)
+        .reshape([ms.len(), 3, 3])?
+        .into_any()
+        .unbind())
+}
+
+#[pymethods]
+impl PyMosaicPlan {
+    #[getter]
+    fn size(&self) -> (usize, usize) {
+        (self.plan.width, self.plan.height)
+    }
+    #[getter]
+    fn tile_size(&self) -> usize {
+        self.plan.tile_size
+    }
+    #[getter]
+    fn canvas_from_image(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        stack3(py, &self.canvas_from_image)
+    }
+    #[getter]
+    fn gains(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        gains_out(py, &self.plan.gains)
+    }
+    #[getter]
+    fn seam_labels(&self, py: Python<'_>) -> PyResult<Option<(usize, Py<PyAny>)>> {
+        let Some(l) = self.plan.solved().seams else {
+            return Ok(None);
+        };
+        let arr = PyArray1::from_vec(py, l.labels).reshape([l.height, l.width])?;
+        Ok(Some((l.step, arr.into_any().unbind())))
+    }
+
+    /// The images (indices, ascending) that making the canvas pixels ``x0 <= x < x1``,
+    /// ``y0 <= y < y1`` reads; empty outside the canvas.
+    fn sources(&self, area: (i64, i64, i64, i64)) -> Vec<usize> {
+        let (x0, y0, x1, y1) = area;
+        self.plan.sources(&core::Area::new(x0, y0, x1, y1))
+    }
+
+    /// Make the canvas pixels ``x0 <= x < x1``, ``y0 <= y < y1`` (inside the canvas) from the
+    /// images ``indices`` (ascending; at least those ``sources(area)`` names), ``images[k]``
+    /// being image ``indices[k]``. Returns the pixels as ``MosaicResult.image`` holds them.
+    #[pyo3(signature = (images, indices, area, *, progress = None))]
+    fn render(
+        &self,
+        py: Python<'_>,
+        images: &Bound<'_, PyAny>,
+        indices: Vec<usize>,
+        area: (i64, i64, i64, i64),
+        progress: Option<Py<PyAny>>,
+    ) -> PyResult<Py<PyAny>> {
+        let items: Vec<Bound<'_, PyAny>> = images
+            .try_iter()
+            .map_err(|_| invalid(py, "images", "expected a sequence of arrays"))?
+            .collect::<PyResult<_>>()?;
+        if items.len() != indices.len() {
+            return Err(invalid(
+                py,
+                "indices",
+                format!("expected one index per image ({}), got {}", items.len(), indices.len()),
+            ));
+        }
+        let imgs = items
+            .iter()
+            .enumerate()
+            .map(|(i, im)| AnyImage::extract(im, &format!("images[{i}]")))
+            .collect::<PyResult<Vec<_>>>()?;
+        if let Some((i, im)) = imgs
+            .iter()
+            .enumerate()
+            .find(|(_, im)| im.dtype_name() != self.dtype)
+        {
+            return Err(invalid(
+                py,
+                &format!("images[{i}]"),
+                format!("expected {} as planned, got {}", self.dtype, im.dtype_name()),
+            ));
+        }
+        let (x0, y0, x1, y1) = area;
+        let area = core::Area::new(x0, y0, x1, y1);
+        let progress = py_progress(py, progress)?;
+        let p = progress.as_ref();
+        let plan = &self.plan;
+        macro_rules! run {
+            ($t:ty) => {{
+                let out = with_views::<$t, _>(py, &imgs, p, |views, cb| {
+                    let given: Vec<_> = indices.iter().copied().zip(views.iter().copied()).collect();
+                    plan.render_from(&given, area, Some(cb))
+                })?;
+                canvas_out(py, out)
+            }};
+        }
+        if imgs.is_empty() {
+            return Err(invalid(py, "images", "expected at least one image"));
+        }
+        match &imgs[0] {
+            AnyImage::U8(_) => run!(u8),
+            AnyImage::U16(_) => run!(u16),
+            AnyImage::F32(_) => run!(f32),
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "MosaicPlan({} images, canvas {}x{}, offset {:?})",
+            self.canvas_from_image.len(),
+            self.plan.width,
+            self.plan.height,
+            self.offset
+        )
+    }
+}
+
+/// Plan a mosaic from the images (the gains and graph-cut seams are solved from their pixels):
+/// the same arguments as ``mosaic`` (but ``progress`` reports 'gains' and 'seams' only).
+/// Returns a ``MosaicPlan``.
+#[pyfunction]
+#[pyo3(signature = (images, homographies, *, blend = None, levels = None, seams = None, gain_compensation = None,
+    gain_sigma_n = None, gain_sigma_g = None, interpolation = None, reference = None,
+    use_alpha = None, alpha = None, tile_size = None, progress = None))]
+#[allow(clippy::too_many_arguments)]
+fn mosaic_plan(
+    py: Python<'_>,
+    images: &Bound<'_, PyAny>,
+    homographies: &Bound<'_, PyAny>,
+    blend: Option<&str>,
+    levels: Option<usize>,
+    seams: Option<&str>,
+    gain_compensation: Option<GainArg>,
+    gain_sigma_n: Option<f64>,
+    gain_sigma_g: Option<f64>,
+    interpolation: Option<&str>,
+    reference: Option<usize>,
+    use_alpha: Option<bool>,
+    alpha: Option<bool>,
+    tile_size: Option<usize>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<PyMosaicPlan> {
+    let images = extract_images(py, images)?;
+    let hs = matrices(py, homographies, "homographies", images.len())?;
+    let options = blend_options(
+        py, blend, levels, seams, gain_compensation, gain_sigma_n, gain_sigma_g, interpolation,
+        reference, use_alpha, alpha, tile_size,
+    )?;
+    let progress = py_progress(py, progress)?;
+    let p = progress.as_ref();
+    let channels = images[0].geometry().2;
+    let dtype = images[0].dtype_name();
+    macro_rules! run {
+        ($t:ty) => {
+            with_views::<$t, _>(py, &images, p, |views, cb| {
+                core::plan_mosaic(views, &hs, &options, Some(cb))
+            })?
+        };
+    }
+    let (plan, offset, canvas_from_image) = match &images[0] {
+        AnyImage::U8(_) => run!(u8),
+        AnyImage::U16(_) => run!(u16),
+        AnyImage::F32(_) => run!(f32),
+    };
+    Ok(PyMosaicPlan {
+        plan,
+        offset: (offset[0], offset[1]),
+        canvas_from_image,
+        dtype,
+        channels,
+    })
+}
+
+/// Rebuild a mosaic's plan from the images' sizes, without their pixels: what a worker making
+/// one region does. ``gains`` and ``seam_labels`` are what a plan made from the images solved
+/// (``MosaicPlan.gains``, ``MosaicPlan.seam_labels``); without them only plans that learn
+/// nothing from the pixels can be made (no gain compensation, no graph-cut seams).
+///
+/// Args:
+///     sizes: N (width, height) pairs.
+///     channels: the images' channel count (1 to 4).
+///     dtype: 'uint8', 'uint16' or 'float32'.
+///     homographies, blend, levels, seams, gain_compensation, gain_sigma_n, gain_sigma_g,
+///         interpolation, reference, use_alpha, alpha, tile_size: as in ``mosaic``.
+///     gains: (N, K) gains; seam_labels: (step, (h, w) uint32 labels).
+#[pyfunction]
+#[pyo3(signature = (sizes, channels, dtype, homographies, *, blend = None, levels = None, seams = None,
+    gain_compensation = None, gain_sigma_n = None, gain_sigma_g = None, interpolation = None, reference = None,
+    use_alpha = None, alpha = None, tile_size = None, gains = None, seam_labels = None))]
+#[allow(clippy::too_many_arguments)]
+fn mosaic_plan_from_sizes(
+    py: Python<'_>,
+    sizes: Vec<(usize, usize)>,
+    channels: usize,
+    dtype: &str,
+    homographies: &Bound<'_, PyAny>,
+    blend: Option<&str>,
+    levels: Option<usize>,
+    seams: Option<&str>,
+    gain_compensation: Option<GainArg>,
+    gain_sigma_n: Option<f64>,
+    gain_sigma_g: Option<f64>,
+    interpolation: Option<&str>,
+    reference: Option<usize>,
+    use_alpha: Option<bool>,
+    alpha: Option<bool>,
+    tile_size: Option<usize>,
+    gains: Option<Vec<Vec<f64>>>,
+    seam_labels: Option<(usize, numpy::PyReadonlyArray2<'_, u32>)>,
+) -> PyResult<PyMosaicPlan> {
+    let hs = matrices(py, homographies, "homographies", sizes.len())?;
+    let options = blend_options(
+        py, blend, levels, seams, gain_compensation, gain_sigma_n, gain_sigma_g, interpolation,
+        reference, use_alpha, alpha, tile_size,
+    )?;
+    let labels = seam_labels.map(|(step, a)| {
+        let shape = a.shape();
+        core::SeamLabels {
+            step,
+            width: shape[1],
+            height: shape[0],
+            labels: a.as_array().iter().copied().collect(),
+        }
+    });
+    let solved = match (gains, labels) {
+        (None, None) => None,
+        (g, seams) => Some(core::Solved {
+            gains: g.unwrap_or_else(|| vec![vec![1.0]; sizes.len()]),
+            seams,
+        }),
+    };
+    macro_rules! run {
+        ($t:ty, $name:expr) => {
+            (
+                py.detach(|| {
+                    core::plan_from_sizes::<$t>(&sizes, channels, &hs, &options, solved.as_ref())
+                })
+                .py_err(py)?,
+                $name,
+            )
+        };
+    }
+    let ((plan, offset, canvas_from_image), dtype) = match dtype {
+        "uint8" => run!(u8, "uint8"),
+        "uint16" => run!(u16, "uint16"),
+        "float32" => run!(f32, "float32"),
+        other => {
+            return Err(invalid(
+                py,
+                "dtype",
+                format!("expected 'uint8', 'uint16' or 'float32', got {other:?}"),
+            ))
+        }
+    };
+    Ok(PyMosaicPlan {
+        plan,
+        offset: (offset[0], offset[1]),
+        canvas_from_image,
+        dtype,
+        channels,
+    })
+}
+
 /// Mosaic of N images taken by a camera turning about its centre, on a cylinder or a sphere.
 ///
 /// Image i has rotation ``rotations[i]`` (``cam_from_world``: X right, Y down, Z forward; the
@@ -621,8 +914,11 @@ fn feather_weights<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>) -> PyResult<B
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<MosaicResult>()?;
     m.add_class::<SurfaceMosaicResult>()?;
+    m.add_class::<PyMosaicPlan>()?;
     m.add_function(wrap_pyfunction!(mosaic, m)?)?;
     m.add_function(wrap_pyfunction!(mosaic_rotations, m)?)?;
+    m.add_function(wrap_pyfunction!(mosaic_plan, m)?)?;
+    m.add_function(wrap_pyfunction!(mosaic_plan_from_sizes, m)?)?;
     m.add_function(wrap_pyfunction!(feather_weights, m)?)?;
     Ok(())
 }

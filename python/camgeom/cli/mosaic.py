@@ -32,7 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "black. Stages report progress on stderr; the results on stdout.",
     )
     p.add_argument("images", nargs="+", metavar="IMAGE", help="input images (PNG, TIFF, JPEG...)")
-    p.add_argument("-o", "--output", required=True, metavar="OUT", help="output image (PNG keeps the alpha channel)")
+    p.add_argument("-o", "--output", "--out", required=True, metavar="OUT",
+                   help="output image (PNG keeps the alpha channel); a .zarr (Zarr v3 multiscale) or .tif/.tiff (tiled "
+                   "pyramidal BigTIFF) canvas is made chunk by chunk on Dask (planar mosaics), the same pixels")
     src = p.add_mutually_exclusive_group()
     src.add_argument(
         "--homographies",
@@ -76,6 +78,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--gain-per-channel", action="store_true", help="compensate gains per image and channel")
     p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--chunk", type=integer(16, 1 << 16), default=2048, help="with a .zarr or .tif output: chunk side, pixels (default 2048)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS", help="with a .zarr or .tif output: run on this Dask scheduler (tcp://host:8786)")
+    where.add_argument("--workers", type=integer(1, 4096), help="with a .zarr or .tif output: run on a local cluster of this many processes")
     add_max_image_pixels(p)
     p.set_defaults(func=run)
 
@@ -209,12 +215,39 @@ def surface_for(args: argparse.Namespace, a: Any) -> str:
     return "sphere" if (np.abs(lat) + vfov / 2).max() > 45 else "cylinder"
 
 
+TILED = (".zarr", ".tif", ".tiff")
+
+
+def write_tiled(args: argparse.Namespace, paths: list[str], homographies: list[Any], names: list[str], idx: list[int],
+                opts: dict[str, Any]) -> int:
+    """The planar mosaic made chunk by chunk on Dask and written to a .zarr or .tif canvas."""
+    from ..tiled import tiled_mosaic
+
+    reference = idx.index(reference_index(args.reference, names)) if args.homographies and args.reference is not None else None
+    progress = opts.pop("progress")
+    tm = tiled_mosaic(paths, homographies, chunk=args.chunk, max_image_pixels=args.max_image_pixels, reference=reference,
+                      progress=progress, **opts)
+    h, w = tm.array.shape[:2]
+    place = f"on the scheduler {args.scheduler}" if args.scheduler else f"on {args.workers} local workers" if args.workers else "on threads"
+    stage(args, f"compositing: {len(tm.sources)} chunks of {args.chunk} px {place}")
+    levels = tm.write(args.output, scheduler=args.scheduler, workers=args.workers, progress=progress)
+    x, y = tm.offset
+    print(f"canvas {w}x{h}, offset ({x}, {y}): canvas pixel (u, v) is reference pixel (u + {x}, v + {y}); "
+          f"{levels} pyramid levels in {args.output}")
+    if opts["gain_compensation"]:
+        print("gains: " + "; ".join(" ".join(f"{g:.4f}" for g in row) for row in tm.gains))
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     from .. import mosaic, mosaic_rotations
     from ..imageio import read_image, write_image
     from ..stitch import describe_left_out, draw_match_graph, save_alignment
 
     check_output_folder(args.output)
+    tiled = Path(args.output).suffix.lower() in TILED
+    if not tiled and (args.scheduler or args.workers):
+        raise InvalidArgumentError("scheduler: --scheduler and --workers make a tiled canvas: give a .zarr or .tif output")
     for extra in (args.save_alignment, args.graph):
         if extra:
             check_output_folder(extra)
@@ -228,11 +261,25 @@ def run(args: argparse.Namespace) -> int:
         names = paths
     if args.reference is not None:
         reference_index(args.reference, names)
-    stage(args, f"reading: {len(paths)} images")
-    images = [read_image(p, max_pixels=args.max_image_pixels) for p in paths]
-    sizes = [(im.shape[1], im.shape[0]) for im in images]
-    colour = 1 if images[0].ndim == 2 or images[0].shape[2] <= 2 else 3
-    keep_alpha = output_channels(args.output, images[0].dtype, colour) > colour
+    images: list[np.ndarray] = []
+    if tiled and args.homographies:
+        from ..tiled import _header
+
+        # The chunks read the images where they are made: here, only their headers.
+        heads = [_header(p) for p in paths]
+        sizes = [h[0] for h in heads]
+        dtype, colour = np.dtype(heads[0][2]), 1 if heads[0][1] <= 2 else 3
+    else:
+        stage(args, f"reading: {len(paths)} images")
+        images = [read_image(p, max_pixels=args.max_image_pixels) for p in paths]
+        sizes = [(im.shape[1], im.shape[0]) for im in images]
+        dtype, colour = images[0].dtype, 1 if images[0].ndim == 2 or images[0].shape[2] <= 2 else 3
+    if tiled:
+        if dtype not in (np.uint8, np.uint16):
+            raise InvalidArgumentError(f"output: {args.output}: a tiled canvas holds uint8 or uint16 samples, the images are {dtype}")
+        keep_alpha = True
+    else:
+        keep_alpha = output_channels(args.output, dtype, colour) > colour
     pairs: list[Any] = []
     if args.homographies:
         if args.surface == "auto":
@@ -263,6 +310,10 @@ def run(args: argparse.Namespace) -> int:
         alpha=keep_alpha,
         progress=None if args.quiet else progress_bar(sys.stderr),
     )
+    if tiled:
+        if surface != "plane":
+            raise InvalidArgumentError(f"surface: tiled canvases are planar; a {surface} panorama goes to PNG, TIFF or JPEG in memory")
+        return write_tiled(args, [paths[k] for k in idx], [a.ref_from_image[k] for k in idx], names, idx, opts)
     used = [images[k] for k in idx]
     if surface == "plane":
         # With given homographies, --reference re-expresses them relative to that image.

@@ -1,0 +1,233 @@
+"""Planar mosaics as Dask arrays: canvases larger than memory, made on threads, on a
+``distributed.LocalCluster`` or on a cluster, and written chunk by chunk to Zarr or tiled TIFF.
+
+The plan is made once (``camgeom.mosaic_plan``: where each image lands, the gains solved from
+subsampled overlaps, graph-cut seams found on a canvas of at most 0.1 MP); each chunk of the
+canvas is then one task that rebuilds the plan from the images' sizes and what was solved
+(``camgeom.mosaic_plan_from_sizes``, no pixels), reads only the images that chunk needs
+(``MosaicPlan.sources``: those reaching what its tiles read, multi-band halo included), from
+files when they are paths, and makes its pixels with the same Rust tile code as ``mosaic()``.
+A chunk has the bits of the same pixels of the in-memory mosaic, whatever the chunk size; chunk
+sides that are multiples of the plan's tile size make every tile once.
+
+Memory per task: the chunk, its tiles' buffers and the images it reads. Planning reads every
+image only where the plan learns from pixels (gain compensation, graph-cut seams); otherwise the
+sizes are read from the files' headers.
+
+Runs on Dask's threads by default, or on a cluster: ``client=`` (a ``distributed.Client``),
+``scheduler=`` (an address, ``tcp://host:8786``) or ``workers=N`` (a LocalCluster), as
+``camgeom.batch`` does. Workers need camgeom installed and the image files at the same paths.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterator, Sequence, Union
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import InvalidArgumentError
+
+ImageSource = Union[str, "os.PathLike[str]", npt.NDArray[Any]]
+Progress = Callable[[int, int, str], None]
+
+#: Options of ``mosaic()`` a tiled mosaic takes.
+OPTIONS = ("blend", "levels", "seams", "gain_compensation", "gain_sigma_n", "gain_sigma_g", "interpolation",
+           "reference", "use_alpha", "alpha", "tile_size")
+
+
+def _header(path: str) -> tuple[tuple[int, int], int, str]:
+    """(width, height), channels and dtype of an image file, from its header (Pillow)."""
+    from PIL import Image
+
+    modes = {"1": (1, "uint8"), "L": (1, "uint8"), "LA": (2, "uint8"), "RGB": (3, "uint8"), "RGBA": (4, "uint8"),
+             "I;16": (1, "uint16"), "I;16B": (1, "uint16"), "I;16L": (1, "uint16"), "F": (1, "float32"),
+             "CMYK": (3, "uint8"), "YCbCr": (3, "uint8")}
+    try:
+        with Image.open(path) as im:
+            mode = im.mode
+            if mode == "P":
+                found = (4 if "transparency" in im.info else 3, "uint8")
+            else:
+                found = modes.get(mode)  # type: ignore[assignment]
+            size = im.size
+    except OSError as e:
+        raise InvalidArgumentError(f"images: {path}: cannot read the image header ({e})") from None
+    if found is None:
+        # Layouts the header does not tell plainly (16-bit colour, say): decode once.
+        from .imageio import read_image
+
+        a = read_image(path, max_pixels=None)
+        return (a.shape[1], a.shape[0]), 1 if a.ndim == 2 else a.shape[2], a.dtype.name
+    return size, found[0], found[1]
+
+
+@dataclass
+class _Recipe:
+    """What a chunk's task needs to rebuild the plan: plain data (pickled to workers)."""
+
+    sizes: list[tuple[int, int]]
+    channels: int
+    dtype: str
+    homographies: list[list[list[float]]]
+    options: dict[str, Any]
+    gains: list[list[float]] | None = None
+    seam_labels: tuple[int, npt.NDArray[np.uint32]] | None = None
+
+    def plan(self) -> Any:
+        from . import mosaic_plan_from_sizes
+
+        return mosaic_plan_from_sizes(self.sizes, self.channels, self.dtype, self.homographies, **self.options,
+                                      gains=self.gains, seam_labels=self.seam_labels)
+
+
+def render_chunk(recipe: _Recipe, indices: list[int], images: list[ImageSource], area: tuple[int, int, int, int],
+                 shape: tuple[int, ...], dtype: str, max_image_pixels: int | None) -> npt.NDArray[Any]:
+    """One chunk of the canvas (a module-level task, so that workers import it): images given
+    as arrays or read from their paths."""
+    if not indices:
+        return np.zeros(shape, dtype)
+    from .imageio import read_image
+
+    arrays = [im if isinstance(im, np.ndarray) else read_image(im, max_pixels=max_image_pixels) for im in images]
+    return np.asarray(recipe.plan().render(arrays, indices, area))
+
+
+@dataclass
+class TiledMosaic:
+    """A planar mosaic as a Dask array.
+
+    Attributes:
+        array: the canvas, (H, W, C) (or (H, W) flattened gray), chunked ``chunk`` x ``chunk``;
+            nothing is computed until it is asked for.
+        offset: (x, y): canvas pixel (u, v) is reference pixel (u + x, v + y).
+        gains: (N, K) gains applied to the images.
+        plan: the ``MosaicPlan``.
+        chunk: the chunk side, pixels.
+    """
+
+    array: Any
+    offset: tuple[int, int]
+    gains: npt.NDArray[np.float64]
+    plan: Any
+    chunk: int
+    sources: list[list[int]] = field(default_factory=list, repr=False)
+
+    def compute(self, *, client: Any = None, scheduler: str | None = None, workers: int | None = None,
+                progress: Progress | None = None) -> npt.NDArray[Any]:
+        """The whole canvas in memory (for canvases that fit). ``progress(done, total, 'chunks')``
+        is called as chunks are made on threads (not on a cluster)."""
+        from .batch import dask_client
+
+        with dask_client(client, scheduler, workers) as c, _chunk_progress(progress if c is None else None, len(self.sources)):
+            return np.asarray(self.array.compute(scheduler=c if c is not None else "threads"))
+
+    def write(self, path: str | os.PathLike[str], *, client: Any = None, scheduler: str | None = None,
+              workers: int | None = None, levels: int | None = None, progress: Progress | None = None) -> int:
+        """Write the canvas to ``.zarr`` (Zarr v3 multiscale) or ``.tif`` (tiled pyramidal BigTIFF)
+        chunk by chunk (``camgeom.canvas_io``); returns the number of pyramid levels.
+        ``progress`` as in ``compute``."""
+        from .batch import dask_client
+        from .canvas_io import write_canvas
+
+        with dask_client(client, scheduler, workers) as c, _chunk_progress(progress if c is None else None, len(self.sources)):
+            kw = {"scheduler": c if c is not None else "threads"}
+            return write_canvas(self.array, path, chunk=self.chunk, levels=levels, compute_kwargs=kw)
+
+
+@contextlib.contextmanager
+def _chunk_progress(progress: Progress | None, total: int) -> Iterator[None]:
+    """Report chunks made by Dask's local schedulers (their tasks are named after render_chunk)."""
+    if progress is None:
+        yield
+        return
+    from dask.callbacks import Callback
+
+    state = {"done": 0}
+
+    class _Count(Callback):  # type: ignore[misc]
+        def _posttask(self, key: Any, result: Any, dsk: Any, state_: Any, worker_id: Any) -> None:  # noqa: D401  (Dask's hook)
+            name = key[0] if isinstance(key, tuple) else key
+            if str(name).startswith("render_chunk") and state["done"] < total:
+                state["done"] += 1
+                progress(state["done"], total, "chunks")
+
+    progress(0, total, "chunks")
+    with _Count():
+        yield
+
+
+def _needs_pixels(options: dict[str, Any]) -> bool:
+    return bool(options.get("gain_compensation")) or options.get("seams") == "graphcut"
+
+
+def tiled_mosaic(
+    images: Sequence[ImageSource],
+    homographies: Sequence[npt.ArrayLike] | npt.ArrayLike,
+    *,
+    chunk: int = 2048,
+    max_image_pixels: int | None = None,
+    progress: Any = None,
+    **options: Any,
+) -> TiledMosaic:
+    """The mosaic of ``images`` (arrays, or paths read where the chunks are made) mapped to the
+    reference plane by ``homographies`` (``ref_from_image``), as ``mosaic()`` makes it, as a
+    Dask array of ``chunk`` x ``chunk`` chunks; ``options`` are ``mosaic()``'s (blend, seams,
+    gains...). ``progress`` (``progress(done, total, stage)``) reports the planning stages."""
+    _require_dask()
+    import dask
+    import dask.array as da
+
+    from . import mosaic_plan
+
+    unknown = sorted(set(options) - set(OPTIONS))
+    if unknown:
+        raise InvalidArgumentError(f"options: unknown mosaic option(s) {', '.join(unknown)}; expected some of {', '.join(OPTIONS)}")
+    if not isinstance(chunk, int) or isinstance(chunk, bool) or not 16 <= chunk <= 1 << 16:
+        raise InvalidArgumentError(f"chunk: expected a chunk side of 16 to 65536 pixels, got {chunk!r}")
+    sources = [im if isinstance(im, np.ndarray) else os.fspath(im) for im in images]
+    if not sources:
+        raise InvalidArgumentError("images: expected at least one image")
+    hs = [np.asarray(h, np.float64).tolist() for h in homographies]
+    if _needs_pixels(options):
+        from .imageio import read_image
+
+        arrays = [s if isinstance(s, np.ndarray) else read_image(s, max_pixels=max_image_pixels) for s in sources]
+        plan = mosaic_plan(arrays, hs, progress=progress, **options)
+        sizes = [(a.shape[1], a.shape[0]) for a in arrays]
+        channels, dtype = plan.channels, plan.dtype
+        del arrays
+    else:
+        heads = [((s.shape[1], s.shape[0]), 1 if s.ndim == 2 else s.shape[2], s.dtype.name) if isinstance(s, np.ndarray)
+                 else _header(s) for s in sources]
+        sizes = [h[0] for h in heads]
+        channels, dtype = heads[0][1], heads[0][2]
+        recipe0 = _Recipe(sizes, channels, dtype, hs, dict(options))
+        plan = recipe0.plan()
+    recipe = _Recipe(sizes, channels, dtype, hs, dict(options), plan.gains.tolist(), plan.seam_labels)
+    w, h = plan.size
+    colour = 1 if channels <= 2 else 3
+    out_c = colour + (0 if options.get("alpha") is False else 1)
+    tail: tuple[int, ...] = () if out_c == 1 else (out_c,)
+    rows, all_sources = [], []
+    for y0 in range(0, h, chunk):
+        row = []
+        for x0 in range(0, w, chunk):
+            area = (x0, y0, min(x0 + chunk, w), min(y0 + chunk, h))
+            shape = (area[3] - y0, area[2] - x0) + tail
+            need = plan.sources(area)
+            all_sources.append(need)
+            task = dask.delayed(render_chunk, pure=True)(recipe, need, [sources[i] for i in need], area, shape, dtype, max_image_pixels)
+            row.append(da.from_delayed(task, shape=shape, dtype=dtype))
+        rows.append(da.concatenate(row, axis=1))
+    array = da.concatenate(rows, axis=0)
+    return TiledMosaic(array=array, offset=plan.offset, gains=plan.gains, plan=plan, chunk=chunk, sources=all_sources)
+
+
+def _require_dask() -> None:
+    from .batch import _require_dask as need
+
+    need()
