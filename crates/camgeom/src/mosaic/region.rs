@@ -206,7 +206,11 @@ pub fn plan_from_sizes<T: Pixel>(
             format!("expected {n} gains of {per_image} value(s) each, as the options solve"),
         ));
     }
-    if s.gains.iter().flatten().any(|g| !(g.is_finite() && *g > 0.0)) {
+    if s.gains
+        .iter()
+        .flatten()
+        .any(|g| !(g.is_finite() && *g > 0.0))
+    {
         return Err(Error::invalid("gains", "expected positive finite gains"));
     }
     plan.set_gains(s.gains.clone());
