@@ -134,9 +134,10 @@ def test_image_bombs_are_refused_with_the_option_to_raise_the_limit(tmp_path, ca
 
 
 def test_outputs_are_checked_before_the_work(image, tmp_path, capsys):
-    out = tmp_path / "m.jpg"
+    # A mosaic goes to JPEG flattened (no alpha); a format camgeom does not write is refused.
+    out = tmp_path / "m.webm"
     code, err = _run(["mosaic", str(image), str(image), "--homographies", "identity", "identity", "-o", str(out), "--quiet"], capsys)
-    assert code == 2 and "no alpha" in _one_line(err) and not out.exists()
+    assert code == 2 and "expected a file name ending in" in _one_line(err) and not out.exists()
     code, err = _run(["warp", str(image), "--homography", "missing.txt", "-o", str(tmp_path / "nope" / "o.png")], capsys)
     assert code == 2
     H = tmp_path / "H.txt"

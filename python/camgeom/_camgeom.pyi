@@ -519,17 +519,164 @@ def mosaic(
     images: Sequence[_ImageArray],
     homographies: Sequence[ArrayLike] | ArrayLike,
     *,
-    blend: Literal["first", "last", "average", "feather", "multiband"] = "feather",
-    levels: int = 5,
-    gain_compensation: bool | Literal["image", "channel"] = False,
-    gain_sigma_n: float = ...,
-    gain_sigma_g: float = 0.1,
-    interpolation: _Interpolation = "bilinear",
+    blend: Literal["first", "last", "average", "feather", "multiband"] | None = None,
+    levels: int | None = None,
+    seams: Literal["none", "distance", "graphcut"] | None = None,
+    gain_compensation: bool | Literal["image", "channel"] | None = None,
+    gain_sigma_n: float | None = None,
+    gain_sigma_g: float | None = None,
+    interpolation: _Interpolation | None = None,
     reference: int | None = None,
-    use_alpha: bool = True,
-    progress: Callable[[int, int], object] | None = None,
+    use_alpha: bool | None = None,
+    alpha: bool | None = None,
+    tile_size: int | None = None,
+    progress: Callable[[int, int, str], object] | None = None,
 ) -> MosaicResult: ...
+@final
+class SurfaceMosaicResult:
+    @property
+    def image(self) -> _ImageArray: ...
+    @property
+    def surface(self) -> Literal["cylinder", "sphere"]: ...
+    @property
+    def pixels_per_radian(self) -> float: ...
+    @property
+    def origin(self) -> tuple[float, float]: ...
+    @property
+    def wraps(self) -> bool: ...
+    @property
+    def gains(self) -> F64Array: ...
+
+def mosaic_rotations(
+    images: Sequence[_ImageArray],
+    rotations: Sequence[ArrayLike] | ArrayLike,
+    intrinsics: Sequence[ArrayLike] | ArrayLike,
+    *,
+    surface: Literal["cylinder", "sphere"] | None = None,
+    pixels_per_radian: float | None = None,
+    blend: Literal["first", "last", "average", "feather", "multiband"] | None = None,
+    levels: int | None = None,
+    seams: Literal["none", "distance", "graphcut"] | None = None,
+    gain_compensation: bool | Literal["image", "channel"] | None = None,
+    gain_sigma_n: float | None = None,
+    gain_sigma_g: float | None = None,
+    interpolation: _Interpolation | None = None,
+    reference: int | None = None,
+    use_alpha: bool | None = None,
+    alpha: bool | None = None,
+    tile_size: int | None = None,
+    progress: Callable[[int, int, str], object] | None = None,
+) -> SurfaceMosaicResult: ...
+@final
+class MosaicPlan:
+    """A mosaic's plan, from which any region of the canvas is made alone (camgeom.tiled)."""
+
+    @property
+    def size(self) -> tuple[int, int]: ...
+    @property
+    def offset(self) -> tuple[int, int]: ...
+    @property
+    def tile_size(self) -> int: ...
+    @property
+    def canvas_from_image(self) -> F64Array: ...
+    @property
+    def gains(self) -> F64Array: ...
+    @property
+    def seam_labels(self) -> tuple[int, npt.NDArray[np.uint32]] | None: ...
+    @property
+    def dtype(self) -> str: ...
+    @property
+    def channels(self) -> int: ...
+    def sources(self, area: tuple[int, int, int, int]) -> list[int]: ...
+    def render(
+        self,
+        images: Sequence[_ImageArray],
+        indices: Sequence[int],
+        area: tuple[int, int, int, int],
+        *,
+        progress: Callable[[int, int, str], object] | None = None,
+    ) -> _ImageArray: ...
+
+def mosaic_plan(
+    images: Sequence[_ImageArray],
+    homographies: Sequence[ArrayLike] | ArrayLike,
+    *,
+    blend: Literal["first", "last", "average", "feather", "multiband"] | None = None,
+    levels: int | None = None,
+    seams: Literal["none", "distance", "graphcut"] | None = None,
+    gain_compensation: bool | Literal["image", "channel"] | None = None,
+    gain_sigma_n: float | None = None,
+    gain_sigma_g: float | None = None,
+    interpolation: _Interpolation | None = None,
+    reference: int | None = None,
+    use_alpha: bool | None = None,
+    alpha: bool | None = None,
+    tile_size: int | None = None,
+    progress: Callable[[int, int, str], object] | None = None,
+) -> MosaicPlan: ...
+def mosaic_plan_from_sizes(
+    sizes: Sequence[tuple[int, int]],
+    channels: int,
+    dtype: str,
+    homographies: Sequence[ArrayLike] | ArrayLike,
+    *,
+    blend: Literal["first", "last", "average", "feather", "multiband"] | None = None,
+    levels: int | None = None,
+    seams: Literal["none", "distance", "graphcut"] | None = None,
+    gain_compensation: bool | Literal["image", "channel"] | None = None,
+    gain_sigma_n: float | None = None,
+    gain_sigma_g: float | None = None,
+    interpolation: _Interpolation | None = None,
+    reference: int | None = None,
+    use_alpha: bool | None = None,
+    alpha: bool | None = None,
+    tile_size: int | None = None,
+    gains: Sequence[Sequence[float]] | None = None,
+    seam_labels: tuple[int, npt.NDArray[np.uint32]] | None = None,
+) -> MosaicPlan: ...
 def feather_weights(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.float32]: ...
+
+# -- alignment --
+
+@final
+class AlignmentResult:
+    @property
+    def motion(self) -> Literal["planar", "rotation"]: ...
+    @property
+    def reference(self) -> int: ...
+    @property
+    def ref_from_image(self) -> F64Array: ...
+    @property
+    def aligned(self) -> BoolArray: ...
+    @property
+    def rotations(self) -> F64Array: ...
+    @property
+    def focal(self) -> float | None: ...
+    @property
+    def left_out(self) -> list[tuple[int, str, list[int]]]: ...
+    @property
+    def pairs(self) -> list[tuple[int, int, int, int, bool, float | None]]: ...
+    @property
+    def tree(self) -> list[tuple[int, int]]: ...
+    @property
+    def initial_rms(self) -> float: ...
+    @property
+    def rms(self) -> float: ...
+    @property
+    def iterations(self) -> int: ...
+
+def align_images(
+    sizes: Sequence[tuple[int, int]],
+    matches: Sequence[tuple[int, int, ArrayLike, ArrayLike]],
+    *,
+    motion: Literal["planar", "rotation"] | None = None,
+    reference: int | None = None,
+    threshold: float | None = None,
+    seed: int | None = None,
+    min_inliers: int | None = None,
+    loss_scale: float | None = None,
+    max_iterations: int | None = None,
+) -> AlignmentResult: ...
 
 # --- models (chapter models, plane camera, vanishing points, triangulation, DLT, PnP) ---
 

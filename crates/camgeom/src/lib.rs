@@ -38,6 +38,7 @@ pub mod features;
 mod simd;
 pub mod warp;
 pub mod mosaic;
+pub mod align;
 pub mod checkerboard;
 pub mod calibration;
 pub mod models;

@@ -6,23 +6,29 @@ import argparse
 
 import numpy as np
 
-from .._files import read_matrix3
 from ..errors import InvalidArgumentError
 from ._args import THREADS, add_max_image_pixels, pair
+from ._homography_spec import parse_homography
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
         "warp",
         help="warp an image by a homography",
-        description="Warp IMAGE by the 3x3 homography in a text file (x_dst ~ H x_src, pixels, "
-        "(0, 0) = centre of the top-left pixel, as in the Oxford graf H1to3p files).",
+        description="Warp IMAGE by a homography (x_dst ~ H x_src, pixels, (0, 0) = centre of the top-left "
+        "pixel, as in the Oxford graf H1to3p files), from a file, an alignment, or a product of inverses.",
     )
     p.add_argument("image", metavar="IMAGE", help="input image (PNG, TIFF, JPEG...)")
     p.add_argument("reference", metavar="REFERENCE", nargs="?",
                    help="without --homography: warp IMAGE onto this image's plane, the homography found "
                    "from the two images (features, matches, robust fit); the output has its size")
-    p.add_argument("--homography", metavar="H.txt", help="3x3 dst_from_src homography, plain text")
+    p.add_argument(
+        "--homography",
+        metavar="SPEC",
+        help="dst_from_src: a 3x3 text file, 'identity', ALIGNMENT.json#IMAGE (an image's ref_from_image from "
+        "camgeom mosaic --save-alignment), or a CSV of correspondences; factors joined by '@' are multiplied "
+        "(A@B: B first), '^-1' inverts one (graf: img3 to img1 is H1to3p^-1)",
+    )
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output image")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
@@ -40,8 +46,8 @@ def run(args: argparse.Namespace) -> int:
     from ..imageio import check_image_writable, read_image, write_image
 
     if (args.homography is None) == (args.reference is None):
-        raise InvalidArgumentError("homography: give either --homography H.txt or a REFERENCE image to find it from")
-    Hm = read_matrix3(args.homography) if args.homography is not None else None
+        raise InvalidArgumentError("homography: give either --homography SPEC or a REFERENCE image to find it from")
+    Hm = parse_homography(args.homography) if args.homography is not None else None
     image = read_image(args.image, max_pixels=args.max_image_pixels)
     channels = 1 if image.ndim == 2 else image.shape[2]
     if args.alpha:
