@@ -132,12 +132,30 @@ def test_no_board_gives_a_reason(rng):
     assert not r.found and r.reason
 
 
-def test_wrong_size_gives_a_reason():
+def test_wrong_size_names_the_size_found():
     img, _ = render_board(9, 6, oblique_homography(), (320, 400), blur=0.8)
+    # A whole board (its border on all four sides) of another size is named, oriented like the
+    # request, whether the request is smaller or larger.
     small = find_checkerboard(img, (7, 5))
-    assert not small.found and "wrong size" in small.reason and "9 x 6" in small.reason.replace("6 x 9", "9 x 6")
-    big = find_checkerboard(img, (10, 8))
-    assert not big.found and "too small" in big.reason
+    assert not small.found and "found 9 x 6 inner corners" in small.reason and "not the requested 7 x 5" in small.reason
+    big = find_checkerboard(img, (6, 10))
+    assert not big.found and "found 6 x 9 inner corners" in big.reason
+    # Part of the board behind clutter: not a whole board, so the reason says what the grid holds.
+    hidden = img.copy()
+    hidden[:, 200:] = np.random.default_rng(1).integers(0, 256, hidden[:, 200:].shape)
+    part = find_checkerboard(hidden, (9, 6))
+    assert not part.found and "too small" in part.reason
+
+
+@pytest.mark.parametrize("extra", [(1, 0), (0, 1), (1, 1), (2, 0)])
+def test_a_larger_board_is_never_taken_for_the_requested_one(extra):
+    # Every 9 x 6 window of a larger board is a complete grid; none has the board's border on
+    # all four sides, so none is returned.
+    cols, rows = 9 + extra[0], 6 + extra[1]
+    img, _ = render_board(cols, rows, oblique_homography(scale=20), (360, 440), blur=0.8, margin=0.8)
+    r = find_checkerboard(img, (9, 6))
+    assert not r.found, r.corners
+    assert f"found {cols} x {rows} inner corners" in r.reason
 
 
 def test_bad_arguments_raise_and_inputs_are_not_modified():

@@ -30,6 +30,12 @@ impl Grid {
         let j1 = self.cells.keys().map(|c| c.1).max().unwrap_or(-1);
         (i0, j0, (i1 - i0 + 1) as usize, (j1 - j0 + 1) as usize)
     }
+
+    /// Whether the square with lowest corner (i, j) is dark, by the pattern's parity (`None`
+    /// before the grid has a complete square).
+    pub fn dark_square(&self, i: i32, j: i32) -> Option<bool> {
+        self.parity.map(|p| p != ((i + j).rem_euclid(2) == 1))
+    }
 }
 
 /// Candidates bucketed on a coarse grid for neighbourhood queries.
@@ -235,7 +241,7 @@ impl Grower<'_> {
                 continue;
             }
             let d = norm(sub([self.junctions[k].x, self.junctions[k].y], p));
-            if d < r && best.is_none_or(|(bd, _)| d < bd) && self.edges_agree(k, c) {
+            if d < r && best.map_or(true, |(bd, _)| d < bd) && self.edges_agree(k, c) {
                 best = Some((d, k));
             }
         }
@@ -278,11 +284,67 @@ impl Grower<'_> {
             }
             let a = (n.y - q.y).atan2(n.x - q.x);
             let off = super::saddle::wrap(a - dir).abs();
-            if off < tol && n.lines.iter().any(|&l| line_angle_diff(l, a) < tol) && best.is_none_or(|(bd, _)| d < bd) {
+            if off < tol && n.lines.iter().any(|&l| line_angle_diff(l, a) < tol) && best.map_or(true, |(bd, _)| d < bd) {
                 best = Some((d, m));
             }
         }
         best.map(|(_, m)| m)
+    }
+
+    /// Places the seed at cell (0, 0) and completes a first square around it: a neighbour along
+    /// each edge line (tried in the four quadrants in turn) and the diagonal corner. False if no
+    /// quadrant gives a square of the pattern's colour.
+    fn seed_square(&mut self, seed: usize, max_dist: f64) -> bool {
+        let [l0, l1] = self.junctions[seed].lines;
+        let pi = std::f64::consts::PI;
+        let s = [self.junctions[seed].x, self.junctions[seed].y];
+        for (da, di) in [(0.0, 1), (pi, -1)] {
+            for (db, dj) in [(0.0, 1), (pi, -1)] {
+                self.grid = Grid::default();
+                self.used.clear();
+                self.place(seed, (0, 0));
+                let Some(a) = self.along(seed, l0 + da, max_dist) else { continue };
+                self.place(a, (di, 0));
+                let Some(b) = self.along(seed, l1 + db, max_dist) else { continue };
+                let la = norm(sub([self.junctions[a].x, self.junctions[a].y], s));
+                let lb = norm(sub([self.junctions[b].x, self.junctions[b].y], s));
+                // The two sides of one square: even a strongly foreshortened square is not more
+                // than four times longer than it is wide.
+                if la > 4.0 * lb || lb > 4.0 * la {
+                    continue;
+                }
+                self.place(b, (0, dj));
+                if self.fill((di, dj)) {
+                    return true;
+                }
+            }
+        }
+        self.grid = Grid::default();
+        self.used.clear();
+        false
+    }
+
+    /// Drops every cell that is not a corner of a complete square of the grid; true if any was
+    /// dropped (the grid is then grown again).
+    fn prune(&mut self) -> bool {
+        let lonely: Vec<(i32, i32)> = self
+            .grid
+            .cells
+            .keys()
+            .copied()
+            .filter(|&c| {
+                [(0, 0), (-1, 0), (0, -1), (-1, -1)].iter().all(|d| {
+                    let s = (c.0 + d.0, c.1 + d.1);
+                    ![(0, 0), (1, 0), (0, 1), (1, 1)].iter().all(|e| self.grid.cells.contains_key(&(s.0 + e.0, s.1 + e.1)))
+                })
+            })
+            .collect();
+        for c in &lonely {
+            if let Some(k) = self.grid.cells.remove(c) {
+                self.used.remove(&k);
+            }
+        }
+        !lonely.is_empty()
     }
 
     fn grow(&mut self, max_cells: usize) {
@@ -319,6 +381,12 @@ impl Grower<'_> {
 
 /// Grows grids from the strongest candidates in turn and returns the largest one found; stops
 /// early once a grid reaches `target` corners. `max_cells` bounds a runaway growth.
+///
+/// A grid starts from one complete square (the seed, a neighbour along each of its edge lines
+/// and the diagonal corner the two predict, with the colour the pattern demands), so a far
+/// candidate that happens to lie along an edge line (a neighbour missing at the board's edge)
+/// never joins it. After growing, corners that complete no square are dropped (a grid corner
+/// always has one) and the growth resumes, so a wrong early cell cannot block its neighbours.
 pub(crate) fn best_grid(
     junctions: &mut Vec<Junction>,
     smooth: &Plane,
@@ -342,23 +410,20 @@ pub(crate) fn best_grid(
         }
         tried += 1;
         let mut g = Grower { junctions, index: &mut index, smooth, params, probe, grid: Grid::default(), used: HashMap::new() };
-        g.place(seed, (0, 0));
-        let [l0, l1] = g.junctions[seed].lines;
-        let mut arms = 0;
-        for (line, cells) in [(l0, [(1, 0), (-1, 0)]), (l1, [(0, 1), (0, -1)])] {
-            for (dir, cell) in [(line, cells[0]), (line + std::f64::consts::PI, cells[1])] {
-                if let Some(m) = g.along(seed, dir, max_dist) {
-                    g.place(m, cell);
-                    arms += 1;
-                }
-            }
-        }
-        if arms < 3 {
+        if !g.seed_square(seed, max_dist) {
             continue;
         }
-        g.grow(4 * target + 16);
+        let max_cells = 4 * target + 16;
+        g.grow(max_cells);
+        for _ in 0..3 {
+            if !g.prune() {
+                break;
+            }
+            g.grow(max_cells);
+        }
         let grid = g.grid;
         consumed.extend(grid.cells.values().copied());
+        consumed.insert(seed);
         if grid.cells.len() > best.cells.len() {
             best = grid;
         }

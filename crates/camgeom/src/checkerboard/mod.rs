@@ -10,8 +10,13 @@
 //!    edge directions, square colours), so strong lens distortion, oblique views, uneven lighting
 //!    and boards without a white margin (whose outer corners are not X-junctions, and are not
 //!    needed) are handled;
-//! 4. the grid of the requested size is selected, refined to sub-pixel accuracy by gradient
-//!    orthogonality ([`subpix`]), and ordered by the rule of [`order`].
+//! 4. [`select`]: the window of the requested size whose outer ring has the board's border on
+//!    all four sides (the board's outer squares just outside it, no row of corners beyond) is
+//!    the board; a grown grid larger than the board (saddle-like points past its edge) or a board
+//!    larger than requested gives no such window or several, and the view is refused with the
+//!    size of the whole board found where there is one;
+//! 5. the board's corners are refined to sub-pixel accuracy by gradient orthogonality
+//!    ([`subpix`]) and ordered by the rule of [`order`].
 //!
 //! Pixel convention: (0, 0) is the centre of the top-left pixel, x right, y down.
 
@@ -20,6 +25,7 @@ mod order;
 mod plane;
 mod response;
 mod saddle;
+mod select;
 mod subpix;
 
 use crate::error::{Error, Result};
@@ -121,11 +127,17 @@ pub struct Detection {
 pub enum NotFound {
     /// Fewer than 4 X-junctions in the whole image (blank, noise, no board).
     NoCandidates { candidates: usize },
-    /// The largest consistent grid is smaller than the board asked for.
+    /// The largest consistent grid is smaller than the board asked for: its largest complete
+    /// rectangle has `cols x rows` corners (`corners` in the whole grid).
     GridTooSmall { cols: usize, rows: usize, corners: usize, candidates: usize },
-    /// A consistent grid at least as large as the board asked for, but not exactly one complete
-    /// window of the requested size in it: the board has another size, or has holes.
-    WrongSize { cols: usize, rows: usize, corners: usize, candidates: usize },
+    /// A whole board of another size: a complete grid of `cols x rows` inner corners with the
+    /// board's border on all four sides (oriented like the request: `cols <= rows` when the
+    /// requested cols <= rows), where `requested` (cols, rows) were asked for.
+    WrongSize { cols: usize, rows: usize, requested: [usize; 2], candidates: usize },
+    /// A grid of `cols x rows` corners holds the requested size, but `bordered` (0, or 2 and
+    /// more) of its windows of that size show the board's border on all four sides: the board is
+    /// larger than asked or its edge is hidden, or the choice is ambiguous.
+    NoBorder { cols: usize, rows: usize, bordered: usize, candidates: usize },
     /// A corner of the grid could not be refined (window off the image or no two edges);
     /// `index` counts row-major in the grid as found, before ordering.
     RefinementFailed { index: usize, candidates: usize },
@@ -138,6 +150,7 @@ impl NotFound {
             NotFound::NoCandidates { candidates }
             | NotFound::GridTooSmall { candidates, .. }
             | NotFound::WrongSize { candidates, .. }
+            | NotFound::NoBorder { candidates, .. }
             | NotFound::RefinementFailed { candidates, .. } => candidates,
         }
     }
@@ -151,18 +164,63 @@ impl std::fmt::Display for NotFound {
             }
             NotFound::GridTooSmall { cols, rows, corners, candidates } => write!(
                 f,
-                "grid too small: the largest consistent grid spans {cols} x {rows} inner corners \
-                 ({corners} found, {candidates} candidates)"
+                "grid too small: the largest consistent grid has {cols} x {rows} complete inner corners \
+                 ({corners} in the grid, {candidates} candidates)"
             ),
-            NotFound::WrongSize { cols, rows, corners, .. } => write!(
+            NotFound::WrongSize { cols, rows, requested: [c, r], .. } => write!(
                 f,
-                "wrong size: found a grid spanning {cols} x {rows} inner corners ({corners} found) \
-                 that does not hold exactly one complete grid of the requested size"
+                "wrong size: found {cols} x {rows} inner corners (a whole board, its border on all four sides), \
+                 not the requested {c} x {r}"
+            ),
+            NotFound::NoBorder { cols, rows, bordered: 0, .. } => write!(
+                f,
+                "no board edge: a grid of {cols} x {rows} inner corners holds the requested size, but no part \
+                 of it that size shows the board's border on all four sides (a larger board, or its edge hidden)"
+            ),
+            NotFound::NoBorder { cols, rows, bordered, .. } => write!(
+                f,
+                "ambiguous: {bordered} parts of a grid of {cols} x {rows} inner corners each look like a whole \
+                 board of the requested size"
             ),
             NotFound::RefinementFailed { index, .. } => {
                 write!(f, "sub-pixel refinement failed at grid corner {index} (too close to the image border?)")
             }
         }
+    }
+}
+
+/// Why the grid did not give a board: the size of the largest whole board in it when there is
+/// one (a board of another size), else what the grid holds.
+fn not_found(judge: &select::Judge<'_>, cols: usize, rows: usize, windows: usize, bordered: usize, candidates: usize) -> NotFound {
+    let grid = judge.grid;
+    let oriented = |a: usize, b: usize| if (a <= b) == (cols <= rows) { (a, b) } else { (b, a) };
+    let Some(big) = select::largest_complete(grid) else {
+        return NotFound::GridTooSmall { cols: 0, rows: 0, corners: grid.cells.len(), candidates };
+    };
+    // The largest complete rectangle, or it with one row or column less on some sides (points
+    // past the board's edge that complete squares): the first that is a whole board.
+    let mut trims: Vec<select::Window> = Vec::new();
+    for t in 0..16u32 {
+        let d = |b: u32| ((t >> b) & 1) as usize;
+        let (w, h) = (big.w.saturating_sub(d(0) + d(1)), big.h.saturating_sub(d(2) + d(3)));
+        if w >= 2 && h >= 2 {
+            trims.push(select::Window { i0: big.i0 + d(0) as i32, j0: big.j0 + d(2) as i32, w, h });
+        }
+    }
+    trims.sort_by_key(|w| std::cmp::Reverse(w.w * w.h));
+    if bordered == 0 {
+        if let Some(board) = trims.iter().find(|&&w| judge.is_whole_board(w, true)) {
+            if (board.w, board.h) != (cols, rows) && (board.w, board.h) != (rows, cols) {
+                let (c, r) = oriented(board.w, board.h);
+                return NotFound::WrongSize { cols: c, rows: r, requested: [cols, rows], candidates };
+            }
+        }
+    }
+    let (c, r) = oriented(big.w, big.h);
+    if windows == 0 {
+        NotFound::GridTooSmall { cols: c, rows: r, corners: grid.cells.len(), candidates }
+    } else {
+        NotFound::NoBorder { cols: c, rows: r, bordered, candidates }
     }
 }
 
@@ -241,32 +299,14 @@ fn find(raw: &Plane, cols: usize, rows: usize, options: &DetectOptions) -> std::
     };
     let params = grow::GrowParams { radius_fraction: 0.4, angle_tolerance: 0.45 };
     let grid = grow::best_grid(&mut junctions, &smooth, params, &probe, target, options.max_seeds);
-    let (i0, j0, a, b) = grid.bounds();
-    let found = grid.cells.len();
-    // Every placement of a requested-size window (either way round) fully inside the grid.
-    let mut windows = Vec::new();
-    for (w, h) in [(cols, rows), (rows, cols)] {
-        if a < w || b < h || (w == h && !windows.is_empty()) {
-            continue;
-        }
-        for dj in 0..=(b - h) as i32 {
-            for di in 0..=(a - w) as i32 {
-                let full = (0..h as i32)
-                    .all(|j| (0..w as i32).all(|i| grid.cells.contains_key(&(i0 + di + i, j0 + dj + j))));
-                if full {
-                    windows.push((i0 + di, j0 + dj, w, h));
-                }
-            }
-        }
-    }
-    if windows.len() != 1 {
-        return Err(if found < target || (a.max(b) < cols.max(rows)) || a.min(b) < cols.min(rows) {
-            NotFound::GridTooSmall { cols: a, rows: b, corners: found, candidates }
-        } else {
-            NotFound::WrongSize { cols: a, rows: b, corners: found, candidates }
-        });
-    }
-    let (wi, wj, w, h) = windows[0];
+    let windows = select::complete_windows(&grid, cols, rows);
+    let judge = select::Judge { grid: &grid, junctions: &junctions, smooth: &smooth, probe: &probe, min_contrast };
+    let boards: Vec<select::Window> = windows.iter().copied().filter(|&w| judge.is_whole_board(w, false)).collect();
+    let win = match boards.as_slice() {
+        [one] => *one,
+        _ => return Err(not_found(&judge, cols, rows, windows.len(), boards.len(), candidates)),
+    };
+    let (wi, wj, w, h) = (win.i0, win.j0, win.w, win.h);
     let cell = |i: usize, j: usize| {
         let k = grid.cells[&(wi + i as i32, wj + j as i32)];
         [junctions[k].x, junctions[k].y]
@@ -403,10 +443,21 @@ mod tests {
         assert!(matches!(r, Err(NotFound::NoCandidates { .. })), "{r:?}");
         let (img, _) = render(7, 4, 18.0, 0.25, [50.0, 20.0], 220, 180);
         let image = GrayImage::new(&img, 220, 180).unwrap();
+        // A whole board of another size is named, larger or smaller than the request, and
+        // oriented like it.
         let r = detect(&image, 9, 6, &DetectOptions::default()).unwrap();
-        assert!(matches!(r, Err(NotFound::GridTooSmall { cols: 7, rows: 4, .. } | NotFound::GridTooSmall { cols: 4, rows: 7, .. })), "{r:?}");
-        let r = detect(&image, 5, 3, &DetectOptions::default()).unwrap();
-        assert!(matches!(r, Err(NotFound::WrongSize { .. })), "{r:?}");
+        assert!(matches!(r, Err(NotFound::WrongSize { cols: 7, rows: 4, requested: [9, 6], .. })), "{r:?}");
+        let r = detect(&image, 3, 5, &DetectOptions::default()).unwrap();
+        assert!(matches!(r, Err(NotFound::WrongSize { cols: 4, rows: 7, .. })), "{r:?}");
+        assert!(r.unwrap_err().to_string().contains("found 4 x 7 inner corners"));
+        // Half the board hidden: the grid is not a whole board, and too small.
+        let mut half = img.clone();
+        for row in half.chunks_mut(220) {
+            row[110..].fill(120);
+        }
+        let image = GrayImage::new(&half, 220, 180).unwrap();
+        let r = detect(&image, 7, 4, &DetectOptions::default()).unwrap();
+        assert!(matches!(r, Err(NotFound::GridTooSmall { .. })), "{r:?}");
         assert!(GrayImage::new(&blank, 100, 81).is_err());
         assert!(detect(&image, 1, 4, &DetectOptions::default()).is_err());
         let bad = DetectOptions { sigma: f64::NAN, ..DetectOptions::default() };

@@ -24,7 +24,7 @@
 //!   checks (collinear triples, orientation), and the symmetric-transfer refinement on the final
 //!   inliers.
 
-mod dlt;
+pub(crate) mod dlt;
 mod minimal;
 pub(crate) mod normalize;
 mod refine;
