@@ -10,13 +10,14 @@
 //! lighting does not matter).
 
 use super::plane::Plane;
+use super::local_homography::LocalHomography;
 use super::saddle::{line_angle_diff, Junction};
-use std::collections::HashMap;
+use super::cell_map::{CellMap, CellSet};
 
 /// Cells (column i, row j) of a grown grid and the junction index in each.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Grid {
-    pub cells: HashMap<(i32, i32), usize>,
+    pub cells: CellMap<(i32, i32), usize>,
     /// Sign of (square centre - mid level) for the square whose lowest corner is cell (0, 0).
     parity: Option<bool>,
 }
@@ -41,12 +42,12 @@ impl Grid {
 /// Candidates bucketed on a coarse grid for neighbourhood queries.
 pub(crate) struct Index {
     cell: f64,
-    buckets: HashMap<(i64, i64), Vec<usize>>,
+    buckets: CellMap<(i64, i64), Vec<usize>>,
 }
 
 impl Index {
     pub fn new(junctions: &[Junction], cell: f64) -> Index {
-        let mut idx = Index { cell, buckets: HashMap::new() };
+        let mut idx = Index { cell, buckets: CellMap::default() };
         for (k, j) in junctions.iter().enumerate() {
             idx.insert(k, j.x, j.y);
         }
@@ -98,7 +99,10 @@ struct Grower<'a> {
     params: GrowParams,
     probe: &'a Probe<'a>,
     grid: Grid,
-    used: HashMap<usize, (i32, i32)>,
+    used: CellMap<usize, (i32, i32)>,
+    /// Where the probe already found nothing for a cell: a frontier cell is retried every round
+    /// of growth, and the probe (a refinement and a circle test) is the costly part.
+    probed: CellMap<(i32, i32), [f64; 2]>,
 }
 
 fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
@@ -106,7 +110,8 @@ fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
 }
 
 fn norm(a: [f64; 2]) -> f64 {
-    a[0].hypot(a[1])
+    // sqrt rather than hypot: pixel distances are far from overflow, and hypot is much slower.
+    (a[0] * a[0] + a[1] * a[1]).sqrt()
 }
 
 impl Grower<'_> {
@@ -165,11 +170,20 @@ impl Grower<'_> {
                 if !on_q || !on_n {
                     return false;
                 }
-                // No other candidate half-way between: the link would skip over a corner.
+                // No other corner half-way between, on the link and with an edge along it: the
+                // link would skip over it. (Other saddle-like points near the link, where the
+                // board's edge or a margin meets a square, do not count.)
                 let (mx, my) = (0.5 * (n.x + q.x), 0.5 * (n.y + q.y));
-                let reach = 0.3 * (n.x - q.x).hypot(n.y - q.y);
-                let skipped = self.index.near(mx, my, reach).into_iter().any(|o| {
-                    o != k && o != m && (self.junctions[o].x - mx).hypot(self.junctions[o].y - my) < reach
+                let len = ((n.x - q.x).powi(2) + (n.y - q.y).powi(2)).sqrt();
+                let (ux, uy) = ((n.x - q.x) / len, (n.y - q.y) / len);
+                let skipped = self.index.near(mx, my, 0.3 * len).into_iter().any(|o| {
+                    let p = &self.junctions[o];
+                    let (dx, dy) = (p.x - mx, p.y - my);
+                    o != k
+                        && o != m
+                        && (dx * dx + dy * dy).sqrt() < 0.3 * len
+                        && (dx * uy - dy * ux).abs() < 0.1 * len
+                        && p.lines.iter().any(|&l| line_angle_diff(l, dir) < tol)
                 });
                 if skipped {
                     return false;
@@ -234,6 +248,12 @@ impl Grower<'_> {
     /// Tries to fill the empty cell `c`; true if it was filled.
     fn fill(&mut self, c: (i32, i32)) -> bool {
         let Some((p, spacing, _)) = self.predict(c) else { return false };
+        self.fill_at(c, p, spacing)
+    }
+
+    /// Fills the empty cell `c` with the nearest candidate to the prediction `p` (local
+    /// spacing `spacing`) whose edges and colours fit, or with one the probe finds there.
+    fn fill_at(&mut self, c: (i32, i32), p: [f64; 2], spacing: f64) -> bool {
         let r = self.params.radius_fraction * spacing;
         let mut best: Option<(f64, usize)> = None;
         for k in self.index.near(p[0], p[1], r) {
@@ -248,10 +268,14 @@ impl Grower<'_> {
         let k = match best {
             Some((_, k)) => k,
             None => {
-                let Some(j) = (self.probe)(p[0], p[1], spacing) else { return false };
-                if norm(sub([j.x, j.y], p)) >= r {
+                if self.probed.get(&c).is_some_and(|&q| norm(sub(q, p)) < 0.15 * spacing) {
                     return false;
                 }
+                let found = (self.probe)(p[0], p[1], spacing).filter(|j| norm(sub([j.x, j.y], p)) < r);
+                let Some(j) = found else {
+                    self.probed.insert(c, p);
+                    return false;
+                };
                 let k = self.junctions.len();
                 self.junctions.push(j);
                 self.index.insert(k, j.x, j.y);
@@ -347,10 +371,78 @@ impl Grower<'_> {
         !lonely.is_empty()
     }
 
+    /// Predicts an empty cell from a homography fitted to the filled cells within two cells of
+    /// it (a local model of the board's perspective and the lens's distortion, where the
+    /// neighbour rules disagree or lack neighbours): position and local spacing.
+    fn predict_by_homography(&self, c: (i32, i32)) -> Option<([f64; 2], f64)> {
+        let (mut src, mut dst) = (Vec::with_capacity(24), Vec::with_capacity(24));
+        for j in c.1 - 2..=c.1 + 2 {
+            for i in c.0 - 2..=c.0 + 2 {
+                if let Some(p) = self.pos((i, j)) {
+                    src.push([i as f64, j as f64]);
+                    dst.push(p);
+                }
+            }
+        }
+        let span = |k: usize| {
+            let lo = src.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min);
+            let hi = src.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max);
+            hi - lo
+        };
+        // At least two squares' worth of cells, spread in both directions.
+        if src.len() < 6 || span(0) < 1.0 || span(1) < 1.0 {
+            return None;
+        }
+        let h = LocalHomography::fit(&src, &dst)?;
+        let (i, j) = (c.0 as f64, c.1 as f64);
+        let p0 = h.map(i, j)?;
+        let spacing = norm(sub(h.map(i + 1.0, j)?, p0)).min(norm(sub(h.map(i, j + 1.0)?, p0)));
+        // The model must reproduce the cells it was fitted to (a wrong cell among them, or a
+        // model that does not fit, predicts nothing).
+        let worst = src
+            .iter()
+            .zip(&dst)
+            .map(|(s, d)| h.map(s[0], s[1]).map_or(f64::INFINITY, |p| norm(sub(p, *d))))
+            .fold(0.0, f64::max);
+        (spacing > 2.0 && worst < 0.15 * spacing).then_some((p0, spacing))
+    }
+
+    /// Fills the empty cells next to the grid that the neighbour rules left empty, from local
+    /// homographies, until none more can be filled; true if any was.
+    fn extend_by_homography(&mut self, max_cells: usize) -> bool {
+        let mut any = false;
+        loop {
+            let mut frontier: Vec<(i32, i32)> = self
+                .grid
+                .cells
+                .keys()
+                .flat_map(|&c| [(1, 0), (-1, 0), (0, 1), (0, -1)].map(|d| (c.0 + d.0, c.1 + d.1)))
+                .filter(|e| !self.grid.cells.contains_key(e))
+                .collect();
+            frontier.sort_unstable();
+            frontier.dedup();
+            let mut added = false;
+            for c in frontier {
+                if self.grid.cells.len() >= max_cells {
+                    return any;
+                }
+                if let Some((p, spacing)) = self.predict_by_homography(c) {
+                    if self.fill_at(c, p, spacing) {
+                        added = true;
+                        any = true;
+                    }
+                }
+            }
+            if !added {
+                return any;
+            }
+        }
+    }
+
     fn grow(&mut self, max_cells: usize) {
         loop {
             let mut frontier: Vec<((i32, i32), usize)> = Vec::new();
-            let mut seen = std::collections::HashSet::new();
+            let mut seen = CellSet::default();
             for &c in self.grid.cells.keys() {
                 for d in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
                     let e = (c.0 + d.0, c.1 + d.1);
@@ -398,7 +490,7 @@ pub(crate) fn best_grid(
     let max_dist = 0.25 * smooth.width.max(smooth.height) as f64;
     let mut index = Index::new(junctions, 16.0);
     let mut best = Grid::default();
-    let mut consumed = std::collections::HashSet::new();
+    let mut consumed = CellSet::default();
     let seeds = junctions.len();
     let mut tried = 0;
     for seed in 0..seeds {
@@ -409,14 +501,16 @@ pub(crate) fn best_grid(
             continue;
         }
         tried += 1;
-        let mut g = Grower { junctions, index: &mut index, smooth, params, probe, grid: Grid::default(), used: HashMap::new() };
+        let mut g = Grower { junctions, index: &mut index, smooth, params, probe, grid: Grid::default(), used: CellMap::default(), probed: CellMap::default() };
         if !g.seed_square(seed, max_dist) {
             continue;
         }
         let max_cells = 4 * target + 16;
         g.grow(max_cells);
         for _ in 0..3 {
-            if !g.prune() {
+            let pruned = g.prune();
+            let extended = g.extend_by_homography(max_cells);
+            if !pruned && !extended {
                 break;
             }
             g.grow(max_cells);

@@ -20,19 +20,22 @@
 //!
 //! Pixel convention: (0, 0) is the centre of the top-left pixel, x right, y down.
 
+mod cell_map;
 mod grow;
+mod local_homography;
 mod order;
 mod plane;
 mod response;
 mod saddle;
+mod search;
 mod select;
 mod subpix;
+mod tiles;
 
 use crate::error::{Error, Result};
 use plane::Plane;
 use rayon::prelude::*;
-use saddle::Junction;
-use subpix::Gradients;
+use tiles::{GradientField, TiledGradients};
 
 /// A borrowed 8-bit grayscale image, row-major, `width * height` bytes, no padding.
 #[derive(Debug, Clone, Copy)]
@@ -141,6 +144,9 @@ pub enum NotFound {
     /// A corner of the grid could not be refined (window off the image or no two edges);
     /// `index` counts row-major in the grid as found, before ordering.
     RefinementFailed { index: usize, candidates: usize },
+    /// The refined corners do not form a smooth grid (a corner off its row or column, or two
+    /// corners run together), at corner `index` (row-major in the grid as found).
+    Inconsistent { index: usize, candidates: usize },
 }
 
 impl NotFound {
@@ -151,7 +157,8 @@ impl NotFound {
             | NotFound::GridTooSmall { candidates, .. }
             | NotFound::WrongSize { candidates, .. }
             | NotFound::NoBorder { candidates, .. }
-            | NotFound::RefinementFailed { candidates, .. } => candidates,
+            | NotFound::RefinementFailed { candidates, .. }
+            | NotFound::Inconsistent { candidates, .. } => candidates,
         }
     }
 }
@@ -185,42 +192,10 @@ impl std::fmt::Display for NotFound {
             NotFound::RefinementFailed { index, .. } => {
                 write!(f, "sub-pixel refinement failed at grid corner {index} (too close to the image border?)")
             }
-        }
-    }
-}
-
-/// Why the grid did not give a board: the size of the largest whole board in it when there is
-/// one (a board of another size), else what the grid holds.
-fn not_found(judge: &select::Judge<'_>, cols: usize, rows: usize, windows: usize, bordered: usize, candidates: usize) -> NotFound {
-    let grid = judge.grid;
-    let oriented = |a: usize, b: usize| if (a <= b) == (cols <= rows) { (a, b) } else { (b, a) };
-    let Some(big) = select::largest_complete(grid) else {
-        return NotFound::GridTooSmall { cols: 0, rows: 0, corners: grid.cells.len(), candidates };
-    };
-    // The largest complete rectangle, or it with one row or column less on some sides (points
-    // past the board's edge that complete squares): the first that is a whole board.
-    let mut trims: Vec<select::Window> = Vec::new();
-    for t in 0..16u32 {
-        let d = |b: u32| ((t >> b) & 1) as usize;
-        let (w, h) = (big.w.saturating_sub(d(0) + d(1)), big.h.saturating_sub(d(2) + d(3)));
-        if w >= 2 && h >= 2 {
-            trims.push(select::Window { i0: big.i0 + d(0) as i32, j0: big.j0 + d(2) as i32, w, h });
-        }
-    }
-    trims.sort_by_key(|w| std::cmp::Reverse(w.w * w.h));
-    if bordered == 0 {
-        if let Some(board) = trims.iter().find(|&&w| judge.is_whole_board(w, true)) {
-            if (board.w, board.h) != (cols, rows) && (board.w, board.h) != (rows, cols) {
-                let (c, r) = oriented(board.w, board.h);
-                return NotFound::WrongSize { cols: c, rows: r, requested: [cols, rows], candidates };
+            NotFound::Inconsistent { index, .. } => {
+                write!(f, "inconsistent grid: refined corner {index} is off its row or column")
             }
         }
-    }
-    let (c, r) = oriented(big.w, big.h);
-    if windows == 0 {
-        NotFound::GridTooSmall { cols: c, rows: r, corners: grid.cells.len(), candidates }
-    } else {
-        NotFound::NoBorder { cols: c, rows: r, bordered, candidates }
     }
 }
 
@@ -251,101 +226,122 @@ pub fn detect(
         ));
     }
     options.validate()?;
-    let raw = Plane::from_u8(image.data, image.width, image.height);
-    Ok(find(&raw, inner_cols, inner_rows, options))
+    Ok(find(image, inner_cols, inner_rows, options))
 }
 
-/// Radius of the circle test, pixels: inside the four squares around a corner for squares of 8
-/// pixels or more, and wide enough that the smoothing does not blur the sectors together.
-fn circle_radius(sigma: f64) -> f64 {
-    (2.5 * sigma).max(3.0)
-}
-
-fn find(raw: &Plane, cols: usize, rows: usize, options: &DetectOptions) -> std::result::Result<Detection, NotFound> {
-    let smooth = raw.gaussian(options.sigma);
-    // Gradients for refinement from a lightly smoothed image: enough to tame pixel noise,
-    // little enough to keep the edges sharp near the corner.
-    let (gx, gy) = raw.gaussian(1.0).gradients();
-    let grad = Gradients { gx, gy };
-    let response = response::saddle_response(&smooth);
-    let threshold = response_threshold(&response);
-    let radius = circle_radius(options.sigma);
-    let margin = (radius.ceil() as usize + 2).max(4);
-    let peaks = response::local_maxima(&response, 3, threshold, margin);
-    let min_contrast = options.min_contrast as f32;
-    let mut junctions: Vec<Junction> = peaks
-        .par_iter()
-        .filter_map(|&(x, y, _)| {
-            let (x, y) = (x as f64, y as f64);
-            // The cheap circle test at the peak first (most clutter and noise peaks fail it),
-            // then again at the refined position, whose edge-line angles are more accurate; the
-            // peak's own result stands where refinement wanders off.
-            let coarse = saddle::classify(&smooth, x, y, radius, min_contrast)?;
-            subpix::refine(&grad, x, y, 3)
-                .and_then(|[qx, qy]| saddle::classify(&smooth, qx, qy, radius, min_contrast))
-                .or(Some(coarse))
-        })
-        .collect();
-    let candidates = junctions.len();
-    if candidates < 4 {
-        return Err(NotFound::NoCandidates { candidates });
+/// Pyramid levels to search, coarsest first: level `l` has 2^-l times the image's size (level
+/// -1 is the image doubled). The search starts where the shorter side is still 200 pixels or
+/// more (boards there have squares of 8 pixels and more at that level in most photographs) and
+/// goes finer only while the board is not found, down to the doubled image for small squares
+/// (for images up to 2 megapixels).
+fn levels(width: usize, height: usize) -> Vec<i32> {
+    let short = width.min(height);
+    let mut top = 0;
+    while short >> (top + 1) >= 200 {
+        top += 1;
     }
-    let target = cols * rows;
-    let probe = |x: f64, y: f64, spacing: f64| -> Option<Junction> {
-        let half = ((0.4 * spacing).floor() as usize).clamp(2, 5);
-        let [qx, qy] = subpix::refine(&grad, x, y, half)?;
-        let r = radius.min(0.45 * spacing);
-        saddle::classify(&smooth, qx, qy, r, min_contrast)
-    };
-    let params = grow::GrowParams { radius_fraction: 0.4, angle_tolerance: 0.45 };
-    let grid = grow::best_grid(&mut junctions, &smooth, params, &probe, target, options.max_seeds);
-    let windows = select::complete_windows(&grid, cols, rows);
-    let judge = select::Judge { grid: &grid, junctions: &junctions, smooth: &smooth, probe: &probe, min_contrast };
-    let boards: Vec<select::Window> = windows.iter().copied().filter(|&w| judge.is_whole_board(w, false)).collect();
-    let win = match boards.as_slice() {
-        [one] => *one,
-        _ => return Err(not_found(&judge, cols, rows, windows.len(), boards.len(), candidates)),
-    };
-    let (wi, wj, w, h) = (win.i0, win.j0, win.w, win.h);
-    let cell = |i: usize, j: usize| {
-        let k = grid.cells[&(wi + i as i32, wj + j as i32)];
-        [junctions[k].x, junctions[k].y]
-    };
-    let coarse: Vec<Vec<[f64; 2]>> = (0..h).map(|j| (0..w).map(|i| cell(i, j)).collect()).collect();
-    let refined = refine_grid(&grad, &coarse, options.refine_half_window)
+    let mut out: Vec<i32> = (0..=top).rev().collect();
+    if width * height <= 2_000_000 {
+        out.push(-1);
+    }
+    out
+}
+
+/// How much a reason says (the one kept when every level fails): a whole board of another size,
+/// then a grid holding the requested size, then the largest grid, then the most candidates.
+fn informativeness(reason: &NotFound) -> (u8, usize) {
+    match *reason {
+        NotFound::WrongSize { .. } => (6, 0),
+        NotFound::Inconsistent { .. } => (5, 0),
+        NotFound::NoBorder { .. } => (4, 0),
+        NotFound::RefinementFailed { .. } => (3, 0),
+        NotFound::GridTooSmall { corners, .. } => (2, corners),
+        NotFound::NoCandidates { candidates } => (1, candidates),
+    }
+}
+
+fn find(image: &GrayImage<'_>, cols: usize, rows: usize, options: &DetectOptions) -> std::result::Result<Detection, NotFound> {
+    let (w, h) = (image.width, image.height);
+    // Gradients of the full image for the final refinement, lightly smoothed (enough to tame
+    // pixel noise, little enough to keep the edges sharp near the corner), computed only around
+    // the corners that are refined.
+    let full = TiledGradients::new(image.data, w, h, 1.0);
+    let plan = levels(w, h);
+    // The coarser levels, each from the one below it: halves[k] is level k + 1.
+    let mut halves: Vec<Plane> = Vec::new();
+    for _ in 0..plan[0].max(0) {
+        halves.push(match halves.last() {
+            None => Plane::half_of_u8(image.data, w, h),
+            Some(p) => p.half(),
+        });
+    }
+    let mut best: Option<NotFound> = None;
+    let mut full_plane: Option<Plane> = None;
+    for level in plan {
+        let doubled;
+        let plane = match level {
+            l if l > 0 => &halves[l as usize - 1],
+            0 => full_plane.insert(Plane::from_u8(image.data, w, h)),
+            _ => {
+                doubled = full_plane.get_or_insert_with(|| Plane::from_u8(image.data, w, h)).double();
+                &doubled
+            }
+        };
+        let outcome =
+            search::search(plane, cols, rows, options).and_then(|board| finish(&full, board, level, cols, rows, options));
+        match outcome {
+            Ok(d) => return Ok(d),
+            // A whole board of another size is what the image holds, at any resolution.
+            Err(reason @ NotFound::WrongSize { .. }) => return Err(reason),
+            Err(reason) => {
+                if best.as_ref().map_or(true, |b| informativeness(&reason) > informativeness(b)) {
+                    best = Some(reason);
+                }
+            }
+        }
+    }
+    Err(best.expect("at least one level is searched"))
+}
+
+/// Maps the corners found at `level` to the full image, refines them there, checks that they
+/// still form a grid, and orders them.
+fn finish(
+    full: &TiledGradients<'_>,
+    board: search::LevelBoard,
+    level: i32,
+    cols: usize,
+    rows: usize,
+    options: &DetectOptions,
+) -> std::result::Result<Detection, NotFound> {
+    let candidates = board.candidates;
+    let s = 2f64.powi(level);
+    let to_full = |p: [f64; 2]| [s * p[0] + 0.5 * (s - 1.0), s * p[1] + 0.5 * (s - 1.0)];
+    let to_level = |p: [f64; 2]| [(p[0] - 0.5 * (s - 1.0)) / s, (p[1] - 0.5 * (s - 1.0)) / s];
+    let coarse: Vec<Vec<[f64; 2]>> = board.corners.iter().map(|row| row.iter().map(|&p| to_full(p)).collect()).collect();
+    let refined = refine_grid(full, &coarse, options.refine_half_window)
         .map_err(|index| NotFound::RefinementFailed { index, candidates })?;
-    let mids: Vec<f32> = (0..h)
-        .flat_map(|j| (0..w).map(move |i| (i, j)))
-        .map(|(i, j)| junctions[grid.cells[&(wi + i as i32, wj + j as i32)]].mid)
-        .collect();
-    let mid_level = mids.iter().sum::<f32>() / mids.len() as f32;
+    if let Some(index) = select::inconsistent(&refined) {
+        return Err(NotFound::Inconsistent { index, candidates });
+    }
+    // A square is dark if its centre is below the level at its corners, which is the local mid
+    // level between dark and bright (uneven lighting does not matter).
+    let smooth = &board.smooth;
     let dark = |q: [[f64; 2]; 4]| {
-        let x = 0.25 * (q[0][0] + q[1][0] + q[2][0] + q[3][0]);
-        let y = 0.25 * (q[0][1] + q[1][1] + q[2][1] + q[3][1]);
-        smooth.sample(x, y) < mid_level
+        let at = |p: [f64; 2]| {
+            let [x, y] = to_level(p);
+            smooth.sample(x, y)
+        };
+        let centre = [0.25 * q.iter().map(|p| p[0]).sum::<f64>(), 0.25 * q.iter().map(|p| p[1]).sum::<f64>()];
+        at(centre) < 0.25 * q.iter().map(|&p| at(p)).sum::<f32>()
     };
     let corners = order::order(&refined, cols, rows, &dark);
     Ok(Detection { corners, inner_cols: cols, inner_rows: rows, candidates })
 }
 
-/// The response level that counts as a peak: a small fraction of the strongest responses (a
-/// high quantile rather than the maximum, so one outlier pixel does not raise it).
-fn response_threshold(response: &Plane) -> f32 {
-    let mut positive: Vec<f32> = response.data.iter().copied().filter(|&v| v > 0.0).collect();
-    if positive.is_empty() {
-        return f32::INFINITY;
-    }
-    let k = ((positive.len() as f64) * 0.999) as usize;
-    let k = k.min(positive.len() - 1);
-    let (_, q, _) = positive.select_nth_unstable_by(k, f32::total_cmp);
-    // Below 1 grey level per pixel^2 of saddle curvature nothing is a board corner.
-    (0.01 * *q).max(0.5)
-}
-
 /// Final refinement of every grid corner, in parallel, with a window adapted to the local
 /// spacing unless one is given; `Err(k)` names the first corner that failed (row-major).
 fn refine_grid(
-    grad: &Gradients,
+    grad: &impl GradientField,
     coarse: &[Vec<[f64; 2]>],
     half: Option<usize>,
 ) -> std::result::Result<Vec<Vec<[f64; 2]>>, usize> {
@@ -365,6 +361,9 @@ fn refine_grid(
                 }
             }
             let half = half.unwrap_or_else(|| ((0.4 * nearest).floor() as usize).clamp(2, 5));
+            // Near the image border the window shrinks to fit (down to 5 x 5 pixels).
+            let room = p[0].min(p[1]).min(grad.width() as f64 - 1.0 - p[0]).min(grad.height() as f64 - 1.0 - p[1]);
+            let half = half.min(((room - 2.0).floor().max(2.0)) as usize);
             subpix::refine(grad, p[0], p[1], half)
         })
         .collect();

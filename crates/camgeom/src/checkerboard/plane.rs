@@ -16,6 +16,21 @@ impl Plane {
         Plane { width, height, data: data.iter().map(|&v| v as f32).collect() }
     }
 
+    /// The 2 x 2 averages of an 8-bit image (as [`Plane::half`] of its plane, without making it).
+    pub fn half_of_u8(data: &[u8], width: usize, height: usize) -> Plane {
+        let (w, h) = (width / 2, height / 2);
+        let mut out = vec![0f32; w * h];
+        out.par_chunks_mut(w.max(1)).enumerate().for_each(|(v, row)| {
+            let a = &data[2 * v * width..][..2 * w];
+            let b = &data[(2 * v + 1) * width..][..2 * w];
+            for (u, o) in row.iter_mut().enumerate() {
+                let sum = a[2 * u] as u32 + a[2 * u + 1] as u32 + b[2 * u] as u32 + b[2 * u + 1] as u32;
+                *o = 0.25 * sum as f32;
+            }
+        });
+        Plane { width: w, height: h, data: out }
+    }
+
     #[inline]
     pub fn at(&self, x: usize, y: usize) -> f32 {
         self.data[y * self.width + x]
@@ -29,8 +44,9 @@ impl Plane {
         let ym = (self.height - 1) as f64;
         let x = x.clamp(0.0, xm);
         let y = y.clamp(0.0, ym);
-        let x0 = (x.floor() as usize).min(self.width.saturating_sub(2));
-        let y0 = (y.floor() as usize).min(self.height.saturating_sub(2));
+        // x, y >= 0 here: truncation is the floor (without a call to libm's floor).
+        let x0 = (x as usize).min(self.width.saturating_sub(2));
+        let y0 = (y as usize).min(self.height.saturating_sub(2));
         let fx = (x - x0 as f64) as f32;
         let fy = (y - y0 as f64) as f32;
         let x1 = (x0 + 1).min(self.width - 1);
@@ -52,36 +68,67 @@ impl Plane {
         if sigma <= 0.0 {
             return self.clone();
         }
-        let radius = (3.0 * sigma).ceil() as isize;
-        let mut kernel: Vec<f32> = (-radius..=radius)
-            .map(|i| (-(i as f64).powi(2) / (2.0 * sigma * sigma)).exp() as f32)
-            .collect();
-        let total: f32 = kernel.iter().sum();
-        kernel.iter_mut().for_each(|k| *k /= total);
-        let (w, h) = (self.width as isize, self.height as isize);
+        let kernel = gaussian_kernel(sigma);
+        let radius = kernel.len() / 2;
+        let (w, h) = (self.width, self.height);
+        // Both passes as sums of shifted rows (out += k * row[shift..]), which vectorise; the
+        // horizontal pass reads a copy of the row with `radius` replicated pixels each side.
         let mut horizontal = vec![0f32; self.data.len()];
-        horizontal.par_chunks_mut(self.width).enumerate().for_each(|(y, row)| {
-            let src = &self.data[y * self.width..(y + 1) * self.width];
-            for (x, out) in row.iter_mut().enumerate() {
-                let mut acc = 0f32;
+        horizontal.par_chunks_mut(w).enumerate().for_each_init(
+            || vec![0f32; w + 2 * radius],
+            |padded, (y, row)| {
+                let src = &self.data[y * w..(y + 1) * w];
+                padded[..radius].fill(src[0]);
+                padded[radius..radius + w].copy_from_slice(src);
+                padded[radius + w..].fill(src[w - 1]);
                 for (k, &kv) in kernel.iter().enumerate() {
-                    let xi = (x as isize + k as isize - radius).clamp(0, w - 1) as usize;
-                    acc += kv * src[xi];
+                    for (o, &s) in row.iter_mut().zip(&padded[k..k + w]) {
+                        *o += kv * s;
+                    }
                 }
-                *out = acc;
-            }
-        });
+            },
+        );
         let mut out = vec![0f32; self.data.len()];
-        out.par_chunks_mut(self.width).enumerate().for_each(|(y, row)| {
+        out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
             for (k, &kv) in kernel.iter().enumerate() {
-                let yi = (y as isize + k as isize - radius).clamp(0, h - 1) as usize;
-                let src = &horizontal[yi * self.width..(yi + 1) * self.width];
+                let yi = (y + k).saturating_sub(radius).min(h - 1);
+                let src = &horizontal[yi * w..(yi + 1) * w];
                 for (o, &s) in row.iter_mut().zip(src) {
                     *o += kv * s;
                 }
             }
         });
-        Plane { width: self.width, height: self.height, data: out }
+        Plane { width: w, height: h, data: out }
+    }
+
+    /// Half the size in each direction by 2 x 2 averages: pixel (u, v) is the mean of pixels
+    /// (2u..2u+1, 2v..2v+1), centred at (2u + 0.5, 2v + 0.5) of this plane. An odd last row or
+    /// column is dropped.
+    pub fn half(&self) -> Plane {
+        let (w, h) = (self.width / 2, self.height / 2);
+        let mut data = vec![0f32; w * h];
+        data.par_chunks_mut(w.max(1)).enumerate().for_each(|(v, row)| {
+            let a = &self.data[2 * v * self.width..][..2 * w];
+            let b = &self.data[(2 * v + 1) * self.width..][..2 * w];
+            for (u, o) in row.iter_mut().enumerate() {
+                *o = 0.25 * (a[2 * u] + a[2 * u + 1] + b[2 * u] + b[2 * u + 1]);
+            }
+        });
+        Plane { width: w, height: h, data }
+    }
+
+    /// Twice the size in each direction by bilinear interpolation: pixel (u, v) samples this
+    /// plane at ((u - 0.5) / 2, (v - 0.5) / 2), borders replicated.
+    pub fn double(&self) -> Plane {
+        let (w, h) = (2 * self.width, 2 * self.height);
+        let mut data = vec![0f32; w * h];
+        data.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+            let y = (v as f64 - 0.5) / 2.0;
+            for (u, o) in row.iter_mut().enumerate() {
+                *o = self.sample((u as f64 - 0.5) / 2.0, y);
+            }
+        });
+        Plane { width: w, height: h, data }
     }
 
     /// Central-difference gradients (d/dx, d/dy); one-sided at the border.
@@ -107,6 +154,16 @@ impl Plane {
         });
         (Plane { width: w, height: h, data: gx }, Plane { width: w, height: h, data: gy })
     }
+}
+
+/// Normalised Gaussian taps from -3 sigma to 3 sigma (rounded up).
+pub(crate) fn gaussian_kernel(sigma: f64) -> Vec<f32> {
+    let radius = (3.0 * sigma).ceil() as isize;
+    let mut kernel: Vec<f32> =
+        (-radius..=radius).map(|i| (-(i as f64).powi(2) / (2.0 * sigma * sigma)).exp() as f32).collect();
+    let total: f32 = kernel.iter().sum();
+    kernel.iter_mut().for_each(|k| *k /= total);
+    kernel
 }
 
 #[cfg(test)]

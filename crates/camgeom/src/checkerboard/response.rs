@@ -15,7 +15,7 @@ pub(crate) fn saddle_response(smooth: &Plane) -> Plane {
         return Plane { width: w, height: h, data: out };
     }
     out.par_chunks_mut(w).enumerate().skip(1).take(h - 2).for_each(|(y, row)| {
-        for x in 1..w - 1 {
+        for (x, out) in row.iter_mut().enumerate().take(w - 1).skip(1) {
             let c = smooth.at(x, y);
             let ixx = smooth.at(x + 1, y) - 2.0 * c + smooth.at(x - 1, y);
             let iyy = smooth.at(x, y + 1) - 2.0 * c + smooth.at(x, y - 1);
@@ -23,7 +23,7 @@ pub(crate) fn saddle_response(smooth: &Plane) -> Plane {
                 * (smooth.at(x + 1, y + 1) - smooth.at(x + 1, y - 1) - smooth.at(x - 1, y + 1)
                     + smooth.at(x - 1, y - 1));
             let d = ixy * ixy - ixx * iyy;
-            row[x] = if d > 0.0 { d.sqrt() } else { 0.0 };
+            *out = if d > 0.0 { d.sqrt() } else { 0.0 };
         }
     });
     Plane { width: w, height: h, data: out }
@@ -33,38 +33,72 @@ pub(crate) fn saddle_response(smooth: &Plane) -> Plane {
 /// pixels from the border, strongest first: (x, y, response).
 pub(crate) fn local_maxima(response: &Plane, radius: usize, threshold: f32, margin: usize) -> Vec<(usize, usize, f32)> {
     let (w, h) = (response.width, response.height);
-    if w <= 2 * margin || h <= 2 * margin {
+    if w <= 2 * margin || h <= 2 * margin || margin == 0 {
         return Vec::new();
     }
     let mut peaks: Vec<(usize, usize, f32)> = (margin..h - margin)
         .into_par_iter()
         .flat_map_iter(|y| {
+            let (up, row, down) = (&response.data[(y - 1) * w..y * w], &response.data[y * w..(y + 1) * w], &response.data[(y + 1) * w..(y + 2) * w]);
             let mut row_peaks = Vec::new();
             for x in margin..w - margin {
-                let v = response.at(x, y);
-                if v <= threshold {
+                let v = row[x];
+                // Most pixels fail the threshold or one of their eight neighbours; the whole
+                // window is looked at only for the few that pass both.
+                if v <= threshold
+                    || v < row[x - 1]
+                    || v < row[x + 1]
+                    || v < up[x - 1]
+                    || v < up[x]
+                    || v < up[x + 1]
+                    || v < down[x - 1]
+                    || v < down[x]
+                    || v < down[x + 1]
+                    || !window_maximum(response, x, y, radius)
+                {
                     continue;
                 }
-                let mut is_max = true;
-                'window: for yy in y.saturating_sub(radius)..=(y + radius).min(h - 1) {
-                    for xx in x.saturating_sub(radius)..=(x + radius).min(w - 1) {
-                        let u = response.at(xx, yy);
-                        // Ties go to the first pixel in raster order, so a plateau gives one peak.
-                        if u > v || (u == v && (yy, xx) < (y, x)) {
-                            is_max = false;
-                            break 'window;
-                        }
-                    }
-                }
-                if is_max {
-                    row_peaks.push((x, y, v));
-                }
+                row_peaks.push((x, y, v));
             }
             row_peaks
         })
         .collect();
     peaks.sort_by(|a, b| b.2.total_cmp(&a.2).then((a.1, a.0).cmp(&(b.1, b.0))));
     peaks
+}
+
+/// Sub-pixel offset of the peak at (x, y), not on the border: the vertex of the parabola
+/// through it and its two neighbours, in each direction (within half a pixel).
+pub(crate) fn peak_offset(response: &Plane, x: usize, y: usize) -> [f64; 2] {
+    let vertex = |a: f32, b: f32, c: f32| {
+        let curvature = a - 2.0 * b + c;
+        if curvature < 0.0 {
+            (0.5 * (a - c) / curvature).clamp(-0.5, 0.5) as f64
+        } else {
+            0.0
+        }
+    };
+    let v = response.at(x, y);
+    [
+        vertex(response.at(x - 1, y), v, response.at(x + 1, y)),
+        vertex(response.at(x, y - 1), v, response.at(x, y + 1)),
+    ]
+}
+
+/// No pixel of the window is above (x, y), and ties go to the first pixel in raster order, so a
+/// plateau gives one peak.
+fn window_maximum(response: &Plane, x: usize, y: usize, radius: usize) -> bool {
+    let (w, h) = (response.width, response.height);
+    let v = response.at(x, y);
+    for yy in y.saturating_sub(radius)..=(y + radius).min(h - 1) {
+        for xx in x.saturating_sub(radius)..=(x + radius).min(w - 1) {
+            let u = response.at(xx, yy);
+            if u > v || (u == v && (yy, xx) < (y, x)) {
+                return false;
+            }
+        }
+    }
+    true
 }
 
 #[cfg(test)]

@@ -75,35 +75,38 @@ pub(crate) fn classify(smooth: &Plane, x: f64, y: f64, radius: f64, min_contrast
     if contrast < min_contrast {
         return None;
     }
-    let mut crossings = Vec::with_capacity(4);
+    // Sign changes between samples k and k + 1: (k, position in samples).
+    let mut crossings = [(0usize, 0f64); 4];
+    let mut n = 0;
     for k in 0..SAMPLES {
         let (a, b) = (dev[k], dev[(k + 1) % SAMPLES]);
         if (a < 0.0) != (b < 0.0) {
-            if crossings.len() == 4 {
+            if n == 4 {
                 return None;
             }
-            let f = (a / (a - b)) as f64;
-            crossings.push((k as f64 + f) * 2.0 * PI / SAMPLES as f64);
+            crossings[n] = (k, k as f64 + (a / (a - b)) as f64);
+            n += 1;
         }
     }
-    if crossings.len() != 4 {
+    if n != 4 {
         return None;
     }
-    // Each of the four sectors must be clearly dark or bright, not a sliver of noise.
+    // Each of the four sectors (the samples after one sign change up to the next) must be
+    // clearly dark or bright, not a sliver of noise.
     for s in 0..4 {
-        let (a, b) = (crossings[s], crossings[(s + 1) % 4]);
-        let span = (b - a).rem_euclid(2.0 * PI);
+        let (ka, a) = crossings[s];
+        let (kb, b) = crossings[(s + 1) % 4];
+        let span = (b - a).rem_euclid(SAMPLES as f64) * 2.0 * PI / SAMPLES as f64;
         if span < 0.25 {
             return None;
         }
-        let peak = (0..SAMPLES)
-            .filter(|&k| (2.0 * PI * k as f64 / SAMPLES as f64 - a).rem_euclid(2.0 * PI) < span)
-            .map(|k| dev[k].abs())
-            .fold(0f32, f32::max);
+        let count = (kb + SAMPLES - ka) % SAMPLES;
+        let peak = (1..=count).map(|d| dev[(ka + d) % SAMPLES].abs()).fold(0f32, f32::max);
         if peak < 0.3 * contrast {
             return None;
         }
     }
+    let crossings = crossings.map(|(_, c)| c * 2.0 * PI / SAMPLES as f64);
     let mut lines = [0.0; 2];
     for (l, line) in lines.iter_mut().enumerate() {
         let (a, b) = (crossings[l], crossings[l + 2]);

@@ -14,9 +14,8 @@
 use super::grow::{Grid, Probe};
 use super::plane::Plane;
 use super::saddle::{classify, Junction};
-use crate::homography::dlt::dlt_normal;
-use nalgebra::{Matrix3, Vector3};
-use std::collections::HashMap;
+use super::local_homography::LocalHomography;
+use super::cell_map::CellMap;
 
 /// A rectangle of grid cells: columns `i0..i0 + w`, rows `j0..j0 + h`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -149,7 +148,7 @@ impl Judge<'_> {
             grid: self.grid,
             junctions: self.junctions,
             win,
-            cache: HashMap::new(),
+            cache: CellMap::default(),
         };
         let (w, h) = (win.w as i32, win.h as i32);
         // Per side: the lowest corners of its outer squares in order along it, the corner
@@ -272,7 +271,7 @@ struct Frame<'a> {
     grid: &'a Grid,
     junctions: &'a [Junction],
     win: Window,
-    cache: HashMap<(i32, i32), Option<Matrix3<f64>>>,
+    cache: CellMap<(i32, i32), Option<LocalHomography>>,
 }
 
 impl Frame<'_> {
@@ -309,24 +308,12 @@ impl Frame<'_> {
                         dst.push([q.x, q.y]);
                     }
                 }
-                let idx: Vec<usize> = (0..src.len()).collect();
-                // The DLT's sign is arbitrary: make w positive on the board, so that w <= 0 means
-                // beyond its horizon.
-                let m = dlt_normal(&src, &dst, &idx).map(|m| {
-                    let w = (m * Vector3::new(src[0][0], src[0][1], 1.0))[2];
-                    if w < 0.0 {
-                        -m
-                    } else {
-                        m
-                    }
-                });
+                let m = LocalHomography::fit(&src, &dst);
                 self.cache.insert(key, m);
                 m
             }
         }?;
-        let p = hom * Vector3::new(i as f64, j as f64, 1.0);
-        // Beyond the horizon of the board plane (w <= 0) there is nothing to sample.
-        (p[2] > 1e-12 * p.norm()).then(|| [p[0] / p[2], p[1] / p[2]])
+        hom.map(i as f64, j as f64)
     }
 
     /// How the square with lowest window corner (i, j) agrees with the pattern's colour there:
@@ -359,9 +346,36 @@ impl Frame<'_> {
     }
 }
 
+/// The first corner (row-major index into `grid[j][i]`) where the grid is not smooth: along
+/// every row and column, consecutive steps turn by less than 0.4 rad (23 degrees) and change
+/// length by less than a factor 1.8 (strong perspective changes a square's size by 10% to 30%
+/// from one square to the next, lens distortion turns a line by a few degrees per square), and
+/// neighbours are at least 2 pixels apart.
+pub(crate) fn inconsistent(grid: &[Vec<[f64; 2]>]) -> Option<usize> {
+    let (h, w) = (grid.len(), grid.first().map_or(0, Vec::len));
+    let step = |a: [f64; 2], b: [f64; 2]| [b[0] - a[0], b[1] - a[1]];
+    let smooth = |u: [f64; 2], v: [f64; 2]| {
+        let (lu, lv) = (u[0].hypot(u[1]), v[0].hypot(v[1]));
+        let turn = (u[0] * v[1] - u[1] * v[0]).atan2(u[0] * v[0] + u[1] * v[1]).abs();
+        lu >= 2.0 && lv >= 2.0 && turn < 0.4 && lu < 1.8 * lv && lv < 1.8 * lu
+    };
+    for j in 0..h {
+        for i in 0..w {
+            let p = grid[j][i];
+            let row_ok = i == 0 || i + 1 == w || smooth(step(grid[j][i - 1], p), step(p, grid[j][i + 1]));
+            let col_ok = j == 0 || j + 1 == h || smooth(step(grid[j - 1][i], p), step(p, grid[j + 1][i]));
+            if !(row_ok && col_ok) {
+                return Some(j * w + i);
+            }
+        }
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{Matrix3, Vector3};
 
     #[test]
     fn local_homography_extrapolates_a_perspective_grid() {
@@ -394,7 +408,7 @@ mod tests {
                 w: 6,
                 h: 5,
             },
-            cache: HashMap::new(),
+            cache: CellMap::default(),
         };
         for (i, j) in [(-1, -1), (-2, 3), (7, 2), (3, 6), (6, 5)] {
             let p = frame.pos(i, j).expect("extrapolated");
