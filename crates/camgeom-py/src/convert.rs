@@ -14,7 +14,8 @@ use pyo3::prelude::*;
 pub fn f64_array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyReadonlyArrayDyn<'py, f64>> {
     let py = obj.py();
     if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
-        if a.is_c_contiguous() {
+        // An unaligned buffer (`np.frombuffer(b, offset=1)`) cannot be read as f64 slices.
+        if a.is_c_contiguous() && (a.data() as usize) % std::mem::align_of::<f64>() == 0 {
             return Ok(a.readonly());
         }
     }
@@ -28,7 +29,13 @@ pub fn f64_array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyReadonl
         let dname: String = dtype.getattr("name")?.extract()?;
         return Err(invalid(py, name, format!("expected an array of real numbers, got dtype {dname}")));
     }
-    let arr = np.call_method1("ascontiguousarray", (arr, "float64"))?;
+    // A fresh native-order float64 copy: `ascontiguousarray` returns an already contiguous
+    // float64 array as it is, unaligned or byte-swapped.
+    let kwargs = pyo3::types::PyDict::new(py);
+    kwargs.set_item("dtype", "float64")?;
+    kwargs.set_item("order", "C")?;
+    kwargs.set_item("copy", true)?;
+    let arr = np.call_method("array", (arr,), Some(&kwargs))?;
     Ok(arr.cast_into::<PyArrayDyn<f64>>()?.readonly())
 }
 
@@ -118,6 +125,16 @@ pub fn vector(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<f64>
 pub fn vector3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vector3<f64>> {
     let v = vector(obj, name, 3)?;
     Ok(Vector3::new(v[0], v[1], v[2]))
+}
+
+/// A 1-D vector of any length (shape (n,)), finite.
+pub fn vector_any(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
+    let arr = f64_array(obj, name)?;
+    if arr.shape().len() != 1 {
+        return Err(invalid(obj.py(), name, format!("expected a 1-D sequence of numbers, got shape {}", shape_str(arr.shape()))));
+    }
+    let n = arr.len();
+    vector(obj, name, n)
 }
 
 /// A vector whose length is one of `allowed` (e.g. distortion coefficients: 4, 5 or 8).

@@ -127,6 +127,13 @@ fn normalised(h: Matrix3<f64>) -> Matrix3<f64> {
 pub fn homography_from_plane(camera1: &Matrix3x4<f64>, camera2: &Matrix3x4<f64>, frame: &PlaneFrame) -> Result<Matrix3<f64>> {
     check_matrix("camera1", camera1)?;
     check_matrix("camera2", camera2)?;
+    // A 3x4 matrix of rank below 3 (the zero matrix, among others) images the world onto a line
+    // or a point: no camera, and its "homography" would come out NaN after normalisation.
+    let m = camera2 / camera2.amax().max(f64::MIN_POSITIVE);
+    let sv = (m * m.transpose()).singular_values();
+    if !(sv.min() > 1e-24 * sv.max()) {
+        return Err(Error::degenerate("camera2: the 3x4 matrix has rank below 3 (the zero matrix, for one): not a camera"));
+    }
     let h1 = invertible("camera1", &image_from_plane(camera1, frame)?)?;
     let h2 = image_from_plane(camera2, frame)?;
     Ok(normalised(h2 * h1))
@@ -148,7 +155,7 @@ pub fn backproject_to_plane(
     // Affine cameras have no "behind"; perspective ones have a depth sign.
     let depth_sign = check_finite_camera("camera", camera).ok();
     let b = frame.world_from_plane();
-    Ok(super::map_points(pixels, |px| {
+    crate::batch::map_points("pixels", pixels, |px| {
         let q = plane_from_image * Vector3::new(px[0], px[1], 1.0);
         // |w| tiny against (a, b): the ray meets the plane at infinity.
         if !(q.z.abs() > 1e-14 * (q.x.abs() + q.y.abs() + q.z.abs())) {
@@ -160,14 +167,48 @@ pub fn backproject_to_plane(
             None => true,
         };
         in_front.then(|| [x.x, x.y, x.z])
-    }))
+    })
+}
+
+/// Back-projection of pixels onto the plane of `frame` through a camera of any model
+/// (distortion included): each pixel's ray from the camera's own inverse, from its centre, met
+/// with the plane. World points (world frame, world units); `mask[i]` false (point NaN) where the
+/// pixel has no ray, the ray is parallel to the plane or meets it behind the camera. Degenerate if
+/// the camera's centre lies on the plane (every ray meets it there or nowhere).
+pub fn backproject_camera_to_plane(camera: &crate::camera::Camera, frame: &PlaneFrame, pixels: &[[f64; 2]]) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
+    let n = frame.normal();
+    let c = Vector3::from(camera.center());
+    let dist = n.dot(&(frame.origin - c));
+    let scale = frame.origin.norm().max(c.norm()).max(1.0);
+    if !(dist.abs() > 1e-12 * scale) {
+        return Err(Error::degenerate("camera sees the plane edge-on (its centre lies on the plane)"));
+    }
+    let (mut rays, ok) = camera.rays_world(pixels, "pixels")?;
+    let mut mask = ok;
+    for (r, m) in rays.iter_mut().zip(mask.iter_mut()) {
+        if !*m {
+            continue;
+        }
+        let d = Vector3::from(*r);
+        let den = n.dot(&d);
+        // the ray parallel to the plane (to rounding), or meeting it behind the camera
+        let s = dist / den;
+        if !(den.abs() > 1e-14 && s > 0.0) {
+            *r = [f64::NAN; 3];
+            *m = false;
+            continue;
+        }
+        let p = c + d * s;
+        *r = [p.x, p.y, p.z];
+    }
+    Ok((rays, mask))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::intrinsics::Intrinsics;
-    use crate::models::{CameraModel, ProjectiveCamera};
+    use crate::models::{CameraKind, ProjectiveCamera};
     use crate::pose::Rigid3;
     use crate::rotation::matrix_from_rvec;
 
@@ -253,6 +294,29 @@ mod tests {
         let cam_on = ProjectiveCamera::from_intrinsics_pose(&k, &on);
         assert!(matches!(backproject_to_plane(cam_on.matrix(), &frame, &[[0.0, 0.0]]), Err(Error::Degenerate(_))));
         assert!(matches!(homography_from_plane(cam_on.matrix(), cam.matrix(), &frame), Err(Error::Degenerate(_))));
+    }
+
+    #[test]
+    fn any_camera_backprojects_onto_a_plane() {
+        use crate::camera::{Camera, CameraModel};
+        let frame = PlaneFrame::from_plane(&Vector3::new(0.1, -0.2, 1.0), 0.3).unwrap();
+        let pose = look_at(Vector3::new(0.5, -0.4, -4.0), frame.origin);
+        let plane_pts: Vec<[f64; 2]> = (0..49).map(|i| [(i % 7) as f64 * 0.5 - 1.5, (i / 7) as f64 * 0.5 - 1.5]).collect();
+        let world = frame.points_world(&plane_pts).unwrap();
+        for cam in [
+            Camera::new(CameraModel::OpenCv5, &[800.0, 790.0, 320.0, 240.0, -0.25, 0.1, 0.001, -0.002, 0.0]).unwrap(),
+            Camera::new(CameraModel::OpenCvFisheye, &[300.0, 300.0, 320.0, 240.0, -0.01, 0.002, 0.0, 0.0]).unwrap(),
+        ] {
+            let cam = cam.with_pose(pose);
+            let (px, ok) = cam.project(&world, "w").unwrap();
+            assert!(ok.iter().all(|o| *o));
+            let (back, mask) = backproject_camera_to_plane(&cam, &frame, &px).unwrap();
+            for (p, w) in back.iter().zip(&world) {
+                // rounding through the lens's inverse and a ray-plane intersection ~4 units away
+                assert!((Vector3::from(*p) - Vector3::from(*w)).norm() < 1e-9);
+            }
+            assert!(mask.iter().all(|m| *m));
+        }
     }
 
     proptest::proptest! {

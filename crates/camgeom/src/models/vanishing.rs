@@ -34,11 +34,11 @@ pub fn vanishing_points(camera: &Matrix3x4<f64>, directions_world: &[[f64; 3]]) 
         return Err(Error::invalid("directions", format!("expected non-zero directions, row {i} is zero")));
     }
     let m3 = block(camera);
-    Ok(super::map_points(directions_world, |d| {
+    crate::batch::map_points("directions", directions_world, |d| {
         let v = m3 * Vector3::from(*d);
         // w tiny against (x, y): the direction is parallel to the image plane to rounding.
         (v.z.abs() > 1e-14 * v.norm()).then(|| [v.x / v.z, v.y / v.z])
-    }))
+    })
 }
 
 /// Unit world directions whose vanishing points are the given pixels, chosen pointing into the
@@ -177,9 +177,10 @@ pub fn rotation_from_vanishing_points(intrinsics: &Intrinsics, vps: &[[f64; 2]; 
         r3 = -r3;
     }
     let m = Matrix3::from_columns(&[cols[0], cols[1], r3]);
-    let svd = m.svd(true, true);
+    let svd = crate::linalg::svd(m, true, true)
+        .ok_or_else(|| Error::degenerate("rotation_from_vanishing_points: the directions are not finite"))?;
     let (u, vt) = (svd.u.expect("requested"), svd.v_t.expect("requested"));
-    if svd.singular_values.min() < 1e-6 * svd.singular_values.max() {
+    if !(svd.singular_values.min() >= 1e-6 * svd.singular_values.max()) {
         return Err(Error::degenerate("rotation_from_vanishing_points: two vanishing points coincide"));
     }
     let r = u * vt;
@@ -192,7 +193,7 @@ pub fn rotation_from_vanishing_points(intrinsics: &Intrinsics, vps: &[[f64; 2]; 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::{CameraModel, ProjectiveCamera};
+    use crate::models::{CameraKind, ProjectiveCamera};
     use crate::pose::Rigid3;
     use crate::rotation::matrix_from_rvec;
 

@@ -37,36 +37,7 @@ pub(crate) trait CoordSource: Sync {
 /// Output memory the engine writes, possibly uninitialised.
 type Out<T> = [MaybeUninit<T>];
 
-/// Which compiled version of the row loop runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Isa {
-    Baseline,
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-}
-
-impl Isa {
-    pub(crate) fn best() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            return Isa::Avx2;
-        }
-        Isa::Baseline
-    }
-
-    /// Every version this CPU can run (for tests comparing them).
-    #[cfg(test)]
-    pub(crate) fn available() -> Vec<Isa> {
-        let mut v = vec![Isa::Baseline];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if Isa::best() != Isa::Baseline {
-                v.push(Isa::Avx2);
-            }
-        }
-        v
-    }
-}
+pub(crate) use crate::simd::Isa;
 
 /// Warp into `dst` (its size is the output size), returning the validity mask.
 pub(crate) fn run<T: Pixel, S: CoordSource>(
@@ -97,6 +68,12 @@ pub(crate) fn run_new<T: Pixel, S: CoordSource>(
     isa: Isa,
 ) -> Result<Warped<T>> {
     let zeroed = opts.border == Border::Transparent;
+    let c = src.channels();
+    // The image and its mask, checked together before either is allocated.
+    let per_pixel = (c * std::mem::size_of::<T>() + 1) as u128;
+    let bytes = (width as u128).checked_mul(height as u128).and_then(|n| n.checked_mul(per_pixel));
+    let what = || format!("a {width} x {height} output with {c} channel(s) of {} byte(s) and its mask", std::mem::size_of::<T>());
+    crate::memory::check("size", &what, bytes)?;
     // SAFETY: without a transparent border, `run_uninit` writes every sample (see `run_chunk`
     // and `Ctx::far_run`: each pixel is a kernel, interior, edge or far pixel, and each of
     // those writes all its samples).
