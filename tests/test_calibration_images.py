@@ -78,3 +78,59 @@ def test_cli_calibrates_from_a_glob_and_writes_the_report(tmp_path, capsys):
     assert "board found in 11 of 11 images" in out
     for name in ("report.md", "camera.json", "camera.yaml", "residuals.png", "poses.png"):
         assert (tmp_path / name).exists()
+
+
+def test_views_keep_the_file_order_whatever_the_threads(tmp_path):
+    paths = bouguet_images()[:6]
+    one = detect_boards(paths, PATTERN, 30.0, threads=1)
+    many = detect_boards(paths, PATTERN, 30.0, threads=3)
+    assert one.names == many.names == [p.name for p in paths]
+    for a, b in zip(one.image_points, many.image_points):
+        np.testing.assert_array_equal(a, b)
+    seen = []
+    detect_boards(paths, PATTERN, 30.0, threads=4, progress=lambda done, total, name, reason: seen.append((done, name)))
+    assert seen == [(k + 1, p.name) for k, p in enumerate(paths)]
+    with pytest.raises(camgeom.InvalidArgumentError, match="threads"):
+        detect_boards(paths, PATTERN, 30.0, threads=0)
+
+
+def test_images_are_read_by_camgeom_with_the_pixel_limit(tmp_path):
+    # A colour PNG (converted to grey as Pillow's "L" does) and a 16-bit one (stretched).
+    src = np.asarray(Image.open(bouguet_images()[0]).convert("L"))
+    colour = tmp_path / "colour.png"
+    Image.fromarray(np.dstack([src, src, src])).save(colour)
+    deep = tmp_path / "deep.png"
+    Image.fromarray((src.astype(np.uint16) * 16)).save(deep)
+    views = detect_boards([colour, deep], PATTERN, 30.0)
+    assert views.names == ["colour.png", "deep.png"], views.failures
+    refused = detect_boards([colour], PATTERN, 30.0, max_pixels=1000)
+    assert not refused.names and "cannot read" in refused.failures["colour.png"]
+    assert "1000" in refused.failures["colour.png"]
+
+
+def test_cli_writes_corners_overlays_and_names_views_in_the_report(tmp_path, capsys):
+    folder = shared("bouguet_calib_example")
+    blank = tmp_path / "in" / "blank.png"
+    blank.parent.mkdir()
+    Image.fromarray(np.full((480, 640), 128, np.uint8)).save(blank)
+    out = tmp_path / "out"
+    code = cli_main(["calibrate", "--images", str(folder / "Image1?.tif"), str(blank), "--board", "12x13",
+                     "--square", "30", "-o", str(out), "-q", "--overlays"])
+    assert code == 0
+    report = (out / "report.md").read_text()
+    # Views are named by their files, and the image not used is listed with its reason.
+    assert "| Image16.tif |" in report and "| 16 |" not in report
+    assert "## Images not used (1)" in report and "| blank.png |" in report
+    # The corners CSV is what --corners reads back: the same views and corners.
+    from camgeom.cli.calibrate import read_corners_csv
+
+    names, obj, img = read_corners_csv(out / "corners.csv")
+    views = detect_boards(sorted(folder.glob("Image1?.tif")), PATTERN, 30.0)
+    assert names == views.names
+    np.testing.assert_allclose(np.concatenate(img), np.concatenate(views.image_points), atol=1e-6)
+    np.testing.assert_array_equal(obj[0], board_points(PATTERN, 30.0))
+    # One overlay per image: the corners drawn on the found ones, the reason on the other.
+    pics = sorted(p.name for p in (out / "boards").glob("*.png"))
+    assert pics == sorted([f"{n.removesuffix('.tif')}.png" for n in views.names] + ["blank.png"])
+    drawn = np.asarray(Image.open(out / "boards" / "Image10.png"))
+    assert drawn.shape == (480, 640, 3) and (drawn[..., 0] != drawn[..., 1]).any()

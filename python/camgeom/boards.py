@@ -2,11 +2,17 @@
 
 The board frame: corner k of a (cols, rows) pattern (row-major, as find_checkerboard orders it) is
 the board point (X, Y, Z) = ((k % cols) * square, (k // cols) * square, 0), in the square's unit.
+Pixels: (0, 0) is the centre of the top-left pixel.
+
+Images are read by camgeom's own codecs (:func:`camgeom.imageio.read_image`), which refuse files
+declaring more than ``max_pixels`` pixels before decoding them.
 """
 
 from __future__ import annotations
 
+import os
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
@@ -14,6 +20,13 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import _camgeom
+from ._files import PathLike, write_text
+from .errors import CamgeomError, InvalidArgumentError
+
+__all__ = ["BoardViews", "board_points", "detect_boards", "draw_board", "write_corners_csv", "print_progress"]
+
+#: Columns of the corners CSV (Bouguet's toolbox export; ``camgeom calibrate --corners`` reads it).
+CSV_COLUMNS = ("image", "index", "x_px", "y_px", "X_mm", "Y_mm", "Z_mm")
 
 
 @dataclass
@@ -34,16 +47,61 @@ def board_points(pattern_size: tuple[int, int], square: float) -> np.ndarray:
     return np.column_stack([(k % cols) * square, (k // cols) * square, np.zeros(len(k))]).astype(float)
 
 
-def _gray(path: Path) -> np.ndarray:
-    from PIL import Image
+def to_gray_u8(image: np.ndarray) -> np.ndarray:
+    """An (H, W) uint8 image from what :func:`read_image` returns: colour by the ITU-R 601 luma
+    weights (as Pillow's "L"; an alpha channel is ignored), 16-bit and float images stretched
+    from their lowest to their highest value (12-bit sensors store 0..4095 in 16 bits)."""
+    a = np.asarray(image)
+    eight_bit = a.dtype == np.uint8
+    if a.ndim == 3:
+        if a.shape[2] >= 3:
+            a = a[..., 0] * 0.299 + a[..., 1] * 0.587 + a[..., 2] * 0.114
+        else:
+            a = a[..., 0]
+    if eight_bit:
+        return np.ascontiguousarray(np.clip(np.round(a), 0, 255).astype(np.uint8))
+    a = a.astype(np.float64)
+    finite = np.isfinite(a)
+    if not finite.any():
+        return np.zeros(a.shape, np.uint8)
+    lo, hi = float(a[finite].min()), float(a[finite].max())
+    out = np.round(255 * (np.where(finite, a, lo) - lo) / max(hi - lo, 1e-12))
+    return out.astype(np.uint8)
 
-    with Image.open(path) as im:
-        im.load()
-        if im.mode in ("I;16", "I;16B", "I", "F"):
-            a = np.asarray(im, dtype=np.float64)
-            lo, hi = float(a.min()), float(a.max())
-            return np.round(255 * (a - lo) / max(hi - lo, 1e-12)).astype(np.uint8)
-        return np.asarray(im.convert("L"))
+
+def _read_gray(path: Path, max_pixels: int | None) -> np.ndarray:
+    from .imageio import read_image
+
+    return to_gray_u8(read_image(path, max_pixels=max_pixels))
+
+
+@dataclass
+class _Outcome:
+    name: str
+    size: tuple[int, int] | None = None
+    corners: np.ndarray | None = None
+    reason: str | None = None
+
+
+def _detect_one(path: Path, pattern_size: tuple[int, int], max_pixels: int | None,
+                overlay_dir: Path | None) -> _Outcome:
+    out = _Outcome(path.name)
+    try:
+        img = _read_gray(path, max_pixels)
+    except (CamgeomError, OSError) as e:
+        out.reason = f"cannot read the image: {e}"
+        return out
+    out.size = (img.shape[1], img.shape[0])
+    r = _camgeom.find_checkerboard(img, pattern_size)
+    if r.found and r.corners is not None:
+        out.corners = r.corners
+    else:
+        out.reason = r.reason or "board not found"
+    if overlay_dir is not None:
+        from ._files import save_picture
+
+        save_picture(draw_board(img, pattern_size, out.corners, out.reason), overlay_dir / f"{path.stem}.png")
+    return out
 
 
 def detect_boards(
@@ -52,48 +110,96 @@ def detect_boards(
     square: float,
     *,
     progress: Callable[[int, int, str, str | None], object] | None = None,
+    max_pixels: int | None = None,
+    threads: int | None = None,
+    overlay_dir: PathLike | None = None,
 ) -> BoardViews:
-    """Detect a (cols, rows) inner-corner checkerboard in each image file.
+    """Detect a (cols, rows) inner-corner checkerboard in each image file, several images at once
+    (``threads``, default one per CPU; the detector runs without the GIL).
 
-    An unreadable file, an image of another size than the first view found, or a board not found
-    is recorded in ``failures`` with its reason and the others go on. ``progress(done, total,
-    name, reason_or_None)`` is called after each image.
+    An unreadable file (or one declaring more than ``max_pixels`` pixels, default
+    ``DEFAULT_MAX_IMAGE_PIXELS``), an image of another size than the first view found, or a board
+    not found is recorded in ``failures`` with its reason and the others go on. Views keep the
+    order of ``paths``. ``progress(done, total, name, reason_or_None)`` is called after each image,
+    in that order. With ``overlay_dir``, a picture of each image with its corners drawn (or the
+    reason it was not used) is written there as ``<file stem>.png``.
     """
     if square <= 0 or not np.isfinite(square):
-        raise _camgeom_error("square", f"expected a positive square size, got {square}")
-    out = BoardViews()
+        raise InvalidArgumentError(f"square: expected a positive square size, got {square}")
+    if threads is not None and (not isinstance(threads, int) or threads < 1):
+        raise InvalidArgumentError(f"threads: expected a positive integer, got {threads!r}")
     obj = board_points(pattern_size, square)
-    for i, p in enumerate(paths):
-        path = Path(p)
-        reason: str | None = None
-        try:
-            img = _gray(path)
-        except Exception as e:  # noqa: BLE001  (Pillow raises many types for corrupt files)
-            reason = f"cannot read the image: {e}"
-        else:
-            size = (img.shape[1], img.shape[0])
-            if out.image_size is not None and size != out.image_size:
-                reason = f"image is {size[0]}x{size[1]}, the other views are {out.image_size[0]}x{out.image_size[1]}"
+    overlays = None if overlay_dir is None else Path(overlay_dir)
+    if overlays is not None:
+        overlays.mkdir(parents=True, exist_ok=True)
+    files = [Path(p) for p in paths]
+    workers = min(threads or os.cpu_count() or 1, max(len(files), 1))
+    out = BoardViews()
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        outcomes = pool.map(lambda p: _detect_one(p, pattern_size, max_pixels, overlays), files)
+        for i, o in enumerate(outcomes):
+            reason = o.reason
+            if reason is None and out.image_size is not None and o.size != out.image_size:
+                assert o.size is not None
+                reason = f"image is {o.size[0]}x{o.size[1]}, the other views are {out.image_size[0]}x{out.image_size[1]}"
+            if reason is None and o.corners is not None:
+                out.names.append(o.name)
+                out.object_points.append(obj.copy())
+                out.image_points.append(o.corners)
+                out.image_size = o.size
             else:
-                r = _camgeom.find_checkerboard(img, pattern_size)
-                if r.found and r.corners is not None:
-                    out.names.append(path.name)
-                    out.object_points.append(obj.copy())
-                    out.image_points.append(r.corners)
-                    out.image_size = size
-                else:
-                    reason = r.reason or "board not found"
-        if reason is not None:
-            out.failures[path.name] = reason
-        if progress is not None:
-            progress(i + 1, len(paths), path.name, reason)
+                out.failures[o.name] = reason or "board not found"
+            if progress is not None:
+                progress(i + 1, len(files), o.name, reason)
     return out
 
 
-def _camgeom_error(arg: str, expected: str) -> Exception:
-    from .errors import InvalidArgumentError
+def _row_colours(rows: int) -> list[tuple[int, int, int]]:
+    # cv2.drawChessboardCorners' palette, cycled: one colour per row of the board.
+    palette = [(255, 0, 0), (255, 128, 0), (200, 200, 0), (0, 255, 0), (0, 200, 200), (0, 0, 255), (255, 0, 255)]
+    return [palette[j % len(palette)] for j in range(rows)]
 
-    return InvalidArgumentError(f"{arg}: {expected}")
+
+def draw_board(image: np.ndarray, pattern_size: tuple[int, int], corners: np.ndarray | None,
+               reason: str | None = None):
+    """A Pillow RGB picture of ``image`` with the board drawn as ``cv2.drawChessboardCorners`` does:
+    a ring at each corner and a line through them in order, one colour per row, corner 0 marked;
+    without corners, the reason written at the top."""
+    from PIL import Image, ImageDraw
+
+    pic = Image.fromarray(np.ascontiguousarray(image)).convert("RGB")
+    d = ImageDraw.Draw(pic)
+    if corners is None:
+        d.rectangle((0, 0, pic.width, 14), fill=(0, 0, 0))
+        d.text((4, 2), f"not found: {reason or 'board not found'}", fill=(255, 80, 80))
+        return pic
+    cols, rows = pattern_size
+    c = np.asarray(corners, dtype=float).reshape(rows, cols, 2)
+    r = max(2.0, 0.15 * float(np.median(np.linalg.norm(np.diff(c, axis=1), axis=2))))
+    prev = None
+    for j, colour in enumerate(_row_colours(rows)):
+        for i in range(cols):
+            x, y = c[j, i]
+            if prev is not None:
+                d.line((prev[0], prev[1], x, y), fill=colour, width=1)
+            d.ellipse((x - r, y - r, x + r, y + r), outline=colour, width=1)
+            prev = (x, y)
+    x, y = c[0, 0]
+    d.ellipse((x - 2 * r, y - 2 * r, x + 2 * r, y + 2 * r), outline=(255, 255, 255), width=2)
+    return pic
+
+
+def write_corners_csv(path: PathLike, views: BoardViews) -> None:
+    """The corners of every view found, one row per corner, with the columns of ``CSV_COLUMNS``
+    (board points in the square's unit), written atomically: the file ``camgeom calibrate
+    --corners`` reads."""
+    lines = [",".join(CSV_COLUMNS)]
+    for name, obj, img in zip(views.names, views.object_points, views.image_points):
+        if "," in name or '"' in name:
+            name = '"' + name.replace('"', '""') + '"'
+        for k, (p, q) in enumerate(zip(img, obj)):
+            lines.append(f"{name},{k},{p[0]:.6f},{p[1]:.6f},{q[0]:.9g},{q[1]:.9g},{q[2]:.9g}")
+    write_text(path, "\n".join(lines) + "\n")
 
 
 def print_progress(done: int, total: int, name: str, reason: str | None) -> None:

@@ -28,6 +28,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from . import _camgeom
 from ._files import save_picture, write_text
+from .errors import InvalidArgumentError
 
 __all__ = ["write_report", "camera_dict", "camera_file"]
 
@@ -247,7 +248,9 @@ def camera_dict(cal) -> dict:
     return d
 
 
-def _markdown(cal, files: dict[str, Path]) -> str:
+def _markdown(cal, files: dict[str, Path], view_names: Sequence[str] | None = None,
+              failures: dict[str, str] | None = None) -> str:
+    names = list(view_names) if view_names is not None else [str(i + 1) for i in range(len(cal.per_view_rms))]
     values = dict(zip(cal.camera.parameters(), cal.camera.parameters().values()))
     values["skew"] = float(np.asarray(cal.K)[0, 1])
     lines = ["# Calibration report", "",
@@ -255,26 +258,40 @@ def _markdown(cal, files: dict[str, Path]) -> str:
              f"{cal.iterations} Levenberg-Marquardt iterations.", "",
              f"- RMS error: {cal.rms:.5f} px; pixel error (std x, y): "
              f"[{cal.pixel_error_std[0]:.5f}, {cal.pixel_error_std[1]:.5f}] px; sigma {cal.sigma:.5f} px",
-             f"- outlier views: {[i + 1 for i in np.flatnonzero(cal.view_outliers)] or 'none'}; outlier corners: "
+             f"- outlier views: {', '.join(names[i] for i in np.flatnonzero(cal.view_outliers)) or 'none'}; outlier corners: "
              f"{int(sum(np.count_nonzero(o) for o in cal.corner_outliers))} (threshold {cal.corner_threshold:.3f} px)",
              "", "| parameter | value | +- 3 std | |", "|---|---|---|---|"]
     for name in cal.parameter_names:
         note = "fixed" if name in cal.fixed else ""
         lines.append(f"| {name} | {values[name]:.6g} | {3 * cal.std[name]:.3g} | {note} |")
     lines += ["", "| view | rms (px) | outlier |", "|---|---|---|"]
-    for i, (r, o) in enumerate(zip(cal.per_view_rms, cal.view_outliers)):
-        lines.append(f"| {i + 1} | {r:.5f} | {'yes' if o else ''} |")
+    for name, r, o in zip(names, cal.per_view_rms, cal.view_outliers):
+        lines.append(f"| {_cell(name)} | {r:.5f} | {'yes' if o else ''} |")
     lines.append("")
+    if failures:
+        lines += [f"## Images not used ({len(failures)})", "", "| image | reason |", "|---|---|"]
+        lines += [f"| {_cell(name)} | {_cell(reason)} |" for name, reason in failures.items()]
+        lines.append("")
     for key in ("residuals", "per_view_rms", "coverage", "distortion", "poses"):
         lines.append(f"![{key}]({files[key].name})")
     lines.append("")
     return "\n".join(lines)
 
 
+def _cell(text: str) -> str:
+    """Text for one cell of a Markdown table (a file name may hold a "|")."""
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
 def write_report(cal: _camgeom.PlanarCalibration, object_points_per_view: Sequence, image_points_per_view: Sequence,
-                 outdir: str | Path) -> dict[str, Path]:
+                 outdir: str | Path, *, view_names: Sequence[str] | None = None,
+                 failures: dict[str, str] | None = None) -> dict[str, Path]:
     """Write the pictures, camera files and report.md of a planar calibration into ``outdir``
-    (created if needed). Returns the paths written, by key."""
+    (created if needed). Returns the paths written, by key. ``view_names`` (one per view, e.g. the
+    image files) name the views in report.md (default 1..N); ``failures`` (image name -> reason)
+    lists there the images that gave no view."""
+    if view_names is not None and len(view_names) != len(cal.per_view_rms):
+        raise InvalidArgumentError(f"view_names: expected {len(cal.per_view_rms)} names (one per view), got {len(view_names)}")
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     files = {k: out / f"{k}.png" for k in ("residuals", "per_view_rms", "coverage", "distortion", "poses")}
@@ -291,5 +308,5 @@ def write_report(cal: _camgeom.PlanarCalibration, object_points_per_view: Sequen
         files["camera_yaml"] = out / "camera.yaml"
         write_opencv_yaml(files["camera_yaml"], camera_file(cal))
     files["report"] = out / "report.md"
-    write_text(files["report"], _markdown(cal, files))
+    write_text(files["report"], _markdown(cal, files, view_names, failures))
     return files

@@ -2,6 +2,10 @@
 
 The CSV has the columns of Bouguet's toolbox export: image, index, x_px, y_px, X_mm, Y_mm, Z_mm
 (one row per corner; (0, 0) = centre of the top-left pixel; board points with Z = 0).
+
+With --images, the board is detected in each image (several at once); the corners found are
+written to OUTDIR/corners.csv (that CSV), report.md names each view by its file and lists the
+images not used with the reason, and --overlays draws the corners on each image.
 """
 
 from __future__ import annotations
@@ -16,9 +20,8 @@ import numpy as np
 from .. import _camgeom
 from .._files import read_text
 from ..errors import InvalidArgumentError
-from ._args import ITERATIONS, POSITIVE, pair
-
-COLUMNS = ("image", "index", "x_px", "y_px", "X_mm", "Y_mm", "Z_mm")
+from ..boards import CSV_COLUMNS as COLUMNS
+from ._args import ITERATIONS, POSITIVE, THREADS, add_max_image_pixels, pair
 
 
 def read_corners_csv(path: str | Path) -> tuple[list[str], list[np.ndarray], list[np.ndarray]]:
@@ -66,8 +69,9 @@ class ProgressBar:
 def _run(args: argparse.Namespace) -> int:
     from ..calib_report import write_report
 
+    failures: dict[str, str] | None = None
     if args.images:
-        views, obj, img, size = _views_from_images(args)
+        views, obj, img, size, failures = _views_from_images(args)
         if args.image_size is not None and tuple(args.image_size) != tuple(size):
             raise InvalidArgumentError(
                 f"--image-size: {args.image_size[0]}x{args.image_size[1]} was given, but the images are {size[0]}x{size[1]}"
@@ -102,7 +106,7 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    files = write_report(cal, obj, img, args.output)
+    files = write_report(cal, obj, img, args.output, view_names=views, failures=failures)
     values = cal.camera.parameters()
     shown = ", ".join(f"{n} {values[n]:.5f} +- {3 * cal.std[n]:.5f}" for n in cal.parameter_names[:4] if n in values)
     print(f"{len(views)} views, {cal.model}: {shown} (3 std); rms {cal.rms:.5f} px")
@@ -120,20 +124,27 @@ def _run(args: argparse.Namespace) -> int:
 def _views_from_images(args: argparse.Namespace):
     import glob
 
-    from ..boards import detect_boards, print_progress
+    from ..boards import detect_boards, print_progress, write_corners_csv
 
     if args.board is None or args.square is None:
         raise InvalidArgumentError("--images needs --board COLSxROWS (inner corners) and --square SIZE")
     paths = sorted({p for pattern in args.images for p in glob.glob(pattern)})
     if not paths:
         raise InvalidArgumentError(f"--images: no file matches {' '.join(args.images)}")
-    views = detect_boards(paths, args.board, args.square, progress=None if args.quiet else print_progress)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    views = detect_boards(paths, args.board, args.square, progress=None if args.quiet else print_progress,
+                          max_pixels=args.max_image_pixels, threads=args.threads or None,
+                          overlay_dir=out / "boards" if args.overlays else None)
     print(f"board found in {len(views.names)} of {len(paths)} images")
     for name, reason in views.failures.items():
         print(f"  {name}: {reason}")
+    if views.names:
+        # The corners found, for another run with --corners (or another tool).
+        write_corners_csv(out / "corners.csv", views)
     if views.image_size is None or len(views.names) < 2:
         raise InvalidArgumentError(f"--images: the board was found in {len(views.names)} image(s); calibration needs at least 2")
-    return views.names, views.object_points, views.image_points, views.image_size
+    return views.names, views.object_points, views.image_points, views.image_size, views.failures
 
 
 def register(sub) -> None:
@@ -143,6 +154,10 @@ def register(sub) -> None:
     p.add_argument("--images", metavar="GLOB", nargs="+", help="image files or globs to detect the board in")
     p.add_argument("--board", metavar="COLSxROWS", type=pair("inner corners"), help="inner corners of the board")
     p.add_argument("--square", metavar="MM", type=POSITIVE, help="square size")
+    p.add_argument("--overlays", action="store_true",
+                   help="with --images: write OUTDIR/boards/<image>.png, each image with the corners found drawn (or why not)")
+    p.add_argument("--threads", type=THREADS, default=0, help="with --images: images detected at once (0 = one per core)")
+    add_max_image_pixels(p)
     p.add_argument("--image-size", metavar="WxH", type=pair("image size"), help="image size in pixels")
     p.add_argument("-o", "--output", metavar="OUTDIR", required=True, help="folder for the report and camera files")
     p.add_argument("--model", default="OPENCV5", metavar="NAME",
