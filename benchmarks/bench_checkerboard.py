@@ -1,10 +1,13 @@
-"""Checkerboard detection: camgeom.find_checkerboard vs cv2.findChessboardCorners (+ cornerSubPix).
+"""Checkerboard detection: camgeom.find_checkerboard vs cv2.findChessboardCorners (+ cornerSubPix,
+as a calibration uses it) and cv2.findChessboardCornersSB, on the same images in the same run.
 
-Two workloads, each run by both in the same process: Bouguet's 20 calibration images (640 x 480,
-12 x 13 inner corners, no white margin: OpenCV finds few of them, so its time there is mostly a
-failing search) and a synthetic 9 x 6 board with a white margin that both find. Prints a markdown
-table of images per second (median of repeated runs), the ratio camgeom / OpenCV, and how many
-boards each found; `--out FILE` also writes it.
+Workloads: OpenCV's 13 sample chessboards (640 x 480, 9 x 6), Bouguet's 20 calibration images
+(640 x 480, 12 x 13, no white margin: OpenCV's classic detector finds few of them, so its time
+there is mostly a failing search), 12 synthetic scenes (tests/board_scenes.py: pinhole, barrel and
+fisheye lenses, tilt, blur, uneven light, noise) and the 6 graffiti photographs, which hold no
+board (the time to refuse). Prints a markdown table of milliseconds per image (median of repeated
+runs), the ratios camgeom / OpenCV of throughputs and how many boards each found, and the speed-up
+of `detect_boards` over image files from detecting several at once; `--out FILE` also writes it.
 
     .venv/bin/python benchmarks/bench_checkerboard.py [--repeat 5] [--out FILE]
 """
@@ -12,8 +15,8 @@ boards each found; `--out FILE` also writes it.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
+import os
+import sys
 from pathlib import Path
 
 import cv2
@@ -21,66 +24,80 @@ import numpy as np
 from PIL import Image
 
 import camgeom
-from _timing import emit
+from _timing import emit, median_seconds
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "bouguet_calib_example"
-
-
-def synthetic_board(cols=9, rows=6, square=40, margin=40):
-    h = (rows + 1) * square + 2 * margin
-    w = (cols + 1) * square + 2 * margin
-    yy, xx = np.mgrid[0:h, 0:w]
-    bx, by = (xx - margin) // square, (yy - margin) // square
-    inside = (bx >= 0) & (bx <= cols) & (by >= 0) & (by <= rows)
-    img = np.where(inside & ((bx + by) % 2 == 0), 30, 220).astype(np.uint8)
-    src = np.float32([[0, 0], [w, 0], [w, h], [0, h]])
-    dst = np.float32([[30, 40], [w + 60, 10], [w + 20, h + 50], [10, h + 20]])
-    warped = cv2.warpPerspective(img, cv2.getPerspectiveTransform(src, dst), (w + 100, h + 80), borderValue=220)
-    return cv2.GaussianBlur(warped, (0, 0), 1.0)
+HERE = Path(__file__).resolve().parent
+DATA = Path(os.environ.get("CAMGEOM_SHARED_DATA", HERE.parents[1] / "shared" / "data"))
+sys.path.insert(0, str(HERE.parent / "tests"))
 
 
-def opencv(img, pattern):
-    ok, corners = cv2.findChessboardCorners(img, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
-    if ok:
-        cv2.cornerSubPix(img, corners, (5, 5), (-1, -1), (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001))
-    return bool(ok)
+def gray(path: Path) -> np.ndarray:
+    return np.asarray(Image.open(path).convert("L"))
 
 
 def ours(img, pattern):
     return camgeom.find_checkerboard(img, pattern).found
 
 
-def timed(fn, images, pattern, repeat):
-    runs, found = [], 0
-    for _ in range(repeat):
-        t = time.perf_counter()
-        found = sum(fn(im, pattern) for im in images)
-        runs.append(time.perf_counter() - t)
-    return len(images) / statistics.median(runs), found
+def classic(img, pattern):
+    ok, corners = cv2.findChessboardCorners(img, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+    if ok:
+        cv2.cornerSubPix(img, corners, (5, 5), (-1, -1), (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001))
+    return bool(ok)
+
+
+def sector_based(img, pattern):
+    ok, _ = cv2.findChessboardCornersSB(img, pattern)
+    return bool(ok)
+
+
+def workloads():
+    out = []
+    samples = sorted((DATA / "opencv_chessboards").glob("right*.jpg"))
+    if samples:
+        out.append(("OpenCV samples right*.jpg, 9x6", [gray(p) for p in samples], (9, 6)))
+    bouguet = DATA / "bouguet_calib_example"
+    if bouguet.exists():
+        out.append(("Bouguet Image1..20, 12x13", [gray(bouguet / f"Image{k}.tif") for k in range(1, 21)], (12, 13)))
+    from board_scenes import PATTERN, scene
+
+    out.append(("synthetic scenes (lens, tilt, blur, light, noise), 9x6", [scene(s).image for s in range(12)], PATTERN))
+    graf = sorted((DATA / "graf").glob("img*.png"))
+    if graf:
+        out.append(("graffiti photographs, no board, 9x6", [gray(p) for p in graf], (9, 6)))
+    return out
+
+
+def per_image_ms(fn, images, pattern, repeat):
+    found = sum(fn(im, pattern) for im in images)
+    seconds = median_seconds(lambda: [fn(im, pattern) for im in images], repeat)
+    return 1e3 * seconds / len(images), found
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--out")
     args = ap.parse_args()
-    workloads = [("synthetic 9x6 board (both find it)", [synthetic_board()], (9, 6))]
-    if DATA.exists():
-        bouguet = [np.asarray(Image.open(DATA / f"Image{k}.tif").convert("L")) for k in range(1, 21)]
-        workloads.append(("Bouguet Image1..20, 12x13", bouguet, (12, 13)))
     lines = [
-        f"cv2 {cv2.__version__}, camgeom {camgeom.__version__}, median of {args.repeat} runs",
+        f"cv2 {cv2.__version__}, camgeom {camgeom.__version__}, {os.cpu_count()} CPUs, median of {args.repeat} runs; "
+        "ms per image, ratios of throughput (above 1: camgeom faster)",
         "",
-        "| workload | camgeom images/s | OpenCV images/s | ratio camgeom/OpenCV | found camgeom | found OpenCV |",
-        "|---|---|---|---|---|---|",
+        "| workload | camgeom ms | findChessboardCorners ms | SB ms | camgeom / classic | camgeom / SB | found camgeom | found classic | found SB |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for name, images, pattern in workloads:
-        ours_rate, ours_found = timed(ours, images, pattern, args.repeat)
-        cv_rate, cv_found = timed(opencv, images, pattern, args.repeat)
-        lines.append(
-            f"| {name} | {ours_rate:.1f} | {cv_rate:.1f} | {ours_rate / cv_rate:.2f} | "
-            f"{ours_found}/{len(images)} | {cv_found}/{len(images)} |"
-        )
+    for name, images, pattern in workloads():
+        (a, fa), (b, fb), (c, fc) = (per_image_ms(f, images, pattern, args.repeat) for f in (ours, classic, sector_based))
+        n = len(images)
+        lines.append(f"| {name} | {a:.1f} | {b:.1f} | {c:.1f} | {b / a:.2f} | {c / a:.2f} | {fa}/{n} | {fb}/{n} | {fc}/{n} |")
+    samples = sorted((DATA / "opencv_chessboards").glob("right*.jpg"))
+    if samples:
+        from camgeom.boards import detect_boards
+
+        t1 = median_seconds(lambda: detect_boards(samples, (9, 6), 1.0, threads=1), args.repeat)
+        tn = median_seconds(lambda: detect_boards(samples, (9, 6), 1.0), args.repeat)
+        lines += ["", f"detect_boards over the 13 sample files (read + detect): {1e3 * t1:.0f} ms with 1 thread, "
+                      f"{1e3 * tn:.0f} ms with one per CPU ({t1 / tn:.2f}x)"]
     emit("\n".join(lines), args.out)
 
 

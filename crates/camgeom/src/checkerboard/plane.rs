@@ -121,11 +121,22 @@ impl Plane {
     /// plane at ((u - 0.5) / 2, (v - 0.5) / 2), borders replicated.
     pub fn double(&self) -> Plane {
         let (w, h) = (2 * self.width, 2 * self.height);
+        let (sw, sh) = (self.width, self.height);
         let mut data = vec![0f32; w * h];
+        if sw == 0 || sh == 0 {
+            return Plane { width: w, height: h, data };
+        }
+        // Output pixel 2a samples a - 1/4 and 2a + 1 samples a + 1/4: fixed weights 1/4 and 3/4
+        // between a source pixel and its neighbour (the border pixel repeated past the edge).
         data.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
-            let y = (v as f64 - 0.5) / 2.0;
-            for (u, o) in row.iter_mut().enumerate() {
-                *o = self.sample((u as f64 - 0.5) / 2.0, y);
+            let (a, b) = (v / 2, if v % 2 == 0 { (v / 2).saturating_sub(1) } else { (v / 2 + 1).min(sh - 1) });
+            let (near, far) = (&self.data[a * sw..][..sw], &self.data[b * sw..][..sw]);
+            for (x, pair) in row.chunks_exact_mut(2).enumerate() {
+                let (left, right) = (x.saturating_sub(1), (x + 1).min(sw - 1));
+                let col = |i: usize| 0.75 * near[i] + 0.25 * far[i];
+                let c = col(x);
+                pair[0] = 0.75 * c + 0.25 * col(left);
+                pair[1] = 0.75 * c + 0.25 * col(right);
             }
         });
         Plane { width: w, height: h, data }
@@ -169,6 +180,21 @@ pub(crate) fn gaussian_kernel(sigma: f64) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn double_samples_between_the_pixel_centres() {
+        let (w, h) = (7, 5);
+        let p = Plane { width: w, height: h, data: (0..w * h).map(|k| ((k * 37) % 23) as f32).collect() };
+        let d = p.double();
+        assert_eq!((d.width, d.height), (2 * w, 2 * h));
+        for v in 0..2 * h {
+            for u in 0..2 * w {
+                let want = p.sample((u as f64 - 0.5) / 2.0, (v as f64 - 0.5) / 2.0);
+                // The same bilinear weights in another order: float rounding only.
+                assert!((d.at(u, v) - want).abs() < 1e-4, "{u} {v}");
+            }
+        }
+    }
 
     #[test]
     fn gaussian_keeps_a_constant_image_and_mass() {
