@@ -90,13 +90,13 @@ def main():
         (a, fa), (b, fb), (c, fc) = (per_image_ms(f, images, pattern, args.repeat) for f in (ours, classic, sector_based))
         n = len(images)
         lines.append(f"| {name} | {a:.1f} | {b:.1f} | {c:.1f} | {b / a:.2f} | {c / a:.2f} | {fa}/{n} | {fb}/{n} | {fc}/{n} |")
-    samples = sorted((DATA / "opencv_chessboards").glob("right*.jpg"))
-    if samples:
+    files = [DATA / "bouguet_calib_example" / f"Image{k}.tif" for k in range(1, 26)]
+    if all(f.exists() for f in files):
         from camgeom.boards import detect_boards
 
-        t1 = median_seconds(lambda: detect_boards(samples, (9, 6), 1.0, threads=1), args.repeat)
-        tn = median_seconds(lambda: detect_boards(samples, (9, 6), 1.0), args.repeat)
-        lines += ["", f"detect_boards over the 13 sample files (read + detect): {1e3 * t1:.0f} ms with 1 thread, "
+        t1 = median_seconds(lambda: detect_boards(files, (12, 13), 30.0, threads=1), args.repeat)
+        tn = median_seconds(lambda: detect_boards(files, (12, 13), 30.0), args.repeat)
+        lines += ["", f"detect_boards over Bouguet's 25 files (read + detect): {1e3 * t1:.0f} ms with 1 thread, "
                       f"{1e3 * tn:.0f} ms with one per CPU ({t1 / tn:.2f}x)"]
     emit("\n".join(lines), args.out)
 
