@@ -55,3 +55,18 @@ def test_median_corner_error_no_larger_than_findChessboardCornersSB(outcomes):
           f"on the {len(both)} scenes both found: {np.median(ours_both):.3f} vs {np.median(theirs_both):.3f} px")
     assert np.median(ours) <= np.median(theirs)
     assert np.median(ours_both) <= np.median(theirs_both)
+
+
+def test_no_grid_for_another_size_on_any_scene(outcomes):
+    # The same scenes asked for boards a row or a column smaller or larger (either way round, as
+    # a request may be): never a grid, and the board's true size named in nearly every refusal
+    # (all 180 today; a board seen steeply and blurred may not be vouched for whole).
+    named = total = 0
+    for seed, s, *_ in outcomes:
+        for size in [(8, 6), (9, 5), (10, 6), (9, 7), (5, 8)]:
+            r = find_checkerboard(s.image, size)
+            assert not r.found, (seed, size)
+            total += 1
+            named += "found 9 x 6" in r.reason or "found 6 x 9" in r.reason
+    print(f"true size named in {named} of {total} refusals")
+    assert named >= 0.9 * total, (named, total)
