@@ -152,7 +152,10 @@ def test_degenerate_and_bad_arguments():
     with pytest.raises(errors.InvalidArgumentError, match="camera"):
         camgeom.image_from_plane(np.eye(3), [0, 0, 1], 0.0)
     with pytest.raises(errors.InvalidArgumentError, match="pixels"):
-        camgeom.backproject_to_plane(M, [[np.nan, 0.0]], [0, 0, 1], 1.0)
+        camgeom.backproject_to_plane(M, [[0.0, 0.0, 1.0]], [0, 0, 1], 1.0)
+    # a NaN pixel is a point left out (NaN, invalid), not an error
+    pts, ok = camgeom.backproject_to_plane(M, [[np.nan, 0.0]], [0, 0, 1], 1.0)
+    assert np.isnan(pts).all() and not ok.any()
     with pytest.raises(errors.InvalidArgumentError, match="d"):
         camgeom.plane_basis([0.0, 0.0, 1.0], float("inf"))
 

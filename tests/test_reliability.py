@@ -112,3 +112,14 @@ def test_plane_homography_refuses_a_zero_second_camera():
             cg.homography_from_plane(P, bad, [0.0, 0.0, 1.0], 0.0)
         with pytest.raises(CamgeomError, match="camera1"):
             cg.homography_from_plane(bad, P, [0.0, 0.0, 1.0], 0.0)
+
+
+def test_sampling_budgets_are_bounded():
+    # a fit that never finds a consensus never shrinks its budget: 1e18 samples would never return
+    rng = np.random.default_rng(0)
+    world, px = rng.uniform(-1, 1, (20, 3)) + [0, 0, 5], rng.uniform(0, 640, (20, 2))
+    cam = cg.Camera("PINHOLE", [500.0, 500.0, 320.0, 240.0])
+    with pytest.raises(cg.InvalidArgumentError, match="^max_trials: expected 1 to 10000000"):
+        cg.solve_pnp_ransac(world, px, cam, max_trials=10**18)
+    with pytest.raises(cg.InvalidArgumentError, match="^max_iterations: expected 1 to 10000000"):
+        cg.find_homography(px, px[::-1], method="ransac", max_iterations=10**18)

@@ -411,6 +411,8 @@ fn solve_pnp_ransac(
         seed: seed.unwrap_or(d.seed),
         ..d
     };
+    // the sampling budget is called max_trials here, beside the refinement's max_iterations
+    opts.check().map_err(|e| e.renamed("max_iterations", "max_trials")).py_err(py)?;
     let dl = LmOptions::default();
     let lm = LmOptions { max_iterations: max_iterations.unwrap_or(dl.max_iterations), ..dl };
     let r = py.detach(|| core::pnp::solve_pnp_ransac(ws, ps, &cam, &opts, &lm)).py_err(py)?;

@@ -40,6 +40,14 @@ impl Error {
     pub fn degenerate(msg: impl Into<String>) -> Self {
         Error::Degenerate(msg.into())
     }
+    /// The same error, with an argument named `from` called `to`: for a front end whose option
+    /// has another name than the core's (e.g. PnP's `max_trials` for RANSAC's `max_iterations`).
+    pub fn renamed(self, from: &str, to: &str) -> Self {
+        match self {
+            Error::InvalidArgument { arg, expected } if arg == from => Error::InvalidArgument { arg: to.into(), expected },
+            e => e,
+        }
+    }
 }
 
 /// Refuse a non-finite scalar parameter.

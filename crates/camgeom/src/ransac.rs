@@ -148,12 +148,20 @@ impl RansacOptions {
         if !(self.significance > 0.0 && self.significance <= 1.0) {
             return Err(Error::invalid("significance", format!("expected a number in (0, 1], got {}", self.significance)));
         }
-        if self.max_iterations == 0 {
-            return Err(Error::invalid("max_iterations", "expected at least 1, got 0"));
+        if self.max_iterations == 0 || self.max_iterations > MAX_ITERATIONS {
+            return Err(Error::invalid(
+                "max_iterations",
+                format!("expected 1 to {MAX_ITERATIONS} samples, got {}", self.max_iterations),
+            ));
         }
         Ok(())
     }
 }
+
+/// The most samples a robust fit may be asked to draw: about a minute of sampling for the
+/// cheapest model on this class of machine. Beyond it a fit on data without a consensus (which
+/// never shrinks its budget) would run for hours with no way to stop it from Python.
+pub const MAX_ITERATIONS: usize = 10_000_000;
 
 /// The outcome of [`ransac`].
 #[derive(Debug, Clone, PartialEq)]
