@@ -28,6 +28,7 @@ pub mod camera;
 pub mod projection;
 pub mod optim;
 pub(crate) mod linalg;
+pub(crate) mod simd;
 pub mod memory;
 pub mod imageio;
 pub mod homography;

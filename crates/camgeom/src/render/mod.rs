@@ -34,9 +34,11 @@
 // `!(x > tol)` is deliberate throughout: it refuses NaN along with values below the tolerance.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+mod binned;
 mod camera;
 mod grid;
 pub mod io;
+mod lattice;
 mod mesh;
 mod overlay;
 mod raster;
@@ -55,6 +57,7 @@ pub use mesh::{LineSet, Mesh, PointSet, Scene};
 pub use texture::{Texture, Wrap};
 
 use crate::pose::Rigid3;
+use crate::simd::Isa;
 use crate::{Error, Result};
 use rayon::prelude::*;
 
@@ -175,6 +178,7 @@ pub struct Renderer<C: RenderCamera> {
     camera: C,
     grid: SampleGrid,
     options: RenderOptions,
+    isa: Isa,
     scratch: std::sync::Mutex<Scratch>,
 }
 
@@ -183,7 +187,6 @@ pub struct Renderer<C: RenderCamera> {
 struct Scratch {
     verts_cam: Vec<[[f64; 3]; 3]>,
     setups: Vec<Option<raster::TriSetup>>,
-    keys: Vec<f64>,
     ids: Vec<u32>,
 }
 
@@ -193,12 +196,26 @@ impl<C: RenderCamera> Renderer<C> {
     pub fn new(camera: C, width: usize, height: usize, options: RenderOptions) -> Result<Self> {
         options.validate()?;
         let grid = SampleGrid::new(&camera, width, height, options.supersample)?;
-        Ok(Renderer {
+        Ok(Self::with_grid(camera, grid, options))
+    }
+
+    /// A renderer on a grid built for `camera`.
+    pub(crate) fn with_grid(camera: C, grid: SampleGrid, options: RenderOptions) -> Self {
+        Renderer {
             camera,
             grid,
             options,
+            isa: Isa::best(),
             scratch: Default::default(),
-        })
+        }
+    }
+
+    /// The same renderer running the vectorised loops in version `isa` (for tests comparing
+    /// them).
+    #[cfg(test)]
+    pub(crate) fn with_isa(mut self, isa: Isa) -> Self {
+        self.isa = isa;
+        self
     }
 
     pub fn camera(&self) -> &C {
@@ -246,10 +263,20 @@ impl<C: RenderCamera> Renderer<C> {
         }
         let model = self.grid.model;
         let cull = self.options.cull_back_faces;
+        let lattice = match &self.grid.layout {
+            grid::Layout::Lattice(l) => Some(l),
+            grid::Layout::Binned(_) => None,
+        };
         sc.setups.clear();
         sc.verts_cam
             .par_iter()
-            .map(|v| raster::TriSetup::new(v, model, cull))
+            .map(|v| {
+                let s = raster::TriSetup::new(v, model, cull)?;
+                Some(match lattice {
+                    Some(l) => s.in_samples(l),
+                    None => s,
+                })
+            })
             .collect_into_vec(&mut sc.setups);
         // The chapter's parallel cameras project every point, behind their reference plane too.
         let near = if model == RayModel::Central {
@@ -262,7 +289,7 @@ impl<C: RenderCamera> Renderer<C> {
             &sc.verts_cam,
             &sc.setups,
             near,
-            &mut sc.keys,
+            self.isa,
             &mut sc.ids,
         );
         let overlays = !scene.points.is_empty() || !scene.lines.is_empty();
@@ -271,7 +298,6 @@ impl<C: RenderCamera> Renderer<C> {
             scene,
             &offsets,
             &sc.setups,
-            &sc.keys,
             &sc.ids,
             &pose,
             &self.options,

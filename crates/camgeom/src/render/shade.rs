@@ -1,15 +1,23 @@
 //! From visibility to pixels: for each sample its triangle's barycentrics at the sample's own
-//! ray, then depth, normal and colour (vertex colours, or the texture at perspective-correct
-//! texture coordinates with a mip level from the ray differentials to the neighbouring samples),
-//! lit flat or by Lambert's law; then the samples of each pixel are averaged.
+//! ray, in f64, then depth, normal and colour (vertex colours, or the texture at
+//! perspective-correct texture coordinates with a mip level from the analytic derivative of the
+//! texture coordinates along the sample grid), lit flat or by Lambert's law; then the samples of
+//! each pixel are averaged. Every output buffer is written once.
+//!
+//! The texture footprint: with E_k = n_k . d and u = sum(E_k u_k) / sum(E), a step dd of the ray
+//! moves u by sum((n_k . dd)(u_k - u)) / sum(E), exactly to first order. The steps dd to the next
+//! sample along a row and a column are (1, 0, 0) and (0, 1, 0) in a lattice's sample space,
+//! and the differences to the neighbouring samples' rays for binned samples.
 
 use super::camera::RayModel;
-use super::grid::{dot, SampleGrid};
+use super::grid::{dot, Binned, Lattice, Layout, SampleGrid};
 use super::mesh::{Mesh, Scene};
-use super::raster::{cross, TriSetup};
+use super::texture::Texture;
+use super::raster::{cross, SharedMut, TriSetup};
 use super::{RenderOptions, Shading};
 use crate::pose::Rigid3;
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// One shaded sample.
 #[derive(Debug, Clone, Copy)]
@@ -81,192 +89,258 @@ fn normalise(v: [f64; 3]) -> [f64; 3] {
     }
 }
 
+enum Samples<'a> {
+    Lattice(&'a Lattice),
+    Binned(&'a Binned),
+}
+
 struct Ctx<'a> {
-    grid: &'a SampleGrid,
-    scene: &'a Scene,
+    samples: Samples<'a>,
+    model: RayModel,
+    sw: usize,
+    sh: usize,
+    meshes: Vec<MeshPaint<'a>>,
     offsets: &'a [usize],
     setups: &'a [Option<TriSetup>],
     pose: &'a Rigid3,
     opts: &'a RenderOptions,
     /// The light direction in the world frame (towards the light), or `None` for a headlight.
     light: Option<[f64; 3]>,
+    need_normal: bool,
+    /// Whether the depth keys are needed.
+    keys: bool,
 }
 
 impl Ctx<'_> {
-    /// Texture coordinates of the triangle's plane at ray `d` (`None` if the ray misses the plane).
+    /// The triangle sample (x, y) sees, if any.
     #[inline]
-    fn uv_at(
-        &self,
-        s: &TriSetup,
-        uvs: &[[f64; 2]],
-        tri: &[u32; 3],
-        d: &[f64; 3],
-    ) -> Option<[f64; 2]> {
-        let e = s.edges(d);
-        let sum = e[0] + e[1] + e[2];
-        if !(sum.abs() > 0.0) {
-            return None;
-        }
-        let b = [e[0] / sum, e[1] / sum, e[2] / sum];
-        let (p, q, r) = (
-            uvs[tri[0] as usize],
-            uvs[tri[1] as usize],
-            uvs[tri[2] as usize],
-        );
-        Some([
-            b[0] * p[0] + b[1] * q[0] + b[2] * r[0],
-            b[0] * p[1] + b[1] * q[1] + b[2] * r[1],
-        ])
+    fn hit(&self, ids: &[u32], x: usize, y: usize) -> Option<u32> {
+        let i = y * self.sw + x;
+        let id = match &self.samples {
+            Samples::Lattice(_) => ids[i],
+            Samples::Binned(b) => {
+                let p = b.pos[i];
+                if p == u32::MAX {
+                    return None;
+                }
+                ids[p as usize]
+            }
+        };
+        (id != u32::MAX).then_some(id)
     }
 
-    /// The ray of the sample at (x + dx, y), or (x, y + dy): the neighbour, if it has a ray.
+    /// The steps of the ray to the next sample along the row and the column (for the texture
+    /// footprint); `None` for a step with no neighbour on either side.
     #[inline]
-    fn neighbour(&self, x: usize, y: usize, horizontal: bool) -> Option<(&[f64; 3], f64)> {
-        let (sw, sh) = (
-            self.grid.width * self.grid.supersample,
-            self.grid.height * self.grid.supersample,
-        );
-        let at = |i: usize| {
-            let r = &self.grid.rays[i];
-            r[0].is_finite().then_some(r)
+    fn ray_steps(&self, x: usize, y: usize, d: &[f64; 3]) -> [Option<[f64; 3]>; 2] {
+        match &self.samples {
+            Samples::Lattice(_) => [Some([1.0, 0.0, 0.0]), Some([0.0, 1.0, 0.0])],
+            Samples::Binned(b) => {
+                let at = |xx: usize, yy: usize| {
+                    let r = &b.rays[yy * self.sw + xx];
+                    r[0].is_finite().then_some(r)
+                };
+                let step = |fwd: Option<&[f64; 3]>, back: Option<&[f64; 3]>| {
+                    fwd.map(|r| [r[0] - d[0], r[1] - d[1], r[2] - d[2]])
+                        .or_else(|| back.map(|r| [d[0] - r[0], d[1] - r[1], d[2] - r[2]]))
+                };
+                [
+                    step(
+                        (x + 1 < self.sw).then(|| at(x + 1, y)).flatten(),
+                        (x > 0).then(|| at(x - 1, y)).flatten(),
+                    ),
+                    step(
+                        (y + 1 < self.sh).then(|| at(x, y + 1)).flatten(),
+                        (y > 0).then(|| at(x, y - 1)).flatten(),
+                    ),
+                ]
+            }
+        }
+    }
+
+    /// Shade sample (x, y), which sees triangle `id`.
+    #[inline]
+    fn shade(&self, x: usize, y: usize, id: u32) -> Sample {
+        let Some(s) = &self.setups[id as usize] else {
+            unreachable!("visible triangles are set up")
         };
-        if horizontal {
-            (x + 1 < sw)
-                .then(|| at(y * sw + x + 1))
-                .flatten()
-                .map(|r| (r, 1.0))
-                .or_else(|| {
-                    (x > 0)
-                        .then(|| at(y * sw + x - 1))
-                        .flatten()
-                        .map(|r| (r, -1.0))
-                })
+        let (d, z_per_hit) = match &self.samples {
+            Samples::Lattice(_) => ([x as f64, y as f64, 1.0], 1.0),
+            Samples::Binned(b) => {
+                let d = b.rays[y * self.sw + x];
+                (d, d[2])
+            }
+        };
+        let e = s.edges(&d);
+        let inv = 1.0 / (e[0] + e[1] + e[2]);
+        let (depth, key) = match self.model {
+            RayModel::Central => {
+                let hit = s.det * inv;
+                // The distance only where points or lines are drawn over the surfaces.
+                let key = if self.keys {
+                    let c = self.cam_ray(x, y, &d);
+                    hit * dot(&c, &c).sqrt()
+                } else {
+                    f64::INFINITY
+                };
+                (hit * z_per_hit, key)
+            }
+            RayModel::Parallel => {
+                let z = (e[0] * s.z[0] + e[1] * s.z[1] + e[2] * s.z[2]) * inv;
+                (z, z)
+            }
+        };
+        let (m, local) = if self.offsets.len() == 2 {
+            (0, id as usize)
         } else {
-            (y + 1 < sh)
-                .then(|| at((y + 1) * sw + x))
-                .flatten()
-                .map(|r| (r, 1.0))
-                .or_else(|| {
-                    (y > 0)
-                        .then(|| at((y - 1) * sw + x))
-                        .flatten()
-                        .map(|r| (r, -1.0))
-                })
-        }
-    }
-
-    fn shade(&self, x: usize, y: usize, key: f64, id: u32) -> Sample {
-        let sw = self.grid.width * self.grid.supersample;
-        let d = &self.grid.rays[y * sw + x];
-        let s = self.setups[id as usize]
-            .as_ref()
-            .expect("visible triangles are set up");
-        let e = s.edges(d);
-        let sum = e[0] + e[1] + e[2];
-        let b = [e[0] / sum, e[1] / sum, e[2] / sum];
-        let depth = match self.grid.model {
-            RayModel::Central => key * d[2],
-            RayModel::Parallel => key,
+            locate(self.offsets, id as usize)
         };
-        let (m, local) = locate(self.offsets, id as usize);
-        let mesh: &Mesh = &self.scene.meshes[m];
+        let mesh = &self.meshes[m];
         let tri = &mesh.triangles[local];
-        let vw = tri.map(|i| mesh.vertices[i as usize]);
-        let need_normal = self.opts.normals || matches!(self.opts.shading, Shading::Lambert { .. });
-        let normal = if !need_normal {
-            [f64::NAN; 3]
-        } else {
-            match &mesh.normals {
-                Some(nr) => {
-                    let (p, q, r) = (
-                        nr[tri[0] as usize],
-                        nr[tri[1] as usize],
-                        nr[tri[2] as usize],
-                    );
-                    normalise([
-                        b[0] * p[0] + b[1] * q[0] + b[2] * r[0],
-                        b[0] * p[1] + b[1] * q[1] + b[2] * r[1],
-                        b[0] * p[2] + b[1] * q[2] + b[2] * r[2],
-                    ])
-                }
-                None => {
-                    let e1 = [
-                        vw[1][0] - vw[0][0],
-                        vw[1][1] - vw[0][1],
-                        vw[1][2] - vw[0][2],
-                    ];
-                    let e2 = [
-                        vw[2][0] - vw[0][0],
-                        vw[2][1] - vw[0][1],
-                        vw[2][2] - vw[0][2],
-                    ];
-                    normalise(cross(&e1, &e2))
-                }
+        let b = [e[0] * inv, e[1] * inv, e[2] * inv];
+        let mut color = match mesh.paint {
+            Paint::Plain(c) => c,
+            Paint::Vertex(cs) => {
+                let (p, q, r) = (cs[tri[0] as usize], cs[tri[1] as usize], cs[tri[2] as usize]);
+                let bf = b.map(|x| x as f32);
+                [0, 1, 2].map(|k| bf[0] * p[k] + bf[1] * q[k] + bf[2] * r[k])
             }
+            Paint::Texture(tex, uvs) => self.texel(tex, uvs, tri, s, &b, inv, x, y, &d),
         };
-        let mut color = match (&mesh.texture, &mesh.uvs) {
-            (Some(tex), Some(uvs)) => {
-                let uv = self.uv_at(s, uvs, tri, d).unwrap_or([0.0; 2]);
-                // Footprint: texels between this sample's and its neighbours' texture coordinates.
-                let (tw, th) = (tex.width() as f64, tex.height() as f64);
-                let mut rho2 = 0.0f64;
-                for horizontal in [true, false] {
-                    if let Some((dn, _)) = self.neighbour(x, y, horizontal) {
-                        if let Some(q) = self.uv_at(s, uvs, tri, dn) {
-                            let (du, dv) = ((q[0] - uv[0]) * tw, (q[1] - uv[1]) * th);
-                            rho2 = rho2.max(du * du + dv * dv);
-                        }
-                    }
-                }
-                let c = tex.sample(uv[0], uv[1], rho2.sqrt());
-                [c[0], c[1], c[2]]
+        let mut normal = [f32::NAN; 3];
+        if self.need_normal {
+            let n = self.normal(mesh, tri, &b);
+            if let Shading::Lambert { ambient } = self.opts.shading {
+                let f = self.lambert(&n, ambient, x, y, &d);
+                color = color.map(|c| c * f);
             }
-            _ => match &mesh.colors {
-                Some(cs) => {
-                    let (p, q, r) = (
-                        cs[tri[0] as usize],
-                        cs[tri[1] as usize],
-                        cs[tri[2] as usize],
-                    );
-                    let bf = b.map(|x| x as f32);
-                    [0, 1, 2].map(|k| bf[0] * p[k] + bf[1] * q[k] + bf[2] * r[k])
-                }
-                None => mesh.color,
-            },
-        };
-        if let Shading::Lambert { ambient } = self.opts.shading {
-            // Two-sided: the side facing the camera is lit.
-            let l = match self.light {
-                Some(l) => l,
-                None => {
-                    let dir = match self.grid.model {
-                        RayModel::Central => *d,
-                        RayModel::Parallel => [0.0, 0.0, 1.0],
-                    };
-                    let r = &self.pose.r;
-                    // -R^T d: from the surface back towards the camera, in the world frame.
-                    [0, 1, 2]
-                        .map(|k| -(r[(0, k)] * dir[0] + r[(1, k)] * dir[1] + r[(2, k)] * dir[2]))
-                }
-            };
-            let lambert = dot(&normal, &l).abs();
-            let f = ambient
-                + (1.0 - ambient)
-                    * if lambert.is_finite() {
-                        lambert as f32
-                    } else {
-                        0.0
-                    };
-            color = color.map(|c| c * f);
+            normal = n.map(|v| v as f32);
         }
         Sample {
             color: [color[0], color[1], color[2], 1.0],
             key,
             depth: depth as f32,
             id: id as i32,
-            normal: normal.map(|x| x as f32),
+            normal,
         }
     }
+
+    /// The camera-frame direction of sample (x, y) with ray `d` (not unit on a lattice).
+    #[inline]
+    fn cam_ray(&self, x: usize, y: usize, d: &[f64; 3]) -> [f64; 3] {
+        match &self.samples {
+            Samples::Lattice(l) => l.ray(x as f64, y as f64),
+            Samples::Binned(_) => *d,
+        }
+    }
+
+    /// The texture's colour at the barycentrics `b` of triangle `tri`, filtered for the
+    /// footprint of the sample.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
+    fn texel(&self, tex: &Texture, uvs: &[[f64; 2]], tri: &[u32; 3], s: &TriSetup, b: &[f64; 3], inv: f64, x: usize, y: usize, d: &[f64; 3]) -> [f32; 3] {
+        let t = tri.map(|i| uvs[i as usize]);
+        let uv = [0, 1].map(|k| b[0] * t[0][k] + b[1] * t[1][k] + b[2] * t[2][k]);
+        // Footprint: texels the texture coordinates move by per sample step.
+        let (tw, th) = (tex.width() as f64, tex.height() as f64);
+        let mut rho2 = 0.0f64;
+        for dd in self.ray_steps(x, y, d).into_iter().flatten() {
+            let g = [dot(&s.n[0], &dd), dot(&s.n[1], &dd), dot(&s.n[2], &dd)];
+            let du = [0, 1].map(|k| (g[0] * (t[0][k] - uv[k]) + g[1] * (t[1][k] - uv[k]) + g[2] * (t[2][k] - uv[k])) * inv);
+            let (du, dv) = (du[0] * tw, du[1] * th);
+            rho2 = rho2.max(du * du + dv * dv);
+        }
+        let c = tex.sample(uv[0], uv[1], if rho2.is_finite() { rho2.sqrt() } else { 0.0 });
+        [c[0], c[1], c[2]]
+    }
+
+    /// The world-frame unit normal at barycentrics `b` (interpolated vertex normals, or the
+    /// face's).
+    #[inline(never)]
+    fn normal(&self, mesh: &MeshPaint<'_>, tri: &[u32; 3], b: &[f64; 3]) -> [f64; 3] {
+        match mesh.normals {
+            Some(nr) => {
+                let (p, q, r) = (nr[tri[0] as usize], nr[tri[1] as usize], nr[tri[2] as usize]);
+                normalise([0, 1, 2].map(|k| b[0] * p[k] + b[1] * q[k] + b[2] * r[k]))
+            }
+            None => {
+                let vw = tri.map(|i| mesh.vertices[i as usize]);
+                let e1 = [0, 1, 2].map(|k| vw[1][k] - vw[0][k]);
+                let e2 = [0, 1, 2].map(|k| vw[2][k] - vw[0][k]);
+                normalise(cross(&e1, &e2))
+            }
+        }
+    }
+
+    /// Lambert's factor ambient + (1 - ambient) |n . l| (two-sided: the side facing the camera
+    /// is lit), l the light or, for a headlight, the way back along the sample's ray.
+    #[inline(never)]
+    fn lambert(&self, n: &[f64; 3], ambient: f32, x: usize, y: usize, d: &[f64; 3]) -> f32 {
+        let l = match self.light {
+            Some(l) => l,
+            None => {
+                let dir = match self.model {
+                    RayModel::Central => normalise(self.cam_ray(x, y, d)),
+                    RayModel::Parallel => [0.0, 0.0, 1.0],
+                };
+                let r = &self.pose.r;
+                // -R^T d: from the surface back towards the camera, in the world frame.
+                [0, 1, 2].map(|k| -(r[(0, k)] * dir[0] + r[(1, k)] * dir[1] + r[(2, k)] * dir[2]))
+            }
+        };
+        let lambert = dot(n, &l).abs();
+        ambient + (1.0 - ambient) * if lambert.is_finite() { lambert as f32 } else { 0.0 }
+    }
+}
+
+/// How a mesh's surface is coloured (decided once per mesh and rendering).
+#[derive(Clone, Copy)]
+enum Paint<'a> {
+    Plain([f32; 3]),
+    Vertex(&'a [[f32; 3]]),
+    Texture(&'a Texture, &'a [[f64; 2]]),
+}
+
+/// What shading reads of a mesh.
+struct MeshPaint<'a> {
+    triangles: &'a [[u32; 3]],
+    vertices: &'a [[f64; 3]],
+    normals: Option<&'a [[f64; 3]]>,
+    paint: Paint<'a>,
+}
+
+impl<'a> MeshPaint<'a> {
+    fn new(m: &'a Mesh) -> Self {
+        MeshPaint {
+            triangles: &m.triangles,
+            vertices: &m.vertices,
+            normals: m.normals.as_deref(),
+            paint: match (&m.texture, &m.uvs, &m.colors) {
+                (Some(t), Some(uv), _) => Paint::Texture(t, uv),
+                (_, _, Some(c)) => Paint::Vertex(c),
+                _ => Paint::Plain(m.color),
+            },
+        }
+    }
+}
+
+/// A vector of `n` values left uninitialised, for a pass that writes every one.
+fn uninit<T>(n: usize) -> Vec<T> {
+    Vec::with_capacity(n)
+}
+
+/// The spare capacity of `v`, shared by the rows writing it.
+fn spare<T>(v: &mut Vec<T>) -> SharedMut<MaybeUninit<T>> {
+    SharedMut(v.spare_capacity_mut().as_mut_ptr())
+}
+
+/// Row `y` of `w` entries of a buffer.
+///
+/// # Safety
+/// The buffer holds at least (y + 1) w entries and no one else uses this row meanwhile.
+#[allow(clippy::mut_from_ref)]
+unsafe fn row_of<T>(p: &SharedMut<MaybeUninit<T>>, y: usize, w: usize) -> &mut [MaybeUninit<T>] {
+    std::slice::from_raw_parts_mut(p.get().add(y * w), w)
 }
 
 /// Shade every sample and reduce each pixel's samples: colour and coverage averaged; depth,
@@ -277,99 +351,112 @@ pub(crate) fn shade(
     scene: &Scene,
     offsets: &[usize],
     setups: &[Option<TriSetup>],
-    keys: &[f64],
     ids: &[u32],
     pose: &Rigid3,
     opts: &RenderOptions,
     with_keys: bool,
 ) -> Frame {
-    let light = opts.light.map(normalise);
+    let s = grid.supersample;
+    let (w, h) = (grid.width, grid.height);
     let ctx = Ctx {
-        grid,
-        scene,
+        samples: match &grid.layout {
+            Layout::Lattice(l) => Samples::Lattice(l),
+            Layout::Binned(b) => Samples::Binned(b),
+        },
+        model: grid.model,
+        sw: w * s,
+        sh: h * s,
+        meshes: scene.meshes.iter().map(MeshPaint::new).collect(),
         offsets,
         setups,
         pose,
         opts,
-        light,
+        light: opts.light.map(normalise),
+        need_normal: opts.normals || matches!(opts.shading, Shading::Lambert { .. }),
+        keys: with_keys,
     };
-    let s = grid.supersample;
-    let (w, h) = (grid.width, grid.height);
-    let sw = w * s;
-    let bg = opts.background;
     let n = w * h;
-    // Every buffer starts empty (background, NaN, -1): samples that hit nothing are not written.
-    let e = Sample::empty(bg);
-    let mut f = Frame {
+    let empty = Sample::empty(opts.background);
+    let mut color: Vec<[f32; 4]> = uninit(n);
+    let mut depth: Vec<f32> = uninit(n);
+    let mut idsv: Vec<i32> = uninit(n);
+    let mut normals: Vec<[f32; 3]> = uninit(if opts.normals { n } else { 0 });
+    let mut keys: Vec<f64> = uninit(if with_keys { n } else { 0 });
+    let (pc, pd, pi, pn, pk) = (
+        spare(&mut color),
+        spare(&mut depth),
+        spare(&mut idsv),
+        spare(&mut normals),
+        spare(&mut keys),
+    );
+    (0..h).into_par_iter().for_each(|py| {
+        // SAFETY: row py alone writes entries py * w .. (py + 1) * w of each buffer, all of
+        // them (normals and keys only where they are allocated).
+        let (c, d, i) = unsafe { (row_of(&pc, py, w), row_of(&pd, py, w), row_of(&pi, py, w)) };
+        let mut nr = opts.normals.then(|| unsafe { row_of(&pn, py, w) });
+        let mut kr = with_keys.then(|| unsafe { row_of(&pk, py, w) });
+        if s == 1 {
+            for x in 0..w {
+                let smp = match ctx.hit(ids, x, py) {
+                    Some(id) => ctx.shade(x, py, id),
+                    None => empty,
+                };
+                c[x].write(smp.color);
+                d[x].write(smp.depth);
+                i[x].write(smp.id);
+                if let Some(nr) = nr.as_mut() {
+                    nr[x].write(smp.normal);
+                }
+                if let Some(kr) = kr.as_mut() {
+                    kr[x].write(smp.key);
+                }
+            }
+            return;
+        }
+        let mut acc = vec![[0.0f32; 4]; w];
+        for sy in 0..s {
+            let y = py * s + sy;
+            for x in 0..w * s {
+                let smp = match ctx.hit(ids, x, y) {
+                    Some(id) => ctx.shade(x, y, id),
+                    None => empty,
+                };
+                let px = x / s;
+                for (a, v) in acc[px].iter_mut().zip(smp.color) {
+                    *a += v;
+                }
+                if sy == s / 2 && x % s == s / 2 {
+                    d[px].write(smp.depth);
+                    i[px].write(smp.id);
+                    if let Some(nr) = nr.as_mut() {
+                        nr[px].write(smp.normal);
+                    }
+                    if let Some(kr) = kr.as_mut() {
+                        kr[px].write(smp.key);
+                    }
+                }
+            }
+        }
+        let inv = 1.0 / (s * s) as f32;
+        for (o, a) in c.iter_mut().zip(&acc) {
+            o.write(a.map(|v| v * inv));
+        }
+    });
+    // SAFETY: the rows above wrote every entry of each buffer.
+    unsafe {
+        color.set_len(n);
+        depth.set_len(n);
+        idsv.set_len(n);
+        normals.set_len(if opts.normals { n } else { 0 });
+        keys.set_len(if with_keys { n } else { 0 });
+    }
+    Frame {
         width: w,
         height: h,
-        color: vec![if s == 1 { e.color } else { [0.0; 4] }; n],
-        depth: vec![e.depth; n],
-        ids: vec![e.id; n],
-        normals: if opts.normals {
-            vec![e.normal; n]
-        } else {
-            Vec::new()
-        },
-        keys: if with_keys {
-            vec![e.key; n]
-        } else {
-            Vec::new()
-        },
-    };
-    // One work item per output row, holding that row of every buffer.
-    let mut normals = f.normals.chunks_mut(w);
-    let mut keys_out = f.keys.chunks_mut(w);
-    let rows: Vec<_> = f
-        .color
-        .chunks_mut(w)
-        .zip(f.depth.chunks_mut(w))
-        .zip(f.ids.chunks_mut(w))
-        .enumerate()
-        .map(|(py, ((c, d), i))| (py, c, d, i, normals.next(), keys_out.next()))
-        .collect();
-    rows.into_par_iter()
-        .for_each(|(py, color, depth, id_row, mut nrow, mut krow)| {
-            for sy in 0..s {
-                let y = py * s + sy;
-                for x in 0..sw {
-                    let i = y * sw + x;
-                    let p = grid.pos[i];
-                    let hit = p != u32::MAX && ids[p as usize] != u32::MAX;
-                    if !hit && s == 1 {
-                        continue;
-                    }
-                    let smp = if hit {
-                        ctx.shade(x, y, keys[p as usize], ids[p as usize])
-                    } else {
-                        e
-                    };
-                    let px = x / s;
-                    if s == 1 {
-                        color[px] = smp.color;
-                    } else {
-                        for (a, v) in color[px].iter_mut().zip(smp.color) {
-                            *a += v;
-                        }
-                    }
-                    if sy == s / 2 && x % s == s / 2 {
-                        depth[px] = smp.depth;
-                        id_row[px] = smp.id;
-                        if let Some(nr) = nrow.as_mut() {
-                            nr[px] = smp.normal;
-                        }
-                        if let Some(kr) = krow.as_mut() {
-                            kr[px] = smp.key;
-                        }
-                    }
-                }
-            }
-            if s > 1 {
-                let inv = 1.0 / (s * s) as f32;
-                for c in color.iter_mut() {
-                    *c = c.map(|v| v * inv);
-                }
-            }
-        });
-    f
+        color,
+        depth,
+        ids: idsv,
+        normals,
+        keys,
+    }
 }

@@ -676,3 +676,200 @@ fn fly_through_follows_the_path_and_looks_ahead() {
     let lp = paths::look_at_path(&[[0.0, 0.0, -5.0]], &[[0.0; 3]], &[0.0, -1.0, 0.0]).unwrap();
     assert!((lp[0].apply(&[0.0; 3])[2] - 5.0).abs() < 1e-12);
 }
+
+/// A scene with many shared edges, occlusion and triangles at every scale: a sphere in front of
+/// a box on a finely cut ground plane.
+fn busy_scene() -> Scene {
+    let mut scene = Scene::default();
+    scene.meshes.push(scenes::sphere([0.0, 0.0, 0.0], 1.0, 40, 60).unwrap());
+    scene
+        .meshes
+        .push(scenes::box_mesh([1.2, 0.4, 1.0], [1.0, 1.6, 0.8]).unwrap());
+    let mut ground = grid_mesh(60, 4.0);
+    for v in &mut ground.vertices {
+        v[2] = 1.5 + 0.05 * (3.0 * v[0]).sin();
+    }
+    scene.meshes.push(ground);
+    scene
+}
+
+#[test]
+fn simd_and_scalar_loops_give_the_same_rendering() {
+    let scene = busy_scene();
+    for near in [0.0, 2.9] {
+        for (name, cam) in cameras() {
+            let opts = RenderOptions { near, ..flat() };
+            let out: Vec<Rendered> = crate::simd::Isa::available()
+                .into_iter()
+                .map(|isa| {
+                    Renderer::new(&cam, W, H, opts)
+                        .unwrap()
+                        .with_isa(isa)
+                        .render(&scene, None)
+                        .unwrap()
+                })
+                .collect();
+            for o in &out[1..] {
+                assert_eq!(o.triangle_id, out[0].triangle_id, "{name}, near {near}");
+                let bad = o.depth.iter().zip(&out[0].depth).position(|(a, b)| a.to_bits() != b.to_bits());
+                assert!(
+                    bad.is_none(),
+                    "{name}: pixel {bad:?}: {:?} vs {:?}, id {:?}", bad.map(|i| o.depth[i]), bad.map(|i| out[0].depth[i]), bad.map(|i| o.triangle_id[i])
+                );
+            }
+            // Not a vacuous comparison: the scene covers a good part of every view (the widest
+            // sees it small, the near distance cuts it).
+            let seen = out[0].triangle_id.iter().filter(|&&i| i >= 0).count();
+            assert!(seen > W * H / 40, "{name}, near {near}: {seen}");
+        }
+    }
+}
+
+#[test]
+fn a_pinhole_is_rasterised_on_its_lattice_like_binned_samples() {
+    // Ideal pinhole and parallel cameras are lattices; a lens is not.
+    for (name, cam) in cameras() {
+        let g = SampleGrid::new(&cam, W, H, 1).unwrap();
+        let expect = !matches!(name, "brown_conrady" | "panorama");
+        assert_eq!(g.is_lattice(), expect, "{name}");
+    }
+    let scene = busy_scene();
+    for (name, cam) in cameras() {
+        if matches!(name, "brown_conrady" | "panorama") {
+            continue;
+        }
+        let lat = Renderer::new(&cam, W, H, flat()).unwrap();
+        let binned = Renderer::with_grid(&cam, SampleGrid::build(&cam, W, H, 1, false).unwrap(), flat());
+        assert!(!binned.grid().is_lattice());
+        let (a, b) = (lat.render(&scene, None).unwrap(), binned.render(&scene, None).unwrap());
+        let same = a.triangle_id.iter().zip(&b.triangle_id).filter(|(x, y)| x == y).count();
+        // Both decide in f64, one on the fitted lattice (within 1e-8 of a sample spacing of
+        // the camera's rays), one on the rays themselves: only a sample that close to an edge
+        // may go either way.
+        assert!(same as f64 >= 0.9999 * (W * H) as f64, "{name}: {same} of {}", W * H);
+        for i in 0..W * H {
+            if a.triangle_id[i] >= 0 && a.triangle_id[i] == b.triangle_id[i] {
+                // The same triangle, depth in f64 from either ray: float32 output rounding.
+                let (x, y) = (a.depth[i] as f64, b.depth[i] as f64);
+                assert!((x - y).abs() <= 2e-7 * x.abs().max(1e-3), "{name}: {x} vs {y}");
+            }
+        }
+    }
+}
+
+#[test]
+fn triangles_crossing_behind_the_camera_are_drawn_in_front_only() {
+    // A ground plane y = 1 (camera frame) from far behind to far in front of the camera: every
+    // pixel below the horizon sees it at the ray-plane intersection, none above.
+    let mesh = Mesh::new(
+        vec![
+            [-50.0, 1.0, -50.0],
+            [50.0, 1.0, -50.0],
+            [50.0, 1.0, 50.0],
+            [-50.0, 1.0, 50.0],
+        ],
+        vec![[0, 1, 2], [0, 2, 3]],
+    )
+    .unwrap();
+    for (name, cam) in cameras() {
+        if cam.ray_model() == RayModel::Parallel {
+            continue;
+        }
+        let r = Renderer::new(&cam, W, H, flat()).unwrap();
+        let out = r
+            .render(&Scene::from_mesh(mesh.clone()), Some(&Rigid3::identity()))
+            .unwrap();
+        let mut seen = 0;
+        for (i, ray) in pixel_rays(&cam).into_iter().enumerate() {
+            let Some((_, d)) = ray else { continue };
+            let t = 1.0 / d[1];
+            let p = [t * d[0], 1.0, t * d[2]];
+            if d[1] > 1e-3 && p[0].abs() < 49.0 && p[2].abs() < 49.0 {
+                seen += 1;
+                let z = out.depth[i] as f64;
+                assert!((z - p[2]).abs() <= 1e-5 * p[2].abs().max(1e-3), "{name}: pixel {i}: {z} vs {}", p[2]);
+            } else if d[1] < -1e-3 {
+                assert!(out.triangle_id[i] < 0, "{name}: pixel {i} above the horizon");
+            }
+        }
+        assert!(seen > 100, "{name}: {seen}");
+    }
+}
+
+#[test]
+fn the_near_distance_clips_surfaces() {
+    let mesh = grid_mesh(8, 2.0);
+    for (name, cam) in cameras() {
+        if cam.ray_model() == RayModel::Parallel {
+            continue;
+        }
+        let all = render(&Scene::from_mesh(mesh.clone()), &cam, W, H, &flat()).unwrap();
+        let near = 3.2;
+        let clipped = render(
+            &Scene::from_mesh(mesh.clone()),
+            &cam,
+            W,
+            H,
+            &RenderOptions { near, ..flat() },
+        )
+        .unwrap();
+        let (mut kept, mut cut) = (0, 0);
+        for (i, ray) in pixel_rays(&cam).into_iter().enumerate() {
+            let Some((_, d)) = ray else { continue };
+            if all.triangle_id[i] < 0 {
+                continue;
+            }
+            let dist = all.depth[i] as f64 / d[2];
+            // Away from the near sphere by more than f32 resolution: clipped exactly there.
+            if dist < near * (1.0 - 1e-5) {
+                assert!(clipped.triangle_id[i] < 0, "{name}: pixel {i} at {dist}");
+                cut += 1;
+            } else if dist > near * (1.0 + 1e-5) {
+                assert_eq!(clipped.triangle_id[i], all.triangle_id[i], "{name}: pixel {i}");
+                kept += 1;
+            }
+        }
+        assert!(kept > 100 && cut > 100, "{name}: kept {kept}, cut {cut}");
+    }
+}
+
+#[test]
+fn fine_meshes_stay_watertight_at_any_offset() {
+    // Thousands of sub-pixel triangles with vertices at awkward positions (and some exactly on
+    // sample rays): every sample that sees the mesh's interior sees one of them.
+    let mut mesh = grid_mesh(180, 1.2);
+    for (k, v) in mesh.vertices.iter_mut().enumerate() {
+        let f = (k as f64 * 0.618_033_988_75).fract() - 0.5;
+        if v[0].abs() < 1.19 && v[1].abs() < 1.19 {
+            v[0] += 0.004 * f;
+            v[1] -= 0.003 * f;
+        }
+        // Bumps that vanish on the border, so the mesh's outline is the coarse square's.
+        let fade = (1.0 - (v[0] / 1.2).powi(2)) * (1.0 - (v[1] / 1.2).powi(2));
+        v[2] = 0.1 * fade * (v[0] * 2.0).sin() * (v[1] * 3.0).cos();
+    }
+    for (name, cam) in cameras() {
+        if name == "panorama" {
+            continue;
+        }
+        for shift in [0.0, 1.0 / 3.0, 0.5] {
+            let pose = Rigid3::new(Matrix3::identity(), Vector3::new(shift * 0.01, -shift * 0.007, 2.5));
+            let r = Renderer::new(&cam, W, H, flat()).unwrap();
+            let out = r.render(&Scene::from_mesh(mesh.clone()), Some(&pose)).unwrap();
+            let coarse = r.render(&Scene::from_mesh(grid_mesh(1, 1.2)), Some(&pose)).unwrap();
+            let holes = (0..W * H)
+                .filter(|&i| {
+                    // Inside the coarse square away from its border: the fine mesh covers it.
+                    let inner = (-1..=1).all(|dy: i64| {
+                        (-1..=1).all(|dx: i64| {
+                            let (x, y) = ((i % W) as i64 + dx, (i / W) as i64 + dy);
+                            x >= 0 && y >= 0 && x < W as i64 && y < H as i64 && coarse.triangle_id[(y as usize) * W + x as usize] >= 0
+                        })
+                    });
+                    inner && out.triangle_id[i] < 0
+                })
+                .count();
+            assert_eq!(holes, 0, "{name}, shift {shift}");
+        }
+    }
+}

@@ -1,0 +1,98 @@
+//! The renderer alone (no Python), on the scenes of benchmarks/bench_render.py: a 115k-triangle
+//! sphere at 1920x1080 through a pinhole and a Brown-Conrady camera (steady state: a renderer
+//! reused; and its set-up, the camera's rays and bins), and a textured plane filling the view.
+//! Usage: cargo bench -p camgeom --bench render [-- CASE [RUNS]] (CASE: pinhole, brown, plane,
+//! setup; default all). For profiling, one case run many times.
+
+use camgeom::camera::PinholeCamera;
+use camgeom::distortion::{BrownConrady, Distortion};
+use camgeom::intrinsics::Intrinsics;
+use camgeom::pose::Rigid3;
+use camgeom::render::{scenes, RenderOptions, Renderer, Scene, Shading, Texture, Wrap};
+use camgeom::warp::ImageView;
+use std::time::Instant;
+
+const W: usize = 1920;
+const H: usize = 1080;
+
+fn time(name: &str, runs: usize, mut f: impl FnMut()) {
+    let mut t: Vec<f64> = (0..runs)
+        .map(|_| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64()
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    println!(
+        "{name}: best {:.2} ms, median {:.2} ms",
+        t[0] * 1e3,
+        t[t.len() / 2] * 1e3
+    );
+}
+
+fn main() {
+    let case = std::env::args().nth(1).unwrap_or_else(|| "all".into());
+    let runs: usize = std::env::args()
+        .nth(2)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(11);
+    let flat = RenderOptions {
+        shading: Shading::Flat,
+        ..Default::default()
+    };
+    let sphere = Scene::from_mesh(scenes::sphere([0.0; 3], 1.0, 240, 241).unwrap());
+    let pose = Rigid3::look_at(&[0.4, -0.8, -3.2], &[0.0; 3], &[0.0, -1.0, 0.0]).unwrap();
+    let k = Intrinsics::new(1400.0, 1400.0, (W as f64 - 1.0) / 2.0, (H as f64 - 1.0) / 2.0, 0.0)
+        .unwrap();
+    let bc = Distortion::BrownConrady(
+        BrownConrady::new(&[-0.28, 0.09, 0.001, -0.0015, 0.0]).unwrap(),
+    );
+    let cams = [
+        ("pinhole", PinholeCamera::new(k, Distortion::None, pose)),
+        ("brown", PinholeCamera::new(k, bc, pose)),
+    ];
+    for (name, cam) in &cams {
+        if case == "all" || case == *name {
+            let r = Renderer::new(cam, W, H, flat).unwrap();
+            time(&format!("{name} render"), runs, || {
+                std::hint::black_box(r.render(&sphere, None).unwrap());
+            });
+        }
+        if case == "all" || case == "setup" {
+            time(&format!("{name} set-up"), runs.min(5), || {
+                std::hint::black_box(Renderer::new(cam, W, H, flat).unwrap());
+            });
+        }
+    }
+    if case == "all" || case == "plane" {
+        let mut state = 1u32;
+        let data: Vec<u8> = (0..W * H * 3)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                state as u8
+            })
+            .collect();
+        let tex = Texture::new(&ImageView::new(&data, W, H, 3).unwrap(), Wrap::Repeat).unwrap();
+        let plane = Scene::from_mesh(
+            scenes::textured_plane(
+                std::sync::Arc::new(tex),
+                [W as f64, H as f64],
+                &Rigid3::identity(),
+            )
+            .unwrap(),
+        );
+        let cam = PinholeCamera::new(
+            Intrinsics::new(2000.0, 2000.0, 959.5, 539.5, 0.0).unwrap(),
+            Distortion::None,
+            Rigid3::look_at(&[1000.0, 500.0, -1900.0], &[960.0, 540.0, 0.0], &[0.0, -1.0, 0.0])
+                .unwrap(),
+        );
+        let r = Renderer::new(&cam, W, H, flat).unwrap();
+        time("plane render", runs, || {
+            std::hint::black_box(r.render(&plane, None).unwrap());
+        });
+    }
+}
