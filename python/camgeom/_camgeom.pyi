@@ -193,6 +193,65 @@ class PinholeCamera:
     def kind(self) -> str: ...
 
 @final
+class Camera:
+    def __new__(
+        cls,
+        model: str,
+        params: ArrayLike,
+        *,
+        cam_from_world: Rigid3 | None = None,
+        R: ArrayLike | None = None,
+        T: ArrayLike | None = None,
+        rvec: ArrayLike | None = None,
+        tvec: ArrayLike | None = None,
+        skew: float = 0.0,
+    ) -> Camera: ...
+    @staticmethod
+    def param_names(model: str) -> list[str]: ...
+    @staticmethod
+    def models() -> list[str]: ...
+    def with_pose(
+        self,
+        *,
+        cam_from_world: Rigid3 | None = None,
+        R: ArrayLike | None = None,
+        T: ArrayLike | None = None,
+        rvec: ArrayLike | None = None,
+        tvec: ArrayLike | None = None,
+    ) -> Camera: ...
+    @property
+    def model(self) -> str: ...
+    @property
+    def model_id(self) -> int: ...
+    @property
+    def params(self) -> F64Array: ...
+    def parameters(self) -> dict[str, float]: ...
+    @property
+    def intrinsics(self) -> Intrinsics: ...
+    @property
+    def K(self) -> F64Array: ...
+    @property
+    def lens(self) -> str: ...
+    @property
+    def max_angle(self) -> float: ...
+    @property
+    def cam_from_world(self) -> Rigid3: ...
+    @property
+    def R(self) -> F64Array: ...
+    @property
+    def T(self) -> F64Array: ...
+    @property
+    def center(self) -> F64Array: ...
+    def pixel_from_cam(self, points_cam: ArrayLike) -> tuple[F64Array, BoolArray]: ...
+    def ray_from_pixel(self, pixels: ArrayLike) -> tuple[F64Array, BoolArray]: ...
+    def project(self, points_world: ArrayLike) -> tuple[F64Array, BoolArray]: ...
+    def rays(self, pixels: ArrayLike, *, frame: str = "camera") -> tuple[F64Array, BoolArray]: ...
+    @property
+    def projection_matrix(self) -> F64Array: ...
+    def __eq__(self, value: object, /) -> bool: ...
+    def __hash__(self) -> int: ...
+
+@final
 class ChapterCamera:
     def __new__(
         cls,
@@ -274,6 +333,108 @@ def find_homography(
 ) -> HomographyFit: ...
 def homography_from_4_points(src: ArrayLike, dst: ArrayLike) -> F64Array: ...
 def apply_homography(dst_from_src: ArrayLike, points: ArrayLike) -> tuple[F64Array, BoolArray]: ...
+
+@final
+class Features:
+    """SIFT keypoints (x, y, scale, angle, response) and their 128-byte descriptors."""
+
+    @property
+    def keypoints(self) -> F64Array: ...
+    @property
+    def points(self) -> F64Array: ...
+    @property
+    def descriptors(self) -> npt.NDArray[np.uint8]: ...
+    @property
+    def octaves(self) -> npt.NDArray[np.int32]: ...
+    def __len__(self) -> int: ...
+
+@final
+class Matches:
+    """Matches as (M, 2) indices (query, train) and (M,) descriptor distances."""
+
+    @property
+    def indices(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def distances(self) -> F64Array: ...
+    def __len__(self) -> int: ...
+
+@final
+class ImageHomography:
+    """The result of homography_from_images: H, its fit, matches and features."""
+
+    @property
+    def dst_from_src(self) -> F64Array: ...
+    @property
+    def fit(self) -> HomographyFit: ...
+    @property
+    def inliers(self) -> BoolArray: ...
+    @property
+    def num_inliers(self) -> int: ...
+    @property
+    def rms_error(self) -> float: ...
+    @property
+    def threshold(self) -> float | None: ...
+    @property
+    def matches(self) -> Matches: ...
+    @property
+    def src_points(self) -> F64Array: ...
+    @property
+    def dst_points(self) -> F64Array: ...
+    @property
+    def src_features(self) -> Features: ...
+    @property
+    def dst_features(self) -> Features: ...
+
+def detect_features(
+    image: ArrayLike,
+    *,
+    mask: ArrayLike | None = None,
+    max_features: int | None = None,
+    layers: int | None = None,
+    sigma: float | None = None,
+    contrast_threshold: float | None = None,
+    edge_threshold: float | None = None,
+    upsample: bool | None = None,
+    root_sift: bool | None = None,
+    threads: int | None = None,
+) -> Features: ...
+def match_features(
+    query: Features | ArrayLike,
+    train: Features | ArrayLike,
+    *,
+    ratio: float | None = None,
+    mutual: bool | None = None,
+    index: str = "auto",
+    trees: int | None = None,
+    checks: int | None = None,
+    seed: int | None = None,
+    threads: int | None = None,
+) -> Matches: ...
+def knn_match(
+    query: Features | ArrayLike,
+    train: Features | ArrayLike,
+    k: int = 2,
+    *,
+    index: str = "auto",
+    trees: int | None = None,
+    checks: int | None = None,
+    threads: int | None = None,
+) -> tuple[npt.NDArray[np.int64], F64Array]: ...
+def homography_from_images(
+    src: ArrayLike,
+    dst: ArrayLike,
+    *,
+    threshold: float | None = None,
+    confidence: float | None = None,
+    max_iterations: int | None = None,
+    seed: int | None = None,
+    ratio: float | None = None,
+    mutual: bool | None = None,
+    max_features: int | None = None,
+    root_sift: bool | None = None,
+    upsample: bool | None = None,
+    threads: int | None = None,
+) -> ImageHomography: ...
 
 # --- warp and mosaic ---
 
@@ -376,7 +537,7 @@ class ProjectiveCamera:
     """Perspective camera from a 3x4 matrix M = K [R | t] (any non-zero scale, no distortion)."""
     def __new__(cls, matrix: ArrayLike) -> Self: ...
     @staticmethod
-    def from_intrinsics_pose(K: ArrayLike, R: ArrayLike, t: ArrayLike) -> ProjectiveCamera: ...
+    def from_intrinsics_pose(K: ArrayLike, R: ArrayLike, T: ArrayLike) -> ProjectiveCamera: ...
     def project(self, points_world: ArrayLike) -> tuple[F64Array, BoolArray]: ...
     def matrix(self) -> F64Array: ...
     def parameters(self) -> dict[str, float]: ...
@@ -404,9 +565,9 @@ class AffineCamera:
 @final
 class WeakPerspectiveCamera:
     """Weak-perspective camera (Eq. 2, Eq. 25): every depth replaced by z_bar."""
-    def __new__(cls, K: ArrayLike, R: ArrayLike, t: ArrayLike, z_bar: float) -> Self: ...
+    def __new__(cls, K: ArrayLike, R: ArrayLike, T: ArrayLike, z_bar: float) -> Self: ...
     @staticmethod
-    def from_points(K: ArrayLike, R: ArrayLike, t: ArrayLike, points_world: ArrayLike) -> WeakPerspectiveCamera: ...
+    def from_points(K: ArrayLike, R: ArrayLike, T: ArrayLike, points_world: ArrayLike) -> WeakPerspectiveCamera: ...
     @staticmethod
     def estimate(K: ArrayLike, points_world: ArrayLike, pixels: ArrayLike) -> WeakPerspectiveCamera: ...
     def project(self, points_world: ArrayLike) -> tuple[F64Array, BoolArray]: ...
@@ -421,14 +582,14 @@ class WeakPerspectiveCamera:
     @property
     def R(self) -> F64Array: ...
     @property
-    def t(self) -> F64Array: ...
+    def T(self) -> F64Array: ...
     @property
     def z_bar(self) -> float: ...
 
 @final
 class OrthographicCamera:
     """Orthographic camera: u = mx X_c + cx, v = my Y_c + cy."""
-    def __new__(cls, mx: float, my: float, cx: float, cy: float, R: ArrayLike, t: ArrayLike) -> Self: ...
+    def __new__(cls, mx: float, my: float, cx: float, cy: float, R: ArrayLike, T: ArrayLike) -> Self: ...
     def project(self, points_world: ArrayLike) -> tuple[F64Array, BoolArray]: ...
     def matrix(self) -> F64Array: ...
     def parameters(self) -> dict[str, float]: ...
@@ -457,7 +618,7 @@ def plane_basis(normal: ArrayLike, d: float) -> tuple[F64Array, F64Array, F64Arr
 def world_from_plane(normal: ArrayLike, d: float, plane_points: ArrayLike) -> F64Array: ...
 def image_from_plane(camera: _CameraLike, normal: ArrayLike, d: float) -> F64Array: ...
 def homography_from_plane(camera1: _CameraLike, camera2: _CameraLike, normal: ArrayLike, d: float) -> F64Array: ...
-def backproject_to_plane(camera: _CameraLike, pixels: ArrayLike, normal: ArrayLike, d: float) -> tuple[F64Array, BoolArray]: ...
+def backproject_to_plane(camera: _CameraLike | Camera, pixels: ArrayLike, normal: ArrayLike, d: float) -> tuple[F64Array, BoolArray]: ...
 def vanishing_points(camera: _CameraLike, directions: ArrayLike) -> tuple[F64Array, BoolArray]: ...
 def directions_from_vanishing_points(camera: _CameraLike, pixels: ArrayLike) -> F64Array: ...
 def project_line(camera: _CameraLike, point: ArrayLike, direction: ArrayLike) -> F64Array: ...
@@ -523,6 +684,14 @@ class PlanarCalibration:
     """Result of calibrate_planar: camera, per-view poses, parameter std and fit quality."""
 
     @property
+    def camera(self) -> Camera: ...
+    @property
+    def model(self) -> str: ...
+    @property
+    def views_used(self) -> BoolArray: ...
+    @property
+    def corners_used(self) -> list[BoolArray]: ...
+    @property
     def K(self) -> F64Array: ...
     @property
     def dist(self) -> F64Array: ...
@@ -568,14 +737,15 @@ def calibrate_planar(
     image_points_per_view: Sequence[ArrayLike],
     image_size: tuple[int, int],
     *,
-    fix_aspect_ratio: bool = False,
-    fix_principal_point: bool = False,
-    fix_skew: bool = True,
-    fix_k3: bool = True,
-    fix_tangential: bool = False,
-    max_iterations: int = 100,
-    corner_outlier_sigmas: float = 5.0,
-    view_outlier_ratio: float = 2.0,
+    model: str | None = None,
+    fix_aspect_ratio: bool | None = None,
+    fix_principal_point: bool | None = None,
+    fix_skew: bool | None = None,
+    fixed: Sequence[str] | None = None,
+    max_iterations: int | None = None,
+    corner_outlier_sigmas: float | None = None,
+    view_outlier_ratio: float | None = None,
+    reject_outliers: bool | None = None,
     progress: Optional[Callable[[int, float], object]] = None,
 ) -> PlanarCalibration: ...
 
@@ -646,37 +816,38 @@ class PnpResult:
 def solve_pnp(
     world_points: ArrayLike,
     image_points: ArrayLike,
-    K: ArrayLike,
-    dist: ArrayLike | None = None,
+    camera: Camera,
     *,
-    max_iterations: int = 100,
+    max_iterations: int | None = None,
 ) -> PnpResult: ...
 def solve_pnp_ransac(
     world_points: ArrayLike,
     image_points: ArrayLike,
-    K: ArrayLike,
-    dist: ArrayLike | None = None,
+    camera: Camera,
     *,
-    threshold: float = 2.0,
-    confidence: float = 0.999,
-    max_trials: int = 10000,
-    seed: int = 0,
-    max_iterations: int = 100,
+    threshold: float | None = None,
+    confidence: float | None = None,
+    max_trials: int | None = None,
+    seed: int | None = None,
+    max_iterations: int | None = None,
 ) -> PnpResult: ...
 
 # --- undistort (undistortion maps and images, via remap) ---
 
 def undistortion_maps(
-    camera: PinholeCamera,
+    camera: PinholeCamera | Camera,
     image_size: tuple[int, int],
     *,
     keep: Literal["all", "valid"] | None = None,
     size: tuple[int, int] | None = None,
     new_intrinsics: Intrinsics | None = None,
-) -> tuple[F64Array, F64Array, Intrinsics]: ...
+    target: Camera | None = None,
+    view: Literal["pinhole", "lonlat", "cylindrical"] | None = None,
+    fov: float | None = None,
+) -> tuple[F64Array, F64Array, Intrinsics | Camera]: ...
 def undistort_image(
     image: _ImageArray,
-    camera: PinholeCamera,
+    camera: PinholeCamera | Camera,
     *,
     keep: Literal["all", "valid"] | None = None,
     size: tuple[int, int] | None = None,
@@ -684,7 +855,10 @@ def undistort_image(
     border_value: float | Sequence[float] = ...,
     new_intrinsics: Intrinsics | None = None,
     threads: int = 0,
-) -> tuple[_ImageArray, BoolArray, Intrinsics]: ...
+    target: Camera | None = None,
+    view: Literal["pinhole", "lonlat", "cylindrical"] | None = None,
+    fov: float | None = None,
+) -> tuple[_ImageArray, BoolArray, Intrinsics | Camera]: ...
 
 # --- image files (PNG, JPEG, TIFF, PNM, BMP; 16-bit colour and float TIFF included) ---
 
@@ -693,12 +867,13 @@ DEFAULT_MAX_IMAGE_PIXELS: int
 def read_image(path: str | os.PathLike[str], *, max_pixels: int | None = None) -> _ImageArray: ...
 def write_image(path: str | os.PathLike[str], image: _ImageArray) -> None: ...
 def check_image_writable(path: str | os.PathLike[str], dtype: str, channels: int) -> None: ...
+
 # --- render (meshes, point and line sets, the renderer, camera paths) ---
 
-import os  # noqa: E402  (kept in this section)
+
 from typing import Literal, Sequence, final  # noqa: E402
 
-_RenderCamera = PinholeCamera | ChapterCamera | WeakPerspectiveCamera | OrthographicCamera | AffineCamera
+_RenderCamera = Camera | PinholeCamera | ChapterCamera | WeakPerspectiveCamera | OrthographicCamera | AffineCamera
 
 @final
 class Mesh:

@@ -9,7 +9,9 @@ mod image;
 
 mod calibration;
 mod camera;
+mod central;
 mod checkerboard;
+mod features;
 mod geometry;
 mod homography;
 mod imageio;
@@ -24,7 +26,9 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     geometry::register(m)?;
     camera::register(m)?;
+    central::register(m)?;
     homography::register(m)?;
+    features::register(m)?;
     warp::register(m)?;
     mosaic::register(m)?;
     models::register(m)?;

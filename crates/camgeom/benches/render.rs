@@ -1,8 +1,8 @@
 //! The renderer alone (no Python), on the scenes of benchmarks/bench_render.py: a 115k-triangle
 //! sphere at 1920x1080 through a pinhole and a Brown-Conrady camera (steady state: a renderer
 //! reused; and its set-up, the camera's rays and bins), and a textured plane filling the view.
-//! Usage: cargo bench -p camgeom --bench render [-- CASE [RUNS]] (CASE: pinhole, brown, plane,
-//! setup; default all). For profiling, one case run many times.
+//! Usage: cargo bench -p camgeom --bench render [-- CASE [RUNS]] (CASE: pinhole, brown, fisheye,
+//! plane, setup; default all). For profiling, one case run many times.
 
 use camgeom::camera::PinholeCamera;
 use camgeom::distortion::{BrownConrady, Distortion};
@@ -46,12 +46,22 @@ fn main() {
     let k = Intrinsics::new(1400.0, 1400.0, (W as f64 - 1.0) / 2.0, (H as f64 - 1.0) / 2.0, 0.0)
         .unwrap();
     let bc = Distortion::BrownConrady(
-        BrownConrady::new(&[-0.28, 0.09, 0.001, -0.0015, 0.0]).unwrap(),
+        BrownConrady::from_opencv(&[-0.28, 0.09, 0.001, -0.0015, 0.0]).unwrap(),
     );
     let cams = [
         ("pinhole", PinholeCamera::new(k, Distortion::None, pose)),
         ("brown", PinholeCamera::new(k, bc, pose)),
     ];
+    // A fisheye of about the pinhole's focal length (rays to ~55 degrees at the corners).
+    let fisheye = camgeom::camera::Camera::new(
+        camgeom::camera::CameraModel::OpenCvFisheye,
+        &[1000.0, 1000.0, (W as f64 - 1.0) / 2.0, (H as f64 - 1.0) / 2.0, 0.05, -0.01, 0.004, -0.001],
+    )
+    .unwrap()
+    .with_pose(pose);
+    let mut cams: Vec<(&str, Box<dyn camgeom::render::RenderCamera + Send>)> =
+        cams.into_iter().map(|(n, c)| (n, Box::new(c) as Box<dyn camgeom::render::RenderCamera + Send>)).collect();
+    cams.push(("fisheye", Box::new(fisheye)));
     for (name, cam) in &cams {
         if case == "all" || case == *name {
             let r = Renderer::new(cam, W, H, flat).unwrap();

@@ -1,36 +1,36 @@
-//! Which instruction set a hand-vectorised loop runs with, chosen at run time.
+//! Which instruction set the vectorised loops run with, detected at run time.
 //!
-//! Every loop written with AVX2 intrinsics has a scalar twin that does the same arithmetic in
-//! the same order (no fused multiply-adds on either side unless both use them), so the two give
-//! bit-identical results and a test can hold them to it; [`Isa::available`] lists the versions
-//! a CPU can run for such tests.
+//! Every SIMD kernel in camgeom has a scalar twin that is the reference: the same operations in
+//! the same order (fused multiply-adds where the vector code fuses), so both give the same bits,
+//! and tests compare them on every [`Isa`] the CPU has.
 
-/// A compiled version of a vectorised loop.
+/// Which compiled version of a loop runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Isa {
-    /// Plain Rust, any CPU.
-    Scalar,
-    /// AVX2 and FMA (x86-64 since 2013-2015).
+    Baseline,
     #[cfg(target_arch = "x86_64")]
     Avx2,
 }
 
 impl Isa {
-    /// The fastest version this CPU runs.
+    /// The fastest version this CPU runs (AVX2 needs FMA too).
     pub(crate) fn best() -> Isa {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
             return Isa::Avx2;
         }
-        Isa::Scalar
+        Isa::Baseline
     }
 
     /// Every version this CPU can run (for tests comparing them).
     #[cfg(test)]
     pub(crate) fn available() -> Vec<Isa> {
-        let mut v = vec![Isa::Scalar];
-        if Isa::best() != Isa::Scalar {
-            v.push(Isa::best());
+        let mut v = vec![Isa::Baseline];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if Isa::best() != Isa::Baseline {
+                v.push(Isa::Avx2);
+            }
         }
         v
     }

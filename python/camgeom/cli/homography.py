@@ -1,4 +1,5 @@
-"""``camgeom homography PAIRS.csv``: estimate dst_from_src from a file of correspondences."""
+"""``camgeom homography PAIRS.csv`` or ``camgeom homography SRC DST``: estimate dst_from_src from
+a file of correspondences, or from two images (features, matches and the robust fit)."""
 
 from __future__ import annotations
 
@@ -45,12 +46,30 @@ def outliers_of_least_squares(src: np.ndarray, dst: np.ndarray) -> tuple[int, in
     return (bad, len(src)) if bad > 0 else None
 
 
+def _output(path: str | None, h: np.ndarray) -> None:
+    if path:
+        write_matrix(path, h)
+    else:
+        sys.stdout.write(format_matrix(h))
+
+
 def run(args: argparse.Namespace) -> int:
     from .. import find_homography
 
     if args.output:
         check_output_folder(args.output)
-    src, dst = read_pairs(args.pairs)
+    if len(args.inputs) == 2:
+        from .match import find_homography_between
+
+        for name in ("confidence", "max_iterations", "keep_outliers"):
+            if getattr(args, name) not in (None, False):
+                raise InvalidArgumentError(f"--{name.replace('_', '-')} applies to a CSV of correspondences")
+        _, _, r = find_homography_between(args.inputs[0], args.inputs[1], args.threshold, args.seed)
+        _output(args.output, r.dst_from_src)
+        return 0
+    if len(args.inputs) != 1:
+        raise InvalidArgumentError(f"expected a CSV of correspondences or two images, got {len(args.inputs)} inputs")
+    src, dst = read_pairs(args.inputs[0])
     if args.ransac:
         fit = find_homography(src, dst, method="ransac", threshold=args.threshold,
                               confidence=args.confidence, max_iterations=args.max_iterations, seed=args.seed)
@@ -67,10 +86,7 @@ def run(args: argparse.Namespace) -> int:
         fit = find_homography(src, dst)
         if bad is not None:
             print(f"warning: {bad[0]} of {bad[1]} pairs are outliers of a robust fit; fitted anyway (--keep-outliers)", file=sys.stderr)
-    if args.output:
-        write_matrix(args.output, fit.dst_from_src)
-    else:
-        sys.stdout.write(format_matrix(fit.dst_from_src))
+    _output(args.output, fit.dst_from_src)
     extra = f", {fit.iterations} iterations, threshold {fit.threshold:g} px" if args.ransac else ""
     print(f"inliers: {fit.num_inliers} / {len(src)}, rms error: {fit.rms_error:.4f} px{extra}", file=sys.stderr)
     return 0
@@ -79,13 +95,15 @@ def run(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "homography",
-        help="estimate the homography dst_from_src from a CSV of correspondences",
+        help="estimate the homography dst_from_src from a CSV of correspondences or two images",
         description="Estimate the homography H mapping source pixels to destination pixels "
         "(x_dst ~ H x_src, pixel (0,0) = centre of the top-left pixel) from a CSV with columns "
-        "x_src,y_src,x_dst,y_dst. Writes H as a plain 3x3 text matrix (H[2,2] = 1) and prints the "
+        "x_src,y_src,x_dst,y_dst, or from two images directly (SIFT features, ratio-test matches, robust "
+        "fit; --ransac is implied). Writes H as a plain 3x3 text matrix (H[2,2] = 1) and prints the "
         "inlier count and RMS transfer error to stderr.",
     )
-    p.add_argument("pairs", help="CSV file with a header x_src,y_src,x_dst,y_dst")
+    p.add_argument("inputs", nargs="+", metavar="PAIRS.csv | SRC DST",
+                   help="CSV file with a header x_src,y_src,x_dst,y_dst, or two images (H maps SRC pixels to DST pixels)")
     p.add_argument("-o", "--output", help="write H here (default: standard output)")
     p.add_argument("--ransac", action="store_true", help="robust estimation (outliers present)")
     p.add_argument("--keep-outliers", action="store_true",

@@ -58,12 +58,15 @@ impl Planes {
         p
     }
 
-    /// The columns [x0, x1] of a row whose edge offsets are `rb` that the triangle may cover:
-    /// [x0, x1] cut by the edges with a margin far above the rounding of the cut (the samples
-    /// left in are still tested one by one), or `None` if none.
+    /// The columns of a row whose edge offsets are `rb`, within [x0, x1]: (lo, hi) that the
+    /// triangle may cover (cut by the edges with a margin far above the rounding of the cut),
+    /// and (in_lo, in_hi) where every edge is >= 0 beyond doubt (by the same margin), so only
+    /// the samples between the two need the edge test (`in_lo > in_hi` when none are sure);
+    /// `None` if the row misses the triangle.
     #[inline(always)]
-    fn row_span(&self, rb: &[f64; 4], x0: u32, x1: u32) -> Option<(u32, u32)> {
+    fn row_span(&self, rb: &[f64; 4], x0: u32, x1: u32) -> Option<(u32, u32, u32, u32)> {
         let (mut lo, mut hi) = (x0 as f64, x1 as f64);
+        let (mut ilo, mut ihi) = (lo, hi);
         for k in 0..3 {
             let (a, r) = (self.a[k], rb[k]);
             if a != 0.0 {
@@ -71,14 +74,25 @@ impl Planes {
                 let m = 1e-9 * (1.0 + t.abs());
                 if a > 0.0 {
                     lo = lo.max((t - m).floor());
+                    ilo = ilo.max((t + m).ceil());
                 } else {
                     hi = hi.min((t + m).ceil());
+                    ihi = ihi.min((t - m).floor());
                 }
-            } else if r < 0.0 {
+            } else if !(r >= 0.0) {
+                // A zero slope: the edge's value is r at every sample of the row, exactly.
                 return None;
             }
         }
-        (lo <= hi).then(|| (lo as u32, hi as u32))
+        if !(lo <= hi) {
+            return None;
+        }
+        let (ilo, ihi) = (ilo.max(lo), ihi.min(hi));
+        if ilo <= ihi {
+            Some((lo as u32, hi as u32, ilo as u32, ihi as u32))
+        } else {
+            Some((lo as u32, hi as u32, 1, 0))
+        }
     }
 }
 
@@ -152,45 +166,63 @@ fn draw_body(p: &Planes, near: Option<&Near>, [x0, y0, x1, y1]: [u32; 4], tri: u
     for y in y0..=y1 {
         let yf = y as f64;
         let rb = [0, 1, 2, 3].map(|k| p.b[k] * yf + p.c[k]);
-        let (xl, xr) = if cut {
+        let (xl, xr, il, ir) = if cut {
             match p.row_span(&rb, x0, x1) {
                 Some(s) => s,
                 None => continue,
             }
         } else {
-            (x0, x1)
+            (x0, x1, 1, 0)
         };
         let row = y as usize * T;
-        let zb = &mut buf.zb[row + xl as usize..=row + xr as usize];
-        let id = &mut buf.id[row + xl as usize..=row + xr as usize];
-        match near {
-            None => {
-                for (k, (z, i)) in zb.iter_mut().zip(id.iter_mut()).enumerate() {
-                    let xf = (xl as usize + k) as f64;
-                    let e0 = p.a[0] * xf + rb[0];
-                    let e1 = p.a[1] * xf + rb[1];
-                    let e2 = p.a[2] * xf + rb[2];
-                    let q = p.a[3] * xf + rb[3];
-                    let take = e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0 && q > *z;
-                    *z = if take { q } else { *z };
-                    *i = if take { tri } else { *i };
+        let fy = near.map(|n| [0, 1].map(|k| n.mb[k] * yf + n.mc[k]));
+        let mut run = |from: u32, to: u32, test: bool| {
+            if from > to {
+                return;
+            }
+            let zb = &mut buf.zb[row + from as usize..=row + to as usize];
+            let id = &mut buf.id[row + from as usize..=row + to as usize];
+            match (near, fy) {
+                (Some(n), Some(fy)) => {
+                    for (k, (z, i)) in zb.iter_mut().zip(id.iter_mut()).enumerate() {
+                        let xf = (from as usize + k) as f64;
+                        let q = p.a[3] * xf + rb[3];
+                        let (fx0, fx1) = (n.ma[0] * xf + fy[0], n.ma[1] * xf + fy[1]);
+                        let beyond = q * q * n.near2 < fx0 * fx0 + fx1 * fx1 + 1.0;
+                        let inside = !test || ((p.a[0] * xf + rb[0] >= 0.0) & (p.a[1] * xf + rb[1] >= 0.0) & (p.a[2] * xf + rb[2] >= 0.0));
+                        let take = inside & (q > *z) & beyond;
+                        *z = if take { q } else { *z };
+                        *i = if take { tri } else { *i };
+                    }
+                }
+                _ if test => {
+                    for (k, (z, i)) in zb.iter_mut().zip(id.iter_mut()).enumerate() {
+                        let xf = (from as usize + k) as f64;
+                        let q = p.a[3] * xf + rb[3];
+                        let inside = (p.a[0] * xf + rb[0] >= 0.0) & (p.a[1] * xf + rb[1] >= 0.0) & (p.a[2] * xf + rb[2] >= 0.0);
+                        let take = inside & (q > *z);
+                        *z = if take { q } else { *z };
+                        *i = if take { tri } else { *i };
+                    }
+                }
+                _ => {
+                    for (k, (z, i)) in zb.iter_mut().zip(id.iter_mut()).enumerate() {
+                        let q = p.a[3] * (from as usize + k) as f64 + rb[3];
+                        let take = q > *z;
+                        *z = if take { q } else { *z };
+                        *i = if take { tri } else { *i };
+                    }
                 }
             }
-            Some(n) => {
-                let fy = [0, 1].map(|k| n.mb[k] * yf + n.mc[k]);
-                for (k, (z, i)) in zb.iter_mut().zip(id.iter_mut()).enumerate() {
-                    let xf = (xl as usize + k) as f64;
-                    let e0 = p.a[0] * xf + rb[0];
-                    let e1 = p.a[1] * xf + rb[1];
-                    let e2 = p.a[2] * xf + rb[2];
-                    let q = p.a[3] * xf + rb[3];
-                    let (fx0, fx1) = (n.ma[0] * xf + fy[0], n.ma[1] * xf + fy[1]);
-                    let beyond = q * q * n.near2 < fx0 * fx0 + fx1 * fx1 + 1.0;
-                    let take = e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0 && q > *z && beyond;
-                    *z = if take { q } else { *z };
-                    *i = if take { tri } else { *i };
-                }
+        };
+        if il > ir {
+            run(xl, xr, true);
+        } else {
+            if il > xl {
+                run(xl, il - 1, true);
             }
+            run(il, ir, false);
+            run(ir + 1, xr, true);
         }
     }
 }

@@ -41,6 +41,7 @@ pub mod io;
 mod lattice;
 mod mesh;
 mod overlay;
+mod plane;
 mod raster;
 mod shade;
 mod texture;

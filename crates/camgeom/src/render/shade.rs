@@ -161,6 +161,13 @@ impl Ctx<'_> {
     /// Shade sample (x, y), which sees triangle `id`.
     #[inline]
     fn shade(&self, x: usize, y: usize, id: u32) -> Sample {
+        self.shade_with(x, y, id, None)
+    }
+
+    /// Shade sample (x, y), which sees triangle `id`, with the surface colour `color` when
+    /// known (from the plane's warped texture).
+    #[inline]
+    fn shade_with(&self, x: usize, y: usize, id: u32, color: Option<[f32; 3]>) -> Sample {
         let Some(s) = &self.setups[id as usize] else {
             unreachable!("visible triangles are set up")
         };
@@ -198,14 +205,15 @@ impl Ctx<'_> {
         let mesh = &self.meshes[m];
         let tri = &mesh.triangles[local];
         let b = [e[0] * inv, e[1] * inv, e[2] * inv];
-        let mut color = match mesh.paint {
-            Paint::Plain(c) => c,
-            Paint::Vertex(cs) => {
+        let mut color = match (color, mesh.paint) {
+            (Some(c), _) => c,
+            (None, Paint::Plain(c)) => c,
+            (None, Paint::Vertex(cs)) => {
                 let (p, q, r) = (cs[tri[0] as usize], cs[tri[1] as usize], cs[tri[2] as usize]);
                 let bf = b.map(|x| x as f32);
                 [0, 1, 2].map(|k| bf[0] * p[k] + bf[1] * q[k] + bf[2] * r[k])
             }
-            Paint::Texture(tex, uvs) => self.texel(tex, uvs, tri, s, &b, inv, x, y, &d),
+            (None, Paint::Texture(tex, uvs)) => self.texel(tex, uvs, tri, s, &b, inv, x, y, &d),
         };
         let mut normal = [f32::NAN; 3];
         if self.need_normal {
@@ -375,6 +383,7 @@ pub(crate) fn shade(
         need_normal: opts.normals || matches!(opts.shading, Shading::Lambert { .. }),
         keys: with_keys,
     };
+    let plane = super::plane::plane_colors(grid, scene, setups, opts);
     let n = w * h;
     let empty = Sample::empty(opts.background);
     let mut color: Vec<[f32; 4]> = uninit(n);
@@ -398,7 +407,7 @@ pub(crate) fn shade(
         if s == 1 {
             for x in 0..w {
                 let smp = match ctx.hit(ids, x, py) {
-                    Some(id) => ctx.shade(x, py, id),
+                    Some(id) => ctx.shade_with(x, py, id, plane.as_ref().and_then(|p| p.color(x, py))),
                     None => empty,
                 };
                 c[x].write(smp.color);

@@ -68,7 +68,7 @@ fn k() -> Intrinsics {
 
 /// Every camera the renderer is tested through, with a name.
 fn cameras() -> Vec<(&'static str, Box<dyn RenderCamera + Send>)> {
-    let bc = Distortion::BrownConrady(BrownConrady::new(&[-0.3, 0.1, 0.001, -0.002, 0.0]).unwrap());
+    let bc = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.1, 0.001, -0.002, 0.0]).unwrap());
     let wide = Intrinsics::new(30.0, 30.0, 79.5, 59.5, 0.0).unwrap();
     let wp = WeakPerspectiveCamera::new(k(), pose(), 3.0).unwrap();
     vec![
@@ -94,7 +94,7 @@ fn cameras() -> Vec<(&'static str, Box<dyn RenderCamera + Send>)> {
             "affine",
             Box::new(
                 AffineRenderCamera::new(
-                    AffineCamera::from_matrix(&crate::models::CameraModel::matrix3x4(&wp).unwrap())
+                    AffineCamera::from_matrix(&crate::models::CameraKind::matrix3x4(&wp).unwrap())
                         .unwrap(),
                 )
                 .unwrap(),
@@ -871,5 +871,62 @@ fn fine_meshes_stay_watertight_at_any_offset() {
                 .count();
             assert_eq!(holes, 0, "{name}, shift {shift}");
         }
+    }
+}
+
+#[test]
+fn a_textured_plane_through_its_homography_equals_the_per_sample_shading() {
+    // A random texture on a plane seen obliquely: magnified near the camera, minified far off,
+    // its borders and the background in view; drawn once through the plane's warped texture
+    // and once sample by sample (a second, unseen mesh turns the plane path off).
+    let (tw, th) = (64, 48);
+    let mut state = 7u32;
+    let data: Vec<u8> = (0..tw * th * 3)
+        .map(|_| {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state as u8
+        })
+        .collect();
+    for wrap in [Wrap::Repeat, Wrap::Clamp] {
+        let tex = Texture::new(&crate::warp::ImageView::new(&data, tw, th, 3).unwrap(), wrap).unwrap();
+        let plane = scenes::textured_plane(std::sync::Arc::new(tex), [4.0, 3.0], &Rigid3::identity()).unwrap();
+        let cam = PinholeCamera::new(
+            Intrinsics::new(150.0, 150.0, 79.5, 59.5, 0.0).unwrap(),
+            Distortion::None,
+            Rigid3::look_at(&[-0.5, 4.0, -2.0], &[2.0, 1.2, 0.0], &[0.0, 0.0, -1.0]).unwrap(),
+        );
+        let r = Renderer::new(&cam, W, H, flat()).unwrap();
+        let one = Scene::from_mesh(plane.clone());
+        let mut two = one.clone();
+        two.meshes.push(Mesh::new(vec![[0.0, 0.0, -500.0], [0.1, 0.0, -500.0], [0.0, 0.1, -500.0]], vec![[0, 1, 2]]).unwrap());
+        // The plane path is taken for the plane alone.
+        let pose = cam.cam_from_world();
+        let setups: Vec<_> = plane
+            .triangles
+            .iter()
+            .map(|t| {
+                let v = t.map(|i| pose.apply(&plane.vertices[i as usize]));
+                let grid::Layout::Lattice(l) = &r.grid().layout else { unreachable!() };
+                raster::TriSetup::new(&v, RayModel::Central, false).map(|s| s.in_samples(l))
+            })
+            .collect();
+        assert!(plane::plane_colors(r.grid(), &one, &setups, r.options()).is_some());
+        assert!(plane::plane_colors(r.grid(), &two, &setups, r.options()).is_none());
+        let (a, b) = (r.render(&one, None).unwrap(), r.render(&two, None).unwrap());
+        assert_eq!(a.triangle_id, b.triangle_id);
+        assert!(a.depth.iter().zip(&b.depth).all(|(x, y)| x.to_bits() == y.to_bits()));
+        let hit = a.triangle_id.iter().filter(|&&i| i >= 0).count();
+        assert!(hit > W * H / 4 && hit < W * H, "{hit}");
+        let mut worst = 0.0f32;
+        for (p, q) in a.color.iter().zip(&b.color) {
+            for k in 0..4 {
+                worst = worst.max((p[k] - q[k]).abs());
+            }
+        }
+        // The warp engine rounds its bilinear blend to 8 bits (half a level), the per-sample
+        // lookup keeps it in f32; both blend the same four texels with the same weights.
+        assert!(worst <= 0.5 / 255.0 + 1e-6, "{wrap:?}: {worst}");
     }
 }

@@ -69,6 +69,11 @@ impl Texture {
         self.levels[0].width
     }
 
+    /// The full-resolution texels, RGBA, row-major.
+    pub(crate) fn texels(&self) -> &[[u8; 4]] {
+        &self.levels[0].texels
+    }
+
     pub fn height(&self) -> usize {
         self.levels[0].height
     }
