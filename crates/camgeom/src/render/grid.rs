@@ -419,9 +419,9 @@ fn binned(camera: &dyn RenderCamera, model: RayModel, sw: usize, sh: usize, s: u
             for d in chunk {
                 if let Some((f, c)) = face_of(d, model) {
                     let s = &mut st[f];
-                    for k in 0..2 {
-                        s.lo[k] = s.lo[k].min(c[k]);
-                        s.hi[k] = s.hi[k].max(c[k]);
+                    for (k, &ck) in c.iter().enumerate() {
+                        s.lo[k] = s.lo[k].min(ck);
+                        s.hi[k] = s.hi[k].max(ck);
                     }
                     s.n += 1;
                 }

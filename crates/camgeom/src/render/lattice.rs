@@ -26,7 +26,7 @@ fn sample_box(v: &[[f64; 3]; 3], l: &Lattice, model: RayModel) -> Option<[u32; 4
     let (w, h) = ((l.size[0] - 1) as f64, (l.size[1] - 1) as f64);
     let (i0, j0) = (b[0].ceil().max(0.0), b[1].ceil().max(0.0));
     let (i1, j1) = (b[2].floor().min(w), b[3].floor().min(h));
-    (i0 <= i1 && j0 <= j1).then(|| [i0 as u32, j0 as u32, i1 as u32, j1 as u32])
+    (i0 <= i1 && j0 <= j1).then_some([i0 as u32, j0 as u32, i1 as u32, j1 as u32])
 }
 
 /// A triangle's three edge planes and its depth plane over one tile, relative to the tile's
@@ -67,8 +67,7 @@ impl Planes {
     fn row_span(&self, rb: &[f64; 4], x0: u32, x1: u32) -> Option<(u32, u32, u32, u32)> {
         let (mut lo, mut hi) = (x0 as f64, x1 as f64);
         let (mut ilo, mut ihi) = (lo, hi);
-        for k in 0..3 {
-            let (a, r) = (self.a[k], rb[k]);
+        for (&a, &r) in self.a.iter().zip(rb).take(3) {
             if a != 0.0 {
                 let t = -r / a;
                 let m = 1e-9 * (1.0 + t.abs());
