@@ -37,22 +37,18 @@ impl PlaneColors {
     pub fn color(&self, x: usize, y: usize) -> Option<[f32; 3]> {
         let (xf, yf) = (x as f64, y as f64);
         let t = &self.t;
-        let w = t[2][0] * xf + t[2][1] * yf + t[2][2];
-        let tx = (t[0][0] * xf + t[0][1] * yf + t[0][2]) / w;
-        let ty = (t[1][0] * xf + t[1][1] * yf + t[1][2]) / w;
+        let iw = 1.0 / (t[2][0] * xf + t[2][1] * yf + t[2][2]);
+        let tx = (t[0][0] * xf + t[0][1] * yf + t[0][2]) * iw;
+        let ty = (t[1][0] * xf + t[1][1] * yf + t[1][2]) * iw;
         if !(tx >= 0.0 && ty >= 0.0 && tx <= self.max[0] && ty <= self.max[1]) {
             return None;
         }
         // The footprint (texels per sample step, the larger of the two steps) as the shading
-        // measures it: the derivative of the homography.
-        let rho2 = [0, 1]
-            .map(|c| {
-                let (dx, dy) = ((t[0][c] - tx * t[2][c]) / w, (t[1][c] - ty * t[2][c]) / w);
-                dx * dx + dy * dy
-            })
-            .into_iter()
-            .fold(0.0f64, f64::max);
-        if !(rho2 <= 1.0) {
+        // measures it: the derivative of the homography, |d(tx, ty)| w per step.
+        let (dx0, dy0) = (t[0][0] - tx * t[2][0], t[1][0] - ty * t[2][0]);
+        let (dx1, dy1) = (t[0][1] - tx * t[2][1], t[1][1] - ty * t[2][1]);
+        let rho2w2 = (dx0 * dx0 + dy0 * dy0).max(dx1 * dx1 + dy1 * dy1);
+        if !(rho2w2 * iw * iw <= 1.0) {
             return None;
         }
         let p = &self.rgba[(y * self.width + x) * 4..][..3];
