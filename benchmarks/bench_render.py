@@ -1,6 +1,7 @@
 """Benchmark of the renderer against Open3D's ray casting (Embree) and against warping, in one run.
 
-A 115k-triangle mesh at 1920x1080 through a pinhole and a Brown-Conrady camera: camgeom's
+A 115k-triangle mesh at 1920x1080 through a pinhole, a Brown-Conrady and an OpenCV fisheye
+camera: camgeom's
 renderer (rays computed once per camera, as for a sequence of poses; and once per call) against
 Open3D's RaycastingScene.cast_rays fed the same rays (built once: the peer's ray set-up is not
 timed either). And a textured plane filling a 1920x1080 view against camgeom's and OpenCV's
@@ -26,6 +27,12 @@ def opencv_rays(cam):
 
     xs, ys = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
     pix = np.c_[xs.ravel(), ys.ravel()]
+    if isinstance(cam, cg.Camera):
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+        n = cv2.fisheye.undistortPoints(pix.reshape(-1, 1, 2), cam.K, cam.params[4:8], criteria=crit).reshape(-1, 2)
+        d = np.c_[n, np.ones(len(n))]
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        return np.c_[np.tile(cam.center, (len(d), 1)), d @ cam.R].astype(np.float32)
     K = cam.intrinsics.K
     dist = np.asarray(cam.distortion.coefficients, np.float64)
     if dist.size:
@@ -53,6 +60,8 @@ def main():
     cams = {
         "pinhole": cg.PinholeCamera(K, cam_from_world=pose),
         "Brown-Conrady": cg.PinholeCamera(K, distortion=[-0.28, 0.09, 0.001, -0.0015, 0.0], cam_from_world=pose),
+        # about the pinhole's field of view (rays to ~55 degrees at the corners)
+        "OpenCV fisheye": cg.Camera("OPENCV_FISHEYE", [1000.0, 1000.0, (W - 1) / 2, (H - 1) / 2, 0.05, -0.01, 0.004, -0.001], cam_from_world=pose),
     }
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)), o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
@@ -79,7 +88,7 @@ def main():
     _, t_cv = median_seconds_alternated(lambda: None, lambda: cv2.warpPerspective(tex, Hm, (W, H)), args.repeat)
 
     lines = [
-        f"Rendering 1920x1080, medians of {args.repeat} runs, {os.cpu_count()} CPUs; Open3D {o3d.__version__} RaycastingScene.cast_rays fed the same rays (from OpenCV's undistortion, converged).",
+        f"Rendering 1920x1080, medians of {args.repeat} runs, {os.cpu_count()} CPUs; Open3D {o3d.__version__} RaycastingScene.cast_rays fed the same rays (from OpenCV's undistortion, converged: cv2.undistortPoints, cv2.fisheye.undistortPoints).",
         "",
         "| scene, camera | camgeom (ms) | camgeom incl. rays (ms) | Open3D (ms) | speed camgeom / Open3D | pixels hit |",
         "|---|---|---|---|---|---|",

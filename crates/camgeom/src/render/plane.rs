@@ -1,0 +1,121 @@
+//! The textured-plane path: where every visible triangle of the only mesh lies on one plane with
+//! texture coordinates affine on it, seen through a lattice of samples (an ideal pinhole or a
+//! parallel camera), the texel under sample (i, j) is a homography of (i, j), the one the plane
+//! induces, and the colours are the texture warped by that homography. This computes them with
+//! the warp engine's kernels (bilinear, the same as the per-sample texture lookup at full
+//! resolution) in one pass; the shading takes a sample's colour from it wherever the per-sample
+//! lookup would sample level 0 with every bilinear tap inside the texture, and shades the rest
+//! (minified texture, texture borders) sample by sample.
+//!
+//! Texel (tx, ty) of a sample: with E_k = n_k . (i, j, 1) its triangle's edge values, u =
+//! sum(E_k u_k) / sum(E), so (u, v, 1) ~ U (i, j, 1) with the rows of U sum(u_k n_k),
+//! sum(v_k n_k), sum(n_k); triangles of one plane with one affine texture map have proportional
+//! U. Texel centres: tx = u W - 0.5, ty = (1 - v) H - 0.5.
+
+use super::grid::{Layout, SampleGrid};
+use super::mesh::Scene;
+use super::raster::TriSetup;
+use super::{RenderOptions, Shading};
+use crate::warp::{warp_perspective, Border, ImageView, Interpolation, WarpOptions};
+use nalgebra::Matrix3;
+
+/// The warped texture of a plane over the sample lattice.
+pub(crate) struct PlaneColors {
+    /// RGBA, 8 bits, row-major over the samples.
+    rgba: Vec<u8>,
+    /// texel_from_sample: (tx w, ty w, w) = T (i, j, 1).
+    t: [[f64; 3]; 3],
+    /// Texture size minus one: the largest texel coordinate whose bilinear taps stay inside.
+    max: [f64; 2],
+    width: usize,
+}
+
+impl PlaneColors {
+    /// The plane's colour at sample (x, y), where the per-sample lookup would sample level 0
+    /// with every bilinear tap inside the texture.
+    #[inline]
+    pub fn color(&self, x: usize, y: usize) -> Option<[f32; 3]> {
+        let (xf, yf) = (x as f64, y as f64);
+        let t = &self.t;
+        let iw = 1.0 / (t[2][0] * xf + t[2][1] * yf + t[2][2]);
+        let tx = (t[0][0] * xf + t[0][1] * yf + t[0][2]) * iw;
+        let ty = (t[1][0] * xf + t[1][1] * yf + t[1][2]) * iw;
+        if !(tx >= 0.0 && ty >= 0.0 && tx <= self.max[0] && ty <= self.max[1]) {
+            return None;
+        }
+        // The footprint (texels per sample step, the larger of the two steps) as the shading
+        // measures it: the derivative of the homography, |d(tx, ty)| w per step.
+        let (dx0, dy0) = (t[0][0] - tx * t[2][0], t[1][0] - ty * t[2][0]);
+        let (dx1, dy1) = (t[0][1] - tx * t[2][1], t[1][1] - ty * t[2][1]);
+        let rho2w2 = (dx0 * dx0 + dy0 * dy0).max(dx1 * dx1 + dy1 * dy1);
+        if !(rho2w2 * iw * iw <= 1.0) {
+            return None;
+        }
+        let p = &self.rgba[(y * self.width + x) * 4..][..3];
+        Some([0, 1, 2].map(|k| p[k] as f32 / 255.0))
+    }
+}
+
+/// The plane's warped texture, if the scene is one such plane (see the module's docs) drawn
+/// flat, one sample per pixel, on a lattice.
+pub(crate) fn plane_colors(
+    grid: &SampleGrid,
+    scene: &Scene,
+    setups: &[Option<TriSetup>],
+    opts: &RenderOptions,
+) -> Option<PlaneColors> {
+    let Layout::Lattice(l) = &grid.layout else {
+        return None;
+    };
+    if grid.supersample != 1 || opts.shading != Shading::Flat || scene.meshes.len() != 1 {
+        return None;
+    }
+    let mesh = &scene.meshes[0];
+    let (tex, uvs) = (mesh.texture.as_ref()?, mesh.uvs.as_ref()?);
+    // U of every drawn triangle, normalised; all must agree.
+    let mut first: Option<[[f64; 3]; 3]> = None;
+    for (s, tri) in setups.iter().zip(&mesh.triangles) {
+        let Some(s) = s else { continue };
+        let uv = tri.map(|i| uvs[i as usize]);
+        let row = |w: [f64; 3]| [0, 1, 2].map(|c| w[0] * s.n[0][c] + w[1] * s.n[1][c] + w[2] * s.n[2][c]);
+        let mut u = [
+            row([uv[0][0], uv[1][0], uv[2][0]]),
+            row([uv[0][1], uv[1][1], uv[2][1]]),
+            row([1.0; 3]),
+        ];
+        let norm = u.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+        if !(norm > 0.0 && norm.is_finite()) {
+            return None;
+        }
+        u = u.map(|r| r.map(|v| v / norm));
+        match &first {
+            None => first = Some(u),
+            Some(f) => {
+                // The same map to 1e-9 (either sign: U and -U are the same homography).
+                let close = |sg: f64| f.iter().flatten().zip(u.iter().flatten()).all(|(a, b)| (a - sg * b).abs() <= 1e-9);
+                if !close(1.0) && !close(-1.0) {
+                    return None;
+                }
+            }
+        }
+    }
+    let u = Matrix3::from(first?).transpose();
+    let (tw, th) = (tex.width() as f64, tex.height() as f64);
+    let texel_from_uv = Matrix3::new(tw, 0.0, -0.5, 0.0, -th, th - 0.5, 0.0, 0.0, 1.0);
+    let t = texel_from_uv * u;
+    let sample_from_texel = t.try_inverse()?;
+    let texels = tex.texels();
+    let src = ImageView::new(texels.as_flattened(), tex.width(), tex.height(), 4).ok()?;
+    let wopts = WarpOptions {
+        interpolation: Interpolation::Bilinear,
+        border: Border::Replicate,
+        ..Default::default()
+    };
+    let warped = warp_perspective(&src, &sample_from_texel, l.size[0], l.size[1], &wopts).ok()?;
+    Some(PlaneColors {
+        rgba: warped.image.into_vec(),
+        t: [0, 1, 2].map(|r| [0, 1, 2].map(|c| t[(r, c)])),
+        max: [tw - 1.0, th - 1.0],
+        width: l.size[0],
+    })
+}
