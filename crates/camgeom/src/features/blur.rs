@@ -36,11 +36,21 @@ pub(crate) fn reflect101(i: isize, n: usize) -> usize {
 
 /// `src` blurred by a Gaussian of standard deviation `sigma` (pixels).
 pub(crate) fn gaussian_blur(src: &Plane, sigma: f64, isa: Isa) -> Plane {
+    blur(src, sigma, isa, false).0
+}
+
+/// `src` blurred as by [`gaussian_blur`], and the difference `blurred - src` (the same bits as
+/// subtracting afterwards), computed while each blurred row is still in cache.
+pub(crate) fn gaussian_blur_and_difference(src: &Plane, sigma: f64, isa: Isa) -> (Plane, Plane) {
+    let (out, diff) = blur(src, sigma, isa, true);
+    (out, diff.expect("asked for"))
+}
+
+fn blur(src: &Plane, sigma: f64, isa: Isa, with_difference: bool) -> (Plane, Option<Plane>) {
     let k = half_kernel(sigma);
     let r = k.len() - 1;
     let (w, h) = (src.w, src.h);
-    let mut out = Plane::zeros(w, h);
-    out.data.par_chunks_mut(w * ROWS_PER_TASK).enumerate().for_each(|(t, rows)| {
+    let task = |t: usize, rows: &mut [f32], mut diff: Option<&mut [f32]>| {
         let mut tmp = vec![0.0f32; w + 2 * r];
         let mut taps: Vec<(&[f32], &[f32])> = Vec::with_capacity(r);
         for (j, orow) in rows.chunks_mut(w).enumerate() {
@@ -56,9 +66,22 @@ pub(crate) fn gaussian_blur(src: &Plane, sigma: f64, isa: Isa) -> Plane {
                 tmp[r + w - 1 + d] = tmp[r + reflect101((w - 1 + d) as isize, w)];
             }
             horizontal(&tmp, &k, orow, isa);
+            if let Some(diff) = diff.as_deref_mut() {
+                for ((o, &b), &a) in diff[j * w..(j + 1) * w].iter_mut().zip(orow.iter()).zip(centre) {
+                    *o = b - a;
+                }
+            }
         }
-    });
-    out
+    };
+    let mut out = Plane::zeros(w, h);
+    let chunk = w * ROWS_PER_TASK;
+    if !with_difference {
+        out.data.par_chunks_mut(chunk).enumerate().for_each(|(t, rows)| task(t, rows, None));
+        return (out, None);
+    }
+    let mut diff = Plane::zeros(w, h);
+    out.data.par_chunks_mut(chunk).zip(diff.data.par_chunks_mut(chunk)).enumerate().for_each(|(t, (rows, d))| task(t, rows, Some(d)));
+    (out, Some(diff))
 }
 
 fn vertical(centre: &[f32], taps: &[(&[f32], &[f32])], k: &[f32], out: &mut [f32], isa: Isa) {
@@ -233,6 +256,12 @@ mod tests {
                 }
             }
         }
+        for isa in Isa::available() {
+            let p = pattern(29, 17);
+            let (b, d) = gaussian_blur_and_difference(&p, 1.3, isa);
+            assert_eq!(b, gaussian_blur(&p, 1.3, isa));
+            assert!(d.data.iter().zip(&b.data).zip(&p.data).all(|((d, b), a)| *d == b - a));
+        }
         let c = Plane { w: 20, h: 9, data: vec![0.5; 180] };
         let b = gaussian_blur(&c, 2.0, Isa::best());
         // Weights sum to 1 up to f32 rounding of ~17 taps.
@@ -246,7 +275,23 @@ mod speed {
     #[test]
     #[ignore]
     fn blur_speed() {
+        let small = Plane { w: 400, h: 320, data: (0..400 * 320).map(|i| (i % 251) as f32 / 251.0).collect() };
         let p = Plane { w: 1600, h: 1280, data: (0..1600 * 1280).map(|i| (i % 251) as f32 / 251.0).collect() };
+        let pool0 = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        pool0.install(|| {
+            for sigma in [1.226, 3.089] {
+                let mut best = f64::INFINITY;
+                for _ in 0..7 {
+                    let t = std::time::Instant::now();
+                    for _ in 0..16 {
+                    let b = gaussian_blur(&small, sigma, Isa::best());
+                    std::hint::black_box(&b);
+                    }
+                    best = best.min(t.elapsed().as_secs_f64());
+                }
+                eprintln!("small x16 sigma {sigma}: {:.2} ms", best * 1e3);
+            }
+        });
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         pool.install(|| {
             for sigma in [1.226, 3.089] {

@@ -172,9 +172,9 @@ pub(crate) fn describe(g: &Plane, grid: &Grid, x: f64, y: f64, sigma: f64, angle
             continue;
         }
         let d = dir[k];
-        let d0 = d.floor();
-        let fd = d - d0;
-        let o = d0 as usize;
+        // d >= 0: truncation is the floor (without a call to floorf on the scalar build).
+        let o = d as usize;
+        let fd = d - o as f32;
         let (m0, m1) = (m * (1.0 - fd), m * fd);
         let b = grid.base[k] as usize + o;
         let ws = &grid.wsp[k];

@@ -2,7 +2,9 @@
 //! position by Newton's method on the local quadratic (Brown and Lowe 2002), with Lowe's contrast
 //! and edge tests.
 
+use super::plane::Plane;
 use super::pyramid::Octave;
+use crate::simd::Isa;
 use rayon::prelude::*;
 
 /// Samples this close to an octave's border are not searched (the refinement and the
@@ -34,15 +36,16 @@ pub(crate) struct DetectParams {
     pub edge_threshold: f64,
 }
 
+/// Whether sample `x` of row `y` of difference layer `i` passes the prefilter `|v| > thr` and is
+/// no smaller (a maximum) or no larger (a minimum) than its 26 neighbours in scale space.
 #[inline(always)]
-fn is_extremum(dog: &[super::plane::Plane], i: usize, x: usize, y: usize, thr: f32) -> bool {
+fn is_extremum(dog: &[Plane], i: usize, x: usize, y: usize, thr: f32) -> bool {
     let w = dog[i].w;
     let v = dog[i].data[y * w + x];
     if !(v.abs() > thr) {
         return false;
     }
-    let (lo, hi) = (y * w + x - w - 1, y * w + x + w + 1);
-    let _ = hi;
+    let lo = y * w + x - w - 1;
     for l in [i - 1, i, i + 1] {
         let d = &dog[l].data;
         for r in 0..3 {
@@ -60,8 +63,79 @@ fn is_extremum(dog: &[super::plane::Plane], i: usize, x: usize, y: usize, thr: f
     true
 }
 
+/// Appends to `out` the samples `x` in `from..to` of row `y` of layer `i` that are extrema (see
+/// [`is_extremum`]), in increasing `x`.
+fn scan_row_scalar(dog: &[Plane], i: usize, y: usize, from: usize, to: usize, thr: f32, out: &mut Vec<usize>) {
+    out.extend((from..to).filter(|&x| is_extremum(dog, i, x, y, thr)));
+}
+
+fn scan_row(dog: &[Plane], i: usize, y: usize, thr: f32, isa: Isa, out: &mut Vec<usize>) {
+    let w = dog[i].w;
+    match isa {
+        Isa::Baseline => scan_row_scalar(dog, i, y, BORDER, w - BORDER, thr, out),
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: Isa::Avx2 is only chosen after detecting AVX2 and FMA.
+        Isa::Avx2 => unsafe { avx2::scan_row(dog, i, y, thr, out) },
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{Plane, BORDER};
+    use std::arch::x86_64::*;
+
+    /// Eight samples at a time: the comparisons are exact, so the vector test (`v >= max` of the
+    /// 27 samples for `v > 0`, `v <= min` for `v < 0`) selects exactly the scalar one's samples.
+    ///
+    /// # Safety
+    /// AVX2 must be available; `1 <= i`, `i + 1 < dog.len()`, `1 <= y < h - 1`, all layers the
+    /// same size with `w > 2 BORDER`.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn scan_row(dog: &[Plane], i: usize, y: usize, thr: f32, out: &mut Vec<usize>) {
+        let w = dog[i].w;
+        let (from, to) = (BORDER, w - BORDER);
+        assert!(i >= 1 && i + 1 < dog.len() && y >= 1 && y + 1 < dog[i].h);
+        assert!(dog[i - 1..=i + 1].iter().all(|p| p.w == w && p.h == dog[i].h));
+        // The nine rows around (., y) in the three layers; every access below stays within
+        // x - 1 ..= x + 8 <= to + 7 - 1 + 1 < w for x + 8 <= to.
+        let rows: [*const f32; 9] = std::array::from_fn(|k| dog[i - 1 + k / 3].data[(y + k % 3 - 1) * w..].as_ptr());
+        let centre = rows[4];
+        let thr_v = _mm256_set1_ps(thr);
+        let zero = _mm256_setzero_ps();
+        let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
+        let mut x = from;
+        while x + 8 <= to {
+            // SAFETY: x - 1 >= BORDER - 1 >= 0 and x + 8 < w (see above).
+            unsafe {
+                let v = _mm256_loadu_ps(centre.add(x));
+                let strong = _mm256_cmp_ps(_mm256_and_ps(v, abs_mask), thr_v, _CMP_GT_OQ);
+                if _mm256_movemask_ps(strong) != 0 {
+                    let mut mx = v;
+                    let mut mn = v;
+                    for r in rows {
+                        for dx in 0..3 {
+                            let n = _mm256_loadu_ps(r.add(x + dx - 1));
+                            mx = _mm256_max_ps(mx, n);
+                            mn = _mm256_min_ps(mn, n);
+                        }
+                    }
+                    let is_max = _mm256_and_ps(_mm256_cmp_ps(v, zero, _CMP_GT_OQ), _mm256_cmp_ps(v, mx, _CMP_GE_OQ));
+                    let is_min = _mm256_and_ps(_mm256_cmp_ps(v, zero, _CMP_LT_OQ), _mm256_cmp_ps(v, mn, _CMP_LE_OQ));
+                    let mut bits = _mm256_movemask_ps(_mm256_and_ps(strong, _mm256_or_ps(is_max, is_min))) as u32;
+                    while bits != 0 {
+                        out.push(x + bits.trailing_zeros() as usize);
+                        bits &= bits - 1;
+                    }
+                }
+            }
+            x += 8;
+        }
+        super::scan_row_scalar(dog, i, y, x, to, thr, out);
+    }
+}
+
 /// The extrema of one octave, in row order of each layer.
-pub(crate) fn find(oct: &Octave, octave: usize, p: &DetectParams) -> Vec<Extremum> {
+pub(crate) fn find(oct: &Octave, octave: usize, p: &DetectParams, isa: Isa) -> Vec<Extremum> {
     let (w, h) = (oct.dog[0].w, oct.dog[0].h);
     if w <= 2 * BORDER || h <= 2 * BORDER {
         return Vec::new();
@@ -72,14 +146,11 @@ pub(crate) fn find(oct: &Octave, octave: usize, p: &DetectParams) -> Vec<Extremu
     rows.par_chunks(8)
         .flat_map_iter(|chunk| {
             let mut out = Vec::new();
+            let mut xs = Vec::new();
             for &(l, y) in chunk {
-                for x in BORDER..w - BORDER {
-                    if is_extremum(&oct.dog, l, x, y, thr) {
-                        if let Some(e) = refine(oct, octave, l, x, y, p) {
-                            out.push(e);
-                        }
-                    }
-                }
+                xs.clear();
+                scan_row(&oct.dog, l, y, thr, isa, &mut xs);
+                out.extend(xs.iter().filter_map(|&x| refine(oct, octave, l, x, y, p)));
             }
             out
         })
@@ -100,7 +171,11 @@ fn refine(oct: &Octave, octave: usize, mut l: usize, mut x: usize, mut y: usize,
             d.at((x as isize + dx) as usize, (y as isize + dy) as usize) as f64
         };
         let v = at(0, 0, 0);
-        grad = [0.5 * (at(0, 1, 0) - at(0, -1, 0)), 0.5 * (at(0, 0, 1) - at(0, 0, -1)), 0.5 * (at(1, 0, 0) - at(-1, 0, 0))];
+        grad = [
+            0.5 * (at(0, 1, 0) - at(0, -1, 0)),
+            0.5 * (at(0, 0, 1) - at(0, 0, -1)),
+            0.5 * (at(1, 0, 0) - at(-1, 0, 0)),
+        ];
         let dxx = at(0, 1, 0) + at(0, -1, 0) - 2.0 * v;
         let dyy = at(0, 0, 1) + at(0, 0, -1) - 2.0 * v;
         let dss = at(1, 0, 0) + at(-1, 0, 0) - 2.0 * v;
@@ -119,7 +194,13 @@ fn refine(oct: &Octave, octave: usize, mut l: usize, mut x: usize, mut y: usize,
         let nx = x as isize + step[0].round() as isize;
         let ny = y as isize + step[1].round() as isize;
         let nl = l as isize + step[2].round() as isize;
-        if nl < 1 || nl > p.layers as isize || nx < BORDER as isize || nx >= (w - BORDER) as isize || ny < BORDER as isize || ny >= (h - BORDER) as isize {
+        if nl < 1
+            || nl > p.layers as isize
+            || nx < BORDER as isize
+            || nx >= (w - BORDER) as isize
+            || ny < BORDER as isize
+            || ny >= (h - BORDER) as isize
+        {
             return None;
         }
         (x, y, l) = (nx as usize, ny as usize, nl as usize);
@@ -169,4 +250,44 @@ fn solve3(a: &[[f64; 3]; 3], b: &[f64; 3]) -> Option<[f64; 3]> {
         *zc = det3(&m) / d;
     }
     Some(z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_isa_scans_the_same_extrema() {
+        // Coarsely quantised values make ties (v equal to a neighbour) common: both paths must
+        // treat them alike.
+        let (w, h) = (45, 13);
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 40) % 9) as f32 / 8.0 - 0.5
+        };
+        let dog: Vec<Plane> = (0..5)
+            .map(|_| Plane {
+                w,
+                h,
+                data: (0..w * h).map(|_| next()).collect(),
+            })
+            .collect();
+        let mut total = 0;
+        for thr in [0.0, 0.1, 0.3] {
+            for i in 1..4 {
+                for y in BORDER..h - BORDER {
+                    let mut reference = Vec::new();
+                    scan_row(&dog, i, y, thr, Isa::Baseline, &mut reference);
+                    total += reference.len();
+                    for isa in Isa::available() {
+                        let mut got = Vec::new();
+                        scan_row(&dog, i, y, thr, isa, &mut got);
+                        assert_eq!(got, reference, "{isa:?} layer {i} row {y} thr {thr}");
+                    }
+                }
+            }
+        }
+        assert!(total > 10, "{total} extrema: the test needs some");
+    }
 }

@@ -173,7 +173,7 @@ fn detect_plane(gray: &Plane, mask: Option<&[u8]>, o: &SiftOptions, isa: Isa) ->
         contrast_threshold: o.contrast_threshold,
         edge_threshold: o.edge_threshold,
     };
-    let found: Vec<extrema::Extremum> = octaves.iter().enumerate().flat_map(|(i, oct)| extrema::find(oct, i, &params)).collect();
+    let found: Vec<extrema::Extremum> = octaves.iter().enumerate().flat_map(|(i, oct)| extrema::find(oct, i, &params, isa)).collect();
     let in_mask = |e: &extrema::Extremum| {
         let Some(m) = mask else { return true };
         let f = 2f64.powi(octaves[e.octave].index);
@@ -222,3 +222,5 @@ fn detect_plane(gray: &Plane, mask: Option<&[u8]>, o: &SiftOptions, isa: Isa) ->
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod profile;

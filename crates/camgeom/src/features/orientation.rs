@@ -19,8 +19,8 @@ const SIGMA_FACTOR: f64 = 1.5;
 /// Peaks at least this fraction of the highest also give orientations.
 const PEAK_RATIO: f32 = 0.8;
 
-/// Gradient magnitude and direction bin (unrounded, in [0, 36]) of pixels `x0..x0 + n` of the
-/// middle row; the same operations on every instruction set.
+/// Gradient magnitude and nearest direction bin (in 0..=36, as a float) of pixels `x0..x0 + n`
+/// of the middle row; the same operations on every instruction set (rounding here vectorises).
 #[inline(always)]
 fn row_body(up: &[f32], row: &[f32], down: &[f32], x0: usize, mag: &mut [f32], bin: &mut [f32]) {
     let n = mag.len();
@@ -29,7 +29,7 @@ fn row_body(up: &[f32], row: &[f32], down: &[f32], x0: usize, mag: &mut [f32], b
         let dx = r[k] - l[k];
         let dy = d[k] - u[k];
         mag[k] = dx.mul_add(dx, dy * dy).sqrt();
-        bin[k] = atan2_pos(dy, dx) * (BINS as f32 / std::f32::consts::TAU);
+        bin[k] = (atan2_pos(dy, dx) * (BINS as f32 / std::f32::consts::TAU)).round();
     }
 }
 
@@ -78,7 +78,7 @@ pub(crate) fn orientations(g: &Plane, x: f64, y: f64, sigma: f64, isa: Isa, out:
         row_gradients(isa, up, row, down, xa as usize, &mut mag, &mut bin);
         let ej = e[(j + radius) as usize];
         for k in 0..n {
-            let mut b = bin[k].round() as usize;
+            let mut b = bin[k] as usize;
             if b >= BINS {
                 b -= BINS;
             }

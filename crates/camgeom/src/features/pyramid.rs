@@ -7,8 +7,8 @@
 //! pixel i at sample 2i (and the midpoint of i and i + 1 at 2i + 1), the decimation keeps every
 //! second sample from the first, so (0, 0) stays the centre of the top-left pixel throughout.
 
-use super::blur::gaussian_blur;
-use super::plane::{Plane, ROWS_PER_TASK};
+use super::blur::{gaussian_blur, gaussian_blur_and_difference};
+use super::plane::Plane;
 use crate::simd::Isa;
 use rayon::prelude::*;
 
@@ -57,18 +57,6 @@ fn decimate(p: &Plane) -> Plane {
     out
 }
 
-fn difference(a: &Plane, b: &Plane) -> Plane {
-    let mut out = Plane::zeros(a.w, a.h);
-    out.data.par_chunks_mut(a.w * ROWS_PER_TASK * 4).zip(a.data.par_chunks(a.w * ROWS_PER_TASK * 4)).zip(b.data.par_chunks(a.w * ROWS_PER_TASK * 4)).for_each(
-        |((o, a), b)| {
-            for ((o, a), b) in o.iter_mut().zip(a).zip(b) {
-                *o = b - a;
-            }
-        },
-    );
-    out
-}
-
 /// The scale space of `base` (the input luma): octaves from -1 (when `upsample`) or 0 while the
 /// smaller side keeps at least `min_size` samples.
 pub(crate) fn build(base: &Plane, layers: usize, sigma0: f64, upsample: bool, min_size: usize, isa: Isa) -> Vec<Octave> {
@@ -90,12 +78,13 @@ pub(crate) fn build(base: &Plane, layers: usize, sigma0: f64, upsample: bool, mi
     let mut index = first_index;
     while base_img.w.min(base_img.h) >= min_size {
         let mut gauss = Vec::with_capacity(layers + 3);
+        let mut dog = Vec::with_capacity(layers + 2);
         gauss.push(base_img);
         for s in &inc {
-            let next = gaussian_blur(gauss.last().expect("non-empty"), *s, isa);
+            let (next, d) = gaussian_blur_and_difference(gauss.last().expect("non-empty"), *s, isa);
             gauss.push(next);
+            dog.push(d);
         }
-        let dog = (0..layers + 2).map(|i| difference(&gauss[i], &gauss[i + 1])).collect();
         // Level `layers` has twice the base scale: decimated, it is the next octave's base.
         base_img = decimate(&gauss[layers]);
         octaves.push(Octave { index, gauss, dog });
