@@ -398,7 +398,8 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
     let mut radius = options.threshold;
     if options.scoring == Scoring::Magsac {
         for _ in 0..8 {
-            let r = adapted_radius(est, &model, options.threshold);
+            // EM starts from the previous round's scale: the model moved little.
+            let r = adapted_radius(est, &model, options.threshold, radius / magsac::KAPPA);
             // 3% of the radius changes the cut by a few hundredths of a pixel; the final refit
             // below polishes the model anyway, so the cheap least-squares fit moves it here.
             let settled = (r - radius).abs() <= 0.03 * radius;
@@ -455,12 +456,15 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
 /// within the threshold, then within twice the radius that scale implies when that is wider
 /// (a threshold below the noise cuts off the inliers' tail, and the scale with it): at most
 /// the threshold when the data show less noise than it allows, at most 4 thresholds otherwise.
-fn adapted_radius<E: Estimator>(est: &E, model: &E::Model, threshold: f64) -> f64 {
+/// `start`: the first guess of sigma.
+fn adapted_radius<E: Estimator>(est: &E, model: &E::Model, threshold: f64, start: f64) -> f64 {
     let e = residuals(est, model);
     let mut window = threshold;
     let mut radius = threshold;
+    let mut guess = start;
     for _ in 0..4 {
-        let Some(sigma) = scale::noise_scale(&e, window, radius / magsac::KAPPA) else { break };
+        let Some(sigma) = scale::noise_scale(&e, window, guess) else { break };
+        guess = sigma;
         radius = magsac::KAPPA * sigma;
         let wider = (2.0 * radius).min(4.0 * threshold);
         if wider <= window * 1.01 {

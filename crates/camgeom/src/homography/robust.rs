@@ -109,13 +109,8 @@ impl Estimator for HomographyEstimator<'_> {
         if n < 2 {
             return None;
         }
-        let cell = threshold;
-        let key = |p: &[f64; 2]| ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
-        let mut grid: std::collections::HashMap<(i64, i64), Vec<u32>> = std::collections::HashMap::with_capacity(n);
-        for (j, q) in self.dst.iter().enumerate() {
-            grid.entry(key(q)).or_default().push(j as u32);
-        }
         let t2 = threshold * threshold;
+        let grid = DstGrid::new(self.dst, threshold);
         let mut hits = 0usize;
         for (i, &[x, y]) in self.src.iter().enumerate() {
             let w = h[(2, 0)] * x + h[(2, 1)] * y + h[(2, 2)];
@@ -123,25 +118,130 @@ impl Estimator for HomographyEstimator<'_> {
                 continue;
             }
             let m = [(h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w, (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w];
-            if !(m[0].is_finite() && m[1].is_finite()) || m[0].abs() > 1e12 || m[1].abs() > 1e12 {
-                continue;
-            }
-            let (cx, cy) = key(&m);
-            for gy in cy - 1..=cy + 1 {
-                for gx in cx - 1..=cx + 1 {
-                    if let Some(list) = grid.get(&(gx, gy)) {
-                        hits += list
-                            .iter()
-                            .filter(|&&j| j as usize != i && (self.dst[j as usize][0] - m[0]).powi(2) + (self.dst[j as usize][1] - m[1]).powi(2) < t2)
-                            .count();
-                    }
-                }
-            }
+            grid.for_each_near(m, |j| {
+                let q = self.dst[j];
+                hits += (j != i && (q[0] - m[0]).powi(2) + (q[1] - m[1]).powi(2) < t2) as usize;
+            });
         }
         Some(hits as f64 / (n as f64 * (n - 1) as f64))
     }
 
     fn refine(&self, h: &Matrix3<f64>, idx: &[usize]) -> Option<Matrix3<f64>> {
         refine(h, self.src, self.dst, Some(idx), &self.refine_options).map(|(h, _)| self.oriented(h, idx))
+    }
+}
+
+/// The destination points bucketed in square cells no smaller than a radius, over their
+/// bounding box (cells stored contiguously: one sort by cell, no per-cell allocation), so that
+/// the points within the radius of any position are among those of its 3 x 3 cells.
+struct DstGrid {
+    origin: [f64; 2],
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    /// Points of cell c are `order[start[c]..start[c + 1]]`.
+    start: Vec<u32>,
+    order: Vec<u32>,
+}
+
+impl DstGrid {
+    fn new(pts: &[[f64; 2]], radius: f64) -> DstGrid {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in pts.iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if !(lo[0] <= hi[0]) {
+            return DstGrid { origin: [0.0; 2], cell: 1.0, nx: 0, ny: 0, start: vec![0], order: Vec::new() };
+        }
+        let n = pts.len() as f64;
+        let (ex, ey) = (hi[0] - lo[0], hi[1] - lo[1]);
+        // At most ~4 cells per point on average (memory linear in the points, whatever the
+        // threshold), and no side of more than 4n cells for points along a line.
+        let cell = radius.max((ex * ey / (4.0 * n)).sqrt()).max(ex.max(ey) / (4.0 * n));
+        let nx = (ex / cell) as usize + 1;
+        let ny = (ey / cell) as usize + 1;
+        let cell_of = |p: &[f64; 2]| -> Option<usize> {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                return None;
+            }
+            let cx = (((p[0] - lo[0]) / cell) as usize).min(nx - 1);
+            let cy = (((p[1] - lo[1]) / cell) as usize).min(ny - 1);
+            Some(cy * nx + cx)
+        };
+        let mut start = vec![0u32; nx * ny + 1];
+        for p in pts {
+            if let Some(c) = cell_of(p) {
+                start[c + 1] += 1;
+            }
+        }
+        for c in 0..nx * ny {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut order = vec![0u32; start[nx * ny] as usize];
+        for (j, p) in pts.iter().enumerate() {
+            if let Some(c) = cell_of(p) {
+                order[fill[c] as usize] = j as u32;
+                fill[c] += 1;
+            }
+        }
+        DstGrid { origin: lo, cell, nx, ny, start, order }
+    }
+
+    /// Calls `f` on every point within one cell (at least the radius) of `m`, and some farther.
+    #[inline]
+    fn for_each_near(&self, m: [f64; 2], mut f: impl FnMut(usize)) {
+        let gx = (m[0] - self.origin[0]) / self.cell;
+        let gy = (m[1] - self.origin[1]) / self.cell;
+        // Also refuses NaN: no point is within reach.
+        if !(gx >= -1.0 && gy >= -1.0 && gx < self.nx as f64 + 1.0 && gy < self.ny as f64 + 1.0) {
+            return;
+        }
+        let (cx, cy) = (gx.floor() as isize, gy.floor() as isize);
+        for y in (cy - 1).max(0)..=(cy + 1).min(self.ny as isize - 1) {
+            let row = y as usize * self.nx;
+            let (x0, x1) = ((cx - 1).max(0) as usize, (cx + 1).min(self.nx as isize - 1));
+            if x1 < x0 as isize {
+                continue;
+            }
+            // The cells of a row are contiguous in `order`.
+            let (a, b) = (self.start[row + x0] as usize, self.start[row + x1 as usize + 1] as usize);
+            for &j in &self.order[a..b] {
+                f(j as usize);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn chance_rate_counts_every_near_pair_like_brute_force() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let h = Matrix3::new(0.9, 0.05, 30.0, -0.08, 1.1, 12.0, 2e-4, -1e-4, 1.0);
+        // A tight cluster, a wide spread and points on a line: the cell size adapts to each.
+        for (n, spread, line) in [(300, 40.0, false), (500, 5000.0, false), (200, 800.0, true)] {
+            let src: Vec<[f64; 2]> = (0..n).map(|_| [rng.random_range(0.0..spread), rng.random_range(0.0..spread)]).collect();
+            let dst: Vec<[f64; 2]> =
+                (0..n).map(|_| if line { [rng.random_range(0.0..spread), 7.0] } else { [rng.random_range(0.0..spread), rng.random_range(0.0..spread)] }).collect();
+            let est = HomographyEstimator::new(&src, &dst, LmOptions::default());
+            for t in [0.5, 3.0, 50.0] {
+                let mut hits = 0;
+                for (i, p) in src.iter().enumerate() {
+                    let w = h[(2, 0)] * p[0] + h[(2, 1)] * p[1] + h[(2, 2)];
+                    let m = [(h[(0, 0)] * p[0] + h[(0, 1)] * p[1] + h[(0, 2)]) / w, (h[(1, 0)] * p[0] + h[(1, 1)] * p[1] + h[(1, 2)]) / w];
+                    hits += dst.iter().enumerate().filter(|(j, q)| *j != i && (q[0] - m[0]).powi(2) + (q[1] - m[1]).powi(2) < t * t).count();
+                }
+                let expected = hits as f64 / (n * (n - 1)) as f64;
+                assert_eq!(est.chance_rate(&h, t), Some(expected), "n {n} spread {spread} t {t}");
+            }
+        }
     }
 }

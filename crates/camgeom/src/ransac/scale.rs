@@ -10,8 +10,8 @@ const ITERATIONS: usize = 20;
 /// sigma of the inliers among residuals `e` (those below `radius` are used), starting from
 /// `start`; `None` with fewer than 3 residuals below `radius`.
 pub(crate) fn noise_scale(e: &[f64], radius: f64, start: f64) -> Option<f64> {
-    let used: Vec<f64> = e.iter().copied().filter(|&r| r < radius).collect();
-    if used.len() < 3 {
+    let sq: Vec<f64> = e.iter().filter(|&&r| r < radius).map(|&r| r * r).collect();
+    if sq.len() < 3 {
         return None;
     }
     let r2 = radius * radius;
@@ -19,20 +19,23 @@ pub(crate) fn noise_scale(e: &[f64], radius: f64, start: f64) -> Option<f64> {
     let mut frac = 0.5;
     for _ in 0..ITERATIONS {
         let s2 = sigma * sigma;
-        // Truncated Rayleigh density on [0, radius).
+        // Truncated Rayleigh density on [0, radius): p_in = frac e / s2 exp(-e^2 / 2 s2) / norm
+        // against p_out = (1 - frac) 2 e / radius^2; the factor e cancels in the posterior
+        // p_in / (p_in + p_out) = x / (x + c), x = exp(-e^2 / 2 s2).
         let norm = 1.0 - (-r2 / (2.0 * s2)).exp();
+        let c = (1.0 - frac) * 2.0 * s2 * norm / (r2 * frac);
+        let k = -0.5 / s2;
         let (mut sw, mut swr2) = (0.0, 0.0);
-        for &r in &used {
-            let pin = frac * r / s2 * (-r * r / (2.0 * s2)).exp() / norm;
-            let pout = (1.0 - frac) * 2.0 * r / r2;
-            let g = if pin + pout > 0.0 { pin / (pin + pout) } else { 0.0 };
+        for &e2 in &sq {
+            let x = (k * e2).exp();
+            let g = if x + c > 0.0 { x / (x + c) } else { 0.0 };
             sw += g;
-            swr2 += g * r * r;
+            swr2 += g * e2;
         }
         if sw.is_nan() || sw <= 1.0 {
             return None;
         }
-        frac = (sw / used.len() as f64).clamp(1e-3, 1.0 - 1e-9);
+        frac = (sw / sq.len() as f64).clamp(1e-3, 1.0 - 1e-9);
         let next = (swr2 / (2.0 * sw)).sqrt().max(1e-6 * radius);
         let done = (next - sigma).abs() < 1e-3 * sigma;
         sigma = next;
