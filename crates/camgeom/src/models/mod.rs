@@ -9,7 +9,7 @@
 //! this one with R' = diag(-1, -1, 1) R and T' = diag(-1, -1, 1) T.
 //!
 //! # The shared interface
-//! [`CameraModel`] is what code written for "a camera" uses: project world points to pixels (with
+//! [`CameraKind`] is what code written for "a camera" uses: project world points to pixels (with
 //! a mask of points that cannot be projected), the 3x4 matrix where the model has one, and the
 //! parameters by name. The kinds here: [`ProjectiveCamera`] (any finite 3x4 matrix, the chapter's
 //! M = M_int M_ext), [`WeakPerspectiveCamera`] (Eq. 2, Eq. 25), [`OrthographicCamera`] and
@@ -34,29 +34,26 @@ pub use weak_perspective::{
     estimate_weak_perspective_camera, WeakPerspectiveCamera, WeakPerspectiveDiagnostic,
 };
 
-use crate::error::{check_finite_points, Error, Result};
+use crate::error::{Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
 use nalgebra::{Matrix3, Matrix3x4, Vector3};
-use rayon::prelude::*;
 
-/// Below this many points a projection runs on one thread (spawning costs more than it saves).
-const PARALLEL_MIN_POINTS: usize = 4096;
 
 /// One interface for every camera kind.
 ///
 /// Implementing it for another camera (e.g. the pinhole camera with distortion): give
-/// [`CameraModel::kind`], [`CameraModel::project_point`] (`None` for a point that cannot be
-/// projected, e.g. at or behind the camera), [`CameraModel::matrix3x4`] (`None` where projection
+/// [`CameraKind::kind`], [`CameraKind::project_point`] (`None` for a point that cannot be
+/// projected, e.g. at or behind the camera), [`CameraKind::matrix3x4`] (`None` where projection
 /// is not linear in homogeneous coordinates, e.g. with distortion) and
-/// [`CameraModel::parameters`]; [`CameraModel::project`] then validates the input and runs the
+/// [`CameraKind::parameters`]; [`CameraKind::project`] then validates the input and runs the
 /// loop (in parallel for large inputs). Add the kind to the shared suite in this module's tests.
-pub trait CameraModel: Sync {
+pub trait CameraKind: Sync {
     /// A short lowercase name of the model ("affine", "weak_perspective", ...).
     fn kind(&self) -> &'static str;
 
     /// The pixel (u, v) of one world point, or `None` where the model cannot project it.
-    /// The point is finite (checked by [`CameraModel::project`]).
+    /// The point is finite (checked by [`CameraKind::project`]).
     fn project_point(&self, point_world: &[f64; 3]) -> Option<[f64; 2]>;
 
     /// The 3x4 matrix M with pixel ~ M [P_w; 1] (up to scale), where the model has one.
@@ -71,42 +68,13 @@ pub trait CameraModel: Sync {
     /// NaN) where the point cannot be projected. Non-finite input is an error naming
     /// `points_world`.
     fn project(&self, points_world: &[[f64; 3]]) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
-        check_finite_points("points_world", points_world)?;
-        Ok(map_points(points_world, |p| self.project_point(p)))
+        crate::batch::map_points("points_world", points_world, |p| self.project_point(p))
     }
 }
 
-/// Apply `f` to every input row: its value and `true`, or NaN and `false` where it gives `None`.
-/// Writes straight into the two outputs, in parallel for large inputs.
-pub(crate) fn map_points<const I: usize, const O: usize>(
-    input: &[[f64; I]],
-    f: impl Fn(&[f64; I]) -> Option<[f64; O]> + Sync,
-) -> (Vec<[f64; O]>, Vec<bool>) {
-    let mut out = vec![[f64::NAN; O]; input.len()];
-    let mut mask = vec![false; input.len()];
-    let one = |((o, m), p): ((&mut [f64; O], &mut bool), &[f64; I])| {
-        if let Some(v) = f(p) {
-            *o = v;
-            *m = true;
-        }
-    };
-    if input.len() >= PARALLEL_MIN_POINTS {
-        out.par_iter_mut().zip(mask.par_iter_mut()).zip(input.par_iter()).for_each(one);
-    } else {
-        out.iter_mut().zip(mask.iter_mut()).zip(input.iter()).for_each(one);
-    }
-    (out, mask)
-}
-
-/// A checked `cam_from_world` pose from (R, t): R by [`crate::rotation::check_rotation`] (named
-/// "R"), t finite (named "t", as the models' Python arguments; [`crate::camera::checked_pose`]
-/// names it "T").
+/// A checked `cam_from_world` pose from (R, T): [`crate::camera::checked_pose`] (R named "R").
 pub fn checked_pose(r: &Matrix3<f64>, t: &Vector3<f64>) -> Result<Rigid3> {
-    crate::rotation::check_rotation("R", r)?;
-    if t.iter().any(|v| !v.is_finite()) {
-        return Err(Error::invalid("t", "expected a finite translation"));
-    }
-    Ok(Rigid3::new(*r, *t))
+    crate::camera::checked_pose(*r, *t, "R")
 }
 
 /// Intrinsics from a K matrix [[fx, skew, cx], [0, fy, cy], [0, 0, 1]], checked by
@@ -166,7 +134,7 @@ mod tests {
     }
 
     /// The suite every camera kind passes.
-    fn shared_suite(cam: &dyn CameraModel) {
+    fn shared_suite(cam: &dyn CameraKind) {
         let pts = points();
         let (px, mask) = cam.project(&pts).unwrap();
         assert_eq!(px.len(), pts.len());
@@ -191,7 +159,7 @@ mod tests {
             Err(Error::InvalidArgument { .. })
         ));
         // The parallel path gives the same answer as the sequential one.
-        let many: Vec<[f64; 3]> = (0..PARALLEL_MIN_POINTS + 3).map(|i| pts[i % pts.len()]).collect();
+        let many: Vec<[f64; 3]> = (0..crate::batch::CHUNK + 3).map(|i| pts[i % pts.len()]).collect();
         let (pm, _) = cam.project(&many).unwrap();
         for (i, q) in pm.iter().enumerate() {
             assert_eq!(*q, px[i % pts.len()]);
@@ -205,11 +173,11 @@ mod tests {
         let orth = OrthographicCamera::new(100.0, 110.0, 320.0, 240.0, pose()).unwrap();
         let aff = AffineCamera::from_matrix(&wp.matrix3x4().unwrap()).unwrap();
         let pin = crate::camera::PinholeCamera::new(k(), crate::distortion::Distortion::None, pose());
-        let lens = crate::distortion::BrownConrady::new(&[-0.2, 0.05, 0.001, -0.002, 0.01]).unwrap();
+        let lens = crate::distortion::BrownConrady::from_opencv(&[-0.2, 0.05, 0.001, -0.002, 0.01]).unwrap();
         let pin_bc = crate::camera::PinholeCamera::new(k(), crate::distortion::Distortion::BrownConrady(lens), pose());
         let chapter = crate::distortion::ChapterRadial::new(0.1, 0.01).unwrap();
         let pin_ch = crate::camera::PinholeCamera::new(k(), crate::distortion::Distortion::ChapterRadial(chapter), pose());
-        let cams: [&dyn CameraModel; 7] = [&proj, &wp, &orth, &aff, &pin, &pin_bc, &pin_ch];
+        let cams: [&dyn CameraKind; 7] = [&proj, &wp, &orth, &aff, &pin, &pin_bc, &pin_ch];
         for cam in cams {
             shared_suite(cam);
         }
