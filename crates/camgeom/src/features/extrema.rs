@@ -110,18 +110,45 @@ mod avx2 {
                 let v = _mm256_loadu_ps(centre.add(x));
                 let strong = _mm256_cmp_ps(_mm256_and_ps(v, abs_mask), thr_v, _CMP_GT_OQ);
                 if _mm256_movemask_ps(strong) != 0 {
-                    let mut mx = v;
-                    let mut mn = v;
-                    for r in rows {
-                        for dx in 0..3 {
-                            let n = _mm256_loadu_ps(r.add(x + dx - 1));
-                            mx = _mm256_max_ps(mx, n);
-                            mn = _mm256_min_ps(mn, n);
-                        }
+                    // The own layer first (rows 3..6): on a smooth difference of Gaussians few
+                    // samples are extrema of their 3 x 3 neighbourhood, and a group with none
+                    // skips the other two layers' loads. The order does not change the result
+                    // (max and min are exact).
+                    let (mut mx, mut mn) = (v, v);
+                    // Macros, not closures: the intrinsics stay inlined in this AVX2 function.
+                    macro_rules! extend {
+                        ($r:expr) => {
+                            for dx in 0..3 {
+                                let n = _mm256_loadu_ps($r.add(x + dx - 1));
+                                mx = _mm256_max_ps(mx, n);
+                                mn = _mm256_min_ps(mn, n);
+                            }
+                        };
                     }
-                    let is_max = _mm256_and_ps(_mm256_cmp_ps(v, zero, _CMP_GT_OQ), _mm256_cmp_ps(v, mx, _CMP_GE_OQ));
-                    let is_min = _mm256_and_ps(_mm256_cmp_ps(v, zero, _CMP_LT_OQ), _mm256_cmp_ps(v, mn, _CMP_LE_OQ));
-                    let mut bits = _mm256_movemask_ps(_mm256_and_ps(strong, _mm256_or_ps(is_max, is_min))) as u32;
+                    let positive = _mm256_cmp_ps(v, zero, _CMP_GT_OQ);
+                    let negative = _mm256_cmp_ps(v, zero, _CMP_LT_OQ);
+                    macro_rules! candidate {
+                        () => {
+                            _mm256_and_ps(
+                                strong,
+                                _mm256_or_ps(
+                                    _mm256_and_ps(positive, _mm256_cmp_ps(v, mx, _CMP_GE_OQ)),
+                                    _mm256_and_ps(negative, _mm256_cmp_ps(v, mn, _CMP_LE_OQ)),
+                                ),
+                            )
+                        };
+                    }
+                    for &r in &rows[3..6] {
+                        extend!(r);
+                    }
+                    if _mm256_movemask_ps(candidate!()) == 0 {
+                        x += 8;
+                        continue;
+                    }
+                    for &r in rows[..3].iter().chain(&rows[6..]) {
+                        extend!(r);
+                    }
+                    let mut bits = _mm256_movemask_ps(candidate!()) as u32;
                     while bits != 0 {
                         out.push(x + bits.trailing_zeros() as usize);
                         bits &= bits - 1;

@@ -56,7 +56,7 @@ fn stage_times() {
                 (t3b - t3).as_secs_f64() * 1e3,
                 (t3c - t3b).as_secs_f64() * 1e3
             );
-            let t3 = Instant::now();
+            let t4a = Instant::now();
             let f = detect_plane(&gray, None, &o, isa);
             let t4 = Instant::now();
             let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
@@ -66,7 +66,7 @@ fn stage_times() {
                 ms(t1, t2),
                 ms(t2, t3),
                 found.len(),
-                ms(t3, t4),
+                ms(t4a, t4),
                 f.keypoints.len()
             );
         }
