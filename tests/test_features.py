@@ -166,9 +166,11 @@ def test_synthetic_pairs_hpatches_share_within_1_and_5_px_at_least_opencv(synthe
     assert np.median(ours) <= np.median(theirs)
 
 
-@pytest.mark.xfail(strict=True, reason="within 3 px camgeom has 0.883 of the pairs and OpenCV 0.917: two cameraman "
-                   "pairs whose matches all lie in the middle, where one peripheral match moves the corner error "
-                   "by 2 px (least squares on the true inliers gives 0.55 or 2.35 px as one match is in or out)")
+@pytest.mark.xfail(strict=True, reason="within 3 px camgeom has 0.900 of the pairs and OpenCV 0.917 (one pair of 60): "
+                   "besides 3 brick pairs both miss, camgeom's misses are rocket blur/all at 0.1 (27-41 matches, 5 px) "
+                   "and cameraman all at 0.2 (3.3 px, matches in the middle, extrapolated to the corners). Tried "
+                   "and not kept: guided matching near the first fit (0.917 within 3 px, but 0.78 instead of 0.80 "
+                   "within 1 px and a worse median) and refits weighted by keypoint scale (no change at 3 px)")
 def test_synthetic_pairs_hpatches_share_within_3_px_at_least_opencv(synthetic_errors):
     ours, theirs = synthetic_errors
     assert (ours <= 3).mean() >= (theirs <= 3).mean()

@@ -302,7 +302,7 @@ from typing import final
 
 @final
 class HomographyFit:
-    """The result of find_homography: dst_from_src, the inlier mask and diagnostics."""
+    """The result of find_homography or find_affine: dst_from_src, the inlier mask and diagnostics."""
 
     @property
     def dst_from_src(self) -> F64Array: ...
@@ -326,6 +326,17 @@ def find_homography(
     dst: ArrayLike,
     *,
     method: str = "lsq",
+    threshold: float | None = None,
+    confidence: float | None = None,
+    max_iterations: int | None = None,
+    seed: int | None = None,
+) -> HomographyFit: ...
+def find_affine(
+    src: ArrayLike,
+    dst: ArrayLike,
+    *,
+    similarity: bool = False,
+    method: str = "ransac",
     threshold: float | None = None,
     confidence: float | None = None,
     max_iterations: int | None = None,

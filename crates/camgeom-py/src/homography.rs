@@ -134,6 +134,67 @@ pub fn find_homography(
     }
 }
 
+/// Estimate an affine map or a similarity ``dst_from_src`` (pixels), the models of OpenCV's
+/// ``estimateAffine2D`` and ``estimateAffinePartial2D``, returned as a homography with last row
+/// (0, 0, 1): x_dst = A x_src + t.
+///
+/// Args:
+///     src, dst: (N, 2) arrays of corresponding pixel coordinates; N >= 3 for an affine map,
+///         N >= 2 for a similarity.
+///     similarity: ``False`` (default): a general affine map (6 degrees of freedom);
+///         ``True``: rotation, uniform scale and translation only (4).
+///     method: ``"ransac"`` (default): robust to outliers, with the same loop and options as
+///         :func:`find_homography`'s ``"ransac"`` (MAGSAC++ scoring, local optimisation, a
+///         consensus no larger than chance refused); ``"lsq"``: least squares of the forward
+///         transfer error on all pairs (closed form).
+///     threshold, confidence, max_iterations, seed: as for :func:`find_homography`
+///         (``"ransac"`` only).
+///
+/// Returns:
+///     HomographyFit with the (3, 3) ``dst_from_src``, ``inliers`` and diagnostics.
+///
+/// Raises:
+///     NotEnoughPointsError: fewer than 3 (affine) or 2 (similarity) pairs.
+///     InvalidArgumentError: wrong shapes, unequal N, non-finite values, options out of range or
+///         given for ``"lsq"``.
+///     DegenerateGeometryError: ``"lsq"`` with collinear source points (affine) or all
+///         coincident (similarity).
+///     NoConsensusError: ``"ransac"`` found no model supported by more pairs than chance.
+#[pyfunction]
+#[pyo3(signature = (src, dst, *, similarity = false, method = "ransac", threshold = None, confidence = None, max_iterations = None, seed = None))]
+#[allow(clippy::too_many_arguments)]
+pub fn find_affine(
+    py: Python<'_>,
+    src: &Bound<'_, PyAny>,
+    dst: &Bound<'_, PyAny>,
+    similarity: bool,
+    method: &str,
+    threshold: Option<f64>,
+    confidence: Option<f64>,
+    max_iterations: Option<i64>,
+    seed: Option<i64>,
+) -> PyResult<HomographyFit> {
+    let src = Points::<2>::extract(src, "src")?;
+    let dst = Points::<2>::extract(dst, "dst")?;
+    let (s, d) = (src.as_slice(), dst.as_slice());
+    let model = if similarity { homography::AffineModel::Similarity } else { homography::AffineModel::Affine };
+    match method {
+        "lsq" => {
+            if threshold.is_some() || confidence.is_some() || max_iterations.is_some() || seed.is_some() {
+                return Err(invalid(py, "method", "threshold, confidence, max_iterations and seed apply to method=\"ransac\" only"));
+            }
+            let fit = py.detach(|| homography::fit_affine(s, d, model)).py_err(py)?;
+            Ok(HomographyFit { fit, method: "lsq" })
+        }
+        "ransac" => {
+            let options = ransac_options(py, threshold, confidence, max_iterations, seed)?;
+            let fit = py.detach(|| homography::find_affine_ransac(s, d, model, &options)).py_err(py)?;
+            Ok(HomographyFit { fit, method: "ransac" })
+        }
+        other => Err(invalid(py, "method", format!("expected \"lsq\" or \"ransac\", got {other:?}"))),
+    }
+}
+
 /// Robust-fit options from the binding's optional arguments (defaults: the core's).
 pub(crate) fn ransac_options(py: Python<'_>, threshold: Option<f64>, confidence: Option<f64>, max_iterations: Option<i64>, seed: Option<i64>) -> PyResult<RansacOptions> {
     let defaults = RansacOptions::default();
@@ -202,6 +263,7 @@ pub fn apply_homography<'py>(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<HomographyFit>()?;
     m.add_function(wrap_pyfunction!(find_homography, m)?)?;
+    m.add_function(wrap_pyfunction!(find_affine, m)?)?;
     m.add_function(wrap_pyfunction!(homography_from_4_points, m)?)?;
     m.add_function(wrap_pyfunction!(apply_homography, m)?)?;
     Ok(())

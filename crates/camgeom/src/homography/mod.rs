@@ -23,7 +23,10 @@
 //!   with the forward transfer error, LO-RANSAC, adaptive stopping, seeded sampling), sample
 //!   checks (collinear triples, orientation), and the symmetric-transfer refinement on the final
 //!   inliers.
+//! - [`fit_affine`], [`find_affine_ransac`]: the affine and similarity special cases (last row
+//!   (0, 0, 1)), least squares and robust.
 
+mod affine;
 pub(crate) mod dlt;
 mod minimal;
 pub(crate) mod normalize;
@@ -34,6 +37,7 @@ use crate::optim::LmOptions;
 use crate::ransac::{ransac, RansacOptions};
 use crate::error::check_finite_points;
 use crate::{Error, Result};
+pub use affine::{find_affine_ransac, fit_affine, AffineModel};
 use minimal::Refusal;
 use nalgebra::Matrix3;
 

@@ -105,30 +105,40 @@ impl Estimator for HomographyEstimator<'_> {
     /// the share of pairs (i, j), i != j, with dst_j within the threshold of H src_i. It holds
     /// the points' own clustering, which a uniform density over the image would miss.
     fn chance_rate(&self, h: &Matrix3<f64>, threshold: f64) -> Option<f64> {
-        let n = self.src.len();
-        if n < 2 {
-            return None;
-        }
-        let t2 = threshold * threshold;
-        let grid = DstGrid::new(self.dst, threshold);
-        let mut hits = 0usize;
-        for (i, &[x, y]) in self.src.iter().enumerate() {
+        repairing_chance_rate(self.src, self.dst, threshold, |[x, y]| {
             let w = h[(2, 0)] * x + h[(2, 1)] * y + h[(2, 2)];
             if w.is_nan() || w <= 0.0 {
-                continue;
+                return None;
             }
-            let m = [(h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w, (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w];
-            grid.for_each_near(m, |j| {
-                let q = self.dst[j];
-                hits += (j != i && (q[0] - m[0]).powi(2) + (q[1] - m[1]).powi(2) < t2) as usize;
-            });
-        }
-        Some(hits as f64 / (n as f64 * (n - 1) as f64))
+            Some([(h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w, (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w])
+        })
     }
 
     fn refine(&self, h: &Matrix3<f64>, idx: &[usize]) -> Option<Matrix3<f64>> {
         refine(h, self.src, self.dst, Some(idx), &self.refine_options).map(|(h, _)| self.oriented(h, idx))
     }
+}
+
+/// The rate at which a re-pairing of the same points agrees with a model within `threshold`:
+/// the share of pairs (i, j), i != j, with dst_j within the threshold of `map(src_i)` (`None`:
+/// src_i has no image). It holds the points' own clustering, which a uniform density over the
+/// image would miss.
+pub(crate) fn repairing_chance_rate(src: &[[f64; 2]], dst: &[[f64; 2]], threshold: f64, map: impl Fn([f64; 2]) -> Option<[f64; 2]>) -> Option<f64> {
+    let n = src.len();
+    if n < 2 {
+        return None;
+    }
+    let t2 = threshold * threshold;
+    let grid = DstGrid::new(dst, threshold);
+    let mut hits = 0usize;
+    for (i, &p) in src.iter().enumerate() {
+        let Some(m) = map(p) else { continue };
+        grid.for_each_near(m, |j| {
+            let q = dst[j];
+            hits += (j != i && (q[0] - m[0]).powi(2) + (q[1] - m[1]).powi(2) < t2) as usize;
+        });
+    }
+    Some(hits as f64 / (n as f64 * (n - 1) as f64))
 }
 
 /// The destination points bucketed in square cells no smaller than a radius, over their
