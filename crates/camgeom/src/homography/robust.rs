@@ -122,7 +122,12 @@ impl Estimator for HomographyEstimator<'_> {
 /// The rate at which a re-pairing of the same points agrees with a model within `threshold`:
 /// the share of pairs (i, j), i != j, with dst_j within the threshold of `map(src_i)` (`None`:
 /// src_i has no image). It holds the points' own clustering, which a uniform density over the
-/// image would miss.
+/// image would miss. It is at least the rate of the destination points spread uniformly over
+/// their bounding box (widened by the threshold): the significance test bounds the chance of
+/// every model tried by the winner's rate, and a winner that maps most points away from the
+/// destination points (a stretched model from a near-degenerate sample) would otherwise claim
+/// a rate far below that of the models it was chosen among (measured: 9 of 40 sets of random
+/// pairs gave an affine map with one datum beyond its sample).
 pub(crate) fn repairing_chance_rate(src: &[[f64; 2]], dst: &[[f64; 2]], threshold: f64, map: impl Fn([f64; 2]) -> Option<[f64; 2]>) -> Option<f64> {
     let n = src.len();
     if n < 2 {
@@ -138,7 +143,8 @@ pub(crate) fn repairing_chance_rate(src: &[[f64; 2]], dst: &[[f64; 2]], threshol
             hits += (j != i && (q[0] - m[0]).powi(2) + (q[1] - m[1]).powi(2) < t2) as usize;
         });
     }
-    Some(hits as f64 / (n as f64 * (n - 1) as f64))
+    let floor = std::f64::consts::PI * t2 / grid.area(threshold);
+    Some((hits as f64 / (n as f64 * (n - 1) as f64)).max(floor).min(1.0))
 }
 
 /// The destination points bucketed in square cells no smaller than a radius, over their
@@ -146,6 +152,8 @@ pub(crate) fn repairing_chance_rate(src: &[[f64; 2]], dst: &[[f64; 2]], threshol
 /// the points within the radius of any position are among those of its 3 x 3 cells.
 struct DstGrid {
     origin: [f64; 2],
+    /// Width and height of the bounding box.
+    extent: [f64; 2],
     cell: f64,
     nx: usize,
     ny: usize,
@@ -164,7 +172,7 @@ impl DstGrid {
             }
         }
         if !(lo[0] <= hi[0]) {
-            return DstGrid { origin: [0.0; 2], cell: 1.0, nx: 0, ny: 0, start: vec![0], order: Vec::new() };
+            return DstGrid { origin: [0.0; 2], extent: [0.0; 2], cell: 1.0, nx: 0, ny: 0, start: vec![0], order: Vec::new() };
         }
         let n = pts.len() as f64;
         let (ex, ey) = (hi[0] - lo[0], hi[1] - lo[1]);
@@ -198,7 +206,14 @@ impl DstGrid {
                 fill[c] += 1;
             }
         }
-        DstGrid { origin: lo, cell, nx, ny, start, order }
+        DstGrid { origin: lo, extent: [ex, ey], cell, nx, ny, start, order }
+    }
+
+    /// Area of the points' bounding box widened by `margin` on every side (pixels^2; the
+    /// margin squared when there are no points).
+    fn area(&self, margin: f64) -> f64 {
+        let (ex, ey) = (self.extent[0] + 2.0 * margin, self.extent[1] + 2.0 * margin);
+        ex * ey
     }
 
     /// Calls `f` on every point within one cell (at least the radius) of `m`, and some farther.
@@ -249,7 +264,11 @@ mod tests {
                     let m = [(h[(0, 0)] * p[0] + h[(0, 1)] * p[1] + h[(0, 2)]) / w, (h[(1, 0)] * p[0] + h[(1, 1)] * p[1] + h[(1, 2)]) / w];
                     hits += dst.iter().enumerate().filter(|(j, q)| *j != i && (q[0] - m[0]).powi(2) + (q[1] - m[1]).powi(2) < t * t).count();
                 }
-                let expected = hits as f64 / (n * (n - 1)) as f64;
+                let (lo, hi) = dst.iter().fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), q| {
+                    ([lo[0].min(q[0]), lo[1].min(q[1])], [hi[0].max(q[0]), hi[1].max(q[1])])
+                });
+                let floor = std::f64::consts::PI * t * t / ((hi[0] - lo[0] + 2.0 * t) * (hi[1] - lo[1] + 2.0 * t));
+                let expected = (hits as f64 / (n * (n - 1)) as f64).max(floor).min(1.0);
                 assert_eq!(est.chance_rate(&h, t), Some(expected), "n {n} spread {spread} t {t}");
             }
         }
