@@ -8,6 +8,9 @@
 //! `sum ||dst_i - A src_i - t||^2`, which for these models is linear: solved in closed form on
 //! centred coordinates (weighted for MAGSAC's local optimisation).
 
+// Negated comparisons are how this file refuses NaN along with out-of-range values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::robust::repairing_chance_rate;
 use super::HomographyFit;
 use crate::error::check_finite_points;

@@ -1,6 +1,9 @@
 //! The homography as a RANSAC [`Estimator`]: 4-point minimal fits with collinearity and
 //! orientation checks, forward transfer residuals, DLT local optimisation, geometric refinement.
 
+// Negated comparisons are how this file refuses NaN along with out-of-range values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::{dlt::dlt_normal, minimal::four_point, refine::refine};
 use crate::optim::LmOptions;
 use crate::ransac::Estimator;
