@@ -12,10 +12,9 @@ import os
 import sys
 from pathlib import Path
 
+import camgeom
 import cv2
 import numpy as np
-
-import camgeom
 from _timing import emit, median_seconds
 
 DATA = Path(os.environ.get("CAMGEOM_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
@@ -40,8 +39,11 @@ def main(argv=None) -> int:
     for label, options, flags in [
         ("k1 k2 p1 p2 (k3 fixed)", {}, cv2.CALIB_FIX_K3),
         ("k1 k2 p1 p2 k3", {"fixed": []}, 0),
-        ("k1 k2, fx = fy", {"fixed": ["k3", "p1", "p2"], "fix_aspect_ratio": True},
-         cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_ASPECT_RATIO),
+        (
+            "k1 k2, fx = fy",
+            {"fixed": ["k3", "p1", "p2"], "fix_aspect_ratio": True},
+            cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_ASPECT_RATIO,
+        ),
     ]:
         K0 = np.eye(3) if flags & cv2.CALIB_FIX_ASPECT_RATIO else None
         ours = median_seconds(lambda: camgeom.calibrate_planar(obj, img, (640, 480), **options), args.repeats)
@@ -51,8 +53,7 @@ def main(argv=None) -> int:
         rows.append((label, 1 / ours, 1 / theirs, theirs / ours, c.rms, rms, abs(c.K - K).max()))
 
     lines = [
-        f"calibrate 20 views x 156 corners (Bouguet), medians of {args.repeats} runs, "
-        f"OpenCV {cv2.__version__}, {os.cpu_count()} CPUs",
+        f"calibrate 20 views x 156 corners (Bouguet), medians of {args.repeats} runs, OpenCV {cv2.__version__}, {os.cpu_count()} CPUs",
         "",
         "| model | camgeom (calib/s) | cv2.calibrateCamera (calib/s) | ratio camgeom/OpenCV | rms camgeom | rms OpenCV | max abs K diff (px) |",
         "|---|---|---|---|---|---|---|",

@@ -16,11 +16,10 @@ from __future__ import annotations
 
 import argparse
 
+import camgeom
 import cv2
 import numpy as np
-
-import camgeom
-from _timing import median_seconds, emit
+from _timing import emit, median_seconds
 
 N = 1_000_000
 
@@ -39,8 +38,7 @@ def bench_project(repeats):
     ours = cam.project(pts)[0]
     ref = cv2.projectPoints(pts, rvec, tvec, K, dist)[0].reshape(-1, 2)
     diff = np.abs(ours - ref).max()
-    return ("project 1e6 points, 5 coefficients", t_cg, t_cv, "cv2.projectPoints",
-            f"max |camgeom - cv2| = {diff:.1e} px")
+    return ("project 1e6 points, 5 coefficients", t_cg, t_cv, "cv2.projectPoints", f"max |camgeom - cv2| = {diff:.1e} px")
 
 
 def bench_project_model(repeats):
@@ -56,8 +54,7 @@ def bench_project_model(repeats):
     t_cg = median_seconds(lambda: cam.pixel_from_cam(pts), repeats)
     t_cv = median_seconds(lambda: cv2.fisheye.projectPoints(src, np.zeros(3), np.zeros(3), K, D), max(3, repeats // 2))
     diff = np.abs(cam.pixel_from_cam(pts)[0] - cv2.fisheye.projectPoints(src, np.zeros(3), np.zeros(3), K, D)[0].reshape(-1, 2)).max()
-    return ("project 1e6 points, OpenCV fisheye (Camera.pixel_from_cam)", t_cg, t_cv, "cv2.fisheye.projectPoints",
-            f"max |camgeom - cv2| = {diff:.1e} px")
+    return ("project 1e6 points, OpenCV fisheye (Camera.pixel_from_cam)", t_cg, t_cv, "cv2.fisheye.projectPoints", f"max |camgeom - cv2| = {diff:.1e} px")
 
 
 def bench_undistort(repeats, dist, label):
@@ -74,8 +71,13 @@ def bench_undistort(repeats, dist, label):
     back = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), K, dist)[0].reshape(-1, 2)
     residual = np.abs(back - pixels).max()
     cv_err = 1000.0 * np.linalg.norm(cv_n - rays[:, :2], axis=1).max()
-    return (f"undistort 1e6 pixels, {label}, f=1000", t_cg, t_cv, "cv2.undistortPoints (default)",
-            f"camgeom residual {residual:.1e} px (all {ok.sum()} converged); cv2 error up to {cv_err:.2f} px")
+    return (
+        f"undistort 1e6 pixels, {label}, f=1000",
+        t_cg,
+        t_cv,
+        "cv2.undistortPoints (default)",
+        f"camgeom residual {residual:.1e} px (all {ok.sum()} converged); cv2 error up to {cv_err:.2f} px",
+    )
 
 
 def main():

@@ -19,12 +19,11 @@ import os
 import sys
 from pathlib import Path
 
+import camgeom
 import cv2
 import numpy as np
-from PIL import Image
-
-import camgeom
 from _timing import emit, median_seconds
+from PIL import Image
 
 HERE = Path(__file__).resolve().parent
 DATA = Path(os.environ.get("CAMGEOM_SHARED_DATA", HERE.parents[1] / "shared" / "data"))
@@ -96,8 +95,10 @@ def main():
 
         t1 = median_seconds(lambda: detect_boards(files, (12, 13), 30.0, threads=1), args.repeat)
         tn = median_seconds(lambda: detect_boards(files, (12, 13), 30.0), args.repeat)
-        lines += ["", f"detect_boards over Bouguet's 25 files (read + detect): {1e3 * t1:.0f} ms with 1 thread, "
-                      f"{1e3 * tn:.0f} ms with one per CPU ({t1 / tn:.2f}x)"]
+        lines += [
+            "",
+            f"detect_boards over Bouguet's 25 files (read + detect): {1e3 * t1:.0f} ms with 1 thread, {1e3 * tn:.0f} ms with one per CPU ({t1 / tn:.2f}x)",
+        ]
     emit("\n".join(lines), args.out)
 
 

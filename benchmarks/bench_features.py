@@ -13,10 +13,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import camgeom as cg
 import cv2
 import numpy as np
-
-import camgeom as cg
 from _timing import emit, median_seconds_alternated
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "graf"
@@ -43,7 +42,9 @@ def main() -> None:
         da, db = fa.descriptors, fb.descriptors
         fda, fdb = da.astype(np.float32), db.astype(np.float32)
         bf = cv2.BFMatcher(cv2.NORM_L2)
-        t_ours, t_cv = median_seconds_alternated(lambda: cg.knn_match(da, db, 2, index="brute", threads=threads), lambda: bf.knnMatch(fda, fdb, k=2), args.repeat)
+        t_ours, t_cv = median_seconds_alternated(
+            lambda: cg.knn_match(da, db, 2, index="brute", threads=threads), lambda: bf.knnMatch(fda, fdb, k=2), args.repeat
+        )
         rows.append((f"2-NN brute force {len(da)} x {len(db)}, {threads} thread{'s' if threads > 1 else ''}", t_ours, t_cv))
 
         def opencv_pipeline() -> None:

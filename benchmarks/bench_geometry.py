@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import argparse
 
+import camgeom
 import cv2
 import numpy as np
-from scipy.spatial.transform import Rotation
-
-import camgeom
 from _timing import emit, median_seconds
+from scipy.spatial.transform import Rotation
 
 
 def main() -> None:

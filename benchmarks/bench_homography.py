@@ -12,10 +12,9 @@ from __future__ import annotations
 import argparse
 import time
 
+import camgeom as cg
 import cv2
 import numpy as np
-
-import camgeom as cg
 from _timing import emit
 
 H_TRUE = np.array([[0.9, 0.05, 30.0], [-0.08, 1.1, 12.0], [2e-4, -1e-4, 1.0]])
@@ -91,8 +90,11 @@ def main() -> None:
         lines.append(f"| {name} | {tm * 1e3:.2f} | {1 / tm:.0f} | {np.mean(errs[name]):.4f} | {tm / ref_t:.2f} | {tm / ref_m:.2f} |")
     lines.append(f"| least squares on the true inliers (reference) | | | {np.mean(lsq):.4f} | | |")
     ours = np.median(times["camgeom ransac (MAGSAC++)"])
-    lines += ["", f"camgeom / cv2 RANSAC time ratio: {ours / ref_t:.2f} (target <= 0.5); "
-              f"camgeom / cv2 MAGSAC error ratio: {np.mean(errs['camgeom ransac (MAGSAC++)']) / np.mean(errs['cv2 USAC_MAGSAC']):.3f} (target <= 1)"]
+    lines += [
+        "",
+        f"camgeom / cv2 RANSAC time ratio: {ours / ref_t:.2f} (target <= 0.5); "
+        f"camgeom / cv2 MAGSAC error ratio: {np.mean(errs['camgeom ransac (MAGSAC++)']) / np.mean(errs['cv2 USAC_MAGSAC']):.3f} (target <= 1)",
+    ]
     emit("\n".join(lines), args.out)
 
 

@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import argparse
 
+import camgeom
 import cv2
 import numpy as np
-
-import camgeom
 from _timing import emit, median_seconds
 
 
@@ -46,8 +45,7 @@ def main():
     X = rng.uniform(-1, 1, (n, 3))
     cam = camgeom.ProjectiveCamera(P1)
     rvec, _ = cv2.Rodrigues(R1)
-    add("project 1e6 points (projective camera)", n, "Mpts/s",
-        lambda: cam.project(X), lambda: cv2.projectPoints(X, rvec, t1, K, None), "cv2.projectPoints")
+    add("project 1e6 points (projective camera)", n, "Mpts/s", lambda: cam.project(X), lambda: cv2.projectPoints(X, rvec, t1, K, None), "cv2.projectPoints")
 
     # Triangulation of 1e5 points in two views with 0.5 px noise.
     n = 100_000
@@ -57,12 +55,22 @@ def main():
         h = np.hstack([X, np.ones((n, 1))]) @ Pm.T
         pix.append(h[:, :2] / h[:, 2:] + rng.normal(0, 0.5, (n, 2)))
     x1t, x2t = pix[0].T.copy(), pix[1].T.copy()
-    add("triangulate 1e5 points, 2 views, linear", n, "Mpts/s",
+    add(
+        "triangulate 1e5 points, 2 views, linear",
+        n,
+        "Mpts/s",
         lambda: camgeom.triangulate_points([P1, P2], pix, refine=False),
-        lambda: cv2.triangulatePoints(P1, P2, x1t, x2t), "cv2.triangulatePoints")
-    add("triangulate 1e5 points, 2 views, linear + refined", n, "Mpts/s",
+        lambda: cv2.triangulatePoints(P1, P2, x1t, x2t),
+        "cv2.triangulatePoints",
+    )
+    add(
+        "triangulate 1e5 points, 2 views, linear + refined",
+        n,
+        "Mpts/s",
         lambda: camgeom.triangulate_points([P1, P2], pix),
-        lambda: cv2.triangulatePoints(P1, P2, x1t, x2t), "cv2.triangulatePoints (linear only)")
+        lambda: cv2.triangulatePoints(P1, P2, x1t, x2t),
+        "cv2.triangulatePoints (linear only)",
+    )
 
     # Back-projection of 1e6 pixels onto a plane vs mapping them by the plane homography.
     n = 1_000_000
@@ -71,9 +79,14 @@ def main():
     H = camgeom.image_from_plane(P1, normal, d)
     Hinv = np.linalg.inv(H)
     px3 = px.reshape(-1, 1, 2)
-    add("back-project 1e6 pixels onto a plane (3D points)", n, "Mpts/s",
+    add(
+        "back-project 1e6 pixels onto a plane (3D points)",
+        n,
+        "Mpts/s",
         lambda: camgeom.backproject_to_plane(P1, px, normal, d),
-        lambda: cv2.perspectiveTransform(px3, Hinv), "cv2.perspectiveTransform (2D plane coords only)")
+        lambda: cv2.perspectiveTransform(px3, Hinv),
+        "cv2.perspectiveTransform (2D plane coords only)",
+    )
 
     lines = [
         "| job | peer | camgeom | peer | unit | ratio camgeom/peer |",

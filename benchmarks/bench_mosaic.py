@@ -24,12 +24,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import camgeom
 import cv2
 import numpy as np
-from PIL import Image
-
-import camgeom
 from _timing import emit, median_seconds, median_seconds_alternated
+from PIL import Image
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "graf"
 
@@ -119,9 +118,7 @@ def memory_child(case: str, who: str, blend: str, seams: str) -> None:
 
 
 def memory(case: str, who: str, blend: str, seams: str = "none") -> float:
-    out = subprocess.run(
-        [sys.executable, __file__, "--memory-child", case, who, blend, seams], check=True, capture_output=True, text=True
-    ).stdout
+    out = subprocess.run([sys.executable, __file__, "--memory-child", case, who, blend, seams], check=True, capture_output=True, text=True).stdout
     r = json.loads(out.strip().splitlines()[-1])
     return r["added"] / r["pixels"]
 
@@ -171,9 +168,7 @@ def main() -> None:
     for name, a, b, r, mem in rows:
         m = f"{mem[0]:.0f} / {mem[1]:.0f}" if mem else "-"
         m12 = f"{mem[2]:.0f} / {mem[3]:.0f}" if mem else "-"
-        lines.append(
-            f"| {name} | {a:.1f} | {'-' if np.isnan(b) else f'{b:.1f}'} | {'-' if np.isnan(r) else f'{r:.2f}'} | {m} | {m12} |"
-        )
+        lines.append(f"| {name} | {a:.1f} | {'-' if np.isnan(b) else f'{b:.1f}'} | {'-' if np.isnan(r) else f'{r:.2f}'} | {m} | {m12} |")
     emit("\n".join(lines), args.out)
 
 

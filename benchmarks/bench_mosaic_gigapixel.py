@@ -21,11 +21,10 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 import camgeom
-from camgeom.tiled import tiled_mosaic
+import numpy as np
 from _timing import emit
+from camgeom.tiled import tiled_mosaic
 
 W, H = 5472, 3648
 

@@ -14,9 +14,8 @@ import argparse
 import os
 import sys
 
-import numpy as np
-
 import camgeom as cg
+import numpy as np
 from _timing import emit, median_seconds_alternated
 
 W, H = 1920, 1080
@@ -50,8 +49,8 @@ def main():
     ap.add_argument("--out")
     ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
-    import open3d as o3d
     import cv2
+    import open3d as o3d
 
     mesh = cg.Mesh.sphere([0.0, 0.0, 0.0], 1.0, rings=240, segments=241)
     ntri = len(mesh)
@@ -81,7 +80,9 @@ def main():
     rng = np.random.default_rng(0)
     tex = rng.integers(0, 256, (1080, 1920, 3), dtype=np.uint8)
     plane = cg.Mesh.textured_plane(tex, (1920.0, 1080.0))
-    cam = cg.PinholeCamera(cg.Intrinsics(2000.0, 2000.0, 959.5, 539.5), cam_from_world=cg.Rigid3.look_at([1000.0, 500.0, -1900.0], [960.0, 540.0, 0.0], [0.0, -1.0, 0.0]))
+    cam = cg.PinholeCamera(
+        cg.Intrinsics(2000.0, 2000.0, 959.5, 539.5), cam_from_world=cg.Rigid3.look_at([1000.0, 500.0, -1900.0], [960.0, 540.0, 0.0], [0.0, -1.0, 0.0])
+    )
     Hm = cg.image_from_plane(cam, [0.0, 0.0, 1.0], 0.0) @ np.array([[1.0, 0, 0.5], [0, 1.0, 0.5], [0, 0, 1.0]])
     r = cg.Renderer(cam, (W, H), shading="flat")
     t_plane, t_warp = median_seconds_alternated(lambda: r.render(plane), lambda: cg.warp_perspective(tex, Hm, size=(W, H)), args.repeat)

@@ -26,13 +26,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import camgeom
 import cv2
 import numpy as np
-from PIL import Image
-
-import camgeom
-from camgeom.stitch import alignment_from_result, match_pairs
 from _timing import emit, median_seconds_alternated
+from camgeom.stitch import alignment_from_result, match_pairs
+from PIL import Image
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "graf"
 
@@ -120,9 +119,7 @@ def main() -> None:
 
         t_ours, t_cv = median_seconds_alternated(ours, theirs, args.repeats)
         n = len(images)
-        lines.append(
-            f"| {label} | {t_ours:.2f} | {used['camgeom']}/{n} | {t_cv:.2f} | {used['opencv']}/{n} | {t_cv / t_ours:.2f} |"
-        )
+        lines.append(f"| {label} | {t_ours:.2f} | {used['camgeom']}/{n} | {t_cv:.2f} | {used['opencv']}/{n} | {t_cv / t_ours:.2f} |")
         print(lines[-1], flush=True)
     emit("\n".join(lines), args.out)
 

@@ -16,11 +16,11 @@ from __future__ import annotations
 import argparse
 import os
 
+import camgeom
 import cv2
 import numpy as np
-
-import camgeom
-from _timing import emit, median_seconds_alternated as median_seconds
+from _timing import emit
+from _timing import median_seconds_alternated as median_seconds
 
 W, H = 1920, 1080
 KC = np.array([-0.25403, 0.12143, -0.00021, 0.00002, 0.0])

@@ -12,11 +12,11 @@ from __future__ import annotations
 import argparse
 import os
 
+import camgeom
 import cv2
 import numpy as np
-
-import camgeom
-from _timing import emit, median_seconds_alternated as median_seconds
+from _timing import emit
+from _timing import median_seconds_alternated as median_seconds
 
 W, H = 1920, 1080
 HOMOGRAPHY = np.array([[0.92, 0.08, 40.0], [-0.06, 0.95, 30.0], [2e-5, 1e-5, 1.0]])

@@ -35,10 +35,7 @@ def machine() -> str:
     import cv2
     import numpy
 
-    return (
-        f"{cpu}, {os.cpu_count()} logical cores; Python {platform.python_version()}, "
-        f"numpy {numpy.__version__}, OpenCV {cv2.__version__}"
-    )
+    return f"{cpu}, {os.cpu_count()} logical cores; Python {platform.python_version()}, numpy {numpy.__version__}, OpenCV {cv2.__version__}"
 
 
 def main() -> int:

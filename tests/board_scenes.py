@@ -16,9 +16,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 import camgeom as cg
+import numpy as np
 
 SQUARES = (10, 7)
 PATTERN = (9, 6)
@@ -84,8 +83,7 @@ def scene(seed: int, lens: str | None = None) -> Scene:
         if not ok.all() or px[:, 0].min() < 6 or px[:, 1].min() < 6 or px[:, 0].max() > w - 7 or px[:, 1].max() > h - 7:
             continue
         grid = px.reshape(PATTERN[1], PATTERN[0], 2)
-        steps = np.concatenate([np.linalg.norm(np.diff(grid, axis=0), axis=2).ravel(),
-                                np.linalg.norm(np.diff(grid, axis=1), axis=2).ravel()])
+        steps = np.concatenate([np.linalg.norm(np.diff(grid, axis=0), axis=2).ravel(), np.linalg.norm(np.diff(grid, axis=1), axis=2).ravel()])
         if steps.min() < 7:
             continue
         break

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import camgeom as cg
 import numpy as np
 import pytest
-
-import camgeom as cg
 from camgeom import errors
 
 cv2 = pytest.importorskip("cv2")

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import camgeom
 import numpy as np
 import pytest
-
-import camgeom
 from camgeom.errors import InvalidArgumentError, NoConsensusError
 from conftest import shared
 

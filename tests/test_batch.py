@@ -74,8 +74,14 @@ def _start_cluster(tmp_path):
     sched_file = tmp_path / "scheduler.json"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]))
     dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
-    procs = [subprocess.Popen([*dask, "--host", "127.0.0.1", "--port", "0", "--scheduler-file", str(sched_file),
-                               "--no-dashboard"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    procs = [
+        subprocess.Popen(
+            [*dask, "--host", "127.0.0.1", "--port", "0", "--scheduler-file", str(sched_file), "--no-dashboard"],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
     for _ in range(200):
         if sched_file.exists() and sched_file.stat().st_size > 0:
             break
@@ -83,8 +89,14 @@ def _start_cluster(tmp_path):
     worker = [sys.executable, "-m", "distributed.cli.dask_worker"]
     for _ in range(2):
         # no nanny: a killed worker stays dead, so the retry must happen on the other one
-        procs.append(subprocess.Popen([*worker, "--scheduler-file", str(sched_file), "--nthreads", "1", "--no-dashboard", "--no-nanny"],
-                                      env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [*worker, "--scheduler-file", str(sched_file), "--nthreads", "1", "--no-dashboard", "--no-nanny"],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
     return sched_file, procs
 
 

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import re
 
+import camgeom
 import cv2
 import numpy as np
 import pytest
 from conftest import shared
-
-import camgeom
 
 BOUGUET = ("bouguet_calib_example", "reference")
 
@@ -54,8 +53,7 @@ def test_reproduces_bouguets_uncertainties(bouguet):
     _, _, c = bouguet
     # Published values are three standard deviations; the issue asks for agreement within 10%.
     # (Bouguet scales by std(residuals) over 2N values rather than SSE/(2N - p): a 1% difference.)
-    published = {"fx": 0.3182, "fy": 0.3405, "cx": 0.6468, "cy": 0.5922,
-                 "k1": 0.002483, "k2": 0.009864, "p1": 0.0001338, "p2": 0.0001322}
+    published = {"fx": 0.3182, "fy": 0.3405, "cx": 0.6468, "cy": 0.5922, "k1": 0.002483, "k2": 0.009864, "p1": 0.0001338, "p2": 0.0001322}
     for name, value in published.items():
         assert abs(3 * c.std[name] - value) < 0.1 * value, (name, 3 * c.std[name], value)
     assert c.std["skew"] == 0.0 and c.std["k3"] == 0.0
@@ -74,8 +72,9 @@ def test_reproduces_bouguets_poses(bouguet):
 def test_std_equals_opencvs():
     obj, img = bouguet_corners()
     c = camgeom.calibrate_planar(obj, img, (640, 480))
-    r = cv2.calibrateCameraExtended(obj, img, (640, 480), None, None, flags=cv2.CALIB_FIX_K3,
-                                    criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-15))
+    r = cv2.calibrateCameraExtended(
+        obj, img, (640, 480), None, None, flags=cv2.CALIB_FIX_K3, criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-15)
+    )
     std_intrinsics, std_extrinsics = r[5].ravel(), r[6].ravel().reshape(-1, 6)
     # Same estimator (sigma^2 (J^T J)^-1, sigma^2 = SSE / (2N - p)) at the same optimum:
     # agreement to the optimum's precision (measured ratio 1 +- 4e-9).
@@ -106,8 +105,13 @@ def test_fit_quality_is_consistent(bouguet):
 
 def cv2_calibrate(obj, img, flags, K0=None):
     return cv2.calibrateCamera(
-        [o.astype(np.float64) for o in obj], [i.astype(np.float64) for i in img], (640, 480), K0, None,
-        flags=flags, criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-15),
+        [o.astype(np.float64) for o in obj],
+        [i.astype(np.float64) for i in img],
+        (640, 480),
+        K0,
+        None,
+        flags=flags,
+        criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-15),
     )
 
 

@@ -3,10 +3,9 @@ same optimum) and against the truth (within three of the returned standard devia
 
 from __future__ import annotations
 
+import camgeom
 import numpy as np
 import pytest
-
-import camgeom
 
 cv2 = pytest.importorskip("cv2")
 
@@ -36,8 +35,9 @@ def views(noise: float, seed: int, cam=None):
 def cv2_fisheye(obj, img):
     flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-15)
-    rms, K, D, _, _ = cv2.fisheye.calibrate([o.reshape(-1, 1, 3) for o in obj], [i.reshape(-1, 1, 2) for i in img],
-                                            (640, 480), None, None, flags=flags, criteria=crit)
+    rms, K, D, _, _ = cv2.fisheye.calibrate(
+        [o.reshape(-1, 1, 3) for o in obj], [i.reshape(-1, 1, 2) for i in img], (640, 480), None, None, flags=flags, criteria=crit
+    )
     return rms, K, D.ravel()
 
 

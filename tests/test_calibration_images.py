@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
+import camgeom
 import numpy as np
 import pytest
-from PIL import Image
-
-import camgeom
 from camgeom.boards import board_points, detect_boards
 from camgeom.cli import main as cli_main
 from conftest import shared
+from PIL import Image
 
 PATTERN = (12, 13)  # inner corners (12 x 13 = 156; the board has 13 x 14 squares of 30 mm)
 FC = np.array([657.46290, 657.94673])  # Bouguet's published result for Image1..20
@@ -71,8 +70,9 @@ def test_board_points_are_row_major_in_square_units():
 
 def test_cli_calibrates_from_a_glob_and_writes_the_report(tmp_path, capsys):
     folder = shared("bouguet_calib_example")
-    code = cli_main(["calibrate", "--images", str(folder / "Image1.tif"), str(folder / "Image1?.tif"),
-                     "--board", "12x13", "--square", "30", "-o", str(tmp_path), "-q"])
+    code = cli_main(
+        ["calibrate", "--images", str(folder / "Image1.tif"), str(folder / "Image1?.tif"), "--board", "12x13", "--square", "30", "-o", str(tmp_path), "-q"]
+    )
     assert code == 0
     out = capsys.readouterr().out
     assert "board found in 11 of 11 images" in out
@@ -114,8 +114,9 @@ def test_cli_writes_corners_overlays_and_names_views_in_the_report(tmp_path, cap
     blank.parent.mkdir()
     Image.fromarray(np.full((480, 640), 128, np.uint8)).save(blank)
     out = tmp_path / "out"
-    code = cli_main(["calibrate", "--images", str(folder / "Image1?.tif"), str(blank), "--board", "12x13",
-                     "--square", "30", "-o", str(out), "-q", "--overlays"])
+    code = cli_main(
+        ["calibrate", "--images", str(folder / "Image1?.tif"), str(blank), "--board", "12x13", "--square", "30", "-o", str(out), "-q", "--overlays"]
+    )
     assert code == 0
     report = (out / "report.md").read_text()
     # Views are named by their files, and the image not used is listed with its reason.

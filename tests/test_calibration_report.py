@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import json
 
+import camgeom
 import cv2
 import numpy as np
 import pytest
-from conftest import shared
-from PIL import Image
-
-import camgeom
 from camgeom.calib_report import write_report
 from camgeom.cli import main
 from camgeom.cli.calibrate import read_corners_csv
+from conftest import shared
+from PIL import Image
 
 CSV = ("bouguet_calib_example", "reference", "corners_Calib_Results_images1-20.csv")
 
@@ -83,8 +82,7 @@ def test_cli_calibrates_from_corners(tmp_path, capsys):
 
 def test_cli_options_and_errors(tmp_path, capsys):
     out = tmp_path / "cal"
-    assert main(["calibrate", "--corners", str(shared(*CSV)), "--image-size", "640x480", "-o", str(out), "-q",
-                 "--fix-aspect-ratio", "--fix-tangential"]) == 0
+    assert main(["calibrate", "--corners", str(shared(*CSV)), "--image-size", "640x480", "-o", str(out), "-q", "--fix-aspect-ratio", "--fix-tangential"]) == 0
     cam = json.loads((out / "camera.json").read_text())
     # OPENCV5's parameters: fx, fy, cx, cy, k1, k2, p1, p2, k3
     assert cam["params"][0] == cam["params"][1] and cam["params"][6] == cam["params"][7] == 0.0
@@ -106,8 +104,7 @@ def test_cli_options_and_errors(tmp_path, capsys):
 
 def test_cli_calibrates_any_model_and_rejects_unknown_ones(tmp_path, capsys):
     out = tmp_path / "fish"
-    assert main(["calibrate", "--corners", str(shared(*CSV)), "--image-size", "640x480", "-o", str(out), "-q",
-                 "--model", "OPENCV_FISHEYE"]) == 0
+    assert main(["calibrate", "--corners", str(shared(*CSV)), "--image-size", "640x480", "-o", str(out), "-q", "--model", "OPENCV_FISHEYE"]) == 0
     cam = json.loads((out / "camera.json").read_text())
     assert cam["model"] == "OPENCV_FISHEYE" and len(cam["params"]) == 8
     # and OpenCV's YAML in cv2.fisheye's form (K, 4 coefficients, distortion_model: fisheye)
@@ -117,6 +114,5 @@ def test_cli_calibrates_any_model_and_rejects_unknown_ones(tmp_path, capsys):
     assert yaml.model == "OPENCV_FISHEYE" and yaml.params.tolist() == cam["params"]
     assert "distortion_model: fisheye" in (out / "camera.yaml").read_text()
     assert "OPENCV_FISHEYE" in capsys.readouterr().out
-    assert main(["calibrate", "--corners", str(shared(*CSV)), "--image-size", "640x480", "-o", str(out), "-q",
-                 "--model", "NOPE"]) == 2
+    assert main(["calibrate", "--corners", str(shared(*CSV)), "--image-size", "640x480", "-o", str(out), "-q", "--model", "NOPE"]) == 2
     assert "model" in capsys.readouterr().err

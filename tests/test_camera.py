@@ -3,11 +3,10 @@
 import json
 import math
 
+import camgeom
 import cv2
 import numpy as np
 import pytest
-
-import camgeom
 from camgeom import ChapterCamera, Distortion, Intrinsics, InvalidArgumentError, PinholeCamera
 from conftest import shared
 
@@ -44,8 +43,12 @@ def test_chapter_m_int_is_eq23():
 def test_from_matrix_round_trips_and_refuses_singular():
     k = Intrinsics(800.0, 700.0, 320.0, 240.0, skew=1.5)
     assert Intrinsics.from_matrix(k.K) == k
-    for bad in ([[800, 0, 320], [0, 0, 240], [0, 0, 1]], [[800, 0, 320], [0, 700, 240], [0, 0, 2]],
-                [[-800, 0, 320], [0, 700, 240], [0, 0, 1]], [[800, 0, 320], [1, 700, 240], [0, 0, 1]]):
+    for bad in (
+        [[800, 0, 320], [0, 0, 240], [0, 0, 1]],
+        [[800, 0, 320], [0, 700, 240], [0, 0, 2]],
+        [[-800, 0, 320], [0, 700, 240], [0, 0, 1]],
+        [[800, 0, 320], [1, 700, 240], [0, 0, 1]],
+    ):
         with pytest.raises(InvalidArgumentError, match="^K: "):
             Intrinsics.from_matrix(np.array(bad, float))
     with pytest.raises(InvalidArgumentError, match="^K: "):
@@ -62,8 +65,7 @@ def test_field_of_view():
         k.field_of_view(0, 480)
 
 
-@pytest.mark.parametrize("args, name", [((math.nan, 1, 0, 0), "fx"), ((1, math.inf, 0, 0), "fy"),
-                                         ((1, 1, math.nan, 0), "cx"), ((0.0, 1, 0, 0), "fx")])
+@pytest.mark.parametrize("args, name", [((math.nan, 1, 0, 0), "fx"), ((1, math.inf, 0, 0), "fy"), ((1, 1, math.nan, 0), "cx"), ((0.0, 1, 0, 0), "fx")])
 def test_bad_intrinsics_are_refused(args, name):
     with pytest.raises(InvalidArgumentError, match=f"^{name}: "):
         Intrinsics(*args)
@@ -95,7 +97,7 @@ def test_repr():
 
 @pytest.mark.parametrize("n", [4, 5, 8])
 def test_projection_matches_cv2_project_points(rng, n):
-    coeffs = (COEFFS[5][:4] if n == 4 else COEFFS[n])
+    coeffs = COEFFS[5][:4] if n == 4 else COEFFS[n]
     k = Intrinsics(1200.0, 1180.0, 640.5, 360.25, skew=0.0)
     rvec = np.array([0.1, -0.2, 0.05])
     tvec = np.array([0.3, -0.1, 0.5])
@@ -145,8 +147,7 @@ def test_points_at_or_behind_the_camera_are_nan_and_flagged():
 
 
 def test_rays_reproject_to_their_pixels(rng):
-    cam = PinholeCamera(Intrinsics(900.0, 880.0, 640.0, 360.0), distortion=COEFFS[8],
-                        rvec=[0.3, -0.1, 0.2], T=[0.5, 0.2, 3.0])
+    cam = PinholeCamera(Intrinsics(900.0, 880.0, 640.0, 360.0), distortion=COEFFS[8], rvec=[0.3, -0.1, 0.2], T=[0.5, 0.2, 3.0])
     pixels = rng.uniform([0, 0], [1280, 720], (500, 2))
     for frame in ("camera", "world"):
         rays, ok = cam.rays(pixels, frame=frame)
@@ -206,12 +207,15 @@ def test_pose_arguments():
         PinholeCamera(k, T=[0, 0])
 
 
-@pytest.mark.parametrize("bad, match", [
-    (np.zeros((4, 2)), r"points_world: expected an array of shape \(N, 3\), got shape \(4, 2\)"),
-    (np.zeros(3), r"points_world: expected an array of shape \(N, 3\), got shape \(3,\)"),
-    (np.array([["a", "b", "c"]]), "points_world: expected an array of real numbers"),
-    (np.zeros((2, 3), complex), "points_world: expected an array of real numbers, got dtype complex128"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (np.zeros((4, 2)), r"points_world: expected an array of shape \(N, 3\), got shape \(4, 2\)"),
+        (np.zeros(3), r"points_world: expected an array of shape \(N, 3\), got shape \(3,\)"),
+        (np.array([["a", "b", "c"]]), "points_world: expected an array of real numbers"),
+        (np.zeros((2, 3), complex), "points_world: expected an array of real numbers, got dtype complex128"),
+    ],
+)
 def test_bad_points_are_refused(bad, match):
     cam = PinholeCamera(Intrinsics(500.0, 500.0, 320.0, 240.0))
     with pytest.raises(InvalidArgumentError, match=match):

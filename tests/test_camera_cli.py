@@ -6,15 +6,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from camgeom import Intrinsics, PinholeCamera
-from camgeom import camera_io
+from camgeom import Intrinsics, PinholeCamera, camera_io
 from camgeom.camera_io import CameraFile
 from camgeom.cli import main
 
-CAM = CameraFile(PinholeCamera(Intrinsics(657.4629, 657.94673, 303.13665, 242.56935),
-                               distortion=[-0.25403, 0.12143, -0.00021, 0.00002, 0.0],
-                               rvec=[0.01, -0.02, 0.03], T=[0.1, 0.0, 0.5]), (640, 480))
+CAM = CameraFile(
+    PinholeCamera(
+        Intrinsics(657.4629, 657.94673, 303.13665, 242.56935),
+        distortion=[-0.25403, 0.12143, -0.00021, 0.00002, 0.0],
+        rvec=[0.01, -0.02, 0.03],
+        T=[0.1, 0.0, 0.5],
+    ),
+    (640, 480),
+)
 
 
 @pytest.fixture
@@ -42,8 +46,7 @@ def test_project_writes_pixels_and_validity(tmp_path, camera_file):
 def test_project_to_stdout_as_a_command(tmp_path, camera_file):
     src = tmp_path / "points.csv"
     src.write_text("0,0,1\n")
-    run = subprocess.run([str(Path(sys.executable).with_name("camgeom")), "project", "--camera", str(camera_file), str(src)],
-                         capture_output=True, text=True)
+    run = subprocess.run([str(Path(sys.executable).with_name("camgeom")), "project", "--camera", str(camera_file), str(src)], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     u, v, valid = run.stdout.splitlines()[1].split(",")
     assert int(valid) == 1 and np.isfinite(float(u))

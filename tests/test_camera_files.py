@@ -7,10 +7,9 @@ from __future__ import annotations
 import json
 import struct
 
+import camgeom as cg
 import numpy as np
 import pytest
-
-import camgeom as cg
 from camgeom import InvalidArgumentError, camera_io, conventions
 from camgeom.camera_io import CameraFile
 from camgeom.cli import main
@@ -50,8 +49,7 @@ def test_colmap_files_written_by_pycolmap_are_read_exactly(tmp_path, kind):
     rec = pycolmap_reconstruction(tmp_path, COLMAP)
     cams = camera_io.read_camera(tmp_path / kind / f"cameras.{kind}", camera_id=10)  # the first
     assert cams.camera.model == COLMAP[0]
-    read = (camera_io.read_colmap_cameras if kind == "txt" else camera_io.read_colmap_cameras_bin)(
-        tmp_path / kind / f"cameras.{kind}")
+    read = (camera_io.read_colmap_cameras if kind == "txt" else camera_io.read_colmap_cameras_bin)(tmp_path / kind / f"cameras.{kind}")
     assert sorted(read) == [10 + i for i in range(len(COLMAP))]
     for i, m in enumerate(COLMAP):
         f = read[10 + i]
@@ -155,16 +153,17 @@ def test_colmap_text_errors_name_file_and_line(tmp_path):
 
 def test_colmap_binary_errors_name_file_and_byte(tmp_path):
     path = tmp_path / "cameras.bin"
-    camera_io.write_colmap_cameras_bin(path, {3: CameraFile(cg.Camera("PINHOLE", params("PINHOLE")), SIZE),
-                                              4: CameraFile(cg.Camera("SIMPLE_RADIAL", params("SIMPLE_RADIAL")), SIZE)})
+    camera_io.write_colmap_cameras_bin(
+        path, {3: CameraFile(cg.Camera("PINHOLE", params("PINHOLE")), SIZE), 4: CameraFile(cg.Camera("SIMPLE_RADIAL", params("SIMPLE_RADIAL")), SIZE)}
+    )
     good = path.read_bytes()
     first = 8 + 24 + 4 * 8  # the second camera's header
     dup = bytearray(good)
-    dup[first:first + 4] = struct.pack("<I", 3)
+    dup[first : first + 4] = struct.pack("<I", 3)
     bad_model = bytearray(good)
-    bad_model[first + 4:first + 8] = struct.pack("<i", 99)
+    bad_model[first + 4 : first + 8] = struct.pack("<i", 99)
     nan = bytearray(good)
-    nan[8 + 24:8 + 32] = struct.pack("<d", float("nan"))
+    nan[8 + 24 : 8 + 32] = struct.pack("<d", float("nan"))
     for data, match in [
         (bytes(dup), rf"cameras.bin@{first}: camera id 3 appears twice"),
         (bytes(bad_model), rf"cameras.bin@{first}: expected a COLMAP model id 0..17, got 99"),
@@ -244,8 +243,7 @@ def test_opencv_files_take_what_opencv_expresses_and_refuse_the_rest(tmp_path):
         camera_io.write_opencv_yaml(path, CameraFile(src))
         back = camera_io.read_camera(path).camera
         assert back.model == expected and back == src.to_model(expected)
-    for model, match in [("DOUBLE_SPHERE", "cannot express the DOUBLE_SPHERE model"),
-                         ("THIN_PRISM_FISHEYE", "cannot express"), ("FOV", "cannot express")]:
+    for model, match in [("DOUBLE_SPHERE", "cannot express the DOUBLE_SPHERE model"), ("THIN_PRISM_FISHEYE", "cannot express"), ("FOV", "cannot express")]:
         with pytest.raises(InvalidArgumentError, match=match):
             camera_io.write_opencv_yaml(tmp_path / "x.yaml", CameraFile(cg.Camera(model, params(model))))
     assert not camera_io.opencv_expressible(cg.Camera("EUCM", params("EUCM")))
@@ -277,8 +275,7 @@ def test_opencv_file_errors_name_file_and_line_or_key(tmp_path):
             camera_io.read_camera(path)
     # cv2.FileStorage JSON: booleans, null, wrong types are refused with the key
     jpath = tmp_path / "c.json"
-    good = {"camera_matrix": {"type_id": "opencv-matrix", "rows": 3, "cols": 3, "dt": "d",
-                              "data": [500.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0]}}
+    good = {"camera_matrix": {"type_id": "opencv-matrix", "rows": 3, "cols": 3, "dt": "d", "data": [500.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0]}}
     for mutate, match in [
         (lambda d: d["camera_matrix"]["data"].__setitem__(0, True), r"c.json: camera_matrix: data\[0\]: expected a number, got true"),
         (lambda d: d["camera_matrix"]["data"].__setitem__(2, None), r"data\[2\]: expected a number, got null"),
@@ -330,9 +327,11 @@ def test_pixel_conventions_for_points_and_cameras(rng):
     np.testing.assert_array_equal(conventions.convert_pixels(px, "opencv", "matlab"), px + 1.0)
     np.testing.assert_array_equal(conventions.convert_pixels(conventions.convert_pixels(px, "colmap", "matlab"), "matlab", "colmap"), px)
     pts = directions(np.radians(60.0), 100, rng)
-    for cam in [cg.Camera("OPENCV_FISHEYE", params("OPENCV_FISHEYE")),
-                cg.PinholeCamera(cg.Intrinsics(500.0, 490.0, 319.5, 239.5), distortion=[-0.2, 0.05, 0.001, 0.0]),
-                cg.Camera("EQUIRECTANGULAR", [2000.0, 1000.0])]:
+    for cam in [
+        cg.Camera("OPENCV_FISHEYE", params("OPENCV_FISHEYE")),
+        cg.PinholeCamera(cg.Intrinsics(500.0, 490.0, 319.5, 239.5), distortion=[-0.2, 0.05, 0.001, 0.0]),
+        cg.Camera("EQUIRECTANGULAR", [2000.0, 1000.0]),
+    ]:
         project = (lambda c: c.pixel_from_cam(pts)[0]) if isinstance(cam, cg.Camera) else (lambda c: c.project_camera_points(pts)[0])
         m = conventions.convert_camera(cam, "camgeom", "matlab")
         # c + 1 is exact for c of a few hundred px; the pixel then differs by one rounding
@@ -347,8 +346,7 @@ def test_pixel_conventions_for_points_and_cameras(rng):
 
 # --- convert-camera: every format pair ---
 
-FORMAT_FILES = {"json": "cam.json", "opencv-yaml": "cam.yaml", "opencv-json": "cv.json", "colmap": "cameras.txt",
-                "colmap-bin": "cameras.bin"}
+FORMAT_FILES = {"json": "cam.json", "opencv-yaml": "cam.yaml", "opencv-json": "cv.json", "colmap": "cameras.txt", "colmap-bin": "cameras.bin"}
 
 
 @pytest.mark.parametrize("model", ["OPENCV", "OPENCV_FISHEYE", "FULL_OPENCV"])
@@ -382,8 +380,10 @@ def test_convert_camera_refuses_what_the_target_cannot_hold(tmp_path, capsys):
 
 
 def test_convert_camera_keeps_every_camera_of_a_colmap_file(tmp_path, capsys):
-    cams = {3: CameraFile(cg.Camera("SIMPLE_RADIAL", params("SIMPLE_RADIAL")), SIZE),
-            8: CameraFile(cg.Camera("OPENCV_FISHEYE", params("OPENCV_FISHEYE")), (1280, 960))}
+    cams = {
+        3: CameraFile(cg.Camera("SIMPLE_RADIAL", params("SIMPLE_RADIAL")), SIZE),
+        8: CameraFile(cg.Camera("OPENCV_FISHEYE", params("OPENCV_FISHEYE")), (1280, 960)),
+    }
     src = tmp_path / "cameras.txt"
     camera_io.write_colmap_cameras(src, cams)
     assert main(["convert-camera", str(src), str(tmp_path / "cameras.bin")]) == 0
@@ -429,13 +429,13 @@ def test_mrcal_files_of_mrcals_test_suite(tmp_path):
         expected = cg.Camera(model, params(model))
         assert got == (expected if model != "SIMPLE_RADIAL" else expected.to_model("OPENCV"))
     path = tmp_path / "bad.cameramodel"
-    for text, match in [("{'lensmodel': 'LENSMODEL_CAHVOR', 'intrinsics': [], 'imagersize': [4, 4]}", "lensmodel: expected one of"),
-                        ("{'lensmodel': 'LENSMODEL_OPENCV4', 'intrinsics': [1, 1, 0, 0, 0, 0, 0], 'imagersize': [4, 4]}",
-                         "intrinsics: expected 8 numbers, got 7"),
-                        ("{'lensmodel': 'LENSMODEL_PINHOLE', 'intrinsics': [1, 1, 0, True], 'imagersize': [4, 4]}",
-                         r"intrinsics\[3\]: expected a number, got true"),
-                        ("{'lensmodel': 'LENSMODEL_PINHOLE',\n 'intrinsics': [1, 1, 0, 0],, }", "bad.cameramodel:2: expected mrcal's"),
-                        ("{'lensmodel': 'LENSMODEL_PINHOLE', 'intrinsics': [1, 1, 0, 0]}", "image_size: ")]:
+    for text, match in [
+        ("{'lensmodel': 'LENSMODEL_CAHVOR', 'intrinsics': [], 'imagersize': [4, 4]}", "lensmodel: expected one of"),
+        ("{'lensmodel': 'LENSMODEL_OPENCV4', 'intrinsics': [1, 1, 0, 0, 0, 0, 0], 'imagersize': [4, 4]}", "intrinsics: expected 8 numbers, got 7"),
+        ("{'lensmodel': 'LENSMODEL_PINHOLE', 'intrinsics': [1, 1, 0, True], 'imagersize': [4, 4]}", r"intrinsics\[3\]: expected a number, got true"),
+        ("{'lensmodel': 'LENSMODEL_PINHOLE',\n 'intrinsics': [1, 1, 0, 0],, }", "bad.cameramodel:2: expected mrcal's"),
+        ("{'lensmodel': 'LENSMODEL_PINHOLE', 'intrinsics': [1, 1, 0, 0]}", "image_size: "),
+    ]:
         path.write_text(text)
         with pytest.raises(InvalidArgumentError, match=match):
             camera_io.read_camera(path)

@@ -5,9 +5,7 @@ import json
 import cv2
 import numpy as np
 import pytest
-
-from camgeom import ChapterCamera, Distortion, Intrinsics, InvalidArgumentError, PinholeCamera
-from camgeom import camera_io
+from camgeom import ChapterCamera, Distortion, Intrinsics, InvalidArgumentError, PinholeCamera, camera_io
 from camgeom.camera_io import CameraFile
 
 BOUGUET = Intrinsics(657.46290, 657.94673, 303.13665, 242.56935)
@@ -27,12 +25,13 @@ def same_camera(a, b):
 
 CAMERAS = [
     CameraFile(PinholeCamera(BOUGUET, distortion=BOUGUET_KC), (640, 480)),
-    CameraFile(PinholeCamera(Intrinsics(1000.0, 990.0, 640.0, 360.0, skew=0.25),
-                             distortion=Distortion.chapter_radial(-0.2, 0.03), rvec=[0.1, 0.2, -0.3], T=[1, 2, 3])),
-    CameraFile(PinholeCamera(BOUGUET, distortion=[0.1, -0.2, 0.001, 0.002, 0.01, 0.02, 0.03, 0.04],
-                             R=cv2.Rodrigues(np.array([0.3, 0.0, 0.1]))[0]), (4000, 2200)),
-    CameraFile(ChapterCamera.from_physical(8.0, (0.01, 0.011), (320.0, 240.0), R=np.diag([1.0, -1, -1]),
-                                           T=[0, 0, 5], radial=(-2e-3, 5e-6)), (640, 480)),
+    CameraFile(
+        PinholeCamera(Intrinsics(1000.0, 990.0, 640.0, 360.0, skew=0.25), distortion=Distortion.chapter_radial(-0.2, 0.03), rvec=[0.1, 0.2, -0.3], T=[1, 2, 3])
+    ),
+    CameraFile(
+        PinholeCamera(BOUGUET, distortion=[0.1, -0.2, 0.001, 0.002, 0.01, 0.02, 0.03, 0.04], R=cv2.Rodrigues(np.array([0.3, 0.0, 0.1]))[0]), (4000, 2200)
+    ),
+    CameraFile(ChapterCamera.from_physical(8.0, (0.01, 0.011), (320.0, 240.0), R=np.diag([1.0, -1, -1]), T=[0, 0, 5], radial=(-2e-3, 5e-6)), (640, 480)),
     CameraFile(ChapterCamera(BOUGUET, T=[0.5, 0, 2])),
     # an ideal lens from physical parameters keeps its pixel size (and so its focal length in mm)
     CameraFile(ChapterCamera.from_physical(8.0, (0.005, 0.0052), (320.0, 240.0), T=[0, 0, 5])),
@@ -88,8 +87,7 @@ def test_opencv_yaml_written_by_cv2_is_read(tmp_path):
         np.testing.assert_array_equal(f.camera.params[4:], dist)
 
 
-@pytest.mark.parametrize("cam", [CAMERAS[0], CameraFile(PinholeCamera(BOUGUET), None),
-                                 CameraFile(CAMERAS[2].camera, (4000, 2200))])
+@pytest.mark.parametrize("cam", [CAMERAS[0], CameraFile(PinholeCamera(BOUGUET), None), CameraFile(CAMERAS[2].camera, (4000, 2200))])
 def test_opencv_yaml_written_by_camgeom_is_read_by_cv2(tmp_path, cam):
     path = tmp_path / "calib.yaml"
     camera_io.write_opencv_yaml(path, cam, drop_pose=True)
@@ -141,7 +139,10 @@ def test_colmap_round_trip_keeps_every_model_and_value(tmp_path):
     assert cams[5].camera.model == "FULL_OPENCV" and len(cams[5].camera.params) == 12
     out = tmp_path / "out.txt"
     camera_io.write_colmap_cameras(out, cams)
-    data = lambda t: [line.split() for line in t.splitlines() if not line.startswith("#")]
+
+    def data(t):
+        return [line.split() for line in t.splitlines() if not line.startswith("#")]
+
     a, b = data(COLMAP_TXT), data(out.read_text())
     assert [r[:4] for r in a] == [r[:4] for r in b]
     # parameters survive up to the rounding of the -0.5 / +0.5 shift (1 ulp of values ~1e3)
@@ -163,10 +164,12 @@ def test_colmap_projection_matches_the_same_camera_in_opencv(tmp_path):
 
 def test_colmap_errors(tmp_path):
     path = tmp_path / "cameras.txt"
-    for text, match in [("1 THIN_PRISM 10 10 1 2 3 4 5 6 7 8 9 10 11 12\n", "expected a model"),
-                        ("1 PINHOLE 640 480 1 2 3\n", r"expected 4 parameters \(fx, fy, cx, cy\) for PINHOLE"),
-                        ("1 PINHOLE 640 480 a b c d\n", "expected a number"),
-                        ("# nothing\n", "expected at least one camera")]:
+    for text, match in [
+        ("1 THIN_PRISM 10 10 1 2 3 4 5 6 7 8 9 10 11 12\n", "expected a model"),
+        ("1 PINHOLE 640 480 1 2 3\n", r"expected 4 parameters \(fx, fy, cx, cy\) for PINHOLE"),
+        ("1 PINHOLE 640 480 a b c d\n", "expected a number"),
+        ("# nothing\n", "expected at least one camera"),
+    ]:
         path.write_text(text)
         with pytest.raises(InvalidArgumentError, match=match):
             camera_io.read_colmap_cameras(path)

@@ -4,27 +4,40 @@ the round trip pixel -> ray -> pixel over each model's valid field of view."""
 
 from __future__ import annotations
 
+import camgeom as cg
 import numpy as np
 import pytest
-
-import camgeom as cg
 
 cv2 = pytest.importorskip("cv2")
 
 # coefficients of a real-looking lens of each model (COLMAP's order)
 COEFFS = {
-    "SIMPLE_PINHOLE": [], "PINHOLE": [], "SIMPLE_RADIAL": [-0.12], "RADIAL": [-0.25, 0.1],
-    "OPENCV": [-0.254, 0.121, -0.00021, 0.00002], "OPENCV_FISHEYE": [-0.013, -0.0034, 0.0021, -0.0005],
-    "FULL_OPENCV": [-0.28, 0.09, 0.001, -0.0007, -0.02, 0.1, 0.02, -0.01], "FOV": [0.9],
-    "SIMPLE_RADIAL_FISHEYE": [0.02], "RADIAL_FISHEYE": [0.02, -0.003],
+    "SIMPLE_PINHOLE": [],
+    "PINHOLE": [],
+    "SIMPLE_RADIAL": [-0.12],
+    "RADIAL": [-0.25, 0.1],
+    "OPENCV": [-0.254, 0.121, -0.00021, 0.00002],
+    "OPENCV_FISHEYE": [-0.013, -0.0034, 0.0021, -0.0005],
+    "FULL_OPENCV": [-0.28, 0.09, 0.001, -0.0007, -0.02, 0.1, 0.02, -0.01],
+    "FOV": [0.9],
+    "SIMPLE_RADIAL_FISHEYE": [0.02],
+    "RADIAL_FISHEYE": [0.02, -0.003],
     "THIN_PRISM_FISHEYE": [0.05, -0.01, 0.001, -0.002, 0.001, 0.0, 0.0007, -0.0004],
     "RAD_TAN_THIN_PRISM_FISHEYE": [0.03, -0.01, 0.002, 0.0, 0.0, 0.0, 0.001, -0.0008, 0.0005, 0.0001, -0.0004, 0.0002],
-    "SIMPLE_DIVISION": [-0.3], "DIVISION": [-0.3], "SIMPLE_FISHEYE": [], "FISHEYE": [], "EUCM": [0.6, 1.1],
+    "SIMPLE_DIVISION": [-0.3],
+    "DIVISION": [-0.3],
+    "SIMPLE_FISHEYE": [],
+    "FISHEYE": [],
+    "EUCM": [0.6, 1.1],
     "EQUIRECTANGULAR": [],
     "OPENCV5": [-0.254, 0.121, -0.00021, 0.00002, -0.01],
     "OPENCV12": [-0.2, 0.05, 0.001, -0.002, 0.01, 0.02, -0.01, 0.005, 0.001, -0.0005, 0.0008, 0.0002],
     "OPENCV14": [-0.2, 0.05, 0.001, -0.002, 0.01, 0.02, -0.01, 0.005, 0.001, -0.0005, 0.0008, 0.0002, 0.02, -0.015],
-    "UCM": [0.6], "DOUBLE_SPHERE": [-0.2, 0.59], "CHAPTER_RADIAL": [0.2, 0.02], "LONLAT": [], "CYLINDRICAL": [],
+    "UCM": [0.6],
+    "DOUBLE_SPHERE": [-0.2, 0.59],
+    "CHAPTER_RADIAL": [0.2, 0.02],
+    "LONLAT": [],
+    "CYLINDRICAL": [],
 }
 
 

@@ -2,25 +2,22 @@
 
 from __future__ import annotations
 
-
+import camgeom
 import numpy as np
 import pytest
-from conftest import shared
-
-import camgeom
 from camgeom import InvalidArgumentError, find_checkerboard
+from conftest import shared
 
 # --- synthetic boards ------------------------------------------------------------------------
 
 
-def render_board(cols, rows, image_from_board, shape, square=1.0, supersample=4, blur=0.0, rng=None, noise=0.0,
-                 margin=0.0):
+def render_board(cols, rows, image_from_board, shape, square=1.0, supersample=4, blur=0.0, rng=None, noise=0.0, margin=0.0):
     """A board of (cols + 1) x (rows + 1) squares of `square` board units, no white margin unless
     `margin` > 0, seen through the homography `image_from_board` (board units -> pixels), on a
     grey background. Returns the uint8 image and the true inner corners, row-major."""
     h, w = shape
     s = supersample
-    ys, xs = np.mgrid[0:h * s, 0:w * s]
+    ys, xs = np.mgrid[0 : h * s, 0 : w * s]
     px = (xs + 0.5) / s - 0.5
     py = (ys + 0.5) / s - 0.5
     board_from_image = np.linalg.inv(image_from_board)
@@ -47,9 +44,7 @@ def render_board(cols, rows, image_from_board, shape, square=1.0, supersample=4,
 
 def oblique_homography(scale=22.0, offset=(60.0, 50.0), tilt=0.0006, shear=0.15, angle=0.2):
     c, s = np.cos(angle), np.sin(angle)
-    return np.array([[scale * c, -scale * s + shear * scale, offset[0]],
-                     [scale * s, scale * c, offset[1]],
-                     [tilt * scale, 0.5 * tilt * scale, 1.0]])
+    return np.array([[scale * c, -scale * s + shear * scale, offset[0]], [scale * s, scale * c, offset[1]], [tilt * scale, 0.5 * tilt * scale, 1.0]])
 
 
 def match_symmetry(found, truth, cols, rows):

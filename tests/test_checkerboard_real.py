@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from camgeom import find_checkerboard
 from conftest import shared
 from PIL import Image
-
-from camgeom import find_checkerboard
 
 OPENCV_PATTERN = (9, 6)  # OpenCV's sample stereo set: 10 x 7 squares
 BOUGUET_PATTERN = (12, 13)
@@ -88,7 +87,8 @@ def test_no_grid_for_a_board_of_another_size(images, pattern, wrong_sizes):
             r = find_checkerboard(img, size)
             assert not r.found, (path.name, size)
             named += f"found {pattern[0]} x {pattern[1]} inner corners" in r.reason.replace(
-                f"found {pattern[1]} x {pattern[0]}", f"found {pattern[0]} x {pattern[1]}")
+                f"found {pattern[1]} x {pattern[0]}", f"found {pattern[0]} x {pattern[1]}"
+            )
     # Nearly every refusal names the board's true size (one Bouguet image has its board's
     # edge partly off the image: its size cannot be vouched for).
     total = len(images()) * len(wrong_sizes)

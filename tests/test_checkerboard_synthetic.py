@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from board_scenes import PATTERN, corner_errors, scene
-
 from camgeom import find_checkerboard
 
 cv2 = pytest.importorskip("cv2")
@@ -51,8 +50,10 @@ def test_median_corner_error_no_larger_than_findChessboardCornersSB(outcomes):
     both = [o for o in outcomes if o[3] is not None and o[5] is not None]
     ours_both = np.concatenate([o[3] for o in both])
     theirs_both = np.concatenate([o[5] for o in both])
-    print(f"median corner error: camgeom {np.median(ours):.3f} px, SB {np.median(theirs):.3f} px; "
-          f"on the {len(both)} scenes both found: {np.median(ours_both):.3f} vs {np.median(theirs_both):.3f} px")
+    print(
+        f"median corner error: camgeom {np.median(ours):.3f} px, SB {np.median(theirs):.3f} px; "
+        f"on the {len(both)} scenes both found: {np.median(ours_both):.3f} vs {np.median(theirs_both):.3f} px"
+    )
     assert np.median(ours) <= np.median(theirs)
     assert np.median(ours_both) <= np.median(theirs_both)
 

@@ -9,7 +9,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from camgeom.cli import main
 from camgeom.imageio import write_image
 
@@ -63,8 +62,10 @@ def test_out_of_range_numbers_are_usage_errors(pairs, capsys, extra, needle):
 
 
 def test_sizes_and_indices_are_checked(image, tmp_path, capsys):
-    for argv in (["warp", str(image), "--homography", "x", "-o", str(tmp_path / "o.png"), "--size", "1e30x5"],
-                 ["mosaic", str(image), "--homographies", "identity", "-o", str(tmp_path / "m.png"), "--reference", "-1"]):
+    for argv in (
+        ["warp", str(image), "--homography", "x", "-o", str(tmp_path / "o.png"), "--size", "1e30x5"],
+        ["mosaic", str(image), "--homographies", "identity", "-o", str(tmp_path / "m.png"), "--reference", "-1"],
+    ):
         with pytest.raises(SystemExit) as e:
             main(argv)
         assert e.value.code == 2
@@ -150,8 +151,9 @@ def test_calibrate_refuses_an_image_size_the_images_do_not_have(tmp_path, capsys
     from conftest import shared
 
     imgs = str(shared("bouguet_calib_example", "Image1.tif")).replace("Image1.tif", "Image[1-3].tif")
-    code, err = _run(["calibrate", "--images", imgs, "--board", "12x13", "--square", "30", "--image-size", "800x600",
-                      "-o", str(tmp_path / "cal"), "-q"], capsys)
+    code, err = _run(
+        ["calibrate", "--images", imgs, "--board", "12x13", "--square", "30", "--image-size", "800x600", "-o", str(tmp_path / "cal"), "-q"], capsys
+    )
     assert code == 2 and "800x600 was given, but the images are 640x480" in _one_line(err)
 
 

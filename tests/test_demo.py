@@ -2,9 +2,8 @@
 
 import json
 
-import numpy as np
-
 import camgeom
+import numpy as np
 from camgeom import demo
 from camgeom.cli import main as cli_main
 from camgeom.imageio import read_image

@@ -5,7 +5,6 @@ import math
 import cv2
 import numpy as np
 import pytest
-
 from camgeom import Distortion, Intrinsics, InvalidArgumentError, PinholeCamera
 
 
@@ -20,8 +19,7 @@ def test_brown_conrady_matches_cv2_on_normalised_points(rng):
     assert d.model == "brown_conrady" and d.closed_form_direction == "ideal_to_distorted"
     p = rng.uniform(-0.7, 0.7, (1000, 2))
     got, ok = d.distorted_from_ideal(p)
-    ref, _ = cv2.projectPoints(np.column_stack([p, np.ones(len(p))]), np.zeros(3), np.zeros(3),
-                               np.eye(3), np.array(coeffs))
+    ref, _ = cv2.projectPoints(np.column_stack([p, np.ones(len(p))]), np.zeros(3), np.zeros(3), np.eye(3), np.array(coeffs))
     # the same polynomial evaluated in float64 at values ~1: rounding ~1e-16
     assert ok.all() and np.abs(got - ref.reshape(-1, 2)).max() < 1e-14
 
@@ -41,8 +39,7 @@ def test_chapter_radial_is_eq4_distorted_to_corrected(rng):
     assert ok.all() and ok2.all() and np.abs(back - xd).max() < 1e-14
 
 
-@pytest.mark.parametrize("coeffs", [[-0.3, 0.1, 0, 0], [-0.3, 0.1, 0.001, -0.002, 0.02],
-                                    [-0.25, 0.12, -0.0011, 0.0007, -0.03, 0.05, 0.01, -0.002]])
+@pytest.mark.parametrize("coeffs", [[-0.3, 0.1, 0, 0], [-0.3, 0.1, 0.001, -0.002, 0.02], [-0.25, 0.12, -0.0011, 0.0007, -0.03, 0.05, 0.01, -0.002]])
 def test_undistortion_round_trip(rng, coeffs):
     d = Distortion.brown_conrady(coeffs)
     p = rng.uniform(-0.6, 0.6, (5000, 2))
@@ -67,8 +64,7 @@ def test_strong_barrel_ideal_grid_is_recovered_to_1e9_px():
     ideal_px = image_grid(*STRONG["size"])
     ideal_n = k.normalized_from_pixel(ideal_px)
     # distorted observations of the ideal grid, computed by OpenCV (an independent forward model)
-    observed = cv2.projectPoints(np.column_stack([ideal_n, np.ones(len(ideal_n))]), np.zeros(3),
-                                 np.zeros(3), k.K, STRONG["coeffs"])[0].reshape(-1, 2)
+    observed = cv2.projectPoints(np.column_stack([ideal_n, np.ones(len(ideal_n))]), np.zeros(3), np.zeros(3), k.K, STRONG["coeffs"])[0].reshape(-1, 2)
     rays, ok = cam.rays(observed)
     err = np.abs(k.pixel_from_normalized(rays[:, :2]) - ideal_px).max()
     assert ok.all()
@@ -120,13 +116,16 @@ def test_none_is_the_identity(rng):
     assert d.coefficients.shape == (0,) and repr(d) == "Distortion.none()"
 
 
-@pytest.mark.parametrize("bad, match", [
-    ([0.1, 0.2, 0.3], "coefficients: expected a vector of 4 or 5 or 8 or 12 or 14 values, got shape"),
-    ([0.1] * 6, "coefficients: expected a vector of 4 or 5 or 8 or 12 or 14 values"),
-    ([0.1, math.nan, 0, 0], "coefficients: expected finite values"),
-    ([[0.1, 0.2], [0.0, 0.0]], "coefficients: expected a vector"),
-    (["a", "b", "c", "d"], "coefficients: expected an array of real numbers"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ([0.1, 0.2, 0.3], "coefficients: expected a vector of 4 or 5 or 8 or 12 or 14 values, got shape"),
+        ([0.1] * 6, "coefficients: expected a vector of 4 or 5 or 8 or 12 or 14 values"),
+        ([0.1, math.nan, 0, 0], "coefficients: expected finite values"),
+        ([[0.1, 0.2], [0.0, 0.0]], "coefficients: expected a vector"),
+        (["a", "b", "c", "d"], "coefficients: expected an array of real numbers"),
+    ],
+)
 def test_bad_coefficients_are_refused(bad, match):
     with pytest.raises(InvalidArgumentError, match=match):
         Distortion.brown_conrady(bad)

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+import camgeom
 import cv2
 import numpy as np
 import pytest
 from scipy.optimize import least_squares
-
-import camgeom
 
 K_TRUE = np.array([[820.0, 0.0, 315.0], [0.0, 800.0, 245.0], [0.0, 0.0, 1.0]])
 RVEC_TRUE = np.array([0.25, -0.35, 0.1])

@@ -1,9 +1,7 @@
 """``camgeom calibrate-dlt``: pairs in, chapter parameters out, a camera file that reprojects them."""
 
-import numpy as np
-import pytest
-
 import camgeom
+import numpy as np
 from camgeom.camera_io import read_camera
 from camgeom.cli import main
 

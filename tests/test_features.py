@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import io
 
+import camgeom as cg
 import numpy as np
 import pytest
-
-from conftest import shared
-
-import camgeom as cg
 from camgeom import errors
+from conftest import shared
 
 cv2 = pytest.importorskip("cv2")
 
@@ -166,11 +164,14 @@ def test_synthetic_pairs_hpatches_share_within_1_and_5_px_at_least_opencv(synthe
     assert np.median(ours) <= np.median(theirs)
 
 
-@pytest.mark.xfail(strict=True, reason="within 3 px camgeom has 0.900 of the pairs and OpenCV 0.917 (one pair of 60): "
-                   "besides 3 brick pairs both miss, camgeom's misses are rocket blur/all at 0.1 (27-41 matches, 5 px) "
-                   "and cameraman all at 0.2 (3.3 px, matches in the middle, extrapolated to the corners). Tried "
-                   "and not kept: guided matching near the first fit (0.917 within 3 px, but 0.78 instead of 0.80 "
-                   "within 1 px and a worse median) and refits weighted by keypoint scale (no change at 3 px)")
+@pytest.mark.xfail(
+    strict=True,
+    reason="within 3 px camgeom has 0.900 of the pairs and OpenCV 0.917 (one pair of 60): "
+    "besides 3 brick pairs both miss, camgeom's misses are rocket blur/all at 0.1 (27-41 matches, 5 px) "
+    "and cameraman all at 0.2 (3.3 px, matches in the middle, extrapolated to the corners). Tried "
+    "and not kept: guided matching near the first fit (0.917 within 3 px, but 0.78 instead of 0.80 "
+    "within 1 px and a worse median) and refits weighted by keypoint scale (no change at 3 px)",
+)
 def test_synthetic_pairs_hpatches_share_within_3_px_at_least_opencv(synthetic_errors):
     ours, theirs = synthetic_errors
     assert (ours <= 3).mean() >= (theirs <= 3).mean()

@@ -2,11 +2,9 @@
 
 import numpy as np
 import pytest
-
-from conftest import shared
-
 from camgeom.cli import main
 from camgeom.imageio import read_image
+from conftest import shared
 
 
 def project(h, p):

@@ -1,10 +1,9 @@
 """Homographies: exact 4-point fits, least squares, application, and the boundary."""
 
+import camgeom as cg
 import cv2
 import numpy as np
 import pytest
-
-import camgeom as cg
 from camgeom import errors
 
 H_TRUE = np.array([[0.9, 0.05, 30.0], [-0.08, 1.1, 12.0], [2e-4, -1e-4, 1.0]])
@@ -113,9 +112,14 @@ def test_boundary_shapes_dtypes_and_options():
         cg.find_homography(sq, sq, method="magic")
     with pytest.raises(errors.InvalidArgumentError, match="ransac"):
         cg.find_homography(sq, sq, threshold=2.0)
-    for kw, name in [({"threshold": -1.0}, "threshold"), ({"threshold": np.nan}, "threshold"),
-                     ({"confidence": 1.0}, "confidence"), ({"max_iterations": 0}, "max_iterations"),
-                     ({"max_iterations": -5}, "max_iterations"), ({"seed": -1}, "seed")]:
+    for kw, name in [
+        ({"threshold": -1.0}, "threshold"),
+        ({"threshold": np.nan}, "threshold"),
+        ({"confidence": 1.0}, "confidence"),
+        ({"max_iterations": 0}, "max_iterations"),
+        ({"max_iterations": -5}, "max_iterations"),
+        ({"seed": -1}, "seed"),
+    ]:
         with pytest.raises(errors.InvalidArgumentError, match=name):
             cg.find_homography(sq, sq, method="ransac", **kw)
     with pytest.raises(TypeError):

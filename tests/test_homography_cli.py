@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from camgeom.cli import main
 
 H_TRUE = np.array([[0.9, 0.05, 30.0], [-0.08, 1.1, 12.0], [2e-4, -1e-4, 1.0]])
@@ -45,8 +44,7 @@ def test_least_squares_to_stdout_reads_like_the_oxford_files(tmp_path, capsys):
     src = np.array([[0.0, 0.0], [799.0, 0.0], [799.0, 639.0], [0.0, 639.0], [400.0, 300.0]])
     path = tmp_path / "p.csv"
     # Columns in another order, plus one unused column.
-    np.savetxt(path, np.c_[project(H_TRUE, src), np.arange(5), src], delimiter=",",
-               header="x_dst,y_dst,id,x_src,y_src", comments="", fmt="%.17g")
+    np.savetxt(path, np.c_[project(H_TRUE, src), np.arange(5), src], delimiter=",", header="x_dst,y_dst,id,x_src,y_src", comments="", fmt="%.17g")
     assert main(["homography", str(path)]) == 0
     captured = capsys.readouterr()
     h = np.loadtxt(captured.out.splitlines())
@@ -71,7 +69,6 @@ def test_errors_are_messages_and_exit_code_2(tmp_path, capsys):
 def test_console_script_runs(pairs_csv, tmp_path):
     exe = Path(sys.executable).with_name("camgeom")
     out = tmp_path / "H.txt"
-    r = subprocess.run([str(exe), "homography", str(pairs_csv), "--ransac", "-o", str(out)],
-                       capture_output=True, text=True, check=False)
+    r = subprocess.run([str(exe), "homography", str(pairs_csv), "--ransac", "-o", str(out)], capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stderr
     assert np.loadtxt(out).shape == (3, 3)

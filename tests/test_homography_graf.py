@@ -1,11 +1,9 @@
 """Robust homography on real data: Oxford graf img1 -> img3 against its ground truth."""
 
+import camgeom as cg
 import numpy as np
 import pytest
-
 from conftest import shared
-
-import camgeom as cg
 
 cv2 = pytest.importorskip("cv2")
 

@@ -1,10 +1,9 @@
 """Robust homography estimation: accuracy with 50% outliers, reproducibility, failure modes."""
 
+import camgeom as cg
 import cv2
 import numpy as np
 import pytest
-
-import camgeom as cg
 from camgeom import errors
 
 H_TRUE = np.array([[0.9, 0.05, 30.0], [-0.08, 1.1, 12.0], [2e-4, -1e-4, 1.0]])

@@ -4,13 +4,12 @@ atomic writes, and typed errors."""
 
 from __future__ import annotations
 
-import zlib
 import struct
+import zlib
 
 import cv2
 import numpy as np
 import pytest
-
 from camgeom.errors import FileAccessError, InvalidArgumentError
 from camgeom.imageio import DEFAULT_MAX_IMAGE_PIXELS, check_image_writable, read_image, write_image
 
@@ -112,7 +111,12 @@ def _one_bit_png(width: int, height: int) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
 
     row = b"\0" + b"\0" * ((width + 7) // 8)
-    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 1, 0, 0, 0, 0)) + chunk(b"IDAT", zlib.compress(row * height, 9)) + chunk(b"IEND", b"")
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 1, 0, 0, 0, 0))
+        + chunk(b"IDAT", zlib.compress(row * height, 9))
+        + chunk(b"IEND", b"")
+    )
 
 
 def test_decompression_bomb_is_refused_from_its_header(tmp_path):

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+import camgeom
 import numpy as np
 import pytest
-
-import camgeom
 from camgeom import errors
-from test_models_support import K, P, look_at, project, rotation
+from test_models_support import K, P, project, rotation
 
 R0 = rotation([0.3, -0.5, 0.2])
 T0 = np.array([0.2, -0.3, 20.0])

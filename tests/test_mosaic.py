@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import camgeom
 import numpy as np
 import pytest
-
-import camgeom
 from camgeom.errors import DegenerateGeometryError, InvalidArgumentError
 from conftest import shared
 
@@ -87,9 +86,7 @@ def test_graf_first_and_last_in_the_overlap():
     in3 = np.zeros_like(in1)
     in3[y : y + h, x : x + w] = True
     # The warp of img1 alone, as the engine does it (the mosaic warps in float32, rounds once).
-    warped1, mask1 = camgeom.warp_perspective(
-        img1.astype(np.float32), first.canvas_from_image[0], size=in1.shape[::-1], border="replicate"
-    )
+    warped1, mask1 = camgeom.warp_perspective(img1.astype(np.float32), first.canvas_from_image[0], size=in1.shape[::-1], border="replicate")
     warped1 = np.clip(np.floor(warped1 + 0.5), 0, 255).astype(np.uint8)
     overlap = mask1 & in3
     assert overlap.sum() > 100_000
@@ -235,8 +232,7 @@ def test_progress_is_reported_and_its_errors_raised():
     rng = np.random.default_rng(2)
     img = rng.integers(0, 256, size=(30, 40, 3), dtype=np.uint8)
     calls = []
-    res = camgeom.mosaic([img, img], [np.eye(3), H], blend="multiband", gain_compensation=True, tile_size=16,
-                         progress=lambda d, t, s: calls.append((s, d, t)))
+    res = camgeom.mosaic([img, img], [np.eye(3), H], blend="multiband", gain_compensation=True, tile_size=16, progress=lambda d, t, s: calls.append((s, d, t)))
     # The gains (one step), then the canvas's 16-pixel tiles, made in batches (of 4 per thread),
     # each batch reported.
     h, w = res.image.shape[:2]

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+import camgeom
 import numpy as np
 import pytest
-
-import camgeom
-from camgeom.stitch import load_alignment
 from camgeom.cli import main
+from camgeom.stitch import load_alignment
 from conftest import shared
 
 PIL = pytest.importorskip("PIL.Image")
@@ -49,9 +48,8 @@ def test_cli_quiet_first(tmp_path, capsys):
 def test_mosaic_from_correspondences_equals_the_mosaic_from_their_homography(tmp_path):
     # The shipped demo scene: the homography estimated by the CLI from pairs.csv must give the
     # same mosaic as find_homography on the same pairs (same seed, same threshold).
-    import numpy as np
-
     import camgeom
+    import numpy as np
     from camgeom import demo
     from camgeom.cli import main
     from camgeom.cli.homography import read_pairs
@@ -59,8 +57,9 @@ def test_mosaic_from_correspondences_equals_the_mosaic_from_their_homography(tmp
 
     scene = demo.SCENE_DIR
     out = tmp_path / "m.png"
-    code = main(["mosaic", str(scene / "view1.png"), str(scene / "view2.png"), "--homographies",
-                 str(scene / "pairs.csv"), "identity", "-o", str(out), "--quiet"])
+    code = main(
+        ["mosaic", str(scene / "view1.png"), str(scene / "view2.png"), "--homographies", str(scene / "pairs.csv"), "identity", "-o", str(out), "--quiet"]
+    )
     assert code == 0
     src, dst = read_pairs(str(scene / "pairs.csv"))
     H = camgeom.find_homography(src, dst, method="ransac", threshold=3.0, seed=0).dst_from_src
@@ -116,8 +115,24 @@ def test_mosaic_from_matches_leaves_out_the_unrelated_image_and_writes_what_othe
     csv = tmp_path / "matches.csv"
     write_matches(csv, names, matches)
     out, js, graph = tmp_path / "m.png", tmp_path / "align.json", tmp_path / "graph.png"
-    rc = main(["mosaic", *paths, "--matches", str(csv), "-o", str(out), "--save-alignment", str(js), "--graph", str(graph),
-               "--blend", "multiband", "--seams", "graphcut"])
+    rc = main(
+        [
+            "mosaic",
+            *paths,
+            "--matches",
+            str(csv),
+            "-o",
+            str(out),
+            "--save-alignment",
+            str(js),
+            "--graph",
+            str(graph),
+            "--blend",
+            "multiband",
+            "--seams",
+            "graphcut",
+        ]
+    )
     assert rc == 0
     cap = capsys.readouterr()
     assert "left out: stranger.png: no pair with it was verified" in cap.out
@@ -214,7 +229,7 @@ def test_an_unrelated_photograph_is_left_out_and_named(tmp_path, capsys):
 
 
 def test_a_turning_camera_makes_a_cylindrical_panorama_from_matches(tmp_path, capsys):
-    from test_panorama import F, W, correspondences, render, turn
+    from test_panorama import F, correspondences, render, turn
 
     rs = turn()
     names = [f"view{k}.png" for k in range(len(rs))]

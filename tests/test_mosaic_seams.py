@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import camgeom
 import numpy as np
 import pytest
-
-import camgeom
 
 ndimage = pytest.importorskip("scipy.ndimage")
 
@@ -33,9 +32,18 @@ def object_sources(out, a, wall):
     runs along it), which pixels come from view a (the wall) and which from view b (the object)."""
     region = out[64:96, 134:166, :3].astype(int)
     from_a = np.abs(region - wall[64:96, 134:166]).max(axis=2) <= 2
-    b_obj = np.stack([200 + 50 * np.sin(np.arange(40) / 3.0)[None, :] + 0 * np.arange(40)[:, None],
-                      230 + 20 * np.cos(np.arange(40) / 4.0)[:, None] + 0 * np.arange(40)[None, :],
-                      40 + 0 * np.zeros((40, 40))], -1).astype(np.uint8)[4:36, 4:36].astype(int)
+    b_obj = (
+        np.stack(
+            [
+                200 + 50 * np.sin(np.arange(40) / 3.0)[None, :] + 0 * np.arange(40)[:, None],
+                230 + 20 * np.cos(np.arange(40) / 4.0)[:, None] + 0 * np.arange(40)[None, :],
+                40 + 0 * np.zeros((40, 40)),
+            ],
+            -1,
+        )
+        .astype(np.uint8)[4:36, 4:36]
+        .astype(int)
+    )
     from_b = np.abs(region - b_obj).max(axis=2) <= 2
     return from_a, from_b
 

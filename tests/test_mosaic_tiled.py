@@ -7,10 +7,9 @@ from __future__ import annotations
 import json
 import shutil
 
+import camgeom
 import numpy as np
 import pytest
-
-import camgeom
 from camgeom.cli import main
 from conftest import shared
 

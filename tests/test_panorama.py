@@ -3,10 +3,9 @@ panorama on a sphere and a cylinder, against the synthetic sky the views were re
 
 from __future__ import annotations
 
+import camgeom
 import numpy as np
 import pytest
-
-import camgeom
 from camgeom.errors import InvalidArgumentError
 
 # Views of 320 x 240 at f = 260 (a 63 degree field of view) for the panoramas; the alignment

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import camgeom
 import numpy as np
 import pytest
-
-import camgeom
 from camgeom import errors
 from test_models_support import K, P, look_at, project
 
@@ -176,8 +175,11 @@ def test_backprojection_with_affine_cameras(rng):
 def test_backprojection_through_a_distorted_camera():
     import camgeom as cg
 
-    cam = cg.Camera("OPENCV5", [800.0, 790.0, 320.0, 240.0, -0.25, 0.1, 0.001, -0.002, 0.0],
-                    cam_from_world=cg.Rigid3.look_at([0.5, -0.4, -4.0], [0.0, 0.0, 0.0], [0.0, -1.0, 0.0]))
+    cam = cg.Camera(
+        "OPENCV5",
+        [800.0, 790.0, 320.0, 240.0, -0.25, 0.1, 0.001, -0.002, 0.0],
+        cam_from_world=cg.Rigid3.look_at([0.5, -0.4, -4.0], [0.0, 0.0, 0.0], [0.0, -1.0, 0.0]),
+    )
     rng = np.random.default_rng(0)
     world = np.column_stack([rng.uniform(-1, 1, 200), rng.uniform(-1, 1, 200), np.zeros(200)])
     px, ok = cam.project(world)

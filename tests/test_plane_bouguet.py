@@ -9,11 +9,10 @@ from __future__ import annotations
 
 import re
 
+import camgeom
 import cv2
 import numpy as np
 import pytest
-
-import camgeom
 from conftest import shared
 from test_models_support import rotation
 

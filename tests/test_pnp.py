@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+import camgeom
 import cv2
 import numpy as np
 import pytest
 from conftest import shared
-
-import camgeom
 
 K = np.array([[700.0, 0.0, 320.0], [0.0, 690.0, 240.0], [0.0, 0.0, 1.0]])
 DIST = np.array([-0.2, 0.05, 0.001, -0.001, 0.0])
@@ -49,8 +48,7 @@ def test_agrees_with_opencv_on_noisy_points(planar):
     r = camgeom.solve_pnp(world, px, CAM)
     ok, rv, tv = cv2.solvePnP(world, px, K, DIST, flags=cv2.SOLVEPNP_ITERATIVE)
     assert ok
-    rv, tv = cv2.solvePnPRefineLM(world, px, K, DIST, rv, tv,
-                                  criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-15))
+    rv, tv = cv2.solvePnPRefineLM(world, px, K, DIST, rv, tv, criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-15))
     # Both minimise the same reprojection error; OpenCV's LM stops ~1e-7 from the optimum.
     np.testing.assert_allclose(r.rvec, rv.ravel(), atol=1e-6)
     np.testing.assert_allclose(r.tvec, tv.ravel(), atol=1e-5)
@@ -60,8 +58,7 @@ def test_agrees_with_opencv_on_noisy_points(planar):
 
 
 def test_bouguet_poses_from_published_intrinsics():
-    d = np.loadtxt(shared("bouguet_calib_example", "reference", "corners_Calib_Results_images1-20.csv"),
-                   delimiter=",", skiprows=1)
+    d = np.loadtxt(shared("bouguet_calib_example", "reference", "corners_Calib_Results_images1-20.csv"), delimiter=",", skiprows=1)
     Kb = np.array([[657.46290, 0, 303.13665], [0, 657.94673, 242.56935], [0, 0, 1]])
     kc = np.array([-0.25403, 0.12143, -0.00021, 0.00002, 0.0])
     v = d[d[:, 0] == 1]

@@ -8,13 +8,12 @@ smaller than any convention error (transposed R, wrong sign of T).
 
 from __future__ import annotations
 
+import camgeom
 import cv2
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
-
-import camgeom
 from camgeom import InvalidArgumentError, Rigid3
+from scipy.spatial.transform import Rotation
 
 TOL = 1e-12  # see module docstring
 

@@ -8,13 +8,12 @@ Tolerances: decomposition is a 3x3 Householder QR (backward stable), so K, R and
 
 from __future__ import annotations
 
+import camgeom
 import cv2
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
-
-import camgeom
 from camgeom import ChapterParameters, DegenerateGeometryError, InvalidArgumentError
+from scipy.spatial.transform import Rotation
 
 K = np.array([[812.5, 1.5, 640.3], [0.0, 790.25, 355.7], [0.0, 0.0, 1.0]])
 R = Rotation.from_rotvec([0.4, -1.1, 2.5]).as_matrix()

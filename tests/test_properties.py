@@ -18,13 +18,12 @@ from __future__ import annotations
 import os
 from typing import Callable
 
+import camgeom as cg
 import numpy as np
 import pytest
+from camgeom.errors import InvalidArgumentError
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-import camgeom as cg
-from camgeom.errors import InvalidArgumentError
 
 settings.register_profile("ci", max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("thorough", max_examples=1000, deadline=None)
@@ -86,8 +85,10 @@ finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False, width=64)
 
 
 def points(d: int, lo: int = 1, hi: int = 40):
-    return st.integers(lo, hi).flatmap(lambda n: st.lists(st.lists(finite, min_size=d, max_size=d), min_size=n, max_size=n)).map(
-        lambda rows: np.array(rows, dtype=np.float64)
+    return (
+        st.integers(lo, hi)
+        .flatmap(lambda n: st.lists(st.lists(finite, min_size=d, max_size=d), min_size=n, max_size=n))
+        .map(lambda rows: np.array(rows, dtype=np.float64))
     )
 
 
@@ -217,7 +218,9 @@ IMAGE_FUNCTIONS: dict[str, Callable[[np.ndarray], object]] = {
     "warp_perspective": lambda im: cg.warp_perspective(im, H, size=(29, 19)),
     "warp_perspective.transparent": lambda im: cg.warp_perspective(im, H, size=(29, 19), border="transparent", interpolation="bicubic"),
     "remap": lambda im: cg.remap(im, *np.meshgrid(np.linspace(-2, im.shape[1] + 1, 13), np.linspace(-1, im.shape[0], 7))),
-    "undistort_image": lambda im: cg.undistort_image(im, cg.PinholeCamera(cg.Intrinsics(30.0, 30.0, im.shape[1] / 2, im.shape[0] / 2), distortion=[-0.2, 0.0, 0.0, 0.0]))[:2],
+    "undistort_image": lambda im: cg.undistort_image(
+        im, cg.PinholeCamera(cg.Intrinsics(30.0, 30.0, im.shape[1] / 2, im.shape[0] / 2), distortion=[-0.2, 0.0, 0.0, 0.0])
+    )[:2],
 }
 
 

@@ -3,10 +3,9 @@ silently wrong answer. Each case runs in this process: a crash would fail the wh
 
 from __future__ import annotations
 
+import camgeom as cg
 import numpy as np
 import pytest
-
-import camgeom as cg
 from camgeom.errors import CamgeomError, InvalidArgumentError
 
 

@@ -6,10 +6,9 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import camgeom as cg
 import numpy as np
 import pytest
-
-import camgeom as cg
 from camgeom.rendering import checkerboard_photo, load_mesh, plane_views, render, render_sequence
 
 

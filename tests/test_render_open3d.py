@@ -3,10 +3,9 @@ same rays: for a distorted camera, OpenCV's undistortion (iterated to convergenc
 
 from __future__ import annotations
 
+import camgeom as cg
 import numpy as np
 import pytest
-
-import camgeom as cg
 from camgeom.rendering import render
 
 o3d = pytest.importorskip("open3d")

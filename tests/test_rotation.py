@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import warnings
 
+import camgeom
 import cv2
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
-
-import camgeom
 from camgeom import InvalidArgumentError
+from scipy.spatial.transform import Rotation
 
 TAIT_BRYAN = ["xyz", "xzy", "yxz", "yzx", "zxy", "zyx"]
 PROPER = ["xyx", "xzx", "yxy", "yzy", "zxz", "zyz"]

@@ -10,8 +10,7 @@ import pytest
 def test_stubs_match_the_native_module():
     pytest.importorskip("mypy")
     run = subprocess.run(
-        [sys.executable, "-m", "mypy.stubtest", "camgeom._camgeom",
-         "--allowlist", str(Path(__file__).with_name("stubtest_allowlist.txt"))],
+        [sys.executable, "-m", "mypy.stubtest", "camgeom._camgeom", "--allowlist", str(Path(__file__).with_name("stubtest_allowlist.txt"))],
         capture_output=True,
         text=True,
     )

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import math
 
+import camgeom
 import cv2
 import numpy as np
 import pytest
-
-import camgeom
 from camgeom import errors
 from camgeom.cli import main
 from test_models_support import K, P, look_at, project
@@ -157,8 +156,7 @@ def test_triangulate_cli_reads_camera_files_and_undistorts(tmp_path):
     rng = np.random.default_rng(3)
     K = camgeom.Intrinsics(900.0, 905.0, 320.0, 240.0)
     cams = [
-        camgeom.PinholeCamera(K, distortion=[-0.3, 0.1, 0.001, -0.002, 0.0],
-                              cam_from_world=camgeom.Rigid3.look_at(eye, [0, 0, 0], [0, -1, 0]))
+        camgeom.PinholeCamera(K, distortion=[-0.3, 0.1, 0.001, -0.002, 0.0], cam_from_world=camgeom.Rigid3.look_at(eye, [0, 0, 0], [0, -1, 0]))
         for eye in ([-1.0, 0.0, -6.0], [1.2, 0.3, -6.0])
     ]
     world = rng.uniform(-1, 1, (25, 3))
@@ -171,8 +169,7 @@ def test_triangulate_cli_reads_camera_files_and_undistorts(tmp_path):
         assert ok.all()
         pixels.append(px)
     csv = tmp_path / "pixels.csv"
-    csv.write_text("u1,v1,u2,v2\n" + "".join(
-        ",".join(f"{v:.17g}" for v in (*a, *b)) + "\n" for a, b in zip(*pixels)))
+    csv.write_text("u1,v1,u2,v2\n" + "".join(",".join(f"{v:.17g}" for v in (*a, *b)) + "\n" for a, b in zip(*pixels)))
     out = tmp_path / "points.csv"
     assert main(["triangulate", *paths, "--pixels", str(csv), "--out", str(out)]) == 0
     got = np.loadtxt(out, delimiter=",", skiprows=1)

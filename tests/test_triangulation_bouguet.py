@@ -7,11 +7,10 @@ all that triangulation with a static board and moving cameras needs."""
 
 from __future__ import annotations
 
+import camgeom
 import cv2
 import numpy as np
 import pytest
-
-import camgeom
 from test_plane_bouguet import P_of, corners, published, undistort_pixels
 
 

@@ -4,10 +4,9 @@ the CLI with camera files of every format."""
 
 from __future__ import annotations
 
+import camgeom as cg
 import numpy as np
 import pytest
-
-import camgeom as cg
 from camgeom import camera_io
 from camgeom.camera_io import CameraFile
 from camgeom.cli import main
@@ -27,8 +26,9 @@ def cloud(rng, n: int) -> np.ndarray:
     return np.column_stack([rng.uniform(-1.2, 1.2, n), rng.uniform(-0.9, 0.9, n), rng.uniform(3.0, 5.0, n)])
 
 
-@pytest.mark.parametrize("model", ["OPENCV", "FULL_OPENCV", "OPENCV_FISHEYE", "THIN_PRISM_FISHEYE", "FOV", "DIVISION",
-                                   "EUCM", "DOUBLE_SPHERE", "OPENCV14", "EQUIRECTANGULAR"])
+@pytest.mark.parametrize(
+    "model", ["OPENCV", "FULL_OPENCV", "OPENCV_FISHEYE", "THIN_PRISM_FISHEYE", "FOV", "DIVISION", "EUCM", "DOUBLE_SPHERE", "OPENCV14", "EQUIRECTANGULAR"]
+)
 def test_exact_pixels_give_the_points_back(model, rng):
     cams = rig(model)
     X = cloud(rng, 300)
@@ -96,8 +96,7 @@ def test_noisy_fisheye_pixels_beat_opencv_undistortion_and_triangulation(rng):
 
 
 def test_pinhole_camera_with_distortion_and_bad_mixes(rng):
-    pin = [cg.PinholeCamera(cg.Intrinsics(500.0, 490.0, 319.5, 239.5), distortion=[-0.2, 0.05, 0.001, -0.002],
-                            rvec=r, T=t) for r, t in POSES[:2]]
+    pin = [cg.PinholeCamera(cg.Intrinsics(500.0, 490.0, 319.5, 239.5), distortion=[-0.2, 0.05, 0.001, -0.002], rvec=r, T=t) for r, t in POSES[:2]]
     X = cloud(rng, 50)
     px = [c.project(X)[0] for c in pin]
     t = cg.triangulate_points(pin, px)

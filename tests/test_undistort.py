@@ -3,10 +3,9 @@ OpenCV's initUndistortRectifyMap, straight lines on real data, the CLI and the b
 
 from __future__ import annotations
 
+import camgeom
 import numpy as np
 import pytest
-
-import camgeom
 from camgeom import errors
 from conftest import shared
 
@@ -29,9 +28,7 @@ def border(w, h, per_pixel=4):
     """Pixel centres along the border of a w x h image."""
     xs = np.linspace(0, w - 1, (w - 1) * per_pixel + 1)
     ys = np.linspace(0, h - 1, (h - 1) * per_pixel + 1)
-    return np.concatenate(
-        [np.c_[xs, np.zeros_like(xs)], np.c_[xs, np.full_like(xs, h - 1)], np.c_[np.zeros_like(ys), ys], np.c_[np.full_like(ys, w - 1), ys]]
-    )
+    return np.concatenate([np.c_[xs, np.zeros_like(xs)], np.c_[xs, np.full_like(xs, h - 1)], np.c_[np.zeros_like(ys), ys], np.c_[np.full_like(ys, w - 1), ys]])
 
 
 def to_view(cam, new_k, pixels):

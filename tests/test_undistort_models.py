@@ -3,10 +3,9 @@ cylindrical view, resampled by the warp engine, checked by a round trip through 
 
 from __future__ import annotations
 
+import camgeom as cg
 import numpy as np
 import pytest
-
-import camgeom as cg
 
 FISH = cg.Camera("OPENCV_FISHEYE", [160.0, 159.0, 159.5, 119.5, -0.013, -0.0034, 0.0021, -0.0005])
 
@@ -43,7 +42,9 @@ def test_every_model_has_a_view():
         if names[0] == "w":
             cam = cg.Camera(model, [640.0, 320.0])
         else:
-            co = {"EUCM": [0.6, 1.1], "UCM": [0.6], "DOUBLE_SPHERE": [-0.2, 0.59], "FOV": [0.9]}.get(model, [0.0] * (len(names) - (3 if names[0] == "f" else 4)))
+            co = {"EUCM": [0.6, 1.1], "UCM": [0.6], "DOUBLE_SPHERE": [-0.2, 0.59], "FOV": [0.9]}.get(
+                model, [0.0] * (len(names) - (3 if names[0] == "f" else 4))
+            )
             cam = cg.Camera(model, ([200.0] if names[0] == "f" else [200.0, 200.0]) + [159.5, 119.5] + co)
         mx, my, target = cg.undistortion_maps(cam, (320, 240), view="lonlat", fov=90.0, size=(64, 48))
         assert np.isfinite(mx).mean() > 0.9, model

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+import camgeom
 import numpy as np
 import pytest
-
-import camgeom
 from camgeom import errors
-from test_models_support import K, P, look_at, project, rotation
+from test_models_support import K, P, project, rotation
 
 K0 = K(700.0, 310.0, 250.0)
 R0 = rotation([0.4, -0.6, 0.3])

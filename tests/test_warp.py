@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import camgeom
 import numpy as np
 import pytest
-
-import camgeom
 from camgeom.errors import DegenerateGeometryError, InvalidArgumentError
 from conftest import shared
 
@@ -61,7 +60,7 @@ def test_shapes_dtypes_and_mask(rng, dtype, c):
     sx, sy = source_points(H, 70, 50)
     inside = footprint(sx, sy, 64, 48)
     # Away from the footprint's edge (1e-9 px) the float64 reference decides without ambiguity.
-    edge = (np.minimum.reduce([np.abs(sx + 0.5), np.abs(sx - 63.5), np.abs(sy + 0.5), np.abs(sy - 47.5)]) < 1e-9)
+    edge = np.minimum.reduce([np.abs(sx + 0.5), np.abs(sx - 63.5), np.abs(sy + 0.5), np.abs(sy - 47.5)]) < 1e-9
     np.testing.assert_array_equal(mask[~edge], inside[~edge])
     assert 0 < mask.sum() < mask.size
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import numpy as np
 import camgeom
+import numpy as np
 from camgeom.cli import main
 from camgeom.imageio import read_image, write_image
 from conftest import shared

@@ -1,7 +1,8 @@
 """Type stubs of the native module. One section per area, in the order of crates/camgeom-py/src/lib.rs."""
 
 import os
-from typing import final
+from types import NotImplementedType
+from typing import Any, Callable, Literal, Optional, Self, Sequence, final, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -13,9 +14,6 @@ F64Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
 # --- geometry (rotations, poses) ---
-
-from types import NotImplementedType
-from typing import final
 
 # Rotations. Single item in, single result out; a stack ((N, 3), (N, 3, 3), (N, 4)) gives N results.
 def matrix_from_chapter_angles(angles: ArrayLike) -> F64Array: ...
@@ -303,8 +301,6 @@ class ChapterCamera:
 
 # --- homography ---
 
-from typing import final
-
 @final
 class HomographyFit:
     """The result of find_homography or find_affine: dst_from_src, the inlier mask and diagnostics."""
@@ -454,8 +450,6 @@ def homography_from_images(
 
 # --- warp and mosaic ---
 
-from typing import Literal, Sequence, overload  # noqa: E402  (kept in this section)
-
 _ImageArray = npt.NDArray[np.uint8] | npt.NDArray[np.uint16] | npt.NDArray[np.float32]
 _Interpolation = Literal["nearest", "bilinear", "bicubic"]
 _BorderMode = Literal["constant", "replicate", "reflect", "reflect101", "transparent"]
@@ -513,8 +507,6 @@ def remap(
 
 # -- mosaic --
 
-from typing import Callable, final  # noqa: E402  (kept in this section)
-
 @final
 class MosaicResult:
     @property
@@ -543,6 +535,7 @@ def mosaic(
     tile_size: int | None = None,
     progress: Callable[[int, int, str], object] | None = None,
 ) -> MosaicResult: ...
+
 @final
 class SurfaceMosaicResult:
     @property
@@ -578,6 +571,7 @@ def mosaic_rotations(
     tile_size: int | None = None,
     progress: Callable[[int, int, str], object] | None = None,
 ) -> SurfaceMosaicResult: ...
+
 @final
 class MosaicPlan:
     """A mosaic's plan, from which any region of the canvas is made alone (camgeom.tiled)."""
@@ -691,10 +685,6 @@ def align_images(
 
 # --- models (chapter models, plane camera, vanishing points, triangulation, DLT, PnP) ---
 
-from typing import Any, Sequence
-
-from typing_extensions import Self, final
-
 @final
 class ProjectiveCamera:
     """Perspective camera from a 3x4 matrix M = K [R | t] (any non-zero scale, no distortion)."""
@@ -807,10 +797,7 @@ def refine_points(
     max_iterations: int = 30,
 ) -> Triangulation: ...
 
-
 # --- checkerboard ---
-
-from typing import final
 
 @final
 class CheckerboardResult:
@@ -839,8 +826,6 @@ def find_checkerboard(
 ) -> CheckerboardResult: ...
 
 # --- calibration ---
-
-from typing import Callable, Optional, Sequence, final
 
 @final
 class PlanarCalibration:
@@ -911,7 +896,6 @@ def calibrate_planar(
     reject_outliers: bool | None = None,
     progress: Optional[Callable[[int, float], object]] = None,
 ) -> PlanarCalibration: ...
-
 def dlt_projection_matrix(world_points: ArrayLike, image_points: ArrayLike) -> F64Array: ...
 
 @final
@@ -1033,9 +1017,6 @@ def check_image_writable(path: str | os.PathLike[str], dtype: str, channels: int
 
 # --- render (meshes, point and line sets, the renderer, camera paths) ---
 
-
-from typing import Literal, Sequence, final  # noqa: E402
-
 _RenderCamera = Camera | PinholeCamera | ChapterCamera | WeakPerspectiveCamera | OrthographicCamera | AffineCamera
 
 @final
@@ -1063,9 +1044,7 @@ class Mesh:
         texture_wrap: Literal["repeat", "clamp"] = "clamp",
     ) -> Mesh: ...
     @staticmethod
-    def checkerboard(
-        squares: tuple[int, int], square: float, *, margin: float = 0.0, R: ArrayLike | None = None, T: ArrayLike | None = None
-    ) -> Mesh: ...
+    def checkerboard(squares: tuple[int, int], square: float, *, margin: float = 0.0, R: ArrayLike | None = None, T: ArrayLike | None = None) -> Mesh: ...
     @staticmethod
     def box(center: ArrayLike, size: ArrayLike) -> Mesh: ...
     @staticmethod

@@ -201,8 +201,9 @@ def text_progress(label: str, stream=None) -> Callable[[int, int], None]:
 # ---------------------------------------------------------------------------------------------
 
 
-def undistort_one(path: str, camera: dict, out_dir: str, new_intrinsics: list[list[float]], size: tuple[int, int] | None,
-                  interpolation: str, max_pixels: int | None = None) -> str:
+def undistort_one(
+    path: str, camera: dict, out_dir: str, new_intrinsics: list[list[float]], size: tuple[int, int] | None, interpolation: str, max_pixels: int | None = None
+) -> str:
     """Undistort one image file into ``out_dir`` (same name) with the camera ``camera`` (a camera
     file's dict, as ``camera_io.camera_to_dict`` gives) onto the pinhole camera
     ``new_intrinsics``; returns the output path. Written atomically."""

@@ -83,8 +83,7 @@ class _Outcome:
     reason: str | None = None
 
 
-def _detect_one(path: Path, pattern_size: tuple[int, int], max_pixels: int | None,
-                overlay_dir: Path | None) -> _Outcome:
+def _detect_one(path: Path, pattern_size: tuple[int, int], max_pixels: int | None, overlay_dir: Path | None) -> _Outcome:
     out = _Outcome(path.name)
     try:
         img = _read_gray(path, max_pixels)
@@ -160,8 +159,7 @@ def _row_colours(rows: int) -> list[tuple[int, int, int]]:
     return [palette[j % len(palette)] for j in range(rows)]
 
 
-def draw_board(image: np.ndarray, pattern_size: tuple[int, int], corners: np.ndarray | None,
-               reason: str | None = None):
+def draw_board(image: np.ndarray, pattern_size: tuple[int, int], corners: np.ndarray | None, reason: str | None = None):
     """A Pillow RGB picture of ``image`` with the board drawn as ``cv2.drawChessboardCorners`` does:
     a ring at each corner and a line through them in order, one colour per row, corner 0 marked;
     without corners, the reason written at the top."""

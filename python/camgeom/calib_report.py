@@ -59,8 +59,7 @@ def _nice_step(span: float) -> float:
 class _Axes:
     """A rectangle of the picture mapped to data coordinates, with ticks and labels."""
 
-    def __init__(self, draw: ImageDraw.ImageDraw, box: tuple[int, int, int, int],
-                 xlim: tuple[float, float], ylim: tuple[float, float], y_down: bool = False):
+    def __init__(self, draw: ImageDraw.ImageDraw, box: tuple[int, int, int, int], xlim: tuple[float, float], ylim: tuple[float, float], y_down: bool = False):
         self.d, self.box, self.xlim, self.ylim, self.y_down = draw, box, xlim, ylim, y_down
 
     def px(self, x: float, y: float) -> tuple[float, float]:
@@ -73,7 +72,7 @@ class _Axes:
         d, f = self.d, _font()
         x0, y0, x1, y1 = self.box
         d.rectangle(self.box, outline=BLACK)
-        for lim, horizontal in ((self.xlim, True), (self.ylim, False))[0 if xticks else 1:]:
+        for lim, horizontal in ((self.xlim, True), (self.ylim, False))[0 if xticks else 1 :]:
             step = _nice_step(lim[1] - lim[0])
             v = math.ceil(lim[0] / step) * step
             while v <= lim[1] + 1e-12:
@@ -193,7 +192,7 @@ def _poses_png(cal, object_points, path: Path) -> None:
         x, y, z = p[..., 0], p[..., 1], p[..., 2]
         # Rotate about the camera's Y (down) axis, then tilt; screen x right, screen y down.
         x1, z1 = ca * x + sa * z, -sa * x + ca * z
-        y1, z2 = ce * y - se * z1, se * y + ce * z1
+        y1 = ce * y - se * z1
         return np.stack([x1, y1], axis=-1)
 
     boards = []
@@ -221,8 +220,7 @@ def _poses_png(cal, object_points, path: Path) -> None:
         d.polygon([ax.px(*p) for p in q], outline=colour, width=2)
         c = ax.px(*q.mean(axis=0))
         d.text(c, str(k + 1), fill=colour, font=_font())
-    d.text((60, 14), f"boards in the camera frame (black: camera, Z forward; depth up to {depth:.0f} board units)",
-           fill=BLACK, font=_font())
+    d.text((60, 14), f"boards in the camera frame (black: camera, Z forward; depth up to {depth:.0f} board units)", fill=BLACK, font=_font())
     save_picture(img, path)
 
 
@@ -248,19 +246,23 @@ def camera_dict(cal) -> dict:
     return d
 
 
-def _markdown(cal, files: dict[str, Path], view_names: Sequence[str] | None = None,
-              failures: dict[str, str] | None = None) -> str:
+def _markdown(cal, files: dict[str, Path], view_names: Sequence[str] | None = None, failures: dict[str, str] | None = None) -> str:
     names = list(view_names) if view_names is not None else [str(i + 1) for i in range(len(cal.per_view_rms))]
     values = dict(zip(cal.camera.parameters(), cal.camera.parameters().values()))
     values["skew"] = float(np.asarray(cal.K)[0, 1])
-    lines = ["# Calibration report", "",
-             f"model {cal.model}; {len(cal.per_view_rms)} views, image {cal.image_size[0]} x {cal.image_size[1]} px, "
-             f"{cal.iterations} Levenberg-Marquardt iterations.", "",
-             f"- RMS error: {cal.rms:.5f} px; pixel error (std x, y): "
-             f"[{cal.pixel_error_std[0]:.5f}, {cal.pixel_error_std[1]:.5f}] px; sigma {cal.sigma:.5f} px",
-             f"- outlier views: {', '.join(names[i] for i in np.flatnonzero(cal.view_outliers)) or 'none'}; outlier corners: "
-             f"{int(sum(np.count_nonzero(o) for o in cal.corner_outliers))} (threshold {cal.corner_threshold:.3f} px)",
-             "", "| parameter | value | +- 3 std | |", "|---|---|---|---|"]
+    lines = [
+        "# Calibration report",
+        "",
+        f"model {cal.model}; {len(cal.per_view_rms)} views, image {cal.image_size[0]} x {cal.image_size[1]} px, "
+        f"{cal.iterations} Levenberg-Marquardt iterations.",
+        "",
+        f"- RMS error: {cal.rms:.5f} px; pixel error (std x, y): [{cal.pixel_error_std[0]:.5f}, {cal.pixel_error_std[1]:.5f}] px; sigma {cal.sigma:.5f} px",
+        f"- outlier views: {', '.join(names[i] for i in np.flatnonzero(cal.view_outliers)) or 'none'}; outlier corners: "
+        f"{int(sum(np.count_nonzero(o) for o in cal.corner_outliers))} (threshold {cal.corner_threshold:.3f} px)",
+        "",
+        "| parameter | value | +- 3 std | |",
+        "|---|---|---|---|",
+    ]
     for name in cal.parameter_names:
         note = "fixed" if name in cal.fixed else ""
         lines.append(f"| {name} | {values[name]:.6g} | {3 * cal.std[name]:.3g} | {note} |")
@@ -283,9 +285,15 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
-def write_report(cal: _camgeom.PlanarCalibration, object_points_per_view: Sequence, image_points_per_view: Sequence,
-                 outdir: str | Path, *, view_names: Sequence[str] | None = None,
-                 failures: dict[str, str] | None = None) -> dict[str, Path]:
+def write_report(
+    cal: _camgeom.PlanarCalibration,
+    object_points_per_view: Sequence,
+    image_points_per_view: Sequence,
+    outdir: str | Path,
+    *,
+    view_names: Sequence[str] | None = None,
+    failures: dict[str, str] | None = None,
+) -> dict[str, Path]:
     """Write the pictures, camera files and report.md of a planar calibration into ``outdir``
     (created if needed). Returns the paths written, by key. ``view_names`` (one per view, e.g. the
     image files) name the views in report.md (default 1..N); ``failures`` (image name -> reason)

@@ -177,8 +177,7 @@ def _simplest(c: ModelCamera, models: list[str], fmt: str) -> ModelCamera:
             if first_error is None or not str(e).startswith("model:"):
                 first_error = e
             continue
-    raise _bad("camera", f"no model of {fmt} ({', '.join(models)}) expresses this {c.model} camera exactly"
-                         + (f" ({first_error})" if first_error else ""))
+    raise _bad("camera", f"no model of {fmt} ({', '.join(models)}) expresses this {c.model} camera exactly" + (f" ({first_error})" if first_error else ""))
 
 
 def _check_no_pose(c: ModelCamera, drop_pose: bool, fmt: str) -> None:
@@ -251,10 +250,16 @@ def camera_to_dict(cam: CameraFile) -> dict:
     """The JSON object (schema above) of a camera."""
     c = cam.camera
     if isinstance(c, ModelCamera):
-        return {"format": "camgeom-camera", "version": 1, "convention": "standard",
-                "image_size": list(cam.image_size) if cam.image_size else None,
-                "model": c.model, "params": c.params.tolist(), "skew": float(c.K[0, 1]),
-                "cam_from_world": {"R": c.R.tolist(), "T": c.T.tolist()}}
+        return {
+            "format": "camgeom-camera",
+            "version": 1,
+            "convention": "standard",
+            "image_size": list(cam.image_size) if cam.image_size else None,
+            "model": c.model,
+            "params": c.params.tolist(),
+            "skew": float(c.K[0, 1]),
+            "cam_from_world": {"R": c.R.tolist(), "T": c.T.tolist()},
+        }
     k = c.intrinsics
     d: dict = {
         "format": "camgeom-camera",
@@ -265,8 +270,7 @@ def camera_to_dict(cam: CameraFile) -> dict:
     }
     if isinstance(c, ChapterCamera):
         radial = c.radial
-        d["distortion"] = ({"model": "none", "coefficients": []} if radial is None
-                           else {"model": "chapter_radial", "coefficients": list(radial)})
+        d["distortion"] = {"model": "none", "coefficients": []} if radial is None else {"model": "chapter_radial", "coefficients": list(radial)}
         d["pixel_size_mm"] = list(c.pixel_size_mm) if c.pixel_size_mm else None
     else:
         d["distortion"] = {"model": c.distortion.model, "coefficients": c.distortion.coefficients.tolist()}
@@ -301,8 +305,7 @@ def camera_from_dict(d: dict) -> CameraFile:
         skew = _number(d.get("skew", 0.0), "skew")
         return CameraFile(ModelCamera(model, params, R=R, T=T, skew=skew), image_size)
     k = _get(d, "intrinsics", "camera")
-    intr = Intrinsics(*(_number(_get(k, n, "intrinsics"), n) for n in ("fx", "fy", "cx", "cy")),
-                      skew=_number(k.get("skew", 0.0), "skew"))
+    intr = Intrinsics(*(_number(_get(k, n, "intrinsics"), n) for n in ("fx", "fy", "cx", "cy")), skew=_number(k.get("skew", 0.0), "skew"))
     dist = _get(d, "distortion", "camera")
     model = _get(dist, "model", "distortion")
     coeffs = _numbers(_get(dist, "coefficients", "distortion"), "coefficients")
@@ -312,8 +315,7 @@ def camera_from_dict(d: dict) -> CameraFile:
             cam: Camera = ChapterCamera(intr, R=R, T=T, pixel_size_mm=d.get("pixel_size_mm"))
         elif model == "chapter_radial":
             px = d.get("pixel_size_mm")
-            cam = ChapterCamera(intr, R=R, T=T, radial=coeffs,
-                                pixel_size_mm=None if px is None else _numbers(px, "pixel_size_mm", 2))
+            cam = ChapterCamera(intr, R=R, T=T, radial=coeffs, pixel_size_mm=None if px is None else _numbers(px, "pixel_size_mm", 2))
         else:
             raise _bad("distortion", f"expected 'none' or 'chapter_radial' for the chapter's camera, got {model!r}")
     elif convention == "standard":
@@ -341,8 +343,7 @@ def _camera_from_dict_in(d: dict, path: str | Path) -> CameraFile:
 
 
 def _image_size(size) -> tuple[int, int]:
-    if (not isinstance(size, (list, tuple)) or len(size) != 2
-            or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)):
+    if not isinstance(size, (list, tuple)) or len(size) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size):
         raise _bad("image_size", f"expected [width, height] as positive integers, got {size!r}")
     return (size[0], size[1])
 
@@ -374,11 +375,13 @@ def _opencv_form(c: ModelCamera) -> tuple[np.ndarray, list[float], bool]:
     elif c.lens in ("pinhole", "brown_conrady"):
         f = _simplest(c, list(_OPENCV_BY_LENGTH.values()), "OpenCV")
     else:
-        raise _bad("camera", f"OpenCV's camera matrix and distortion coefficients cannot express the {c.model} model "
-                             f"(its lens is {c.lens}); camgeom JSON holds every model")
+        raise _bad(
+            "camera",
+            f"OpenCV's camera matrix and distortion coefficients cannot express the {c.model} model (its lens is {c.lens}); camgeom JSON holds every model",
+        )
     fisheye = f.model == "OPENCV_FISHEYE"
     n = len(ModelCamera.param_names(f.model)) - 4
-    return f.K, [float(v) for v in f.params[4:4 + n]], fisheye
+    return f.K, [float(v) for v in f.params[4 : 4 + n]], fisheye
 
 
 def _fmt(v: float) -> str:
@@ -406,8 +409,9 @@ def write_opencv_yaml(path: str | Path, cam: CameraFile, *, drop_pose: bool = Fa
         lines.append("distortion_model: fisheye")
 
     def matrix(name, values, rows, cols):
-        lines.extend([f"{name}: !!opencv-matrix", f"   rows: {rows}", f"   cols: {cols}", "   dt: d",
-                      "   data: [ " + ", ".join(_fmt(v) for v in values) + " ]"])
+        lines.extend(
+            [f"{name}: !!opencv-matrix", f"   rows: {rows}", f"   cols: {cols}", "   dt: d", "   data: [ " + ", ".join(_fmt(v) for v in values) + " ]"]
+        )
 
     matrix("camera_matrix", K.ravel(), 3, 3)
     if d:
@@ -502,8 +506,7 @@ def _matrix_value(data: list[float], rows: int, cols: int, where: str) -> np.nda
 
 
 def _is_opencv_json(d: dict) -> bool:
-    return d.get("format") != "camgeom-camera" and any(
-        isinstance(v, dict) and v.get("type_id") == "opencv-matrix" for v in d.values())
+    return d.get("format") != "camgeom-camera" and any(isinstance(v, dict) and v.get("type_id") == "opencv-matrix" for v in d.values())
 
 
 def _opencv_json_entries(d: dict, path: str | Path) -> dict:
@@ -527,6 +530,7 @@ def _opencv_json_entries(d: dict, path: str | Path) -> dict:
 
 def _opencv_camera(entries: dict, path: str | Path) -> CameraFile:
     """The camera of the entries of an OpenCV file ({key: (value, line or key)})."""
+
     def entry(*names):
         found = [n for n in names if n in entries]
         if len(found) > 1:
@@ -704,9 +708,7 @@ def write_colmap_cameras(path: str | Path, cams: dict[int, CameraFile], *, drop_
 def write_colmap_cameras_text(path: str | Path, cams: dict[int, CameraFile], *, drop_pose: bool = False) -> None:
     """Write COLMAP's cameras.txt whatever the file's name (see :func:`write_colmap_cameras`)."""
     rows = _colmap_entries(cams, drop_pose, "COLMAP's cameras.txt")
-    lines = ["# Camera list with one line of data per camera:",
-             "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]",
-             f"# Number of cameras: {len(rows)}"]
+    lines = ["# Camera list with one line of data per camera:", "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]", f"# Number of cameras: {len(rows)}"]
     for cid, model, w, h, params in rows:
         lines.append(" ".join([str(cid), model, str(w), str(h)] + [repr(v) for v in params]))
     write_text(path, "\n".join(lines) + "\n")
@@ -769,8 +771,13 @@ def write_colmap_cameras_bin(path: str | Path, cams: dict[int, CameraFile], *, d
 # --- mrcal .cameramodel ---
 
 # mrcal's lens models that are camgeom models (same coefficients, same order)
-_MRCAL_MODELS = {"LENSMODEL_PINHOLE": "PINHOLE", "LENSMODEL_OPENCV4": "OPENCV", "LENSMODEL_OPENCV5": "OPENCV5",
-                 "LENSMODEL_OPENCV8": "FULL_OPENCV", "LENSMODEL_OPENCV12": "OPENCV12"}
+_MRCAL_MODELS = {
+    "LENSMODEL_PINHOLE": "PINHOLE",
+    "LENSMODEL_OPENCV4": "OPENCV",
+    "LENSMODEL_OPENCV5": "OPENCV5",
+    "LENSMODEL_OPENCV8": "FULL_OPENCV",
+    "LENSMODEL_OPENCV12": "OPENCV12",
+}
 
 
 def read_mrcal(path: str | Path) -> CameraFile:
@@ -813,11 +820,17 @@ def write_mrcal(path: str | Path, cam: CameraFile) -> None:
     if c.model not in by_model:
         c = _simplest(c, list(by_model), "mrcal")
     rvec = rvec_from_matrix(c.R).tolist()
-    lines = ["{", f"    'lensmodel':  '{by_model[c.model]}',", "",
-             "    # intrinsics are fx,fy,cx,cy,distortion0,distortion1,....",
-             "    'intrinsics': [ " + ", ".join(repr(float(v)) for v in c.params) + ",],", "",
-             "    # extrinsics are rt_fromref",
-             "    'extrinsics': [ " + ", ".join(repr(float(v)) for v in [*rvec, *c.T]) + ",],", "",
-             f"    'imagersize': [ {cam.image_size[0]}, {cam.image_size[1]} ]", "}"]
+    lines = [
+        "{",
+        f"    'lensmodel':  '{by_model[c.model]}',",
+        "",
+        "    # intrinsics are fx,fy,cx,cy,distortion0,distortion1,....",
+        "    'intrinsics': [ " + ", ".join(repr(float(v)) for v in c.params) + ",],",
+        "",
+        "    # extrinsics are rt_fromref",
+        "    'extrinsics': [ " + ", ".join(repr(float(v)) for v in [*rvec, *c.T]) + ",],",
+        "",
+        f"    'imagersize': [ {cam.image_size[0]}, {cam.image_size[1]} ]",
+        "}",
+    ]
     write_text(path, "\n".join(lines) + "\n")
-

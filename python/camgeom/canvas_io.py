@@ -154,8 +154,13 @@ def write_tiff(canvas: Any, path: str | os.PathLike[str], *, chunk: int = 2048, 
                 extrasamples = ("unassalpha",) if level.ndim == 3 and level.shape[2] in (2, 4) else None
                 tw.write(
                     _tiles(level, TIFF_TILE, compute_kwargs or {}),
-                    shape=level.shape, dtype=level.dtype, tile=(TIFF_TILE, TIFF_TILE), photometric=photometric,
-                    extrasamples=extrasamples, compression="zlib", subfiletype=0 if k == 0 else 1,
+                    shape=level.shape,
+                    dtype=level.dtype,
+                    tile=(TIFF_TILE, TIFF_TILE),
+                    photometric=photometric,
+                    extrasamples=extrasamples,
+                    compression="zlib",
+                    subfiletype=0 if k == 0 else 1,
                     metadata=None,
                 )
         os.replace(tmp_tif, target)

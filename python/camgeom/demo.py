@@ -68,8 +68,7 @@ def _poster(rng: np.random.Generator) -> np.ndarray:
         font = ImageFont.load_default(size=110)
     except TypeError:  # Pillow < 10.1 has no scalable default font
         font = ImageFont.load_default()
-    draw.text((w / 2, h / 2), "camgeom", fill=(255, 255, 255), anchor="mm", font=font,
-              stroke_width=4, stroke_fill=(0, 0, 0))
+    draw.text((w / 2, h / 2), "camgeom", fill=(255, 255, 255), anchor="mm", font=font, stroke_width=4, stroke_fill=(0, 0, 0))
     return np.asarray(img)
 
 
@@ -107,8 +106,7 @@ def make_scene(out_dir: Path = SCENE_DIR, *, seed: int = 7, n_pairs: int = 400) 
     views = []
     for i, cam in enumerate(cams, start=1):
         H = _image_from_texture(cam)
-        view, _ = cg.warp_perspective(poster, H, size=VIEW_SIZE, interpolation="bicubic",
-                                      border="constant", border_value=[70, 70, 80])
+        view, _ = cg.warp_perspective(poster, H, size=VIEW_SIZE, interpolation="bicubic", border="constant", border_value=[70, 70, 80])
         write_image(out_dir / f"view{i}.png", view)
         views.append(H)
     truth = views[1] @ np.linalg.inv(views[0])
@@ -142,9 +140,7 @@ def make_scene(out_dir: Path = SCENE_DIR, *, seed: int = 7, n_pairs: int = 400) 
         "outlier_fraction": OUTLIER_FRACTION,
         "outliers": int(outlier.sum()),
         "pairs": int(len(src)),
-        "cameras": [
-            {"K": c.intrinsics.K.tolist(), "R": c.R.tolist(), "T": c.T.tolist()} for c in cams
-        ],
+        "cameras": [{"K": c.intrinsics.K.tolist(), "R": c.R.tolist(), "T": c.T.tolist()} for c in cams],
         "made_by": "python -m camgeom.demo make-scene",
     }
     write_text(out_dir / "scene.json", json.dumps(meta, indent=2) + "\n")

@@ -29,8 +29,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from .errors import InvalidArgumentError
 from ._files import read_text, save_picture, write_text
+from .errors import InvalidArgumentError
 
 __all__ = [
     "Alignment",
@@ -228,10 +228,7 @@ def alignment_from_result(res: Any, names: Sequence[str], sizes: Sequence[tuple[
     if res.motion == "rotation":
         a.focal = float(res.focal)
         a.cam_from_world = [np.array(res.rotations[k]) if aligned[k] else None for k in range(len(names))]
-        a.intrinsics = [
-            np.array([[a.focal, 0, (w - 1) / 2], [0, a.focal, (h - 1) / 2], [0, 0, 1.0]]) if aligned[k] else None
-            for k, (w, h) in enumerate(sizes)
-        ]
+        a.intrinsics = [np.array([[a.focal, 0, (w - 1) / 2], [0, a.focal, (h - 1) / 2], [0, 0, 1.0]]) if aligned[k] else None for k, (w, h) in enumerate(sizes)]
     return a
 
 
@@ -256,11 +253,7 @@ def save_alignment(path: str | os.PathLike[str], a: Alignment) -> None:
                 "width": int(s[0]),
                 "height": int(s[1]),
                 "ref_from_image": _matrix(a.ref_from_image[k]),
-                **(
-                    {"cam_from_world": _matrix(a.cam_from_world[k]), "K": _matrix(a.intrinsics[k])}
-                    if a.motion == "rotation"
-                    else {}
-                ),
+                **({"cam_from_world": _matrix(a.cam_from_world[k]), "K": _matrix(a.intrinsics[k])} if a.motion == "rotation" else {}),
             }
             for k, (n, s) in enumerate(zip(a.names, a.sizes))
         ],
@@ -329,9 +322,17 @@ def _outline(a: Alignment, k: int) -> npt.NDArray[np.float64] | None:
         return None
     w, ht = a.sizes[k]
     t = np.linspace(0, 1, 9)[:-1]
-    border = np.concatenate(
-        [np.column_stack([t * w, 0 * t]), np.column_stack([w + 0 * t, t * ht]), np.column_stack([(1 - t) * w, ht + 0 * t]), np.column_stack([0 * t, (1 - t) * ht])]
-    ) - 0.5
+    border = (
+        np.concatenate(
+            [
+                np.column_stack([t * w, 0 * t]),
+                np.column_stack([w + 0 * t, t * ht]),
+                np.column_stack([(1 - t) * w, ht + 0 * t]),
+                np.column_stack([0 * t, (1 - t) * ht]),
+            ]
+        )
+        - 0.5
+    )
     ones = np.column_stack([border, np.ones(len(border))])
     if a.motion == "rotation" and a.cam_from_world and a.cam_from_world[k] is not None and a.intrinsics[k] is not None:
         rays = ones @ np.linalg.inv(a.intrinsics[k]).T @ a.cam_from_world[k]

@@ -35,17 +35,26 @@ ImageSource = Union[str, "os.PathLike[str]", npt.NDArray[Any]]
 Progress = Callable[[int, int, str], None]
 
 #: Options of ``mosaic()`` a tiled mosaic takes.
-OPTIONS = ("blend", "levels", "seams", "gain_compensation", "gain_sigma_n", "gain_sigma_g", "interpolation",
-           "reference", "use_alpha", "alpha", "tile_size")
+OPTIONS = ("blend", "levels", "seams", "gain_compensation", "gain_sigma_n", "gain_sigma_g", "interpolation", "reference", "use_alpha", "alpha", "tile_size")
 
 
 def _header(path: str) -> tuple[tuple[int, int], int, str]:
     """(width, height), channels and dtype of an image file, from its header (Pillow)."""
     from PIL import Image
 
-    modes = {"1": (1, "uint8"), "L": (1, "uint8"), "LA": (2, "uint8"), "RGB": (3, "uint8"), "RGBA": (4, "uint8"),
-             "I;16": (1, "uint16"), "I;16B": (1, "uint16"), "I;16L": (1, "uint16"), "F": (1, "float32"),
-             "CMYK": (3, "uint8"), "YCbCr": (3, "uint8")}
+    modes = {
+        "1": (1, "uint8"),
+        "L": (1, "uint8"),
+        "LA": (2, "uint8"),
+        "RGB": (3, "uint8"),
+        "RGBA": (4, "uint8"),
+        "I;16": (1, "uint16"),
+        "I;16B": (1, "uint16"),
+        "I;16L": (1, "uint16"),
+        "F": (1, "float32"),
+        "CMYK": (3, "uint8"),
+        "YCbCr": (3, "uint8"),
+    }
     try:
         with Image.open(path) as im:
             mode = im.mode
@@ -80,12 +89,18 @@ class _Recipe:
     def plan(self) -> Any:
         from . import mosaic_plan_from_sizes
 
-        return mosaic_plan_from_sizes(self.sizes, self.channels, self.dtype, self.homographies, **self.options,
-                                      gains=self.gains, seam_labels=self.seam_labels)
+        return mosaic_plan_from_sizes(self.sizes, self.channels, self.dtype, self.homographies, **self.options, gains=self.gains, seam_labels=self.seam_labels)
 
 
-def render_chunk(recipe: _Recipe, indices: list[int], images: list[ImageSource], area: tuple[int, int, int, int],
-                 shape: tuple[int, ...], dtype: str, max_image_pixels: int | None) -> npt.NDArray[Any]:
+def render_chunk(
+    recipe: _Recipe,
+    indices: list[int],
+    images: list[ImageSource],
+    area: tuple[int, int, int, int],
+    shape: tuple[int, ...],
+    dtype: str,
+    max_image_pixels: int | None,
+) -> npt.NDArray[Any]:
     """One chunk of the canvas (a module-level task, so that workers import it): images given
     as arrays or read from their paths."""
     if not indices:
@@ -116,8 +131,7 @@ class TiledMosaic:
     chunk: int
     sources: list[list[int]] = field(default_factory=list, repr=False)
 
-    def compute(self, *, client: Any = None, scheduler: str | None = None, workers: int | None = None,
-                progress: Progress | None = None) -> npt.NDArray[Any]:
+    def compute(self, *, client: Any = None, scheduler: str | None = None, workers: int | None = None, progress: Progress | None = None) -> npt.NDArray[Any]:
         """The whole canvas in memory (for canvases that fit). ``progress(done, total, 'chunks')``
         is called as chunks are made on threads (not on a cluster)."""
         from .batch import dask_client
@@ -125,8 +139,16 @@ class TiledMosaic:
         with dask_client(client, scheduler, workers) as c, _chunk_progress(progress if c is None else None, len(self.sources)):
             return np.asarray(self.array.compute(scheduler=c if c is not None else "threads"))
 
-    def write(self, path: str | os.PathLike[str], *, client: Any = None, scheduler: str | None = None,
-              workers: int | None = None, levels: int | None = None, progress: Progress | None = None) -> int:
+    def write(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        client: Any = None,
+        scheduler: str | None = None,
+        workers: int | None = None,
+        levels: int | None = None,
+        progress: Progress | None = None,
+    ) -> int:
         """Write the canvas to ``.zarr`` (Zarr v3 multiscale) or ``.tif`` (tiled pyramidal BigTIFF)
         chunk by chunk (``camgeom.canvas_io``); returns the number of pyramid levels.
         ``progress`` as in ``compute``."""
@@ -201,8 +223,7 @@ def tiled_mosaic(
         channels, dtype = plan.channels, plan.dtype
         del arrays
     else:
-        heads = [((s.shape[1], s.shape[0]), 1 if s.ndim == 2 else s.shape[2], s.dtype.name) if isinstance(s, np.ndarray)
-                 else _header(s) for s in sources]
+        heads = [((s.shape[1], s.shape[0]), 1 if s.ndim == 2 else s.shape[2], s.dtype.name) if isinstance(s, np.ndarray) else _header(s) for s in sources]
         sizes = [h[0] for h in heads]
         channels, dtype = heads[0][1], heads[0][2]
         recipe0 = _Recipe(sizes, channels, dtype, hs, dict(options))

@@ -19,9 +19,7 @@ fn stack<'py>(py: Python<'py>, ms: &[Option<Matrix3<f64>>]) -> PyResult<Bound<'p
             }
         }
     }
-    Ok(PyArray1::from_vec(py, flat)
-        .reshape([ms.len(), 3, 3])?
-        .into_any())
+    Ok(PyArray1::from_vec(py, flat).reshape([ms.len(), 3, 3])?.into_any())
 }
 
 /// The result of :func:`align_images`.
@@ -67,10 +65,7 @@ impl AlignmentResult {
     }
     #[getter]
     fn aligned<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        PyArray1::from_vec(
-            py,
-            self.a.ref_from_image.iter().map(|h| h.is_some()).collect(),
-        )
+        PyArray1::from_vec(py, self.a.ref_from_image.iter().map(|h| h.is_some()).collect())
     }
     #[getter]
     fn rotations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
@@ -95,13 +90,7 @@ impl AlignmentResult {
     }
     #[getter]
     fn pairs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        PyList::new(
-            py,
-            self.a
-                .pairs
-                .iter()
-                .map(|p| (p.i, p.j, p.matches, p.inliers, p.verified, p.rms)),
-        )
+        PyList::new(py, self.a.pairs.iter().map(|p| (p.i, p.j, p.matches, p.inliers, p.verified, p.rms)))
     }
     #[getter]
     fn tree<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
@@ -122,10 +111,7 @@ impl AlignmentResult {
     fn __repr__(&self) -> String {
         let n = self.a.ref_from_image.len();
         let aligned = self.a.ref_from_image.iter().filter(|h| h.is_some()).count();
-        format!(
-            "AlignmentResult({aligned}/{n} images aligned on image {}, rms {:.3} px)",
-            self.a.reference, self.a.rms
-        )
+        format!("AlignmentResult({aligned}/{n} images aligned on image {}, rms {:.3} px)", self.a.reference, self.a.rms)
     }
 }
 
@@ -174,31 +160,14 @@ fn align_images(
     max_iterations: Option<i64>,
 ) -> PyResult<AlignmentResult> {
     let d = AlignOptions::default();
-    let sizes: Vec<(i64, i64)> = sizes.extract().map_err(|_| {
-        invalid(
-            py,
-            "sizes",
-            "expected a sequence of (width, height) integers",
-        )
-    })?;
+    let sizes: Vec<(i64, i64)> = sizes.extract().map_err(|_| invalid(py, "sizes", "expected a sequence of (width, height) integers"))?;
     if let Some(k) = sizes.iter().position(|&(w, h)| w <= 0 || h <= 0) {
-        return Err(invalid(
-            py,
-            "sizes",
-            format!("expected positive sizes, size {k} is {:?}", sizes[k]),
-        ));
+        return Err(invalid(py, "sizes", format!("expected positive sizes, size {k} is {:?}", sizes[k])));
     }
-    let sizes: Vec<(usize, usize)> = sizes
-        .into_iter()
-        .map(|(w, h)| (w as usize, h as usize))
-        .collect();
+    let sizes: Vec<(usize, usize)> = sizes.into_iter().map(|(w, h)| (w as usize, h as usize)).collect();
     let non_negative = |name: &str, v: Option<i64>| -> PyResult<Option<u64>> {
         match v {
-            Some(x) if x < 0 => Err(invalid(
-                py,
-                name,
-                format!("expected a non-negative integer, got {x}"),
-            )),
+            Some(x) if x < 0 => Err(invalid(py, name, format!("expected a non-negative integer, got {x}"))),
             x => Ok(x.map(|x| x as u64)),
         }
     };
@@ -210,34 +179,16 @@ fn align_images(
         None => d.motion,
         Some("planar") => Motion::Planar,
         Some("rotation") => Motion::Rotation,
-        Some(other) => {
-            return Err(invalid(
-                py,
-                "motion",
-                format!("expected 'planar' or 'rotation', got {other:?}"),
-            ))
-        }
+        Some(other) => return Err(invalid(py, "motion", format!("expected 'planar' or 'rotation', got {other:?}"))),
     };
     let items: Vec<Bound<'_, PyAny>> = matches
         .try_iter()
-        .map_err(|_| {
-            invalid(
-                py,
-                "matches",
-                "expected a sequence of (i, j, points_i, points_j)",
-            )
-        })?
+        .map_err(|_| invalid(py, "matches", "expected a sequence of (i, j, points_i, points_j)"))?
         .collect::<PyResult<_>>()?;
     let mut held = Vec::with_capacity(items.len());
     for (k, item) in items.iter().enumerate() {
         let (i, j, a, b): (usize, usize, Bound<'_, PyAny>, Bound<'_, PyAny>) =
-            item.extract().map_err(|_| {
-                invalid(
-                    py,
-                    &format!("matches[{k}]"),
-                    "expected (i, j, points_i, points_j)",
-                )
-            })?;
+            item.extract().map_err(|_| invalid(py, &format!("matches[{k}]"), "expected (i, j, points_i, points_j)"))?;
         held.push((
             i,
             j,
@@ -245,23 +196,12 @@ fn align_images(
             Points::<2>::extract(&b, &format!("matches[{k}] points_j"))?,
         ));
     }
-    let m: Vec<Matches> = held
-        .iter()
-        .map(|(i, j, a, b)| Matches {
-            i: *i,
-            j: *j,
-            points_i: a.as_slice(),
-            points_j: b.as_slice(),
-        })
-        .collect();
+    let m: Vec<Matches> =
+        held.iter().map(|(i, j, a, b)| Matches { i: *i, j: *j, points_i: a.as_slice(), points_j: b.as_slice() }).collect();
     let options = AlignOptions {
         motion,
         reference,
-        ransac: RansacOptions {
-            threshold: threshold.unwrap_or(d.ransac.threshold),
-            seed: seed.unwrap_or(d.ransac.seed),
-            ..d.ransac
-        },
+        ransac: RansacOptions { threshold: threshold.unwrap_or(d.ransac.threshold), seed: seed.unwrap_or(d.ransac.seed), ..d.ransac },
         min_inliers: min_inliers.unwrap_or(d.min_inliers),
         loss_scale: loss_scale.unwrap_or(d.loss_scale),
         max_iterations: max_iterations.unwrap_or(d.max_iterations),

@@ -1,8 +1,8 @@
 //! Bindings for the calibration area: planar calibration (Zhang + Levenberg-Marquardt), DLT and PnP.
 
+use crate::central::{model_arg, PyCamera};
 use crate::convert::{array1, array2, mask1, matrix_out, Points};
 use crate::errors::{invalid, IntoPy};
-use crate::central::{model_arg, PyCamera};
 use camgeom::calibration::{self as core, PlanarOptions};
 use camgeom::optim::LmOptions;
 use camgeom::ransac::RansacOptions;
@@ -12,12 +12,8 @@ use pyo3::types::{PyDict, PyList};
 
 /// A list of (N_v, D) arrays, one per view, each named `name[v]` in errors.
 fn per_view<'py, const D: usize>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Vec<Points<'py, D>>> {
-    let iter = obj
-        .try_iter()
-        .map_err(|_| invalid(obj.py(), name, format!("expected a sequence of (N, {D}) arrays, one per view")))?;
-    iter.enumerate()
-        .map(|(v, item)| Points::<D>::extract(&item?, &format!("{name}[{v}]")))
-        .collect()
+    let iter = obj.try_iter().map_err(|_| invalid(obj.py(), name, format!("expected a sequence of (N, {D}) arrays, one per view")))?;
+    iter.enumerate().map(|(v, item)| Points::<D>::extract(&item?, &format!("{name}[{v}]"))).collect()
 }
 
 /// Calls a Python progress callable from the core (re-acquiring the GIL); remembers its error.
@@ -98,7 +94,12 @@ pub struct PlanarCalibration {
 #[pymethods]
 impl PlanarCalibration {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        Ok(format!("PlanarCalibration(camera={}, views={}, rms={:.5} px)", self.camera.bind(py).repr()?, self.per_view_rms.bind(py).len()?, self.rms))
+        Ok(format!(
+            "PlanarCalibration(camera={}, views={}, rms={:.5} px)",
+            self.camera.bind(py).repr()?,
+            self.per_view_rms.bind(py).len()?,
+            self.rms
+        ))
     }
 }
 
@@ -239,7 +240,11 @@ fn names_dict<'py>(py: Python<'py>, names: &[&str], values: &[f64]) -> PyResult<
 /// world_points (N, 3), image_points (N, 2) in pixels ((0, 0) = centre of the top-left pixel).
 /// Raises NotEnoughPointsError below 6 pairs, DegenerateGeometryError for coplanar points.
 #[pyfunction]
-fn dlt_projection_matrix<'py>(py: Python<'py>, world_points: &Bound<'py, PyAny>, image_points: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn dlt_projection_matrix<'py>(
+    py: Python<'py>,
+    world_points: &Bound<'py, PyAny>,
+    image_points: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let w = Points::<3>::extract(world_points, "world_points")?;
     let p = Points::<2>::extract(image_points, "image_points")?;
     let (ws, ps) = (w.as_slice(), p.as_slice());

@@ -5,11 +5,11 @@ use crate::errors::{invalid, IntoPy};
 use camgeom::camera::{checked_pose, ChapterCamera, PinholeCamera};
 use camgeom::distortion::{BrownConrady, ChapterRadial, Distortion};
 use camgeom::intrinsics::Intrinsics;
+use camgeom::models::CameraKind;
 use camgeom::pose::Rigid3;
 use camgeom::rotation::{matrix_from_rvec, rvec_from_matrix};
 use nalgebra::Vector3;
 use numpy::{PyArray1, PyArray2};
-use camgeom::models::CameraKind;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -269,8 +269,7 @@ pub(crate) fn pose_arg<'py>(
             (Ok(pr), Ok(pt)) => (pr, pt),
             _ => return Err(invalid(py, "cam_from_world", "expected a Rigid3 (an object with R and T)")),
         };
-        return checked_pose(matrix3(&pr, "cam_from_world.R")?, vector3(&pt, "cam_from_world.T")?, "cam_from_world.R")
-            .py_err(py);
+        return checked_pose(matrix3(&pr, "cam_from_world.R")?, vector3(&pt, "cam_from_world.T")?, "cam_from_world.R").py_err(py);
     }
     if r.is_some() && rvec.is_some() {
         return Err(invalid(py, "rvec", "expected either R or rvec, got both"));
@@ -407,9 +406,7 @@ impl PyPinholeCamera {
         };
         let p = Points::<2>::extract(pixels, "pixels")?;
         let (c, s) = (self.0, p.as_slice());
-        let r = py
-            .detach(|| if world { c.rays_world(s, "pixels") } else { c.rays_camera(s, "pixels") })
-            .py_err(py)?;
+        let r = py.detach(|| if world { c.rays_world(s, "pixels") } else { c.rays_camera(s, "pixels") }).py_err(py)?;
         points_out(py, r)
     }
 

@@ -98,20 +98,15 @@ pub fn find_checkerboard(
     refine_half_window: Option<usize>,
     max_seeds: usize,
 ) -> PyResult<CheckerboardResult> {
-    let (cols, rows): (usize, usize) = pattern_size
-        .extract()
-        .map_err(|_| invalid(py, "pattern_size", "expected a pair of positive integers (cols, rows)"))?;
+    let (cols, rows): (usize, usize) =
+        pattern_size.extract().map_err(|_| invalid(py, "pattern_size", "expected a pair of positive integers (cols, rows)"))?;
     let np = py.import("numpy")?;
     let arr = np.call_method1("asarray", (image,)).map_err(|_| invalid(py, "image", "expected an array"))?;
     let dtype: String = arr.getattr("dtype")?.getattr("name")?.extract()?;
     let ndim: usize = arr.getattr("ndim")?.extract()?;
     if dtype != "uint8" || ndim != 2 {
         let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
-        return Err(invalid(
-            py,
-            "image",
-            format!("expected a (H, W) uint8 grayscale array, got dtype {dtype} and shape {shape:?}"),
-        ));
+        return Err(invalid(py, "image", format!("expected a (H, W) uint8 grayscale array, got dtype {dtype} and shape {shape:?}")));
     }
     let arr = np.call_method1("ascontiguousarray", (arr,))?;
     let arr = arr.cast_into::<numpy::PyArray2<u8>>()?;
@@ -127,13 +122,7 @@ pub fn find_checkerboard(
         .py_err(py)?;
     Ok(match outcome {
         Ok(d) => CheckerboardResult { corners: Some(d.corners), reason: None, cols, rows, candidates: d.candidates },
-        Err(reason) => CheckerboardResult {
-            corners: None,
-            reason: Some(reason.to_string()),
-            cols,
-            rows,
-            candidates: reason.candidates(),
-        },
+        Err(reason) => CheckerboardResult { corners: None, reason: Some(reason.to_string()), cols, rows, candidates: reason.candidates() },
     })
 }
 

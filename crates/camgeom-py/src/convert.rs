@@ -4,10 +4,7 @@
 
 use crate::errors::invalid;
 use nalgebra::{Matrix3, SMatrix, Vector3};
-use numpy::{
-    PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn,
-    PyUntypedArrayMethods,
-};
+use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 /// A C-contiguous float64 array borrowed read-only from Python.
@@ -15,14 +12,12 @@ pub fn f64_array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyReadonl
     let py = obj.py();
     if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
         // An unaligned buffer (`np.frombuffer(b, offset=1)`) cannot be read as f64 slices.
-        if a.is_c_contiguous() && (a.data() as usize) % std::mem::align_of::<f64>() == 0 {
+        if a.is_c_contiguous() && (a.data() as usize).is_multiple_of(std::mem::align_of::<f64>()) {
             return Ok(a.readonly());
         }
     }
     let np = py.import("numpy")?;
-    let arr = np
-        .call_method1("asarray", (obj,))
-        .map_err(|_| invalid(py, name, "expected an array of real numbers"))?;
+    let arr = np.call_method1("asarray", (obj,)).map_err(|_| invalid(py, name, "expected an array of real numbers"))?;
     let dtype = arr.getattr("dtype")?;
     let kind: String = dtype.getattr("kind")?.extract()?;
     if !matches!(kind.as_str(), "i" | "u" | "f") {
@@ -58,11 +53,7 @@ impl<'py, const D: usize> Points<'py, D> {
         let arr = f64_array(obj, name)?;
         let shape = arr.shape();
         if shape.len() != 2 || shape[1] != D {
-            return Err(invalid(
-                obj.py(),
-                name,
-                format!("expected an array of shape (N, {D}), got shape {}", shape_str(shape)),
-            ));
+            return Err(invalid(obj.py(), name, format!("expected an array of shape (N, {D}), got shape {}", shape_str(shape))));
         }
         Ok(Points { arr })
     }
@@ -86,11 +77,7 @@ pub fn matrix<const R: usize, const C: usize>(obj: &Bound<'_, PyAny>, name: &str
     let arr = f64_array(obj, name)?;
     let shape = arr.shape();
     if shape != [R, C] {
-        return Err(invalid(
-            obj.py(),
-            name,
-            format!("expected an array of shape ({R}, {C}), got shape {}", shape_str(shape)),
-        ));
+        return Err(invalid(obj.py(), name, format!("expected an array of shape ({R}, {C}), got shape {}", shape_str(shape))));
     }
     let flat = arr.as_slice()?;
     if let Some(v) = flat.iter().find(|v| !v.is_finite()) {
@@ -169,10 +156,7 @@ pub fn mask1<'py>(py: Python<'py>, v: Vec<bool>) -> Bound<'py, PyArray1<bool>> {
 }
 
 /// A fixed-size matrix as an (R, C) float64 array.
-pub fn matrix_out<'py, const R: usize, const C: usize>(
-    py: Python<'py>,
-    m: &SMatrix<f64, R, C>,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
+pub fn matrix_out<'py, const R: usize, const C: usize>(py: Python<'py>, m: &SMatrix<f64, R, C>) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let mut flat = Vec::with_capacity(R * C);
     for r in 0..R {
         for c in 0..C {

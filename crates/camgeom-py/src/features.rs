@@ -107,7 +107,13 @@ pub(crate) fn sift_options(
     Ok(o)
 }
 
-pub(crate) fn detect(py: Python<'_>, image: &Bound<'_, PyAny>, name: &str, mask: Option<&Bound<'_, PyAny>>, o: &SiftOptions) -> PyResult<CoreFeatures> {
+pub(crate) fn detect(
+    py: Python<'_>,
+    image: &Bound<'_, PyAny>,
+    name: &str,
+    mask: Option<&Bound<'_, PyAny>>,
+    o: &SiftOptions,
+) -> PyResult<CoreFeatures> {
     let img = AnyImage::extract(image, name)?;
     let (w, h, _, _) = img.geometry();
     let mask = mask.map(|m| mask_arg(py, m, w, h)).transpose()?;
@@ -250,7 +256,16 @@ impl Matches {
 }
 
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn match_options(py: Python<'_>, ratio: Option<f64>, mutual: Option<bool>, index: &str, trees: Option<i64>, checks: Option<i64>, seed: Option<i64>, threads: Option<i64>) -> PyResult<MatchOptions> {
+pub(crate) fn match_options(
+    py: Python<'_>,
+    ratio: Option<f64>,
+    mutual: Option<bool>,
+    index: &str,
+    trees: Option<i64>,
+    checks: Option<i64>,
+    seed: Option<i64>,
+    threads: Option<i64>,
+) -> PyResult<MatchOptions> {
     let d = MatchOptions::default();
     Ok(MatchOptions {
         ratio: ratio.unwrap_or(d.ratio),
@@ -482,7 +497,8 @@ pub fn homography_from_images(
     let ransac = crate::homography::ransac_options(py, threshold, confidence, max_iterations, seed)?;
     let a = AnyImage::extract(src, "src")?;
     let b = AnyImage::extract(dst, "dst")?;
-    let r = with_view!(&a, |va| with_view!(&b, |vb| py.detach(|| camgeom::features::pipeline::homography_from_images(&va, &vb, &sift, &matching, &ransac))));
+    let r = with_view!(&a, |va| with_view!(&b, |vb| py
+        .detach(|| camgeom::features::pipeline::homography_from_images(&va, &vb, &sift, &matching, &ransac))));
     Ok(ImageHomography { inner: r.py_err(py)? })
 }
 

@@ -6,7 +6,7 @@
 //! Argument names follow the maths (R, T, K, P, M), as in the Python API.
 #![allow(non_snake_case)]
 
-use crate::convert::{f64_array, matrix, matrix3, matrix_out, vector, vector3, array2, Points};
+use crate::convert::{array2, f64_array, matrix, matrix3, matrix_out, vector, vector3, Points};
 use crate::errors::{invalid, IntoPy};
 use camgeom::error::check_finite_points;
 use camgeom::intrinsics::Intrinsics;
@@ -403,8 +403,7 @@ fn intrinsics_from_k(py: Python<'_>, k: &Matrix3<f64>) -> PyResult<Intrinsics> {
     if k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 || k[(2, 2)] != 1.0 {
         return Err(invalid(py, "K", "expected [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]"));
     }
-    Intrinsics::new(k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)], k[(0, 1)])
-        .map_err(|e| invalid(py, "K", e.to_string()))
+    Intrinsics::new(k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)], k[(0, 1)]).map_err(|e| invalid(py, "K", e.to_string()))
 }
 
 /// M = K [R | T] (the chapter's Eq. 21 in the standard convention): world points P_w project to
@@ -436,10 +435,7 @@ type Decomposed<'py> = (Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyAr
 /// 3x3 block is singular (rank-deficient P, camera centre at infinity).
 #[pyfunction]
 #[pyo3(name = "decompose_projection_matrix")]
-fn decompose_projection_matrix_py<'py>(
-    py: Python<'py>,
-    P: &Bound<'py, PyAny>,
-) -> PyResult<Decomposed<'py>> {
+fn decompose_projection_matrix_py<'py>(py: Python<'py>, P: &Bound<'py, PyAny>) -> PyResult<Decomposed<'py>> {
     let p: Matrix3x4<f64> = matrix::<3, 4>(P, "P")?;
     let d = py.detach(|| projection::decompose_projection_matrix(&p)).py_err(py)?;
     Ok((
@@ -471,40 +467,91 @@ impl PyChapterParameters {
     #[new]
     #[pyo3(signature = (fx, fy, ox, oy, alpha, beta, gamma, tx, ty, tz, *, skew=0.0))]
     #[allow(clippy::too_many_arguments)]
-    fn new(py: Python<'_>, fx: f64, fy: f64, ox: f64, oy: f64, alpha: f64, beta: f64, gamma: f64, tx: f64, ty: f64, tz: f64, skew: f64) -> PyResult<Self> {
-        let values = [("fx", fx), ("fy", fy), ("ox", ox), ("oy", oy), ("alpha", alpha), ("beta", beta), ("gamma", gamma), ("tx", tx), ("ty", ty), ("tz", tz), ("skew", skew)];
+    fn new(
+        py: Python<'_>,
+        fx: f64,
+        fy: f64,
+        ox: f64,
+        oy: f64,
+        alpha: f64,
+        beta: f64,
+        gamma: f64,
+        tx: f64,
+        ty: f64,
+        tz: f64,
+        skew: f64,
+    ) -> PyResult<Self> {
+        let values = [
+            ("fx", fx),
+            ("fy", fy),
+            ("ox", ox),
+            ("oy", oy),
+            ("alpha", alpha),
+            ("beta", beta),
+            ("gamma", gamma),
+            ("tx", tx),
+            ("ty", ty),
+            ("tz", tz),
+            ("skew", skew),
+        ];
         for (name, v) in values {
             camgeom::error::check_finite(name, v).py_err(py)?;
         }
         if fx <= 0.0 || fy <= 0.0 {
-            return Err(invalid(py, if fx <= 0.0 { "fx" } else { "fy" }, format!("expected a positive focal length in pixels, got fx={fx}, fy={fy}")));
+            return Err(invalid(
+                py,
+                if fx <= 0.0 { "fx" } else { "fy" },
+                format!("expected a positive focal length in pixels, got fx={fx}, fy={fy}"),
+            ));
         }
         let inner = CoreChapter { fx, fy, ox, oy, alpha, beta, gamma, tx, ty, tz, skew };
         Ok(PyChapterParameters { inner, scale: 1.0 })
     }
 
     #[getter]
-    fn fx(&self) -> f64 { self.inner.fx }
+    fn fx(&self) -> f64 {
+        self.inner.fx
+    }
     #[getter]
-    fn fy(&self) -> f64 { self.inner.fy }
+    fn fy(&self) -> f64 {
+        self.inner.fy
+    }
     #[getter]
-    fn ox(&self) -> f64 { self.inner.ox }
+    fn ox(&self) -> f64 {
+        self.inner.ox
+    }
     #[getter]
-    fn oy(&self) -> f64 { self.inner.oy }
+    fn oy(&self) -> f64 {
+        self.inner.oy
+    }
     #[getter]
-    fn alpha(&self) -> f64 { self.inner.alpha }
+    fn alpha(&self) -> f64 {
+        self.inner.alpha
+    }
     #[getter]
-    fn beta(&self) -> f64 { self.inner.beta }
+    fn beta(&self) -> f64 {
+        self.inner.beta
+    }
     #[getter]
-    fn gamma(&self) -> f64 { self.inner.gamma }
+    fn gamma(&self) -> f64 {
+        self.inner.gamma
+    }
     #[getter]
-    fn tx(&self) -> f64 { self.inner.tx }
+    fn tx(&self) -> f64 {
+        self.inner.tx
+    }
     #[getter]
-    fn ty(&self) -> f64 { self.inner.ty }
+    fn ty(&self) -> f64 {
+        self.inner.ty
+    }
     #[getter]
-    fn tz(&self) -> f64 { self.inner.tz }
+    fn tz(&self) -> f64 {
+        self.inner.tz
+    }
     #[getter]
-    fn skew(&self) -> f64 { self.inner.skew }
+    fn skew(&self) -> f64 {
+        self.inner.skew
+    }
 
     /// M_int = [[-fx, -skew, ox], [0, -fy, oy], [0, 0, 1]] (Eq. 23; skew 0 in the chapter), shape (3, 3).
     fn m_int<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {

@@ -196,7 +196,13 @@ pub fn find_affine(
 }
 
 /// Robust-fit options from the binding's optional arguments (defaults: the core's).
-pub(crate) fn ransac_options(py: Python<'_>, threshold: Option<f64>, confidence: Option<f64>, max_iterations: Option<i64>, seed: Option<i64>) -> PyResult<RansacOptions> {
+pub(crate) fn ransac_options(
+    py: Python<'_>,
+    threshold: Option<f64>,
+    confidence: Option<f64>,
+    max_iterations: Option<i64>,
+    seed: Option<i64>,
+) -> PyResult<RansacOptions> {
     let defaults = RansacOptions::default();
     let max_iterations = match max_iterations {
         Some(m) if m < 1 => return Err(invalid(py, "max_iterations", format!("expected at least 1, got {m}"))),

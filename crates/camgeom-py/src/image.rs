@@ -49,11 +49,10 @@ impl<'py, T: Element + Pixel> ImageIn<'py, T> {
         // row packed (pixel after pixel, channel after channel), rows a non-negative whole number
         // of samples apart and not overlapping, and the first sample aligned for T. A single row
         // needs no row stride, but its pixels must still be packed: `img[:1, ::-1]` is not.
-        let aligned = (a.data() as usize) % std::mem::align_of::<T>() == 0;
-        let pixels_packed = (!channel_axis || channels == 1 || strides[2] == item)
-            && (strides[1] == channels as isize * item || width == 1);
-        let rows_ok = height == 1
-            || (strides[0] >= 0 && strides[0] % item == 0 && (strides[0] / item) as usize >= width * channels);
+        let aligned = (a.data() as usize).is_multiple_of(std::mem::align_of::<T>());
+        let pixels_packed =
+            (!channel_axis || channels == 1 || strides[2] == item) && (strides[1] == channels as isize * item || width == 1);
+        let rows_ok = height == 1 || (strides[0] >= 0 && strides[0] % item == 0 && (strides[0] / item) as usize >= width * channels);
         let (a, row_stride) = if aligned && pixels_packed && rows_ok {
             let rs = if height == 1 { width * channels } else { (strides[0] / item) as usize };
             (a.clone(), rs)
@@ -148,7 +147,11 @@ pub fn mask_out(py: Python<'_>, mask: Vec<bool>, width: usize, height: usize) ->
 }
 
 /// A warp's result as (image, mask) arrays: the image as [`image_out`], the mask (H, W) bool.
-pub fn warped_out<'py, T: Element + Pixel>(py: Python<'py>, warped: Warped<T>, channel_axis: bool) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+pub fn warped_out<'py, T: Element + Pixel>(
+    py: Python<'py>,
+    warped: Warped<T>,
+    channel_axis: bool,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     let (w, h) = (warped.image.width(), warped.image.height());
     Ok((image_out(py, warped.image, channel_axis)?, mask_out(py, warped.mask, w, h)?))
 }
@@ -172,16 +175,28 @@ pub trait SampleType: Element + Pixel {
 
 impl SampleType for u8 {
     fn typed<'a, 'py>(img: &'a AnyImage<'py>) -> Option<&'a ImageIn<'py, Self>> {
-        if let AnyImage::U8(i) = img { Some(i) } else { None }
+        if let AnyImage::U8(i) = img {
+            Some(i)
+        } else {
+            None
+        }
     }
 }
 impl SampleType for u16 {
     fn typed<'a, 'py>(img: &'a AnyImage<'py>) -> Option<&'a ImageIn<'py, Self>> {
-        if let AnyImage::U16(i) = img { Some(i) } else { None }
+        if let AnyImage::U16(i) = img {
+            Some(i)
+        } else {
+            None
+        }
     }
 }
 impl SampleType for f32 {
     fn typed<'a, 'py>(img: &'a AnyImage<'py>) -> Option<&'a ImageIn<'py, Self>> {
-        if let AnyImage::F32(i) = img { Some(i) } else { None }
+        if let AnyImage::F32(i) = img {
+            Some(i)
+        } else {
+            None
+        }
     }
 }

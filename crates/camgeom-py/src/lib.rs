@@ -1,5 +1,9 @@
 //! Python bindings of camgeom. This crate only converts arrays, calls the core with the GIL
 //! released and maps errors: no geometry lives here. One file per area of the API.
+// Style lints this code base departs from on purpose: `!(x > t)` refuses NaN together with the
+// out-of-range values; index loops over channels and small fixed arrays read as the formulas
+// they implement; the (points, mask) tuple types are clearer spelled out than aliased.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop, clippy::type_complexity)]
 
 use pyo3::prelude::*;
 
@@ -17,8 +21,8 @@ mod geometry;
 mod homography;
 mod imageio;
 mod models;
-mod render;
 mod mosaic;
+mod render;
 mod undistort;
 mod warp;
 

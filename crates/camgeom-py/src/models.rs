@@ -3,18 +3,15 @@
 // Argument names are Python's: K, R, A as in the chapter and in OpenCV.
 #![allow(non_snake_case)]
 
+use crate::camera::PyPinholeCamera;
+use crate::central::PyCamera;
 use crate::convert::{array1, array2, mask1, matrix, matrix3, matrix_out, vector3, Points};
 use crate::errors::{invalid, IntoPy};
+use camgeom::camera::Camera;
 use camgeom::models::plane::{self, PlaneFrame};
 use camgeom::models::triangulation::{self, Triangulation, TriangulationOptions};
 use camgeom::models::triangulation_camera;
-use camgeom::camera::Camera;
-use crate::camera::PyPinholeCamera;
-use crate::central::PyCamera;
-use camgeom::models::{
-    self as core, vanishing, AffineCamera, CameraKind, OrthographicCamera, ProjectiveCamera,
-    WeakPerspectiveCamera,
-};
+use camgeom::models::{self as core, vanishing, AffineCamera, CameraKind, OrthographicCamera, ProjectiveCamera, WeakPerspectiveCamera};
 use nalgebra::{Matrix2x3, Matrix3x4, Vector2, Vector3};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -206,7 +203,13 @@ impl PyWeakPerspectiveCamera {
 
     /// z_bar = the camera-frame depth of the centroid of points_world (N, 3).
     #[staticmethod]
-    fn from_points(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, T: &Bound<'_, PyAny>, points_world: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn from_points(
+        py: Python<'_>,
+        K: &Bound<'_, PyAny>,
+        R: &Bound<'_, PyAny>,
+        T: &Bound<'_, PyAny>,
+        points_world: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
         let (k, p) = (intrinsics(py, K)?, pose(py, R, T)?);
         let w = Points::<3>::extract(points_world, "points_world")?;
         Ok(PyWeakPerspectiveCamera { inner: WeakPerspectiveCamera::from_points(k, p, w.as_slice()).py_err(py)? })
@@ -351,7 +354,12 @@ fn plane_basis<'py>(py: Python<'py>, normal: &Bound<'py, PyAny>, d: f64) -> PyRe
 
 /// World points (N, 3) of plane coordinates (N, 2) in the frame of plane_basis(normal, d).
 #[pyfunction]
-fn world_from_plane<'py>(py: Python<'py>, normal: &Bound<'py, PyAny>, d: f64, plane_points: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn world_from_plane<'py>(
+    py: Python<'py>,
+    normal: &Bound<'py, PyAny>,
+    d: f64,
+    plane_points: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let f = frame(py, normal, d)?;
     let q = Points::<2>::extract(plane_points, "plane_points")?;
     array2(py, f.points_world(q.as_slice()).py_err(py)?)
@@ -361,7 +369,12 @@ fn world_from_plane<'py>(py: Python<'py>, normal: &Bound<'py, PyAny>, d: f64, pl
 /// plane_basis(normal, d), for a camera (a (3, 4) matrix or a camera object). For the plane
 /// Z_world = 0 (normal (0, 0, 1), d = 0) this is the chapter's Eq. 28: columns 1, 2, 4 of M.
 #[pyfunction]
-fn image_from_plane<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, normal: &Bound<'py, PyAny>, d: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn image_from_plane<'py>(
+    py: Python<'py>,
+    camera: &Bound<'py, PyAny>,
+    normal: &Bound<'py, PyAny>,
+    d: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let m = camera_matrix(camera, "camera")?;
     let h = plane::image_from_plane(&m, &frame(py, normal, d)?).py_err(py)?;
     matrix_out(py, &h)
@@ -372,7 +385,13 @@ fn image_from_plane<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, normal: &B
 /// Scaled to H[2, 2] = 1 where that entry is not ~0. Raises DegenerateGeometryError if camera 1
 /// sees the plane edge-on.
 #[pyfunction]
-fn homography_from_plane<'py>(py: Python<'py>, camera1: &Bound<'py, PyAny>, camera2: &Bound<'py, PyAny>, normal: &Bound<'py, PyAny>, d: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn homography_from_plane<'py>(
+    py: Python<'py>,
+    camera1: &Bound<'py, PyAny>,
+    camera2: &Bound<'py, PyAny>,
+    normal: &Bound<'py, PyAny>,
+    d: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let (m1, m2) = (camera_matrix(camera1, "camera1")?, camera_matrix(camera2, "camera2")?);
     let h = plane::homography_from_plane(&m1, &m2, &frame(py, normal, d)?).py_err(py)?;
     matrix_out(py, &h)
@@ -383,7 +402,13 @@ fn homography_from_plane<'py>(py: Python<'py>, camera1: &Bound<'py, PyAny>, came
 /// camera. Depth from a single image (chapter section 4.3). The camera is a (3, 4) matrix, a
 /// camera object with ``matrix()``, or a Camera of any model (its lens inverted per pixel).
 #[pyfunction]
-fn backproject_to_plane<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, pixels: &Bound<'py, PyAny>, normal: &Bound<'py, PyAny>, d: f64) -> PyResult<Projected<'py>> {
+fn backproject_to_plane<'py>(
+    py: Python<'py>,
+    camera: &Bound<'py, PyAny>,
+    pixels: &Bound<'py, PyAny>,
+    normal: &Bound<'py, PyAny>,
+    d: f64,
+) -> PyResult<Projected<'py>> {
     let f = frame(py, normal, d)?;
     let p = Points::<2>::extract(pixels, "pixels")?;
     let ps = p.as_slice();
@@ -410,7 +435,11 @@ fn vanishing_points<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, directions
 /// Unit world directions (N, 3) whose vanishing points are pixels (N, 2), pointing into the
 /// scene (positive depth). Needs a camera with a finite centre.
 #[pyfunction]
-fn directions_from_vanishing_points<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, pixels: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn directions_from_vanishing_points<'py>(
+    py: Python<'py>,
+    camera: &Bound<'py, PyAny>,
+    pixels: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let m = camera_matrix(camera, "camera")?;
     let p = Points::<2>::extract(pixels, "pixels")?;
     array2(py, vanishing::directions_from_vanishing_points(&m, p.as_slice()).py_err(py)?)
@@ -420,7 +449,12 @@ fn directions_from_vanishing_points<'py>(py: Python<'py>, camera: &Bound<'py, Py
 /// point (3,) with direction (3,). Raises DegenerateGeometryError if the line passes through the
 /// camera centre.
 #[pyfunction]
-fn project_line<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, point: &Bound<'py, PyAny>, direction: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+fn project_line<'py>(
+    py: Python<'py>,
+    camera: &Bound<'py, PyAny>,
+    point: &Bound<'py, PyAny>,
+    direction: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let m = camera_matrix(camera, "camera")?;
     let l = vanishing::project_line(&m, &vector3(point, "point")?, &vector3(direction, "direction")?).py_err(py)?;
     Ok(vec_out(py, &l))
@@ -429,7 +463,11 @@ fn project_line<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, point: &Bound<
 /// The interpretation plane of the image line (a, b, c): the world plane through the camera
 /// centre that projects onto the line, as (unit normal (3,), d) with normal . P_world = d.
 #[pyfunction]
-fn interpretation_plane<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, line: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyArray1<f64>>, f64)> {
+fn interpretation_plane<'py>(
+    py: Python<'py>,
+    camera: &Bound<'py, PyAny>,
+    line: &Bound<'py, PyAny>,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, f64)> {
     let m = camera_matrix(camera, "camera")?;
     let (n, d) = vanishing::interpretation_plane(&m, &vector3(line, "line")?).py_err(py)?;
     Ok((vec_out(py, &n), d))
@@ -464,7 +502,11 @@ fn intrinsics_from_vanishing_points(py: Python<'_>, vanishing_points: &Bound<'_,
 /// for known K (3, 3). The X and Y axes are taken pointing into the scene and Z completes a
 /// right-handed frame; R diag(s1, s2, s1 s2) (signs s1, s2) fit the points equally.
 #[pyfunction]
-fn rotation_from_vanishing_points<'py>(py: Python<'py>, K: &Bound<'py, PyAny>, vanishing_points: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn rotation_from_vanishing_points<'py>(
+    py: Python<'py>,
+    K: &Bound<'py, PyAny>,
+    vanishing_points: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let k = intrinsics(py, K)?;
     let r = vanishing::rotation_from_vanishing_points(&k, &three_vps(vanishing_points)?).py_err(py)?;
     matrix_out(py, &r)
@@ -576,7 +618,14 @@ fn options(refine: bool, min_parallax: f64, max_iterations: usize) -> Triangulat
 /// flagged in the result's valid mask.
 #[pyfunction]
 #[pyo3(signature = (cameras, pixels, *, refine = true, min_parallax = 0.017453292519943295, max_iterations = 30))]
-fn triangulate_points(py: Python<'_>, cameras: &Bound<'_, PyAny>, pixels: &Bound<'_, PyAny>, refine: bool, min_parallax: f64, max_iterations: usize) -> PyResult<PyTriangulation> {
+fn triangulate_points(
+    py: Python<'_>,
+    cameras: &Bound<'_, PyAny>,
+    pixels: &Bound<'_, PyAny>,
+    refine: bool,
+    min_parallax: f64,
+    max_iterations: usize,
+) -> PyResult<PyTriangulation> {
     let views = pixels_arg(pixels)?;
     let slices: Vec<&[[f64; 2]]> = views.iter().map(|v| v.as_slice()).collect();
     let opts = options(refine, min_parallax, max_iterations);
@@ -594,7 +643,15 @@ fn triangulate_points(py: Python<'_>, cameras: &Bound<'_, PyAny>, pixels: &Bound
 /// PinholeCamera), and assess them the same way (refine=False only assesses).
 #[pyfunction]
 #[pyo3(signature = (cameras, pixels, points_world, *, refine = true, min_parallax = 0.017453292519943295, max_iterations = 30))]
-fn refine_points(py: Python<'_>, cameras: &Bound<'_, PyAny>, pixels: &Bound<'_, PyAny>, points_world: &Bound<'_, PyAny>, refine: bool, min_parallax: f64, max_iterations: usize) -> PyResult<PyTriangulation> {
+fn refine_points(
+    py: Python<'_>,
+    cameras: &Bound<'_, PyAny>,
+    pixels: &Bound<'_, PyAny>,
+    points_world: &Bound<'_, PyAny>,
+    refine: bool,
+    min_parallax: f64,
+    max_iterations: usize,
+) -> PyResult<PyTriangulation> {
     let views = pixels_arg(pixels)?;
     let w = Points::<3>::extract(points_world, "points_world")?;
     let slices: Vec<&[[f64; 2]]> = views.iter().map(|v| v.as_slice()).collect();

@@ -3,9 +3,7 @@
 use crate::convert::matrix3;
 use crate::errors::{invalid, IntoPy};
 use crate::image::{image_out, AnyImage, SampleType};
-use camgeom::mosaic::{
-    self as core, Blend, GainCompensation, MosaicOptions, Seams, Stage, Surface,
-};
+use camgeom::mosaic::{self as core, Blend, GainCompensation, MosaicOptions, Seams, Stage, Surface};
 use camgeom::warp::{ImageView, Interpolation};
 use nalgebra::Matrix3;
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
@@ -39,10 +37,7 @@ pub struct MosaicResult {
 impl MosaicResult {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let shape: Vec<usize> = self.image.bind(py).getattr("shape")?.extract()?;
-        Ok(format!(
-            "MosaicResult(image shape {shape:?}, offset {:?})",
-            self.offset
-        ))
+        Ok(format!("MosaicResult(image shape {shape:?}, offset {:?})", self.offset))
     }
 }
 
@@ -82,11 +77,7 @@ fn with_views<T: SampleType, R: Send>(
                 invalid(
                     py,
                     &format!("images[{i}]"),
-                    format!(
-                        "expected the dtype of images[0] ({}), got {}",
-                        images[0].dtype_name(),
-                        im.dtype_name()
-                    ),
+                    format!("expected the dtype of images[0] ({}), got {}", images[0].dtype_name(), im.dtype_name()),
                 )
             })
         })
@@ -114,10 +105,7 @@ fn canvas_out<T: SampleType>(py: Python<'_>, img: camgeom::warp::Image<T>) -> Py
 
 fn gains_out(py: Python<'_>, gains: &[Vec<f64>]) -> PyResult<Py<PyAny>> {
     let k = gains.first().map_or(1, |g| g.len());
-    Ok(PyArray1::from_vec(py, gains.concat())
-        .reshape([gains.len(), k])?
-        .into_any()
-        .unbind())
+    Ok(PyArray1::from_vec(py, gains.concat()).reshape([gains.len(), k])?.into_any().unbind())
 }
 
 fn run_planar<T: SampleType>(
@@ -127,9 +115,7 @@ fn run_planar<T: SampleType>(
     options: MosaicOptions,
     progress: Option<&PyProgress>,
 ) -> PyResult<MosaicResult> {
-    let m = with_views::<T, _>(py, images, progress, |views, p| {
-        core::mosaic(views, &homographies, &options, Some(p))
-    })?;
+    let m = with_views::<T, _>(py, images, progress, |views, p| core::mosaic(views, &homographies, &options, Some(p)))?;
     let n = m.canvas_from_image.len();
     let mut flat = Vec::with_capacity(n * 9);
     for hm in &m.canvas_from_image {
@@ -181,10 +167,7 @@ pub struct SurfaceMosaicResult {
 impl SurfaceMosaicResult {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let shape: Vec<usize> = self.image.bind(py).getattr("shape")?.extract()?;
-        Ok(format!(
-            "SurfaceMosaicResult({} canvas {shape:?}, {:.2} px/rad, wraps={})",
-            self.surface, self.pixels_per_radian, self.wraps
-        ))
+        Ok(format!("SurfaceMosaicResult({} canvas {shape:?}, {:.2} px/rad, wraps={})", self.surface, self.pixels_per_radian, self.wraps))
     }
 }
 
@@ -200,25 +183,13 @@ fn run_surface<T: SampleType>(
     progress: Option<&PyProgress>,
 ) -> PyResult<SurfaceMosaicResult> {
     let m = with_views::<T, _>(py, images, progress, |views, p| {
-        core::mosaic_rotations(
-            views,
-            &rotations,
-            &intrinsics,
-            surface,
-            pixels_per_radian,
-            &options,
-            Some(p),
-        )
+        core::mosaic_rotations(views, &rotations, &intrinsics, surface, pixels_per_radian, &options, Some(p))
     })?;
     let c = m.canvas;
     Ok(SurfaceMosaicResult {
         gains: gains_out(py, &m.gains)?,
         image: canvas_out(py, m.image)?,
-        surface: if c.surface == Surface::Sphere {
-            "sphere"
-        } else {
-            "cylinder"
-        },
+        surface: if c.surface == Surface::Sphere { "sphere" } else { "cylinder" },
         pixels_per_radian: c.pixels_per_radian,
         origin: (c.u0, c.v0),
         wraps: c.wraps,
@@ -241,15 +212,7 @@ fn parse_blend(py: Python<'_>, blend: &str, levels: usize) -> PyResult<Blend> {
         "average" => Blend::Average,
         "feather" => Blend::Feather,
         "multiband" => Blend::MultiBand { levels },
-        other => {
-            return Err(invalid(
-                py,
-                "blend",
-                format!(
-                    "expected 'first', 'last', 'average', 'feather' or 'multiband', got {other:?}"
-                ),
-            ))
-        }
+        other => return Err(invalid(py, "blend", format!("expected 'first', 'last', 'average', 'feather' or 'multiband', got {other:?}"))),
     })
 }
 
@@ -259,13 +222,7 @@ fn parse_seams(py: Python<'_>, seams: Option<&str>) -> PyResult<Option<Seams>> {
         Some("none") => Some(Seams::None),
         Some("distance") => Some(Seams::Distance),
         Some("graphcut") => Some(Seams::GraphCut),
-        Some(other) => {
-            return Err(invalid(
-                py,
-                "seams",
-                format!("expected None, 'none', 'distance' or 'graphcut', got {other:?}"),
-            ))
-        }
+        Some(other) => return Err(invalid(py, "seams", format!("expected None, 'none', 'distance' or 'graphcut', got {other:?}"))),
     })
 }
 
@@ -276,11 +233,7 @@ fn parse_gain(py: Python<'_>, gain: &GainArg) -> PyResult<GainCompensation> {
         GainArg::Mode(m) => match m.as_str() {
             "image" => Ok(GainCompensation::PerImage),
             "channel" => Ok(GainCompensation::PerChannel),
-            other => Err(invalid(
-                py,
-                "gain_compensation",
-                format!("expected False, True, 'image' or 'channel', got {other:?}"),
-            )),
+            other => Err(invalid(py, "gain_compensation", format!("expected False, True, 'image' or 'channel', got {other:?}"))),
         },
     }
 }
@@ -290,11 +243,7 @@ fn parse_interpolation(py: Python<'_>, s: &str) -> PyResult<Interpolation> {
         "nearest" => Ok(Interpolation::Nearest),
         "bilinear" => Ok(Interpolation::Bilinear),
         "bicubic" => Ok(Interpolation::Bicubic),
-        other => Err(invalid(
-            py,
-            "interpolation",
-            format!("expected 'nearest', 'bilinear' or 'bicubic', got {other:?}"),
-        )),
+        other => Err(invalid(py, "interpolation", format!("expected 'nearest', 'bilinear' or 'bicubic', got {other:?}"))),
     }
 }
 
@@ -341,59 +290,28 @@ fn blend_options(
 
 fn py_progress(py: Python<'_>, progress: Option<Py<PyAny>>) -> PyResult<Option<PyProgress>> {
     match progress {
-        Some(cb) if !cb.bind(py).is_callable() => Err(invalid(
-            py,
-            "progress",
-            "expected a callable progress(done, total, stage) or None",
-        )),
-        p => Ok(p.map(|callback| PyProgress {
-            callback,
-            error: Mutex::new(None),
-        })),
+        Some(cb) if !cb.bind(py).is_callable() => Err(invalid(py, "progress", "expected a callable progress(done, total, stage) or None")),
+        p => Ok(p.map(|callback| PyProgress { callback, error: Mutex::new(None) })),
     }
 }
 
-fn extract_images<'py>(
-    py: Python<'py>,
-    images: &Bound<'py, PyAny>,
-) -> PyResult<Vec<AnyImage<'py>>> {
-    let items: Vec<Bound<'py, PyAny>> = images
-        .try_iter()
-        .map_err(|_| invalid(py, "images", "expected a sequence of arrays"))?
-        .collect::<PyResult<_>>()?;
+fn extract_images<'py>(py: Python<'py>, images: &Bound<'py, PyAny>) -> PyResult<Vec<AnyImage<'py>>> {
+    let items: Vec<Bound<'py, PyAny>> =
+        images.try_iter().map_err(|_| invalid(py, "images", "expected a sequence of arrays"))?.collect::<PyResult<_>>()?;
     if items.is_empty() {
         return Err(invalid(py, "images", "expected at least one image"));
     }
-    items
-        .iter()
-        .enumerate()
-        .map(|(i, im)| AnyImage::extract(im, &format!("images[{i}]")))
-        .collect()
+    items.iter().enumerate().map(|(i, im)| AnyImage::extract(im, &format!("images[{i}]"))).collect()
 }
 
 /// One 3x3 matrix per image, from a sequence or an (N, 3, 3) array.
-fn matrices(
-    py: Python<'_>,
-    obj: &Bound<'_, PyAny>,
-    name: &str,
-    n: usize,
-) -> PyResult<Vec<Matrix3<f64>>> {
-    let items: Vec<Bound<'_, PyAny>> = obj
-        .try_iter()
-        .map_err(|_| invalid(py, name, "expected a sequence of 3x3 arrays"))?
-        .collect::<PyResult<_>>()?;
+fn matrices(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<Matrix3<f64>>> {
+    let items: Vec<Bound<'_, PyAny>> =
+        obj.try_iter().map_err(|_| invalid(py, name, "expected a sequence of 3x3 arrays"))?.collect::<PyResult<_>>()?;
     if items.len() != n {
-        return Err(invalid(
-            py,
-            name,
-            format!("expected one per image ({n}), got {}", items.len()),
-        ));
+        return Err(invalid(py, name, format!("expected one per image ({n}), got {}", items.len())));
     }
-    items
-        .iter()
-        .enumerate()
-        .map(|(i, h)| matrix3(h, &format!("{name}[{i}]")))
-        .collect()
+    items.iter().enumerate().map(|(i, h)| matrix3(h, &format!("{name}[{i}]"))).collect()
 }
 
 /// Mosaic of N images on the plane of a reference image.
@@ -523,14 +441,8 @@ pub struct PyMosaicPlan {
 }
 
 fn stack3(py: Python<'_>, ms: &[Matrix3<f64>]) -> PyResult<Py<PyAny>> {
-    let flat: Vec<f64> = ms
-        .iter()
-        .flat_map(|m| (0..9).map(move |k| m[(k / 3, k % 3)]))
-        .collect();
-    Ok(PyArray1::from_vec(py, flat)
-        .reshape([ms.len(), 3, 3])?
-        .into_any()
-        .unbind())
+    let flat: Vec<f64> = ms.iter().flat_map(|m| (0..9).map(move |k| m[(k / 3, k % 3)])).collect();
+    Ok(PyArray1::from_vec(py, flat).reshape([ms.len(), 3, 3])?.into_any().unbind())
 }
 
 #[pymethods]
@@ -579,32 +491,14 @@ impl PyMosaicPlan {
         area: (i64, i64, i64, i64),
         progress: Option<Py<PyAny>>,
     ) -> PyResult<Py<PyAny>> {
-        let items: Vec<Bound<'_, PyAny>> = images
-            .try_iter()
-            .map_err(|_| invalid(py, "images", "expected a sequence of arrays"))?
-            .collect::<PyResult<_>>()?;
+        let items: Vec<Bound<'_, PyAny>> =
+            images.try_iter().map_err(|_| invalid(py, "images", "expected a sequence of arrays"))?.collect::<PyResult<_>>()?;
         if items.len() != indices.len() {
-            return Err(invalid(
-                py,
-                "indices",
-                format!("expected one index per image ({}), got {}", items.len(), indices.len()),
-            ));
+            return Err(invalid(py, "indices", format!("expected one index per image ({}), got {}", items.len(), indices.len())));
         }
-        let imgs = items
-            .iter()
-            .enumerate()
-            .map(|(i, im)| AnyImage::extract(im, &format!("images[{i}]")))
-            .collect::<PyResult<Vec<_>>>()?;
-        if let Some((i, im)) = imgs
-            .iter()
-            .enumerate()
-            .find(|(_, im)| im.dtype_name() != self.dtype)
-        {
-            return Err(invalid(
-                py,
-                &format!("images[{i}]"),
-                format!("expected {} as planned, got {}", self.dtype, im.dtype_name()),
-            ));
+        let imgs = items.iter().enumerate().map(|(i, im)| AnyImage::extract(im, &format!("images[{i}]"))).collect::<PyResult<Vec<_>>>()?;
+        if let Some((i, im)) = imgs.iter().enumerate().find(|(_, im)| im.dtype_name() != self.dtype) {
+            return Err(invalid(py, &format!("images[{i}]"), format!("expected {} as planned, got {}", self.dtype, im.dtype_name())));
         }
         let (x0, y0, x1, y1) = area;
         let area = core::Area::new(x0, y0, x1, y1);
@@ -669,8 +563,18 @@ fn mosaic_plan(
     let images = extract_images(py, images)?;
     let hs = matrices(py, homographies, "homographies", images.len())?;
     let options = blend_options(
-        py, blend, levels, seams, gain_compensation, gain_sigma_n, gain_sigma_g, interpolation,
-        reference, use_alpha, alpha, tile_size,
+        py,
+        blend,
+        levels,
+        seams,
+        gain_compensation,
+        gain_sigma_n,
+        gain_sigma_g,
+        interpolation,
+        reference,
+        use_alpha,
+        alpha,
+        tile_size,
     )?;
     let progress = py_progress(py, progress)?;
     let p = progress.as_ref();
@@ -678,9 +582,7 @@ fn mosaic_plan(
     let dtype = images[0].dtype_name();
     macro_rules! run {
         ($t:ty) => {
-            with_views::<$t, _>(py, &images, p, |views, cb| {
-                core::plan_mosaic(views, &hs, &options, Some(cb))
-            })?
+            with_views::<$t, _>(py, &images, p, |views, cb| core::plan_mosaic(views, &hs, &options, Some(cb)))?
         };
     }
     let (plan, offset, canvas_from_image) = match &images[0] {
@@ -688,13 +590,7 @@ fn mosaic_plan(
         AnyImage::U16(_) => run!(u16),
         AnyImage::F32(_) => run!(f32),
     };
-    Ok(PyMosaicPlan {
-        plan,
-        offset: (offset[0], offset[1]),
-        canvas_from_image,
-        dtype,
-        channels,
-    })
+    Ok(PyMosaicPlan { plan, offset: (offset[0], offset[1]), canvas_from_image, dtype, channels })
 }
 
 /// Rebuild a mosaic's plan from the images' sizes, without their pixels: what a worker making
@@ -736,55 +632,39 @@ fn mosaic_plan_from_sizes(
 ) -> PyResult<PyMosaicPlan> {
     let hs = matrices(py, homographies, "homographies", sizes.len())?;
     let options = blend_options(
-        py, blend, levels, seams, gain_compensation, gain_sigma_n, gain_sigma_g, interpolation,
-        reference, use_alpha, alpha, tile_size,
+        py,
+        blend,
+        levels,
+        seams,
+        gain_compensation,
+        gain_sigma_n,
+        gain_sigma_g,
+        interpolation,
+        reference,
+        use_alpha,
+        alpha,
+        tile_size,
     )?;
     let labels = seam_labels.map(|(step, a)| {
         let shape = a.shape();
-        core::SeamLabels {
-            step,
-            width: shape[1],
-            height: shape[0],
-            labels: a.as_array().iter().copied().collect(),
-        }
+        core::SeamLabels { step, width: shape[1], height: shape[0], labels: a.as_array().iter().copied().collect() }
     });
     let solved = match (gains, labels) {
         (None, None) => None,
-        (g, seams) => Some(core::Solved {
-            gains: g.unwrap_or_else(|| vec![vec![1.0]; sizes.len()]),
-            seams,
-        }),
+        (g, seams) => Some(core::Solved { gains: g.unwrap_or_else(|| vec![vec![1.0]; sizes.len()]), seams }),
     };
     macro_rules! run {
         ($t:ty, $name:expr) => {
-            (
-                py.detach(|| {
-                    core::plan_from_sizes::<$t>(&sizes, channels, &hs, &options, solved.as_ref())
-                })
-                .py_err(py)?,
-                $name,
-            )
+            (py.detach(|| core::plan_from_sizes::<$t>(&sizes, channels, &hs, &options, solved.as_ref())).py_err(py)?, $name)
         };
     }
     let ((plan, offset, canvas_from_image), dtype) = match dtype {
         "uint8" => run!(u8, "uint8"),
         "uint16" => run!(u16, "uint16"),
         "float32" => run!(f32, "float32"),
-        other => {
-            return Err(invalid(
-                py,
-                "dtype",
-                format!("expected 'uint8', 'uint16' or 'float32', got {other:?}"),
-            ))
-        }
+        other => return Err(invalid(py, "dtype", format!("expected 'uint8', 'uint16' or 'float32', got {other:?}"))),
     };
-    Ok(PyMosaicPlan {
-        plan,
-        offset: (offset[0], offset[1]),
-        canvas_from_image,
-        dtype,
-        channels,
-    })
+    Ok(PyMosaicPlan { plan, offset: (offset[0], offset[1]), canvas_from_image, dtype, channels })
 }
 
 /// Mosaic of N images taken by a camera turning about its centre, on a cylinder or a sphere.
@@ -843,13 +723,7 @@ fn mosaic_rotations(
     let surface = match surface.unwrap_or("cylinder") {
         "cylinder" => Surface::Cylinder,
         "sphere" => Surface::Sphere,
-        other => {
-            return Err(invalid(
-                py,
-                "surface",
-                format!("expected 'cylinder' or 'sphere', got {other:?}"),
-            ))
-        }
+        other => return Err(invalid(py, "surface", format!("expected 'cylinder' or 'sphere', got {other:?}"))),
     };
     let options = blend_options(
         py,
@@ -868,15 +742,9 @@ fn mosaic_rotations(
     let progress = py_progress(py, progress)?;
     let p = progress.as_ref();
     match &images[0] {
-        AnyImage::U8(_) => {
-            run_surface::<u8>(py, &images, rs, ks, surface, pixels_per_radian, options, p)
-        }
-        AnyImage::U16(_) => {
-            run_surface::<u16>(py, &images, rs, ks, surface, pixels_per_radian, options, p)
-        }
-        AnyImage::F32(_) => {
-            run_surface::<f32>(py, &images, rs, ks, surface, pixels_per_radian, options, p)
-        }
+        AnyImage::U8(_) => run_surface::<u8>(py, &images, rs, ks, surface, pixels_per_radian, options, p),
+        AnyImage::U16(_) => run_surface::<u16>(py, &images, rs, ks, surface, pixels_per_radian, options, p),
+        AnyImage::F32(_) => run_surface::<f32>(py, &images, rs, ks, surface, pixels_per_radian, options, p),
     }
 }
 
@@ -891,19 +759,11 @@ fn mosaic_rotations(
 ///     mask: (H, W) bool array.
 #[pyfunction]
 fn feather_weights<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-    let arr = py
-        .import("numpy")?
-        .call_method1("ascontiguousarray", (mask,))?;
-    let arr = arr
-        .cast_into::<PyArrayDyn<bool>>()
-        .map_err(|_| invalid(py, "mask", "expected a bool array"))?;
+    let arr = py.import("numpy")?.call_method1("ascontiguousarray", (mask,))?;
+    let arr = arr.cast_into::<PyArrayDyn<bool>>().map_err(|_| invalid(py, "mask", "expected a bool array"))?;
     let shape = arr.shape().to_vec();
     let [h, w] = shape[..] else {
-        return Err(invalid(
-            py,
-            "mask",
-            format!("expected an (H, W) array, got shape {shape:?}"),
-        ));
+        return Err(invalid(py, "mask", format!("expected an (H, W) array, got shape {shape:?}")));
     };
     let ro = arr.readonly();
     let m = ro.as_slice()?;

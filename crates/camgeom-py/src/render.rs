@@ -5,13 +5,10 @@ use crate::convert::{matrix, matrix3, vector, vector3, Points};
 use crate::errors::{invalid, IntoPy};
 use crate::image::AnyImage;
 use camgeom::camera::PinholeCamera;
-use camgeom::models::{
-    self as core_models, AffineCamera, OrthographicCamera, WeakPerspectiveCamera,
-};
+use camgeom::models::{self as core_models, AffineCamera, OrthographicCamera, WeakPerspectiveCamera};
 use camgeom::pose::Rigid3;
 use camgeom::render::{
-    io, paths, scenes, AffineRenderCamera, LineSet, Mesh, PointSet, RenderCamera, RenderOptions,
-    Renderer, Scene, Shading, Texture, Wrap,
+    io, paths, scenes, AffineRenderCamera, LineSet, Mesh, PointSet, RenderCamera, RenderOptions, Renderer, Scene, Shading, Texture, Wrap,
 };
 use nalgebra::{Matrix2x3, Vector2};
 use numpy::{PyArray1, PyArrayMethods};
@@ -31,15 +28,11 @@ fn camera_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<BoxCamera> {
         return Ok(Box::new(c.get().0.to_standard()));
     }
     if let Ok(c) = obj.cast::<crate::central::PyCamera>() {
-        return Ok(Box::new(c.get().0.clone()));
+        return Ok(Box::new(c.get().0));
     }
     let kind: Option<String> = obj.getattr("kind").ok().and_then(|k| k.extract().ok());
     let pose = |r: &str, t: &str| -> PyResult<Rigid3> {
-        core_models::checked_pose(
-            &matrix3(&obj.getattr(r)?, "camera.R")?,
-            &vector3(&obj.getattr(t)?, "camera.T")?,
-        )
-        .py_err(py)
+        core_models::checked_pose(&matrix3(&obj.getattr(r)?, "camera.R")?, &vector3(&obj.getattr(t)?, "camera.T")?).py_err(py)
     };
     match kind.as_deref() {
         Some("weak_perspective") => {
@@ -69,12 +62,7 @@ fn camera_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<BoxCamera> {
 }
 
 /// RGB rows: uint8 (0..255) or real numbers in [0, 1]; `n` rows.
-fn colors_arg(
-    py: Python<'_>,
-    obj: Option<&Bound<'_, PyAny>>,
-    name: &str,
-    n: usize,
-) -> PyResult<Option<Vec<[f32; 3]>>> {
+fn colors_arg(py: Python<'_>, obj: Option<&Bound<'_, PyAny>>, name: &str, n: usize) -> PyResult<Option<Vec<[f32; 3]>>> {
     let Some(obj) = obj.filter(|o| !o.is_none()) else {
         return Ok(None);
     };
@@ -86,19 +74,10 @@ fn colors_arg(
         .is_some_and(|s| s == "uint8");
     let p = Points::<3>::extract(obj, name)?;
     if p.len() != n {
-        return Err(invalid(
-            py,
-            name,
-            format!("expected {n} rows (one per item), got {}", p.len()),
-        ));
+        return Err(invalid(py, name, format!("expected {n} rows (one per item), got {}", p.len())));
     }
     let scale = if is_u8 { 1.0 / 255.0 } else { 1.0 };
-    Ok(Some(
-        p.as_slice()
-            .iter()
-            .map(|c| c.map(|v| (v * scale) as f32))
-            .collect(),
-    ))
+    Ok(Some(p.as_slice().iter().map(|c| c.map(|v| (v * scale) as f32)).collect()))
 }
 
 fn rgb_arg(obj: Option<&Bound<'_, PyAny>>, name: &str, default: [f32; 3]) -> PyResult<[f32; 3]> {
@@ -115,22 +94,14 @@ fn wrap_arg(py: Python<'_>, s: &str) -> PyResult<Wrap> {
     match s {
         "repeat" => Ok(Wrap::Repeat),
         "clamp" => Ok(Wrap::Clamp),
-        s => Err(invalid(
-            py,
-            "texture_wrap",
-            format!("expected 'repeat' or 'clamp', got {s:?}"),
-        )),
+        s => Err(invalid(py, "texture_wrap", format!("expected 'repeat' or 'clamp', got {s:?}"))),
     }
 }
 
 fn texture_arg(py: Python<'_>, obj: &Bound<'_, PyAny>, wrap: &str) -> PyResult<Arc<Texture>> {
     let img = AnyImage::extract(obj, "texture")?;
     let AnyImage::U8(i) = &img else {
-        return Err(invalid(
-            py,
-            "texture",
-            format!("expected an 8-bit (uint8) image, got {}", img.dtype_name()),
-        ));
+        return Err(invalid(py, "texture", format!("expected an 8-bit (uint8) image, got {}", img.dtype_name())));
     };
     let w = wrap_arg(py, wrap)?;
     let v = i.view();
@@ -138,34 +109,19 @@ fn texture_arg(py: Python<'_>, obj: &Bound<'_, PyAny>, wrap: &str) -> PyResult<A
 }
 
 /// (M, 2 or 3) non-negative integers below `bound`, from a real or integer array.
-fn indices<const D: usize>(
-    py: Python<'_>,
-    obj: &Bound<'_, PyAny>,
-    name: &str,
-    bound: usize,
-) -> PyResult<Vec<[u32; D]>> {
+fn indices<const D: usize>(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str, bound: usize) -> PyResult<Vec<[u32; D]>> {
     let p = Points::<D>::extract(obj, name)?;
     let mut out = Vec::with_capacity(p.len());
     for (i, r) in p.as_slice().iter().enumerate() {
-        if r.iter()
-            .any(|&v| !(v >= 0.0 && v < bound as f64 && v.fract() == 0.0))
-        {
-            return Err(invalid(
-                py,
-                name,
-                format!("expected integer indices in 0..{bound}, row {i} is {r:?}"),
-            ));
+        if r.iter().any(|&v| !(v >= 0.0 && v < bound as f64 && v.fract() == 0.0)) {
+            return Err(invalid(py, name, format!("expected integer indices in 0..{bound}, row {i} is {r:?}")));
         }
         out.push(r.map(|v| v as u32));
     }
     Ok(out)
 }
 
-fn pose_from(
-    py: Python<'_>,
-    r: Option<&Bound<'_, PyAny>>,
-    t: Option<&Bound<'_, PyAny>>,
-) -> PyResult<Rigid3> {
+fn pose_from(py: Python<'_>, r: Option<&Bound<'_, PyAny>>, t: Option<&Bound<'_, PyAny>>) -> PyResult<Rigid3> {
     pose_arg(py, None, r, t, None, None)
 }
 
@@ -196,25 +152,15 @@ impl PyMesh {
         texture_wrap: &str,
         color: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let v = Points::<3>::extract(vertices, "vertices")?
-            .as_slice()
-            .to_vec();
+        let v = Points::<3>::extract(vertices, "vertices")?.as_slice().to_vec();
         let n = v.len();
         let t = indices::<3>(py, triangles, "triangles", n)?;
         let mut m = Mesh::new(v, t).py_err(py)?;
         m.colors = colors_arg(py, colors, "colors", n)?;
-        m.normals = normals
-            .filter(|o| !o.is_none())
-            .map(|o| Points::<3>::extract(o, "normals").map(|p| p.as_slice().to_vec()))
-            .transpose()?;
-        m.uvs = uvs
-            .filter(|o| !o.is_none())
-            .map(|o| Points::<2>::extract(o, "uvs").map(|p| p.as_slice().to_vec()))
-            .transpose()?;
-        m.texture = texture
-            .filter(|o| !o.is_none())
-            .map(|o| texture_arg(py, o, texture_wrap))
-            .transpose()?;
+        m.normals =
+            normals.filter(|o| !o.is_none()).map(|o| Points::<3>::extract(o, "normals").map(|p| p.as_slice().to_vec())).transpose()?;
+        m.uvs = uvs.filter(|o| !o.is_none()).map(|o| Points::<2>::extract(o, "uvs").map(|p| p.as_slice().to_vec())).transpose()?;
+        m.texture = texture.filter(|o| !o.is_none()).map(|o| texture_arg(py, o, texture_wrap)).transpose()?;
         m.color = rgb_arg(color, "color", m.color)?;
         m.validate().py_err(py)?;
         Ok(PyMesh(m))
@@ -222,12 +168,7 @@ impl PyMesh {
 
     /// This mesh with ``texture`` (an 8-bit image) over its ``uvs``.
     #[pyo3(signature = (texture, *, texture_wrap = "repeat"))]
-    fn with_texture(
-        &self,
-        py: Python<'_>,
-        texture: &Bound<'_, PyAny>,
-        texture_wrap: &str,
-    ) -> PyResult<Self> {
+    fn with_texture(&self, py: Python<'_>, texture: &Bound<'_, PyAny>, texture_wrap: &str) -> PyResult<Self> {
         let mut m = self.0.clone();
         m.texture = Some(texture_arg(py, texture, texture_wrap)?);
         m.validate().py_err(py)?;
@@ -250,9 +191,7 @@ impl PyMesh {
         texture_wrap: &str,
     ) -> PyResult<Self> {
         let tex = texture_arg(py, texture, texture_wrap)?;
-        Ok(PyMesh(
-            scenes::textured_plane(tex, [size.0, size.1], &pose_from(py, R, T)?).py_err(py)?,
-        ))
+        Ok(PyMesh(scenes::textured_plane(tex, [size.0, size.1], &pose_from(py, R, T)?).py_err(py)?))
     }
 
     /// A checkerboard of ``squares`` = (nx, ny) squares of side ``square`` with a white border
@@ -270,15 +209,7 @@ impl PyMesh {
         R: Option<&Bound<'_, PyAny>>,
         T: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        Ok(PyMesh(
-            scenes::checkerboard(
-                [squares.0, squares.1],
-                square,
-                margin,
-                &pose_from(py, R, T)?,
-            )
-            .py_err(py)?,
-        ))
+        Ok(PyMesh(scenes::checkerboard([squares.0, squares.1], square, margin, &pose_from(py, R, T)?).py_err(py)?))
     }
 
     /// An axis-aligned box (12 triangles, faces outwards).
@@ -286,45 +217,24 @@ impl PyMesh {
     #[pyo3(name = "box")]
     fn box_(py: Python<'_>, center: &Bound<'_, PyAny>, size: &Bound<'_, PyAny>) -> PyResult<Self> {
         let (c, s) = (vector3(center, "center")?, vector3(size, "size")?);
-        Ok(PyMesh(
-            scenes::box_mesh([c.x, c.y, c.z], [s.x, s.y, s.z]).py_err(py)?,
-        ))
+        Ok(PyMesh(scenes::box_mesh([c.x, c.y, c.z], [s.x, s.y, s.z]).py_err(py)?))
     }
 
     /// A UV sphere with outward vertex normals and equirectangular texture coordinates.
     #[staticmethod]
     #[pyo3(signature = (center, radius, *, rings = 32, segments = 64))]
-    fn sphere(
-        py: Python<'_>,
-        center: &Bound<'_, PyAny>,
-        radius: f64,
-        rings: usize,
-        segments: usize,
-    ) -> PyResult<Self> {
+    fn sphere(py: Python<'_>, center: &Bound<'_, PyAny>, radius: f64, rings: usize, segments: usize) -> PyResult<Self> {
         let c = vector3(center, "center")?;
-        Ok(PyMesh(
-            scenes::sphere([c.x, c.y, c.z], radius, rings, segments).py_err(py)?,
-        ))
+        Ok(PyMesh(scenes::sphere([c.x, c.y, c.z], radius, rings, segments).py_err(py)?))
     }
 
     /// Read an OBJ (with MTL) or PLY (ASCII or binary) file: a list of (Mesh, texture path or
     /// None), one per OBJ object and material. ``camgeom.rendering.load_mesh`` also reads the
     /// textures.
     #[staticmethod]
-    fn load_file(
-        py: Python<'_>,
-        path: std::path::PathBuf,
-    ) -> PyResult<Vec<(PyMesh, Option<String>)>> {
+    fn load_file(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Vec<(PyMesh, Option<String>)>> {
         let loaded = py.detach(|| io::load(&path)).py_err(py)?;
-        Ok(loaded
-            .into_iter()
-            .map(|l| {
-                (
-                    PyMesh(l.mesh),
-                    l.texture_path.map(|p| p.to_string_lossy().into_owned()),
-                )
-            })
-            .collect())
+        Ok(loaded.into_iter().map(|l| (PyMesh(l.mesh), l.texture_path.map(|p| p.to_string_lossy().into_owned()))).collect())
     }
 
     #[getter]
@@ -333,24 +243,12 @@ impl PyMesh {
     }
     #[getter]
     fn triangles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let flat: Vec<i64> = self
-            .0
-            .triangles
-            .iter()
-            .flatten()
-            .map(|&i| i as i64)
-            .collect();
-        Ok(PyArray1::from_vec(py, flat)
-            .reshape([self.0.triangles.len(), 3])?
-            .into_any())
+        let flat: Vec<i64> = self.0.triangles.iter().flatten().map(|&i| i as i64).collect();
+        Ok(PyArray1::from_vec(py, flat).reshape([self.0.triangles.len(), 3])?.into_any())
     }
     #[getter]
     fn uvs<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, numpy::PyArray2<f64>>>> {
-        self.0
-            .uvs
-            .clone()
-            .map(|u| crate::convert::array2(py, u))
-            .transpose()
+        self.0.uvs.clone().map(|u| crate::convert::array2(py, u)).transpose()
     }
     #[getter]
     fn has_texture(&self) -> bool {
@@ -364,11 +262,7 @@ impl PyMesh {
             "Mesh({} vertices, {} triangles{})",
             self.0.vertices.len(),
             self.0.triangles.len(),
-            if self.0.texture.is_some() {
-                ", textured"
-            } else {
-                ""
-            }
+            if self.0.texture.is_some() { ", textured" } else { "" }
         )
     }
 }
@@ -384,10 +278,7 @@ fn checkerboard_corners<'py>(
     R: Option<&Bound<'py, PyAny>>,
     T: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
-    crate::convert::array2(
-        py,
-        scenes::checkerboard_corners([squares.0, squares.1], square, &pose_from(py, R, T)?),
-    )
+    crate::convert::array2(py, scenes::checkerboard_corners([squares.0, squares.1], square, &pose_from(py, R, T)?))
 }
 
 /// Points drawn as square splats ``size`` pixels wide centred on their exact pixels:
@@ -409,12 +300,7 @@ impl PyPointSet {
     ) -> PyResult<Self> {
         let p = Points::<3>::extract(points, "points")?.as_slice().to_vec();
         let n = p.len();
-        let s = PointSet {
-            points: p,
-            colors: colors_arg(py, colors, "colors", n)?,
-            color: rgb_arg(color, "color", [1.0; 3])?,
-            size,
-        };
+        let s = PointSet { points: p, colors: colors_arg(py, colors, "colors", n)?, color: rgb_arg(color, "color", [1.0; 3])?, size };
         s.validate().py_err(py)?;
         Ok(PyPointSet(s))
     }
@@ -471,27 +357,14 @@ fn scene_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Scene> {
         } else if let Ok(l) = o.cast::<PyLineSet>() {
             scene.lines.push(l.get().0.clone());
         } else {
-            return Err(invalid(
-                py,
-                "scene",
-                "expected a Mesh, PointSet, LineSet or a sequence of them",
-            ));
+            return Err(invalid(py, "scene", "expected a Mesh, PointSet, LineSet or a sequence of them"));
         }
         Ok(())
     };
-    if obj.cast::<PyMesh>().is_ok()
-        || obj.cast::<PyPointSet>().is_ok()
-        || obj.cast::<PyLineSet>().is_ok()
-    {
+    if obj.cast::<PyMesh>().is_ok() || obj.cast::<PyPointSet>().is_ok() || obj.cast::<PyLineSet>().is_ok() {
         add(obj)?;
     } else {
-        let items = obj.try_iter().map_err(|_| {
-            invalid(
-                py,
-                "scene",
-                "expected a Mesh, PointSet, LineSet or a sequence of them",
-            )
-        })?;
+        let items = obj.try_iter().map_err(|_| invalid(py, "scene", "expected a Mesh, PointSet, LineSet or a sequence of them"))?;
         for it in items {
             add(&it?)?;
         }
@@ -529,29 +402,12 @@ fn options(
             Some(a) => Shading::Lambert { ambient: a },
             None => d.shading,
         },
-        Some("lambert") => Shading::Lambert {
-            ambient: ambient.unwrap_or(default_ambient),
-        },
+        Some("lambert") => Shading::Lambert { ambient: ambient.unwrap_or(default_ambient) },
         Some("flat") if ambient.is_none() => Shading::Flat,
-        Some("flat") => {
-            return Err(invalid(
-                py,
-                "ambient",
-                "expected None with shading='flat' (no lighting)",
-            ))
-        }
-        Some(s) => {
-            return Err(invalid(
-                py,
-                "shading",
-                format!("expected 'flat' or 'lambert', got {s:?}"),
-            ))
-        }
+        Some("flat") => return Err(invalid(py, "ambient", "expected None with shading='flat' (no lighting)")),
+        Some(s) => return Err(invalid(py, "shading", format!("expected 'flat' or 'lambert', got {s:?}"))),
     };
-    let light = light
-        .filter(|o| !o.is_none())
-        .map(|o| vector3(o, "light").map(|v| [v.x, v.y, v.z]))
-        .transpose()?;
+    let light = light.filter(|o| !o.is_none()).map(|o| vector3(o, "light").map(|v| [v.x, v.y, v.z])).transpose()?;
     Ok(RenderOptions {
         shading,
         light,
@@ -583,20 +439,8 @@ impl PyRenderer {
     ) -> PyResult<Self> {
         let cam = camera_arg(py, camera)?;
         let (w, h) = crate::warp::size_arg(py, size)?;
-        let opts = options(
-            py,
-            shading,
-            ambient,
-            light,
-            cull_back_faces,
-            supersample,
-            background,
-            near,
-            normals,
-        )?;
-        Ok(PyRenderer(
-            py.detach(|| Renderer::new(cam, w, h, opts)).py_err(py)?,
-        ))
+        let opts = options(py, shading, ambient, light, cull_back_faces, supersample, background, near, normals)?;
+        Ok(PyRenderer(py.detach(|| Renderer::new(cam, w, h, opts)).py_err(py)?))
     }
 
     /// Draw ``scene`` (a Mesh, PointSet, LineSet or a sequence of them) with the camera at
@@ -616,21 +460,13 @@ impl PyRenderer {
             Some(p) => Some(pose_arg(py, Some(p), None, None, None, None)?),
             None => None,
         };
-        let r = py
-            .detach(|| self.0.render(&scene, pose.as_ref()))
-            .py_err(py)?;
+        let r = py.detach(|| self.0.render(&scene, pose.as_ref())).py_err(py)?;
         let (w, h) = (r.width, r.height);
-        let color = PyArray1::from_vec(py, r.color.into_flattened())
-            .reshape([h, w, 4])?
-            .into_any();
+        let color = PyArray1::from_vec(py, r.color.into_flattened()).reshape([h, w, 4])?.into_any();
         let depth = PyArray1::from_vec(py, r.depth).reshape([h, w])?.into_any();
-        let ids = PyArray1::from_vec(py, r.triangle_id)
-            .reshape([h, w])?
-            .into_any();
+        let ids = PyArray1::from_vec(py, r.triangle_id).reshape([h, w])?.into_any();
         let normals = match r.normals {
-            Some(n) => PyArray1::from_vec(py, n.into_flattened())
-                .reshape([h, w, 3])?
-                .into_any(),
+            Some(n) => PyArray1::from_vec(py, n.into_flattened()).reshape([h, w, 3])?.into_any(),
             None => py.None().into_bound(py),
         };
         PyTuple::new(py, [color, depth, ids, normals])
@@ -649,10 +485,7 @@ impl PyRenderer {
 }
 
 fn poses_out<'py>(py: Python<'py>, poses: Vec<Rigid3>) -> PyResult<Bound<'py, PyList>> {
-    let items: Vec<Bound<'py, PyAny>> = poses
-        .iter()
-        .map(|p| rigid3_out(py, p))
-        .collect::<PyResult<_>>()?;
+    let items: Vec<Bound<'py, PyAny>> = poses.iter().map(|p| rigid3_out(py, p)).collect::<PyResult<_>>()?;
     PyList::new(py, items)
 }
 
@@ -675,15 +508,7 @@ fn orbit<'py>(
     frames: usize,
     elevation: f64,
 ) -> PyResult<Bound<'py, PyList>> {
-    let p = paths::orbit(
-        &point3(target, "target")?,
-        &point3(start, "start")?,
-        &point3(up, "up")?,
-        radius,
-        elevation,
-        frames,
-    )
-    .py_err(py)?;
+    let p = paths::orbit(&point3(target, "target")?, &point3(start, "start")?, &point3(up, "up")?, radius, elevation, frames).py_err(py)?;
     poses_out(py, p)
 }
 
@@ -695,14 +520,8 @@ fn look_at_path<'py>(
     targets: &Bound<'py, PyAny>,
     up: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyList>> {
-    let (e, t) = (
-        Points::<3>::extract(eyes, "eyes")?,
-        Points::<3>::extract(targets, "targets")?,
-    );
-    poses_out(
-        py,
-        paths::look_at_path(e.as_slice(), t.as_slice(), &point3(up, "up")?).py_err(py)?,
-    )
+    let (e, t) = (Points::<3>::extract(eyes, "eyes")?, Points::<3>::extract(targets, "targets")?);
+    poses_out(py, paths::look_at_path(e.as_slice(), t.as_slice(), &point3(up, "up")?).py_err(py)?)
 }
 
 /// ``frames`` cameras at equal steps along the polyline ``waypoints`` (N, 3), each looking
@@ -716,26 +535,16 @@ fn fly_through<'py>(
     frames: usize,
 ) -> PyResult<Bound<'py, PyList>> {
     let w = Points::<3>::extract(waypoints, "waypoints")?;
-    poses_out(
-        py,
-        paths::fly_through(w.as_slice(), &point3(up, "up")?, look_ahead, frames).py_err(py)?,
-    )
+    poses_out(py, paths::fly_through(w.as_slice(), &point3(up, "up")?, look_ahead, frames).py_err(py)?)
 }
 
 /// The zoom sweep: ``camera`` (a PinholeCamera) with its focal lengths scaled by each of
 /// ``factors``, lens and pose kept.
 #[pyfunction]
-fn zoom_sweep(
-    py: Python<'_>,
-    camera: PyRef<'_, PyPinholeCamera>,
-    factors: Vec<f64>,
-) -> PyResult<Vec<PyPinholeCamera>> {
+fn zoom_sweep(py: Python<'_>, camera: PyRef<'_, PyPinholeCamera>, factors: Vec<f64>) -> PyResult<Vec<PyPinholeCamera>> {
     let c = camera.0;
     let ks = paths::zoom(&c.intrinsics, &factors).py_err(py)?;
-    Ok(ks
-        .into_iter()
-        .map(|k| PyPinholeCamera(PinholeCamera::new(k, c.distortion, c.cam_from_world)))
-        .collect())
+    Ok(ks.into_iter().map(|k| PyPinholeCamera(PinholeCamera::new(k, c.distortion, c.cam_from_world))).collect())
 }
 
 /// The dolly zoom: ``camera`` with focal lengths scaled by each of ``factors`` and moved along
@@ -748,17 +557,8 @@ fn dolly_zoom(
     factors: Vec<f64>,
 ) -> PyResult<Vec<PyPinholeCamera>> {
     let c = camera.0;
-    let out = paths::dolly_zoom(
-        &c.intrinsics,
-        &c.cam_from_world,
-        &point3(target, "target")?,
-        &factors,
-    )
-    .py_err(py)?;
-    Ok(out
-        .into_iter()
-        .map(|(k, p)| PyPinholeCamera(PinholeCamera::new(k, c.distortion, p)))
-        .collect())
+    let out = paths::dolly_zoom(&c.intrinsics, &c.cam_from_world, &point3(target, "target")?, &factors).py_err(py)?;
+    Ok(out.into_iter().map(|(k, p)| PyPinholeCamera(PinholeCamera::new(k, c.distortion, p))).collect())
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -6,7 +6,10 @@ use crate::central::PyCamera;
 use crate::errors::{invalid, IntoPy};
 use crate::image::{warped_out, AnyImage, ImageIn, SampleType};
 use crate::warp::{options, size_arg, BorderValue};
-use camgeom::camera::{new_intrinsics_for_undistortion, panorama_view, pinhole_view, pinhole_view_fov, reprojection_maps, undistortion_map, Camera, CameraModel, Keep, PinholeCamera};
+use camgeom::camera::{
+    new_intrinsics_for_undistortion, panorama_view, pinhole_view, pinhole_view_fov, reprojection_maps, undistortion_map, Camera,
+    CameraModel, Keep, PinholeCamera,
+};
 use camgeom::intrinsics::Intrinsics;
 use camgeom::warp::{self, RemapMaps, WarpOptions};
 use numpy::{PyArray1, PyArrayMethods};
@@ -92,7 +95,8 @@ fn undistortion_maps<'py>(
     view: Option<&str>,
     fov: Option<f64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
-    let src = size_arg(py, image_size).map_err(|_| invalid(py, "image_size", format!("expected (width, height) with each in 1..=2^20, got {image_size:?}")))?;
+    let src = size_arg(py, image_size)
+        .map_err(|_| invalid(py, "image_size", format!("expected (width, height) with each in 1..=2^20, got {image_size:?}")))?;
     if let Ok(c) = camera.cast::<PyCamera>() {
         if new_intrinsics.is_some() {
             return Err(invalid(py, "new_intrinsics", "expected target= (a Camera) with a Camera"));
@@ -107,7 +111,8 @@ fn undistortion_maps<'py>(
     if target.is_some() || view.is_some() || fov.is_some() {
         return Err(invalid(py, "target", "expected a Camera for target, view or fov (a PinholeCamera has the pinhole view only)"));
     }
-    let camera: PyRef<'py, PyPinholeCamera> = camera.extract().map_err(|_| invalid(py, "camera", "expected a Camera or a PinholeCamera"))?;
+    let camera: PyRef<'py, PyPinholeCamera> =
+        camera.extract().map_err(|_| invalid(py, "camera", "expected a Camera or a PinholeCamera"))?;
     let cam = camera.0;
     let (nk, (w, h)) = pinhole_intrinsics_view(py, &cam, src, keep, size, new_intrinsics)?;
     let (mx, my) = maps(py, &cam, &nk, (w, h))?;
@@ -140,7 +145,9 @@ fn target_view(
         return Ok((t.0, (ow, oh)));
     }
     let fov_rad = match fov {
-        Some(f) if f.is_nan() || f <= 0.0 => return Err(invalid(py, "fov", format!("expected a positive field of view in degrees, got {f}"))),
+        Some(f) if f.is_nan() || f <= 0.0 => {
+            return Err(invalid(py, "fov", format!("expected a positive field of view in degrees, got {f}")))
+        }
         Some(f) => Some(f.to_radians()),
         None => None,
     };
@@ -225,7 +232,8 @@ fn undistort_image<'py>(
         if target.is_some() || view.is_some() || fov.is_some() {
             return Err(invalid(py, "target", "expected a Camera for target, view or fov (a PinholeCamera has the pinhole view only)"));
         }
-        let camera: PyRef<'py, PyPinholeCamera> = camera.extract().map_err(|_| invalid(py, "camera", "expected a Camera or a PinholeCamera"))?;
+        let camera: PyRef<'py, PyPinholeCamera> =
+            camera.extract().map_err(|_| invalid(py, "camera", "expected a Camera or a PinholeCamera"))?;
         let cam = camera.0;
         let (nk, (w, h)) = pinhole_intrinsics_view(py, &cam, (iw, ih), keep, size, new_intrinsics)?;
         let (mx, my) = maps(py, &cam, &nk, (w, h))?;

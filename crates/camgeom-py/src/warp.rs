@@ -112,7 +112,11 @@ fn warp_typed<'py, T: SampleType>(
     let mut image_dst = initial_dst(py, d, image, dtype)?;
     if let Some(s) = size {
         if size_arg(py, s)? != (image_dst.width(), image_dst.height()) {
-            return Err(invalid(py, "size", format!("expected None or dst's size ({}, {}), got {s:?}", image_dst.width(), image_dst.height())));
+            return Err(invalid(
+                py,
+                "size",
+                format!("expected None or dst's size ({}, {}), got {s:?}", image_dst.width(), image_dst.height()),
+            ));
         }
     }
     let mask = py.detach(|| warp::warp_perspective_into(&src, &h, &mut image_dst, &opts)).py_err(py)?;

@@ -17,9 +17,7 @@ fn main() {
         state
     };
     let img = |n: &mut dyn FnMut() -> u32| {
-        let data: Vec<u8> = (0..w * h * 3)
-            .map(|i| ((i / 3 % w) / 4 + (i / 3 / w) / 3) as u8 ^ (n() as u8 & 15))
-            .collect();
+        let data: Vec<u8> = (0..w * h * 3).map(|i| ((i / 3 % w) / 4 + (i / 3 / w) / 3) as u8 ^ (n() as u8 & 15)).collect();
         Image::from_vec(data, w, h, 3).unwrap()
     };
     let (a, b) = (img(&mut noise), img(&mut noise));
@@ -38,41 +36,21 @@ fn main() {
     let cases = [
         ("feather", Blend::Feather, Seams::None),
         ("multiband", Blend::MultiBand { levels: 5 }, Seams::Distance),
-        (
-            "multiband-none",
-            Blend::MultiBand { levels: 5 },
-            Seams::None,
-        ),
+        ("multiband-none", Blend::MultiBand { levels: 5 }, Seams::None),
     ];
     for (name, blend, seams) in cases {
         if !which.is_empty() && which != name {
             continue;
         }
-        let opts = MosaicOptions {
-            blend,
-            seams: Some(seams),
-            ..MosaicOptions::default()
-        };
+        let opts = MosaicOptions { blend, seams: Some(seams), ..MosaicOptions::default() };
         let mut times: Vec<f64> = (0..15)
             .map(|_| {
                 let t = Instant::now();
-                std::hint::black_box(
-                    mosaic(
-                        &[a.view(), b.view()],
-                        &[h13, Matrix3::identity()],
-                        &opts,
-                        None,
-                    )
-                    .unwrap(),
-                );
+                std::hint::black_box(mosaic(&[a.view(), b.view()], &[h13, Matrix3::identity()], &opts, None).unwrap());
                 t.elapsed().as_secs_f64()
             })
             .collect();
         times.sort_by(f64::total_cmp);
-        println!(
-            "{name}: best {:.2} ms, median {:.2} ms",
-            times[0] * 1e3,
-            times[times.len() / 2] * 1e3
-        );
+        println!("{name}: best {:.2} ms, median {:.2} ms", times[0] * 1e3, times[times.len() / 2] * 1e3);
     }
 }

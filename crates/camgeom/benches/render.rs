@@ -24,34 +24,18 @@ fn time(name: &str, runs: usize, mut f: impl FnMut()) {
         })
         .collect();
     t.sort_by(f64::total_cmp);
-    println!(
-        "{name}: best {:.2} ms, median {:.2} ms",
-        t[0] * 1e3,
-        t[t.len() / 2] * 1e3
-    );
+    println!("{name}: best {:.2} ms, median {:.2} ms", t[0] * 1e3, t[t.len() / 2] * 1e3);
 }
 
 fn main() {
     let case = std::env::args().nth(1).unwrap_or_else(|| "all".into());
-    let runs: usize = std::env::args()
-        .nth(2)
-        .and_then(|a| a.parse().ok())
-        .unwrap_or(11);
-    let flat = RenderOptions {
-        shading: Shading::Flat,
-        ..Default::default()
-    };
+    let runs: usize = std::env::args().nth(2).and_then(|a| a.parse().ok()).unwrap_or(11);
+    let flat = RenderOptions { shading: Shading::Flat, ..Default::default() };
     let sphere = Scene::from_mesh(scenes::sphere([0.0; 3], 1.0, 240, 241).unwrap());
     let pose = Rigid3::look_at(&[0.4, -0.8, -3.2], &[0.0; 3], &[0.0, -1.0, 0.0]).unwrap();
-    let k = Intrinsics::new(1400.0, 1400.0, (W as f64 - 1.0) / 2.0, (H as f64 - 1.0) / 2.0, 0.0)
-        .unwrap();
-    let bc = Distortion::BrownConrady(
-        BrownConrady::from_opencv(&[-0.28, 0.09, 0.001, -0.0015, 0.0]).unwrap(),
-    );
-    let cams = [
-        ("pinhole", PinholeCamera::new(k, Distortion::None, pose)),
-        ("brown", PinholeCamera::new(k, bc, pose)),
-    ];
+    let k = Intrinsics::new(1400.0, 1400.0, (W as f64 - 1.0) / 2.0, (H as f64 - 1.0) / 2.0, 0.0).unwrap();
+    let bc = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.28, 0.09, 0.001, -0.0015, 0.0]).unwrap());
+    let cams = [("pinhole", PinholeCamera::new(k, Distortion::None, pose)), ("brown", PinholeCamera::new(k, bc, pose))];
     // A fisheye of about the pinhole's focal length (rays to ~55 degrees at the corners).
     let fisheye = camgeom::camera::Camera::new(
         camgeom::camera::CameraModel::OpenCvFisheye,
@@ -86,19 +70,11 @@ fn main() {
             })
             .collect();
         let tex = Texture::new(&ImageView::new(&data, W, H, 3).unwrap(), Wrap::Repeat).unwrap();
-        let plane = Scene::from_mesh(
-            scenes::textured_plane(
-                std::sync::Arc::new(tex),
-                [W as f64, H as f64],
-                &Rigid3::identity(),
-            )
-            .unwrap(),
-        );
+        let plane = Scene::from_mesh(scenes::textured_plane(std::sync::Arc::new(tex), [W as f64, H as f64], &Rigid3::identity()).unwrap());
         let cam = PinholeCamera::new(
             Intrinsics::new(2000.0, 2000.0, 959.5, 539.5, 0.0).unwrap(),
             Distortion::None,
-            Rigid3::look_at(&[1000.0, 500.0, -1900.0], &[960.0, 540.0, 0.0], &[0.0, -1.0, 0.0])
-                .unwrap(),
+            Rigid3::look_at(&[1000.0, 500.0, -1900.0], &[960.0, 540.0, 0.0], &[0.0, -1.0, 0.0]).unwrap(),
         );
         let r = Renderer::new(&cam, W, H, flat).unwrap();
         time("plane render", runs, || {

@@ -110,7 +110,7 @@ mod tests {
     #[test]
     fn failures_are_nan_and_false_and_bad_rows_are_named() {
         let pts: Vec<[f64; 1]> = (0..3 * CHUNK + 5).map(|i| [i as f64]).collect();
-        let (out, ok) = map_points("x", &pts, |p| (p[0] as usize % 3 != 0).then(|| [p[0], 1.0 / (p[0] - 7.0)])).unwrap();
+        let (out, ok) = map_points("x", &pts, |p| (!(p[0] as usize).is_multiple_of(3)).then(|| [p[0], 1.0 / (p[0] - 7.0)])).unwrap();
         for (i, (o, k)) in out.iter().zip(&ok).enumerate() {
             // i = 7 gives an infinite result: refused like a None
             let want = i % 3 != 0 && i != 7;

@@ -81,9 +81,6 @@ pub fn check_bounded_points<const D: usize>(arg: &str, points: &[[f64; D]]) -> R
 pub fn check_finite_points<const D: usize>(arg: &str, points: &[[f64; D]]) -> Result<()> {
     match points.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
         None => Ok(()),
-        Some(i) => Err(Error::invalid(
-            arg,
-            format!("expected finite coordinates, row {i} is {:?}", points[i]),
-        )),
+        Some(i) => Err(Error::invalid(arg, format!("expected finite coordinates, row {i} is {:?}", points[i]))),
     }
 }

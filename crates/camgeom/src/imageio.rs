@@ -170,9 +170,8 @@ pub fn read_image(path: &Path, opts: &ReadOptions) -> Result<AnyImage> {
         return read_tiff(path, opts);
     }
     // The content decides, not the name: a CSV named .jpg is not a JPEG.
-    let format = image::guess_format(&head).map_err(|_| {
-        malformed(path, "not an image file camgeom reads (its content is not PNG, JPEG, TIFF, PNM or BMP)")
-    })?;
+    let format = image::guess_format(&head)
+        .map_err(|_| malformed(path, "not an image file camgeom reads (its content is not PNG, JPEG, TIFF, PNM or BMP)"))?;
     read_with_image_crate(path, format, opts)
 }
 
@@ -428,7 +427,10 @@ mod tests {
         let r = write_atomically(&p, |_| Err(Error::invalid("image", "simulated failure")));
         assert!(r.is_err());
         assert_eq!(std::fs::read(&p).unwrap(), before);
-        let leftovers = std::fs::read_dir(p.parent().unwrap()).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".tmp")).count();
+        let leftovers = std::fs::read_dir(p.parent().unwrap())
+            .unwrap()
+            .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".tmp"))
+            .count();
         assert_eq!(leftovers, 0);
     }
 

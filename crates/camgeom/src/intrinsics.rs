@@ -120,10 +120,7 @@ impl Intrinsics {
     /// (the vertical angle is measured along the column through the principal point).
     pub fn field_of_view(&self, width: usize, height: usize) -> Result<(f64, f64)> {
         if width == 0 || height == 0 {
-            return Err(Error::invalid(
-                "image_size",
-                format!("expected a positive width and height, got {width} x {height}"),
-            ));
+            return Err(Error::invalid("image_size", format!("expected a positive width and height, got {width} x {height}")));
         }
         let span = |c: f64, n: usize, f: f64| ((c + 0.5) / f).atan() + ((n as f64 - 0.5 - c) / f).atan();
         Ok((span(self.cx, width, self.fx), span(self.cy, height, self.fy)))

@@ -16,30 +16,34 @@
 //! - A point that cannot be projected (at or behind the camera) is NaN in the output and flagged
 //!   in a mask; it is never a silently wrong value. Bad arguments and degenerate geometry are
 //!   [`Error`]s.
+// Style lints this code base departs from on purpose: `!(x > t)` refuses NaN together with the
+// out-of-range values; index loops over channels and small fixed arrays read as the formulas
+// they implement; the (points, mask) tuple types are clearer spelled out than aliased.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop, clippy::type_complexity)]
 
 pub mod error;
 pub use error::{Error, Result};
 
-pub mod rotation;
-pub mod pose;
-pub mod intrinsics;
+pub mod align;
 pub mod batch;
-pub mod lens;
-pub mod distortion;
+pub mod calibration;
 pub mod camera;
-pub mod projection;
-pub mod optim;
+pub mod checkerboard;
+pub mod distortion;
+pub mod features;
+pub mod homography;
+pub mod imageio;
+pub mod intrinsics;
+pub mod lens;
 pub(crate) mod linalg;
 pub mod memory;
-pub mod imageio;
-pub mod homography;
+pub mod models;
+pub mod mosaic;
+pub mod optim;
+pub mod pose;
+pub mod projection;
 pub mod ransac;
-pub mod features;
+pub mod render;
+pub mod rotation;
 mod simd;
 pub mod warp;
-pub mod mosaic;
-pub mod align;
-pub mod checkerboard;
-pub mod calibration;
-pub mod models;
-pub mod render;

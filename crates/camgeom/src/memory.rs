@@ -43,8 +43,8 @@ pub fn available_bytes() -> Option<u128> {
             Some(kb * 1024)
         })
     });
-    let cgroup = read_u128("/sys/fs/cgroup/memory.max")
-        .map(|max| max.saturating_sub(read_u128("/sys/fs/cgroup/memory.current").unwrap_or(0)));
+    let cgroup =
+        read_u128("/sys/fs/cgroup/memory.max").map(|max| max.saturating_sub(read_u128("/sys/fs/cgroup/memory.current").unwrap_or(0)));
     match (meminfo, cgroup) {
         (Some(a), Some(b)) => Some(a.min(b)),
         (a, b) => a.or(b),

@@ -59,13 +59,7 @@ pub struct LmOptions {
 
 impl Default for LmOptions {
     fn default() -> Self {
-        LmOptions {
-            max_iterations: 100,
-            gradient_tolerance: 1e-12,
-            step_tolerance: 1e-12,
-            cost_tolerance: 1e-14,
-            initial_damping: 1e-6,
-        }
+        LmOptions { max_iterations: 100, gradient_tolerance: 1e-12, step_tolerance: 1e-12, cost_tolerance: 1e-14, initial_damping: 1e-6 }
     }
 }
 
@@ -313,11 +307,8 @@ mod tests {
     fn noisy_curve_fit_reaches_a_stationary_point() {
         let t: Vec<f64> = (0..80).map(|i| i as f64 * 0.05).collect();
         // A fixed, zero-mean-ish perturbation of amplitude 0.01.
-        let y: Vec<f64> = t
-            .iter()
-            .enumerate()
-            .map(|(i, &t)| 2.0 * (-0.7 * t).exp() + 0.3 + 0.01 * ((i * 7919 % 13) as f64 - 6.0) / 6.0)
-            .collect();
+        let y: Vec<f64> =
+            t.iter().enumerate().map(|(i, &t)| 2.0 * (-0.7 * t).exp() + 0.3 + 0.01 * ((i * 7919 % 13) as f64 - 6.0) / 6.0).collect();
         let problem = ExpFit { t, y };
         let mut p = [1.0, 1.0, 1.0];
         let rep = levenberg_marquardt(&problem, &mut p, &LmOptions::default()).unwrap();
@@ -348,10 +339,7 @@ mod tests {
     #[test]
     fn bad_starting_points_are_refused() {
         let mut x = [f64::NAN, 1.0];
-        assert!(matches!(
-            levenberg_marquardt(&Rosenbrock, &mut x, &LmOptions::default()),
-            Err(Error::InvalidArgument { .. })
-        ));
+        assert!(matches!(levenberg_marquardt(&Rosenbrock, &mut x, &LmOptions::default()), Err(Error::InvalidArgument { .. })));
         let mut short = [1.0];
         assert!(levenberg_marquardt(&Rosenbrock, &mut short, &LmOptions::default()).is_err());
     }

@@ -77,17 +77,9 @@ pub fn decompose_projection_matrix(p: &Matrix3x4<f64>) -> Result<ProjectionDecom
     k[(1, 0)] = 0.0;
     k[(2, 0)] = 0.0;
     k[(2, 1)] = 0.0;
-    let t = k
-        .solve_upper_triangular(&p4)
-        .ok_or_else(|| Error::degenerate("P: the left 3x3 block is singular"))?;
+    let t = k.solve_upper_triangular(&p4).ok_or_else(|| Error::degenerate("P: the left 3x3 block is singular"))?;
     let k22 = k[(2, 2)];
-    let intrinsics = Intrinsics::new(
-        k[(0, 0)] / k22,
-        k[(1, 1)] / k22,
-        k[(0, 2)] / k22,
-        k[(1, 2)] / k22,
-        k[(0, 1)] / k22,
-    )?;
+    let intrinsics = Intrinsics::new(k[(0, 0)] / k22, k[(1, 1)] / k22, k[(0, 2)] / k22, k[(1, 2)] / k22, k[(0, 1)] / k22)?;
     let scale = sign * k22 * unit;
     if !(scale.is_finite() && t.iter().all(|v| v.is_finite())) {
         return Err(Error::invalid("P", "expected a matrix whose decomposition is finite (its translation or scale overflows)"));
@@ -234,12 +226,34 @@ mod tests {
 
     #[test]
     fn chapter_parameters_round_trip() {
-        let c = ChapterParameters { fx: 900.0, fy: 880.0, ox: 320.0, oy: 240.0, alpha: 0.2, beta: -0.3, gamma: 2.9, tx: 0.5, ty: -1.0, tz: 7.0, skew: 0.0 };
+        let c = ChapterParameters {
+            fx: 900.0,
+            fy: 880.0,
+            ox: 320.0,
+            oy: 240.0,
+            alpha: 0.2,
+            beta: -0.3,
+            gamma: 2.9,
+            tx: 0.5,
+            ty: -1.0,
+            tz: 7.0,
+            skew: 0.0,
+        };
         for scale in [1.0, 3.7, -2.0] {
             let d = chapter_parameters_from_projection_matrix(&(c.projection_matrix() * scale)).unwrap();
             let g = d.parameters;
-            let pairs = [(g.fx, c.fx), (g.fy, c.fy), (g.ox, c.ox), (g.oy, c.oy), (g.alpha, c.alpha), (g.beta, c.beta),
-                         (g.gamma, c.gamma), (g.tx, c.tx), (g.ty, c.ty), (g.tz, c.tz)];
+            let pairs = [
+                (g.fx, c.fx),
+                (g.fy, c.fy),
+                (g.ox, c.ox),
+                (g.oy, c.oy),
+                (g.alpha, c.alpha),
+                (g.beta, c.beta),
+                (g.gamma, c.gamma),
+                (g.tx, c.tx),
+                (g.ty, c.ty),
+                (g.tz, c.tz),
+            ];
             for (got, want) in pairs {
                 // Relative to each value's magnitude (pixels ~1e3, angles and translations ~1).
                 assert!((got - want).abs() <= 1e-12 * want.abs().max(1.0), "{got} vs {want}");
@@ -251,7 +265,19 @@ mod tests {
 
     #[test]
     fn chapter_camera_is_the_standard_camera_with_flipped_axes() {
-        let c = ChapterParameters { fx: 900.0, fy: 880.0, ox: 320.0, oy: 240.0, alpha: 0.2, beta: -0.3, gamma: 2.9, tx: 0.5, ty: -1.0, tz: 7.0, skew: 0.0 };
+        let c = ChapterParameters {
+            fx: 900.0,
+            fy: 880.0,
+            ox: 320.0,
+            oy: 240.0,
+            alpha: 0.2,
+            beta: -0.3,
+            gamma: 2.9,
+            tx: 0.5,
+            ty: -1.0,
+            tz: 7.0,
+            skew: 0.0,
+        };
         let d = decompose_projection_matrix(&c.projection_matrix()).unwrap();
         let flip = Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, 1.0));
         let r = matrix_from_chapter_angles(c.alpha, c.beta, c.gamma);

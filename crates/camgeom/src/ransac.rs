@@ -149,10 +149,7 @@ impl RansacOptions {
             return Err(Error::invalid("significance", format!("expected a number in (0, 1], got {}", self.significance)));
         }
         if self.max_iterations == 0 || self.max_iterations > MAX_ITERATIONS {
-            return Err(Error::invalid(
-                "max_iterations",
-                format!("expected 1 to {MAX_ITERATIONS} samples, got {}", self.max_iterations),
-            ));
+            return Err(Error::invalid("max_iterations", format!("expected 1 to {MAX_ITERATIONS} samples, got {}", self.max_iterations)));
         }
         Ok(())
     }
@@ -302,7 +299,12 @@ fn iterations_needed(confidence: f64, inlier_fraction: f64, sample_size: usize) 
 
 /// Local optimisation of a new best minimal model: MSAC refits on the inliers, MAGSAC refits
 /// weighted by the marginalised inlier weights; while the cost falls (a few rounds in practice).
-fn local_optimization<E: Estimator>(est: &E, loss: Loss, start: (E::Model, f64, usize), inliers: &mut Vec<usize>) -> (E::Model, f64, usize) {
+fn local_optimization<E: Estimator>(
+    est: &E,
+    loss: Loss,
+    start: (E::Model, f64, usize),
+    inliers: &mut Vec<usize>,
+) -> (E::Model, f64, usize) {
     let (mut model, mut cost, mut count) = start;
     let t2 = loss.t2();
     let mut weights = Vec::new();

@@ -356,8 +356,7 @@ pub fn nearest_rotation(arg: &str, m: &Matrix3<f64>) -> Result<Matrix3<f64>> {
     // the SVD's arithmetic in range for entries near the float limit (their squares overflow).
     let scale = m.amax();
     let m = if scale > 0.0 { m / scale } else { *m };
-    let svd = crate::linalg::svd(m, true, true)
-        .ok_or_else(|| Error::invalid(arg, "expected a matrix whose SVD converges"))?;
+    let svd = crate::linalg::svd(m, true, true).ok_or_else(|| Error::invalid(arg, "expected a matrix whose SVD converges"))?;
     let (u, v_t) = (svd.u.expect("requested U"), svd.v_t.expect("requested V^T"));
     let mut s = svd.singular_values;
     s.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
@@ -382,7 +381,11 @@ mod tests {
 
     fn wrap(a: f64) -> f64 {
         let w = (a + PI).rem_euclid(2.0 * PI) - PI;
-        if w <= -PI + 1e-15 { w + 2.0 * PI } else { w }
+        if w <= -PI + 1e-15 {
+            w + 2.0 * PI
+        } else {
+            w
+        }
     }
 
     fn angle_close(a: f64, b: f64, tol: f64) -> bool {
@@ -463,8 +466,7 @@ mod tests {
             let back = rvec_from_matrix(&r);
             let same = (0..3).all(|i| (back[i] - rv[i]).abs() < 1e-12);
             // At exactly pi, -axis is the same rotation; the canonical sign has a positive first entry.
-            let opposite = (rv[0].powi(2) + rv[1].powi(2) + rv[2].powi(2)).sqrt() == PI
-                && (0..3).all(|i| (back[i] + rv[i]).abs() < 1e-12);
+            let opposite = (rv[0].powi(2) + rv[1].powi(2) + rv[2].powi(2)).sqrt() == PI && (0..3).all(|i| (back[i] + rv[i]).abs() < 1e-12);
             assert!(same || opposite, "{rv:?} -> {back:?}");
             assert!(mat_close(&matrix_from_rvec(&back), &r, 1e-15));
         }

@@ -71,6 +71,9 @@ def add_max_image_pixels(p: argparse.ArgumentParser) -> None:
     from .._camgeom import DEFAULT_MAX_IMAGE_PIXELS
 
     p.add_argument(
-        "--max-image-pixels", type=integer(1, 2**62), default=DEFAULT_MAX_IMAGE_PIXELS, metavar="N",
+        "--max-image-pixels",
+        type=integer(1, 2**62),
+        default=DEFAULT_MAX_IMAGE_PIXELS,
+        metavar="N",
         help=f"refuse images of more pixels than this (default {DEFAULT_MAX_IMAGE_PIXELS}); protects against decompression bombs",
     )

@@ -19,8 +19,8 @@ import numpy as np
 
 from .. import _camgeom
 from .._files import read_text
-from ..errors import InvalidArgumentError
 from ..boards import CSV_COLUMNS as COLUMNS
+from ..errors import InvalidArgumentError
 from ._args import ITERATIONS, POSITIVE, THREADS, add_max_image_pixels, pair
 
 
@@ -73,9 +73,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.images:
         views, obj, img, size, failures = _views_from_images(args)
         if args.image_size is not None and tuple(args.image_size) != tuple(size):
-            raise InvalidArgumentError(
-                f"--image-size: {args.image_size[0]}x{args.image_size[1]} was given, but the images are {size[0]}x{size[1]}"
-            )
+            raise InvalidArgumentError(f"--image-size: {args.image_size[0]}x{args.image_size[1]} was given, but the images are {size[0]}x{size[1]}")
         args.image_size = size
     elif args.corners:
         if args.image_size is None:
@@ -98,10 +96,17 @@ def _run(args: argparse.Namespace) -> int:
     bar = None if args.quiet else ProgressBar(args.max_iterations)
     try:
         cal = _camgeom.calibrate_planar(
-            obj, img, args.image_size, model=args.model,
-            fix_aspect_ratio=args.fix_aspect_ratio, fix_principal_point=args.fix_principal_point,
-            fix_skew=not args.estimate_skew, fixed=fixed, reject_outliers=args.reject_outliers,
-            max_iterations=args.max_iterations, progress=bar,
+            obj,
+            img,
+            args.image_size,
+            model=args.model,
+            fix_aspect_ratio=args.fix_aspect_ratio,
+            fix_principal_point=args.fix_principal_point,
+            fix_skew=not args.estimate_skew,
+            fixed=fixed,
+            reject_outliers=args.reject_outliers,
+            max_iterations=args.max_iterations,
+            progress=bar,
         )
     finally:
         if bar is not None:
@@ -133,9 +138,15 @@ def _views_from_images(args: argparse.Namespace):
         raise InvalidArgumentError(f"--images: no file matches {' '.join(args.images)}")
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
-    views = detect_boards(paths, args.board, args.square, progress=None if args.quiet else print_progress,
-                          max_pixels=args.max_image_pixels, threads=args.threads or None,
-                          overlay_dir=out / "boards" if args.overlays else None)
+    views = detect_boards(
+        paths,
+        args.board,
+        args.square,
+        progress=None if args.quiet else print_progress,
+        max_pixels=args.max_image_pixels,
+        threads=args.threads or None,
+        overlay_dir=out / "boards" if args.overlays else None,
+    )
     print(f"board found in {len(views.names)} of {len(paths)} images")
     for name, reason in views.failures.items():
         print(f"  {name}: {reason}")
@@ -148,21 +159,30 @@ def _views_from_images(args: argparse.Namespace):
 
 
 def register(sub) -> None:
-    p = sub.add_parser("calibrate", help="calibrate a camera from checkerboard corners (planar, Zhang + LM)",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "calibrate",
+        help="calibrate a camera from checkerboard corners (planar, Zhang + LM)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--corners", metavar="CSV", help="corners with columns " + ", ".join(COLUMNS))
     p.add_argument("--images", metavar="GLOB", nargs="+", help="image files or globs to detect the board in")
     p.add_argument("--board", metavar="COLSxROWS", type=pair("inner corners"), help="inner corners of the board")
     p.add_argument("--square", metavar="MM", type=POSITIVE, help="square size")
-    p.add_argument("--overlays", action="store_true",
-                   help="with --images: write OUTDIR/boards/<image>.png, each image with the corners found drawn (or why not)")
+    p.add_argument(
+        "--overlays", action="store_true", help="with --images: write OUTDIR/boards/<image>.png, each image with the corners found drawn (or why not)"
+    )
     p.add_argument("--threads", type=THREADS, default=0, help="with --images: images detected at once (0 = one per core)")
     add_max_image_pixels(p)
     p.add_argument("--image-size", metavar="WxH", type=pair("image size"), help="image size in pixels")
     p.add_argument("-o", "--output", metavar="OUTDIR", required=True, help="folder for the report and camera files")
-    p.add_argument("--model", default="OPENCV5", metavar="NAME",
-                   help="camera model to fit (default OPENCV5: k1, k2, p1, p2, k3); e.g. OPENCV_FISHEYE, FULL_OPENCV, "
-                        "DOUBLE_SPHERE, EUCM (any name of camgeom.Camera.models())")
+    p.add_argument(
+        "--model",
+        default="OPENCV5",
+        metavar="NAME",
+        help="camera model to fit (default OPENCV5: k1, k2, p1, p2, k3); e.g. OPENCV_FISHEYE, FULL_OPENCV, "
+        "DOUBLE_SPHERE, EUCM (any name of camgeom.Camera.models())",
+    )
     p.add_argument("--fix", metavar="NAMES", help="comma-separated lens coefficients to hold (default: k3 for OPENCV5)")
     p.add_argument("--reject-outliers", action="store_true", help="drop the outlier corners and views and refit")
     p.add_argument("--fix-aspect-ratio", action="store_true", help="hold fx = fy")

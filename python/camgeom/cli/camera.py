@@ -9,37 +9,42 @@ import sys
 import numpy as np
 
 from .. import camera_io
-from .._files import read_table, write_text
 from .._camgeom import Camera, ChapterCamera, PinholeCamera
+from .._files import read_table, write_text
 from ..errors import InvalidArgumentError
 from ._args import pair
 
 
 def register(sub) -> None:
-    p = sub.add_parser("project", help="project world points from a CSV file with a camera file",
-                       description="Project world points (CSV rows x,y,z; an optional header line) to "
-                                   "pixels with the camera of FILE (JSON, OpenCV YAML or COLMAP cameras.txt). "
-                                   "Writes u,v,valid rows; points at or behind the camera are nan,nan,0. "
-                                   "Pixel (0, 0) is the centre of the top-left pixel.")
+    p = sub.add_parser(
+        "project",
+        help="project world points from a CSV file with a camera file",
+        description="Project world points (CSV rows x,y,z; an optional header line) to "
+        "pixels with the camera of FILE (JSON, OpenCV YAML or COLMAP cameras.txt). "
+        "Writes u,v,valid rows; points at or behind the camera are nan,nan,0. "
+        "Pixel (0, 0) is the centre of the top-left pixel.",
+    )
     p.add_argument("--camera", required=True, metavar="FILE", help="camera file")
     p.add_argument("points", help="CSV file of world points x,y,z")
     p.add_argument("-o", "--output", help="output CSV (default: standard output)")
     p.set_defaults(func=_project)
 
-    p = sub.add_parser("convert-camera", help="convert a camera file between formats",
-                       description="Convert a camera file between camgeom JSON, OpenCV's calibration YAML or JSON "
-                                   "(cv2.FileStorage) and COLMAP's cameras.txt or cameras.bin (formats from the "
-                                   "extensions unless --to is given; OpenCV's JSON is recognised when read). Every "
-                                   "camera of a COLMAP file goes to a COLMAP output; a single-camera output takes "
-                                   "--camera-id. A model the output cannot express exactly is an error, never an "
-                                   "approximation. Principal points are shifted between COLMAP's pixel convention "
-                                   "((0.5, 0.5) = centre of the top-left pixel) and the others' ((0, 0)).")
+    p = sub.add_parser(
+        "convert-camera",
+        help="convert a camera file between formats",
+        description="Convert a camera file between camgeom JSON, OpenCV's calibration YAML or JSON "
+        "(cv2.FileStorage) and COLMAP's cameras.txt or cameras.bin (formats from the "
+        "extensions unless --to is given; OpenCV's JSON is recognised when read). Every "
+        "camera of a COLMAP file goes to a COLMAP output; a single-camera output takes "
+        "--camera-id. A model the output cannot express exactly is an error, never an "
+        "approximation. Principal points are shifted between COLMAP's pixel convention "
+        "((0.5, 0.5) = centre of the top-left pixel) and the others' ((0, 0)).",
+    )
     p.add_argument("input", help="camera file to read")
     p.add_argument("output", help="camera file to write")
     p.add_argument("--to", choices=camera_io.FORMATS, help="output format (default: from OUT's extension)")
     p.add_argument("--camera-id", type=int, metavar="ID", help="the camera of a COLMAP input with several cameras")
-    p.add_argument("--drop-pose", action="store_true",
-                   help="allow writing a posed camera to a format without a pose (OpenCV, COLMAP)")
+    p.add_argument("--drop-pose", action="store_true", help="allow writing a posed camera to a format without a pose (OpenCV, COLMAP)")
     p.set_defaults(func=_convert)
 
     p = sub.add_parser("camera-info", help="print a camera's parameters, field of view and chapter-form matrices")
@@ -125,22 +130,25 @@ def _info(args: argparse.Namespace) -> int:
     k = cam.intrinsics
     chapter = cam if isinstance(cam, ChapterCamera) else None
     standard = cam.to_standard() if isinstance(cam, ChapterCamera) else cam
-    lines = [f"file: {args.camera}",
-             f"convention: {'chapter' if chapter else 'standard'}",
-             f"image size: {f'{size[0]} x {size[1]}' if size else 'unknown'}",
-             f"fx = {k.fx!r} px, fy = {k.fy!r} px, cx = {k.cx!r} px, cy = {k.cy!r} px, skew = {k.skew!r}",
-             "pixel convention: (0, 0) is the centre of the top-left pixel"]
+    lines = [
+        f"file: {args.camera}",
+        f"convention: {'chapter' if chapter else 'standard'}",
+        f"image size: {f'{size[0]} x {size[1]}' if size else 'unknown'}",
+        f"fx = {k.fx!r} px, fy = {k.fy!r} px, cx = {k.cx!r} px, cy = {k.cy!r} px, skew = {k.skew!r}",
+        "pixel convention: (0, 0) is the centre of the top-left pixel",
+    ]
     if isinstance(standard, Camera):
         names = Camera.param_names(standard.model)
-        lines.append(f"model: {standard.model} (lens {standard.lens}): "
-                     + ", ".join(f"{n} = {v!r}" for n, v in zip(names, standard.params.tolist())))
+        lines.append(f"model: {standard.model} (lens {standard.lens}): " + ", ".join(f"{n} = {v!r}" for n, v in zip(names, standard.params.tolist())))
         lines.append(f"widest ray the lens images: {math.degrees(standard.max_angle):.6f} deg off axis")
     else:
         d = standard.distortion
         lines.append(f"distortion: {d.model} {d.coefficients.tolist()} (closed form {d.closed_form_direction})")
     if chapter is not None and chapter.radial is not None:
-        lines.append(f"chapter radial (Eq. 4, mm): k1 = {chapter.radial[0]!r}, k2 = {chapter.radial[1]!r}; "
-                     f"pixel size {chapter.pixel_size_mm} mm; f = {chapter.focal_length_mm!r} mm")
+        lines.append(
+            f"chapter radial (Eq. 4, mm): k1 = {chapter.radial[0]!r}, k2 = {chapter.radial[1]!r}; "
+            f"pixel size {chapter.pixel_size_mm} mm; f = {chapter.focal_length_mm!r} mm"
+        )
     if size and isinstance(standard, Camera):
         lines.append(_lens_field_of_view(standard, size))
     elif size:

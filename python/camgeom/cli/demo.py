@@ -31,10 +31,14 @@ def _run(args: argparse.Namespace) -> int:
     summary = demo.run(args.out, scene, blend=args.blend, seed=args.seed)
     pic = demo.overview(args.out, scene)
     e = summary["transfer_error_vs_truth_px"]
-    print(f"homography from {summary['pairs']} pairs: {summary['inliers']} inliers, "
-          f"RMS {summary['rms_error_px']:.3f} px; against the true homography: "
-          f"mean {e['mean']:.3f} px, max {e['max']:.3f} px")
-    print(f"wrote {args.out}/view1_in_view2.png, {args.out}/mosaic.png "
-          f"({summary['mosaic_size'][0]}x{summary['mosaic_size'][1]} RGBA), {pic}, {args.out}/summary.json")
+    print(
+        f"homography from {summary['pairs']} pairs: {summary['inliers']} inliers, "
+        f"RMS {summary['rms_error_px']:.3f} px; against the true homography: "
+        f"mean {e['mean']:.3f} px, max {e['max']:.3f} px"
+    )
+    print(
+        f"wrote {args.out}/view1_in_view2.png, {args.out}/mosaic.png "
+        f"({summary['mosaic_size'][0]}x{summary['mosaic_size'][1]} RGBA), {pic}, {args.out}/summary.json"
+    )
     print(json.dumps(summary["seconds"]))
     return 0

@@ -46,12 +46,15 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("calibrate-dlt", help="calibrate a camera from image-world point pairs (DLT + LM)",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "calibrate-dlt",
+        help="calibrate a camera from image-world point pairs (DLT + LM)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("pairs", help="CSV with columns " + ", ".join(COLUMNS))
     p.add_argument("-o", "--output", help="camera file to write (.json keeps the pose; .yaml/.txt need --drop-pose)")
-    p.add_argument("--distortion", type=int, default=0, choices=[0, 2, 4, 5],
-                   help="Brown-Conrady terms to estimate: 0, 2 (k1, k2), 4 (+ p1, p2), 5 (+ k3)")
+    p.add_argument("--distortion", type=int, default=0, choices=[0, 2, 4, 5], help="Brown-Conrady terms to estimate: 0, 2 (k1, k2), 4 (+ p1, p2), 5 (+ k3)")
     p.add_argument("--max-iterations", type=ITERATIONS, default=100)
     p.add_argument("--drop-pose", action="store_true", help="write intrinsics only (OpenCV YAML, COLMAP)")
     p.set_defaults(func=_run)

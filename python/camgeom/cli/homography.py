@@ -71,8 +71,9 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"expected a CSV of correspondences or two images, got {len(args.inputs)} inputs")
     src, dst = read_pairs(args.inputs[0])
     if args.ransac:
-        fit = find_homography(src, dst, method="ransac", threshold=args.threshold,
-                              confidence=args.confidence, max_iterations=args.max_iterations, seed=args.seed)
+        fit = find_homography(
+            src, dst, method="ransac", threshold=args.threshold, confidence=args.confidence, max_iterations=args.max_iterations, seed=args.seed
+        )
     else:
         for name in ("threshold", "confidence", "max_iterations", "seed"):
             if getattr(args, name) is not None:
@@ -102,12 +103,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         "fit; --ransac is implied). Writes H as a plain 3x3 text matrix (H[2,2] = 1) and prints the "
         "inlier count and RMS transfer error to stderr.",
     )
-    p.add_argument("inputs", nargs="+", metavar="PAIRS.csv | SRC DST",
-                   help="CSV file with a header x_src,y_src,x_dst,y_dst, or two images (H maps SRC pixels to DST pixels)")
+    p.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="PAIRS.csv | SRC DST",
+        help="CSV file with a header x_src,y_src,x_dst,y_dst, or two images (H maps SRC pixels to DST pixels)",
+    )
     p.add_argument("-o", "--output", help="write H here (default: standard output)")
     p.add_argument("--ransac", action="store_true", help="robust estimation (outliers present)")
-    p.add_argument("--keep-outliers", action="store_true",
-                   help="without --ransac, fit every pair even when some are outliers of a robust fit (refused otherwise)")
+    p.add_argument(
+        "--keep-outliers", action="store_true", help="without --ransac, fit every pair even when some are outliers of a robust fit (refused otherwise)"
+    )
     p.add_argument("--threshold", type=POSITIVE, help="RANSAC inlier threshold, destination pixels (default 3)")
     p.add_argument("--confidence", type=real(0.0, 1.0, open_lo=True, open_hi=True), help="RANSAC confidence in (0, 1) (default 0.999)")
     p.add_argument("--max-iterations", type=ITERATIONS, help="RANSAC sample limit (default 10000)")

@@ -12,8 +12,7 @@ from .._files import check_output_folder, write_text
 from ._args import POSITIVE, SEED, add_max_image_pixels
 
 
-def find_homography_between(src_path: str, dst_path: str, threshold: float | None, seed: int | None,
-                            max_pixels: int | None = None) -> Any:
+def find_homography_between(src_path: str, dst_path: str, threshold: float | None, seed: int | None, max_pixels: int | None = None) -> Any:
     """Read two images and run :func:`camgeom.homography_from_images`, reporting on stderr."""
     from .. import homography_from_images
     from ..imageio import read_image

@@ -32,9 +32,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "black. Stages report progress on stderr; the results on stdout.",
     )
     p.add_argument("images", nargs="+", metavar="IMAGE", help="input images (PNG, TIFF, JPEG...)")
-    p.add_argument("-o", "--output", "--out", required=True, metavar="OUT",
-                   help="output image (PNG keeps the alpha channel); a .zarr (Zarr v3 multiscale) or .tif/.tiff (tiled "
-                   "pyramidal BigTIFF) canvas is made chunk by chunk on Dask (planar mosaics), the same pixels")
+    p.add_argument(
+        "-o",
+        "--output",
+        "--out",
+        required=True,
+        metavar="OUT",
+        help="output image (PNG keeps the alpha channel); a .zarr (Zarr v3 multiscale) or .tif/.tiff (tiled "
+        "pyramidal BigTIFF) canvas is made chunk by chunk on Dask (planar mosaics), the same pixels",
+    )
     src = p.add_mutually_exclusive_group()
     src.add_argument(
         "--homographies",
@@ -218,22 +224,19 @@ def surface_for(args: argparse.Namespace, a: Any) -> str:
 TILED = (".zarr", ".tif", ".tiff")
 
 
-def write_tiled(args: argparse.Namespace, paths: list[str], homographies: list[Any], names: list[str], idx: list[int],
-                opts: dict[str, Any]) -> int:
+def write_tiled(args: argparse.Namespace, paths: list[str], homographies: list[Any], names: list[str], idx: list[int], opts: dict[str, Any]) -> int:
     """The planar mosaic made chunk by chunk on Dask and written to a .zarr or .tif canvas."""
     from ..tiled import tiled_mosaic
 
     reference = idx.index(reference_index(args.reference, names)) if args.homographies and args.reference is not None else None
     progress = opts.pop("progress")
-    tm = tiled_mosaic(paths, homographies, chunk=args.chunk, max_image_pixels=args.max_image_pixels, reference=reference,
-                      progress=progress, **opts)
+    tm = tiled_mosaic(paths, homographies, chunk=args.chunk, max_image_pixels=args.max_image_pixels, reference=reference, progress=progress, **opts)
     h, w = tm.array.shape[:2]
     place = f"on the scheduler {args.scheduler}" if args.scheduler else f"on {args.workers} local workers" if args.workers else "on threads"
     stage(args, f"compositing: {len(tm.sources)} chunks of {args.chunk} px {place}")
     levels = tm.write(args.output, scheduler=args.scheduler, workers=args.workers, progress=progress)
     x, y = tm.offset
-    print(f"canvas {w}x{h}, offset ({x}, {y}): canvas pixel (u, v) is reference pixel (u + {x}, v + {y}); "
-          f"{levels} pyramid levels in {args.output}")
+    print(f"canvas {w}x{h}, offset ({x}, {y}): canvas pixel (u, v) is reference pixel (u + {x}, v + {y}); {levels} pyramid levels in {args.output}")
     if opts["gain_compensation"]:
         print("gains: " + "; ".join(" ".join(f"{g:.4f}" for g in row) for row in tm.gains))
     return 0

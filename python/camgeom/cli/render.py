@@ -105,7 +105,7 @@ def _strip(frames: list[np.ndarray], limit: int = 8) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import PinholeCamera, Renderer, dolly_zoom, orbit, zoom_sweep
+    from .. import Renderer, dolly_zoom, orbit, zoom_sweep
     from ..camera_io import read_camera
     from ..imageio import write_image
     from ..rendering import Rendering, _atomic, load_mesh, write_animation, write_frames

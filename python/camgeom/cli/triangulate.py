@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+
 import numpy as np
 
 from .._files import read_text, write_text
@@ -84,10 +85,7 @@ def read_pixels(path: str, n_cameras: int) -> list[np.ndarray]:
     width = 2 * n_cameras
     bad = [k for k, r in enumerate(rows) if len(r) != width]
     if bad:
-        raise InvalidArgumentError(
-            f"{path}: expected {width} columns (u, v per camera for {n_cameras} cameras), "
-            f"row {bad[0] + 1} has {len(rows[bad[0]])}"
-        )
+        raise InvalidArgumentError(f"{path}: expected {width} columns (u, v per camera for {n_cameras} cameras), row {bad[0] + 1} has {len(rows[bad[0]])}")
     table = np.array(rows, dtype=np.float64)
     return [np.ascontiguousarray(table[:, 2 * i : 2 * i + 2]) for i in range(n_cameras)]
 
@@ -114,9 +112,7 @@ def run(args: argparse.Namespace) -> int:
     pts = result.points_world
     lines = ["x,y,z,reprojection_error_px,parallax_deg,in_front,valid"]
     for p, e, a, f, v in zip(pts, result.reprojection_error, result.parallax, result.in_front, result.valid):
-        lines.append(
-            f"{p[0]:.17g},{p[1]:.17g},{p[2]:.17g},{e:.6g},{math.degrees(a):.6g},{int(f)},{int(v)}"
-        )
+        lines.append(f"{p[0]:.17g},{p[1]:.17g},{p[2]:.17g},{e:.6g},{math.degrees(a):.6g},{int(f)},{int(v)}")
     text = "\n".join(lines) + "\n"
     if args.out:
         write_text(args.out, text)
@@ -139,7 +135,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="CSV", help="output file (default: standard output)")
     p.add_argument("--no-refine", action="store_true", help="linear DLT only, no reprojection-error refinement")
     p.add_argument(
-        "--min-parallax-deg", type=real(0.0, 180.0), default=1.0, metavar="DEG",
+        "--min-parallax-deg",
+        type=real(0.0, 180.0),
+        default=1.0,
+        metavar="DEG",
         help="points seen under a smaller angle between rays are marked invalid (default 1)",
     )
     p.set_defaults(func=run)

@@ -27,8 +27,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--keep", choices=["all", "valid"], default="all", help="which pixels to keep (default: all)")
     p.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
     p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
-    p.add_argument("--view", choices=["pinhole", "lonlat", "cylindrical"],
-                   help="the undistorted view (default pinhole; lonlat or cylindrical for lenses wider than a pinhole shows)")
+    p.add_argument(
+        "--view",
+        choices=["pinhole", "lonlat", "cylindrical"],
+        help="the undistorted view (default pinhole; lonlat or cylindrical for lenses wider than a pinhole shows)",
+    )
     p.add_argument("--fov", type=real(0.0, 360.0, open_lo=True), metavar="DEG", help="horizontal field of view of the view, degrees")
     add_max_image_pixels(p)
     p.set_defaults(func=run)
@@ -50,8 +53,7 @@ def run(args: argparse.Namespace) -> int:
         h, w = image.shape[:2]
         if cf.image_size is not None and tuple(cf.image_size) != (w, h):
             raise InvalidArgumentError(
-                f"image: {name} is {w} x {h} px, the camera in {args.camera} was calibrated for "
-                f"{cf.image_size[0]} x {cf.image_size[1]} px"
+                f"image: {name} is {w} x {h} px, the camera in {args.camera} was calibrated for {cf.image_size[0]} x {cf.image_size[1]} px"
             )
         if first_size is None:
             first_size = (w, h)

@@ -19,9 +19,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "pixel, as in the Oxford graf H1to3p files), from a file, an alignment, or a product of inverses.",
     )
     p.add_argument("image", metavar="IMAGE", help="input image (PNG, TIFF, JPEG...)")
-    p.add_argument("reference", metavar="REFERENCE", nargs="?",
-                   help="without --homography: warp IMAGE onto this image's plane, the homography found "
-                   "from the two images (features, matches, robust fit); the output has its size")
+    p.add_argument(
+        "reference",
+        metavar="REFERENCE",
+        nargs="?",
+        help="without --homography: warp IMAGE onto this image's plane, the homography found "
+        "from the two images (features, matches, robust fit); the output has its size",
+    )
     p.add_argument(
         "--homography",
         metavar="SPEC",

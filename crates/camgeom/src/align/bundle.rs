@@ -22,14 +22,7 @@ pub(crate) trait Model: Clone + Sync {
     /// The pixel of `point` in camera `k`, with its derivatives (row-major, 2 rows) by camera
     /// k's update parameters (`jc`, 2 x CAM), the point's (`jp`, 2 x 2) and the shared ones
     /// (`jg`, 2 x GLOBAL); `None` where the point does not project (behind the camera).
-    fn project(
-        &self,
-        k: usize,
-        point: &Self::Point,
-        jc: &mut [f64],
-        jp: &mut [f64; 4],
-        jg: &mut [f64],
-    ) -> Option<[f64; 2]>;
+    fn project(&self, k: usize, point: &Self::Point, jc: &mut [f64], jp: &mut [f64; 4], jg: &mut [f64]) -> Option<[f64; 2]>;
     /// Apply the update `dc` (CAM values per camera, in camera order, zero for fixed cameras)
     /// and `dg`.
     fn step(&mut self, dc: &[f64], dg: &[f64]);
@@ -115,9 +108,8 @@ pub(crate) fn adjust<M: Model>(
     let goff = n;
     n += g;
     let scale = opts.scale;
-    let initial_cost = cost(model, points, tracks, scale).ok_or_else(|| {
-        Error::degenerate("bundle adjustment: a point does not project at the start")
-    })?;
+    let initial_cost =
+        cost(model, points, tracks, scale).ok_or_else(|| Error::degenerate("bundle adjustment: a point does not project at the start"))?;
     let mut current = initial_cost;
     let mut lambda = 1e-4;
     let mut iterations = 0;
@@ -125,11 +117,8 @@ pub(crate) fn adjust<M: Model>(
         iterations += 1;
         // The normal equations at the current point: linearised per point (in parallel), then
         // summed in track order.
-        let blocks: Vec<(PointBlocks, Vec<Linear>)> = points
-            .par_iter()
-            .zip(tracks)
-            .map(|(p, t)| point_blocks(model, p, t, &offset, goff, scale))
-            .collect();
+        let blocks: Vec<(PointBlocks, Vec<Linear>)> =
+            points.par_iter().zip(tracks).map(|(p, t)| point_blocks(model, p, t, &offset, goff, scale)).collect();
         let mut a = DMatrix::<f64>::zeros(n, n);
         let mut by = DVector::<f64>::zeros(n);
         for (_, lin) in &blocks {
@@ -156,10 +145,7 @@ pub(crate) fn adjust<M: Model>(
                 for (oa, wa) in &pb.w {
                     let ra = wa.len() / 2;
                     for r in 0..ra {
-                        let wv = [
-                            wa[2 * r] * vi[(0, 0)] + wa[2 * r + 1] * vi[(1, 0)],
-                            wa[2 * r] * vi[(0, 1)] + wa[2 * r + 1] * vi[(1, 1)],
-                        ];
+                        let wv = [wa[2 * r] * vi[(0, 0)] + wa[2 * r + 1] * vi[(1, 0)], wa[2 * r] * vi[(0, 1)] + wa[2 * r + 1] * vi[(1, 1)]];
                         rhs[oa + r] -= wa[2 * r] * vb[0] + wa[2 * r + 1] * vb[1];
                         for (ob, wb) in &pb.w {
                             for q in 0..wb.len() / 2 {
@@ -209,11 +195,7 @@ pub(crate) fn adjust<M: Model>(
                     lambda = (lambda / 3.0).max(1e-12);
                     accepted = true;
                     if decrease <= opts.cost_tolerance * (current + decrease) {
-                        return Ok(BundleReport {
-                            iterations,
-                            initial_cost,
-                            cost: current,
-                        });
+                        return Ok(BundleReport { iterations, initial_cost, cost: current });
                     }
                     break;
                 }
@@ -224,11 +206,7 @@ pub(crate) fn adjust<M: Model>(
             break;
         }
     }
-    Ok(BundleReport {
-        iterations,
-        initial_cost,
-        cost: current,
-    })
+    Ok(BundleReport { iterations, initial_cost, cost: current })
 }
 
 /// One observation linearised: its weighted rows in the reduced system (offset, Jacobian
@@ -259,14 +237,7 @@ impl Linear {
 
 /// The blocks of one track and its observations linearised (IRLS weights from the current
 /// residuals).
-fn point_blocks<M: Model>(
-    m: &M,
-    p: &M::Point,
-    t: &Track,
-    offset: &[usize],
-    goff: usize,
-    scale: f64,
-) -> (PointBlocks, Vec<Linear>) {
+fn point_blocks<M: Model>(m: &M, p: &M::Point, t: &Track, offset: &[usize], goff: usize, scale: f64) -> (PointBlocks, Vec<Linear>) {
     let (c, g) = (M::CAM, M::GLOBAL);
     let (mut jc, mut jp, mut jg) = (vec![0.0; 2 * c], [0.0; 4], vec![0.0; 2 * g]);
     let mut v = Matrix2::zeros();

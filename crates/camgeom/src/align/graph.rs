@@ -16,9 +16,7 @@ struct Sets {
 
 impl Sets {
     fn new(n: usize) -> Sets {
-        Sets {
-            parent: (0..n).collect(),
-        }
+        Sets { parent: (0..n).collect() }
     }
     fn find(&mut self, mut a: usize) -> usize {
         while self.parent[a] != a {
@@ -56,11 +54,7 @@ pub(crate) fn components(n: usize, edges: &[Edge]) -> Vec<Vec<usize>> {
 /// the pair's indices, so the same graph always gives the same tree.
 pub(crate) fn max_spanning_tree(n: usize, edges: &[Edge]) -> Vec<Edge> {
     let mut sorted: Vec<Edge> = edges.to_vec();
-    sorted.sort_by(|a, b| {
-        b.weight
-            .total_cmp(&a.weight)
-            .then((a.i, a.j).cmp(&(b.i, b.j)))
-    });
+    sorted.sort_by(|a, b| b.weight.total_cmp(&a.weight).then((a.i, a.j).cmp(&(b.i, b.j))));
     let mut s = Sets::new(n);
     sorted.into_iter().filter(|e| s.union(e.i, e.j)).collect()
 }
@@ -78,10 +72,7 @@ pub(crate) fn adjacency(n: usize, tree: &[Edge]) -> Vec<Vec<(usize, usize)>> {
 /// Hops from `root` to every node of its tree (`usize::MAX` for nodes outside it) and, for
 /// each reached node, the tree edge it was reached by (`None` for the root), in breadth-first
 /// order.
-pub(crate) fn bfs(
-    adj: &[Vec<(usize, usize)>],
-    root: usize,
-) -> (Vec<usize>, Vec<(usize, Option<usize>)>) {
+pub(crate) fn bfs(adj: &[Vec<(usize, usize)>], root: usize) -> (Vec<usize>, Vec<(usize, Option<usize>)>) {
     let mut depth = vec![usize::MAX; adj.len()];
     let mut order = vec![(root, None)];
     depth[root] = 0;
@@ -114,9 +105,7 @@ pub(crate) fn centre(nodes: &[usize], tree: &[Edge], n: usize) -> usize {
         let (depth, _) = bfs(&adj, v);
         let ecc = nodes.iter().map(|&w| depth[w]).max().unwrap_or(0);
         let key = (ecc, weight[v], v);
-        if key.0 < best.0
-            || (key.0 == best.0 && (key.1 > best.1 || (key.1 == best.1 && key.2 < best.2)))
-        {
+        if key.0 < best.0 || (key.0 == best.0 && (key.1 > best.1 || (key.1 == best.1 && key.2 < best.2))) {
             best = key;
         }
     }
@@ -134,14 +123,7 @@ mod tests {
     #[test]
     fn components_tree_and_centre() {
         // 0-1-2-3-4 a chain with a heavy shortcut 0-2, node 5 alone, 6-7 apart.
-        let edges = [
-            e(0, 1, 10.0),
-            e(1, 2, 10.0),
-            e(2, 3, 10.0),
-            e(3, 4, 10.0),
-            e(0, 2, 50.0),
-            e(6, 7, 5.0),
-        ];
+        let edges = [e(0, 1, 10.0), e(1, 2, 10.0), e(2, 3, 10.0), e(3, 4, 10.0), e(0, 2, 50.0), e(6, 7, 5.0)];
         let comps = components(8, &edges);
         assert_eq!(comps, vec![vec![0, 1, 2, 3, 4], vec![5], vec![6, 7]]);
         let tree = max_spanning_tree(8, &edges);

@@ -138,64 +138,37 @@ fn check(sizes: &[(usize, usize)], matches: &[Matches], o: &AlignOptions) -> Res
         return Err(Error::not_enough("an alignment (images)", 1, 0));
     }
     if let Some(k) = sizes.iter().position(|&(w, h)| w == 0 || h == 0) {
-        return Err(Error::invalid(
-            "sizes",
-            format!(
-                "expected non-empty images, image {k} is {}x{}",
-                sizes[k].0, sizes[k].1
-            ),
-        ));
+        return Err(Error::invalid("sizes", format!("expected non-empty images, image {k} is {}x{}", sizes[k].0, sizes[k].1)));
     }
     let n = sizes.len();
     for (p, m) in matches.iter().enumerate() {
         if m.i >= n || m.j >= n || m.i == m.j {
             return Err(Error::invalid(
                 "matches",
-                format!(
-                    "expected pairs of two different images below {n}, pair {p} is ({}, {})",
-                    m.i, m.j
-                ),
+                format!("expected pairs of two different images below {n}, pair {p} is ({}, {})", m.i, m.j),
             ));
         }
         if m.points_i.len() != m.points_j.len() {
             return Err(Error::invalid(
                 "matches",
-                format!(
-                    "expected as many points in both images, pair {p} has {} and {}",
-                    m.points_i.len(),
-                    m.points_j.len()
-                ),
+                format!("expected as many points in both images, pair {p} has {} and {}", m.points_i.len(), m.points_j.len()),
             ));
         }
-        if let Some(k) = m
-            .points_i
-            .iter()
-            .chain(m.points_j)
-            .position(|q| !(q[0].is_finite() && q[1].is_finite()))
-        {
+        if let Some(k) = m.points_i.iter().chain(m.points_j).position(|q| !(q[0].is_finite() && q[1].is_finite())) {
             return Err(Error::invalid(
                 "matches",
-                format!(
-                    "expected finite points, pair {p} has a non-finite one (row {})",
-                    k % m.points_i.len().max(1)
-                ),
+                format!("expected finite points, pair {p} has a non-finite one (row {})", k % m.points_i.len().max(1)),
             ));
         }
     }
     if let Some(r) = o.reference {
         if r >= n {
-            return Err(Error::invalid(
-                "reference",
-                format!("expected an image index below {n}, got {r}"),
-            ));
+            return Err(Error::invalid("reference", format!("expected an image index below {n}, got {r}")));
         }
     }
     o.ransac.check()?;
     if !(o.loss_scale.is_finite() && o.loss_scale > 0.0) {
-        return Err(Error::invalid(
-            "loss_scale",
-            format!("expected a positive number, got {}", o.loss_scale),
-        ));
+        return Err(Error::invalid("loss_scale", format!("expected a positive number, got {}", o.loss_scale)));
     }
     Ok(())
 }
@@ -206,24 +179,17 @@ fn check(sizes: &[(usize, usize)], matches: &[Matches], o: &AlignOptions) -> Res
 /// Errors: invalid sizes, pairs or options; `Error::NoConsensus` when no pair is verified with
 /// the reference (or at all); `Error::Degenerate` when the images' homographies cannot be
 /// chained (a singular one).
-pub fn align(
-    sizes: &[(usize, usize)],
-    matches: &[Matches],
-    options: &AlignOptions,
-) -> Result<Alignment> {
+pub fn align(sizes: &[(usize, usize)], matches: &[Matches], options: &AlignOptions) -> Result<Alignment> {
     check(sizes, matches, options)?;
     let n = sizes.len();
     // 1. Pairwise verification.
     let fits: Vec<_> = matches
         .par_iter()
         .map(|m| {
-            let fit = (m.points_i.len() >= 4)
-                .then(|| find_homography_ransac(m.points_i, m.points_j, &options.ransac).ok())
-                .flatten();
-            let verified = fit.as_ref().is_some_and(|f| {
-                f.num_inliers >= options.min_inliers
-                    && f.num_inliers as f64 > 8.0 + 0.3 * m.points_i.len() as f64
-            });
+            let fit = (m.points_i.len() >= 4).then(|| find_homography_ransac(m.points_i, m.points_j, &options.ransac).ok()).flatten();
+            let verified = fit
+                .as_ref()
+                .is_some_and(|f| f.num_inliers >= options.min_inliers && f.num_inliers as f64 > 8.0 + 0.3 * m.points_i.len() as f64);
             (fit, verified)
         })
         .collect();
@@ -241,38 +207,15 @@ pub fn align(
         })
         .collect();
     // 2. The match graph and the component aligned.
-    let edges: Vec<Edge> = pairs
-        .iter()
-        .filter(|p| p.verified)
-        .map(|p| Edge {
-            i: p.i,
-            j: p.j,
-            weight: p.inliers as f64,
-        })
-        .collect();
+    let edges: Vec<Edge> = pairs.iter().filter(|p| p.verified).map(|p| Edge { i: p.i, j: p.j, weight: p.inliers as f64 }).collect();
     let comps = graph::components(n, &edges);
     let degree = |v: usize| edges.iter().filter(|e| e.i == v || e.j == v).count();
     let main = match options.reference {
-        Some(r) => comps
-            .iter()
-            .position(|c| c.contains(&r))
-            .expect("every node is in a component"),
+        Some(r) => comps.iter().position(|c| c.contains(&r)).expect("every node is in a component"),
         None => {
-            let weight = |c: &Vec<usize>| {
-                edges
-                    .iter()
-                    .filter(|e| c.contains(&e.i))
-                    .map(|e| e.weight)
-                    .sum::<f64>()
-            };
+            let weight = |c: &Vec<usize>| edges.iter().filter(|e| c.contains(&e.i)).map(|e| e.weight).sum::<f64>();
             (0..comps.len())
-                .max_by(|&a, &b| {
-                    comps[a]
-                        .len()
-                        .cmp(&comps[b].len())
-                        .then(weight(&comps[a]).total_cmp(&weight(&comps[b])))
-                        .then(b.cmp(&a))
-                })
+                .max_by(|&a, &b| comps[a].len().cmp(&comps[b].len()).then(weight(&comps[a]).total_cmp(&weight(&comps[b]))).then(b.cmp(&a)))
                 .expect("at least one component")
         }
     };
@@ -289,14 +232,7 @@ pub fn align(
             continue;
         }
         for &v in comp {
-            left_out.push((
-                v,
-                if degree(v) == 0 {
-                    Exclusion::NoVerifiedPair
-                } else {
-                    Exclusion::SeparateComponent(comp.clone())
-                },
-            ));
+            left_out.push((v, if degree(v) == 0 { Exclusion::NoVerifiedPair } else { Exclusion::SeparateComponent(comp.clone()) }));
         }
     }
     left_out.sort_by_key(|l| l.0);
@@ -304,16 +240,9 @@ pub fn align(
     let inside: Vec<bool> = (0..n).map(|v| members.contains(&v)).collect();
     let main_edges: Vec<Edge> = edges.iter().copied().filter(|e| inside[e.i]).collect();
     let tree = graph::max_spanning_tree(n, &main_edges);
-    let reference = options
-        .reference
-        .unwrap_or_else(|| graph::centre(&members, &tree, n));
-    let pair_of = |e: &Edge| {
-        pairs
-            .iter()
-            .filter(|p| p.verified && p.i == e.i && p.j == e.j)
-            .max_by_key(|p| p.inliers)
-            .and_then(|p| p.j_from_i)
-    };
+    let reference = options.reference.unwrap_or_else(|| graph::centre(&members, &tree, n));
+    let pair_of =
+        |e: &Edge| pairs.iter().filter(|p| p.verified && p.i == e.i && p.j == e.j).max_by_key(|p| p.inliers).and_then(|p| p.j_from_i);
     let adj = graph::adjacency(n, &tree);
     let (_, order) = graph::bfs(&adj, reference);
     let mut initial = vec![None; n];
@@ -324,17 +253,8 @@ pub fn align(
         let j_from_i = pair_of(&e).expect("tree edges are verified pairs");
         let hv: Matrix3<f64> = initial[v].expect("parents come first");
         // ref_from_w = ref_from_v * v_from_w.
-        let v_from_w = if w == e.j {
-            j_from_i.try_inverse()
-        } else {
-            Some(j_from_i)
-        };
-        let v_from_w = v_from_w.ok_or_else(|| {
-            Error::degenerate(format!(
-                "the homography of pair ({}, {}) is singular",
-                e.i, e.j
-            ))
-        })?;
+        let v_from_w = if w == e.j { j_from_i.try_inverse() } else { Some(j_from_i) };
+        let v_from_w = v_from_w.ok_or_else(|| Error::degenerate(format!("the homography of pair ({}, {}) is singular", e.i, e.j)))?;
         initial[w] = Some(hv * v_from_w);
     }
     // 4. Bundle adjustment over every verified inlier of the component.
@@ -346,35 +266,18 @@ pub fn align(
         }
         let fit = fit.as_ref().expect("verified pairs have a fit");
         for k in (0..m.points_i.len()).filter(|&k| fit.inliers[k]) {
-            tracks.push(Track {
-                obs: vec![(m.i, m.points_i[k]), (m.j, m.points_j[k])],
-            });
+            tracks.push(Track { obs: vec![(m.i, m.points_i[k]), (m.j, m.points_j[k])] });
             track_pair.push(pi);
         }
     }
     let free: Vec<bool> = (0..n).map(|v| inside[v] && v != reference).collect();
-    let bundle_opts = BundleOptions {
-        scale: options.loss_scale,
-        max_iterations: options.max_iterations,
-        cost_tolerance: 1e-12,
-    };
+    let bundle_opts = BundleOptions { scale: options.loss_scale, max_iterations: options.max_iterations, cost_tolerance: 1e-12 };
     let refined = match options.motion {
         Motion::Planar => refine_planar(sizes, &initial, &tracks, &free, reference, &bundle_opts)?,
         Motion::Rotation => {
-            let verified: Vec<(usize, usize, Matrix3<f64>)> = pairs
-                .iter()
-                .filter(|p| p.verified && inside[p.i])
-                .filter_map(|p| p.j_from_i.map(|h| (p.i, p.j, h)))
-                .collect();
-            rotation::refine(
-                sizes,
-                &initial,
-                &verified,
-                &tracks,
-                &free,
-                reference,
-                &bundle_opts,
-            )?
+            let verified: Vec<(usize, usize, Matrix3<f64>)> =
+                pairs.iter().filter(|p| p.verified && inside[p.i]).filter_map(|p| p.j_from_i.map(|h| (p.i, p.j, h))).collect();
+            rotation::refine(sizes, &initial, &verified, &tracks, &free, reference, &bundle_opts)?
         }
     };
     // Per-pair and overall residuals.
@@ -416,11 +319,7 @@ pub(crate) struct Refined {
 }
 
 /// Per track, the sum of its observations' squared residuals under `model`.
-pub(crate) fn track_residuals<M: bundle::Model>(
-    model: &M,
-    points: &[M::Point],
-    tracks: &[Track],
-) -> Vec<f64> {
+pub(crate) fn track_residuals<M: bundle::Model>(model: &M, points: &[M::Point], tracks: &[Track]) -> Vec<f64> {
     let (mut jc, mut jp, mut jg) = (vec![0.0; 2 * M::CAM], [0.0; 4], vec![0.0; 2 * M::GLOBAL]);
     points
         .iter()
@@ -428,12 +327,10 @@ pub(crate) fn track_residuals<M: bundle::Model>(
         .map(|(p, t)| {
             t.obs
                 .iter()
-                .map(
-                    |&(k, x)| match model.project(k, p, &mut jc, &mut jp, &mut jg) {
-                        Some(y) => (y[0] - x[0]).powi(2) + (y[1] - x[1]).powi(2),
-                        None => f64::INFINITY,
-                    },
-                )
+                .map(|&(k, x)| match model.project(k, p, &mut jc, &mut jp, &mut jg) {
+                    Some(y) => (y[0] - x[0]).powi(2) + (y[1] - x[1]).powi(2),
+                    None => f64::INFINITY,
+                })
                 .sum()
         })
         .collect()
@@ -455,12 +352,9 @@ fn refine_planar(
 ) -> Result<Refined> {
     let norms: Vec<planar::Norm> = sizes.iter().map(|&(w, h)| planar::Norm::of(w, h)).collect();
     // Images outside the component keep a placeholder (never observed, never refined).
-    let start: Vec<Matrix3<f64>> = initial
-        .iter()
-        .map(|h| h.unwrap_or_else(Matrix3::identity))
-        .collect();
-    let mut model = planar::Planar::new(&start, norms.clone(), reference)
-        .ok_or_else(|| Error::degenerate("an initial homography is singular"))?;
+    let start: Vec<Matrix3<f64>> = initial.iter().map(|h| h.unwrap_or_else(Matrix3::identity)).collect();
+    let mut model =
+        planar::Planar::new(&start, norms.clone(), reference).ok_or_else(|| Error::degenerate("an initial homography is singular"))?;
     // The points: the mean of each match's two views on the reference plane (normalised).
     let nr = norms[reference].matrix();
     let mut points: Vec<planar::PlanePoint> = tracks
@@ -477,10 +371,7 @@ fn refine_planar(
         .collect();
     // Orient each homography so that its observed points have w > 0 (a sign is free).
     for (k, g) in model.g.iter_mut().enumerate() {
-        let first = tracks
-            .iter()
-            .zip(&points)
-            .find(|(t, _)| t.obs.iter().any(|o| o.0 == k));
+        let first = tracks.iter().zip(&points).find(|(t, _)| t.obs.iter().any(|o| o.0 == k));
         if let Some((_, p)) = first {
             if (*g * nalgebra::Vector3::new(p[0], p[1], 1.0)).z < 0.0 {
                 *g = -*g;
@@ -490,12 +381,8 @@ fn refine_planar(
     let initial_rms = rms(&track_residuals(&model, &points, tracks), tracks);
     let report = bundle::adjust(&mut model, &mut points, tracks, free, opts)?;
     let residuals = track_residuals(&model, &points, tracks);
-    let ref_from_image = model
-        .ref_from_image(reference)
-        .into_iter()
-        .zip(initial)
-        .map(|(h, i)| if i.is_some() { h } else { None })
-        .collect();
+    let ref_from_image =
+        model.ref_from_image(reference).into_iter().zip(initial).map(|(h, i)| if i.is_some() { h } else { None }).collect();
     Ok(Refined {
         ref_from_image,
         rotations: vec![None; sizes.len()],

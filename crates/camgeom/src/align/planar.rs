@@ -20,42 +20,19 @@ pub(crate) struct Norm {
 impl Norm {
     /// For a `width` x `height` image.
     pub fn of(width: usize, height: usize) -> Norm {
-        Norm {
-            centre: [(width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0],
-            scale: width.max(height) as f64 / 2.0,
-        }
+        Norm { centre: [(width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0], scale: width.max(height) as f64 / 2.0 }
     }
 
     /// `normalised_from_pixel` as a matrix.
     pub fn matrix(&self) -> Matrix3<f64> {
         let s = 1.0 / self.scale;
-        Matrix3::new(
-            s,
-            0.0,
-            -self.centre[0] * s,
-            0.0,
-            s,
-            -self.centre[1] * s,
-            0.0,
-            0.0,
-            1.0,
-        )
+        Matrix3::new(s, 0.0, -self.centre[0] * s, 0.0, s, -self.centre[1] * s, 0.0, 0.0, 1.0)
     }
 
     /// `pixel_from_normalised`.
     pub fn inverse(&self) -> Matrix3<f64> {
         let s = self.scale;
-        Matrix3::new(
-            s,
-            0.0,
-            self.centre[0],
-            0.0,
-            s,
-            self.centre[1],
-            0.0,
-            0.0,
-            1.0,
-        )
+        Matrix3::new(s, 0.0, self.centre[0], 0.0, s, self.centre[1], 0.0, 0.0, 1.0)
     }
 }
 
@@ -67,25 +44,12 @@ pub(crate) struct Planar {
 }
 
 /// The entries of D the 8 parameters set, in order.
-const ENTRIES: [(usize, usize); 8] = [
-    (0, 0),
-    (0, 1),
-    (0, 2),
-    (1, 0),
-    (1, 1),
-    (1, 2),
-    (2, 0),
-    (2, 1),
-];
+const ENTRIES: [(usize, usize); 8] = [(0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2), (2, 0), (2, 1)];
 
 impl Planar {
     /// From pixel homographies `ref_from_image[k]` and the normalisations (the reference's is
     /// `norms[reference]`).
-    pub fn new(
-        ref_from_image: &[Matrix3<f64>],
-        norms: Vec<Norm>,
-        reference: usize,
-    ) -> Option<Planar> {
+    pub fn new(ref_from_image: &[Matrix3<f64>], norms: Vec<Norm>, reference: usize) -> Option<Planar> {
         let nr = norms[reference].inverse();
         let g = ref_from_image
             .iter()
@@ -104,11 +68,7 @@ impl Planar {
         self.g
             .iter()
             .zip(&self.norms)
-            .map(|(gk, nk)| {
-                Some(crate::homography::normalized(
-                    &(nr * gk.try_inverse()? * nk.matrix()),
-                ))
-            })
+            .map(|(gk, nk)| Some(crate::homography::normalized(&(nr * gk.try_inverse()? * nk.matrix()))))
             .collect()
     }
 }
@@ -121,14 +81,7 @@ impl Model for Planar {
     const CAM: usize = 8;
     const GLOBAL: usize = 0;
 
-    fn project(
-        &self,
-        k: usize,
-        point: &PlanePoint,
-        jc: &mut [f64],
-        jp: &mut [f64; 4],
-        _jg: &mut [f64],
-    ) -> Option<[f64; 2]> {
+    fn project(&self, k: usize, point: &PlanePoint, jc: &mut [f64], jp: &mut [f64; 4], _jg: &mut [f64]) -> Option<[f64; 2]> {
         let g = &self.g[k];
         let x = Vector3::new(point[0], point[1], 1.0);
         let q = g * x;
@@ -190,26 +143,18 @@ mod tests {
             dc[8 + t] = e;
             let mut m2 = m.clone();
             m2.step(&dc, &[]);
-            let y2 = m2
-                .project(1, &p, &mut [0.0; 16], &mut [0.0; 4], &mut [])
-                .unwrap();
+            let y2 = m2.project(1, &p, &mut [0.0; 16], &mut [0.0; 4], &mut []).unwrap();
             for r in 0..2 {
                 let fd = (y2[r] - y[r]) / e;
                 // Forward differences of pixel-sized values: ~1e-7 * curvature, and the norm
                 // rescaling is a pure scale (invisible after the projection).
-                assert!(
-                    (fd - jc[r * 8 + t]).abs() < 1e-4 * (1.0 + fd.abs()),
-                    "cam {t} row {r}: {fd} vs {}",
-                    jc[r * 8 + t]
-                );
+                assert!((fd - jc[r * 8 + t]).abs() < 1e-4 * (1.0 + fd.abs()), "cam {t} row {r}: {fd} vs {}", jc[r * 8 + t]);
             }
         }
         for c in 0..2 {
             let mut p2 = p;
             p2[c] += e;
-            let y2 = m
-                .project(1, &p2, &mut [0.0; 16], &mut [0.0; 4], &mut [])
-                .unwrap();
+            let y2 = m.project(1, &p2, &mut [0.0; 16], &mut [0.0; 4], &mut []).unwrap();
             for r in 0..2 {
                 let fd = (y2[r] - y[r]) / e;
                 assert!((fd - jp[r * 2 + c]).abs() < 1e-4 * (1.0 + fd.abs()));

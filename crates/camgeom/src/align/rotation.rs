@@ -43,11 +43,7 @@ fn rotation_misfit(h: &Matrix3<f64>, f: f64) -> f64 {
 /// centres): the f in `[diag / 20, 20 diag]` (diag: image i's diagonal) that makes
 /// `K^-1 H K` nearest a scaled rotation. `None` when the homography does not determine it (a
 /// rotation about the optical axis alone, no rotation, or no f fits: not a rotation).
-pub fn focal_from_homography(
-    j_from_i: &Matrix3<f64>,
-    size_i: (usize, usize),
-    size_j: (usize, usize),
-) -> Option<f64> {
+pub fn focal_from_homography(j_from_i: &Matrix3<f64>, size_i: (usize, usize), size_j: (usize, usize)) -> Option<f64> {
     let (ci, cj) = (centre(size_i), centre(size_j));
     let ti = Matrix3::new(1.0, 0.0, ci[0], 0.0, 1.0, ci[1], 0.0, 0.0, 1.0);
     let tj_inv = Matrix3::new(1.0, 0.0, -cj[0], 0.0, 1.0, -cj[1], 0.0, 0.0, 1.0);
@@ -57,18 +53,10 @@ pub fn focal_from_homography(
     let (lo, hi) = ((diag / 20.0).ln(), (diag * 20.0).ln());
     // A coarse scan, then golden-section search around the best sample.
     let n = 240;
-    let samples: Vec<(f64, f64)> = (0..=n)
-        .map(|k| lo + (hi - lo) * k as f64 / n as f64)
-        .map(|l| (l, rotation_misfit(&h, l.exp())))
-        .collect();
-    let (kbest, _) = samples
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1 .1.total_cmp(&b.1 .1))?;
-    let (mut a, mut b) = (
-        samples[kbest.saturating_sub(1)].0,
-        samples[(kbest + 1).min(n)].0,
-    );
+    let samples: Vec<(f64, f64)> =
+        (0..=n).map(|k| lo + (hi - lo) * k as f64 / n as f64).map(|l| (l, rotation_misfit(&h, l.exp()))).collect();
+    let (kbest, _) = samples.iter().enumerate().min_by(|a, b| a.1 .1.total_cmp(&b.1 .1))?;
+    let (mut a, mut b) = (samples[kbest.saturating_sub(1)].0, samples[(kbest + 1).min(n)].0);
     let g = (5f64.sqrt() - 1.0) / 2.0;
     for _ in 0..80 {
         let (x1, x2) = (b - g * (b - a), a + g * (b - a));
@@ -103,11 +91,7 @@ pub(crate) type Direction = Vector3<f64>;
 /// An orthonormal basis of the plane tangent to unit vector `d` (a fixed function of d, so that
 /// the Jacobian and the update agree).
 fn tangent(d: &Direction) -> (Vector3<f64>, Vector3<f64>) {
-    let a = if d.x.abs() < 0.6 {
-        Vector3::x()
-    } else {
-        Vector3::y()
-    };
+    let a = if d.x.abs() < 0.6 { Vector3::x() } else { Vector3::y() };
     let t1 = a.cross(d).normalize();
     (t1, d.cross(&t1))
 }
@@ -117,14 +101,7 @@ impl Model for Rotations {
     const CAM: usize = 3;
     const GLOBAL: usize = 1;
 
-    fn project(
-        &self,
-        k: usize,
-        d: &Direction,
-        jc: &mut [f64],
-        jp: &mut [f64; 4],
-        jg: &mut [f64],
-    ) -> Option<[f64; 2]> {
+    fn project(&self, k: usize, d: &Direction, jc: &mut [f64], jp: &mut [f64; 4], jg: &mut [f64]) -> Option<[f64; 2]> {
         let q = self.r[k] * d;
         if q.z <= 1e-9 {
             return None;
@@ -134,10 +111,7 @@ impl Model for Rotations {
         let (u, v) = (q.x * iz, q.y * iz);
         let dp = |dq: Vector3<f64>| [f * iz * (dq.x - u * dq.z), f * iz * (dq.y - v * dq.z)];
         // Left perturbation: exp(w) R d ~ q + w x q, so d q / d w = -[q]x.
-        for (c, e) in [Vector3::x(), Vector3::y(), Vector3::z()]
-            .iter()
-            .enumerate()
-        {
+        for (c, e) in [Vector3::x(), Vector3::y(), Vector3::z()].iter().enumerate() {
             let [a, b] = dp(e.cross(&q));
             jc[c] = a;
             jc[3 + c] = b;
@@ -192,10 +166,7 @@ pub(crate) fn refine(
     let centres: Vec<[f64; 2]> = sizes.iter().map(|&s| centre(s)).collect();
     // The focal length: the median of what the verified pairs' own homographies say (chained
     // ones carry the chain's errors).
-    let mut focals: Vec<f64> = pairs
-        .iter()
-        .filter_map(|&(i, j, h)| focal_from_homography(&h, sizes[i], sizes[j]))
-        .collect();
+    let mut focals: Vec<f64> = pairs.iter().filter_map(|&(i, j, h)| focal_from_homography(&h, sizes[i], sizes[j])).collect();
     focals.sort_by(f64::total_cmp);
     let f = match focals.len() {
         0 => {
@@ -209,17 +180,9 @@ pub(crate) fn refine(
     let mut r = vec![Matrix3::identity(); n];
     for k in 0..n {
         if let (Some(h), true) = (initial[k], k != reference) {
-            let m = k_matrix(f, centres[reference])
-                .try_inverse()
-                .expect("invertible")
-                * h
-                * k_matrix(f, centres[k]);
+            let m = k_matrix(f, centres[reference]).try_inverse().expect("invertible") * h * k_matrix(f, centres[k]);
             r[k] = nearest(&m)
-                .ok_or_else(|| {
-                    Error::degenerate(format!(
-                        "rotation model: image {k}'s homography is not near a rotation"
-                    ))
-                })?
+                .ok_or_else(|| Error::degenerate(format!("rotation model: image {k}'s homography is not near a rotation")))?
                 .transpose();
         }
     }
@@ -228,22 +191,12 @@ pub(crate) fn refine(
         let c = m.centres[k];
         m.r[k].transpose() * Vector3::new((x[0] - c[0]) / m.f, (x[1] - c[1]) / m.f, 1.0).normalize()
     };
-    let mut points: Vec<Direction> = tracks
-        .iter()
-        .map(|t| {
-            t.obs
-                .iter()
-                .map(|&(k, x)| ray(&model, k, x))
-                .sum::<Vector3<f64>>()
-                .normalize()
-        })
-        .collect();
+    let mut points: Vec<Direction> =
+        tracks.iter().map(|t| t.obs.iter().map(|&(k, x)| ray(&model, k, x)).sum::<Vector3<f64>>().normalize()).collect();
     let initial_rms = rms(&track_residuals(&model, &points, tracks), tracks);
     let report = bundle::adjust(&mut model, &mut points, tracks, free, opts)?;
     if !(model.f.is_finite() && model.f > 0.0) {
-        return Err(Error::NotConverged(
-            "rotation model: the focal length left the positive numbers".into(),
-        ));
+        return Err(Error::NotConverged("rotation model: the focal length left the positive numbers".into()));
     }
     let residuals = track_residuals(&model, &points, tracks);
     let kr = k_matrix(model.f, model.centres[reference]);
@@ -252,11 +205,7 @@ pub(crate) fn refine(
         .map(|k| {
             initial[k].map(|_| {
                 crate::homography::normalized(
-                    &(kr * rr
-                        * model.r[k].transpose()
-                        * k_matrix(model.f, model.centres[k])
-                            .try_inverse()
-                            .expect("invertible")),
+                    &(kr * rr * model.r[k].transpose() * k_matrix(model.f, model.centres[k]).try_inverse().expect("invertible")),
                 )
             })
         })
@@ -295,19 +244,13 @@ mod tests {
 
     #[test]
     fn jacobians_match_finite_differences() {
-        let m = Rotations {
-            r: vec![Matrix3::identity(), matrix_from_rvec(&[0.1, 0.4, -0.05])],
-            f: 650.0,
-            centres: vec![[319.5, 239.5]; 2],
-        };
+        let m =
+            Rotations { r: vec![Matrix3::identity(), matrix_from_rvec(&[0.1, 0.4, -0.05])], f: 650.0, centres: vec![[319.5, 239.5]; 2] };
         let d = Vector3::new(0.3, -0.1, 1.0).normalize();
         let (mut jc, mut jp, mut jg) = ([0.0; 6], [0.0; 4], [0.0; 2]);
         let y = m.project(1, &d, &mut jc, &mut jp, &mut jg).unwrap();
         let e = 1e-7;
-        let proj = |m: &Rotations, d: &Direction| {
-            m.project(1, d, &mut [0.0; 6], &mut [0.0; 4], &mut [0.0; 2])
-                .unwrap()
-        };
+        let proj = |m: &Rotations, d: &Direction| m.project(1, d, &mut [0.0; 6], &mut [0.0; 4], &mut [0.0; 2]).unwrap();
         for c in 0..3 {
             let mut dc = vec![0.0; 6];
             dc[3 + c] = e;
@@ -316,9 +259,7 @@ mod tests {
             let y2 = proj(&m2, &d);
             for r in 0..2 {
                 // Forward differences of pixels ~ f: 1e-7 relative curvature terms.
-                assert!(
-                    ((y2[r] - y[r]) / e - jc[3 * r + c]).abs() < 1e-3 * (1.0 + jc[3 * r + c].abs())
-                );
+                assert!(((y2[r] - y[r]) / e - jc[3 * r + c]).abs() < 1e-3 * (1.0 + jc[3 * r + c].abs()));
             }
         }
         for c in 0..2 {
@@ -326,9 +267,7 @@ mod tests {
             s[c] = e;
             let y2 = proj(&m, &m.step_point(&d, s));
             for r in 0..2 {
-                assert!(
-                    ((y2[r] - y[r]) / e - jp[2 * r + c]).abs() < 1e-3 * (1.0 + jp[2 * r + c].abs())
-                );
+                assert!(((y2[r] - y[r]) / e - jp[2 * r + c]).abs() < 1e-3 * (1.0 + jp[2 * r + c].abs()));
             }
         }
         let mut m2 = m.clone();

@@ -12,17 +12,7 @@ pub(crate) fn six_views() -> Vec<Matrix3<f64>> {
             let a: f64 = rng.random_range(-0.08..0.08);
             let s: f64 = rng.random_range(0.9..1.1);
             let (p, q): (f64, f64) = (rng.random_range(-2e-4..2e-4), rng.random_range(-2e-4..2e-4));
-            Matrix3::new(
-                s * a.cos(),
-                -s * a.sin(),
-                c * 420.0,
-                s * a.sin(),
-                s * a.cos(),
-                r * 320.0,
-                p,
-                q,
-                1.0,
-            )
+            Matrix3::new(s * a.cos(), -s * a.sin(), c * 420.0, s * a.sin(), s * a.cos(), r * 320.0, p, q, 1.0)
         })
         .collect()
 }
@@ -57,14 +47,8 @@ pub(crate) fn correspondences(
                 if !(q[0] >= 0.0 && q[1] >= 0.0 && q[0] < w && q[1] < h) {
                     continue;
                 }
-                a.push([
-                    p[0] + sigma * gauss(&mut rng),
-                    p[1] + sigma * gauss(&mut rng),
-                ]);
-                b.push([
-                    q[0] + sigma * gauss(&mut rng),
-                    q[1] + sigma * gauss(&mut rng),
-                ]);
+                a.push([p[0] + sigma * gauss(&mut rng), p[1] + sigma * gauss(&mut rng)]);
+                b.push([q[0] + sigma * gauss(&mut rng), q[1] + sigma * gauss(&mut rng)]);
                 if a.len() == 300 {
                     break;
                 }
@@ -83,25 +67,12 @@ pub(crate) fn correspondences(
 }
 
 fn as_matches(c: &[(usize, usize, Vec<[f64; 2]>, Vec<[f64; 2]>)]) -> Vec<Matches<'_>> {
-    c.iter()
-        .map(|(i, j, a, b)| Matches {
-            i: *i,
-            j: *j,
-            points_i: a,
-            points_j: b,
-        })
-        .collect()
+    c.iter().map(|(i, j, a, b)| Matches { i: *i, j: *j, points_i: a, points_j: b }).collect()
 }
 
 /// The largest distance, over a grid of pixels of image i that land in image j, between where
 /// `est` and `truth` send them into j (pixels of j).
-fn relative_error(
-    est: &[Option<Matrix3<f64>>],
-    truth: &[Matrix3<f64>],
-    i: usize,
-    j: usize,
-    size: (usize, usize),
-) -> Option<f64> {
+fn relative_error(est: &[Option<Matrix3<f64>>], truth: &[Matrix3<f64>], i: usize, j: usize, size: (usize, usize)) -> Option<f64> {
     let (ei, ej) = (est[i]?, est[j]?);
     let e = ej.try_inverse().unwrap() * ei;
     let t = truth[j].try_inverse().unwrap() * truth[i];
@@ -131,11 +102,7 @@ fn six_views_of_a_plane_are_recovered_within_a_pixel_where_they_overlap() {
     let a = align(&sizes, &m, &AlignOptions::default()).unwrap();
     assert!(a.left_out.is_empty(), "{:?}", a.left_out);
     // The centre of the 3 x 2 grid's tree: one of the middle column.
-    assert!(
-        a.reference == 1 || a.reference == 4,
-        "reference {}",
-        a.reference
-    );
+    assert!(a.reference == 1 || a.reference == 4, "reference {}", a.reference);
     assert!(a.rms < 1.0, "rms {}", a.rms);
     let mut worst: f64 = 0.0;
     for i in 0..6 {
@@ -171,13 +138,7 @@ fn the_adjustment_closes_loops_the_tree_leaves_open() {
         if p.verified {
             // 1.5 px noise in both images: RMS per coordinate ~ 1.5, about 1.1 when the fit
             // absorbs its share; a pair left unaligned by a broken loop would sit far above.
-            assert!(
-                p.rms.unwrap() < 1.8,
-                "pair ({}, {}) rms {:?}",
-                p.i,
-                p.j,
-                p.rms
-            );
+            assert!(p.rms.unwrap() < 1.8, "pair ({}, {}) rms {:?}", p.i, p.j, p.rms);
         }
     }
 }
@@ -189,11 +150,7 @@ fn an_unrelated_image_and_an_island_are_left_out_by_name() {
     let mut c = correspondences(&truth, size, 0.5, 0.2, 3);
     // Image 6 matches 0 and 4 only by chance (random points); images 7 and 8 match each other.
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut random = |n: usize| -> Vec<[f64; 2]> {
-        (0..n)
-            .map(|_| [rng.random_range(0.0..640.0), rng.random_range(0.0..480.0)])
-            .collect()
-    };
+    let mut random = |n: usize| -> Vec<[f64; 2]> { (0..n).map(|_| [rng.random_range(0.0..640.0), rng.random_range(0.0..480.0)]).collect() };
     for other in [0, 4] {
         c.push((other, 6, random(200), random(200)));
     }
@@ -211,24 +168,12 @@ fn an_unrelated_image_and_an_island_are_left_out_by_name() {
     let a = align(&[size; 9], &m, &AlignOptions::default()).unwrap();
     assert_eq!(
         a.left_out,
-        vec![
-            (6, Exclusion::NoVerifiedPair),
-            (7, Exclusion::SeparateComponent(vec![7, 8])),
-            (8, Exclusion::SeparateComponent(vec![7, 8]))
-        ]
+        vec![(6, Exclusion::NoVerifiedPair), (7, Exclusion::SeparateComponent(vec![7, 8])), (8, Exclusion::SeparateComponent(vec![7, 8]))]
     );
     assert!(a.ref_from_image[6].is_none() && a.ref_from_image[7].is_none());
     assert!(a.ref_from_image[..6].iter().all(|h| h.is_some()));
     // With the island's image as the reference, it is the one aligned.
-    let b = align(
-        &[size; 9],
-        &m,
-        &AlignOptions {
-            reference: Some(8),
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let b = align(&[size; 9], &m, &AlignOptions { reference: Some(8), ..Default::default() }).unwrap();
     assert_eq!(b.reference, 8);
     assert!(b.ref_from_image[7].is_some() && b.ref_from_image[0].is_none());
     assert_eq!(b.left_out.len(), 7);
@@ -237,68 +182,18 @@ fn an_unrelated_image_and_an_island_are_left_out_by_name() {
 #[test]
 fn bad_inputs_are_refused() {
     let pts = [[0.0, 0.0]; 5];
-    let ok = Matches {
-        i: 0,
-        j: 1,
-        points_i: &pts,
-        points_j: &pts,
-    };
+    let ok = Matches { i: 0, j: 1, points_i: &pts, points_j: &pts };
     let o = AlignOptions::default();
-    assert!(matches!(
-        align(&[], &[], &o),
-        Err(Error::NotEnoughPoints { .. })
-    ));
-    assert!(matches!(
-        align(&[(10, 0), (5, 5)], &[ok], &o),
-        Err(Error::InvalidArgument { .. })
-    ));
-    assert!(matches!(
-        align(&[(5, 5), (5, 5)], &[Matches { j: 2, ..ok }], &o),
-        Err(Error::InvalidArgument { .. })
-    ));
-    assert!(matches!(
-        align(&[(5, 5), (5, 5)], &[Matches { j: 0, ..ok }], &o),
-        Err(Error::InvalidArgument { .. })
-    ));
-    assert!(matches!(
-        align(
-            &[(5, 5), (5, 5)],
-            &[Matches {
-                points_j: &pts[..4],
-                ..ok
-            }],
-            &o
-        ),
-        Err(Error::InvalidArgument { .. })
-    ));
+    assert!(matches!(align(&[], &[], &o), Err(Error::NotEnoughPoints { .. })));
+    assert!(matches!(align(&[(10, 0), (5, 5)], &[ok], &o), Err(Error::InvalidArgument { .. })));
+    assert!(matches!(align(&[(5, 5), (5, 5)], &[Matches { j: 2, ..ok }], &o), Err(Error::InvalidArgument { .. })));
+    assert!(matches!(align(&[(5, 5), (5, 5)], &[Matches { j: 0, ..ok }], &o), Err(Error::InvalidArgument { .. })));
+    assert!(matches!(align(&[(5, 5), (5, 5)], &[Matches { points_j: &pts[..4], ..ok }], &o), Err(Error::InvalidArgument { .. })));
     let nan = [[f64::NAN, 0.0]; 5];
-    assert!(matches!(
-        align(
-            &[(5, 5), (5, 5)],
-            &[Matches {
-                points_j: &nan,
-                ..ok
-            }],
-            &o
-        ),
-        Err(Error::InvalidArgument { .. })
-    ));
-    assert!(matches!(
-        align(
-            &[(5, 5), (5, 5)],
-            &[ok],
-            &AlignOptions {
-                reference: Some(2),
-                ..o
-            }
-        ),
-        Err(Error::InvalidArgument { .. })
-    ));
+    assert!(matches!(align(&[(5, 5), (5, 5)], &[Matches { points_j: &nan, ..ok }], &o), Err(Error::InvalidArgument { .. })));
+    assert!(matches!(align(&[(5, 5), (5, 5)], &[ok], &AlignOptions { reference: Some(2), ..o }), Err(Error::InvalidArgument { .. })));
     // Nothing verified: no consensus.
-    assert!(matches!(
-        align(&[(5, 5), (5, 5)], &[ok], &o),
-        Err(Error::NoConsensus(_))
-    ));
+    assert!(matches!(align(&[(5, 5), (5, 5)], &[ok], &o), Err(Error::NoConsensus(_))));
 }
 
 /// `cam_from_world` of `n` views turning a full circle about the vertical axis (with some tilt
@@ -326,10 +221,7 @@ fn a_full_turn_gives_the_rotations_within_a_tenth_of_a_degree_and_the_focal_with
     let k = Matrix3::new(f, 0.0, c[0], 0.0, f, c[1], 0.0, 0.0, 1.0);
     let rs = circle(10);
     // ref_from_image of each view as seen from view 0, so that correspondences() applies.
-    let hs: Vec<Matrix3<f64>> = rs
-        .iter()
-        .map(|r| k * rs[0] * r.transpose() * k.try_inverse().unwrap())
-        .collect();
+    let hs: Vec<Matrix3<f64>> = rs.iter().map(|r| k * rs[0] * r.transpose() * k.try_inverse().unwrap()).collect();
     // Pairs more than ~90 degrees apart map through the horizon: correspondences() keeps only
     // points landing in front (they land inside the other image only for neighbours).
     let corr: Vec<_> = correspondences(&hs, size, 0.5, 0.25, 13)
@@ -339,21 +231,9 @@ fn a_full_turn_gives_the_rotations_within_a_tenth_of_a_degree_and_the_focal_with
             d == 1 || d == 9
         })
         .collect();
-    assert_eq!(
-        corr.len(),
-        10,
-        "every neighbouring pair overlaps, the last closing the circle"
-    );
+    assert_eq!(corr.len(), 10, "every neighbouring pair overlaps, the last closing the circle");
     let m = as_matches(&corr);
-    let a = align(
-        &[size; 10],
-        &m,
-        &AlignOptions {
-            motion: Motion::Rotation,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let a = align(&[size; 10], &m, &AlignOptions { motion: Motion::Rotation, ..Default::default() }).unwrap();
     assert!(a.left_out.is_empty());
     let focal = a.focal.unwrap();
     let mut worst: f64 = 0.0;
@@ -363,11 +243,7 @@ fn a_full_turn_gives_the_rotations_within_a_tenth_of_a_degree_and_the_focal_with
             let est = rj * ri.transpose();
             let tru = rs[j] * rs[i].transpose();
             let e = crate::rotation::rvec_from_matrix(&(est * tru.transpose()));
-            worst = worst.max(
-                (e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-                    .sqrt()
-                    .to_degrees(),
-            );
+            worst = worst.max((e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt().to_degrees());
         }
     }
     eprintln!("full turn: focal {focal:.3} (true {f}), worst relative rotation {worst:.4} deg, rms {:.3} px", a.rms);

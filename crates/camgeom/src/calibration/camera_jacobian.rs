@@ -37,7 +37,10 @@ impl Layout {
     /// calibrate and is refused.
     pub fn new(model: CameraModel) -> Result<Self> {
         if model.pixel_map() == PixelMap::Size {
-            return Err(Error::invalid("model", format!("expected a model with a focal length, got {} (its pixel map is fixed by the image size)", model.name())));
+            return Err(Error::invalid(
+                "model",
+                format!("expected a model with a focal length, got {} (its pixel map is fixed by the image size)", model.name()),
+            ));
         }
         Ok(Layout { model, n_map: model.pixel_map().len(), n_coef: model.coefficient_names().len() })
     }
@@ -164,7 +167,10 @@ pub fn project_with_jacobian<L: LensModel>(
         jac[1][c] = fy * dc[1][*slot];
     }
     // the pose
-    let dpc = [[fx * dp[0][0] + s * dp[1][0], fx * dp[0][1] + s * dp[1][1], fx * dp[0][2] + s * dp[1][2]], [fy * dp[1][0], fy * dp[1][1], fy * dp[1][2]]];
+    let dpc = [
+        [fx * dp[0][0] + s * dp[1][0], fx * dp[0][1] + s * dp[1][1], fx * dp[0][2] + s * dp[1][2]],
+        [fy * dp[1][0], fy * dp[1][1], fy * dp[1][2]],
+    ];
     for i in 0..3 {
         let v = rot.dr[i] * pw;
         for r in 0..2 {

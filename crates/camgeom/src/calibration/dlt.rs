@@ -10,12 +10,12 @@
 
 use super::camera_jacobian::{Layout, PoseVector};
 use super::refine::{self, FreeIntrinsics, View};
-use crate::camera::CameraModel;
-use crate::optim::LmOptions;
 use super::uncertainty::{self, FitQuality};
+use crate::camera::CameraModel;
 use crate::error::{check_finite_points, Error, Result};
 use crate::homography::normalize::Similarity;
 use crate::intrinsics::Intrinsics;
+use crate::optim::LmOptions;
 use crate::pose::Rigid3;
 use crate::projection::decompose_projection_matrix;
 use crate::rotation::{chapter_angles_from_matrix, matrix_from_rvec, rvec_from_matrix};
@@ -212,9 +212,16 @@ pub fn calibrate_dlt(world: &[[f64; 3]], pixels: &[[f64; 2]], opts: &DltOptions)
     let cov_r = pose_cov.fixed_view::<3, 3>(0, 0).into_owned();
     let cov_ang = jac * cov_r * jac.transpose();
     let chapter_std = [
-        intrinsic_std[0], intrinsic_std[1], intrinsic_std[2], intrinsic_std[3],
-        cov_ang[(0, 0)].max(0.0).sqrt(), cov_ang[(1, 1)].max(0.0).sqrt(), cov_ang[(2, 2)].max(0.0).sqrt(),
-        pose_std[3], pose_std[4], pose_std[5],
+        intrinsic_std[0],
+        intrinsic_std[1],
+        intrinsic_std[2],
+        intrinsic_std[3],
+        cov_ang[(0, 0)].max(0.0).sqrt(),
+        cov_ang[(1, 1)].max(0.0).sqrt(),
+        cov_ang[(2, 2)].max(0.0).sqrt(),
+        pose_std[3],
+        pose_std[4],
+        pose_std[5],
     ];
     Ok(DltCalibration {
         projection_dlt: m,
@@ -326,4 +333,3 @@ mod tests {
         }
     }
 }
-

@@ -90,7 +90,10 @@ impl PlanarOptions {
             None => Vec::new(),
         };
         if let Some(bad) = list.iter().find(|n| !names.contains(&n.as_str())) {
-            return Err(Error::invalid("fixed", format!("expected coefficient names of {} ({}), got {bad:?}", self.model.name(), names.join(", "))));
+            return Err(Error::invalid(
+                "fixed",
+                format!("expected coefficient names of {} ({}), got {bad:?}", self.model.name(), names.join(", ")),
+            ));
         }
         Ok(list)
     }
@@ -201,7 +204,13 @@ pub(crate) fn check_views(world: &[&[[f64; 3]]], pixels: &[&[[f64; 2]]], min_poi
 /// is searched (principal point at the image centre), Zhang's homographies on the lifted points
 /// giving the poses. The lens starts at its model's defaults (the plain perspective or
 /// equidistant lens, or near it).
-fn start(board: &[Vec<[f64; 2]>], pixels: &[&[[f64; 2]]], image_size: [usize; 2], layout: &Layout, opts: &PlanarOptions) -> Result<(Vec<f64>, Vec<PoseVector>)> {
+fn start(
+    board: &[Vec<[f64; 2]>],
+    pixels: &[&[[f64; 2]]],
+    image_size: [usize; 2],
+    layout: &Layout,
+    opts: &PlanarOptions,
+) -> Result<(Vec<f64>, Vec<PoseVector>)> {
     let centre = [(image_size[0] as f64 - 1.0) / 2.0, (image_size[1] as f64 - 1.0) / 2.0];
     let scale = image_size[0].max(image_size[1]) as f64 / 2.0;
     let model = layout.model;
@@ -217,7 +226,8 @@ fn start(board: &[Vec<[f64; 2]>], pixels: &[&[[f64; 2]]], image_size: [usize; 2]
         let poses = hs.iter().map(|h| pose_of(&Matrix3::identity(), h)).collect::<Result<Vec<_>>>()?;
         (f, f, centre[0], centre[1], 0.0, poses)
     } else {
-        let hs: Vec<Matrix3<f64>> = board.iter().zip(pixels).enumerate().map(|(v, (w, p))| zhang::view_homography(v, w, p)).collect::<Result<_>>()?;
+        let hs: Vec<Matrix3<f64>> =
+            board.iter().zip(pixels).enumerate().map(|(v, (w, p))| zhang::view_homography(v, w, p)).collect::<Result<_>>()?;
         let cf = zhang::ClosedFormOptions {
             fix_skew: opts.fix_skew,
             fix_aspect_ratio: opts.fix_aspect_ratio || layout.n_map == 3,
@@ -364,7 +374,10 @@ pub fn calibrate_planar(
             names: layout.names(),
             values: a,
             fixed,
-            cam_from_board: used.iter().map(|p| Rigid3::new(crate::rotation::matrix_from_rvec(&[p[0], p[1], p[2]]), Vector3::new(p[3], p[4], p[5]))).collect(),
+            cam_from_board: used
+                .iter()
+                .map(|p| Rigid3::new(crate::rotation::matrix_from_rvec(&[p[0], p[1], p[2]]), Vector3::new(p[3], p[4], p[5])))
+                .collect(),
             rvecs: used.iter().map(|p| [p[0], p[1], p[2]]).collect(),
             tvecs: used.iter().map(|p| [p[3], p[4], p[5]]).collect(),
             std,
@@ -437,7 +450,12 @@ mod tests {
     #[test]
     fn fixed_parameters_stay_fixed() {
         let (ws, ps) = views_of(&truth(), 0.1, 2, 650.0);
-        let opts = PlanarOptions { fix_aspect_ratio: true, fix_principal_point: true, fixed: Some(vec!["p1".into(), "p2".into(), "k3".into()]), ..Default::default() };
+        let opts = PlanarOptions {
+            fix_aspect_ratio: true,
+            fix_principal_point: true,
+            fixed: Some(vec!["p1".into(), "p2".into(), "k3".into()]),
+            ..Default::default()
+        };
         let c = run(&ws, &ps, &opts).unwrap();
         let p = c.camera.params();
         assert_eq!(p[0], p[1]);
@@ -488,7 +506,11 @@ mod tests {
             // a board 40 degrees across does not tell the rational model's denominator from its
             // numerator, nor a sensor tilt from the pose: those are held (at zero) there
             let names = model.coefficient_names();
-            let fixed: Vec<String> = ["k4", "k5", "k6", "tau_x", "tau_y"].iter().filter(|n| names.contains(n) && names.contains(&"k6")).map(|n| n.to_string()).collect();
+            let fixed: Vec<String> = ["k4", "k5", "k6", "tau_x", "tau_y"]
+                .iter()
+                .filter(|n| names.contains(n) && names.contains(&"k6"))
+                .map(|n| n.to_string())
+                .collect();
             let mut p = crate::camera::central::tests::example(*model).params();
             let n_map = model.pixel_map().len();
             for (i, name) in names.iter().enumerate() {

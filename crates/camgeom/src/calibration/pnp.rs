@@ -43,7 +43,8 @@ fn linear_pose(world: &[[f64; 3]], normalized: &[[f64; 2]]) -> Option<Rigid3> {
         let eig = s.symmetric_eigen();
         let mut idx = [0, 1, 2];
         idx.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
-        let mut basis = Matrix3::from_columns(&[eig.eigenvectors.column(idx[0]), eig.eigenvectors.column(idx[1]), eig.eigenvectors.column(idx[2])]);
+        let mut basis =
+            Matrix3::from_columns(&[eig.eigenvectors.column(idx[0]), eig.eigenvectors.column(idx[1]), eig.eigenvectors.column(idx[2])]);
         if basis.determinant() < 0.0 {
             basis.column_mut(2).neg_mut();
         }
@@ -107,7 +108,10 @@ const MIN_Z: f64 = 0.05;
 fn normalize_all(camera: &Camera, pixels: &[[f64; 2]]) -> Result<Vec<[f64; 2]>> {
     let (rays, ok) = camera.ray_from_pixel(pixels, "image_points")?;
     if let Some(i) = ok.iter().position(|o| !*o) {
-        return Err(Error::invalid("image_points", format!("row {i} {:?} has no ray through this camera (outside its image or past its fold)", pixels[i])));
+        return Err(Error::invalid(
+            "image_points",
+            format!("row {i} {:?} has no ray through this camera (outside its image or past its fold)", pixels[i]),
+        ));
     }
     Ok(rays.iter().map(|r| if r[2] > MIN_Z { [r[0] / r[2], r[1] / r[2]] } else { [f64::NAN; 2] }).collect())
 }
@@ -126,7 +130,15 @@ fn refine_pose(camera: &Camera, world: &[[f64; 3]], pixels: &[[f64; 2]], start: 
 }
 
 /// Refine `start` on the points `world`/`pixels` and report on every input point.
-fn finish(camera: &Camera, world: &[[f64; 3]], pixels: &[[f64; 2]], inliers: Vec<bool>, start: &Rigid3, lm: &LmOptions, trials: usize) -> Result<Pnp> {
+fn finish(
+    camera: &Camera,
+    world: &[[f64; 3]],
+    pixels: &[[f64; 2]],
+    inliers: Vec<bool>,
+    start: &Rigid3,
+    lm: &LmOptions,
+    trials: usize,
+) -> Result<Pnp> {
     let (w, p): (Vec<[f64; 3]>, Vec<[f64; 2]>) =
         world.iter().zip(pixels).zip(&inliers).filter(|(_, &k)| k).map(|((w, p), _)| (*w, *p)).unzip();
     let fit = refine_pose(camera, &w, &p, start, lm)?;
@@ -155,7 +167,8 @@ pub fn solve_pnp(world: &[[f64; 3]], pixels: &[[f64; 2]], camera: &Camera, lm: &
     check(world, pixels)?;
     let normalized = normalize_all(camera, pixels)?;
     let (w, q) = usable(world, &normalized, 0..world.len());
-    let start = linear_pose(&w, &q).ok_or_else(|| Error::degenerate("the points do not determine a pose (collinear, or too few in front of the image plane)"))?;
+    let start = linear_pose(&w, &q)
+        .ok_or_else(|| Error::degenerate("the points do not determine a pose (collinear, or too few in front of the image plane)"))?;
     finish(camera, world, pixels, vec![true; world.len()], &start, lm, 0)
 }
 
@@ -212,7 +225,13 @@ impl<const S: usize> Estimator for PnpEstimator<'_, S> {
 /// refined on the points within `refit_factor` times the threshold, re-selected with the refined
 /// pose until they settle; the final fit on the threshold's inliers. `NoConsensus` if no pose is
 /// supported by more than its own sample.
-pub fn solve_pnp_ransac(world: &[[f64; 3]], pixels: &[[f64; 2]], camera: &Camera, ransac_options: &RansacOptions, lm: &LmOptions) -> Result<Pnp> {
+pub fn solve_pnp_ransac(
+    world: &[[f64; 3]],
+    pixels: &[[f64; 2]],
+    camera: &Camera,
+    ransac_options: &RansacOptions,
+    lm: &LmOptions,
+) -> Result<Pnp> {
     check(world, pixels)?;
     ransac_options.check()?;
     let normalized = normalize_all(camera, pixels)?;

@@ -62,7 +62,12 @@ fn pose_parts(p: &PoseVector) -> (RotationWithDerivatives, Vector3<f64>) {
 }
 
 /// One view's normal-equation block J^T J (upper triangle filled, then mirrored), J^T r and SSE.
-fn linearise_view<L: LensModel>(k: &Kernel<L>, layout: &Layout, view: &View, pose: &PoseVector) -> Option<(DMatrix<f64>, DVector<f64>, f64)> {
+fn linearise_view<L: LensModel>(
+    k: &Kernel<L>,
+    layout: &Layout,
+    view: &View,
+    pose: &PoseVector,
+) -> Option<(DMatrix<f64>, DVector<f64>, f64)> {
     let (rot, t) = pose_parts(pose);
     let m = layout.len() + 6;
     let mut h = [[0.0; MAX_COLUMNS]; MAX_COLUMNS];
@@ -249,7 +254,9 @@ pub fn refine(
         }
         Some(b)
     };
-    let mut blocks = lin(&a, &poses).ok_or_else(|| Error::degenerate("a point lies outside the lens's valid domain (behind the camera, past the fold) at the starting estimate"))?;
+    let mut blocks = lin(&a, &poses).ok_or_else(|| {
+        Error::degenerate("a point lies outside the lens's valid domain (behind the camera, past the fold) at the starting estimate")
+    })?;
     let mut red = reduce(&blocks, &gm);
     let (mut mu, mut nu) = (1e-3, 2.0);
     let mut converged = false;
@@ -318,8 +325,9 @@ pub fn refine(
             opts.max_iterations
         )));
     }
-    let (_, _, s_inv, vinv) = solve(&red, 0.0)
-        .ok_or_else(|| Error::degenerate("the normal equations are singular at the solution: the views do not determine every free parameter"))?;
+    let (_, _, s_inv, vinv) = solve(&red, 0.0).ok_or_else(|| {
+        Error::degenerate("the normal equations are singular at the solution: the views do not determine every free parameter")
+    })?;
     let intrinsic_cov = &gm * &s_inv * gm.transpose();
     // Pose covariance: V^-1 + V^-1 W^T S^-1 W V^-1 (zero for held poses).
     let pose_cov = vinv

@@ -29,10 +29,8 @@ pub struct FitQuality {
 pub fn fit_quality(res: &[Vec<[f64; 2]>], n_params: usize, corner_outlier_sigmas: f64, view_outlier_ratio: f64) -> FitQuality {
     let n: usize = res.iter().map(Vec::len).sum();
     let sse: f64 = res.iter().flatten().map(|r| r[0] * r[0] + r[1] * r[1]).sum();
-    let per_view_rms: Vec<f64> = res
-        .iter()
-        .map(|v| (v.iter().map(|r| r[0] * r[0] + r[1] * r[1]).sum::<f64>() / v.len().max(1) as f64).sqrt())
-        .collect();
+    let per_view_rms: Vec<f64> =
+        res.iter().map(|v| (v.iter().map(|r| r[0] * r[0] + r[1] * r[1]).sum::<f64>() / v.len().max(1) as f64).sqrt()).collect();
     let mut pixel_error_std = [0.0; 2];
     for (axis, s) in pixel_error_std.iter_mut().enumerate() {
         let mean = res.iter().flatten().map(|r| r[axis]).sum::<f64>() / n as f64;
@@ -43,10 +41,7 @@ pub fn fit_quality(res: &[Vec<[f64; 2]>], n_params: usize, corner_outlier_sigmas
     let mut abs: Vec<f64> = res.iter().flatten().flat_map(|r| [r[0].abs(), r[1].abs()]).collect();
     let robust_sigma = 1.4826 * median(&mut abs);
     let corner_threshold = corner_outlier_sigmas * robust_sigma;
-    let corner_outliers = res
-        .iter()
-        .map(|v| v.iter().map(|r| r[0].hypot(r[1]) > corner_threshold).collect())
-        .collect();
+    let corner_outliers = res.iter().map(|v| v.iter().map(|r| r[0].hypot(r[1]) > corner_threshold).collect()).collect();
     let mut sorted = per_view_rms.clone();
     let med = median(&mut sorted);
     let view_outliers = per_view_rms.iter().map(|&r| r > view_outlier_ratio * med).collect();

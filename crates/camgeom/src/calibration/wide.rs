@@ -17,7 +17,12 @@ use nalgebra::{Matrix3, Vector3};
 const MAX_THETA: f64 = 80.0 * std::f64::consts::PI / 180.0;
 
 /// (f, normalised homographies) of the equidistant start.
-pub(super) fn equidistant_start(board: &[Vec<[f64; 2]>], pixels: &[&[[f64; 2]]], centre: [f64; 2], scale: f64) -> Result<(f64, Vec<Matrix3<f64>>)> {
+pub(super) fn equidistant_start(
+    board: &[Vec<[f64; 2]>],
+    pixels: &[&[[f64; 2]]],
+    centre: [f64; 2],
+    scale: f64,
+) -> Result<(f64, Vec<Matrix3<f64>>)> {
     let fit = |f: f64| -> Option<(f64, Vec<Matrix3<f64>>)> {
         let mut sse = 0.0;
         let mut n = 0usize;

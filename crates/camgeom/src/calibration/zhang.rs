@@ -60,9 +60,7 @@ pub fn intrinsics_from_homographies(hs: &[Matrix3<f64>], opts: ClosedFormOptions
             return Ok(k);
         }
     }
-    Err(Error::degenerate(
-        "the board views do not determine the focal lengths (all boards parallel to the image plane, or too few views)",
-    ))
+    Err(Error::degenerate("the board views do not determine the focal lengths (all boards parallel to the image plane, or too few views)"))
 }
 
 /// Zhang's linear solve for B in pixel coordinates moved to `origin` and divided by `scale`

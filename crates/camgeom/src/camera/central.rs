@@ -136,18 +136,31 @@ impl Camera {
         if coefficients.len() != names.len() {
             return Err(Error::invalid(
                 "coefficients",
-                format!("expected {} lens coefficients ({}) for {}, got {}", names.len(), names.join(", "), model.name(), coefficients.len()),
+                format!(
+                    "expected {} lens coefficients ({}) for {}, got {}",
+                    names.len(),
+                    names.join(", "),
+                    model.name(),
+                    coefficients.len()
+                ),
             ));
         }
         let k = intrinsics;
         match model.pixel_map() {
             PixelMap::F if k.fx != k.fy => {
-                return Err(Error::invalid("fy", format!("expected f_x = f_y for the one-focal model {}, got {} and {}", model.name(), k.fx, k.fy)))
+                return Err(Error::invalid(
+                    "fy",
+                    format!("expected f_x = f_y for the one-focal model {}, got {} and {}", model.name(), k.fx, k.fy),
+                ))
             }
-            PixelMap::Size if ((k.cx + 0.5) * 2.0 - 2.0 * PI * k.fx).abs() > 1e-9 * k.cx.abs().max(1.0)
-                || ((k.cy + 0.5) * 2.0 - PI * k.fy).abs() > 1e-9 * k.cy.abs().max(1.0) =>
+            PixelMap::Size
+                if ((k.cx + 0.5) * 2.0 - 2.0 * PI * k.fx).abs() > 1e-9 * k.cx.abs().max(1.0)
+                    || ((k.cy + 0.5) * 2.0 - PI * k.fy).abs() > 1e-9 * k.cy.abs().max(1.0) =>
             {
-                return Err(Error::invalid("intrinsics", "expected the pixel map of a full equirectangular image (f_x = w / 2 pi, f_y = h / pi, centred)"))
+                return Err(Error::invalid(
+                    "intrinsics",
+                    "expected the pixel map of a full equirectangular image (f_x = w / 2 pi, f_y = h / pi, centred)",
+                ))
             }
             _ => {}
         }
@@ -448,10 +461,13 @@ pub(crate) mod tests {
             }
             let (px, ok) = cam.pixel_from_cam(&rays, "rays").unwrap();
             assert!(ok.iter().all(|o| *o), "{m:?}: a ray inside the field does not project");
-            let grid: Vec<[f64; 2]> = (0..=32).flat_map(|i| (0..=24).map(move |j| [i as f64 * 20.0 - 0.5, j as f64 * 20.0 - 0.5])).collect();
+            let grid: Vec<[f64; 2]> =
+                (0..=32).flat_map(|i| (0..=24).map(move |j| [i as f64 * 20.0 - 0.5, j as f64 * 20.0 - 0.5])).collect();
             let all: Vec<[f64; 2]> = px.iter().copied().chain(grid).collect();
             let (back_rays, rok) = cam.ray_from_pixel(&all, "pixels").unwrap();
-            let (back, pok) = cam.pixel_from_cam(&back_rays.iter().map(|r| if r[0].is_nan() { [0.0, 0.0, 1.0] } else { *r }).collect::<Vec<_>>(), "r").unwrap();
+            let (back, pok) = cam
+                .pixel_from_cam(&back_rays.iter().map(|r| if r[0].is_nan() { [0.0, 0.0, 1.0] } else { *r }).collect::<Vec<_>>(), "r")
+                .unwrap();
             for i in 0..all.len() {
                 if i < px.len() {
                     assert!(rok[i], "{m:?}: pixel {:?} of a valid ray has no ray", all[i]);

@@ -132,7 +132,9 @@ impl ChapterCamera {
         let distortion = match &self.radial_lens() {
             None => Distortion::None,
             // x_n = x_mm / f: coefficients scale by f^2, f^4
-            Some((m, s)) => Distortion::ChapterRadial(m.rescaled(1.0 / (self.intrinsics.fx * s[0])).expect("finite coefficients rescale to finite ones")),
+            Some((m, s)) => Distortion::ChapterRadial(
+                m.rescaled(1.0 / (self.intrinsics.fx * s[0])).expect("finite coefficients rescale to finite ones"),
+            ),
         };
         PinholeCamera::new(self.intrinsics, distortion, pose)
     }
@@ -187,7 +189,10 @@ mod tests {
 
     #[test]
     fn projection_matrix_is_m_int_m_ext() {
-        let ch = ChapterCamera::new(Intrinsics::new(800.0, 700.0, 320.0, 240.0, 0.0).unwrap(), Rigid3::new(nalgebra::Matrix3::identity(), Vector3::new(0.0, 0.0, 5.0)));
+        let ch = ChapterCamera::new(
+            Intrinsics::new(800.0, 700.0, 320.0, 240.0, 0.0).unwrap(),
+            Rigid3::new(nalgebra::Matrix3::identity(), Vector3::new(0.0, 0.0, 5.0)),
+        );
         let (px, ok) = ch.project(&[[1.0, 0.5, 0.0]], "p").unwrap();
         let h = ch.projection_matrix() * nalgebra::Vector4::new(1.0, 0.5, 0.0, 1.0);
         assert!(ok[0] && (px[0][0] - h.x / h.z).abs() < 1e-12 && (px[0][1] - h.y / h.z).abs() < 1e-12);

@@ -31,9 +31,7 @@ impl From<&PinholeCamera> for Camera {
             Distortion::ChapterRadial(r) => (CameraModel::ChapterRadial, vec![r.k1(), r.k2()]),
         };
         // the coefficients come from a valid lens and the pixel map from valid intrinsics
-        Camera::from_parts(model, k, &coeffs)
-            .expect("a PinholeCamera's lens is a valid lens")
-            .with_pose(cam.cam_from_world)
+        Camera::from_parts(model, k, &coeffs).expect("a PinholeCamera's lens is a valid lens").with_pose(cam.cam_from_world)
     }
 }
 
@@ -49,14 +47,7 @@ impl Camera {
             return Ok(*self);
         }
         let cannot = |what: &str, why: String| {
-            Error::invalid(
-                what,
-                format!(
-                    "{} cannot express this {} camera exactly: {why}",
-                    target.name(),
-                    source.name()
-                ),
-            )
+            Error::invalid(what, format!("{} cannot express this {} camera exactly: {why}", target.name(), source.name()))
         };
         let (src_kind, dst_kind) = (source.lens_kind(), target.lens_kind());
         let lens_coeffs = if src_kind == dst_kind {
@@ -64,15 +55,7 @@ impl Camera {
         } else if src_kind == LensKind::Pinhole && dst_kind == LensKind::BrownConrady {
             dst_kind.defaults().to_vec()
         } else {
-            return Err(cannot(
-                "model",
-                format!(
-                    "its lens is {}, {}'s is {}",
-                    src_kind.name(),
-                    target.name(),
-                    dst_kind.name()
-                ),
-            ));
+            return Err(cannot("model", format!("its lens is {}, {}'s is {}", src_kind.name(), target.name(), dst_kind.name())));
         };
         let defaults = dst_kind.defaults();
         for (slot, (v, d)) in lens_coeffs.iter().zip(defaults).enumerate() {
@@ -82,29 +65,13 @@ impl Camera {
                     .slots()
                     .iter()
                     .position(|s| *s == slot)
-                    .map_or(dst_kind.coefficient_names()[slot], |i| {
-                        source.coefficient_names()[i]
-                    });
-                return Err(cannot(
-                    name,
-                    format!(
-                        "{name} = {v}, and {} has no such coefficient (it would be {d})",
-                        target.name()
-                    ),
-                ));
+                    .map_or(dst_kind.coefficient_names()[slot], |i| source.coefficient_names()[i]);
+                return Err(cannot(name, format!("{name} = {v}, and {} has no such coefficient (it would be {d})", target.name())));
             }
         }
         let k = *self.intrinsics();
         if target.pixel_map() == PixelMap::F && k.fx != k.fy {
-            return Err(cannot(
-                "fy",
-                format!(
-                    "f_x = {} and f_y = {} differ, and {} has one focal length",
-                    k.fx,
-                    k.fy,
-                    target.name()
-                ),
-            ));
+            return Err(cannot("fy", format!("f_x = {} and f_y = {} differ, and {} has one focal length", k.fx, k.fy, target.name())));
         }
         if target.pixel_map() == PixelMap::Size && self.model().pixel_map() != PixelMap::Size {
             // the full-image pixel map is a function of (w, h): it must reproduce f_x, f_y exactly
@@ -114,7 +81,9 @@ impl Camera {
             if kb.fx != k.fx || kb.fy != k.fy || kb.cx != k.cx || kb.cy != k.cy || k.skew != 0.0 {
                 return Err(cannot(
                     "intrinsics",
-                    format!("its pixel map is not the one of a full {w} x {h} equirectangular image (f_x = w / 2 pi, f_y = h / pi, centred)"),
+                    format!(
+                        "its pixel map is not the one of a full {w} x {h} equirectangular image (f_x = w / 2 pi, f_y = h / pi, centred)"
+                    ),
                 ));
             }
         }
@@ -130,11 +99,7 @@ impl Camera {
     pub fn with_pixel_offset(&self, dx: f64, dy: f64) -> Result<Camera> {
         crate::error::check_finite("dx", dx)?;
         crate::error::check_finite("dy", dy)?;
-        let base = if self.model().pixel_map() == PixelMap::Size {
-            self.to_model(CameraModel::LonLat)?
-        } else {
-            *self
-        };
+        let base = if self.model().pixel_map() == PixelMap::Size { self.to_model(CameraModel::LonLat)? } else { *self };
         let mut k = *base.intrinsics();
         k.cx += dx;
         k.cy += dy;
@@ -149,15 +114,7 @@ mod tests {
     use super::*;
 
     fn pixels(cam: &Camera) -> Vec<[f64; 2]> {
-        let pts: Vec<[f64; 3]> = (0..50)
-            .map(|i| {
-                [
-                    (i as f64 * 0.37).sin() * 0.4,
-                    (i as f64 * 0.53).cos() * 0.3,
-                    1.0,
-                ]
-            })
-            .collect();
+        let pts: Vec<[f64; 3]> = (0..50).map(|i| [(i as f64 * 0.37).sin() * 0.4, (i as f64 * 0.53).cos() * 0.3, 1.0]).collect();
         cam.pixel_from_cam(&pts, "p").unwrap().0
     }
 
@@ -173,10 +130,7 @@ mod tests {
                         // bit for bit: the same lens coefficients and pixel map
                         let (a, b) = (pixels(&cam), pixels(&c));
                         for (p, q) in a.iter().zip(&b) {
-                            assert!(
-                                p == q || (p[0].is_nan() && q[0].is_nan()),
-                                "{src:?} -> {dst:?}: {p:?} {q:?}"
-                            );
+                            assert!(p == q || (p[0].is_nan() && q[0].is_nan()), "{src:?} -> {dst:?}: {p:?} {q:?}");
                         }
                         converted += 1;
                     }
@@ -196,55 +150,22 @@ mod tests {
     fn the_refusal_names_the_coefficient() {
         let full = example(CameraModel::FullOpenCv);
         let e = full.to_model(CameraModel::OpenCv).unwrap_err().to_string();
-        assert!(
-            e.starts_with("k3: OPENCV cannot express this FULL_OPENCV camera exactly"),
-            "{e}"
-        );
+        assert!(e.starts_with("k3: OPENCV cannot express this FULL_OPENCV camera exactly"), "{e}");
         // the first parameter that does not fit is named: p1 here, then f_y once p1, p2 are zero
-        let e = example(CameraModel::OpenCv)
-            .to_model(CameraModel::Radial)
-            .unwrap_err()
-            .to_string();
+        let e = example(CameraModel::OpenCv).to_model(CameraModel::Radial).unwrap_err().to_string();
         assert!(e.starts_with("p1: "), "{e}");
-        let radial_only = Camera::new(
-            CameraModel::OpenCv,
-            &[500.0, 490.0, 319.5, 239.5, -0.2, 0.05, 0.0, 0.0],
-        )
-        .unwrap();
-        let e = radial_only
-            .to_model(CameraModel::Radial)
-            .unwrap_err()
-            .to_string();
+        let radial_only = Camera::new(CameraModel::OpenCv, &[500.0, 490.0, 319.5, 239.5, -0.2, 0.05, 0.0, 0.0]).unwrap();
+        let e = radial_only.to_model(CameraModel::Radial).unwrap_err().to_string();
         assert!(e.starts_with("fy: "), "{e}");
-        let e = example(CameraModel::OpenCvFisheye)
-            .to_model(CameraModel::OpenCv)
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.starts_with("model: ") && e.contains("kannala_brandt"),
-            "{e}"
-        );
+        let e = example(CameraModel::OpenCvFisheye).to_model(CameraModel::OpenCv).unwrap_err().to_string();
+        assert!(e.starts_with("model: ") && e.contains("kannala_brandt"), "{e}");
         // the pinhole goes into Brown-Conrady, never the other way with distortion
-        assert!(example(CameraModel::Pinhole)
-            .to_model(CameraModel::OpenCv14)
-            .is_ok());
-        assert!(example(CameraModel::OpenCv)
-            .to_model(CameraModel::Pinhole)
-            .is_err());
+        assert!(example(CameraModel::Pinhole).to_model(CameraModel::OpenCv14).is_ok());
+        assert!(example(CameraModel::OpenCv).to_model(CameraModel::Pinhole).is_err());
         // UCM is EUCM with beta = 1 both ways; EUCM with beta != 1 is not UCM
         let ucm = example(CameraModel::Ucm);
-        assert_eq!(
-            ucm.to_model(CameraModel::Eucm)
-                .unwrap()
-                .to_model(CameraModel::Ucm)
-                .unwrap(),
-            ucm
-        );
-        assert!(example(CameraModel::Eucm)
-            .to_model(CameraModel::Ucm)
-            .unwrap_err()
-            .to_string()
-            .starts_with("beta: "));
+        assert_eq!(ucm.to_model(CameraModel::Eucm).unwrap().to_model(CameraModel::Ucm).unwrap(), ucm);
+        assert!(example(CameraModel::Eucm).to_model(CameraModel::Ucm).unwrap_err().to_string().starts_with("beta: "));
         // an equirectangular image and its LONLAT camera, both ways
         let eq = example(CameraModel::Equirectangular);
         let ll = eq.to_model(CameraModel::LonLat).unwrap();
@@ -259,60 +180,26 @@ mod tests {
         use crate::lens::brown_conrady::BrownConrady;
         use crate::lens::chapter_radial::ChapterRadial;
         let k = Intrinsics::new(500.0, 490.0, 319.5, 239.5, 0.3).unwrap();
-        let pose = crate::pose::Rigid3::new(
-            nalgebra::Matrix3::identity(),
-            nalgebra::Vector3::new(0.1, -0.2, 0.3),
-        );
-        let c14: Vec<f64> = (0..14)
-            .map(|i| 0.001 * (i as f64 + 1.0) * if i % 2 == 0 { 1.0 } else { -1.0 })
-            .collect();
+        let pose = crate::pose::Rigid3::new(nalgebra::Matrix3::identity(), nalgebra::Vector3::new(0.1, -0.2, 0.3));
+        let c14: Vec<f64> = (0..14).map(|i| 0.001 * (i as f64 + 1.0) * if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
         for (d, model) in [
             (Distortion::None, CameraModel::Pinhole),
-            (
-                Distortion::BrownConrady(BrownConrady::from_opencv(&c14[..4]).unwrap()),
-                CameraModel::OpenCv,
-            ),
-            (
-                Distortion::BrownConrady(BrownConrady::from_opencv(&c14[..5]).unwrap()),
-                CameraModel::OpenCv5,
-            ),
-            (
-                Distortion::BrownConrady(BrownConrady::from_opencv(&c14[..8]).unwrap()),
-                CameraModel::FullOpenCv,
-            ),
-            (
-                Distortion::BrownConrady(BrownConrady::from_opencv(&c14[..12]).unwrap()),
-                CameraModel::OpenCv12,
-            ),
-            (
-                Distortion::BrownConrady(BrownConrady::from_opencv(&c14).unwrap()),
-                CameraModel::OpenCv14,
-            ),
-            (
-                Distortion::ChapterRadial(ChapterRadial::new(0.2, 0.02).unwrap()),
-                CameraModel::ChapterRadial,
-            ),
+            (Distortion::BrownConrady(BrownConrady::from_opencv(&c14[..4]).unwrap()), CameraModel::OpenCv),
+            (Distortion::BrownConrady(BrownConrady::from_opencv(&c14[..5]).unwrap()), CameraModel::OpenCv5),
+            (Distortion::BrownConrady(BrownConrady::from_opencv(&c14[..8]).unwrap()), CameraModel::FullOpenCv),
+            (Distortion::BrownConrady(BrownConrady::from_opencv(&c14[..12]).unwrap()), CameraModel::OpenCv12),
+            (Distortion::BrownConrady(BrownConrady::from_opencv(&c14).unwrap()), CameraModel::OpenCv14),
+            (Distortion::ChapterRadial(ChapterRadial::new(0.2, 0.02).unwrap()), CameraModel::ChapterRadial),
         ] {
             let pin = PinholeCamera::new(k, d, pose);
             let cam = Camera::from(&pin);
             assert_eq!(cam.model(), model);
-            let pts: Vec<[f64; 3]> = (0..40)
-                .map(|i| {
-                    [
-                        (i as f64 * 0.37).sin() * 0.4,
-                        (i as f64 * 0.53).cos() * 0.3,
-                        1.5,
-                    ]
-                })
-                .collect();
+            let pts: Vec<[f64; 3]> = (0..40).map(|i| [(i as f64 * 0.37).sin() * 0.4, (i as f64 * 0.53).cos() * 0.3, 1.5]).collect();
             let (a, _) = cam.project(&pts, "p").unwrap();
             for (p, q) in pts.iter().zip(&a) {
                 let b = pin.project(&[*p], "p").unwrap().0[0];
                 // the same lens code behind both: rounding only
-                assert!(
-                    (b[0] - q[0]).abs() < 1e-9 && (b[1] - q[1]).abs() < 1e-9,
-                    "{model:?} {b:?} {q:?}"
-                );
+                assert!((b[0] - q[0]).abs() < 1e-9 && (b[1] - q[1]).abs() < 1e-9, "{model:?} {b:?} {q:?}");
             }
         }
     }
@@ -327,10 +214,7 @@ mod tests {
                     continue;
                 }
                 // the offset is added to c_x, c_y: one rounding of a value of a few hundred px
-                assert!(
-                    (q[0] - p[0] - 0.5).abs() < 1e-12 && (q[1] - p[1] - 1.0).abs() < 1e-12,
-                    "{m:?}"
-                );
+                assert!((q[0] - p[0] - 0.5).abs() < 1e-12 && (q[1] - p[1] - 1.0).abs() < 1e-12, "{m:?}");
             }
         }
     }

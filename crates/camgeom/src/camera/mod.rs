@@ -21,8 +21,8 @@ pub mod undistort_map;
 pub use central::{Camera, CameraVisitor, Kernel};
 pub use chapter::ChapterCamera;
 pub use models::{CameraModel, PixelMap};
-pub use reproject::{panorama_view, pinhole_view, pinhole_view_fov, reprojection_maps};
 pub use pinhole::PinholeCamera;
+pub use reproject::{panorama_view, pinhole_view, pinhole_view_fov, reprojection_maps};
 pub use undistort_map::{new_intrinsics_for_undistortion, undistortion_map, Keep};
 
 use nalgebra::Matrix3;

@@ -143,11 +143,9 @@ impl CameraModel {
 
     /// The model of a numeric id ([`Self::id`]).
     pub fn from_id(id: i64) -> Result<Self> {
-        CameraModel::ALL
-            .iter()
-            .copied()
-            .find(|m| i64::from(m.id()) == id)
-            .ok_or_else(|| Error::invalid("model_id", format!("expected a camera model id (COLMAP's 0-17, or camgeom's 100-107), got {id}")))
+        CameraModel::ALL.iter().copied().find(|m| i64::from(m.id()) == id).ok_or_else(|| {
+            Error::invalid("model_id", format!("expected a camera model id (COLMAP's 0-17, or camgeom's 100-107), got {id}"))
+        })
     }
 
     /// Number of parameters.

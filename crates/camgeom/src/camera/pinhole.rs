@@ -33,11 +33,7 @@ impl FlatPose {
     pub(crate) fn new(p: &Rigid3) -> Self {
         let m = &p.r;
         FlatPose {
-            r: [
-                [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
-                [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
-                [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
-            ],
+            r: [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]],
             t: [p.t.x, p.t.y, p.t.z],
         }
     }
@@ -183,8 +179,7 @@ impl crate::models::CameraKind for PinholeCamera {
     }
 
     fn parameters(&self) -> Vec<(&'static str, f64)> {
-        let mut v: Vec<_> =
-            self.intrinsics.named_parameters().into_iter().chain(self.cam_from_world.named_parameters()).collect();
+        let mut v: Vec<_> = self.intrinsics.named_parameters().into_iter().chain(self.cam_from_world.named_parameters()).collect();
         match &self.distortion {
             Distortion::None => {}
             Distortion::BrownConrady(m) => {
@@ -209,11 +204,7 @@ mod tests {
 
     fn cam(dist: Distortion) -> PinholeCamera {
         let r = *nalgebra::Rotation3::from_euler_angles(0.1, -0.2, 0.3).matrix();
-        PinholeCamera::new(
-            Intrinsics::new(800.0, 780.0, 320.0, 240.0, 0.5).unwrap(),
-            dist,
-            Rigid3::new(r, Vector3::new(0.1, -0.2, 4.0)),
-        )
+        PinholeCamera::new(Intrinsics::new(800.0, 780.0, 320.0, 240.0, 0.5).unwrap(), dist, Rigid3::new(r, Vector3::new(0.1, -0.2, 4.0)))
     }
 
     #[test]

@@ -146,7 +146,9 @@ mod tests {
             assert_eq!(v.model(), CameraModel::Pinhole);
             // the same view as the Brown-Conrady-only path of the pinhole camera (its border
             // undistorted by the same lens, through the same code)
-            let d = crate::distortion::Distortion::BrownConrady(crate::distortion::BrownConrady::from_opencv(&[-0.25, 0.1, 0.0, 0.0, 0.0]).unwrap());
+            let d = crate::distortion::Distortion::BrownConrady(
+                crate::distortion::BrownConrady::from_opencv(&[-0.25, 0.1, 0.0, 0.0, 0.0]).unwrap(),
+            );
             let k = super::super::new_intrinsics_for_undistortion(lens.intrinsics(), &d, 640, 480, keep, 640, 480).unwrap();
             let w = v.intrinsics();
             // rays normalised by z against Newton's ideal points directly: rounding apart

@@ -255,13 +255,14 @@ pub fn undistortion_map(
     }
     let n = out_width * out_height;
     // the ideal radius of the view's farthest corner bounds every pixel's
-    let r_view = [(0.0, 0.0), ((out_width - 1) as f64, 0.0), (0.0, (out_height - 1) as f64), ((out_width - 1) as f64, (out_height - 1) as f64)]
-        .iter()
-        .map(|&(x, y)| {
-            let p = new_intrinsics.normalized_from_pixel(x, y);
-            p[0].hypot(p[1])
-        })
-        .fold(0.0, f64::max);
+    let r_view =
+        [(0.0, 0.0), ((out_width - 1) as f64, 0.0), (0.0, (out_height - 1) as f64), ((out_width - 1) as f64, (out_height - 1) as f64)]
+            .iter()
+            .map(|&(x, y)| {
+                let p = new_intrinsics.normalized_from_pixel(x, y);
+                p[0].hypot(p[1])
+            })
+            .fold(0.0, f64::max);
     let check_fold = match distortion {
         Distortion::BrownConrady(m) => !injective_on_disc(&m.opencv_coefficients(), r_view),
         _ => false,
@@ -358,9 +359,10 @@ mod tests {
 
     /// The source point of every output pixel, and whether it lies in [lo, w - 1 + (-lo)].
     fn all_inside(map_x: &[f64], map_y: &[f64], w: usize, h: usize, margin: f64) -> bool {
-        map_x.iter().zip(map_y).all(|(x, y)| {
-            *x >= -margin && *x <= (w - 1) as f64 + margin && *y >= -margin && *y <= (h - 1) as f64 + margin
-        })
+        map_x
+            .iter()
+            .zip(map_y)
+            .all(|(x, y)| *x >= -margin && *x <= (w - 1) as f64 + margin && *y >= -margin && *y <= (h - 1) as f64 + margin)
     }
 
     #[test]
@@ -372,7 +374,8 @@ mod tests {
             // 1e-3 px: the border polygon is within 1e-4 px of the curve, plus rounding
             assert!(all_inside(&mx, &my, w, h, 1e-3), "{d:?}");
             // 1 % larger in every direction, the view must reach outside the source
-            let bigger = Intrinsics::new(nk.fx / 1.01, nk.fy / 1.01, (nk.cx - 319.5) / 1.01 + 319.5, (nk.cy - 239.5) / 1.01 + 239.5, 0.0).unwrap();
+            let bigger =
+                Intrinsics::new(nk.fx / 1.01, nk.fy / 1.01, (nk.cx - 319.5) / 1.01 + 319.5, (nk.cy - 239.5) / 1.01 + 239.5, 0.0).unwrap();
             let (bx, by) = undistortion_map(&k(), &d, &bigger, w, h).unwrap();
             assert!(!all_inside(&bx, &by, w, h, 0.0));
         }
@@ -488,7 +491,10 @@ mod tests {
         let d = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.0, 0.0, 0.0]).unwrap());
         let kk = Intrinsics::new(40.0, 40.0, 50.0, 50.0, 0.0).unwrap(); // border at r = 1.25 > fold
         assert!(matches!(new_intrinsics_for_undistortion(&kk, &d, 101, 101, Keep::All, 101, 101), Err(Error::Degenerate(_))));
-        assert!(matches!(new_intrinsics_for_undistortion(&k(), &barrel(), 1, 480, Keep::All, 640, 480), Err(Error::InvalidArgument { .. })));
+        assert!(matches!(
+            new_intrinsics_for_undistortion(&k(), &barrel(), 1, 480, Keep::All, 640, 480),
+            Err(Error::InvalidArgument { .. })
+        ));
         assert!(matches!(undistortion_map(&k(), &barrel(), &k(), 0, 480), Err(Error::InvalidArgument { .. })));
     }
 }

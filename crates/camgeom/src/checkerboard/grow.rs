@@ -9,10 +9,10 @@
 //! has the colour the checker pattern demands (judged against the local mid level, so uneven
 //! lighting does not matter).
 
-use super::plane::Plane;
-use super::local_homography::LocalHomography;
-use super::saddle::{line_angle_diff, Junction};
 use super::cell_map::{CellMap, CellSet};
+use super::local_homography::LocalHomography;
+use super::plane::Plane;
+use super::saddle::{line_angle_diff, Junction};
 
 /// Cells (column i, row j) of a grown grid and the junction index in each.
 #[derive(Debug, Clone, Default)]
@@ -261,7 +261,7 @@ impl Grower<'_> {
                 continue;
             }
             let d = norm(sub([self.junctions[k].x, self.junctions[k].y], p));
-            if d < r && best.map_or(true, |(bd, _)| d < bd) && self.edges_agree(k, c) {
+            if d < r && best.is_none_or(|(bd, _)| d < bd) && self.edges_agree(k, c) {
                 best = Some((d, k));
             }
         }
@@ -308,7 +308,7 @@ impl Grower<'_> {
             }
             let a = (n.y - q.y).atan2(n.x - q.x);
             let off = super::saddle::wrap(a - dir).abs();
-            if off < tol && n.lines.iter().any(|&l| line_angle_diff(l, a) < tol) && best.map_or(true, |(bd, _)| d < bd) {
+            if off < tol && n.lines.iter().any(|&l| line_angle_diff(l, a) < tol) && best.is_none_or(|(bd, _)| d < bd) {
                 best = Some((d, m));
             }
         }
@@ -399,11 +399,7 @@ impl Grower<'_> {
         let spacing = norm(sub(h.map(i + 1.0, j)?, p0)).min(norm(sub(h.map(i, j + 1.0)?, p0)));
         // The model must reproduce the cells it was fitted to (a wrong cell among them, or a
         // model that does not fit, predicts nothing).
-        let worst = src
-            .iter()
-            .zip(&dst)
-            .map(|(s, d)| h.map(s[0], s[1]).map_or(f64::INFINITY, |p| norm(sub(p, *d))))
-            .fold(0.0, f64::max);
+        let worst = src.iter().zip(&dst).map(|(s, d)| h.map(s[0], s[1]).map_or(f64::INFINITY, |p| norm(sub(p, *d)))).fold(0.0, f64::max);
         (spacing > 2.0 && worst < 0.15 * spacing).then_some((p0, spacing))
     }
 
@@ -501,7 +497,16 @@ pub(crate) fn best_grid(
             continue;
         }
         tried += 1;
-        let mut g = Grower { junctions, index: &mut index, smooth, params, probe, grid: Grid::default(), used: CellMap::default(), probed: CellMap::default() };
+        let mut g = Grower {
+            junctions,
+            index: &mut index,
+            smooth,
+            params,
+            probe,
+            grid: Grid::default(),
+            used: CellMap::default(),
+            probed: CellMap::default(),
+        };
         if !g.seed_square(seed, max_dist) {
             continue;
         }

@@ -25,14 +25,8 @@ impl LocalHomography {
             let [x, y] = ts.apply(g);
             let [u, v] = td.apply(p);
             let rows = [
-                (
-                    SVector::<f64, 8>::from([x, y, 1.0, 0.0, 0.0, 0.0, -x * u, -y * u]),
-                    u,
-                ),
-                (
-                    SVector::<f64, 8>::from([0.0, 0.0, 0.0, x, y, 1.0, -x * v, -y * v]),
-                    v,
-                ),
+                (SVector::<f64, 8>::from([x, y, 1.0, 0.0, 0.0, 0.0, -x * u, -y * u]), u),
+                (SVector::<f64, 8>::from([0.0, 0.0, 0.0, x, y, 1.0, -x * v, -y * v]), v),
             ];
             for (a, b) in rows {
                 ata += a * a.transpose();
@@ -42,9 +36,7 @@ impl LocalHomography {
         let h = ata.cholesky()?.solve(&atb);
         let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0);
         let m = td.inverse_matrix() * hn * ts.matrix();
-        m.iter()
-            .all(|v| v.is_finite())
-            .then_some(LocalHomography(m))
+        m.iter().all(|v| v.is_finite()).then_some(LocalHomography(m))
     }
 
     /// The pixel of grid point (i, j); `None` beyond the board plane's horizon (on the other
@@ -52,12 +44,7 @@ impl LocalHomography {
     pub fn map(&self, i: f64, j: f64) -> Option<[f64; 2]> {
         let m = &self.0;
         let w = m[(2, 0)] * i + m[(2, 1)] * j + m[(2, 2)];
-        (w > 1e-9).then(|| {
-            [
-                (m[(0, 0)] * i + m[(0, 1)] * j + m[(0, 2)]) / w,
-                (m[(1, 0)] * i + m[(1, 1)] * j + m[(1, 2)]) / w,
-            ]
-        })
+        (w > 1e-9).then(|| [(m[(0, 0)] * i + m[(0, 1)] * j + m[(0, 2)]) / w, (m[(1, 0)] * i + m[(1, 1)] * j + m[(1, 2)]) / w])
     }
 }
 
@@ -72,9 +59,7 @@ mod tests {
             let p = truth * nalgebra::Vector3::new(i, j, 1.0);
             [p[0] / p[2], p[1] / p[2]]
         };
-        let grid: Vec<[f64; 2]> = (0..3)
-            .flat_map(|j| (0..3).map(move |i| [i as f64, j as f64]))
-            .collect();
+        let grid: Vec<[f64; 2]> = (0..3).flat_map(|j| (0..3).map(move |i| [i as f64, j as f64])).collect();
         let pixels: Vec<[f64; 2]> = grid.iter().map(|g| at(g[0], g[1])).collect();
         let h = LocalHomography::fit(&grid, &pixels).expect("determined");
         for (i, j) in [(-2.0, -1.0), (5.0, 2.0), (1.5, 4.0)] {

@@ -52,10 +52,7 @@ impl<'a> GrayImage<'a> {
             return Err(Error::invalid("image", format!("expected at least 16 x 16 pixels, got {width} x {height}")));
         }
         if data.len() != width * height {
-            return Err(Error::invalid(
-                "image",
-                format!("expected {width} x {height} = {} bytes, got {}", width * height, data.len()),
-            ));
+            return Err(Error::invalid("image", format!("expected {width} x {height} = {} bytes, got {}", width * height, data.len())));
         }
         Ok(GrayImage { data, width, height })
     }
@@ -220,10 +217,7 @@ pub fn detect(
     options: &DetectOptions,
 ) -> Result<std::result::Result<Detection, NotFound>> {
     if inner_cols < 2 || inner_rows < 2 {
-        return Err(Error::invalid(
-            "pattern_size",
-            format!("expected at least 2 x 2 inner corners, got {inner_cols} x {inner_rows}"),
-        ));
+        return Err(Error::invalid("pattern_size", format!("expected at least 2 x 2 inner corners, got {inner_cols} x {inner_rows}")));
     }
     options.validate()?;
     Ok(find(image, inner_cols, inner_rows, options))
@@ -287,14 +281,13 @@ fn find(image: &GrayImage<'_>, cols: usize, rows: usize, options: &DetectOptions
                 &doubled
             }
         };
-        let outcome =
-            search::search(plane, cols, rows, options).and_then(|board| finish(&full, board, level, cols, rows, options));
+        let outcome = search::search(plane, cols, rows, options).and_then(|board| finish(&full, board, level, cols, rows, options));
         match outcome {
             Ok(d) => return Ok(d),
             // A whole board of another size is what the image holds, at any resolution.
             Err(reason @ NotFound::WrongSize { .. }) => return Err(reason),
             Err(reason) => {
-                if best.as_ref().map_or(true, |b| informativeness(&reason) > informativeness(b)) {
+                if best.as_ref().is_none_or(|b| informativeness(&reason) > informativeness(b)) {
                     best = Some(reason);
                 }
             }
@@ -318,8 +311,8 @@ fn finish(
     let to_full = |p: [f64; 2]| [s * p[0] + 0.5 * (s - 1.0), s * p[1] + 0.5 * (s - 1.0)];
     let to_level = |p: [f64; 2]| [(p[0] - 0.5 * (s - 1.0)) / s, (p[1] - 0.5 * (s - 1.0)) / s];
     let coarse: Vec<Vec<[f64; 2]>> = board.corners.iter().map(|row| row.iter().map(|&p| to_full(p)).collect()).collect();
-    let refined = refine_grid(full, &coarse, options.refine_half_window)
-        .map_err(|index| NotFound::RefinementFailed { index, candidates })?;
+    let refined =
+        refine_grid(full, &coarse, options.refine_half_window).map_err(|index| NotFound::RefinementFailed { index, candidates })?;
     if let Some(index) = select::inconsistent(&refined) {
         return Err(NotFound::Inconsistent { index, candidates });
     }
@@ -340,11 +333,7 @@ fn finish(
 
 /// Final refinement of every grid corner, in parallel, with a window adapted to the local
 /// spacing unless one is given; `Err(k)` names the first corner that failed (row-major).
-fn refine_grid(
-    grad: &impl GradientField,
-    coarse: &[Vec<[f64; 2]>],
-    half: Option<usize>,
-) -> std::result::Result<Vec<Vec<[f64; 2]>>, usize> {
+fn refine_grid(grad: &impl GradientField, coarse: &[Vec<[f64; 2]>], half: Option<usize>) -> std::result::Result<Vec<Vec<[f64; 2]>>, usize> {
     let h = coarse.len();
     let w = coarse[0].len();
     let flat: Vec<(usize, usize)> = (0..h).flat_map(|j| (0..w).map(move |i| (i, j))).collect();

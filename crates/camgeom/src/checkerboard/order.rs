@@ -18,12 +18,7 @@
 
 /// `grid[j][i]`: a dense grid of `a` columns and `b` rows of positions.
 /// `dark(p00, p10, p01, p11)`: whether the square with these corners is dark.
-pub(crate) fn order(
-    grid: &[Vec<[f64; 2]>],
-    cols: usize,
-    rows: usize,
-    dark: &dyn Fn([[f64; 2]; 4]) -> bool,
-) -> Vec<[f64; 2]> {
+pub(crate) fn order(grid: &[Vec<[f64; 2]>], cols: usize, rows: usize, dark: &dyn Fn([[f64; 2]; 4]) -> bool) -> Vec<[f64; 2]> {
     let b = grid.len();
     let a = grid[0].len();
     let mut best: Option<(bool, f64, Vec<[f64; 2]>)> = None;
@@ -37,7 +32,11 @@ pub(crate) fn order(
                 let at = |i: usize, j: usize| {
                     let i = if flip_i { cols - 1 - i } else { i };
                     let j = if flip_j { rows - 1 - j } else { j };
-                    if transpose { grid[i][j] } else { grid[j][i] }
+                    if transpose {
+                        grid[i][j]
+                    } else {
+                        grid[j][i]
+                    }
                 };
                 let out: Vec<[f64; 2]> = (0..rows).flat_map(|j| (0..cols).map(move |i| (i, j))).map(|(i, j)| at(i, j)).collect();
                 let u = [out[cols - 1][0] - out[0][0], out[cols - 1][1] - out[0][1]];

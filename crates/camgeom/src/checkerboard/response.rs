@@ -19,9 +19,7 @@ pub(crate) fn saddle_response(smooth: &Plane) -> Plane {
             let c = smooth.at(x, y);
             let ixx = smooth.at(x + 1, y) - 2.0 * c + smooth.at(x - 1, y);
             let iyy = smooth.at(x, y + 1) - 2.0 * c + smooth.at(x, y - 1);
-            let ixy = 0.25
-                * (smooth.at(x + 1, y + 1) - smooth.at(x + 1, y - 1) - smooth.at(x - 1, y + 1)
-                    + smooth.at(x - 1, y - 1));
+            let ixy = 0.25 * (smooth.at(x + 1, y + 1) - smooth.at(x + 1, y - 1) - smooth.at(x - 1, y + 1) + smooth.at(x - 1, y - 1));
             let d = ixy * ixy - ixx * iyy;
             *out = if d > 0.0 { d.sqrt() } else { 0.0 };
         }
@@ -39,7 +37,8 @@ pub(crate) fn local_maxima(response: &Plane, radius: usize, threshold: f32, marg
     let mut peaks: Vec<(usize, usize, f32)> = (margin..h - margin)
         .into_par_iter()
         .flat_map_iter(|y| {
-            let (up, row, down) = (&response.data[(y - 1) * w..y * w], &response.data[y * w..(y + 1) * w], &response.data[(y + 1) * w..(y + 2) * w]);
+            let (up, row, down) =
+                (&response.data[(y - 1) * w..y * w], &response.data[y * w..(y + 1) * w], &response.data[(y + 1) * w..(y + 2) * w]);
             let mut row_peaks = Vec::new();
             for x in margin..w - margin {
                 let v = row[x];
@@ -79,10 +78,7 @@ pub(crate) fn peak_offset(response: &Plane, x: usize, y: usize) -> [f64; 2] {
         }
     };
     let v = response.at(x, y);
-    [
-        vertex(response.at(x - 1, y), v, response.at(x + 1, y)),
-        vertex(response.at(x, y - 1), v, response.at(x, y + 1)),
-    ]
+    [vertex(response.at(x - 1, y), v, response.at(x + 1, y)), vertex(response.at(x, y - 1), v, response.at(x, y + 1))]
 }
 
 /// No pixel of the window is above (x, y), and ties go to the first pixel in raster order, so a
@@ -106,9 +102,7 @@ mod tests {
     use super::*;
 
     fn quadrants(w: usize, h: usize, cx: usize, cy: usize) -> Plane {
-        let data = (0..h)
-            .flat_map(|y| (0..w).map(move |x| if (x < cx) == (y < cy) { 200.0 } else { 40.0 }))
-            .collect();
+        let data = (0..h).flat_map(|y| (0..w).map(move |x| if (x < cx) == (y < cy) { 200.0 } else { 40.0 })).collect();
         Plane { width: w, height: h, data }
     }
 

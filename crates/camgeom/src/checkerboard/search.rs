@@ -26,12 +26,7 @@ fn circle_radius(sigma: f64) -> f64 {
 }
 
 /// Searches `image` (one level of the pyramid) for a board of `cols x rows` inner corners.
-pub(crate) fn search(
-    image: &Plane,
-    cols: usize,
-    rows: usize,
-    options: &DetectOptions,
-) -> Result<LevelBoard, NotFound> {
+pub(crate) fn search(image: &Plane, cols: usize, rows: usize, options: &DetectOptions) -> Result<LevelBoard, NotFound> {
     let smooth = image.gaussian(options.sigma);
     // Gradients of the smoothed image: enough for candidates and for growing the grid, whose
     // positions are refined again on the full image.
@@ -63,43 +58,14 @@ pub(crate) fn search(
         let r = radius.min(0.45 * spacing);
         saddle::classify(&smooth, qx, qy, r, min_contrast)
     };
-    let params = GrowParams {
-        radius_fraction: 0.4,
-        angle_tolerance: 0.45,
-    };
-    let grid = grow::best_grid(
-        &mut junctions,
-        &smooth,
-        params,
-        &probe,
-        cols * rows,
-        options.max_seeds,
-    );
+    let params = GrowParams { radius_fraction: 0.4, angle_tolerance: 0.45 };
+    let grid = grow::best_grid(&mut junctions, &smooth, params, &probe, cols * rows, options.max_seeds);
     let windows = select::complete_windows(&grid, cols, rows);
-    let judge = Judge {
-        grid: &grid,
-        junctions: &junctions,
-        smooth: &smooth,
-        probe: &probe,
-        min_contrast,
-    };
-    let boards: Vec<Window> = windows
-        .iter()
-        .copied()
-        .filter(|&w| judge.is_whole_board(w, false))
-        .collect();
+    let judge = Judge { grid: &grid, junctions: &junctions, smooth: &smooth, probe: &probe, min_contrast };
+    let boards: Vec<Window> = windows.iter().copied().filter(|&w| judge.is_whole_board(w, false)).collect();
     let win = match boards.as_slice() {
         [one] => *one,
-        _ => {
-            return Err(not_found(
-                &judge,
-                cols,
-                rows,
-                windows.len(),
-                boards.len(),
-                candidates,
-            ))
-        }
+        _ => return Err(not_found(&judge, cols, rows, windows.len(), boards.len(), candidates)),
     };
     let corners = (0..win.h as i32)
         .map(|j| {
@@ -111,11 +77,7 @@ pub(crate) fn search(
                 .collect()
         })
         .collect();
-    Ok(LevelBoard {
-        corners,
-        smooth,
-        candidates,
-    })
+    Ok(LevelBoard { corners, smooth, candidates })
 }
 
 /// The response level that counts as a peak: a small fraction of the strongest responses (a
@@ -123,13 +85,7 @@ pub(crate) fn search(
 fn response_threshold(response: &Plane) -> f32 {
     // The quantile of every seventh pixel (an odd stride, so not one column of the image): a
     // threshold that need not be exact, at a seventh of the cost.
-    let mut positive: Vec<f32> = response
-        .data
-        .iter()
-        .step_by(7)
-        .copied()
-        .filter(|&v| v > 0.0)
-        .collect();
+    let mut positive: Vec<f32> = response.data.iter().step_by(7).copied().filter(|&v| v > 0.0).collect();
     if positive.is_empty() {
         return f32::INFINITY;
     }
@@ -142,14 +98,7 @@ fn response_threshold(response: &Plane) -> f32 {
 
 /// Why the grid did not give a board: the size of the largest whole board in it when there is
 /// one (a board of another size), else what the grid holds.
-fn not_found(
-    judge: &Judge<'_>,
-    cols: usize,
-    rows: usize,
-    windows: usize,
-    bordered: usize,
-    candidates: usize,
-) -> NotFound {
+fn not_found(judge: &Judge<'_>, cols: usize, rows: usize, windows: usize, bordered: usize, candidates: usize) -> NotFound {
     let grid = judge.grid;
     let oriented = |a: usize, b: usize| {
         if (a <= b) == (cols <= rows) {
@@ -159,29 +108,16 @@ fn not_found(
         }
     };
     let Some(big) = select::largest_complete(grid) else {
-        return NotFound::GridTooSmall {
-            cols: 0,
-            rows: 0,
-            corners: grid.cells.len(),
-            candidates,
-        };
+        return NotFound::GridTooSmall { cols: 0, rows: 0, corners: grid.cells.len(), candidates };
     };
     // The largest complete rectangle, or it with one row or column less on some sides (points
     // past the board's edge that complete squares): the first that is a whole board.
     let mut trims: Vec<Window> = Vec::new();
     for t in 0..16u32 {
         let d = |b: u32| ((t >> b) & 1) as usize;
-        let (w, h) = (
-            big.w.saturating_sub(d(0) + d(1)),
-            big.h.saturating_sub(d(2) + d(3)),
-        );
+        let (w, h) = (big.w.saturating_sub(d(0) + d(1)), big.h.saturating_sub(d(2) + d(3)));
         if w >= 2 && h >= 2 {
-            trims.push(Window {
-                i0: big.i0 + d(0) as i32,
-                j0: big.j0 + d(2) as i32,
-                w,
-                h,
-            });
+            trims.push(Window { i0: big.i0 + d(0) as i32, j0: big.j0 + d(2) as i32, w, h });
         }
     }
     trims.sort_by_key(|w| std::cmp::Reverse(w.w * w.h));
@@ -189,29 +125,14 @@ fn not_found(
         if let Some(board) = trims.iter().find(|&&w| judge.is_whole_board(w, true)) {
             if (board.w, board.h) != (cols, rows) && (board.w, board.h) != (rows, cols) {
                 let (c, r) = oriented(board.w, board.h);
-                return NotFound::WrongSize {
-                    cols: c,
-                    rows: r,
-                    requested: [cols, rows],
-                    candidates,
-                };
+                return NotFound::WrongSize { cols: c, rows: r, requested: [cols, rows], candidates };
             }
         }
     }
     let (c, r) = oriented(big.w, big.h);
     if windows == 0 {
-        NotFound::GridTooSmall {
-            cols: c,
-            rows: r,
-            corners: grid.cells.len(),
-            candidates,
-        }
+        NotFound::GridTooSmall { cols: c, rows: r, corners: grid.cells.len(), candidates }
     } else {
-        NotFound::NoBorder {
-            cols: c,
-            rows: r,
-            bordered,
-            candidates,
-        }
+        NotFound::NoBorder { cols: c, rows: r, bordered, candidates }
     }
 }

@@ -11,11 +11,11 @@
 //! homography fitted to the nearest 3 x 3 corners of the window, which follows perspective
 //! exactly and lens distortion closely enough over two squares.
 
+use super::cell_map::CellMap;
 use super::grow::{Grid, Probe};
+use super::local_homography::LocalHomography;
 use super::plane::Plane;
 use super::saddle::{classify, Junction};
-use super::local_homography::LocalHomography;
-use super::cell_map::CellMap;
 
 /// A rectangle of grid cells: columns `i0..i0 + w`, rows `j0..j0 + h`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -28,8 +28,7 @@ pub(crate) struct Window {
 
 impl Window {
     fn cells(&self) -> impl Iterator<Item = (i32, i32)> + '_ {
-        (0..self.h as i32)
-            .flat_map(move |j| (0..self.w as i32).map(move |i| (self.i0 + i, self.j0 + j)))
+        (0..self.h as i32).flat_map(move |j| (0..self.w as i32).map(move |i| (self.i0 + i, self.j0 + j)))
     }
 
     fn complete(&self, grid: &Grid) -> bool {
@@ -47,12 +46,7 @@ pub(crate) fn complete_windows(grid: &Grid, a: usize, b: usize) -> Vec<Window> {
         }
         for dj in 0..=(gh - h) as i32 {
             for di in 0..=(gw - w) as i32 {
-                let win = Window {
-                    i0: i0 + di,
-                    j0: j0 + dj,
-                    w,
-                    h,
-                };
+                let win = Window { i0: i0 + di, j0: j0 + dj, w, h };
                 if win.complete(grid) {
                     out.push(win);
                 }
@@ -74,11 +68,7 @@ pub(crate) fn largest_complete(grid: &Grid) -> Option<Window> {
     let mut best: Option<Window> = None;
     for r in 0..gh {
         for (c, hgt) in heights.iter_mut().enumerate() {
-            *hgt = if grid.cells.contains_key(&(i0 + c as i32, j0 + r as i32)) {
-                *hgt + 1
-            } else {
-                0
-            };
+            *hgt = if grid.cells.contains_key(&(i0 + c as i32, j0 + r as i32)) { *hgt + 1 } else { 0 };
         }
         for c in 0..gw {
             let mut h = usize::MAX;
@@ -87,13 +77,8 @@ pub(crate) fn largest_complete(grid: &Grid) -> Option<Window> {
                 if h == 0 {
                     break;
                 }
-                if best.map_or(true, |b| w * h > b.w * b.h) {
-                    best = Some(Window {
-                        i0: i0 + c as i32,
-                        j0: j0 + (r + 1 - h) as i32,
-                        w,
-                        h,
-                    });
+                if best.is_none_or(|b| w * h > b.w * b.h) {
+                    best = Some(Window { i0: i0 + c as i32, j0: j0 + (r + 1 - h) as i32, w, h });
                 }
             }
         }
@@ -121,11 +106,7 @@ impl Side {
     /// saddle-like points where the outer squares meet a margin or a card's edge are allowed).
     /// `strict` also asks that both were seen, not off the image.
     fn is_border(&self, strict: bool) -> bool {
-        let outer = if strict || self.outer_n >= 2 {
-            4 * self.outer_alternate >= 3 * self.outer_n.max(1)
-        } else {
-            true
-        };
+        let outer = if strict || self.outer_n >= 2 { 4 * self.outer_alternate >= 3 * self.outer_n.max(1) } else { true };
         let continues = self.ring_found >= 2 && 2 * self.ring_found >= self.ring_len;
         let seen = !strict || 2 * self.ring_n >= self.ring_len;
         outer && !continues && seen
@@ -144,80 +125,41 @@ pub(crate) struct Judge<'a> {
 impl Judge<'_> {
     /// The four sides (left, right, top, bottom in grid coordinates) of `win`.
     pub fn sides(&self, win: Window) -> [Side; 4] {
-        let mut frame = Frame {
-            grid: self.grid,
-            junctions: self.junctions,
-            win,
-            cache: CellMap::default(),
-        };
+        let mut frame = Frame { grid: self.grid, junctions: self.junctions, win, cache: CellMap::default() };
         let (w, h) = (win.w as i32, win.h as i32);
         // Per side: the lowest corners of its outer squares in order along it, the corner
         // positions one square out, and the inward step from those.
         type SideCells = (Vec<(i32, i32)>, Vec<(i32, i32)>, (i32, i32));
         let sides: [SideCells; 4] = [
-            (
-                (-1..h).map(|j| (-1, j)).collect(),
-                (0..h).map(|j| (-1, j)).collect(),
-                (1, 0),
-            ),
-            (
-                (-1..h).map(|j| (w - 1, j)).collect(),
-                (0..h).map(|j| (w, j)).collect(),
-                (-1, 0),
-            ),
-            (
-                (-1..w).map(|i| (i, -1)).collect(),
-                (0..w).map(|i| (i, -1)).collect(),
-                (0, 1),
-            ),
-            (
-                (-1..w).map(|i| (i, h - 1)).collect(),
-                (0..w).map(|i| (i, h)).collect(),
-                (0, -1),
-            ),
+            ((-1..h).map(|j| (-1, j)).collect(), (0..h).map(|j| (-1, j)).collect(), (1, 0)),
+            ((-1..h).map(|j| (w - 1, j)).collect(), (0..h).map(|j| (w, j)).collect(), (-1, 0)),
+            ((-1..w).map(|i| (i, -1)).collect(), (0..w).map(|i| (i, -1)).collect(), (0, 1)),
+            ((-1..w).map(|i| (i, h - 1)).collect(), (0..w).map(|i| (i, h)).collect(), (0, -1)),
         ];
         // Outer squares are sampled in their inner part, next to the ring of corners: a board's
         // outer squares may be cut short by its edge (or be larger than the others).
         let inner_part = |flip: bool, i_is_out: bool| -> Vec<(f64, f64)> {
             let out = [0.12, 0.28].map(|t| if flip { 1.0 - t } else { t });
-            [0.3, 0.5, 0.7]
-                .iter()
-                .flat_map(|&a| out.map(|o| if i_is_out { (o, a) } else { (a, o) }))
-                .collect()
+            [0.3, 0.5, 0.7].iter().flat_map(|&a| out.map(|o| if i_is_out { (o, a) } else { (a, o) })).collect()
         };
         // Left's ring is at u = 1 of its outer squares, right's at u = 0, top's at v = 1, bottom's at v = 0.
-        let at = [
-            inner_part(true, true),
-            inner_part(false, true),
-            inner_part(true, false),
-            inner_part(false, false),
-        ];
+        let at = [inner_part(true, true), inner_part(false, true), inner_part(true, false), inner_part(false, false)];
         sides
             .into_iter()
             .zip(at)
             .map(|((squares, ring, step), at)| {
-                let outer: Vec<Option<f64>> = squares
-                    .iter()
-                    .map(|&s| frame.agreement(self.smooth, s, &at))
-                    .collect();
+                let outer: Vec<Option<f64>> = squares.iter().map(|&s| frame.agreement(self.smooth, s, &at)).collect();
                 let (outer_n, outer_alternate) = alternation(&outer);
-                let mut side = Side {
-                    outer_n,
-                    outer_alternate,
-                    ring_len: ring.len(),
-                    ..Side::default()
-                };
+                let mut side = Side { outer_n, outer_alternate, ring_len: ring.len(), ..Side::default() };
                 for (i, j) in ring {
                     if self.grid.cells.contains_key(&(win.i0 + i, win.j0 + j)) {
                         side.ring_n += 1;
                         side.ring_found += 1;
                         continue;
                     }
-                    let (Some(p), Some(a), Some(b)) = (
-                        frame.pos(i, j),
-                        frame.pos(i + step.0, j + step.1),
-                        frame.pos(i + 2 * step.0, j + 2 * step.1),
-                    ) else {
+                    let (Some(p), Some(a), Some(b)) =
+                        (frame.pos(i, j), frame.pos(i + step.0, j + step.1), frame.pos(i + 2 * step.0, j + 2 * step.1))
+                    else {
                         continue;
                     };
                     if !self.smooth.inside(p[0], p[1], 2.0) {
@@ -230,8 +172,7 @@ impl Judge<'_> {
                     // darker card's edge does not.
                     let found = (self.probe)(p[0], p[1], spacing).filter(|q| {
                         (q.x - p[0]).hypot(q.y - p[1]) < 0.35 * spacing
-                            && classify(self.smooth, q.x, q.y, 0.3 * spacing, self.min_contrast)
-                                .is_some()
+                            && classify(self.smooth, q.x, q.y, 0.3 * spacing, self.min_contrast).is_some()
                     });
                     side.ring_found += usize::from(found.is_some());
                 }
@@ -280,10 +221,7 @@ impl Frame<'_> {
         if !(0..w).contains(&i) || !(0..h).contains(&j) {
             return None;
         }
-        self.grid
-            .cells
-            .get(&(self.win.i0 + i, self.win.j0 + j))
-            .map(|&k| &self.junctions[k])
+        self.grid.cells.get(&(self.win.i0 + i, self.win.j0 + j)).map(|&k| &self.junctions[k])
     }
 
     /// The first of up to three consecutive indices in 0..n nearest `k`.
@@ -321,18 +259,10 @@ impl Frame<'_> {
     /// has the demanded colour; `None` if part of it is outside the image. It is sampled at
     /// points `(u, v)` of the square (0..1 along i and along j).
     fn agreement(&mut self, smooth: &Plane, (i, j): (i32, i32), at: &[(f64, f64)]) -> Option<f64> {
-        let q = [
-            self.pos(i, j)?,
-            self.pos(i + 1, j)?,
-            self.pos(i, j + 1)?,
-            self.pos(i + 1, j + 1)?,
-        ];
+        let q = [self.pos(i, j)?, self.pos(i + 1, j)?, self.pos(i, j + 1)?, self.pos(i + 1, j + 1)?];
         let mut sum = 0.0;
         for &(u, v) in at {
-            let p = [0, 1].map(|k| {
-                (1.0 - v) * ((1.0 - u) * q[0][k] + u * q[1][k])
-                    + v * ((1.0 - u) * q[2][k] + u * q[3][k])
-            });
+            let p = [0, 1].map(|k| (1.0 - v) * ((1.0 - u) * q[0][k] + u * q[1][k]) + v * ((1.0 - u) * q[2][k] + u * q[3][k]));
             if !smooth.inside(p[0], p[1], 1.0) {
                 return None;
             }
@@ -390,33 +320,14 @@ mod tests {
             for i in 0..6 {
                 let [x, y] = at(i, j);
                 grid.cells.insert((i, j), junctions.len());
-                junctions.push(Junction {
-                    x,
-                    y,
-                    lines: [0.0, 1.5],
-                    mid: 100.0,
-                    contrast: 50.0,
-                });
+                junctions.push(Junction { x, y, lines: [0.0, 1.5], mid: 100.0, contrast: 50.0 });
             }
         }
-        let mut frame = Frame {
-            grid: &grid,
-            junctions: &junctions,
-            win: Window {
-                i0: 0,
-                j0: 0,
-                w: 6,
-                h: 5,
-            },
-            cache: CellMap::default(),
-        };
+        let mut frame = Frame { grid: &grid, junctions: &junctions, win: Window { i0: 0, j0: 0, w: 6, h: 5 }, cache: CellMap::default() };
         for (i, j) in [(-1, -1), (-2, 3), (7, 2), (3, 6), (6, 5)] {
             let p = frame.pos(i, j).expect("extrapolated");
             let t = at(i, j);
-            assert!(
-                (p[0] - t[0]).hypot(p[1] - t[1]) < 1e-6,
-                "{i} {j}: {p:?} vs {t:?}"
-            );
+            assert!((p[0] - t[0]).hypot(p[1] - t[1]) < 1e-6, "{i} {j}: {p:?} vs {t:?}");
         }
     }
 }

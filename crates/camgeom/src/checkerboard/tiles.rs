@@ -14,10 +14,7 @@ pub(crate) trait GradientField: Sync {
 
     /// True if a disc of radius `margin` around (x, y) lies inside the pixel centres.
     fn inside(&self, x: f64, y: f64, margin: f64) -> bool {
-        x >= margin
-            && y >= margin
-            && x <= self.width() as f64 - 1.0 - margin
-            && y <= self.height() as f64 - 1.0 - margin
+        x >= margin && y >= margin && x <= self.width() as f64 - 1.0 - margin && y <= self.height() as f64 - 1.0 - margin
     }
 }
 
@@ -62,14 +59,7 @@ impl<'a> TiledGradients<'a> {
         let tiles_x = width.div_ceil(TILE);
         let tiles_y = height.div_ceil(TILE);
         let tiles = (0..tiles_x * tiles_y).map(|_| OnceLock::new()).collect();
-        TiledGradients {
-            data,
-            width,
-            height,
-            kernel: gaussian_kernel(sigma),
-            tiles_x,
-            tiles,
-        }
+        TiledGradients { data, width, height, kernel: gaussian_kernel(sigma), tiles_x, tiles }
     }
 
     /// Smooths the tile's pixels with one pixel more on each side (for the differences), then
@@ -161,19 +151,14 @@ mod tests {
     #[test]
     fn tiles_give_the_gradients_of_the_whole_smoothed_image() {
         let (w, h) = (75, 41);
-        let data: Vec<u8> = (0..w * h)
-            .map(|k| ((k * 37 + (k / w) * 11) % 251) as u8)
-            .collect();
+        let data: Vec<u8> = (0..w * h).map(|k| ((k * 37 + (k / w) * 11) % 251) as u8).collect();
         let (gx, gy) = Plane::from_u8(&data, w, h).gaussian(1.0).gradients();
         let tiled = TiledGradients::new(&data, w, h, 1.0);
         for y in 0..h {
             for x in 0..w {
                 let (a, b) = tiled.at(x, y);
                 // The same sums in another order: float rounding only.
-                assert!(
-                    (a - gx.at(x, y)).abs() < 1e-3 && (b - gy.at(x, y)).abs() < 1e-3,
-                    "{x} {y}"
-                );
+                assert!((a - gx.at(x, y)).abs() < 1e-3 && (b - gy.at(x, y)).abs() < 1e-3, "{x} {y}");
             }
         }
     }

@@ -135,7 +135,8 @@ mod avx2 {
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn vertical(centre: &[f32], taps: &[(&[f32], &[f32])], k: &[f32], out: &mut [f32]) {
         let n = out.len();
-        let ptrs: Vec<(*const f32, *const f32, __m256)> = taps.iter().zip(&k[1..]).map(|((a, b), &w)| (a.as_ptr(), b.as_ptr(), _mm256_set1_ps(w))).collect();
+        let ptrs: Vec<(*const f32, *const f32, __m256)> =
+            taps.iter().zip(&k[1..]).map(|((a, b), &w)| (a.as_ptr(), b.as_ptr(), _mm256_set1_ps(w))).collect();
         let (c, w0) = (centre.as_ptr(), _mm256_set1_ps(k[0]));
         let mut x = 0;
         // Four vectors at a time: four independent chains of fused multiply-adds hide their latency.
@@ -284,8 +285,8 @@ mod speed {
                 for _ in 0..7 {
                     let t = std::time::Instant::now();
                     for _ in 0..16 {
-                    let b = gaussian_blur(&small, sigma, Isa::best());
-                    std::hint::black_box(&b);
+                        let b = gaussian_blur(&small, sigma, Isa::best());
+                        std::hint::black_box(&b);
                     }
                     best = best.min(t.elapsed().as_secs_f64());
                 }

@@ -89,7 +89,11 @@ pub(crate) fn atan2_pos(y: f32, x: f32) -> f32 {
     let r = if ay > ax { std::f32::consts::FRAC_PI_2 - r } else { r };
     let r = if x < 0.0 { std::f32::consts::PI - r } else { r };
     let r = if y < 0.0 { std::f32::consts::TAU - r } else { r };
-    if r >= std::f32::consts::TAU { 0.0 } else { r }
+    if r >= std::f32::consts::TAU {
+        0.0
+    } else {
+        r
+    }
 }
 
 /// Per sample: weighted magnitude (0 outside the level) and direction in bins [0, 8). Written
@@ -138,7 +142,18 @@ fn sample_body(g: &Plane, grid: &Grid, x: f32, y: f32, hw: f32, cos: f32, sin: f
 }
 
 #[allow(clippy::too_many_arguments)]
-fn samples(isa: Isa, g: &Plane, grid: &Grid, x: f32, y: f32, hw: f32, cos: f32, sin: f32, mag: &mut [f32; SAMPLES], dir: &mut [f32; SAMPLES]) {
+fn samples(
+    isa: Isa,
+    g: &Plane,
+    grid: &Grid,
+    x: f32,
+    y: f32,
+    hw: f32,
+    cos: f32,
+    sin: f32,
+    mag: &mut [f32; SAMPLES],
+    dir: &mut [f32; SAMPLES],
+) {
     match isa {
         Isa::Baseline => sample_body(g, grid, x, y, hw, cos, sin, mag, dir),
         #[cfg(target_arch = "x86_64")]
@@ -154,7 +169,17 @@ fn samples(isa: Isa, g: &Plane, grid: &Grid, x: f32, y: f32, hw: f32, cos: f32, 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn samples_avx2(g: &Plane, grid: &Grid, x: f32, y: f32, hw: f32, cos: f32, sin: f32, mag: &mut [f32; SAMPLES], dir: &mut [f32; SAMPLES]) {
+unsafe fn samples_avx2(
+    g: &Plane,
+    grid: &Grid,
+    x: f32,
+    y: f32,
+    hw: f32,
+    cos: f32,
+    sin: f32,
+    mag: &mut [f32; SAMPLES],
+    dir: &mut [f32; SAMPLES],
+) {
     sample_body(g, grid, x, y, hw, cos, sin, mag, dir)
 }
 

@@ -198,11 +198,7 @@ fn refine(oct: &Octave, octave: usize, mut l: usize, mut x: usize, mut y: usize,
             d.at((x as isize + dx) as usize, (y as isize + dy) as usize) as f64
         };
         let v = at(0, 0, 0);
-        grad = [
-            0.5 * (at(0, 1, 0) - at(0, -1, 0)),
-            0.5 * (at(0, 0, 1) - at(0, 0, -1)),
-            0.5 * (at(1, 0, 0) - at(-1, 0, 0)),
-        ];
+        grad = [0.5 * (at(0, 1, 0) - at(0, -1, 0)), 0.5 * (at(0, 0, 1) - at(0, 0, -1)), 0.5 * (at(1, 0, 0) - at(-1, 0, 0))];
         let dxx = at(0, 1, 0) + at(0, -1, 0) - 2.0 * v;
         let dyy = at(0, 0, 1) + at(0, 0, -1) - 2.0 * v;
         let dss = at(1, 0, 0) + at(-1, 0, 0) - 2.0 * v;
@@ -293,13 +289,7 @@ mod tests {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             ((seed >> 40) % 9) as f32 / 8.0 - 0.5
         };
-        let dog: Vec<Plane> = (0..5)
-            .map(|_| Plane {
-                w,
-                h,
-                data: (0..w * h).map(|_| next()).collect(),
-            })
-            .collect();
+        let dog: Vec<Plane> = (0..5).map(|_| Plane { w, h, data: (0..w * h).map(|_| next()).collect() }).collect();
         let mut total = 0;
         for thr in [0.0, 0.1, 0.3] {
             for i in 1..4 {

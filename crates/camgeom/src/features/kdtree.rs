@@ -96,15 +96,21 @@ impl KdForest {
     pub fn knn(&self, q: &Prepared, t: &Prepared, k: usize, checks: usize, _isa: Isa) -> Vec<Neighbours> {
         (0..q.len())
             .into_par_iter()
-            .map_init(
-                || (vec![u32::MAX; t.len()], BinaryHeap::new()),
-                |(seen, heap), i| self.search(q, t, i, k, checks, seen, heap),
-            )
+            .map_init(|| (vec![u32::MAX; t.len()], BinaryHeap::new()), |(seen, heap), i| self.search(q, t, i, k, checks, seen, heap))
             .collect()
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn search(&self, q: &Prepared, t: &Prepared, i: usize, k: usize, checks: usize, seen: &mut [u32], heap: &mut BinaryHeap<Reverse<(u32, u32, u32)>>) -> Neighbours {
+    fn search(
+        &self,
+        q: &Prepared,
+        t: &Prepared,
+        i: usize,
+        k: usize,
+        checks: usize,
+        seen: &mut [u32],
+        heap: &mut BinaryHeap<Reverse<(u32, u32, u32)>>,
+    ) -> Neighbours {
         let qv = &q.v[i];
         let mut best: Neighbours = Vec::with_capacity(k + 1);
         let mut examined = 0;

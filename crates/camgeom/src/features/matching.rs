@@ -318,7 +318,10 @@ mod tests {
         let opts = MatchOptions { ratio: 1.0, mutual: true, index: Index::BruteForce, ..Default::default() };
         let m3 = match_descriptors(&a3, &b, &opts).unwrap();
         assert!(m3.iter().all(|m| m.query != 21), "{m3:?}");
-        assert!(matches!(match_descriptors(&a, &b, &MatchOptions { ratio: 0.0, ..Default::default() }), Err(Error::InvalidArgument { .. })));
+        assert!(matches!(
+            match_descriptors(&a, &b, &MatchOptions { ratio: 0.0, ..Default::default() }),
+            Err(Error::InvalidArgument { .. })
+        ));
     }
 
     #[test]

@@ -221,6 +221,6 @@ fn detect_plane(gray: &Plane, mask: Option<&[u8]>, o: &SiftOptions, isa: Isa) ->
 }
 
 #[cfg(test)]
-mod tests;
-#[cfg(test)]
 mod profile;
+#[cfg(test)]
+mod tests;

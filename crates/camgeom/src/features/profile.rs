@@ -11,10 +11,7 @@ fn stage_times() {
     let img = crate::imageio::read_image(&path, &Default::default()).unwrap();
     let crate::imageio::AnyImage::U8(img) = img else { panic!() };
     let threads: usize = std::env::var("T").ok().and_then(|v| v.parse().ok()).unwrap_or(1);
-    let o = SiftOptions {
-        threads,
-        ..Default::default()
-    };
+    let o = SiftOptions { threads, ..Default::default() };
     let isa = Isa::best();
     in_pool(threads, || {
         for _ in 0..std::env::var("N").ok().and_then(|v| v.parse().ok()).unwrap_or(5) {
@@ -29,11 +26,8 @@ fn stage_times() {
                 contrast_threshold: o.contrast_threshold,
                 edge_threshold: o.edge_threshold,
             };
-            let found: Vec<extrema::Extremum> = octaves
-                .iter()
-                .enumerate()
-                .flat_map(|(i, oct)| extrema::find(oct, i, &params, isa))
-                .collect();
+            let found: Vec<extrema::Extremum> =
+                octaves.iter().enumerate().flat_map(|(i, oct)| extrema::find(oct, i, &params, isa)).collect();
             let t3 = Instant::now();
             let mut oriented = Vec::new();
             for e in &found {
@@ -51,11 +45,7 @@ fn stage_times() {
                 std::hint::black_box(&d);
             }
             let t3c = Instant::now();
-            eprintln!(
-                "orient {:.1} desc {:.1}",
-                (t3b - t3).as_secs_f64() * 1e3,
-                (t3c - t3b).as_secs_f64() * 1e3
-            );
+            eprintln!("orient {:.1} desc {:.1}", (t3b - t3).as_secs_f64() * 1e3, (t3c - t3b).as_secs_f64() * 1e3);
             let t4a = Instant::now();
             let f = detect_plane(&gray, None, &o, isa);
             let t4 = Instant::now();
@@ -81,9 +71,7 @@ fn stage_times() {
 fn same_as_dump() {
     for name in ["img1", "img3"] {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../../shared/data/graf/{name}.png"));
-        let crate::imageio::AnyImage::U8(img) = crate::imageio::read_image(&path, &Default::default()).unwrap() else {
-            panic!()
-        };
+        let crate::imageio::AnyImage::U8(img) = crate::imageio::read_image(&path, &Default::default()).unwrap() else { panic!() };
         let f = detect_features(&img.view(), None, &SiftOptions::default()).unwrap();
         let mut bytes = Vec::new();
         for (k, d) in f.keypoints.iter().zip(&f.descriptors) {

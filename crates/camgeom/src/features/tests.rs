@@ -90,17 +90,26 @@ fn rotating_the_image_rotates_the_keypoints_and_keeps_descriptors() {
     // A 90-degree rotation is exact on the pixel grid: (x, y) -> (h - 1 - y, x).
     let (w, h) = (131, 101);
     let img = scene(w, h);
-    let rot: Vec<u8> = (0..w * h).map(|i| {
-        let (xr, yr) = (i % h, i / h); // rotated image is h wide, w tall
-        img[(h - 1 - xr) * w + yr]
-    }).collect();
+    let rot: Vec<u8> = (0..w * h)
+        .map(|i| {
+            let (xr, yr) = (i % h, i / h); // rotated image is h wide, w tall
+            img[(h - 1 - xr) * w + yr]
+        })
+        .collect();
     let o = SiftOptions::default();
     let a = detect_features(&ImageView::new(&img, w, h, 1).unwrap(), None, &o).unwrap();
     let b = detect_features(&ImageView::new(&rot, h, w, 1).unwrap(), None, &o).unwrap();
     let mut found = 0;
     for (k, d) in a.keypoints.iter().zip(&a.descriptors) {
         let (xr, yr) = (h as f64 - 1.0 - k.y, k.x);
-        let Some((j, kb)) = b.keypoints.iter().enumerate().find(|(_, q)| (q.x - xr).abs() < 0.3 && (q.y - yr).abs() < 0.3 && (q.scale / k.scale - 1.0).abs() < 0.1) else { continue };
+        let Some((j, kb)) = b
+            .keypoints
+            .iter()
+            .enumerate()
+            .find(|(_, q)| (q.x - xr).abs() < 0.3 && (q.y - yr).abs() < 0.3 && (q.scale / k.scale - 1.0).abs() < 0.1)
+        else {
+            continue;
+        };
         let dist: f64 = d.iter().zip(&b.descriptors[j]).map(|(&p, &q)| (p as f64 - q as f64).powi(2)).sum::<f64>().sqrt();
         let dang = (kb.angle - k.angle - std::f64::consts::FRAC_PI_2).rem_euclid(std::f64::consts::TAU);
         if dang.min(std::f64::consts::TAU - dang) < 0.1 && dist < 100.0 {

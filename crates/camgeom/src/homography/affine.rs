@@ -47,13 +47,7 @@ impl AffineModel {
 const SINGULAR: f64 = 1e-10;
 
 /// Weighted least-squares fit of `model` to the pairs `idx` (weights `w`, all 1 when `None`).
-fn fit(
-    model: AffineModel,
-    src: &[[f64; 2]],
-    dst: &[[f64; 2]],
-    idx: &[usize],
-    w: Option<&[f64]>,
-) -> Option<Matrix3<f64>> {
+fn fit(model: AffineModel, src: &[[f64; 2]], dst: &[[f64; 2]], idx: &[usize], w: Option<&[f64]>) -> Option<Matrix3<f64>> {
     let weight = |k: usize| w.map_or(1.0, |w| w[k]);
     let (mut sw, mut cs, mut cd) = (0.0, [0.0; 2], [0.0; 2]);
     for (k, &i) in idx.iter().enumerate() {
@@ -92,10 +86,7 @@ fn fit(
             }
             // [a b; c d] = [sux suy; svx svy] [sxx sxy; sxy syy]^-1.
             let (i00, i01, i11) = (syy / det, -sxy / det, sxx / det);
-            [
-                [sux * i00 + suy * i01, sux * i01 + suy * i11],
-                [svx * i00 + svy * i01, svx * i01 + svy * i11],
-            ]
+            [[sux * i00 + suy * i01, sux * i01 + suy * i11], [svx * i00 + svy * i01, svx * i01 + svy * i11]]
         }
         AffineModel::Similarity => {
             if !(spread > 0.0) {
@@ -105,13 +96,8 @@ fn fit(
             [[p, -q], [q, p]]
         }
     };
-    let t = [
-        cd[0] - a[0][0] * cs[0] - a[0][1] * cs[1],
-        cd[1] - a[1][0] * cs[0] - a[1][1] * cs[1],
-    ];
-    let m = Matrix3::new(
-        a[0][0], a[0][1], t[0], a[1][0], a[1][1], t[1], 0.0, 0.0, 1.0,
-    );
+    let t = [cd[0] - a[0][0] * cs[0] - a[0][1] * cs[1], cd[1] - a[1][0] * cs[0] - a[1][1] * cs[1]];
+    let m = Matrix3::new(a[0][0], a[0][1], t[0], a[1][0], a[1][1], t[1], 0.0, 0.0, 1.0);
     m.iter().all(|v| v.is_finite()).then_some(m)
 }
 
@@ -121,11 +107,7 @@ struct AffineEstimator<'a, const SIMILARITY: bool> {
 }
 
 impl<const SIMILARITY: bool> AffineEstimator<'_, SIMILARITY> {
-    const MODEL: AffineModel = if SIMILARITY {
-        AffineModel::Similarity
-    } else {
-        AffineModel::Affine
-    };
+    const MODEL: AffineModel = if SIMILARITY { AffineModel::Similarity } else { AffineModel::Affine };
 }
 
 impl<const SIMILARITY: bool> Estimator for AffineEstimator<'_, SIMILARITY> {
@@ -161,46 +143,26 @@ impl<const SIMILARITY: bool> Estimator for AffineEstimator<'_, SIMILARITY> {
 
     fn chance_rate(&self, m: &Matrix3<f64>, threshold: f64) -> Option<f64> {
         repairing_chance_rate(self.src, self.dst, threshold, |[x, y]| {
-            Some([
-                m[(0, 0)] * x + m[(0, 1)] * y + m[(0, 2)],
-                m[(1, 0)] * x + m[(1, 1)] * y + m[(1, 2)],
-            ])
+            Some([m[(0, 0)] * x + m[(0, 1)] * y + m[(0, 2)], m[(1, 0)] * x + m[(1, 1)] * y + m[(1, 2)]])
         })
     }
 }
 
 fn check(model: AffineModel, src: &[[f64; 2]], dst: &[[f64; 2]]) -> Result<()> {
     if src.len() != dst.len() {
-        return Err(Error::invalid(
-            "dst",
-            format!(
-                "expected as many points as src ({}), got {}",
-                src.len(),
-                dst.len()
-            ),
-        ));
+        return Err(Error::invalid("dst", format!("expected as many points as src ({}), got {}", src.len(), dst.len())));
     }
     check_finite_points("src", src)?;
     check_finite_points("dst", dst)?;
     if src.len() < model.min_pairs() {
-        return Err(Error::not_enough(
-            model.name(),
-            model.min_pairs(),
-            src.len(),
-        ));
+        return Err(Error::not_enough(model.name(), model.min_pairs(), src.len()));
     }
     Ok(())
 }
 
 fn rms(m: &Matrix3<f64>, src: &[[f64; 2]], dst: &[[f64; 2]], inliers: &[bool]) -> f64 {
     let est = AffineEstimator::<false> { src, dst };
-    let (sum, n) = inliers
-        .iter()
-        .enumerate()
-        .filter(|(_, &k)| k)
-        .fold((0.0, 0usize), |(s, n), (i, _)| {
-            (s + est.residual_sq(m, i), n + 1)
-        });
+    let (sum, n) = inliers.iter().enumerate().filter(|(_, &k)| k).fold((0.0, 0usize), |(s, n), (i, _)| (s + est.residual_sq(m, i), n + 1));
     if n > 0 {
         (sum / n as f64).sqrt()
     } else {
@@ -218,12 +180,8 @@ pub fn fit_affine(src: &[[f64; 2]], dst: &[[f64; 2]], model: AffineModel) -> Res
     let idx: Vec<usize> = (0..src.len()).collect();
     let m = fit(model, src, dst, &idx, None).ok_or_else(|| {
         Error::degenerate(match model {
-            AffineModel::Affine => {
-                "the src points are collinear: an affine map needs 3 points not on a line"
-            }
-            AffineModel::Similarity => {
-                "the src points coincide: a similarity needs 2 distinct points"
-            }
+            AffineModel::Affine => "the src points are collinear: an affine map needs 3 points not on a line",
+            AffineModel::Similarity => "the src points coincide: a similarity needs 2 distinct points",
         })
     })?;
     let inliers = vec![true; src.len()];
@@ -243,12 +201,7 @@ pub fn fit_affine(src: &[[f64; 2]], dst: &[[f64; 2]], model: AffineModel) -> Res
 ///
 /// Errors: those of [`fit_affine`] for the pairs, `InvalidArgument` for options out of range,
 /// `NoConsensus` when no model is supported by more pairs than its sample and than chance.
-pub fn find_affine_ransac(
-    src: &[[f64; 2]],
-    dst: &[[f64; 2]],
-    model: AffineModel,
-    options: &RansacOptions,
-) -> Result<HomographyFit> {
+pub fn find_affine_ransac(src: &[[f64; 2]], dst: &[[f64; 2]], model: AffineModel, options: &RansacOptions) -> Result<HomographyFit> {
     check(model, src, dst)?;
     options.check()?;
     let r = match model {
@@ -273,10 +226,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn apply(m: &Matrix3<f64>, p: [f64; 2]) -> [f64; 2] {
-        [
-            m[(0, 0)] * p[0] + m[(0, 1)] * p[1] + m[(0, 2)],
-            m[(1, 0)] * p[0] + m[(1, 1)] * p[1] + m[(1, 2)],
-        ]
+        [m[(0, 0)] * p[0] + m[(0, 1)] * p[1] + m[(0, 2)], m[(1, 0)] * p[0] + m[(1, 1)] * p[1] + m[(1, 2)]]
     }
 
     fn truth(model: AffineModel) -> Matrix3<f64> {
@@ -284,17 +234,7 @@ mod tests {
             AffineModel::Affine => Matrix3::new(0.9, 0.2, 30.0, -0.15, 1.1, 12.0, 0.0, 0.0, 1.0),
             AffineModel::Similarity => {
                 let (s, r) = (1.2f64, 0.4f64);
-                Matrix3::new(
-                    s * r.cos(),
-                    -s * r.sin(),
-                    -20.0,
-                    s * r.sin(),
-                    s * r.cos(),
-                    45.0,
-                    0.0,
-                    0.0,
-                    1.0,
-                )
+                Matrix3::new(s * r.cos(), -s * r.sin(), -20.0, s * r.sin(), s * r.cos(), 45.0, 0.0, 0.0, 1.0)
             }
         }
     }
@@ -308,11 +248,7 @@ mod tests {
             for n in [k, 4] {
                 let f = fit_affine(&src[..n], &dst[..n], model).unwrap();
                 // Closed-form solve on centred coordinates: rounding error only.
-                assert!(
-                    (f.dst_from_src - truth(model)).norm() < 1e-9,
-                    "{model:?} {n}: {}",
-                    f.dst_from_src
-                );
+                assert!((f.dst_from_src - truth(model)).norm() < 1e-9, "{model:?} {n}: {}", f.dst_from_src);
                 assert!(f.rms_error < 1e-9);
             }
         }
@@ -323,9 +259,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         for model in [AffineModel::Affine, AffineModel::Similarity] {
             let n = 600;
-            let src: Vec<[f64; 2]> = (0..n)
-                .map(|_| [rng.random_range(0.0..800.0), rng.random_range(0.0..600.0)])
-                .collect();
+            let src: Vec<[f64; 2]> = (0..n).map(|_| [rng.random_range(0.0..800.0), rng.random_range(0.0..600.0)]).collect();
             let mut dst: Vec<[f64; 2]> = src.iter().map(|&p| apply(&truth(model), p)).collect();
             let mut inlier = vec![true; n];
             for (i, d) in dst.iter_mut().enumerate() {
@@ -339,13 +273,7 @@ mod tests {
                 }
             }
             let f = find_affine_ransac(&src, &dst, model, &RansacOptions::default()).unwrap();
-            let (si, di): (Vec<_>, Vec<_>) = src
-                .iter()
-                .zip(&dst)
-                .zip(&inlier)
-                .filter(|(_, &k)| k)
-                .map(|((s, d), _)| (*s, *d))
-                .unzip();
+            let (si, di): (Vec<_>, Vec<_>) = src.iter().zip(&dst).zip(&inlier).filter(|(_, &k)| k).map(|((s, d), _)| (*s, *d)).unzip();
             let ls = fit_affine(&si, &di, model).unwrap();
             let err = |m: &Matrix3<f64>| {
                 si.iter()
@@ -364,12 +292,7 @@ mod tests {
                 err(&f.dst_from_src),
                 err(&ls.dst_from_src)
             );
-            let wrong = f
-                .inliers
-                .iter()
-                .zip(&inlier)
-                .filter(|(a, b)| a != b)
-                .count();
+            let wrong = f.inliers.iter().zip(&inlier).filter(|(a, b)| a != b).count();
             // An outlier lands within 3 px by chance with probability ~28/480000 per pair.
             assert!(wrong <= 3, "{model:?}: {wrong} misclassified");
             assert_eq!(f.dst_from_src.row(2), Matrix3::<f64>::identity().row(2));
@@ -379,40 +302,18 @@ mod tests {
     #[test]
     fn degenerate_and_short_inputs_are_typed_errors() {
         let line = [[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]];
-        assert!(matches!(
-            fit_affine(&line, &line, AffineModel::Affine),
-            Err(Error::Degenerate(_))
-        ));
+        assert!(matches!(fit_affine(&line, &line, AffineModel::Affine), Err(Error::Degenerate(_))));
         // A similarity is determined by points on a line.
         assert!(fit_affine(&line, &line, AffineModel::Similarity).is_ok());
         let same = [[5.0, 5.0]; 3];
-        assert!(matches!(
-            fit_affine(&same, &same, AffineModel::Similarity),
-            Err(Error::Degenerate(_))
-        ));
-        assert!(matches!(
-            fit_affine(&line[..2], &line[..2], AffineModel::Affine),
-            Err(Error::NotEnoughPoints { .. })
-        ));
-        assert!(matches!(
-            fit_affine(&line[..1], &line[..1], AffineModel::Similarity),
-            Err(Error::NotEnoughPoints { .. })
-        ));
-        assert!(matches!(
-            fit_affine(&line, &line[..3], AffineModel::Affine),
-            Err(Error::InvalidArgument { .. })
-        ));
+        assert!(matches!(fit_affine(&same, &same, AffineModel::Similarity), Err(Error::Degenerate(_))));
+        assert!(matches!(fit_affine(&line[..2], &line[..2], AffineModel::Affine), Err(Error::NotEnoughPoints { .. })));
+        assert!(matches!(fit_affine(&line[..1], &line[..1], AffineModel::Similarity), Err(Error::NotEnoughPoints { .. })));
+        assert!(matches!(fit_affine(&line, &line[..3], AffineModel::Affine), Err(Error::InvalidArgument { .. })));
         // Unrelated points: no consensus beyond chance.
         let mut rng = ChaCha8Rng::seed_from_u64(9);
-        let a: Vec<[f64; 2]> = (0..200)
-            .map(|_| [rng.random_range(0.0..800.0), rng.random_range(0.0..600.0)])
-            .collect();
-        let b: Vec<[f64; 2]> = (0..200)
-            .map(|_| [rng.random_range(0.0..800.0), rng.random_range(0.0..600.0)])
-            .collect();
-        assert!(matches!(
-            find_affine_ransac(&a, &b, AffineModel::Affine, &RansacOptions::default()),
-            Err(Error::NoConsensus(_))
-        ));
+        let a: Vec<[f64; 2]> = (0..200).map(|_| [rng.random_range(0.0..800.0), rng.random_range(0.0..600.0)]).collect();
+        let b: Vec<[f64; 2]> = (0..200).map(|_| [rng.random_range(0.0..800.0), rng.random_range(0.0..600.0)]).collect();
+        assert!(matches!(find_affine_ransac(&a, &b, AffineModel::Affine, &RansacOptions::default()), Err(Error::NoConsensus(_))));
     }
 }

@@ -40,12 +40,7 @@ fn triples(p: &[[f64; 2]; 4]) -> [f64; 4] {
 /// `H src_4 = +dst_4` up to a positive factor). `min_det` is the smallest accepted |det| of a
 /// triple of Hartley-normalised points (twice a triangle's area, where the mean distance of the
 /// points to their centroid is sqrt(2)).
-pub(crate) fn four_point(
-    src: &[[f64; 2]; 4],
-    dst: &[[f64; 2]; 4],
-    min_det: f64,
-    oriented: bool,
-) -> Result<Matrix3<f64>, Refusal> {
+pub(crate) fn four_point(src: &[[f64; 2]; 4], dst: &[[f64; 2]; 4], min_det: f64, oriented: bool) -> Result<Matrix3<f64>, Refusal> {
     let ts = Similarity::fit(src.iter()).ok_or(Refusal::Collinear { in_dst: false })?;
     let td = Similarity::fit(dst.iter()).ok_or(Refusal::Collinear { in_dst: true })?;
     let a = src.map(|p| ts.apply(&p));
@@ -71,9 +66,15 @@ pub(crate) fn four_point(
     let ms = Matrix3::new(a[0][0], a[1][0], a[2][0], a[0][1], a[1][1], a[2][1], 1.0, 1.0, 1.0);
     let ms_inv = ms.try_inverse().ok_or(Refusal::Collinear { in_dst: false })?;
     let md = Matrix3::new(
-        b[0][0] * ratio[0], b[1][0] * ratio[1], b[2][0] * ratio[2],
-        b[0][1] * ratio[0], b[1][1] * ratio[1], b[2][1] * ratio[2],
-        ratio[0], ratio[1], ratio[2],
+        b[0][0] * ratio[0],
+        b[1][0] * ratio[1],
+        b[2][0] * ratio[2],
+        b[0][1] * ratio[0],
+        b[1][1] * ratio[1],
+        b[2][1] * ratio[2],
+        ratio[0],
+        ratio[1],
+        ratio[2],
     );
     Ok(td.inverse_matrix() * (md * ms_inv) * ts.matrix())
 }

@@ -33,9 +33,9 @@ pub(crate) mod normalize;
 mod refine;
 mod robust;
 
+use crate::error::check_finite_points;
 use crate::optim::LmOptions;
 use crate::ransac::{ransac, RansacOptions};
-use crate::error::check_finite_points;
 use crate::{Error, Result};
 pub use affine::{find_affine_ransac, fit_affine, AffineModel};
 use minimal::Refusal;
@@ -98,12 +98,7 @@ fn check_invertible(h: &Matrix3<f64>) -> Result<()> {
 /// src_i maps to infinity.
 fn transfer_errors(h: &Matrix3<f64>, src: &[[f64; 2]], dst: &[[f64; 2]]) -> Vec<f64> {
     let (mapped, ok) = apply(h, src);
-    mapped
-        .iter()
-        .zip(&ok)
-        .zip(dst)
-        .map(|((m, &ok), d)| if ok { (m[0] - d[0]).hypot(m[1] - d[1]) } else { f64::INFINITY })
-        .collect()
+    mapped.iter().zip(&ok).zip(dst).map(|((m, &ok), d)| if ok { (m[0] - d[0]).hypot(m[1] - d[1]) } else { f64::INFINITY }).collect()
 }
 
 /// The exact `dst_from_src` of 4 correspondences (pixels): `H src[i] ~ dst[i]` for i = 0..3, to
@@ -188,8 +183,7 @@ pub fn find_homography_ransac(src: &[[f64; 2]], dst: &[[f64; 2]], options: &Rans
     let refine_options = LmOptions { max_iterations: 30, cost_tolerance: 1e-7, ..LmOptions::default() };
     let est = robust::HomographyEstimator::new(src, dst, refine_options);
     let r = ransac(&est, options)?;
-    check_invertible(&r.model)
-        .map_err(|_| Error::NoConsensus("the best model is a singular homography".into()))?;
+    check_invertible(&r.model).map_err(|_| Error::NoConsensus("the best model is a singular homography".into()))?;
     Ok(HomographyFit {
         dst_from_src: normalized(&r.model),
         inliers: r.inliers,

@@ -26,8 +26,7 @@ impl Similarity {
         let (cx, cy) = (sx / n as f64, sy / n as f64);
         // sqrt rather than hypot: coordinates are far from overflow, and hypot is ~10x slower.
         let mean_dist = points.map(|p| ((p[0] - cx).powi(2) + (p[1] - cy).powi(2)).sqrt()).sum::<f64>() / n as f64;
-        (mean_dist > 0.0 && mean_dist.is_finite())
-            .then(|| Similarity { scale: std::f64::consts::SQRT_2 / mean_dist, cx, cy })
+        (mean_dist > 0.0 && mean_dist.is_finite()).then(|| Similarity { scale: std::f64::consts::SQRT_2 / mean_dist, cx, cy })
     }
 
     #[inline]

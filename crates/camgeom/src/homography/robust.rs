@@ -44,7 +44,11 @@ impl<'a> HomographyEstimator<'a> {
                 h[(2, 0)] * p[0] + h[(2, 1)] * p[1] + h[(2, 2)] > 0.0
             })
             .count();
-        if 2 * positive >= idx.len() { h } else { -h }
+        if 2 * positive >= idx.len() {
+            h
+        } else {
+            -h
+        }
     }
 }
 
@@ -131,7 +135,12 @@ impl Estimator for HomographyEstimator<'_> {
 /// destination points (a stretched model from a near-degenerate sample) would otherwise claim
 /// a rate far below that of the models it was chosen among (measured: 9 of 40 sets of random
 /// pairs gave an affine map with one datum beyond its sample).
-pub(crate) fn repairing_chance_rate(src: &[[f64; 2]], dst: &[[f64; 2]], threshold: f64, map: impl Fn([f64; 2]) -> Option<[f64; 2]>) -> Option<f64> {
+pub(crate) fn repairing_chance_rate(
+    src: &[[f64; 2]],
+    dst: &[[f64; 2]],
+    threshold: f64,
+    map: impl Fn([f64; 2]) -> Option<[f64; 2]>,
+) -> Option<f64> {
     let n = src.len();
     if n < 2 {
         return None;
@@ -257,15 +266,23 @@ mod tests {
         // A tight cluster, a wide spread and points on a line: the cell size adapts to each.
         for (n, spread, line) in [(300, 40.0, false), (500, 5000.0, false), (200, 800.0, true)] {
             let src: Vec<[f64; 2]> = (0..n).map(|_| [rng.random_range(0.0..spread), rng.random_range(0.0..spread)]).collect();
-            let dst: Vec<[f64; 2]> =
-                (0..n).map(|_| if line { [rng.random_range(0.0..spread), 7.0] } else { [rng.random_range(0.0..spread), rng.random_range(0.0..spread)] }).collect();
+            let dst: Vec<[f64; 2]> = (0..n)
+                .map(|_| {
+                    if line {
+                        [rng.random_range(0.0..spread), 7.0]
+                    } else {
+                        [rng.random_range(0.0..spread), rng.random_range(0.0..spread)]
+                    }
+                })
+                .collect();
             let est = HomographyEstimator::new(&src, &dst, LmOptions::default());
             for t in [0.5, 3.0, 50.0] {
                 let mut hits = 0;
                 for (i, p) in src.iter().enumerate() {
                     let w = h[(2, 0)] * p[0] + h[(2, 1)] * p[1] + h[(2, 2)];
                     let m = [(h[(0, 0)] * p[0] + h[(0, 1)] * p[1] + h[(0, 2)]) / w, (h[(1, 0)] * p[0] + h[(1, 1)] * p[1] + h[(1, 2)]) / w];
-                    hits += dst.iter().enumerate().filter(|(j, q)| *j != i && (q[0] - m[0]).powi(2) + (q[1] - m[1]).powi(2) < t * t).count();
+                    hits +=
+                        dst.iter().enumerate().filter(|(j, q)| *j != i && (q[0] - m[0]).powi(2) + (q[1] - m[1]).powi(2) < t * t).count();
                 }
                 let (lo, hi) = dst.iter().fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), q| {
                     ([lo[0].min(q[0]), lo[1].min(q[1])], [hi[0].max(q[0]), hi[1].max(q[1])])

@@ -341,8 +341,7 @@ impl BrownConrady {
 
 impl LensModel for BrownConrady {
     const NAME: &'static str = "brown_conrady";
-    const COEFFS: &'static [&'static str] =
-        &["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tau_x", "tau_y"];
+    const COEFFS: &'static [&'static str] = &["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tau_x", "tau_y"];
     const DEFAULTS: &'static [f64] = &[0.0; 14];
     const WIDE: bool = false;
 
@@ -508,13 +507,11 @@ mod tests {
 
     #[test]
     fn block_and_scalar_inversions_agree() {
-        for c in [
-            &[-0.3, 0.0, 0.001, -0.002, 0.0][..],
-            &[-0.3, 0.1, 0.0, 0.0][..],
-            &[-0.25, 0.12, 0.0, 0.0, -0.03, 0.05, 0.01, -0.002][..],
-        ] {
+        for c in [&[-0.3, 0.0, 0.001, -0.002, 0.0][..], &[-0.3, 0.1, 0.0, 0.0][..], &[-0.25, 0.12, 0.0, 0.0, -0.03, 0.05, 0.01, -0.002][..]]
+        {
             let m = bc(c);
-            let pts: Vec<[f64; 2]> = (0..37).map(|i| [0.02 * i as f64 - 0.4, 0.3 - 0.015 * i as f64]).chain([[0.9, 0.0], [0.0, 0.0]]).collect();
+            let pts: Vec<[f64; 2]> =
+                (0..37).map(|i| [0.02 * i as f64 - 0.4, 0.3 - 0.015 * i as f64]).chain([[0.9, 0.0], [0.0, 0.0]]).collect();
             for ch in pts.chunks(LANES) {
                 let mut out = [None; LANES];
                 m.ideal_from_distorted_block(ch, &mut out[..ch.len()]);

@@ -99,11 +99,7 @@ impl LensModel for Fov {
             return None;
         }
         // r / r_d = tan(r_d omega) / (r_d a)
-        let k = if t < 1e-4 {
-            (1.0 + t * t / 3.0 + 2.0 * t.powi(4) / 15.0) / self.a_over_omega
-        } else {
-            t.tan() / (rd * self.a)
-        };
+        let k = if t < 1e-4 { (1.0 + t * t / 3.0 + 2.0 * t.powi(4) / 15.0) / self.a_over_omega } else { t.tan() / (rd * self.a) };
         Some(ray_from_normalized(d[0] * k, d[1] * k))
     }
 

@@ -125,7 +125,13 @@ pub fn invert_increasing(target: f64, start: f64, hi: f64, f_df: impl Fn(f64) ->
             width = up - lo;
         }
         if !(next > lo && next < up) || slow {
-            next = if lo > 0.0 && up > 4.0 * lo { (lo * up).sqrt() } else if lo == 0.0 && up > 1.0 { up / 4.0 } else { 0.5 * (lo + up) };
+            next = if lo > 0.0 && up > 4.0 * lo {
+                (lo * up).sqrt()
+            } else if lo == 0.0 && up > 1.0 {
+                up / 4.0
+            } else {
+                0.5 * (lo + up)
+            };
         }
         t = next;
     }

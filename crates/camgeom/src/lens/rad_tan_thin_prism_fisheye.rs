@@ -135,7 +135,8 @@ impl LensModel for RadTanThinPrismFisheye {
                 row[k] = j[0] * u[0] * tp + j[1] * u[1] * tp;
             }
         }
-        let rest: [[f64; 2]; 6] = [[s + 2.0 * x * x, 2.0 * x * y], [2.0 * x * y, s + 2.0 * y * y], [s, 0.0], [s * s, 0.0], [0.0, s], [0.0, s * s]];
+        let rest: [[f64; 2]; 6] =
+            [[s + 2.0 * x * x, 2.0 * x * y], [2.0 * x * y, s + 2.0 * y * y], [s, 0.0], [s * s, 0.0], [0.0, s], [0.0, s * s]];
         for i in 0..2 {
             for (k, col) in rest.iter().enumerate() {
                 d_coeffs[i][6 + k] = col[i];
@@ -149,10 +150,15 @@ impl LensModel for RadTanThinPrismFisheye {
     }
 
     fn unproject(&self, d: [f64; 2]) -> Option<[f64; 3]> {
-        let u = newton2(d, self.radial_start(d)?, |u| self.distort_jac(u), |u| {
-            let t = u[0] * u[0] + u[1] * u[1];
-            self.radial(t).0 > 0.0 && t.sqrt() <= self.theta_max
-        })?;
+        let u = newton2(
+            d,
+            self.radial_start(d)?,
+            |u| self.distort_jac(u),
+            |u| {
+                let t = u[0] * u[0] + u[1] * u[1];
+                self.radial(t).0 > 0.0 && t.sqrt() <= self.theta_max
+            },
+        )?;
         ray_from_fisheye(u, u[0].hypot(u[1]))
     }
 

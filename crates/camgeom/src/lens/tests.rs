@@ -116,7 +116,10 @@ fn jacobians_match_central_differences() {
             let Some(d) = lens.project_jacobian(&p, &mut jp, &mut jc) else { continue };
             let q = lens.project(&p).unwrap();
             // the same map, evaluated in another order: rounding apart
-            assert!((q[0] - d[0]).abs().max((q[1] - d[1]).abs()) <= 8.0 * f64::EPSILON * (1.0 + d[0].abs().max(d[1].abs())), "{lens:?}: project_jacobian and project differ at {p:?}");
+            assert!(
+                (q[0] - d[0]).abs().max((q[1] - d[1]).abs()) <= 8.0 * f64::EPSILON * (1.0 + d[0].abs().max(d[1].abs())),
+                "{lens:?}: project_jacobian and project differ at {p:?}"
+            );
             let rowp: [f64; 2] = std::array::from_fn(|i| jp[i].iter().fold(0.0f64, |m, v| m.max(v.abs())));
             for k in 0..3 {
                 let h = 1e-5 * p.iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -124,7 +127,9 @@ fn jacobians_match_central_differences() {
                     let mut a = p;
                     a[k] += t;
                     lens.project(&a)
-                }) else { continue };
+                }) else {
+                    continue;
+                };
                 for i in 0..2 {
                     assert!(close(fd[i], jp[i][k], rowp[i], d[i], h), "{lens:?} d{i}/dp{k} at {p:?}: fd {} vs {}", fd[i], jp[i][k]);
                 }
@@ -140,9 +145,17 @@ fn jacobians_match_central_differences() {
                     let mut a = coeffs.clone();
                     a[s] += t;
                     kind.lens(&a).ok()?.project(&p)
-                }) else { continue };
+                }) else {
+                    continue;
+                };
                 for i in 0..2 {
-                    assert!(close(fd[i], jc[i][s], rowc[i], d[i], h), "{lens:?} d{i}/d{} at {p:?}: fd {} vs {}", kind.coefficient_names()[s], fd[i], jc[i][s]);
+                    assert!(
+                        close(fd[i], jc[i][s], rowc[i], d[i], h),
+                        "{lens:?} d{i}/d{} at {p:?}: fd {} vs {}",
+                        kind.coefficient_names()[s],
+                        fd[i],
+                        jc[i][s]
+                    );
                 }
             }
         }

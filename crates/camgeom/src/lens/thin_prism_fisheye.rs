@@ -39,8 +39,14 @@ impl ThinPrismFisheye {
         let (f, df) = self.radial(t);
         let d = [x * f + 2.0 * p1 * x * y + p2 * (t + 2.0 * x * x) + sx * t, y * f + 2.0 * p2 * x * y + p1 * (t + 2.0 * y * y) + sy * t];
         let j = [
-            [f + 2.0 * x * x * df + 2.0 * p1 * y + 6.0 * p2 * x + 2.0 * sx * x, 2.0 * x * y * df + 2.0 * p1 * x + 2.0 * p2 * y + 2.0 * sx * y],
-            [2.0 * x * y * df + 2.0 * p2 * y + 2.0 * p1 * x + 2.0 * sy * x, f + 2.0 * y * y * df + 2.0 * p2 * x + 6.0 * p1 * y + 2.0 * sy * y],
+            [
+                f + 2.0 * x * x * df + 2.0 * p1 * y + 6.0 * p2 * x + 2.0 * sx * x,
+                2.0 * x * y * df + 2.0 * p1 * x + 2.0 * p2 * y + 2.0 * sx * y,
+            ],
+            [
+                2.0 * x * y * df + 2.0 * p2 * y + 2.0 * p1 * x + 2.0 * sy * x,
+                f + 2.0 * y * y * df + 2.0 * p2 * x + 6.0 * p1 * y + 2.0 * sy * y,
+            ],
         ];
         (d, j)
     }
@@ -121,10 +127,15 @@ impl LensModel for ThinPrismFisheye {
     }
 
     fn unproject(&self, d: [f64; 2]) -> Option<[f64; 3]> {
-        let u = newton2(d, self.radial_start(d)?, |u| self.distort(u), |u| {
-            let t = u[0] * u[0] + u[1] * u[1];
-            self.radial(t).0 > 0.0 && t.sqrt() <= self.theta_max
-        })?;
+        let u = newton2(
+            d,
+            self.radial_start(d)?,
+            |u| self.distort(u),
+            |u| {
+                let t = u[0] * u[0] + u[1] * u[1];
+                self.radial(t).0 > 0.0 && t.sqrt() <= self.theta_max
+            },
+        )?;
         ray_from_fisheye(u, u[0].hypot(u[1]))
     }
 

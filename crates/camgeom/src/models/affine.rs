@@ -33,10 +33,7 @@ impl AffineCamera {
         // rounding in a matrix computed as a product.
         let tol = 1e-12 * m.norm();
         if w == 0.0 || last.iter().any(|v| v.abs() > tol) {
-            return Err(Error::invalid(
-                "matrix",
-                format!("expected an affine camera, last row (0, 0, 0, w != 0), got {:?}, {w}", last),
-            ));
+            return Err(Error::invalid("matrix", format!("expected an affine camera, last row (0, 0, 0, w != 0), got {:?}, {w}", last)));
         }
         let a = m.fixed_view::<2, 3>(0, 0) / w;
         let b = m.fixed_view::<2, 1>(0, 3) / w;
@@ -79,16 +76,9 @@ impl CameraKind for AffineCamera {
 
 /// Checks shared by the affine and weak-perspective estimators: equal counts, >= 4 pairs, finite,
 /// world points not coplanar. Returns the centroids and the centred world points' 3x3 scatter.
-pub(crate) fn check_pairs(
-    what: &str,
-    points_world: &[[f64; 3]],
-    pixels: &[[f64; 2]],
-) -> Result<(Vector3<f64>, Vector2<f64>)> {
+pub(crate) fn check_pairs(what: &str, points_world: &[[f64; 3]], pixels: &[[f64; 2]]) -> Result<(Vector3<f64>, Vector2<f64>)> {
     if points_world.len() != pixels.len() {
-        return Err(Error::invalid(
-            "pixels",
-            format!("expected one pixel per world point ({}), got {}", points_world.len(), pixels.len()),
-        ));
+        return Err(Error::invalid("pixels", format!("expected one pixel per world point ({}), got {}", points_world.len(), pixels.len())));
     }
     if points_world.len() < 4 {
         return Err(Error::not_enough(what, 4, points_world.len()));
@@ -127,11 +117,8 @@ pub fn estimate_affine_camera(points_world: &[[f64; 3]], pixels: &[[f64; 2]]) ->
     let n = points_world.len();
     let x = nalgebra::DMatrix::from_fn(n, 3, |i, j| points_world[i][j] - cw[j]);
     let y = nalgebra::DMatrix::from_fn(n, 2, |i, j| pixels[i][j] - cp[j]);
-    let svd = crate::linalg::svd(x, true, true)
-        .ok_or_else(|| Error::degenerate("estimate_affine_camera: the centred points overflow"))?;
-    let at = svd
-        .solve(&y, 0.0)
-        .map_err(|e| Error::degenerate(format!("estimate_affine_camera: {e}")))?;
+    let svd = crate::linalg::svd(x, true, true).ok_or_else(|| Error::degenerate("estimate_affine_camera: the centred points overflow"))?;
+    let at = svd.solve(&y, 0.0).map_err(|e| Error::degenerate(format!("estimate_affine_camera: {e}")))?;
     let a = Matrix2x3::from_fn(|i, j| at[(j, i)]);
     let b = cp - a * cw;
     AffineCamera::new(a, b)
@@ -144,11 +131,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn truth() -> AffineCamera {
-        AffineCamera::new(
-            Matrix2x3::new(120.0, 5.0, -30.0, -4.0, 118.0, 20.0),
-            Vector2::new(320.0, 240.0),
-        )
-        .unwrap()
+        AffineCamera::new(Matrix2x3::new(120.0, 5.0, -30.0, -4.0, 118.0, 20.0), Vector2::new(320.0, 240.0)).unwrap()
     }
 
     fn cloud(rng: &mut ChaCha8Rng, n: usize) -> Vec<[f64; 3]> {
@@ -171,10 +154,7 @@ mod tests {
         let flat = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [2.0, 1.0, 0.0]];
         let (px, _) = truth().project(&flat).unwrap();
         assert!(matches!(estimate_affine_camera(&flat, &px), Err(Error::Degenerate(_))));
-        assert!(matches!(
-            estimate_affine_camera(&flat[..3], &px[..3]),
-            Err(Error::NotEnoughPoints { needed: 4, got: 3, .. })
-        ));
+        assert!(matches!(estimate_affine_camera(&flat[..3], &px[..3]), Err(Error::NotEnoughPoints { needed: 4, got: 3, .. })));
         assert!(matches!(estimate_affine_camera(&flat, &px[..4]), Err(Error::InvalidArgument { .. })));
     }
 

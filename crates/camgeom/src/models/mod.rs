@@ -31,15 +31,12 @@ pub mod weak_perspective;
 pub use affine::{estimate_affine_camera, AffineCamera};
 pub use orthographic::OrthographicCamera;
 pub use projective::ProjectiveCamera;
-pub use weak_perspective::{
-    estimate_weak_perspective_camera, WeakPerspectiveCamera, WeakPerspectiveDiagnostic,
-};
+pub use weak_perspective::{estimate_weak_perspective_camera, WeakPerspectiveCamera, WeakPerspectiveDiagnostic};
 
 use crate::error::{Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
 use nalgebra::{Matrix3, Matrix3x4, Vector3};
-
 
 /// One interface for every camera kind.
 ///

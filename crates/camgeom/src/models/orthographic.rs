@@ -73,8 +73,8 @@ mod tests {
 
     #[test]
     fn depth_is_ignored() {
-        let cam = OrthographicCamera::new(2.0, 3.0, 10.0, 20.0, Rigid3::new(nalgebra::Matrix3::identity(), Vector3::new(1.0, 1.0, 5.0)))
-            .unwrap();
+        let cam =
+            OrthographicCamera::new(2.0, 3.0, 10.0, 20.0, Rigid3::new(nalgebra::Matrix3::identity(), Vector3::new(1.0, 1.0, 5.0))).unwrap();
         assert_eq!(cam.project_point(&[1.0, 2.0, 3.0]), Some([14.0, 29.0]));
         assert_eq!(cam.project_point(&[1.0, 2.0, -300.0]), Some([14.0, 29.0]));
         assert!(OrthographicCamera::new(0.0, 1.0, 0.0, 0.0, Rigid3::identity()).is_err());

@@ -144,11 +144,7 @@ pub fn homography_from_plane(camera1: &Matrix3x4<f64>, camera2: &Matrix3x4<f64>,
 /// `mask[i]` is false (point NaN) where the ray is parallel to the plane or meets it behind the
 /// camera. Degenerate if the camera sees the plane edge-on. The camera is a 3x4 matrix
 /// (perspective or affine, any scale).
-pub fn backproject_to_plane(
-    camera: &Matrix3x4<f64>,
-    frame: &PlaneFrame,
-    pixels: &[[f64; 2]],
-) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
+pub fn backproject_to_plane(camera: &Matrix3x4<f64>, frame: &PlaneFrame, pixels: &[[f64; 2]]) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
     check_matrix("camera", camera)?;
     let plane_from_image = invertible("camera", &image_from_plane(camera, frame)?)?;
     // Affine cameras have no "behind"; perspective ones have a depth sign.
@@ -174,7 +170,11 @@ pub fn backproject_to_plane(
 /// with the plane. World points (world frame, world units); `mask[i]` false (point NaN) where the
 /// pixel has no ray, the ray is parallel to the plane or meets it behind the camera. Degenerate if
 /// the camera's centre lies on the plane (every ray meets it there or nowhere).
-pub fn backproject_camera_to_plane(camera: &crate::camera::Camera, frame: &PlaneFrame, pixels: &[[f64; 2]]) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
+pub fn backproject_camera_to_plane(
+    camera: &crate::camera::Camera,
+    frame: &PlaneFrame,
+    pixels: &[[f64; 2]],
+) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
     let n = frame.normal();
     let c = Vector3::from(camera.center());
     let dist = n.dot(&(frame.origin - c));

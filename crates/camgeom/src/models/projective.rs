@@ -48,8 +48,7 @@ impl CameraKind for ProjectiveCamera {
     }
 
     fn parameters(&self) -> Vec<(&'static str, f64)> {
-        const NAMES: [&str; 12] =
-            ["m11", "m12", "m13", "m14", "m21", "m22", "m23", "m24", "m31", "m32", "m33", "m34"];
+        const NAMES: [&str; 12] = ["m11", "m12", "m13", "m14", "m21", "m22", "m23", "m24", "m31", "m32", "m33", "m34"];
         NAMES.iter().enumerate().map(|(i, n)| (*n, self.m[(i / 4, i % 4)])).collect()
     }
 }

@@ -57,10 +57,7 @@ fn check_inputs(cameras: &[Matrix3x4<f64>], pixels: &[&[[f64; 2]]], options: &Tr
         return Err(Error::invalid("cameras", format!("expected at least 2 cameras, got {}", cameras.len())));
     }
     if pixels.len() != cameras.len() {
-        return Err(Error::invalid(
-            "pixels",
-            format!("expected one pixel array per camera ({}), got {}", cameras.len(), pixels.len()),
-        ));
+        return Err(Error::invalid("pixels", format!("expected one pixel array per camera ({}), got {}", cameras.len(), pixels.len())));
     }
     let n = pixels[0].len();
     if let Some(i) = pixels.iter().position(|p| p.len() != n) {
@@ -253,7 +250,13 @@ fn parallax(cams: &Cameras, x: &Vector3<f64>) -> f64 {
     best
 }
 
-fn assess(cams: &Cameras, pixels: &[&[[f64; 2]]], j: usize, x: Option<Vector3<f64>>, options: &TriangulationOptions) -> ([f64; 3], f64, f64, bool, bool) {
+fn assess(
+    cams: &Cameras,
+    pixels: &[&[[f64; 2]]],
+    j: usize,
+    x: Option<Vector3<f64>>,
+    options: &TriangulationOptions,
+) -> ([f64; 3], f64, f64, bool, bool) {
     let Some(x) = x else {
         return ([f64::NAN; 3], f64::NAN, 0.0, false, false);
     };
@@ -269,11 +272,7 @@ fn assess(cams: &Cameras, pixels: &[&[[f64; 2]]], j: usize, x: Option<Vector3<f6
 const PARALLEL_MIN_POINTS: usize = 512;
 
 pub(crate) fn collect(n: usize, f: impl Fn(usize) -> ([f64; 3], f64, f64, bool, bool) + Sync) -> Triangulation {
-    let rows: Vec<_> = if n >= PARALLEL_MIN_POINTS {
-        (0..n).into_par_iter().map(&f).collect()
-    } else {
-        (0..n).map(&f).collect()
-    };
+    let rows: Vec<_> = if n >= PARALLEL_MIN_POINTS { (0..n).into_par_iter().map(&f).collect() } else { (0..n).map(&f).collect() };
     let mut t = Triangulation {
         points_world: Vec::with_capacity(n),
         reprojection_error: Vec::with_capacity(n),
@@ -299,10 +298,15 @@ pub(crate) fn collect(n: usize, f: impl Fn(usize) -> ([f64; 3], f64, f64, bool, 
 pub fn triangulate_points(cameras: &[Matrix3x4<f64>], pixels: &[&[[f64; 2]]], options: &TriangulationOptions) -> Result<Triangulation> {
     let (cams, n) = check_inputs(cameras, pixels, options)?;
     let tn: Vec<Matrix3<f64>> = pixels.iter().map(|p| normaliser(p)).collect();
-    let pn: Vec<Matrix3x4<f64>> = cams.p.iter().zip(&tn).map(|(p, t)| {
-        let q = t * p;
-        q / q.norm()
-    }).collect();
+    let pn: Vec<Matrix3x4<f64>> = cams
+        .p
+        .iter()
+        .zip(&tn)
+        .map(|(p, t)| {
+            let q = t * p;
+            q / q.norm()
+        })
+        .collect();
     Ok(collect(n, |j| {
         let h = dlt(&pn, &tn, pixels, j);
         // The homogeneous coordinate negligible against the rest: the rays meet at infinity.
@@ -356,7 +360,8 @@ mod tests {
 
     fn data(n: usize, seed: u64) -> (Vec<[f64; 3]>, Vec<Vec<[f64; 2]>>) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let pts: Vec<[f64; 3]> = (0..n).map(|_| [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)]).collect();
+        let pts: Vec<[f64; 3]> =
+            (0..n).map(|_| [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)]).collect();
         let px = cams().iter().map(|c| c.project(&pts).unwrap().0).collect();
         (pts, px)
     }

@@ -26,35 +26,18 @@ struct Views<'a> {
     rays: Vec<Vec<Option<Vector3<f64>>>>,
 }
 
-fn check_views<'a>(
-    cameras: &'a [Camera],
-    pixels: &[&[[f64; 2]]],
-    options: &TriangulationOptions,
-) -> Result<(Views<'a>, usize)> {
+fn check_views<'a>(cameras: &'a [Camera], pixels: &[&[[f64; 2]]], options: &TriangulationOptions) -> Result<(Views<'a>, usize)> {
     if cameras.len() < 2 {
-        return Err(Error::invalid(
-            "cameras",
-            format!("expected at least 2 cameras, got {}", cameras.len()),
-        ));
+        return Err(Error::invalid("cameras", format!("expected at least 2 cameras, got {}", cameras.len())));
     }
     if pixels.len() != cameras.len() {
-        return Err(Error::invalid(
-            "pixels",
-            format!(
-                "expected one pixel array per camera ({}), got {}",
-                cameras.len(),
-                pixels.len()
-            ),
-        ));
+        return Err(Error::invalid("pixels", format!("expected one pixel array per camera ({}), got {}", cameras.len(), pixels.len())));
     }
     let n = pixels[0].len();
     if let Some(i) = pixels.iter().position(|p| p.len() != n) {
         return Err(Error::invalid(
             "pixels",
-            format!(
-                "expected the same number of points in every view, view 0 has {n}, view {i} has {}",
-                pixels[i].len()
-            ),
+            format!("expected the same number of points in every view, view 0 has {n}, view {i} has {}", pixels[i].len()),
         ));
     }
     for (i, p) in pixels.iter().enumerate() {
@@ -62,44 +45,21 @@ fn check_views<'a>(
     }
     check_finite("min_parallax", options.min_parallax)?;
     if options.min_parallax < 0.0 {
-        return Err(Error::invalid(
-            "min_parallax",
-            format!(
-                "expected an angle >= 0 in radians, got {}",
-                options.min_parallax
-            ),
-        ));
+        return Err(Error::invalid("min_parallax", format!("expected an angle >= 0 in radians, got {}", options.min_parallax)));
     }
-    let mut v = Views {
-        cams: cameras,
-        r: vec![],
-        t: vec![],
-        centre: vec![],
-        rays: vec![],
-    };
+    let mut v = Views { cams: cameras, r: vec![], t: vec![], centre: vec![], rays: vec![] };
     for (cam, px) in cameras.iter().zip(pixels) {
         v.r.push(cam.cam_from_world.r);
         v.t.push(cam.cam_from_world.t);
         v.centre.push(Vector3::from(cam.center()));
         let (rays, ok) = cam.rays_world(px, "pixels")?;
-        v.rays.push(
-            rays.iter()
-                .zip(&ok)
-                .map(|(r, ok)| ok.then(|| Vector3::from(*r)))
-                .collect(),
-        );
+        v.rays.push(rays.iter().zip(&ok).map(|(r, ok)| ok.then(|| Vector3::from(*r))).collect());
     }
-    let spread = v
-        .centre
-        .iter()
-        .map(|c| (c - v.centre[0]).norm())
-        .fold(0.0, f64::max);
+    let spread = v.centre.iter().map(|c| (c - v.centre[0]).norm()).fold(0.0, f64::max);
     let size = v.centre.iter().map(|c| c.norm()).fold(1.0, f64::max);
     // Centres equal to rounding: no baseline, no point is determined.
     if !(spread > 1e-12 * size) {
-        return Err(Error::degenerate(
-            "triangulation: all cameras have the same centre (no baseline)",
-        ));
+        return Err(Error::degenerate("triangulation: all cameras have the same centre (no baseline)"));
     }
     Ok((v, n))
 }
@@ -126,13 +86,7 @@ fn nearest_to_rays(v: &Views, j: usize) -> Option<Vector3<f64>> {
 
 /// Residuals (pixel - observed) of the point in every view and their Jacobians with respect to
 /// the point; `None` outside a lens's valid domain.
-fn residuals(
-    v: &Views,
-    pixels: &[&[[f64; 2]]],
-    j: usize,
-    x: &Vector3<f64>,
-    jac: Option<&mut [[[f64; 3]; 2]]>,
-) -> Option<f64> {
+fn residuals(v: &Views, pixels: &[&[[f64; 2]]], j: usize, x: &Vector3<f64>, jac: Option<&mut [[[f64; 3]; 2]]>) -> Option<f64> {
     let mut s = 0.0;
     let mut jac = jac;
     for (i, cam) in v.cams.iter().enumerate() {
@@ -145,10 +99,7 @@ fn residuals(
             let d = cam.lens().project_jacobian(&p, &mut dp, &mut dc)?;
             // pixel = (fx dx + skew dy + cx, fy dy + cy); d pixel / d x = K2 dp R
             let g = |row: usize, c: usize| (0..3).map(|m| dp[row][m] * v.r[i][(m, c)]).sum::<f64>();
-            jac[i] = [
-                std::array::from_fn(|c| k.fx * g(0, c) + k.skew * g(1, c)),
-                std::array::from_fn(|c| k.fy * g(1, c)),
-            ];
+            jac[i] = [std::array::from_fn(|c| k.fx * g(0, c) + k.skew * g(1, c)), std::array::from_fn(|c| k.fy * g(1, c))];
             d
         } else {
             cam.lens().project(&p)?
@@ -161,13 +112,7 @@ fn residuals(
 
 /// Levenberg-Marquardt on the point's 3 coordinates; steps leaving a lens's valid domain are
 /// rejected, so the point stays where every camera images it.
-fn refine(
-    v: &Views,
-    pixels: &[&[[f64; 2]]],
-    j: usize,
-    x0: Vector3<f64>,
-    max_iterations: usize,
-) -> Vector3<f64> {
+fn refine(v: &Views, pixels: &[&[[f64; 2]]], j: usize, x0: Vector3<f64>, max_iterations: usize) -> Vector3<f64> {
     let m = v.cams.len();
     let mut jac = vec![[[0.0; 3]; 2]; m];
     let mut x = x0;
@@ -214,8 +159,7 @@ fn refine(
             let cand = x + step;
             match residuals(v, pixels, j, &cand, None) {
                 Some(c) if c <= current => {
-                    let tiny =
-                        step.norm() <= 1e-12 * (1.0 + x.norm()) || current - c <= 1e-15 * current;
+                    let tiny = step.norm() <= 1e-12 * (1.0 + x.norm()) || current - c <= 1e-15 * current;
                     x = cand;
                     current = c;
                     lambda = (lambda * 0.1).max(1e-15);
@@ -245,11 +189,10 @@ fn assess(
     // in the lens's domain and on the ray's side (not the mirror point behind the centre)
     let in_front = v.cams.iter().enumerate().all(|(i, cam)| {
         let pc = v.r[i] * x + v.t[i];
-        let ray_side = v.rays[i][j].map_or(true, |w| w.dot(&(x - v.centre[i])) > 0.0);
+        let ray_side = v.rays[i][j].is_none_or(|w| w.dot(&(x - v.centre[i])) > 0.0);
         cam.lens().project(&[pc.x, pc.y, pc.z]).is_some() && ray_side
     });
-    let err = residuals(v, pixels, j, &x, None)
-        .map_or(f64::INFINITY, |c| (c / v.cams.len() as f64).sqrt());
+    let err = residuals(v, pixels, j, &x, None).map_or(f64::INFINITY, |c| (c / v.cams.len() as f64).sqrt());
     let mut par = 0.0f64;
     for a in 0..v.centre.len() {
         for b in a + 1..v.centre.len() {
@@ -267,11 +210,7 @@ fn assess(
 /// reprojection errors through the lenses nearest to it. Errors: fewer than two cameras,
 /// mismatched counts, non-finite pixels, all centres equal (no baseline). A pixel outside its
 /// lens's image (no ray) makes its point invalid (NaN).
-pub fn triangulate_with_cameras(
-    cameras: &[Camera],
-    pixels: &[&[[f64; 2]]],
-    options: &TriangulationOptions,
-) -> Result<Triangulation> {
+pub fn triangulate_with_cameras(cameras: &[Camera], pixels: &[&[[f64; 2]]], options: &TriangulationOptions) -> Result<Triangulation> {
     let (v, n) = check_views(cameras, pixels, options)?;
     Ok(collect(n, |j| {
         let x = nearest_to_rays(&v, j);
@@ -294,22 +233,12 @@ pub fn refine_with_cameras(
 ) -> Result<Triangulation> {
     let (v, n) = check_views(cameras, pixels, options)?;
     if points_world.len() != n {
-        return Err(Error::invalid(
-            "points_world",
-            format!(
-                "expected {n} points (one per pixel), got {}",
-                points_world.len()
-            ),
-        ));
+        return Err(Error::invalid("points_world", format!("expected {n} points (one per pixel), got {}", points_world.len())));
     }
     crate::error::check_finite_points("points_world", points_world)?;
     Ok(collect(n, |j| {
         let x0 = Vector3::from(points_world[j]);
-        let x = if options.refine {
-            refine(&v, pixels, j, x0, options.max_iterations)
-        } else {
-            x0
-        };
+        let x = if options.refine { refine(&v, pixels, j, x0, options.max_iterations) } else { x0 };
         assess(&v, pixels, j, Some(x), options)
     }))
 }
@@ -323,17 +252,8 @@ mod tests {
     use crate::rotation::matrix_from_rvec;
 
     fn rig(model: CameraModel) -> Vec<Camera> {
-        let poses = [
-            ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0]),
-            ([0.0, 0.3, 0.05], [-1.0, 0.1, 0.2]),
-            ([0.1, -0.25, 0.0], [0.8, -0.2, 0.1]),
-        ];
-        poses
-            .iter()
-            .map(|(rv, t)| {
-                example(model).with_pose(Rigid3::new(matrix_from_rvec(rv), Vector3::from(*t)))
-            })
-            .collect()
+        let poses = [([0.0, 0.0, 0.0], [0.0, 0.0, 0.0]), ([0.0, 0.3, 0.05], [-1.0, 0.1, 0.2]), ([0.1, -0.25, 0.0], [0.8, -0.2, 0.1])];
+        poses.iter().map(|(rv, t)| example(model).with_pose(Rigid3::new(matrix_from_rvec(rv), Vector3::from(*t)))).collect()
     }
 
     #[test]
@@ -344,34 +264,18 @@ mod tests {
             let truth: Vec<[f64; 3]> = (0..60)
                 .map(|i| {
                     let a = i as f64 * 0.7;
-                    [
-                        0.8 * a.sin(),
-                        0.5 * (1.3 * a).cos(),
-                        4.0 + 1.5 * (0.9 * a).sin(),
-                    ]
+                    [0.8 * a.sin(), 0.5 * (1.3 * a).cos(), 4.0 + 1.5 * (0.9 * a).sin()]
                 })
                 .collect();
-            let px: Vec<(Vec<[f64; 2]>, Vec<bool>)> = cams
-                .iter()
-                .map(|c| c.project(&truth, "p").unwrap())
-                .collect();
-            let seen: Vec<usize> = (0..truth.len())
-                .filter(|j| px.iter().all(|(_, ok)| ok[*j]))
-                .collect();
+            let px: Vec<(Vec<[f64; 2]>, Vec<bool>)> = cams.iter().map(|c| c.project(&truth, "p").unwrap()).collect();
+            let seen: Vec<usize> = (0..truth.len()).filter(|j| px.iter().all(|(_, ok)| ok[*j])).collect();
             assert!(seen.len() > 30, "{model:?}");
-            let views: Vec<Vec<[f64; 2]>> = px
-                .iter()
-                .map(|(p, _)| seen.iter().map(|j| p[*j]).collect())
-                .collect();
+            let views: Vec<Vec<[f64; 2]>> = px.iter().map(|(p, _)| seen.iter().map(|j| p[*j]).collect()).collect();
             let slices: Vec<&[[f64; 2]]> = views.iter().map(|v| v.as_slice()).collect();
-            let t =
-                triangulate_with_cameras(&cams, &slices, &TriangulationOptions::default()).unwrap();
+            let t = triangulate_with_cameras(&cams, &slices, &TriangulationOptions::default()).unwrap();
             for (k, j) in seen.iter().enumerate() {
                 assert!(t.valid[k], "{model:?} point {j}");
-                let e: f64 = (0..3)
-                    .map(|c| (t.points_world[k][c] - truth[*j][c]).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
+                let e: f64 = (0..3).map(|c| (t.points_world[k][c] - truth[*j][c]).powi(2)).sum::<f64>().sqrt();
                 // exact pixels: the lens inverses are exact to ~1e-12, the refinement lands on the
                 // zero-residual point; 1e-8 of the 4-unit depth
                 assert!(e < 1e-8, "{model:?} point {j}: {e}");
@@ -385,10 +289,7 @@ mod tests {
         // two OpenCV fisheye cameras looking along +Z; a point 100 degrees off both axes
         let mut cams = rig(CameraModel::OpenCvFisheye);
         cams.truncate(2);
-        cams[1] = cams[0].with_pose(Rigid3::new(
-            Matrix3::identity(),
-            Vector3::new(-0.5, 0.0, 0.0),
-        ));
+        cams[1] = cams[0].with_pose(Rigid3::new(Matrix3::identity(), Vector3::new(-0.5, 0.0, 0.0)));
         let x = [3.0, 0.2, -0.5];
         let px: Vec<Vec<[f64; 2]>> = cams
             .iter()
@@ -401,10 +302,7 @@ mod tests {
         let slices: Vec<&[[f64; 2]]> = px.iter().map(|v| v.as_slice()).collect();
         let t = triangulate_with_cameras(&cams, &slices, &TriangulationOptions::default()).unwrap();
         assert!(t.valid[0] && t.in_front[0]);
-        let e: f64 = (0..3)
-            .map(|c| (t.points_world[0][c] - x[c]).powi(2))
-            .sum::<f64>()
-            .sqrt();
+        let e: f64 = (0..3).map(|c| (t.points_world[0][c] - x[c]).powi(2)).sum::<f64>().sqrt();
         assert!(e < 1e-8, "{e}");
     }
 
@@ -412,23 +310,13 @@ mod tests {
     fn refining_a_perturbed_point_returns_it() {
         let cams = rig(CameraModel::OpenCvFisheye);
         let x = [0.3, -0.2, 4.0];
-        let px: Vec<Vec<[f64; 2]>> = cams
-            .iter()
-            .map(|c| c.project(&[x], "p").unwrap().0)
-            .collect();
+        let px: Vec<Vec<[f64; 2]>> = cams.iter().map(|c| c.project(&[x], "p").unwrap().0).collect();
         let slices: Vec<&[[f64; 2]]> = px.iter().map(|v| v.as_slice()).collect();
         let start = [[0.35, -0.1, 3.7]];
-        let t =
-            refine_with_cameras(&cams, &slices, &start, &TriangulationOptions::default()).unwrap();
-        let e: f64 = (0..3)
-            .map(|c| (t.points_world[0][c] - x[c]).powi(2))
-            .sum::<f64>()
-            .sqrt();
+        let t = refine_with_cameras(&cams, &slices, &start, &TriangulationOptions::default()).unwrap();
+        let e: f64 = (0..3).map(|c| (t.points_world[0][c] - x[c]).powi(2)).sum::<f64>().sqrt();
         assert!(e < 1e-8 && t.valid[0], "{e}");
-        let opts = TriangulationOptions {
-            refine: false,
-            ..Default::default()
-        };
+        let opts = TriangulationOptions { refine: false, ..Default::default() };
         let a = refine_with_cameras(&cams, &slices, &start, &opts).unwrap();
         assert_eq!(a.points_world[0], start[0]);
         assert!(a.reprojection_error[0] > 1.0);
@@ -439,28 +327,17 @@ mod tests {
     fn bad_input_is_refused_and_pixels_outside_the_lens_are_invalid() {
         let cams = rig(CameraModel::OpenCv);
         let p: Vec<[f64; 2]> = vec![[320.0, 240.0]];
-        assert!(
-            triangulate_with_cameras(&cams[..1], &[&p], &TriangulationOptions::default()).is_err()
-        );
-        assert!(
-            triangulate_with_cameras(&cams[..2], &[&p], &TriangulationOptions::default()).is_err()
-        );
+        assert!(triangulate_with_cameras(&cams[..1], &[&p], &TriangulationOptions::default()).is_err());
+        assert!(triangulate_with_cameras(&cams[..2], &[&p], &TriangulationOptions::default()).is_err());
         let same = [cams[0], cams[0]];
-        let e = triangulate_with_cameras(&same, &[&p, &p], &TriangulationOptions::default())
-            .unwrap_err();
+        let e = triangulate_with_cameras(&same, &[&p, &p], &TriangulationOptions::default()).unwrap_err();
         assert!(e.to_string().contains("no baseline"));
         let nan = vec![[f64::NAN, 0.0]];
-        assert!(triangulate_with_cameras(
-            &cams[..2],
-            &[&p, &nan],
-            &TriangulationOptions::default()
-        )
-        .is_err());
+        assert!(triangulate_with_cameras(&cams[..2], &[&p, &nan], &TriangulationOptions::default()).is_err());
         // a pixel far outside a double-sphere lens's image has no ray: the point is NaN, invalid
         let ds = rig(CameraModel::DoubleSphere);
         let far = vec![[1e5, 1e5]];
-        let t = triangulate_with_cameras(&ds[..2], &[&p, &far], &TriangulationOptions::default())
-            .unwrap();
+        let t = triangulate_with_cameras(&ds[..2], &[&p, &far], &TriangulationOptions::default()).unwrap();
         assert!(!t.valid[0] && t.points_world[0][0].is_nan());
     }
 }

@@ -252,15 +252,9 @@ mod tests {
         let (_, pose, c) = cam();
         let centre = pose.origin_of_b_in_a();
         assert!(matches!(project_line(c.matrix(), &centre, &Vector3::x()), Err(Error::Degenerate(_))));
-        assert!(matches!(
-            intrinsics_from_vanishing_points(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]),
-            Err(Error::Degenerate(_))
-        ));
+        assert!(matches!(intrinsics_from_vanishing_points(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]), Err(Error::Degenerate(_))));
         // Obtuse triangle: no orthogonal triple produces it.
-        assert!(matches!(
-            intrinsics_from_vanishing_points(&[[0.0, 0.0], [100.0, 0.0], [50.0, 5.0]]),
-            Err(Error::Degenerate(_))
-        ));
+        assert!(matches!(intrinsics_from_vanishing_points(&[[0.0, 0.0], [100.0, 0.0], [50.0, 5.0]]), Err(Error::Degenerate(_))));
         let along_image = pose.r.row(0).transpose();
         let (v, mask) = vanishing_points(c.matrix(), &[[along_image.x, along_image.y, along_image.z]]).unwrap();
         assert!(!mask[0] && v[0][0].is_nan());

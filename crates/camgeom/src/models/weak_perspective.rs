@@ -54,9 +54,7 @@ impl WeakPerspectiveCamera {
         let c = points_world.iter().fold(Vector3::zeros(), |s, p| s + Vector3::from(*p)) / n;
         let z = cam_from_world.apply(&[c.x, c.y, c.z])[2];
         if z <= 0.0 {
-            return Err(Error::degenerate(format!(
-                "the centroid of the points is at or behind the camera (depth {z})"
-            )));
+            return Err(Error::degenerate(format!("the centroid of the points is at or behind the camera (depth {z})")));
         }
         WeakPerspectiveCamera::new(intrinsics, cam_from_world, z)
     }
@@ -85,10 +83,7 @@ impl WeakPerspectiveCamera {
             };
             dmax = dmax.max(d);
         }
-        Ok(WeakPerspectiveDiagnostic {
-            relative_depth_range: (zmax - zmin) / self.z_bar,
-            max_pixel_difference: dmax,
-        })
+        Ok(WeakPerspectiveDiagnostic { relative_depth_range: (zmax - zmin) / self.z_bar, max_pixel_difference: dmax })
     }
 }
 
@@ -195,8 +190,7 @@ pub fn estimate_weak_perspective_camera(
             let (new_m, new_b) = (m + step[3], b + Vector2::new(step[4], step[5]));
             let new_cost = cost(&new_rot, new_m, &new_b);
             if new_cost <= current {
-                let small = step.norm() < 1e-14 * (1.0 + m.abs() + b.norm())
-                    || current - new_cost <= 1e-15 * current;
+                let small = step.norm() < 1e-14 * (1.0 + m.abs() + b.norm()) || current - new_cost <= 1e-15 * current;
                 rot = new_rot;
                 m = new_m;
                 b = new_b;
@@ -217,9 +211,7 @@ pub fn estimate_weak_perspective_camera(
         }
     }
     if !converged {
-        return Err(Error::NotConverged(
-            "estimate_weak_perspective_camera: 100 Levenberg-Marquardt iterations".into(),
-        ));
+        return Err(Error::NotConverged("estimate_weak_perspective_camera: 100 Levenberg-Marquardt iterations".into()));
     }
     if m <= 0.0 {
         return Err(Error::degenerate("estimate_weak_perspective_camera: the fitted scale f/Z̄ is not positive"));

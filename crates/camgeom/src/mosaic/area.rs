@@ -11,12 +11,7 @@ pub struct Area {
 }
 
 impl Area {
-    pub const EMPTY: Area = Area {
-        x0: 0,
-        y0: 0,
-        x1: 0,
-        y1: 0,
-    };
+    pub const EMPTY: Area = Area { x0: 0, y0: 0, x1: 0, y1: 0 };
 
     pub fn new(x0: i64, y0: i64, x1: i64, y1: i64) -> Area {
         Area { x0, y0, x1, y1 }
@@ -24,12 +19,7 @@ impl Area {
 
     /// `width x height` pixels from (0, 0).
     pub fn of_size(width: usize, height: usize) -> Area {
-        Area {
-            x0: 0,
-            y0: 0,
-            x1: width as i64,
-            y1: height as i64,
-        }
+        Area { x0: 0, y0: 0, x1: width as i64, y1: height as i64 }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -50,12 +40,7 @@ impl Area {
 
     /// The common part (possibly empty).
     pub fn intersect(&self, o: &Area) -> Area {
-        Area {
-            x0: self.x0.max(o.x0),
-            y0: self.y0.max(o.y0),
-            x1: self.x1.min(o.x1),
-            y1: self.y1.min(o.y1),
-        }
+        Area { x0: self.x0.max(o.x0), y0: self.y0.max(o.y0), x1: self.x1.min(o.x1), y1: self.y1.min(o.y1) }
     }
 
     /// The smallest rectangle holding both (an empty one is ignored).
@@ -66,22 +51,12 @@ impl Area {
         if o.is_empty() {
             return *self;
         }
-        Area {
-            x0: self.x0.min(o.x0),
-            y0: self.y0.min(o.y0),
-            x1: self.x1.max(o.x1),
-            y1: self.y1.max(o.y1),
-        }
+        Area { x0: self.x0.min(o.x0), y0: self.y0.min(o.y0), x1: self.x1.max(o.x1), y1: self.y1.max(o.y1) }
     }
 
     /// Grown by `d` pixels on every side.
     pub fn dilate(&self, d: i64) -> Area {
-        Area {
-            x0: self.x0 - d,
-            y0: self.y0 - d,
-            x1: self.x1 + d,
-            y1: self.y1 + d,
-        }
+        Area { x0: self.x0 - d, y0: self.y0 - d, x1: self.x1 + d, y1: self.y1 + d }
     }
 
     /// Whether pixel (x, y) is inside.

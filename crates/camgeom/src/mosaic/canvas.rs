@@ -32,19 +32,10 @@ pub struct Rect {
 /// image's pixel plane mapped by `ref_from_image` (`lo = -0.5` is the images's full area).
 /// Refuses a homography that sends part of that region to infinity or through it (the
 /// footprint would be unbounded): `Error::Degenerate`.
-pub fn footprint_corners(
-    ref_from_image: &Matrix3<f64>,
-    width: usize,
-    height: usize,
-    lo: f64,
-    index: usize,
-) -> Result<[[f64; 2]; 4]> {
+pub fn footprint_corners(ref_from_image: &Matrix3<f64>, width: usize, height: usize, lo: f64, index: usize) -> Result<[[f64; 2]; 4]> {
     let (x1, y1) = (width as f64 - 1.0 - lo, height as f64 - 1.0 - lo);
     let corners = [[lo, lo], [x1, lo], [x1, y1], [lo, y1]];
-    let ws: Vec<f64> = corners
-        .iter()
-        .map(|c| (ref_from_image * Vector3::new(c[0], c[1], 1.0)).z)
-        .collect();
+    let ws: Vec<f64> = corners.iter().map(|c| (ref_from_image * Vector3::new(c[0], c[1], 1.0)).z).collect();
     // w is affine over the image, so one sign at the four corners means one sign everywhere.
     let scale = ref_from_image.abs().max();
     let all_pos = ws.iter().all(|&w| w > 1e-12 * scale);
@@ -127,21 +118,12 @@ impl Canvas {
         if x1 < x0 || y1 < y0 {
             return None;
         }
-        Some(Rect {
-            x0: x0 as usize,
-            y0: y0 as usize,
-            width: (x1 - x0 + 1) as usize,
-            height: (y1 - y0 + 1) as usize,
-        })
+        Some(Rect { x0: x0 as usize, y0: y0 as usize, width: (x1 - x0 + 1) as usize, height: (y1 - y0 + 1) as usize })
     }
 
     /// `canvas_from_ref`: the translation by `-offset`.
     pub fn canvas_from_ref(&self) -> Matrix3<f64> {
-        Matrix3::new(
-            1.0, 0.0, -self.offset[0] as f64,
-            0.0, 1.0, -self.offset[1] as f64,
-            0.0, 0.0, 1.0,
-        )
+        Matrix3::new(1.0, 0.0, -self.offset[0] as f64, 0.0, 1.0, -self.offset[1] as f64, 0.0, 0.0, 1.0)
     }
 }
 

@@ -31,10 +31,7 @@ pub(crate) fn composite_tile<T: Pixel>(job: &TileJob<'_, T>, core: Area) -> Resu
         let gain = &plan.gains_f32[layer.image];
         let c = layer.samples.values.channels();
         let (lw, cw) = (layer.area.width(), core.width());
-        let (ox, oy) = (
-            (layer.area.x0 - core.x0) as usize,
-            (layer.area.y0 - core.y0) as usize,
-        );
+        let (ox, oy) = ((layer.area.x0 - core.x0) as usize, (layer.area.y0 - core.y0) as usize);
         let mut orow = vec![1f32; lw];
         for r in 0..layer.area.height() {
             let vals = &layer.samples.values.data()[r * lw * c..(r + 1) * lw * c];
@@ -76,11 +73,7 @@ pub(crate) fn composite_tile<T: Pixel>(job: &TileJob<'_, T>, core: Area) -> Resu
     let out_c = plan.output_channels();
     let opaque = T::from_f32(plan.full_range);
     let mut out = vec![T::default(); n * out_c];
-    for ((px, (v, &w)), &c) in out
-        .chunks_exact_mut(out_c)
-        .zip(acc.chunks_exact(colour).zip(&wsum))
-        .zip(&covered)
-    {
+    for ((px, (v, &w)), &c) in out.chunks_exact_mut(out_c).zip(acc.chunks_exact(colour).zip(&wsum)).zip(&covered) {
         if !c || w <= 0.0 {
             continue;
         }

@@ -46,23 +46,14 @@ pub(crate) fn gain_step(width: usize, height: usize) -> usize {
 /// are multiples of `step` (colour channels only, values as sampled, before any gain). Made
 /// tile by tile (tiles of `tile * step` canvas pixels), summed in tile order: the same numbers
 /// on any number of threads.
-pub(crate) fn overlaps<T: Pixel>(
-    job: &TileJob<'_, T>,
-    step: usize,
-    tile: usize,
-) -> Result<Vec<Overlap>> {
+pub(crate) fn overlaps<T: Pixel>(job: &TileJob<'_, T>, step: usize, tile: usize) -> Result<Vec<Overlap>> {
     let plan = job.plan;
     let colour = plan.colour;
     let span = tile * step;
-    let (nx, ny) = (
-        plan.width.div_ceil(span) as i64,
-        plan.height.div_ceil(span) as i64,
-    );
+    let (nx, ny) = (plan.width.div_ceil(span) as i64, plan.height.div_ceil(span) as i64);
     let span = span as i64;
     let tiles: Vec<Area> = (0..ny)
-        .flat_map(|ty| {
-            (0..nx).map(move |tx| Area::new(tx * span, ty * span, (tx + 1) * span, (ty + 1) * span))
-        })
+        .flat_map(|ty| (0..nx).map(move |tx| Area::new(tx * span, ty * span, (tx + 1) * span, (ty + 1) * span)))
         .map(|a| a.intersect(&plan.canvas()))
         .collect();
     let s = step as i64;
@@ -71,10 +62,7 @@ pub(crate) fn overlaps<T: Pixel>(
         .map(|area| {
             // The grid of multiples of step inside the tile.
             let (gx, gy) = (area.x0.div_euclid(s) * s, area.y0.div_euclid(s) * s);
-            let (gx, gy) = (
-                if gx < area.x0 { gx + s } else { gx },
-                if gy < area.y0 { gy + s } else { gy },
-            );
+            let (gx, gy) = (if gx < area.x0 { gx + s } else { gx }, if gy < area.y0 { gy + s } else { gy });
             let grid = Grid {
                 x0: gx,
                 y0: gy,
@@ -88,10 +76,7 @@ pub(crate) fn overlaps<T: Pixel>(
             let mut layers = Vec::new();
             for (i, (p, img)) in plan.placed.iter().zip(job.images).enumerate() {
                 if p.reaches(area) {
-                    layers.push((
-                        i,
-                        p.sample(img, &grid, Border::Transparent, plan.interpolation, false)?,
-                    ));
+                    layers.push((i, p.sample(img, &grid, Border::Transparent, plan.interpolation, false)?));
                 }
             }
             let mut out = Vec::new();
@@ -99,13 +84,7 @@ pub(crate) fn overlaps<T: Pixel>(
                 for b in a + 1..layers.len() {
                     let ((i, sa), (j, sb)) = (&layers[a], &layers[b]);
                     let (ca, cb) = (sa.values.channels(), sb.values.channels());
-                    let mut o = Overlap {
-                        i: *i,
-                        j: *j,
-                        count: 0.0,
-                        sum_i: vec![0.0; colour],
-                        sum_j: vec![0.0; colour],
-                    };
+                    let mut o = Overlap { i: *i, j: *j, count: 0.0, sum_i: vec![0.0; colour], sum_j: vec![0.0; colour] };
                     for (k, (&ma, &mb)) in sa.mask.iter().zip(&sb.mask).enumerate() {
                         if ma && mb {
                             o.count += 1.0;
@@ -181,13 +160,10 @@ pub(crate) fn gains(
                 b[k] = 1.0;
             }
         }
-        let g = a.cholesky().map(|ch| ch.solve(&b)).ok_or_else(|| {
-            Error::degenerate("gain compensation: the overlap system is singular")
-        })?;
+        let g =
+            a.cholesky().map(|ch| ch.solve(&b)).ok_or_else(|| Error::degenerate("gain compensation: the overlap system is singular"))?;
         if g.iter().any(|v| !v.is_finite() || *v <= 0.0) {
-            return Err(Error::degenerate(
-                "gain compensation gave a non-positive gain",
-            ));
+            return Err(Error::degenerate("gain compensation gave a non-positive gain"));
         }
         for k in 0..n {
             out[k][s] = g[k];
@@ -202,13 +178,7 @@ mod tests {
 
     /// The overlap of two images of means m and gain * m over `count` pixels.
     fn pair(m: f64, gain: f64, count: f64, channels: usize) -> Overlap {
-        Overlap {
-            i: 0,
-            j: 1,
-            count,
-            sum_i: vec![m * count; channels],
-            sum_j: vec![gain * m * count; channels],
-        }
+        Overlap { i: 0, j: 1, count, sum_i: vec![m * count; channels], sum_j: vec![gain * m * count; channels] }
     }
 
     #[test]
@@ -225,12 +195,7 @@ mod tests {
         // The 2x2 system written out by hand for means m and 1.3 m.
         let (m1, m2) = (80.0, 104.0);
         let (p, q) = (1.0 / (sn * sn), 1.0 / (sg * sg));
-        let a = nalgebra::Matrix2::new(
-            2.0 * m1 * m1 * p + q,
-            -2.0 * m1 * m2 * p,
-            -2.0 * m1 * m2 * p,
-            2.0 * m2 * m2 * p + q,
-        );
+        let a = nalgebra::Matrix2::new(2.0 * m1 * m1 * p + q, -2.0 * m1 * m2 * p, -2.0 * m1 * m2 * p, 2.0 * m2 * m2 * p + q);
         let x = a.lu().solve(&nalgebra::Vector2::new(q, q)).unwrap();
         assert!((g[0][0] - x[0]).abs() < 1e-12 && (g[1][0] - x[1]).abs() < 1e-12);
         // The prior pulls the ratio towards 1 (here to about 1.25).
@@ -248,10 +213,7 @@ mod tests {
 
     #[test]
     fn an_isolated_image_keeps_gain_one() {
-        assert_eq!(
-            gains(&[], 2, 1, false, 10.0, 0.1).unwrap(),
-            vec![vec![1.0], vec![1.0]]
-        );
+        assert_eq!(gains(&[], 2, 1, false, 10.0, 0.1).unwrap(), vec![vec![1.0], vec![1.0]]);
     }
 
     #[test]

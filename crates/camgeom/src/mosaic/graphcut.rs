@@ -57,27 +57,13 @@ impl LabelMap {
         let (bx, by) = ((ax + 1).min(self.width - 1), (ay + 1).min(self.height - 1));
         let (fx, fy) = (gx - ax as f32, gy - ay as f32);
         let w = self.width;
-        [
-            (ay * w + ax, (1.0 - fx) * (1.0 - fy)),
-            (ay * w + bx, fx * (1.0 - fy)),
-            (by * w + ax, (1.0 - fx) * fy),
-            (by * w + bx, fx * fy),
-        ]
+        [(ay * w + ax, (1.0 - fx) * (1.0 - fy)), (ay * w + bx, fx * (1.0 - fy)), (by * w + ax, (1.0 - fx) * fy), (by * w + bx, fx * fy)]
     }
 
     /// How much of canvas pixel (x, y) image `image` owns: the bilinear interpolation of the
     /// grid points' "taken from `image`".
     pub fn share(&self, image: usize, x: i64, y: i64) -> f32 {
-        self.around(x, y)
-            .iter()
-            .map(|&(k, w)| {
-                if self.labels[k] == image as u32 {
-                    w
-                } else {
-                    0.0
-                }
-            })
-            .sum()
+        self.around(x, y).iter().map(|&(k, w)| if self.labels[k] == image as u32 { w } else { 0.0 }).sum()
     }
 }
 
@@ -126,13 +112,7 @@ pub(crate) fn find<T: Pixel>(job: &TileJob<'_, T>, progress: Option<Progress>) -
             if area.is_empty() {
                 return Ok(None);
             }
-            let grid = Grid {
-                x0: off + s * area.x0,
-                y0: off + s * area.y0,
-                step,
-                width: area.width(),
-                height: area.height(),
-            };
+            let grid = Grid { x0: off + s * area.x0, y0: off + s * area.y0, step, width: area.width(), height: area.height() };
             let smp = p.sample(img, &grid, Border::Transparent, plan.interpolation, true)?;
             let c = smp.values.channels();
             let g = plan.gains_f32[i];
@@ -141,12 +121,7 @@ pub(crate) fn find<T: Pixel>(job: &TileJob<'_, T>, progress: Option<Progress>) -
             for px in smp.values.data().chunks_exact(c) {
                 values.extend((0..colour).map(|ch| g[ch] * px[ch].to_f32() * inv));
             }
-            Ok(Some(Coarse {
-                area,
-                values,
-                mask: smp.mask,
-                weight: smp.weight,
-            }))
+            Ok(Some(Coarse { area, values, mask: smp.mask, weight: smp.weight }))
         })
         .collect::<Result<_>>()?;
     // Start from the distance seams.
@@ -155,10 +130,7 @@ pub(crate) fn find<T: Pixel>(job: &TileJob<'_, T>, progress: Option<Progress>) -
     for (i, c) in coarse.iter().enumerate() {
         let Some(c) = c else { continue };
         for (k, (&m, &w)) in c.mask.iter().zip(&c.weight).enumerate() {
-            let (a, b) = (
-                c.area.x0 as usize + k % c.area.width(),
-                c.area.y0 as usize + k / c.area.width(),
-            );
+            let (a, b) = (c.area.x0 as usize + k % c.area.width(), c.area.y0 as usize + k / c.area.width());
             if m && w > best[b * gw + a] {
                 best[b * gw + a] = w;
                 labels[b * gw + a] = i as u32;
@@ -181,21 +153,13 @@ pub(crate) fn find<T: Pixel>(job: &TileJob<'_, T>, progress: Option<Progress>) -
         _ => 0.0,
     };
     for (done, &(i, j)) in pairs.iter().enumerate() {
-        let (a, b) = (
-            coarse[i].as_ref().expect("paired"),
-            coarse[j].as_ref().expect("paired"),
-        );
+        let (a, b) = (coarse[i].as_ref().expect("paired"), coarse[j].as_ref().expect("paired"));
         cut_pair([(i, a), (j, b)], colour, margin, &mut labels, gw);
         if let Some(p) = progress {
             p(Stage::Seams, done + 1, pairs.len());
         }
     }
-    Ok(LabelMap {
-        step,
-        width: gw,
-        height: gh,
-        labels,
-    })
+    Ok(LabelMap { step, width: gw, height: gh, labels })
 }
 
 impl Coarse {
@@ -211,13 +175,7 @@ impl Coarse {
 
 /// Re-divide between images `i` and `j` the grid points both cover and one of them owns, by a
 /// minimum cut; points within `margin` canvas pixels of one's edge only go to the other.
-fn cut_pair(
-    [(i, a), (j, b)]: [(usize, &Coarse); 2],
-    colour: usize,
-    margin: f32,
-    labels: &mut [u32],
-    gw: usize,
-) {
+fn cut_pair([(i, a), (j, b)]: [(usize, &Coarse); 2], colour: usize, margin: f32, labels: &mut [u32], gw: usize) {
     let area = a.area.intersect(&b.area);
     let aw = area.width();
     // The free points and their nodes.
@@ -237,36 +195,17 @@ fn cut_pair(
     }
     let diff = |x: i64, y: i64| -> f64 {
         let (ka, kb) = (a.at(x, y).expect("covered"), b.at(x, y).expect("covered"));
-        let (va, vb) = (
-            &a.values[ka * colour..(ka + 1) * colour],
-            &b.values[kb * colour..(kb + 1) * colour],
-        );
-        va.iter()
-            .zip(vb)
-            .map(|(p, q)| (p - q).abs() as f64)
-            .sum::<f64>()
-            / colour as f64
+        let (va, vb) = (&a.values[ka * colour..(ka + 1) * colour], &b.values[kb * colour..(kb + 1) * colour]);
+        va.iter().zip(vb).map(|(p, q)| (p - q).abs() as f64).sum::<f64>() / colour as f64
     };
     let grad = |c: &Coarse, p: (i64, i64), q: (i64, i64)| -> Option<f64> {
         let (kp, kq) = (c.at(p.0, p.1)?, c.at(q.0, q.1)?);
-        let (vp, vq) = (
-            &c.values[kp * colour..(kp + 1) * colour],
-            &c.values[kq * colour..(kq + 1) * colour],
-        );
-        Some(
-            vp.iter()
-                .zip(vq)
-                .map(|(u, v)| (u - v).abs() as f64)
-                .sum::<f64>()
-                / colour as f64,
-        )
+        let (vp, vq) = (&c.values[kp * colour..(kp + 1) * colour], &c.values[kq * colour..(kq + 1) * colour]);
+        Some(vp.iter().zip(vq).map(|(u, v)| (u - v).abs() as f64).sum::<f64>() / colour as f64)
     };
     let mut g = Graph::new(points.len());
     for (pi, &(x, y)) in points.iter().enumerate() {
-        let (wa, wb) = (
-            a.weight[a.at(x, y).expect("covered")],
-            b.weight[b.at(x, y).expect("covered")],
-        );
+        let (wa, wb) = (a.weight[a.at(x, y).expect("covered")], b.weight[b.at(x, y).expect("covered")]);
         if wa < margin && wb >= margin {
             g.add_terminal(pi, 0.0, TIED);
         } else if wb < margin && wa >= margin {
@@ -276,17 +215,12 @@ fn cut_pair(
         for (dx, dy) in [(1, 0), (0, 1), (-1, 0), (0, -1)] {
             let (qx, qy) = (x + dx, y + dy);
             let inside = area.contains(qx, qy);
-            let qn = if inside {
-                node[(qy - area.y0) as usize * aw + (qx - area.x0) as usize]
-            } else {
-                u32::MAX
-            };
+            let qn = if inside { node[(qy - area.y0) as usize * aw + (qx - area.x0) as usize] } else { u32::MAX };
             if qn != u32::MAX {
                 // A free neighbour: each edge once, from its left or upper end.
                 if dx + dy > 0 {
                     let dq = diff(qx, qy);
-                    let gsum = grad(a, (x, y), (qx, qy)).unwrap_or(0.0)
-                        + grad(b, (x, y), (qx, qy)).unwrap_or(0.0);
+                    let gsum = grad(a, (x, y), (qx, qy)).unwrap_or(0.0) + grad(b, (x, y), (qx, qy)).unwrap_or(0.0);
                     let c = LENGTH + (dp + dq) / (1.0 + GRADIENT * 0.5 * gsum);
                     g.add_edge(pi, qn as usize, c, c);
                 }
@@ -307,11 +241,7 @@ fn cut_pair(
     }
     g.max_flow();
     for (pi, &(x, y)) in points.iter().enumerate() {
-        labels[y as usize * gw + x as usize] = if g.source_side(pi) {
-            i as u32
-        } else {
-            j as u32
-        };
+        labels[y as usize * gw + x as usize] = if g.source_side(pi) { i as u32 } else { j as u32 };
     }
 }
 
@@ -322,12 +252,7 @@ mod tests {
     #[test]
     fn shares_interpolate_the_labels() {
         // Step 2: points at canvas 0, 2, 4 (off 0).
-        let m = LabelMap {
-            step: 2,
-            width: 3,
-            height: 1,
-            labels: vec![0, 1, 1],
-        };
+        let m = LabelMap { step: 2, width: 3, height: 1, labels: vec![0, 1, 1] };
         assert_eq!(m.share(0, 0, 0), 1.0);
         assert_eq!(m.share(0, 1, 0), 0.5);
         assert_eq!(m.share(1, 1, 0), 0.5);

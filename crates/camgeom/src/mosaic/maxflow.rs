@@ -136,11 +136,7 @@ impl Graph {
     fn augment(&mut self, p: usize, a: u32, orphans: &mut Vec<u32>) -> f64 {
         // Orient: `s` in the source tree, `t` in the sink tree, `st` the arc s -> t.
         let q = self.head[a as usize] as usize;
-        let (s, t, st) = if self.tree[p] == Tree::Source {
-            (p, q, a)
-        } else {
-            (q, p, a ^ 1)
-        };
+        let (s, t, st) = if self.tree[p] == Tree::Source { (p, q, a) } else { (q, p, a ^ 1) };
         let mut b = self.cap[st as usize];
         let mut v = s;
         while self.parent[v] != TERMINAL {
@@ -233,12 +229,7 @@ impl Graph {
         Some(total)
     }
 
-    fn adopt(
-        &mut self,
-        orphans: &mut Vec<u32>,
-        active: &mut std::collections::VecDeque<u32>,
-        time: u32,
-    ) {
+    fn adopt(&mut self, orphans: &mut Vec<u32>, active: &mut std::collections::VecDeque<u32>, time: u32) {
         while let Some(p) = orphans.pop() {
             let p = p as usize;
             let tp = self.tree[p];
@@ -250,7 +241,7 @@ impl Graph {
                 // The arc from q towards p must be open in q's direction of flow.
                 if self.tree[q] == tp && self.open(tp, a ^ 1) {
                     if let Some(d) = self.rooted(q, time) {
-                        if best.map_or(true, |(_, bd)| d < bd) {
+                        if best.is_none_or(|(_, bd)| d < bd) {
                             best = Some((a, d));
                         }
                     }
@@ -273,11 +264,7 @@ impl Graph {
                         active.push_back(q as u32);
                     }
                     let pq = self.parent[q];
-                    if pq != TERMINAL
-                        && pq != ORPHAN
-                        && pq != NONE
-                        && self.head[pq as usize] as usize == p
-                    {
+                    if pq != TERMINAL && pq != ORPHAN && pq != NONE && self.head[pq as usize] as usize == p {
                         self.parent[q] = ORPHAN;
                         orphans.push(q as u32);
                     }
@@ -360,20 +347,12 @@ mod tests {
             // The flow counts terminal arcs by their difference: add back the common part.
             let common: f64 = term.iter().map(|&(s, t)| s.min(t)).sum();
             let want = brute(n, &term, &edges);
-            assert!(
-                (flow + common - want).abs() < 1e-9,
-                "case {case}: flow {} vs cut {want}",
-                flow + common
-            );
+            assert!((flow + common - want).abs() < 1e-9, "case {case}: flow {} vs cut {want}", flow + common);
             // The labelling the algorithm returns is a minimum cut.
             let mut c = common;
             for (p, &(s, t)) in term.iter().enumerate() {
                 let d = s - s.min(t) - (t - s.min(t));
-                c += if g.source_side(p) {
-                    (-d).max(0.0)
-                } else {
-                    d.max(0.0)
-                };
+                c += if g.source_side(p) { (-d).max(0.0) } else { d.max(0.0) };
             }
             for &(p, q, pq, qp) in &edges {
                 if g.source_side(p) && !g.source_side(q) {
@@ -383,10 +362,7 @@ mod tests {
                     c += qp;
                 }
             }
-            assert!(
-                (c - want).abs() < 1e-9,
-                "case {case}: labelling cuts {c}, minimum {want}"
-            );
+            assert!((c - want).abs() < 1e-9, "case {case}: labelling cuts {c}, minimum {want}");
         }
     }
 

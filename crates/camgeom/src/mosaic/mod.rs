@@ -166,40 +166,25 @@ impl MosaicOptions {
     fn validate(&self, images_len: usize) -> Result<()> {
         if let Blend::MultiBand { levels } = self.blend {
             if !(1..=MAX_LEVELS).contains(&levels) {
-                return Err(Error::invalid(
-                    "levels",
-                    format!("expected 1 to {MAX_LEVELS} levels, got {levels}"),
-                ));
+                return Err(Error::invalid("levels", format!("expected 1 to {MAX_LEVELS} levels, got {levels}")));
             }
         }
         if self.gain != GainCompensation::Off {
             if !(self.gain_sigma_n.is_finite() && self.gain_sigma_n > 0.0) {
-                return Err(Error::invalid(
-                    "gain_sigma_n",
-                    format!("expected a positive number, got {}", self.gain_sigma_n),
-                ));
+                return Err(Error::invalid("gain_sigma_n", format!("expected a positive number, got {}", self.gain_sigma_n)));
             }
             if !(self.gain_sigma_g.is_finite() && self.gain_sigma_g > 0.0) {
-                return Err(Error::invalid(
-                    "gain_sigma_g",
-                    format!("expected a positive number, got {}", self.gain_sigma_g),
-                ));
+                return Err(Error::invalid("gain_sigma_g", format!("expected a positive number, got {}", self.gain_sigma_g)));
             }
         }
         if let Some(r) = self.reference {
             if r >= images_len {
-                return Err(Error::invalid(
-                    "reference",
-                    format!("expected an image index below {images_len}, got {r}"),
-                ));
+                return Err(Error::invalid("reference", format!("expected an image index below {images_len}, got {r}")));
             }
         }
         if let Some(t) = self.tile_size {
             if !(16..=4096).contains(&t) {
-                return Err(Error::invalid(
-                    "tile_size",
-                    format!("expected 16 to 4096 pixels, got {t}"),
-                ));
+                return Err(Error::invalid("tile_size", format!("expected 16 to 4096 pixels, got {t}")));
             }
         }
         Ok(())
@@ -253,41 +238,24 @@ fn check_homographies(images_len: usize, homographies: &[Matrix3<f64>]) -> Resul
     if homographies.len() != images_len {
         return Err(Error::invalid(
             "ref_from_image",
-            format!(
-                "expected one homography per image ({images_len}), got {}",
-                homographies.len()
-            ),
+            format!("expected one homography per image ({images_len}), got {}", homographies.len()),
         ));
     }
-    if let Some(i) = homographies
-        .iter()
-        .position(|h| h.iter().any(|v| !v.is_finite()))
-    {
-        return Err(Error::invalid(
-            "ref_from_image",
-            format!(
-                "expected finite entries, homography {i} is {:?}",
-                homographies[i]
-            ),
-        ));
+    if let Some(i) = homographies.iter().position(|h| h.iter().any(|v| !v.is_finite())) {
+        return Err(Error::invalid("ref_from_image", format!("expected finite entries, homography {i} is {:?}", homographies[i])));
     }
     Ok(())
 }
 
 /// The homographies to the reference plane, re-expressed relative to `reference` if given.
-fn to_reference(
-    homographies: &[Matrix3<f64>],
-    reference: Option<usize>,
-) -> Result<Vec<Matrix3<f64>>> {
+fn to_reference(homographies: &[Matrix3<f64>], reference: Option<usize>) -> Result<Vec<Matrix3<f64>>> {
     let Some(r) = reference else {
         return Ok(homographies.to_vec());
     };
     let inv = homographies[r]
         .try_inverse()
         .filter(|m| m.iter().all(|v| v.is_finite()))
-        .ok_or_else(|| {
-            Error::degenerate(format!("ref_from_image[{r}] (the reference) is singular"))
-        })?;
+        .ok_or_else(|| Error::degenerate(format!("ref_from_image[{r}] (the reference) is singular")))?;
     Ok(homographies.iter().map(|h| inv * h).collect())
 }
 
@@ -302,10 +270,7 @@ fn colour_layout(channels: usize, use_alpha: bool) -> (usize, bool) {
 /// Refuse images of different colour layouts and float images with non-finite samples.
 fn check_images<T: Pixel>(images: &[ImageView<T>], use_alpha: bool) -> Result<usize> {
     let (colour, _) = colour_layout(images[0].channels(), use_alpha);
-    if let Some(i) = images
-        .iter()
-        .position(|im| colour_layout(im.channels(), use_alpha).0 != colour)
-    {
+    if let Some(i) = images.iter().position(|im| colour_layout(im.channels(), use_alpha).0 != colour) {
         return Err(Error::invalid(
             "images",
             format!(
@@ -317,16 +282,8 @@ fn check_images<T: Pixel>(images: &[ImageView<T>], use_alpha: bool) -> Result<us
     }
     if !T::MAX.is_finite() {
         for (index, img) in images.iter().enumerate() {
-            if let Some(y) = (0..img.height())
-                .into_par_iter()
-                .find_first(|&y| img.row(y).iter().any(|v| !v.to_f32().is_finite()))
-            {
-                return Err(Error::invalid(
-                    "images",
-                    format!(
-                        "expected finite samples, image {index} has a non-finite one in row {y}"
-                    ),
-                ));
+            if let Some(y) = (0..img.height()).into_par_iter().find_first(|&y| img.row(y).iter().any(|v| !v.to_f32().is_finite())) {
+                return Err(Error::invalid("images", format!("expected finite samples, image {index} has a non-finite one in row {y}")));
             }
         }
     }
@@ -336,13 +293,7 @@ fn check_images<T: Pixel>(images: &[ImageView<T>], use_alpha: bool) -> Result<us
 /// A plan of `placed` on a `width` x `height` canvas with `colour` channels, before anything
 /// is learnt from the images' pixels: no alpha, gains 1, seams none or by distance (graph-cut
 /// seams start as none).
-fn bare_plan<T: Pixel>(
-    placed: Vec<Placed>,
-    width: usize,
-    height: usize,
-    colour: usize,
-    options: &MosaicOptions,
-) -> MosaicPlan {
+fn bare_plan<T: Pixel>(placed: Vec<Placed>, width: usize, height: usize, colour: usize, options: &MosaicOptions) -> MosaicPlan {
     let n = placed.len();
     MosaicPlan {
         width,
@@ -383,32 +334,17 @@ fn plan<T: Pixel>(
         if let Some(p) = progress {
             p(Stage::Gains, 0, 1);
         }
-        let job = TileJob {
-            plan: &plan,
-            images,
-            pool: &plan::POOL,
-        };
+        let job = TileJob { plan: &plan, images, pool: &plan::POOL };
         let overlaps = gain::overlaps(&job, gain::gain_step(width, height), plan.tile_size)?;
         let sigma_n = options.gain_sigma_n * plan.full_range as f64;
-        let g = gain::gains(
-            &overlaps,
-            n,
-            colour,
-            options.gain == GainCompensation::PerChannel,
-            sigma_n,
-            options.gain_sigma_g,
-        )?;
+        let g = gain::gains(&overlaps, n, colour, options.gain == GainCompensation::PerChannel, sigma_n, options.gain_sigma_g)?;
         plan.set_gains(g);
         if let Some(p) = progress {
             p(Stage::Gains, 1, 1);
         }
     }
     if options.seams_used() == Seams::GraphCut {
-        let job = TileJob {
-            plan: &plan,
-            images,
-            pool: &plan::POOL,
-        };
+        let job = TileJob { plan: &plan, images, pool: &plan::POOL };
         plan.seams = SeamPlan::Labels(graphcut::find(&job, progress)?);
     }
     Ok(plan)
@@ -433,10 +369,7 @@ fn place_planar(
         .map(|(i, (h, &(w, ht)))| canvas::footprint_corners(h, w, ht, -0.5, i))
         .collect::<Result<Vec<_>>>()?;
     let canvas = canvas::canvas_for(&footprints, options.max_canvas_pixels)?;
-    let canvas_from_image: Vec<Matrix3<f64>> = homographies
-        .iter()
-        .map(|h| canvas.canvas_from_ref() * h)
-        .collect();
+    let canvas_from_image: Vec<Matrix3<f64>> = homographies.iter().map(|h| canvas.canvas_from_ref() * h).collect();
     let off = [canvas.offset[0] as f64, canvas.offset[1] as f64];
     let placed = footprints
         .iter()
@@ -444,24 +377,13 @@ fn place_planar(
         .zip(sizes)
         .map(|((f, h), &(w, ht))| {
             let corners = f.map(|c| [c[0] - off[0], c[1] - off[1]]);
-            let bbox = canvas.rect_of(f).map_or(Area::EMPTY, |r| {
-                Area::new(
-                    r.x0 as i64,
-                    r.y0 as i64,
-                    (r.x0 + r.width) as i64,
-                    (r.y0 + r.height) as i64,
-                )
-            });
+            let bbox = canvas
+                .rect_of(f)
+                .map_or(Area::EMPTY, |r| Area::new(r.x0 as i64, r.y0 as i64, (r.x0 + r.width) as i64, (r.y0 + r.height) as i64));
             Placed::planar(*h, &corners, bbox, w, ht)
         })
         .collect();
-    Ok((
-        placed,
-        canvas.width,
-        canvas.height,
-        canvas.offset,
-        canvas_from_image,
-    ))
+    Ok((placed, canvas.width, canvas.height, canvas.offset, canvas_from_image))
 }
 
 /// Plan the mosaic of `images`, image i mapped to the reference plane by `ref_from_image[i]`
@@ -474,8 +396,7 @@ pub fn plan_mosaic<T: Pixel>(
     progress: Option<Progress>,
 ) -> Result<(MosaicPlan, [i64; 2], Vec<Matrix3<f64>>)> {
     let sizes: Vec<(usize, usize)> = images.iter().map(|im| (im.width(), im.height())).collect();
-    let (placed, width, height, offset, canvas_from_image) =
-        place_planar(&sizes, ref_from_image, options)?;
+    let (placed, width, height, offset, canvas_from_image) = place_planar(&sizes, ref_from_image, options)?;
     let plan = plan(images, placed, width, height, options, progress)?;
     Ok((plan, offset, canvas_from_image))
 }
@@ -495,12 +416,7 @@ pub fn mosaic<T: Pixel>(
 ) -> Result<Mosaic<T>> {
     let (plan, offset, canvas_from_image) = plan_mosaic(images, ref_from_image, options, progress)?;
     let image = plan.render(images, plan.canvas(), progress)?;
-    Ok(Mosaic {
-        image,
-        offset,
-        gains: plan.gains.clone(),
-        canvas_from_image,
-    })
+    Ok(Mosaic { image, offset, gains: plan.gains.clone(), canvas_from_image })
 }
 
 /// The result of [`mosaic_rotations`].
@@ -529,15 +445,9 @@ pub fn plan_mosaic_rotations<T: Pixel>(
     if n == 0 {
         return Err(Error::not_enough("a mosaic (images)", 1, 0));
     }
-    for (name, v) in [
-        ("cam_from_world", cam_from_world.len()),
-        ("intrinsics", intrinsics.len()),
-    ] {
+    for (name, v) in [("cam_from_world", cam_from_world.len()), ("intrinsics", intrinsics.len())] {
         if v != n {
-            return Err(Error::invalid(
-                name,
-                format!("expected one per image ({n}), got {v}"),
-            ));
+            return Err(Error::invalid(name, format!("expected one per image ({n}), got {v}")));
         }
     }
     for (i, r) in cam_from_world.iter().enumerate() {
@@ -559,28 +469,16 @@ pub fn plan_mosaic_rotations<T: Pixel>(
         }
     }
     if surface == Surface::Plane {
-        return Err(Error::invalid(
-            "surface",
-            "expected Cylinder or Sphere (a plane is a mosaic of homographies: see mosaic())",
-        ));
+        return Err(Error::invalid("surface", "expected Cylinder or Sphere (a plane is a mosaic of homographies: see mosaic())"));
     }
     options.validate(n)?;
     let reference = options.reference.unwrap_or(0);
     let f = match pixels_per_radian {
         Some(f) if f.is_finite() && f > 0.0 => f,
-        Some(f) => {
-            return Err(Error::invalid(
-                "pixels_per_radian",
-                format!("expected a positive number, got {f}"),
-            ))
-        }
+        Some(f) => return Err(Error::invalid("pixels_per_radian", format!("expected a positive number, got {f}"))),
         None => intrinsics[reference][(0, 0)],
     };
-    let image_from_world: Vec<Matrix3<f64>> = intrinsics
-        .iter()
-        .zip(cam_from_world)
-        .map(|(k, r)| k * r)
-        .collect();
+    let image_from_world: Vec<Matrix3<f64>> = intrinsics.iter().zip(cam_from_world).map(|(k, r)| k * r).collect();
     let feet = image_from_world
         .iter()
         .zip(images)
@@ -610,14 +508,7 @@ pub fn plan_mosaic_rotations<T: Pixel>(
             Placed::surface(map, u, v, &area, wrap, im.width(), im.height())
         })
         .collect();
-    let plan = plan(
-        images,
-        placed,
-        canvas.width,
-        canvas.height,
-        options,
-        progress,
-    )?;
+    let plan = plan(images, placed, canvas.width, canvas.height, options, progress)?;
     Ok((plan, canvas))
 }
 
@@ -642,21 +533,9 @@ pub fn mosaic_rotations<T: Pixel>(
     options: &MosaicOptions,
     progress: Option<Progress>,
 ) -> Result<SurfaceMosaic<T>> {
-    let (plan, canvas) = plan_mosaic_rotations(
-        images,
-        cam_from_world,
-        intrinsics,
-        surface,
-        pixels_per_radian,
-        options,
-        progress,
-    )?;
+    let (plan, canvas) = plan_mosaic_rotations(images, cam_from_world, intrinsics, surface, pixels_per_radian, options, progress)?;
     let image = plan.render(images, plan.canvas(), progress)?;
-    Ok(SurfaceMosaic {
-        image,
-        canvas,
-        gains: plan.gains.clone(),
-    })
+    Ok(SurfaceMosaic { image, canvas, gains: plan.gains.clone() })
 }
 
 #[cfg(test)]

@@ -40,12 +40,7 @@ fn up_reads(a: &Area) -> Area {
     if a.is_empty() {
         return Area::EMPTY;
     }
-    Area::new(
-        a.x0.div_euclid(2) - 1,
-        a.y0.div_euclid(2) - 1,
-        (a.x1 - 1).div_euclid(2) + 2,
-        (a.y1 - 1).div_euclid(2) + 2,
-    )
+    Area::new(a.x0.div_euclid(2) - 1, a.y0.div_euclid(2) - 1, (a.x1 - 1).div_euclid(2) + 2, (a.y1 - 1).div_euclid(2) + 2)
 }
 
 /// The level-k pixels that the reduction to `a` (level k + 1) reads.
@@ -86,11 +81,7 @@ impl Drop for Plane<'_> {
 impl<'p> Plane<'p> {
     /// Planes over `area` from `pool`: zeros if `zeroed`, otherwise to be written in full.
     fn new(area: Area, c: usize, pool: &'p Pool, zeroed: bool) -> Plane<'p> {
-        Plane {
-            area,
-            data: pool.take(area.pixels() * c, zeroed),
-            pool: Some(pool),
-        }
+        Plane { area, data: pool.take(area.pixels() * c, zeroed), pool: Some(pool) }
     }
 
     fn channel(&self, ch: usize) -> &[f32] {
@@ -209,49 +200,30 @@ fn down<'p, R: Rows>(p: &R, c: usize, out: Area, ext: &Area, pool: &'p Pool) -> 
     // Strips of output rows in parallel; within a strip consecutive rows share three of their
     // five input rows, which a made level (Level0) then makes once: five row buffers, input
     // row r in buffer r mod 5.
-    o.data
-        .par_chunks_mut(np)
-        .enumerate()
-        .for_each(|(ch, plane)| {
-            plane.par_chunks_mut(ow * STRIP).enumerate().for_each_init(
-                || {
-                    (
-                        vec![0f32; (c1 - c0) as usize],
-                        std::array::from_fn::<RowBuf, 5, _>(|_| RowBuf::default()),
-                    )
-                },
-                |(pad, bufs), (strip, rows)| {
-                    for (r, orow) in rows.chunks_exact_mut(ow).enumerate() {
-                        let y = out.y0 + (strip * STRIP + r) as i64;
-                        let yy: [i64; 5] =
-                            std::array::from_fn(|j| (2 * y + j as i64 - 2).clamp(0, ext.y1 - 1));
-                        vertical(pad, c0, ext.x1, |x, t| {
-                            let n = t.len();
-                            for &row in &yy {
-                                p.prepare(ch, row, x, n, &mut bufs[row.rem_euclid(5) as usize]);
-                            }
-                            let rows: [&[f32]; 5] = std::array::from_fn(|j| {
-                                p.get(ch, yy[j], x, n, &bufs[yy[j].rem_euclid(5) as usize])
-                            });
-                            for (x, t) in t.iter_mut().enumerate() {
-                                *t = K5[0] * rows[0][x]
-                                    + K5[1] * rows[1][x]
-                                    + K5[2] * rows[2][x]
-                                    + K5[3] * rows[3][x]
-                                    + K5[4] * rows[4][x];
-                            }
-                        });
-                        for (ov, t) in orow.iter_mut().zip(pad.windows(5).step_by(2)) {
-                            *ov = K5[0] * t[0]
-                                + K5[1] * t[1]
-                                + K5[2] * t[2]
-                                + K5[3] * t[3]
-                                + K5[4] * t[4];
+    o.data.par_chunks_mut(np).enumerate().for_each(|(ch, plane)| {
+        plane.par_chunks_mut(ow * STRIP).enumerate().for_each_init(
+            || (vec![0f32; (c1 - c0) as usize], std::array::from_fn::<RowBuf, 5, _>(|_| RowBuf::default())),
+            |(pad, bufs), (strip, rows)| {
+                for (r, orow) in rows.chunks_exact_mut(ow).enumerate() {
+                    let y = out.y0 + (strip * STRIP + r) as i64;
+                    let yy: [i64; 5] = std::array::from_fn(|j| (2 * y + j as i64 - 2).clamp(0, ext.y1 - 1));
+                    vertical(pad, c0, ext.x1, |x, t| {
+                        let n = t.len();
+                        for &row in &yy {
+                            p.prepare(ch, row, x, n, &mut bufs[row.rem_euclid(5) as usize]);
                         }
+                        let rows: [&[f32]; 5] = std::array::from_fn(|j| p.get(ch, yy[j], x, n, &bufs[yy[j].rem_euclid(5) as usize]));
+                        for (x, t) in t.iter_mut().enumerate() {
+                            *t = K5[0] * rows[0][x] + K5[1] * rows[1][x] + K5[2] * rows[2][x] + K5[3] * rows[3][x] + K5[4] * rows[4][x];
+                        }
+                    });
+                    for (ov, t) in orow.iter_mut().zip(pad.windows(5).step_by(2)) {
+                        *ov = K5[0] * t[0] + K5[1] * t[1] + K5[2] * t[2] + K5[3] * t[3] + K5[4] * t[4];
                     }
-                },
-            );
-        });
+                }
+            },
+        );
+    });
     o
 }
 
@@ -314,10 +286,7 @@ fn up_row(p: &Plane, ch: usize, ext: &Area, y: i64, x0: i64, out: &mut [f32], pa
         j += 1;
     }
     let pairs = (n - i) / 2;
-    for (o, t) in out[i..i + 2 * pairs]
-        .chunks_exact_mut(2)
-        .zip(pad[j - 1..].windows(3))
-    {
+    for (o, t) in out[i..i + 2 * pairs].chunks_exact_mut(2).zip(pad[j - 1..].windows(3)) {
         o[0] = even(t);
         o[1] = odd(&t[1..]);
     }
@@ -337,11 +306,7 @@ struct Need {
 
 fn need(tile: &[Area], support: &[Area], lv: &Levels) -> Need {
     let l = tile.len() - 1;
-    let bands: Vec<Area> = tile
-        .iter()
-        .zip(support)
-        .map(|(t, s)| t.intersect(s))
-        .collect();
+    let bands: Vec<Area> = tile.iter().zip(support).map(|(t, s)| t.intersect(s)).collect();
     let mut planes = vec![Area::EMPTY; l + 1];
     for k in (0..=l).rev() {
         let mut a = bands[k];
@@ -392,10 +357,7 @@ fn reads(plan: &MosaicPlan, core: Area, levels: usize) -> Reads {
         .collect();
     // Sample every image reaching the level-0 planes of any image: the seams compare, at each
     // pixel, all the images covering it.
-    let all = needs
-        .iter()
-        .flatten()
-        .fold(Area::EMPTY, |h, n| h.hull(&n.planes[0]));
+    let all = needs.iter().flatten().fold(Area::EMPTY, |h, n| h.hull(&n.planes[0]));
     Reads { tile, needs, all }
 }
 
@@ -404,46 +366,25 @@ pub(crate) fn tile_samples(plan: &MosaicPlan, core: Area, levels: usize) -> Area
     reads(plan, core, levels).all
 }
 
-pub(crate) fn multiband_tile<T: Pixel>(
-    job: &TileJob<'_, T>,
-    core: Area,
-    levels: usize,
-) -> Result<Vec<T>> {
+pub(crate) fn multiband_tile<T: Pixel>(job: &TileJob<'_, T>, core: Area, levels: usize) -> Result<Vec<T>> {
     let plan = job.plan;
     let colour = plan.colour;
     let lv = Levels::new(plan.width, plan.height, levels);
     let Reads { tile, needs, all } = reads(plan, core, levels);
     let weights = plan.seams.needs_weights();
-    let layers = job.layers(
-        &all,
-        |i, reach| {
-            needs[i]
-                .as_ref()
-                .map_or(reach, |n| n.planes[0].hull(&reach))
-        },
-        Border::Transparent,
-        weights,
-    )?;
+    let layers =
+        job.layers(&all, |i, reach| needs[i].as_ref().map_or(reach, |n| n.planes[0].hull(&reach)), Border::Transparent, weights)?;
     let own = plan.seams.ownership(&layers);
 
     let pool = job.pool;
-    let mut acc: Vec<Plane> = tile
-        .iter()
-        .map(|a| Plane::new(*a, colour + 1, pool, true))
-        .collect();
+    let mut acc: Vec<Plane> = tile.iter().map(|a| Plane::new(*a, colour + 1, pool, true)).collect();
     // Planes per level (see Level0): the colour channels, the weight, the footprint mask.
     let (wc, channels) = (colour, colour + 2);
     for (li, layer) in layers.iter().enumerate() {
         let Some(n) = &needs[layer.image] else {
             continue;
         };
-        let g0 = Level0 {
-            layer,
-            index: li,
-            own: &own,
-            gain: plan.gains_f32[layer.image],
-            colour,
-        };
+        let g0 = Level0 { layer, index: li, own: &own, gain: plan.gains_f32[layer.image], colour };
         // The pyramid of the colour times the mask, and of the mask (linear reductions), then
         // the colour itself as their ratio: each level is the mask-weighted blur of the image's
         // own pixels, which continues it smoothly beyond its footprint instead of into black.
@@ -465,13 +406,7 @@ pub(crate) fn multiband_tile<T: Pixel>(
                 }
             });
         }
-        add_band(
-            &mut acc[0],
-            &g0,
-            Some((&gauss[0], &lv.ext[1])),
-            &n.bands[0],
-            colour,
-        );
+        add_band(&mut acc[0], &g0, Some((&gauss[0], &lv.ext[1])), &n.bands[0], colour);
         for k in 1..=levels {
             let up = (k < levels).then(|| (&gauss[k], &lv.ext[k + 1]));
             add_band(&mut acc[k], &gauss[k - 1], up, &n.bands[k], colour);
@@ -489,18 +424,14 @@ pub(crate) fn multiband_tile<T: Pixel>(
         let mut level = Plane::new(a.area, colour, pool, true);
         if a.area.pixels() > 0 {
             let coarse = &rec;
-            level
-                .data
-                .par_chunks_mut(w)
-                .enumerate()
-                .for_each_init(Vec::new, |pad, (i, out)| {
-                    let (ch, r) = (i / h, i % h);
-                    let y = a.area.y0 + r as i64;
-                    if k < levels {
-                        up_row(coarse, ch, &lv.ext[k + 1], y, a.area.x0, out, pad);
-                    }
-                    add_normalised(out, a, ch, colour, r);
-                });
+            level.data.par_chunks_mut(w).enumerate().for_each_init(Vec::new, |pad, (i, out)| {
+                let (ch, r) = (i / h, i % h);
+                let y = a.area.y0 + r as i64;
+                if k < levels {
+                    up_row(coarse, ch, &lv.ext[k + 1], y, a.area.x0, out, pad);
+                }
+                add_normalised(out, a, ch, colour, r);
+            });
         }
         rec = level;
     }
@@ -546,10 +477,7 @@ pub(crate) fn multiband_tile<T: Pixel>(
 /// (channel `colour`) holds the weights' inverses (see [`invert_weights`]).
 fn add_normalised(out: &mut [f32], a: &Plane, ch: usize, colour: usize, r: usize) {
     let (w, np) = (a.area.width(), a.area.pixels());
-    let (vals, inv) = (
-        &a.data[ch * np + r * w..][..w],
-        &a.data[colour * np + r * w..][..w],
-    );
+    let (vals, inv) = (&a.data[ch * np + r * w..][..w], &a.data[colour * np + r * w..][..w]);
     for ((o, &v), &iw) in out.iter_mut().zip(vals).zip(inv) {
         *o += v * iw;
     }
@@ -559,25 +487,17 @@ fn add_normalised(out: &mut [f32], a: &Plane, ch: usize, colour: usize, r: usize
 /// has weight: one division per pixel instead of one per channel.
 fn invert_weights(a: &mut Plane, colour: usize) {
     let np = a.area.pixels();
-    a.data[colour * np..(colour + 1) * np]
-        .par_chunks_mut(4096)
-        .for_each(|c| {
-            for v in c {
-                *v = if *v > 0.0 { 1.0 / *v } else { 0.0 };
-            }
-        });
+    a.data[colour * np..(colour + 1) * np].par_chunks_mut(4096).for_each(|c| {
+        for v in c {
+            *v = if *v > 0.0 { 1.0 / *v } else { 0.0 };
+        }
+    });
 }
 
 /// `acc += w * (g - expand(coarse))` and the weight sum `acc[colour] += w` over `band` (level k),
 /// where w is `g`'s weight plane (channel `colour`); `up`: the next level's planes and extent,
 /// `None` at the coarsest level (whose band is `g` itself). Rows in parallel.
-fn add_band<R: Rows>(
-    acc: &mut Plane,
-    g: &R,
-    up: Option<(&Plane, &Area)>,
-    band: &Area,
-    colour: usize,
-) {
+fn add_band<R: Rows>(acc: &mut Plane, g: &R, up: Option<(&Plane, &Area)>, band: &Area, colour: usize) {
     if band.is_empty() {
         return;
     }
@@ -585,14 +505,7 @@ fn add_band<R: Rows>(
     let bw = band.width();
     let (ax0, ay0) = (acc.area.x0, acc.area.y0);
     acc.data.par_chunks_mut(aw).enumerate().for_each_init(
-        || {
-            (
-                vec![0f32; bw],
-                Vec::new(),
-                RowBuf::default(),
-                RowBuf::default(),
-            )
-        },
+        || (vec![0f32; bw], Vec::new(), RowBuf::default(), RowBuf::default()),
         |(urow, pad, wbuf, gbuf), (i, arow)| {
             let (ch, y) = (i / ah, ay0 + (i % ah) as i64);
             if y < band.y0 || y >= band.y1 {
@@ -616,9 +529,7 @@ fn add_band<R: Rows>(
                 Some((coarse, ext)) => up_row(coarse, ch, ext, y, band.x0, urow, pad),
                 None => urow.fill(0.0),
             }
-            for ((av, (&gv, &uv)), &wv) in
-                arow.iter_mut().zip(grow.iter().zip(urow.iter())).zip(wrow)
-            {
+            for ((av, (&gv, &uv)), &wv) in arow.iter_mut().zip(grow.iter().zip(urow.iter())).zip(wrow) {
                 *av += wv * (gv - uv);
             }
         },
@@ -633,9 +544,7 @@ mod tests {
     /// definition (clamped indices, the same sums in the same order).
     fn down_whole(p: &[f32], w: usize, h: usize) -> (Vec<f32>, usize, usize) {
         let (w2, h2) = (w.div_ceil(2), h.div_ceil(2));
-        let at = |x: i64, y: i64| {
-            p[y.clamp(0, h as i64 - 1) as usize * w + x.clamp(0, w as i64 - 1) as usize]
-        };
+        let at = |x: i64, y: i64| p[y.clamp(0, h as i64 - 1) as usize * w + x.clamp(0, w as i64 - 1) as usize];
         let mut out = vec![0f32; w2 * h2];
         for y in 0..h2 as i64 {
             for x in 0..w2 as i64 {
@@ -646,20 +555,15 @@ mod tests {
                         + K5[3] * at(cx, 2 * y + 1)
                         + K5[4] * at(cx, 2 * y + 2)
                 };
-                out[y as usize * w2 + x as usize] = K5[0] * col(2 * x - 2)
-                    + K5[1] * col(2 * x - 1)
-                    + K5[2] * col(2 * x)
-                    + K5[3] * col(2 * x + 1)
-                    + K5[4] * col(2 * x + 2);
+                out[y as usize * w2 + x as usize] =
+                    K5[0] * col(2 * x - 2) + K5[1] * col(2 * x - 1) + K5[2] * col(2 * x) + K5[3] * col(2 * x + 1) + K5[4] * col(2 * x + 2);
             }
         }
         (out, w2, h2)
     }
 
     fn texture(w: usize, h: usize) -> Vec<f32> {
-        (0..w * h)
-            .map(|i| ((i * 37 + (i / w) * 91) % 101) as f32 + ((i % w) as f32 * 0.3).sin() * 20.0)
-            .collect()
+        (0..w * h).map(|i| ((i * 37 + (i / w) * 91) % 101) as f32 + ((i % w) as f32 * 0.3).sin() * 20.0).collect()
     }
 
     #[test]
@@ -668,29 +572,20 @@ mod tests {
         let src = texture(w, h);
         let (whole, w2, h2) = down_whole(&src, w, h);
         let ext = Area::of_size(w, h);
-        for out in [
-            Area::new(0, 0, w2 as i64, h2 as i64),
-            Area::new(3, 2, 9, 8),
-            Area::new(10, 7, 12, 9),
-        ] {
+        for out in [Area::new(0, 0, w2 as i64, h2 as i64), Area::new(3, 2, 9, 8), Area::new(10, 7, 12, 9)] {
             let input = down_reads(&out).intersect(&ext);
             let pool = &crate::mosaic::plan::POOL;
             let mut p = Plane::new(input, 1, pool, true);
             for y in input.y0..input.y1 {
                 for x in input.x0..input.x1 {
-                    p.data[((y - input.y0) * input.width() as i64 + x - input.x0) as usize] =
-                        src[y as usize * w + x as usize];
+                    p.data[((y - input.y0) * input.width() as i64 + x - input.x0) as usize] = src[y as usize * w + x as usize];
                 }
             }
             let o = down(&p, 1, out, &ext, pool);
             for y in out.y0..out.y1 {
                 for x in out.x0..out.x1 {
                     let got = o.data[((y - out.y0) * out.width() as i64 + x - out.x0) as usize];
-                    assert_eq!(
-                        got,
-                        whole[y as usize * w2 + x as usize],
-                        "({x}, {y}) of {out:?}"
-                    );
+                    assert_eq!(got, whole[y as usize * w2 + x as usize], "({x}, {y}) of {out:?}");
                 }
             }
         }
@@ -701,26 +596,15 @@ mod tests {
         let (w, h) = (9usize, 7usize);
         let coarse = texture(w, h);
         let ext = Area::of_size(w, h);
-        let p = Plane {
-            area: ext,
-            data: coarse.clone(),
-            pool: None,
-        };
-        let at = |x: i64, y: i64| {
-            coarse[y.clamp(0, h as i64 - 1) as usize * w + x.clamp(0, w as i64 - 1) as usize]
-        };
+        let p = Plane { area: ext, data: coarse.clone(), pool: None };
+        let at = |x: i64, y: i64| coarse[y.clamp(0, h as i64 - 1) as usize * w + x.clamp(0, w as i64 - 1) as usize];
         let fine = Area::new(3, 4, 14, 11);
         let reads = up_reads(&fine).intersect(&ext);
         let part = {
-            let mut q = Plane {
-                area: reads,
-                data: vec![0.0; reads.pixels()],
-                pool: None,
-            };
+            let mut q = Plane { area: reads, data: vec![0.0; reads.pixels()], pool: None };
             for y in reads.y0..reads.y1 {
                 for x in reads.x0..reads.x1 {
-                    q.data[((y - reads.y0) * reads.width() as i64 + x - reads.x0) as usize] =
-                        at(x, y);
+                    q.data[((y - reads.y0) * reads.width() as i64 + x - reads.x0) as usize] = at(x, y);
                 }
             }
             q
@@ -732,11 +616,7 @@ mod tests {
             up_row(&part, 0, &ext, y, fine.x0, &mut b, &mut Vec::new());
             assert_eq!(a, b);
             // The expansion of a constant is the constant.
-            let one = Plane {
-                area: ext,
-                data: vec![2.5; w * h],
-                pool: None,
-            };
+            let one = Plane { area: ext, data: vec![2.5; w * h], pool: None };
             up_row(&one, 0, &ext, y, fine.x0, &mut a, &mut Vec::new());
             assert!(a.iter().all(|&v| v == 2.5));
         }
@@ -744,11 +624,7 @@ mod tests {
 
     #[test]
     fn the_support_of_a_reduction_holds_every_pixel_that_reads_the_area() {
-        for a in [
-            Area::new(0, 0, 1, 1),
-            Area::new(5, 3, 9, 4),
-            Area::new(-3, 2, 4, 7),
-        ] {
+        for a in [Area::new(0, 0, 1, 1), Area::new(5, 3, 9, 4), Area::new(-3, 2, 4, 7)] {
             let s = down_support(&a);
             for r in -10..12i64 {
                 let reads = (2 * r - 2..=2 * r + 2).any(|x| x >= a.x0 && x < a.x1);

@@ -6,9 +6,7 @@
 use super::area::Area;
 use super::feather::distance_to_outside;
 use super::surface::SurfaceMap;
-use crate::warp::{
-    remap, warp_perspective, Border, Image, ImageView, Interpolation, Pixel, RemapMaps, WarpOptions,
-};
+use crate::warp::{remap, warp_perspective, Border, Image, ImageView, Interpolation, Pixel, RemapMaps, WarpOptions};
 use crate::Result;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
@@ -19,10 +17,7 @@ pub(crate) enum Projection {
     /// A plane: `canvas_from_image` (x_canvas ~ H x_image). The footprint is the convex
     /// quadrilateral of the image's corners; `edges[k] . (u, v, 1)` is the signed distance, in
     /// canvas pixels, from canvas point (u, v) to its edge k (positive inside).
-    Planar {
-        canvas_from_image: Matrix3<f64>,
-        edges: [[f64; 3]; 4],
-    },
+    Planar { canvas_from_image: Matrix3<f64>, edges: [[f64; 3]; 4] },
     /// A cylinder or sphere seen by a rotating camera (see [`SurfaceMap`]).
     Surface(SurfaceMap),
 }
@@ -40,13 +35,7 @@ pub(crate) struct Grid {
 impl Grid {
     /// Every pixel of `area` (step 1).
     pub fn of(area: &Area) -> Grid {
-        Grid {
-            x0: area.x0,
-            y0: area.y0,
-            step: 1,
-            width: area.width(),
-            height: area.height(),
-        }
+        Grid { x0: area.x0, y0: area.y0, step: 1, width: area.width(), height: area.height() }
     }
 }
 
@@ -90,13 +79,7 @@ impl Placed {
     /// An image mapped to the canvas by `canvas_from_image`, with footprint corners `corners`
     /// (canvas coordinates, from [`super::canvas::footprint_corners`]) and canvas pixel box
     /// `bbox`.
-    pub fn planar(
-        canvas_from_image: Matrix3<f64>,
-        corners: &[[f64; 2]; 4],
-        bbox: Area,
-        width: usize,
-        height: usize,
-    ) -> Placed {
+    pub fn planar(canvas_from_image: Matrix3<f64>, corners: &[[f64; 2]; 4], bbox: Area, width: usize, height: usize) -> Placed {
         let area2: f64 = (0..4)
             .map(|k| {
                 let (a, b) = (corners[k], corners[(k + 1) % 4]);
@@ -111,60 +94,24 @@ impl Placed {
             let len = dx.hypot(dy);
             // Left of the edge a -> b is inside for a counter-clockwise (in x right, y down:
             // positive area) polygon; the sign flips with the orientation.
-            let (nx, ny) = if len > 0.0 {
-                (-dy / len * orient, dx / len * orient)
-            } else {
-                (0.0, 0.0)
-            };
+            let (nx, ny) = if len > 0.0 { (-dy / len * orient, dx / len * orient) } else { (0.0, 0.0) };
             *e = [nx, ny, -(nx * a[0] + ny * a[1])];
         }
-        Placed {
-            proj: Projection::Planar {
-                canvas_from_image,
-                edges,
-            },
-            width,
-            height,
-            alpha: false,
-            bbox,
-            wrap: 0,
-            alpha_distance: None,
-        }
+        Placed { proj: Projection::Planar { canvas_from_image, edges }, width, height, alpha: false, bbox, wrap: 0, alpha_distance: None }
     }
 
     /// An image seen through `map` (cylinder or sphere) whose footprint's columns are `u`
     /// (canvas pixels, continuous; beyond the canvas on a wrapping one) and rows `v`; `wrap`:
     /// the canvas width if it wraps around, else 0.
-    pub fn surface(
-        map: SurfaceMap,
-        u: (f64, f64),
-        v: (f64, f64),
-        canvas: &Area,
-        wrap: i64,
-        width: usize,
-        height: usize,
-    ) -> Placed {
+    pub fn surface(map: SurfaceMap, u: (f64, f64), v: (f64, f64), canvas: &Area, wrap: i64, width: usize, height: usize) -> Placed {
         // A pixel of margin: the footprint's box comes from samples of its border.
-        let mut bbox = Area::new(
-            u.0.floor() as i64 - 1,
-            v.0.floor() as i64 - 1,
-            u.1.ceil() as i64 + 2,
-            v.1.ceil() as i64 + 2,
-        );
+        let mut bbox = Area::new(u.0.floor() as i64 - 1, v.0.floor() as i64 - 1, u.1.ceil() as i64 + 2, v.1.ceil() as i64 + 2);
         bbox.y0 = bbox.y0.max(0);
         bbox.y1 = bbox.y1.min(canvas.y1);
         if wrap == 0 {
             bbox = bbox.intersect(canvas);
         }
-        Placed {
-            proj: Projection::Surface(map),
-            width,
-            height,
-            alpha: false,
-            bbox,
-            wrap,
-            alpha_distance: None,
-        }
+        Placed { proj: Projection::Surface(map), width, height, alpha: false, bbox, wrap, alpha_distance: None }
     }
 
     /// Read the last channel of `img` as alpha: the footprint is restricted to alpha >= `half`,
@@ -173,19 +120,12 @@ impl Placed {
         let (w, h, c) = (img.width(), img.height(), img.channels());
         let mut mask = Vec::with_capacity(w * h);
         for y in 0..h {
-            mask.extend(
-                img.row(y)
-                    .chunks_exact(c)
-                    .map(|p| p[c - 1].to_f32() >= half),
-            );
+            mask.extend(img.row(y).chunks_exact(c).map(|p| p[c - 1].to_f32() >= half));
         }
         let d = distance_to_outside(&mask, w, h);
         let scale = self.scale_at_centre();
         self.alpha = true;
-        self.alpha_distance = Some((
-            Image::from_vec(d, w, h, 1).expect("sizes of a valid image"),
-            scale,
-        ));
+        self.alpha_distance = Some((Image::from_vec(d, w, h, 1).expect("sizes of a valid image"), scale));
         self
     }
 
@@ -202,15 +142,8 @@ impl Placed {
     /// Canvas pixels per source pixel at the image centre (square root of the area ratio).
     fn scale_at_centre(&self) -> f64 {
         match &self.proj {
-            Projection::Planar {
-                canvas_from_image: m,
-                ..
-            } => {
-                let c = Vector3::new(
-                    (self.width as f64 - 1.0) / 2.0,
-                    (self.height as f64 - 1.0) / 2.0,
-                    1.0,
-                );
+            Projection::Planar { canvas_from_image: m, .. } => {
+                let c = Vector3::new((self.width as f64 - 1.0) / 2.0, (self.height as f64 - 1.0) / 2.0, 1.0);
                 let w = (m * c).z;
                 (m.determinant().abs() / (w * w * w).abs()).sqrt()
             }
@@ -232,22 +165,12 @@ impl Placed {
         if self.wrap == 0 {
             return self.bbox.intersect(area);
         }
-        self.wrapped_parts(area)
-            .iter()
-            .fold(Area::EMPTY, |h, a| h.hull(a))
+        self.wrapped_parts(area).iter().fold(Area::EMPTY, |h, a| h.hull(a))
     }
 
     fn wrapped_parts(&self, area: &Area) -> [Area; 3] {
-        let shift = |k: i64| Area {
-            x0: self.bbox.x0 + k * self.wrap,
-            x1: self.bbox.x1 + k * self.wrap,
-            ..self.bbox
-        };
-        [
-            shift(-1).intersect(area),
-            shift(0).intersect(area),
-            shift(1).intersect(area),
-        ]
+        let shift = |k: i64| Area { x0: self.bbox.x0 + k * self.wrap, x1: self.bbox.x1 + k * self.wrap, ..self.bbox };
+        [shift(-1).intersect(area), shift(0).intersect(area), shift(1).intersect(area)]
     }
 
     /// Sample the image at the points of `grid` with `interpolation`. Points the image does not
@@ -264,39 +187,14 @@ impl Placed {
     ) -> Result<Samples<T>> {
         // All threads: a tile as large as the canvas still uses them (with tiles already in
         // parallel, the warp's rows are simply more tasks in the same pool).
-        let opts = WarpOptions {
-            interpolation,
-            border,
-            threads: 0,
-            ..WarpOptions::default()
-        };
+        let opts = WarpOptions { interpolation, border, threads: 0, ..WarpOptions::default() };
         let n = grid.width * grid.height;
         let s = grid.step as f64;
         let (warped, source_points) = match &self.proj {
-            Projection::Planar {
-                canvas_from_image, ..
-            } => {
-                let grid_from_canvas = Matrix3::new(
-                    1.0 / s,
-                    0.0,
-                    -(grid.x0 as f64) / s,
-                    0.0,
-                    1.0 / s,
-                    -(grid.y0 as f64) / s,
-                    0.0,
-                    0.0,
-                    1.0,
-                );
-                (
-                    warp_perspective(
-                        img,
-                        &(grid_from_canvas * canvas_from_image),
-                        grid.width,
-                        grid.height,
-                        &opts,
-                    )?,
-                    None,
-                )
+            Projection::Planar { canvas_from_image, .. } => {
+                let grid_from_canvas =
+                    Matrix3::new(1.0 / s, 0.0, -(grid.x0 as f64) / s, 0.0, 1.0 / s, -(grid.y0 as f64) / s, 0.0, 0.0, 1.0);
+                (warp_perspective(img, &(grid_from_canvas * canvas_from_image), grid.width, grid.height, &opts)?, None)
             }
             Projection::Surface(map) => {
                 let (xs, ys) = map.source_points(grid);
@@ -318,47 +216,16 @@ impl Placed {
             let mut w = vec![0f32; n];
             match (&self.proj, &source_points) {
                 (Projection::Planar { edges, .. }, _) => planar_weights(edges, grid, &mut w),
-                (Projection::Surface(map), Some((xs, ys))) => {
-                    source_weights(xs, ys, self.width, self.height, map.scale, &mut w)
-                }
+                (Projection::Surface(map), Some((xs, ys))) => source_weights(xs, ys, self.width, self.height, map.scale, &mut w),
                 _ => unreachable!("surface projections always have source points"),
             }
             if let Some((d, scale)) = &self.alpha_distance {
                 let sampled = match (&self.proj, &source_points) {
-                    (
-                        Projection::Planar {
-                            canvas_from_image, ..
-                        },
-                        _,
-                    ) => {
-                        let g = Matrix3::new(
-                            1.0 / s,
-                            0.0,
-                            -(grid.x0 as f64) / s,
-                            0.0,
-                            1.0 / s,
-                            -(grid.y0 as f64) / s,
-                            0.0,
-                            0.0,
-                            1.0,
-                        );
-                        warp_perspective(
-                            &d.view(),
-                            &(g * canvas_from_image),
-                            grid.width,
-                            grid.height,
-                            &opts,
-                        )?
-                        .image
+                    (Projection::Planar { canvas_from_image, .. }, _) => {
+                        let g = Matrix3::new(1.0 / s, 0.0, -(grid.x0 as f64) / s, 0.0, 1.0 / s, -(grid.y0 as f64) / s, 0.0, 0.0, 1.0);
+                        warp_perspective(&d.view(), &(g * canvas_from_image), grid.width, grid.height, &opts)?.image
                     }
-                    (_, Some((xs, ys))) => {
-                        remap(
-                            &d.view(),
-                            &RemapMaps::new(xs, ys, grid.width, grid.height)?,
-                            &opts,
-                        )?
-                        .image
-                    }
+                    (_, Some((xs, ys))) => remap(&d.view(), &RemapMaps::new(xs, ys, grid.width, grid.height)?, &opts)?.image,
                     _ => unreachable!("surface projections always have source points"),
                 };
                 let sc = *scale as f32;
@@ -375,11 +242,7 @@ impl Placed {
         } else {
             Vec::new()
         };
-        Ok(Samples {
-            values,
-            mask,
-            weight,
-        })
+        Ok(Samples { values, mask, weight })
     }
 }
 
@@ -398,42 +261,27 @@ pub(crate) fn full_range<T: Pixel>() -> f32 {
 /// keeps some weight); callers zero the uncovered points. Four multiply-adds per point.
 fn planar_weights(edges: &[[f64; 3]; 4], grid: &Grid, out: &mut [f32]) {
     let s = grid.step as i64;
-    out.par_chunks_mut(grid.width)
-        .enumerate()
-        .for_each(|(b, row)| {
-            let v = (grid.y0 + s * b as i64) as f64;
-            let base: [f64; 4] = std::array::from_fn(|k| edges[k][1] * v + edges[k][2]);
-            for (a, o) in row.iter_mut().enumerate() {
-                // From the canvas column itself (exact in f64), not by steps along the row: a
-                // point's weight has the same bits whichever tile or grid it is computed in.
-                let u = (grid.x0 + s * a as i64) as f64;
-                let d = (edges[0][0] * u + base[0])
-                    .min(edges[1][0] * u + base[1])
-                    .min(edges[2][0] * u + base[2])
-                    .min(edges[3][0] * u + base[3]);
-                *o = ((d + 0.5) as f32).clamp(1e-3, WEIGHT_CAP);
-            }
-        });
+    out.par_chunks_mut(grid.width).enumerate().for_each(|(b, row)| {
+        let v = (grid.y0 + s * b as i64) as f64;
+        let base: [f64; 4] = std::array::from_fn(|k| edges[k][1] * v + edges[k][2]);
+        for (a, o) in row.iter_mut().enumerate() {
+            // From the canvas column itself (exact in f64), not by steps along the row: a
+            // point's weight has the same bits whichever tile or grid it is computed in.
+            let u = (grid.x0 + s * a as i64) as f64;
+            let d =
+                (edges[0][0] * u + base[0]).min(edges[1][0] * u + base[1]).min(edges[2][0] * u + base[2]).min(edges[3][0] * u + base[3]);
+            *o = ((d + 0.5) as f32).clamp(1e-3, WEIGHT_CAP);
+        }
+    });
 }
 
 /// Feather weights from source points: the distance, in source pixels, from each point to the
 /// image's border, times `scale` canvas pixels per source pixel, plus 1/2.
-fn source_weights(
-    xs: &[f64],
-    ys: &[f64],
-    width: usize,
-    height: usize,
-    scale: f64,
-    out: &mut [f32],
-) {
+fn source_weights(xs: &[f64], ys: &[f64], width: usize, height: usize, scale: f64, out: &mut [f32]) {
     let (w, h) = (width as f64 - 0.5, height as f64 - 0.5);
     for ((o, &x), &y) in out.iter_mut().zip(xs).zip(ys) {
         let d = (x + 0.5).min(w - x).min(y + 0.5).min(h - y);
-        *o = if d.is_finite() {
-            ((d * scale + 0.5) as f32).clamp(1e-3, WEIGHT_CAP)
-        } else {
-            0.0
-        };
+        *o = if d.is_finite() { ((d * scale + 0.5) as f32).clamp(1e-3, WEIGHT_CAP) } else { 0.0 };
     }
 }
 
@@ -455,18 +303,8 @@ mod tests {
         let p = placed(translation(3.0, 2.0), 7, 5);
         let img = Image::<u8>::new(7, 5, 1).unwrap();
         let grid = Grid::of(&Area::new(0, 0, 12, 9));
-        let s = p
-            .sample(
-                &img.view(),
-                &grid,
-                Border::Transparent,
-                Interpolation::Bilinear,
-                true,
-            )
-            .unwrap();
-        let mask: Vec<bool> = (0..12 * 9)
-            .map(|i| (3..10).contains(&(i % 12)) && (2..7).contains(&(i / 12)))
-            .collect();
+        let s = p.sample(&img.view(), &grid, Border::Transparent, Interpolation::Bilinear, true).unwrap();
+        let mask: Vec<bool> = (0..12 * 9).map(|i| (3..10).contains(&(i % 12)) && (2..7).contains(&(i / 12))).collect();
         assert_eq!(s.mask, mask);
         let edt = distance_to_outside(&mask, 12, 9);
         for (a, b) in s.weight.iter().zip(&edt) {
@@ -483,48 +321,20 @@ mod tests {
             let p = placed(h, 10, 10);
             let img = Image::<u8>::new(10, 10, 1).unwrap();
             let grid = Grid::of(&Area::new(0, 0, 25, 12));
-            let s = p
-                .sample(
-                    &img.view(),
-                    &grid,
-                    Border::Transparent,
-                    Interpolation::Bilinear,
-                    true,
-                )
-                .unwrap();
+            let s = p.sample(&img.view(), &grid, Border::Transparent, Interpolation::Bilinear, true).unwrap();
             for (m, w) in s.mask.iter().zip(&s.weight) {
                 assert_eq!(*m, *w > 0.0);
             }
-            assert!(s.weight.iter().any(|&w| w == 5.0));
+            assert!(s.weight.contains(&5.0));
         }
     }
 
     #[test]
     fn a_strided_grid_samples_the_canvas_points_it_names() {
-        let img = Image::from_vec(
-            (0..20 * 10).map(|i| (i % 20) as u8 * 10).collect(),
-            20,
-            10,
-            1,
-        )
-        .unwrap();
+        let img = Image::from_vec((0..20 * 10).map(|i| (i % 20) as u8 * 10).collect(), 20, 10, 1).unwrap();
         let p = placed(translation(0.0, 0.0), 20, 10);
-        let grid = Grid {
-            x0: 1,
-            y0: 0,
-            step: 3,
-            width: 6,
-            height: 3,
-        };
-        let s = p
-            .sample(
-                &img.view(),
-                &grid,
-                Border::Transparent,
-                Interpolation::Bilinear,
-                true,
-            )
-            .unwrap();
+        let grid = Grid { x0: 1, y0: 0, step: 3, width: 6, height: 3 };
+        let s = p.sample(&img.view(), &grid, Border::Transparent, Interpolation::Bilinear, true).unwrap();
         assert_eq!(&s.values.data()[..6], &[10, 40, 70, 100, 130, 160]);
         // Point (16, 0): 3.5 from the right edge x = 19.5, 0.5 from the top.
         assert_eq!(s.weight[5], 1.0);

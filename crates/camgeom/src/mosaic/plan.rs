@@ -82,9 +82,7 @@ impl Pool {
         let found = {
             let mut free = self.0.lock().unwrap_or_else(|e| e.into_inner());
             // The smallest that fits, else the largest (it grows once).
-            let fit = (0..free.len())
-                .filter(|&i| free[i].capacity() >= len)
-                .min_by_key(|&i| free[i].capacity());
+            let fit = (0..free.len()).filter(|&i| free[i].capacity() >= len).min_by_key(|&i| free[i].capacity());
             let pick = fit.or_else(|| (0..free.len()).max_by_key(|&i| free[i].capacity()));
             pick.map(|i| free.swap_remove(i))
         };
@@ -114,13 +112,7 @@ impl<T: Pixel> TileJob<'_, T> {
     /// Every image whose footprint reaches `area`, sampled over `region(i, reach)` where
     /// `reach` is the part of `area` it may reach (skipped if that region is empty), with
     /// `border` and, if `weights`, feather weights.
-    pub fn layers(
-        &self,
-        area: &Area,
-        region: impl Fn(usize, Area) -> Area,
-        border: Border,
-        weights: bool,
-    ) -> Result<Vec<Layer<T>>> {
+    pub fn layers(&self, area: &Area, region: impl Fn(usize, Area) -> Area, border: Border, weights: bool) -> Result<Vec<Layer<T>>> {
         let plan = self.plan;
         let mut out = Vec::new();
         for (i, (p, img)) in plan.placed.iter().zip(self.images).enumerate() {
@@ -133,11 +125,7 @@ impl<T: Pixel> TileJob<'_, T> {
                 continue;
             }
             let samples = p.sample(img, &Grid::of(&r), border, plan.interpolation, weights)?;
-            out.push(Layer {
-                image: i,
-                area: r,
-                samples,
-            });
+            out.push(Layer { image: i, area: r, samples });
         }
         Ok(out)
     }
@@ -152,10 +140,7 @@ fn batch() -> usize {
 impl MosaicPlan {
     /// Set the gains (one per image, each one for all channels or one per colour channel).
     pub(crate) fn set_gains(&mut self, g: Vec<Vec<f64>>) {
-        self.gains_f32 = g
-            .iter()
-            .map(|gi| std::array::from_fn(|ch| gi[ch.min(gi.len() - 1)] as f32))
-            .collect();
+        self.gains_f32 = g.iter().map(|gi| std::array::from_fn(|ch| gi[ch.min(gi.len() - 1)] as f32)).collect();
         self.gains = g;
     }
 
@@ -165,10 +150,7 @@ impl MosaicPlan {
         let mut tiles = Vec::new();
         for ty in area.y0.div_euclid(ts)..=(area.y1 - 1).div_euclid(ts) {
             for tx in area.x0.div_euclid(ts)..=(area.x1 - 1).div_euclid(ts) {
-                tiles.push(
-                    Area::new(tx * ts, ty * ts, (tx + 1) * ts, (ty + 1) * ts)
-                        .intersect(&self.canvas()),
-                );
+                tiles.push(Area::new(tx * ts, ty * ts, (tx + 1) * ts, (ty + 1) * ts).intersect(&self.canvas()));
             }
         }
         tiles
@@ -185,20 +167,9 @@ impl MosaicPlan {
     }
 
     /// Check that `images` are the ones the plan was made for (count, size, channels).
-    pub(crate) fn check_images<T: Pixel>(
-        &self,
-        images: &[ImageView<T>],
-        channels: usize,
-    ) -> Result<()> {
+    pub(crate) fn check_images<T: Pixel>(&self, images: &[ImageView<T>], channels: usize) -> Result<()> {
         if images.len() != self.placed.len() {
-            return Err(Error::invalid(
-                "images",
-                format!(
-                    "expected the plan's {} images, got {}",
-                    self.placed.len(),
-                    images.len()
-                ),
-            ));
+            return Err(Error::invalid("images", format!("expected the plan's {} images, got {}", self.placed.len(), images.len())));
         }
         for (i, (img, p)) in images.iter().zip(&self.placed).enumerate() {
             if (img.width(), img.height()) != (p.width, p.height) || img.channels() != channels {
@@ -223,28 +194,16 @@ impl MosaicPlan {
     /// where an image covers the pixel, 0 elsewhere; colour 0 where none does). Any area gives
     /// the same bits as the same pixels of the whole canvas. `progress` is told of each batch of
     /// tiles done ([`Stage::Blend`]).
-    pub fn render<T: Pixel>(
-        &self,
-        images: &[ImageView<T>],
-        area: Area,
-        progress: Option<Progress>,
-    ) -> Result<Image<T>> {
+    pub fn render<T: Pixel>(&self, images: &[ImageView<T>], area: Area, progress: Option<Progress>) -> Result<Image<T>> {
         if area.is_empty() || !self.canvas().contains_area(&area) {
             return Err(Error::invalid(
                 "area",
-                format!(
-                    "expected a non-empty area inside the {}x{} canvas, got {area:?}",
-                    self.width, self.height
-                ),
+                format!("expected a non-empty area inside the {}x{} canvas, got {area:?}", self.width, self.height),
             ));
         }
         let channels = images.first().map_or(0, |im| im.channels());
         self.check_images(images, channels)?;
-        let job = TileJob {
-            plan: self,
-            images,
-            pool: &POOL,
-        };
+        let job = TileJob { plan: self, images, pool: &POOL };
         let tiles = self.tiles_of(&area);
         let out_c = self.output_channels();
         let (aw, ah) = (area.width(), area.height());
@@ -259,9 +218,7 @@ impl MosaicPlan {
                 .par_iter()
                 .map(|core| {
                     let samples = match self.blend {
-                        Blend::MultiBand { levels } => {
-                            multiband::multiband_tile(&job, *core, levels)?
-                        }
+                        Blend::MultiBand { levels } => multiband::multiband_tile(&job, *core, levels)?,
                         _ => composite::composite_tile(&job, *core)?,
                     };
                     Ok((*core, samples))
@@ -271,25 +228,20 @@ impl MosaicPlan {
             let y_lo = made.iter().map(|m| m.0.y0).min().unwrap_or(0).max(area.y0);
             let y_hi = made.iter().map(|m| m.0.y1).max().unwrap_or(0).min(area.y1);
             if y_lo < y_hi {
-                let rows = &mut data[(y_lo - area.y0) as usize * aw * out_c
-                    ..(y_hi - area.y0) as usize * aw * out_c];
-                rows.par_chunks_mut(aw * out_c)
-                    .enumerate()
-                    .for_each(|(r, drow)| {
-                        let y = y_lo + r as i64;
-                        for (core, samples) in &made {
-                            if y < core.y0 || y >= core.y1 {
-                                continue;
-                            }
-                            let (x0, x1) = (core.x0.max(area.x0), core.x1.min(area.x1));
-                            let src = ((y - core.y0) as usize * core.width()
-                                + (x0 - core.x0) as usize)
-                                * out_c;
-                            let dst = (x0 - area.x0) as usize * out_c;
-                            let len = (x1 - x0) as usize * out_c;
-                            drow[dst..dst + len].copy_from_slice(&samples[src..src + len]);
+                let rows = &mut data[(y_lo - area.y0) as usize * aw * out_c..(y_hi - area.y0) as usize * aw * out_c];
+                rows.par_chunks_mut(aw * out_c).enumerate().for_each(|(r, drow)| {
+                    let y = y_lo + r as i64;
+                    for (core, samples) in &made {
+                        if y < core.y0 || y >= core.y1 {
+                            continue;
                         }
-                    });
+                        let (x0, x1) = (core.x0.max(area.x0), core.x1.min(area.x1));
+                        let src = ((y - core.y0) as usize * core.width() + (x0 - core.x0) as usize) * out_c;
+                        let dst = (x0 - area.x0) as usize * out_c;
+                        let len = (x1 - x0) as usize * out_c;
+                        drow[dst..dst + len].copy_from_slice(&samples[src..src + len]);
+                    }
+                });
             }
             done += chunk.len();
             if let Some(p) = progress {

@@ -13,10 +13,7 @@ use super::area::Area;
 use super::graphcut::LabelMap;
 use super::plan::MosaicPlan;
 use super::seams::SeamPlan;
-use super::{
-    bare_plan, colour_layout, multiband, place_planar, Blend, GainCompensation, MosaicOptions,
-    Progress, Seams,
-};
+use super::{bare_plan, colour_layout, multiband, place_planar, Blend, GainCompensation, MosaicOptions, Progress, Seams};
 use crate::warp::{Image, ImageView, Pixel};
 use crate::{Error, Result};
 use nalgebra::Matrix3;
@@ -47,12 +44,7 @@ impl MosaicPlan {
         Solved {
             gains: self.gains.clone(),
             seams: match &self.seams {
-                SeamPlan::Labels(m) => Some(SeamLabels {
-                    step: m.step,
-                    width: m.width,
-                    height: m.height,
-                    labels: m.labels.clone(),
-                }),
+                SeamPlan::Labels(m) => Some(SeamLabels { step: m.step, width: m.width, height: m.height, labels: m.labels.clone() }),
                 _ => None,
             },
         }
@@ -86,11 +78,7 @@ impl MosaicPlan {
         }
         let seams = match &self.seams {
             SeamPlan::Labels(m) => SeamPlan::Labels(LabelMap {
-                labels: m
-                    .labels
-                    .iter()
-                    .map(|&l| renumber.get(l as usize).copied().unwrap_or(u32::MAX))
-                    .collect(),
+                labels: m.labels.iter().map(|&l| renumber.get(l as usize).copied().unwrap_or(u32::MAX)).collect(),
                 ..m.clone()
             }),
             other => other.clone(),
@@ -115,40 +103,22 @@ impl MosaicPlan {
     /// Make the canvas pixels of `area` from some of the plan's images, given as (index,
     /// image): at least every image [`Self::sources`] names for it. The same bits as
     /// [`Self::render`] with all the images.
-    pub fn render_from<T: Pixel>(
-        &self,
-        images: &[(usize, ImageView<T>)],
-        area: Area,
-        progress: Option<Progress>,
-    ) -> Result<Image<T>> {
+    pub fn render_from<T: Pixel>(&self, images: &[(usize, ImageView<T>)], area: Area, progress: Option<Progress>) -> Result<Image<T>> {
         let n = self.placed.len();
         for w in images.windows(2) {
             if w[0].0 >= w[1].0 {
                 return Err(Error::invalid(
                     "indices",
-                    format!(
-                        "expected ascending, distinct image indices, got {} then {}",
-                        w[0].0, w[1].0
-                    ),
+                    format!("expected ascending, distinct image indices, got {} then {}", w[0].0, w[1].0),
                 ));
             }
         }
         if let Some((i, _)) = images.iter().find(|(i, _)| *i >= n) {
-            return Err(Error::invalid(
-                "indices",
-                format!("expected image indices below the plan's {n} images, got {i}"),
-            ));
+            return Err(Error::invalid("indices", format!("expected image indices below the plan's {n} images, got {i}")));
         }
         let given: Vec<usize> = images.iter().map(|(i, _)| *i).collect();
-        if let Some(m) = self
-            .sources(&area)
-            .into_iter()
-            .find(|i| given.binary_search(i).is_err())
-        {
-            return Err(Error::invalid(
-                "images",
-                format!("the area {area:?} needs image {m}, which was not given"),
-            ));
+        if let Some(m) = self.sources(&area).into_iter().find(|i| given.binary_search(i).is_err()) {
+            return Err(Error::invalid("images", format!("the area {area:?} needs image {m}, which was not given")));
         }
         let mut sub = self.subset(&given);
         for (p, (_, img)) in sub.placed.iter_mut().zip(images) {
@@ -173,13 +143,9 @@ pub fn plan_from_sizes<T: Pixel>(
     solved: Option<&Solved>,
 ) -> Result<(MosaicPlan, [i64; 2], Vec<Matrix3<f64>>)> {
     if !(1..=4).contains(&channels) {
-        return Err(Error::invalid(
-            "channels",
-            format!("expected 1 to 4 channels, got {channels}"),
-        ));
+        return Err(Error::invalid("channels", format!("expected 1 to 4 channels, got {channels}")));
     }
-    let (placed, width, height, offset, canvas_from_image) =
-        place_planar(sizes, ref_from_image, options)?;
+    let (placed, width, height, offset, canvas_from_image) = place_planar(sizes, ref_from_image, options)?;
     let colour = colour_layout(channels, options.use_alpha).0;
     let mut plan = bare_plan::<T>(placed, width, height, colour, options);
     let n = sizes.len();
@@ -195,22 +161,11 @@ pub fn plan_from_sizes<T: Pixel>(
         }
         return Ok((plan, offset, canvas_from_image));
     };
-    let per_image = if options.gain == GainCompensation::PerChannel {
-        colour
-    } else {
-        1
-    };
+    let per_image = if options.gain == GainCompensation::PerChannel { colour } else { 1 };
     if s.gains.len() != n || s.gains.iter().any(|g| g.len() != per_image) {
-        return Err(Error::invalid(
-            "gains",
-            format!("expected {n} gains of {per_image} value(s) each, as the options solve"),
-        ));
+        return Err(Error::invalid("gains", format!("expected {n} gains of {per_image} value(s) each, as the options solve")));
     }
-    if s.gains
-        .iter()
-        .flatten()
-        .any(|g| !(g.is_finite() && *g > 0.0))
-    {
+    if s.gains.iter().flatten().any(|g| !(g.is_finite() && *g > 0.0)) {
         return Err(Error::invalid("gains", "expected positive finite gains"));
     }
     plan.set_gains(s.gains.clone());
@@ -224,26 +179,13 @@ pub fn plan_from_sizes<T: Pixel>(
             {
                 return Err(Error::invalid(
                     "seam_labels",
-                    format!(
-                        "expected a {}x{} grid of image indices below {n} (or none), step >= 1",
-                        l.width, l.height
-                    ),
+                    format!("expected a {}x{} grid of image indices below {n} (or none), step >= 1", l.width, l.height),
                 ));
             }
-            plan.seams = SeamPlan::Labels(LabelMap {
-                step: l.step,
-                width: l.width,
-                height: l.height,
-                labels: l.labels.clone(),
-            });
+            plan.seams = SeamPlan::Labels(LabelMap { step: l.step, width: l.width, height: l.height, labels: l.labels.clone() });
         }
         (None, false) => {}
-        _ => {
-            return Err(Error::invalid(
-                "seam_labels",
-                "expected seam labels exactly when the options ask for graph-cut seams",
-            ))
-        }
+        _ => return Err(Error::invalid("seam_labels", "expected seam labels exactly when the options ask for graph-cut seams")),
     }
     Ok((plan, offset, canvas_from_image))
 }

@@ -40,10 +40,7 @@ pub(crate) enum Ownership {
     /// Each pixel of `hull` belongs to one layer (its index; `u32::MAX`: none).
     Owner { hull: Area, owner: Vec<u32> },
     /// Each layer's share of each pixel of its area.
-    Shares {
-        areas: Vec<Area>,
-        shares: Vec<Vec<f32>>,
-    },
+    Shares { areas: Vec<Area>, shares: Vec<Vec<f32>> },
 }
 
 impl Ownership {
@@ -107,9 +104,7 @@ fn label_ownership<T: Sync>(map: &LabelMap, layers: &[Layer<T>]) -> Ownership {
             v
         })
         .collect();
-    let Ownership::Owner { hull, owner } = distance_ownership(layers) else {
-        unreachable!("distance ownership")
-    };
+    let Ownership::Owner { hull, owner } = distance_ownership(layers) else { unreachable!("distance ownership") };
     let hw = hull.width();
     let mut owned = vec![false; hull.pixels()];
     for (l, sh) in layers.iter().zip(&shares) {
@@ -131,10 +126,7 @@ fn label_ownership<T: Sync>(map: &LabelMap, layers: &[Layer<T>]) -> Ownership {
             }
         }
     }
-    Ownership::Shares {
-        areas: layers.iter().map(|l| l.area).collect(),
-        shares,
-    }
+    Ownership::Shares { areas: layers.iter().map(|l| l.area).collect(), shares }
 }
 
 /// Hard ownership by the largest weight (ties to the lower layer, i.e. image, index).

@@ -46,10 +46,7 @@ pub struct SurfaceMap {
 impl SurfaceMap {
     /// The world direction of canvas point (u, v).
     pub fn direction(&self, u: f64, v: f64) -> Vector3<f64> {
-        let (theta, t) = (
-            (u + self.u0) / self.pixels_per_radian,
-            (v + self.v0) / self.pixels_per_radian,
-        );
+        let (theta, t) = ((u + self.u0) / self.pixels_per_radian, (v + self.v0) / self.pixels_per_radian);
         match self.surface {
             Surface::Sphere => Vector3::new(theta.sin() * t.cos(), t.sin(), theta.cos() * t.cos()),
             _ => Vector3::new(theta.sin(), t, theta.cos()),
@@ -64,9 +61,7 @@ impl SurfaceMap {
         let (mut xs, mut ys) = (Vec::with_capacity(n), Vec::with_capacity(n));
         let f = self.pixels_per_radian;
         let s = grid.step as f64;
-        let cols: Vec<(f64, f64)> = (0..grid.width)
-            .map(|a| ((grid.x0 as f64 + s * a as f64 + self.u0) / f).sin_cos())
-            .collect();
+        let cols: Vec<(f64, f64)> = (0..grid.width).map(|a| ((grid.x0 as f64 + s * a as f64 + self.u0) / f).sin_cos()).collect();
         let m = &self.image_from_world;
         for b in 0..grid.height {
             let t = (grid.y0 as f64 + s * b as f64 + self.v0) / f;
@@ -145,9 +140,8 @@ pub(crate) fn surface_footprint(
     height: usize,
     index: usize,
 ) -> crate::Result<SurfaceFootprint> {
-    let world_from_image = image_from_world
-        .try_inverse()
-        .ok_or_else(|| crate::Error::degenerate(format!("image {index}: K R is singular")))?;
+    let world_from_image =
+        image_from_world.try_inverse().ok_or_else(|| crate::Error::degenerate(format!("image {index}: K R is singular")))?;
     let (w, h) = (width as f64 - 0.5, height as f64 - 0.5);
     let holds = |d: Vector3<f64>| {
         let p = image_from_world * d;
@@ -162,25 +156,17 @@ pub(crate) fn surface_footprint(
             "image {index} sees straight up or down: its footprint on a cylinder is unbounded (use a sphere)"
         )));
     }
-    let centre = world_from_image
-        * Vector3::new((width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0, 1.0);
+    let centre = world_from_image * Vector3::new((width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0, 1.0);
     let (tc, _) = coords(surface, &centre);
-    let (mut lo, mut hi) = (
-        (f64::INFINITY, f64::INFINITY),
-        (f64::NEG_INFINITY, f64::NEG_INFINITY),
-    );
+    let (mut lo, mut hi) = ((f64::INFINITY, f64::INFINITY), (f64::NEG_INFINITY, f64::NEG_INFINITY));
     let n = BORDER_SAMPLES;
     for k in 0..n {
         let s = k as f64 / n as f64;
-        for (x, y) in [
-            (-0.5 + s * width as f64, -0.5),
-            (w, -0.5 + s * height as f64),
-            (w - s * width as f64, h),
-            (-0.5, h - s * height as f64),
-        ] {
+        for (x, y) in
+            [(-0.5 + s * width as f64, -0.5), (w, -0.5 + s * height as f64), (w - s * width as f64, h), (-0.5, h - s * height as f64)]
+        {
             let (th, t) = coords(surface, &(world_from_image * Vector3::new(x, y, 1.0)));
-            let rel = (th - tc + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
-                - std::f64::consts::PI;
+            let rel = (th - tc + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
             lo = (lo.0.min(rel), lo.1.min(t));
             hi = (hi.0.max(rel), hi.1.max(t));
         }
@@ -190,16 +176,10 @@ pub(crate) fn surface_footprint(
         // Every longitude meets the image near its pole.
         return Ok(SurfaceFootprint {
             theta: (tc - pi, tc + pi),
-            t: (
-                if north { -pi / 2.0 } else { lo.1 },
-                if south { pi / 2.0 } else { hi.1 },
-            ),
+            t: (if north { -pi / 2.0 } else { lo.1 }, if south { pi / 2.0 } else { hi.1 }),
         });
     }
-    Ok(SurfaceFootprint {
-        theta: (tc + lo.0, tc + hi.0),
-        t: (lo.1, hi.1),
-    })
+    Ok(SurfaceFootprint { theta: (tc + lo.0, tc + hi.0), t: (lo.1, hi.1) })
 }
 
 /// The canvas holding every footprint at `f` pixels per radian: a full turn when the
@@ -214,15 +194,7 @@ pub(crate) fn surface_canvas(
 ) -> crate::Result<(SurfaceCanvas, Vec<(f64, f64)>)> {
     let two_pi = 2.0 * std::f64::consts::PI;
     // Intervals as [start, start + len) with start in [0, 2 pi).
-    let mut iv: Vec<(f64, f64)> = feet
-        .iter()
-        .map(|ft| {
-            (
-                ft.theta.0.rem_euclid(two_pi),
-                (ft.theta.1 - ft.theta.0).min(two_pi),
-            )
-        })
-        .collect();
+    let mut iv: Vec<(f64, f64)> = feet.iter().map(|ft| (ft.theta.0.rem_euclid(two_pi), (ft.theta.1 - ft.theta.0).min(two_pi))).collect();
     iv.sort_by(|a, b| a.0.total_cmp(&b.0));
     // The largest gap between the covered arcs (going round once).
     let (mut gap, mut gap_end) = (0.0f64, iv[0].0);
@@ -238,29 +210,17 @@ pub(crate) fn surface_canvas(
         gap = iv[0].0 + two_pi - reach;
         gap_end = iv[0].0;
     }
-    let (t0, t1) = feet
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, ft| {
-            (a.0.min(ft.t.0), a.1.max(ft.t.1))
-        });
+    let (t0, t1) = feet.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, ft| (a.0.min(ft.t.0), a.1.max(ft.t.1)));
     let wraps = gap * f < 1.0;
     let (ppr, start, span) = if wraps {
         let w = (two_pi * f).round().max(1.0);
         // A whole number of pixels per turn; the seam behind the reference (longitude -pi).
         (w / two_pi, -std::f64::consts::PI, two_pi)
     } else {
-        let start = if gap_end > std::f64::consts::PI {
-            gap_end - two_pi
-        } else {
-            gap_end
-        };
+        let start = if gap_end > std::f64::consts::PI { gap_end - two_pi } else { gap_end };
         (f, start, two_pi - gap)
     };
-    let width = if wraps {
-        (span * ppr).round()
-    } else {
-        (span * ppr).floor() + 1.0
-    };
+    let width = if wraps { (span * ppr).round() } else { (span * ppr).floor() + 1.0 };
     let height = ((t1 - t0) * ppr).floor() + 1.0;
     let fits = width * height <= max_pixels as f64;
     if !fits {
@@ -303,96 +263,49 @@ mod tests {
         // heights 240 / 500 (on the cylinder, the top and bottom edges' centres).
         let ft = surface_footprint(Surface::Cylinder, &k, 640, 480, 0).unwrap();
         let a = (0.64f64).atan();
-        assert!(
-            (ft.theta.0 + a).abs() < 1e-12 && (ft.theta.1 - a).abs() < 1e-12,
-            "{ft:?}"
-        );
+        assert!((ft.theta.0 + a).abs() < 1e-12 && (ft.theta.1 - a).abs() < 1e-12, "{ft:?}");
         assert!((ft.t.0 + 0.48).abs() < 1e-12 && (ft.t.1 - 0.48).abs() < 1e-12);
         // Three views 0.5 rad apart: an arc, no wrap, starting at the first one's left edge.
-        let feet: Vec<_> = (0..3)
-            .map(|i| {
-                surface_footprint(
-                    Surface::Cylinder,
-                    &(k * yaw(0.5 * i as f64).transpose()),
-                    640,
-                    480,
-                    i,
-                )
-                .unwrap()
-            })
-            .collect();
+        let feet: Vec<_> =
+            (0..3).map(|i| surface_footprint(Surface::Cylinder, &(k * yaw(0.5 * i as f64).transpose()), 640, 480, i).unwrap()).collect();
         let (c, th) = surface_canvas(Surface::Cylinder, &feet, 500.0, 1 << 28).unwrap();
         assert!(!c.wraps);
         assert!((c.u0 / 500.0 - feet[0].theta.0).abs() < 1e-9);
-        assert_eq!(
-            c.width,
-            ((feet[2].theta.1 - feet[0].theta.0) * 500.0).floor() as usize + 1
-        );
+        assert_eq!(c.width, ((feet[2].theta.1 - feet[0].theta.0) * 500.0).floor() as usize + 1);
         assert!((th[2].0 - feet[2].theta.0).abs() < 1e-12);
         // Eight views 45 degrees apart: a full turn of exactly round(2 pi 500) pixels.
         let feet: Vec<_> = (0..8)
             .map(|i| {
-                surface_footprint(
-                    Surface::Sphere,
-                    &(k * yaw(0.785398 * i as f64).transpose()),
-                    640,
-                    480,
-                    i,
-                )
-                .unwrap()
+                surface_footprint(Surface::Sphere, &(k * yaw(std::f64::consts::FRAC_PI_4 * i as f64).transpose()), 640, 480, i).unwrap()
             })
             .collect();
         let (c, th) = surface_canvas(Surface::Sphere, &feet, 500.0, 1 << 28).unwrap();
         assert!(c.wraps && c.width == 3142);
         assert!((c.pixels_per_radian * 2.0 * std::f64::consts::PI - 3142.0).abs() < 1e-9);
         // Longitudes re-expressed from the seam at -pi: the one behind the reference straddles it.
-        assert!(th
-            .iter()
-            .all(|t| t.0 >= -std::f64::consts::PI - 1e-12 && t.0 < std::f64::consts::PI));
+        assert!(th.iter().all(|t| t.0 >= -std::f64::consts::PI - 1e-12 && t.0 < std::f64::consts::PI));
         // Looking straight up: unbounded on a cylinder, every longitude on a sphere.
-        let up = k * crate::rotation::matrix_from_rvec(&[-1.5707963, 0.0, 0.0]);
+        let up = k * crate::rotation::matrix_from_rvec(&[-(std::f64::consts::FRAC_PI_2 - 3e-8), 0.0, 0.0]);
         assert!(surface_footprint(Surface::Cylinder, &up, 640, 480, 3).is_err());
         let ft = surface_footprint(Surface::Sphere, &up, 640, 480, 3).unwrap();
-        assert!(
-            (ft.theta.1 - ft.theta.0 - 2.0 * std::f64::consts::PI).abs() < 1e-12
-                && ft.t.0 == -std::f64::consts::PI / 2.0
-        );
+        assert!((ft.theta.1 - ft.theta.0 - 2.0 * std::f64::consts::PI).abs() < 1e-12 && ft.t.0 == -std::f64::consts::PI / 2.0);
     }
 
     #[test]
     fn the_centre_column_of_the_reference_is_its_optical_axis() {
         let k = Matrix3::new(500.0, 0.0, 319.5, 0.0, 500.0, 239.5, 0.0, 0.0, 1.0);
         for surface in [Surface::Cylinder, Surface::Sphere] {
-            let m = SurfaceMap {
-                surface,
-                pixels_per_radian: 500.0,
-                u0: -100.0,
-                v0: -50.0,
-                image_from_world: k,
-                scale: 1.0,
-            };
-            let grid = Grid {
-                x0: 100,
-                y0: 50,
-                step: 1,
-                width: 1,
-                height: 1,
-            };
+            let m = SurfaceMap { surface, pixels_per_radian: 500.0, u0: -100.0, v0: -50.0, image_from_world: k, scale: 1.0 };
+            let grid = Grid { x0: 100, y0: 50, step: 1, width: 1, height: 1 };
             let (xs, ys) = m.source_points(&grid);
             assert!((xs[0] - 319.5).abs() < 1e-12 && (ys[0] - 239.5).abs() < 1e-12);
             // Half a turn away: behind the camera.
-            let behind = Grid {
-                x0: 100 + (500.0 * std::f64::consts::PI) as i64,
-                ..grid
-            };
+            let behind = Grid { x0: 100 + (500.0 * std::f64::consts::PI) as i64, ..grid };
             assert!(m.source_points(&behind).0[0].is_nan());
             // Along the equator the longitude is the pixel's angle from the axis.
             let right = Grid { x0: 150, ..grid };
             let (xr, yr) = m.source_points(&right);
-            assert!(
-                (xr[0] - (319.5 + 500.0 * (0.1f64).tan())).abs() < 1e-9
-                    && (yr[0] - 239.5).abs() < 1e-9
-            );
+            assert!((xr[0] - (319.5 + 500.0 * (0.1f64).tan())).abs() < 1e-9 && (yr[0] - 239.5).abs() < 1e-9);
         }
     }
 }

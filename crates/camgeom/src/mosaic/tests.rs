@@ -184,7 +184,8 @@ fn a_region_made_alone_has_the_bits_of_the_whole_canvas() {
     let views: Vec<_> = imgs.iter().map(|i| i.view()).collect();
     for blend in EVERY {
         for seams in [Seams::None, Seams::Distance] {
-            let opts = MosaicOptions { blend, seams: Some(seams), gain: GainCompensation::PerImage, tile_size: Some(16), ..Default::default() };
+            let opts =
+                MosaicOptions { blend, seams: Some(seams), gain: GainCompensation::PerImage, tile_size: Some(16), ..Default::default() };
             let (plan, _, _) = plan_mosaic(&views, &hs, &opts, None).unwrap();
             let whole = plan.render(&views, plan.canvas(), None).unwrap();
             for area in [Area::new(7, 5, 41, 29), Area::new(16, 16, 32, 48), Area::new(0, 30, plan.width as i64, 31)] {
@@ -212,7 +213,8 @@ fn multiband_tiles_meet_without_a_trace() {
     let hs = [Matrix3::identity(), translation(37.0, 11.0), translation(20.0, 30.0)];
     for seams in [Seams::None, Seams::Distance] {
         let run = |tile| {
-            let opts = MosaicOptions { blend: Blend::MultiBand { levels: 4 }, seams: Some(seams), tile_size: Some(tile), ..Default::default() };
+            let opts =
+                MosaicOptions { blend: Blend::MultiBand { levels: 4 }, seams: Some(seams), tile_size: Some(tile), ..Default::default() };
             mosaic(&views, &hs, &opts, None).unwrap().image
         };
         let big = run(4096);
@@ -280,7 +282,14 @@ fn a_full_turn_on_a_sphere_and_a_cylinder_shows_the_sky() {
             let m = mosaic_rotations(&views, &rs, &ks, surface, None, &opts, None).unwrap();
             let c = m.canvas;
             assert!(c.wraps && c.width == (2.0 * std::f64::consts::PI * f).round() as usize, "{c:?}");
-            let map = SurfaceMap { surface, pixels_per_radian: c.pixels_per_radian, u0: c.u0, v0: c.v0, image_from_world: Matrix3::identity(), scale: 1.0 };
+            let map = SurfaceMap {
+                surface,
+                pixels_per_radian: c.pixels_per_radian,
+                u0: c.u0,
+                v0: c.v0,
+                image_from_world: Matrix3::identity(),
+                scale: 1.0,
+            };
             let (mut worst, mut sum, mut count) = (0.0f64, 0.0, 0usize);
             for v in 0..c.height {
                 for u in 0..c.width {
@@ -325,7 +334,7 @@ fn rotation_mosaics_refuse_bad_input() {
     assert!(matches!(mosaic_rotations(&v, &[r], &[bad_k], Surface::Sphere, None, &o, None), Err(Error::InvalidArgument { .. })));
     assert!(matches!(mosaic_rotations(&v, &[r], &[k], Surface::Plane, None, &o, None), Err(Error::InvalidArgument { .. })));
     assert!(matches!(mosaic_rotations(&v, &[r], &[k], Surface::Cylinder, Some(-1.0), &o, None), Err(Error::InvalidArgument { .. })));
-    let up = crate::rotation::matrix_from_rvec(&[-1.5707963, 0.0, 0.0]);
+    let up = crate::rotation::matrix_from_rvec(&[-(std::f64::consts::FRAC_PI_2 - 3e-8), 0.0, 0.0]);
     assert!(matches!(mosaic_rotations(&v, &[up], &[k], Surface::Cylinder, None, &o, None), Err(Error::Degenerate(_))));
     assert!(mosaic_rotations(&v, &[up], &[k], Surface::Sphere, None, &o, None).is_ok());
 }
@@ -343,7 +352,8 @@ fn a_region_from_its_sources_alone_has_the_bits_of_the_whole_canvas() {
     let sizes: Vec<_> = imgs.iter().map(|i| (i.width(), i.height())).collect();
     for blend in EVERY {
         for seams in [Seams::None, Seams::Distance, Seams::GraphCut] {
-            let opts = MosaicOptions { blend, seams: Some(seams), gain: GainCompensation::PerChannel, tile_size: Some(16), ..Default::default() };
+            let opts =
+                MosaicOptions { blend, seams: Some(seams), gain: GainCompensation::PerChannel, tile_size: Some(16), ..Default::default() };
             let (whole_plan, offset, cfi) = plan_mosaic(&views, &hs, &opts, None).unwrap();
             let whole = whole_plan.render(&views, whole_plan.canvas(), None).unwrap();
             let solved = whole_plan.solved();

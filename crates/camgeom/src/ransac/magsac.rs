@@ -31,14 +31,19 @@ pub(crate) const SAMPLING_WIDENING: f64 = 1.5;
 pub(crate) fn erfc(x: f64) -> f64 {
     let z = x.abs();
     let t = 1.0 / (1.0 + 0.5 * z);
-    let r = t * (-z * z - 1.265_512_23
-        + t * (1.000_023_68
-            + t * (0.374_091_96
-                + t * (0.096_784_18
-                    + t * (-0.186_288_06
-                        + t * (0.278_868_07 + t * (-1.135_203_98 + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
-        .exp();
-    if x >= 0.0 { r } else { 2.0 - r }
+    let r = t
+        * (-z * z - 1.265_512_23
+            + t * (1.000_023_68
+                + t * (0.374_091_96
+                    + t * (0.096_784_18
+                        + t * (-0.186_288_06
+                            + t * (0.278_868_07 + t * (-1.135_203_98 + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+            .exp();
+    if x >= 0.0 {
+        r
+    } else {
+        2.0 - r
+    }
 }
 
 fn tail() -> f64 {
@@ -79,9 +84,8 @@ pub(crate) fn table() -> &'static Table {
         // rho(0) is 0 up to the erfc approximation's 1e-7: subtracted so that a perfect fit costs 0.
         let (zero, top) = (rho(0.0), rho(KAPPA));
         let k2 = KAPPA * KAPPA;
-        let v = (0..=ENTRIES + 1)
-            .map(|i| ((rho((i as f64 * k2 / ENTRIES as f64).min(k2).sqrt()) - zero) / (top - zero)).min(1.0))
-            .collect();
+        let v =
+            (0..=ENTRIES + 1).map(|i| ((rho((i as f64 * k2 / ENTRIES as f64).min(k2).sqrt()) - zero) / (top - zero)).min(1.0)).collect();
         let w = (0..=ENTRIES + 1).map(|i| weight((i as f64 * k2 / ENTRIES as f64).sqrt())).collect();
         Table { v, w, scale: ENTRIES as f64 / k2 }
     })

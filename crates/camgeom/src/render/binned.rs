@@ -29,9 +29,7 @@ pub(crate) struct Planes {
 
 impl Planes {
     pub fn new(s: &TriSetup, q: &[f64; 3]) -> Self {
-        Planes {
-            n: [s.n[0], s.n[1], s.n[2], *q],
-        }
+        Planes { n: [s.n[0], s.n[1], s.n[2], *q] }
     }
 }
 
@@ -84,16 +82,7 @@ unsafe fn draw_range_avx2(
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn draw_range_body(
-    pl: &Planes,
-    rays: &Rays<'_>,
-    [p0, p1]: [usize; 2],
-    base: usize,
-    q_max: f64,
-    tri: u32,
-    zb: &mut [f64],
-    id: &mut [u32],
-) {
+fn draw_range_body(pl: &Planes, rays: &Rays<'_>, [p0, p1]: [usize; 2], base: usize, q_max: f64, tri: u32, zb: &mut [f64], id: &mut [u32]) {
     let (xs, ys, zs) = (&rays.x[p0..p1], &rays.y[p0..p1], &rays.z[p0..p1]);
     let (zb, id) = (&mut zb[p0 - base..p1 - base], &mut id[p0 - base..p1 - base]);
     let n = &pl.n;
@@ -178,21 +167,14 @@ pub(crate) fn visibility(
             let Some(bb) = plane_bbox(&verts_cam[t], &face.axes, central) else {
                 continue;
             };
-            let (Some(a), Some(b)) = (
-                face.cell_range(0, bb[0], bb[2]),
-                face.cell_range(1, bb[1], bb[3]),
-            ) else {
+            let (Some(a), Some(b)) = (face.cell_range(0, bb[0], bb[2]), face.cell_range(1, bb[1], bb[3])) else {
                 continue;
             };
             for tb in b.0 / TILE..=b.1 / TILE {
                 for ta in a.0 / TILE..=a.1 / TILE {
                     push(
                         face.tile_base + tb * face.tiles[0] + ta,
-                        Entry {
-                            tri: t as u32,
-                            a: [a.0 as u32, a.1 as u32],
-                            b: [b.0 as u32, b.1 as u32],
-                        },
+                        Entry { tri: t as u32, a: [a.0 as u32, a.1 as u32], b: [b.0 as u32, b.1 as u32] },
                     );
                 }
             }
@@ -211,11 +193,7 @@ pub(crate) fn visibility(
             work.push((ti, mine));
         }
     }
-    let rays = Rays {
-        x: &grid.sorted[0],
-        y: &grid.sorted[1],
-        z: &grid.sorted[2],
-    };
+    let rays = Rays { x: &grid.sorted[0], y: &grid.sorted[1], z: &grid.sorted[2] };
     // Central cameras draw only what is in front (q = 1 / distance > 0) and beyond `near`.
     let (z0, q_max) = match model {
         RayModel::Central if near > 0.0 => (0.0, 1.0 / near),
@@ -235,18 +213,14 @@ pub(crate) fn visibility(
             let (a_lo, b_lo) = (tile.t[0] * TILE, tile.t[1] * TILE);
             let (a_hi, b_hi) = (a_lo + TILE - 1, b_lo + TILE - 1);
             for e in &entries[start[ti]..start[ti + 1]] {
-                let s = setups[e.tri as usize]
-                    .as_ref()
-                    .expect("binned triangles are set up");
+                let s = setups[e.tri as usize].as_ref().expect("binned triangles are set up");
                 let (a0, a1) = ((e.a[0] as usize).max(a_lo), (e.a[1] as usize).min(a_hi));
                 let (b0, b1) = ((e.b[0] as usize).max(b_lo), (e.b[1] as usize).min(b_hi));
                 if a0 > a1 || b0 > b1 {
                     continue;
                 }
                 let pl = Planes::new(s, &s.q_plane(model));
-                let proj = (e.a[1] - e.a[0] > NARROW_ABOVE as u32)
-                    .then(|| projected(&verts_cam[e.tri as usize], face, model))
-                    .flatten();
+                let proj = (e.a[1] - e.a[0] > NARROW_ABOVE as u32).then(|| projected(&verts_cam[e.tri as usize], face, model)).flatten();
                 for b in b0..=b1 {
                     let (mut ra0, mut ra1) = (a0, a1);
                     if let Some(q) = &proj {

@@ -86,19 +86,14 @@ impl RenderCamera for PinholeCamera {
 
     fn ray_from_pixel(&self, pixels: &[[f64; 2]], rays: &mut [[f64; 3]], valid: &mut [bool]) {
         use crate::distortion::LANES;
-        for ((px, r), v) in pixels
-            .chunks(LANES)
-            .zip(rays.chunks_mut(LANES))
-            .zip(valid.chunks_mut(LANES))
-        {
+        for ((px, r), v) in pixels.chunks(LANES).zip(rays.chunks_mut(LANES)).zip(valid.chunks_mut(LANES)) {
             let mut d = [[0.0; 2]; LANES];
             let mut n = [None; LANES];
             let k = px.len();
             for (di, p) in d.iter_mut().zip(px) {
                 *di = self.intrinsics.normalized_from_pixel(p[0], p[1]);
             }
-            self.distortion
-                .ideal_from_distorted_block(&d[..k], &mut n[..k]);
+            self.distortion.ideal_from_distorted_block(&d[..k], &mut n[..k]);
             for ((ri, vi), ni) in r.iter_mut().zip(v.iter_mut()).zip(&n[..k]) {
                 match ni {
                     Some(q) => {
@@ -154,9 +149,7 @@ impl RenderCamera for WeakPerspectiveCamera {
 
     fn pixel_from_cam(&self, points_cam: &[[f64; 3]], pixels: &mut [[f64; 2]], valid: &mut [bool]) {
         let (k, z) = (self.intrinsics, self.z_bar);
-        each(points_cam, pixels, valid, |p| {
-            Some(k.pixel_from_normalized(p[0] / z, p[1] / z))
-        });
+        each(points_cam, pixels, valid, |p| Some(k.pixel_from_normalized(p[0] / z, p[1] / z)));
     }
 
     fn ray_from_pixel(&self, pixels: &[[f64; 2]], rays: &mut [[f64; 3]], valid: &mut [bool]) {
@@ -179,15 +172,11 @@ impl RenderCamera for OrthographicCamera {
     }
 
     fn pixel_from_cam(&self, points_cam: &[[f64; 3]], pixels: &mut [[f64; 2]], valid: &mut [bool]) {
-        each(points_cam, pixels, valid, |p| {
-            Some([self.mx * p[0] + self.cx, self.my * p[1] + self.cy])
-        });
+        each(points_cam, pixels, valid, |p| Some([self.mx * p[0] + self.cx, self.my * p[1] + self.cy]));
     }
 
     fn ray_from_pixel(&self, pixels: &[[f64; 2]], rays: &mut [[f64; 3]], valid: &mut [bool]) {
-        each(pixels, rays, valid, |p| {
-            Some([(p[0] - self.cx) / self.mx, (p[1] - self.cy) / self.my, 0.0])
-        });
+        each(pixels, rays, valid, |p| Some([(p[0] - self.cx) / self.mx, (p[1] - self.cy) / self.my, 0.0]));
     }
 }
 
@@ -215,18 +204,11 @@ impl AffineRenderCamera {
         let z = a1.cross(&a2);
         // |a1 x a2| = |a1| |a2| sin(angle): refuse rows closer than ~1e-9 rad to parallel.
         if !(z.norm() > 1e-9 * a1.norm() * a2.norm()) {
-            return Err(Error::invalid(
-                "camera",
-                "expected an affine camera whose 2x3 A has rank 2",
-            ));
+            return Err(Error::invalid("camera", "expected an affine camera whose 2x3 A has rank 2"));
         }
         let z = z.normalize();
         let x = {
-            let h = if z.x.abs() < 0.9 {
-                Vector3::x()
-            } else {
-                Vector3::y()
-            };
+            let h = if z.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
             (h - z * z.dot(&h)).normalize()
         };
         let y = z.cross(&x);
@@ -234,15 +216,8 @@ impl AffineRenderCamera {
         // pixel = A R^T P_cam + b, and A R^T z-column = A z = 0.
         let ar = camera.a * r.transpose();
         let m = Matrix2::new(ar[(0, 0)], ar[(0, 1)], ar[(1, 0)], ar[(1, 1)]);
-        let m_inv = m.try_inverse().ok_or_else(|| {
-            Error::invalid("camera", "expected an affine camera whose 2x3 A has rank 2")
-        })?;
-        Ok(AffineRenderCamera {
-            camera,
-            cam_from_world: Rigid3::new(r, Vector3::zeros()),
-            m,
-            m_inv,
-        })
+        let m_inv = m.try_inverse().ok_or_else(|| Error::invalid("camera", "expected an affine camera whose 2x3 A has rank 2"))?;
+        Ok(AffineRenderCamera { camera, cam_from_world: Rigid3::new(r, Vector3::zeros()), m, m_inv })
     }
 }
 
@@ -273,9 +248,5 @@ impl RenderCamera for AffineRenderCamera {
 /// A pinhole camera without a lens model from intrinsics and pose (a convenience for scenes and
 /// camera paths).
 pub fn pinhole(intrinsics: Intrinsics, cam_from_world: Rigid3) -> PinholeCamera {
-    PinholeCamera::new(
-        intrinsics,
-        crate::distortion::Distortion::None,
-        cam_from_world,
-    )
+    PinholeCamera::new(intrinsics, crate::distortion::Distortion::None, cam_from_world)
 }

@@ -99,11 +99,7 @@ impl Lattice {
     #[inline(always)]
     pub fn to_samples(&self, n: &[f64; 3]) -> [f64; 3] {
         let m = &self.m;
-        [
-            m[0][0] * n[0] + m[1][0] * n[1],
-            m[0][1] * n[0] + m[1][1] * n[1],
-            m[0][2] * n[0] + m[1][2] * n[1] + n[2],
-        ]
+        [m[0][0] * n[0] + m[1][0] * n[1], m[0][1] * n[0] + m[1][1] * n[1], m[0][2] * n[0] + m[1][2] * n[1] + n[2]]
     }
 
     /// A camera-frame point in homogeneous sample coordinates: (i z, j z, z) for a central
@@ -115,11 +111,7 @@ impl Lattice {
             RayModel::Parallel => 1.0,
         };
         let q = &self.inv;
-        [
-            q[0][0] * p[0] + q[0][1] * p[1] + q[0][2] * w,
-            q[1][0] * p[0] + q[1][1] * p[1] + q[1][2] * w,
-            w,
-        ]
+        [q[0][0] * p[0] + q[0][1] * p[1] + q[0][2] * w, q[1][0] * p[0] + q[1][1] * p[1] + q[1][2] * w, w]
     }
 
     /// The face point of sample (i, j): the direction (x, y, 1) of a central ray, the start
@@ -127,11 +119,7 @@ impl Lattice {
     #[inline(always)]
     pub fn ray(&self, i: f64, j: f64) -> [f64; 3] {
         let m = &self.m;
-        [
-            m[0][0] * i + m[0][1] * j + m[0][2],
-            m[1][0] * i + m[1][1] * j + m[1][2],
-            1.0,
-        ]
+        [m[0][0] * i + m[0][1] * j + m[0][2], m[1][0] * i + m[1][1] * j + m[1][2], 1.0]
     }
 }
 
@@ -181,7 +169,7 @@ const CENTRAL_FACES: usize = 6;
 /// (u, v, n) of cube face f: n = +-e_k, u = e_(k+1), v = e_(k+2) (k = f / 2, sign + for even f).
 fn cube_axes(f: usize) -> [[f64; 3]; 3] {
     let k = f / 2;
-    let s = if f % 2 == 0 { 1.0 } else { -1.0 };
+    let s = if f.is_multiple_of(2) { 1.0 } else { -1.0 };
     let mut e = [[0.0; 3]; 3];
     e[0][(k + 1) % 3] = 1.0;
     e[1][(k + 2) % 3] = 1.0;
@@ -241,31 +229,17 @@ fn row_rays(camera: &dyn RenderCamera, model: RayModel, s: usize, i0: usize, j: 
 impl SampleGrid {
     /// The samples of a `width` x `height` image through `camera`, `supersample` x
     /// `supersample` per pixel (odd, 1 to 7; the centre sample sits on the pixel centre).
-    pub fn new(
-        camera: &dyn RenderCamera,
-        width: usize,
-        height: usize,
-        supersample: usize,
-    ) -> Result<Self> {
+    pub fn new(camera: &dyn RenderCamera, width: usize, height: usize, supersample: usize) -> Result<Self> {
         Self::build(camera, width, height, supersample, true)
     }
 
     /// As [`Self::new`]; `lattice: false` bins the samples even where they form a lattice (for
     /// tests comparing the two rasterisers).
-    pub(crate) fn build(
-        camera: &dyn RenderCamera,
-        width: usize,
-        height: usize,
-        supersample: usize,
-        lattice: bool,
-    ) -> Result<Self> {
+    pub(crate) fn build(camera: &dyn RenderCamera, width: usize, height: usize, supersample: usize, lattice: bool) -> Result<Self> {
         if width == 0 || height == 0 || width > 1 << 14 || height > 1 << 14 {
-            return Err(Error::invalid(
-                "size",
-                format!("expected a width and height in 1..=16384, got {width} x {height}"),
-            ));
+            return Err(Error::invalid("size", format!("expected a width and height in 1..=16384, got {width} x {height}")));
         }
-        if !(1..=7).contains(&supersample) || supersample % 2 == 0 {
+        if !(1..=7).contains(&supersample) || supersample.is_multiple_of(2) {
             return Err(Error::invalid(
                 "supersample",
                 format!("expected 1, 3, 5 or 7 samples per pixel side (odd, so one sits on the pixel centre), got {supersample}"),
@@ -274,23 +248,14 @@ impl SampleGrid {
         let s = supersample;
         let (sw, sh) = (width * s, height * s);
         if sw * sh > u32::MAX as usize / 2 {
-            return Err(Error::invalid(
-                "supersample",
-                format!("{sw} x {sh} samples are too many"),
-            ));
+            return Err(Error::invalid("supersample", format!("{sw} x {sh} samples are too many")));
         }
         let model = camera.ray_model();
         let layout = match lattice.then(|| lattice_of(camera, model, sw, sh, s)).flatten() {
             Some(l) => Layout::Lattice(l),
             None => Layout::Binned(binned(camera, model, sw, sh, s)?),
         };
-        Ok(SampleGrid {
-            width,
-            height,
-            supersample: s,
-            model,
-            layout,
-        })
+        Ok(SampleGrid { width, height, supersample: s, model, layout })
     }
 
     /// Output width and height in pixels.
@@ -327,13 +292,7 @@ impl SampleGrid {
 /// The lattice of the camera's samples on the +Z face (start plane), if they form one: fitted
 /// through three corner samples, then every sample checked against it (to 1e-8 of a sample
 /// spacing, beyond the rays' own rounding).
-fn lattice_of(
-    camera: &dyn RenderCamera,
-    model: RayModel,
-    sw: usize,
-    sh: usize,
-    s: usize,
-) -> Option<Lattice> {
+fn lattice_of(camera: &dyn RenderCamera, model: RayModel, sw: usize, sh: usize, s: usize) -> Option<Lattice> {
     if sw < 2 || sh < 2 {
         return None;
     }
@@ -358,17 +317,9 @@ fn lattice_of(
     }
     let m = [[di[0], dj[0], c00[0]], [di[1], dj[1], c00[1]]];
     let a = [[dj[1] / det, -dj[0] / det], [-di[1] / det, di[0] / det]];
-    let inv = [
-        [a[0][0], a[0][1], -(a[0][0] * c00[0] + a[0][1] * c00[1])],
-        [a[1][0], a[1][1], -(a[1][0] * c00[0] + a[1][1] * c00[1])],
-    ];
+    let inv = [[a[0][0], a[0][1], -(a[0][0] * c00[0] + a[0][1] * c00[1])], [a[1][0], a[1][1], -(a[1][0] * c00[0] + a[1][1] * c00[1])]];
     let spacing = (di[0].hypot(di[1])).min(dj[0].hypot(dj[1]));
-    let lat = Lattice {
-        m,
-        inv,
-        size: [sw, sh],
-        tiles: [sw.div_ceil(LATTICE_TILE), sh.div_ceil(LATTICE_TILE)],
-    };
+    let lat = Lattice { m, inv, size: [sw, sh], tiles: [sw.div_ceil(LATTICE_TILE), sh.div_ceil(LATTICE_TILE)] };
     let on_lattice = (0..sh).into_par_iter().all(|j| {
         let mut rays = vec![[0.0; 3]; sw];
         row_rays(camera, model, s, 0, j, &mut rays);
@@ -391,11 +342,7 @@ struct FaceStats {
 }
 
 impl FaceStats {
-    const EMPTY: FaceStats = FaceStats {
-        lo: [f64::INFINITY; 2],
-        hi: [f64::NEG_INFINITY; 2],
-        n: 0,
-    };
+    const EMPTY: FaceStats = FaceStats { lo: [f64::INFINITY; 2], hi: [f64::NEG_INFINITY; 2], n: 0 };
 }
 
 fn binned(camera: &dyn RenderCamera, model: RayModel, sw: usize, sh: usize, s: usize) -> Result<Binned> {
@@ -404,14 +351,8 @@ fn binned(camera: &dyn RenderCamera, model: RayModel, sw: usize, sh: usize, s: u
     let bytes = (n as u128) * (24 + 4 + 24 + 4 + 16);
     crate::memory::check("size", &|| format!("the rays of {sw} x {sh} samples"), Some(bytes))?;
     let mut rays = vec![[f64::NAN; 3]; n];
-    rays.par_chunks_mut(sw)
-        .enumerate()
-        .for_each(|(j, r)| row_rays(camera, model, s, 0, j, r));
-    let nfaces = if model == RayModel::Central {
-        CENTRAL_FACES
-    } else {
-        1
-    };
+    rays.par_chunks_mut(sw).enumerate().for_each(|(j, r)| row_rays(camera, model, s, 0, j, r));
+    let nfaces = if model == RayModel::Central { CENTRAL_FACES } else { 1 };
     let stats = rays
         .par_chunks(8192)
         .map(|chunk| {
@@ -449,11 +390,7 @@ fn binned(camera: &dyn RenderCamera, model: RayModel, sw: usize, sh: usize, s: u
             continue;
         }
         let mut face = face_grid(&rays, model, sw, sh, f, &stats[f]);
-        face.axes = if model == RayModel::Central {
-            cube_axes(f)
-        } else {
-            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-        };
+        face.axes = if model == RayModel::Central { cube_axes(f) } else { [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] };
         face.cell_base = cell_base;
         face.tile_base = tile_base;
         cell_base += face.tiles[0] * face.tiles[1] * TILE * TILE;
@@ -462,10 +399,7 @@ fn binned(camera: &dyn RenderCamera, model: RayModel, sw: usize, sh: usize, s: u
         faces.push(face);
     }
     if cell_base > u32::MAX as usize / 2 {
-        return Err(Error::invalid(
-            "size",
-            "too many binning cells for this camera's rays",
-        ));
+        return Err(Error::invalid("size", "too many binning cells for this camera's rays"));
     }
     // Cell of every sample, then a counting sort by cell.
     let cell_of: Vec<u32> = rays
@@ -475,10 +409,8 @@ fn binned(camera: &dyn RenderCamera, model: RayModel, sw: usize, sh: usize, s: u
                 return u32::MAX;
             };
             let face = &faces[face_slot[f]];
-            let a = (((c[0] - face.origin[0]) / face.cell[0]).floor().max(0.0) as usize)
-                .min(face.cells[0] - 1);
-            let b = (((c[1] - face.origin[1]) / face.cell[1]).floor().max(0.0) as usize)
-                .min(face.cells[1] - 1);
+            let a = (((c[0] - face.origin[0]) / face.cell[0]).floor().max(0.0) as usize).min(face.cells[0] - 1);
+            let b = (((c[1] - face.origin[1]) / face.cell[1]).floor().max(0.0) as usize).min(face.cells[1] - 1);
             face.cell_index(a, b) as u32
         })
         .collect();
@@ -494,11 +426,7 @@ fn binned(camera: &dyn RenderCamera, model: RayModel, sw: usize, sh: usize, s: u
     let n_sorted = cell_start[cell_base] as usize;
     let mut next = cell_start.clone();
     let mut pos = vec![u32::MAX; n];
-    let mut sorted = [
-        vec![0.0f64; n_sorted + PAD],
-        vec![0.0f64; n_sorted + PAD],
-        vec![0.0f64; n_sorted + PAD],
-    ];
+    let mut sorted = [vec![0.0f64; n_sorted + PAD], vec![0.0f64; n_sorted + PAD], vec![0.0f64; n_sorted + PAD]];
     for (i, &c) in cell_of.iter().enumerate() {
         if c != u32::MAX {
             let p = next[c as usize];
@@ -523,26 +451,12 @@ fn binned(camera: &dyn RenderCamera, model: RayModel, sw: usize, sh: usize, s: u
             }
         }
     }
-    Ok(Binned {
-        rays,
-        pos,
-        sorted,
-        cell_start,
-        faces,
-        tiles,
-    })
+    Ok(Binned { rays, pos, sorted, cell_start, faces, tiles })
 }
 
 /// The cell grid of face `f` from its samples' bounds: cells of the median spacing between
 /// neighbouring samples on the face.
-fn face_grid(
-    rays: &[[f64; 3]],
-    model: RayModel,
-    sw: usize,
-    sh: usize,
-    f: usize,
-    st: &FaceStats,
-) -> Face {
+fn face_grid(rays: &[[f64; 3]], model: RayModel, sw: usize, sh: usize, f: usize, st: &FaceStats) -> Face {
     let (lo, hi, n) = (st.lo, st.hi, st.n);
     let on_face = |i: usize| face_of(&rays[i], model).filter(|(g, _)| *g == f).map(|x| x.1);
     // Spacing along each face axis: the larger of its steps to the right and down neighbours,
@@ -590,18 +504,7 @@ fn face_grid(
         cell[1] *= 1.5;
     }
     let origin = [lo[0] - 0.5 * cell[0], lo[1] - 0.5 * cell[1]];
-    let cells = [
-        ((hi[0] - origin[0]) / cell[0]).floor() as usize + 1,
-        ((hi[1] - origin[1]) / cell[1]).floor() as usize + 1,
-    ];
+    let cells = [((hi[0] - origin[0]) / cell[0]).floor() as usize + 1, ((hi[1] - origin[1]) / cell[1]).floor() as usize + 1];
     let tiles = [cells[0].div_ceil(TILE), cells[1].div_ceil(TILE)];
-    Face {
-        axes: [[0.0; 3]; 3],
-        origin,
-        cell,
-        cells,
-        tiles,
-        cell_base: 0,
-        tile_base: 0,
-    }
+    Face { axes: [[0.0; 3]; 3], origin, cell, cells, tiles, cell_base: 0, tile_base: 0 }
 }

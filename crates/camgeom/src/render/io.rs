@@ -18,17 +18,11 @@ pub struct LoadedMesh {
 /// Read an OBJ or PLY file (by extension): one mesh per OBJ object and material, one for a PLY.
 /// Polygons are split into triangle fans.
 pub fn load(path: &Path) -> Result<Vec<LoadedMesh>> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase());
+    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
     match ext.as_deref() {
         Some("obj") => load_obj(path),
         Some("ply") => load_ply(path).map(|m| vec![m]),
-        _ => Err(Error::invalid(
-            "path",
-            format!("expected a .obj or .ply mesh file, got {}", path.display()),
-        )),
+        _ => Err(Error::invalid("path", format!("expected a .obj or .ply mesh file, got {}", path.display()))),
     }
 }
 
@@ -37,9 +31,7 @@ fn file_error(path: &Path, what: impl std::fmt::Display) -> Error {
 }
 
 fn rows<const D: usize>(flat: &[f32]) -> Vec<[f64; D]> {
-    flat.chunks_exact(D)
-        .map(|c| std::array::from_fn(|k| c[k] as f64))
-        .collect()
+    flat.chunks_exact(D).map(|c| std::array::from_fn(|k| c[k] as f64)).collect()
 }
 
 /// An OBJ file with its materials.
@@ -47,12 +39,7 @@ pub fn load_obj(path: &Path) -> Result<Vec<LoadedMesh>> {
     if !path.is_file() {
         return Err(file_error(path, "no such file"));
     }
-    let opts = tobj::LoadOptions {
-        single_index: true,
-        triangulate: true,
-        ignore_points: true,
-        ignore_lines: true,
-    };
+    let opts = tobj::LoadOptions { single_index: true, triangulate: true, ignore_points: true, ignore_lines: true };
     let (models, materials) = tobj::load_obj(path, &opts).map_err(|e| file_error(path, e))?;
     // A missing or broken MTL file leaves the geometry readable, drawn in the default colour.
     let materials = materials.unwrap_or_default();
@@ -63,20 +50,10 @@ pub fn load_obj(path: &Path) -> Result<Vec<LoadedMesh>> {
         if g.indices.is_empty() {
             continue;
         }
-        let triangles = g
-            .indices
-            .chunks_exact(3)
-            .map(|t| [t[0], t[1], t[2]])
-            .collect();
-        let mut mesh =
-            Mesh::new(rows::<3>(&g.positions), triangles).map_err(|e| file_error(path, e))?;
+        let triangles = g.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+        let mut mesh = Mesh::new(rows::<3>(&g.positions), triangles).map_err(|e| file_error(path, e))?;
         if !g.vertex_color.is_empty() {
-            mesh.colors = Some(
-                g.vertex_color
-                    .chunks_exact(3)
-                    .map(|c| [c[0], c[1], c[2]].map(|v| v.clamp(0.0, 1.0)))
-                    .collect(),
-            );
+            mesh.colors = Some(g.vertex_color.chunks_exact(3).map(|c| [c[0], c[1], c[2]].map(|v| v.clamp(0.0, 1.0))).collect());
         }
         if !g.normals.is_empty() {
             mesh.normals = Some(rows::<3>(&g.normals));
@@ -108,9 +85,7 @@ pub fn load_obj(path: &Path) -> Result<Vec<LoadedMesh>> {
 pub fn load_ply(path: &Path) -> Result<LoadedMesh> {
     use ply_rs::ply::Property;
     let mut f = std::fs::File::open(path).map_err(|e| file_error(path, e))?;
-    let ply = ply_rs::parser::Parser::<ply_rs::ply::DefaultElement>::new()
-        .read_ply(&mut f)
-        .map_err(|e| file_error(path, e))?;
+    let ply = ply_rs::parser::Parser::<ply_rs::ply::DefaultElement>::new().read_ply(&mut f).map_err(|e| file_error(path, e))?;
     let num = |p: &Property| -> Option<f64> {
         Some(match p {
             Property::Char(v) => *v as f64,
@@ -135,13 +110,8 @@ pub fn load_ply(path: &Path) -> Result<LoadedMesh> {
             _ => return None,
         })
     };
-    let verts = ply
-        .payload
-        .get("vertex")
-        .ok_or_else(|| file_error(path, "no vertex element"))?;
-    let get = |e: &ply_rs::ply::DefaultElement, names: &[&str]| {
-        names.iter().find_map(|n| e.get(*n).and_then(num))
-    };
+    let verts = ply.payload.get("vertex").ok_or_else(|| file_error(path, "no vertex element"))?;
+    let get = |e: &ply_rs::ply::DefaultElement, names: &[&str]| names.iter().find_map(|n| e.get(*n).and_then(num));
     let mut vertices = Vec::with_capacity(verts.len());
     let (mut colors, mut normals, mut uvs) = (Vec::new(), Vec::new(), Vec::new());
     let first = verts.first();
@@ -155,10 +125,7 @@ pub fn load_ply(path: &Path) -> Result<LoadedMesh> {
     for (i, e) in verts.iter().enumerate() {
         let xyz = [get(e, &["x"]), get(e, &["y"]), get(e, &["z"])];
         let [Some(x), Some(y), Some(z)] = xyz else {
-            return Err(file_error(
-                path,
-                format!("vertex {i} lacks a numeric x, y or z"),
-            ));
+            return Err(file_error(path, format!("vertex {i} lacks a numeric x, y or z")));
         };
         vertices.push([x, y, z]);
         if has_c {
@@ -166,41 +133,21 @@ pub fn load_ply(path: &Path) -> Result<LoadedMesh> {
             colors.push(c.map(|v| (v.unwrap_or(0.0) / color_scale).clamp(0.0, 1.0) as f32));
         }
         if has_n {
-            normals.push(
-                [get(e, &["nx"]), get(e, &["ny"]), get(e, &["nz"])].map(|v| v.unwrap_or(0.0)),
-            );
+            normals.push([get(e, &["nx"]), get(e, &["ny"]), get(e, &["nz"])].map(|v| v.unwrap_or(0.0)));
         }
         if has_uv {
-            uvs.push([
-                get(e, &["s", "u", "texture_u"]).unwrap_or(0.0),
-                get(e, &["t", "v", "texture_v"]).unwrap_or(0.0),
-            ]);
+            uvs.push([get(e, &["s", "u", "texture_u"]).unwrap_or(0.0), get(e, &["t", "v", "texture_v"]).unwrap_or(0.0)]);
         }
     }
     let mut triangles = Vec::new();
     let n = vertices.len() as i64;
-    for (i, f) in ply
-        .payload
-        .get("face")
-        .map(|v| v.as_slice())
-        .unwrap_or(&[])
-        .iter()
-        .enumerate()
-    {
-        let idx = ["vertex_indices", "vertex_index"]
-            .iter()
-            .find_map(|k| f.get(*k).and_then(list));
+    for (i, f) in ply.payload.get("face").map(|v| v.as_slice()).unwrap_or(&[]).iter().enumerate() {
+        let idx = ["vertex_indices", "vertex_index"].iter().find_map(|k| f.get(*k).and_then(list));
         let Some(idx) = idx else {
-            return Err(file_error(
-                path,
-                format!("face {i} has no vertex_indices list"),
-            ));
+            return Err(file_error(path, format!("face {i} has no vertex_indices list")));
         };
         if let Some(bad) = idx.iter().find(|&&k| k < 0 || k >= n) {
-            return Err(file_error(
-                path,
-                format!("face {i} refers to vertex {bad}, expected below {n}"),
-            ));
+            return Err(file_error(path, format!("face {i} refers to vertex {bad}, expected below {n}")));
         }
         for k in 1..idx.len().saturating_sub(1) {
             triangles.push([idx[0] as u32, idx[k] as u32, idx[k + 1] as u32]);
@@ -214,8 +161,5 @@ pub fn load_ply(path: &Path) -> Result<LoadedMesh> {
     mesh.normals = has_n.then_some(normals);
     mesh.uvs = has_uv.then_some(uvs);
     mesh.validate().map_err(|e| file_error(path, e))?;
-    Ok(LoadedMesh {
-        mesh,
-        texture_path: None,
-    })
+    Ok(LoadedMesh { mesh, texture_path: None })
 }

@@ -44,11 +44,7 @@ impl Planes {
     /// triangles keeps exactly opposite values in both.
     #[inline]
     pub fn new(s: &TriSetup, q: &[f64; 3], ox: f64, oy: f64) -> Self {
-        let mut p = Planes {
-            a: [0.0; 4],
-            b: [0.0; 4],
-            c: [0.0; 4],
-        };
+        let mut p = Planes { a: [0.0; 4], b: [0.0; 4], c: [0.0; 4] };
         for k in 0..4 {
             let n = if k < 3 { &s.n[k] } else { q };
             p.a[k] = n[0];
@@ -127,10 +123,7 @@ pub(crate) struct TileBuf {
 
 impl TileBuf {
     pub fn new() -> Self {
-        TileBuf {
-            zb: vec![0.0; T * T],
-            id: vec![u32::MAX; T * T],
-        }
+        TileBuf { zb: vec![0.0; T * T], id: vec![u32::MAX; T * T] }
     }
 
     fn clear(&mut self, z: f64) {
@@ -239,11 +232,8 @@ pub(crate) fn visibility(
 ) {
     let [sw, sh] = l.size;
     let n_tiles = l.tiles[0] * l.tiles[1];
-    let boxes: Vec<Option<[u32; 4]>> = setups
-        .par_iter()
-        .zip(verts_cam.par_iter())
-        .map(|(s, v)| s.as_ref().and_then(|_| sample_box(v, l, model)))
-        .collect();
+    let boxes: Vec<Option<[u32; 4]>> =
+        setups.par_iter().zip(verts_cam.par_iter()).map(|(s, v)| s.as_ref().and_then(|_| sample_box(v, l, model))).collect();
     let (start, entries) = bin::<u32>(setups.len(), n_tiles, |t, push| {
         if let Some(b) = boxes[t] {
             let tt = T as u32;

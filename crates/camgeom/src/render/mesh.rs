@@ -29,15 +29,7 @@ pub struct Mesh {
 impl Mesh {
     /// A mesh of one colour (light grey), without normals or texture; checked.
     pub fn new(vertices: Vec<[f64; 3]>, triangles: Vec<[u32; 3]>) -> Result<Self> {
-        let m = Mesh {
-            vertices,
-            triangles,
-            colors: None,
-            normals: None,
-            uvs: None,
-            texture: None,
-            color: [0.8, 0.8, 0.8],
-        };
+        let m = Mesh { vertices, triangles, colors: None, normals: None, uvs: None, texture: None, color: [0.8, 0.8, 0.8] };
         m.validate()?;
         Ok(m)
     }
@@ -48,28 +40,14 @@ impl Mesh {
         check_finite_points("vertices", &self.vertices)?;
         let n = self.vertices.len();
         if n > u32::MAX as usize {
-            return Err(Error::invalid(
-                "vertices",
-                format!("expected at most 2^32 - 1 vertices, got {n}"),
-            ));
+            return Err(Error::invalid("vertices", format!("expected at most 2^32 - 1 vertices, got {n}")));
         }
-        if let Some((i, t)) = self
-            .triangles
-            .iter()
-            .enumerate()
-            .find(|(_, t)| t.iter().any(|&k| k as usize >= n))
-        {
-            return Err(Error::invalid(
-                "triangles",
-                format!("expected vertex indices below {n}, triangle {i} is {t:?}"),
-            ));
+        if let Some((i, t)) = self.triangles.iter().enumerate().find(|(_, t)| t.iter().any(|&k| k as usize >= n)) {
+            return Err(Error::invalid("triangles", format!("expected vertex indices below {n}, triangle {i} is {t:?}")));
         }
         let per_vertex = |arg: &str, len: Option<usize>| -> Result<()> {
             match len {
-                Some(l) if l != n => Err(Error::invalid(
-                    arg,
-                    format!("expected one row per vertex ({n}), got {l}"),
-                )),
+                Some(l) if l != n => Err(Error::invalid(arg, format!("expected one row per vertex ({n}), got {l}"))),
                 _ => Ok(()),
             }
         };
@@ -77,14 +55,8 @@ impl Mesh {
         per_vertex("normals", self.normals.as_ref().map(|c| c.len()))?;
         per_vertex("uvs", self.uvs.as_ref().map(|c| c.len()))?;
         if let Some(c) = &self.colors {
-            if let Some(i) = c
-                .iter()
-                .position(|c| c.iter().any(|v| !(0.0..=1.0).contains(v)))
-            {
-                return Err(Error::invalid(
-                    "colors",
-                    format!("expected RGB in [0, 1], row {i} is {:?}", c[i]),
-                ));
+            if let Some(i) = c.iter().position(|c| c.iter().any(|v| !(0.0..=1.0).contains(v))) {
+                return Err(Error::invalid("colors", format!("expected RGB in [0, 1], row {i} is {:?}", c[i])));
             }
         }
         if let Some(nr) = &self.normals {
@@ -94,16 +66,10 @@ impl Mesh {
             check_finite_points("uvs", uv)?;
         }
         if self.texture.is_some() && self.uvs.is_none() {
-            return Err(Error::invalid(
-                "uvs",
-                "expected texture coordinates with a texture, got none",
-            ));
+            return Err(Error::invalid("uvs", "expected texture coordinates with a texture, got none"));
         }
         if !self.color.iter().all(|v| (0.0..=1.0).contains(v)) {
-            return Err(Error::invalid(
-                "color",
-                format!("expected RGB in [0, 1], got {:?}", self.color),
-            ));
+            return Err(Error::invalid("color", format!("expected RGB in [0, 1], got {:?}", self.color)));
         }
         Ok(())
     }
@@ -137,20 +103,14 @@ fn check_rgb(arg: &str, c: &[f32; 3]) -> Result<()> {
     if c.iter().all(|v| (0.0..=1.0).contains(v)) {
         Ok(())
     } else {
-        Err(Error::invalid(
-            arg,
-            format!("expected RGB in [0, 1], got {c:?}"),
-        ))
+        Err(Error::invalid(arg, format!("expected RGB in [0, 1], got {c:?}")))
     }
 }
 
 fn check_rgbs(arg: &str, c: &Option<Vec<[f32; 3]>>, n: usize, what: &str) -> Result<()> {
     if let Some(c) = c {
         if c.len() != n {
-            return Err(Error::invalid(
-                arg,
-                format!("expected one colour per {what} ({n}), got {}", c.len()),
-            ));
+            return Err(Error::invalid(arg, format!("expected one colour per {what} ({n}), got {}", c.len())));
         }
         for x in c {
             check_rgb(arg, x)?;
@@ -164,10 +124,7 @@ fn check_size(arg: &str, v: f64) -> Result<()> {
     if v > 0.0 && v <= 1024.0 {
         Ok(())
     } else {
-        Err(Error::invalid(
-            arg,
-            format!("expected a size in (0, 1024] pixels, got {v}"),
-        ))
+        Err(Error::invalid(arg, format!("expected a size in (0, 1024] pixels, got {v}")))
     }
 }
 
@@ -184,16 +141,8 @@ impl LineSet {
     pub fn validate(&self) -> Result<()> {
         check_finite_points("line_points", &self.points)?;
         let n = self.points.len();
-        if let Some((i, s)) = self
-            .segments
-            .iter()
-            .enumerate()
-            .find(|(_, s)| s.iter().any(|&k| k as usize >= n))
-        {
-            return Err(Error::invalid(
-                "segments",
-                format!("expected point indices below {n}, segment {i} is {s:?}"),
-            ));
+        if let Some((i, s)) = self.segments.iter().enumerate().find(|(_, s)| s.iter().any(|&k| k as usize >= n)) {
+            return Err(Error::invalid("segments", format!("expected point indices below {n}, segment {i} is {s:?}")));
         }
         check_rgbs("line_colors", &self.colors, self.segments.len(), "segment")?;
         check_rgb("line_color", &self.color)?;
@@ -214,10 +163,7 @@ impl Scene {
     pub fn validate(&self) -> Result<()> {
         let total: usize = self.meshes.iter().map(|m| m.triangles.len()).sum();
         if total >= i32::MAX as usize {
-            return Err(Error::invalid(
-                "scene",
-                format!("expected fewer than 2^31 - 1 triangles in all, got {total}"),
-            ));
+            return Err(Error::invalid("scene", format!("expected fewer than 2^31 - 1 triangles in all, got {total}")));
         }
         self.meshes.iter().try_for_each(Mesh::validate)?;
         self.points.iter().try_for_each(PointSet::validate)?;
@@ -226,9 +172,6 @@ impl Scene {
 
     /// A scene of one mesh.
     pub fn from_mesh(mesh: Mesh) -> Self {
-        Scene {
-            meshes: vec![mesh],
-            ..Default::default()
-        }
+        Scene { meshes: vec![mesh], ..Default::default() }
     }
 }

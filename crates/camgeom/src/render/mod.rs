@@ -112,31 +112,19 @@ impl RenderOptions {
     fn validate(&self) -> Result<()> {
         if let Shading::Lambert { ambient } = self.shading {
             if !(0.0..=1.0).contains(&ambient) {
-                return Err(Error::invalid(
-                    "ambient",
-                    format!("expected a value in [0, 1], got {ambient}"),
-                ));
+                return Err(Error::invalid("ambient", format!("expected a value in [0, 1], got {ambient}")));
             }
         }
         if let Some(l) = self.light {
             if !l.iter().all(|v| v.is_finite()) || l.iter().all(|&v| v == 0.0) {
-                return Err(Error::invalid(
-                    "light",
-                    format!("expected a finite non-zero direction, got {l:?}"),
-                ));
+                return Err(Error::invalid("light", format!("expected a finite non-zero direction, got {l:?}")));
             }
         }
         if !self.background.iter().all(|v| (0.0..=1.0).contains(v)) {
-            return Err(Error::invalid(
-                "background",
-                format!("expected RGB in [0, 1], got {:?}", self.background),
-            ));
+            return Err(Error::invalid("background", format!("expected RGB in [0, 1], got {:?}", self.background)));
         }
         if !(self.near >= 0.0 && self.near.is_finite()) {
-            return Err(Error::invalid(
-                "near",
-                format!("expected a finite distance >= 0, got {}", self.near),
-            ));
+            return Err(Error::invalid("near", format!("expected a finite distance >= 0, got {}", self.near)));
         }
         Ok(())
     }
@@ -202,13 +190,7 @@ impl<C: RenderCamera> Renderer<C> {
 
     /// A renderer on a grid built for `camera`.
     pub(crate) fn with_grid(camera: C, grid: SampleGrid, options: RenderOptions) -> Self {
-        Renderer {
-            camera,
-            grid,
-            options,
-            isa: Isa::best(),
-            scratch: Default::default(),
-        }
+        Renderer { camera, grid, options, isa: Isa::best(), scratch: Default::default() }
     }
 
     /// The same renderer running the vectorised loops in version `isa` (for tests comparing
@@ -234,9 +216,7 @@ impl<C: RenderCamera> Renderer<C> {
     /// Draw `scene` with the camera at `cam_from_world` (default: the camera's own pose).
     pub fn render(&self, scene: &Scene, cam_from_world: Option<&Rigid3>) -> Result<Rendered> {
         scene.validate()?;
-        let pose = cam_from_world
-            .copied()
-            .unwrap_or_else(|| self.camera.cam_from_world());
+        let pose = cam_from_world.copied().unwrap_or_else(|| self.camera.cam_from_world());
         if !pose.r.iter().chain(pose.t.iter()).all(|v| v.is_finite()) {
             return Err(Error::invalid("cam_from_world", "expected a finite pose"));
         }
@@ -280,38 +260,11 @@ impl<C: RenderCamera> Renderer<C> {
             })
             .collect_into_vec(&mut sc.setups);
         // The chapter's parallel cameras project every point, behind their reference plane too.
-        let near = if model == RayModel::Central {
-            self.options.near
-        } else {
-            f64::NEG_INFINITY
-        };
-        raster::visibility(
-            &self.grid,
-            &sc.verts_cam,
-            &sc.setups,
-            near,
-            self.isa,
-            &mut sc.ids,
-        );
+        let near = if model == RayModel::Central { self.options.near } else { f64::NEG_INFINITY };
+        raster::visibility(&self.grid, &sc.verts_cam, &sc.setups, near, self.isa, &mut sc.ids);
         let overlays = !scene.points.is_empty() || !scene.lines.is_empty();
-        let mut frame = shade::shade(
-            &self.grid,
-            scene,
-            &offsets,
-            &sc.setups,
-            &sc.ids,
-            &pose,
-            &self.options,
-            overlays,
-        );
-        let ov = overlay::Overlay {
-            camera: &self.camera,
-            pose: &flat,
-            model,
-            width: self.grid.width,
-            height: self.grid.height,
-            near,
-        };
+        let mut frame = shade::shade(&self.grid, scene, &offsets, &sc.setups, &sc.ids, &pose, &self.options, overlays);
+        let ov = overlay::Overlay { camera: &self.camera, pose: &flat, model, width: self.grid.width, height: self.grid.height, near };
         for p in &scene.points {
             ov.points(p, &mut frame);
         }
@@ -330,13 +283,7 @@ impl<C: RenderCamera> Renderer<C> {
 }
 
 /// Draw `scene` once through `camera` (at its own pose) into a `width` x `height` image.
-pub fn render<C: RenderCamera>(
-    scene: &Scene,
-    camera: &C,
-    width: usize,
-    height: usize,
-    options: &RenderOptions,
-) -> Result<Rendered> {
+pub fn render<C: RenderCamera>(scene: &Scene, camera: &C, width: usize, height: usize, options: &RenderOptions) -> Result<Rendered> {
     Renderer::new(camera, width, height, *options)?.render(scene, None)
 }
 

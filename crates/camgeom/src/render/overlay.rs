@@ -62,20 +62,14 @@ impl<C: RenderCamera> Overlay<'_, C> {
         let cam: Vec<[f64; 3]> = world.par_iter().map(|p| self.pose.apply(p)).collect();
         let mut px = vec![[0.0; 2]; cam.len()];
         let mut ok = vec![false; cam.len()];
-        cam.par_chunks(1024)
-            .zip(px.par_chunks_mut(1024))
-            .zip(ok.par_chunks_mut(1024))
-            .for_each(|((c, p), o)| {
-                self.camera.pixel_from_cam(c, p, o);
-            });
+        cam.par_chunks(1024).zip(px.par_chunks_mut(1024)).zip(ok.par_chunks_mut(1024)).for_each(|((c, p), o)| {
+            self.camera.pixel_from_cam(c, p, o);
+        });
         let out = px
             .into_iter()
             .zip(ok)
             .zip(&cam)
-            .map(|((p, o), c)| {
-                (o && key_of(self.model, c) > self.near && p.iter().all(|v| v.is_finite()))
-                    .then_some(p)
-            })
+            .map(|((p, o), c)| (o && key_of(self.model, c) > self.near && p.iter().all(|v| v.is_finite())).then_some(p))
             .collect();
         (cam, out)
     }
@@ -118,26 +112,13 @@ impl<C: RenderCamera> Overlay<'_, C> {
         }
         let mut px = [[0.0; 2]];
         let mut ok = [false];
-        self.camera
-            .pixel_from_cam(std::slice::from_ref(p), &mut px, &mut ok);
+        self.camera.pixel_from_cam(std::slice::from_ref(p), &mut px, &mut ok);
         (ok[0] && px[0].iter().all(|v| v.is_finite())).then_some(px[0])
     }
 
     /// Pieces (pixel a, pixel b, camera point a, camera point b) of the image of segment a-b.
-    fn pieces(
-        &self,
-        a: [f64; 3],
-        b: [f64; 3],
-        pa: Option<[f64; 2]>,
-        pb: Option<[f64; 2]>,
-        level: u32,
-        out: &mut Vec<[[f64; 3]; 4]>,
-    ) {
-        let mid = [
-            0.5 * (a[0] + b[0]),
-            0.5 * (a[1] + b[1]),
-            0.5 * (a[2] + b[2]),
-        ];
+    fn pieces(&self, a: [f64; 3], b: [f64; 3], pa: Option<[f64; 2]>, pb: Option<[f64; 2]>, level: u32, out: &mut Vec<[[f64; 3]; 4]>) {
+        let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])];
         const MAX_LEVEL: u32 = 24;
         match (pa, pb) {
             (Some(p), Some(q)) => {
@@ -193,11 +174,7 @@ impl<C: RenderCamera> Overlay<'_, C> {
             })
             .collect();
         let mut frags: Vec<_> = frags.into_iter().flatten().collect();
-        frags.sort_unstable_by(|a, b| {
-            a.0.cmp(&b.0)
-                .then(b.1.total_cmp(&a.1))
-                .then(a.2.total_cmp(&b.2))
-        });
+        frags.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(b.1.total_cmp(&a.1)).then(a.2.total_cmp(&b.2)));
         let mut last = u32::MAX;
         for (pix, cov, key, depth, si) in frags {
             if pix == last {
@@ -213,14 +190,7 @@ impl<C: RenderCamera> Overlay<'_, C> {
     }
 
     /// Fragments of one straight piece drawn `width` px wide, depth-tested against `out`.
-    fn band(
-        &self,
-        pc: &[[f64; 3]; 4],
-        width: f64,
-        si: u32,
-        out: &Frame,
-        frags: &mut Vec<Fragment>,
-    ) {
+    fn band(&self, pc: &[[f64; 3]; 4], width: f64, si: u32, out: &Frame, frags: &mut Vec<Fragment>) {
         let ([ax, ay, _], [bx, by, _]) = (pc[0], pc[1]);
         let (ka, kb) = (key_of(self.model, &pc[2]), key_of(self.model, &pc[3]));
         let (za, zb) = (pc[2][2], pc[3][2]);
@@ -235,11 +205,7 @@ impl<C: RenderCamera> Overlay<'_, C> {
         for y in y0..=y1 {
             for x in x0..=x1 {
                 let (cx, cy) = (x as f64 - ax, y as f64 - ay);
-                let t = if len2 > 0.0 {
-                    ((cx * dx + cy * dy) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
+                let t = if len2 > 0.0 { ((cx * dx + cy * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
                 let dist = (cx - t * dx).hypot(cy - t * dy);
                 let cov = (r - dist).clamp(0.0, 1.0) as f32;
                 if cov <= 0.0 {

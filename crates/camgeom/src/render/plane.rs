@@ -58,12 +58,7 @@ impl PlaneColors {
 
 /// The plane's warped texture, if the scene is one such plane (see the module's docs) drawn
 /// flat, one sample per pixel, on a lattice.
-pub(crate) fn plane_colors(
-    grid: &SampleGrid,
-    scene: &Scene,
-    setups: &[Option<TriSetup>],
-    opts: &RenderOptions,
-) -> Option<PlaneColors> {
+pub(crate) fn plane_colors(grid: &SampleGrid, scene: &Scene, setups: &[Option<TriSetup>], opts: &RenderOptions) -> Option<PlaneColors> {
     let Layout::Lattice(l) = &grid.layout else {
         return None;
     };
@@ -78,11 +73,7 @@ pub(crate) fn plane_colors(
         let Some(s) = s else { continue };
         let uv = tri.map(|i| uvs[i as usize]);
         let row = |w: [f64; 3]| [0, 1, 2].map(|c| w[0] * s.n[0][c] + w[1] * s.n[1][c] + w[2] * s.n[2][c]);
-        let mut u = [
-            row([uv[0][0], uv[1][0], uv[2][0]]),
-            row([uv[0][1], uv[1][1], uv[2][1]]),
-            row([1.0; 3]),
-        ];
+        let mut u = [row([uv[0][0], uv[1][0], uv[2][0]]), row([uv[0][1], uv[1][1], uv[2][1]]), row([1.0; 3])];
         let norm = u.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
         if !(norm > 0.0 && norm.is_finite()) {
             return None;
@@ -106,11 +97,7 @@ pub(crate) fn plane_colors(
     let sample_from_texel = t.try_inverse()?;
     let texels = tex.texels();
     let src = ImageView::new(texels.as_flattened(), tex.width(), tex.height(), 4).ok()?;
-    let wopts = WarpOptions {
-        interpolation: Interpolation::Bilinear,
-        border: Border::Replicate,
-        ..Default::default()
-    };
+    let wopts = WarpOptions { interpolation: Interpolation::Bilinear, border: Border::Replicate, ..Default::default() };
     let warped = warp_perspective(&src, &sample_from_texel, l.size[0], l.size[1], &wopts).ok()?;
     Some(PlaneColors {
         rgba: warped.image.into_vec(),

@@ -36,11 +36,7 @@ pub(crate) struct TriSetup {
 
 #[inline(always)]
 pub(crate) fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
 impl TriSetup {
@@ -52,17 +48,9 @@ impl TriSetup {
     pub fn new(v: &[[f64; 3]; 3], model: RayModel, cull_back: bool) -> Option<Self> {
         let w = match model {
             RayModel::Central => *v,
-            RayModel::Parallel => [
-                [v[0][0], v[0][1], 1.0],
-                [v[1][0], v[1][1], 1.0],
-                [v[2][0], v[2][1], 1.0],
-            ],
+            RayModel::Parallel => [[v[0][0], v[0][1], 1.0], [v[1][0], v[1][1], 1.0], [v[2][0], v[2][1], 1.0]],
         };
-        let n = [
-            cross(&w[1], &w[2]),
-            cross(&w[2], &w[0]),
-            cross(&w[0], &w[1]),
-        ];
+        let n = [cross(&w[1], &w[2]), cross(&w[2], &w[0]), cross(&w[0], &w[1])];
         let det = dot(&w[0], &n[0]);
         if det == 0.0 || !det.is_finite() || (cull_back && det > 0.0) {
             return None;
@@ -81,10 +69,7 @@ impl TriSetup {
     /// The same triangle in the sample space of a lattice (its rays (i, j, 1)).
     #[inline]
     pub fn in_samples(&self, l: &Lattice) -> Self {
-        TriSetup {
-            n: self.n.map(|e| l.to_samples(&e)),
-            ..*self
-        }
+        TriSetup { n: self.n.map(|e| l.to_samples(&e)), ..*self }
     }
 
     /// (E_0, E_1, E_2) for a ray.
@@ -141,11 +126,7 @@ pub(crate) fn plane_bbox(v: &[[f64; 3]; 3], axes: &[[f64; 3]; 3], central: bool)
             // stays finite: the edge then projects onto its front end's coordinates).
             if (w[i] > 0.0) != (w[j] > 0.0) {
                 let t = w[i] / (w[i] - w[j]);
-                let q = [
-                    v[i][0] + t * (v[j][0] - v[i][0]),
-                    v[i][1] + t * (v[j][1] - v[i][1]),
-                    v[i][2] + t * (v[j][2] - v[i][2]),
-                ];
+                let q = [v[i][0] + t * (v[j][0] - v[i][0]), v[i][1] + t * (v[j][1] - v[i][1]), v[i][2] + t * (v[j][2] - v[i][2])];
                 for (k, ax) in [u, vv].into_iter().enumerate() {
                     let c = dot(&q, ax);
                     if c > 0.0 {
@@ -169,12 +150,7 @@ pub(crate) fn plane_bbox(v: &[[f64; 3]; 3], axes: &[[f64; 3]; 3], central: bool)
         return None;
     }
     let m = |x: f64| 1e-9 * (1.0 + x.abs());
-    Some([
-        lo[0] - m(lo[0]),
-        lo[1] - m(lo[1]),
-        hi[0] + m(hi[0]),
-        hi[1] + m(hi[1]),
-    ])
+    Some([lo[0] - m(lo[0]), lo[1] - m(lo[1]), hi[0] + m(hi[0]), hi[1] + m(hi[1])])
 }
 
 /// Per-tile lists of entries, each tile's in item order: `emit(i, push)` calls `push(tile,

@@ -12,8 +12,8 @@
 use super::camera::RayModel;
 use super::grid::{dot, Binned, Lattice, Layout, SampleGrid};
 use super::mesh::{Mesh, Scene};
-use super::texture::Texture;
 use super::raster::{cross, SharedMut, TriSetup};
+use super::texture::Texture;
 use super::{RenderOptions, Shading};
 use crate::pose::Rigid3;
 use rayon::prelude::*;
@@ -31,13 +31,7 @@ pub(crate) struct Sample {
 
 impl Sample {
     pub fn empty(bg: [f32; 3]) -> Self {
-        Sample {
-            color: [bg[0], bg[1], bg[2], 0.0],
-            key: f64::INFINITY,
-            depth: f32::NAN,
-            id: -1,
-            normal: [f32::NAN; 3],
-        }
+        Sample { color: [bg[0], bg[1], bg[2], 0.0], key: f64::INFINITY, depth: f32::NAN, id: -1, normal: [f32::NAN; 3] }
     }
 }
 
@@ -141,18 +135,11 @@ impl Ctx<'_> {
                     r[0].is_finite().then_some(r)
                 };
                 let step = |fwd: Option<&[f64; 3]>, back: Option<&[f64; 3]>| {
-                    fwd.map(|r| [r[0] - d[0], r[1] - d[1], r[2] - d[2]])
-                        .or_else(|| back.map(|r| [d[0] - r[0], d[1] - r[1], d[2] - r[2]]))
+                    fwd.map(|r| [r[0] - d[0], r[1] - d[1], r[2] - d[2]]).or_else(|| back.map(|r| [d[0] - r[0], d[1] - r[1], d[2] - r[2]]))
                 };
                 [
-                    step(
-                        (x + 1 < self.sw).then(|| at(x + 1, y)).flatten(),
-                        (x > 0).then(|| at(x - 1, y)).flatten(),
-                    ),
-                    step(
-                        (y + 1 < self.sh).then(|| at(x, y + 1)).flatten(),
-                        (y > 0).then(|| at(x, y - 1)).flatten(),
-                    ),
+                    step((x + 1 < self.sw).then(|| at(x + 1, y)).flatten(), (x > 0).then(|| at(x - 1, y)).flatten()),
+                    step((y + 1 < self.sh).then(|| at(x, y + 1)).flatten(), (y > 0).then(|| at(x, y - 1)).flatten()),
                 ]
             }
         }
@@ -168,9 +155,7 @@ impl Ctx<'_> {
     /// known (from the plane's warped texture).
     #[inline]
     fn shade_with(&self, x: usize, y: usize, id: u32, color: Option<[f32; 3]>) -> Sample {
-        let Some(s) = &self.setups[id as usize] else {
-            unreachable!("visible triangles are set up")
-        };
+        let Some(s) = &self.setups[id as usize] else { unreachable!("visible triangles are set up") };
         let (d, z_per_hit) = match &self.samples {
             Samples::Lattice(_) => ([x as f64, y as f64, 1.0], 1.0),
             Samples::Binned(b) => {
@@ -197,11 +182,7 @@ impl Ctx<'_> {
                 (z, z)
             }
         };
-        let (m, local) = if self.offsets.len() == 2 {
-            (0, id as usize)
-        } else {
-            locate(self.offsets, id as usize)
-        };
+        let (m, local) = if self.offsets.len() == 2 { (0, id as usize) } else { locate(self.offsets, id as usize) };
         let mesh = &self.meshes[m];
         let tri = &mesh.triangles[local];
         let b = [e[0] * inv, e[1] * inv, e[2] * inv];
@@ -224,13 +205,7 @@ impl Ctx<'_> {
             }
             normal = n.map(|v| v as f32);
         }
-        Sample {
-            color: [color[0], color[1], color[2], 1.0],
-            key,
-            depth: depth as f32,
-            id: id as i32,
-            normal,
-        }
+        Sample { color: [color[0], color[1], color[2], 1.0], key, depth: depth as f32, id: id as i32, normal }
     }
 
     /// The camera-frame direction of sample (x, y) with ray `d` (not unit on a lattice).
@@ -246,7 +221,18 @@ impl Ctx<'_> {
     /// footprint of the sample.
     #[allow(clippy::too_many_arguments)]
     #[inline(never)]
-    fn texel(&self, tex: &Texture, uvs: &[[f64; 2]], tri: &[u32; 3], s: &TriSetup, b: &[f64; 3], inv: f64, x: usize, y: usize, d: &[f64; 3]) -> [f32; 3] {
+    fn texel(
+        &self,
+        tex: &Texture,
+        uvs: &[[f64; 2]],
+        tri: &[u32; 3],
+        s: &TriSetup,
+        b: &[f64; 3],
+        inv: f64,
+        x: usize,
+        y: usize,
+        d: &[f64; 3],
+    ) -> [f32; 3] {
         let t = tri.map(|i| uvs[i as usize]);
         let uv = [0, 1].map(|k| b[0] * t[0][k] + b[1] * t[1][k] + b[2] * t[2][k]);
         // Footprint: texels the texture coordinates move by per sample step.
@@ -391,13 +377,7 @@ pub(crate) fn shade(
     let mut idsv: Vec<i32> = uninit(n);
     let mut normals: Vec<[f32; 3]> = uninit(if opts.normals { n } else { 0 });
     let mut keys: Vec<f64> = uninit(if with_keys { n } else { 0 });
-    let (pc, pd, pi, pn, pk) = (
-        spare(&mut color),
-        spare(&mut depth),
-        spare(&mut idsv),
-        spare(&mut normals),
-        spare(&mut keys),
-    );
+    let (pc, pd, pi, pn, pk) = (spare(&mut color), spare(&mut depth), spare(&mut idsv), spare(&mut normals), spare(&mut keys));
     (0..h).into_par_iter().for_each(|py| {
         // SAFETY: row py alone writes entries py * w .. (py + 1) * w of each buffer, all of
         // them (normals and keys only where they are allocated).
@@ -459,13 +439,5 @@ pub(crate) fn shade(
         normals.set_len(if opts.normals { n } else { 0 });
         keys.set_len(if with_keys { n } else { 0 });
     }
-    Frame {
-        width: w,
-        height: h,
-        color,
-        depth,
-        ids: idsv,
-        normals,
-        keys,
-    }
+    Frame { width: w, height: h, color, depth, ids: idsv, normals, keys }
 }

@@ -22,8 +22,7 @@ impl Panorama {
     fn dir(&self, p: &[f64; 2]) -> Option<[f64; 3]> {
         let lon = (p[0] + 0.5) / W as f64 * 2.0 * std::f64::consts::PI - std::f64::consts::PI;
         let lat = (p[1] + 0.5) / H as f64 * std::f64::consts::PI - std::f64::consts::FRAC_PI_2;
-        (lat.abs() <= std::f64::consts::FRAC_PI_2)
-            .then(|| [lat.cos() * lon.sin(), lat.sin(), lat.cos() * lon.cos()])
+        (lat.abs() <= std::f64::consts::FRAC_PI_2).then(|| [lat.cos() * lon.sin(), lat.sin(), lat.cos() * lon.cos()])
     }
 }
 
@@ -72,42 +71,23 @@ fn cameras() -> Vec<(&'static str, Box<dyn RenderCamera + Send>)> {
     let wide = Intrinsics::new(30.0, 30.0, 79.5, 59.5, 0.0).unwrap();
     let wp = WeakPerspectiveCamera::new(k(), pose(), 3.0).unwrap();
     vec![
-        (
-            "pinhole",
-            Box::new(PinholeCamera::new(k(), Distortion::None, pose())),
-        ),
-        (
-            "brown_conrady",
-            Box::new(PinholeCamera::new(k(), bc, pose())),
-        ),
-        (
-            "wide_pinhole",
-            Box::new(PinholeCamera::new(wide, Distortion::None, pose())),
-        ),
+        ("pinhole", Box::new(PinholeCamera::new(k(), Distortion::None, pose()))),
+        ("brown_conrady", Box::new(PinholeCamera::new(k(), bc, pose()))),
+        ("wide_pinhole", Box::new(PinholeCamera::new(wide, Distortion::None, pose()))),
         ("panorama", Box::new(Panorama { pose: pose() })),
         ("weak_perspective", Box::new(wp)),
-        (
-            "orthographic",
-            Box::new(OrthographicCamera::new(50.0, 48.0, 79.5, 59.5, pose()).unwrap()),
-        ),
+        ("orthographic", Box::new(OrthographicCamera::new(50.0, 48.0, 79.5, 59.5, pose()).unwrap())),
         (
             "affine",
             Box::new(
-                AffineRenderCamera::new(
-                    AffineCamera::from_matrix(&crate::models::CameraKind::matrix3x4(&wp).unwrap())
-                        .unwrap(),
-                )
-                .unwrap(),
+                AffineRenderCamera::new(AffineCamera::from_matrix(&crate::models::CameraKind::matrix3x4(&wp).unwrap()).unwrap()).unwrap(),
             ),
         ),
     ]
 }
 
 fn flat() -> RenderOptions {
-    RenderOptions {
-        shading: Shading::Flat,
-        ..Default::default()
-    }
+    RenderOptions { shading: Shading::Flat, ..Default::default() }
 }
 
 /// A grid mesh of (n + 1)^2 vertices over [-s, s]^2 on the plane z = 0, facing -Z.
@@ -115,11 +95,7 @@ fn grid_mesh(n: usize, s: f64) -> Mesh {
     let mut v = Vec::new();
     for j in 0..=n {
         for i in 0..=n {
-            v.push([
-                -s + 2.0 * s * i as f64 / n as f64,
-                -s + 2.0 * s * j as f64 / n as f64,
-                0.0,
-            ]);
+            v.push([-s + 2.0 * s * i as f64 / n as f64, -s + 2.0 * s * j as f64 / n as f64, 0.0]);
         }
     }
     let mut t = Vec::new();
@@ -136,9 +112,7 @@ fn grid_mesh(n: usize, s: f64) -> Mesh {
 
 /// The camera-frame ray (origin, unit direction) of every pixel centre.
 fn pixel_rays(cam: &dyn RenderCamera) -> Vec<Option<([f64; 3], [f64; 3])>> {
-    let px: Vec<[f64; 2]> = (0..W * H)
-        .map(|i| [(i % W) as f64, (i / W) as f64])
-        .collect();
+    let px: Vec<[f64; 2]> = (0..W * H).map(|i| [(i % W) as f64, (i / W) as f64]).collect();
     let mut r = vec![[0.0; 3]; px.len()];
     let mut ok = vec![false; px.len()];
     cam.ray_from_pixel(&px, &mut r, &mut ok);
@@ -177,20 +151,11 @@ fn plane_depth_is_the_ray_plane_intersection_for_every_camera() {
                 checked += 1;
                 let z = out.depth[i] as f64;
                 // 1e-5 relative: float32 depth output (6e-8) and the ray's own rounding, with room.
-                assert!(
-                    (z - x.z).abs() <= 1e-5 * x.z.abs().max(1e-3),
-                    "{name}: pixel {i}: depth {z} vs {}",
-                    x.z
-                );
+                assert!((z - x.z).abs() <= 1e-5 * x.z.abs().max(1e-3), "{name}: pixel {i}: depth {z} vs {}", x.z);
                 assert!(out.triangle_id[i] >= 0);
                 hits += 1;
-            } else if !inside && t.is_finite() && (w[0].abs() > 1.55 || w[1].abs() > 1.55 || !ahead)
-            {
-                assert!(
-                    out.depth[i].is_nan(),
-                    "{name}: pixel {i} off the plane has depth {}",
-                    out.depth[i]
-                );
+            } else if !inside && t.is_finite() && (w[0].abs() > 1.55 || w[1].abs() > 1.55 || !ahead) {
+                assert!(out.depth[i].is_nan(), "{name}: pixel {i} off the plane has depth {}", out.depth[i]);
             }
         }
         assert!(checked > 500, "{name}: only {checked} pixels on the plane");
@@ -208,9 +173,7 @@ fn meshes_have_no_cracks() {
         }
         let out = render(&Scene::from_mesh(mesh.clone()), &cam, W, H, &flat()).unwrap();
         let rays = pixel_rays(&cam);
-        let holes = (0..W * H)
-            .filter(|&i| rays[i].is_some() && out.triangle_id[i] < 0)
-            .count();
+        let holes = (0..W * H).filter(|&i| rays[i].is_some() && out.triangle_id[i] < 0).count();
         assert_eq!(holes, 0, "{name}: {holes} pixels without a triangle");
     }
 }
@@ -241,16 +204,8 @@ fn points_land_where_the_camera_projects_them() {
                 world_from_cam.apply(&p)
             })
             .collect();
-        let set = PointSet {
-            points: pts.clone(),
-            colors: None,
-            color: [1.0; 3],
-            size: 2.0,
-        };
-        let scene = Scene {
-            points: vec![set],
-            ..Default::default()
-        };
+        let set = PointSet { points: pts.clone(), colors: None, color: [1.0; 3], size: 2.0 };
+        let scene = Scene { points: vec![set], ..Default::default() };
         let out = render(&scene, &cam, W, H, &flat()).unwrap();
         let p = cam.cam_from_world();
         let cam_pts: Vec<[f64; 3]> = pts.iter().map(|q| p.apply(q)).collect();
@@ -270,11 +225,7 @@ fn points_land_where_the_camera_projects_them() {
                 }
             }
             // 1e-5 px: float32 coverage (relative 6e-8) summed over ~9 pixels at coordinates ~1e2.
-            assert!(
-                (sx / s - q[0]).abs() < 1e-5 && (sy / s - q[1]).abs() < 1e-5,
-                "{name}: {:?} vs {q:?}",
-                (sx / s, sy / s)
-            );
+            assert!((sx / s - q[0]).abs() < 1e-5 && (sy / s - q[1]).abs() < 1e-5, "{name}: {:?} vs {q:?}", (sx / s, sy / s));
         }
     }
 }
@@ -284,45 +235,20 @@ fn straight_lines_bend_as_the_lens_bends_them() {
     for (name, cam) in cameras() {
         let a = [-1.2, 0.8, 0.0];
         let b = [1.2, 0.7, 0.3];
-        let set = LineSet {
-            points: vec![a, b],
-            segments: vec![[0, 1]],
-            colors: None,
-            color: [1.0; 3],
-            width: 1.0,
-        };
-        let out = render(
-            &Scene {
-                lines: vec![set],
-                ..Default::default()
-            },
-            &cam,
-            W,
-            H,
-            &flat(),
-        )
-        .unwrap();
+        let set = LineSet { points: vec![a, b], segments: vec![[0, 1]], colors: None, color: [1.0; 3], width: 1.0 };
+        let out = render(&Scene { lines: vec![set], ..Default::default() }, &cam, W, H, &flat()).unwrap();
         // The curve, densely sampled.
         let p = cam.cam_from_world();
         let pts: Vec<[f64; 3]> = (0..=4000)
             .map(|i| {
                 let t = i as f64 / 4000.0;
-                p.apply(&[
-                    a[0] + t * (b[0] - a[0]),
-                    a[1] + t * (b[1] - a[1]),
-                    a[2] + t * (b[2] - a[2]),
-                ])
+                p.apply(&[a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * (b[2] - a[2])])
             })
             .collect();
         let mut px = vec![[0.0; 2]; pts.len()];
         let mut ok = vec![false; pts.len()];
         cam.pixel_from_cam(&pts, &mut px, &mut ok);
-        let curve: Vec<[f64; 2]> = px
-            .into_iter()
-            .zip(ok)
-            .filter(|(_, o)| *o)
-            .map(|(q, _)| q)
-            .collect();
+        let curve: Vec<[f64; 2]> = px.into_iter().zip(ok).filter(|(_, o)| *o).map(|(q, _)| q).collect();
         let mut drawn = 0;
         for i in 0..W * H {
             if out.color[i][3] < 0.5 {
@@ -330,16 +256,10 @@ fn straight_lines_bend_as_the_lens_bends_them() {
             }
             drawn += 1;
             let (x, y) = ((i % W) as f64, (i / W) as f64);
-            let d = curve
-                .iter()
-                .map(|q| (q[0] - x).hypot(q[1] - y))
-                .fold(f64::INFINITY, f64::min);
+            let d = curve.iter().map(|q| (q[0] - x).hypot(q[1] - y)).fold(f64::INFINITY, f64::min);
             // Pixels at least half covered lie within half the width of the curve, plus the
             // drawing tolerance and the curve's sampling step.
-            assert!(
-                d <= 0.5 + overlay::LINE_TOLERANCE + 0.05,
-                "{name}: pixel ({x}, {y}) is {d} px off the curve"
-            );
+            assert!(d <= 0.5 + overlay::LINE_TOLERANCE + 0.05, "{name}: pixel ({x}, {y}) is {d} px off the curve");
         }
         assert!(drawn > 15, "{name}: only {drawn} line pixels");
     }
@@ -355,53 +275,25 @@ fn a_lens_bends_an_edge_the_pinhole_keeps_straight() {
     for name in ["pinhole", "brown_conrady"] {
         let cam = &cams.iter().find(|c| c.0 == name).unwrap().1;
         // A band whose lower edge is the 3D line y = 0.6, z = 0: a quad from x = -3 to 3.
-        let mut m = Mesh::new(
-            vec![
-                [-3.0, 0.0, 0.0],
-                [3.0, 0.0, 0.0],
-                [3.0, 0.6, 0.0],
-                [-3.0, 0.6, 0.0],
-            ],
-            vec![[0, 1, 2], [0, 2, 3]],
-        )
-        .unwrap();
+        let mut m =
+            Mesh::new(vec![[-3.0, 0.0, 0.0], [3.0, 0.0, 0.0], [3.0, 0.6, 0.0], [-3.0, 0.6, 0.0]], vec![[0, 1, 2], [0, 2, 3]]).unwrap();
         m.color = [1.0; 3];
-        let r = Renderer::new(cam, W, H, flat())
-            .unwrap()
-            .render(&Scene::from_mesh(m), Some(&pose))
-            .unwrap();
+        let r = Renderer::new(cam, W, H, flat()).unwrap().render(&Scene::from_mesh(m), Some(&pose)).unwrap();
         // Lowest covered row in the centre column and at the left and right edges.
-        let lowest = |x: usize| {
-            (0..H)
-                .rev()
-                .find(|&y| r.triangle_id[y * W + x] >= 0)
-                .unwrap()
-        };
+        let lowest = |x: usize| (0..H).rev().find(|&y| r.triangle_id[y * W + x] >= 0).unwrap();
         rows.push([lowest(5), lowest(W / 2), lowest(W - 6)]);
     }
-    assert!(
-        rows[0][0].abs_diff(rows[0][1]) <= 1 && rows[0][2].abs_diff(rows[0][1]) <= 1,
-        "{rows:?}"
-    );
-    assert!(
-        rows[1][0] + 2 <= rows[1][1] && rows[1][2] + 2 <= rows[1][1],
-        "{rows:?}"
-    );
+    assert!(rows[0][0].abs_diff(rows[0][1]) <= 1 && rows[0][2].abs_diff(rows[0][1]) <= 1, "{rows:?}");
+    assert!(rows[1][0] + 2 <= rows[1][1] && rows[1][2] + 2 <= rows[1][1], "{rows:?}");
 }
 
 #[test]
 fn panorama_sees_behind_the_camera() {
-    let cam = Panorama {
-        pose: Rigid3::identity(),
-    };
+    let cam = Panorama { pose: Rigid3::identity() };
     // A box behind the camera (z < 0) and one in front.
     let mut scene = Scene::default();
-    scene
-        .meshes
-        .push(scenes::box_mesh([0.0, 0.0, -3.0], [1.0, 1.0, 1.0]).unwrap());
-    scene
-        .meshes
-        .push(scenes::box_mesh([0.0, 0.0, 3.0], [1.0, 1.0, 1.0]).unwrap());
+    scene.meshes.push(scenes::box_mesh([0.0, 0.0, -3.0], [1.0, 1.0, 1.0]).unwrap());
+    scene.meshes.push(scenes::box_mesh([0.0, 0.0, 3.0], [1.0, 1.0, 1.0]).unwrap());
     let out = render(&scene, &cam, W, H, &flat()).unwrap();
     // Centre column: the front box; the seam columns (longitude +-180): the back box.
     let c = (H / 2) * W + W / 2;
@@ -417,17 +309,7 @@ fn back_faces_are_culled_on_request() {
     let bx = scenes::box_mesh([0.0, 0.0, 0.0], [1.0, 1.0, 1.0]).unwrap();
     let cam = PinholeCamera::new(k(), Distortion::None, pose());
     let all = render(&Scene::from_mesh(bx.clone()), &cam, W, H, &flat()).unwrap();
-    let culled = render(
-        &Scene::from_mesh(bx),
-        &cam,
-        W,
-        H,
-        &RenderOptions {
-            cull_back_faces: true,
-            ..flat()
-        },
-    )
-    .unwrap();
+    let culled = render(&Scene::from_mesh(bx), &cam, W, H, &RenderOptions { cull_back_faces: true, ..flat() }).unwrap();
     // A closed box looks the same either way...
     assert_eq!(all.triangle_id, culled.triangle_id);
     // ... but a plane seen from its back disappears.
@@ -435,17 +317,7 @@ fn back_faces_are_culled_on_request() {
     for t in &mut plane.triangles {
         t.swap(1, 2);
     }
-    let out = render(
-        &Scene::from_mesh(plane),
-        &cam,
-        W,
-        H,
-        &RenderOptions {
-            cull_back_faces: true,
-            ..flat()
-        },
-    )
-    .unwrap();
+    let out = render(&Scene::from_mesh(plane), &cam, W, H, &RenderOptions { cull_back_faces: true, ..flat() }).unwrap();
     assert!(out.triangle_id.iter().all(|&i| i < 0));
 }
 
@@ -454,64 +326,26 @@ fn supersampling_antialiases_edges_and_keeps_centres() {
     let cam = PinholeCamera::new(k(), Distortion::None, pose());
     let scene = Scene::from_mesh(scenes::box_mesh([0.0, 0.0, 0.0], [1.0, 1.0, 1.0]).unwrap());
     let one = render(&scene, &cam, W, H, &flat()).unwrap();
-    let three = render(
-        &scene,
-        &cam,
-        W,
-        H,
-        &RenderOptions {
-            supersample: 3,
-            ..flat()
-        },
-    )
-    .unwrap();
+    let three = render(&scene, &cam, W, H, &RenderOptions { supersample: 3, ..flat() }).unwrap();
     assert_eq!(one.triangle_id, three.triangle_id);
-    let partial = three
-        .color
-        .iter()
-        .filter(|c| c[3] > 0.0 && c[3] < 1.0)
-        .count();
+    let partial = three.color.iter().filter(|c| c[3] > 0.0 && c[3] < 1.0).count();
     assert!(partial > 50);
     assert!(one.color.iter().all(|c| c[3] == 0.0 || c[3] == 1.0));
-    assert!(Renderer::new(
-        &cam,
-        W,
-        H,
-        RenderOptions {
-            supersample: 2,
-            ..flat()
-        }
-    )
-    .is_err());
+    assert!(Renderer::new(&cam, W, H, RenderOptions { supersample: 2, ..flat() }).is_err());
 }
 
 #[test]
 fn lambert_shading_follows_the_normal() {
-    let cam = PinholeCamera::new(
-        k(),
-        Distortion::None,
-        Rigid3::new(Matrix3::identity(), Vector3::new(0.0, 0.0, 3.0)),
-    );
+    let cam = PinholeCamera::new(k(), Distortion::None, Rigid3::new(Matrix3::identity(), Vector3::new(0.0, 0.0, 3.0)));
     let plane = grid_mesh(1, 2.0);
-    let opts = RenderOptions {
-        shading: Shading::Lambert { ambient: 0.0 },
-        light: Some([0.0, 0.0, -1.0]),
-        ..Default::default()
-    };
+    let opts = RenderOptions { shading: Shading::Lambert { ambient: 0.0 }, light: Some([0.0, 0.0, -1.0]), ..Default::default() };
     let out = render(&Scene::from_mesh(plane.clone()), &cam, W, H, &opts).unwrap();
     let c = out.color[(H / 2) * W + W / 2];
     assert!((c[0] - 0.8).abs() < 1e-6, "{c:?}");
-    let opts = RenderOptions {
-        light: Some([1.0, 0.0, -1.0]),
-        normals: true,
-        ..opts
-    };
+    let opts = RenderOptions { light: Some([1.0, 0.0, -1.0]), normals: true, ..opts };
     let out = render(&Scene::from_mesh(plane), &cam, W, H, &opts).unwrap();
     let c = out.color[(H / 2) * W + W / 2];
-    assert!(
-        (c[0] - 0.8 * std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-6,
-        "{c:?}"
-    );
+    assert!((c[0] - 0.8 * std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-6, "{c:?}");
     let n = out.normals.unwrap()[(H / 2) * W + W / 2];
     assert!((n[2] + 1.0).abs() < 1e-6);
 }
@@ -521,25 +355,12 @@ fn bad_input_is_refused() {
     let cam = PinholeCamera::new(k(), Distortion::None, pose());
     let mut m = grid_mesh(1, 1.0);
     m.triangles[0][1] = 99;
-    assert!(matches!(
-        render(&Scene::from_mesh(m), &cam, W, H, &flat()),
-        Err(Error::InvalidArgument { .. })
-    ));
+    assert!(matches!(render(&Scene::from_mesh(m), &cam, W, H, &flat()), Err(Error::InvalidArgument { .. })));
     let mut m = grid_mesh(1, 1.0);
     m.vertices[0][0] = f64::NAN;
     assert!(render(&Scene::from_mesh(m), &cam, W, H, &flat()).is_err());
     assert!(render(&Scene::default(), &cam, 0, H, &flat()).is_err());
-    assert!(render(
-        &Scene::default(),
-        &cam,
-        W,
-        H,
-        &RenderOptions {
-            near: -1.0,
-            ..flat()
-        }
-    )
-    .is_err());
+    assert!(render(&Scene::default(), &cam, W, H, &RenderOptions { near: -1.0, ..flat() }).is_err());
 }
 
 #[test]
@@ -547,19 +368,10 @@ fn textured_plane_shows_its_texels() {
     // A 4 x 4 texture on plane coordinates [0, 4]^2 seen head-on at 10 pixels per texel: texel
     // (i, j) has its centre at pixel (10 i + 5, 10 j + 5).
     let data: Vec<u8> = (0..16).map(|i| (i * 16) as u8).collect();
-    let tex = Texture::new(
-        &crate::warp::ImageView::new(&data, 4, 4, 1).unwrap(),
-        Wrap::Clamp,
-    )
-    .unwrap();
-    let plane =
-        scenes::textured_plane(std::sync::Arc::new(tex), [4.0, 4.0], &Rigid3::identity()).unwrap();
+    let tex = Texture::new(&crate::warp::ImageView::new(&data, 4, 4, 1).unwrap(), Wrap::Clamp).unwrap();
+    let plane = scenes::textured_plane(std::sync::Arc::new(tex), [4.0, 4.0], &Rigid3::identity()).unwrap();
     let k = Intrinsics::new(100.0, 100.0, 0.0, 0.0, 0.0).unwrap();
-    let cam = PinholeCamera::new(
-        k,
-        Distortion::None,
-        Rigid3::new(Matrix3::identity(), Vector3::new(0.0, 0.0, 10.0)),
-    );
+    let cam = PinholeCamera::new(k, Distortion::None, Rigid3::new(Matrix3::identity(), Vector3::new(0.0, 0.0, 10.0)));
     let out = render(&Scene::from_mesh(plane), &cam, 50, 50, &flat()).unwrap();
     let at = |x: usize, y: usize| (out.color[y * 50 + x][0] * 255.0).round() as u8;
     assert_eq!(at(5, 5), 0);
@@ -571,15 +383,7 @@ fn textured_plane_shows_its_texels() {
 
 #[test]
 fn orbit_cameras_look_at_the_target_from_the_radius() {
-    let poses = paths::orbit(
-        &[1.0, 2.0, 3.0],
-        &[5.0, 2.0, 3.0],
-        &[0.0, 0.0, 1.0],
-        2.0,
-        0.3,
-        8,
-    )
-    .unwrap();
+    let poses = paths::orbit(&[1.0, 2.0, 3.0], &[5.0, 2.0, 3.0], &[0.0, 0.0, 1.0], 2.0, 0.3, 8).unwrap();
     assert_eq!(poses.len(), 8);
     for p in &poses {
         let c = p.origin_of_b_in_a();
@@ -598,22 +402,17 @@ fn obj_and_ply_files_give_the_same_mesh() {
     let dir = std::env::temp_dir().join(format!("camgeom_render_io_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let obj = dir.join("quad.obj");
+    std::fs::write(dir.join("quad.mtl"), "newmtl red\nKd 1 0 0\nmap_Kd tex.png\n").unwrap();
     std::fs::write(
-        dir.join("quad.mtl"),
-        "newmtl red\nKd 1 0 0\nmap_Kd tex.png\n",
+        &obj,
+        "mtllib quad.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl red\nf 1/1 2/2 3/3 4/4\n",
     )
     .unwrap();
-    std::fs::write(&obj, "mtllib quad.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl red\nf 1/1 2/2 3/3 4/4\n").unwrap();
     let ascii = dir.join("quad.ply");
     std::fs::write(&ascii, "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0 255 0 0\n1 0 0 255 0 0\n1 1 0 255 0 0\n0 1 0 255 0 0\n4 0 1 2 3\n").unwrap();
     let binary = dir.join("quad_bin.ply");
     let mut b = b"ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty double x\nproperty double y\nproperty double z\nelement face 2\nproperty list uchar uint vertex_indices\nend_header\n".to_vec();
-    for v in [
-        [0.0f64, 0.0, 0.0],
-        [1.0, 0.0, 0.0],
-        [1.0, 1.0, 0.0],
-        [0.0, 1.0, 0.0],
-    ] {
+    for v in [[0.0f64, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]] {
         for c in v {
             b.extend(c.to_le_bytes());
         }
@@ -629,10 +428,7 @@ fn obj_and_ply_files_give_the_same_mesh() {
     assert_eq!(o.len(), 1);
     assert_eq!(o[0].mesh.triangles.len(), 2);
     assert_eq!(o[0].mesh.color, [1.0, 0.0, 0.0]);
-    assert_eq!(
-        o[0].texture_path.as_deref(),
-        Some(dir.join("tex.png").as_path())
-    );
+    assert_eq!(o[0].texture_path.as_deref(), Some(dir.join("tex.png").as_path()));
     assert!(o[0].mesh.uvs.is_some());
     let a = io::load(&ascii).unwrap();
     assert_eq!(a[0].mesh.triangles, vec![[0, 1, 2], [0, 2, 3]]);
@@ -640,15 +436,8 @@ fn obj_and_ply_files_give_the_same_mesh() {
     let bm = io::load(&binary).unwrap();
     assert_eq!(bm[0].mesh.vertices, a[0].mesh.vertices);
     assert_eq!(bm[0].mesh.triangles, a[0].mesh.triangles);
-    assert!(matches!(
-        io::load(&dir.join("none.ply")),
-        Err(Error::InvalidArgument { .. })
-    ));
-    std::fs::write(
-        dir.join("bad.ply"),
-        "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n0\n",
-    )
-    .unwrap();
+    assert!(matches!(io::load(&dir.join("none.ply")), Err(Error::InvalidArgument { .. })));
+    std::fs::write(dir.join("bad.ply"), "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n0\n").unwrap();
     assert!(io::load(&dir.join("bad.ply")).is_err());
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -659,12 +448,7 @@ fn fly_through_follows_the_path_and_looks_ahead() {
     let poses = paths::fly_through(&way, &[0.0, -1.0, 0.0], 1.0, 4).unwrap();
     // Equal arc-length steps of 5 along the 20-unit path.
     let centres: Vec<_> = poses.iter().map(|p| p.origin_of_b_in_a()).collect();
-    for (c, e) in centres.iter().zip([
-        [0.0, 0.0, 0.0],
-        [5.0, 0.0, 0.0],
-        [10.0, 0.0, 0.0],
-        [10.0, 0.0, 5.0],
-    ]) {
+    for (c, e) in centres.iter().zip([[0.0, 0.0, 0.0], [5.0, 0.0, 0.0], [10.0, 0.0, 0.0], [10.0, 0.0, 5.0]]) {
         assert!((c - Vector3::from(e)).norm() < 1e-12, "{c:?}");
     }
     // Frame 1 looks along +X (the point 1 ahead is straight in front), frame 3 along +Z.
@@ -682,9 +466,7 @@ fn fly_through_follows_the_path_and_looks_ahead() {
 fn busy_scene() -> Scene {
     let mut scene = Scene::default();
     scene.meshes.push(scenes::sphere([0.0, 0.0, 0.0], 1.0, 40, 60).unwrap());
-    scene
-        .meshes
-        .push(scenes::box_mesh([1.2, 0.4, 1.0], [1.0, 1.6, 0.8]).unwrap());
+    scene.meshes.push(scenes::box_mesh([1.2, 0.4, 1.0], [1.0, 1.6, 0.8]).unwrap());
     let mut ground = grid_mesh(60, 4.0);
     for v in &mut ground.vertices {
         v[2] = 1.5 + 0.05 * (3.0 * v[0]).sin();
@@ -701,20 +483,17 @@ fn simd_and_scalar_loops_give_the_same_rendering() {
             let opts = RenderOptions { near, ..flat() };
             let out: Vec<Rendered> = crate::simd::Isa::available()
                 .into_iter()
-                .map(|isa| {
-                    Renderer::new(&cam, W, H, opts)
-                        .unwrap()
-                        .with_isa(isa)
-                        .render(&scene, None)
-                        .unwrap()
-                })
+                .map(|isa| Renderer::new(&cam, W, H, opts).unwrap().with_isa(isa).render(&scene, None).unwrap())
                 .collect();
             for o in &out[1..] {
                 assert_eq!(o.triangle_id, out[0].triangle_id, "{name}, near {near}");
                 let bad = o.depth.iter().zip(&out[0].depth).position(|(a, b)| a.to_bits() != b.to_bits());
                 assert!(
                     bad.is_none(),
-                    "{name}: pixel {bad:?}: {:?} vs {:?}, id {:?}", bad.map(|i| o.depth[i]), bad.map(|i| out[0].depth[i]), bad.map(|i| o.triangle_id[i])
+                    "{name}: pixel {bad:?}: {:?} vs {:?}, id {:?}",
+                    bad.map(|i| o.depth[i]),
+                    bad.map(|i| out[0].depth[i]),
+                    bad.map(|i| o.triangle_id[i])
                 );
             }
             // Not a vacuous comparison: the scene covers a good part of every view (the widest
@@ -761,24 +540,14 @@ fn a_pinhole_is_rasterised_on_its_lattice_like_binned_samples() {
 fn triangles_crossing_behind_the_camera_are_drawn_in_front_only() {
     // A ground plane y = 1 (camera frame) from far behind to far in front of the camera: every
     // pixel below the horizon sees it at the ray-plane intersection, none above.
-    let mesh = Mesh::new(
-        vec![
-            [-50.0, 1.0, -50.0],
-            [50.0, 1.0, -50.0],
-            [50.0, 1.0, 50.0],
-            [-50.0, 1.0, 50.0],
-        ],
-        vec![[0, 1, 2], [0, 2, 3]],
-    )
-    .unwrap();
+    let mesh = Mesh::new(vec![[-50.0, 1.0, -50.0], [50.0, 1.0, -50.0], [50.0, 1.0, 50.0], [-50.0, 1.0, 50.0]], vec![[0, 1, 2], [0, 2, 3]])
+        .unwrap();
     for (name, cam) in cameras() {
         if cam.ray_model() == RayModel::Parallel {
             continue;
         }
         let r = Renderer::new(&cam, W, H, flat()).unwrap();
-        let out = r
-            .render(&Scene::from_mesh(mesh.clone()), Some(&Rigid3::identity()))
-            .unwrap();
+        let out = r.render(&Scene::from_mesh(mesh.clone()), Some(&Rigid3::identity())).unwrap();
         let mut seen = 0;
         for (i, ray) in pixel_rays(&cam).into_iter().enumerate() {
             let Some((_, d)) = ray else { continue };
@@ -805,14 +574,7 @@ fn the_near_distance_clips_surfaces() {
         }
         let all = render(&Scene::from_mesh(mesh.clone()), &cam, W, H, &flat()).unwrap();
         let near = 3.2;
-        let clipped = render(
-            &Scene::from_mesh(mesh.clone()),
-            &cam,
-            W,
-            H,
-            &RenderOptions { near, ..flat() },
-        )
-        .unwrap();
+        let clipped = render(&Scene::from_mesh(mesh.clone()), &cam, W, H, &RenderOptions { near, ..flat() }).unwrap();
         let (mut kept, mut cut) = (0, 0);
         for (i, ray) in pixel_rays(&cam).into_iter().enumerate() {
             let Some((_, d)) = ray else { continue };

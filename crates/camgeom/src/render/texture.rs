@@ -38,10 +38,7 @@ impl Texture {
     pub fn new(image: &ImageView<'_, u8>, wrap: Wrap) -> Result<Self> {
         let (w, h, c) = (image.width(), image.height(), image.channels());
         if w > 1 << 15 || h > 1 << 15 {
-            return Err(Error::invalid(
-                "texture",
-                format!("expected at most 32768 x 32768 texels, got {w} x {h}"),
-            ));
+            return Err(Error::invalid("texture", format!("expected at most 32768 x 32768 texels, got {w} x {h}")));
         }
         let mut texels = Vec::with_capacity(w * h);
         for y in 0..h {
@@ -54,11 +51,7 @@ impl Texture {
                 });
             }
         }
-        let mut levels = vec![Level {
-            width: w,
-            height: h,
-            texels,
-        }];
+        let mut levels = vec![Level { width: w, height: h, texels }];
         while let Some(next) = levels.last().and_then(downsample) {
             levels.push(next);
         }
@@ -155,11 +148,7 @@ fn downsample(l: &Level) -> Option<Level> {
             texels.push(p);
         }
     }
-    Some(Level {
-        width: w,
-        height: h,
-        texels,
-    })
+    Some(Level { width: w, height: h, texels })
 }
 
 #[cfg(test)]
@@ -167,10 +156,7 @@ mod tests {
     use super::*;
 
     fn tex(w: usize, h: usize, f: impl Fn(usize, usize) -> u8) -> Texture {
-        let data: Vec<u8> = (0..h)
-            .flat_map(|y| (0..w).map(move |x| (x, y)))
-            .map(|(x, y)| f(x, y))
-            .collect();
+        let data: Vec<u8> = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| f(x, y)).collect();
         Texture::new(&ImageView::new(&data, w, h, 1).unwrap(), Wrap::Clamp).unwrap()
     }
 

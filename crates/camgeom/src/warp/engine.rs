@@ -7,9 +7,9 @@
 use super::image::{as_uninit_mut, vec_from_writer, Image, ImageView, Pixel};
 use super::interp::{kernel_domain, run_chunk, ChunkTaps, Ctx, FarRect, ForKernel, TapSpec, CHUNK_MAX};
 use super::{Border, WarpOptions, Warped};
-use std::mem::MaybeUninit;
 use crate::{Error, Result};
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// Pixels per chunk: coordinates of a chunk stay in L1 (2 x 8 x CHUNK bytes).
 const CHUNK: usize = CHUNK_MAX;
@@ -77,7 +77,8 @@ pub(crate) fn run_new<T: Pixel, S: CoordSource>(
     // SAFETY: without a transparent border, `run_uninit` writes every sample (see `run_chunk`
     // and `Ctx::far_run`: each pixel is a kernel, interior, edge or far pixel, and each of
     // those writes all its samples).
-    let (image, mask) = unsafe { Image::from_writer(width, height, src.channels(), zeroed, |out| run_uninit(src, coords, out, width, opts, isa))? };
+    let (image, mask) =
+        unsafe { Image::from_writer(width, height, src.channels(), zeroed, |out| run_uninit(src, coords, out, width, opts, isa))? };
     Ok(Warped { image, mask })
 }
 
@@ -132,7 +133,8 @@ fn rows<T: Pixel, const C: usize, S: CoordSource>(
     }
     let blocks = out.par_chunks_mut(w * C * ROWS_PER_TASK).zip(mask.par_chunks_mut(w * ROWS_PER_TASK)).enumerate();
     // A pool of the requested size, unless the global pool already is one.
-    let pool = (threads > 1 && threads != rayon::current_num_threads()).then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build());
+    let pool =
+        (threads > 1 && threads != rayon::current_num_threads()).then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build());
     match pool {
         Some(Ok(pool)) => pool.install(|| blocks.for_each(task)),
         // threads == 0, or no new threads available: the global pool (the answer is the same).
@@ -140,7 +142,15 @@ fn rows<T: Pixel, const C: usize, S: CoordSource>(
     }
 }
 
-fn block<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut Out<T>, mask: &mut Out<bool>, w: usize, isa: Isa) {
+fn block<T: Pixel, const C: usize, S: CoordSource>(
+    ctx: &Ctx<T>,
+    coords: &S,
+    y0: usize,
+    out: &mut Out<T>,
+    mask: &mut Out<bool>,
+    w: usize,
+    isa: Isa,
+) {
     match isa {
         Isa::Baseline => block_body::<T, C, S, false>(ctx, coords, y0, out, mask, w),
         // SAFETY: Isa::Avx2 is only chosen after detecting AVX2 and FMA on this CPU.
@@ -151,14 +161,28 @@ fn block<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0:
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn block_avx2<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut Out<T>, mask: &mut Out<bool>, w: usize) {
+unsafe fn block_avx2<T: Pixel, const C: usize, S: CoordSource>(
+    ctx: &Ctx<T>,
+    coords: &S,
+    y0: usize,
+    out: &mut Out<T>,
+    mask: &mut Out<bool>,
+    w: usize,
+) {
     block_body::<T, C, S, true>(ctx, coords, y0, out, mask, w)
 }
 
 /// A block of rows (starting at row y0), in tiles of CHUNK columns: the source pixels a tile
 /// reads stay close together in the cache even when the warp rotates the image.
 #[inline(always)]
-fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(ctx: &Ctx<T>, coords: &S, y0: usize, out: &mut Out<T>, mask: &mut Out<bool>, w: usize) {
+fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(
+    ctx: &Ctx<T>,
+    coords: &S,
+    y0: usize,
+    out: &mut Out<T>,
+    mask: &mut Out<bool>,
+    w: usize,
+) {
     let mut xs = [0.0f64; CHUNK];
     let mut ys = [0.0f64; CHUNK];
     let rows = mask.len() / w;

@@ -1,7 +1,7 @@
 //! Images as the warp engine sees them: row-major, interleaved channels, a row stride in elements.
 
-use crate::{Error, Result};
 use super::interp::ChunkTaps;
+use crate::{Error, Result};
 use std::mem::MaybeUninit;
 
 /// A sample type the warp engine reads and writes: `u8`, `u16` or `f32`.
@@ -168,7 +168,7 @@ fn check_dims(arg: &str, width: usize, height: usize, channels: usize) -> Result
     if !(1..=4).contains(&channels) {
         return Err(Error::invalid(arg, format!("expected 1 to 4 channels, got {channels}")));
     }
-    if width.checked_mul(height).and_then(|n| n.checked_mul(channels)).map_or(true, |n| n > isize::MAX as usize / 8) {
+    if width.checked_mul(height).and_then(|n| n.checked_mul(channels)).is_none_or(|n| n > isize::MAX as usize / 8) {
         return Err(Error::invalid(arg, format!("image of {width}x{height}x{channels} is too large")));
     }
     Ok(())
@@ -296,7 +296,13 @@ impl<T: Pixel> Image<T> {
         self.data
     }
     pub fn view(&self) -> ImageView<'_, T> {
-        ImageView { data: &self.data, width: self.width, height: self.height, channels: self.channels, row_stride: self.width * self.channels }
+        ImageView {
+            data: &self.data,
+            width: self.width,
+            height: self.height,
+            channels: self.channels,
+            row_stride: self.width * self.channels,
+        }
     }
     /// The samples of pixel (x, y).
     pub fn pixel(&self, x: usize, y: usize) -> &[T] {

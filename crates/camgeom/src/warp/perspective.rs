@@ -1,8 +1,8 @@
 //! Perspective warps: every destination pixel samples the source at `dst_from_src^-1 * dst`.
 
 use super::engine::{self, CoordSource, Isa};
-use super::interp::{in_rect, ChunkTaps, FarRect, ForKernel, TapSpec};
 use super::image::{Image, ImageView, Pixel};
+use super::interp::{in_rect, ChunkTaps, FarRect, ForKernel, TapSpec};
 use super::{WarpOptions, Warped};
 use crate::{Error, Result};
 use nalgebra::{Matrix3, Vector3};
@@ -130,7 +130,14 @@ impl Perspective {
     /// The CPU has AVX2.
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn fill_avx2<const TAPS: bool>(&self, base: (f64, f64, f64), x0: usize, xs: &mut [f64], ys: &mut [f64], kernel: ForKernel<'_>) -> bool {
+    unsafe fn fill_avx2<const TAPS: bool>(
+        &self,
+        base: (f64, f64, f64),
+        x0: usize,
+        xs: &mut [f64],
+        ys: &mut [f64],
+        kernel: ForKernel<'_>,
+    ) -> bool {
         use std::arch::x86_64::*;
         let g = &self.g;
         let n = xs.len().min(ys.len());
@@ -338,11 +345,7 @@ pub fn warped_bounds(dst_from_src: &Matrix3<f64>, width: usize, height: usize) -
 /// Warp `src` by `dst_from_src` onto the smallest canvas containing the whole warped image
 /// ([`warped_bounds`]). Canvas pixel (i, j) is destination point (i + x0, j + y0): the homography
 /// actually applied is `bounds.canvas_from_dst() * dst_from_src`.
-pub fn warp_perspective_auto<T: Pixel>(
-    src: &ImageView<T>,
-    dst_from_src: &Matrix3<f64>,
-    opts: &WarpOptions,
-) -> Result<(Warped<T>, Bounds)> {
+pub fn warp_perspective_auto<T: Pixel>(src: &ImageView<T>, dst_from_src: &Matrix3<f64>, opts: &WarpOptions) -> Result<(Warped<T>, Bounds)> {
     let b = warped_bounds(dst_from_src, src.width(), src.height())?;
     let warped = warp_perspective(src, &(b.canvas_from_dst() * dst_from_src), b.width, b.height, opts)?;
     Ok((warped, b))
@@ -455,7 +458,8 @@ mod tests {
                 let (x0, y0) = (sx.floor(), sy.floor());
                 let (fx, fy) = (sx - x0, sy - y0);
                 let (i, j) = (x0 as i64, y0 as i64);
-                let want = (1.0 - fy) * ((1.0 - fx) * at(i, j) + fx * at(i + 1, j)) + fy * ((1.0 - fx) * at(i, j + 1) + fx * at(i + 1, j + 1));
+                let want =
+                    (1.0 - fy) * ((1.0 - fx) * at(i, j) + fx * at(i + 1, j)) + fy * ((1.0 - fx) * at(i, j + 1) + fx * at(i + 1, j + 1));
                 // f32 arithmetic on values in [0, 1]: a few ulps.
                 assert!((out.image.pixel(x, y)[0] as f64 - want).abs() < 1e-6);
             }
@@ -639,7 +643,7 @@ mod tests {
                             // Rounded to nearest: 0.5 LSB, plus f32 blending error.
                             assert!(e <= 0.5 + 1e-3, "{border:?} ({x}, {y}) channel {c}: error {e}");
                         }
-                    } else if !front || !(sx > -2.0 && sx < 301.0 && sy > -2.0 && sy < 201.0) {
+                    } else if !front || sx <= -2.0 || sx >= 301.0 || sy <= -2.0 || sy >= 201.0 {
                         far += 1;
                         let want: &[u8] = if border == Border::Constant { &[7, 8, 9] } else { &[123, 123, 123] };
                         assert_eq!(px, want, "{border:?} ({x}, {y})");
@@ -717,7 +721,9 @@ mod tests {
         let nan = Matrix3::new(f64::NAN, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
         assert!(matches!(warp_perspective(&src.view(), &nan, 8, 8, &o), Err(Error::InvalidArgument { .. })));
         let big = WarpOptions { border_value: [300.0; 4], ..o };
-        assert!(matches!(warp_perspective(&src.view(), &Matrix3::identity(), 8, 8, &big), Err(Error::InvalidArgument { arg, .. }) if arg == "border_value"));
+        assert!(
+            matches!(warp_perspective(&src.view(), &Matrix3::identity(), 8, 8, &big), Err(Error::InvalidArgument { arg, .. }) if arg == "border_value")
+        );
         assert!(warp_perspective(&src.view(), &Matrix3::identity(), 0, 8, &o).is_err());
         let horizon = Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0 / 4.0, 0.0, 1.0);
         assert!(matches!(warped_bounds(&horizon, 8, 8), Err(Error::Degenerate(_))));

@@ -2,8 +2,8 @@
 //! (undistortion maps, lens models, any inverse mapping).
 
 use super::engine::{self, CoordSource, Isa};
-use super::interp::{all_in_rect, ForKernel};
 use super::image::{Image, ImageView, Pixel};
+use super::interp::{all_in_rect, ForKernel};
 use super::{WarpOptions, Warped};
 use crate::{Error, Result};
 
@@ -54,7 +54,13 @@ impl CoordSource for RemapMaps<'_> {
     }
 }
 
-pub(crate) fn remap_into_isa<T: Pixel>(src: &ImageView<T>, maps: &RemapMaps, dst: &mut Image<T>, opts: &WarpOptions, isa: Isa) -> Result<Vec<bool>> {
+pub(crate) fn remap_into_isa<T: Pixel>(
+    src: &ImageView<T>,
+    maps: &RemapMaps,
+    dst: &mut Image<T>,
+    opts: &WarpOptions,
+    isa: Isa,
+) -> Result<Vec<bool>> {
     if dst.width() != maps.width() || dst.height() != maps.height() {
         return Err(Error::invalid(
             "dst",
