@@ -21,6 +21,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 README = HERE.parent / "README.md"
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
+# Jobs of tens of minutes without a peer in the same run: reported in their own README rows.
+LONG = {"bench_mosaic_gigapixel.py"}
 
 
 def machine() -> str:
@@ -44,6 +46,9 @@ def main() -> int:
     args = ap.parse_args()
     sections = []
     for script in sorted(HERE.glob("bench_*.py")):
+        if script.name in LONG:
+            print(f"== {script.name}: long, run it by hand", file=sys.stderr, flush=True)
+            continue
         with tempfile.NamedTemporaryFile("r", suffix=".md") as out:
             print(f"== {script.name}", file=sys.stderr, flush=True)
             subprocess.run([sys.executable, str(script), "--out", out.name], check=True)

@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 
+import camgeom as cg
 import numpy as np
 import pytest
 from camgeom.cli import main
@@ -165,3 +166,10 @@ def test_the_installed_command_never_prints_a_traceback(tmp_path):
     pts.write_text("0,0,5\n")
     r = subprocess.run([sys.executable, "-m", "camgeom.cli", "project", "--camera", str(bad), str(pts)], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr and r.stderr.count("\n") == 1, r.stderr
+
+
+def test_version_is_printed(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out.strip() == f"camgeom {cg.__version__}"

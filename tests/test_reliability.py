@@ -122,3 +122,18 @@ def test_sampling_budgets_are_bounded():
         cg.solve_pnp_ransac(world, px, cam, max_trials=10**18)
     with pytest.raises(cg.InvalidArgumentError, match="^max_iterations: expected 1 to 10000000"):
         cg.find_homography(px, px[::-1], method="ransac", max_iterations=10**18)
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda v: cg.find_homography(np.random.rand(8, 2), np.random.rand(8, 2), method="ransac", seed=v), "seed"),
+        (lambda v: cg.find_homography(np.random.rand(8, 2), np.random.rand(8, 2), method="ransac", max_iterations=v), "max_iterations"),
+        (lambda v: cg.Mesh.sphere([0.0, 0.0, 0.0], 1.0, rings=v), "rings"),
+    ],
+)
+@pytest.mark.parametrize("value", [-1, -(2**70), 2**70])
+def test_integer_arguments_out_of_range_name_the_argument(call, name, value):
+    # pyo3 would raise OverflowError without a name; the boundary type raises this instead
+    with pytest.raises(cg.InvalidArgumentError, match=f"^{name}: expected"):
+        call(value)

@@ -425,7 +425,7 @@ def match_features(
 def knn_match(
     query: Features | ArrayLike,
     train: Features | ArrayLike,
-    k: int = 2,
+    k: int = ...,
     *,
     index: str = "auto",
     trees: int | None = None,
@@ -501,7 +501,7 @@ def remap(
     interpolation: _Interpolation = "bilinear",
     border: _BorderMode = "constant",
     border_value: float | Sequence[float] = ...,
-    threads: int = 0,
+    threads: int = ...,
     dst: _ImageArray | None = None,
 ) -> tuple[_ImageArray, BoolArray]: ...
 
@@ -785,7 +785,7 @@ def triangulate_points(
     *,
     refine: bool = True,
     min_parallax: float = 0.017453292519943295,
-    max_iterations: int = 30,
+    max_iterations: int = ...,
 ) -> Triangulation: ...
 def refine_points(
     cameras: Sequence[_CameraLike],
@@ -794,7 +794,7 @@ def refine_points(
     *,
     refine: bool = True,
     min_parallax: float = 0.017453292519943295,
-    max_iterations: int = 30,
+    max_iterations: int = ...,
 ) -> Triangulation: ...
 
 # --- checkerboard ---
@@ -822,7 +822,7 @@ def find_checkerboard(
     sigma: float = 1.5,
     min_contrast: float = 5.0,
     refine_half_window: int | None = None,
-    max_seeds: int = 60,
+    max_seeds: int = ...,
 ) -> CheckerboardResult: ...
 
 # --- calibration ---
@@ -935,8 +935,8 @@ def calibrate_dlt(
     world_points: ArrayLike,
     image_points: ArrayLike,
     *,
-    distortion: int = 0,
-    max_iterations: int = 100,
+    distortion: int = ...,
+    max_iterations: int = ...,
 ) -> DltCalibration: ...
 
 @final
@@ -1001,7 +1001,7 @@ def undistort_image(
     interpolation: _Interpolation = "bilinear",
     border_value: float | Sequence[float] = ...,
     new_intrinsics: Intrinsics | None = None,
-    threads: int = 0,
+    threads: int = ...,
     target: Camera | None = None,
     view: Literal["pinhole", "lonlat", "cylindrical"] | None = None,
     fov: float | None = None,
@@ -1048,7 +1048,7 @@ class Mesh:
     @staticmethod
     def box(center: ArrayLike, size: ArrayLike) -> Mesh: ...
     @staticmethod
-    def sphere(center: ArrayLike, radius: float, *, rings: int = 32, segments: int = 64) -> Mesh: ...
+    def sphere(center: ArrayLike, radius: float, *, rings: int = ..., segments: int = ...) -> Mesh: ...
     @staticmethod
     def load_file(path: str | os.PathLike[str]) -> list[tuple[Mesh, str | None]]: ...
     @property

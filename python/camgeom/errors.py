@@ -3,13 +3,30 @@
 Bad arguments are also ``ValueError`` so that generic code catching ``ValueError`` keeps working.
 """
 
+import re
+
+_PROCESSING = re.compile(r"while processing '(\w+)'")
+
 
 class CamgeomError(Exception):
     """Base class of every error camgeom raises on purpose."""
 
 
 class InvalidArgumentError(CamgeomError, ValueError):
-    """An argument has the wrong shape, dtype, length, or a non-finite or out-of-range value."""
+    """An argument has the wrong shape, dtype, length, or a non-finite or out-of-range value.
+
+    The message starts with the argument's name. For an integer out of range, found while the
+    native module converts its arguments, the name comes from the note the converter adds
+    ("while processing 'seed'").
+    """
+
+    def __str__(self) -> str:
+        msg = super().__str__()
+        for note in getattr(self, "__notes__", ()):
+            m = _PROCESSING.fullmatch(note)
+            if m and not msg.startswith(m[1] + ":"):
+                return f"{m[1]}: {msg}"
+        return msg
 
 
 class FileAccessError(CamgeomError, OSError):

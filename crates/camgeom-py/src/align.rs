@@ -1,5 +1,6 @@
 //! Bindings for aligning N images from pairwise correspondences.
 
+use crate::convert::Int;
 use crate::convert::Points;
 use crate::errors::{invalid, IntoPy};
 use camgeom::align::{self as core, AlignOptions, Exclusion, Matches, Motion};
@@ -152,13 +153,17 @@ fn align_images(
     sizes: &Bound<'_, PyAny>,
     matches: &Bound<'_, PyAny>,
     motion: Option<&str>,
-    reference: Option<i64>,
+    reference: Option<Int<i64>>,
     threshold: Option<f64>,
-    seed: Option<i64>,
-    min_inliers: Option<i64>,
+    seed: Option<Int<i64>>,
+    min_inliers: Option<Int<i64>>,
     loss_scale: Option<f64>,
-    max_iterations: Option<i64>,
+    max_iterations: Option<Int<i64>>,
 ) -> PyResult<AlignmentResult> {
+    let reference = reference.map(|v| v.0);
+    let seed = seed.map(|v| v.0);
+    let min_inliers = min_inliers.map(|v| v.0);
+    let max_iterations = max_iterations.map(|v| v.0);
     let d = AlignOptions::default();
     let sizes: Vec<(i64, i64)> = sizes.extract().map_err(|_| invalid(py, "sizes", "expected a sequence of (width, height) integers"))?;
     if let Some(k) = sizes.iter().position(|&(w, h)| w <= 0 || h <= 0) {

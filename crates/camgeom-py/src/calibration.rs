@@ -1,6 +1,7 @@
 //! Bindings for the calibration area: planar calibration (Zhang + Levenberg-Marquardt), DLT and PnP.
 
 use crate::central::{model_arg, PyCamera};
+use crate::convert::Int;
 use crate::convert::{array1, array2, mask1, matrix_out, Points};
 use crate::errors::{invalid, IntoPy};
 use camgeom::calibration::{self as core, PlanarOptions};
@@ -132,12 +133,13 @@ fn calibrate_planar(
     fix_principal_point: Option<bool>,
     fix_skew: Option<bool>,
     fixed: Option<Vec<String>>,
-    max_iterations: Option<usize>,
+    max_iterations: Option<Int<usize>>,
     corner_outlier_sigmas: Option<f64>,
     view_outlier_ratio: Option<f64>,
     reject_outliers: Option<bool>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<PlanarCalibration> {
+    let max_iterations = max_iterations.map(|v| v.0);
     if let Some(cb) = &progress {
         if !cb.bind(py).is_callable() {
             return Err(invalid(py, "progress", "expected a callable progress(iteration, rms) or None"));
@@ -297,14 +299,16 @@ pub struct DltCalibration {
 /// world_points (N, 3) in any unit; image_points (N, 2) pixels, (0, 0) = centre of top-left pixel.
 /// Raises NotEnoughPointsError below 6 pairs, DegenerateGeometryError for coplanar points.
 #[pyfunction]
-#[pyo3(signature = (world_points, image_points, *, distortion=0, max_iterations=100))]
+#[pyo3(signature = (world_points, image_points, *, distortion = Int(0), max_iterations = Int(100)))]
 fn calibrate_dlt(
     py: Python<'_>,
     world_points: &Bound<'_, PyAny>,
     image_points: &Bound<'_, PyAny>,
-    distortion: usize,
-    max_iterations: usize,
+    distortion: Int<usize>,
+    max_iterations: Int<usize>,
 ) -> PyResult<DltCalibration> {
+    let distortion = distortion.0;
+    let max_iterations = max_iterations.0;
     let w = Points::<3>::extract(world_points, "world_points")?;
     let p = Points::<2>::extract(image_points, "image_points")?;
     let (ws, ps) = (w.as_slice(), p.as_slice());
@@ -375,8 +379,9 @@ fn solve_pnp(
     world_points: &Bound<'_, PyAny>,
     image_points: &Bound<'_, PyAny>,
     camera: PyRef<'_, PyCamera>,
-    max_iterations: Option<usize>,
+    max_iterations: Option<Int<usize>>,
 ) -> PyResult<PnpResult> {
+    let max_iterations = max_iterations.map(|v| v.0);
     let w = Points::<3>::extract(world_points, "world_points")?;
     let p = Points::<2>::extract(image_points, "image_points")?;
     let (ws, ps, cam) = (w.as_slice(), p.as_slice(), camera.0);
@@ -401,10 +406,13 @@ fn solve_pnp_ransac(
     camera: PyRef<'_, PyCamera>,
     threshold: Option<f64>,
     confidence: Option<f64>,
-    max_trials: Option<usize>,
-    seed: Option<u64>,
-    max_iterations: Option<usize>,
+    max_trials: Option<Int<usize>>,
+    seed: Option<Int<u64>>,
+    max_iterations: Option<Int<usize>>,
 ) -> PyResult<PnpResult> {
+    let max_trials = max_trials.map(|v| v.0);
+    let seed = seed.map(|v| v.0);
+    let max_iterations = max_iterations.map(|v| v.0);
     let w = Points::<3>::extract(world_points, "world_points")?;
     let p = Points::<2>::extract(image_points, "image_points")?;
     let (ws, ps, cam) = (w.as_slice(), p.as_slice(), camera.0);

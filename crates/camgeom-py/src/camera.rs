@@ -1,5 +1,6 @@
 //! Bindings for the camera area: Intrinsics, Distortion, PinholeCamera, ChapterCamera.
 
+use crate::convert::Int;
 use crate::convert::{array1, array2, mask1, matrix3, matrix_out, vector, vector3, vector_of_len, Points};
 use crate::errors::{invalid, IntoPy};
 use camgeom::camera::{checked_pose, ChapterCamera, PinholeCamera};
@@ -93,7 +94,9 @@ impl PyIntrinsics {
 
     /// (horizontal, vertical) field of view in radians of a ``width`` x ``height`` image,
     /// measured between the outer edges of the border pixels (edges at -0.5 and width - 0.5).
-    fn field_of_view(&self, py: Python<'_>, width: i64, height: i64) -> PyResult<(f64, f64)> {
+    fn field_of_view(&self, py: Python<'_>, width: Int<i64>, height: Int<i64>) -> PyResult<(f64, f64)> {
+        let width = width.0;
+        let height = height.0;
         if width <= 0 || height <= 0 {
             return Err(invalid(py, "image_size", format!("expected a positive width and height, got {width} x {height}")));
         }

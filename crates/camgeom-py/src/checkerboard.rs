@@ -1,6 +1,7 @@
 //! Bindings for the checkerboard detector.
 
 use crate::convert::array2;
+use crate::convert::Int;
 use crate::errors::{invalid, IntoPy};
 use camgeom::checkerboard::{self, DetectOptions, GrayImage};
 use numpy::{PyArray2, PyArrayMethods, PyUntypedArrayMethods};
@@ -88,16 +89,18 @@ impl CheckerboardResult {
 /// to the square size, at most 5), max_seeds (grid seeds tried, default 60).
 /// Raises InvalidArgumentError for a bad image (shape, dtype), pattern_size or option.
 #[pyfunction]
-#[pyo3(signature = (image, pattern_size, *, sigma = 1.5, min_contrast = 5.0, refine_half_window = None, max_seeds = 60))]
+#[pyo3(signature = (image, pattern_size, *, sigma = 1.5, min_contrast = 5.0, refine_half_window = None, max_seeds = Int(60)))]
 pub fn find_checkerboard(
     py: Python<'_>,
     image: &Bound<'_, PyAny>,
     pattern_size: &Bound<'_, PyAny>,
     sigma: f64,
     min_contrast: f64,
-    refine_half_window: Option<usize>,
-    max_seeds: usize,
+    refine_half_window: Option<Int<usize>>,
+    max_seeds: Int<usize>,
 ) -> PyResult<CheckerboardResult> {
+    let refine_half_window = refine_half_window.map(|v| v.0);
+    let max_seeds = max_seeds.0;
     let (cols, rows): (usize, usize) =
         pattern_size.extract().map_err(|_| invalid(py, "pattern_size", "expected a pair of positive integers (cols, rows)"))?;
     let np = py.import("numpy")?;

@@ -7,6 +7,32 @@ use nalgebra::{Matrix3, SMatrix, Vector3};
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
+/// An integer argument: any Python int within `T`'s range. Outside it (negative for an unsigned
+/// count, 2**70 for a seed) an `InvalidArgumentError` rather than pyo3's `OverflowError`; pyo3
+/// notes which argument it was processing, and `InvalidArgumentError` puts that name first.
+#[derive(Clone, Copy, Debug)]
+pub struct Int<T>(pub T);
+
+macro_rules! int_argument {
+    ($($t:ty),*) => {$(
+        impl<'a, 'py> FromPyObject<'a, 'py> for Int<$t> {
+            type Error = PyErr;
+            fn extract(obj: pyo3::Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+                match obj.extract::<$t>() {
+                    Ok(v) => Ok(Int(v)),
+                    Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(obj.py()) => Err(crate::errors::raise(
+                        obj.py(),
+                        "InvalidArgumentError",
+                        format!("expected an integer from {} to {}, got {}", <$t>::MIN, <$t>::MAX, obj.as_any()),
+                    )),
+                    Err(e) => Err(e),
+                }
+            }
+        }
+    )*};
+}
+int_argument!(usize, u64, u32, u16, u8, i64, i32, isize);
+
 /// A C-contiguous float64 array borrowed read-only from Python.
 pub fn f64_array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyReadonlyArrayDyn<'py, f64>> {
     let py = obj.py();

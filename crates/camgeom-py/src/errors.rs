@@ -4,7 +4,7 @@ use camgeom::Error;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-fn raise(py: Python<'_>, class: &str, msg: String) -> PyErr {
+pub(crate) fn raise(py: Python<'_>, class: &str, msg: String) -> PyErr {
     let made = py.import("camgeom.errors").and_then(|m| m.getattr(class)).and_then(|cls| cls.call1((msg.clone(),)));
     match made {
         Ok(exc) => PyErr::from_value(exc),

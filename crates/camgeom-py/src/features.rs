@@ -1,6 +1,7 @@
 //! Bindings for local features: SIFT detection and description, descriptor matching, and the
 //! pipeline from two images to a verified homography.
 
+use crate::convert::Int;
 use crate::errors::{invalid, IntoPy};
 use crate::image::AnyImage;
 use camgeom::features::matching::{self, Descriptor, Index, MatchOptions};
@@ -161,15 +162,18 @@ pub fn detect_features(
     py: Python<'_>,
     image: &Bound<'_, PyAny>,
     mask: Option<&Bound<'_, PyAny>>,
-    max_features: Option<i64>,
-    layers: Option<i64>,
+    max_features: Option<Int<i64>>,
+    layers: Option<Int<i64>>,
     sigma: Option<f64>,
     contrast_threshold: Option<f64>,
     edge_threshold: Option<f64>,
     upsample: Option<bool>,
     root_sift: Option<bool>,
-    threads: Option<i64>,
+    threads: Option<Int<i64>>,
 ) -> PyResult<Features> {
+    let max_features = max_features.map(|v| v.0);
+    let layers = layers.map(|v| v.0);
+    let threads = threads.map(|v| v.0);
     let o = sift_options(py, max_features, layers, sigma, contrast_threshold, edge_threshold, upsample, root_sift, threads)?;
     Ok(Features { inner: detect(py, image, "image", mask, &o)? })
 }
@@ -302,11 +306,15 @@ pub fn match_features(
     ratio: Option<f64>,
     mutual: Option<bool>,
     index: &str,
-    trees: Option<i64>,
-    checks: Option<i64>,
-    seed: Option<i64>,
-    threads: Option<i64>,
+    trees: Option<Int<i64>>,
+    checks: Option<Int<i64>>,
+    seed: Option<Int<i64>>,
+    threads: Option<Int<i64>>,
 ) -> PyResult<Matches> {
+    let trees = trees.map(|v| v.0);
+    let checks = checks.map(|v| v.0);
+    let seed = seed.map(|v| v.0);
+    let threads = threads.map(|v| v.0);
     let q = DescriptorsIn::extract(query, "query")?;
     let t = DescriptorsIn::extract(train, "train")?;
     let o = match_options(py, ratio, mutual, index, trees, checks, seed, threads)?;
@@ -321,18 +329,22 @@ pub fn match_features(
 ///     (indices, distances): (N, k) int64 and float64, nearest first; where ``train`` has fewer
 ///     than k descriptors the missing entries are -1 and inf.
 #[pyfunction]
-#[pyo3(signature = (query, train, k=2, *, index="auto", trees=None, checks=None, threads=None))]
+#[pyo3(signature = (query, train, k = Int(2), *, index="auto", trees=None, checks=None, threads=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn knn_match<'py>(
     py: Python<'py>,
     query: &Bound<'py, PyAny>,
     train: &Bound<'py, PyAny>,
-    k: i64,
+    k: Int<i64>,
     index: &str,
-    trees: Option<i64>,
-    checks: Option<i64>,
-    threads: Option<i64>,
+    trees: Option<Int<i64>>,
+    checks: Option<Int<i64>>,
+    threads: Option<Int<i64>>,
 ) -> PyResult<(Bound<'py, PyArray2<i64>>, Bound<'py, PyArray2<f64>>)> {
+    let k = k.0;
+    let trees = trees.map(|v| v.0);
+    let checks = checks.map(|v| v.0);
+    let threads = threads.map(|v| v.0);
     let q = DescriptorsIn::extract(query, "query")?;
     let t = DescriptorsIn::extract(train, "train")?;
     let k = count(py, "k", Some(k), 1, 64)?.unwrap_or(2);
@@ -483,15 +495,19 @@ pub fn homography_from_images(
     dst: &Bound<'_, PyAny>,
     threshold: Option<f64>,
     confidence: Option<f64>,
-    max_iterations: Option<i64>,
-    seed: Option<i64>,
+    max_iterations: Option<Int<i64>>,
+    seed: Option<Int<i64>>,
     ratio: Option<f64>,
     mutual: Option<bool>,
-    max_features: Option<i64>,
+    max_features: Option<Int<i64>>,
     root_sift: Option<bool>,
     upsample: Option<bool>,
-    threads: Option<i64>,
+    threads: Option<Int<i64>>,
 ) -> PyResult<ImageHomography> {
+    let max_iterations = max_iterations.map(|v| v.0);
+    let seed = seed.map(|v| v.0);
+    let max_features = max_features.map(|v| v.0);
+    let threads = threads.map(|v| v.0);
     let sift = sift_options(py, max_features, None, None, None, None, upsample, root_sift, threads)?;
     let matching = match_options(py, ratio, mutual, "auto", None, None, None, threads)?;
     let ransac = crate::homography::ransac_options(py, threshold, confidence, max_iterations, seed)?;

@@ -1,5 +1,6 @@
 //! Bindings for the homography area: estimation (exact, least squares, robust) and application.
 
+use crate::convert::Int;
 use crate::convert::{array2, mask1, matrix3, matrix_out, Points};
 use crate::errors::{invalid, IntoPy};
 use camgeom::homography::{self, HomographyFit as CoreFit};
@@ -111,9 +112,11 @@ pub fn find_homography(
     method: &str,
     threshold: Option<f64>,
     confidence: Option<f64>,
-    max_iterations: Option<i64>,
-    seed: Option<i64>,
+    max_iterations: Option<Int<i64>>,
+    seed: Option<Int<i64>>,
 ) -> PyResult<HomographyFit> {
+    let max_iterations = max_iterations.map(|v| v.0);
+    let seed = seed.map(|v| v.0);
     let src = Points::<2>::extract(src, "src")?;
     let dst = Points::<2>::extract(dst, "dst")?;
     let (s, d) = (src.as_slice(), dst.as_slice());
@@ -171,9 +174,11 @@ pub fn find_affine(
     method: &str,
     threshold: Option<f64>,
     confidence: Option<f64>,
-    max_iterations: Option<i64>,
-    seed: Option<i64>,
+    max_iterations: Option<Int<i64>>,
+    seed: Option<Int<i64>>,
 ) -> PyResult<HomographyFit> {
+    let max_iterations = max_iterations.map(|v| v.0);
+    let seed = seed.map(|v| v.0);
     let src = Points::<2>::extract(src, "src")?;
     let dst = Points::<2>::extract(dst, "dst")?;
     let (s, d) = (src.as_slice(), dst.as_slice());

@@ -1,5 +1,6 @@
 //! Bindings for image files: read into numpy arrays, write from them (the core's `imageio`).
 
+use crate::convert::Int;
 use crate::errors::{invalid, IntoPy};
 use crate::image::{image_out, AnyImage as InImage};
 use camgeom::imageio::{self as core, AnyImage, AnyView, ReadOptions};
@@ -57,7 +58,8 @@ fn write_image(py: Python<'_>, path: PathBuf, image: &Bound<'_, PyAny>) -> PyRes
 
 /// `check_image_writable(path, dtype, channels)`: raise now if `path` cannot take such an image.
 #[pyfunction]
-fn check_image_writable(py: Python<'_>, path: PathBuf, dtype: &str, channels: usize) -> PyResult<()> {
+fn check_image_writable(py: Python<'_>, path: PathBuf, dtype: &str, channels: Int<usize>) -> PyResult<()> {
+    let channels = channels.0;
     core::check_writable(&path, dtype, channels).py_err(py)
 }
 

@@ -5,6 +5,7 @@
 
 use crate::camera::PyPinholeCamera;
 use crate::central::PyCamera;
+use crate::convert::Int;
 use crate::convert::{array1, array2, mask1, matrix, matrix3, matrix_out, vector3, Points};
 use crate::errors::{invalid, IntoPy};
 use camgeom::camera::Camera;
@@ -617,15 +618,16 @@ fn options(refine: bool, min_parallax: f64, max_iterations: usize) -> Triangulat
 /// max_iterations). Points behind a camera or with parallax below min_parallax (radians) are
 /// flagged in the result's valid mask.
 #[pyfunction]
-#[pyo3(signature = (cameras, pixels, *, refine = true, min_parallax = 0.017453292519943295, max_iterations = 30))]
+#[pyo3(signature = (cameras, pixels, *, refine = true, min_parallax = 0.017453292519943295, max_iterations = Int(30)))]
 fn triangulate_points(
     py: Python<'_>,
     cameras: &Bound<'_, PyAny>,
     pixels: &Bound<'_, PyAny>,
     refine: bool,
     min_parallax: f64,
-    max_iterations: usize,
+    max_iterations: Int<usize>,
 ) -> PyResult<PyTriangulation> {
+    let max_iterations = max_iterations.0;
     let views = pixels_arg(pixels)?;
     let slices: Vec<&[[f64; 2]]> = views.iter().map(|v| v.as_slice()).collect();
     let opts = options(refine, min_parallax, max_iterations);
@@ -642,7 +644,7 @@ fn triangulate_points(
 /// as triangulate_points (through the lenses when a camera is a Camera or a distorting
 /// PinholeCamera), and assess them the same way (refine=False only assesses).
 #[pyfunction]
-#[pyo3(signature = (cameras, pixels, points_world, *, refine = true, min_parallax = 0.017453292519943295, max_iterations = 30))]
+#[pyo3(signature = (cameras, pixels, points_world, *, refine = true, min_parallax = 0.017453292519943295, max_iterations = Int(30)))]
 fn refine_points(
     py: Python<'_>,
     cameras: &Bound<'_, PyAny>,
@@ -650,8 +652,9 @@ fn refine_points(
     points_world: &Bound<'_, PyAny>,
     refine: bool,
     min_parallax: f64,
-    max_iterations: usize,
+    max_iterations: Int<usize>,
 ) -> PyResult<PyTriangulation> {
+    let max_iterations = max_iterations.0;
     let views = pixels_arg(pixels)?;
     let w = Points::<3>::extract(points_world, "points_world")?;
     let slices: Vec<&[[f64; 2]]> = views.iter().map(|v| v.as_slice()).collect();

@@ -1,6 +1,7 @@
 //! Bindings for mosaics: numpy images in, the canvas (colour, alpha) and where it lies out.
 
 use crate::convert::matrix3;
+use crate::convert::Int;
 use crate::errors::{invalid, IntoPy};
 use crate::image::{image_out, AnyImage, SampleType};
 use camgeom::mosaic::{self as core, Blend, GainCompensation, MosaicOptions, Seams, Stage, Surface};
@@ -375,18 +376,21 @@ fn mosaic(
     images: &Bound<'_, PyAny>,
     homographies: &Bound<'_, PyAny>,
     blend: Option<&str>,
-    levels: Option<usize>,
+    levels: Option<Int<usize>>,
     seams: Option<&str>,
     gain_compensation: Option<GainArg>,
     gain_sigma_n: Option<f64>,
     gain_sigma_g: Option<f64>,
     interpolation: Option<&str>,
-    reference: Option<usize>,
+    reference: Option<Int<usize>>,
     use_alpha: Option<bool>,
     alpha: Option<bool>,
-    tile_size: Option<usize>,
+    tile_size: Option<Int<usize>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<MosaicResult> {
+    let levels = levels.map(|v| v.0);
+    let reference = reference.map(|v| v.0);
+    let tile_size = tile_size.map(|v| v.0);
     let images = extract_images(py, images)?;
     let hs = matrices(py, homographies, "homographies", images.len())?;
     let options = blend_options(
@@ -548,18 +552,21 @@ fn mosaic_plan(
     images: &Bound<'_, PyAny>,
     homographies: &Bound<'_, PyAny>,
     blend: Option<&str>,
-    levels: Option<usize>,
+    levels: Option<Int<usize>>,
     seams: Option<&str>,
     gain_compensation: Option<GainArg>,
     gain_sigma_n: Option<f64>,
     gain_sigma_g: Option<f64>,
     interpolation: Option<&str>,
-    reference: Option<usize>,
+    reference: Option<Int<usize>>,
     use_alpha: Option<bool>,
     alpha: Option<bool>,
-    tile_size: Option<usize>,
+    tile_size: Option<Int<usize>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<PyMosaicPlan> {
+    let levels = levels.map(|v| v.0);
+    let reference = reference.map(|v| v.0);
+    let tile_size = tile_size.map(|v| v.0);
     let images = extract_images(py, images)?;
     let hs = matrices(py, homographies, "homographies", images.len())?;
     let options = blend_options(
@@ -613,23 +620,27 @@ fn mosaic_plan(
 fn mosaic_plan_from_sizes(
     py: Python<'_>,
     sizes: Vec<(usize, usize)>,
-    channels: usize,
+    channels: Int<usize>,
     dtype: &str,
     homographies: &Bound<'_, PyAny>,
     blend: Option<&str>,
-    levels: Option<usize>,
+    levels: Option<Int<usize>>,
     seams: Option<&str>,
     gain_compensation: Option<GainArg>,
     gain_sigma_n: Option<f64>,
     gain_sigma_g: Option<f64>,
     interpolation: Option<&str>,
-    reference: Option<usize>,
+    reference: Option<Int<usize>>,
     use_alpha: Option<bool>,
     alpha: Option<bool>,
-    tile_size: Option<usize>,
+    tile_size: Option<Int<usize>>,
     gains: Option<Vec<Vec<f64>>>,
     seam_labels: Option<(usize, numpy::PyReadonlyArray2<'_, u32>)>,
 ) -> PyResult<PyMosaicPlan> {
+    let channels = channels.0;
+    let levels = levels.map(|v| v.0);
+    let reference = reference.map(|v| v.0);
+    let tile_size = tile_size.map(|v| v.0);
     let hs = matrices(py, homographies, "homographies", sizes.len())?;
     let options = blend_options(
         py,
@@ -705,18 +716,21 @@ fn mosaic_rotations(
     surface: Option<&str>,
     pixels_per_radian: Option<f64>,
     blend: Option<&str>,
-    levels: Option<usize>,
+    levels: Option<Int<usize>>,
     seams: Option<&str>,
     gain_compensation: Option<GainArg>,
     gain_sigma_n: Option<f64>,
     gain_sigma_g: Option<f64>,
     interpolation: Option<&str>,
-    reference: Option<usize>,
+    reference: Option<Int<usize>>,
     use_alpha: Option<bool>,
     alpha: Option<bool>,
-    tile_size: Option<usize>,
+    tile_size: Option<Int<usize>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<SurfaceMosaicResult> {
+    let levels = levels.map(|v| v.0);
+    let reference = reference.map(|v| v.0);
+    let tile_size = tile_size.map(|v| v.0);
     let images = extract_images(py, images)?;
     let rs = matrices(py, rotations, "rotations", images.len())?;
     let ks = matrices(py, intrinsics, "intrinsics", images.len())?;

@@ -1,6 +1,7 @@
 //! Bindings for the render area: meshes, point and line sets, the renderer, camera paths.
 
 use crate::camera::{pose_arg, rigid3_out, PyChapterCamera, PyPinholeCamera};
+use crate::convert::Int;
 use crate::convert::{matrix, matrix3, vector, vector3, Points};
 use crate::errors::{invalid, IntoPy};
 use crate::image::AnyImage;
@@ -222,8 +223,10 @@ impl PyMesh {
 
     /// A UV sphere with outward vertex normals and equirectangular texture coordinates.
     #[staticmethod]
-    #[pyo3(signature = (center, radius, *, rings = 32, segments = 64))]
-    fn sphere(py: Python<'_>, center: &Bound<'_, PyAny>, radius: f64, rings: usize, segments: usize) -> PyResult<Self> {
+    #[pyo3(signature = (center, radius, *, rings = Int(32), segments = Int(64)))]
+    fn sphere(py: Python<'_>, center: &Bound<'_, PyAny>, radius: f64, rings: Int<usize>, segments: Int<usize>) -> PyResult<Self> {
+        let rings = rings.0;
+        let segments = segments.0;
         let c = vector3(center, "center")?;
         Ok(PyMesh(scenes::sphere([c.x, c.y, c.z], radius, rings, segments).py_err(py)?))
     }
@@ -432,11 +435,12 @@ impl PyRenderer {
         ambient: Option<f32>,
         light: Option<&Bound<'_, PyAny>>,
         cull_back_faces: Option<bool>,
-        supersample: Option<usize>,
+        supersample: Option<Int<usize>>,
         background: Option<&Bound<'_, PyAny>>,
         near: Option<f64>,
         normals: Option<bool>,
     ) -> PyResult<Self> {
+        let supersample = supersample.map(|v| v.0);
         let cam = camera_arg(py, camera)?;
         let (w, h) = crate::warp::size_arg(py, size)?;
         let opts = options(py, shading, ambient, light, cull_back_faces, supersample, background, near, normals)?;
@@ -505,9 +509,10 @@ fn orbit<'py>(
     start: &Bound<'py, PyAny>,
     up: &Bound<'py, PyAny>,
     radius: f64,
-    frames: usize,
+    frames: Int<usize>,
     elevation: f64,
 ) -> PyResult<Bound<'py, PyList>> {
+    let frames = frames.0;
     let p = paths::orbit(&point3(target, "target")?, &point3(start, "start")?, &point3(up, "up")?, radius, elevation, frames).py_err(py)?;
     poses_out(py, p)
 }
@@ -532,8 +537,9 @@ fn fly_through<'py>(
     waypoints: &Bound<'py, PyAny>,
     up: &Bound<'py, PyAny>,
     look_ahead: f64,
-    frames: usize,
+    frames: Int<usize>,
 ) -> PyResult<Bound<'py, PyList>> {
+    let frames = frames.0;
     let w = Points::<3>::extract(waypoints, "waypoints")?;
     poses_out(py, paths::fly_through(w.as_slice(), &point3(up, "up")?, look_ahead, frames).py_err(py)?)
 }

@@ -3,6 +3,7 @@
 
 use crate::camera::{PyIntrinsics, PyPinholeCamera};
 use crate::central::PyCamera;
+use crate::convert::Int;
 use crate::errors::{invalid, IntoPy};
 use crate::image::{warped_out, AnyImage, ImageIn, SampleType};
 use crate::warp::{options, size_arg, BorderValue};
@@ -201,7 +202,7 @@ fn undistort_typed<'py, T: SampleType>(
 /// With a Camera of any model: `target`, `view` and `fov` as for ``undistortion_maps``; the
 /// third result is then the target camera.
 #[pyfunction]
-#[pyo3(signature = (image, camera, *, keep = None, size = None, interpolation = "bilinear", border_value = BorderValue::Scalar(0.0), new_intrinsics = None, threads = 0, target = None, view = None, fov = None))]
+#[pyo3(signature = (image, camera, *, keep = None, size = None, interpolation = "bilinear", border_value = BorderValue::Scalar(0.0), new_intrinsics = None, threads = Int(0), target = None, view = None, fov = None))]
 #[allow(clippy::too_many_arguments)]
 fn undistort_image<'py>(
     py: Python<'py>,
@@ -212,11 +213,12 @@ fn undistort_image<'py>(
     interpolation: &str,
     border_value: BorderValue,
     new_intrinsics: Option<PyRef<'py, PyIntrinsics>>,
-    threads: i64,
+    threads: Int<i64>,
     target: Option<PyRef<'py, PyCamera>>,
     view: Option<&str>,
     fov: Option<f64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
+    let threads = threads.0;
     let img = AnyImage::extract(image, "image")?;
     let (iw, ih, c, _) = img.geometry();
     let opts = options(py, interpolation, "constant", &border_value, threads, c)?;

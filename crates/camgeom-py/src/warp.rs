@@ -1,5 +1,6 @@
 //! Bindings for the warp area: perspective warps and remapping of numpy images.
 
+use crate::convert::Int;
 use crate::convert::{f64_array, matrix3};
 use crate::errors::{invalid, IntoPy};
 use crate::image::{warped_out, AnyImage, ImageIn, SampleType};
@@ -147,7 +148,7 @@ fn warp_typed<'py, T: SampleType>(
 /// True where the source point lies inside the source image's footprint
 /// [-0.5, W - 0.5) x [-0.5, H - 0.5) and in front of the horizon (homogeneous w > 0).
 #[pyfunction]
-#[pyo3(signature = (image, dst_from_src, *, size=None, interpolation="bilinear", border="constant", border_value=BorderValue::Scalar(0.0), auto_bounds=false, threads=0, dst=None))]
+#[pyo3(signature = (image, dst_from_src, *, size=None, interpolation="bilinear", border="constant", border_value=BorderValue::Scalar(0.0), auto_bounds=false, threads = Int(0), dst=None))]
 #[allow(clippy::too_many_arguments)]
 fn warp_perspective<'py>(
     py: Python<'py>,
@@ -158,9 +159,10 @@ fn warp_perspective<'py>(
     border: &str,
     border_value: BorderValue,
     auto_bounds: bool,
-    threads: i64,
+    threads: Int<i64>,
     dst: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyTuple>> {
+    let threads = threads.0;
     let img = AnyImage::extract(image, "image")?;
     let h = matrix3(dst_from_src, "dst_from_src")?;
     let (_, _, c, _) = img.geometry();
@@ -204,7 +206,7 @@ fn remap_typed<'py, T: SampleType>(
 /// Returns `(remapped, mask)`; `mask` (h, w) bool is True where the source point lies inside the
 /// source footprint [-0.5, W - 0.5) x [-0.5, H - 0.5).
 #[pyfunction]
-#[pyo3(signature = (image, map_x, map_y, *, interpolation="bilinear", border="constant", border_value=BorderValue::Scalar(0.0), threads=0, dst=None))]
+#[pyo3(signature = (image, map_x, map_y, *, interpolation="bilinear", border="constant", border_value=BorderValue::Scalar(0.0), threads = Int(0), dst=None))]
 #[allow(clippy::too_many_arguments)]
 fn remap<'py>(
     py: Python<'py>,
@@ -214,9 +216,10 @@ fn remap<'py>(
     interpolation: &str,
     border: &str,
     border_value: BorderValue,
-    threads: i64,
+    threads: Int<i64>,
     dst: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyTuple>> {
+    let threads = threads.0;
     let img = AnyImage::extract(image, "image")?;
     let mx = f64_array(map_x, "map_x")?;
     let my = f64_array(map_y, "map_y")?;

@@ -12,10 +12,17 @@ from ..errors import CamgeomError
 _AREAS = ["demo", "camera", "match", "homography", "warp", "mosaic", "undistort", "calibrate", "dlt", "triangulate", "render"]  # type: list[str]
 
 
+def _version() -> str:
+    from .._camgeom import __version__
+
+    return __version__
+
+
 def build_parser() -> argparse.ArgumentParser:
     import importlib
 
     parser = argparse.ArgumentParser(prog="camgeom", description="Camera geometry toolkit.")
+    parser.add_argument("--version", action="version", version=f"camgeom {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for area in _AREAS:
