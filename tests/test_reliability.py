@@ -137,3 +137,12 @@ def test_integer_arguments_out_of_range_name_the_argument(call, name, value):
     # pyo3 would raise OverflowError without a name; the boundary type raises this instead
     with pytest.raises(cg.InvalidArgumentError, match=f"^{name}: expected"):
         call(value)
+
+
+def test_cameras_whose_matrix_would_overflow_are_refused():
+    K = np.diag([1e300, 1e300, 1.0])
+    with pytest.raises(cg.InvalidArgumentError, match="^T: "):
+        cg.ProjectiveCamera.from_intrinsics_pose(K, np.eye(3), [1e300, 0.0, 1.0])
+    with pytest.raises(cg.InvalidArgumentError, match="^T: "):
+        cg.OrthographicCamera(1e300, 1e300, 0.0, 0.0, R=np.eye(3), T=[1e300, 0.0, 0.0])
+    assert np.isfinite(cg.ProjectiveCamera.from_intrinsics_pose(K, np.eye(3), [0.0, 0.0, 1.0]).matrix()).all()

@@ -84,7 +84,7 @@ impl PyProjectiveCamera {
     fn from_intrinsics_pose(py: Python<'_>, K: &Bound<'_, PyAny>, R: &Bound<'_, PyAny>, T: &Bound<'_, PyAny>) -> PyResult<Self> {
         let k = intrinsics(py, K)?;
         let p = pose(py, R, T)?;
-        Ok(PyProjectiveCamera { inner: ProjectiveCamera::from_intrinsics_pose(&k, &p) })
+        Ok(PyProjectiveCamera { inner: ProjectiveCamera::checked_from_intrinsics_pose(&k, &p).py_err(py)? })
     }
 
     /// Pixels (N, 2) of world points (N, 3) and a bool mask (N,): False (pixel NaN) for points

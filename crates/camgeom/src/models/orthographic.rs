@@ -32,7 +32,18 @@ impl OrthographicCamera {
                 format!("expected positive pixels per world unit, got mx={mx}, my={my}"),
             ));
         }
-        Ok(OrthographicCamera { mx, my, cx, cy, cam_from_world })
+        let cam = OrthographicCamera { mx, my, cx, cy, cam_from_world };
+        // pixels per unit times a large translation can overflow: refuse an inf matrix
+        if cam.matrix3x4().is_some_and(|m| m.iter().any(|v| !v.is_finite())) {
+            return Err(Error::invalid(
+                "T",
+                format!(
+                    "expected a camera matrix within the float range, got T = {:?} with mx = {mx}, my = {my}",
+                    cam_from_world.t.as_slice()
+                ),
+            ));
+        }
+        Ok(cam)
     }
 }
 

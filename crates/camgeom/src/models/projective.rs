@@ -28,6 +28,25 @@ impl ProjectiveCamera {
         ProjectiveCamera { m: k.k() * cam_from_world.matrix3x4(), depth_sign: 1.0 }
     }
 
+    /// [`Self::from_intrinsics_pose`] for values from a caller: refuses intrinsics and a pose
+    /// whose product overflows the float range (naming `T`, the usual culprit) rather than
+    /// building a matrix with inf entries.
+    pub fn checked_from_intrinsics_pose(k: &Intrinsics, cam_from_world: &Rigid3) -> Result<Self> {
+        let cam = Self::from_intrinsics_pose(k, cam_from_world);
+        if cam.m.iter().all(|v| v.is_finite()) {
+            Ok(cam)
+        } else {
+            Err(crate::error::Error::invalid(
+                "T",
+                format!(
+                    "expected K [R | T] within the float range, got T = {:?} with f = {}: scale the world units down",
+                    cam_from_world.t.as_slice(),
+                    k.fx
+                ),
+            ))
+        }
+    }
+
     pub fn matrix(&self) -> &Matrix3x4<f64> {
         &self.m
     }
@@ -56,6 +75,14 @@ impl CameraKind for ProjectiveCamera {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_product_beyond_the_float_range_is_refused() {
+        let k = Intrinsics::new(1e300, 1e300, 0.0, 0.0, 0.0).unwrap();
+        let pose = Rigid3::new(nalgebra::Matrix3::identity(), nalgebra::Vector3::new(1e300, 0.0, 1.0));
+        assert!(ProjectiveCamera::checked_from_intrinsics_pose(&k, &pose).is_err());
+        assert!(ProjectiveCamera::checked_from_intrinsics_pose(&k, &Rigid3::identity()).is_ok());
+    }
     use crate::error::Error;
     use nalgebra::Vector3;
 
