@@ -195,22 +195,14 @@ pub fn find_homography_ransac(src: &[[f64; 2]], dst: &[[f64; 2]], options: &Rans
     })
 }
 
+/// `proj(H (x, y, 1))` for every point through the one point loop: NaN and false at infinity,
+/// for a non-finite point, or where the image overflows.
 fn apply(h: &Matrix3<f64>, points: &[[f64; 2]]) -> (Vec<[f64; 2]>, Vec<bool>) {
-    let mut out = Vec::with_capacity(points.len());
-    let mut ok = Vec::with_capacity(points.len());
-    for &[x, y] in points {
+    crate::batch::map_points("points", points, |&[x, y]| {
         let w = h[(2, 0)] * x + h[(2, 1)] * y + h[(2, 2)];
-        let u = (h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w;
-        let v = (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w;
-        if w != 0.0 && u.is_finite() && v.is_finite() {
-            out.push([u, v]);
-            ok.push(true);
-        } else {
-            out.push([f64::NAN; 2]);
-            ok.push(false);
-        }
-    }
-    (out, ok)
+        (w != 0.0).then(|| [(h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w, (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w])
+    })
+    .expect("map_points fails only on caller buffers of the wrong size, and it makes its own")
 }
 
 /// Map source pixels to destination pixels: `proj(H (x, y, 1))`. A point mapped to infinity
@@ -224,11 +216,7 @@ pub fn apply_homography(dst_from_src: &Matrix3<f64>, points: &[[f64; 2]]) -> Res
     if dst_from_src.iter().any(|v| !v.is_finite()) || dst_from_src.iter().all(|&v| v == 0.0) {
         return Err(Error::invalid("dst_from_src", "expected a finite, non-zero 3x3 matrix"));
     }
-    let h = dst_from_src;
-    crate::batch::map_points("points", points, |&[x, y]| {
-        let w = h[(2, 0)] * x + h[(2, 1)] * y + h[(2, 2)];
-        (w != 0.0).then(|| [(h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w, (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w])
-    })
+    Ok(apply(dst_from_src, points))
 }
 
 #[cfg(test)]
