@@ -120,21 +120,13 @@ pub fn find_homography(
     let src = Points::<2>::extract(src, "src")?;
     let dst = Points::<2>::extract(dst, "dst")?;
     let (s, d) = (src.as_slice(), dst.as_slice());
-    match method {
-        "lsq" => {
-            if threshold.is_some() || confidence.is_some() || max_iterations.is_some() || seed.is_some() {
-                return Err(invalid(py, "method", "threshold, confidence, max_iterations and seed apply to method=\"ransac\" only"));
-            }
-            let fit = py.detach(|| homography::fit_homography(s, d)).py_err(py)?;
-            Ok(HomographyFit { fit, method: "lsq" })
-        }
-        "ransac" => {
-            let options = ransac_options(py, threshold, confidence, max_iterations, seed)?;
-            let fit = py.detach(|| homography::find_homography_ransac(s, d, &options)).py_err(py)?;
-            Ok(HomographyFit { fit, method: "ransac" })
-        }
-        other => Err(invalid(py, "method", format!("expected \"lsq\" or \"ransac\", got {other:?}"))),
-    }
+    fit_by_method(
+        py,
+        method,
+        (threshold, confidence, max_iterations, seed),
+        || homography::fit_homography(s, d),
+        |o| homography::find_homography_ransac(s, d, o),
+    )
 }
 
 /// Estimate an affine map or a similarity ``dst_from_src`` (pixels), the models of OpenCV's
@@ -183,17 +175,39 @@ pub fn find_affine(
     let dst = Points::<2>::extract(dst, "dst")?;
     let (s, d) = (src.as_slice(), dst.as_slice());
     let model = if similarity { homography::AffineModel::Similarity } else { homography::AffineModel::Affine };
+    fit_by_method(
+        py,
+        method,
+        (threshold, confidence, max_iterations, seed),
+        || homography::fit_affine(s, d, model),
+        |o| homography::find_affine_ransac(s, d, model, o),
+    )
+}
+
+/// One fit by its `method` name: `"lsq"` (refuses the robust-fit options) or `"ransac"`
+/// (options from the optional arguments, defaults the core's), without the GIL.
+fn fit_by_method<L, R>(
+    py: Python<'_>,
+    method: &str,
+    (threshold, confidence, max_iterations, seed): (Option<f64>, Option<f64>, Option<i64>, Option<i64>),
+    lsq: L,
+    ransac: R,
+) -> PyResult<HomographyFit>
+where
+    L: FnOnce() -> camgeom::Result<CoreFit> + Send,
+    R: FnOnce(&RansacOptions) -> camgeom::Result<CoreFit> + Send,
+{
     match method {
         "lsq" => {
             if threshold.is_some() || confidence.is_some() || max_iterations.is_some() || seed.is_some() {
                 return Err(invalid(py, "method", "threshold, confidence, max_iterations and seed apply to method=\"ransac\" only"));
             }
-            let fit = py.detach(|| homography::fit_affine(s, d, model)).py_err(py)?;
+            let fit = py.detach(|| lsq()).py_err(py)?;
             Ok(HomographyFit { fit, method: "lsq" })
         }
         "ransac" => {
             let options = ransac_options(py, threshold, confidence, max_iterations, seed)?;
-            let fit = py.detach(|| homography::find_affine_ransac(s, d, model, &options)).py_err(py)?;
+            let fit = py.detach(|| ransac(&options)).py_err(py)?;
             Ok(HomographyFit { fit, method: "ransac" })
         }
         other => Err(invalid(py, "method", format!("expected \"lsq\" or \"ransac\", got {other:?}"))),

@@ -224,9 +224,9 @@ mod tests {
         assert!(e.starts_with("P: expected finite"), "{e}");
     }
 
-    #[test]
-    fn chapter_parameters_round_trip() {
-        let c = ChapterParameters {
+    /// A camera in the chapter's parameters, off-centre and rotated about all three axes.
+    fn chapter_example() -> ChapterParameters {
+        ChapterParameters {
             fx: 900.0,
             fy: 880.0,
             ox: 320.0,
@@ -238,7 +238,12 @@ mod tests {
             ty: -1.0,
             tz: 7.0,
             skew: 0.0,
-        };
+        }
+    }
+
+    #[test]
+    fn chapter_parameters_round_trip() {
+        let c = chapter_example();
         for scale in [1.0, 3.7, -2.0] {
             let d = chapter_parameters_from_projection_matrix(&(c.projection_matrix() * scale)).unwrap();
             let g = d.parameters;
@@ -265,19 +270,7 @@ mod tests {
 
     #[test]
     fn chapter_camera_is_the_standard_camera_with_flipped_axes() {
-        let c = ChapterParameters {
-            fx: 900.0,
-            fy: 880.0,
-            ox: 320.0,
-            oy: 240.0,
-            alpha: 0.2,
-            beta: -0.3,
-            gamma: 2.9,
-            tx: 0.5,
-            ty: -1.0,
-            tz: 7.0,
-            skew: 0.0,
-        };
+        let c = chapter_example();
         let d = decompose_projection_matrix(&c.projection_matrix()).unwrap();
         let flip = Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, 1.0));
         let r = matrix_from_chapter_angles(c.alpha, c.beta, c.gamma);

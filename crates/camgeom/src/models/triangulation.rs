@@ -52,12 +52,14 @@ struct Cameras {
     centre: Vec<Vector3<f64>>,
 }
 
-fn check_inputs(cameras: &[Matrix3x4<f64>], pixels: &[&[[f64; 2]]], options: &TriangulationOptions) -> Result<(Cameras, usize)> {
-    if cameras.len() < 2 {
-        return Err(Error::invalid("cameras", format!("expected at least 2 cameras, got {}", cameras.len())));
+/// The checks every triangulation shares: at least two views, one pixel array per view, the
+/// same count in each, bounded pixels, a valid `min_parallax`. Returns the point count.
+pub(super) fn check_views(n_cameras: usize, pixels: &[&[[f64; 2]]], options: &TriangulationOptions) -> Result<usize> {
+    if n_cameras < 2 {
+        return Err(Error::invalid("cameras", format!("expected at least 2 cameras, got {}", n_cameras)));
     }
-    if pixels.len() != cameras.len() {
-        return Err(Error::invalid("pixels", format!("expected one pixel array per camera ({}), got {}", cameras.len(), pixels.len())));
+    if pixels.len() != n_cameras {
+        return Err(Error::invalid("pixels", format!("expected one pixel array per camera ({}), got {}", n_cameras, pixels.len())));
     }
     let n = pixels[0].len();
     if let Some(i) = pixels.iter().position(|p| p.len() != n) {
@@ -73,6 +75,21 @@ fn check_inputs(cameras: &[Matrix3x4<f64>], pixels: &[&[[f64; 2]]], options: &Tr
     if options.min_parallax < 0.0 {
         return Err(Error::invalid("min_parallax", format!("expected an angle >= 0 in radians, got {}", options.min_parallax)));
     }
+    Ok(n)
+}
+
+/// Refuses centres equal to rounding: no baseline, no point is determined.
+pub(super) fn check_baseline(centres: &[Vector3<f64>]) -> Result<()> {
+    let spread = centres.iter().map(|c| (c - centres[0]).norm()).fold(0.0, f64::max);
+    let size = centres.iter().map(|c| c.norm()).fold(1.0, f64::max);
+    if !(spread > 1e-12 * size) {
+        return Err(Error::degenerate("triangulation: all cameras have the same centre (no baseline)"));
+    }
+    Ok(())
+}
+
+fn check_inputs(cameras: &[Matrix3x4<f64>], pixels: &[&[[f64; 2]]], options: &TriangulationOptions) -> Result<(Cameras, usize)> {
+    let n = check_views(cameras.len(), pixels, options)?;
     let mut cams = Cameras { p: Vec::new(), sign: Vec::new(), centre: Vec::new() };
     for (i, p) in cameras.iter().enumerate() {
         let sign = check_finite_camera(&format!("cameras[{i}]"), p)?;
@@ -80,12 +97,7 @@ fn check_inputs(cameras: &[Matrix3x4<f64>], pixels: &[&[[f64; 2]]], options: &Tr
         cams.sign.push(sign);
         cams.centre.push(camera_centre(p));
     }
-    let spread = cams.centre.iter().map(|c| (c - cams.centre[0]).norm()).fold(0.0, f64::max);
-    let size = cams.centre.iter().map(|c| c.norm()).fold(1.0, f64::max);
-    // Centres equal to rounding: no baseline, no point is determined.
-    if !(spread > 1e-12 * size) {
-        return Err(Error::degenerate("triangulation: all cameras have the same centre (no baseline)"));
-    }
+    check_baseline(&cams.centre)?;
     Ok((cams, n))
 }
 

@@ -10,9 +10,9 @@
 //! of a camera when it lies inside the lens's valid domain there and on the side of the ray
 //! (for a perspective lens: Z > 0).
 
-use super::triangulation::{collect, Triangulation, TriangulationOptions};
+use super::triangulation::{check_baseline, check_views, collect, Triangulation, TriangulationOptions};
 use crate::camera::Camera;
-use crate::error::{check_bounded_points, check_finite, Error, Result};
+use crate::error::{Error, Result};
 use crate::lens::{CoeffJacobian, PointJacobian};
 use nalgebra::{Matrix3, Vector3};
 
@@ -26,27 +26,8 @@ struct Views<'a> {
     rays: Vec<Vec<Option<Vector3<f64>>>>,
 }
 
-fn check_views<'a>(cameras: &'a [Camera], pixels: &[&[[f64; 2]]], options: &TriangulationOptions) -> Result<(Views<'a>, usize)> {
-    if cameras.len() < 2 {
-        return Err(Error::invalid("cameras", format!("expected at least 2 cameras, got {}", cameras.len())));
-    }
-    if pixels.len() != cameras.len() {
-        return Err(Error::invalid("pixels", format!("expected one pixel array per camera ({}), got {}", cameras.len(), pixels.len())));
-    }
-    let n = pixels[0].len();
-    if let Some(i) = pixels.iter().position(|p| p.len() != n) {
-        return Err(Error::invalid(
-            "pixels",
-            format!("expected the same number of points in every view, view 0 has {n}, view {i} has {}", pixels[i].len()),
-        ));
-    }
-    for (i, p) in pixels.iter().enumerate() {
-        check_bounded_points(&format!("pixels[{i}]"), p)?;
-    }
-    check_finite("min_parallax", options.min_parallax)?;
-    if options.min_parallax < 0.0 {
-        return Err(Error::invalid("min_parallax", format!("expected an angle >= 0 in radians, got {}", options.min_parallax)));
-    }
+fn checked_views<'a>(cameras: &'a [Camera], pixels: &[&[[f64; 2]]], options: &TriangulationOptions) -> Result<(Views<'a>, usize)> {
+    let n = check_views(cameras.len(), pixels, options)?;
     let mut v = Views { cams: cameras, r: vec![], t: vec![], centre: vec![], rays: vec![] };
     for (cam, px) in cameras.iter().zip(pixels) {
         v.r.push(cam.cam_from_world.r);
@@ -55,12 +36,7 @@ fn check_views<'a>(cameras: &'a [Camera], pixels: &[&[[f64; 2]]], options: &Tria
         let (rays, ok) = cam.rays_world(px, "pixels")?;
         v.rays.push(rays.iter().zip(&ok).map(|(r, ok)| ok.then(|| Vector3::from(*r))).collect());
     }
-    let spread = v.centre.iter().map(|c| (c - v.centre[0]).norm()).fold(0.0, f64::max);
-    let size = v.centre.iter().map(|c| c.norm()).fold(1.0, f64::max);
-    // Centres equal to rounding: no baseline, no point is determined.
-    if !(spread > 1e-12 * size) {
-        return Err(Error::degenerate("triangulation: all cameras have the same centre (no baseline)"));
-    }
+    check_baseline(&v.centre)?;
     Ok((v, n))
 }
 
@@ -211,7 +187,7 @@ fn assess(
 /// mismatched counts, non-finite pixels, all centres equal (no baseline). A pixel outside its
 /// lens's image (no ray) makes its point invalid (NaN).
 pub fn triangulate_with_cameras(cameras: &[Camera], pixels: &[&[[f64; 2]]], options: &TriangulationOptions) -> Result<Triangulation> {
-    let (v, n) = check_views(cameras, pixels, options)?;
+    let (v, n) = checked_views(cameras, pixels, options)?;
     Ok(collect(n, |j| {
         let x = nearest_to_rays(&v, j);
         let x = match x {
@@ -231,7 +207,7 @@ pub fn refine_with_cameras(
     points_world: &[[f64; 3]],
     options: &TriangulationOptions,
 ) -> Result<Triangulation> {
-    let (v, n) = check_views(cameras, pixels, options)?;
+    let (v, n) = checked_views(cameras, pixels, options)?;
     if points_world.len() != n {
         return Err(Error::invalid("points_world", format!("expected {n} points (one per pixel), got {}", points_world.len())));
     }
