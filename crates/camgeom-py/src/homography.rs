@@ -202,7 +202,7 @@ where
             if threshold.is_some() || confidence.is_some() || max_iterations.is_some() || seed.is_some() {
                 return Err(invalid(py, "method", "threshold, confidence, max_iterations and seed apply to method=\"ransac\" only"));
             }
-            let fit = py.detach(|| lsq()).py_err(py)?;
+            let fit = py.detach(lsq).py_err(py)?;
             Ok(HomographyFit { fit, method: "lsq" })
         }
         "ransac" => {
