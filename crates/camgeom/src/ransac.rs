@@ -260,19 +260,34 @@ fn score<E: Estimator>(est: &E, model: &E::Model, loss: Loss, bound: f64) -> (f6
 }
 
 fn collect_inliers<E: Estimator>(est: &E, model: &E::Model, t2: f64, out: &mut Vec<usize>) {
+    collect_inliers_r2(est, model, t2, out, None);
+}
+
+/// The data with a squared residual below `t2`, and (with `r2`) those squared residuals.
+fn collect_inliers_r2<E: Estimator>(est: &E, model: &E::Model, t2: f64, out: &mut Vec<usize>, mut r2: Option<&mut Vec<f64>>) {
     out.clear();
+    if let Some(r2) = r2.as_deref_mut() {
+        r2.clear();
+    }
     let mut buf = [0.0; BLOCK];
     let n = est.num_data();
     let mut start = 0;
     while start < n {
         let len = BLOCK.min(n - start);
         est.residuals_sq(model, start, &mut buf[..len]);
-        out.extend(buf[..len].iter().enumerate().filter(|(_, &r2)| r2 < t2).map(|(k, _)| start + k));
+        for (k, &e2) in buf[..len].iter().enumerate() {
+            if e2 < t2 {
+                out.push(start + k);
+                if let Some(r2) = r2.as_deref_mut() {
+                    r2.push(e2);
+                }
+            }
+        }
         start += len;
     }
 }
 
-fn residuals<E: Estimator>(est: &E, model: &E::Model) -> Vec<f64> {
+fn residuals_sq<E: Estimator>(est: &E, model: &E::Model) -> Vec<f64> {
     let n = est.num_data();
     let mut out = vec![0.0; n];
     let mut start = 0;
@@ -281,7 +296,6 @@ fn residuals<E: Estimator>(est: &E, model: &E::Model) -> Vec<f64> {
         est.residuals_sq(model, start, &mut out[start..start + len]);
         start += len;
     }
-    out.iter_mut().for_each(|r| *r = r.sqrt());
     out
 }
 
@@ -309,12 +323,15 @@ fn local_optimization<E: Estimator>(
     let t2 = loss.t2();
     let mut weights = Vec::new();
     for _ in 0..10 {
-        collect_inliers(est, &model, t2, inliers);
         let refit = match loss {
-            Loss::Msac { .. } => est.fit_inliers(inliers),
+            Loss::Msac { .. } => {
+                collect_inliers(est, &model, t2, inliers);
+                est.fit_inliers(inliers)
+            }
             Loss::Magsac { inv_sigma2, table, .. } => {
-                weights.clear();
-                weights.extend(inliers.iter().map(|&i| table.weight(est.residual_sq(&model, i) * inv_sigma2)));
+                // The squared residuals come with the inliers and become their weights in place.
+                collect_inliers_r2(est, &model, t2, inliers, Some(&mut weights));
+                weights.iter_mut().for_each(|w| *w = table.weight(*w * inv_sigma2));
                 est.fit_weighted(inliers, &weights)
             }
         };
@@ -468,7 +485,7 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RansacRe
 /// the threshold when the data show less noise than it allows, at most 4 thresholds otherwise.
 /// `start`: the first guess of sigma.
 fn adapted_radius<E: Estimator>(est: &E, model: &E::Model, threshold: f64, start: f64) -> f64 {
-    let e = residuals(est, model);
+    let e = residuals_sq(est, model);
     let mut window = threshold;
     let mut radius = threshold;
     let mut guess = start;

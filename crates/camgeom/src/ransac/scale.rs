@@ -7,14 +7,14 @@
 /// refit's radius needs no more: 1e-3 of sigma moves the cut by ~1e-3 px).
 const ITERATIONS: usize = 20;
 
-/// sigma of the inliers among residuals `e` (those below `radius` are used), starting from
-/// `start`; `None` with fewer than 3 residuals below `radius`.
-pub(crate) fn noise_scale(e: &[f64], radius: f64, start: f64) -> Option<f64> {
-    let sq: Vec<f64> = e.iter().filter(|&&r| r < radius).map(|&r| r * r).collect();
+/// sigma of the inliers among squared residuals `e2` (those below `radius^2` are used),
+/// starting from `start`; `None` with fewer than 3 residuals below `radius`.
+pub(crate) fn noise_scale(e2: &[f64], radius: f64, start: f64) -> Option<f64> {
+    let r2 = radius * radius;
+    let sq: Vec<f64> = e2.iter().copied().filter(|&r| r < r2).collect();
     if sq.len() < 3 {
         return None;
     }
-    let r2 = radius * radius;
     let mut sigma = start.min(radius / 2.0);
     let mut frac = 0.5;
     for _ in 0..ITERATIONS {
@@ -65,7 +65,8 @@ mod tests {
             // Uniform over a disc of radius 5: e = 5 sqrt(u).
             e.push(5.0 * rng.random_range(0.0f64..1.0).sqrt());
         }
-        let s = noise_scale(&e, 5.0, 1.6).unwrap();
+        let e2: Vec<f64> = e.iter().map(|r| r * r).collect();
+        let s = noise_scale(&e2, 5.0, 1.6).unwrap();
         // 600 samples: the scale is known to ~3%.
         assert!((s - 0.5).abs() < 0.05, "{s}");
     }
