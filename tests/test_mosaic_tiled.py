@@ -4,7 +4,9 @@ two workers started as separate processes, and written to Zarr and TIFF."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import os
 import shutil
 
 import camgeom
@@ -74,22 +76,49 @@ def test_zarr_and_tiff_outputs_hold_the_canvas(tmp_path):
         np.testing.assert_array_equal(t.pages[0].asarray(), whole)
 
 
-def test_a_scheduler_and_two_workers_give_the_same_canvas(tmp_path):
+def kill_worker_once(block, marker, block_info=None):
+    """A task after chunk (1, 1) of the canvas whose first run kills its worker process (as a
+    crash or an OOM kill would): the marker file, made atomically, makes it happen exactly once."""
+    if block_info[0]["chunk-location"][:2] == (1, 1):
+        try:
+            fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            return block
+        os.write(fd, str(os.getpid()).encode())
+        os.close(fd)
+        os._exit(1)
+    return block
+
+
+def test_a_scheduler_and_two_workers_give_the_same_canvas_even_when_one_dies(tmp_path):
     from distributed import Client
 
     paths, hs = graf()
-    opts = dict(blend="multiband", seams="graphcut", gain_compensation=True)
-    local = tiled_mosaic(paths, hs, chunk=400, **opts).compute()
+    tm = tiled_mosaic(paths, hs, chunk=400, blend="multiband", seams="graphcut", gain_compensation=True)
+    local = tm.compute()
+    # the run a worker dies in: feather chunks are cheap, the test stays short
+    plain = tiled_mosaic(paths, hs, chunk=400, blend="feather")
+    local_levels = plain.write(tmp_path / "local.zarr")
     sched_file, procs = _start_cluster(tmp_path)
+    marker = tmp_path / "killed"
     try:
         address = json.loads(sched_file.read_text())["address"]
         with Client(address, timeout="30s") as c:
             c.wait_for_workers(2, timeout=60)
-        remote = tiled_mosaic(paths, hs, chunk=400, **opts).compute(scheduler=address)
+            np.testing.assert_array_equal(tm.compute(client=c), local)
+            # One worker dies while the canvas is written (its chunks, done or not, are lost with
+            # it); the scheduler has the other recompute them. Workers run without a nanny, so the
+            # dead one stays dead and the rest of the run happens on the survivor.
+            dying = dataclasses.replace(plain, array=plain.array.map_blocks(kill_worker_once, str(marker), dtype=plain.array.dtype))
+            levels = dying.write(tmp_path / "remote.zarr", client=c)
+            assert marker.exists() and len(c.scheduler_info()["workers"]) == 1
     finally:
         _stop(procs)
         shutil.rmtree(tmp_path / "dask-scratch-space", ignore_errors=True)
-    np.testing.assert_array_equal(remote, local)
+    assert levels == local_levels
+    got, want = zarr.open_group(str(tmp_path / "remote.zarr"), mode="r"), zarr.open_group(str(tmp_path / "local.zarr"), mode="r")
+    for k in range(levels):
+        np.testing.assert_array_equal(got[str(k)][...], want[str(k)][...])
 
 
 def test_cli_writes_a_zarr_canvas_equal_to_the_png(tmp_path, capsys):
@@ -119,3 +148,75 @@ def test_bad_tiled_inputs_are_refused():
         plan.render([camgeom.read_image(paths[0])], [0], (0, 0, plan.size[0], plan.size[1]))
     with pytest.raises(camgeom.InvalidArgumentError, match="solved from the images"):
         camgeom.mosaic_plan_from_sizes([(800, 640)] * 2, 3, "uint8", hs[:2], gain_compensation=True)
+
+
+@pytest.fixture(scope="module")
+def graf_tiffs(tmp_path_factory):
+    """graf img1-img4 as TIFFs: tiled (64 px tiles) and, for img2, in strips of 16 rows."""
+    tifffile = pytest.importorskip("tifffile")
+    folder = tmp_path_factory.mktemp("tiffs")
+    paths, hs = graf()
+    out = []
+    for k, p in enumerate(paths):
+        target = folder / f"img{k + 1}.tif"
+        layout = dict(rowsperstrip=16) if k == 1 else dict(tile=(64, 64))
+        tifffile.imwrite(target, camgeom.read_image(p), photometric="rgb", compression="zlib", **layout)
+        out.append(str(target))
+    return out, hs
+
+
+@pytest.mark.parametrize(
+    "opts", [dict(blend="feather", seams="distance"), dict(blend="multiband"), CASES[-1]], ids=lambda o: "-".join(str(v) for v in o.values())
+)
+def test_tiff_sources_read_only_their_windows_and_give_the_same_bits(graf_tiffs, opts):
+    paths, hs = graf_tiffs
+    images = [camgeom.read_image(p) for p in paths]
+    whole = camgeom.mosaic(images, hs, **opts)
+    tm = tiled_mosaic(paths, hs, chunk=300, **opts)
+    np.testing.assert_array_equal(tm.compute(), whole.image)
+    # A chunk samples a part of each image: its windows are read, not the files (the multi-band
+    # halo of 8 x 2^levels px reaches across graf's 800 x 640 at the default levels).
+    from camgeom.tiled import read_source, source_windows
+
+    w, h = tm.plan.size
+    area = (0, 0, min(300, w), min(300, h))
+    need = tm.plan.sources(area)
+    windows = source_windows(tm.plan, area, need, [(800, 640)] * 4, opts)
+    if opts.get("levels") or opts["blend"] != "multiband":
+        assert all(win is not None and (win[2] - win[0]) * (win[3] - win[1]) < 800 * 640 / 2 for win in windows)
+    for i, win in zip(need, windows):
+        if win is None:
+            continue
+        got = read_source(paths[i], win, (800, 640), 3, "uint8", None)
+        x0, y0, x1, y1 = win
+        # the window holds the file's pixels; nothing outside it was read (zeros)
+        np.testing.assert_array_equal(got[y0:y1, x0:x1], images[i][y0:y1, x0:x1])
+        outside = got.copy()
+        outside[y0:y1, x0:x1] = 0
+        assert not outside.any()
+
+
+def test_windows_fall_back_to_the_whole_image_where_they_must(graf_tiffs, tmp_path):
+    from camgeom.tiled import read_source, source_windows
+
+    paths, hs = graf_tiffs
+    plan = camgeom.mosaic_plan_from_sizes([(800, 640)] * 4, 3, "uint8", hs)
+    # a window on a PNG: decoded whole
+    png = graf()[0][0]
+    np.testing.assert_array_equal(read_source(png, (0, 0, 10, 10), (800, 640), 3, "uint8", None), camgeom.read_image(png))
+    # a TIFF laid out otherwise than planned (gray, not RGB): read whole by read_image
+    gray = tmp_path / "gray.tif"
+    pytest.importorskip("tifffile").imwrite(gray, np.full((640, 800), 7, np.uint8))
+    assert read_source(str(gray), (0, 0, 10, 10), (800, 640), 3, "uint8", None).shape == (640, 800)
+    # an alpha channel makes footprints from the whole image: no windows
+    rgba = camgeom.mosaic_plan_from_sizes([(800, 640)] * 4, 4, "uint8", hs)
+    assert source_windows(rgba, (0, 0, 100, 100), [0], [(800, 640)] * 4, {}) == [None]
+    # a region reaching behind an image's horizon (w <= 0 in image_from_canvas) has no bounded
+    # window: the whole image
+    from types import SimpleNamespace
+
+    image_from_canvas = np.array([[1.0, 0, 0], [0, 1, 0], [-0.01, 0, 1]])
+    fake = SimpleNamespace(channels=3, tile_size=64, canvas_from_image=[np.linalg.inv(image_from_canvas)])
+    assert source_windows(fake, (0, 0, 64, 64), [0], [(800, 640)], {}) != [None]
+    assert source_windows(fake, (64, 0, 128, 64), [0], [(800, 640)], {}) == [None]
+    assert source_windows(plan, (0, 0, 64, 64), [0], [(800, 640)] * 4, {})[0] is not None

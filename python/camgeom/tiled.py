@@ -100,15 +100,124 @@ def render_chunk(
     shape: tuple[int, ...],
     dtype: str,
     max_image_pixels: int | None,
+    windows: list[Window | None] | None = None,
 ) -> npt.NDArray[Any]:
     """One chunk of the canvas (a module-level task, so that workers import it): images given
-    as arrays or read from their paths."""
+    as arrays or read from their paths, each only over its ``windows[k]`` where the file allows
+    (``read_source``)."""
     if not indices:
         return np.zeros(shape, dtype)
+    wins = windows if windows is not None else [None] * len(images)
+    plan = recipe.plan()
+    arrays = [
+        im if isinstance(im, np.ndarray) else read_source(im, w, recipe.sizes[i], recipe.channels, dtype, max_image_pixels)
+        for i, im, w in zip(indices, images, wins)
+    ]
+    return np.asarray(plan.render(arrays, indices, area))
+
+
+#: (x0, y0, x1, y1): the source pixels x0 <= x < x1, y0 <= y < y1 of an image a chunk samples.
+Window = tuple[int, int, int, int]
+
+#: Source pixels a sample reaches beyond the point it maps to: bicubic's 4 x 4 support, and the
+#: rounding of the window's corners.
+SAMPLE_MARGIN = 4
+
+
+def source_windows(
+    plan: Any, area: tuple[int, int, int, int], indices: Sequence[int], sizes: Sequence[tuple[int, int]], options: dict[str, Any]
+) -> list[Window | None]:
+    """The part of each image ``indices[k]`` that making the canvas pixels ``area`` may sample
+    (None: the whole image), conservatively.
+
+    A chunk renders the plan's whole tiles that cross it; a multi-band tile samples beyond its
+    tile by the reach of its pyramid (about 4 x 2^levels canvas pixels: taken twice over); an
+    image's alpha footprint is read whole (its distances are measured over the image). The
+    canvas region is mapped to the image by ``image_from_canvas``: the bounding box of its
+    corners holds it while the region stays in front of the image (w > 0 at every corner: a
+    homography maps a convex region not crossing the horizon line to the convex hull of its
+    corners); otherwise the whole image.
+    """
+    if options.get("use_alpha") is not False and plan.channels in (2, 4):
+        return [None] * len(indices)
+    ts = plan.tile_size
+    x0, y0 = area[0] // ts * ts, area[1] // ts * ts
+    x1, y1 = -(-area[2] // ts) * ts, -(-area[3] // ts) * ts
+    if options.get("blend") == "multiband":
+        halo = 8 << int(options.get("levels") or 7)
+        x0, y0, x1, y1 = x0 - halo, y0 - halo, x1 + halo, y1 + halo
+    corners = np.array([[x0 - 0.5, y0 - 0.5, 1.0], [x1 - 0.5, y0 - 0.5, 1.0], [x0 - 0.5, y1 - 0.5, 1.0], [x1 - 0.5, y1 - 0.5, 1.0]])
+    out: list[Window | None] = []
+    cfi = np.asarray(plan.canvas_from_image)
+    for i in indices:
+        w, h = sizes[i]
+        q = corners @ np.linalg.inv(cfi[i]).T
+        if not np.all(q[:, 2] > 1e-12):
+            out.append(None)
+            continue
+        xy = q[:, :2] / q[:, 2:]
+        if not np.all(np.isfinite(xy)):
+            out.append(None)
+            continue
+        lo = np.floor(xy.min(axis=0)) - SAMPLE_MARGIN
+        hi = np.ceil(xy.max(axis=0)) + SAMPLE_MARGIN + 1
+        wx0, wy0 = int(max(0, min(lo[0], w))), int(max(0, min(lo[1], h)))
+        wx1, wy1 = int(max(wx0, min(hi[0], w))), int(max(wy0, min(hi[1], h)))
+        out.append(None if (wx0, wy0, wx1, wy1) == (0, 0, w, h) else (wx0, wy0, wx1, wy1))
+    return out
+
+
+def _tiff_window(path: str, window: Window, size: tuple[int, int], channels: int, dtype: str) -> npt.NDArray[Any] | None:
+    """The window of a TIFF's first page read through tifffile's Zarr store (only the tiles or
+    strips crossing it are decoded), or None where the file's layout is one ``read_image``
+    decodes differently (palette, planar samples, extra samples, another orientation...)."""
+    try:
+        import tifffile
+        import zarr
+    except ImportError:
+        return None
+    try:
+        with tifffile.TiffFile(path) as tf:
+            page = tf.pages[0]
+            plain = (
+                page.dtype == np.dtype(dtype)
+                and page.photometric in (tifffile.PHOTOMETRIC.MINISBLACK, tifffile.PHOTOMETRIC.RGB)
+                and page.samplesperpixel == channels
+                and not page.extrasamples
+                and (channels == 1 or page.planarconfig == tifffile.PLANARCONFIG.CONTIG)
+                and (274 not in page.tags or page.tags[274].value == 1)  # Orientation: top-left
+                and (page.imagewidth, page.imagelength) == tuple(size)
+                and page.imagedepth == 1
+                and len(tf.series) >= 1
+                and tf.series[0].shape[:2] == (size[1], size[0])
+            )
+            if not plain:
+                return None
+            x0, y0, x1, y1 = window
+            with page.aszarr() as store:
+                z = zarr.open_array(store, mode="r")
+                block = np.asarray(z[y0:y1, x0:x1])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return block.reshape(y1 - y0, x1 - x0, *(() if channels == 1 else (channels,)))
+
+
+def read_source(path: str, window: Window | None, size: tuple[int, int], channels: int, dtype: str, max_pixels: int | None) -> npt.NDArray[Any]:
+    """An image file as a chunk needs it. With a ``window`` and a plainly laid out TIFF, only the
+    window is read and decoded, into a zero-filled full-size array whose other pages are never
+    touched (the render samples only inside the window): its memory is the window's. Any other
+    file (PNG and JPEG must be decoded whole) is read whole by ``read_image``."""
     from .imageio import read_image
 
-    arrays = [im if isinstance(im, np.ndarray) else read_image(im, max_pixels=max_image_pixels) for im in images]
-    return np.asarray(recipe.plan().render(arrays, indices, area))
+    if window is not None and path.lower().endswith((".tif", ".tiff")):
+        block = _tiff_window(path, window, size, channels, dtype)
+        if block is not None:
+            w, h = size
+            full = np.zeros((h, w) + (() if channels == 1 else (channels,)), dtype)
+            x0, y0, x1, y1 = window
+            full[y0:y1, x0:x1] = block
+            return full
+    return read_image(path, max_pixels=max_pixels)
 
 
 @dataclass
@@ -241,7 +350,8 @@ def tiled_mosaic(
             shape = (area[3] - y0, area[2] - x0) + tail
             need = plan.sources(area)
             all_sources.append(need)
-            task = dask.delayed(render_chunk, pure=True)(recipe, need, [sources[i] for i in need], area, shape, dtype, max_image_pixels)
+            windows = source_windows(plan, area, need, sizes, options)
+            task = dask.delayed(render_chunk, pure=True)(recipe, need, [sources[i] for i in need], area, shape, dtype, max_image_pixels, windows)
             row.append(da.from_delayed(task, shape=shape, dtype=dtype))
         rows.append(da.concatenate(row, axis=1))
     array = da.concatenate(rows, axis=0)
