@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -164,17 +165,19 @@ def map_files(
 
 
 @contextlib.contextmanager
-def _local_progress(progress: Callable[[int, int], None] | None, total: int) -> Iterator[None]:
+def _local_progress(progress: Callable[[int, int], None] | None, total: int, kinds: tuple[type, ...] = ()) -> Iterator[None]:
+    """Count the tasks of Dask's local schedulers that give one of ``kinds`` (a file's result)."""
     if progress is None:
         yield
         return
     from dask.callbacks import Callback
 
     state = {"done": 0}
+    counted = kinds or (FileResult,)
 
     class _Count(Callback):
         def _posttask(self, key, result, dsk, state_, worker_id):  # noqa: D401  (Dask's hook)
-            if isinstance(result, FileResult):
+            if isinstance(result, counted) and state["done"] < total:
                 state["done"] += 1
                 progress(state["done"], total)
 
@@ -221,3 +224,258 @@ def undistort_one(
     target = Path(out_dir) / Path(path).name
     write_image(target, out)
     return str(target)
+
+
+# ---------------------------------------------------------------------------------------------
+# Features and matches across a collection
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class FileFeatures:
+    """One file's SIFT features as plain arrays (what a worker sends back; ``camgeom.Features``
+    stays in the process that made it).
+
+    ``keypoints``: (N, 5) float64 x, y (pixels, (0, 0) = centre of the top-left pixel), scale,
+    angle, response; ``descriptors``: (N, 128) uint8; ``size``: the image's (width, height).
+    """
+
+    keypoints: Any
+    descriptors: Any
+    size: tuple[int, int]
+
+    @property
+    def points(self) -> Any:
+        return self.keypoints[:, :2]
+
+    def __len__(self) -> int:
+        return len(self.keypoints)
+
+
+def features_one(path: str, options: dict[str, Any] | None = None, out_dir: str | None = None, max_pixels: int | None = None) -> FileFeatures:
+    """The SIFT features of one image file (``camgeom.detect_features`` with ``options``); with
+    ``out_dir``, also written there as ``<file name>.features.npz`` (keypoints, descriptors,
+    size), atomically."""
+    import numpy as np
+
+    from . import detect_features
+    from .imageio import read_image
+
+    image = read_image(path, max_pixels=max_pixels) if max_pixels else read_image(path)
+    f = detect_features(image, **(options or {}))
+    out = FileFeatures(np.asarray(f.keypoints), np.asarray(f.descriptors), (image.shape[1], image.shape[0]))
+    if out_dir is not None:
+        target = Path(out_dir) / (Path(path).name + ".features.npz")
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, keypoints=out.keypoints, descriptors=out.descriptors, size=np.asarray(out.size))
+            os.replace(tmp, target)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise
+    return out
+
+
+def features_to_folder(path: str, options: dict[str, Any] | None, out_dir: str, max_pixels: int | None = None) -> int:
+    """``features_one`` writing to ``out_dir``, returning only the number of features (the
+    features stay in the file, not in the report)."""
+    return len(features_one(path, options, out_dir, max_pixels))
+
+
+@dataclass
+class PairResult:
+    """What matching images ``a`` and ``b`` (indices into the files, a < b) gave.
+
+    ``matches``: descriptor matches (nearest neighbour, ratio test); with verification,
+    ``homography`` is the robust fit of ``b_from_a`` and ``inliers`` its inlier count;
+    ``points_a``/``points_b`` (M, 2) are the pairs kept (the inliers when verified, every match
+    otherwise), pixels. ``ok`` is False, with ``error`` saying why, when a file failed, when there
+    are too few matches or when the fit failed.
+    """
+
+    a: int
+    b: int
+    ok: bool
+    matches: int = 0
+    inliers: int = 0
+    points_a: Any = None
+    points_b: Any = None
+    homography: Any = None
+    error: str | None = None
+    seconds: float = 0.0
+
+
+def match_one(
+    fa: FileFeatures, fb: FileFeatures, ratio: float | None, verify: bool, threshold: float | None, seed: int | None, min_matches: int
+) -> dict[str, Any]:
+    """Match two images' features (``camgeom.match_features``) and, with ``verify``, fit
+    ``b_from_a`` robustly (``camgeom.find_homography``, RANSAC); raises with the reason when the
+    pair gives fewer than ``min_matches`` matches (or inliers)."""
+    from . import find_homography, match_features
+
+    m = match_features(fa.descriptors, fb.descriptors, ratio=ratio)
+    idx = m.indices
+    pa, pb = fa.points[idx[:, 0]], fb.points[idx[:, 1]]
+    if len(m) < min_matches:
+        raise InvalidArgumentError(f"only {len(m)} matches, at least {min_matches} needed")
+    out: dict[str, Any] = {"matches": len(m), "inliers": 0, "points_a": pa, "points_b": pb, "homography": None}
+    if verify:
+        fit = find_homography(pa, pb, method="ransac", threshold=threshold, seed=seed)
+        keep = fit.inliers
+        if int(keep.sum()) < min_matches:
+            raise InvalidArgumentError(f"{len(m)} matches but only {int(keep.sum())} homography inliers, at least {min_matches} needed")
+        out.update(inliers=int(keep.sum()), points_a=pa[keep], points_b=pb[keep], homography=fit.dst_from_src)
+    return out
+
+
+def _guarded_pair(a: int, b: int, ra: FileResult, rb: FileResult, kwargs: dict[str, Any]) -> PairResult:
+    """Match one pair; a failed file or a failed match becomes the pair's reason, not the run's end."""
+    for r in (ra, rb):
+        if not r.ok:
+            return PairResult(a, b, False, error=f"{Path(r.path).name} has no features ({r.error})")
+    t0 = time.perf_counter()
+    try:
+        found = match_one(ra.value, rb.value, **kwargs)
+    except (MemoryError, KeyboardInterrupt, SystemExit):
+        raise
+    except Exception as e:  # noqa: BLE001  (a pair's failure, whatever its type, is reported)
+        return PairResult(a, b, False, error=" ".join(str(e).split()) or type(e).__name__, seconds=time.perf_counter() - t0)
+    return PairResult(a, b, True, seconds=time.perf_counter() - t0, **found)
+
+
+def _counted(r: FileResult) -> FileResult:
+    """A file's result as the report keeps it: the number of features, not the features (which
+    stay on the workers until the pairs that need them are matched)."""
+    if r.ok:
+        return FileResult(r.path, True, value=len(r.value), seconds=r.seconds)
+    return r
+
+
+@dataclass
+class MatchReport:
+    """Features per file and matches per pair across a collection.
+
+    ``files``: per file, its number of features or why it failed; ``pairs``: every candidate
+    pair's :class:`PairResult`, in the order of the pairs asked.
+    """
+
+    files: BatchReport
+    pairs: list[PairResult]
+    seconds: float = 0.0
+
+    @property
+    def failures(self) -> dict[str, str]:
+        """File or pair ('a.png - b.png') -> reason, for everything that failed."""
+        names = [r.path for r in self.files.results]
+        out = dict(self.files.failures)
+        for p in self.pairs:
+            if not p.ok:
+                out[f"{Path(names[p.a]).name} - {Path(names[p.b]).name}"] = p.error or "failed"
+        return out
+
+    def matches(self) -> list[tuple[int, int, Any, Any]]:
+        """(a, b, points_a, points_b) for every matched pair: what ``camgeom.align_images`` and
+        ``stitch.match_pairs`` take and give."""
+        return [(p.a, p.b, p.points_a, p.points_b) for p in self.pairs if p.ok]
+
+    def summary(self) -> str:
+        n, ok = len(self.pairs), sum(p.ok for p in self.pairs)
+        return f"{self.files.summary().replace(' done in', ' with features in')}; {ok} of {n} pairs matched in {self.seconds:.2f} s"
+
+    def csv(self) -> str:
+        """The matched pairs as the CSV ``camgeom mosaic --matches`` reads
+        (image_a,image_b,x_a,y_a,x_b,y_b, images by file name)."""
+        names = [Path(r.path).name for r in self.files.results]
+        if len(set(names)) < len(names):
+            names = [r.path for r in self.files.results]
+        rows = ["image_a,image_b,x_a,y_a,x_b,y_b"]
+        for a, b, pa, pb in self.matches():
+            rows += [f"{names[a]},{names[b]},{xa:.6f},{ya:.6f},{xb:.6f},{yb:.6f}" for (xa, ya), (xb, yb) in zip(pa.tolist(), pb.tolist())]
+        return "\n".join(rows) + "\n"
+
+    def markdown(self, title: str = "Match report") -> str:
+        """The report as Markdown: a line per file, a line per pair."""
+        names = [Path(r.path).name for r in self.files.results]
+        lines = [self.files.markdown(title).rstrip("\n").replace("| file | outcome | seconds |", "| file | features / outcome | seconds |")]
+        lines[0] = lines[0].replace(self.files.summary(), self.summary())
+        lines += ["", "| pair | matches | inliers | outcome |", "|---|---|---|---|"]
+        for p in self.pairs:
+            outcome = "ok" if p.ok else f"failed: {p.error}"
+            lines.append(f"| {names[p.a]} - {names[p.b]} | {p.matches} | {p.inliers} | {outcome.replace('|', '/')} |")
+        return "\n".join(lines) + "\n"
+
+
+def match_collection(
+    paths: Sequence[str | os.PathLike[str]],
+    *,
+    pairs: Sequence[tuple[int, int]] | None = None,
+    window: int | None = None,
+    features: dict[str, Any] | None = None,
+    ratio: float | None = None,
+    verify: bool = True,
+    threshold: float | None = None,
+    seed: int | None = None,
+    min_matches: int | None = None,
+    features_dir: str | os.PathLike[str] | None = None,
+    max_pixels: int | None = None,
+    client: Any = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    threads: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> MatchReport:
+    """SIFT features in every file and matches between candidate pairs, as one Dask graph: a task
+    per file (``features_one``: ``camgeom.detect_features`` with the options ``features``), a task
+    per pair (``match_one``: ``camgeom.match_features`` with ``ratio``, then with ``verify`` the
+    homography ``b_from_a`` by RANSAC with ``threshold`` and ``seed``). Runs on threads, a
+    LocalCluster or a cluster as :func:`map_files` does.
+
+    ``pairs``: the pairs to match; by default ``stitch.candidate_pairs(len(paths), window)``
+    (every pair up to 20 files, each with the next ``window`` along the file order beyond).
+    A file that fails is reported and its pairs are reported as not matched; a pair with fewer
+    than ``min_matches`` (default ``stitch.MIN_PAIR_MATCHES``) matches or inliers is reported as
+    not matched; the run goes on. ``progress(done, total)`` counts files and pairs.
+    With ``features_dir``, each file's features are also written there (``features_one``).
+    """
+    _require_dask()
+    import dask
+
+    from .stitch import MIN_PAIR_MATCHES, candidate_pairs
+
+    files = [os.fspath(p) for p in paths]
+    n = len(files)
+    if n < 2:
+        raise InvalidArgumentError(f"paths: expected at least 2 images to match, got {n}")
+    todo = candidate_pairs(n, window) if pairs is None else [(int(i), int(j)) for i, j in pairs]
+    for i, j in todo:
+        if not (0 <= i < n and 0 <= j < n) or i == j:
+            raise InvalidArgumentError(f"pairs: expected pairs of distinct image indices below {n}, got ({i}, {j})")
+    todo = [(min(i, j), max(i, j)) for i, j in todo]
+    least = MIN_PAIR_MATCHES if min_matches is None else min_matches
+    if not isinstance(least, int) or isinstance(least, bool) or least < 4:
+        raise InvalidArgumentError(f"min_matches: expected at least 4 (a homography's points), got {least!r}")
+    out_dir = None if features_dir is None else os.fspath(features_dir)
+    if out_dir is not None and not Path(out_dir).is_dir():
+        raise InvalidArgumentError(f"features_dir: {out_dir}: expected an existing folder")
+    kw = {"ratio": ratio, "verify": bool(verify), "threshold": threshold, "seed": seed, "min_matches": least}
+    feats = [dask.delayed(_guarded, pure=True)(features_one, p, (dict(features or {}), out_dir, max_pixels), {}) for p in files]
+    tasks = [dask.delayed(_counted, pure=True)(f) for f in feats] + [dask.delayed(_guarded_pair, pure=True)(a, b, feats[a], feats[b], kw) for a, b in todo]
+    t0 = time.perf_counter()
+    with dask_client(client, scheduler, workers) as c:
+        if c is None:
+            with _local_progress(progress, len(tasks), kinds=(FileResult, PairResult)):
+                done = list(dask.compute(*tasks, scheduler="threads", num_workers=threads))
+        else:
+            from distributed import as_completed
+
+            futures = c.compute(tasks)
+            index = {f.key: i for i, f in enumerate(futures)}
+            done = [None] * len(tasks)
+            for k, fut in enumerate(as_completed(futures), 1):
+                done[index[fut.key]] = fut.result()
+                if progress is not None:
+                    progress(k, len(tasks))
+    seconds = time.perf_counter() - t0
+    return MatchReport(BatchReport(done[:n], seconds), done[n:], seconds)

@@ -9,7 +9,7 @@ from typing import Callable, Sequence
 from ..errors import CamgeomError
 
 # Each module here exposes register(subparsers); a subcommand sets func(args) -> int.
-_AREAS = ["demo", "camera", "match", "homography", "warp", "mosaic", "undistort", "calibrate", "dlt", "triangulate", "render"]  # type: list[str]
+_AREAS = ["demo", "camera", "match", "homography", "warp", "mosaic", "undistort", "calibrate", "dlt", "triangulate", "render", "batch"]  # type: list[str]
 
 
 def _version() -> str:
