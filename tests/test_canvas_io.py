@@ -69,3 +69,32 @@ def test_refusals(tmp_path):
         write_canvas(np.zeros((4, 4, 3), np.float32), tmp_path / "a.zarr")
     with pytest.raises(InvalidArgumentError):
         write_canvas(np.zeros((4, 4, 3), np.uint8), tmp_path / "a.png")
+
+
+def reduce2_float(block, has_alpha):
+    """The 2 x 2 mean in float64, rounded to nearest (the definition; reduce2 works in integers)."""
+    h, w = block.shape[0] // 2, block.shape[1] // 2
+    b = block[: 2 * h, : 2 * w].astype(np.float64)
+    q = b.reshape(h, 2, w, 2, *b.shape[2:])
+    if not has_alpha:
+        out = q.mean(axis=(1, 3))
+    else:
+        alpha = q[..., -1:]
+        weight = alpha.sum(axis=(1, 3))
+        colour = (q[..., :-1] * alpha).sum(axis=(1, 3)) / np.maximum(weight, 1e-12)
+        out = np.concatenate([colour, weight / 4.0], axis=-1)
+    return np.floor(out + 0.5).astype(block.dtype)
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+@pytest.mark.parametrize("channels", [0, 2, 3, 4])
+def test_integer_reduction_equals_the_float_definition(rng, dtype, channels):
+    top = np.iinfo(dtype).max
+    shape = (64, 62) + ((channels,) if channels else ())
+    block = rng.integers(0, top + 1, shape).astype(dtype)
+    if channels in (2, 4):
+        # transparent, opaque and partial pixels, and whole transparent blocks
+        block[..., -1] = rng.choice([0, top, top // 3], shape[:2])
+        block[:8, :8, -1] = 0
+    got = reduce2(block, channels in (2, 4))
+    np.testing.assert_array_equal(got, reduce2_float(block, channels in (2, 4)))

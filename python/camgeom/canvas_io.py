@@ -47,18 +47,22 @@ def _as_dask(canvas: Any, chunk: int):
 
 def reduce2(block: np.ndarray, has_alpha: bool) -> np.ndarray:
     """A 2 x 2 block mean of an (H, W[, C]) array (H, W even), rounded to nearest; with alpha
-    (last channel), colour is averaged over the opaque weight of each block."""
+    (last channel), colour is averaged over the opaque weight of each block.
+
+    In integers (sums of colour times alpha are below 2^19 for uint8 samples, 2^35 for uint16:
+    exact in uint32 / uint64): the mean rounded to nearest is floor((s + 2) / 4), the
+    alpha-weighted colour floor((2 num + den) / (2 den)).
+    """
     h, w = block.shape[0] // 2, block.shape[1] // 2
-    b = block[: 2 * h, : 2 * w].astype(np.float64)
-    q = b.reshape(h, 2, w, 2, *b.shape[2:])
+    b = block[: 2 * h, : 2 * w]
+    wide = np.uint32 if block.dtype == np.uint8 else np.uint64
+    q = [b[dy::2, dx::2].astype(wide) for dy in (0, 1) for dx in (0, 1)]
     if not has_alpha:
-        out = q.mean(axis=(1, 3))
-    else:
-        alpha = q[..., -1:]
-        weight = alpha.sum(axis=(1, 3))
-        colour = (q[..., :-1] * alpha).sum(axis=(1, 3)) / np.maximum(weight, 1e-12)
-        out = np.concatenate([colour, weight / 4.0], axis=-1)
-    return np.floor(out + 0.5).astype(block.dtype)
+        return ((q[0] + q[1] + q[2] + q[3] + 2) >> 2).astype(block.dtype)
+    den = q[0][..., -1:] + q[1][..., -1:] + q[2][..., -1:] + q[3][..., -1:]
+    num = sum(x[..., :-1] * x[..., -1:] for x in q)
+    colour = np.where(den > 0, (2 * num + den) // np.maximum(2 * den, 1), 0)
+    return np.concatenate([colour, (den + 2) >> 2], axis=-1).astype(block.dtype)
 
 
 def _levels(shape: tuple[int, ...], levels: int | None) -> int:
