@@ -22,7 +22,7 @@ HERE = Path(__file__).resolve().parent
 README = HERE.parent / "README.md"
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
 # Jobs of tens of minutes without a peer in the same run: reported in their own README rows.
-LONG = {"bench_mosaic_gigapixel.py"}
+LONG = {"bench_mosaic_gigapixel.py", "bench_scale_memory.py"}
 
 
 def machine() -> str:

@@ -80,7 +80,8 @@ def test_threads_give_the_loops_matches_and_report_the_corrupt_file(collection, 
         # the same Rust functions on the same inputs (seeded RANSAC): the same points, exactly
         np.testing.assert_array_equal(got[key][0], pa)
         np.testing.assert_array_equal(got[key][1], pb)
-    assert seen[-1] == (4 + 6, 4 + 6)
+    # each file's task and each pair's task counted once
+    assert seen == [(k, 4 + 6) for k in range(1, 4 + 6 + 1)]
     assert "corrupt.png" in rep.markdown() and "3 of 6 pairs matched" in rep.summary()
     if not verify:
         # stitch.match_pairs on the images read in memory: the same correspondences

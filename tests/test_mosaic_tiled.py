@@ -208,6 +208,9 @@ def test_windows_fall_back_to_the_whole_image_where_they_must(graf_tiffs, tmp_pa
     gray = tmp_path / "gray.tif"
     pytest.importorskip("tifffile").imwrite(gray, np.full((640, 800), 7, np.uint8))
     assert read_source(str(gray), (0, 0, 10, 10), (800, 640), 3, "uint8", None).shape == (640, 800)
+    # an image over the pixel limit is refused as read_image refuses it, window or not
+    with pytest.raises(camgeom.InvalidArgumentError, match="pixels"):
+        read_source(paths[0], (0, 0, 10, 10), (800, 640), 3, "uint8", 1000)
     # an alpha channel makes footprints from the whole image: no windows
     rgba = camgeom.mosaic_plan_from_sizes([(800, 640)] * 4, 4, "uint8", hs)
     assert source_windows(rgba, (0, 0, 100, 100), [0], [(800, 640)] * 4, {}) == [None]

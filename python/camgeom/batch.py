@@ -1,4 +1,5 @@
-"""Jobs over collections of image files, as Dask graphs: one task per file, a report per file.
+"""Jobs over collections of image files, as Dask graphs: one task per file, a report per file
+(undistortion, SIFT features; matching adds a task and a report per candidate pair).
 
 The same functions run three ways, with no scheduler of camgeom's own:
 
@@ -165,19 +166,25 @@ def map_files(
 
 
 @contextlib.contextmanager
-def _local_progress(progress: Callable[[int, int], None] | None, total: int, kinds: tuple[type, ...] = ()) -> Iterator[None]:
-    """Count the tasks of Dask's local schedulers that give one of ``kinds`` (a file's result)."""
+def _local_progress(progress: Callable[[int, int], None] | None, total: int, names: tuple[str, ...] = ()) -> Iterator[None]:
+    """Count the tasks of Dask's local schedulers that give a file's result, or (with ``names``)
+    the tasks of the functions so named."""
     if progress is None:
         yield
         return
     from dask.callbacks import Callback
 
     state = {"done": 0}
-    counted = kinds or (FileResult,)
+
+    def counted(key: Any, result: Any) -> bool:
+        if not names:
+            return isinstance(result, FileResult)
+        name = key[0] if isinstance(key, tuple) else key
+        return str(name).startswith(names)
 
     class _Count(Callback):
         def _posttask(self, key, result, dsk, state_, worker_id):  # noqa: D401  (Dask's hook)
-            if isinstance(result, counted) and state["done"] < total:
+            if counted(key, result) and state["done"] < total:
                 state["done"] += 1
                 progress(state["done"], total)
 
@@ -465,17 +472,18 @@ def match_collection(
     t0 = time.perf_counter()
     with dask_client(client, scheduler, workers) as c:
         if c is None:
-            with _local_progress(progress, len(tasks), kinds=(FileResult, PairResult)):
+            with _local_progress(progress, len(tasks), names=("_counted", "_guarded_pair")):
                 done = list(dask.compute(*tasks, scheduler="threads", num_workers=threads))
         else:
             from distributed import as_completed
 
             futures = c.compute(tasks)
-            index = {f.key: i for i, f in enumerate(futures)}
-            done = [None] * len(tasks)
+            # a file or pair given twice is one task (pure keys): its result goes to both places
+            by_key: dict[Any, Any] = {}
             for k, fut in enumerate(as_completed(futures), 1):
-                done[index[fut.key]] = fut.result()
+                by_key[fut.key] = fut.result()
                 if progress is not None:
                     progress(k, len(tasks))
+            done = [by_key[f.key] for f in futures]
     seconds = time.perf_counter() - t0
     return MatchReport(BatchReport(done[:n], seconds), done[n:], seconds)

@@ -6,11 +6,14 @@ subsampled overlaps, graph-cut seams found on a canvas of at most 0.1 MP); each 
 canvas is then one task that rebuilds the plan from the images' sizes and what was solved
 (``camgeom.mosaic_plan_from_sizes``, no pixels), reads only the images that chunk needs
 (``MosaicPlan.sources``: those reaching what its tiles read, multi-band halo included), from
-files when they are paths, and makes its pixels with the same Rust tile code as ``mosaic()``.
+files when they are paths (of a TIFF only the window its tiles sample: ``source_windows``,
+``read_source``; PNG and JPEG are decoded whole), and makes its pixels with the same Rust tile
+code as ``mosaic()``.
 A chunk has the bits of the same pixels of the in-memory mosaic, whatever the chunk size; chunk
 sides that are multiples of the plan's tile size make every tile once.
 
-Memory per task: the chunk, its tiles' buffers and the images it reads. Planning reads every
+Memory per task: the chunk, its tiles' buffers and what it reads of the images (windows of
+TIFFs, whole PNG/JPEG files). Planning reads every
 image only where the plan learns from pixels (gain compensation, graph-cut seams); otherwise the
 sizes are read from the files' headers.
 
@@ -207,9 +210,11 @@ def read_source(path: str, window: Window | None, size: tuple[int, int], channel
     window is read and decoded, into a zero-filled full-size array whose other pages are never
     touched (the render samples only inside the window): its memory is the window's. Any other
     file (PNG and JPEG must be decoded whole) is read whole by ``read_image``."""
-    from .imageio import read_image
+    from .imageio import DEFAULT_MAX_IMAGE_PIXELS, read_image
 
-    if window is not None and path.lower().endswith((".tif", ".tiff")):
+    # An image over the decompression-bomb limit goes to read_image, which refuses it by name.
+    small = size[0] * size[1] <= (max_pixels if max_pixels is not None else DEFAULT_MAX_IMAGE_PIXELS)
+    if window is not None and small and path.lower().endswith((".tif", ".tiff")):
         block = _tiff_window(path, window, size, channels, dtype)
         if block is not None:
             w, h = size
