@@ -166,7 +166,13 @@ def graf_tiffs(tmp_path_factory):
 
 
 @pytest.mark.parametrize(
-    "opts", [dict(blend="feather", seams="distance"), dict(blend="multiband"), CASES[-1]], ids=lambda o: "-".join(str(v) for v in o.values())
+    "opts",
+    [
+        dict(blend="feather", seams="distance"),
+        dict(blend="multiband", levels=3, tile_size=256),
+        dict(blend="feather", seams="graphcut", gain_compensation="channel"),
+    ],
+    ids=lambda o: "-".join(str(v) for v in o.values()),
 )
 def test_tiff_sources_read_only_their_windows_and_give_the_same_bits(graf_tiffs, opts):
     paths, hs = graf_tiffs
