@@ -8,8 +8,10 @@ what cv2.Stitcher does by default (its GraphCutSeamFinder, MultiBandBlender and 
 compensator); OpenCV finds its own features (its default detector) at its default registration
 resolution (0.6 MP: the images here are below it).
 
-- SCANS: graf img1-img4, a planar wall (``cv2.Stitcher_SCANS``, affine model; camgeom fits
-  homographies).
+- SCANS: six overlapping views of a textured plane (a 3 x 2 grid of 640 x 480 views, each
+  with its own rotation, scale and a little perspective, rendered exactly from a texture of
+  photographs), and graf img1-img4, a planar wall (``cv2.Stitcher_SCANS``, affine model; camgeom
+  fits homographies).
 - PANORAMA: 12 views 640 x 480 (f = 520 px) of a camera turning a full circle in steps of 30
   degrees with a little tilt, rendered exactly (each view's pixel rays looked up in a
   cylindrical texture of six photographs side by side); camgeom's rotation model on a
@@ -38,6 +40,28 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "graf"
 
 def graf_scans() -> list[np.ndarray]:
     return [np.asarray(Image.open(DATA / f"img{k}.png").convert("RGB")) for k in (1, 2, 3, 4)]
+
+
+def plane_views(w: int = 640, h: int = 480) -> list[np.ndarray]:
+    """Six views of a plane: view k's pixels land on the plane at ``plane_from_view[k]`` (a 3 x 2
+    grid 420 px and 320 px apart, rotations within 4.6 degrees, scales 0.9-1.1, perspective up
+    to 1e-4 / px), looked up in a texture of graf img1 and scikit-image's astronaut and coffee
+    side by side (1000 px high): no repeated scene, known homographies."""
+    from skimage import data
+
+    photos = [Image.open(DATA / "img1.png").convert("RGB"), Image.fromarray(data.astronaut()), Image.fromarray(data.coffee())]
+    tex = np.concatenate([np.asarray(p.resize((round(p.width * 1000 / p.height), 1000), Image.BICUBIC)) for p in photos], axis=1)
+    rng = np.random.default_rng(11)
+    views = []
+    # The grid starts inside the texture, so that every view sees texture only.
+    shift = np.array([[1, 0, 150.0], [0, 1, 120.0], [0, 0, 1]])
+    for k in range(6):
+        r, c = divmod(k, 3)
+        a, s = rng.uniform(-0.08, 0.08), rng.uniform(0.9, 1.1)
+        p, q = rng.uniform(-1e-4, 1e-4, 2)
+        plane_from_view = shift @ np.array([[s * np.cos(a), -s * np.sin(a), c * 420.0], [s * np.sin(a), s * np.cos(a), r * 320.0], [p, q, 1.0]])
+        views.append(cv2.warpPerspective(tex, plane_from_view, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP))
+    return views
 
 
 def turning_views(n: int = 12, w: int = 640, h: int = 480, f: float = 520.0) -> list[np.ndarray]:
@@ -105,6 +129,7 @@ def main() -> None:
         "|---|---|---|---|---|---|",
     ]
     cases = [
+        ("six views of a plane, 640x480 (SCANS)", plane_views(), "planar", cv2.Stitcher_SCANS),
         ("graf img1-img4, planar (SCANS)", graf_scans(), "planar", cv2.Stitcher_SCANS),
         ("12 views of a full turn, 640x480 (PANORAMA)", turning_views(), "rotation", cv2.Stitcher_PANORAMA),
     ]

@@ -101,3 +101,37 @@ def test_bad_inputs_are_refused():
         camgeom.align_images([(5, 5), (5, 5)], [(0, 1, p, p)], seed=-1)
     with pytest.raises(NoConsensusError):
         camgeom.align_images([(5, 5), (5, 5)], [(0, 1, p, p)])
+
+
+class _Features:
+    """What screen_pairs reads of camgeom.Features: keypoints (response in column 4) and
+    descriptors."""
+
+    def __init__(self, descriptors, response):
+        self.descriptors = descriptors
+        self.keypoints = np.column_stack([np.zeros((len(response), 4)), response])
+
+
+def test_screening_keeps_the_pairs_that_share_features_and_drops_the_others():
+    from camgeom.stitch import SCREEN_FEATURES, candidate_pairs, screen_pairs
+
+    # A sweep of 9 images: each shares 60 features (copied with a little noise) with the next,
+    # the rest are random 128-byte descriptors, which pass the ratio test against each other only
+    # by rare chance.
+    rng = np.random.default_rng(3)
+    n, m = 9, 300
+    desc = [rng.integers(0, 256, (m, 128)) for _ in range(n)]
+    for k in range(n - 1):
+        desc[k + 1][:60] = np.clip(desc[k][-60:] + rng.integers(-3, 4, (60, 128)), 0, 255)
+    # The strongest features are the shared ones on one side and random ones besides: the screen
+    # must find the overlap among the strongest only.
+    resp = [rng.random(m) for _ in range(n)]
+    for k in range(n):
+        resp[k][:60] += 1.0
+        resp[k][-60:] += 1.0
+    feats = [_Features(d.astype(np.uint8), r) for d, r in zip(desc, resp)]
+    assert 2 * 60 < SCREEN_FEATURES < m
+    kept = screen_pairs(feats, candidate_pairs(n))
+    assert kept == [(k, k + 1) for k in range(n - 1)]
+    # The pairs asked about, and only them, in their order.
+    assert screen_pairs(feats, [(3, 4), (0, 5), (1, 2)]) == [(3, 4), (1, 2)]

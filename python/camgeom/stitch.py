@@ -35,6 +35,7 @@ from .errors import InvalidArgumentError
 __all__ = [
     "Alignment",
     "candidate_pairs",
+    "screen_pairs",
     "match_pairs",
     "read_matches",
     "save_alignment",
@@ -56,6 +57,19 @@ ALL_PAIRS_UP_TO = 20
 ORDER_WINDOW = 4
 #: A pair with fewer matches cannot give a homography (4 points) with any check left over.
 MIN_PAIR_MATCHES = 8
+#: With more candidate pairs than this many per image, the pairs are screened first (see
+#: ``screen_pairs``).
+SCREEN_ABOVE = 2
+#: Screening matches each image's this many strongest features with the other images'.
+SCREEN_FEATURES = 200
+#: A pair passes the screen with at least this many matches of its strongest features (pairs
+#: found verified on the test scenes had 8 or more; pairs that do not overlap reach up to
+#: about 30 by chance on 200 features, hence also ``SCREEN_PARTNERS``)...
+SCREEN_MATCHES = 6
+#: ... and when it is among the this many best-scoring pairs of one of its two images: a
+#: sweep or a turn overlaps with a few neighbours on each side, and the pairs matched in full
+#: grow as the images, not as their square.
+SCREEN_PARTNERS = 6
 
 
 def candidate_pairs(n: int, window: int | None = None) -> list[tuple[int, int]]:
@@ -75,25 +89,54 @@ def candidate_pairs(n: int, window: int | None = None) -> list[tuple[int, int]]:
     return sorted(pairs)
 
 
+def screen_pairs(features: Sequence[Any], pairs: Sequence[tuple[int, int]], *, ratio: float | None = None, threads: int | None = None) -> list[tuple[int, int]]:
+    """The pairs among ``pairs`` worth matching in full, a cheap global look at each: its images'
+    ``SCREEN_FEATURES`` strongest features (by SIFT response) are matched
+    (``camgeom.match_features``, ratio test, about (SCREEN_FEATURES / features)^2 of a full
+    match's work), and a pair is kept when it has at least ``SCREEN_MATCHES`` such matches and
+    is among the ``SCREEN_PARTNERS`` best-scoring pairs of one of its images. In input order."""
+    from . import match_features
+
+    strongest = []
+    for f in features:
+        order = np.argsort(-f.keypoints[:, 4], kind="stable")[:SCREEN_FEATURES]
+        strongest.append(np.ascontiguousarray(f.descriptors[order]))
+    score = {}
+    for i, j in pairs:
+        enough = len(strongest[i]) >= 2 and len(strongest[j]) >= 2
+        score[(i, j)] = len(match_features(strongest[i], strongest[j], ratio=ratio, threads=threads)) if enough else 0
+    best: set[tuple[int, int]] = set()
+    for v in {k for p in pairs for k in p}:
+        mine = sorted((p for p in pairs if v in p), key=lambda p: -score[p])
+        best.update(mine[:SCREEN_PARTNERS])
+    return [p for p in pairs if score[p] >= SCREEN_MATCHES and p in best]
+
+
 def match_pairs(
     images: Sequence[npt.ArrayLike],
     *,
     pairs: Sequence[tuple[int, int]] | None = None,
     window: int | None = None,
     max_features: int | None = None,
+    upsample: bool | None = None,
+    screen: bool | None = None,
     ratio: float | None = None,
     threads: int | None = None,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> list[Match]:
     """Correspondences between pairs of images from the images alone: SIFT features in each
-    (``camgeom.detect_features``), then each candidate pair's descriptors matched
+    (``camgeom.detect_features``; ``upsample=False`` leaves out SIFT's upsampled octave: a
+    third of the keypoints, detected about 3x and matched about 5x faster, at some cost in
+    accuracy: graf img1-img4 land within 1.57 px instead of 1.43), then each candidate pair's descriptors matched
     (``camgeom.match_features``: nearest neighbour with the ratio test). The matches are not
     verified here: ``camgeom.align_images`` fits and checks each pair's homography.
 
     ``pairs``: the pairs (i, j) to match; by default ``candidate_pairs(len(images), window)``.
-    ``progress(done, total, stage)`` is called after each image ('features') and each pair
-    ('match'). Returns (i, j, points_i, points_j) for every pair with at least
-    ``MIN_PAIR_MATCHES`` matches, i < j, points in pixels ((0, 0) = centre of the top-left pixel).
+    ``screen``: screen the pairs first (``screen_pairs``); by default when there are more than
+    ``SCREEN_ABOVE`` candidate pairs per image. ``progress(done, total, stage)`` is called after
+    each image ('features') and each pair ('match'). Returns (i, j, points_i, points_j) for every
+    pair with at least ``MIN_PAIR_MATCHES`` matches, i < j, points in pixels ((0, 0) = centre of
+    the top-left pixel).
     """
     from . import detect_features, match_features
 
@@ -106,9 +149,13 @@ def match_pairs(
             raise InvalidArgumentError(f"pairs: expected pairs of distinct image indices below {n}, got ({i}, {j})")
     features = []
     for k, im in enumerate(images):
-        features.append(detect_features(im, max_features=max_features, threads=threads))
+        features.append(detect_features(im, max_features=max_features, upsample=upsample, threads=threads))
         if progress:
             progress(k + 1, n, "features")
+    if screen is None:
+        screen = len(todo) > SCREEN_ABOVE * n
+    if screen:
+        todo = screen_pairs(features, todo, ratio=ratio, threads=threads)
     out: list[Match] = []
     for done, (i, j) in enumerate(todo, 1):
         a, b = (i, j) if i < j else (j, i)

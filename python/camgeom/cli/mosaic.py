@@ -179,7 +179,7 @@ def align(args: argparse.Namespace, names: list[str], paths: list[str], sizes: l
         matches = read_matches(args.matches, paths)
         stage(args, f"correspondences: {sum(len(m[2]) for m in matches)} matched pixels in {len(matches)} pairs of images, from {args.matches}")
     else:
-        stage(args, f"correspondences: from the images alone (SIFT features, matching {len(candidate_pairs(len(images)))} pairs)")
+        stage(args, f"correspondences: from the images alone (SIFT features, {len(candidate_pairs(len(images)))} candidate pairs)")
         matches = match_pairs(images, progress=None if args.quiet else progress_bar(sys.stderr))
         stage(args, f"correspondences: {sum(len(m[2]) for m in matches)} matches in {len(matches)} pairs of images")
     reference = None if args.reference is None else reference_index(args.reference, names)

@@ -47,23 +47,39 @@ impl LabelMap {
         (self.step as i64 - 1) / 2
     }
 
-    /// The bilinear weights and the four grid points around canvas pixel (x, y) (clamped).
-    fn around(&self, x: i64, y: i64) -> [(usize, f32); 4] {
-        let s = self.step as f32;
-        let off = self.off() as f32;
-        let gx = ((x as f32 - off) / s).clamp(0.0, (self.width - 1) as f32);
-        let gy = ((y as f32 - off) / s).clamp(0.0, (self.height - 1) as f32);
-        let (ax, ay) = (gx.floor() as usize, gy.floor() as usize);
-        let (bx, by) = ((ax + 1).min(self.width - 1), (ay + 1).min(self.height - 1));
-        let (fx, fy) = (gx - ax as f32, gy - ay as f32);
-        let w = self.width;
-        [(ay * w + ax, (1.0 - fx) * (1.0 - fy)), (ay * w + bx, fx * (1.0 - fy)), (by * w + ax, (1.0 - fx) * fy), (by * w + bx, fx * fy)]
+    /// How much of canvas pixel (x, y) image `image` owns: the bilinear interpolation of the
+    /// grid points' "taken from `image`" (grid indices clamped).
+    #[cfg(test)]
+    pub fn share(&self, image: usize, x: i64, y: i64) -> f32 {
+        let mut out = [0.0];
+        self.share_row(image, x, y, &[true], &mut out);
+        out[0]
     }
 
-    /// How much of canvas pixel (x, y) image `image` owns: the bilinear interpolation of the
-    /// grid points' "taken from `image`".
-    pub fn share(&self, image: usize, x: i64, y: i64) -> f32 {
-        self.around(x, y).iter().map(|&(k, w)| if self.labels[k] == image as u32 { w } else { 0.0 }).sum()
+    /// [`Self::share`] of canvas pixels x0 .. x0 + out.len() of row y where `mask` holds (0
+    /// elsewhere), with the row's grid rows and weights found once.
+    pub fn share_row(&self, image: usize, x0: i64, y: i64, mask: &[bool], out: &mut [f32]) {
+        let s = self.step as f32;
+        let off = self.off() as f32;
+        let gy = ((y as f32 - off) / s).clamp(0.0, (self.height - 1) as f32);
+        let ay = gy.floor() as usize;
+        let by = (ay + 1).min(self.height - 1);
+        let fy = gy - ay as f32;
+        let w = self.width;
+        let (top, bottom) = (&self.labels[ay * w..(ay + 1) * w], &self.labels[by * w..(by + 1) * w]);
+        let id = image as u32;
+        for (k, (o, &m)) in out.iter_mut().zip(mask).enumerate() {
+            if !m {
+                *o = 0.0;
+                continue;
+            }
+            let gx = (((x0 + k as i64) as f32 - off) / s).clamp(0.0, (w - 1) as f32);
+            let ax = gx.floor() as usize;
+            let bx = (ax + 1).min(w - 1);
+            let fx = gx - ax as f32;
+            let is = |v: u32| (v == id) as u8 as f32;
+            *o = (1.0 - fy) * ((1.0 - fx) * is(top[ax]) + fx * is(top[bx])) + fy * ((1.0 - fx) * is(bottom[ax]) + fx * is(bottom[bx]));
+        }
     }
 }
 

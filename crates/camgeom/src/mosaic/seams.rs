@@ -86,7 +86,7 @@ impl SeamPlan {
 }
 
 /// Soft ownership from a label map, the distance seam where it leaves a covered pixel to no
-/// covering image.
+/// covering image. Every pass runs over rows in parallel.
 fn label_ownership<T: Sync>(map: &LabelMap, layers: &[Layer<T>]) -> Ownership {
     let mut shares: Vec<Vec<f32>> = layers
         .par_iter()
@@ -94,38 +94,39 @@ fn label_ownership<T: Sync>(map: &LabelMap, layers: &[Layer<T>]) -> Ownership {
             let w = l.area.width();
             let mut v = vec![0f32; l.area.pixels()];
             v.par_chunks_mut(w.max(1)).enumerate().for_each(|(r, row)| {
-                let y = l.area.y0 + r as i64;
-                for (k, o) in row.iter_mut().enumerate() {
-                    if l.samples.mask[r * w + k] {
-                        *o = map.share(l.image, l.area.x0 + k as i64, y);
-                    }
-                }
+                map.share_row(l.image, l.area.x0, l.area.y0 + r as i64, &l.samples.mask[r * w..(r + 1) * w], row);
             });
             v
         })
         .collect();
     let Ownership::Owner { hull, owner } = distance_ownership(layers) else { unreachable!("distance ownership") };
-    let hw = hull.width();
+    let hw = hull.width().max(1);
+    // The hull pixels some covering image owns a share of.
     let mut owned = vec![false; hull.pixels()];
-    for (l, sh) in layers.iter().zip(&shares) {
-        let lw = l.area.width();
-        for (k, &v) in sh.iter().enumerate() {
-            if v > 0.0 {
-                let (x, y) = (l.area.x0 + (k % lw) as i64, l.area.y0 + (k / lw) as i64);
-                owned[(y - hull.y0) as usize * hw + (x - hull.x0) as usize] = true;
+    owned.par_chunks_mut(hw).enumerate().for_each(|(r, orow)| {
+        let y = hull.y0 + r as i64;
+        for (l, sh) in layers.iter().zip(&shares) {
+            if y < l.area.y0 || y >= l.area.y1 {
+                continue;
+            }
+            let lw = l.area.width();
+            let off = (l.area.x0 - hull.x0) as usize;
+            for (o, &v) in orow[off..off + lw].iter_mut().zip(&sh[(y - l.area.y0) as usize * lw..][..lw]) {
+                *o |= v > 0.0;
             }
         }
-    }
-    for (li, (l, sh)) in layers.iter().zip(shares.iter_mut()).enumerate() {
+    });
+    shares.par_iter_mut().zip(layers).enumerate().for_each(|(li, (sh, l))| {
         let lw = l.area.width();
-        for (k, v) in sh.iter_mut().enumerate() {
-            let (x, y) = (l.area.x0 + (k % lw) as i64, l.area.y0 + (k / lw) as i64);
-            let h = (y - hull.y0) as usize * hw + (x - hull.x0) as usize;
-            if !owned[h] && owner[h] == li as u32 {
-                *v = 1.0;
+        sh.par_chunks_mut(lw.max(1)).enumerate().for_each(|(r, srow)| {
+            let h0 = (l.area.y0 + r as i64 - hull.y0) as usize * hw + (l.area.x0 - hull.x0) as usize;
+            for ((v, &o), &w) in srow.iter_mut().zip(&owned[h0..h0 + lw]).zip(&owner[h0..h0 + lw]) {
+                if !o && w == li as u32 {
+                    *v = 1.0;
+                }
             }
-        }
-    }
+        });
+    });
     Ownership::Shares { areas: layers.iter().map(|l| l.area).collect(), shares }
 }
 
