@@ -187,6 +187,38 @@ def test_bad_input_is_a_typed_error():
         cg.Renderer(cam, (64, 48), shading="phong")
     with pytest.raises(cg.InvalidArgumentError, match="texture"):
         cg.Mesh.textured_plane(np.zeros((4, 4), np.float32), (1.0, 1.0))
+    with pytest.raises(cg.InvalidArgumentError, match="outputs"):
+        cg.Renderer(cam, (64, 48), outputs=("color", "uv"))
+    with pytest.raises(cg.InvalidArgumentError, match="color_dtype"):
+        cg.Renderer(cam, (64, 48), color_dtype="float16")
+    with pytest.raises(cg.InvalidArgumentError, match="outputs"):
+        render(cg.Mesh.box([0.0, 0, 0], [1.0, 1, 1]), cam, (64, 48), outputs=("depth",)).image
+
+
+def test_outputs_left_out_are_none_and_8_bit_colour_is_the_float_colour_rounded(rng):
+    # A textured plane (the warp path, with minified and border pixels shaded one by one) and a
+    # lit sphere with a point in front (the general path): each output asked for alone, and
+    # 8-bit colour, against the default rendering.
+    tex = _texture(rng)
+    plane = cg.Mesh.textured_plane(tex, (160.0, 120.0))
+    plane_cam = cg.PinholeCamera(cg.Intrinsics(500.0, 500.0, 159.5, 119.5), cam_from_world=_pose([-40.0, 260.0, -90.0]))
+    sphere_cam = cg.PinholeCamera(cg.Intrinsics(300.0, 300.0, 159.5, 119.5), cam_from_world=_pose([0.3, -0.4, -3.0], (0.0, 0.0, 0.0)))
+    dot = cg.PointSet([[0.0, 0.0, -1.1]], size=4.0)
+    cases = [("plane", plane, plane_cam, {"shading": "flat"}), ("sphere", [cg.Mesh.sphere([0.0, 0, 0], 1.0), dot], sphere_cam, {})]
+    for name, scene, cam, opts in cases:
+        full = render(scene, cam, (320, 240), normals=True, **opts)
+        assert full.color.dtype == np.float32 and full.mask.sum() > 0.2 * full.mask.size, name
+        for field in ("color", "depth", "triangle_id", "normals"):
+            one = render(scene, cam, (320, 240), outputs=(field,), **opts)
+            for other in ("color", "depth", "triangle_id", "normals"):
+                assert (getattr(one, other) is None) == (other != field), (name, field, other)
+            np.testing.assert_array_equal(getattr(one, field), getattr(full, field), err_msg=f"{name} {field}")
+        u8 = render(scene, cam, (320, 240), color_dtype="uint8", **opts)
+        assert u8.color.dtype == np.uint8 and u8.color.shape == (240, 320, 4)
+        np.testing.assert_array_equal(u8.color, full.rgba, err_msg=name)
+        np.testing.assert_array_equal(u8.image, full.image, err_msg=name)
+        np.testing.assert_array_equal(u8.mask, full.mask, err_msg=name)
+        np.testing.assert_array_equal(u8.depth, full.depth, err_msg=name)
 
 
 def _cli(*args):

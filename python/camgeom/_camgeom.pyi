@@ -1092,10 +1092,17 @@ class Renderer:
         background: ArrayLike | None = None,
         near: float | None = None,
         normals: bool | None = None,
+        outputs: Sequence[Literal["color", "depth", "triangle_id", "normals"]] | None = None,
+        color_dtype: Literal["float32", "uint8"] | None = None,
     ) -> Renderer: ...
     def render(
         self, scene: _SceneItem | Sequence[_SceneItem], *, cam_from_world: Rigid3 | None = None
-    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.int32], npt.NDArray[np.float32] | None]: ...
+    ) -> tuple[
+        npt.NDArray[np.float32] | npt.NDArray[np.uint8] | None,
+        npt.NDArray[np.float32] | None,
+        npt.NDArray[np.int32] | None,
+        npt.NDArray[np.float32] | None,
+    ]: ...
     @property
     def size(self) -> tuple[int, int]: ...
     @property

@@ -45,32 +45,40 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Rendering:
-    """One rendered image: ``color`` (H, W, 4) float32 RGBA in [0, 1], ``depth`` (H, W) float32
-    camera Z (NaN where empty), ``triangle_id`` (H, W) int32 (-1 where no triangle), ``normals``
-    (H, W, 3) float32 world-frame unit normals or None."""
+    """One rendered image: ``color`` (H, W, 4) RGBA, float32 in [0, 1] (uint8 round(255 c) with
+    ``color_dtype="uint8"``), ``depth`` (H, W) float32 camera Z (NaN where empty),
+    ``triangle_id`` (H, W) int32 (-1 where no triangle), ``normals`` (H, W, 3) float32
+    world-frame unit normals; each None where the renderer's ``outputs`` leave it out (normals
+    by default)."""
 
-    color: npt.NDArray[np.float32]
-    depth: npt.NDArray[np.float32]
-    triangle_id: npt.NDArray[np.int32]
+    color: npt.NDArray[np.float32] | npt.NDArray[np.uint8] | None
+    depth: npt.NDArray[np.float32] | None
+    triangle_id: npt.NDArray[np.int32] | None
     normals: npt.NDArray[np.float32] | None
+
+    def _color(self) -> npt.NDArray[np.float32] | npt.NDArray[np.uint8]:
+        if self.color is None:
+            raise InvalidArgumentError("outputs: this rendering has no colour (rendered without 'color' in outputs)")
+        return self.color
 
     @property
     def image(self) -> npt.NDArray[np.uint8]:
         """The colour as 8-bit RGB, rounded to nearest."""
-        return _to_u8(self.color[..., :3])
+        return self.rgba[..., :3]
 
     @property
     def rgba(self) -> npt.NDArray[np.uint8]:
         """The colour as 8-bit RGBA (alpha = coverage)."""
-        return _to_u8(self.color)
+        c = self._color()
+        return c if c.dtype == np.uint8 else _to_u8(c)
 
     @property
     def mask(self) -> npt.NDArray[np.bool_]:
         """Where something is drawn (alpha > 0)."""
-        return self.color[..., 3] > 0
+        return self._color()[..., 3] > 0
 
 
-def _to_u8(a: npt.NDArray[np.float32]) -> npt.NDArray[np.uint8]:
+def _to_u8(a: npt.NDArray[np.floating[Any]]) -> npt.NDArray[np.uint8]:
     return np.clip(a * np.float32(255.0) + np.float32(0.5), 0, 255).astype(np.uint8)
 
 
@@ -82,7 +90,8 @@ def render(scene: SceneLike, camera: Any, size: tuple[int, int], *, cam_from_wor
     """Draw ``scene`` (a Mesh, PointSet, LineSet or a list of them) through ``camera`` (a
     PinholeCamera, ChapterCamera, WeakPerspectiveCamera, OrthographicCamera or AffineCamera) into
     a ``size`` = (width, height) image. ``options`` are those of ``Renderer``: shading ("flat" or
-    "lambert"), ambient, light, cull_back_faces, supersample, background, near, normals."""
+    "lambert"), ambient, light, cull_back_faces, supersample, background, near, normals, outputs
+    (the buffers computed), color_dtype ("float32" or "uint8")."""
     return _wrap(Renderer(camera, size, **options).render(scene, cam_from_world=cam_from_world))
 
 
@@ -202,7 +211,7 @@ def checkerboard_photo(
     ix = np.clip(np.round(px[:, 0]).astype(int), 0, w - 1)
     iy = np.clip(np.round(px[:, 1]).astype(int), 0, h - 1)
     visible = inside & (out.triangle_id[iy, ix] >= 0)
-    gray = _to_u8(out.color[..., :3].mean(axis=2))
+    gray = _to_u8(out._color()[..., :3].mean(axis=2))
     return gray, np.where(visible[:, None], px, np.nan), visible
 
 

@@ -9,7 +9,8 @@ use camgeom::camera::PinholeCamera;
 use camgeom::models::{self as core_models, AffineCamera, OrthographicCamera, WeakPerspectiveCamera};
 use camgeom::pose::Rigid3;
 use camgeom::render::{
-    io, paths, scenes, AffineRenderCamera, LineSet, Mesh, PointSet, RenderCamera, RenderOptions, Renderer, Scene, Shading, Texture, Wrap,
+    io, paths, scenes, AffineRenderCamera, ColorFormat, LineSet, Mesh, Outputs, PointSet, RenderCamera, RenderOptions, Renderer, Scene,
+    Shading, Texture, Wrap,
 };
 use nalgebra::{Matrix2x3, Vector2};
 use numpy::{PyArray1, PyArrayMethods};
@@ -378,8 +379,12 @@ fn scene_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Scene> {
 /// A renderer for one camera and image size; the camera's rays are computed once and reused by
 /// every ``render`` call (a sequence of poses, an orbit). ``Renderer(camera, size, *, shading=
 /// "lambert", ambient=0.25, light=None, cull_back_faces=False, supersample=1, background=(0, 0,
-/// 0), near=0.0, normals=False)``: ``size`` = (width, height); ``light`` a world direction towards
-/// the light (None: a headlight); ``supersample`` odd (1, 3, 5, 7) samples per pixel side.
+/// 0), near=0.0, normals=False, outputs=("color", "depth", "triangle_id"), color_dtype=
+/// "float32")``: ``size`` = (width, height); ``light`` a world direction towards the light (None: a
+/// headlight); ``supersample`` odd (1, 3, 5, 7) samples per pixel side; ``outputs`` the buffers
+/// computed (any of "color", "depth", "triangle_id", "normals"; ``normals=True`` adds normals),
+/// the others are not computed at all; ``color_dtype`` "uint8" for 8-bit colour (round(255 c) of
+/// the float32 colour, exactly; a texture seen at full resolution goes straight to the output).
 #[pyclass(name = "Renderer", module = "camgeom._camgeom", frozen)]
 pub struct PyRenderer(Renderer<BoxCamera>);
 
@@ -394,8 +399,40 @@ fn options(
     background: Option<&Bound<'_, PyAny>>,
     near: Option<f64>,
     normals: Option<bool>,
+    outputs: Option<Vec<String>>,
+    color_dtype: Option<&str>,
 ) -> PyResult<RenderOptions> {
     let d = RenderOptions::default();
+    let mut out = match outputs {
+        None => d.outputs,
+        Some(names) => {
+            let mut o = Outputs::none();
+            for name in &names {
+                match name.as_str() {
+                    "color" => o.color = true,
+                    "depth" => o.depth = true,
+                    "triangle_id" => o.triangle_id = true,
+                    "normals" => o.normals = true,
+                    _ => {
+                        return Err(invalid(
+                            py,
+                            "outputs",
+                            format!("expected names among 'color', 'depth', 'triangle_id', 'normals', got {name:?}"),
+                        ))
+                    }
+                }
+            }
+            o
+        }
+    };
+    // `normals=True` adds normals to the outputs (it predates them).
+    out.normals |= normals.unwrap_or(false);
+    let color_format = match color_dtype {
+        None => d.color_format,
+        Some("float32") => ColorFormat::Float32,
+        Some("uint8") => ColorFormat::U8,
+        Some(s) => return Err(invalid(py, "color_dtype", format!("expected 'float32' or 'uint8', got {s:?}"))),
+    };
     let default_ambient = match d.shading {
         Shading::Lambert { ambient } => ambient,
         Shading::Flat => 0.25,
@@ -418,14 +455,15 @@ fn options(
         supersample: supersample.unwrap_or(d.supersample),
         background: rgb_arg(background, "background", d.background)?,
         near: near.unwrap_or(d.near),
-        normals: normals.unwrap_or(d.normals),
+        outputs: out,
+        color_format,
     })
 }
 
 #[pymethods]
 impl PyRenderer {
     #[new]
-    #[pyo3(signature = (camera, size, *, shading = None, ambient = None, light = None, cull_back_faces = None, supersample = None, background = None, near = None, normals = None))]
+    #[pyo3(signature = (camera, size, *, shading = None, ambient = None, light = None, cull_back_faces = None, supersample = None, background = None, near = None, normals = None, outputs = None, color_dtype = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -439,19 +477,22 @@ impl PyRenderer {
         background: Option<&Bound<'_, PyAny>>,
         near: Option<f64>,
         normals: Option<bool>,
+        outputs: Option<Vec<String>>,
+        color_dtype: Option<&str>,
     ) -> PyResult<Self> {
         let supersample = supersample.map(|v| v.0);
         let cam = camera_arg(py, camera)?;
         let (w, h) = crate::warp::size_arg(py, size)?;
-        let opts = options(py, shading, ambient, light, cull_back_faces, supersample, background, near, normals)?;
+        let opts = options(py, shading, ambient, light, cull_back_faces, supersample, background, near, normals, outputs, color_dtype)?;
         Ok(PyRenderer(py.detach(|| Renderer::new(cam, w, h, opts)).py_err(py)?))
     }
 
     /// Draw ``scene`` (a Mesh, PointSet, LineSet or a sequence of them) with the camera at
     /// ``cam_from_world`` (a Rigid3; default: the camera's own pose). Returns (color (H, W, 4)
-    /// float32 RGBA in [0, 1], alpha the covered fraction; depth (H, W) float32 camera Z, NaN
-    /// where empty; triangle_id (H, W) int32, -1 where no triangle; normals (H, W, 3) float32 in
-    /// the world frame, or None without ``normals=True``).
+    /// float32 RGBA in [0, 1], alpha the covered fraction, or uint8 round(255 c) with
+    /// ``color_dtype="uint8"``; depth (H, W) float32 camera Z, NaN where empty; triangle_id (H, W)
+    /// int32, -1 where no triangle; normals (H, W, 3) float32 in the world frame), each None
+    /// where ``outputs`` leaves it out (normals: by default).
     #[pyo3(signature = (scene, *, cam_from_world = None))]
     fn render<'py>(
         &self,
@@ -466,9 +507,15 @@ impl PyRenderer {
         };
         let r = py.detach(|| self.0.render(&scene, pose.as_ref())).py_err(py)?;
         let (w, h) = (r.width, r.height);
-        let color = PyArray1::from_vec(py, r.color.into_flattened()).reshape([h, w, 4])?.into_any();
-        let depth = PyArray1::from_vec(py, r.depth).reshape([h, w])?.into_any();
-        let ids = PyArray1::from_vec(py, r.triangle_id).reshape([h, w])?.into_any();
+        let out = self.0.options().outputs;
+        let none = || py.None().into_bound(py);
+        let color = match (out.color, self.0.options().color_format) {
+            (false, _) => none(),
+            (true, ColorFormat::Float32) => PyArray1::from_vec(py, r.color.into_flattened()).reshape([h, w, 4])?.into_any(),
+            (true, ColorFormat::U8) => PyArray1::from_vec(py, r.rgba8.into_flattened()).reshape([h, w, 4])?.into_any(),
+        };
+        let depth = if out.depth { PyArray1::from_vec(py, r.depth).reshape([h, w])?.into_any() } else { none() };
+        let ids = if out.triangle_id { PyArray1::from_vec(py, r.triangle_id).reshape([h, w])?.into_any() } else { none() };
         let normals = match r.normals {
             Some(n) => PyArray1::from_vec(py, n.into_flattened()).reshape([h, w, 3])?.into_any(),
             None => py.None().into_bound(py),

@@ -121,7 +121,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         size = size or (800, 600)
         cam, centre = _framing_camera(vertices, size)
-    opts = dict(shading=args.shading, supersample=args.supersample, cull_back_faces=args.cull_back_faces)
+    # Only what is written: 8-bit colour (the PNG's own rounding of the float colour), and depth
+    # with --depth.
+    outputs = ("color", "depth") if args.depth else ("color",)
+    opts = dict(shading=args.shading, supersample=args.supersample, cull_back_faces=args.cull_back_faces, outputs=outputs, color_dtype="uint8")
     out = Path(args.output)
 
     def say(msg: str) -> None:

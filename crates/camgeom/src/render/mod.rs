@@ -90,8 +90,43 @@ pub struct RenderOptions {
     /// Nearest distance drawn along the ray, for central cameras (parallel cameras project every
     /// point, as the chapter's orthographic, weak-perspective and affine models do).
     pub near: f64,
-    /// Whether to output normals.
+    /// Which buffers to compute: the others are not computed at all (and come back empty).
+    pub outputs: Outputs,
+    /// The sample type of the colour output.
+    pub color_format: ColorFormat,
+}
+
+/// The buffers a rendering computes. Leaving out what a caller does not read saves its per-pixel
+/// work and its memory traffic (colour is 16 bytes a pixel in float32).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Outputs {
+    pub color: bool,
+    pub depth: bool,
+    pub triangle_id: bool,
     pub normals: bool,
+}
+
+impl Default for Outputs {
+    fn default() -> Self {
+        Outputs { color: true, depth: true, triangle_id: true, normals: false }
+    }
+}
+
+impl Outputs {
+    /// No buffer (to name the few wanted: `Outputs { depth: true, ..Outputs::none() }`).
+    pub fn none() -> Self {
+        Outputs { color: false, depth: false, triangle_id: false, normals: false }
+    }
+}
+
+/// How the colour output is stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ColorFormat {
+    /// RGBA float32 in [0, 1] ([`Rendered::color`]).
+    Float32,
+    /// RGBA 8-bit, each channel round(255 c) of the float32 colour, exactly ([`Rendered::rgba8`]);
+    /// a texture seen at full resolution goes straight from its texels to the output.
+    U8,
 }
 
 impl Default for RenderOptions {
@@ -103,7 +138,8 @@ impl Default for RenderOptions {
             supersample: 1,
             background: [0.0; 3],
             near: 0.0,
-            normals: false,
+            outputs: Outputs::default(),
+            color_format: ColorFormat::Float32,
         }
     }
 }
@@ -130,31 +166,45 @@ impl RenderOptions {
     }
 }
 
-/// A rendered image: every buffer row-major, `width * height` entries.
+/// A rendered image: every buffer row-major, `width * height` entries, or empty where
+/// [`RenderOptions::outputs`] leaves it out.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rendered {
     pub width: usize,
     pub height: usize,
-    /// RGBA in [0, 1]; alpha = covered fraction (1 where a surface covers every sample).
+    /// RGBA in [0, 1]; alpha = covered fraction (1 where a surface covers every sample). With
+    /// [`ColorFormat::Float32`] only.
     pub color: Vec<[f32; 4]>,
+    /// The same colour in 8 bits ([`quantise`] of it). With [`ColorFormat::U8`] only.
+    pub rgba8: Vec<[u8; 4]>,
     /// Camera-frame Z of the surface seen at the pixel centre; NaN where none.
     pub depth: Vec<f32>,
     /// The triangle seen at the pixel centre (over all meshes, in order); -1 where none (or where
     /// a point or line is in front).
     pub triangle_id: Vec<i32>,
     /// Unit normals in the world frame (interpolated vertex normals where the mesh has them);
-    /// NaN where no triangle is seen. Only with [`RenderOptions::normals`].
+    /// NaN where no triangle is seen. Only with [`Outputs::normals`].
     pub normals: Option<Vec<[f32; 3]>>,
 }
 
+/// A colour channel in [0, 1] as 8 bits, rounded to nearest (the U8 colour format).
+#[inline(always)]
+pub fn quantise(v: f32) -> u8 {
+    (v * 255.0 + 0.5).clamp(0.0, 255.0) as u8
+}
+
 impl Rendered {
-    /// The colour as 8-bit RGB (or RGBA with `alpha`), rounded to nearest.
+    /// The colour as 8-bit RGB (or RGBA with `alpha`), rounded to nearest (empty without a
+    /// colour output).
     pub fn color_u8(&self, alpha: bool) -> Vec<u8> {
         let c = if alpha { 4 } else { 3 };
+        if !self.rgba8.is_empty() {
+            return self.rgba8.iter().flat_map(|p| p[..c].to_vec()).collect();
+        }
         let mut out = Vec::with_capacity(self.color.len() * c);
         for p in &self.color {
             for v in &p[..c] {
-                out.push((v * 255.0 + 0.5).clamp(0.0, 255.0) as u8);
+                out.push(quantise(*v));
             }
         }
         out
@@ -263,7 +313,22 @@ impl<C: RenderCamera> Renderer<C> {
         let near = if model == RayModel::Central { self.options.near } else { f64::NEG_INFINITY };
         raster::visibility(&self.grid, &sc.verts_cam, &sc.setups, near, self.isa, &mut sc.ids);
         let overlays = !scene.points.is_empty() || !scene.lines.is_empty();
-        let mut frame = shade::shade(&self.grid, scene, &offsets, &sc.setups, &sc.ids, &pose, &self.options, overlays);
+        let out = self.options.outputs;
+        let u8_color = self.options.color_format == ColorFormat::U8;
+        // Points and lines draw over every buffer of the frame, and supersampled colour is an
+        // average: those are drawn in full and trimmed to the outputs afterwards.
+        let want = if overlays || self.grid.supersample != 1 {
+            shade::Want { color: Some(ColorFormat::Float32), depth: true, ids: true, normals: out.normals, keys: overlays }
+        } else {
+            shade::Want {
+                color: out.color.then_some(self.options.color_format),
+                depth: out.depth,
+                ids: out.triangle_id,
+                normals: out.normals,
+                keys: false,
+            }
+        };
+        let mut frame = shade::shade(&self.grid, scene, &offsets, &sc.setups, &sc.ids, &pose, &self.options, want);
         let ov = overlay::Overlay { camera: &self.camera, pose: &flat, model, width: self.grid.width, height: self.grid.height, near };
         for p in &scene.points {
             ov.points(p, &mut frame);
@@ -271,13 +336,26 @@ impl<C: RenderCamera> Renderer<C> {
         for l in &scene.lines {
             ov.lines(l, &mut frame);
         }
+        if !out.color {
+            frame.color = Vec::new();
+        } else if u8_color && frame.rgba8.is_empty() {
+            frame.rgba8 = frame.color.par_iter().map(|c| c.map(quantise)).collect();
+            frame.color = Vec::new();
+        }
+        if !out.depth {
+            frame.depth = Vec::new();
+        }
+        if !out.triangle_id {
+            frame.ids = Vec::new();
+        }
         Ok(Rendered {
             width: frame.width,
             height: frame.height,
             color: frame.color,
+            rgba8: frame.rgba8,
             depth: frame.depth,
             triangle_id: frame.ids,
-            normals: self.options.normals.then_some(frame.normals),
+            normals: out.normals.then_some(frame.normals),
         })
     }
 }

@@ -28,6 +28,7 @@ pub(crate) struct PlaneColors {
     /// Texture size minus one: the largest texel coordinate whose bilinear taps stay inside.
     max: [f64; 2],
     width: usize,
+    opaque: bool,
 }
 
 impl PlaneColors {
@@ -35,24 +36,55 @@ impl PlaneColors {
     /// with every bilinear tap inside the texture.
     #[inline]
     pub fn color(&self, x: usize, y: usize) -> Option<[f32; 3]> {
+        if !self.valid(x, y) {
+            return None;
+        }
+        let p = &self.rgba[(y * self.width + x) * 4..][..3];
+        Some([0, 1, 2].map(|k| p[k] as f32 / 255.0))
+    }
+
+    /// The warped texture as the RGBA buffer it is (without a copy), if its allocation allows
+    /// it; [`color`](Self::color) has no colours after that.
+    pub fn take_rgba8(&mut self) -> Option<Vec<[u8; 4]>> {
+        if !self.rgba.len().is_multiple_of(4) || !self.rgba.capacity().is_multiple_of(4) {
+            return None;
+        }
+        let mut v = std::mem::ManuallyDrop::new(std::mem::take(&mut self.rgba));
+        // SAFETY: [u8; 4] has the alignment of u8 and four times its size, and the length and
+        // capacity are multiples of 4: the same allocation, read as whole pixels.
+        Some(unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<[u8; 4]>(), v.len() / 4, v.capacity() / 4) })
+    }
+
+    /// Whether the per-sample lookup at sample (x, y) would sample level 0 with every bilinear
+    /// tap inside the texture (then the warped texture is that lookup).
+    #[inline(always)]
+    pub fn valid(&self, x: usize, y: usize) -> bool {
         let (xf, yf) = (x as f64, y as f64);
         let t = &self.t;
         let iw = 1.0 / (t[2][0] * xf + t[2][1] * yf + t[2][2]);
         let tx = (t[0][0] * xf + t[0][1] * yf + t[0][2]) * iw;
         let ty = (t[1][0] * xf + t[1][1] * yf + t[1][2]) * iw;
-        if !(tx >= 0.0 && ty >= 0.0 && tx <= self.max[0] && ty <= self.max[1]) {
-            return None;
-        }
+        let inside = (tx >= 0.0) & (ty >= 0.0) & (tx <= self.max[0]) & (ty <= self.max[1]);
         // The footprint (texels per sample step, the larger of the two steps) as the shading
         // measures it: the derivative of the homography, |d(tx, ty)| w per step.
         let (dx0, dy0) = (t[0][0] - tx * t[2][0], t[1][0] - ty * t[2][0]);
         let (dx1, dy1) = (t[0][1] - tx * t[2][1], t[1][1] - ty * t[2][1]);
         let rho2w2 = (dx0 * dx0 + dy0 * dy0).max(dx1 * dx1 + dy1 * dy1);
-        if !(rho2w2 * iw * iw <= 1.0) {
-            return None;
+        // Without branches, so that a row's tests run in vector lanes.
+        inside & (rho2w2 * iw * iw <= 1.0)
+    }
+
+    /// [`valid`](Self::valid) for the samples 0..out.len() of row `y`.
+    pub fn valid_row(&self, y: usize, out: &mut [bool]) {
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = self.valid(x, y);
         }
-        let p = &self.rgba[(y * self.width + x) * 4..][..3];
-        Some([0, 1, 2].map(|k| p[k] as f32 / 255.0))
+    }
+
+    /// Whether every texel is opaque: then the warped texture's alpha is already the coverage
+    /// (1) wherever it is valid.
+    pub fn opaque(&self) -> bool {
+        self.opaque
     }
 }
 
@@ -104,5 +136,6 @@ pub(crate) fn plane_colors(grid: &SampleGrid, scene: &Scene, setups: &[Option<Tr
         t: [0, 1, 2].map(|r| [0, 1, 2].map(|c| t[(r, c)])),
         max: [tw - 1.0, th - 1.0],
         width: l.size[0],
+        opaque: tex.opaque(),
     })
 }

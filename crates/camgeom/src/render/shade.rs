@@ -14,7 +14,7 @@ use super::grid::{dot, Binned, Lattice, Layout, SampleGrid};
 use super::mesh::{Mesh, Scene};
 use super::raster::{cross, SharedMut, TriSetup};
 use super::texture::Texture;
-use super::{RenderOptions, Shading};
+use super::{quantise, ColorFormat, RenderOptions, Shading};
 use crate::pose::Rigid3;
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
@@ -35,12 +35,23 @@ impl Sample {
     }
 }
 
-/// The output buffers of a rendering, row-major. `keys` (the depth key of each pixel, for the
-/// depth test of points and lines) and `normals` are empty when not needed.
+/// Which buffers the shading fills (see [`Want`]'s fields), the others left empty.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Want {
+    pub color: Option<ColorFormat>,
+    pub depth: bool,
+    pub ids: bool,
+    pub normals: bool,
+    /// The depth key of each pixel, for the depth test of points and lines.
+    pub keys: bool,
+}
+
+/// The output buffers of a rendering, row-major; those not wanted are empty.
 pub(crate) struct Frame {
     pub width: usize,
     pub height: usize,
     pub color: Vec<[f32; 4]>,
+    pub rgba8: Vec<[u8; 4]>,
     pub depth: Vec<f32>,
     pub ids: Vec<i32>,
     pub normals: Vec<[f32; 3]>,
@@ -100,6 +111,8 @@ struct Ctx<'a> {
     opts: &'a RenderOptions,
     /// The light direction in the world frame (towards the light), or `None` for a headlight.
     light: Option<[f64; 3]>,
+    /// Whether the colour is wanted (else only depth, id and normal are computed).
+    color: bool,
     need_normal: bool,
     /// Whether the depth keys are needed.
     keys: bool,
@@ -187,6 +200,7 @@ impl Ctx<'_> {
         let tri = &mesh.triangles[local];
         let b = [e[0] * inv, e[1] * inv, e[2] * inv];
         let mut color = match (color, mesh.paint) {
+            _ if !self.color => [0.0; 3],
             (Some(c), _) => c,
             (None, Paint::Plain(c)) => c,
             (None, Paint::Vertex(cs)) => {
@@ -199,7 +213,7 @@ impl Ctx<'_> {
         let mut normal = [f32::NAN; 3];
         if self.need_normal {
             let n = self.normal(mesh, tri, &b);
-            if let Shading::Lambert { ambient } = self.opts.shading {
+            if let (Shading::Lambert { ambient }, true) = (self.opts.shading, self.color) {
                 let f = self.lambert(&n, ambient, x, y, &d);
                 color = color.map(|c| c * f);
             }
@@ -323,9 +337,9 @@ fn uninit<T>(n: usize) -> Vec<T> {
     Vec::with_capacity(n)
 }
 
-/// The spare capacity of `v`, shared by the rows writing it.
+/// The entries of `v`'s allocation (initialised or not), shared by the rows writing them.
 fn spare<T>(v: &mut Vec<T>) -> SharedMut<MaybeUninit<T>> {
-    SharedMut(v.spare_capacity_mut().as_mut_ptr())
+    SharedMut(v.as_mut_ptr().cast())
 }
 
 /// Row `y` of `w` entries of a buffer.
@@ -338,7 +352,8 @@ unsafe fn row_of<T>(p: &SharedMut<MaybeUninit<T>>, y: usize, w: usize) -> &mut [
 }
 
 /// Shade every sample and reduce each pixel's samples: colour and coverage averaged; depth,
-/// key, triangle id and normal of the centre sample.
+/// key, triangle id and normal of the centre sample. Only the buffers of `want` are filled (with
+/// supersampling: colour in float32).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn shade(
     grid: &SampleGrid,
@@ -348,10 +363,13 @@ pub(crate) fn shade(
     ids: &[u32],
     pose: &Rigid3,
     opts: &RenderOptions,
-    with_keys: bool,
+    want: Want,
 ) -> Frame {
     let s = grid.supersample;
     let (w, h) = (grid.width, grid.height);
+    let color8 = want.color == Some(ColorFormat::U8);
+    let color32 = want.color == Some(ColorFormat::Float32);
+    debug_assert!(s == 1 || !color8, "supersampled colour is averaged in float32");
     let ctx = Ctx {
         samples: match &grid.layout {
             Layout::Lattice(l) => Samples::Lattice(l),
@@ -366,39 +384,97 @@ pub(crate) fn shade(
         pose,
         opts,
         light: opts.light.map(normalise),
-        need_normal: opts.normals || matches!(opts.shading, Shading::Lambert { .. }),
-        keys: with_keys,
+        color: want.color.is_some(),
+        need_normal: want.normals || (want.color.is_some() && matches!(opts.shading, Shading::Lambert { .. })),
+        keys: want.keys,
     };
-    let plane = super::plane::plane_colors(grid, scene, setups, opts);
+    let mut plane = want.color.and_then(|_| super::plane::plane_colors(grid, scene, setups, opts));
     let n = w * h;
     let empty = Sample::empty(opts.background);
-    let mut color: Vec<[f32; 4]> = uninit(n);
-    let mut depth: Vec<f32> = uninit(n);
-    let mut idsv: Vec<i32> = uninit(n);
-    let mut normals: Vec<[f32; 3]> = uninit(if opts.normals { n } else { 0 });
-    let mut keys: Vec<f64> = uninit(if with_keys { n } else { 0 });
-    let (pc, pd, pi, pn, pk) = (spare(&mut color), spare(&mut depth), spare(&mut idsv), spare(&mut normals), spare(&mut keys));
+    let empty8 = empty.color.map(quantise);
+    let only = |on: bool| if on { n } else { 0 };
+    let mut color: Vec<[f32; 4]> = uninit(only(color32));
+    // In 8 bits, the plane's warped texture is the colour buffer, corrected where it is not the
+    // per-sample lookup (see `plane`).
+    let mut rgba8: Vec<[u8; 4]> = match plane.as_mut().filter(|_| color8) {
+        Some(p) => p.take_rgba8(),
+        None => None,
+    }
+    .unwrap_or_else(|| uninit(only(color8)));
+    let warped8 = color8 && rgba8.len() == n;
+    let mut depth: Vec<f32> = uninit(only(want.depth));
+    let mut idsv: Vec<i32> = uninit(only(want.ids));
+    let mut normals: Vec<[f32; 3]> = uninit(only(want.normals));
+    let mut keys: Vec<f64> = uninit(only(want.keys));
+    let (pc, pc8, pd, pi, pn, pk) =
+        (spare(&mut color), spare(&mut rgba8), spare(&mut depth), spare(&mut idsv), spare(&mut normals), spare(&mut keys));
+    let plane = plane.as_ref();
+    let rest = want.depth || want.ids || want.normals || want.keys;
     (0..h).into_par_iter().for_each(|py| {
         // SAFETY: row py alone writes entries py * w .. (py + 1) * w of each buffer, all of
-        // them (normals and keys only where they are allocated).
-        let (c, d, i) = unsafe { (row_of(&pc, py, w), row_of(&pd, py, w), row_of(&pi, py, w)) };
-        let mut nr = opts.normals.then(|| unsafe { row_of(&pn, py, w) });
-        let mut kr = with_keys.then(|| unsafe { row_of(&pk, py, w) });
+        // them (of the buffers allocated).
+        let (mut c, mut c8) = unsafe { (row_if(&pc, color32, py, w), row_if(&pc8, color8, py, w)) };
+        let (mut d, mut i) = unsafe { (row_if(&pd, want.depth, py, w), row_if(&pi, want.ids, py, w)) };
+        let (mut nr, mut kr) = unsafe { (row_if(&pn, want.normals, py, w), row_if(&pk, want.keys, py, w)) };
+        let mut put = |x: usize, smp: &Sample| {
+            if let Some(d) = d.as_mut() {
+                d[x].write(smp.depth);
+            }
+            if let Some(i) = i.as_mut() {
+                i[x].write(smp.id);
+            }
+            if let Some(nr) = nr.as_mut() {
+                nr[x].write(smp.normal);
+            }
+            if let Some(kr) = kr.as_mut() {
+                kr[x].write(smp.key);
+            }
+        };
+        if s == 1 && warped8 {
+            // The warped texture is in the colour buffer: background where no triangle is seen,
+            // the sample's own lookup where the warp is not it, alpha 255 where it is (already
+            // so for an opaque texture).
+            let p = plane.expect("the 8-bit colour is the plane's warped texture");
+            let c8 = c8.as_mut().expect("8-bit colour is wanted");
+            let mut valid = vec![false; w];
+            p.valid_row(py, &mut valid);
+            let opaque = p.opaque();
+            for x in 0..w {
+                let Some(id) = ctx.hit(ids, x, py) else {
+                    c8[x].write(empty8);
+                    put(x, &empty);
+                    continue;
+                };
+                if valid[x] {
+                    if !opaque {
+                        // SAFETY: the warped texture initialised every entry.
+                        let t = unsafe { c8[x].assume_init() };
+                        c8[x].write([t[0], t[1], t[2], 255]);
+                    }
+                    if rest {
+                        put(x, &ctx.shade_with(x, py, id, Some([0.0; 3])));
+                    }
+                    continue;
+                }
+                let smp = ctx.shade_with(x, py, id, None);
+                c8[x].write(smp.color.map(quantise));
+                put(x, &smp);
+            }
+            return;
+        }
         if s == 1 {
             for x in 0..w {
                 let smp = match ctx.hit(ids, x, py) {
-                    Some(id) => ctx.shade_with(x, py, id, plane.as_ref().and_then(|p| p.color(x, py))),
+                    Some(id) => ctx.shade_with(x, py, id, plane.and_then(|p| p.color(x, py))),
                     None => empty,
                 };
-                c[x].write(smp.color);
-                d[x].write(smp.depth);
-                i[x].write(smp.id);
-                if let Some(nr) = nr.as_mut() {
-                    nr[x].write(smp.normal);
+                if let Some(c) = c.as_mut() {
+                    c[x].write(smp.color);
                 }
-                if let Some(kr) = kr.as_mut() {
-                    kr[x].write(smp.key);
+                if let Some(c8) = c8.as_mut() {
+                    c8[x].write(smp.color.map(quantise));
                 }
+                put(x, &smp);
             }
             return;
         }
@@ -415,29 +491,34 @@ pub(crate) fn shade(
                     *a += v;
                 }
                 if sy == s / 2 && x % s == s / 2 {
-                    d[px].write(smp.depth);
-                    i[px].write(smp.id);
-                    if let Some(nr) = nr.as_mut() {
-                        nr[px].write(smp.normal);
-                    }
-                    if let Some(kr) = kr.as_mut() {
-                        kr[px].write(smp.key);
-                    }
+                    put(px, &smp);
                 }
             }
         }
         let inv = 1.0 / (s * s) as f32;
-        for (o, a) in c.iter_mut().zip(&acc) {
-            o.write(a.map(|v| v * inv));
+        if let Some(c) = c.as_mut() {
+            for (o, a) in c.iter_mut().zip(&acc) {
+                o.write(a.map(|v| v * inv));
+            }
         }
     });
-    // SAFETY: the rows above wrote every entry of each buffer.
+    // SAFETY: the rows above wrote every entry of each buffer allocated.
     unsafe {
-        color.set_len(n);
-        depth.set_len(n);
-        idsv.set_len(n);
-        normals.set_len(if opts.normals { n } else { 0 });
-        keys.set_len(if with_keys { n } else { 0 });
+        color.set_len(only(color32));
+        rgba8.set_len(only(color8));
+        depth.set_len(only(want.depth));
+        idsv.set_len(only(want.ids));
+        normals.set_len(only(want.normals));
+        keys.set_len(only(want.keys));
     }
-    Frame { width: w, height: h, color, depth, ids: idsv, normals, keys }
+    Frame { width: w, height: h, color, rgba8, depth, ids: idsv, normals, keys }
+}
+
+/// Row `y` of `w` entries of a buffer, if it is allocated (`on`).
+///
+/// # Safety
+/// As [`row_of`], when `on`.
+#[allow(clippy::mut_from_ref)]
+unsafe fn row_if<T>(p: &SharedMut<MaybeUninit<T>>, on: bool, y: usize, w: usize) -> Option<&mut [MaybeUninit<T>]> {
+    on.then(|| row_of(p, y, w))
 }

@@ -342,7 +342,7 @@ fn lambert_shading_follows_the_normal() {
     let out = render(&Scene::from_mesh(plane.clone()), &cam, W, H, &opts).unwrap();
     let c = out.color[(H / 2) * W + W / 2];
     assert!((c[0] - 0.8).abs() < 1e-6, "{c:?}");
-    let opts = RenderOptions { light: Some([1.0, 0.0, -1.0]), normals: true, ..opts };
+    let opts = RenderOptions { light: Some([1.0, 0.0, -1.0]), outputs: Outputs { normals: true, ..Default::default() }, ..opts };
     let out = render(&Scene::from_mesh(plane), &cam, W, H, &opts).unwrap();
     let c = out.color[(H / 2) * W + W / 2];
     assert!((c[0] - 0.8 * std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-6, "{c:?}");
@@ -690,5 +690,115 @@ fn a_textured_plane_through_its_homography_equals_the_per_sample_shading() {
         // The warp engine rounds its bilinear blend to 8 bits (half a level), the per-sample
         // lookup keeps it in f32; both blend the same four texels with the same weights.
         assert!(worst <= 0.5 / 255.0 + 1e-6, "{wrap:?}: {worst}");
+    }
+}
+
+/// The textured plane of [`a_textured_plane_through_its_homography_equals_the_per_sample_shading`]
+/// (magnified near the camera, minified far off, its borders in view) and its camera; a random
+/// texture of `channels` (3: opaque, 4: random alpha).
+fn oblique_textured_plane(channels: usize) -> (Scene, PinholeCamera) {
+    let (tw, th) = (64, 48);
+    let mut state = 11u32;
+    let data: Vec<u8> = (0..tw * th * channels)
+        .map(|_| {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state as u8
+        })
+        .collect();
+    let tex = Texture::new(&crate::warp::ImageView::new(&data, tw, th, channels).unwrap(), Wrap::Clamp).unwrap();
+    let plane = scenes::textured_plane(std::sync::Arc::new(tex), [4.0, 3.0], &Rigid3::identity()).unwrap();
+    let cam = PinholeCamera::new(
+        Intrinsics::new(150.0, 150.0, 79.5, 59.5, 0.0).unwrap(),
+        Distortion::None,
+        Rigid3::look_at(&[-0.5, 4.0, -2.0], &[2.0, 1.2, 0.0], &[0.0, 0.0, -1.0]).unwrap(),
+    );
+    (Scene::from_mesh(plane), cam)
+}
+
+#[test]
+fn outputs_left_out_are_empty_and_the_rest_is_the_full_rendering() {
+    // Every subset of the outputs, in both colour formats, against the full float32 rendering:
+    // the buffers computed are bit for bit those of the full one and 8-bit colour is its
+    // quantise(), through every path of the shading (the plane's warped texture and its
+    // per-sample corrections, vertex colours with Lambert shading, supersampling, points and
+    // lines drawn over the surfaces, binned lens samples).
+    let (plane, plane_cam) = oblique_textured_plane(4);
+    let mut colored = scenes::sphere([0.0, 0.0, 0.0], 1.0, 30, 40).unwrap();
+    colored.colors = Some(colored.vertices.iter().map(|v| v.map(|c| (0.5 + 0.5 * c) as f32)).collect());
+    let mut overlaid = busy_scene();
+    overlaid.points.push(PointSet { points: vec![[0.0, 0.0, -1.2], [0.5, 0.5, -0.5]], colors: None, color: [1.0, 0.2, 0.1], size: 3.0 });
+    let bc = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.1, 0.001, -0.002, 0.0]).unwrap());
+    let lens: Box<dyn RenderCamera + Send> = Box::new(PinholeCamera::new(k(), bc, pose()));
+    let pin: Box<dyn RenderCamera + Send> = Box::new(PinholeCamera::new(k(), Distortion::None, pose()));
+    let plane_cam: Box<dyn RenderCamera + Send> = Box::new(plane_cam);
+    let lambert = RenderOptions::default();
+    let cases: Vec<(&str, &Box<dyn RenderCamera + Send>, Scene, RenderOptions)> = vec![
+        ("plane", &plane_cam, plane, flat()),
+        ("vertex colours", &pin, Scene::from_mesh(colored.clone()), lambert),
+        ("lens", &lens, Scene::from_mesh(colored), lambert),
+        ("supersampled", &pin, busy_scene(), RenderOptions { supersample: 3, ..lambert }),
+        ("points over meshes", &pin, overlaid, flat()),
+    ];
+    for (name, cam, scene, opts) in cases {
+        let all = Outputs { color: true, depth: true, triangle_id: true, normals: true };
+        let full = Renderer::new(cam, W, H, RenderOptions { outputs: all, ..opts }).unwrap().render(&scene, None).unwrap();
+        let quantised: Vec<[u8; 4]> = full.color.iter().map(|c| c.map(quantise)).collect();
+        let full_normals = full.normals.clone().unwrap();
+        for mask in 0..16u32 {
+            let outputs = Outputs { color: mask & 1 != 0, depth: mask & 2 != 0, triangle_id: mask & 4 != 0, normals: mask & 8 != 0 };
+            for format in [ColorFormat::Float32, ColorFormat::U8] {
+                let o = RenderOptions { outputs, color_format: format, ..opts };
+                let r = Renderer::new(cam, W, H, o).unwrap().render(&scene, None).unwrap();
+                let what = format!("{name}, {outputs:?}, {format:?}");
+                let f32_color = outputs.color && format == ColorFormat::Float32;
+                assert_eq!(r.color.len(), if f32_color { W * H } else { 0 }, "{what}");
+                if f32_color {
+                    assert!(r.color.iter().flatten().zip(full.color.iter().flatten()).all(|(a, b)| a.to_bits() == b.to_bits()), "{what}");
+                }
+                if outputs.color && format == ColorFormat::U8 {
+                    assert!(r.rgba8 == quantised, "{what}");
+                } else {
+                    assert!(r.rgba8.is_empty(), "{what}");
+                }
+                if outputs.depth {
+                    assert!(r.depth.iter().zip(&full.depth).all(|(a, b)| a.to_bits() == b.to_bits()), "{what}");
+                } else {
+                    assert!(r.depth.is_empty(), "{what}");
+                }
+                assert_eq!(r.triangle_id, if outputs.triangle_id { full.triangle_id.clone() } else { vec![] }, "{what}");
+                match &r.normals {
+                    Some(n) => {
+                        assert!(outputs.normals, "{what}");
+                        assert!(n.iter().flatten().zip(full_normals.iter().flatten()).all(|(a, b)| a.to_bits() == b.to_bits()), "{what}");
+                    }
+                    None => assert!(!outputs.normals, "{what}"),
+                }
+            }
+        }
+        assert_eq!(full.color_u8(true), quantised.as_flattened(), "{name}");
+    }
+}
+
+#[test]
+fn the_8_bit_plane_path_corrects_the_warp_where_the_lookup_differs() {
+    // The oblique plane has pixels of every kind: background, warped texels at full resolution,
+    // and minified texels or texture borders shaded sample by sample; the 8-bit colour takes the
+    // warp's buffer and must still equal the float32 rendering quantised at each of them.
+    for channels in [3, 4] {
+        let (scene, cam) = oblique_textured_plane(channels);
+        let f = Renderer::new(&cam, W, H, flat()).unwrap().render(&scene, None).unwrap();
+        let o = RenderOptions { color_format: ColorFormat::U8, outputs: Outputs { color: true, ..Outputs::none() }, ..flat() };
+        let u = Renderer::new(&cam, W, H, o).unwrap().render(&scene, None).unwrap();
+        let covered = f.color.iter().filter(|c| c[3] == 1.0).count();
+        assert!(covered > W * H / 4 && covered < W * H, "{covered}");
+        // Both kinds of covered pixel are present: float32 colours that are exact multiples of
+        // 1/255 come from the warp; the others from the per-sample trilinear lookup.
+        let warped = f.color.iter().filter(|c| c[3] == 1.0 && c[..3].iter().all(|v| (v * 255.0).fract() == 0.0)).count();
+        assert!(warped > covered / 4 && warped < covered, "{channels} channels: {warped} of {covered}");
+        for (i, (a, b)) in f.color.iter().zip(&u.rgba8).enumerate() {
+            assert_eq!(a.map(quantise), *b, "{channels} channels, pixel {i}");
+        }
     }
 }

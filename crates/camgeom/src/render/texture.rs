@@ -30,6 +30,8 @@ struct Level {
 pub struct Texture {
     levels: Vec<Level>,
     pub wrap: Wrap,
+    /// Whether every texel has alpha 255.
+    opaque: bool,
 }
 
 impl Texture {
@@ -51,15 +53,21 @@ impl Texture {
                 });
             }
         }
+        let opaque = texels.iter().all(|t| t[3] == 255);
         let mut levels = vec![Level { width: w, height: h, texels }];
         while let Some(next) = levels.last().and_then(downsample) {
             levels.push(next);
         }
-        Ok(Texture { levels, wrap })
+        Ok(Texture { levels, wrap, opaque })
     }
 
     pub fn width(&self) -> usize {
         self.levels[0].width
+    }
+
+    /// Whether every texel has alpha 255.
+    pub(crate) fn opaque(&self) -> bool {
+        self.opaque
     }
 
     /// The full-resolution texels, RGBA, row-major.
