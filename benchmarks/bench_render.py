@@ -79,7 +79,10 @@ def main():
         t_once, _ = median_seconds_alternated(lambda: cg.Renderer(cam, (W, H), shading="flat").render(mesh), lambda: None, max(3, args.repeat // 2))
         hit = int((r.render(mesh)[2] >= 0).sum())
         rows.append((f"{ntri // 1000}k triangles, {name}", t_ours * 1e3, t_di * 1e3, t_once * 1e3, t_peer * 1e3, t_peer / t_ours, t_peer / t_di, hit))
-        print(f"{name}: camgeom {t_ours * 1e3:.1f} ms (depth + ids {t_di * 1e3:.1f} ms, with rays {t_once * 1e3:.1f} ms), Open3D {t_peer * 1e3:.1f} ms", file=sys.stderr)
+        print(
+            f"{name}: camgeom {t_ours * 1e3:.1f} ms (depth + ids {t_di * 1e3:.1f} ms, with rays {t_once * 1e3:.1f} ms), Open3D {t_peer * 1e3:.1f} ms",
+            file=sys.stderr,
+        )
 
     # A textured plane filling the view, against warping the texture by the same homography.
     rng = np.random.default_rng(0)
