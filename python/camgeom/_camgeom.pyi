@@ -825,6 +825,35 @@ def find_checkerboard(
     max_seeds: int = ...,
 ) -> CheckerboardResult: ...
 
+@final
+class CircleGridResult:
+    """Outcome of find_circle_grid for one image; bool(result) is result.found."""
+
+    @property
+    def found(self) -> bool: ...
+    @property
+    def centres(self) -> F64Array | None: ...
+    @property
+    def reason(self) -> str | None: ...
+    @property
+    def pattern_size(self) -> tuple[int, int]: ...
+    @property
+    def asymmetric(self) -> bool: ...
+    @property
+    def blobs(self) -> int: ...
+    def __bool__(self) -> bool: ...
+
+def find_circle_grid(
+    image: ArrayLike,
+    pattern_size: tuple[int, int],
+    *,
+    asymmetric: bool = False,
+    blob_color: Literal["dark", "light"] | None = None,
+    min_area: float | None = None,
+    max_area: float | None = None,
+    min_inertia: float | None = None,
+) -> CircleGridResult: ...
+
 # --- calibration ---
 
 @final

@@ -1,9 +1,10 @@
-//! Bindings for the checkerboard detector.
+//! Bindings for the board detectors: checkerboards and circle grids.
 
 use crate::convert::array2;
 use crate::convert::Int;
 use crate::errors::{invalid, IntoPy};
 use camgeom::checkerboard::{self, DetectOptions, GrayImage};
+use camgeom::circles::{self, BlobColor, CircleGridOptions, GridKind};
 use numpy::{PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
@@ -103,16 +104,7 @@ pub fn find_checkerboard(
     let max_seeds = max_seeds.0;
     let (cols, rows): (usize, usize) =
         pattern_size.extract().map_err(|_| invalid(py, "pattern_size", "expected a pair of positive integers (cols, rows)"))?;
-    let np = py.import("numpy")?;
-    let arr = np.call_method1("asarray", (image,)).map_err(|_| invalid(py, "image", "expected an array"))?;
-    let dtype: String = arr.getattr("dtype")?.getattr("name")?.extract()?;
-    let ndim: usize = arr.getattr("ndim")?.extract()?;
-    if dtype != "uint8" || ndim != 2 {
-        let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
-        return Err(invalid(py, "image", format!("expected a (H, W) uint8 grayscale array, got dtype {dtype} and shape {shape:?}")));
-    }
-    let arr = np.call_method1("ascontiguousarray", (arr,))?;
-    let arr = arr.cast_into::<numpy::PyArray2<u8>>()?;
+    let arr = gray_u8(py, image)?;
     let ro = arr.readonly();
     let (h, w) = (ro.shape()[0], ro.shape()[1]);
     let data = ro.as_slice()?;
@@ -129,8 +121,151 @@ pub fn find_checkerboard(
     })
 }
 
+/// A C-contiguous (H, W) uint8 array from `image`, or InvalidArgumentError naming `image`.
+fn gray_u8<'py>(py: Python<'py>, image: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<u8>>> {
+    let np = py.import("numpy")?;
+    let arr = np.call_method1("asarray", (image,)).map_err(|_| invalid(py, "image", "expected an array"))?;
+    let dtype: String = arr.getattr("dtype")?.getattr("name")?.extract()?;
+    let ndim: usize = arr.getattr("ndim")?.extract()?;
+    if dtype != "uint8" || ndim != 2 {
+        let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
+        return Err(invalid(py, "image", format!("expected a (H, W) uint8 grayscale array, got dtype {dtype} and shape {shape:?}")));
+    }
+    let arr = np.call_method1("ascontiguousarray", (arr,))?;
+    Ok(arr.cast_into::<PyArray2<u8>>()?)
+}
+
+/// The outcome of `find_circle_grid` for one image.
+///
+/// `found` is True when the grid was found; then `centres` is an (N, 2) float64 array of pixel
+/// positions ((0, 0) = centre of the top-left pixel, x right, y down), N = cols * rows, in
+/// `cv2.findCirclesGrid`'s order, and `reason` is None. Otherwise `centres` is None and `reason`
+/// says why (no blobs, grid too small, wrong size: found a x b, ...). `bool(result)` is `found`.
+#[pyclass(frozen, module = "camgeom")]
+pub struct CircleGridResult {
+    centres: Option<Vec<[f64; 2]>>,
+    reason: Option<String>,
+    cols: usize,
+    rows: usize,
+    asymmetric: bool,
+    blobs: usize,
+}
+
+#[pymethods]
+impl CircleGridResult {
+    #[getter]
+    fn found(&self) -> bool {
+        self.centres.is_some()
+    }
+
+    /// (N, 2) float64 circle centres in pixels, row-major; None if not found.
+    #[getter]
+    fn centres<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        self.centres.as_ref().map(|c| array2(py, c.clone())).transpose()
+    }
+
+    /// Why the grid was not found; None if it was.
+    #[getter]
+    fn reason(&self) -> Option<String> {
+        self.reason.clone()
+    }
+
+    /// The requested (cols, rows) of circles.
+    #[getter]
+    fn pattern_size(&self) -> (usize, usize) {
+        (self.cols, self.rows)
+    }
+
+    /// True for an asymmetric grid.
+    #[getter]
+    fn asymmetric(&self) -> bool {
+        self.asymmetric
+    }
+
+    /// Number of circle-like blobs found in the image (a diagnostic).
+    #[getter]
+    fn blobs(&self) -> usize {
+        self.blobs
+    }
+
+    fn __bool__(&self) -> bool {
+        self.found()
+    }
+
+    fn __repr__(&self) -> String {
+        match &self.reason {
+            None => format!("CircleGridResult(found=True, pattern_size=({}, {}), asymmetric={})", self.cols, self.rows, self.asymmetric),
+            Some(r) => format!("CircleGridResult(found=False, reason={r:?})"),
+        }
+    }
+}
+
+/// Finds the centres of a grid of circles in a grayscale image, as `cv2.findCirclesGrid`.
+///
+/// image: (H, W) uint8 array. pattern_size: (cols, rows) circles, OpenCV's convention (cols
+/// circles a row; OpenCV's asymmetric sample pattern is (4, 11)). asymmetric: False for
+/// `CALIB_CB_SYMMETRIC_GRID` (board point (j, i) at (j, i) * spacing), True for
+/// `CALIB_CB_ASYMMETRIC_GRID` (at (2 j + i % 2, i) * spacing). The grid may appear in any
+/// orientation, through perspective and lens distortion, among other blobs.
+///
+/// Order: OpenCV's, row-major (see the README's "Circle grids"): asymmetric grids with the row
+/// direction turned clockwise giving the column direction; symmetric grids with rows and columns
+/// both running towards the image's bottom-right. Centres are centroids of the circles' images
+/// (unbiased by blur, noise and uneven light; under perspective the centroid of an ellipse).
+///
+/// Options: blob_color ("dark", default, or "light"), min_area (pixels, default 8), max_area
+/// (pixels, default a sixteenth of the image), min_inertia (least ratio of a blob's second
+/// moments, default 0.1). Returns a `CircleGridResult`; raises InvalidArgumentError for a bad
+/// image, pattern_size or option.
+#[pyfunction]
+#[pyo3(signature = (image, pattern_size, *, asymmetric = false, blob_color = None, min_area = None, max_area = None, min_inertia = None))]
+#[allow(clippy::too_many_arguments)]
+pub fn find_circle_grid(
+    py: Python<'_>,
+    image: &Bound<'_, PyAny>,
+    pattern_size: &Bound<'_, PyAny>,
+    asymmetric: bool,
+    blob_color: Option<String>,
+    min_area: Option<f64>,
+    max_area: Option<f64>,
+    min_inertia: Option<f64>,
+) -> PyResult<CircleGridResult> {
+    let (cols, rows): (usize, usize) =
+        pattern_size.extract().map_err(|_| invalid(py, "pattern_size", "expected a pair of positive integers (cols, rows)"))?;
+    let d = CircleGridOptions::default();
+    let blob_color = match blob_color.as_deref() {
+        None => d.blob_color,
+        Some("dark") => BlobColor::Dark,
+        Some("light") => BlobColor::Light,
+        Some(other) => return Err(invalid(py, "blob_color", format!("expected \"dark\" or \"light\", got {other:?}"))),
+    };
+    let options = CircleGridOptions {
+        blob_color,
+        min_area: min_area.unwrap_or(d.min_area),
+        max_area: max_area.or(d.max_area),
+        min_inertia: min_inertia.unwrap_or(d.min_inertia),
+    };
+    let kind = if asymmetric { GridKind::Asymmetric } else { GridKind::Symmetric };
+    let arr = gray_u8(py, image)?;
+    let ro = arr.readonly();
+    let (h, w) = (ro.shape()[0], ro.shape()[1]);
+    let data = ro.as_slice()?;
+    let outcome = py
+        .detach(|| {
+            let img = GrayImage::new(data, w, h)?;
+            circles::detect(&img, cols, rows, kind, &options)
+        })
+        .py_err(py)?;
+    Ok(match outcome {
+        Ok(g) => CircleGridResult { centres: Some(g.centres), reason: None, cols, rows, asymmetric, blobs: g.blobs },
+        Err(reason) => CircleGridResult { centres: None, reason: Some(reason.to_string()), cols, rows, asymmetric, blobs: reason.blobs() },
+    })
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CheckerboardResult>()?;
     m.add_function(wrap_pyfunction!(find_checkerboard, m)?)?;
+    m.add_class::<CircleGridResult>()?;
+    m.add_function(wrap_pyfunction!(find_circle_grid, m)?)?;
     Ok(())
 }

@@ -29,6 +29,7 @@ pub mod batch;
 pub mod calibration;
 pub mod camera;
 pub mod checkerboard;
+pub mod circles;
 pub mod distortion;
 pub mod features;
 pub mod homography;

@@ -64,6 +64,11 @@ impl<'a> GrayImage<'a> {
     pub fn height(&self) -> usize {
         self.height
     }
+
+    /// The pixels, row-major.
+    pub fn data(&self) -> &'a [u8] {
+        self.data
+    }
 }
 
 /// Options of [`detect`]; `Default` suits boards whose squares are 8 pixels or more.

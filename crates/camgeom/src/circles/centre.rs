@@ -1,0 +1,140 @@
+//! Sub-pixel blob centres: the centroid of the blob's contrast against a local background plane,
+//! over an elliptical window around the blob.
+//!
+//! A symmetric blur moves no centroid (convolution with an even kernel keeps the first moment),
+//! so the centroid of contrast is the centroid of the blob's outline whatever the defocus, and
+//! zero-mean noise adds no bias (the weights are not clipped). The background is a plane fitted
+//! to a ring just outside the window, so uneven light does not pull the centre. Under
+//! perspective this is the centroid of the projected circle (an ellipse), which is not the
+//! projection of the circle's centre: see [`super::detect`].
+
+use super::blobs::Region;
+
+/// The refined centre of the blob first seen as `region`, in `data` (w x h). `room` is the
+/// distance, in units of the blob's own outline (1 = on its edge, measured with its second
+/// moments), to the nearest other blob's centre: the window and the background ring stay
+/// within half of it. `None` if the window leaves the image or the blob has no contrast.
+pub(crate) fn refine(data: &[u8], w: usize, h: usize, region: &Region, room: f64, dark: bool) -> Option<[f64; 2]> {
+    let [a, b, c] = region.moments;
+    let det = a * c - b * b;
+    if det <= 0.0 {
+        return None;
+    }
+    // Inverse moments, scaled so that rho = 1 on the outline of the ellipse of these moments
+    // (an ellipse of moments S is the set d^T S^-1 d <= 4).
+    let inv = [c / det / 4.0, -b / det / 4.0, a / det / 4.0];
+    let (lo, hi) = region.eigen();
+    let (minor, major) = (2.0 * lo.sqrt(), 2.0 * hi.sqrt());
+    // The outer edge of the background ring: half way to the nearest blob, and no further than
+    // needed (a blurred edge spreads by a few pixels).
+    let outer = (0.5 * room).min(1.0 + 8.0 / minor).max(1.0 + 1.5 / minor);
+    // The window is 3/4 of the way to it: a blurred edge has fallen off to the background there.
+    let window = 1.0 + 0.75 * (outer - 1.0);
+    let reach = (outer * major).ceil() as i64 + 1;
+    let mut centre = region.centre;
+    for _ in 0..3 {
+        let (cx, cy) = (centre[0], centre[1]);
+        let (x0, y0) = (cx.round() as i64 - reach, cy.round() as i64 - reach);
+        let (x1, y1) = (cx.round() as i64 + reach, cy.round() as i64 + reach);
+        if x0 < 0 || y0 < 0 || x1 >= w as i64 || y1 >= h as i64 {
+            return None;
+        }
+        let rho = |x: f64, y: f64| {
+            let (dx, dy) = (x - cx, y - cy);
+            (inv[0] * dx * dx + 2.0 * inv[1] * dx * dy + inv[2] * dy * dy).sqrt()
+        };
+        // The background plane v = p0 + p1 dx + p2 dy by least squares on the ring, then again
+        // without the pixels far from it (a neighbour's tail, a mark on the board).
+        let mut ring: Vec<(f64, f64, f64)> = Vec::new();
+        let mut core = (0.0, 0.0);
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let r = rho(x as f64, y as f64);
+                let v = data[y as usize * w + x as usize] as f64;
+                if r > window && r <= outer {
+                    ring.push((x as f64 - cx, y as f64 - cy, v));
+                } else if r <= 0.5 {
+                    core = (core.0 + v, core.1 + 1.0);
+                }
+            }
+        }
+        if ring.len() < 8 || core.1 < 1.0 {
+            return None;
+        }
+        let mut plane = fit_plane(&ring, f64::INFINITY)?;
+        let mut res: Vec<f64> = ring.iter().map(|&(dx, dy, v)| (v - plane[0] - plane[1] * dx - plane[2] * dy).abs()).collect();
+        res.sort_by(f64::total_cmp);
+        let mad = res[res.len() / 2];
+        plane = fit_plane(&ring, 3.0 * mad.max(1.0)).unwrap_or(plane);
+        let sign = if dark { -1.0 } else { 1.0 };
+        let contrast = sign * (core.0 / core.1 - plane[0]);
+        // Less than 5 grey levels between the blob and its surroundings: nothing to measure.
+        if contrast < 5.0 {
+            return None;
+        }
+        let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let (fx, fy) = (x as f64, y as f64);
+                if rho(fx, fy) > window {
+                    continue;
+                }
+                let (dx, dy) = (fx - cx, fy - cy);
+                let wgt = sign * (data[y as usize * w + x as usize] as f64 - plane[0] - plane[1] * dx - plane[2] * dy);
+                sw += wgt;
+                sx += wgt * dx;
+                sy += wgt * dy;
+            }
+        }
+        if sw <= 0.0 {
+            return None;
+        }
+        let next = [cx + sx / sw, cy + sy / sw];
+        let moved = (next[0] - cx).hypot(next[1] - cy);
+        // A centre that leaves its own blob was pulled by something else.
+        if moved > 0.5 * minor {
+            return None;
+        }
+        centre = next;
+        if moved < 1e-3 {
+            break;
+        }
+    }
+    Some(centre)
+}
+
+/// Least-squares plane v = p0 + p1 dx + p2 dy through the samples whose residual to the plane
+/// `p0 + ...` (if `cut` is finite, of the previous fit) is below `cut`; plain fit when infinite.
+fn fit_plane(samples: &[(f64, f64, f64)], cut: f64) -> Option<[f64; 3]> {
+    let first = if cut.is_finite() { fit_plane(samples, f64::INFINITY)? } else { [0.0; 3] };
+    let mut m = [[0.0f64; 4]; 3];
+    for &(dx, dy, v) in samples {
+        if cut.is_finite() && (v - first[0] - first[1] * dx - first[2] * dy).abs() > cut {
+            continue;
+        }
+        let row = [1.0, dx, dy];
+        for i in 0..3 {
+            for j in 0..3 {
+                m[i][j] += row[i] * row[j];
+            }
+            m[i][3] += row[i] * v;
+        }
+    }
+    // Gaussian elimination with partial pivoting on the 3 x 3 normal equations.
+    for col in 0..3 {
+        let piv = (col..3).max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))?;
+        if m[piv][col].abs() < 1e-9 {
+            return None;
+        }
+        m.swap(col, piv);
+        for r in 0..3 {
+            if r != col {
+                let f = m[r][col] / m[col][col];
+                for k in col..4 {
+                    m[r][k] -= f * m[col][k];
+                }
+            }
+        }
+    }
+    Some([m[0][3] / m[0][0], m[1][3] / m[1][1], m[2][3] / m[2][2]])
+}

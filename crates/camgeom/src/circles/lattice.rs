@@ -1,0 +1,299 @@
+//! Grid assembly: lattices grown from seed blobs by local prediction, then the one placement of
+//! the requested pattern in the lattice, or why there is none.
+//!
+//! Both patterns are lattices: a symmetric grid is the integer lattice in pattern coordinates
+//! (x, y) = (column, row); an asymmetric grid is the sublattice x = y (mod 2), point (j, i) at
+//! (2 j + i % 2, i). A lattice grown with any local basis (the two nearest non-parallel
+//! neighbours of the seed) is mapped to pattern coordinates by every small integer matrix that
+//! carries the integers onto the pattern's lattice, and each complete window of the pattern's
+//! shape is a placement. Growth is local (each blob predicted from its neighbour and the step
+//! there), so lens distortion and perspective bend the grid without breaking it.
+
+use std::collections::HashMap;
+
+/// A blob for the assembly: its centre and size.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Node {
+    pub centre: [f64; 2],
+    pub radius: f64,
+}
+
+/// A grown lattice: blob index per lattice coordinate (in the seed's basis).
+pub(crate) struct Lattice {
+    pub cells: HashMap<(i32, i32), usize>,
+}
+
+/// Buckets of blob indices by position, for nearest-blob queries.
+struct Buckets {
+    cell: f64,
+    map: HashMap<(i64, i64), Vec<usize>>,
+}
+
+impl Buckets {
+    fn new(nodes: &[Node], cell: f64) -> Buckets {
+        let mut map: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
+        for (i, n) in nodes.iter().enumerate() {
+            map.entry(((n.centre[0] / cell).floor() as i64, (n.centre[1] / cell).floor() as i64)).or_default().push(i);
+        }
+        Buckets { cell, map }
+    }
+
+    /// The blob nearest `p` within `tol`, if any.
+    fn nearest(&self, nodes: &[Node], p: [f64; 2], tol: f64) -> Option<usize> {
+        let k = |v: f64| (v / self.cell).floor() as i64;
+        let mut best: Option<(usize, f64)> = None;
+        for bx in k(p[0] - tol)..=k(p[0] + tol) {
+            for by in k(p[1] - tol)..=k(p[1] + tol) {
+                for &i in self.map.get(&(bx, by)).into_iter().flatten() {
+                    let c = nodes[i].centre;
+                    let d = (c[0] - p[0]).hypot(c[1] - p[1]);
+                    if d <= tol && best.is_none_or(|b| d < b.1) {
+                        best = Some((i, d));
+                    }
+                }
+            }
+        }
+        best.map(|b| b.0)
+    }
+}
+
+/// Two blobs may be neighbours on one board: sizes within a factor of 2 (perspective changes the
+/// size across a board, not that much between neighbours).
+fn similar(a: &Node, b: &Node) -> bool {
+    a.radius < 2.0 * b.radius && b.radius < 2.0 * a.radius
+}
+
+/// Every lattice grown from the blobs, each blob in at most one; the seeds are tried in order of
+/// the blobs' index.
+pub(crate) fn grow_all(nodes: &[Node]) -> Vec<Lattice> {
+    if nodes.len() < 4 {
+        return Vec::new();
+    }
+    let mean_r = nodes.iter().map(|n| n.radius).sum::<f64>() / nodes.len() as f64;
+    let buckets = Buckets::new(nodes, (4.0 * mean_r).max(4.0));
+    let mut used = vec![false; nodes.len()];
+    let mut out = Vec::new();
+    for seed in 0..nodes.len() {
+        if used[seed] {
+            continue;
+        }
+        let Some((u, v)) = basis(nodes, seed) else { continue };
+        let lattice = grow(nodes, &buckets, seed, u, v, &used);
+        if lattice.cells.len() >= 4 {
+            for &i in lattice.cells.values() {
+                used[i] = true;
+            }
+            out.push(lattice);
+        }
+    }
+    out
+}
+
+/// The seed's local basis: the step to its nearest similar blob, and to the nearest similar
+/// blob at least 35 degrees off that line and at most 2.5 times as far.
+fn basis(nodes: &[Node], seed: usize) -> Option<([f64; 2], [f64; 2])> {
+    let s = nodes[seed];
+    let mut near: Vec<(f64, [f64; 2])> = nodes
+        .iter()
+        .enumerate()
+        .filter(|&(i, n)| i != seed && similar(&s, n))
+        .map(|(_, n)| {
+            let d = [n.centre[0] - s.centre[0], n.centre[1] - s.centre[1]];
+            (d[0].hypot(d[1]), d)
+        })
+        // Blobs overlapping the seed are not its neighbours on a board.
+        .filter(|&(d, _)| d > 1.8 * s.radius)
+        .collect();
+    near.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let &(du, u) = near.first()?;
+    let sin_min = 35f64.to_radians().sin();
+    let &(_, v) = near.iter().skip(1).take_while(|&&(d, _)| d <= 2.5 * du).find(|&&(d, v)| (u[0] * v[1] - u[1] * v[0]).abs() >= sin_min * du * d)?;
+    Some((u, v))
+}
+
+/// Breadth-first growth: each new blob predicted one step from a blob of the lattice along the
+/// step last measured there, and taken if a similar unused blob lies within 0.3 of a step.
+fn grow(nodes: &[Node], buckets: &Buckets, seed: usize, u: [f64; 2], v: [f64; 2], used: &[bool]) -> Lattice {
+    struct Cell {
+        node: usize,
+        steps: [[f64; 2]; 2],
+    }
+    let mut cells: HashMap<(i32, i32), Cell> = HashMap::new();
+    let mut taken: HashMap<usize, (i32, i32)> = HashMap::new();
+    cells.insert((0, 0), Cell { node: seed, steps: [u, v] });
+    taken.insert(seed, (0, 0));
+    let mut queue = std::collections::VecDeque::from([(0i32, 0i32)]);
+    while let Some(at) = queue.pop_front() {
+        let (p, steps) = {
+            let c = &cells[&at];
+            (nodes[c.node], c.steps)
+        };
+        for (axis, sign) in [(0usize, 1.0f64), (0, -1.0), (1, 1.0), (1, -1.0)] {
+            let next = if axis == 0 { (at.0 + sign as i32, at.1) } else { (at.0, at.1 + sign as i32) };
+            if cells.contains_key(&next) {
+                continue;
+            }
+            let step = steps[axis];
+            let pred = [p.centre[0] + sign * step[0], p.centre[1] + sign * step[1]];
+            let len = steps[0][0].hypot(steps[0][1]).min(steps[1][0].hypot(steps[1][1]));
+            let Some(q) = buckets.nearest(nodes, pred, 0.3 * len) else { continue };
+            if used[q] || taken.contains_key(&q) || !similar(&p, &nodes[q]) {
+                continue;
+            }
+            let mut new_steps = steps;
+            let d = [nodes[q].centre[0] - p.centre[0], nodes[q].centre[1] - p.centre[1]];
+            new_steps[axis] = [sign * d[0], sign * d[1]];
+            cells.insert(next, Cell { node: q, steps: new_steps });
+            taken.insert(q, next);
+            queue.push_back(next);
+        }
+    }
+    Lattice { cells: cells.into_iter().map(|(k, c)| (k, c.node)).collect() }
+}
+
+/// The two patterns' shapes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Shape {
+    Symmetric,
+    Asymmetric,
+}
+
+impl Shape {
+    /// Pattern coordinates of point k of a cols x rows pattern (row-major).
+    pub fn point(self, k: usize, cols: usize) -> (i32, i32) {
+        let (j, i) = ((k % cols) as i32, (k / cols) as i32);
+        match self {
+            Shape::Symmetric => (j, i),
+            Shape::Asymmetric => (2 * j + i % 2, i),
+        }
+    }
+
+    /// The integer matrices [[a, b], [c, d]] (lattice coordinates to pattern coordinates) that
+    /// carry the integer lattice onto the pattern's lattice, with entries small enough for any
+    /// basis [`basis`] picks (its steps are among the shortest of the lattice).
+    fn maps(self) -> Vec<[i32; 4]> {
+        let mut out = Vec::new();
+        let r = 3;
+        for a in -r..=r {
+            for b in -r..=r {
+                for c in -r..=r {
+                    for d in -r..=r {
+                        let det: i32 = a * d - b * c;
+                        let ok = match self {
+                            Shape::Symmetric => det.abs() == 1,
+                            // Both columns in the sublattice x = y (mod 2), of index 2.
+                            Shape::Asymmetric => det.abs() == 2 && (a - c) % 2 == 0 && (b - d) % 2 == 0,
+                        };
+                        if ok {
+                            out.push([a, b, c, d]);
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+/// What a lattice holds of the requested pattern.
+pub(crate) enum Placement {
+    /// The pattern's points in order of every mapping that places it (one window of blobs; the
+    /// orderings differ by the pattern's symmetries).
+    One(Vec<Vec<usize>>),
+    /// `windows` different sets of blobs each form the whole pattern: a larger grid.
+    Several { windows: usize },
+    /// No complete window.
+    None,
+}
+
+/// The placements of a cols x rows pattern in `lattice`. A window with more blobs of the
+/// lattice just beyond one of its sides (half a row or more) is not the board: the grid goes on
+/// there, and a board whose edge is not seen cannot be placed.
+pub(crate) fn place(lattice: &Lattice, shape: Shape, cols: usize, rows: usize) -> Placement {
+    let n = cols * rows;
+    let pattern: Vec<(i32, i32)> = (0..n).map(|k| shape.point(k, cols)).collect();
+    let mut windows: Vec<(Vec<usize>, Vec<usize>)> = Vec::new(); // (sorted blob set, ordering)
+    let mut orderings: HashMap<Vec<usize>, Vec<Vec<usize>>> = HashMap::new();
+    for m in shape.maps() {
+        let mapped: HashMap<(i32, i32), usize> =
+            lattice.cells.iter().map(|(&(i, j), &b)| ((m[0] * i + m[1] * j, m[2] * i + m[3] * j), b)).collect();
+        for &origin_pt in mapped.keys() {
+            let o = (origin_pt.0 - pattern[0].0, origin_pt.1 - pattern[0].1);
+            let order: Option<Vec<usize>> = pattern.iter().map(|&(x, y)| mapped.get(&(x + o.0, y + o.1)).copied()).collect();
+            let Some(order) = order else { continue };
+            if continues(&mapped, o, shape, cols, rows) {
+                continue;
+            }
+            let mut set = order.clone();
+            set.sort_unstable();
+            if !orderings.contains_key(&set) {
+                windows.push((set.clone(), order.clone()));
+            }
+            let list = orderings.entry(set).or_default();
+            if !list.contains(&order) {
+                list.push(order);
+            }
+        }
+    }
+    match windows.len() {
+        0 => Placement::None,
+        1 => Placement::One(orderings.remove(&windows[0].0).expect("recorded")),
+        k => Placement::Several { windows: k },
+    }
+}
+
+/// Whether the lattice has half a row (or column) or more of blobs just outside a side of the
+/// window at offset `o`.
+fn continues(mapped: &HashMap<(i32, i32), usize>, o: (i32, i32), shape: Shape, cols: usize, rows: usize) -> bool {
+    let width = match shape {
+        Shape::Symmetric => cols as i32,
+        Shape::Asymmetric => 2 * cols as i32,
+    };
+    let (h, w) = (rows as i32, width);
+    let on_lattice = |&(x, y): &(i32, i32)| shape == Shape::Symmetric || (x - y).rem_euclid(2) == 0;
+    let count = |line: &[(i32, i32)]| line.iter().filter(|&&(x, y)| mapped.contains_key(&(x + o.0, y + o.1))).count();
+    // The lines just outside the window: rows y = -1 and y = h, columns x = -1 and x = w (the
+    // points of the pattern's lattice on them).
+    let row = |y: i32| -> Vec<(i32, i32)> { (0..w).map(|x| (x, y)).filter(on_lattice).collect() };
+    let col = |x: i32| -> Vec<(i32, i32)> { (0..h).map(|y| (x, y)).filter(on_lattice).collect() };
+    let lines = [row(-1), row(h), col(-1), col(w)];
+    lines.iter().any(|line| !line.is_empty() && 2 * count(line) >= line.len())
+}
+/// The sizes (cols, rows) of the pattern the lattice is, if it is one whole (every blob in one
+/// complete window of that size in pattern coordinates of some mapping), each way it reads.
+pub(crate) fn whole_sizes(lattice: &Lattice, shape: Shape) -> Vec<(usize, usize)> {
+    let n = lattice.cells.len();
+    let mut out = Vec::new();
+    for m in shape.maps() {
+        let pts: Vec<(i32, i32)> = lattice.cells.keys().map(|&(i, j)| (m[0] * i + m[1] * j, m[2] * i + m[3] * j)).collect();
+        let x0 = pts.iter().map(|p| p.0).min().unwrap_or(0);
+        let x1 = pts.iter().map(|p| p.0).max().unwrap_or(0);
+        let y0 = pts.iter().map(|p| p.1).min().unwrap_or(0);
+        let y1 = pts.iter().map(|p| p.1).max().unwrap_or(0);
+        let (w, h) = ((x1 - x0 + 1) as usize, (y1 - y0 + 1) as usize);
+        let size = match shape {
+            Shape::Symmetric => (w * h == n).then_some((w, h)),
+            // Row 0 starts at the left edge and the width is even: cols = width / 2 a row.
+            Shape::Asymmetric => (pts.contains(&(x0, y0)) && w % 2 == 0 && (w / 2) * h == n).then_some((w / 2, h)),
+        };
+        if let Some(s) = size {
+            if !out.contains(&s) {
+                out.push(s);
+            }
+        }
+    }
+    out
+}
+
+/// The extent (cols, rows) of the lattice's bounding box in its own coordinates (a diagnostic
+/// for grids too small).
+pub(crate) fn extent(lattice: &Lattice) -> (usize, usize) {
+    let xs = lattice.cells.keys().map(|k| k.0);
+    let ys = lattice.cells.keys().map(|k| k.1);
+    let span = |mut it: Box<dyn Iterator<Item = i32>>| {
+        let first = it.next().unwrap_or(0);
+        let (lo, hi) = it.fold((first, first), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        (hi - lo + 1) as usize
+    };
+    (span(Box::new(xs)), span(Box::new(ys)))
+}
