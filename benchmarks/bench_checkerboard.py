@@ -8,6 +8,8 @@ fisheye lenses, tilt, blur, uneven light, noise) and the 6 graffiti photographs,
 board (the time to refuse). Prints a markdown table of milliseconds per image (median of repeated
 runs), the ratios camgeom / OpenCV of throughputs and how many boards each found, and the speed-up
 of `detect_boards` over image files from detecting several at once; `--out FILE` also writes it.
+Circle grids: camgeom.find_circle_grid vs cv2.findCirclesGrid on 12 synthetic scenes of each
+pattern (tests/board_scenes.py: symmetric 7 x 5, asymmetric 4 x 11).
 
     .venv/bin/python benchmarks/bench_checkerboard.py [--repeat 5] [--out FILE]
 """
@@ -89,6 +91,27 @@ def main():
         (a, fa), (b, fb), (c, fc) = (per_image_ms(f, images, pattern, args.repeat) for f in (ours, classic, sector_based))
         n = len(images)
         lines.append(f"| {name} | {a:.1f} | {b:.1f} | {c:.1f} | {b / a:.2f} | {c / a:.2f} | {fa}/{n} | {fb}/{n} | {fc}/{n} |")
+    from board_scenes import CIRCLE_PATTERNS, circle_scene
+
+    lines += [
+        "",
+        "| circle grids (synthetic scenes) | camgeom ms | findCirclesGrid ms | camgeom / OpenCV | found camgeom | found OpenCV |",
+        "|---|---|---|---|---|---|",
+    ]
+    for asym in (False, True):
+        pattern = CIRCLE_PATTERNS[asym]
+        images = [circle_scene(s, asym).image for s in range(12)]
+        flags = cv2.CALIB_CB_ASYMMETRIC_GRID if asym else cv2.CALIB_CB_SYMMETRIC_GRID
+
+        def cg(img, pattern, asym=asym):
+            return camgeom.find_circle_grid(img, pattern, asymmetric=asym).found
+
+        def cv(img, pattern, flags=flags):
+            return bool(cv2.findCirclesGrid(img, pattern, flags=flags)[0])
+
+        (a, fa), (b, fb) = (per_image_ms(f, images, pattern, args.repeat) for f in (cg, cv))
+        name = f"{'asymmetric' if asym else 'symmetric'} {pattern[0]}x{pattern[1]}"
+        lines.append(f"| {name} | {a:.1f} | {b:.1f} | {b / a:.2f} | {fa}/{len(images)} | {fb}/{len(images)} |")
     files = [DATA / "bouguet_calib_example" / f"Image{k}.tif" for k in range(1, 26)]
     if all(f.exists() for f in files):
         from camgeom.boards import detect_boards

@@ -90,8 +90,13 @@ def scene(seed: int, lens: str | None = None) -> Scene:
     else:
         raise RuntimeError(f"seed {seed}: no pose with the whole board in view")
     img = _picture(cam, R, T, square, background=rng.uniform(0.3, 0.7))
-    corners = px
-    # Degradations: defocus, a light falling off across the image, sensor noise.
+    image, blur, noise, low = _degrade(rng, img)
+    return Scene(image, px, lens, blur, noise, low, float(steps.min()))
+
+
+def _degrade(rng: np.random.Generator, img: np.ndarray) -> tuple[np.ndarray, float, float, float]:
+    """Defocus, a light falling off across the image, sensor noise: (image, blur, noise, light)."""
+    w, h = SIZE
     blur = rng.uniform(0.0, 2.5)
     noise = rng.uniform(0.0, 8.0)
     a = img.astype(np.float64)
@@ -105,8 +110,7 @@ def scene(seed: int, lens: str | None = None) -> Scene:
     low = rng.uniform(0.35, 1.0)
     gain = 0.5 * (1 + low) + 0.5 * (1 - low) * ramp
     a = a * gain + rng.normal(0.0, noise, a.shape)
-    image = np.clip(np.round(a), 0, 255).astype(np.uint8)
-    return Scene(image, corners, lens, blur, noise, low, float(steps.min()))
+    return np.clip(np.round(a), 0, 255).astype(np.uint8), blur, noise, low
 
 
 def _square_wave_filtered(x: np.ndarray, width: np.ndarray, s: float) -> np.ndarray:
@@ -168,3 +172,166 @@ def corner_errors(found: np.ndarray, truth: np.ndarray) -> np.ndarray | None:
     if len(set(nearest.tolist())) != len(truth) or e.max() > 2.0:
         return None
     return e
+
+
+# --- circle grids ---
+
+#: OpenCV's pattern sizes: a symmetric grid of 7 x 5 circles, an asymmetric one of 4 x 11 (its sample).
+CIRCLE_PATTERNS = {False: (7, 5), True: (4, 11)}
+SPACING = 30.0
+
+
+@dataclass
+class CircleScene:
+    image: np.ndarray  # (H, W) uint8
+    centres: np.ndarray  # (N, 2) the lens's projections of the circles' centres, OpenCV's row-major order
+    centroids: np.ndarray  # (N, 2) centroids of the circles' images (what a blob detector measures)
+    asymmetric: bool
+    lens: str
+    blur: float
+    noise: float
+    light: float
+    radius_px: float  # smallest circle radius in the image, pixels
+
+
+def circle_board_points(asymmetric: bool) -> np.ndarray:
+    """(N, 3) circle centres on the board (OpenCV's object points, spacing SPACING), Z = 0."""
+    cols, rows = CIRCLE_PATTERNS[asymmetric]
+    k = np.arange(cols * rows)
+    x = 2 * (k % cols) + (k // cols) % 2 if asymmetric else k % cols
+    return np.column_stack([x * SPACING, (k // cols) * SPACING, np.zeros(len(k))])
+
+
+def _circle_radius(asymmetric: bool) -> float:
+    # Nearest neighbours are a spacing apart (symmetric) or sqrt(2) spacings (asymmetric).
+    return (0.3 if not asymmetric else 0.4) * SPACING
+
+
+def circle_scene(seed: int, asymmetric: bool, lens: str | None = None, camera=None) -> CircleScene:
+    """A circle-grid photograph fixed by its seed: dark circles on a white board with a margin of
+    a spacing and a half, through a pinhole, barrel or fisheye lens, tilted up to 60 degrees, then
+    blurred, unevenly lit and noisy as the checkerboard scenes. ``camera`` (a PinholeCamera) fixes
+    the camera instead (views for a calibration)."""
+    rng = np.random.default_rng(10_000 + seed + (5000 if asymmetric else 0))
+    lens = lens or LENSES[seed % len(LENSES)]
+    cam, f = _camera(rng, lens)
+    if camera is not None:
+        cam, f, lens = camera, camera.intrinsics.fx, "given"
+    w, h = SIZE
+    obj = circle_board_points(asymmetric)
+    radius = _circle_radius(asymmetric)
+    lo, hi = obj.min(axis=0) - 1.5 * SPACING, obj.max(axis=0) + 1.5 * SPACING
+    centre_board = 0.5 * (lo + hi)
+    for _ in range(300):
+        R = _rotation(rng)
+        span = rng.uniform(0.3, 0.8) * w
+        z = f * (hi[0] - lo[0]) / span
+        reach = (1.0 - span / w) * 0.5 * z / f
+        centre_cam = np.array([rng.uniform(-reach, reach) * w, rng.uniform(-reach, reach) * h, z])
+        T = centre_cam - R @ centre_board
+        cam_pts = obj @ R.T + T
+        if np.any(cam_pts[:, 2] <= 0):
+            continue
+        px, ok = cam.project(cam_pts)
+        rim = _rims(cam, R, T, obj, radius)
+        if not ok.all() or rim is None:
+            continue
+        rim_px, r_px = rim
+        if rim_px[..., 0].min() < 6 or rim_px[..., 1].min() < 6 or rim_px[..., 0].max() > w - 7 or rim_px[..., 1].max() > h - 7:
+            continue
+        if r_px.min() < 2.5:
+            continue
+        break
+    else:
+        raise RuntimeError(f"seed {seed}: no pose with the whole grid in view")
+    img = _circle_picture(cam, R, T, asymmetric, background=rng.uniform(0.3, 0.7))
+    image, blur, noise, low = _degrade(rng, img)
+    return CircleScene(image, px, _polygon_centroids(rim_px), asymmetric, lens, blur, noise, low, float(r_px.min()))
+
+
+def _rims(cam, R, T, obj, radius, n=180):
+    """Each circle's outline in pixels (N, n, 2) and its smallest radius there, or None."""
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.column_stack([radius * np.cos(t), radius * np.sin(t), np.zeros(n)])
+    pts = (obj[:, None, :] + ring[None]).reshape(-1, 3) @ R.T + T
+    if np.any(pts[:, 2] <= 0):
+        return None
+    px, ok = cam.project(pts)
+    if not ok.all():
+        return None
+    px = px.reshape(len(obj), n, 2)
+    centre = px.mean(axis=1, keepdims=True)
+    return px, np.linalg.norm(px - centre, axis=2).min(axis=1)
+
+
+def _polygon_centroids(rims: np.ndarray) -> np.ndarray:
+    """Area centroids (N, 2) of closed polygons (N, n, 2) (the shoelace formula)."""
+    x, y = rims[..., 0], rims[..., 1]
+    xn, yn = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+    cross = x * yn - xn * y
+    area = 0.5 * cross.sum(axis=1)
+    cx = ((x + xn) * cross).sum(axis=1) / (6 * area)
+    cy = ((y + yn) * cross).sum(axis=1) / (6 * area)
+    return np.column_stack([cx, cy])
+
+
+def _circle_picture(cam, R: np.ndarray, T: np.ndarray, asymmetric: bool, background: float) -> np.ndarray:
+    """Ray-cast as the checkerboard picture; each pixel covers a circle by its signed distance to
+    the circle's edge in pixels (from the board-to-pixel derivatives), a box filter of a straight
+    edge, and the board's edge likewise."""
+    w, h = SIZE
+    yy, xx = np.mgrid[0:h, 0:w]
+    rays, ok = cam.rays(np.column_stack([xx.ravel(), yy.ravel()]).astype(float))
+    n = R[:, 2]
+    nd = rays @ n
+    t = np.where(np.abs(nd) > 1e-12, (T @ n) / np.where(np.abs(nd) > 1e-12, nd, 1.0), -1.0)
+    hit = ok & (t > 0)
+    local = (t[:, None] * rays - T) @ R
+    u = np.where(hit, local[:, 0], np.nan).reshape(h, w)
+    v = np.where(hit, local[:, 1], np.nan).reshape(h, w)
+    finite = np.isfinite(u) & np.isfinite(v)
+    u, v = np.where(finite, u, -1e9), np.where(finite, v, -1e9)
+    du_x, du_y = np.gradient(u, axis=1), np.gradient(u, axis=0)
+    dv_x, dv_y = np.gradient(v, axis=1), np.gradient(v, axis=0)
+    cols, rows = CIRCLE_PATTERNS[asymmetric]
+    s = SPACING
+    if asymmetric:
+        # The lattice x = y (mod 2) has the orthogonal basis (1, 1), (1, -1): rounding in it finds
+        # the nearest point.
+        p = np.round((u + v) / (2 * s))
+        q = np.round((u - v) / (2 * s))
+        gx, gy = p + q, p - q
+        inside = (gy >= 0) & (gy < rows) & (gx >= 0) & (gx < 2 * cols) & ((gx - gy) % 2 == 0)
+    else:
+        gx, gy = np.round(u / s), np.round(v / s)
+        inside = (gx >= 0) & (gx < cols) & (gy >= 0) & (gy < rows)
+    ou, ov = u - gx * s, v - gy * s
+    dist = np.hypot(ou, ov)
+    nu, nv = ou / np.maximum(dist, 1e-9), ov / np.maximum(dist, 1e-9)
+    # The distance's gradient in pixels: |d(dist)/d(x, y)| board units per pixel.
+    gpx = np.hypot(nu * du_x + nv * dv_x, nu * du_y + nv * dv_y)
+    radius = _circle_radius(asymmetric)
+    circle = np.clip(0.5 + (radius - dist) / np.maximum(gpx, 1e-9), 0.0, 1.0) * inside
+    # The board: the grid's extent and a margin of 1.5 spacings, its edge covered the same way.
+    x_hi = (2 * cols - 1 if asymmetric else cols - 1) * s
+    lo_u, hi_u, lo_v, hi_v = -1.5 * s, x_hi + 1.5 * s, -1.5 * s, (rows - 1) * s + 1.5 * s
+    bu = np.clip(0.5 + np.minimum(u - lo_u, hi_u - u) / np.maximum(np.hypot(du_x, du_y), 1e-9), 0, 1)
+    bv = np.clip(0.5 + np.minimum(v - lo_v, hi_v - v) / np.maximum(np.hypot(dv_x, dv_y), 1e-9), 0, 1)
+    board = bu * bv
+    dark, white = 0.08, 0.92
+    value = background * (1 - board) + board * (white - (white - dark) * circle)
+    value = np.where(finite, value, background)
+    return np.round(255 * value).astype(np.uint8)
+
+
+def centre_errors(found: np.ndarray, truth: np.ndarray, spacing_px: float = 6.0) -> np.ndarray | None:
+    """Per-point distance to ``truth`` in the same order, or None if the order is not the truth's
+    (a point nearer another true point than its own) or a point is off by a third of the
+    smallest spacing (``spacing_px``): a wrong grid."""
+    found = np.asarray(found, dtype=float).reshape(-1, 2)
+    if found.shape != truth.shape:
+        return None
+    d = np.linalg.norm(found[:, None, :] - truth[None, :, :], axis=2)
+    if np.any(d.argmin(axis=1) != np.arange(len(truth))) or d.diagonal().max() > spacing_px / 3:
+        return None
+    return d.diagonal().copy()

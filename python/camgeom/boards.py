@@ -1,7 +1,12 @@
-"""Checkerboard views from image files: detect the board in each, say why where it is not found.
+"""Board views from image files: detect the board in each, say why where it is not found.
 
-The board frame: corner k of a (cols, rows) pattern (row-major, as find_checkerboard orders it) is
-the board point (X, Y, Z) = ((k % cols) * square, (k // cols) * square, 0), in the square's unit.
+Boards (``pattern``): ``"checkerboard"`` (inner corners, :func:`camgeom.find_checkerboard`),
+``"circles"`` (a symmetric circle grid) and ``"acircles"`` (an asymmetric one; both by
+:func:`camgeom.find_circle_grid`, in ``cv2.findCirclesGrid``'s order). The board frame: point k of a
+(cols, rows) pattern (row-major) is the board point (X, Y, Z) = ((k % cols) * square,
+(k // cols) * square, 0) for checkerboards and symmetric grids, and
+((2 (k % cols) + (k // cols) % 2) * square, (k // cols) * square, 0) for asymmetric grids (OpenCV's
+object points), in the unit of ``square`` (the square size, or the circle spacing).
 Pixels: (0, 0) is the centre of the top-left pixel.
 
 Images are read by camgeom's own codecs (:func:`camgeom.imageio.read_image`), which refuse files
@@ -23,7 +28,7 @@ from . import _camgeom
 from ._files import PathLike, write_text
 from .errors import CamgeomError, InvalidArgumentError
 
-__all__ = ["BoardViews", "board_points", "detect_boards", "draw_board", "write_corners_csv", "print_progress"]
+__all__ = ["BoardViews", "PATTERNS", "board_points", "detect_boards", "find_board", "draw_board", "write_corners_csv", "print_progress"]
 
 #: Columns of the corners CSV (Bouguet's toolbox export; ``camgeom calibrate --corners`` reads it).
 CSV_COLUMNS = ("image", "index", "x_px", "y_px", "X_mm", "Y_mm", "Z_mm")
@@ -40,11 +45,33 @@ class BoardViews:
     image_size: tuple[int, int] | None = None  # (width, height) shared by the views found
 
 
-def board_points(pattern_size: tuple[int, int], square: float) -> np.ndarray:
-    """(cols * rows, 3) board points of the inner corners, row-major, Z = 0."""
+#: The boards :func:`detect_boards` finds.
+PATTERNS = ("checkerboard", "circles", "acircles")
+
+
+def _check_pattern(pattern: str) -> None:
+    if pattern not in PATTERNS:
+        raise InvalidArgumentError(f"pattern: expected one of {', '.join(PATTERNS)}, got {pattern!r}")
+
+
+def board_points(pattern_size: tuple[int, int], square: float, pattern: str = "checkerboard") -> np.ndarray:
+    """(cols * rows, 3) board points of the pattern's points, row-major, Z = 0 (see the module)."""
+    _check_pattern(pattern)
     cols, rows = pattern_size
     k = np.arange(cols * rows)
-    return np.column_stack([(k % cols) * square, (k // cols) * square, np.zeros(len(k))]).astype(float)
+    col, row = k % cols, k // cols
+    x = 2 * col + row % 2 if pattern == "acircles" else col
+    return np.column_stack([x * square, row * square, np.zeros(len(k))]).astype(float)
+
+
+def find_board(image: np.ndarray, pattern_size: tuple[int, int], pattern: str = "checkerboard") -> tuple[np.ndarray | None, str | None]:
+    """(points, None) if the ``pattern`` board is in the (H, W) uint8 ``image``, else (None, reason)."""
+    _check_pattern(pattern)
+    if pattern == "checkerboard":
+        r = _camgeom.find_checkerboard(image, pattern_size)
+        return (r.corners, None) if r.found else (None, r.reason or "board not found")
+    g = _camgeom.find_circle_grid(image, pattern_size, asymmetric=pattern == "acircles")
+    return (g.centres, None) if g.found else (None, g.reason or "grid not found")
 
 
 def to_gray_u8(image: np.ndarray) -> np.ndarray:
@@ -83,7 +110,7 @@ class _Outcome:
     reason: str | None = None
 
 
-def _detect_one(path: Path, pattern_size: tuple[int, int], max_pixels: int | None, overlay_dir: Path | None) -> _Outcome:
+def _detect_one(path: Path, pattern_size: tuple[int, int], pattern: str, max_pixels: int | None, overlay_dir: Path | None) -> _Outcome:
     out = _Outcome(path.name)
     try:
         img = _read_gray(path, max_pixels)
@@ -91,11 +118,7 @@ def _detect_one(path: Path, pattern_size: tuple[int, int], max_pixels: int | Non
         out.reason = f"cannot read the image: {e}"
         return out
     out.size = (img.shape[1], img.shape[0])
-    r = _camgeom.find_checkerboard(img, pattern_size)
-    if r.found and r.corners is not None:
-        out.corners = r.corners
-    else:
-        out.reason = r.reason or "board not found"
+    out.corners, out.reason = find_board(img, pattern_size, pattern)
     if overlay_dir is not None:
         from ._files import save_picture
 
@@ -112,9 +135,12 @@ def detect_boards(
     max_pixels: int | None = None,
     threads: int | None = None,
     overlay_dir: PathLike | None = None,
+    pattern: str = "checkerboard",
 ) -> BoardViews:
-    """Detect a (cols, rows) inner-corner checkerboard in each image file, several images at once
-    (``threads``, default one per CPU; the detector runs without the GIL).
+    """Detect a ``pattern`` board of (cols, rows) points (a checkerboard's inner corners, or a
+    circle grid's circles; see the module) in each image file, several images at once
+    (``threads``, default one per CPU; the detector runs without the GIL). ``square`` is the
+    square size or circle spacing.
 
     An unreadable file (or one declaring more than ``max_pixels`` pixels, default
     ``DEFAULT_MAX_IMAGE_PIXELS``), an image of another size than the first view found, or a board
@@ -127,7 +153,7 @@ def detect_boards(
         raise InvalidArgumentError(f"square: expected a positive square size, got {square}")
     if threads is not None and (not isinstance(threads, int) or threads < 1):
         raise InvalidArgumentError(f"threads: expected a positive integer, got {threads!r}")
-    obj = board_points(pattern_size, square)
+    obj = board_points(pattern_size, square, pattern)
     overlays = None if overlay_dir is None else Path(overlay_dir)
     if overlays is not None:
         overlays.mkdir(parents=True, exist_ok=True)
@@ -135,7 +161,7 @@ def detect_boards(
     workers = min(threads or os.cpu_count() or 1, max(len(files), 1))
     out = BoardViews()
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        outcomes = pool.map(lambda p: _detect_one(p, pattern_size, max_pixels, overlays), files)
+        outcomes = pool.map(lambda p: _detect_one(p, pattern_size, pattern, max_pixels, overlays), files)
         for i, o in enumerate(outcomes):
             reason = o.reason
             if reason is None and out.image_size is not None and o.size != out.image_size:

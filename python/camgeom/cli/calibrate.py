@@ -3,7 +3,8 @@
 The CSV has the columns of Bouguet's toolbox export: image, index, x_px, y_px, X_mm, Y_mm, Z_mm
 (one row per corner; (0, 0) = centre of the top-left pixel; board points with Z = 0).
 
-With --images, the board is detected in each image (several at once); the corners found are
+With --images, the board (--pattern: a checkerboard, or a symmetric or asymmetric circle grid)
+is detected in each image (several at once); the corners (or circle centres) found are
 written to OUTDIR/corners.csv (that CSV), report.md names each view by its file and lists the
 images not used with the reason, and --overlays draws the corners on each image.
 """
@@ -132,7 +133,7 @@ def _views_from_images(args: argparse.Namespace):
     from ..boards import detect_boards, print_progress, write_corners_csv
 
     if args.board is None or args.square is None:
-        raise InvalidArgumentError("--images needs --board COLSxROWS (inner corners) and --square SIZE")
+        raise InvalidArgumentError("--images needs --board COLSxROWS (inner corners, or circles) and --square SIZE")
     paths = sorted({p for pattern in args.images for p in glob.glob(pattern)})
     if not paths:
         raise InvalidArgumentError(f"--images: no file matches {' '.join(args.images)}")
@@ -146,6 +147,7 @@ def _views_from_images(args: argparse.Namespace):
         max_pixels=args.max_image_pixels,
         threads=args.threads or None,
         overlay_dir=out / "boards" if args.overlays else None,
+        pattern=args.pattern,
     )
     print(f"board found in {len(views.names)} of {len(paths)} images")
     for name, reason in views.failures.items():
@@ -167,8 +169,14 @@ def register(sub) -> None:
     )
     p.add_argument("--corners", metavar="CSV", help="corners with columns " + ", ".join(COLUMNS))
     p.add_argument("--images", metavar="GLOB", nargs="+", help="image files or globs to detect the board in")
-    p.add_argument("--board", metavar="COLSxROWS", type=pair("inner corners"), help="inner corners of the board")
-    p.add_argument("--square", metavar="MM", type=POSITIVE, help="square size")
+    p.add_argument(
+        "--pattern",
+        choices=("checkerboard", "circles", "acircles"),
+        default="checkerboard",
+        help="with --images: the board (default checkerboard; circles: a symmetric circle grid, acircles: an asymmetric one, as cv2.findCirclesGrid)",
+    )
+    p.add_argument("--board", metavar="COLSxROWS", type=pair("inner corners"), help="inner corners of the board (circles per row x rows for circle grids)")
+    p.add_argument("--square", metavar="MM", type=POSITIVE, help="square size (circle spacing for circle grids)")
     p.add_argument(
         "--overlays", action="store_true", help="with --images: write OUTDIR/boards/<image>.png, each image with the corners found drawn (or why not)"
     )

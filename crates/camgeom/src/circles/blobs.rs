@@ -48,10 +48,8 @@ pub(crate) fn detect(data: &[u8], w: usize, h: usize, dark: bool, filter: &BlobF
     // into fragments, and the edges move by less than a tenth of a pixel.
     let smooth = box3(data, w, h);
     let thresholds: Vec<u8> = (0..23).map(|k| 15 + 10 * k as u8).collect();
-    let per_level: Vec<Vec<Region>> = thresholds
-        .par_iter()
-        .map(|&t| regions(&smooth, w, h, |v| if dark { v < t } else { v > t }, filter))
-        .collect();
+    let per_level: Vec<Vec<Region>> =
+        thresholds.par_iter().map(|&t| regions(&smooth, w, h, |v| if dark { v < t } else { v > t }, filter)).collect();
     group(&per_level)
 }
 

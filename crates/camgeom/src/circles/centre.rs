@@ -1,12 +1,15 @@
-//! Sub-pixel blob centres: the centroid of the blob's contrast against a local background plane,
-//! over an elliptical window around the blob.
+//! Sub-pixel blob centres: the centroid of a soft threshold of the blob's contrast against a
+//! local background plane, over an elliptical window around the blob.
 //!
-//! A symmetric blur moves no centroid (convolution with an even kernel keeps the first moment),
-//! so the centroid of contrast is the centroid of the blob's outline whatever the defocus, and
-//! zero-mean noise adds no bias (the weights are not clipped). The background is a plane fitted
-//! to a ring just outside the window, so uneven light does not pull the centre. Under
-//! perspective this is the centroid of the projected circle (an ellipse), which is not the
-//! projection of the circle's centre: see [`super::detect`].
+//! An ellipse blurred by any centrally symmetric kernel (defocus, a Gaussian) is an image
+//! symmetric about the ellipse's centre, and so is any pointwise function of it: the centroid of
+//! the soft threshold is the ellipse's centre exactly, whatever the defocus. The threshold
+//! ramps from a quarter to three quarters of the contrast, so pixels of plain background or
+//! plain blob (where the noise is) weigh 0 or 1 and only the edge band carries noise. The
+//! background is a plane fitted to a ring just outside the window, and the contrast is measured
+//! against it at each pixel, so uneven light does not pull the centre. Under perspective the
+//! blob is not an ellipse's image exactly and the result is close to its area centroid, which is
+//! not the projection of the circle's centre: see [`super::detect`].
 
 use super::blobs::Region;
 
@@ -61,11 +64,11 @@ pub(crate) fn refine(data: &[u8], w: usize, h: usize, region: &Region, room: f64
         if ring.len() < 8 || core.1 < 1.0 {
             return None;
         }
-        let mut plane = fit_plane(&ring, f64::INFINITY)?;
+        let plane = fit_plane(&ring, f64::INFINITY)?;
         let mut res: Vec<f64> = ring.iter().map(|&(dx, dy, v)| (v - plane[0] - plane[1] * dx - plane[2] * dy).abs()).collect();
         res.sort_by(f64::total_cmp);
         let mad = res[res.len() / 2];
-        plane = fit_plane(&ring, 3.0 * mad.max(1.0)).unwrap_or(plane);
+        let plane = fit_plane(&ring, 3.0 * mad.max(1.0)).unwrap_or(plane);
         let sign = if dark { -1.0 } else { 1.0 };
         let contrast = sign * (core.0 / core.1 - plane[0]);
         // Less than 5 grey levels between the blob and its surroundings: nothing to measure.
@@ -80,7 +83,8 @@ pub(crate) fn refine(data: &[u8], w: usize, h: usize, region: &Region, room: f64
                     continue;
                 }
                 let (dx, dy) = (fx - cx, fy - cy);
-                let wgt = sign * (data[y as usize * w + x as usize] as f64 - plane[0] - plane[1] * dx - plane[2] * dy);
+                let level = sign * (data[y as usize * w + x as usize] as f64 - plane[0] - plane[1] * dx - plane[2] * dy) / contrast;
+                let wgt = (2.0 * (level - 0.25)).clamp(0.0, 1.0);
                 sw += wgt;
                 sx += wgt * dx;
                 sy += wgt * dy;

@@ -107,7 +107,8 @@ fn basis(nodes: &[Node], seed: usize) -> Option<([f64; 2], [f64; 2])> {
     near.sort_by(|a, b| a.0.total_cmp(&b.0));
     let &(du, u) = near.first()?;
     let sin_min = 35f64.to_radians().sin();
-    let &(_, v) = near.iter().skip(1).take_while(|&&(d, _)| d <= 2.5 * du).find(|&&(d, v)| (u[0] * v[1] - u[1] * v[0]).abs() >= sin_min * du * d)?;
+    let &(_, v) =
+        near.iter().skip(1).take_while(|&&(d, _)| d <= 2.5 * du).find(|&&(d, v)| (u[0] * v[1] - u[1] * v[0]).abs() >= sin_min * du * d)?;
     Some((u, v))
 }
 
@@ -296,4 +297,45 @@ pub(crate) fn extent(lattice: &Lattice) -> (usize, usize) {
         (hi - lo + 1) as usize
     };
     (span(Box::new(xs)), span(Box::new(ys)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn nodes(pts: &[[f64; 2]]) -> Vec<Node> {
+        pts.iter().map(|&c| Node { centre: c, radius: 3.0 }).collect()
+    }
+
+    /// An asymmetric cols x rows grid sheared and rotated, plus clutter.
+    fn asym_grid(cols: usize, rows: usize) -> Vec<[f64; 2]> {
+        let (c, s) = (0.4f64.cos(), 0.4f64.sin());
+        (0..cols * rows)
+            .map(|k| {
+                let (x, y) = Shape::Asymmetric.point(k, cols);
+                let (x, y) = (12.0 * x as f64 + 2.0 * y as f64, 11.0 * y as f64);
+                [200.0 + c * x - s * y, 50.0 + s * x + c * y]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn places_an_asymmetric_grid_among_clutter_and_refuses_other_sizes() {
+        let mut pts = asym_grid(4, 11);
+        // Clutter off the grid: not on its lattice, so never joined to it.
+        pts.extend([[20.0, 20.0], [37.0, 25.0], [25.0, 41.0], [400.0, 300.0], [417.0, 311.0]]);
+        let n = nodes(&pts);
+        let lattices = grow_all(&n);
+        let big = lattices.iter().max_by_key(|l| l.cells.len()).unwrap();
+        assert_eq!(big.cells.len(), 44);
+        match place(big, Shape::Asymmetric, 4, 11) {
+            // An odd number of rows: one order up to the mirror (the choice of handedness).
+            Placement::One(orders) => assert!(orders.iter().any(|o| o.iter().copied().eq(0..44)), "{orders:?}"),
+            _ => panic!("not placed"),
+        }
+        assert!(matches!(place(big, Shape::Asymmetric, 4, 10), Placement::None));
+        assert!(whole_sizes(big, Shape::Asymmetric).contains(&(4, 11)));
+        // A symmetric reading of the same blobs has no 4 x 11 window.
+        assert!(!matches!(place(big, Shape::Symmetric, 4, 11), Placement::One(_)));
+    }
 }

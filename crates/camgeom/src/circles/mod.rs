@@ -186,7 +186,13 @@ pub fn detect(
     Ok(find(image, cols, rows, kind, options))
 }
 
-fn find(image: &GrayImage<'_>, cols: usize, rows: usize, kind: GridKind, options: &CircleGridOptions) -> std::result::Result<CircleGrid, NotFound> {
+fn find(
+    image: &GrayImage<'_>,
+    cols: usize,
+    rows: usize,
+    kind: GridKind,
+    options: &CircleGridOptions,
+) -> std::result::Result<CircleGrid, NotFound> {
     let (w, h) = (image.width(), image.height());
     let data = image.data();
     let dark = options.blob_color == BlobColor::Dark;
@@ -235,7 +241,9 @@ fn find(image: &GrayImage<'_>, cols: usize, rows: usize, kind: GridKind, options
                     let &(c, r) = sizes.iter().find(|&&(c, r)| (c <= r) == (cols <= rows)).unwrap_or(&sizes[0]);
                     keep(NotFound::WrongSize { cols: c, rows: r, requested: [cols, rows], blobs: count }, &mut reason)
                 }
-                _ if lat.cells.len() >= cols * rows => keep(NotFound::Ambiguous { circles: lat.cells.len(), windows: 0, blobs: count }, &mut reason),
+                _ if lat.cells.len() >= cols * rows => {
+                    keep(NotFound::Ambiguous { circles: lat.cells.len(), windows: 0, blobs: count }, &mut reason)
+                }
                 _ => {
                     let (c, r) = lattice::extent(lat);
                     keep(NotFound::GridTooSmall { circles: lat.cells.len(), cols: c, rows: r, blobs: count }, &mut reason)
@@ -281,7 +289,14 @@ fn choose(orderings: &[Vec<usize>], nodes: &[Node], shape: Shape, cols: usize, r
 
 /// The refined centres of the grid's blobs in `order`, in parallel; `Err(k)` for the first that
 /// could not be refined.
-fn refine(data: &[u8], w: usize, h: usize, regions: &[blobs::Region], order: &[usize], dark: bool) -> std::result::Result<Vec<[f64; 2]>, usize> {
+fn refine(
+    data: &[u8],
+    w: usize,
+    h: usize,
+    regions: &[blobs::Region],
+    order: &[usize],
+    dark: bool,
+) -> std::result::Result<Vec<[f64; 2]>, usize> {
     let out: Vec<Option<[f64; 2]>> = order
         .par_iter()
         .map(|&b| {
