@@ -4,6 +4,9 @@
   cv2.projectPoints (target: >= 10x its throughput);
 - project 1,000,000 camera-frame points with OpenCV's fisheye model: Camera.pixel_from_cam vs
   cv2.fisheye.projectPoints (target: >= 10x);
+- calibrate OpenCV's fisheye model from 12 synthetic board views (70 corners each, 0.3 px noise,
+  up to 85 degrees off the axis): calibrate_planar(model="OPENCV_FISHEYE") vs cv2.fisheye.calibrate
+  with the same stopping rule (target: at least as fast); the rms of both is reported;
 - undistort 1,000,000 pixels of a k1 = -0.3, k2 = 0.1, f = 1000 lens at full precision (and of
   the same lens with tangential terms): PinholeCamera.rays vs cv2.undistortPoints with its default
   (5 iterations, inexact) settings (target: at least as fast). camgeom's forward residual and
@@ -57,6 +60,43 @@ def bench_project_model(repeats):
     return ("project 1e6 points, OpenCV fisheye (Camera.pixel_from_cam)", t_cg, t_cv, "cv2.fisheye.projectPoints", f"max |camgeom - cv2| = {diff:.1e} px")
 
 
+def fisheye_views():
+    """12 views of a 10 x 7 board (30 mm squares) through a 640 x 480 fisheye, 0.3 px noise."""
+    true = [310.0, 308.0, 322.0, 238.0, -0.02, 0.004, -0.001, 0.0002]
+    cam = camgeom.Camera("OPENCV_FISHEYE", true)
+    board = np.array([[i * 30.0, j * 30.0, 0.0] for i in range(10) for j in range(7)])
+    rng = np.random.default_rng(2)
+    obj, img = [], []
+    while len(obj) < 12:
+        rvec = rng.uniform(-0.7, 0.7, 3)
+        t = np.array([rng.uniform(-250, 50), rng.uniform(-200, 50), rng.uniform(150, 350)])
+        pc = board @ camgeom.matrix_from_rvec(rvec).T + t
+        ang = np.degrees(np.arctan2(np.hypot(pc[:, 0], pc[:, 1]), pc[:, 2]))
+        px, ok = cam.pixel_from_cam(pc)
+        if not (ok.all() and (px >= 0).all() and (px[:, 0] < 640).all() and (px[:, 1] < 480).all()) or ang.max() > 85:
+            continue
+        obj.append(board.copy())
+        img.append(px + 0.3 * rng.standard_normal(px.shape))
+    return obj, img
+
+
+def bench_fisheye_calibration(repeats):
+    obj, img = fisheye_views()
+    flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
+    crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-15)
+    o3, i2 = [o.reshape(-1, 1, 3) for o in obj], [i.reshape(-1, 1, 2) for i in img]
+
+    def ours():
+        return camgeom.calibrate_planar(obj, img, (640, 480), model="OPENCV_FISHEYE")
+
+    def theirs():
+        return cv2.fisheye.calibrate(o3, i2, (640, 480), None, None, flags=flags, criteria=crit)
+
+    t_cg = median_seconds(ours, repeats)
+    t_cv = median_seconds(theirs, repeats)
+    return (t_cg, t_cv, ours().rms, theirs()[0])
+
+
 def bench_undistort(repeats, dist, label):
     rng = np.random.default_rng(2)
     pixels = rng.uniform([0, 0], [1279, 719], (N, 2))
@@ -99,6 +139,13 @@ def main():
     ]
     for job, t_cg, t_cv, peer, acc in rows:
         lines.append(f"| {job} | {N / t_cg / 1e6:.1f} | {peer} | {N / t_cv / 1e6:.1f} | {t_cv / t_cg:.1f}x | {acc} |")
+    t_cg, t_cv, rms_cg, rms_cv = bench_fisheye_calibration(max(3, args.repeats // 3))
+    lines += [
+        "",
+        "| job | camgeom (ms) | cv2.fisheye.calibrate (ms) | camgeom / peer | rms camgeom | rms OpenCV |",
+        "|---|---|---|---|---|---|",
+        f"| calibrate OpenCV fisheye, 12 views x 70 corners, 0.3 px noise | {t_cg * 1e3:.1f} | {t_cv * 1e3:.1f} | {t_cv / t_cg:.2f}x | {rms_cg:.6f} | {rms_cv:.6f} |",
+    ]
     table = "\n".join(lines)
     emit(table, args.out)
 

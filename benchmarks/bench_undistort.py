@@ -1,10 +1,10 @@
 """Undistortion throughput: camgeom vs OpenCV on the same 1920x1080 image and lens, all cores.
 
 Cases (Bouguet's example lens k = (-0.254, 0.121, -0.0002, 0.00002, 0) at f = 1600 px):
-- view: choosing the new K for keep="valid" (camgeom.undistortion_maps' view search) vs
+- view: choosing the new K for keep="valid" of the 1920x1080 view (camgeom.undistortion_view) vs
   cv2.getOptimalNewCameraMatrix(alpha=0);
-- maps: the per-pixel maps for a given new K (camgeom float64, with the fold check) vs
-  cv2.initUndistortRectifyMap (float32 maps);
+- maps: the per-pixel float32 maps for a given new K (camgeom dtype="float32", with the fold
+  check) vs cv2.initUndistortRectifyMap (CV_32FC1), and camgeom's float64 maps against the same;
 - image: undistorting an RGB uint8 image for a given new K, bilinear (maps + remap in both:
   camgeom.undistort_image vs cv2.initUndistortRectifyMap + cv2.remap, i.e. cv2.undistort).
 Each timing is the median of repeated runs, the two alternated so both see the same load.
@@ -44,11 +44,16 @@ def main() -> None:
 
     cases = {
         "view (new K, keep=valid)": (
-            lambda: camgeom.undistortion_maps(cam, (W, H), keep="valid", size=(2, 2)),
+            lambda: camgeom.undistortion_view(cam, (W, H), keep="valid"),
             lambda: cv2.getOptimalNewCameraMatrix(K, KC, (W, H), 0, (W, H)),
             None,
         ),
-        "maps": (
+        "maps (float32)": (
+            lambda: camgeom.undistortion_maps(cam, (W, H), new_intrinsics=new_k, dtype="float32"),
+            lambda: cv2.initUndistortRectifyMap(K, KC, None, NK, (W, H), cv2.CV_32FC1),
+            W * H / 1e6,
+        ),
+        "maps (camgeom float64, OpenCV float32)": (
             lambda: camgeom.undistortion_maps(cam, (W, H), new_intrinsics=new_k),
             lambda: cv2.initUndistortRectifyMap(K, KC, None, NK, (W, H), cv2.CV_32FC1),
             W * H / 1e6,

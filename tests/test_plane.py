@@ -186,3 +186,22 @@ def test_backprojection_through_a_distorted_camera():
     back, mask = cg.backproject_to_plane(cam, px, [0.0, 0.0, 1.0], 0.0)
     # the lens inverted by the core, then a ray-plane intersection: rounding on ~4 world units
     assert ok.all() and mask.all() and np.abs(back - world).max() < 1e-9
+
+
+def test_backprojection_through_a_distorted_pinhole_camera():
+    import camgeom as cg
+
+    pose = cg.Rigid3.look_at([0.5, -0.4, -4.0], [0.0, 0.0, 0.0], [0.0, -1.0, 0.0])
+    dist = [-0.25, 0.1, 0.001, -0.002, 0.01]
+    pin = cg.PinholeCamera(cg.Intrinsics(800.0, 790.0, 320.0, 240.0), distortion=dist, cam_from_world=pose)
+    rng = np.random.default_rng(1)
+    world = np.column_stack([rng.uniform(-1, 1, 200), rng.uniform(-1, 1, 200), np.zeros(200)])
+    px, ok = pin.project(world)
+    back, mask = cg.backproject_to_plane(pin, px, [0.0, 0.0, 1.0], 0.0)
+    # the lens inverted by the core's Newton, then a ray-plane intersection ~4 units away: rounding
+    assert ok.all() and mask.all() and np.abs(back - world).max() < 1e-9
+    # the same path as the Camera of the same lens (one implementation): identical answers
+    cam = cg.Camera("OPENCV5", [800.0, 790.0, 320.0, 240.0, *dist], cam_from_world=pose)
+    same, smask = cg.backproject_to_plane(cam, px, [0.0, 0.0, 1.0], 0.0)
+    np.testing.assert_array_equal(back, same)
+    np.testing.assert_array_equal(mask, smask)

@@ -209,3 +209,65 @@ def test_pinhole_camera_matrix_interface():
     assert list(plain.parameters()) == ["fx", "fy", "cx", "cy", "skew", "rx", "ry", "rz", "tx", "ty", "tz"]
     with pytest.raises(errors.InvalidArgumentError, match="brown_conrady lens is not a matrix camera"):
         bouguet_camera().matrix()
+
+
+@pytest.mark.parametrize("kc", [KC, PINCUSHION])
+def test_float32_maps_are_the_float64_maps_rounded(kc):
+    cv2 = pytest.importorskip("cv2")
+    cam = bouguet_camera(kc)
+    ax, ay, new_k = camgeom.undistortion_maps(cam, (W, H), keep="all")
+    bx, by, k32 = camgeom.undistortion_maps(cam, (W, H), keep="all", dtype="float32")
+    assert bx.dtype == by.dtype == np.float32 and bx.shape == (H, W) and k32.K.tolist() == new_k.K.tolist()
+    # round to nearest: within half a float32 ulp of the float64 value (2^-24 relative), NaN alike
+    for a, b in ((ax, bx), (ay, by)):
+        assert (np.isnan(a) == np.isnan(b)).all()
+        fin = np.isfinite(a)
+        assert (np.abs(b[fin].astype(np.float64) - a[fin]) <= np.abs(a[fin]) * 2.0**-24).all()
+    # and OpenCV's float32 maps of the same lens: its own float32 rounding plus ours, 1e-4 px at ~1000 px
+    cx, cy = cv2.initUndistortRectifyMap(cam.intrinsics.K, np.array(kc), None, new_k.K, (W, H), cv2.CV_32FC1)
+    fin = np.isfinite(bx)
+    np.testing.assert_allclose(bx[fin], cx[fin], atol=1e-4, rtol=0)
+    np.testing.assert_allclose(by[fin], cy[fin], atol=1e-4, rtol=0)
+    with pytest.raises(errors.InvalidArgumentError, match="dtype"):
+        camgeom.undistortion_maps(cam, (W, H), dtype="float16")
+
+
+@pytest.mark.parametrize("kc", [KC, PINCUSHION, [-0.3, 0.08, 0.002, -0.001, 0.0]])
+def test_keep_valid_border_maps_inside_the_source_exactly(kc):
+    cam = bouguet_camera(kc)
+    for size in ((W, H), (500, 500), (900, 300)):
+        mx, my, new_k = camgeom.undistortion_maps(cam, (W, H), keep="valid", size=size)
+        edge = np.zeros(mx.shape, bool)
+        edge[[0, -1], :] = edge[:, [0, -1]] = True
+        # the view is sized on its own border pixel centres: no tolerance there (corners included)
+        assert mx[edge].min() >= 0 and mx[edge].max() <= W - 1 and my[edge].min() >= 0 and my[edge].max() <= H - 1
+        # inside pixels follow from the border (1e-9 px: rounding of a 1000 px map value)
+        assert mx.min() > -1e-9 and mx.max() < W - 1 + 1e-9 and my.min() > -1e-9 and my.max() < H - 1 + 1e-9
+        # and it touches the source's border: some border pixel is within 1e-6 px of an edge
+        gap = np.minimum.reduce([mx[edge], W - 1 - mx[edge], my[edge], H - 1 - my[edge]])
+        assert gap.min() < 1e-6
+
+
+def test_undistort_image_equals_remap_of_the_maps():
+    # the image is undistorted with its source points computed on the fly: the same points as the maps
+    img = np.random.default_rng(3).integers(0, 255, (H, W, 3), dtype=np.uint8)
+    fish = camgeom.Camera("OPENCV_FISHEYE", [320.0, 319.0, 319.5, 239.5, -0.013, -0.0034, 0.0021, -0.0005])
+    for cam, kw in ((bouguet_camera(), {"keep": "all"}), (bouguet_camera(PINCUSHION), {"keep": "valid"}), (fish, {"view": "lonlat", "fov": 150.0})):
+        for interpolation in ("bilinear", "bicubic"):
+            out, mask, view = camgeom.undistort_image(img, cam, interpolation=interpolation, size=(700, 420), **kw)
+            mx, my, _ = camgeom.undistortion_maps(cam, (W, H), size=(700, 420), **kw)
+            want, wmask = camgeom.remap(img, mx, my, interpolation=interpolation)
+            np.testing.assert_array_equal(out, want)
+            np.testing.assert_array_equal(mask, wmask)
+
+
+def test_undistortion_view_is_the_view_of_the_maps():
+    fish = camgeom.Camera("OPENCV_FISHEYE", [320.0, 319.0, 319.5, 239.5, -0.013, -0.0034, 0.0021, -0.0005])
+    for cam in (bouguet_camera(), bouguet_camera(PINCUSHION), fish):
+        for keep in ("all", "valid"):
+            view = camgeom.undistortion_view(cam, (W, H), keep=keep, size=(500, 400))
+            *_, want = camgeom.undistortion_maps(cam, (W, H), keep=keep, size=(500, 400))
+            got = view.K if isinstance(view, camgeom.Intrinsics) else view.params
+            np.testing.assert_array_equal(got, want.K if isinstance(want, camgeom.Intrinsics) else want.params)
+    with pytest.raises(errors.InvalidArgumentError, match="keep"):
+        camgeom.undistortion_view(bouguet_camera(), (W, H), keep="most")

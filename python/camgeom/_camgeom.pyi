@@ -991,7 +991,15 @@ def undistortion_maps(
     target: Camera | None = None,
     view: Literal["pinhole", "lonlat", "cylindrical"] | None = None,
     fov: float | None = None,
-) -> tuple[F64Array, F64Array, Intrinsics | Camera]: ...
+    dtype: Literal["float64", "float32"] = "float64",
+) -> tuple[npt.NDArray[np.float64] | npt.NDArray[np.float32], npt.NDArray[np.float64] | npt.NDArray[np.float32], Intrinsics | Camera]: ...
+def undistortion_view(
+    camera: PinholeCamera | Camera,
+    image_size: tuple[int, int],
+    *,
+    keep: Literal["all", "valid"] | None = None,
+    size: tuple[int, int] | None = None,
+) -> Intrinsics | Camera: ...
 def undistort_image(
     image: _ImageArray,
     camera: PinholeCamera | Camera,

@@ -14,7 +14,7 @@ use camgeom::models::triangulation::{self, Triangulation, TriangulationOptions};
 use camgeom::models::triangulation_camera;
 use camgeom::models::{self as core, vanishing, AffineCamera, CameraKind, OrthographicCamera, ProjectiveCamera, WeakPerspectiveCamera};
 use nalgebra::{Matrix2x3, Matrix3x4, Vector2, Vector3};
-use numpy::{PyArray1, PyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -401,7 +401,8 @@ fn homography_from_plane<'py>(
 /// World points (N, 3) where the rays of pixels (N, 2) meet the plane normal . P_world = d, and
 /// a mask (N,): False (point NaN) where the ray is parallel to the plane or meets it behind the
 /// camera. Depth from a single image (chapter section 4.3). The camera is a (3, 4) matrix, a
-/// camera object with ``matrix()``, or a Camera of any model (its lens inverted per pixel).
+/// camera object with ``matrix()``, or a Camera of any model or a PinholeCamera with distortion
+/// (its lens inverted per pixel; the mask is then also False where a pixel has no ray).
 #[pyfunction]
 fn backproject_to_plane<'py>(
     py: Python<'py>,
@@ -413,14 +414,31 @@ fn backproject_to_plane<'py>(
     let f = frame(py, normal, d)?;
     let p = Points::<2>::extract(pixels, "pixels")?;
     let ps = p.as_slice();
-    if let Ok(c) = camera.cast::<crate::central::PyCamera>() {
-        let cam = c.get().0;
+    // a lens (a Camera, or a PinholeCamera with distortion) goes through the camera's own inverse
+    let lens = if let Ok(c) = camera.cast::<crate::central::PyCamera>() {
+        Some(c.get().0)
+    } else if let Ok(c) = camera.cast::<crate::camera::PyPinholeCamera>() {
+        let pin = c.get().0;
+        (pin.distortion != camgeom::distortion::Distortion::None).then(|| camgeom::camera::Camera::from(&pin))
+    } else {
+        None
+    };
+    if let Some(cam) = lens {
         let (pts, mask) = py.detach(|| plane::backproject_camera_to_plane(&cam, &f, ps)).py_err(py)?;
         return Ok((array2(py, pts)?, mask1(py, mask)));
     }
     let m = camera_matrix(camera, "camera")?;
-    let (pts, mask) = py.detach(|| plane::backproject_to_plane(&m, &f, ps)).py_err(py)?;
-    Ok((array2(py, pts)?, mask1(py, mask)))
+    // written straight into numpy's memory (huge pages for large arrays: fewer page faults)
+    let n = ps.len();
+    let (out, mask) = (PyArray2::<f64>::zeros(py, [n, 3], false), PyArray1::<bool>::zeros(py, n, false));
+    // SAFETY: both arrays are fresh, C-contiguous and not shared with Python code while written;
+    // [f64; 3] has the size of 3 f64 and their alignment.
+    let (so, sm) = unsafe {
+        let flat = out.as_slice_mut()?;
+        (std::slice::from_raw_parts_mut(flat.as_mut_ptr() as *mut [f64; 3], n), mask.as_slice_mut()?)
+    };
+    py.detach(|| plane::backproject_to_plane_into(&m, &f, ps, so, sm)).py_err(py)?;
+    Ok((out, mask))
 }
 
 /// Vanishing points (N, 2) of world directions (N, 3) for a camera, and a mask (N,): False

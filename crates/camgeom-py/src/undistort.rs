@@ -8,12 +8,13 @@ use crate::errors::{invalid, IntoPy};
 use crate::image::{warped_out, AnyImage, ImageIn, SampleType};
 use crate::warp::{options, size_arg, BorderValue};
 use camgeom::camera::{
-    new_intrinsics_for_undistortion, panorama_view, pinhole_view, pinhole_view_fov, reprojection_maps, undistortion_map, Camera,
-    CameraModel, Keep, PinholeCamera,
+    new_intrinsics_for_undistortion, panorama_view, pinhole_view, pinhole_view_fov, reproject_image, reprojection_maps_into,
+    undistort_image as undistort_pinhole, undistortion_maps_into, Camera, CameraModel, Keep, MapValue, PinholeCamera,
 };
+use camgeom::distortion::Distortion;
 use camgeom::intrinsics::Intrinsics;
-use camgeom::warp::{self, RemapMaps, WarpOptions};
-use numpy::{PyArray1, PyArrayMethods};
+use camgeom::warp::WarpOptions;
+use numpy::{Element, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
@@ -52,9 +53,33 @@ fn pinhole_intrinsics_view(
     Ok((k, (ow, oh)))
 }
 
-fn maps(py: Python<'_>, cam: &PinholeCamera, new_k: &Intrinsics, (w, h): (usize, usize)) -> PyResult<(Vec<f64>, Vec<f64>)> {
-    let (k, d, nk) = (cam.intrinsics, cam.distortion, *new_k);
-    py.detach(|| undistortion_map(&k, &d, &nk, w, h)).py_err(py)
+/// The maps of one undistortion as (h, w) arrays of `T`, written by the core straight into
+/// numpy's memory (numpy asks the kernel for huge pages for large arrays: far fewer page faults
+/// than a fresh Rust allocation).
+fn maps_out<'py, T: MapValue + Element>(
+    py: Python<'py>,
+    job: &Job,
+    (w, h): (usize, usize),
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let j = *job;
+    let what = || format!("two {w} x {h} maps of {}-byte values", std::mem::size_of::<T>());
+    camgeom::memory::check("size", &what, camgeom::memory::bytes_of::<T>(w * h).map(|b| 2 * b)).py_err(py)?;
+    let (ax, ay) = (PyArray2::<T>::zeros(py, [h, w], false), PyArray2::<T>::zeros(py, [h, w], false));
+    // SAFETY: both arrays are fresh, C-contiguous and not shared with Python code while written.
+    let (sx, sy) = unsafe { (ax.as_slice_mut()?, ay.as_slice_mut()?) };
+    py.detach(|| match j {
+        Job::Pinhole(k, d, nk) => undistortion_maps_into::<T>(&k, &d, &nk, w, h, sx, sy),
+        Job::Camera(src, dst) => reprojection_maps_into::<T>(&src, &dst, w, h, sx, sy),
+    })
+    .py_err(py)?;
+    Ok((ax.into_any(), ay.into_any()))
+}
+
+/// One undistortion: a PinholeCamera's lens to an ideal view, or any Camera to another.
+#[derive(Clone, Copy)]
+enum Job {
+    Pinhole(Intrinsics, Distortion, Intrinsics),
+    Camera(Camera, Camera),
 }
 
 /// The maps that undistort a `image_size` = (width, height) image taken with `camera` (its
@@ -74,7 +99,10 @@ fn maps(py: Python<'_>, cam: &PinholeCamera, new_k: &Intrinsics, (w, h): (usize,
 /// for the chapter's model) and K. Entries are NaN where the lens model has no answer (beyond a
 /// Brown-Conrady model's fold, where its polynomial wraps round). Feed them to ``remap``.
 ///
-/// Returns (map_x, map_y, new_intrinsics), maps of shape (h, w) float64. Raises
+/// `dtype`: "float64" (default) or "float32" (OpenCV's CV_32FC1 maps: half the memory, the
+/// float64 values rounded to float32, within 2^-24 relative).
+///
+/// Returns (map_x, map_y, new_intrinsics), maps of shape (h, w) of `dtype`. Raises
 /// DegenerateGeometryError when the lens model folds over inside the image (some border pixels
 /// have no undistorted position), InvalidArgumentError for bad arguments.
 ///
@@ -83,7 +111,7 @@ fn maps(py: Python<'_>, cam: &PinholeCamera, new_k: &Intrinsics, (w, h): (usize,
 /// "lonlat" (equirectangular) or "cylindrical" (`fov` degrees across, default the lens's whole
 /// field); returns (map_x, map_y, target camera).
 #[pyfunction]
-#[pyo3(signature = (camera, image_size, *, keep = None, size = None, new_intrinsics = None, target = None, view = None, fov = None))]
+#[pyo3(signature = (camera, image_size, *, keep = None, size = None, new_intrinsics = None, target = None, view = None, fov = None, dtype = "float64"))]
 #[allow(clippy::too_many_arguments)]
 fn undistortion_maps<'py>(
     py: Python<'py>,
@@ -95,7 +123,14 @@ fn undistortion_maps<'py>(
     target: Option<PyRef<'py, PyCamera>>,
     view: Option<&str>,
     fov: Option<f64>,
+    dtype: &str,
 ) -> PyResult<Bound<'py, PyTuple>> {
+    let single = match dtype {
+        "float64" => false,
+        "float32" => true,
+        other => return Err(invalid(py, "dtype", format!("expected \"float64\" or \"float32\", got {other:?}"))),
+    };
+    let maps = |job: Job, size: (usize, usize)| if single { maps_out::<f32>(py, &job, size) } else { maps_out::<f64>(py, &job, size) };
     let src = size_arg(py, image_size)
         .map_err(|_| invalid(py, "image_size", format!("expected (width, height) with each in 1..=2^20, got {image_size:?}")))?;
     if let Ok(c) = camera.cast::<PyCamera>() {
@@ -104,9 +139,7 @@ fn undistortion_maps<'py>(
         }
         let cam = c.get().0;
         let (t, (w, h)) = target_view(py, &cam, src, keep, size, target, view, fov)?;
-        let (mx, my) = py.detach(|| reprojection_maps(&cam, &t, w, h)).py_err(py)?;
-        let mx = PyArray1::from_vec(py, mx).reshape([h, w])?.into_any();
-        let my = PyArray1::from_vec(py, my).reshape([h, w])?.into_any();
+        let (mx, my) = maps(Job::Camera(cam, t), (w, h))?;
         return PyTuple::new(py, [mx, my, Bound::new(py, PyCamera(t))?.into_any()]);
     }
     if target.is_some() || view.is_some() || fov.is_some() {
@@ -116,10 +149,35 @@ fn undistortion_maps<'py>(
         camera.extract().map_err(|_| invalid(py, "camera", "expected a Camera or a PinholeCamera"))?;
     let cam = camera.0;
     let (nk, (w, h)) = pinhole_intrinsics_view(py, &cam, src, keep, size, new_intrinsics)?;
-    let (mx, my) = maps(py, &cam, &nk, (w, h))?;
-    let mx = PyArray1::from_vec(py, mx).reshape([h, w])?.into_any();
-    let my = PyArray1::from_vec(py, my).reshape([h, w])?.into_any();
+    let (mx, my) = maps(Job::Pinhole(cam.intrinsics, cam.distortion, nk), (w, h))?;
     PyTuple::new(py, [mx, my, Bound::new(py, PyIntrinsics(nk))?.into_any()])
+}
+
+/// The view ``undistortion_maps`` and ``undistort_image`` choose for `keep` ("all" by default,
+/// or "valid"), without building maps: for a PinholeCamera its ideal Intrinsics (OpenCV's
+/// getOptimalNewCameraMatrix, alpha 1 or 0, with the pixel aspect kept), for a Camera its pinhole
+/// Camera. `image_size` and `size` = (width, height) of the source and of the view (default
+/// `image_size`). Errors as for ``undistortion_maps``.
+#[pyfunction]
+#[pyo3(signature = (camera, image_size, *, keep = None, size = None))]
+fn undistortion_view<'py>(
+    py: Python<'py>,
+    camera: &Bound<'py, PyAny>,
+    image_size: (i64, i64),
+    keep: Option<&str>,
+    size: Option<(i64, i64)>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let src = size_arg(py, image_size)
+        .map_err(|_| invalid(py, "image_size", format!("expected (width, height) with each in 1..=2^20, got {image_size:?}")))?;
+    if let Ok(c) = camera.cast::<PyCamera>() {
+        let cam = c.get().0;
+        let (t, _) = target_view(py, &cam, src, keep, size, None, None, None)?;
+        return Ok(Bound::new(py, PyCamera(t))?.into_any());
+    }
+    let camera: PyRef<'py, PyPinholeCamera> =
+        camera.extract().map_err(|_| invalid(py, "camera", "expected a Camera or a PinholeCamera"))?;
+    let (nk, _) = pinhole_intrinsics_view(py, &camera.0, src, keep, size, None)?;
+    Ok(Bound::new(py, PyIntrinsics(nk))?.into_any())
 }
 
 /// The camera of the undistorted view of a Camera (any model): `target` as given, or a pinhole
@@ -179,11 +237,17 @@ fn target_view(
 fn undistort_typed<'py, T: SampleType>(
     py: Python<'py>,
     image: &ImageIn<'py, T>,
-    maps: &RemapMaps,
+    job: Job,
+    (w, h): (usize, usize),
     opts: WarpOptions,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     let src = image.view();
-    let r = py.detach(|| warp::remap(&src, maps, &opts)).py_err(py)?;
+    let r = py
+        .detach(|| match job {
+            Job::Pinhole(k, d, nk) => undistort_pinhole(&src, &k, &d, &nk, w, h, &opts),
+            Job::Camera(s, t) => reproject_image(&src, &s, &t, w, h, &opts),
+        })
+        .py_err(py)?;
     warped_out(py, r, image.channel_axis)
 }
 
@@ -222,14 +286,13 @@ fn undistort_image<'py>(
     let img = AnyImage::extract(image, "image")?;
     let (iw, ih, c, _) = img.geometry();
     let opts = options(py, interpolation, "constant", &border_value, threads, c)?;
-    let (mx, my, w, h, third) = if let Ok(cm) = camera.cast::<PyCamera>() {
+    let (job, w, h, third) = if let Ok(cm) = camera.cast::<PyCamera>() {
         if new_intrinsics.is_some() {
             return Err(invalid(py, "new_intrinsics", "expected target= (a Camera) with a Camera"));
         }
         let cam = cm.get().0;
         let (t, (w, h)) = target_view(py, &cam, (iw, ih), keep, size, target, view, fov)?;
-        let (mx, my) = py.detach(|| reprojection_maps(&cam, &t, w, h)).py_err(py)?;
-        (mx, my, w, h, Bound::new(py, PyCamera(t))?.into_any())
+        (Job::Camera(cam, t), w, h, Bound::new(py, PyCamera(t))?.into_any())
     } else {
         if target.is_some() || view.is_some() || fov.is_some() {
             return Err(invalid(py, "target", "expected a Camera for target, view or fov (a PinholeCamera has the pinhole view only)"));
@@ -238,20 +301,19 @@ fn undistort_image<'py>(
             camera.extract().map_err(|_| invalid(py, "camera", "expected a Camera or a PinholeCamera"))?;
         let cam = camera.0;
         let (nk, (w, h)) = pinhole_intrinsics_view(py, &cam, (iw, ih), keep, size, new_intrinsics)?;
-        let (mx, my) = maps(py, &cam, &nk, (w, h))?;
-        (mx, my, w, h, Bound::new(py, PyIntrinsics(nk))?.into_any())
+        (Job::Pinhole(cam.intrinsics, cam.distortion, nk), w, h, Bound::new(py, PyIntrinsics(nk))?.into_any())
     };
-    let rm = RemapMaps::new(&mx, &my, w, h).py_err(py)?;
     let (out, mask) = match &img {
-        AnyImage::U8(i) => undistort_typed(py, i, &rm, opts)?,
-        AnyImage::U16(i) => undistort_typed(py, i, &rm, opts)?,
-        AnyImage::F32(i) => undistort_typed(py, i, &rm, opts)?,
+        AnyImage::U8(i) => undistort_typed(py, i, job, (w, h), opts)?,
+        AnyImage::U16(i) => undistort_typed(py, i, job, (w, h), opts)?,
+        AnyImage::F32(i) => undistort_typed(py, i, job, (w, h), opts)?,
     };
     PyTuple::new(py, [out, mask, third])
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(undistortion_maps, m)?)?;
+    m.add_function(wrap_pyfunction!(undistortion_view, m)?)?;
     m.add_function(wrap_pyfunction!(undistort_image, m)?)?;
     Ok(())
 }

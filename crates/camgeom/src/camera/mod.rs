@@ -22,8 +22,12 @@ pub use central::{Camera, CameraVisitor, Kernel};
 pub use chapter::ChapterCamera;
 pub use models::{CameraModel, PixelMap};
 pub use pinhole::PinholeCamera;
-pub use reproject::{panorama_view, pinhole_view, pinhole_view_fov, reprojection_maps};
-pub use undistort_map::{new_intrinsics_for_undistortion, undistortion_map, Keep};
+pub use reproject::{
+    panorama_view, pinhole_view, pinhole_view_fov, reproject_image, reprojection_maps, reprojection_maps_as, reprojection_maps_into,
+};
+pub use undistort_map::{
+    new_intrinsics_for_undistortion, undistort_image, undistortion_map, undistortion_maps_as, undistortion_maps_into, Keep, MapValue,
+};
 
 use nalgebra::Matrix3;
 

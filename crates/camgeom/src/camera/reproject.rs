@@ -8,52 +8,105 @@
 //! the source's is its own `cam_from_world` against the source's (both about the same centre; only
 //! the rotation is used): identity poses give the same viewing direction.
 
-use super::undistort_map::{border_pixels, check_size, view_from_border, Keep};
+use super::undistort_map::{build_maps, build_maps_into, check_size, view_from_border, Keep, MapValue};
 use super::{Camera, CameraModel};
 use crate::error::{Error, Result};
 use crate::intrinsics::Intrinsics;
-use rayon::prelude::*;
+use crate::warp::{ImageView, Pixel, WarpOptions, Warped};
 
 /// Rays closer than this to the image plane (z of the unit ray, about 87 degrees off the axis)
 /// have no usable pinhole image: a pinhole view of them is refused.
 const MIN_Z: f64 = 0.05;
 
-/// Maps from `dst`'s pixels to `src`'s: destination pixel (x, y) of a `width x height` image
-/// samples the source at `(map_x[y * width + x], map_y[y * width + x])`, the source pixel of the
-/// destination pixel's ray (rotated by src_from_dst = R_src R_dst^T). NaN where the destination
-/// pixel has no ray or the ray lies outside the source lens's valid domain. Rows in parallel.
-pub fn reprojection_maps(src: &Camera, dst: &Camera, width: usize, height: usize) -> Result<(Vec<f64>, Vec<f64>)> {
-    if !(1..=(1 << 20)).contains(&width) || !(1..=(1 << 20)).contains(&height) {
-        return Err(Error::invalid("out_size", format!("expected a width and height in 1..=2^20, got {width} x {height}")));
-    }
-    let rot = src.cam_from_world.r * dst.cam_from_world.r.transpose();
-    let identity = (rot - nalgebra::Matrix3::identity()).amax() == 0.0;
-    let (mut map_x, mut map_y) = (vec![0.0; width * height], vec![0.0; width * height]);
-    map_x.par_chunks_mut(width).zip(map_y.par_chunks_mut(width)).enumerate().try_for_each(|(y, (mx, my))| -> Result<()> {
-        let px: Vec<[f64; 2]> = (0..width).map(|x| [x as f64, y as f64]).collect();
-        let mut rays = vec![[0.0; 3]; width];
-        let mut ok = vec![false; width];
-        dst.ray_from_pixel_into(&px, &mut rays, &mut ok, "pixels")?;
-        for (r, o) in rays.iter_mut().zip(&ok) {
+/// The source points of destination pixels (x0 + i, y), i < xs.len(): each pixel's ray of `dst`,
+/// rotated by `rot` (src_from_dst; `None` for the identity), projected by `src`; NaN where the
+/// destination pixel has no ray or the ray lies outside the source lens's valid domain.
+fn reproject_row(src: &Camera, dst: &Camera, rot: Option<&nalgebra::Matrix3<f64>>, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64]) {
+    const RUN: usize = 64;
+    let (mut px, mut rays, mut out) = ([[0.0; 2]; RUN], [[0.0; 3]; RUN], [[0.0; 2]; RUN]);
+    let (mut ok, mut sok) = ([false; RUN], [false; RUN]);
+    for (j, (bx, by)) in xs.chunks_mut(RUN).zip(ys.chunks_mut(RUN)).enumerate() {
+        let k = bx.len();
+        for (i, p) in px[..k].iter_mut().enumerate() {
+            *p = [(x0 + j * RUN + i) as f64, y as f64];
+        }
+        // the buffers have the pixels' length: these calls cannot fail, and a failure would
+        // leave every point NaN
+        let fine = dst.ray_from_pixel_into(&px[..k], &mut rays[..k], &mut ok[..k], "pixels").is_ok();
+        for (r, o) in rays[..k].iter_mut().zip(&ok[..k]) {
             if !*o {
-                // a stand-in the source refuses: the map entry becomes NaN below
+                // a stand-in the source refuses: the entry becomes NaN below
                 *r = [0.0, 0.0, 0.0];
-            } else if !identity {
+            } else if let Some(rot) = rot {
                 let v = rot * nalgebra::Vector3::from(*r);
                 *r = [v.x, v.y, v.z];
             }
         }
-        let mut out = vec![[0.0; 2]; width];
-        let mut sok = vec![false; width];
-        src.pixel_from_cam_into(&rays, &mut out, &mut sok, "rays")?;
-        for x in 0..width {
-            let p = if ok[x] && sok[x] { out[x] } else { [f64::NAN; 2] };
-            mx[x] = p[0];
-            my[x] = p[1];
+        let fine = fine && src.pixel_from_cam_into(&rays[..k], &mut out[..k], &mut sok[..k], "rays").is_ok();
+        for i in 0..k {
+            let p = if fine && ok[i] && sok[i] { out[i] } else { [f64::NAN; 2] };
+            bx[i] = p[0];
+            by[i] = p[1];
         }
-        Ok(())
-    })?;
-    Ok((map_x, map_y))
+    }
+}
+
+/// src_from_dst = R_src R_dst^T, `None` when it is the identity.
+fn relative_rotation(src: &Camera, dst: &Camera) -> Option<nalgebra::Matrix3<f64>> {
+    let rot = src.cam_from_world.r * dst.cam_from_world.r.transpose();
+    ((rot - nalgebra::Matrix3::identity()).amax() != 0.0).then_some(rot)
+}
+
+/// Maps from `dst`'s pixels to `src`'s: destination pixel (x, y) of a `width x height` image
+/// samples the source at `(map_x[y * width + x], map_y[y * width + x])`, the source pixel of the
+/// destination pixel's ray (rotated by src_from_dst = R_src R_dst^T), stored as `T` (f64, or f32
+/// with its rounding). NaN where the destination pixel has no ray or the ray lies outside the
+/// source lens's valid domain. Rows in parallel.
+pub fn reprojection_maps_as<T: MapValue>(src: &Camera, dst: &Camera, width: usize, height: usize) -> Result<(Vec<T>, Vec<T>)> {
+    if !(1..=(1 << 20)).contains(&width) || !(1..=(1 << 20)).contains(&height) {
+        return Err(Error::invalid("out_size", format!("expected a width and height in 1..=2^20, got {width} x {height}")));
+    }
+    let rot = relative_rotation(src, dst);
+    build_maps(width, height, |y, x0, xs, ys| reproject_row(src, dst, rot.as_ref(), y, x0, xs, ys))
+}
+
+/// [`reprojection_maps_as`] into caller-provided maps of `width * height` entries each.
+pub fn reprojection_maps_into<T: MapValue>(
+    src: &Camera,
+    dst: &Camera,
+    width: usize,
+    height: usize,
+    map_x: &mut [T],
+    map_y: &mut [T],
+) -> Result<()> {
+    if !(1..=(1 << 20)).contains(&width) || !(1..=(1 << 20)).contains(&height) {
+        return Err(Error::invalid("out_size", format!("expected a width and height in 1..=2^20, got {width} x {height}")));
+    }
+    let rot = relative_rotation(src, dst);
+    build_maps_into(width, height, |y, x0, xs, ys| reproject_row(src, dst, rot.as_ref(), y, x0, xs, ys), map_x, map_y)
+}
+
+/// [`reprojection_maps_as`] in float64.
+pub fn reprojection_maps(src: &Camera, dst: &Camera, width: usize, height: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    reprojection_maps_as(src, dst, width, height)
+}
+
+/// `image` (taken with `src`) as `dst` sees it, `width x height`: [`crate::warp::remap`] of the
+/// maps of [`reprojection_maps`], each chunk's source points computed where they are sampled
+/// (the maps are never stored).
+pub fn reproject_image<T: Pixel>(
+    image: &ImageView<T>,
+    src: &Camera,
+    dst: &Camera,
+    width: usize,
+    height: usize,
+    opts: &WarpOptions,
+) -> Result<Warped<T>> {
+    if !(1..=(1 << 20)).contains(&width) || !(1..=(1 << 20)).contains(&height) {
+        return Err(Error::invalid("out_size", format!("expected a width and height in 1..=2^20, got {width} x {height}")));
+    }
+    let rot = relative_rotation(src, dst);
+    crate::warp::remap_with(image, |y, x0, xs, ys| reproject_row(src, dst, rot.as_ref(), y, x0, xs, ys), width, height, opts)
 }
 
 /// The pinhole view (model PINHOLE, no skew, the source's f_x / f_y) of a `width x height`
@@ -65,19 +118,37 @@ pub fn reprojection_maps(src: &Camera, dst: &Camera, width: usize, height: usize
 pub fn pinhole_view(src: &Camera, width: usize, height: usize, keep: Keep, out_width: usize, out_height: usize) -> Result<Camera> {
     check_size("image_size", width, height)?;
     check_size("out_size", out_width, out_height)?;
-    let pixels = border_pixels(width, height);
-    let (rays, ok) = src.ray_from_pixel(&pixels, "image_size")?;
-    if let Some(i) = ok.iter().zip(&rays).position(|(o, r)| !*o || r[2] <= MIN_Z) {
-        return Err(Error::degenerate(format!(
-            "the border of the {width}x{height} image has no pinhole view (pixel ({}, {}) {}): choose a field of view, or a lon-lat or cylindrical view",
-            pixels[i][0],
-            pixels[i][1],
-            if ok[i] { "looks within 3 degrees of the image plane or behind it" } else { "has no ray: the lens folds inside the image" }
-        )));
-    }
-    let ideal: Vec<[f64; 2]> = rays.iter().map(|r| [r[0] / r[2], r[1] / r[2]]).collect();
+    let ideal_of = |pixels: &[[f64; 2]]| -> Result<Vec<[f64; 2]>> {
+        let (rays, ok) = src.ray_from_pixel(pixels, "image_size")?;
+        if let Some(i) = ok.iter().zip(&rays).position(|(o, r)| !*o || r[2] <= MIN_Z) {
+            return Err(Error::degenerate(format!(
+                "the border of the {width}x{height} image has no pinhole view (pixel ({}, {}) {}): choose a field of view, or a lon-lat or cylindrical view",
+                pixels[i][0],
+                pixels[i][1],
+                if ok[i] { "looks within 3 degrees of the image plane or behind it" } else { "has no ray: the lens folds inside the image" }
+            )));
+        }
+        Ok(rays.iter().map(|r| [r[0] / r[2], r[1] / r[2]]).collect())
+    };
+    // a candidate pinhole view's pixels, through its rays, to the source's pixels (as the maps)
+    let source_of = |nk: &Intrinsics, _r: f64, px: &[[f64; 2]], out: &mut [[f64; 2]]| {
+        let rays: Vec<[f64; 3]> = px
+            .iter()
+            .map(|p| {
+                let n = nk.normalized_from_pixel(p[0], p[1]);
+                [n[0], n[1], 1.0]
+            })
+            .collect();
+        let mut ok = vec![false; px.len()];
+        let fine = src.pixel_from_cam_into(&rays, out, &mut ok, "rays").is_ok();
+        for (o, k) in out.iter_mut().zip(&ok) {
+            if !(fine && *k) {
+                *o = [f64::NAN; 2];
+            }
+        }
+    };
     let k = src.intrinsics();
-    let nk = view_from_border((k.fx, k.fy), &pixels, &ideal, width, height, keep, out_width, out_height)?;
+    let nk = view_from_border((k.fx, k.fy), width, height, keep, out_width, out_height, &ideal_of, &source_of)?;
     Ok(Camera::new(CameraModel::Pinhole, &[nk.fx, nk.fy, nk.cx, nk.cy])?.with_pose(src.cam_from_world))
 }
 
@@ -133,6 +204,32 @@ mod tests {
                 assert!(a.iter().zip(&b).all(|(u, v)| (u - v).abs() < 1e-12), "{:?}", dst.model());
             }
             assert!(finite > mx.len() / 14, "{:?} {h}", dst.model());
+        }
+    }
+
+    #[test]
+    fn fused_reprojection_is_the_remap_of_the_maps() {
+        use crate::warp::{remap, Border, Image, Interpolation, RemapMaps};
+        let (w, h) = (320, 240);
+        let src = Image::from_vec((0..w * h).map(|i| ((i * 37) % 251) as u8).collect(), w, h, 1).unwrap();
+        let fish = Camera::new(CameraModel::OpenCvFisheye, &[110.0, 109.0, 159.5, 119.5, -0.01, 0.002, 0.0, 0.0]).unwrap();
+        let turned = pinhole_view_fov(&fish, 1.6, 200, 150)
+            .unwrap()
+            .with_pose(crate::pose::Rigid3::new(crate::rotation::matrix_from_rvec(&[0.05, -0.1, 0.02]), nalgebra::Vector3::zeros()));
+        for dst in
+            [pinhole_view_fov(&fish, 1.6, 200, 150).unwrap(), turned, panorama_view(&fish, CameraModel::LonLat, 3.6, 200, 150).unwrap()]
+        {
+            let opts = WarpOptions { interpolation: Interpolation::Bilinear, border: Border::Constant, border_value: [3.0; 4], threads: 0 };
+            let (mx, my) = reprojection_maps(&fish, &dst, 200, 150).unwrap();
+            let want = remap(&src.view(), &RemapMaps::new(&mx, &my, 200, 150).unwrap(), &opts).unwrap();
+            let got = reproject_image(&src.view(), &fish, &dst, 200, 150, &opts).unwrap();
+            // the same source points sampled by the same kernel: identical
+            assert!(got.image.data() == want.image.data() && got.mask == want.mask, "{:?}", dst.model());
+            let (fx, fy) = reprojection_maps_as::<f32>(&fish, &dst, 200, 150).unwrap();
+            for (a, b) in mx.iter().chain(&my).zip(fx.iter().chain(&fy)) {
+                // round to nearest: within half a float32 ulp; NaN where NaN
+                assert!((a.is_nan() && b.is_nan()) || (*b as f64 - a).abs() <= a.abs() * 2f64.powi(-24));
+            }
         }
     }
 

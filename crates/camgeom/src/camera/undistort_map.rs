@@ -11,6 +11,8 @@ use crate::batch::LANES;
 use crate::distortion::Distortion;
 use crate::error::{Error, Result};
 use crate::intrinsics::Intrinsics;
+use crate::simd::Isa;
+use crate::warp::{ImageView, Pixel, WarpOptions, Warped};
 use rayon::prelude::*;
 
 /// Which pixels an undistorted view keeps.
@@ -32,6 +34,11 @@ pub enum Keep {
 /// radius of the undistorted edges above ~10 pixels).
 const BORDER_SAMPLES_PER_PIXEL: usize = 4;
 
+/// Segments per source edge of the coarse border the valid view's centre is searched on: the
+/// chord error (a fraction of a pixel) moves the best centre only negligibly, and the view's size
+/// is then set exactly on the output's own border.
+const COARSE_SEGMENTS: usize = 16;
+
 /// Largest image side accepted (as the warp engine's).
 const MAX_SIDE: usize = 1 << 20;
 
@@ -42,33 +49,41 @@ pub(crate) fn check_size(arg: &str, w: usize, h: usize) -> Result<()> {
     Ok(())
 }
 
-/// Pixel centres along the border of a `w x h` image, clockwise from (0, 0), closed (the first
-/// point is not repeated).
-pub(crate) fn border_pixels(w: usize, h: usize) -> Vec<[f64; 2]> {
+/// Points along the border of a `w x h` image's pixel-centre rectangle, clockwise from (0, 0),
+/// closed (the first point is not repeated): `nx` evenly spaced along each horizontal edge and
+/// `ny` along each vertical one, the corners included.
+fn border_samples(w: usize, h: usize, nx: usize, ny: usize) -> Vec<[f64; 2]> {
     let (xm, ym) = ((w - 1) as f64, (h - 1) as f64);
-    let (nx, ny) = ((w - 1) * BORDER_SAMPLES_PER_PIXEL, (h - 1) * BORDER_SAMPLES_PER_PIXEL);
-    let step = 1.0 / BORDER_SAMPLES_PER_PIXEL as f64;
+    let (sx, sy) = (xm / nx as f64, ym / ny as f64);
     let mut v = Vec::with_capacity(2 * (nx + ny));
-    v.extend((0..nx).map(|i| [i as f64 * step, 0.0]));
-    v.extend((0..ny).map(|i| [xm, i as f64 * step]));
-    v.extend((0..nx).map(|i| [xm - i as f64 * step, ym]));
-    v.extend((0..ny).map(|i| [0.0, ym - i as f64 * step]));
+    v.extend((0..nx).map(|i| [i as f64 * sx, 0.0]));
+    v.extend((0..ny).map(|i| [xm, i as f64 * sy]));
+    v.extend((0..nx).map(|i| [xm - i as f64 * sx, ym]));
+    v.extend((0..ny).map(|i| [0.0, ym - i as f64 * sy]));
     v
+}
+
+/// Pixel centres along the border of a `w x h` image, [`BORDER_SAMPLES_PER_PIXEL`] a pixel.
+pub(crate) fn border_pixels(w: usize, h: usize) -> Vec<[f64; 2]> {
+    border_samples(w, h, (w - 1) * BORDER_SAMPLES_PER_PIXEL, (h - 1) * BORDER_SAMPLES_PER_PIXEL)
 }
 
 /// The ideal intrinsics K' of a `out_width x out_height` undistorted view of a `width x height`
 /// image taken through `intrinsics` and `distortion`, keeping all source pixels or only valid
 /// output pixels (see [`Keep`]).
 ///
-/// The source border (pixel centres, 4 samples per pixel) is undistorted by Newton's method into
-/// ideal normalised coordinates (X/Z, Y/Z). With [`Keep::All`] K' maps the bounding box of that
-/// curve into the output's pixel-centre rectangle [0, out_width - 1] x [0, out_height - 1], centred
-/// along the axis with slack. With [`Keep::Valid`] K' maps the largest rectangle of the output's
-/// shape (in ideal coordinates, f'_x / f'_y = f_x / f_y) inside the undistorted border onto the
-/// output: the rectangle's size at a given centre is the exact L-infinity distance from the
-/// centre to the border polygon, and the centre is chosen by a compass search started from
-/// several points (bounding-box centre, border centroid, optical axis). Both hold to 1e-4 pixel
-/// (the border is a polygon through the samples).
+/// With [`Keep::All`] the source border (pixel centres, 4 samples per pixel) is undistorted by
+/// Newton's method into ideal normalised coordinates (X/Z, Y/Z), and K' maps the bounding box of
+/// that curve into the output's pixel-centre rectangle [0, out_width - 1] x [0, out_height - 1],
+/// centred along the axis with slack (to 1e-4 pixel: the border is a polygon through the samples).
+/// With [`Keep::Valid`] K' is the largest view of the output's shape (f'_x / f'_y = f_x / f_y)
+/// inside the undistorted border: its centre is the centre of the largest square (in ideal
+/// coordinates scaled to the output's shape) inside a coarse undistorted border (16 segments an
+/// edge), by a compass search from the bounding-box centre and the optical axis; its size is then
+/// the largest for which every pixel centre on the output's border maps (through the lens, as the
+/// maps do) into the source's pixel-centre rectangle, to 1e-7 pixel. The output's border inside
+/// the source makes every output pixel's source point inside it (the undistorted image of the
+/// view's rectangle is bounded by that of its border).
 ///
 /// Errors: sizes outside 2..=2^20 (invalid argument); a border sample the lens model cannot
 /// undistort (the model folds over inside the image, so the undistorted image is not defined),
@@ -84,65 +99,197 @@ pub fn new_intrinsics_for_undistortion(
 ) -> Result<Intrinsics> {
     check_size("image_size", width, height)?;
     check_size("size", out_width, out_height)?;
-    let pixels = border_pixels(width, height);
-    let normalized: Vec<[f64; 2]> = pixels.iter().map(|p| intrinsics.normalized_from_pixel(p[0], p[1])).collect();
-    let (ideal, ok) = distortion.undistort_points(&normalized, "image_size")?;
-    let failed = ok.iter().filter(|f| !**f).count();
-    if failed > 0 {
-        let first = pixels[ok.iter().position(|f| !*f).expect("counted")];
-        return Err(Error::degenerate(format!(
-            "{failed} of {} border samples of the {width}x{height} image have no undistorted position (first at pixel \
-             ({}, {})): the lens model folds over inside the image, so there is no undistorted view of it",
-            pixels.len(),
-            first[0],
-            first[1]
-        )));
-    }
-    view_from_border((intrinsics.fx, intrinsics.fy), &pixels, &ideal, width, height, keep, out_width, out_height)
+    let ideal_of = |pixels: &[[f64; 2]]| -> Result<Vec<[f64; 2]>> {
+        let normalized: Vec<[f64; 2]> = pixels.iter().map(|p| intrinsics.normalized_from_pixel(p[0], p[1])).collect();
+        let (ideal, ok) = distortion.undistort_points(&normalized, "image_size")?;
+        let failed = ok.iter().filter(|f| !**f).count();
+        if failed > 0 {
+            let first = pixels[ok.iter().position(|f| !*f).expect("counted")];
+            return Err(Error::degenerate(format!(
+                "{failed} of {} border samples of the {width}x{height} image have no undistorted position (first at pixel \
+                 ({}, {})): the lens model folds over inside the image, so there is no undistorted view of it",
+                pixels.len(),
+                first[0],
+                first[1]
+            )));
+        }
+        Ok(ideal)
+    };
+    // the fold check is decided once for every candidate view: all lie within 1.1 times the
+    // undistorted border's radius (the size search stays within 5% of the coarse estimate)
+    let fold = std::cell::Cell::new(None);
+    let source_of = |nk: &Intrinsics, r_border: f64, px: &[[f64; 2]], out: &mut [[f64; 2]]| {
+        let check_fold = fold.get().unwrap_or_else(|| needs_fold_check(distortion, 1.1 * r_border));
+        fold.set(Some(check_fold));
+        UndistortCoords { k: *intrinsics, d: *distortion, nk: *nk, check_fold, isa: Isa::best() }.points(px, out);
+    };
+    view_from_border((intrinsics.fx, intrinsics.fy), width, height, keep, out_width, out_height, &ideal_of, &source_of)
 }
 
-/// The ideal intrinsics of an `out_width x out_height` view from the source border's pixel
-/// centres `pixels` ([`border_pixels`] of a `width x height` image) and their ideal normalised
-/// points `ideal`, the view's f_x / f_y that of `focal` (see [`new_intrinsics_for_undistortion`]).
+/// How a view search maps its candidates: source border pixels to ideal normalised points
+/// (an error where the lens has none), and a candidate view's pixels (with the undistorted
+/// border's largest ideal radius) to source pixels, NaN where the lens has none (as the maps).
+pub(crate) type IdealOf<'a> = dyn Fn(&[[f64; 2]]) -> Result<Vec<[f64; 2]>> + 'a;
+pub(crate) type SourceOf<'a> = dyn Fn(&Intrinsics, f64, &[[f64; 2]], &mut [[f64; 2]]) + 'a;
+
+/// The ideal intrinsics of an `out_width x out_height` view of a `width x height` image whose
+/// border pixels map to ideal normalised points by `ideal_of`, the view's f_x / f_y that of
+/// `focal`, its pixels mapping back to the source by `source_of` (see
+/// [`new_intrinsics_for_undistortion`]).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn view_from_border(
     focal: (f64, f64),
-    pixels: &[[f64; 2]],
-    ideal: &[[f64; 2]],
     width: usize,
     height: usize,
     keep: Keep,
     out_width: usize,
     out_height: usize,
+    ideal_of: &IdealOf<'_>,
+    source_of: &SourceOf<'_>,
 ) -> Result<Intrinsics> {
     // Scaled ideal coordinates in which the output is a square: x / W, y / H with W, H the ideal
     // extent of the output at the source's focal lengths. A square of half-size t centred at c
     // then gives f' = f / (2 t) and c'_x = (out_w - 1) / 2 (1 - c_x / t).
     let (sw, sh) = ((out_width - 1) as f64 / focal.0, (out_height - 1) as f64 / focal.1);
-    let poly: Vec<[f64; 2]> = ideal.iter().map(|p| [p[0] / sw, p[1] / sh]).collect();
-    let (centre, t) = match keep {
-        Keep::All => bounding_square(&poly),
-        Keep::Valid => {
-            // search the centre on the samples 4 px apart and the corners (the chord error, below
-            // 1e-2 px, only moves the optimum negligibly), then size the square on the dense
-            // polygon so that it is inside the border to the dense polygon's accuracy
-            let (xm, ym) = ((width - 1) as f64, (height - 1) as f64);
-            let on_grid = |v: f64, end: f64| v % 4.0 == 0.0 || v == end;
-            let coarse: Vec<[f64; 2]> =
-                pixels.iter().zip(&poly).filter(|(p, _)| on_grid(p[0], xm) && on_grid(p[1], ym)).map(|(_, q)| *q).collect();
-            let c = largest_inner_square(&coarse).0;
-            (c, inner_half_size(&poly, c))
-        }
-    };
-    if !t.is_finite() || t <= 1e-12 {
-        return Err(Error::degenerate(format!(
+    let degenerate = |t: f64| {
+        Error::degenerate(format!(
             "the undistorted border of the {width}x{height} image encloses no area (half-size {t:e} in ideal coordinates)"
-        )));
+        ))
+    };
+    let view = |c: [f64; 2], t: f64| {
+        let (fx, fy) = (focal.0 / (2.0 * t), focal.1 / (2.0 * t));
+        let cx = (out_width - 1) as f64 / 2.0 * (1.0 - c[0] / t);
+        let cy = (out_height - 1) as f64 / 2.0 * (1.0 - c[1] / t);
+        Intrinsics::new(fx, fy, cx, cy, 0.0)
+    };
+    match keep {
+        Keep::All => {
+            let ideal = ideal_of(&border_pixels(width, height))?;
+            let poly: Vec<[f64; 2]> = ideal.iter().map(|p| [p[0] / sw, p[1] / sh]).collect();
+            let (c, t) = bounding_square(&poly);
+            if !t.is_finite() || t <= 1e-12 {
+                return Err(degenerate(t));
+            }
+            view(c, t)
+        }
+        Keep::Valid => {
+            let (nx, ny) = (COARSE_SEGMENTS.min(width - 1), COARSE_SEGMENTS.min(height - 1));
+            let ideal = ideal_of(&border_samples(width, height, nx, ny))?;
+            let r_border = ideal.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max);
+            let poly: Vec<[f64; 2]> = ideal.iter().map(|p| [p[0] / sw, p[1] / sh]).collect();
+            let (c, t0) = largest_inner_square(&poly);
+            if !t0.is_finite() || t0 <= 1e-12 {
+                return Err(degenerate(t0));
+            }
+            // the output's border pixel centres, every `stride`-th (the corners always)
+            let (ow, oh) = (out_width, out_height);
+            let ring = |stride: usize| -> Vec<[f64; 2]> {
+                let (nx, ny) = ((ow - 1).div_ceil(stride), (oh - 1).div_ceil(stride));
+                border_samples(ow, oh, nx, ny)
+                    .into_iter()
+                    .map(|p| {
+                        [
+                            if p[0] == (ow - 1) as f64 { p[0] } else { p[0].round() },
+                            if p[1] == (oh - 1) as f64 { p[1] } else { p[1].round() },
+                        ]
+                    })
+                    .collect()
+            };
+            let (xm, ym) = ((width - 1) as f64, (height - 1) as f64);
+            let mut src = Vec::new();
+            // how far inside the source rectangle the view of half-size t stays (negative: out)
+            let mut margin = |t: f64, px: &[[f64; 2]]| -> Result<f64> {
+                let nk = view(c, t)?;
+                src.resize(px.len(), [0.0; 2]);
+                source_of(&nk, r_border, px, &mut src);
+                Ok(src.iter().map(|q| q[0].min(xm - q[0]).min(q[1]).min(ym - q[1])).fold(f64::INFINITY, |m, v| {
+                    if v.is_nan() {
+                        f64::NEG_INFINITY
+                    } else {
+                        m.min(v)
+                    }
+                }))
+            };
+            // sized on every 8th border pixel first, then on all of them from there
+            let coarse = ring(8);
+            let t = largest_feasible(Some(t0), t0, |t| margin(t, &coarse))?;
+            let full = ring(1);
+            let t = largest_feasible(t, t0, |t| margin(t, &full))?.ok_or_else(|| degenerate(t0))?;
+            view(c, t)
+        }
     }
-    let (fx, fy) = (focal.0 / (2.0 * t), focal.1 / (2.0 * t));
-    let cx = (out_width - 1) as f64 / 2.0 * (1.0 - centre[0] / t);
-    let cy = (out_height - 1) as f64 / 2.0 * (1.0 - centre[1] / t);
-    Intrinsics::new(fx, fy, cx, cy, 0.0)
+}
+
+/// Tolerance of the valid view's size: its border is at most this far (source pixels) inside
+/// the source rectangle where it touches it.
+const VALID_TOLERANCE_PX: f64 = 1e-7;
+
+/// The largest t near `start` (within 5% of `t0`) where `margin(t) >= 0`, the margin
+/// decreasing in t: a bracket, then regula falsi (Illinois) to [`VALID_TOLERANCE_PX`], bisection
+/// where the margin is infinite (no source point). `None` when no size is feasible.
+fn largest_feasible(start: Option<f64>, t0: f64, mut margin: impl FnMut(f64) -> Result<f64>) -> Result<Option<f64>> {
+    let Some(start) = start else { return Ok(None) };
+    let (lo_lim, hi_lim) = (0.95 * t0, 1.05 * t0);
+    let m0 = margin(start)?;
+    let (mut lo, mut hi, mut mlo, mut whi);
+    let mut step = 1e-3 * t0;
+    if m0 >= 0.0 {
+        (lo, mlo) = (start, m0);
+        loop {
+            let t = (lo + step).min(hi_lim);
+            let m = margin(t)?;
+            if m < 0.0 {
+                (hi, whi) = (t, m);
+                break;
+            }
+            (lo, mlo) = (t, m);
+            if t >= hi_lim {
+                return Ok(Some(lo));
+            }
+            step *= 4.0;
+        }
+    } else {
+        (hi, whi) = (start, m0);
+        loop {
+            let t = (hi - step).max(lo_lim);
+            let m = margin(t)?;
+            if m >= 0.0 {
+                (lo, mlo) = (t, m);
+                break;
+            }
+            (hi, whi) = (t, m);
+            if t <= lo_lim {
+                return Ok(None);
+            }
+            step *= 4.0;
+        }
+    }
+    // Illinois: the interpolation weights of an end kept twice are halved (the true margins
+    // decide when to stop)
+    let mut wlo = mlo;
+    let mut side = 0i32;
+    for _ in 0..60 {
+        if mlo <= VALID_TOLERANCE_PX || hi - lo <= 1e-15 * hi {
+            break;
+        }
+        let t = if wlo.is_finite() && whi.is_finite() { (lo * whi - hi * wlo) / (whi - wlo) } else { 0.5 * (lo + hi) };
+        let t = if t > lo && t < hi { t } else { 0.5 * (lo + hi) };
+        let m = margin(t)?;
+        if m >= 0.0 {
+            (lo, mlo, wlo) = (t, m, m);
+            if side == 1 {
+                whi *= 0.5;
+            }
+            side = 1;
+        } else {
+            (hi, whi) = (t, m);
+            if side == -1 {
+                wlo *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    Ok(Some(lo))
 }
 
 /// The smallest axis-aligned square containing the points: (centre, half-size).
@@ -233,16 +380,282 @@ fn largest_inner_square(poly: &[[f64; 2]]) -> ([f64; 2], f64) {
     best
 }
 
+/// Where the output pixels of an undistorted view sample the source: each pixel centre through
+/// the view's K'^-1, the lens model (closed form for Brown-Conrady; Newton inversion of Eq. 4 for
+/// the chapter's radial model) and the source K; NaN where the lens has no answer (a chapter-model
+/// inversion that does not converge, or a Brown-Conrady point beyond the model's fold, whose
+/// distorted position undistorts back to another ideal point: the forward polynomial wraps round
+/// there and would paint a ghost copy of the image). The one definition of the maps, the fused
+/// undistortion and the valid view's test.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct UndistortCoords {
+    k: Intrinsics,
+    d: Distortion,
+    nk: Intrinsics,
+    /// Whether each point is verified by inverting it (the model is not shown one-to-one).
+    check_fold: bool,
+    isa: Isa,
+}
+
+impl UndistortCoords {
+    /// For an `out_width x out_height` view: the fold check is skipped where the model is shown
+    /// one-to-one on the disc through the view's farthest corner (which bounds every pixel's
+    /// ideal radius).
+    fn new(k: &Intrinsics, d: &Distortion, nk: &Intrinsics, out_width: usize, out_height: usize) -> Self {
+        let (xm, ym) = ((out_width - 1) as f64, (out_height - 1) as f64);
+        let r_view = [(0.0, 0.0), (xm, 0.0), (0.0, ym), (xm, ym)]
+            .iter()
+            .map(|&(x, y)| {
+                let p = nk.normalized_from_pixel(x, y);
+                p[0].hypot(p[1])
+            })
+            .fold(0.0, f64::max);
+        UndistortCoords { k: *k, d: *d, nk: *nk, check_fold: needs_fold_check(d, r_view), isa: Isa::best() }
+    }
+
+    /// Source points of the output pixels `px` into `out` (same length).
+    fn points(&self, px: &[[f64; 2]], out: &mut [[f64; 2]]) {
+        let (mut xs, mut ys) = ([0.0; SOA_RUN], [0.0; SOA_RUN]);
+        for (pb, ob) in px.chunks(SOA_RUN).zip(out.chunks_mut(SOA_RUN)) {
+            let n = pb.len();
+            for (i, p) in pb.iter().enumerate() {
+                (xs[i], ys[i]) = (p[0], p[1]);
+            }
+            self.soa(&mut xs[..n], &mut ys[..n]);
+            for (i, o) in ob.iter_mut().enumerate() {
+                *o = [xs[i], ys[i]];
+            }
+        }
+    }
+
+    /// Source points of pixels (x0 + i, y), i < xs.len(), as two coordinate runs.
+    #[inline]
+    fn row(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64]) {
+        for (i, (x, v)) in xs.iter_mut().zip(ys.iter_mut()).enumerate() {
+            (*x, *v) = ((x0 + i) as f64, y as f64);
+        }
+        self.soa(xs, ys);
+    }
+
+    /// Output pixels (xs[i], ys[i]) replaced by their source points, with the AVX2 build of the
+    /// loop where the CPU has it (no fused operations: the same bits either way).
+    #[inline]
+    fn soa(&self, xs: &mut [f64], ys: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.isa == Isa::Avx2 {
+            // SAFETY: `isa` is Avx2 only when the CPU has AVX2 and FMA (Isa::best).
+            unsafe { self.soa_avx2(xs, ys) };
+            return;
+        }
+        self.soa_body(xs, ys);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn soa_avx2(&self, xs: &mut [f64], ys: &mut [f64]) {
+        self.soa_body(xs, ys);
+    }
+
+    #[inline(always)]
+    fn soa_body(&self, xs: &mut [f64], ys: &mut [f64]) {
+        let (nk, k) = (&self.nk, &self.k);
+        let (mut ix, mut iy) = ([0.0; SOA_RUN], [0.0; SOA_RUN]);
+        for (bx, by) in xs.chunks_mut(SOA_RUN).zip(ys.chunks_mut(SOA_RUN)) {
+            let n = bx.len();
+            for (x, y) in bx.iter_mut().zip(by.iter_mut()) {
+                let p = nk.normalized_from_pixel(*x, *y);
+                (*x, *y) = (p[0], p[1]);
+            }
+            if self.check_fold {
+                ix[..n].copy_from_slice(bx);
+                iy[..n].copy_from_slice(by);
+            }
+            match &self.d {
+                Distortion::BrownConrady(m) => m.distort_in_place(bx, by),
+                d => {
+                    for (x, y) in bx.iter_mut().zip(by.iter_mut()) {
+                        let q = d.distorted_from_ideal([*x, *y]).unwrap_or([f64::NAN; 2]);
+                        (*x, *y) = (q[0], q[1]);
+                    }
+                }
+            }
+            if self.check_fold {
+                let mut dist = [[0.0; 2]; LANES];
+                let mut back = [None; LANES];
+                for j in (0..n).step_by(LANES) {
+                    let m = LANES.min(n - j);
+                    for i in 0..m {
+                        dist[i] = [bx[j + i], by[j + i]];
+                    }
+                    self.d.ideal_from_distorted_block(&dist[..m], &mut back[..m]);
+                    for i in 0..m {
+                        let ideal = [ix[j + i], iy[j + i]];
+                        let same = back[i].is_some_and(|b| {
+                            // the Newton inversion is at rounding level (1e-15 for values ~1); a
+                            // point beyond the fold comes back at a different radius, far above this
+                            let tol = 1e-9 * (1.0 + ideal[0].abs().max(ideal[1].abs()));
+                            (b[0] - ideal[0]).abs() <= tol && (b[1] - ideal[1]).abs() <= tol
+                        });
+                        if !same {
+                            (bx[j + i], by[j + i]) = (f64::NAN, f64::NAN);
+                        }
+                    }
+                }
+            }
+            for (x, y) in bx.iter_mut().zip(by.iter_mut()) {
+                let q = k.pixel_from_normalized(*x, *y);
+                (*x, *y) = (q[0], q[1]);
+            }
+        }
+    }
+}
+
+/// Points handled at once by [`UndistortCoords`]' loop (in L1).
+const SOA_RUN: usize = 256;
+
+/// Whether a Brown-Conrady lens must have its points verified by inversion on the disc of ideal
+/// radius `r` (not shown one-to-one there); the other models never fold inside their domain.
+fn needs_fold_check(d: &Distortion, r: f64) -> bool {
+    match d {
+        Distortion::BrownConrady(m) => !injective_on_disc(&m.opencv_coefficients(), r),
+        _ => false,
+    }
+}
+
+/// A coordinate type maps are stored in: float64, or float32 (OpenCV's CV_32FC1 maps, half the
+/// memory; rounding to 2^-24 relative, 6e-5 pixel at 1000 pixels).
+pub trait MapValue: Copy + Send + Sync {
+    fn from_f64(v: f64) -> Self;
+}
+
+impl MapValue for f64 {
+    #[inline(always)]
+    fn from_f64(v: f64) -> Self {
+        v
+    }
+}
+
+impl MapValue for f32 {
+    #[inline(always)]
+    fn from_f64(v: f64) -> Self {
+        v as f32
+    }
+}
+
+/// Columns of a row computed at once when building maps (their points stay in L1).
+const MAP_RUN: usize = 256;
+
+/// Two `width x height` maps filled by `row(y, x0, xs, ys)` (the points of pixels (x0 + i, y)),
+/// rows in parallel, written once (no zeroing pass over the maps first).
+pub(crate) fn build_maps<T: MapValue>(
+    width: usize,
+    height: usize,
+    row: impl Fn(usize, usize, &mut [f64], &mut [f64]) + Sync,
+) -> Result<(Vec<T>, Vec<T>)> {
+    check_map_size(width, height)?;
+    let n = width * height;
+    let what = || format!("two {width} x {height} maps of {}-byte values", std::mem::size_of::<T>());
+    crate::memory::check("size", &what, crate::memory::bytes_of::<T>(n).map(|b| 2 * b))?;
+    let (mut map_x, mut map_y): (Vec<T>, Vec<T>) = (crate::memory::try_vec("size", &what, n)?, crate::memory::try_vec("size", &what, n)?);
+    fill_maps(width, &row, &mut map_x.spare_capacity_mut()[..n], &mut map_y.spare_capacity_mut()[..n]);
+    // SAFETY: every one of the n entries of both maps was written by `fill_maps`, and the
+    // capacity is at least n.
+    unsafe {
+        map_x.set_len(n);
+        map_y.set_len(n);
+    }
+    Ok((map_x, map_y))
+}
+
+/// [`build_maps`] into caller-provided maps of `width * height` entries each (for callers that
+/// own the memory, e.g. arrays handed to Python).
+pub(crate) fn build_maps_into<T: MapValue>(
+    width: usize,
+    height: usize,
+    row: impl Fn(usize, usize, &mut [f64], &mut [f64]) + Sync,
+    map_x: &mut [T],
+    map_y: &mut [T],
+) -> Result<()> {
+    check_map_size(width, height)?;
+    for (name, m) in [("map_x", &*map_x), ("map_y", &*map_y)] {
+        if m.len() != width * height {
+            return Err(Error::invalid(name, format!("expected {} entries ({width} x {height}), got {}", width * height, m.len())));
+        }
+    }
+    // SAFETY: MaybeUninit<T> has T's layout, and `fill_maps` only writes initialised values.
+    let as_uninit = |m: &mut [T]| unsafe { std::slice::from_raw_parts_mut(m.as_mut_ptr() as *mut std::mem::MaybeUninit<T>, m.len()) };
+    fill_maps(width, &row, as_uninit(map_x), as_uninit(map_y));
+    Ok(())
+}
+
+fn check_map_size(width: usize, height: usize) -> Result<()> {
+    if !(1..=MAX_SIDE).contains(&width) || !(1..=MAX_SIDE).contains(&height) {
+        return Err(Error::invalid("size", format!("expected a width and height in 1..=2^20, got {width} x {height}")));
+    }
+    Ok(())
+}
+
+/// Every entry of both maps written, rows in parallel, in runs of [`MAP_RUN`] columns.
+fn fill_maps<T: MapValue>(
+    width: usize,
+    row: &(impl Fn(usize, usize, &mut [f64], &mut [f64]) + Sync),
+    sx: &mut [std::mem::MaybeUninit<T>],
+    sy: &mut [std::mem::MaybeUninit<T>],
+) {
+    sx.par_chunks_mut(width).zip(sy.par_chunks_mut(width)).enumerate().for_each(|(y, (mx, my))| {
+        let (mut xs, mut ys) = ([0.0; MAP_RUN], [0.0; MAP_RUN]);
+        for x0 in (0..width).step_by(MAP_RUN) {
+            let k = MAP_RUN.min(width - x0);
+            row(y, x0, &mut xs[..k], &mut ys[..k]);
+            for i in 0..k {
+                mx[x0 + i].write(T::from_f64(xs[i]));
+                my[x0 + i].write(T::from_f64(ys[i]));
+            }
+        }
+    });
+}
+
 /// Maps for undistorting an image: output pixel (x, y) of an ideal `out_width x out_height` view
 /// with intrinsics `new_intrinsics` samples the distorted source at
 /// `(map_x[y * out_width + x], map_y[y * out_width + x])`, in source pixels (pixel centres at
-/// integer coordinates). Each output pixel centre is normalised with K'^-1, distorted with the
-/// lens model (closed form for Brown-Conrady; Newton inversion of Eq. 4 for the chapter's radial
-/// model) and mapped by the source K. An entry is NaN where the lens model has no answer: a
-/// chapter-model inversion that does not converge, or a Brown-Conrady point beyond the model's
-/// fold, whose distorted position undistorts back to another ideal point (the forward
-/// polynomial wraps round there and would paint a ghost copy of the image). Feed the maps to
-/// [`crate::warp::RemapMaps::new`] and [`crate::warp::remap`]. Rows are computed in parallel.
+/// integer coordinates), stored as `T` (f64, or f32 with its rounding). Each output pixel centre
+/// is normalised with K'^-1, distorted with the lens model (closed form for Brown-Conrady; Newton
+/// inversion of Eq. 4 for the chapter's radial model) and mapped by the source K. An entry is NaN
+/// where the lens model has no answer: a chapter-model inversion that does not converge, or a
+/// Brown-Conrady point beyond the model's fold, whose distorted position undistorts back to
+/// another ideal point (the forward polynomial wraps round there and would paint a ghost copy of
+/// the image). Feed the maps to [`crate::warp::RemapMaps::new`] and [`crate::warp::remap`], or
+/// undistort directly with [`undistort_image`]. Rows are computed in parallel.
+pub fn undistortion_maps_as<T: MapValue>(
+    intrinsics: &Intrinsics,
+    distortion: &Distortion,
+    new_intrinsics: &Intrinsics,
+    out_width: usize,
+    out_height: usize,
+) -> Result<(Vec<T>, Vec<T>)> {
+    if !(1..=MAX_SIDE).contains(&out_width) || !(1..=MAX_SIDE).contains(&out_height) {
+        return Err(Error::invalid("size", format!("expected a width and height in 1..=2^20, got {out_width} x {out_height}")));
+    }
+    let coords = UndistortCoords::new(intrinsics, distortion, new_intrinsics, out_width, out_height);
+    build_maps(out_width, out_height, |y, x0, xs, ys| coords.row(y, x0, xs, ys))
+}
+
+/// [`undistortion_maps_as`] into caller-provided maps of `out_width * out_height` entries each.
+pub fn undistortion_maps_into<T: MapValue>(
+    intrinsics: &Intrinsics,
+    distortion: &Distortion,
+    new_intrinsics: &Intrinsics,
+    out_width: usize,
+    out_height: usize,
+    map_x: &mut [T],
+    map_y: &mut [T],
+) -> Result<()> {
+    check_map_size(out_width, out_height)?;
+    let coords = UndistortCoords::new(intrinsics, distortion, new_intrinsics, out_width, out_height);
+    build_maps_into(out_width, out_height, |y, x0, xs, ys| coords.row(y, x0, xs, ys), map_x, map_y)
+}
+
+/// [`undistortion_maps_as`] in float64.
 pub fn undistortion_map(
     intrinsics: &Intrinsics,
     distortion: &Distortion,
@@ -250,58 +663,27 @@ pub fn undistortion_map(
     out_width: usize,
     out_height: usize,
 ) -> Result<(Vec<f64>, Vec<f64>)> {
+    undistortion_maps_as(intrinsics, distortion, new_intrinsics, out_width, out_height)
+}
+
+/// The undistorted `out_width x out_height` view (intrinsics `new_intrinsics`) of `src`, taken
+/// through `intrinsics` and `distortion`: [`crate::warp::remap`] of the maps of
+/// [`undistortion_map`], with each chunk's source points computed where they are sampled (the
+/// maps are never stored). Pixels, borders and the mask as for [`crate::warp::remap`].
+pub fn undistort_image<T: Pixel>(
+    src: &ImageView<T>,
+    intrinsics: &Intrinsics,
+    distortion: &Distortion,
+    new_intrinsics: &Intrinsics,
+    out_width: usize,
+    out_height: usize,
+    opts: &WarpOptions,
+) -> Result<Warped<T>> {
     if !(1..=MAX_SIDE).contains(&out_width) || !(1..=MAX_SIDE).contains(&out_height) {
         return Err(Error::invalid("size", format!("expected a width and height in 1..=2^20, got {out_width} x {out_height}")));
     }
-    let n = out_width * out_height;
-    // the ideal radius of the view's farthest corner bounds every pixel's
-    let r_view =
-        [(0.0, 0.0), ((out_width - 1) as f64, 0.0), (0.0, (out_height - 1) as f64), ((out_width - 1) as f64, (out_height - 1) as f64)]
-            .iter()
-            .map(|&(x, y)| {
-                let p = new_intrinsics.normalized_from_pixel(x, y);
-                p[0].hypot(p[1])
-            })
-            .fold(0.0, f64::max);
-    let check_fold = match distortion {
-        Distortion::BrownConrady(m) => !injective_on_disc(&m.opencv_coefficients(), r_view),
-        _ => false,
-    };
-    let what = || format!("two {out_width} x {out_height} float64 maps");
-    crate::memory::check("size", &what, crate::memory::bytes_of::<f64>(n).map(|b| 2 * b))?;
-    let (mut map_x, mut map_y) = (crate::memory::try_filled("size", &what, n, 0.0)?, crate::memory::try_filled("size", &what, n, 0.0)?);
-    map_x.par_chunks_mut(out_width).zip(map_y.par_chunks_mut(out_width)).enumerate().for_each(|(y, (mx, my))| {
-        let mut ideal = [[0.0; 2]; LANES];
-        let mut dist = [[0.0; 2]; LANES];
-        let mut back = [None; LANES];
-        for x0 in (0..out_width).step_by(LANES) {
-            let k = LANES.min(out_width - x0);
-            for i in 0..k {
-                ideal[i] = new_intrinsics.normalized_from_pixel((x0 + i) as f64, y as f64);
-                dist[i] = distortion.distorted_from_ideal(ideal[i]).unwrap_or([f64::NAN; 2]);
-            }
-            if check_fold {
-                distortion.ideal_from_distorted_block(&dist[..k], &mut back[..k]);
-                for i in 0..k {
-                    let same = back[i].is_some_and(|b| {
-                        // the Newton inversion is at rounding level (1e-15 for values ~1); a point
-                        // beyond the fold comes back at a different radius, far above this
-                        let tol = 1e-9 * (1.0 + ideal[i][0].abs().max(ideal[i][1].abs()));
-                        (b[0] - ideal[i][0]).abs() <= tol && (b[1] - ideal[i][1]).abs() <= tol
-                    });
-                    if !same {
-                        dist[i] = [f64::NAN; 2];
-                    }
-                }
-            }
-            for i in 0..k {
-                let p = intrinsics.pixel_from_normalized(dist[i][0], dist[i][1]);
-                mx[x0 + i] = p[0];
-                my[x0 + i] = p[1];
-            }
-        }
-    });
-    Ok((map_x, map_y))
+    let coords = UndistortCoords::new(intrinsics, distortion, new_intrinsics, out_width, out_height);
+    crate::warp::remap_with(src, |y, x0, xs, ys| coords.row(y, x0, xs, ys), out_width, out_height, opts)
 }
 
 /// Samples of the radius in [`injective_on_disc`].
@@ -483,6 +865,88 @@ mod tests {
             let back = d.ideal_from_distorted(kk.normalized_from_pixel(*x, *y)).unwrap();
             // Newton at rounding level on values < 1
             assert!((back[0] - n[0]).abs() < 1e-12 && (back[1] - n[1]).abs() < 1e-12);
+        }
+    }
+
+    /// Every pixel centre on the border of a `w x h` view and its corners.
+    fn view_border(w: usize, h: usize) -> Vec<[f64; 2]> {
+        border_samples(w, h, w - 1, h - 1)
+    }
+
+    #[test]
+    fn valid_view_border_and_corners_map_inside_the_source_exactly() {
+        let (w, h) = (640, 480);
+        let tangential = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.08, 0.002, -0.001, 0.0]).unwrap());
+        for d in [barrel(), pincushion(), tangential, Distortion::ChapterRadial(ChapterRadial::new(0.2, 0.02).unwrap())] {
+            for (ow, oh) in [(w, h), (500, 500), (800, 300)] {
+                let nk = new_intrinsics_for_undistortion(&k(), &d, w, h, Keep::Valid, ow, oh).unwrap();
+                let coords = UndistortCoords::new(&k(), &d, &nk, ow, oh);
+                let px = view_border(ow, oh);
+                let mut src = vec![[0.0; 2]; px.len()];
+                coords.points(&px, &mut src);
+                let m = src.iter().map(|q| q[0].min(639.0 - q[0]).min(q[1]).min(479.0 - q[1])).fold(f64::INFINITY, f64::min);
+                // inside with no tolerance (the size is chosen on these very points), and touching
+                // the source's border to the search's tolerance
+                assert!(m >= 0.0 && m <= VALID_TOLERANCE_PX, "{d:?} {ow}x{oh}: margin {m}");
+                // a view 1e-5 larger about the same centre (3e-3 px at the border) reaches out
+                let s = 1.0 + 1e-5;
+                let (hx, hy) = ((ow - 1) as f64 / 2.0, (oh - 1) as f64 / 2.0);
+                let big = Intrinsics::new(nk.fx / s, nk.fy / s, (nk.cx - hx) / s + hx, (nk.cy - hy) / s + hy, 0.0).unwrap();
+                UndistortCoords::new(&k(), &d, &big, ow, oh).points(&px, &mut src);
+                assert!(src.iter().any(|q| !(q[0] >= 0.0 && q[0] <= 639.0 && q[1] >= 0.0 && q[1] <= 479.0)), "{d:?} {ow}x{oh}");
+            }
+        }
+    }
+
+    #[test]
+    fn float32_maps_are_the_float64_maps_rounded() {
+        let nk = Intrinsics::new(500.0, 500.0, 330.0, 250.0, 0.0).unwrap();
+        let fold = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.0, 0.001, 0.0]).unwrap());
+        for d in [barrel(), fold, Distortion::ChapterRadial(ChapterRadial::new(0.2, 0.02).unwrap())] {
+            let (ax, ay) = undistortion_map(&k(), &d, &nk, 700, 530).unwrap();
+            let (bx, by) = undistortion_maps_as::<f32>(&k(), &d, &nk, 700, 530).unwrap();
+            for (a, b) in ax.iter().chain(&ay).zip(bx.iter().chain(&by)) {
+                // round to nearest: within half a float32 ulp, 2^-24 relative; NaN where NaN
+                assert!((a.is_nan() && b.is_nan()) || (*b as f64 - a).abs() <= a.abs() * 2f64.powi(-24), "{a} {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn every_instruction_set_gives_the_same_map_bits() {
+        let nk = Intrinsics::new(500.0, 500.0, 330.0, 250.0, 0.0).unwrap();
+        let fold = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.0, 0.001, 0.0]).unwrap());
+        let rational = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.2, 0.05, 0.001, -0.002, 0.01, 0.1, -0.02, 0.003]).unwrap());
+        for d in [barrel(), fold, rational] {
+            let base = UndistortCoords { isa: Isa::Baseline, ..UndistortCoords::new(&k(), &d, &nk, 700, 530) };
+            for isa in Isa::available() {
+                let c = UndistortCoords { isa, ..base };
+                for y in [0, 17, 529] {
+                    let (mut ax, mut ay, mut bx, mut by) = (vec![0.0; 700], vec![0.0; 700], vec![0.0; 700], vec![0.0; 700]);
+                    base.row(y, 0, &mut ax, &mut ay);
+                    c.row(y, 0, &mut bx, &mut by);
+                    assert!(ax.iter().chain(&ay).zip(bx.iter().chain(&by)).all(|(a, b)| a.to_bits() == b.to_bits()), "{isa:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fused_undistortion_is_the_remap_of_the_maps() {
+        use crate::warp::{remap, Border, Image, Interpolation, RemapMaps};
+        let (w, h) = (640, 480);
+        let src = Image::from_vec((0..w * h * 3).map(|i| ((i * 37) % 251) as u8).collect(), w, h, 3).unwrap();
+        let nk = Intrinsics::new(420.0, 420.0, 340.0, 250.0, 0.0).unwrap();
+        let fold = Distortion::BrownConrady(BrownConrady::from_opencv(&[-0.3, 0.0, 0.001, 0.0]).unwrap());
+        for d in [barrel(), fold, Distortion::ChapterRadial(ChapterRadial::new(0.2, 0.02).unwrap())] {
+            for interpolation in [Interpolation::Bilinear, Interpolation::Bicubic] {
+                let opts = WarpOptions { interpolation, border: Border::Constant, border_value: [7.0; 4], threads: 0 };
+                let (mx, my) = undistortion_map(&k(), &d, &nk, 700, 500).unwrap();
+                let want = remap(&src.view(), &RemapMaps::new(&mx, &my, 700, 500).unwrap(), &opts).unwrap();
+                let got = undistort_image(&src.view(), &k(), &d, &nk, 700, 500, &opts).unwrap();
+                // the same source points sampled by the same kernels: identical
+                assert!(got.image.data() == want.image.data() && got.mask == want.mask, "{d:?}");
+            }
         }
     }
 

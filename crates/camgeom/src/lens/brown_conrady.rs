@@ -117,6 +117,27 @@ fn radial(c: &[f64; 14], rational: bool, u: f64) -> (f64, f64) {
     }
 }
 
+/// The radial and tangential distortion of each point in place, NaN beyond the fold: the
+/// operations of [`BrownConrady::distorted_from_ideal`] without prism and tilt, in its order.
+#[inline(always)]
+fn distort_run<const RATIONAL: bool>(c: &[f64; 14], r2_max: f64, xs: &mut [f64], ys: &mut [f64]) {
+    let (k1, k2, p1, p2, k3, k4, k5, k6) = (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
+    for (x, y) in xs.iter_mut().zip(ys.iter_mut()) {
+        let (a, b) = (*x, *y);
+        let u = a * a + b * b;
+        let mut rad = 1.0 + u * (k1 + u * (k2 + u * k3));
+        if RATIONAL {
+            rad /= 1.0 + u * (k4 + u * (k5 + u * k6));
+        }
+        let xy2 = 2.0 * a * b;
+        let dx = a * rad + p1 * xy2 + p2 * (u + 2.0 * a * a);
+        let dy = b * rad + p1 * (u + 2.0 * b * b) + p2 * xy2;
+        let inside = u <= r2_max;
+        *x = if inside { dx } else { f64::NAN };
+        *y = if inside { dy } else { f64::NAN };
+    }
+}
+
 impl BrownConrady {
     /// From 4, 5, 8, 12 or 14 coefficients in OpenCV's order (missing ones are zero).
     pub fn from_opencv(coeffs: &[f64]) -> Result<Self> {
@@ -262,6 +283,23 @@ impl BrownConrady {
             return Some(d);
         }
         Tilt::apply(&self.tilt.m, d).map(|v| [v[0] / v[2], v[1] / v[2]])
+    }
+
+    /// [`Self::distorted_from_ideal`] of the points (xs[i], ys[i]) in place, NaN where it is
+    /// `None`: without prism or tilt terms a branch-free loop the compiler vectorises, with the
+    /// same operations in the same order as the scalar map (the same bits).
+    #[inline(always)]
+    pub fn distort_in_place(&self, xs: &mut [f64], ys: &mut [f64]) {
+        if self.tilted || self.prism {
+            for (x, y) in xs.iter_mut().zip(ys.iter_mut()) {
+                let d = self.distorted_from_ideal([*x, *y]).unwrap_or([f64::NAN; 2]);
+                (*x, *y) = (d[0], d[1]);
+            }
+        } else if self.rational {
+            distort_run::<true>(&self.c, self.r2_max, xs, ys);
+        } else {
+            distort_run::<false>(&self.c, self.r2_max, xs, ys);
+        }
     }
 
     /// Ideal normalised coordinates of distorted ones, by Newton's method; `None` where there is
@@ -501,6 +539,30 @@ mod tests {
                 let d = m.distorted_from_ideal(p).unwrap();
                 let q = m.ideal_from_distorted(d).unwrap();
                 assert!((q[0] - p[0]).abs() < 1e-14 && (q[1] - p[1]).abs() < 1e-14, "{p:?} -> {q:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn in_place_distortion_is_the_scalar_map_bit_for_bit() {
+        let sets: [&[f64]; 5] = [
+            &[-0.25, 0.12, -0.0011, 0.0007, -0.03],
+            &[-0.3, 0.0, 0.0, 0.0],
+            &[-0.2, 0.05, 0.001, -0.002, 0.01, 0.1, -0.02, 0.003],
+            &[-0.2, 0.05, 0.001, -0.002, 0.01, 0.0, 0.0, 0.0, 0.001, -0.002, 0.0005, 0.0003],
+            &[-0.2, 0.05, 0.001, -0.002, 0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01, -0.02],
+        ];
+        for c in sets {
+            let m = bc(c);
+            // over and far beyond the fold, with a non-finite point
+            let mut pts: Vec<[f64; 2]> =
+                (0..2000).map(|i| [((i * 37) % 200) as f64 / 50.0 - 2.0, ((i * 91) % 150) as f64 / 50.0 - 1.5]).collect();
+            pts.push([f64::NAN, 0.0]);
+            let (mut xs, mut ys): (Vec<f64>, Vec<f64>) = pts.iter().map(|p| (p[0], p[1])).unzip();
+            m.distort_in_place(&mut xs, &mut ys);
+            for (p, (x, y)) in pts.iter().zip(xs.iter().zip(&ys)) {
+                let want = m.distorted_from_ideal(*p).unwrap_or([f64::NAN; 2]);
+                assert!(want[0].to_bits() == x.to_bits() && want[1].to_bits() == y.to_bits(), "{c:?} {p:?}");
             }
         }
     }

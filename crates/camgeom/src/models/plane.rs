@@ -18,7 +18,7 @@
 
 use super::check_finite_camera;
 use crate::error::{check_finite, check_finite_points, Error, Result};
-use nalgebra::{Matrix3, Matrix3x4, Matrix4x3, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix3x4, Matrix4x3, Vector3};
 
 /// A 2D orthonormal coordinate frame on a world plane (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -145,24 +145,69 @@ pub fn homography_from_plane(camera1: &Matrix3x4<f64>, camera2: &Matrix3x4<f64>,
 /// camera. Degenerate if the camera sees the plane edge-on. The camera is a 3x4 matrix
 /// (perspective or affine, any scale).
 pub fn backproject_to_plane(camera: &Matrix3x4<f64>, frame: &PlaneFrame, pixels: &[[f64; 2]]) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
+    let n = pixels.len();
+    let (mut out, mut ok) = (vec![[0.0; 3]; n], vec![false; n]);
+    backproject_to_plane_into(camera, frame, pixels, &mut out, &mut ok)?;
+    Ok((out, ok))
+}
+
+/// [`backproject_to_plane`] into caller-provided outputs of the pixels' length (for callers that
+/// own the memory, e.g. arrays handed to Python); `out` and `ok` are overwritten entirely.
+pub fn backproject_to_plane_into(
+    camera: &Matrix3x4<f64>,
+    frame: &PlaneFrame,
+    pixels: &[[f64; 2]],
+    out: &mut [[f64; 3]],
+    ok: &mut [bool],
+) -> Result<()> {
+    let n = pixels.len();
+    if out.len() != n || ok.len() != n {
+        return Err(Error::invalid(
+            "out",
+            format!("expected output buffers of {n} rows (those of pixels), got {} and {}", out.len(), ok.len()),
+        ));
+    }
     check_matrix("camera", camera)?;
-    let plane_from_image = invertible("camera", &image_from_plane(camera, frame)?)?;
-    // Affine cameras have no "behind"; perspective ones have a depth sign.
-    let depth_sign = check_finite_camera("camera", camera).ok();
-    let b = frame.world_from_plane();
-    crate::batch::map_points("pixels", pixels, |px| {
-        let q = plane_from_image * Vector3::new(px[0], px[1], 1.0);
-        // |w| tiny against (a, b): the ray meets the plane at infinity.
-        if !(q.z.abs() > 1e-14 * (q.x.abs() + q.y.abs() + q.z.abs())) {
-            return None;
+    let h = invertible("camera", &image_from_plane(camera, frame)?)?;
+    // Affine cameras have no "behind"; perspective ones have a depth sign. The depth of the
+    // world point B q / q_z is row_3(P) B q / q_z = (H H^-1 p)_z / q_z = 1 / q_z (p = (u, v, 1)),
+    // so the point is in front exactly when sign * q_z > 0: no world-frame product per point.
+    let (sign, signed) = match check_finite_camera("camera", camera) {
+        Ok(s) => (s, true),
+        Err(_) => (1.0, false),
+    };
+    let m = [[h[(0, 0)], h[(0, 1)], h[(0, 2)]], [h[(1, 0)], h[(1, 1)], h[(1, 2)]], [h[(2, 0)], h[(2, 1)], h[(2, 2)]]];
+    let (o, e1, e2) = (frame.origin, frame.e1, frame.e2);
+    // One branch-free pass per chunk (the selects compile to blends): a non-finite pixel makes
+    // q non-finite, which fails the comparisons and comes out NaN and false.
+    let task = |src: &[[f64; 2]], dst: &mut [[f64; 3]], flags: &mut [bool]| {
+        for ((px, d), f) in src.iter().zip(dst.iter_mut()).zip(flags.iter_mut()) {
+            let (u, v) = (px[0], px[1]);
+            let qx = m[0][0] * u + m[0][1] * v + m[0][2];
+            let qy = m[1][0] * u + m[1][1] * v + m[1][2];
+            let qz = m[2][0] * u + m[2][1] * v + m[2][2];
+            let inv = 1.0 / qz;
+            let (a, b) = (qx * inv, qy * inv);
+            let p = [e1.x * a + e2.x * b + o.x, e1.y * a + e2.y * b + o.y, e1.z * a + e2.z * b + o.z];
+            // |q_z| tiny against (q_x, q_y): the ray meets the plane at infinity
+            let meets = qz.abs() > 1e-14 * (qx.abs() + qy.abs() + qz.abs());
+            let front = !signed || sign * qz > 0.0;
+            let good = meets & front & p[0].is_finite() & p[1].is_finite() & p[2].is_finite();
+            *d = if good { p } else { [f64::NAN; 3] };
+            *f = good;
         }
-        let x: Vector4<f64> = b * (q / q.z);
-        let in_front = match depth_sign {
-            Some(s) => s * (camera.row(2) * x)[0] > 0.0,
-            None => true,
-        };
-        in_front.then(|| [x.x, x.y, x.z])
-    })
+    };
+    if n <= crate::batch::CHUNK {
+        task(pixels, out, ok);
+    } else {
+        use rayon::prelude::*;
+        pixels
+            .par_chunks(crate::batch::CHUNK)
+            .zip(out.par_chunks_mut(crate::batch::CHUNK))
+            .zip(ok.par_chunks_mut(crate::batch::CHUNK))
+            .for_each(|((s, d), f)| task(s, d, f));
+    }
+    Ok(())
 }
 
 /// Back-projection of pixels onto the plane of `frame` through a camera of any model
@@ -210,6 +255,7 @@ mod tests {
     use crate::models::{CameraKind, ProjectiveCamera};
     use crate::pose::Rigid3;
     use crate::rotation::matrix_from_rvec;
+    use nalgebra::Vector4;
 
     fn look_at(centre: Vector3<f64>, target: Vector3<f64>) -> Rigid3 {
         let z = (target - centre).normalize();
@@ -315,6 +361,53 @@ mod tests {
                 assert!((Vector3::from(*p) - Vector3::from(*w)).norm() < 1e-9);
             }
             assert!(mask.iter().all(|m| *m));
+        }
+    }
+
+    /// The per-point definition the fast path must reproduce: the pixel through H^-1 and the
+    /// plane frame to a homogeneous world point, in front where P X has the camera's depth sign.
+    fn backproject_reference(camera: &Matrix3x4<f64>, frame: &PlaneFrame, px: [f64; 2]) -> Option<[f64; 3]> {
+        let hinv = invertible("camera", &image_from_plane(camera, frame).unwrap()).unwrap();
+        let q = hinv * Vector3::new(px[0], px[1], 1.0);
+        if !(q.z.abs() > 1e-14 * (q.x.abs() + q.y.abs() + q.z.abs())) {
+            return None;
+        }
+        let x: Vector4<f64> = frame.world_from_plane() * (q / q.z);
+        let in_front = check_finite_camera("camera", camera).map_or(true, |s| s * (camera.row(2) * x)[0] > 0.0);
+        (in_front && x.iter().all(|v| v.is_finite())).then(|| [x.x, x.y, x.z])
+    }
+
+    #[test]
+    fn fast_backprojection_equals_the_reference() {
+        let frame = PlaneFrame::from_plane(&Vector3::new(0.2, -0.1, 1.0), 0.3).unwrap();
+        // looking obliquely at the plane: its horizon crosses the image
+        let persp = camera(Vector3::new(0.5, -0.4, -4.0), frame.origin + frame.e1 * 10.0);
+        let mut affine = *persp.matrix();
+        affine.fixed_view_mut::<1, 3>(2, 0).fill(0.0);
+        affine[(2, 3)] = 1.0;
+        // pixels over and far beyond the image (the horizon and behind the camera), and non-finite
+        let mut px: Vec<[f64; 2]> =
+            (0..20_000).map(|i| [((i * 7919) % 4001) as f64 - 1700.0, ((i * 104_729) % 3001) as f64 - 1300.0]).collect();
+        px.extend([[f64::NAN, 1.0], [f64::INFINITY, 0.0], [0.0, f64::NEG_INFINITY]]);
+        for (m, behind) in [(*persp.matrix(), 100), (affine, 3), (-persp.matrix(), 100)] {
+            let (pts, mask) = backproject_to_plane(&m, &frame, &px).unwrap();
+            let (mut front, mut back) = (0, 0);
+            for ((p, ok), q) in pts.iter().zip(&mask).zip(&px) {
+                match backproject_reference(&m, &frame, *q) {
+                    Some(r) => {
+                        assert!(*ok, "{q:?}");
+                        front += 1;
+                        // the same products in another order: rounding on values up to ~1e3
+                        assert!((Vector3::from(*p) - Vector3::from(r)).norm() <= 1e-12 * (1.0 + Vector3::from(r).norm()), "{q:?}");
+                    }
+                    None => {
+                        assert!(!*ok && p.iter().all(|v| v.is_nan()), "{q:?}");
+                        back += 1;
+                    }
+                }
+            }
+            // both sides of the horizon are exercised (an affine camera has no behind)
+            assert!(front > 1000 && back >= behind, "{front} {back}");
         }
     }
 

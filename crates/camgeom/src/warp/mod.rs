@@ -31,6 +31,7 @@ pub use border::Border;
 pub use image::{Image, ImageView, Pixel};
 pub use interp::Interpolation;
 pub use perspective::{warp_perspective, warp_perspective_auto, warp_perspective_into, warped_bounds, Bounds};
+pub(crate) use remap::remap_with;
 pub use remap::{remap, remap_into, RemapMaps};
 
 use crate::{Error, Result};

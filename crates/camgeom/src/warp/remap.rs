@@ -54,6 +54,40 @@ impl CoordSource for RemapMaps<'_> {
     }
 }
 
+/// Source coordinates computed per chunk by a function `(y, x0, xs, ys)` that writes the points
+/// of destination pixels (x0 + i, y) as the maps would hold them: a remap whose maps are never
+/// stored (undistortion evaluates its lens model chunk by chunk, in L1).
+struct MapFn<F>(F);
+
+impl<F: Fn(usize, usize, &mut [f64], &mut [f64]) + Sync> CoordSource for MapFn<F> {
+    #[inline(always)]
+    fn fill<const AVX2: bool>(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64], kernel: ForKernel<'_>) -> bool {
+        (self.0)(y, x0, xs, ys);
+        #[cfg(target_arch = "x86_64")]
+        if let (true, Some((spec, t))) = (AVX2, kernel.taps) {
+            // SAFETY: AVX2 is only true in the engine's AVX2 instantiation.
+            unsafe { super::avx2::taps_all(xs, ys, spec, t) };
+        }
+        all_in_rect(xs, ys, kernel.lim)
+    }
+}
+
+/// [`remap`] with the maps given as a function `(y, x0, xs, ys)` filling the source points of
+/// destination pixels (x0 + i, y) of a `width x height` output (NaN: no source point); the
+/// result equals [`remap`] of the maps the function describes.
+pub(crate) fn remap_with<T: Pixel, F: Fn(usize, usize, &mut [f64], &mut [f64]) + Sync>(
+    src: &ImageView<T>,
+    coords: F,
+    width: usize,
+    height: usize,
+    opts: &WarpOptions,
+) -> Result<Warped<T>> {
+    if width == 0 || height == 0 {
+        return Err(Error::invalid("size", format!("expected a non-empty output, got {width}x{height}")));
+    }
+    engine::run_new(src, &MapFn(coords), width, height, opts, Isa::best())
+}
+
 pub(crate) fn remap_into_isa<T: Pixel>(
     src: &ImageView<T>,
     maps: &RemapMaps,
