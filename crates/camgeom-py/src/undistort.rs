@@ -76,7 +76,9 @@ fn maps_out<'py, T: MapValue + Element>(
 }
 
 /// One undistortion: a PinholeCamera's lens to an ideal view, or any Camera to another.
+// both variants are a few hundred bytes, copied once a call
 #[derive(Clone, Copy)]
+#[allow(clippy::large_enum_variant)]
 enum Job {
     Pinhole(Intrinsics, Distortion, Intrinsics),
     Camera(Camera, Camera),

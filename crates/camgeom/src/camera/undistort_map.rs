@@ -887,7 +887,7 @@ mod tests {
                 let m = src.iter().map(|q| q[0].min(639.0 - q[0]).min(q[1]).min(479.0 - q[1])).fold(f64::INFINITY, f64::min);
                 // inside with no tolerance (the size is chosen on these very points), and touching
                 // the source's border to the search's tolerance
-                assert!(m >= 0.0 && m <= VALID_TOLERANCE_PX, "{d:?} {ow}x{oh}: margin {m}");
+                assert!((0.0..=VALID_TOLERANCE_PX).contains(&m), "{d:?} {ow}x{oh}: margin {m}");
                 // a view 1e-5 larger about the same centre (3e-3 px at the border) reaches out
                 let s = 1.0 + 1e-5;
                 let (hx, hy) = ((ow - 1) as f64 / 2.0, (oh - 1) as f64 / 2.0);
