@@ -189,6 +189,10 @@ def test_bad_input_is_a_typed_error():
         cg.Mesh.textured_plane(np.zeros((4, 4), np.float32), (1.0, 1.0))
     with pytest.raises(cg.InvalidArgumentError, match="outputs"):
         cg.Renderer(cam, (64, 48), outputs=("color", "uv"))
+    # One name is not a sequence of names (a string would otherwise be its characters).
+    for bad in ("color", 3, ["color", 1]):
+        with pytest.raises(cg.InvalidArgumentError, match="^outputs: expected a sequence of names"):
+            cg.Renderer(cam, (64, 48), outputs=bad)
     with pytest.raises(cg.InvalidArgumentError, match="color_dtype"):
         cg.Renderer(cam, (64, 48), color_dtype="float16")
     with pytest.raises(cg.InvalidArgumentError, match="outputs"):

@@ -388,6 +388,17 @@ fn scene_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Scene> {
 #[pyclass(name = "Renderer", module = "camgeom._camgeom", frozen)]
 pub struct PyRenderer(Renderer<BoxCamera>);
 
+/// The `outputs` names: a sequence of strings, not one string (which pyo3 would split into
+/// characters or refuse with a TypeError).
+fn output_names(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
+    let expected = "expected a sequence of names among 'color', 'depth', 'triangle_id', 'normals'";
+    if let Ok(name) = obj.cast::<pyo3::types::PyString>() {
+        return Err(invalid(py, "outputs", format!("{expected}, such as ({name:?},), got the string {name:?}")));
+    }
+    obj.extract::<Vec<String>>()
+        .map_err(|_| invalid(py, "outputs", format!("{expected}, got {}", obj.repr().map_or_else(|_| "?".into(), |r| r.to_string()))))
+}
+
 #[allow(clippy::too_many_arguments)]
 fn options(
     py: Python<'_>,
@@ -477,9 +488,10 @@ impl PyRenderer {
         background: Option<&Bound<'_, PyAny>>,
         near: Option<f64>,
         normals: Option<bool>,
-        outputs: Option<Vec<String>>,
+        outputs: Option<&Bound<'_, PyAny>>,
         color_dtype: Option<&str>,
     ) -> PyResult<Self> {
+        let outputs = outputs.map(|o| output_names(py, o)).transpose()?;
         let supersample = supersample.map(|v| v.0);
         let cam = camera_arg(py, camera)?;
         let (w, h) = crate::warp::size_arg(py, size)?;
