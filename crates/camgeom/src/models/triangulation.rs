@@ -206,48 +206,71 @@ fn refine(cams: &Cameras, pixels: &[&[[f64; 2]]], j: usize, x0: Vector3<f64>, ma
             jtj += ju * ju.transpose() + jv * jv.transpose();
             jtr += ju * ru + jv * rv;
         }
-        // The Gauss-Newton step already below 1e-12 of the point's size: converged (this also
-        // spares the cascade of rejected damped steps that rounding causes at the minimum).
-        if let Some(gn) = jtj.cholesky().map(|c| c.solve(&(-jtr))) {
-            if gn.norm() <= 1e-12 * (1.0 + x.norm()) {
-                break;
-            }
-        }
-        let mut improved = false;
-        while lambda < 1e10 {
-            let mut damped = jtj;
-            for k in 0..3 {
-                damped[(k, k)] += lambda * jtj[(k, k)].max(1e-300);
-            }
-            let Some(step) = damped.cholesky().map(|c| c.solve(&(-jtr))) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let cand = x + step;
+        // A candidate on the other side of a camera's plane is refused (the cost is blind to it).
+        let here = x;
+        let accept = |cand: &Vector3<f64>| {
             let same_side = cams.p.iter().zip(&cams.sign).all(|(p, s)| {
-                let a = (p.row(2) * Vector4::new(x.x, x.y, x.z, 1.0))[0] * s;
+                let a = (p.row(2) * Vector4::new(here.x, here.y, here.z, 1.0))[0] * s;
                 let b = (p.row(2) * Vector4::new(cand.x, cand.y, cand.z, 1.0))[0] * s;
                 a.signum() == b.signum()
             });
-            match cost(cams, pixels, j, &cand) {
-                Some(c) if same_side && c <= current => {
-                    // A step below 1e-12 of the point's size, or a cost change at rounding level: converged
-                    // far beyond any pixel noise.
-                    let tiny = step.norm() <= 1e-12 * (1.0 + x.norm()) || current - c <= 1e-15 * current;
-                    x = cand;
-                    current = c;
-                    lambda = (lambda * 0.1).max(1e-15);
-                    improved = !tiny;
-                    break;
-                }
-                _ => lambda *= 10.0,
+            if same_side {
+                cost(cams, pixels, j, cand)
+            } else {
+                None
             }
-        }
+        };
+        let improved = damped_step(&jtj, &jtr, &mut x, &mut current, &mut lambda, accept);
         if !improved {
             break;
         }
     }
     x
+}
+
+/// One Levenberg-Marquardt step on a point's 3 coordinates from the normal equations `jtj`,
+/// `jtr`: the damping grows until `cost` accepts a candidate (`None`: refused, e.g. outside a
+/// lens's domain or across a camera's plane) no costlier than `current`. Returns whether the
+/// point moved by more than rounding; false also once the Gauss-Newton step is already below
+/// 1e-12 of the point's size (converged; this also spares the cascade of rejected damped steps
+/// that rounding causes at the minimum).
+pub(super) fn damped_step(
+    jtj: &Matrix3<f64>,
+    jtr: &Vector3<f64>,
+    x: &mut Vector3<f64>,
+    current: &mut f64,
+    lambda: &mut f64,
+    cost: impl Fn(&Vector3<f64>) -> Option<f64>,
+) -> bool {
+    if let Some(gn) = jtj.cholesky().map(|c| c.solve(&(-jtr))) {
+        if gn.norm() <= 1e-12 * (1.0 + x.norm()) {
+            return false;
+        }
+    }
+    while *lambda < 1e10 {
+        let mut damped = *jtj;
+        for k in 0..3 {
+            damped[(k, k)] += *lambda * jtj[(k, k)].max(1e-300);
+        }
+        let Some(step) = damped.cholesky().map(|c| c.solve(&(-jtr))) else {
+            *lambda *= 10.0;
+            continue;
+        };
+        let cand = *x + step;
+        match cost(&cand) {
+            Some(c) if c <= *current => {
+                // A step below 1e-12 of the point's size, or a cost change at rounding level:
+                // converged far beyond any pixel noise.
+                let tiny = step.norm() <= 1e-12 * (1.0 + x.norm()) || *current - c <= 1e-15 * *current;
+                *x = cand;
+                *current = c;
+                *lambda = (*lambda * 0.1).max(1e-15);
+                return !tiny;
+            }
+            _ => *lambda *= 10.0,
+        }
+    }
+    false
 }
 
 /// The largest angle between two cameras' rays through `x`, radians.

@@ -10,7 +10,7 @@
 //! of a camera when it lies inside the lens's valid domain there and on the side of the ray
 //! (for a perspective lens: Z > 0).
 
-use super::triangulation::{check_baseline, check_views, collect, Triangulation, TriangulationOptions};
+use super::triangulation::{check_baseline, check_views, collect, damped_step, Triangulation, TriangulationOptions};
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::lens::{CoeffJacobian, PointJacobian};
@@ -116,35 +116,7 @@ fn refine(v: &Views, pixels: &[&[[f64; 2]]], j: usize, x0: Vector3<f64>, max_ite
                 jtr += g * ri;
             }
         }
-        // The Gauss-Newton step already below 1e-12 of the point's size: converged.
-        if let Some(gn) = jtj.cholesky().map(|c| c.solve(&(-jtr))) {
-            if gn.norm() <= 1e-12 * (1.0 + x.norm()) {
-                break;
-            }
-        }
-        let mut improved = false;
-        while lambda < 1e10 {
-            let mut damped = jtj;
-            for k in 0..3 {
-                damped[(k, k)] += lambda * jtj[(k, k)].max(1e-300);
-            }
-            let Some(step) = damped.cholesky().map(|c| c.solve(&(-jtr))) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let cand = x + step;
-            match residuals(v, pixels, j, &cand, None) {
-                Some(c) if c <= current => {
-                    let tiny = step.norm() <= 1e-12 * (1.0 + x.norm()) || current - c <= 1e-15 * current;
-                    x = cand;
-                    current = c;
-                    lambda = (lambda * 0.1).max(1e-15);
-                    improved = !tiny;
-                    break;
-                }
-                _ => lambda *= 10.0,
-            }
-        }
+        let improved = damped_step(&jtj, &jtr, &mut x, &mut current, &mut lambda, |cand| residuals(v, pixels, j, cand, None));
         if !improved {
             break;
         }
