@@ -127,7 +127,10 @@ def _inside_filtered(x: np.ndarray, width: np.ndarray, lo: float, hi: float) -> 
     return np.clip((np.minimum(x + w / 2, hi) - np.maximum(x - w / 2, lo)) / w, 0.0, 1.0)
 
 
-def _picture(cam, R: np.ndarray, T: np.ndarray, square: float, background: float) -> np.ndarray:
+def _board_coordinates(cam, R: np.ndarray, T: np.ndarray):
+    """Board coordinates (u, v) seen at each pixel centre (-1e9 where the ray misses the board
+    plane, behind the camera or outside the lens's domain; `finite` is False there), and each
+    pixel's footprint on the board: the derivatives of u and of v along x and y, from the neighbouring pixel centres."""
     w, h = SIZE
     yy, xx = np.mgrid[0:h, 0:w]
     rays, ok = cam.rays(np.column_stack([xx.ravel(), yy.ravel()]).astype(float))
@@ -137,13 +140,15 @@ def _picture(cam, R: np.ndarray, T: np.ndarray, square: float, background: float
     t = np.where(np.abs(nd) > 1e-12, (T @ n) / np.where(np.abs(nd) > 1e-12, nd, 1.0), -1.0)
     hit = ok & (t > 0)
     local = (t[:, None] * rays - T) @ R
-    u = np.where(hit, local[:, 0], np.inf).reshape(h, w)
-    v = np.where(hit, local[:, 1], np.inf).reshape(h, w)
+    u = np.where(hit, local[:, 0], np.nan).reshape(h, w)
+    v = np.where(hit, local[:, 1], np.nan).reshape(h, w)
     finite = np.isfinite(u) & np.isfinite(v)
     u, v = np.where(finite, u, -1e9), np.where(finite, v, -1e9)
-    # The pixel's footprint on the board, per board axis (from the neighbouring pixel centres).
-    du_x, du_y = np.gradient(u, axis=1), np.gradient(u, axis=0)
-    dv_x, dv_y = np.gradient(v, axis=1), np.gradient(v, axis=0)
+    return u, v, finite, (np.gradient(u, axis=1), np.gradient(u, axis=0)), (np.gradient(v, axis=1), np.gradient(v, axis=0))
+
+
+def _picture(cam, R: np.ndarray, T: np.ndarray, square: float, background: float) -> np.ndarray:
+    u, v, finite, (du_x, du_y), (dv_x, dv_y) = _board_coordinates(cam, R, T)
     wu = np.minimum(np.abs(du_x) + np.abs(du_y), 10 * square)
     wv = np.minimum(np.abs(dv_x) + np.abs(dv_y), 10 * square)
     nx, ny = SQUARES
@@ -279,20 +284,7 @@ def _circle_picture(cam, R: np.ndarray, T: np.ndarray, asymmetric: bool, backgro
     """Ray-cast as the checkerboard picture; each pixel covers a circle by its signed distance to
     the circle's edge in pixels (from the board-to-pixel derivatives), a box filter of a straight
     edge, and the board's edge likewise."""
-    w, h = SIZE
-    yy, xx = np.mgrid[0:h, 0:w]
-    rays, ok = cam.rays(np.column_stack([xx.ravel(), yy.ravel()]).astype(float))
-    n = R[:, 2]
-    nd = rays @ n
-    t = np.where(np.abs(nd) > 1e-12, (T @ n) / np.where(np.abs(nd) > 1e-12, nd, 1.0), -1.0)
-    hit = ok & (t > 0)
-    local = (t[:, None] * rays - T) @ R
-    u = np.where(hit, local[:, 0], np.nan).reshape(h, w)
-    v = np.where(hit, local[:, 1], np.nan).reshape(h, w)
-    finite = np.isfinite(u) & np.isfinite(v)
-    u, v = np.where(finite, u, -1e9), np.where(finite, v, -1e9)
-    du_x, du_y = np.gradient(u, axis=1), np.gradient(u, axis=0)
-    dv_x, dv_y = np.gradient(v, axis=1), np.gradient(v, axis=0)
+    u, v, finite, (du_x, du_y), (dv_x, dv_y) = _board_coordinates(cam, R, T)
     cols, rows = CIRCLE_PATTERNS[asymmetric]
     s = SPACING
     if asymmetric:
