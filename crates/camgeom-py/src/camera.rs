@@ -3,10 +3,10 @@
 use crate::convert::Int;
 use crate::convert::{array1, array2, mask1, matrix3, matrix_out, vector, vector3, vector_of_len, Points};
 use crate::errors::{invalid, IntoPy};
+use camgeom::camera::CameraKind;
 use camgeom::camera::{checked_pose, ChapterCamera, PinholeCamera};
 use camgeom::distortion::{BrownConrady, ChapterRadial, Distortion};
 use camgeom::intrinsics::Intrinsics;
-use camgeom::models::CameraKind;
 use camgeom::pose::Rigid3;
 use camgeom::rotation::{matrix_from_rvec, rvec_from_matrix};
 use nalgebra::Vector3;

@@ -8,11 +8,12 @@ use crate::central::PyCamera;
 use crate::convert::Int;
 use crate::convert::{array1, array2, mask1, matrix, matrix3, matrix_out, vector3, Points};
 use crate::errors::{invalid, IntoPy};
+use camgeom::camera::kind as core;
 use camgeom::camera::Camera;
-use camgeom::models::plane::{self, PlaneFrame};
-use camgeom::models::triangulation::{self, Triangulation, TriangulationOptions};
-use camgeom::models::triangulation_camera;
-use camgeom::models::{self as core, vanishing, AffineCamera, CameraKind, OrthographicCamera, ProjectiveCamera, WeakPerspectiveCamera};
+use camgeom::camera::{AffineCamera, CameraKind, OrthographicCamera, ProjectiveCamera, WeakPerspectiveCamera};
+use camgeom::geometry::plane::{self, PlaneFrame};
+use camgeom::geometry::triangulation::{self, Triangulation, TriangulationOptions};
+use camgeom::geometry::{triangulation_camera, vanishing};
 use nalgebra::{Matrix2x3, Matrix3x4, Vector2, Vector3};
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
@@ -144,7 +145,7 @@ impl PyAffineCamera {
         let w = Points::<3>::extract(points_world, "points_world")?;
         let p = Points::<2>::extract(pixels, "pixels")?;
         let (ws, ps) = (w.as_slice(), p.as_slice());
-        let inner = py.detach(|| core::estimate_affine_camera(ws, ps)).py_err(py)?;
+        let inner = py.detach(|| camgeom::camera::estimate_affine_camera(ws, ps)).py_err(py)?;
         Ok(PyAffineCamera { inner })
     }
 
@@ -225,7 +226,7 @@ impl PyWeakPerspectiveCamera {
         let w = Points::<3>::extract(points_world, "points_world")?;
         let p = Points::<2>::extract(pixels, "pixels")?;
         let (ws, ps) = (w.as_slice(), p.as_slice());
-        let inner = py.detach(|| core::estimate_weak_perspective_camera(&k, ws, ps)).py_err(py)?;
+        let inner = py.detach(|| camgeom::camera::estimate_weak_perspective_camera(&k, ws, ps)).py_err(py)?;
         Ok(PyWeakPerspectiveCamera { inner })
     }
 

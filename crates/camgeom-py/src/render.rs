@@ -5,8 +5,9 @@ use crate::convert::Int;
 use crate::convert::{matrix, matrix3, vector, vector3, Points};
 use crate::errors::{invalid, IntoPy};
 use crate::image::AnyImage;
+use camgeom::camera::kind as core_models;
 use camgeom::camera::PinholeCamera;
-use camgeom::models::{self as core_models, AffineCamera, OrthographicCamera, WeakPerspectiveCamera};
+use camgeom::camera::{AffineCamera, OrthographicCamera, WeakPerspectiveCamera};
 use camgeom::pose::Rigid3;
 use camgeom::render::{
     io, paths, scenes, AffineRenderCamera, ColorFormat, LineSet, Mesh, Outputs, PointSet, RenderCamera, RenderOptions, Renderer, Scene,

@@ -370,7 +370,7 @@ impl Camera {
 
 /// The camera behind the shared camera interface of the chapter's camera kinds: kind "camera",
 /// the 3x4 matrix only for the pinhole models.
-impl crate::models::CameraKind for Camera {
+impl super::kind::CameraKind for Camera {
     fn kind(&self) -> &'static str {
         "camera"
     }

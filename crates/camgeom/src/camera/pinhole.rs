@@ -165,7 +165,7 @@ impl PinholeCamera {
 /// coordinates); parameters fx, fy, cx, cy, skew, rx, ry, rz (rotation vector), tx, ty, tz, then
 /// the lens coefficients (k1, k2, p1, p2[, k3[, k4, k5, k6]] for Brown-Conrady, k1, k2 of Eq. 4
 /// in normalised coordinates for the chapter's model).
-impl crate::models::CameraKind for PinholeCamera {
+impl super::kind::CameraKind for PinholeCamera {
     fn kind(&self) -> &'static str {
         "pinhole"
     }

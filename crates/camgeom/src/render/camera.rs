@@ -3,8 +3,8 @@
 //! included), because the renderer never approximates the camera by a matrix.
 
 use crate::camera::PinholeCamera;
+use crate::camera::{AffineCamera, OrthographicCamera, WeakPerspectiveCamera};
 use crate::intrinsics::Intrinsics;
-use crate::models::{AffineCamera, OrthographicCamera, WeakPerspectiveCamera};
 use crate::pose::Rigid3;
 use crate::{Error, Result};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};

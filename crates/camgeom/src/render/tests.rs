@@ -3,9 +3,9 @@
 
 use super::*;
 use crate::camera::PinholeCamera;
+use crate::camera::{AffineCamera, OrthographicCamera, WeakPerspectiveCamera};
 use crate::distortion::{BrownConrady, Distortion};
 use crate::intrinsics::Intrinsics;
-use crate::models::{AffineCamera, OrthographicCamera, WeakPerspectiveCamera};
 use nalgebra::{Matrix3, Vector3};
 
 const W: usize = 160;
@@ -80,7 +80,7 @@ fn cameras() -> Vec<(&'static str, Box<dyn RenderCamera + Send>)> {
         (
             "affine",
             Box::new(
-                AffineRenderCamera::new(AffineCamera::from_matrix(&crate::models::CameraKind::matrix3x4(&wp).unwrap()).unwrap()).unwrap(),
+                AffineRenderCamera::new(AffineCamera::from_matrix(&crate::camera::CameraKind::matrix3x4(&wp).unwrap()).unwrap()).unwrap(),
             ),
         ),
     ]

@@ -6,7 +6,7 @@
 //! centre and the line (its interpretation plane) is M^T l. Image lines are returned scaled to
 //! a^2 + b^2 = 1, so l . (u, v, 1) is the signed distance in pixels.
 
-use super::check_finite_camera;
+use crate::camera::kind::check_finite_camera;
 use crate::error::{check_finite_points, Error, Result};
 use crate::intrinsics::Intrinsics;
 use nalgebra::{Matrix2, Matrix3, Matrix3x4, Vector2, Vector3, Vector4};
@@ -192,7 +192,7 @@ pub fn rotation_from_vanishing_points(intrinsics: &Intrinsics, vps: &[[f64; 2]; 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::{CameraKind, ProjectiveCamera};
+    use crate::camera::{CameraKind, ProjectiveCamera};
     use crate::pose::Rigid3;
     use crate::rotation::matrix_from_rvec;
 

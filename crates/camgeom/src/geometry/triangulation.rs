@@ -7,7 +7,7 @@
 //! Cameras are 3x4 matrices (world frame, pixels with (0, 0) the centre of the top-left pixel,
 //! any non-zero scale, no distortion: undistort pixels first) with a finite centre.
 
-use super::{camera_centre, check_finite_camera};
+use crate::camera::kind::{camera_centre, check_finite_camera};
 use crate::error::{check_bounded_points, check_finite, check_finite_points, Error, Result};
 use nalgebra::{DMatrix, Matrix3, Matrix3x4, Matrix4, RowVector4, Vector3, Vector4};
 use rayon::prelude::*;
@@ -378,8 +378,8 @@ pub fn refine_points(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::camera::{CameraKind, ProjectiveCamera};
     use crate::intrinsics::Intrinsics;
-    use crate::models::{CameraKind, ProjectiveCamera};
     use crate::pose::Rigid3;
     use crate::rotation::matrix_from_rvec;
     use rand::{Rng, SeedableRng};

@@ -8,7 +8,8 @@
 //! pixels. Only Z̄ enters the projection, never t_z.
 
 use super::affine::check_pairs;
-use super::{CameraKind, ProjectiveCamera};
+use super::kind::CameraKind;
+use super::projective::ProjectiveCamera;
 use crate::error::{check_finite, check_finite_points, Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
@@ -119,7 +120,7 @@ impl CameraKind for WeakPerspectiveCamera {
 ///
 /// With unknown intrinsics a weak-perspective camera is an affine camera and nothing more: any
 /// full-rank 2x3 A factors as K_2x2 [r1; r2] / Z̄ (RQ decomposition), and the principal point is
-/// absorbed into b. Use [`super::estimate_affine_camera`] then.
+/// absorbed into b. Use [`super::affine::estimate_affine_camera`] then.
 pub fn estimate_weak_perspective_camera(
     intrinsics: &Intrinsics,
     points_world: &[[f64; 3]],
@@ -133,7 +134,7 @@ pub fn estimate_weak_perspective_camera(
     let pts: Vec<Vector3<f64>> = points_world.iter().map(|p| Vector3::from(*p) - centroid).collect();
     let norm: Vec<[f64; 2]> = pixels.iter().map(|p| intrinsics.normalized_from_pixel(p[0], p[1])).collect();
     let shifted: Vec<[f64; 3]> = pts.iter().map(|p| [p.x, p.y, p.z]).collect();
-    let aff = super::estimate_affine_camera(&shifted, &norm)?;
+    let aff = super::affine::estimate_affine_camera(&shifted, &norm)?;
     let svd = crate::linalg::svd(aff.a, true, true)
         .ok_or_else(|| Error::degenerate("estimate_weak_perspective_camera: the affine fit is not finite"))?;
     let (u, vt) = (svd.u.expect("requested"), svd.v_t.expect("requested"));

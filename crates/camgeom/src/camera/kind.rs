@@ -1,37 +1,19 @@
-//! The chapter's camera models other than the full pinhole-with-distortion camera (sections 2.3,
-//! 4.2, 4.3), behind one interface, plus the geometry built on 3x4 projection matrices: the plane
-//! camera, vanishing points and lines, and triangulation.
+//! The interface shared by every camera kind of the crate, and the checks of a 3x4 projection
+//! matrix that the geometry on such matrices ([`crate::geometry`]) uses.
 //!
 //! Frames and conventions are the crate's (see the crate docs): world points P_w, camera frame
 //! X right, Y down, Z forward, `cam_from_world` = (R, T) with P_c = R P_w + T, pixel (0, 0) the
-//! centre of the top-left pixel. Every camera kind here gives the same pixels as the chapter's own
+//! centre of the top-left pixel. Every camera kind gives the same pixels as the chapter's own
 //! sign convention (image plane at Z = -f, M_int with -f_x, -f_y), because the chapter's camera is
 //! this one with R' = diag(-1, -1, 1) R and T' = diag(-1, -1, 1) T.
 //!
-//! # The shared interface
 //! [`CameraKind`] is what code written for "a camera" uses: project world points to pixels (with
 //! a mask of points that cannot be projected), the 3x4 matrix where the model has one, and the
-//! parameters by name. The kinds here: [`ProjectiveCamera`] (any finite 3x4 matrix, the chapter's
-//! M = M_int M_ext), [`WeakPerspectiveCamera`] (Eq. 2, Eq. 25), [`OrthographicCamera`] and
-//! [`AffineCamera`] (Eq. 26). The test module runs one suite over every kind; a new kind (the
-//! pinhole camera with distortion, for instance) implements the trait and adds one line to it.
-
-// `!(x > tol)` is deliberate throughout: it refuses NaN along with values below the tolerance.
-#![allow(clippy::neg_cmp_op_on_partial_ord)]
-
-pub mod affine;
-pub mod orthographic;
-pub mod plane;
-pub mod projective;
-pub mod triangulation;
-pub mod triangulation_camera;
-pub mod vanishing;
-pub mod weak_perspective;
-
-pub use affine::{estimate_affine_camera, AffineCamera};
-pub use orthographic::OrthographicCamera;
-pub use projective::ProjectiveCamera;
-pub use weak_perspective::{estimate_weak_perspective_camera, WeakPerspectiveCamera, WeakPerspectiveDiagnostic};
+//! parameters by name. The kinds: [`super::Camera`] (every lens model of the one list),
+//! [`super::ProjectiveCamera`] (any finite 3x4 matrix, the chapter's M = M_int M_ext),
+//! [`super::WeakPerspectiveCamera`] (Eq. 2, Eq. 25), [`super::OrthographicCamera`] and
+//! [`super::AffineCamera`] (Eq. 26). The test module runs one suite over every kind; a new kind
+//! implements the trait and adds one line to it.
 
 use crate::error::{Error, Result};
 use crate::intrinsics::Intrinsics;
@@ -110,6 +92,7 @@ pub(crate) fn camera_centre(p: &Matrix3x4<f64>) -> Vector3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::camera::{AffineCamera, OrthographicCamera, ProjectiveCamera, WeakPerspectiveCamera};
 
     fn pose() -> Rigid3 {
         let r = crate::rotation::matrix_from_rvec(&[0.1, -0.2, 0.05]);

@@ -16,7 +16,7 @@
 //! chapter's Eq. 28, the columns (m1, m2, m4) of M. Planes with n_z = 0 (walls, seen by a camera
 //! looking along them) are covered by the same rule.
 
-use super::check_finite_camera;
+use crate::camera::kind::check_finite_camera;
 use crate::error::{check_finite, check_finite_points, Error, Result};
 use nalgebra::{Matrix3, Matrix3x4, Matrix4x3, Vector3};
 
@@ -251,8 +251,8 @@ pub fn backproject_camera_to_plane(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::camera::{CameraKind, ProjectiveCamera};
     use crate::intrinsics::Intrinsics;
-    use crate::models::{CameraKind, ProjectiveCamera};
     use crate::pose::Rigid3;
     use crate::rotation::matrix_from_rvec;
     use nalgebra::Vector4;

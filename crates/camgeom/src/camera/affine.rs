@@ -1,7 +1,7 @@
 //! The affine camera (the chapter's Eq. 26): pixel = A P_w + b, M_af = [[A, b], [0, 0, 0, 1]],
 //! 8 independent entries. Weak-perspective and orthographic cameras are special affine cameras.
 
-use super::CameraKind;
+use super::kind::CameraKind;
 use crate::error::{check_finite_points, Error, Result};
 use nalgebra::{Matrix2x3, Matrix3, Matrix3x4, Vector2, Vector3};
 

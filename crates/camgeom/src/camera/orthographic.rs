@@ -3,7 +3,7 @@
 //! are pixels per world unit (the chapter's Eq. 3 with its pixel sizes s_x, s_y), and
 //! P_c = R P_w + T. Only t_x, t_y of T enter the projection.
 
-use super::CameraKind;
+use super::kind::CameraKind;
 use crate::error::{check_finite, Error, Result};
 use crate::pose::Rigid3;
 use nalgebra::Matrix3x4;

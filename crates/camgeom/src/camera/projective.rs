@@ -1,7 +1,7 @@
 //! The perspective camera as a 3x4 projection matrix M = M_int M_ext = K [R | T] (the chapter's
 //! Eq. 24), defined up to a non-zero scale of either sign, no distortion.
 
-use super::{check_finite_camera, CameraKind};
+use super::kind::{check_finite_camera, CameraKind};
 use crate::error::Result;
 use crate::intrinsics::Intrinsics;
 use crate::pose::Rigid3;
