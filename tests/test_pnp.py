@@ -106,7 +106,7 @@ def test_no_consensus_and_bad_input():
     with pytest.raises(camgeom.NotEnoughPointsError, match="4"):
         camgeom.solve_pnp(flat[:3], fpx[:3], CAM)
     camgeom.solve_pnp(flat[:4], fpx[:4], CAM)  # four coplanar points suffice
-    with pytest.raises(TypeError):
+    with pytest.raises(camgeom.InvalidArgumentError, match="camera: expected a Camera or a PinholeCamera, got ndarray"):
         camgeom.solve_pnp(world, px, np.eye(3) * 2)
     with pytest.raises(camgeom.InvalidArgumentError, match="image_points"):
         camgeom.solve_pnp(world, px[:-1], CAM)
@@ -134,3 +134,14 @@ def test_pnp_with_a_fisheye_camera_beyond_90_degrees():
     # exact data: the true pose to rounding
     np.testing.assert_allclose(r.R, pose.R, atol=1e-9)
     np.testing.assert_allclose(r.tvec, TVEC, atol=1e-9)
+
+
+def test_a_pinhole_camera_is_its_camera():
+    # OpenCV's spelling (K, distortion vector) is the OPENCV5 camera: the same pose, bit for bit
+    world, px = scene(noise=0.3, seed=5)
+    pin = camgeom.PinholeCamera(camgeom.Intrinsics(K[0, 0], K[1, 1], K[0, 2], K[1, 2]), distortion=DIST)
+    assert pin.to_camera() == CAM
+    for solve in (camgeom.solve_pnp, camgeom.solve_pnp_ransac):
+        a, b = solve(world, px, pin), solve(world, px, CAM)
+        np.testing.assert_array_equal(a.R, b.R)
+        np.testing.assert_array_equal(a.tvec, b.tvec)

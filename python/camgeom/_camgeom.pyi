@@ -992,14 +992,14 @@ class PnpResult:
 def solve_pnp(
     world_points: ArrayLike,
     image_points: ArrayLike,
-    camera: Camera,
+    camera: Camera | PinholeCamera,
     *,
     max_iterations: int | None = None,
 ) -> PnpResult: ...
 def solve_pnp_ransac(
     world_points: ArrayLike,
     image_points: ArrayLike,
-    camera: Camera,
+    camera: Camera | PinholeCamera,
     *,
     threshold: float | None = None,
     confidence: float | None = None,

@@ -1,6 +1,6 @@
 //! Bindings for the calibration area: planar calibration (Zhang + Levenberg-Marquardt), DLT and PnP.
 
-use crate::central::{model_arg, PyCamera};
+use crate::central::{camera_arg, model_arg, PyCamera};
 use crate::convert::Int;
 use crate::convert::{array1, array2, mask1, matrix_out, Points};
 use crate::errors::{invalid, IntoPy};
@@ -368,7 +368,8 @@ fn pnp_out(py: Python<'_>, r: core::pnp::Pnp) -> PyResult<PnpResult> {
     })
 }
 
-/// The pose cam_from_world of a known camera (any model; its own pose is not used) from
+/// The pose cam_from_world of a known camera (a Camera of any model or a PinholeCamera; its own
+/// pose is not used) from
 /// world_points (N, 3) and their image_points (N, 2) in pixels ((0, 0) = centre of the top-left
 /// pixel): >= 4 coplanar or >= 6 non-coplanar points. Linear start (homography or DLT on the
 /// pixels' rays), then Levenberg-Marquardt on the reprojection error.
@@ -378,13 +379,13 @@ fn solve_pnp(
     py: Python<'_>,
     world_points: &Bound<'_, PyAny>,
     image_points: &Bound<'_, PyAny>,
-    camera: PyRef<'_, PyCamera>,
+    camera: &Bound<'_, PyAny>,
     max_iterations: Option<Int<usize>>,
 ) -> PyResult<PnpResult> {
     let max_iterations = max_iterations.map(|v| v.0);
     let w = Points::<3>::extract(world_points, "world_points")?;
     let p = Points::<2>::extract(image_points, "image_points")?;
-    let (ws, ps, cam) = (w.as_slice(), p.as_slice(), camera.0);
+    let (ws, ps, cam) = (w.as_slice(), p.as_slice(), camera_arg(camera, "camera")?);
     let d = LmOptions::default();
     let lm = LmOptions { max_iterations: max_iterations.unwrap_or(d.max_iterations), ..d };
     let r = py.detach(|| core::pnp::solve_pnp(ws, ps, &cam, &lm)).py_err(py)?;
@@ -403,7 +404,7 @@ fn solve_pnp_ransac(
     py: Python<'_>,
     world_points: &Bound<'_, PyAny>,
     image_points: &Bound<'_, PyAny>,
-    camera: PyRef<'_, PyCamera>,
+    camera: &Bound<'_, PyAny>,
     threshold: Option<f64>,
     confidence: Option<f64>,
     max_trials: Option<Int<usize>>,
@@ -415,7 +416,7 @@ fn solve_pnp_ransac(
     let max_iterations = max_iterations.map(|v| v.0);
     let w = Points::<3>::extract(world_points, "world_points")?;
     let p = Points::<2>::extract(image_points, "image_points")?;
-    let (ws, ps, cam) = (w.as_slice(), p.as_slice(), camera.0);
+    let (ws, ps, cam) = (w.as_slice(), p.as_slice(), camera_arg(camera, "camera")?);
     let d = RansacOptions::default();
     let opts = RansacOptions {
         threshold: threshold.unwrap_or(d.threshold),

@@ -15,6 +15,23 @@ fn out2<'py, const D: usize>(py: Python<'py>, r: (Vec<[f64; D]>, Vec<bool>)) -> 
     Ok((array2(py, r.0)?, mask1(py, r.1)))
 }
 
+/// A camera argument as the crate's one camera: a Camera, or a PinholeCamera (the Camera of the
+/// one list it stands for, `PinholeCamera::camera`); `None` for any other object.
+pub(crate) fn as_camera(obj: &Bound<'_, PyAny>) -> Option<Camera> {
+    if let Ok(c) = obj.cast::<PyCamera>() {
+        return Some(c.get().0);
+    }
+    obj.cast::<crate::camera::PyPinholeCamera>().ok().map(|p| p.get().0.camera())
+}
+
+/// [`as_camera`], required: InvalidArgumentError naming `arg` for any other object.
+pub(crate) fn camera_arg(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<Camera> {
+    as_camera(obj).ok_or_else(|| {
+        let got = obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+        invalid(obj.py(), arg, format!("expected a Camera or a PinholeCamera, got {got}"))
+    })
+}
+
 pub(crate) fn model_arg(py: Python<'_>, model: &str) -> PyResult<CameraModel> {
     CameraModel::from_name(model).py_err(py)
 }

@@ -298,7 +298,7 @@ impl PyRigid3 {
     fn new(py: Python<'_>, R: &Bound<'_, PyAny>, T: &Bound<'_, PyAny>) -> PyResult<Self> {
         let r = matrix3(R, "R")?;
         let t = vector3(T, "T")?;
-        Ok(PyRigid3 { inner: CoreRigid3::try_new(r, t).py_err(py)? })
+        Ok(PyRigid3 { inner: camgeom::pose::checked_pose(r, t, "R").py_err(py)? })
     }
 
     /// The identity transform.
@@ -398,14 +398,6 @@ impl PyRigid3 {
 // The projection matrix
 // ---------------------------------------------------------------------------------------------
 
-/// Intrinsics from a K array: upper triangular, K[2, 2] = 1, positive focal lengths.
-fn intrinsics_from_k(py: Python<'_>, k: &Matrix3<f64>) -> PyResult<Intrinsics> {
-    if k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 || k[(2, 2)] != 1.0 {
-        return Err(invalid(py, "K", "expected [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]"));
-    }
-    Intrinsics::new(k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)], k[(0, 1)]).map_err(|e| invalid(py, "K", e.to_string()))
-}
-
 /// M = K [R | T] (the chapter's Eq. 21 in the standard convention): world points P_w project to
 /// pixels (u, v) = (m1, m2) / m3 with m = M (P_w, 1), pixel (0, 0) = centre of the top-left pixel.
 ///
@@ -418,8 +410,8 @@ fn projection_matrix<'py>(
     R: &Bound<'py, PyAny>,
     T: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
-    let k = intrinsics_from_k(py, &matrix3(K, "K")?)?;
-    let pose = CoreRigid3::try_new(matrix3(R, "R")?, vector3(T, "T")?).py_err(py)?;
+    let k = Intrinsics::from_k(&matrix3(K, "K")?, "K").py_err(py)?;
+    let pose = camgeom::pose::checked_pose(matrix3(R, "R")?, vector3(T, "T")?, "R").py_err(py)?;
     matrix_out(py, &projection::projection_matrix(&k, &pose))
 }
 

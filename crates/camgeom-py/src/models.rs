@@ -3,12 +3,10 @@
 // Argument names are Python's: K, R, A as in the chapter and in OpenCV.
 #![allow(non_snake_case)]
 
-use crate::camera::PyPinholeCamera;
 use crate::central::PyCamera;
 use crate::convert::Int;
 use crate::convert::{array1, array2, mask1, matrix, matrix3, matrix_out, vector3, Points};
 use crate::errors::{invalid, IntoPy};
-use camgeom::camera::kind as core;
 use camgeom::camera::Camera;
 use camgeom::camera::{AffineCamera, CameraKind, OrthographicCamera, ProjectiveCamera, WeakPerspectiveCamera};
 use camgeom::geometry::plane::{self, PlaneFrame};
@@ -57,11 +55,11 @@ fn parameters_any<'py>(py: Python<'py>, cam: &dyn CameraKind) -> PyResult<Bound<
 }
 
 fn pose(py: Python<'_>, r: &Bound<'_, PyAny>, t: &Bound<'_, PyAny>) -> PyResult<camgeom::pose::Rigid3> {
-    core::checked_pose(&matrix3(r, "R")?, &vector3(t, "T")?).py_err(py)
+    camgeom::pose::checked_pose(matrix3(r, "R")?, vector3(t, "T")?, "R").py_err(py)
 }
 
 fn intrinsics(py: Python<'_>, k: &Bound<'_, PyAny>) -> PyResult<camgeom::intrinsics::Intrinsics> {
-    core::intrinsics_from_k(&matrix3(k, "K")?).py_err(py)
+    camgeom::intrinsics::Intrinsics::from_k(&matrix3(k, "K")?, "K").py_err(py)
 }
 
 /// A perspective camera given by its 3x4 projection matrix M = K [R | t] (world frame to pixels,
@@ -416,14 +414,7 @@ fn backproject_to_plane<'py>(
     let p = Points::<2>::extract(pixels, "pixels")?;
     let ps = p.as_slice();
     // a lens (a Camera, or a PinholeCamera with distortion) goes through the camera's own inverse
-    let lens = if let Ok(c) = camera.cast::<crate::central::PyCamera>() {
-        Some(c.get().0)
-    } else if let Ok(c) = camera.cast::<crate::camera::PyPinholeCamera>() {
-        let pin = c.get().0;
-        (pin.distortion != camgeom::distortion::Distortion::None).then(|| camgeom::camera::Camera::from(&pin))
-    } else {
-        None
-    };
+    let lens = crate::central::as_camera(camera).filter(|c| camera.cast::<PyCamera>().is_ok() || !c.is_pinhole());
     if let Some(cam) = lens {
         let (pts, mask) = py.detach(|| plane::backproject_camera_to_plane(&cam, &f, ps)).py_err(py)?;
         return Ok((array2(py, pts)?, mask1(py, mask)));
@@ -589,12 +580,7 @@ fn lens_cameras_arg(obj: &Bound<'_, PyAny>) -> PyResult<Option<Vec<Camera>>> {
         Ok(it) => it.collect::<PyResult<_>>()?,
         Err(_) => return Ok(None),
     };
-    let as_camera = |c: &Bound<'_, PyAny>| -> Option<Camera> {
-        if let Ok(c) = c.cast::<PyCamera>() {
-            return Some(c.get().0);
-        }
-        c.cast::<PyPinholeCamera>().ok().map(|p| Camera::from(&p.get().0))
-    };
+    let as_camera = crate::central::as_camera;
     // a Camera always (it has no 3x4 `matrix()`), a PinholeCamera when it distorts
     let lens = items.iter().any(|c| c.cast::<PyCamera>().is_ok() || as_camera(c).is_some_and(|c| !c.is_pinhole()));
     if !lens {

@@ -5,7 +5,6 @@ use crate::convert::Int;
 use crate::convert::{matrix, matrix3, vector, vector3, Points};
 use crate::errors::{invalid, IntoPy};
 use crate::image::AnyImage;
-use camgeom::camera::kind as core_models;
 use camgeom::camera::PinholeCamera;
 use camgeom::camera::{AffineCamera, OrthographicCamera, WeakPerspectiveCamera};
 use camgeom::pose::Rigid3;
@@ -35,11 +34,11 @@ fn camera_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<BoxCamera> {
     }
     let kind: Option<String> = obj.getattr("kind").ok().and_then(|k| k.extract().ok());
     let pose = |r: &str, t: &str| -> PyResult<Rigid3> {
-        core_models::checked_pose(&matrix3(&obj.getattr(r)?, "camera.R")?, &vector3(&obj.getattr(t)?, "camera.T")?).py_err(py)
+        camgeom::pose::checked_pose(matrix3(&obj.getattr(r)?, "camera.R")?, vector3(&obj.getattr(t)?, "camera.T")?, "R").py_err(py)
     };
     match kind.as_deref() {
         Some("weak_perspective") => {
-            let k = core_models::intrinsics_from_k(&matrix3(&obj.getattr("K")?, "camera.K")?).py_err(py)?;
+            let k = camgeom::intrinsics::Intrinsics::from_k(&matrix3(&obj.getattr("K")?, "camera.K")?, "K").py_err(py)?;
             let z: f64 = obj.getattr("z_bar")?.extract()?;
             Ok(Box::new(WeakPerspectiveCamera::new(k, pose("R", "T")?, z).py_err(py)?))
         }

@@ -5,6 +5,16 @@ use crate::error::{check_finite, Error, Result};
 use crate::rotation::{check_rotation, matrix_from_rvec, rvec_from_matrix};
 use nalgebra::{Matrix3, Matrix3x4, Vector3};
 
+/// A pose `b_from_a` from user input, checked: `r` must be a rotation ([`check_rotation`], errors
+/// name `arg_r`), `t` finite (errors name "T").
+pub fn checked_pose(r: Matrix3<f64>, t: Vector3<f64>, arg_r: &str) -> Result<Rigid3> {
+    check_rotation(arg_r, &r)?;
+    for v in t.iter() {
+        check_finite("T", *v)?;
+    }
+    Ok(Rigid3 { r, t })
+}
+
 /// A rigid transform `b_from_a`: `apply(p_a) = r * p_a + t`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rigid3 {
@@ -22,16 +32,6 @@ impl Rigid3 {
     /// From (R, T) without checking R; see [`crate::rotation::check_rotation`] for checked input.
     pub fn new(r: Matrix3<f64>, t: Vector3<f64>) -> Self {
         Rigid3 { r, t }
-    }
-
-    /// Checked constructor: `r` must be a rotation ([`check_rotation`], errors name "R"), `t`
-    /// finite (errors name "T").
-    pub fn try_new(r: Matrix3<f64>, t: Vector3<f64>) -> Result<Self> {
-        check_rotation("R", &r)?;
-        for v in t.iter() {
-            check_finite("T", *v)?;
-        }
-        Ok(Rigid3 { r, t })
     }
 
     /// From OpenCV's (rvec, tvec) pair, e.g. the output of cv2.solvePnP (a `cam_from_world`).
@@ -140,10 +140,10 @@ mod tests {
     }
 
     #[test]
-    fn try_new_refuses_non_rotations_and_non_finite_t() {
-        let e = Rigid3::try_new(Matrix3::from_element(1.0), Vector3::zeros()).unwrap_err().to_string();
+    fn checked_pose_refuses_non_rotations_and_non_finite_t() {
+        let e = checked_pose(Matrix3::from_element(1.0), Vector3::zeros(), "R").unwrap_err().to_string();
         assert!(e.starts_with("R: expected a rotation matrix"), "{e}");
-        let e = Rigid3::try_new(Matrix3::identity(), Vector3::new(0.0, f64::NAN, 0.0)).unwrap_err().to_string();
+        let e = checked_pose(Matrix3::identity(), Vector3::new(0.0, f64::NAN, 0.0), "R").unwrap_err().to_string();
         assert!(e.starts_with("T: "), "{e}");
     }
 

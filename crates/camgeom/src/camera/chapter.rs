@@ -120,7 +120,7 @@ impl ChapterCamera {
     /// Project world points (N, 3) to pixels (N, 2); points at or behind the camera (Z <= 0 in
     /// the chapter's frame) or where Eq. 4 cannot be inverted are NaN with `false` in the mask.
     pub fn project(&self, points_world: &[[f64; 3]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
-        let pose = super::pinhole::FlatPose::new(&self.cam_from_world);
+        let pose = super::central::FlatPose::new(&self.cam_from_world);
         map_points(arg, points_world, |p| self.pixel_from_camera(&pose.apply(p)))
     }
 

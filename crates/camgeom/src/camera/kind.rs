@@ -16,9 +16,7 @@
 //! implements the trait and adds one line to it.
 
 use crate::error::{Error, Result};
-use crate::intrinsics::Intrinsics;
-use crate::pose::Rigid3;
-use nalgebra::{Matrix3, Matrix3x4, Vector3};
+use nalgebra::{Matrix3x4, Vector3};
 
 /// One interface for every camera kind.
 ///
@@ -49,17 +47,6 @@ pub trait CameraKind: Sync {
     fn project(&self, points_world: &[[f64; 3]]) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
         crate::batch::map_points("points_world", points_world, |p| self.project_point(p))
     }
-}
-
-/// A checked `cam_from_world` pose from (R, T): [`crate::camera::checked_pose`] (R named "R").
-pub fn checked_pose(r: &Matrix3<f64>, t: &Vector3<f64>) -> Result<Rigid3> {
-    crate::camera::checked_pose(*r, *t, "R")
-}
-
-/// Intrinsics from a K matrix [[fx, skew, cx], [0, fy, cy], [0, 0, 1]], checked by
-/// [`Intrinsics::from_k`] (errors name "K").
-pub fn intrinsics_from_k(k: &Matrix3<f64>) -> Result<Intrinsics> {
-    Intrinsics::from_k(k, "K")
 }
 
 /// Refuse a non-finite 3x4 matrix or one whose left 3x3 block is singular (a camera at infinity
@@ -93,6 +80,8 @@ pub(crate) fn camera_centre(p: &Matrix3x4<f64>) -> Vector3<f64> {
 mod tests {
     use super::*;
     use crate::camera::{AffineCamera, OrthographicCamera, ProjectiveCamera, WeakPerspectiveCamera};
+    use crate::intrinsics::Intrinsics;
+    use crate::pose::Rigid3;
 
     fn pose() -> Rigid3 {
         let r = crate::rotation::matrix_from_rvec(&[0.1, -0.2, 0.05]);
@@ -170,19 +159,20 @@ mod tests {
 
     #[test]
     fn k_matrix_is_checked() {
-        assert!(intrinsics_from_k(&k().k()).is_ok());
+        assert!(Intrinsics::from_k(&k().k(), "K").is_ok());
         let mut bad = k().k();
         bad[(2, 0)] = 1.0;
-        assert!(matches!(intrinsics_from_k(&bad), Err(Error::InvalidArgument { .. })));
+        assert!(matches!(Intrinsics::from_k(&bad, "K"), Err(Error::InvalidArgument { .. })));
         let mut neg = k().k();
         neg[(0, 0)] = -1.0;
-        assert!(matches!(intrinsics_from_k(&neg), Err(Error::InvalidArgument { arg, .. }) if arg == "K"));
+        assert!(matches!(Intrinsics::from_k(&neg, "K"), Err(Error::InvalidArgument { arg, .. }) if arg == "K"));
     }
 
     #[test]
     fn rotation_is_checked() {
-        assert!(checked_pose(&pose().r, &pose().t).is_ok());
-        assert!(checked_pose(&(pose().r * 1.01), &pose().t).is_err());
-        assert!(checked_pose(&(-pose().r), &pose().t).is_err());
+        use crate::pose::checked_pose;
+        assert!(checked_pose(pose().r, pose().t, "R").is_ok());
+        assert!(checked_pose(pose().r * 1.01, pose().t, "R").is_err());
+        assert!(checked_pose(-pose().r, pose().t, "R").is_err());
     }
 }

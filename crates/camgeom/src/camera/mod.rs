@@ -49,13 +49,3 @@ use nalgebra::Matrix3;
 pub fn chapter_flip() -> Matrix3<f64> {
     Matrix3::from_diagonal(&nalgebra::Vector3::new(-1.0, -1.0, 1.0))
 }
-
-/// A pose `cam_from_world` from user input: R must be a rotation
-/// ([`crate::rotation::check_rotation`], named `arg_r`), T finite.
-pub fn checked_pose(r: Matrix3<f64>, t: nalgebra::Vector3<f64>, arg_r: &str) -> crate::Result<crate::pose::Rigid3> {
-    crate::rotation::check_rotation(arg_r, &r)?;
-    for v in t.iter() {
-        crate::error::check_finite("T", *v)?;
-    }
-    Ok(crate::pose::Rigid3::new(r, t))
-}

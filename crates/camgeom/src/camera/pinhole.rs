@@ -1,7 +1,9 @@
-//! The standard pinhole camera with lens distortion.
+//! The standard pinhole camera with lens distortion, as OpenCV users spell it (K, a distortion
+//! vector, a pose): a constructor and view over the one camera of the crate, [`Camera`]. Every
+//! map (projection, rays, render) goes through [`PinholeCamera::camera`], so there is one lens
+//! path per model.
 
-use super::{chapter_flip, ChapterCamera};
-use crate::batch::{map_blocks, map_points, LANES};
+use super::{chapter_flip, Camera, ChapterCamera};
 use crate::distortion::Distortion;
 use crate::error::{Error, Result};
 use crate::intrinsics::Intrinsics;
@@ -10,7 +12,8 @@ use crate::pose::Rigid3;
 /// A pinhole camera in the standard convention: p_cam = R p_world + T (`cam_from_world`), camera
 /// frame X right, Y down, Z forward; a camera-frame point (X, Y, Z) with Z > 0 has ideal
 /// normalised coordinates (X/Z, Y/Z), distorted by `distortion`, then mapped to pixels by
-/// `intrinsics` (pixel (0, 0) = centre of the top-left pixel).
+/// `intrinsics` (pixel (0, 0) = centre of the top-left pixel). It is the [`Camera`] of model
+/// PINHOLE, OPENCV.. or CHAPTER_RADIAL that [`Self::camera`] returns.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PinholeCamera {
     /// f_x, f_y, c_x, c_y, skew in pixels.
@@ -22,100 +25,54 @@ pub struct PinholeCamera {
     pub cam_from_world: Rigid3,
 }
 
-/// Rows of R and T as plain arrays, for the inner loops.
-#[derive(Clone, Copy)]
-pub(crate) struct FlatPose {
-    r: [[f64; 3]; 3],
-    t: [f64; 3],
-}
-
-impl FlatPose {
-    pub(crate) fn new(p: &Rigid3) -> Self {
-        let m = &p.r;
-        FlatPose {
-            r: [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]],
-            t: [p.t.x, p.t.y, p.t.z],
-        }
-    }
-
-    #[inline(always)]
-    pub(crate) fn apply(&self, p: &[f64; 3]) -> [f64; 3] {
-        let r = &self.r;
-        [
-            r[0][0] * p[0] + r[0][1] * p[1] + r[0][2] * p[2] + self.t[0],
-            r[1][0] * p[0] + r[1][1] * p[1] + r[1][2] * p[2] + self.t[1],
-            r[2][0] * p[0] + r[2][1] * p[1] + r[2][2] * p[2] + self.t[2],
-        ]
-    }
-
-    /// R^T v (a camera-frame direction in the world frame).
-    #[inline(always)]
-    fn rotate_back(&self, v: &[f64; 3]) -> [f64; 3] {
-        let r = &self.r;
-        [
-            r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],
-            r[0][1] * v[0] + r[1][1] * v[1] + r[2][1] * v[2],
-            r[0][2] * v[0] + r[1][2] * v[1] + r[2][2] * v[2],
-        ]
-    }
-}
-
 impl PinholeCamera {
     pub fn new(intrinsics: Intrinsics, distortion: Distortion, cam_from_world: Rigid3) -> Self {
         PinholeCamera { intrinsics, distortion, cam_from_world }
     }
 
-    /// Pixel of a camera-frame point; `None` at or behind the camera (Z <= 0) or where the
-    /// distortion cannot be applied (a chapter-model inversion that does not converge).
-    #[inline(always)]
-    pub fn pixel_from_camera(&self, p: &[f64; 3]) -> Option<[f64; 2]> {
-        if p[2].is_nan() || p[2] <= 0.0 {
-            return None;
-        }
-        let iz = 1.0 / p[2];
-        let d = self.distortion.distorted_from_ideal([p[0] * iz, p[1] * iz])?;
-        Some(self.intrinsics.pixel_from_normalized(d[0], d[1]))
+    /// The camera of the one model list that projects exactly as this one (see
+    /// `impl From<&PinholeCamera> for Camera`): what every map of this camera runs on.
+    pub fn camera(&self) -> Camera {
+        Camera::from(self)
     }
 
-    /// Project world points (N, 3) to pixels (N, 2). Points at or behind the camera (or where
-    /// the distortion is not invertible) are NaN with `false` in the mask. A non-finite input row is NaN and false too.
+    /// Project world points (N, 3) to pixels (N, 2). Points at or behind the camera (or past the
+    /// lens's fold) are NaN with `false` in the mask. A non-finite input row is NaN and false too.
     pub fn project(&self, points_world: &[[f64; 3]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
-        let pose = FlatPose::new(&self.cam_from_world);
-        map_points(arg, points_world, |p| self.pixel_from_camera(&pose.apply(p)))
+        self.camera().project(points_world, arg)
     }
 
     /// Project camera-frame points (N, 3) to pixels (N, 2), as [`Self::project`] without the pose.
     pub fn project_camera_points(&self, points_cam: &[[f64; 3]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
-        map_points(arg, points_cam, |p| self.pixel_from_camera(p))
+        self.camera().pixel_from_cam(points_cam, arg)
     }
 
     /// Rays through pixels (N, 2), undistorted first: directions (x, y, 1) in the camera frame
     /// (so the point at depth Z along the ray is Z * ray). Pixels whose undistortion does not
     /// converge are NaN with `false` in the mask.
     pub fn rays_camera(&self, pixels: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
-        map_blocks(arg, pixels, |src, dst| self.rays_block(src, dst, |d| d))
+        self.rays_at_depth_one(pixels, arg, nalgebra::Matrix3::identity())
     }
 
     /// Rays through pixels (N, 2) in the world frame: R^T (x, y, 1), starting at the camera
     /// centre [`Self::center`]. Failed pixels as in [`Self::rays_camera`].
     pub fn rays_world(&self, pixels: &[[f64; 2]], arg: &str) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
-        let pose = FlatPose::new(&self.cam_from_world);
-        map_blocks(arg, pixels, |src, dst| self.rays_block(src, dst, |d| pose.rotate_back(&d)))
+        self.rays_at_depth_one(pixels, arg, self.cam_from_world.r.transpose())
     }
 
-    /// Rays (x, y, 1) through up to [`LANES`] pixels, mapped by `frame`.
-    #[inline(always)]
-    fn rays_block(&self, pixels: &[[f64; 2]], out: &mut [Option<[f64; 3]>], frame: impl Fn([f64; 3]) -> [f64; 3]) {
-        let mut d = [[0.0; 2]; LANES];
-        let mut n = [None; LANES];
-        let k = pixels.len();
-        for (di, p) in d.iter_mut().zip(pixels) {
-            *di = self.intrinsics.normalized_from_pixel(p[0], p[1]);
-        }
-        self.distortion.ideal_from_distorted_block(&d[..k], &mut n[..k]);
-        for (o, ni) in out.iter_mut().zip(&n[..k]) {
-            *o = ni.map(|v| frame([v[0], v[1], 1.0]));
-        }
+    /// `frame` (x, y, 1) for the unit rays of the camera: every lens of a pinhole camera sees
+    /// Z > 0 only, and a failed pixel's NaN ray stays NaN.
+    fn rays_at_depth_one(&self, pixels: &[[f64; 2]], arg: &str, frame: nalgebra::Matrix3<f64>) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
+        use rayon::prelude::*;
+        let (mut rays, ok) = self.camera().ray_from_pixel(pixels, arg)?;
+        rays.par_iter_mut().with_min_len(crate::batch::CHUNK).for_each(|r| {
+            let z = r[2];
+            if !z.is_nan() {
+                let v = frame * nalgebra::Vector3::new(r[0] / z, r[1] / z, 1.0);
+                *r = [v.x, v.y, v.z];
+            }
+        });
+        Ok((rays, ok))
     }
 
     /// Camera centre in world coordinates, -R^T T.
@@ -171,7 +128,7 @@ impl super::kind::CameraKind for PinholeCamera {
     }
 
     fn project_point(&self, point_world: &[f64; 3]) -> Option<[f64; 2]> {
-        self.pixel_from_camera(&FlatPose::new(&self.cam_from_world).apply(point_world))
+        self.camera().pixel_of(&self.cam_from_world.apply(point_world))
     }
 
     fn matrix3x4(&self) -> Option<nalgebra::Matrix3x4<f64>> {

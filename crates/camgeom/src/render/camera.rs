@@ -63,14 +63,8 @@ fn each<const I: usize, const O: usize>(
     }
 }
 
-#[inline]
-fn unit(v: [f64; 3]) -> [f64; 3] {
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    [v[0] / n, v[1] / n, v[2] / n]
-}
-
-/// The pinhole camera with its lens model (none, Brown-Conrady, the chapter's Eq. 4): rays by
-/// the lens model's exact inverse (Newton's method, per-pixel convergence flag).
+/// The pinhole camera with its lens model (none, Brown-Conrady, the chapter's Eq. 4): the maps of
+/// the camera of the one list it stands for ([`PinholeCamera::camera`]).
 impl RenderCamera for PinholeCamera {
     fn cam_from_world(&self) -> Rigid3 {
         self.cam_from_world
@@ -81,32 +75,11 @@ impl RenderCamera for PinholeCamera {
     }
 
     fn pixel_from_cam(&self, points_cam: &[[f64; 3]], pixels: &mut [[f64; 2]], valid: &mut [bool]) {
-        each(points_cam, pixels, valid, |p| self.pixel_from_camera(p));
+        RenderCamera::pixel_from_cam(&self.camera(), points_cam, pixels, valid);
     }
 
     fn ray_from_pixel(&self, pixels: &[[f64; 2]], rays: &mut [[f64; 3]], valid: &mut [bool]) {
-        use crate::distortion::LANES;
-        for ((px, r), v) in pixels.chunks(LANES).zip(rays.chunks_mut(LANES)).zip(valid.chunks_mut(LANES)) {
-            let mut d = [[0.0; 2]; LANES];
-            let mut n = [None; LANES];
-            let k = px.len();
-            for (di, p) in d.iter_mut().zip(px) {
-                *di = self.intrinsics.normalized_from_pixel(p[0], p[1]);
-            }
-            self.distortion.ideal_from_distorted_block(&d[..k], &mut n[..k]);
-            for ((ri, vi), ni) in r.iter_mut().zip(v.iter_mut()).zip(&n[..k]) {
-                match ni {
-                    Some(q) => {
-                        *ri = unit([q[0], q[1], 1.0]);
-                        *vi = true;
-                    }
-                    None => {
-                        *ri = [f64::NAN; 3];
-                        *vi = false;
-                    }
-                }
-            }
-        }
+        RenderCamera::ray_from_pixel(&self.camera(), pixels, rays, valid);
     }
 }
 

@@ -275,7 +275,7 @@ impl<C: RenderCamera> Renderer<C> {
             offsets.push(offsets.last().unwrap() + m.triangles.len());
         }
         let n_tris = *offsets.last().unwrap();
-        let flat = crate::camera::pinhole::FlatPose::new(&pose);
+        let flat = crate::camera::central::FlatPose::new(&pose);
         // Another thread rendering with this renderer holds the buffers: use fresh ones.
         let mut own = Scratch::default();
         let mut guard = self.scratch.try_lock();

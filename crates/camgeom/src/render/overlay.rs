@@ -11,7 +11,7 @@
 use super::camera::{RayModel, RenderCamera};
 use super::mesh::{LineSet, PointSet};
 use super::shade::Frame;
-use crate::camera::pinhole::FlatPose;
+use crate::camera::central::FlatPose;
 use rayon::prelude::*;
 
 /// Largest distance (px) between a drawn line piece and the lens's image of the 3D segment.
