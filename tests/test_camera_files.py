@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import struct
+from pathlib import Path
 
 import camgeom as cg
 import numpy as np
@@ -441,3 +442,44 @@ def test_mrcal_files_of_mrcals_test_suite(tmp_path):
             camera_io.read_camera(path)
     with pytest.raises(InvalidArgumentError, match="no model of mrcal"):
         camera_io.write_camera(path, CameraFile(cg.Camera("OPENCV_FISHEYE", params("OPENCV_FISHEYE")), SIZE))
+
+
+MRCAL_WIDE = Path(__file__).parent / "data" / "mrcal_wide_models"
+
+
+def test_mrcal_wide_models_against_mrcals_own_code(tmp_path):
+    """LONLAT, LATLON and STEREOGRAPHIC read from files mrcal's own writer made, projecting and
+    unprojecting as mrcal's own code does (scripts/mrcal_reference.py, run with Debian's
+    python3-mrcal, wrote them)."""
+    ref = json.loads((MRCAL_WIDE / "projections.json").read_text())
+    p = np.array(ref["points"])
+    for lens, r in ref["models"].items():
+        name = lens[len("LENSMODEL_") :]
+        f = camera_io.read_camera(MRCAL_WIDE / f"{name.lower()}.cameramodel")
+        assert f.camera.model == name and f.image_size == tuple(ref["imagersize"])
+        assert f.camera.params.tolist() == ref["intrinsics"]
+        np.testing.assert_allclose(f.camera.R, cv2.Rodrigues(np.array([0.01, -0.2, 0.03]))[0], atol=1e-15)
+        np.testing.assert_array_equal(f.camera.T, [0.5, -1.0, 2.0])
+        q, ok = f.camera.pixel_from_cam(p)
+        assert ok.all(), name
+        # the same closed forms in float64: rounding of pixels up to ~1e4 from the centre (the
+        # stereographic lens at 170 degrees), where mrcal's |P| + Z cancels two digits
+        np.testing.assert_allclose(q, r["pixels"], rtol=1e-13, atol=1e-9, err_msg=name)
+        v, ok = f.camera.ray_from_pixel(np.array(r["pixels"]))
+        assert ok.all(), name
+        # unit rays from both; 1e-12 is a few hundred ulps, the digits mrcal's cancellation leaves
+        np.testing.assert_allclose(v, r["rays"], atol=1e-12, err_msg=name)
+        out = tmp_path / f"{name}.cameramodel"
+        camera_io.write_camera(out, f)
+        back = camera_io.read_camera(out)
+        assert back.camera.params.tolist() == f.camera.params.tolist() and back.camera.model == name
+        assert f"'LENSMODEL_{name}'" in out.read_text()
+    # EQUIRECTANGULAR is LONLAT with its pixel map fixed by the image size: written as mrcal's LONLAT
+    eq = cg.Camera("EQUIRECTANGULAR", [2000.0, 1000.0])
+    src = tmp_path / "eq.json"
+    camera_io.write_json(src, CameraFile(eq, (2000, 1000)))
+    assert main(["convert-camera", str(src), str(tmp_path / "eq.cameramodel")]) == 0
+    got = camera_io.read_camera(tmp_path / "eq.cameramodel").camera
+    assert got.model == "LONLAT"
+    pts = directions(np.radians(170.0), 200, np.random.default_rng(3))
+    np.testing.assert_allclose(got.pixel_from_cam(pts)[0], eq.pixel_from_cam(pts)[0], atol=1e-9)

@@ -38,6 +38,8 @@ COEFFS = {
     "CHAPTER_RADIAL": [0.2, 0.02],
     "LONLAT": [],
     "CYLINDRICAL": [],
+    "LATLON": [],
+    "STEREOGRAPHIC": [],
 }
 
 

@@ -16,8 +16,10 @@ What each format holds:
   ``cv2.fisheye`` when ``distortion_model`` is ``fisheye`` (also read: ``equidistant``,
   ``kannala_brandt``); ``image_width``, ``image_height``. Read as a Camera of the OPENCV,
   OPENCV5, FULL_OPENCV, OPENCV12, OPENCV14, OPENCV_FISHEYE or PINHOLE model.
-- mrcal ``.cameramodel``: the models mrcal and camgeom share (LENSMODEL_PINHOLE and
-  LENSMODEL_OPENCV4/5/8/12: PINHOLE, OPENCV, OPENCV5, FULL_OPENCV, OPENCV12), with the pose
+- mrcal ``.cameramodel``: the models mrcal and camgeom share (LENSMODEL_PINHOLE,
+  LENSMODEL_OPENCV4/5/8/12, LENSMODEL_LONLAT, LATLON and STEREOGRAPHIC: PINHOLE, OPENCV, OPENCV5,
+  FULL_OPENCV, OPENCV12, LONLAT, LATLON, STEREOGRAPHIC; mrcal's splined and CAHVOR models have no
+  camgeom model and are refused), with the pose
   (``extrinsics`` = rt_fromref, mrcal's cam_from_world as a rotation vector and T) and the
   image size; pixels in camgeom's convention, as mrcal's.
 - COLMAP cameras.txt / cameras.bin: several cameras, every COLMAP model with COLMAP's
@@ -777,6 +779,9 @@ _MRCAL_MODELS = {
     "LENSMODEL_OPENCV5": "OPENCV5",
     "LENSMODEL_OPENCV8": "FULL_OPENCV",
     "LENSMODEL_OPENCV12": "OPENCV12",
+    "LENSMODEL_LONLAT": "LONLAT",
+    "LENSMODEL_LATLON": "LATLON",
+    "LENSMODEL_STEREOGRAPHIC": "STEREOGRAPHIC",
 }
 
 

@@ -522,9 +522,10 @@ mod tests {
             // wide lenses: a closer board, so the views reach far off the axis
             let depth = if model.lens_kind().wide() { 260.0 } else { 650.0 };
             let (ws, ps) = views_of(&cam, 0.0, 5, depth);
-            // lon-lat and cylindrical images: a shift of c_x is a turn about the camera's Y axis,
-            // so the principal point is held (at the truth, the image centre)
-            let fix_principal_point = matches!(model, CameraModel::LonLat | CameraModel::Cylindrical);
+            // lon-lat and cylindrical images: a shift of c_x is a turn about the camera's Y axis
+            // (of c_y about its X axis in lat-lon ones), so the principal point is held (at the
+            // truth, the image centre)
+            let fix_principal_point = matches!(model, CameraModel::LonLat | CameraModel::LatLon | CameraModel::Cylindrical);
             let opts = PlanarOptions { model: *model, fixed: Some(fixed), fix_principal_point, ..Default::default() };
             let c = run(&ws, &ps, &opts).unwrap_or_else(|e| panic!("{model:?}: {e}"));
             // exact data: the fit reaches the data to rounding, whatever the model

@@ -130,6 +130,8 @@ camera_models! {
     ChapterRadial       = 105, "CHAPTER_RADIAL",            false, FxFy, ChapterRadial,         ["k1" => 0, "k2" => 1];
     LonLat              = 106, "LONLAT",                    false, FxFy, Equirectangular,       [];
     Cylindrical         = 107, "CYLINDRICAL",               false, FxFy, Cylindrical,           [];
+    LatLon              = 108, "LATLON",                    false, FxFy, LatLon,                [];
+    Stereographic       = 109, "STEREOGRAPHIC",             false, FxFy, Stereographic,         [];
 }
 
 impl CameraModel {
@@ -144,7 +146,7 @@ impl CameraModel {
     /// The model of a numeric id ([`Self::id`]).
     pub fn from_id(id: i64) -> Result<Self> {
         CameraModel::ALL.iter().copied().find(|m| i64::from(m.id()) == id).ok_or_else(|| {
-            Error::invalid("model_id", format!("expected a camera model id (COLMAP's 0-17, or camgeom's 100-107), got {id}"))
+            Error::invalid("model_id", format!("expected a camera model id (COLMAP's 0-17, or camgeom's 100-109), got {id}"))
         })
     }
 

@@ -3,8 +3,7 @@
 //! straight; a view of any horizontal extent up to 360 degrees (an undistortion target for very
 //! wide lenses).
 
-use super::{check_coefficients, CoeffJacobian, LensModel, PointJacobian};
-use crate::error::Result;
+use super::{no_coefficients, CoeffJacobian, LensModel, PointJacobian};
 use std::f64::consts::PI;
 
 /// The cylindrical lens (no coefficients).
@@ -12,19 +11,7 @@ use std::f64::consts::PI;
 pub struct Cylindrical;
 
 impl LensModel for Cylindrical {
-    const NAME: &'static str = "cylindrical";
-    const COEFFS: &'static [&'static str] = &[];
-    const DEFAULTS: &'static [f64] = &[];
-    const WIDE: bool = true;
-
-    fn new(c: &[f64]) -> Result<Self> {
-        check_coefficients(Self::NAME, Self::COEFFS, c)?;
-        Ok(Cylindrical)
-    }
-
-    fn coefficients(&self) -> Vec<f64> {
-        Vec::new()
-    }
+    no_coefficients!("cylindrical", wide = true);
 
     #[inline(always)]
     fn project(&self, p: &[f64; 3]) -> Option<[f64; 2]> {

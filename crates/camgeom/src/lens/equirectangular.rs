@@ -4,8 +4,7 @@
 //! the pixel map f_x = w / (2 pi), f_y = h / pi at the image centre; mrcal's LENSMODEL_LONLAT is
 //! it with a free pixel map.
 
-use super::{check_coefficients, CoeffJacobian, LensModel, PointJacobian};
-use crate::error::Result;
+use super::{no_coefficients, CoeffJacobian, LensModel, PointJacobian};
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// The longitude-latitude lens (no coefficients).
@@ -13,19 +12,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 pub struct Equirectangular;
 
 impl LensModel for Equirectangular {
-    const NAME: &'static str = "equirectangular";
-    const COEFFS: &'static [&'static str] = &[];
-    const DEFAULTS: &'static [f64] = &[];
-    const WIDE: bool = true;
-
-    fn new(c: &[f64]) -> Result<Self> {
-        check_coefficients(Self::NAME, Self::COEFFS, c)?;
-        Ok(Equirectangular)
-    }
-
-    fn coefficients(&self) -> Vec<f64> {
-        Vec::new()
-    }
+    no_coefficients!("equirectangular", wide = true);
 
     #[inline(always)]
     fn project(&self, p: &[f64; 3]) -> Option<[f64; 2]> {

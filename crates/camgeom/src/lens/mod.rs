@@ -33,8 +33,10 @@ pub mod equirectangular;
 pub mod eucm;
 pub mod fov;
 pub mod kannala_brandt;
+pub mod latlon;
 pub mod pinhole;
 pub mod rad_tan_thin_prism_fisheye;
+pub mod stereographic;
 pub mod thin_prism_fisheye;
 
 use crate::error::{Error, Result};
@@ -109,6 +111,27 @@ pub(crate) fn check_coefficients(name: &str, expected: &[&str], c: &[f64]) -> Re
     }
     Ok(())
 }
+
+/// The items of [`LensModel`] of a lens with no coefficients (the ideal perspective lens and the
+/// map projections): its name, whether it is wide, and the empty coefficient list it accepts.
+macro_rules! no_coefficients {
+    ($name:literal, wide = $wide:literal) => {
+        const NAME: &'static str = $name;
+        const COEFFS: &'static [&'static str] = &[];
+        const DEFAULTS: &'static [f64] = &[];
+        const WIDE: bool = $wide;
+
+        fn new(c: &[f64]) -> $crate::error::Result<Self> {
+            $crate::lens::check_coefficients(Self::NAME, Self::COEFFS, c)?;
+            Ok(Self)
+        }
+
+        fn coefficients(&self) -> Vec<f64> {
+            Vec::new()
+        }
+    };
+}
+pub(crate) use no_coefficients;
 
 /// The normalised point (X/Z, Y/Z) and its Jacobian, for Z > 0 (`None` otherwise).
 #[inline(always)]
@@ -222,6 +245,8 @@ macro_rules! lens_list {
             DoubleSphere(double_sphere::DoubleSphere),
             Equirectangular(equirectangular::Equirectangular),
             Cylindrical(cylindrical::Cylindrical),
+            LatLon(latlon::LatLon),
+            Stereographic(stereographic::Stereographic),
         }
     };
 }

@@ -1,27 +1,14 @@
 //! The ideal perspective lens: the lens-plane point is the normalised point (X/Z, Y/Z), defined
 //! for Z > 0. COLMAP's SIMPLE_PINHOLE and PINHOLE.
 
-use super::{check_coefficients, perspective, perspective_point, ray_from_normalized, CoeffJacobian, LensModel, PointJacobian};
-use crate::error::Result;
+use super::{no_coefficients, perspective, perspective_point, ray_from_normalized, CoeffJacobian, LensModel, PointJacobian};
 
 /// No distortion.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Pinhole;
 
 impl LensModel for Pinhole {
-    const NAME: &'static str = "pinhole";
-    const COEFFS: &'static [&'static str] = &[];
-    const DEFAULTS: &'static [f64] = &[];
-    const WIDE: bool = false;
-
-    fn new(c: &[f64]) -> Result<Self> {
-        check_coefficients(Self::NAME, Self::COEFFS, c)?;
-        Ok(Pinhole)
-    }
-
-    fn coefficients(&self) -> Vec<f64> {
-        Vec::new()
-    }
+    no_coefficients!("pinhole", wide = false);
 
     #[inline(always)]
     fn project(&self, p: &[f64; 3]) -> Option<[f64; 2]> {

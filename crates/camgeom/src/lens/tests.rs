@@ -29,6 +29,8 @@ pub(crate) fn examples() -> Vec<Lens> {
         kind(LensKind::DoubleSphere, &[-0.2, 0.59]),
         kind(LensKind::Equirectangular, &[]),
         kind(LensKind::Cylindrical, &[]),
+        kind(LensKind::LatLon, &[]),
+        kind(LensKind::Stereographic, &[]),
     ]
 }
 
