@@ -29,8 +29,16 @@ def test_match_writes_csv_and_picture(graf13, tmp_path, capsys):
     assert inl.sum() > 200 and np.median(err) < 1.0
     img = read_image(pic)
     assert img.shape == (640, 1600, 3)
-    assert "inliers" in capsys.readouterr().err
+    err_text = capsys.readouterr().err
+    assert "inliers" in err_text and f"drew {min(300, int(inl.sum()))} of {int(inl.sum())} inlier matches" in err_text
     assert not list(tmp_path.glob(".camgeom-*"))  # no temporary file left behind
+    # --draw-max: fewer lines drawn over the same side-by-side images
+    few = tmp_path / "few.png"
+    assert main(["match", a, b, "-o", str(out), "--draw", str(few), "--draw-max", "5"]) == 0
+    assert f"drew 5 of {int(inl.sum())}" in capsys.readouterr().err
+    plain = np.concatenate([read_image(a)[..., :3] if read_image(a).ndim == 3 else np.dstack([read_image(a)] * 3), read_image(b)[..., :3]], axis=1)
+    changed = lambda im: int(np.any(im != plain, axis=2).sum())  # noqa: E731
+    assert 0 < changed(read_image(few)) < changed(img) / 10
 
 
 def test_homography_from_two_images_and_from_the_match_csv(graf13, tmp_path):

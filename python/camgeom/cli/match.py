@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .._files import check_output_folder, write_text
-from ._args import POSITIVE, SEED, add_max_image_pixels
+from ._args import POSITIVE, SEED, add_max_image_pixels, integer
 
 
 def find_homography_between(src_path: str, dst_path: str, threshold: float | None, seed: int | None, max_pixels: int | None = None) -> Any:
@@ -28,8 +28,10 @@ def find_homography_between(src_path: str, dst_path: str, threshold: float | Non
     return src, dst, r
 
 
-def draw_matches(src: np.ndarray, dst: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """The two images side by side (RGB) with a line per match from p (in src) to q (in dst)."""
+def draw_matches(src: np.ndarray, dst: np.ndarray, p: np.ndarray, q: np.ndarray, max_drawn: int | None = None) -> np.ndarray:
+    """The two images side by side (RGB) with a line per match from p (in src) to q (in dst); at
+    most ``max_drawn`` of them (an even random subset, the same for the same matches), since
+    thousands of lines hide the images and each other."""
     from PIL import Image, ImageDraw
 
     def rgb8(a: np.ndarray) -> np.ndarray:
@@ -48,6 +50,9 @@ def draw_matches(src: np.ndarray, dst: np.ndarray, p: np.ndarray, q: np.ndarray)
     im = Image.fromarray(canvas)
     d = ImageDraw.Draw(im)
     rng = np.random.default_rng(0)
+    if max_drawn is not None and len(p) > max_drawn:
+        keep = np.sort(rng.choice(len(p), max_drawn, replace=False))
+        p, q = p[keep], q[keep]
     for (x0, y0), (x1, y1) in zip(p, q):
         colour = tuple(int(c) for c in rng.integers(60, 256, 3))
         d.line([(x0 + 0.5, y0 + 0.5), (x1 + a.shape[1] + 0.5, y1 + 0.5)], fill=colour, width=1)
@@ -70,7 +75,10 @@ def run(args: argparse.Namespace) -> int:
     rows = "".join(",".join(f"{v:.6f}" for v in row[:5]) + f",{int(row[5])}\n" for row in table)
     write_text(args.output, "x_src,y_src,x_dst,y_dst,distance,inlier\n" + rows)
     if args.draw:
-        write_image(args.draw, draw_matches(src, dst, p[r.inliers], q[r.inliers]))
+        write_image(args.draw, draw_matches(src, dst, p[r.inliers], q[r.inliers], args.draw_max))
+        n = int(r.inliers.sum())
+        shown = n if args.draw_max is None else min(n, args.draw_max)
+        print(f"drew {shown} of {n} inlier matches in {args.draw}", file=sys.stderr)
     return 0
 
 
@@ -87,6 +95,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("dst", metavar="DST", help="destination image")
     p.add_argument("-o", "--output", required=True, metavar="CSV", help="matches CSV")
     p.add_argument("--draw", metavar="PNG", help="also draw the inlier matches, the images side by side")
+    p.add_argument("--draw-max", type=integer(1, 10**9), default=300, metavar="N", help="draw at most N inlier matches, a random subset (default 300)")
     p.add_argument("--threshold", type=POSITIVE, help="inlier threshold, destination pixels (default 3)")
     p.add_argument("--seed", type=SEED, help="seed of the robust fit (default 0)")
     add_max_image_pixels(p)
