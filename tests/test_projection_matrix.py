@@ -100,9 +100,9 @@ def test_bad_arguments():
         camgeom.decompose_projection_matrix(np.eye(3))
     with pytest.raises(InvalidArgumentError, match="^P: expected finite"):
         camgeom.decompose_projection_matrix(np.full((3, 4), np.nan))
-    with pytest.raises(InvalidArgumentError, match=r"^K: expected \[\[fx, skew, cx\]"):
+    with pytest.raises(InvalidArgumentError, match=r"^K: expected an upper-triangular K with last row \(0, 0, 1\)"):
         camgeom.projection_matrix(2 * K, R, T)
-    with pytest.raises(InvalidArgumentError, match="^K: fx: expected a positive focal length"):
+    with pytest.raises(InvalidArgumentError, match="^K: expected positive focal lengths"):
         camgeom.projection_matrix(np.diag([-1.0, 1.0, 1.0]), R, T)
     with pytest.raises(InvalidArgumentError, match="^R: expected a rotation matrix"):
         camgeom.projection_matrix(K, 2 * R, T)
