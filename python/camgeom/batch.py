@@ -233,6 +233,53 @@ def undistort_one(
     return str(target)
 
 
+def board_one(path: str, pattern_size: tuple[int, int], pattern: str = "checkerboard", max_pixels: int | None = None) -> tuple[tuple[int, int], Any]:
+    """The ``pattern`` board's (cols, rows) points found in one image file (``boards.find_board``
+    on its gray image): the image's (width, height) and the (N, 2) points, pixels ((0, 0) the
+    centre of the top-left pixel). Raises with the reason where the file cannot be read or the
+    board is not found."""
+    from .boards import _detect_one
+    from .errors import CamgeomError
+
+    o = _detect_one(Path(path), (int(pattern_size[0]), int(pattern_size[1])), pattern, max_pixels, None)
+    if o.reason is not None or o.corners is None or o.size is None:
+        raise CamgeomError(o.reason or "board not found")
+    return o.size, o.corners
+
+
+def detect_collection(
+    paths: Sequence[str | os.PathLike[str]],
+    pattern_size: tuple[int, int],
+    square: float,
+    *,
+    pattern: str = "checkerboard",
+    max_pixels: int | None = None,
+    client: Any = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    threads: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[Any, BatchReport]:
+    """Detect the board in every file as one Dask graph (``board_one`` per file, on threads, a
+    LocalCluster or a cluster as :func:`map_files`): the ``boards.BoardViews`` of the files
+    where it was found (board points in the unit of ``square``, as ``boards.detect_boards``
+    gives them) and the per-file report. A file that cannot be read, has no board or is of
+    another size than the views kept before it is reported with its reason; the run goes on."""
+    from .boards import BoardViews, add_view, board_points
+
+    obj = board_points(pattern_size, square, pattern)
+    rep = map_files(
+        board_one, paths, tuple(pattern_size), pattern, max_pixels, client=client, scheduler=scheduler, workers=workers, threads=threads, progress=progress
+    )
+    views = BoardViews()
+    for r in rep.results:
+        size, corners = r.value if r.ok else (None, None)
+        reason = add_view(views, Path(r.path).name, size, corners, r.error, obj)
+        if reason is not None and r.ok:
+            r.ok, r.value, r.error = False, None, reason
+    return views, rep
+
+
 # ---------------------------------------------------------------------------------------------
 # Features and matches across a collection
 # ---------------------------------------------------------------------------------------------

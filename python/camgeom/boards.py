@@ -57,6 +57,8 @@ def _check_pattern(pattern: str) -> None:
 def board_points(pattern_size: tuple[int, int], square: float, pattern: str = "checkerboard") -> np.ndarray:
     """(cols * rows, 3) board points of the pattern's points, row-major, Z = 0 (see the module)."""
     _check_pattern(pattern)
+    if not square > 0 or not np.isfinite(square):
+        raise InvalidArgumentError(f"square: expected a positive square size, got {square}")
     cols, rows = pattern_size
     k = np.arange(cols * rows)
     col, row = k % cols, k // cols
@@ -149,8 +151,6 @@ def detect_boards(
     in that order. With ``overlay_dir``, a picture of each image with its corners drawn (or the
     reason it was not used) is written there as ``<file stem>.png``.
     """
-    if square <= 0 or not np.isfinite(square):
-        raise InvalidArgumentError(f"square: expected a positive square size, got {square}")
     if threads is not None and (not isinstance(threads, int) or threads < 1):
         raise InvalidArgumentError(f"threads: expected a positive integer, got {threads!r}")
     obj = board_points(pattern_size, square, pattern)
@@ -163,20 +163,28 @@ def detect_boards(
     with ThreadPoolExecutor(max_workers=workers) as pool:
         outcomes = pool.map(lambda p: _detect_one(p, pattern_size, pattern, max_pixels, overlays), files)
         for i, o in enumerate(outcomes):
-            reason = o.reason
-            if reason is None and out.image_size is not None and o.size != out.image_size:
-                assert o.size is not None
-                reason = f"image is {o.size[0]}x{o.size[1]}, the other views are {out.image_size[0]}x{out.image_size[1]}"
-            if reason is None and o.corners is not None:
-                out.names.append(o.name)
-                out.object_points.append(obj.copy())
-                out.image_points.append(o.corners)
-                out.image_size = o.size
-            else:
-                out.failures[o.name] = reason or "board not found"
+            reason = add_view(out, o.name, o.size, o.corners, o.reason, obj)
             if progress is not None:
                 progress(i + 1, len(files), o.name, reason)
     return out
+
+
+def add_view(views: BoardViews, name: str, size: tuple[int, int] | None, corners: np.ndarray | None, reason: str | None, obj: np.ndarray) -> str | None:
+    """Add one image's detection to ``views`` (in the order the images are given): its corners
+    (pixels) with the board points ``obj``, or, when the board was not found (``reason``) or the
+    image's (width, height) ``size`` differs from the views kept before, its reason to
+    ``views.failures``. Returns the reason, None when kept."""
+    if reason is None and views.image_size is not None and size != views.image_size:
+        assert size is not None
+        reason = f"image is {size[0]}x{size[1]}, the other views are {views.image_size[0]}x{views.image_size[1]}"
+    if reason is None and corners is not None:
+        views.names.append(name)
+        views.object_points.append(obj.copy())
+        views.image_points.append(corners)
+        views.image_size = size
+        return None
+    views.failures[name] = reason = reason or "board not found"
+    return reason
 
 
 def _row_colours(rows: int) -> list[tuple[int, int, int]]:

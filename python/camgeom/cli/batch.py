@@ -1,5 +1,6 @@
-"""``camgeom batch``: jobs over collections of images as Dask graphs (``camgeom.batch``): SIFT
-features per file, matches between candidate pairs, with a per-file and per-pair report."""
+"""``camgeom batch``: jobs over collections of images as Dask graphs (``camgeom.batch``):
+undistortion and board detection per file, SIFT features per file, matches between candidate
+pairs, with a per-file and per-pair report."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 
 from .._files import check_output_folder, write_text
 from ..errors import InvalidArgumentError
-from ._args import POSITIVE, SEED, THREADS, add_max_image_pixels, integer, real
+from ._args import POSITIVE, SEED, THREADS, add_max_image_pixels, integer, pair, real
 
 
 def _where(p: argparse.ArgumentParser) -> None:
@@ -20,19 +21,52 @@ def _where(p: argparse.ArgumentParser) -> None:
     where.add_argument("--threads", type=THREADS, help="threads of this process (default: all cores)")
     p.add_argument("--report", metavar="REPORT.md", help="write the per-file (and per-pair) report here as Markdown")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.add_argument("--max-features", type=integer(1, 10**7), help="keep at most this many features per image, the strongest")
     add_max_image_pixels(p)
+
+
+def _max_features(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--max-features", type=integer(1, 10**7), help="keep at most this many features per image, the strongest")
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
         "batch",
-        help="features and matches across a collection of images, on Dask",
+        help="undistortion, boards, features and matches across a collection of images, on Dask",
         description="Jobs over many image files as one Dask graph, on threads, a local cluster (--workers) or a "
         "cluster (--scheduler). A file or pair that fails is reported with its reason and the run goes on.",
     )
     jobs = p.add_subparsers(dest="job", metavar="JOB")
     jobs.required = True
+    u = jobs.add_parser(
+        "undistort",
+        help="undistort every image with a camera file, a task per image",
+        description="Undistort each IMAGE taken with the camera in CAMERA_FILE (camgeom JSON, OpenCV YAML or COLMAP "
+        "cameras.txt) onto one ideal pinhole camera (its K is printed; '--keep all' keeps every source pixel, "
+        "'--keep valid' only pixels that have a source) and write it to OUTDIR under the same name.",
+    )
+    u.add_argument("images", nargs="+", metavar="IMAGE", help="input images (PNG, TIFF, JPEG...), all of one size")
+    u.add_argument("--camera", required=True, metavar="CAMERA_FILE", help="camera file (.json, .yaml, .txt)")
+    u.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output directory (created)")
+    u.add_argument("--keep", choices=["all", "valid"], default="all", help="which pixels to keep (default: all)")
+    u.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
+    u.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
+    _where(u)
+    u.set_defaults(func=run_undistort)
+    b = jobs.add_parser(
+        "boards",
+        help="detect a board in every image; the corners CSV 'camgeom calibrate --corners' reads",
+        description="Detect the board (a checkerboard's inner corners, or a circle grid's circles) in each IMAGE and "
+        "write the corners of the views found as CSV (image, index, x_px, y_px, X_mm, Y_mm, Z_mm; pixels with (0,0) "
+        "the centre of the top-left pixel, board points in the unit of --square), the input of 'camgeom calibrate "
+        "--corners'. An image without the board is reported with its reason.",
+    )
+    b.add_argument("images", nargs="+", metavar="IMAGE", help="input images (PNG, TIFF, JPEG...)")
+    b.add_argument("--pattern", choices=("checkerboard", "circles", "acircles"), default="checkerboard", help="the board (default checkerboard)")
+    b.add_argument("--board", required=True, metavar="COLSxROWS", type=pair("inner corners"), help="inner corners (circles per row x rows for circle grids)")
+    b.add_argument("--square", required=True, metavar="MM", type=POSITIVE, help="square size (circle spacing for circle grids)")
+    b.add_argument("-o", "--output", required=True, metavar="CORNERS.csv", help="corners CSV")
+    _where(b)
+    b.set_defaults(func=run_boards)
     f = jobs.add_parser(
         "features",
         help="SIFT features of every image, one .features.npz per image",
@@ -42,6 +76,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     f.add_argument("images", nargs="+", metavar="IMAGE", help="input images (PNG, TIFF, JPEG...)")
     f.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output directory (created)")
     _where(f)
+    _max_features(f)
     f.set_defaults(func=run_features)
     m = jobs.add_parser(
         "match",
@@ -60,6 +95,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     m.add_argument("--no-verify", action="store_true", help="keep every descriptor match, no homography fit")
     m.add_argument("--features-dir", metavar="DIR", help="also write each image's features here (created)")
     _where(m)
+    _max_features(m)
     m.set_defaults(func=run_match)
 
 
@@ -85,12 +121,72 @@ def _finish(args: argparse.Namespace, report: Any, markdown: str) -> None:
     print(report.summary())
 
 
+def _output_folder(path: str) -> Path:
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InvalidArgumentError(f"output: {out}: expected a folder")
+    return out
+
+
+def run_undistort(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .. import Camera, ChapterCamera, undistortion_view
+    from ..batch import map_files, undistort_one
+    from ..camera_io import camera_to_dict, read_camera
+    from ..tiled import _header
+
+    cf = read_camera(args.camera)
+    cam = cf.camera.to_standard() if isinstance(cf.camera, ChapterCamera) else cf.camera
+    if isinstance(cam, Camera):
+        raise InvalidArgumentError(
+            f"camera: {args.camera} holds a camera model; 'camgeom batch undistort' takes a pinhole camera with a lens (use 'camgeom undistort')"
+        )
+    out = _output_folder(args.output)
+    if args.report:
+        check_output_folder(args.report)
+    # one view for every image, known before any is read: the camera's size, else the first file's
+    size = tuple(cf.image_size) if cf.image_size is not None else _header(args.images[0])[0]
+    new_k = undistortion_view(cam, size, keep=args.keep, size=args.size)
+    out.mkdir(parents=True, exist_ok=True)
+    rep = map_files(
+        undistort_one,
+        args.images,
+        camera_to_dict(cf),
+        str(out.resolve()),
+        new_k.K.tolist(),
+        args.size,
+        args.interpolation,
+        args.max_image_pixels,
+        progress=_progress(args, "undistort"),
+        **_place(args),
+    )
+    _finish(args, rep, rep.markdown("Undistortion"))
+    with np.printoptions(precision=6, suppress=True):
+        print(f"new K (keep={args.keep}):\n{new_k.K}")
+    return 0
+
+
+def run_boards(args: argparse.Namespace) -> int:
+    from ..batch import detect_collection
+    from ..boards import write_corners_csv
+
+    check_output_folder(args.output)
+    if args.report:
+        check_output_folder(args.report)
+    views, rep = detect_collection(
+        args.images, args.board, args.square, pattern=args.pattern, max_pixels=args.max_image_pixels, progress=_progress(args, "boards"), **_place(args)
+    )
+    write_corners_csv(args.output, views)
+    _finish(args, rep, rep.markdown("Boards"))
+    print(f"corners of {len(views.names)} views written to {args.output}")
+    return 0
+
+
 def run_features(args: argparse.Namespace) -> int:
     from ..batch import features_to_folder, map_files
 
-    out = Path(args.output)
-    if out.exists() and not out.is_dir():
-        raise InvalidArgumentError(f"output: {out}: expected a folder")
+    out = _output_folder(args.output)
     if args.report:
         check_output_folder(args.report)
     out.mkdir(parents=True, exist_ok=True)
