@@ -229,3 +229,55 @@ def test_windows_fall_back_to_the_whole_image_where_they_must(graf_tiffs, tmp_pa
     assert source_windows(fake, (0, 0, 64, 64), [0], [(800, 640)], {}) != [None]
     assert source_windows(fake, (64, 0, 128, 64), [0], [(800, 640)], {}) == [None]
     assert source_windows(plan, (0, 0, 64, 64), [0], [(800, 640)] * 4, {})[0] is not None
+
+
+@pytest.mark.parametrize(
+    "layout",
+    [
+        dict(tile=(64, 48), compression="zlib"),
+        dict(tile=(32, 32)),
+        dict(rowsperstrip=7, compression="zlib"),
+        dict(rowsperstrip=1000),
+        dict(rowsperstrip=5, gray=True),
+        dict(tile=(16, 16), wide=True),
+    ],
+    ids=["tiles-zlib", "tiles", "strips-zlib", "one-strip", "gray-strips", "tiles-16bit"],
+)
+def test_a_tiff_window_holds_the_files_pixels_for_every_layout(tmp_path, rng, layout):
+    tifffile = pytest.importorskip("tifffile")
+    from camgeom.tiled import _tiff_window
+
+    layout = dict(layout)
+    gray, wide = layout.pop("gray", False), layout.pop("wide", False)
+    dtype = np.uint16 if wide else np.uint8
+    shape = (101, 133) if gray else (101, 133, 3)  # sides that no tile or strip divides
+    img = rng.integers(0, 4000 if wide else 256, shape).astype(dtype)
+    path = tmp_path / "img.tif"
+    tifffile.imwrite(path, img, photometric="minisblack" if gray else "rgb", **layout)
+    np.testing.assert_array_equal(camgeom.read_image(path), img)
+    channels = 1 if gray else 3
+    # windows inside, across tile edges, on the last partial tiles, a single pixel, the whole image
+    for win in [(0, 0, 133, 101), (5, 3, 70, 50), (63, 47, 65, 49), (100, 90, 133, 101), (132, 100, 133, 101), (17, 0, 18, 101)]:
+        got = _tiff_window(str(path), win, (133, 101), channels, np.dtype(dtype).name)
+        x0, y0, x1, y1 = win
+        assert got is not None
+        np.testing.assert_array_equal(got, img[y0:y1, x0:x1])
+
+
+def test_a_canvas_beyond_the_in_memory_limit_is_planned_and_made_chunk_by_chunk():
+    # one 100 x 80 image magnified 250 times: a 25000 x 20000 canvas (0.5 GP), beyond the
+    # 2^28 pixels mosaic() holds in memory, which a tiled plan takes
+    h = np.diag([250.0, 250.0, 1.0])
+    with pytest.raises(camgeom.InvalidArgumentError, match="at most 268435456 pixels"):
+        camgeom.mosaic_plan_from_sizes([(100, 80)], 3, "uint8", [h])
+    big = camgeom.mosaic_plan_from_sizes([(100, 80)], 3, "uint8", [h], max_canvas_pixels=1 << 30)
+    assert big.size[0] * big.size[1] > 1 << 28
+    for bad in (0, -1):
+        with pytest.raises(camgeom.InvalidArgumentError, match="max_canvas_pixels"):
+            camgeom.mosaic_plan_from_sizes([(100, 80)], 3, "uint8", [h], max_canvas_pixels=bad)
+    img = np.full((80, 100, 3), 7, np.uint8)
+    tm = tiled_mosaic([img], [h], chunk=2048)
+    assert tm.plan.size == big.size
+    corner = np.asarray(tm.array[:64, :64].compute())
+    # inside the image's footprint every pixel is the image's constant colour, opaque
+    assert (corner[..., :3] == 7).all() and (corner[..., 3] == 255).all()

@@ -617,6 +617,7 @@ def mosaic_plan(
     use_alpha: bool | None = None,
     alpha: bool | None = None,
     tile_size: int | None = None,
+    max_canvas_pixels: int | None = None,
     progress: Callable[[int, int, str], object] | None = None,
 ) -> MosaicPlan: ...
 def mosaic_plan_from_sizes(
@@ -636,6 +637,7 @@ def mosaic_plan_from_sizes(
     use_alpha: bool | None = None,
     alpha: bool | None = None,
     tile_size: int | None = None,
+    max_canvas_pixels: int | None = None,
     gains: Sequence[Sequence[float]] | None = None,
     seam_labels: tuple[int, npt.NDArray[np.uint32]] | None = None,
 ) -> MosaicPlan: ...

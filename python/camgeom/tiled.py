@@ -13,7 +13,8 @@ A chunk has the bits of the same pixels of the in-memory mosaic, whatever the ch
 sides that are multiples of the plan's tile size make every tile once.
 
 Memory per task: the chunk, its tiles' buffers and what it reads of the images (windows of
-TIFFs, whole PNG/JPEG files). Planning reads every
+TIFFs, whole PNG/JPEG files), so the canvas may exceed what ``mosaic()`` holds in memory (2^28
+pixels) up to ``MAX_CANVAS_PIXELS``. Planning reads every
 image only where the plan learns from pixels (gain compensation, graph-cut seams); otherwise the
 sizes are read from the files' headers.
 
@@ -36,6 +37,10 @@ from .errors import InvalidArgumentError
 
 ImageSource = Union[str, "os.PathLike[str]", npt.NDArray[Any]]
 Progress = Callable[[int, int, str], None]
+
+#: The largest tiled canvas (pixels; 64 GP, 16384 chunks of 2048 px): bounded by the graph's
+#: size, not by memory as ``mosaic()``'s canvas is, yet refusing a nearly degenerate homography.
+MAX_CANVAS_PIXELS = 1 << 36
 
 #: Options of ``mosaic()`` a tiled mosaic takes.
 OPTIONS = ("blend", "levels", "seams", "gain_compensation", "gain_sigma_n", "gain_sigma_g", "interpolation", "reference", "use_alpha", "alpha", "tile_size")
@@ -92,7 +97,16 @@ class _Recipe:
     def plan(self) -> Any:
         from . import mosaic_plan_from_sizes
 
-        return mosaic_plan_from_sizes(self.sizes, self.channels, self.dtype, self.homographies, **self.options, gains=self.gains, seam_labels=self.seam_labels)
+        return mosaic_plan_from_sizes(
+            self.sizes,
+            self.channels,
+            self.dtype,
+            self.homographies,
+            **self.options,
+            max_canvas_pixels=MAX_CANVAS_PIXELS,
+            gains=self.gains,
+            seam_labels=self.seam_labels,
+        )
 
 
 def render_chunk(
@@ -171,19 +185,21 @@ def source_windows(
 
 
 def _tiff_window(path: str, window: Window, size: tuple[int, int], channels: int, dtype: str) -> npt.NDArray[Any] | None:
-    """The window of a TIFF's first page read through tifffile's Zarr store (only the tiles or
-    strips crossing it are decoded), or None where the file's layout is one ``read_image``
-    decodes differently (palette, planar samples, extra samples, another orientation...)."""
+    """The window of a TIFF's first page, decoding only the tiles or strips crossing it
+    (tifffile's reader and codecs, without its Zarr store, whose per-call cost is most of a
+    small window's read), or None where the file's layout is one ``read_image`` decodes
+    differently (palette, planar samples, extra samples, another orientation...)."""
     try:
         import tifffile
-        import zarr
     except ImportError:
         return None
+    x0, y0, x1, y1 = window
     try:
         with tifffile.TiffFile(path) as tf:
             page = tf.pages[0]
             plain = (
-                page.dtype == np.dtype(dtype)
+                isinstance(page, tifffile.TiffPage)
+                and page.dtype == np.dtype(dtype)
                 and page.photometric in (tifffile.PHOTOMETRIC.MINISBLACK, tifffile.PHOTOMETRIC.RGB)
                 and page.samplesperpixel == channels
                 and not page.extrasamples
@@ -196,13 +212,31 @@ def _tiff_window(path: str, window: Window, size: tuple[int, int], channels: int
             )
             if not plain:
                 return None
-            x0, y0, x1, y1 = window
-            with page.aszarr() as store:
-                z = zarr.open_array(store, mode="r")
-                block = np.asarray(z[y0:y1, x0:x1])
-    except (OSError, ValueError, KeyError, TypeError):
+            if page.is_tiled:
+                th, tw = page.tilelength, page.tilewidth
+                across = -(-page.imagewidth // tw)
+                wanted = [r * across + c for r in range(y0 // th, -(-y1 // th)) for c in range(x0 // tw, -(-x1 // tw))]
+            else:
+                rows = min(page.rowsperstrip or page.imagelength, page.imagelength)
+                wanted = list(range(y0 // rows, -(-y1 // rows)))
+            if len(page.dataoffsets) != int(np.prod(page.chunked)) or (wanted and wanted[-1] >= len(page.dataoffsets)):
+                return None
+            block = np.zeros((y1 - y0, x1 - x0, channels), np.dtype(dtype))
+            decode = page.decode
+            offsets = [page.dataoffsets[i] for i in wanted]
+            counts = [page.databytecounts[i] for i in wanted]
+            for data, index in tf.filehandle.read_segments(offsets, counts, indices=wanted, sort=True):
+                segment, (_, _, sy, sx, _), _ = decode(data, index, _fullsize=page.is_tiled)
+                if segment is None:
+                    continue  # a missing tile reads as zeros, as the whole page's decode gives
+                seg = segment.reshape(segment.shape[-3], segment.shape[-2], -1)
+                ay0, ay1 = max(y0, sy), min(y1, sy + seg.shape[0], page.imagelength)
+                ax0, ax1 = max(x0, sx), min(x1, sx + seg.shape[1], page.imagewidth)
+                if ay0 < ay1 and ax0 < ax1:
+                    block[ay0 - y0 : ay1 - y0, ax0 - x0 : ax1 - x0] = seg[ay0 - sy : ay1 - sy, ax0 - sx : ax1 - sx]
+    except (OSError, ValueError, KeyError, TypeError, IndexError, NotImplementedError, tifffile.TiffFileError):
         return None
-    return block.reshape(y1 - y0, x1 - x0, *(() if channels == 1 else (channels,)))
+    return block if channels > 1 else block[..., 0]
 
 
 def read_source(path: str, window: Window | None, size: tuple[int, int], channels: int, dtype: str, max_pixels: int | None) -> npt.NDArray[Any]:
@@ -332,7 +366,7 @@ def tiled_mosaic(
         from .imageio import read_image
 
         arrays = [s if isinstance(s, np.ndarray) else read_image(s, max_pixels=max_image_pixels) for s in sources]
-        plan = mosaic_plan(arrays, hs, progress=progress, **options)
+        plan = mosaic_plan(arrays, hs, progress=progress, max_canvas_pixels=MAX_CANVAS_PIXELS, **options)
         sizes = [(a.shape[1], a.shape[0]) for a in arrays]
         channels, dtype = plan.channels, plan.dtype
         del arrays
@@ -347,6 +381,10 @@ def tiled_mosaic(
     colour = 1 if channels <= 2 else 3
     out_c = colour + (0 if options.get("alpha") is False else 1)
     tail: tuple[int, ...] = () if out_c == 1 else (out_c,)
+    # The recipe and the in-memory images are graph nodes of their own, hashed once: as plain
+    # arguments, Dask would walk and hash them again for every chunk (most of the graph's making).
+    recipe_node = dask.delayed(recipe, pure=True)
+    nodes = [dask.delayed(s, pure=True) if isinstance(s, np.ndarray) else s for s in sources]
     rows, all_sources = [], []
     for y0 in range(0, h, chunk):
         row = []
@@ -356,7 +394,7 @@ def tiled_mosaic(
             need = plan.sources(area)
             all_sources.append(need)
             windows = source_windows(plan, area, need, sizes, options)
-            task = dask.delayed(render_chunk, pure=True)(recipe, need, [sources[i] for i in need], area, shape, dtype, max_image_pixels, windows)
+            task = dask.delayed(render_chunk, pure=True)(recipe_node, need, [nodes[i] for i in need], area, shape, dtype, max_image_pixels, windows)
             row.append(da.from_delayed(task, shape=shape, dtype=dtype))
         rows.append(da.concatenate(row, axis=1))
     array = da.concatenate(rows, axis=0)

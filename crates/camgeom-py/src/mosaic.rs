@@ -289,6 +289,15 @@ fn blend_options(
     })
 }
 
+/// The largest canvas a plan accepts: `given` (at least one pixel), else `default`.
+fn canvas_limit(py: Python<'_>, given: Option<Int<usize>>, default: usize) -> PyResult<usize> {
+    match given {
+        Some(Int(0)) => Err(invalid(py, "max_canvas_pixels", "expected a positive number of pixels, got 0")),
+        Some(Int(v)) => Ok(v),
+        None => Ok(default),
+    }
+}
+
 fn py_progress(py: Python<'_>, progress: Option<Py<PyAny>>) -> PyResult<Option<PyProgress>> {
     match progress {
         Some(cb) if !cb.bind(py).is_callable() => Err(invalid(py, "progress", "expected a callable progress(done, total, stage) or None")),
@@ -540,12 +549,12 @@ impl PyMosaicPlan {
 }
 
 /// Plan a mosaic from the images (the gains and graph-cut seams are solved from their pixels):
-/// the same arguments as ``mosaic`` (but ``progress`` reports 'gains' and 'seams' only).
-/// Returns a ``MosaicPlan``.
+/// the same arguments as ``mosaic`` (but ``progress`` reports 'gains' and 'seams' only), and
+/// ``max_canvas_pixels`` as in ``mosaic_plan_from_sizes``. Returns a ``MosaicPlan``.
 #[pyfunction]
 #[pyo3(signature = (images, homographies, *, blend = None, levels = None, seams = None, gain_compensation = None,
     gain_sigma_n = None, gain_sigma_g = None, interpolation = None, reference = None,
-    use_alpha = None, alpha = None, tile_size = None, progress = None))]
+    use_alpha = None, alpha = None, tile_size = None, max_canvas_pixels = None, progress = None))]
 #[allow(clippy::too_many_arguments)]
 fn mosaic_plan(
     py: Python<'_>,
@@ -562,6 +571,7 @@ fn mosaic_plan(
     use_alpha: Option<bool>,
     alpha: Option<bool>,
     tile_size: Option<Int<usize>>,
+    max_canvas_pixels: Option<Int<usize>>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<PyMosaicPlan> {
     let levels = levels.map(|v| v.0);
@@ -569,7 +579,7 @@ fn mosaic_plan(
     let tile_size = tile_size.map(|v| v.0);
     let images = extract_images(py, images)?;
     let hs = matrices(py, homographies, "homographies", images.len())?;
-    let options = blend_options(
+    let mut options = blend_options(
         py,
         blend,
         levels,
@@ -583,6 +593,7 @@ fn mosaic_plan(
         alpha,
         tile_size,
     )?;
+    options.max_canvas_pixels = canvas_limit(py, max_canvas_pixels, options.max_canvas_pixels)?;
     let progress = py_progress(py, progress)?;
     let p = progress.as_ref();
     let channels = images[0].geometry().2;
@@ -611,11 +622,13 @@ fn mosaic_plan(
 ///     dtype: 'uint8', 'uint16' or 'float32'.
 ///     homographies, blend, levels, seams, gain_compensation, gain_sigma_n, gain_sigma_g,
 ///         interpolation, reference, use_alpha, alpha, tile_size: as in ``mosaic``.
+///     max_canvas_pixels: the largest canvas accepted (default 2^28, as ``mosaic``): a plan
+///         whose regions are made apart (camgeom.tiled) may take a larger one.
 ///     gains: (N, K) gains; seam_labels: (step, (h, w) uint32 labels).
 #[pyfunction]
 #[pyo3(signature = (sizes, channels, dtype, homographies, *, blend = None, levels = None, seams = None,
     gain_compensation = None, gain_sigma_n = None, gain_sigma_g = None, interpolation = None, reference = None,
-    use_alpha = None, alpha = None, tile_size = None, gains = None, seam_labels = None))]
+    use_alpha = None, alpha = None, tile_size = None, max_canvas_pixels = None, gains = None, seam_labels = None))]
 #[allow(clippy::too_many_arguments)]
 fn mosaic_plan_from_sizes(
     py: Python<'_>,
@@ -634,6 +647,7 @@ fn mosaic_plan_from_sizes(
     use_alpha: Option<bool>,
     alpha: Option<bool>,
     tile_size: Option<Int<usize>>,
+    max_canvas_pixels: Option<Int<usize>>,
     gains: Option<Vec<Vec<f64>>>,
     seam_labels: Option<(usize, numpy::PyReadonlyArray2<'_, u32>)>,
 ) -> PyResult<PyMosaicPlan> {
@@ -642,7 +656,7 @@ fn mosaic_plan_from_sizes(
     let reference = reference.map(|v| v.0);
     let tile_size = tile_size.map(|v| v.0);
     let hs = matrices(py, homographies, "homographies", sizes.len())?;
-    let options = blend_options(
+    let mut options = blend_options(
         py,
         blend,
         levels,
@@ -656,6 +670,7 @@ fn mosaic_plan_from_sizes(
         alpha,
         tile_size,
     )?;
+    options.max_canvas_pixels = canvas_limit(py, max_canvas_pixels, options.max_canvas_pixels)?;
     let labels = seam_labels.map(|(step, a)| {
         let shape = a.shape();
         core::SeamLabels { step, width: shape[1], height: shape[0], labels: a.as_array().iter().copied().collect() }
