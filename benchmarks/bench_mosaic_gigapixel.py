@@ -3,42 +3,42 @@ overlapping by 10%, each with a slight perspective) with known homographies onto
 about 39400 x 26300 pixels (1.04 GP), made by camgeom.tiled on a LocalCluster of 2 worker
 processes with a 2 GB memory limit each and written to Zarr.
 
-The tiles are generated at the start (a procedural texture per tile, seeded, written as
-uncompressed TIFF to a temporary folder next to the output, removed at the end; nothing is
+The tiles are generated at the start (four seeded textures, each tile one of them shifted by
+its own offset, written as uncompressed TIFF to a temporary folder next to the output, removed at the end; nothing is
 stored in the repository) and read by the workers chunk by chunk. Reported: wall time,
 throughput (canvas megapixels per second), peak resident memory per worker (VmHWM), and the
-same job on 1 worker for the parallel efficiency. Long (tens of minutes) and needs ~4 GB of
-temporary disk: it is not part of the test suite.
+same job on 1 worker for the parallel efficiency (``--workers 2`` alone skips it). Progress
+(tiles written, canvas chunks stored, elapsed time) goes to stderr once a minute. Long (tens of
+minutes to hours on a loaded machine) and needs ~4 GB of temporary disk (``--work DIR``): it is
+not part of the test suite.
 
-    .venv/bin/python benchmarks/bench_mosaic_gigapixel.py [--tiles 8] [--blend feather] [--out FILE]
+    .venv/bin/python benchmarks/bench_mosaic_gigapixel.py [--tiles 8] [--blend feather] [--workers 2 1] [--out FILE]
 """
 
 from __future__ import annotations
 
 import argparse
 import shutil
+import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 import camgeom
 import numpy as np
 from _timing import emit
+from bench_scale import texture
 from camgeom.tiled import tiled_mosaic
 
 W, H = 5472, 3648
 
 
-def tile(seed: int) -> np.ndarray:
-    """A textured RGB tile: sums of oriented sinusoids and seeded noise (features everywhere)."""
-    rng = np.random.default_rng(seed)
-    ys, xs = np.mgrid[0:H, 0:W].astype(np.float32)
-    out = np.empty((H, W, 3), np.uint8)
-    for c in range(3):
-        f = rng.uniform(0.005, 0.05, 2).astype(np.float32)
-        v = 128 + 60 * np.sin(f[0] * xs + f[1] * ys + c) + 30 * np.cos(f[1] * xs - f[0] * ys)
-        out[..., c] = np.clip(v + rng.normal(0, 8, (H, W)).astype(np.float32), 0, 255).astype(np.uint8)
-    return out
+def tile(k: int, bases: list[np.ndarray]) -> np.ndarray:
+    """Tile k: one of a few seeded textures (``bench_scale.texture``: detail at several scales),
+    shifted by its own offset, so that no two neighbours hold the same pixels (cheap to make:
+    a procedural texture per tile took half a minute a tile on the loaded machine)."""
+    return np.roll(bases[k % len(bases)], (37 * k, 53 * k), axis=(0, 1))
 
 
 def layout(n: int) -> list[np.ndarray]:
@@ -61,15 +61,35 @@ def peak_rss() -> int:
     return 0
 
 
+def log(msg: str) -> None:
+    sys.stderr.write(f"[{time.strftime('%H:%M:%S')}] {msg}\n")
+    sys.stderr.flush()
+
+
+def _watch(out: Path, total: int, t0: float, stop: threading.Event) -> None:
+    """Log the full-resolution chunks stored so far (files of the Zarr array "0") once a minute."""
+    while not stop.wait(60):
+        stored = [p for p in out.parent.glob(f".{out.name}.*/0/c/**/*") if p.is_file()]
+        log(f"{len(stored)} of {total} full-resolution chunks stored, {time.perf_counter() - t0:.0f} s")
+
+
 def run(paths: list[str], hs: list[np.ndarray], workers: int, out: Path, blend: str) -> tuple[float, list[int], int]:
     from distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=workers, threads_per_worker=1, memory_limit="2GB", dashboard_address=None) as cluster, Client(cluster) as c:
         tm = tiled_mosaic(paths, hs, chunk=2048, blend=blend)
+        log(f"{workers} worker(s): canvas {tm.plan.size[0]} x {tm.plan.size[1]}, {len(tm.sources)} chunks")
+        stop = threading.Event()
         t0 = time.perf_counter()
-        tm.write(out, client=c)
+        watcher = threading.Thread(target=_watch, args=(out, len(tm.sources), t0, stop), daemon=True)
+        watcher.start()
+        try:
+            tm.write(out, client=c)
+        finally:
+            stop.set()
         seconds = time.perf_counter() - t0
         peaks = list(c.run(peak_rss).values())
+        log(f"{workers} worker(s): {seconds:.0f} s, peaks per worker {[f'{p / 1e9:.2f} GB' for p in peaks]}")
     w, h = tm.plan.size
     return seconds, peaks, w * h
 
@@ -78,29 +98,37 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tiles", type=int, default=8, help="tiles per side (8: 64 tiles, 1 GP)")
     ap.add_argument("--blend", default="feather", choices=["feather", "multiband"])
+    ap.add_argument("--workers", type=int, nargs="+", default=[2, 1], help="worker counts to run, in order (default 2 then 1)")
+    ap.add_argument("--work", help="folder for the temporary tiles and canvas (default: the system's temporary folder)")
     ap.add_argument("--out")
     args = ap.parse_args()
-    work = Path(tempfile.mkdtemp(prefix="camgeom-gigapixel-"))
+    work = Path(tempfile.mkdtemp(prefix="camgeom-gigapixel-", dir=args.work))
     try:
         n = args.tiles
         paths = []
+        bases = [texture(seed, W, H) for seed in range(4)]
         for k in range(n * n):
             p = work / f"tile{k:03d}.tif"
-            camgeom.write_image(p, tile(k))
+            camgeom.write_image(p, tile(k, bases))
             paths.append(str(p))
+            if (k + 1) % 8 == 0:
+                log(f"{k + 1} of {n * n} tiles written")
         hs = layout(n)
-        t2, peaks2, pixels = run(paths, hs, 2, work / "canvas2.zarr", args.blend)
-        shutil.rmtree(work / "canvas2.zarr")
-        t1, peaks1, _ = run(paths, hs, 1, work / "canvas1.zarr", args.blend)
+        runs = {}
+        for workers in args.workers:
+            runs[workers] = run(paths, hs, workers, work / f"canvas{workers}.zarr", args.blend)
+            shutil.rmtree(work / f"canvas{workers}.zarr")
+        pixels = next(iter(runs.values()))[2]
         mp = pixels / 1e6
         lines = [
             "### gigapixel mosaic on Dask (LocalCluster, 2 GB per worker)",
             "",
             "| canvas | tiles | blend | workers | seconds | MP/s | peak per worker (GB) | parallel efficiency |",
             "|---|---|---|---|---|---|---|---|",
-            f"| {mp / 1e3:.2f} GP | {n * n} x 20 MP | {args.blend} | 1 | {t1:.0f} | {mp / t1:.1f} | {max(peaks1) / 1e9:.2f} | |",
-            f"| {mp / 1e3:.2f} GP | {n * n} x 20 MP | {args.blend} | 2 | {t2:.0f} | {mp / t2:.1f} | {max(peaks2) / 1e9:.2f} | {t1 / (2 * t2):.2f} |",
         ]
+        for workers, (t, peaks, _) in sorted(runs.items()):
+            eff = f"{runs[1][0] / (workers * t):.2f}" if 1 in runs and workers > 1 else ""
+            lines.append(f"| {mp / 1e3:.2f} GP | {n * n} x 20 MP | {args.blend} | {workers} | {t:.0f} | {mp / t:.2f} | {max(peaks) / 1e9:.2f} | {eff} |")
         emit("\n".join(lines), args.out)
     finally:
         shutil.rmtree(work, ignore_errors=True)
