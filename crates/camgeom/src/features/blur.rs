@@ -2,8 +2,9 @@
 //! (`... 2 1 | 0 1 2 ...`, OpenCV's default `BORDER_REFLECT_101`).
 //!
 //! Each output row is the vertical pass over `2r + 1` input rows (symmetric taps paired:
-//! `w0 c + sum_k w_k (a_k + b_k)`), then the horizontal pass over that row, so every row is read
-//! from cache and written once. The AVX2 kernels compute, for each pixel, exactly the operations
+//! `w0 c + sum_k w_k (a_k + b_k)`; on AVX2 two output rows per pass, which share the loads of
+//! their window), then the horizontal pass over that row, so every row is read from cache and
+//! written once. The AVX2 kernels compute, for each pixel, exactly the operations
 //! of the scalar ones in the same order (pair sums, then fused multiply-adds in increasing k):
 //! both give the same bits.
 
@@ -50,46 +51,67 @@ fn blur(src: &Plane, sigma: f64, isa: Isa, with_difference: bool) -> (Plane, Opt
     let k = half_kernel(sigma);
     let r = k.len() - 1;
     let (w, h) = (src.w, src.h);
+    // AVX2 takes two rows per vertical pass: each window row is loaded once for both.
+    let per_pass = if isa == Isa::Baseline { 1 } else { 2 };
     let task = |t: usize, rows: &mut [f32], mut diff: Option<&mut [f32]>| {
-        let mut tmp = vec![0.0f32; w + 2 * r];
-        let mut taps: Vec<(&[f32], &[f32])> = Vec::with_capacity(r);
-        for (j, orow) in rows.chunks_mut(w).enumerate() {
+        let mut tmp = [vec![0.0f32; w + 2 * r], vec![0.0f32; w + 2 * r]];
+        let mut window: Vec<&[f32]> = Vec::with_capacity(2 * r + 2);
+        let n = rows.len() / w;
+        let mut j = 0;
+        while j < n {
+            let m = per_pass.min(n - j);
             let y = (t * ROWS_PER_TASK + j) as isize;
-            taps.clear();
-            for d in 1..=r as isize {
-                taps.push((src.row(reflect101(y - d, h)), src.row(reflect101(y + d, h))));
-            }
-            let centre = src.row(y as usize);
-            vertical(centre, &taps, &k, &mut tmp[r..r + w], isa);
-            for d in 1..=r {
-                tmp[r - d] = tmp[r + reflect101(-(d as isize), w)];
-                tmp[r + w - 1 + d] = tmp[r + reflect101((w - 1 + d) as isize, w)];
-            }
-            horizontal(&tmp, &k, orow, isa);
-            if let Some(diff) = diff.as_deref_mut() {
-                for ((o, &b), &a) in diff[j * w..(j + 1) * w].iter_mut().zip(orow.iter()).zip(centre) {
-                    *o = b - a;
+            // Rows y - r ..= y + m - 1 + r: row y + i's taps are window[i .. i + 2r + 1].
+            window.clear();
+            window.extend((-(r as isize)..=(r + m - 1) as isize).map(|d| src.row(reflect101(y + d, h))));
+            vertical(&window, &k, &mut tmp[..m], isa);
+            for (i, tmp) in tmp[..m].iter_mut().enumerate() {
+                for d in 1..=r {
+                    tmp[r - d] = tmp[r + reflect101(-(d as isize), w)];
+                    tmp[r + w - 1 + d] = tmp[r + reflect101((w - 1 + d) as isize, w)];
+                }
+                let orow = &mut rows[(j + i) * w..(j + i + 1) * w];
+                horizontal(tmp, &k, orow, isa);
+                if let Some(diff) = diff.as_deref_mut() {
+                    for ((o, &b), &a) in diff[(j + i) * w..(j + i + 1) * w].iter_mut().zip(orow.iter()).zip(window[r + i]) {
+                        *o = b - a;
+                    }
                 }
             }
+            j += m;
         }
     };
-    let mut out = Plane::zeros(w, h);
+    let mut out = Plane::scratch(w, h);
     let chunk = w * ROWS_PER_TASK;
     if !with_difference {
         out.data.par_chunks_mut(chunk).enumerate().for_each(|(t, rows)| task(t, rows, None));
         return (out, None);
     }
-    let mut diff = Plane::zeros(w, h);
+    let mut diff = Plane::scratch(w, h);
     out.data.par_chunks_mut(chunk).zip(diff.data.par_chunks_mut(chunk)).enumerate().for_each(|(t, (rows, d))| task(t, rows, Some(d)));
     (out, Some(diff))
 }
 
-fn vertical(centre: &[f32], taps: &[(&[f32], &[f32])], k: &[f32], out: &mut [f32], isa: Isa) {
+/// The vertical pass of rows `0..outs.len()` (one or two) of `window` into each `outs[i][r..r
+/// + w]`: row i's taps are `window[i..i + 2r + 1]`.
+fn vertical(window: &[&[f32]], k: &[f32], outs: &mut [Vec<f32>], isa: Isa) {
+    let r = k.len() - 1;
+    let w = window[0].len();
     match isa {
-        Isa::Baseline => vertical_scalar(centre, taps, k, out, 0),
+        Isa::Baseline => {
+            for (i, o) in outs.iter_mut().enumerate() {
+                vertical_scalar(&window[i..i + 2 * r + 1], k, &mut o[r..r + w], 0);
+            }
+        }
         #[cfg(target_arch = "x86_64")]
         // SAFETY: Isa::Avx2 is only chosen after detecting AVX2 and FMA.
-        Isa::Avx2 => unsafe { avx2::vertical(centre, taps, k, out) },
+        Isa::Avx2 => unsafe {
+            match outs {
+                [o] => avx2::vertical(window, k, &mut o[r..r + w]),
+                [a, b] => avx2::vertical2(window, k, &mut a[r..r + w], &mut b[r..r + w]),
+                _ => unreachable!("one or two rows per pass"),
+            }
+        },
     }
 }
 
@@ -102,12 +124,14 @@ fn horizontal(tmp: &[f32], k: &[f32], out: &mut [f32], isa: Isa) {
     }
 }
 
-/// Pixels `from..` of the vertical pass: `out[x] = w0 c[x] + sum_k w_k (a_k[x] + b_k[x])`.
-fn vertical_scalar(centre: &[f32], taps: &[(&[f32], &[f32])], k: &[f32], out: &mut [f32], from: usize) {
+/// Pixels `from..` of the vertical pass over the `2r + 1` rows of `win` (centre `c = win[r]`,
+/// `a_k = win[r - k]`, `b_k = win[r + k]`): `out[x] = w0 c[x] + sum_k w_k (a_k[x] + b_k[x])`.
+fn vertical_scalar(win: &[&[f32]], k: &[f32], out: &mut [f32], from: usize) {
+    let r = k.len() - 1;
     for x in from..out.len() {
-        let mut acc = k[0] * centre[x];
-        for (d, (a, b)) in taps.iter().enumerate() {
-            acc = k[d + 1].mul_add(a[x] + b[x], acc);
+        let mut acc = k[0] * win[r][x];
+        for d in 1..=r {
+            acc = k[d].mul_add(win[r - d][x] + win[r + d][x], acc);
         }
         out[x] = acc;
     }
@@ -131,13 +155,15 @@ mod avx2 {
     use std::arch::x86_64::*;
 
     /// # Safety
-    /// AVX2 and FMA must be available; every tap row is at least `out.len()` long.
+    /// AVX2 and FMA must be available; `win` holds `2 k.len() - 1` rows of at least `out.len()`.
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn vertical(centre: &[f32], taps: &[(&[f32], &[f32])], k: &[f32], out: &mut [f32]) {
+    pub unsafe fn vertical(win: &[&[f32]], k: &[f32], out: &mut [f32]) {
+        let r = k.len() - 1;
         let n = out.len();
+        assert!(win.len() == 2 * r + 1 && win.iter().all(|row| row.len() >= n));
         let ptrs: Vec<(*const f32, *const f32, __m256)> =
-            taps.iter().zip(&k[1..]).map(|((a, b), &w)| (a.as_ptr(), b.as_ptr(), _mm256_set1_ps(w))).collect();
-        let (c, w0) = (centre.as_ptr(), _mm256_set1_ps(k[0]));
+            (1..=r).map(|d| (win[r - d].as_ptr(), win[r + d].as_ptr(), _mm256_set1_ps(k[d]))).collect();
+        let (c, w0) = (win[r].as_ptr(), _mm256_set1_ps(k[0]));
         let mut x = 0;
         // Four vectors at a time: four independent chains of fused multiply-adds hide their latency.
         while x + 32 <= n {
@@ -171,7 +197,72 @@ mod avx2 {
             }
             x += 8;
         }
-        super::vertical_scalar(centre, taps, k, out, x);
+        super::vertical_scalar(win, k, out, x);
+    }
+
+    /// Two consecutive rows: row 0 over `win[..2r + 1]`, row 1 over `win[1..]`. Row 1's pair k
+    /// (`win[r + 1 - k]`, `win[r + 1 + k]`) reuses row 0's pair k - 1 low row and pair k + 1
+    /// high row, so each row is loaded once for both: half the loads, which bound this pass.
+    /// Each output gets exactly [`super::vertical_scalar`]'s operations in its order.
+    ///
+    /// # Safety
+    /// AVX2 and FMA must be available; `win` holds `2 k.len()` rows of at least `out0.len() ==
+    /// out1.len()`.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn vertical2(win: &[&[f32]], k: &[f32], out0: &mut [f32], out1: &mut [f32]) {
+        let r = k.len() - 1;
+        let n = out0.len();
+        assert!(out1.len() == n && win.len() == 2 * r + 2 && win.iter().all(|row| row.len() >= n));
+        // Row pointer at offset d (-r ..= r + 1) from row 0.
+        let p: Vec<*const f32> = win.iter().map(|row| row.as_ptr()).collect();
+        let at = |d: isize| p[(d + r as isize) as usize];
+        let w: Vec<__m256> = k.iter().map(|&v| _mm256_set1_ps(v)).collect();
+        let mut x = 0;
+        macro_rules! columns {
+            ($v:expr) => {
+                // SAFETY: x + 8 $v <= n <= every row's length.
+                unsafe {
+                    macro_rules! ld {
+                        ($d:expr, $j:expr) => {
+                            _mm256_loadu_ps(at($d).add(x + 8 * $j))
+                        };
+                    }
+                    let zero = _mm256_setzero_ps();
+                    let (mut c0, mut c1, mut acc0, mut acc1) = ([zero; $v], [zero; $v], [zero; $v], [zero; $v]);
+                    for j in 0..$v {
+                        c0[j] = ld!(0, j);
+                        c1[j] = ld!(1, j);
+                        acc0[j] = _mm256_mul_ps(w[0], c0[j]);
+                        acc1[j] = _mm256_mul_ps(w[0], c1[j]);
+                    }
+                    // c0: row 1 - k (row 0's previous low row), c1: row k (row 0's high row).
+                    for d in 1..=r {
+                        for j in 0..$v {
+                            let lo = ld!(-(d as isize), j);
+                            let hi = ld!(d as isize + 1, j);
+                            acc0[j] = _mm256_fmadd_ps(w[d], _mm256_add_ps(lo, c1[j]), acc0[j]);
+                            acc1[j] = _mm256_fmadd_ps(w[d], _mm256_add_ps(c0[j], hi), acc1[j]);
+                            c0[j] = lo;
+                            c1[j] = hi;
+                        }
+                    }
+                    for j in 0..$v {
+                        _mm256_storeu_ps(out0.as_mut_ptr().add(x + 8 * j), acc0[j]);
+                        _mm256_storeu_ps(out1.as_mut_ptr().add(x + 8 * j), acc1[j]);
+                    }
+                }
+            };
+        }
+        while x + 16 <= n {
+            columns!(2);
+            x += 16;
+        }
+        while x + 8 <= n {
+            columns!(1);
+            x += 8;
+        }
+        super::vertical_scalar(&win[..2 * r + 1], k, out0, x);
+        super::vertical_scalar(&win[1..], k, out1, x);
     }
 
     /// # Safety
@@ -248,7 +339,7 @@ mod tests {
 
     #[test]
     fn every_isa_gives_the_same_bits_and_a_constant_stays_constant() {
-        for (w, h) in [(37, 23), (3, 40), (64, 2), (1, 1)] {
+        for (w, h) in [(37, 23), (29, 9), (3, 40), (64, 2), (1, 1)] {
             let p = pattern(w, h);
             for sigma in [0.7, 1.6, 3.1] {
                 let a = gaussian_blur(&p, sigma, Isa::Baseline);

@@ -35,6 +35,7 @@ mod orientation;
 pub mod pipeline;
 mod plane;
 mod pyramid;
+mod scratch;
 
 use crate::simd::Isa;
 use crate::warp::{ImageView, Pixel};

@@ -1,6 +1,7 @@
 //! A single-channel `f32` image (intensities in [0, 1]), the working type of the detector, and
 //! the conversion of the caller's images to it.
 
+use super::scratch;
 use crate::warp::{ImageView, Pixel};
 use rayon::prelude::*;
 
@@ -13,8 +14,13 @@ pub(crate) struct Plane {
 }
 
 impl Plane {
+    #[cfg(test)]
     pub fn zeros(w: usize, h: usize) -> Plane {
         Plane { w, h, data: vec![0.0; w * h] }
+    }
+    /// A plane of unspecified samples (from [`scratch`]), for outputs that write every one.
+    pub fn scratch(w: usize, h: usize) -> Plane {
+        Plane { w, h, data: scratch::take(w * h) }
     }
     #[inline(always)]
     pub fn row(&self, y: usize) -> &[f32] {
@@ -23,6 +29,12 @@ impl Plane {
     #[inline(always)]
     pub fn at(&self, x: usize, y: usize) -> f32 {
         self.data[y * self.w + x]
+    }
+}
+
+impl Drop for Plane {
+    fn drop(&mut self) {
+        scratch::give(std::mem::take(&mut self.data));
     }
 }
 
@@ -36,7 +48,7 @@ pub(crate) const ROWS_PER_TASK: usize = 8;
 pub(crate) fn luma<T: Pixel>(image: &ImageView<T>) -> Plane {
     let (w, h, c) = (image.width(), image.height(), image.channels());
     let scale = if T::MAX.is_finite() { 1.0 / T::MAX } else { 1.0 };
-    let mut out = Plane::zeros(w, h);
+    let mut out = Plane::scratch(w, h);
     out.data.par_chunks_mut(w * ROWS_PER_TASK).enumerate().for_each(|(t, rows)| {
         for (k, o) in rows.chunks_mut(w).enumerate() {
             let src = image.row(t * ROWS_PER_TASK + k);

@@ -27,7 +27,7 @@ pub(crate) struct Octave {
 pub(crate) fn upsample2(p: &Plane) -> Plane {
     let (w, h) = (p.w, p.h);
     let (w2, h2) = (2 * w, 2 * h);
-    let mut out = Plane::zeros(w2, h2);
+    let mut out = Plane::scratch(w2, h2);
     // Every output row pair (2y, 2y + 1) comes from input rows y and y + 1.
     out.data.par_chunks_mut(2 * w2).enumerate().for_each(|(y, pair)| {
         let a = p.row(y);
@@ -47,7 +47,7 @@ pub(crate) fn upsample2(p: &Plane) -> Plane {
 /// Every second sample of every second row, from the first.
 fn decimate(p: &Plane) -> Plane {
     let (w, h) = (p.w.div_ceil(2), p.h.div_ceil(2));
-    let mut out = Plane::zeros(w, h);
+    let mut out = Plane::scratch(w, h);
     for y in 0..h {
         let src = p.row(2 * y);
         for (x, o) in out.data[y * w..(y + 1) * w].iter_mut().enumerate() {
