@@ -171,6 +171,18 @@ pub fn array2<'py, const D: usize>(py: Python<'py>, rows: Vec<[f64; D]>) -> PyRe
     PyArray1::from_vec(py, rows.into_flattened()).reshape([n, D])
 }
 
+/// The memory of a fresh C-contiguous array as uninitialised values (for the core to write
+/// once, without a zero-fill pass before).
+///
+/// # Safety
+/// `a` is C-contiguous, not aliased by any other slice or by Python code while the slice lives.
+#[allow(clippy::mut_from_ref)]
+pub unsafe fn uninit_slice<'a, T: numpy::Element, D: numpy::ndarray::Dimension>(
+    a: &'a Bound<'_, numpy::PyArray<T, D>>,
+) -> &'a mut [std::mem::MaybeUninit<T>] {
+    std::slice::from_raw_parts_mut(a.data() as *mut std::mem::MaybeUninit<T>, a.len())
+}
+
 /// (N,) float64 array.
 pub fn array1<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_vec(py, v)

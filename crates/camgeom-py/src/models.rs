@@ -14,7 +14,7 @@ use camgeom::models::triangulation::{self, Triangulation, TriangulationOptions};
 use camgeom::models::triangulation_camera;
 use camgeom::models::{self as core, vanishing, AffineCamera, CameraKind, OrthographicCamera, ProjectiveCamera, WeakPerspectiveCamera};
 use nalgebra::{Matrix2x3, Matrix3x4, Vector2, Vector3};
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -428,14 +428,16 @@ fn backproject_to_plane<'py>(
         return Ok((array2(py, pts)?, mask1(py, mask)));
     }
     let m = camera_matrix(camera, "camera")?;
-    // written straight into numpy's memory (huge pages for large arrays: fewer page faults)
+    // written once straight into numpy's uninitialised memory (huge pages for large arrays:
+    // fewer page faults; no zero-fill pass first)
     let n = ps.len();
-    let (out, mask) = (PyArray2::<f64>::zeros(py, [n, 3], false), PyArray1::<bool>::zeros(py, n, false));
-    // SAFETY: both arrays are fresh, C-contiguous and not shared with Python code while written;
-    // [f64; 3] has the size of 3 f64 and their alignment.
+    // SAFETY: fresh C-contiguous arrays of plain values, not shared with Python code until every
+    // entry has been written (the core writes all of them, or fails first and they are dropped
+    // unread); [f64; 3] has the size of 3 f64 and their alignment.
+    let (out, mask) = unsafe { (PyArray2::<f64>::new(py, [n, 3], false), PyArray1::<bool>::new(py, n, false)) };
     let (so, sm) = unsafe {
-        let flat = out.as_slice_mut()?;
-        (std::slice::from_raw_parts_mut(flat.as_mut_ptr() as *mut [f64; 3], n), mask.as_slice_mut()?)
+        let flat = crate::convert::uninit_slice(&out);
+        (std::slice::from_raw_parts_mut(flat.as_mut_ptr() as *mut std::mem::MaybeUninit<[f64; 3]>, n), crate::convert::uninit_slice(&mask))
     };
     py.detach(|| plane::backproject_to_plane_into(&m, &f, ps, so, sm)).py_err(py)?;
     Ok((out, mask))

@@ -14,7 +14,7 @@ use camgeom::camera::{
 use camgeom::distortion::Distortion;
 use camgeom::intrinsics::Intrinsics;
 use camgeom::warp::WarpOptions;
-use numpy::{Element, PyArray2, PyArrayMethods};
+use numpy::{Element, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
@@ -53,9 +53,9 @@ fn pinhole_intrinsics_view(
     Ok((k, (ow, oh)))
 }
 
-/// The maps of one undistortion as (h, w) arrays of `T`, written by the core straight into
-/// numpy's memory (numpy asks the kernel for huge pages for large arrays: far fewer page faults
-/// than a fresh Rust allocation).
+/// The maps of one undistortion as (h, w) arrays of `T`, written once by the core straight into
+/// numpy's uninitialised memory (numpy asks the kernel for huge pages for large arrays: far fewer
+/// page faults than a fresh Rust allocation; no zero-fill pass first).
 fn maps_out<'py, T: MapValue + Element>(
     py: Python<'py>,
     job: &Job,
@@ -64,9 +64,11 @@ fn maps_out<'py, T: MapValue + Element>(
     let j = *job;
     let what = || format!("two {w} x {h} maps of {}-byte values", std::mem::size_of::<T>());
     camgeom::memory::check("size", &what, camgeom::memory::bytes_of::<T>(w * h).map(|b| 2 * b)).py_err(py)?;
-    let (ax, ay) = (PyArray2::<T>::zeros(py, [h, w], false), PyArray2::<T>::zeros(py, [h, w], false));
-    // SAFETY: both arrays are fresh, C-contiguous and not shared with Python code while written.
-    let (sx, sy) = unsafe { (ax.as_slice_mut()?, ay.as_slice_mut()?) };
+    // SAFETY: fresh C-contiguous arrays of plain values, not shared with Python code until
+    // every entry has been written (the core writes all h * w of each, or fails and they are
+    // dropped unread).
+    let (ax, ay) = unsafe { (PyArray2::<T>::new(py, [h, w], false), PyArray2::<T>::new(py, [h, w], false)) };
+    let (sx, sy) = unsafe { (crate::convert::uninit_slice(&ax), crate::convert::uninit_slice(&ay)) };
     py.detach(|| match j {
         Job::Pinhole(k, d, nk) => undistortion_maps_into::<T>(&k, &d, &nk, w, h, sx, sy),
         Job::Camera(src, dst) => reprojection_maps_into::<T>(&src, &dst, w, h, sx, sy),

@@ -4,7 +4,9 @@
 //! check, the NaN-and-false convention and the threading are written once.
 
 use crate::error::{Error, Result};
+use crate::warp::image::as_uninit_mut;
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// Points per block handed to a block function: enough independent dependency chains to keep
 /// the core busy in an interleaved Newton iteration, few enough to stay in registers.
@@ -35,9 +37,15 @@ pub fn map_blocks<const A: usize, const B: usize>(
     points: &[[f64; A]],
     f: impl Fn(&[[f64; A]], &mut [Option<[f64; B]>]) + Sync,
 ) -> Result<(Vec<[f64; B]>, Vec<bool>)> {
-    let mut out = vec![[0.0; B]; points.len()];
-    let mut ok = vec![false; points.len()];
-    map_blocks_into(arg, points, &mut out, &mut ok, f)?;
+    let n = points.len();
+    let (mut out, mut ok) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    map_blocks_uninit(arg, points, &mut out.spare_capacity_mut()[..n], &mut ok.spare_capacity_mut()[..n], f)?;
+    // SAFETY: `map_blocks_uninit` wrote all n entries of both (the buffers have the input's
+    // length, so it cannot fail), and the capacities are n.
+    unsafe {
+        out.set_len(n);
+        ok.set_len(n);
+    }
     Ok((out, ok))
 }
 
@@ -50,13 +58,26 @@ pub fn map_blocks_into<const A: usize, const B: usize>(
     ok: &mut [bool],
     f: impl Fn(&[[f64; A]], &mut [Option<[f64; B]>]) + Sync,
 ) -> Result<()> {
+    // SAFETY: `map_blocks_uninit` writes only initialised values.
+    map_blocks_uninit(arg, points, unsafe { as_uninit_mut(out) }, unsafe { as_uninit_mut(ok) }, f)
+}
+
+/// [`map_blocks_into`] into outputs that need not be initialised (memory handed out without a
+/// zero-fill pass): every entry of `out` and `ok` is written once.
+pub fn map_blocks_uninit<const A: usize, const B: usize>(
+    arg: &str,
+    points: &[[f64; A]],
+    out: &mut [MaybeUninit<[f64; B]>],
+    ok: &mut [MaybeUninit<bool>],
+    f: impl Fn(&[[f64; A]], &mut [Option<[f64; B]>]) + Sync,
+) -> Result<()> {
     if out.len() != points.len() || ok.len() != points.len() {
         return Err(Error::invalid(
             "out",
             format!("expected output buffers of {} rows (those of {arg}), got {} and {}", points.len(), out.len(), ok.len()),
         ));
     }
-    let task = |src: &[[f64; A]], dst: &mut [[f64; B]], flags: &mut [bool]| {
+    let task = |src: &[[f64; A]], dst: &mut [MaybeUninit<[f64; B]>], flags: &mut [MaybeUninit<bool>]| {
         let mut res = [None; LANES];
         let mut clean = [[0.0; A]; LANES];
         for ((s, d), fl) in src.chunks(LANES).zip(dst.chunks_mut(LANES)).zip(flags.chunks_mut(LANES)) {
@@ -80,12 +101,12 @@ pub fn map_blocks_into<const A: usize, const B: usize>(
             for ((q, flag), r) in d.iter_mut().zip(fl.iter_mut()).zip(&res) {
                 match r {
                     Some(v) if v.iter().all(|c| c.is_finite()) => {
-                        *q = *v;
-                        *flag = true;
+                        q.write(*v);
+                        flag.write(true);
                     }
                     _ => {
-                        *q = [f64::NAN; B];
-                        *flag = false;
+                        q.write([f64::NAN; B]);
+                        flag.write(false);
                     }
                 }
             }

@@ -10,12 +10,14 @@
 //! ([`Camera::visit`]), in parallel chunks ([`crate::batch`]).
 
 use super::models::{CameraModel, PixelMap};
-use crate::batch::{map_blocks, map_blocks_into, LANES};
+use crate::batch::{map_blocks, map_blocks_into, map_blocks_uninit, LANES};
 use crate::error::{check_finite, Error, Result};
 use crate::intrinsics::Intrinsics;
 use crate::lens::{with_lens, Lens, LensModel};
 use crate::pose::Rigid3;
+use crate::warp::image::as_uninit_mut;
 use std::f64::consts::PI;
+use std::mem::MaybeUninit;
 
 /// A central camera of any model.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,6 +42,15 @@ impl<L: LensModel> Kernel<L> {
     pub fn pixel_from_cam(&self, p: &[f64; 3]) -> Option<[f64; 2]> {
         let d = self.lens.project(p)?;
         Some(self.k.pixel_from_normalized(d[0], d[1]))
+    }
+
+    /// [`Self::pixel_from_cam`] for a block of up to [`LANES`] points.
+    #[inline(always)]
+    pub fn pixels_block(&self, p: &[[f64; 3]], out: &mut [Option<[f64; 2]>]) {
+        self.lens.project_block(p, out);
+        for o in out.iter_mut() {
+            *o = o.map(|d| self.k.pixel_from_normalized(d[0], d[1]));
+        }
     }
 
     /// Unit ray (camera frame) of a pixel, `None` where the lens has no inverse there.
@@ -241,28 +252,43 @@ impl Camera {
     /// Pixels (N, 2) of camera-frame points (N, 3), and a mask: false (pixel NaN) outside the
     /// lens's valid domain (behind a perspective camera, past the fold). A non-finite input row is NaN and false too.
     pub fn pixel_from_cam(&self, points_cam: &[[f64; 3]], arg: &str) -> Result<(Vec<[f64; 2]>, Vec<bool>)> {
-        let mut out = vec![[0.0; 2]; points_cam.len()];
-        let mut ok = vec![false; points_cam.len()];
-        self.pixel_from_cam_into(points_cam, &mut out, &mut ok, arg)?;
+        let n = points_cam.len();
+        let (mut out, mut ok) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        self.pixel_from_cam_uninit(points_cam, &mut out.spare_capacity_mut()[..n], &mut ok.spare_capacity_mut()[..n], arg)?;
+        // SAFETY: all n entries of both were written (the buffers have the input's length, so
+        // the call cannot fail), and the capacities are n.
+        unsafe {
+            out.set_len(n);
+            ok.set_len(n);
+        }
         Ok((out, ok))
     }
 
     /// [`Self::pixel_from_cam`] into caller buffers of the input's length.
     pub fn pixel_from_cam_into(&self, points_cam: &[[f64; 3]], out: &mut [[f64; 2]], ok: &mut [bool], arg: &str) -> Result<()> {
+        // SAFETY: only initialised values are written.
+        self.pixel_from_cam_uninit(points_cam, unsafe { as_uninit_mut(out) }, unsafe { as_uninit_mut(ok) }, arg)
+    }
+
+    /// [`Self::pixel_from_cam`] into buffers of the input's length that need not be initialised:
+    /// every entry is written once.
+    pub fn pixel_from_cam_uninit(
+        &self,
+        points_cam: &[[f64; 3]],
+        out: &mut [MaybeUninit<[f64; 2]>],
+        ok: &mut [MaybeUninit<bool>],
+        arg: &str,
+    ) -> Result<()> {
         struct V<'a> {
             pts: &'a [[f64; 3]],
-            out: &'a mut [[f64; 2]],
-            ok: &'a mut [bool],
+            out: &'a mut [MaybeUninit<[f64; 2]>],
+            ok: &'a mut [MaybeUninit<bool>],
             arg: &'a str,
         }
         impl CameraVisitor for V<'_> {
             type Output = Result<()>;
             fn visit<L: LensModel>(self, k: &Kernel<L>) -> Result<()> {
-                map_blocks_into(self.arg, self.pts, self.out, self.ok, |src, dst| {
-                    for (d, p) in dst.iter_mut().zip(src) {
-                        *d = k.pixel_from_cam(p);
-                    }
-                })
+                map_blocks_uninit(self.arg, self.pts, self.out, self.ok, |src, dst| k.pixels_block(src, dst))
             }
         }
         self.visit(V { pts: points_cam, out, ok, arg })
@@ -281,9 +307,11 @@ impl Camera {
             fn visit<L: LensModel>(self, k: &Kernel<L>) -> Self::Output {
                 let pose = self.pose;
                 map_blocks(self.arg, self.pts, |src, dst| {
-                    for (d, p) in dst.iter_mut().zip(src) {
-                        *d = k.pixel_from_cam(&pose.apply(p));
+                    let mut cam = [[0.0; 3]; LANES];
+                    for (c, p) in cam.iter_mut().zip(src) {
+                        *c = pose.apply(p);
                     }
+                    k.pixels_block(&cam[..src.len()], dst)
                 })
             }
         }

@@ -8,7 +8,7 @@
 //! the source's is its own `cam_from_world` against the source's (both about the same centre; only
 //! the rotation is used): identity poses give the same viewing direction.
 
-use super::undistort_map::{build_maps, build_maps_into, check_size, view_from_border, Keep, MapValue};
+use super::undistort_map::{build_maps, build_maps_into, check_size, converted, view_from_border, Keep, MapValue};
 use super::{Camera, CameraModel};
 use crate::error::{Error, Result};
 use crate::intrinsics::Intrinsics;
@@ -67,23 +67,30 @@ pub fn reprojection_maps_as<T: MapValue>(src: &Camera, dst: &Camera, width: usiz
         return Err(Error::invalid("out_size", format!("expected a width and height in 1..=2^20, got {width} x {height}")));
     }
     let rot = relative_rotation(src, dst);
-    build_maps(width, height, |y, x0, xs, ys| reproject_row(src, dst, rot.as_ref(), y, x0, xs, ys))
+    build_maps(width, height, converted(|y, x0, xs: &mut [f64], ys: &mut [f64]| reproject_row(src, dst, rot.as_ref(), y, x0, xs, ys)))
 }
 
-/// [`reprojection_maps_as`] into caller-provided maps of `width * height` entries each.
+/// [`reprojection_maps_as`] into caller-provided maps of `width * height` entries each
+/// (uninitialised memory is fine: every entry is written once, nothing is read).
 pub fn reprojection_maps_into<T: MapValue>(
     src: &Camera,
     dst: &Camera,
     width: usize,
     height: usize,
-    map_x: &mut [T],
-    map_y: &mut [T],
+    map_x: &mut [std::mem::MaybeUninit<T>],
+    map_y: &mut [std::mem::MaybeUninit<T>],
 ) -> Result<()> {
     if !(1..=(1 << 20)).contains(&width) || !(1..=(1 << 20)).contains(&height) {
         return Err(Error::invalid("out_size", format!("expected a width and height in 1..=2^20, got {width} x {height}")));
     }
     let rot = relative_rotation(src, dst);
-    build_maps_into(width, height, |y, x0, xs, ys| reproject_row(src, dst, rot.as_ref(), y, x0, xs, ys), map_x, map_y)
+    build_maps_into(
+        width,
+        height,
+        converted(|y, x0, xs: &mut [f64], ys: &mut [f64]| reproject_row(src, dst, rot.as_ref(), y, x0, xs, ys)),
+        map_x,
+        map_y,
+    )
 }
 
 /// [`reprojection_maps_as`] in float64.

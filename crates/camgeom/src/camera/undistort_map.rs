@@ -14,6 +14,7 @@ use crate::intrinsics::Intrinsics;
 use crate::simd::Isa;
 use crate::warp::{ImageView, Pixel, WarpOptions, Warped};
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// Which pixels an undistorted view keeps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -197,28 +198,53 @@ pub(crate) fn view_from_border(
             };
             let (xm, ym) = ((width - 1) as f64, (height - 1) as f64);
             let mut src = Vec::new();
-            // how far inside the source rectangle the view of half-size t stays (negative: out)
-            let mut margin = |t: f64, px: &[[f64; 2]]| -> Result<f64> {
+            // how far inside the source rectangle each pixel of the view of half-size t stays
+            // (negative: out; no source point: -inf)
+            let mut margins = |t: f64, px: &[[f64; 2]]| -> Result<Vec<f64>> {
                 let nk = view(c, t)?;
                 src.resize(px.len(), [0.0; 2]);
                 source_of(&nk, r_border, px, &mut src);
-                Ok(src.iter().map(|q| q[0].min(xm - q[0]).min(q[1]).min(ym - q[1])).fold(f64::INFINITY, |m, v| {
-                    if v.is_nan() {
-                        f64::NEG_INFINITY
-                    } else {
-                        m.min(v)
-                    }
-                }))
+                Ok(src
+                    .iter()
+                    .map(|q| {
+                        let v = q[0].min(xm - q[0]).min(q[1]).min(ym - q[1]);
+                        if v.is_nan() {
+                            f64::NEG_INFINITY
+                        } else {
+                            v
+                        }
+                    })
+                    .collect())
             };
-            // sized on every 8th border pixel first, then on all of them from there
+            let lowest = |m: &[f64]| m.iter().fold(f64::INFINITY, |a, v| a.min(*v));
+            // sized on every 8th border pixel first
             let coarse = ring(8);
-            let t = largest_feasible(Some(t0), t0, |t| margin(t, &coarse))?;
+            let t = largest_feasible(Some(t0), t0, |t| Ok(lowest(&margins(t, &coarse)?)))?.ok_or_else(|| degenerate(t0))?;
+            // then on the border pixels that can bind, checked on all of them
             let full = ring(1);
-            let t = largest_feasible(t, t0, |t| margin(t, &full))?.ok_or_else(|| degenerate(t0))?;
-            view(c, t)
+            let m = margins(t, &full)?;
+            let floor = lowest(&m) + NEAR_PX;
+            let mut near: Vec<[f64; 2]> = full.iter().zip(&m).filter(|(_, v)| **v <= floor).map(|(p, _)| *p).collect();
+            let mut t = t;
+            loop {
+                t = largest_feasible(Some(t), t0, |t| Ok(lowest(&margins(t, &near)?)))?.ok_or_else(|| degenerate(t0))?;
+                // a pixel outside at this size was not among the candidates: add it, size again
+                let m = margins(t, &full)?;
+                let out: Vec<[f64; 2]> = full.iter().zip(&m).filter(|(_, v)| **v < 0.0).map(|(p, _)| *p).collect();
+                if out.is_empty() {
+                    return view(c, t);
+                }
+                near.extend(out);
+            }
         }
     }
 }
+
+/// Border pixels whose margin at the coarse size is within this (source pixels) of the lowest
+/// are the candidates to bind at the final size: from the coarse size (its samples 8 pixels
+/// apart on a smooth curve) to the final one the border moves by a fraction of a pixel. Every
+/// border pixel is verified at the final size, and any outside joins the candidates.
+const NEAR_PX: f64 = 2.0;
 
 /// Tolerance of the valid view's size: its border is at most this far (source pixels) inside
 /// the source rectangle where it touches it.
@@ -305,65 +331,123 @@ fn bounding_square(poly: &[[f64; 2]]) -> ([f64; 2], f64) {
     (centre, ((hi[0] - lo[0]) / 2.0).max((hi[1] - lo[1]) / 2.0))
 }
 
-/// L-infinity distance from `c` to the segment [a, b]: max(|u|, |v|) along the segment is convex
-/// and piecewise linear, so its minimum is at an end or where |u| = |v|.
-fn linf_to_segment(c: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let (ex, ey) = (a[0] - c[0], a[1] - c[1]);
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let f = |s: f64| (ex + s * dx).abs().max((ey + s * dy).abs());
-    let mut best = f(0.0).min(f(1.0));
-    for (num, den) in [(ey - ex, dx - dy), (-(ex + ey), dx + dy)] {
-        if den != 0.0 {
-            let s = num / den;
-            if (0.0..=1.0).contains(&s) {
-                best = best.min(f(s));
+/// Lanes of [`Edges::inner_half_size`]'s loop (AVX2's four doubles).
+const EDGE_LANES: usize = 4;
+
+/// A closed polygon as its edges (poly[i], poly[i + 1]) in coordinate arrays, for a loop over
+/// the edges that vectorises: padded to a multiple of [`EDGE_LANES`] with zero-length edges at
+/// poly[0], which cross nothing and are no nearer than the edges ending there.
+struct Edges {
+    ax: Vec<f64>,
+    ay: Vec<f64>,
+    bx: Vec<f64>,
+    by: Vec<f64>,
+}
+
+impl Edges {
+    fn new(poly: &[[f64; 2]]) -> Self {
+        let n = poly.len();
+        let padded = n.div_ceil(EDGE_LANES) * EDGE_LANES;
+        let a = |i: usize| if i < n { poly[i] } else { poly[0] };
+        let b = |i: usize| if i < n { poly[(i + 1) % n] } else { poly[0] };
+        Edges {
+            ax: (0..padded).map(|i| a(i)[0]).collect(),
+            ay: (0..padded).map(|i| a(i)[1]).collect(),
+            bx: (0..padded).map(|i| b(i)[0]).collect(),
+            by: (0..padded).map(|i| b(i)[1]).collect(),
+        }
+    }
+
+    /// Half-size of the largest axis-aligned square centred at `c` inside the polygon (0
+    /// outside): the open square contains no border point and is connected, so it lies inside
+    /// iff `c` does. Branch-free over the edges, in [`EDGE_LANES`] running minima and parities
+    /// (the minimum and the parity do not depend on the order): whether `c` is inside by the
+    /// crossing number, and the L-infinity distance from `c` to each edge [a, b] (max(|u|, |v|)
+    /// along the edge is convex and piecewise linear, so its minimum is at an end or where
+    /// |u| = |v|). The polygon's points are finite, so no NaN meets the comparisons that stand in
+    /// for `min`.
+    #[inline(always)]
+    fn inner_half_size(&self, c: [f64; 2]) -> f64 {
+        let mut best = [f64::INFINITY; EDGE_LANES];
+        let mut odd = [false; EDGE_LANES];
+        let edges = self.ax.chunks_exact(EDGE_LANES).zip(self.ay.chunks_exact(EDGE_LANES));
+        for ((ax, ay), (bx, by)) in edges.zip(self.bx.chunks_exact(EDGE_LANES).zip(self.by.chunks_exact(EDGE_LANES))) {
+            for l in 0..EDGE_LANES {
+                let (ax, ay, bx, by) = (ax[l], ay[l], bx[l], by[l]);
+                // the crossing of the edge taken from b to a (a horizontal edge divides by zero,
+                // and is not counted)
+                let crosses = ((by > c[1]) != (ay > c[1])) & (c[0] < bx + (c[1] - by) * (ax - bx) / (ay - by));
+                odd[l] ^= crosses;
+                let (ex, ey) = (ax - c[0], ay - c[1]);
+                let (dx, dy) = (bx - ax, by - ay);
+                let f = |s: f64| {
+                    let (u, v) = ((ex + s * dx).abs(), (ey + s * dy).abs());
+                    if u > v {
+                        u
+                    } else {
+                        v
+                    }
+                };
+                let (f0, f1) = (f(0.0), f(1.0));
+                let mut d = if f1 < f0 { f1 } else { f0 };
+                // where |u| = |v| (a parallel edge divides by zero: infinite or NaN, not in [0, 1])
+                for s in [(ey - ex) / (dx - dy), (-(ex + ey)) / (dx + dy)] {
+                    let v = f(s);
+                    d = if (0.0..=1.0).contains(&s) & (v < d) { v } else { d };
+                }
+                best[l] = if d < best[l] { d } else { best[l] };
             }
         }
-    }
-    best
-}
-
-/// Is `c` inside the closed polygon (crossing number)?
-fn inside(poly: &[[f64; 2]], c: [f64; 2]) -> bool {
-    let mut odd = false;
-    let mut j = poly.len() - 1;
-    for i in 0..poly.len() {
-        let (a, b) = (poly[i], poly[j]);
-        if (a[1] > c[1]) != (b[1] > c[1]) && c[0] < a[0] + (c[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]) {
-            odd = !odd;
+        let best = best.iter().fold(f64::INFINITY, |m, v| m.min(*v));
+        if odd.iter().fold(false, |p, o| p ^ o) {
+            best
+        } else {
+            0.0
         }
-        j = i;
     }
-    odd
 }
 
-/// Half-size of the largest axis-aligned square centred at `c` inside the polygon (0 outside):
-/// the open square contains no border point and is connected, so it lies inside iff `c` does.
+/// Half-size of the largest axis-aligned square centred at `c` inside the polygon (0 outside).
+#[cfg(test)]
 fn inner_half_size(poly: &[[f64; 2]], c: [f64; 2]) -> f64 {
-    if !inside(poly, c) {
-        return 0.0;
-    }
-    let n = poly.len();
-    (0..n).map(|i| linf_to_segment(c, poly[i], poly[(i + 1) % n])).fold(f64::INFINITY, f64::min)
+    Edges::new(poly).inner_half_size(c)
 }
 
 /// The largest axis-aligned square inside the polygon: (centre, half-size), by compass search
-/// (8 directions, step halved on failure) from several starts.
+/// (8 directions, step halved on failure) from several starts; with the AVX2 build of the edge
+/// loop where the CPU has it (no fused operations: the same bits either way).
 fn largest_inner_square(poly: &[[f64; 2]]) -> ([f64; 2], f64) {
+    let edges = Edges::new(poly);
+    #[cfg(target_arch = "x86_64")]
+    if Isa::best() == Isa::Avx2 {
+        // SAFETY: Isa::best is Avx2 only when the CPU has AVX2 and FMA.
+        return unsafe { largest_inner_square_avx2(poly, &edges) };
+    }
+    largest_inner_square_body(poly, &edges)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn largest_inner_square_avx2(poly: &[[f64; 2]], edges: &Edges) -> ([f64; 2], f64) {
+    largest_inner_square_body(poly, edges)
+}
+
+#[inline(always)]
+fn largest_inner_square_body(poly: &[[f64; 2]], edges: &Edges) -> ([f64; 2], f64) {
     let (bbox_centre, bbox_half) = bounding_square(poly);
     let n = poly.len() as f64;
     let centroid = poly.iter().fold([0.0; 2], |s, p| [s[0] + p[0] / n, s[1] + p[1] / n]);
     let mut best = ([0.0; 2], 0.0);
     for start in [bbox_centre, centroid, [0.0, 0.0]] {
         let mut c = start;
-        let mut t = inner_half_size(poly, c);
+        let mut t = edges.inner_half_size(c);
         let mut step = bbox_half / 4.0;
         // down to 1e-9 of the image: far below a pixel, so the centre is converged
         while step > 1e-9 * bbox_half {
             let mut moved = false;
             for (dx, dy) in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
                 let q = [c[0] + dx * step, c[1] + dy * step];
-                let tq = inner_half_size(poly, q);
+                let tq = edges.inner_half_size(q);
                 if tq > t {
                     (c, t, moved) = (q, tq, true);
                     break;
@@ -428,13 +512,70 @@ impl UndistortCoords {
         }
     }
 
-    /// Source points of pixels (x0 + i, y), i < xs.len(), as two coordinate runs.
+    /// Source points of pixels (x0 + i, y), i < xs.len(), as two coordinate runs (the same
+    /// bits as [`Self::points`] of those pixels).
     #[inline]
     fn row(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64]) {
-        for (i, (x, v)) in xs.iter_mut().zip(ys.iter_mut()).enumerate() {
-            (*x, *v) = ((x0 + i) as f64, y as f64);
+        #[cfg(target_arch = "x86_64")]
+        if self.isa == Isa::Avx2 {
+            // SAFETY: `isa` is Avx2 only when the CPU has AVX2 and FMA (Isa::best).
+            unsafe { self.row_avx2(y, x0, xs, ys) };
+            return;
         }
-        self.soa(xs, ys);
+        self.row_body(y, x0, xs, ys);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn row_avx2(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64]) {
+        self.row_body(y, x0, xs, ys);
+    }
+
+    /// Map entries of pixels (x0 + i, y), i < mx.len(), written once as `T`: [`Self::row`]
+    /// in runs of [`SOA_RUN`] pixels, converted where they are still in L1.
+    #[inline]
+    fn row_into<T: MapValue>(&self, y: usize, x0: usize, mx: &mut [MaybeUninit<T>], my: &mut [MaybeUninit<T>]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.isa == Isa::Avx2 {
+            // SAFETY: `isa` is Avx2 only when the CPU has AVX2 and FMA (Isa::best).
+            unsafe { self.row_into_avx2(y, x0, mx, my) };
+            return;
+        }
+        self.row_into_body(y, x0, mx, my);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn row_into_avx2<T: MapValue>(&self, y: usize, x0: usize, mx: &mut [MaybeUninit<T>], my: &mut [MaybeUninit<T>]) {
+        self.row_into_body(y, x0, mx, my);
+    }
+
+    #[inline(always)]
+    fn row_into_body<T: MapValue>(&self, y: usize, x0: usize, mx: &mut [MaybeUninit<T>], my: &mut [MaybeUninit<T>]) {
+        let (mut xs, mut ys) = ([0.0; SOA_RUN], [0.0; SOA_RUN]);
+        for (j, (ox, oy)) in mx.chunks_mut(SOA_RUN).zip(my.chunks_mut(SOA_RUN)).enumerate() {
+            let k = ox.len();
+            self.row_body(y, x0 + j * SOA_RUN, &mut xs[..k], &mut ys[..k]);
+            for ((o, p), (q, v)) in ox.iter_mut().zip(oy.iter_mut()).zip(xs.iter().zip(&ys)) {
+                o.write(T::from_f64(*q));
+                p.write(T::from_f64(*v));
+            }
+        }
+    }
+
+    /// A row's pixels normalised with y's division done once (the operations of
+    /// [`Intrinsics::normalized_from_pixel`], so the same bits), then as [`Self::soa_body`].
+    #[inline(always)]
+    fn row_body(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64]) {
+        let nk = &self.nk;
+        let yn = (y as f64 - nk.cy) / nk.fy;
+        for (j, (bx, by)) in xs.chunks_mut(SOA_RUN).zip(ys.chunks_mut(SOA_RUN)).enumerate() {
+            let first = x0 + j * SOA_RUN;
+            for (i, (x, v)) in bx.iter_mut().zip(by.iter_mut()).enumerate() {
+                (*x, *v) = (((first + i) as f64 - nk.cx - nk.skew * yn) / nk.fx, yn);
+            }
+            self.lens_to_source(bx, by);
+        }
     }
 
     /// Output pixels (xs[i], ys[i]) replaced by their source points, with the AVX2 build of the
@@ -458,53 +599,66 @@ impl UndistortCoords {
 
     #[inline(always)]
     fn soa_body(&self, xs: &mut [f64], ys: &mut [f64]) {
-        let (nk, k) = (&self.nk, &self.k);
-        let (mut ix, mut iy) = ([0.0; SOA_RUN], [0.0; SOA_RUN]);
         for (bx, by) in xs.chunks_mut(SOA_RUN).zip(ys.chunks_mut(SOA_RUN)) {
-            let n = bx.len();
             for (x, y) in bx.iter_mut().zip(by.iter_mut()) {
-                let p = nk.normalized_from_pixel(*x, *y);
+                let p = self.nk.normalized_from_pixel(*x, *y);
                 (*x, *y) = (p[0], p[1]);
             }
-            if self.check_fold {
-                ix[..n].copy_from_slice(bx);
-                iy[..n].copy_from_slice(by);
-            }
-            match &self.d {
-                Distortion::BrownConrady(m) => m.distort_in_place(bx, by),
-                d => {
-                    for (x, y) in bx.iter_mut().zip(by.iter_mut()) {
-                        let q = d.distorted_from_ideal([*x, *y]).unwrap_or([f64::NAN; 2]);
-                        (*x, *y) = (q[0], q[1]);
+            self.lens_to_source(bx, by);
+        }
+    }
+
+    /// Ideal normalised points (at most [`SOA_RUN`]) replaced by their source pixels: the lens,
+    /// the fold check where needed, the source K.
+    #[inline(always)]
+    fn lens_to_source(&self, bx: &mut [f64], by: &mut [f64]) {
+        if self.check_fold {
+            let n = bx.len();
+            let (mut ix, mut iy) = ([0.0; SOA_RUN], [0.0; SOA_RUN]);
+            ix[..n].copy_from_slice(bx);
+            iy[..n].copy_from_slice(by);
+            self.distort(bx, by);
+            let mut dist = [[0.0; 2]; LANES];
+            let mut back = [None; LANES];
+            for j in (0..n).step_by(LANES) {
+                let m = LANES.min(n - j);
+                for i in 0..m {
+                    dist[i] = [bx[j + i], by[j + i]];
+                }
+                self.d.ideal_from_distorted_block(&dist[..m], &mut back[..m]);
+                for i in 0..m {
+                    let ideal = [ix[j + i], iy[j + i]];
+                    let same = back[i].is_some_and(|b| {
+                        // the Newton inversion is at rounding level (1e-15 for values ~1); a
+                        // point beyond the fold comes back at a different radius, far above this
+                        let tol = 1e-9 * (1.0 + ideal[0].abs().max(ideal[1].abs()));
+                        (b[0] - ideal[0]).abs() <= tol && (b[1] - ideal[1]).abs() <= tol
+                    });
+                    if !same {
+                        (bx[j + i], by[j + i]) = (f64::NAN, f64::NAN);
                     }
                 }
             }
-            if self.check_fold {
-                let mut dist = [[0.0; 2]; LANES];
-                let mut back = [None; LANES];
-                for j in (0..n).step_by(LANES) {
-                    let m = LANES.min(n - j);
-                    for i in 0..m {
-                        dist[i] = [bx[j + i], by[j + i]];
-                    }
-                    self.d.ideal_from_distorted_block(&dist[..m], &mut back[..m]);
-                    for i in 0..m {
-                        let ideal = [ix[j + i], iy[j + i]];
-                        let same = back[i].is_some_and(|b| {
-                            // the Newton inversion is at rounding level (1e-15 for values ~1); a
-                            // point beyond the fold comes back at a different radius, far above this
-                            let tol = 1e-9 * (1.0 + ideal[0].abs().max(ideal[1].abs()));
-                            (b[0] - ideal[0]).abs() <= tol && (b[1] - ideal[1]).abs() <= tol
-                        });
-                        if !same {
-                            (bx[j + i], by[j + i]) = (f64::NAN, f64::NAN);
-                        }
-                    }
+        } else {
+            self.distort(bx, by);
+        }
+        let k = &self.k;
+        for (x, y) in bx.iter_mut().zip(by.iter_mut()) {
+            let q = k.pixel_from_normalized(*x, *y);
+            (*x, *y) = (q[0], q[1]);
+        }
+    }
+
+    /// Ideal normalised points replaced by distorted ones, NaN where the lens has none.
+    #[inline(always)]
+    fn distort(&self, bx: &mut [f64], by: &mut [f64]) {
+        match &self.d {
+            Distortion::BrownConrady(m) => m.distort_in_place(bx, by),
+            d => {
+                for (x, y) in bx.iter_mut().zip(by.iter_mut()) {
+                    let q = d.distorted_from_ideal([*x, *y]).unwrap_or([f64::NAN; 2]);
+                    (*x, *y) = (q[0], q[1]);
                 }
-            }
-            for (x, y) in bx.iter_mut().zip(by.iter_mut()) {
-                let q = k.pixel_from_normalized(*x, *y);
-                (*x, *y) = (q[0], q[1]);
             }
         }
     }
@@ -545,13 +699,29 @@ impl MapValue for f32 {
 /// Columns of a row computed at once when building maps (their points stay in L1).
 const MAP_RUN: usize = 256;
 
-/// Two `width x height` maps filled by `row(y, x0, xs, ys)` (the points of pixels (x0 + i, y)),
-/// rows in parallel, written once (no zeroing pass over the maps first).
-pub(crate) fn build_maps<T: MapValue>(
-    width: usize,
-    height: usize,
-    row: impl Fn(usize, usize, &mut [f64], &mut [f64]) + Sync,
-) -> Result<(Vec<T>, Vec<T>)> {
+/// A function writing map entries of `T` for pixels (x0 + i, y), i < the slices' length.
+pub(crate) trait MapRow<T>: Fn(usize, usize, &mut [MaybeUninit<T>], &mut [MaybeUninit<T>]) + Sync {}
+impl<T, F: Fn(usize, usize, &mut [MaybeUninit<T>], &mut [MaybeUninit<T>]) + Sync> MapRow<T> for F {}
+
+/// A row function computing float64 points (x0 + i, y) into two runs, as a [`MapRow`]: runs of
+/// [`MAP_RUN`] columns, converted where they are still in L1.
+pub(crate) fn converted<T: MapValue>(row: impl Fn(usize, usize, &mut [f64], &mut [f64]) + Sync) -> impl MapRow<T> {
+    move |y, x0, mx: &mut [MaybeUninit<T>], my: &mut [MaybeUninit<T>]| {
+        let (mut xs, mut ys) = ([0.0; MAP_RUN], [0.0; MAP_RUN]);
+        for (j, (ox, oy)) in mx.chunks_mut(MAP_RUN).zip(my.chunks_mut(MAP_RUN)).enumerate() {
+            let k = ox.len();
+            row(y, x0 + j * MAP_RUN, &mut xs[..k], &mut ys[..k]);
+            for ((o, p), (q, v)) in ox.iter_mut().zip(oy.iter_mut()).zip(xs.iter().zip(&ys)) {
+                o.write(T::from_f64(*q));
+                p.write(T::from_f64(*v));
+            }
+        }
+    }
+}
+
+/// Two `width x height` maps filled by `row`, rows in parallel, written once (no zeroing pass
+/// over the maps first).
+pub(crate) fn build_maps<T: MapValue>(width: usize, height: usize, row: impl MapRow<T>) -> Result<(Vec<T>, Vec<T>)> {
     check_map_size(width, height)?;
     let n = width * height;
     let what = || format!("two {width} x {height} maps of {}-byte values", std::mem::size_of::<T>());
@@ -568,23 +738,22 @@ pub(crate) fn build_maps<T: MapValue>(
 }
 
 /// [`build_maps`] into caller-provided maps of `width * height` entries each (for callers that
-/// own the memory, e.g. arrays handed to Python).
+/// own the memory, e.g. arrays handed to Python), which need not be initialised: every entry is
+/// written once.
 pub(crate) fn build_maps_into<T: MapValue>(
     width: usize,
     height: usize,
-    row: impl Fn(usize, usize, &mut [f64], &mut [f64]) + Sync,
-    map_x: &mut [T],
-    map_y: &mut [T],
+    row: impl MapRow<T>,
+    map_x: &mut [MaybeUninit<T>],
+    map_y: &mut [MaybeUninit<T>],
 ) -> Result<()> {
     check_map_size(width, height)?;
-    for (name, m) in [("map_x", &*map_x), ("map_y", &*map_y)] {
-        if m.len() != width * height {
-            return Err(Error::invalid(name, format!("expected {} entries ({width} x {height}), got {}", width * height, m.len())));
+    for (name, m) in [("map_x", map_x.len()), ("map_y", map_y.len())] {
+        if m != width * height {
+            return Err(Error::invalid(name, format!("expected {} entries ({width} x {height}), got {m}", width * height)));
         }
     }
-    // SAFETY: MaybeUninit<T> has T's layout, and `fill_maps` only writes initialised values.
-    let as_uninit = |m: &mut [T]| unsafe { std::slice::from_raw_parts_mut(m.as_mut_ptr() as *mut std::mem::MaybeUninit<T>, m.len()) };
-    fill_maps(width, &row, as_uninit(map_x), as_uninit(map_y));
+    fill_maps(width, &row, map_x, map_y);
     Ok(())
 }
 
@@ -595,24 +764,9 @@ fn check_map_size(width: usize, height: usize) -> Result<()> {
     Ok(())
 }
 
-/// Every entry of both maps written, rows in parallel, in runs of [`MAP_RUN`] columns.
-fn fill_maps<T: MapValue>(
-    width: usize,
-    row: &(impl Fn(usize, usize, &mut [f64], &mut [f64]) + Sync),
-    sx: &mut [std::mem::MaybeUninit<T>],
-    sy: &mut [std::mem::MaybeUninit<T>],
-) {
-    sx.par_chunks_mut(width).zip(sy.par_chunks_mut(width)).enumerate().for_each(|(y, (mx, my))| {
-        let (mut xs, mut ys) = ([0.0; MAP_RUN], [0.0; MAP_RUN]);
-        for x0 in (0..width).step_by(MAP_RUN) {
-            let k = MAP_RUN.min(width - x0);
-            row(y, x0, &mut xs[..k], &mut ys[..k]);
-            for i in 0..k {
-                mx[x0 + i].write(T::from_f64(xs[i]));
-                my[x0 + i].write(T::from_f64(ys[i]));
-            }
-        }
-    });
+/// Every entry of both maps written, rows in parallel.
+fn fill_maps<T: MapValue>(width: usize, row: &impl MapRow<T>, sx: &mut [MaybeUninit<T>], sy: &mut [MaybeUninit<T>]) {
+    sx.par_chunks_mut(width).zip(sy.par_chunks_mut(width)).enumerate().for_each(|(y, (mx, my))| row(y, 0, mx, my));
 }
 
 /// Maps for undistorting an image: output pixel (x, y) of an ideal `out_width x out_height` view
@@ -637,22 +791,29 @@ pub fn undistortion_maps_as<T: MapValue>(
         return Err(Error::invalid("size", format!("expected a width and height in 1..=2^20, got {out_width} x {out_height}")));
     }
     let coords = UndistortCoords::new(intrinsics, distortion, new_intrinsics, out_width, out_height);
-    build_maps(out_width, out_height, |y, x0, xs, ys| coords.row(y, x0, xs, ys))
+    build_maps(out_width, out_height, |y, x0, mx: &mut [MaybeUninit<T>], my: &mut [MaybeUninit<T>]| coords.row_into(y, x0, mx, my))
 }
 
-/// [`undistortion_maps_as`] into caller-provided maps of `out_width * out_height` entries each.
+/// [`undistortion_maps_as`] into caller-provided maps of `out_width * out_height` entries each
+/// (uninitialised memory is fine: every entry is written once, nothing is read).
 pub fn undistortion_maps_into<T: MapValue>(
     intrinsics: &Intrinsics,
     distortion: &Distortion,
     new_intrinsics: &Intrinsics,
     out_width: usize,
     out_height: usize,
-    map_x: &mut [T],
-    map_y: &mut [T],
+    map_x: &mut [MaybeUninit<T>],
+    map_y: &mut [MaybeUninit<T>],
 ) -> Result<()> {
     check_map_size(out_width, out_height)?;
     let coords = UndistortCoords::new(intrinsics, distortion, new_intrinsics, out_width, out_height);
-    build_maps_into(out_width, out_height, |y, x0, xs, ys| coords.row(y, x0, xs, ys), map_x, map_y)
+    build_maps_into(
+        out_width,
+        out_height,
+        |y, x0, mx: &mut [MaybeUninit<T>], my: &mut [MaybeUninit<T>]| coords.row_into(y, x0, mx, my),
+        map_x,
+        map_y,
+    )
 }
 
 /// [`undistortion_maps_as`] in float64.
@@ -926,6 +1087,14 @@ mod tests {
                     base.row(y, 0, &mut ax, &mut ay);
                     c.row(y, 0, &mut bx, &mut by);
                     assert!(ax.iter().chain(&ay).zip(bx.iter().chain(&by)).all(|(a, b)| a.to_bits() == b.to_bits()), "{isa:?}");
+                    // the rows' shortcut (y normalised once) is the points' map, bit for bit
+                    let px: Vec<[f64; 2]> = (0..700).map(|x| [x as f64, y as f64]).collect();
+                    let mut pts = vec![[0.0; 2]; 700];
+                    c.points(&px, &mut pts);
+                    assert!(pts
+                        .iter()
+                        .zip(ax.iter().zip(&ay))
+                        .all(|(p, (x, v))| p[0].to_bits() == x.to_bits() && p[1].to_bits() == v.to_bits()));
                 }
             }
         }

@@ -85,6 +85,15 @@ pub trait LensModel: Copy + Send + Sync + std::fmt::Debug + PartialEq + 'static 
     /// in the valid domain (beyond the fold, or an iteration that did not converge).
     fn unproject(&self, d: [f64; 2]) -> Option<[f64; 3]>;
 
+    /// [`LensModel::project`] for a block of up to [`crate::batch::LANES`] points (models with a
+    /// vectorised forward map override it, with the same answers).
+    #[inline]
+    fn project_block(&self, p: &[[f64; 3]], out: &mut [Option<[f64; 2]>]) {
+        for (o, q) in out.iter_mut().zip(p) {
+            *o = self.project(q);
+        }
+    }
+
     /// [`LensModel::unproject`] for a block of up to [`crate::batch::LANES`] points (models with
     /// an iterative inverse interleave the lanes).
     #[inline]
@@ -163,7 +172,7 @@ pub fn ray_from_normalized(x: f64, y: f64) -> [f64; 3] {
 
 /// Below this ratio r / |Z| the equidistant factor theta / r is taken from its series (the
 /// remainder, (r / Z)^6, is below rounding).
-const SERIES_RATIO: f64 = 1e-4;
+pub(crate) const SERIES_RATIO: f64 = 1e-4;
 
 /// The equidistant point theta (X, Y) / r with theta = atan2(r, Z), r = |(X, Y)|, and the angle
 /// theta; `None` for the zero vector and for points exactly behind on the axis (theta = pi, no
@@ -183,9 +192,57 @@ pub fn fisheye_point(p: &[f64; 3]) -> Option<([f64; 2], f64)> {
     if !(r > 0.0) {
         return None;
     }
-    let theta = r.atan2(z);
+    let theta = angle_from_axis(r, z);
     let a = theta / r;
     Some(([p[0] * a, p[1] * a], theta))
+}
+
+/// Cephes' rational approximation of atan on [-0.66, 0.66]: atan(x) = x + x s P(s) / Q(s), s = x^2.
+const ATAN_P: [f64; 5] = [-0.8750608600031904, -16.157537187333652, -75.00855792314705, -122.88666844901361, -64.85021904942025];
+const ATAN_Q: [f64; 5] = [24.858464901423062, 165.02700983169885, 432.88106049129027, 485.3903996359137, 194.5506571482614];
+/// pi/2 - fl(pi/2): the bits `FRAC_PI_2` drops, added back where the reduction subtracts from it.
+const PI_2_LOW: f64 = 6.123233995736766e-17;
+
+/// atan2(r, z) for r >= 0: the angle in [0, pi] of a ray from the optical axis. Cephes' atan
+/// (range reduction to |x| <= 0.66 around 0, pi/4 and pi/2, one division choosing its numerator and
+/// denominator first, a 4/5 rational) with no branches, so a loop over it vectorises and every
+/// build gives the same bits; within 1 ulp of libm's atan2 (checked in the tests). NaN in, NaN out.
+#[inline(always)]
+pub fn angle_from_axis(r: f64, z: f64) -> f64 {
+    let az = z.abs();
+    let far = r > 2.414_213_562_373_095 * az;
+    let mid = r > 0.66 * az;
+    let num = if far {
+        -az
+    } else if mid {
+        r - az
+    } else {
+        r
+    };
+    let den = if far {
+        r
+    } else if mid {
+        r + az
+    } else {
+        az
+    };
+    let (base, low) = if far {
+        (std::f64::consts::FRAC_PI_2, PI_2_LOW)
+    } else if mid {
+        (std::f64::consts::FRAC_PI_4, 0.5 * PI_2_LOW)
+    } else {
+        (0.0, 0.0)
+    };
+    let x = num / den;
+    let s = x * x;
+    let p = (((ATAN_P[0] * s + ATAN_P[1]) * s + ATAN_P[2]) * s + ATAN_P[3]) * s + ATAN_P[4];
+    let q = ((((s + ATAN_Q[0]) * s + ATAN_Q[1]) * s + ATAN_Q[2]) * s + ATAN_Q[3]) * s + ATAN_Q[4];
+    let t = base + ((x + x * (s * p / q)) + low);
+    if z < 0.0 {
+        std::f64::consts::PI - t
+    } else {
+        t
+    }
 }
 
 /// [`fisheye_point`] and its Jacobian.

@@ -185,6 +185,38 @@ fn blocks_agree_with_single_points() {
 }
 
 #[test]
+fn angle_from_axis_is_atan2_within_an_ulp() {
+    // one ulp: Cephes' reduction and rational round a little more than libm's atan2
+    for i in 0..=20000 {
+        let t = std::f64::consts::PI * i as f64 / 20000.0;
+        let s = 0.3 + (i % 13) as f64;
+        let (r, z) = (s * t.sin(), s * t.cos());
+        let (a, b) = (angle_from_axis(r, z), r.atan2(z));
+        let ulp = f64::from_bits(b.to_bits() + 1) - b;
+        assert!((a - b).abs() <= ulp, "({r}, {z}): {a} vs {b}");
+    }
+    assert_eq!(angle_from_axis(0.0, 1.0), 0.0);
+    assert_eq!(angle_from_axis(1.0, 0.0), std::f64::consts::FRAC_PI_2);
+    assert_eq!(angle_from_axis(0.0, -1.0), std::f64::consts::PI);
+    assert!(angle_from_axis(f64::NAN, 1.0).is_nan() && angle_from_axis(1.0, f64::NAN).is_nan());
+}
+
+#[test]
+fn forward_blocks_agree_with_single_points() {
+    for lens in examples() {
+        let pts = directions(&lens, 1.2);
+        for ch in pts.chunks(crate::batch::LANES) {
+            let mut out = [None; crate::batch::LANES];
+            with_lens!(&lens, |l| l.project_block(ch, &mut out[..ch.len()]));
+            for (p, o) in ch.iter().zip(&out) {
+                let bits = |v: Option<[f64; 2]>| v.map(|d| d.map(f64::to_bits));
+                assert_eq!(bits(lens.project(p)), bits(*o), "{lens:?} {p:?}");
+            }
+        }
+    }
+}
+
+#[test]
 fn coefficients_are_checked() {
     assert!(LensKind::Eucm.lens(&[1.5, 1.0]).is_err());
     assert!(LensKind::Eucm.lens(&[0.5, 0.0]).is_err());

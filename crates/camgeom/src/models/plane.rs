@@ -18,7 +18,9 @@
 
 use super::check_finite_camera;
 use crate::error::{check_finite, check_finite_points, Error, Result};
+use crate::simd::Isa;
 use nalgebra::{Matrix3, Matrix3x4, Matrix4x3, Vector3};
+use std::mem::MaybeUninit;
 
 /// A 2D orthonormal coordinate frame on a world plane (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -146,19 +148,26 @@ pub fn homography_from_plane(camera1: &Matrix3x4<f64>, camera2: &Matrix3x4<f64>,
 /// (perspective or affine, any scale).
 pub fn backproject_to_plane(camera: &Matrix3x4<f64>, frame: &PlaneFrame, pixels: &[[f64; 2]]) -> Result<(Vec<[f64; 3]>, Vec<bool>)> {
     let n = pixels.len();
-    let (mut out, mut ok) = (vec![[0.0; 3]; n], vec![false; n]);
-    backproject_to_plane_into(camera, frame, pixels, &mut out, &mut ok)?;
+    let (mut out, mut ok) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    backproject_to_plane_into(camera, frame, pixels, &mut out.spare_capacity_mut()[..n], &mut ok.spare_capacity_mut()[..n])?;
+    // SAFETY: `backproject_to_plane_into` wrote all n entries of both (it fails before writing
+    // any), and the capacities are n.
+    unsafe {
+        out.set_len(n);
+        ok.set_len(n);
+    }
     Ok((out, ok))
 }
 
 /// [`backproject_to_plane`] into caller-provided outputs of the pixels' length (for callers that
-/// own the memory, e.g. arrays handed to Python); `out` and `ok` are overwritten entirely.
+/// own the memory, e.g. arrays handed to Python; uninitialised memory is fine): every entry of
+/// `out` and `ok` is written once, nothing is read.
 pub fn backproject_to_plane_into(
     camera: &Matrix3x4<f64>,
     frame: &PlaneFrame,
     pixels: &[[f64; 2]],
-    out: &mut [[f64; 3]],
-    ok: &mut [bool],
+    out: &mut [MaybeUninit<[f64; 3]>],
+    ok: &mut [MaybeUninit<bool>],
 ) -> Result<()> {
     let n = pixels.len();
     if out.len() != n || ok.len() != n {
@@ -167,20 +176,76 @@ pub fn backproject_to_plane_into(
             format!("expected output buffers of {n} rows (those of pixels), got {} and {}", out.len(), ok.len()),
         ));
     }
-    check_matrix("camera", camera)?;
-    let h = invertible("camera", &image_from_plane(camera, frame)?)?;
-    // Affine cameras have no "behind"; perspective ones have a depth sign. The depth of the
-    // world point B q / q_z is row_3(P) B q / q_z = (H H^-1 p)_z / q_z = 1 / q_z (p = (u, v, 1)),
-    // so the point is in front exactly when sign * q_z > 0: no world-frame product per point.
-    let (sign, signed) = match check_finite_camera("camera", camera) {
-        Ok(s) => (s, true),
-        Err(_) => (1.0, false),
-    };
-    let m = [[h[(0, 0)], h[(0, 1)], h[(0, 2)]], [h[(1, 0)], h[(1, 1)], h[(1, 2)]], [h[(2, 0)], h[(2, 1)], h[(2, 2)]]];
-    let (o, e1, e2) = (frame.origin, frame.e1, frame.e2);
-    // One branch-free pass per chunk (the selects compile to blends): a non-finite pixel makes
-    // q non-finite, which fails the comparisons and comes out NaN and false.
-    let task = |src: &[[f64; 2]], dst: &mut [[f64; 3]], flags: &mut [bool]| {
+    let map = PlaneRays::new(camera, frame)?;
+    let isa = Isa::best();
+    if n <= crate::batch::CHUNK {
+        map.run(isa, pixels, out, ok);
+    } else {
+        use rayon::prelude::*;
+        pixels
+            .par_chunks(crate::batch::CHUNK)
+            .zip(out.par_chunks_mut(crate::batch::CHUNK))
+            .zip(ok.par_chunks_mut(crate::batch::CHUNK))
+            .for_each(|((s, d), f)| map.run(isa, s, d, f));
+    }
+    Ok(())
+}
+
+/// The per-pixel map of [`backproject_to_plane_into`]: plane_from_image H^-1 and the plane's
+/// frame, with the depth sign of a perspective camera.
+#[derive(Debug, Clone, Copy)]
+struct PlaneRays {
+    m: [[f64; 3]; 3],
+    o: [f64; 3],
+    e1: [f64; 3],
+    e2: [f64; 3],
+    /// The sign of q_z for points in front, 0 for an affine camera (no "behind").
+    sign: f64,
+}
+
+impl PlaneRays {
+    fn new(camera: &Matrix3x4<f64>, frame: &PlaneFrame) -> Result<Self> {
+        check_matrix("camera", camera)?;
+        let h = invertible("camera", &image_from_plane(camera, frame)?)?;
+        // Affine cameras have no "behind"; perspective ones have a depth sign. The depth of the
+        // world point B q / q_z is row_3(P) B q / q_z = (H H^-1 p)_z / q_z = 1 / q_z (p = (u, v, 1)),
+        // so the point is in front exactly when sign * q_z > 0: no world-frame product per point.
+        let sign = check_finite_camera("camera", camera).unwrap_or(0.0);
+        let v = |a: &Vector3<f64>| [a.x, a.y, a.z];
+        Ok(PlaneRays {
+            m: std::array::from_fn(|i| std::array::from_fn(|j| h[(i, j)])),
+            o: v(&frame.origin),
+            e1: v(&frame.e1),
+            e2: v(&frame.e2),
+            sign,
+        })
+    }
+
+    /// The points of `src` into `dst` and `flags`, with the AVX2 build of the loop where `isa`
+    /// says the CPU has it (no fused operations: the same bits either way).
+    #[inline]
+    fn run(&self, isa: Isa, src: &[[f64; 2]], dst: &mut [MaybeUninit<[f64; 3]>], flags: &mut [MaybeUninit<bool>]) {
+        #[cfg(target_arch = "x86_64")]
+        if isa == Isa::Avx2 {
+            // SAFETY: `isa` is Avx2 only when the CPU has AVX2 and FMA (Isa::best).
+            unsafe { self.run_avx2(src, dst, flags) };
+            return;
+        }
+        let _ = isa;
+        self.run_body(src, dst, flags);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn run_avx2(&self, src: &[[f64; 2]], dst: &mut [MaybeUninit<[f64; 3]>], flags: &mut [MaybeUninit<bool>]) {
+        self.run_body(src, dst, flags);
+    }
+
+    /// One branch-free pass (the selects compile to blends): a non-finite pixel makes q
+    /// non-finite, which fails the comparisons and comes out NaN and false.
+    #[inline(always)]
+    fn run_body(&self, src: &[[f64; 2]], dst: &mut [MaybeUninit<[f64; 3]>], flags: &mut [MaybeUninit<bool>]) {
+        let (m, o, e1, e2) = (&self.m, self.o, self.e1, self.e2);
         for ((px, d), f) in src.iter().zip(dst.iter_mut()).zip(flags.iter_mut()) {
             let (u, v) = (px[0], px[1]);
             let qx = m[0][0] * u + m[0][1] * v + m[0][2];
@@ -188,26 +253,15 @@ pub fn backproject_to_plane_into(
             let qz = m[2][0] * u + m[2][1] * v + m[2][2];
             let inv = 1.0 / qz;
             let (a, b) = (qx * inv, qy * inv);
-            let p = [e1.x * a + e2.x * b + o.x, e1.y * a + e2.y * b + o.y, e1.z * a + e2.z * b + o.z];
+            let p = [e1[0] * a + e2[0] * b + o[0], e1[1] * a + e2[1] * b + o[1], e1[2] * a + e2[2] * b + o[2]];
             // |q_z| tiny against (q_x, q_y): the ray meets the plane at infinity
             let meets = qz.abs() > 1e-14 * (qx.abs() + qy.abs() + qz.abs());
-            let front = !signed || sign * qz > 0.0;
+            let front = self.sign == 0.0 || self.sign * qz > 0.0;
             let good = meets & front & p[0].is_finite() & p[1].is_finite() & p[2].is_finite();
-            *d = if good { p } else { [f64::NAN; 3] };
-            *f = good;
+            d.write(if good { p } else { [f64::NAN; 3] });
+            f.write(good);
         }
-    };
-    if n <= crate::batch::CHUNK {
-        task(pixels, out, ok);
-    } else {
-        use rayon::prelude::*;
-        pixels
-            .par_chunks(crate::batch::CHUNK)
-            .zip(out.par_chunks_mut(crate::batch::CHUNK))
-            .zip(ok.par_chunks_mut(crate::batch::CHUNK))
-            .for_each(|((s, d), f)| task(s, d, f));
     }
-    Ok(())
 }
 
 /// Back-projection of pixels onto the plane of `frame` through a camera of any model
@@ -408,6 +462,17 @@ mod tests {
             }
             // both sides of the horizon are exercised (an affine camera has no behind)
             assert!(front > 1000 && back >= behind, "{front} {back}");
+            // and every instruction set gives the same bits
+            let map = PlaneRays::new(&m, &frame).unwrap();
+            for isa in Isa::available() {
+                let (mut out, mut ok) = (vec![MaybeUninit::uninit(); px.len()], vec![MaybeUninit::uninit(); px.len()]);
+                map.run(isa, &px, &mut out, &mut ok);
+                for ((o, k), (p, f)) in out.iter().zip(&ok).zip(pts.iter().zip(&mask)) {
+                    // SAFETY: `run` wrote every entry.
+                    let (o, k) = unsafe { (o.assume_init(), k.assume_init()) };
+                    assert!(k == *f && o.iter().zip(p).all(|(a, b)| a.to_bits() == b.to_bits()), "{isa:?}");
+                }
+            }
         }
     }
 

@@ -22,7 +22,7 @@
 mod avx2;
 mod border;
 mod engine;
-mod image;
+pub(crate) mod image;
 mod interp;
 mod perspective;
 mod remap;
