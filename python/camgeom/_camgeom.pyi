@@ -853,6 +853,24 @@ def find_circle_grid(
     max_area: float | None = None,
     min_inertia: float | None = None,
 ) -> CircleGridResult: ...
+def aruco_dictionaries() -> list[str]: ...
+def detect_markers(
+    image: ArrayLike,
+    dictionary: str = "DICT_4X4_50",
+    *,
+    min_side: float = 10.0,
+    error_correction: float = 0.6,
+    refine: bool = True,
+) -> tuple[npt.NDArray[np.int64], F64Array]: ...
+def detect_charuco(
+    image: ArrayLike,
+    squares: tuple[int, int],
+    marker_ratio: float,
+    dictionary: str = "DICT_4X4_50",
+    *,
+    min_side: float = 10.0,
+    error_correction: float = 0.6,
+) -> tuple[npt.NDArray[np.int64], F64Array, npt.NDArray[np.int64], F64Array]: ...
 
 # --- calibration ---
 

@@ -2,12 +2,14 @@
 
 Boards (``pattern``): ``"checkerboard"`` (inner corners, :func:`camgeom.find_checkerboard`),
 ``"circles"`` (a symmetric circle grid) and ``"acircles"`` (an asymmetric one; both by
-:func:`camgeom.find_circle_grid`, in ``cv2.findCirclesGrid``'s order). The board frame: point k of a
-(cols, rows) pattern (row-major) is the board point (X, Y, Z) = ((k % cols) * square,
-(k // cols) * square, 0) for checkerboards and symmetric grids, and
-((2 (k % cols) + (k // cols) % 2) * square, (k // cols) * square, 0) for asymmetric grids (OpenCV's
-object points), in the unit of ``square`` (the square size, or the circle spacing).
-Pixels: (0, 0) is the centre of the top-left pixel.
+:func:`camgeom.find_circle_grid`, in ``cv2.findCirclesGrid``'s order), and ``"charuco"`` (OpenCV's
+ChArUco board of (cols, rows) *squares*, :func:`camgeom.detect_charuco`: any part of the board is a
+view, each corner known by its id). The board frame: point k of a (cols, rows) pattern (row-major) is
+the board point (X, Y, Z) = ((k % cols) * square, (k // cols) * square, 0) for checkerboards and
+symmetric grids, ((2 (k % cols) + (k // cols) % 2) * square, (k // cols) * square, 0) for asymmetric
+grids (OpenCV's object points), and for ChArUco corner id k (OpenCV's ``getChessboardCorners``)
+((k % (cols - 1) + 1) * square, (k // (cols - 1) + 1) * square, 0), in the unit of ``square`` (the
+square size, or the circle spacing). Pixels: (0, 0) is the centre of the top-left pixel.
 
 Images are read by camgeom's own codecs (:func:`camgeom.imageio.read_image`), which refuse files
 declaring more than ``max_pixels`` pixels before decoding them.
@@ -41,12 +43,20 @@ class BoardViews:
     names: list[str] = field(default_factory=list)
     object_points: list[np.ndarray] = field(default_factory=list)  # (N, 3) board points per view
     image_points: list[np.ndarray] = field(default_factory=list)  # (N, 2) pixels per view
+    ids: list[np.ndarray] = field(default_factory=list)  # (N,) board point index per view (a ChArUco view's corner ids)
     failures: dict[str, str] = field(default_factory=dict)  # image name -> reason
     image_size: tuple[int, int] | None = None  # (width, height) shared by the views found
 
 
 #: The boards :func:`detect_boards` finds.
-PATTERNS = ("checkerboard", "circles", "acircles")
+PATTERNS = ("checkerboard", "circles", "acircles", "charuco")
+
+#: The ArUco dictionary of ChArUco boards unless one is given (OpenCV's tutorials' board).
+DEFAULT_DICTIONARY = "DICT_4X4_50"
+
+#: Fewest corners of a ChArUco view used for calibration, spanning two rows and two columns (a view's
+#: homography needs four points off one line; a few more keep it from resting on one marker pair).
+MIN_CHARUCO_CORNERS = 6
 
 
 def _check_pattern(pattern: str) -> None:
@@ -55,18 +65,51 @@ def _check_pattern(pattern: str) -> None:
 
 
 def board_points(pattern_size: tuple[int, int], square: float, pattern: str = "checkerboard") -> np.ndarray:
-    """(cols * rows, 3) board points of the pattern's points, row-major, Z = 0 (see the module)."""
+    """(cols * rows, 3) board points of the pattern's points, row-major, Z = 0 (see the module); for
+    ``"charuco"`` ((cols - 1) * (rows - 1), 3), the point of corner id k in row k."""
     _check_pattern(pattern)
     cols, rows = pattern_size
+    if pattern == "charuco":
+        cols, rows = cols - 1, rows - 1
     k = np.arange(cols * rows)
+    if pattern == "charuco":
+        k_col, k_row = k % cols + 1, k // cols + 1
+        return np.column_stack([k_col * square, k_row * square, np.zeros(len(k))]).astype(float)
     col, row = k % cols, k // cols
     x = 2 * col + row % 2 if pattern == "acircles" else col
     return np.column_stack([x * square, row * square, np.zeros(len(k))]).astype(float)
 
 
-def find_board(image: np.ndarray, pattern_size: tuple[int, int], pattern: str = "checkerboard") -> tuple[np.ndarray | None, str | None]:
-    """(points, None) if the ``pattern`` board is in the (H, W) uint8 ``image``, else (None, reason)."""
+def find_board(
+    image: np.ndarray,
+    pattern_size: tuple[int, int],
+    pattern: str = "checkerboard",
+    *,
+    marker_ratio: float | None = None,
+    dictionary: str = DEFAULT_DICTIONARY,
+) -> tuple[np.ndarray | None, str | None]:
+    """(points, None) if the ``pattern`` board is in the (H, W) uint8 ``image``, else (None, reason).
+
+    ``"charuco"``: ``pattern_size`` is the board's (cols, rows) squares, ``marker_ratio`` its
+    markers' side over the square's, ``dictionary`` their ArUco dictionary; ``points`` has one row per
+    corner id (as :func:`board_points`), NaN for the corners not seen, and the view is refused
+    (reason given) with fewer than ``MIN_CHARUCO_CORNERS`` corners or all of them on one line of the
+    board.
+    """
     _check_pattern(pattern)
+    if pattern == "charuco":
+        if marker_ratio is None:
+            raise InvalidArgumentError("marker_ratio: a ChArUco board needs its markers' side over its squares' side")
+        ids, corners, marker_ids, _ = _camgeom.detect_charuco(image, pattern_size, marker_ratio, dictionary)
+        inner = pattern_size[0] - 1
+        if len(ids) < MIN_CHARUCO_CORNERS or len(np.unique(ids % inner)) < 2 or len(np.unique(ids // inner)) < 2:
+            return (
+                None,
+                f"only {len(ids)} ChArUco corners (from {len(marker_ids)} of the board's markers); at least {MIN_CHARUCO_CORNERS} off one line are needed",
+            )
+        points = np.full((inner * (pattern_size[1] - 1), 2), np.nan)
+        points[ids] = corners
+        return points, None
     if pattern == "checkerboard":
         r = _camgeom.find_checkerboard(image, pattern_size)
         return (r.corners, None) if r.found else (None, r.reason or "board not found")
@@ -110,7 +153,7 @@ class _Outcome:
     reason: str | None = None
 
 
-def _detect_one(path: Path, pattern_size: tuple[int, int], pattern: str, max_pixels: int | None, overlay_dir: Path | None) -> _Outcome:
+def _detect_one(path: Path, pattern_size: tuple[int, int], pattern: str, max_pixels: int | None, overlay_dir: Path | None, charuco: dict) -> _Outcome:
     out = _Outcome(path.name)
     try:
         img = _read_gray(path, max_pixels)
@@ -118,11 +161,12 @@ def _detect_one(path: Path, pattern_size: tuple[int, int], pattern: str, max_pix
         out.reason = f"cannot read the image: {e}"
         return out
     out.size = (img.shape[1], img.shape[0])
-    out.corners, out.reason = find_board(img, pattern_size, pattern)
+    out.corners, out.reason = find_board(img, pattern_size, pattern, **charuco)
     if overlay_dir is not None:
         from ._files import save_picture
 
-        save_picture(draw_board(img, pattern_size, out.corners, out.reason), overlay_dir / f"{path.stem}.png")
+        grid = (pattern_size[0] - 1, pattern_size[1] - 1) if pattern == "charuco" else pattern_size
+        save_picture(draw_board(img, grid, out.corners, out.reason), overlay_dir / f"{path.stem}.png")
     return out
 
 
@@ -136,11 +180,15 @@ def detect_boards(
     threads: int | None = None,
     overlay_dir: PathLike | None = None,
     pattern: str = "checkerboard",
+    marker: float | None = None,
+    dictionary: str = DEFAULT_DICTIONARY,
 ) -> BoardViews:
     """Detect a ``pattern`` board of (cols, rows) points (a checkerboard's inner corners, or a
-    circle grid's circles; see the module) in each image file, several images at once
-    (``threads``, default one per CPU; the detector runs without the GIL). ``square`` is the
-    square size or circle spacing.
+    circle grid's circles; a ChArUco board's squares; see the module) in each image file, several
+    images at once (``threads``, default one per CPU; the detector runs without the GIL). ``square``
+    is the square size or circle spacing; a ChArUco board's ``marker`` side (in the unit of
+    ``square``) and ``dictionary`` are needed too. A ChArUco view holds the corners seen, their ids
+    in ``ids``.
 
     An unreadable file (or one declaring more than ``max_pixels`` pixels, default
     ``DEFAULT_MAX_IMAGE_PIXELS``), an image of another size than the first view found, or a board
@@ -153,6 +201,12 @@ def detect_boards(
         raise InvalidArgumentError(f"square: expected a positive square size, got {square}")
     if threads is not None and (not isinstance(threads, int) or threads < 1):
         raise InvalidArgumentError(f"threads: expected a positive integer, got {threads!r}")
+    _check_pattern(pattern)
+    charuco: dict = {}
+    if pattern == "charuco":
+        if marker is None or not (0 < marker < square):
+            raise InvalidArgumentError(f"marker: expected the ChArUco markers' side, between 0 and the square size {square}, got {marker}")
+        charuco = {"marker_ratio": marker / square, "dictionary": dictionary}
     obj = board_points(pattern_size, square, pattern)
     overlays = None if overlay_dir is None else Path(overlay_dir)
     if overlays is not None:
@@ -161,16 +215,18 @@ def detect_boards(
     workers = min(threads or os.cpu_count() or 1, max(len(files), 1))
     out = BoardViews()
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        outcomes = pool.map(lambda p: _detect_one(p, pattern_size, pattern, max_pixels, overlays), files)
+        outcomes = pool.map(lambda p: _detect_one(p, pattern_size, pattern, max_pixels, overlays, charuco), files)
         for i, o in enumerate(outcomes):
             reason = o.reason
             if reason is None and out.image_size is not None and o.size != out.image_size:
                 assert o.size is not None
                 reason = f"image is {o.size[0]}x{o.size[1]}, the other views are {out.image_size[0]}x{out.image_size[1]}"
             if reason is None and o.corners is not None:
+                seen = np.flatnonzero(np.isfinite(o.corners[:, 0]))
                 out.names.append(o.name)
-                out.object_points.append(obj.copy())
-                out.image_points.append(o.corners)
+                out.object_points.append(obj[seen])
+                out.image_points.append(o.corners[seen])
+                out.ids.append(seen)
                 out.image_size = o.size
             else:
                 out.failures[o.name] = reason or "board not found"
@@ -187,8 +243,9 @@ def _row_colours(rows: int) -> list[tuple[int, int, int]]:
 
 def draw_board(image: np.ndarray, pattern_size: tuple[int, int], corners: np.ndarray | None, reason: str | None = None):
     """A Pillow RGB picture of ``image`` with the board drawn as ``cv2.drawChessboardCorners`` does:
-    a ring at each corner and a line through them in order, one colour per row, corner 0 marked;
-    without corners, the reason written at the top."""
+    a ring at each corner and a line through them in order, one colour per row, corner 0 marked
+    (corners given as NaN, a ChArUco view's unseen ones, are left out); without corners, the reason
+    written at the top."""
     from PIL import Image, ImageDraw
 
     pic = Image.fromarray(np.ascontiguousarray(image)).convert("RGB")
@@ -199,29 +256,36 @@ def draw_board(image: np.ndarray, pattern_size: tuple[int, int], corners: np.nda
         return pic
     cols, rows = pattern_size
     c = np.asarray(corners, dtype=float).reshape(rows, cols, 2)
-    r = max(2.0, 0.15 * float(np.median(np.linalg.norm(np.diff(c, axis=1), axis=2))))
+    steps = np.linalg.norm(np.diff(c, axis=1), axis=2)
+    r = max(2.0, 0.15 * float(np.nanmedian(steps))) if np.isfinite(steps).any() else 4.0
     prev = None
     for j, colour in enumerate(_row_colours(rows)):
         for i in range(cols):
             x, y = c[j, i]
+            if not np.isfinite(x):
+                prev = None
+                continue
             if prev is not None:
                 d.line((prev[0], prev[1], x, y), fill=colour, width=1)
             d.ellipse((x - r, y - r, x + r, y + r), outline=colour, width=1)
             prev = (x, y)
-    x, y = c[0, 0]
-    d.ellipse((x - 2 * r, y - 2 * r, x + 2 * r, y + 2 * r), outline=(255, 255, 255), width=2)
+    first = c.reshape(-1, 2)[np.isfinite(c.reshape(-1, 2)[:, 0])]
+    if len(first):
+        x, y = first[0]
+        d.ellipse((x - 2 * r, y - 2 * r, x + 2 * r, y + 2 * r), outline=(255, 255, 255), width=2)
     return pic
 
 
 def write_corners_csv(path: PathLike, views: BoardViews) -> None:
     """The corners of every view found, one row per corner, with the columns of ``CSV_COLUMNS``
-    (board points in the square's unit), written atomically: the file ``camgeom calibrate
-    --corners`` reads."""
+    (board points in the square's unit; the index is the board point's, a ChArUco corner's id),
+    written atomically: the file ``camgeom calibrate --corners`` reads."""
     lines = [",".join(CSV_COLUMNS)]
-    for name, obj, img in zip(views.names, views.object_points, views.image_points):
+    for v, (name, obj, img) in enumerate(zip(views.names, views.object_points, views.image_points)):
         if "," in name or '"' in name:
             name = '"' + name.replace('"', '""') + '"'
-        for k, (p, q) in enumerate(zip(img, obj)):
+        index = views.ids[v] if v < len(views.ids) else range(len(img))
+        for k, p, q in zip(index, img, obj):
             lines.append(f"{name},{k},{p[0]:.6f},{p[1]:.6f},{q[0]:.9g},{q[1]:.9g},{q[2]:.9g}")
     write_text(path, "\n".join(lines) + "\n")
 

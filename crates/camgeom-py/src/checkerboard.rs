@@ -122,7 +122,7 @@ pub fn find_checkerboard(
 }
 
 /// A C-contiguous (H, W) uint8 array from `image`, or InvalidArgumentError naming `image`.
-fn gray_u8<'py>(py: Python<'py>, image: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<u8>>> {
+pub(crate) fn gray_u8<'py>(py: Python<'py>, image: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<u8>>> {
     let np = py.import("numpy")?;
     let arr = np.call_method1("asarray", (image,)).map_err(|_| invalid(py, "image", "expected an array"))?;
     let dtype: String = arr.getattr("dtype")?.getattr("name")?.extract()?;

@@ -20,6 +20,7 @@ mod features;
 mod geometry;
 mod homography;
 mod imageio;
+mod markers;
 mod models;
 mod mosaic;
 mod render;
@@ -39,6 +40,7 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     align::register(m)?;
     models::register(m)?;
     checkerboard::register(m)?;
+    markers::register(m)?;
     calibration::register(m)?;
     undistort::register(m)?;
     imageio::register(m)?;

@@ -37,6 +37,7 @@ pub mod imageio;
 pub mod intrinsics;
 pub mod lens;
 pub(crate) mod linalg;
+pub mod markers;
 pub mod memory;
 pub mod models;
 pub mod mosaic;

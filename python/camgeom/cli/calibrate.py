@@ -3,10 +3,12 @@
 The CSV has the columns of Bouguet's toolbox export: image, index, x_px, y_px, X_mm, Y_mm, Z_mm
 (one row per corner; (0, 0) = centre of the top-left pixel; board points with Z = 0).
 
-With --images, the board (--pattern: a checkerboard, or a symmetric or asymmetric circle grid)
-is detected in each image (several at once); the corners (or circle centres) found are
-written to OUTDIR/corners.csv (that CSV), report.md names each view by its file and lists the
-images not used with the reason, and --overlays draws the corners on each image.
+With --images, the board (--pattern: a checkerboard, a symmetric or asymmetric circle grid, or a
+ChArUco board) is detected in each image (several at once); the corners (or circle centres) found
+are written to OUTDIR/corners.csv (that CSV), report.md names each view by its file and lists the
+images not used with the reason, and --overlays draws the corners on each image. A ChArUco board
+(--board COLSxROWS squares, --square, --marker, --dictionary as cv2.aruco.CharucoBoard) may be
+partly outside a view: each view gives the corners it shows, known by their ids.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 from .. import _camgeom
 from .._files import read_text
 from ..boards import CSV_COLUMNS as COLUMNS
+from ..boards import DEFAULT_DICTIONARY, PATTERNS
 from ..errors import InvalidArgumentError
 from ._args import ITERATIONS, POSITIVE, THREADS, add_max_image_pixels, pair
 
@@ -133,7 +136,9 @@ def _views_from_images(args: argparse.Namespace):
     from ..boards import detect_boards, print_progress, write_corners_csv
 
     if args.board is None or args.square is None:
-        raise InvalidArgumentError("--images needs --board COLSxROWS (inner corners, or circles) and --square SIZE")
+        raise InvalidArgumentError("--images needs --board COLSxROWS (inner corners, circles, or ChArUco squares) and --square SIZE")
+    if args.pattern == "charuco" and args.marker is None:
+        raise InvalidArgumentError("--pattern charuco needs --marker SIZE (the markers' side, in the unit of --square)")
     paths = sorted({p for pattern in args.images for p in glob.glob(pattern)})
     if not paths:
         raise InvalidArgumentError(f"--images: no file matches {' '.join(args.images)}")
@@ -148,6 +153,8 @@ def _views_from_images(args: argparse.Namespace):
         threads=args.threads or None,
         overlay_dir=out / "boards" if args.overlays else None,
         pattern=args.pattern,
+        marker=args.marker,
+        dictionary=args.dictionary,
     )
     print(f"board found in {len(views.names)} of {len(paths)} images")
     for name, reason in views.failures.items():
@@ -171,12 +178,25 @@ def register(sub) -> None:
     p.add_argument("--images", metavar="GLOB", nargs="+", help="image files or globs to detect the board in")
     p.add_argument(
         "--pattern",
-        choices=("checkerboard", "circles", "acircles"),
+        choices=PATTERNS,
         default="checkerboard",
-        help="with --images: the board (default checkerboard; circles: a symmetric circle grid, acircles: an asymmetric one, as cv2.findCirclesGrid)",
+        help="with --images: the board (default checkerboard; circles: a symmetric circle grid, acircles: an asymmetric one, as cv2.findCirclesGrid; "
+        "charuco: a ChArUco board, as cv2.aruco.CharucoBoard, partial views used)",
     )
-    p.add_argument("--board", metavar="COLSxROWS", type=pair("inner corners"), help="inner corners of the board (circles per row x rows for circle grids)")
+    p.add_argument(
+        "--board",
+        metavar="COLSxROWS",
+        type=pair("inner corners"),
+        help="inner corners of the board (circles per row x rows for circle grids, squares for ChArUco boards)",
+    )
     p.add_argument("--square", metavar="MM", type=POSITIVE, help="square size (circle spacing for circle grids)")
+    p.add_argument("--marker", metavar="MM", type=POSITIVE, help="with --pattern charuco: the markers' side (as --square)")
+    p.add_argument(
+        "--dictionary",
+        metavar="NAME",
+        default=DEFAULT_DICTIONARY,
+        help=f"with --pattern charuco: the markers' ArUco dictionary (default {DEFAULT_DICTIONARY}; any of camgeom.aruco_dictionaries())",
+    )
     p.add_argument(
         "--overlays", action="store_true", help="with --images: write OUTDIR/boards/<image>.png, each image with the corners found drawn (or why not)"
     )

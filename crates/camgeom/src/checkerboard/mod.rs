@@ -22,15 +22,15 @@
 
 mod cell_map;
 mod grow;
-mod local_homography;
+pub(crate) mod local_homography;
 mod order;
-mod plane;
+pub(crate) mod plane;
 mod response;
 mod saddle;
 mod search;
 mod select;
-mod subpix;
-mod tiles;
+pub(crate) mod subpix;
+pub(crate) mod tiles;
 
 use crate::error::{Error, Result};
 use plane::Plane;
