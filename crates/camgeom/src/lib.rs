@@ -38,6 +38,7 @@ pub mod imageio;
 pub mod intrinsics;
 pub mod lens;
 pub(crate) mod linalg;
+pub mod markers;
 pub mod memory;
 pub mod mosaic;
 pub mod optim;
