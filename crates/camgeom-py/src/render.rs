@@ -136,7 +136,7 @@ fn pose_from(py: Python<'_>, r: Option<&Bound<'_, PyAny>>, t: Option<&Bound<'_, 
 /// ``color``: RGB in [0, 1] without texture or vertex colours (default light grey).
 #[pyclass(name = "Mesh", module = "camgeom._camgeom", frozen)]
 #[derive(Clone)]
-pub struct PyMesh(pub Mesh);
+pub struct PyMesh(pub Arc<Mesh>);
 
 #[pymethods]
 impl PyMesh {
@@ -165,16 +165,16 @@ impl PyMesh {
         m.texture = texture.filter(|o| !o.is_none()).map(|o| texture_arg(py, o, texture_wrap)).transpose()?;
         m.color = rgb_arg(color, "color", m.color)?;
         m.validate().py_err(py)?;
-        Ok(PyMesh(m))
+        Ok(PyMesh(Arc::new(m)))
     }
 
     /// This mesh with ``texture`` (an 8-bit image) over its ``uvs``.
     #[pyo3(signature = (texture, *, texture_wrap = "repeat"))]
     fn with_texture(&self, py: Python<'_>, texture: &Bound<'_, PyAny>, texture_wrap: &str) -> PyResult<Self> {
-        let mut m = self.0.clone();
+        let mut m = (*self.0).clone();
         m.texture = Some(texture_arg(py, texture, texture_wrap)?);
         m.validate().py_err(py)?;
-        Ok(PyMesh(m))
+        Ok(PyMesh(Arc::new(m)))
     }
 
     /// A ``size`` = (width, height) rectangle on the plane Z = 0 of ``world_from_plane`` = (R, T)
@@ -193,7 +193,7 @@ impl PyMesh {
         texture_wrap: &str,
     ) -> PyResult<Self> {
         let tex = texture_arg(py, texture, texture_wrap)?;
-        Ok(PyMesh(scenes::textured_plane(tex, [size.0, size.1], &pose_from(py, R, T)?).py_err(py)?))
+        Ok(PyMesh(Arc::new(scenes::textured_plane(tex, [size.0, size.1], &pose_from(py, R, T)?).py_err(py)?)))
     }
 
     /// A checkerboard of ``squares`` = (nx, ny) squares of side ``square`` with a white border
@@ -211,7 +211,7 @@ impl PyMesh {
         R: Option<&Bound<'_, PyAny>>,
         T: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        Ok(PyMesh(scenes::checkerboard([squares.0, squares.1], square, margin, &pose_from(py, R, T)?).py_err(py)?))
+        Ok(PyMesh(Arc::new(scenes::checkerboard([squares.0, squares.1], square, margin, &pose_from(py, R, T)?).py_err(py)?)))
     }
 
     /// An axis-aligned box (12 triangles, faces outwards).
@@ -219,7 +219,7 @@ impl PyMesh {
     #[pyo3(name = "box")]
     fn box_(py: Python<'_>, center: &Bound<'_, PyAny>, size: &Bound<'_, PyAny>) -> PyResult<Self> {
         let (c, s) = (vector3(center, "center")?, vector3(size, "size")?);
-        Ok(PyMesh(scenes::box_mesh([c.x, c.y, c.z], [s.x, s.y, s.z]).py_err(py)?))
+        Ok(PyMesh(Arc::new(scenes::box_mesh([c.x, c.y, c.z], [s.x, s.y, s.z]).py_err(py)?)))
     }
 
     /// A UV sphere with outward vertex normals and equirectangular texture coordinates.
@@ -229,7 +229,7 @@ impl PyMesh {
         let rings = rings.0;
         let segments = segments.0;
         let c = vector3(center, "center")?;
-        Ok(PyMesh(scenes::sphere([c.x, c.y, c.z], radius, rings, segments).py_err(py)?))
+        Ok(PyMesh(Arc::new(scenes::sphere([c.x, c.y, c.z], radius, rings, segments).py_err(py)?)))
     }
 
     /// Read an OBJ (with MTL) or PLY (ASCII or binary) file: a list of (Mesh, texture path or
@@ -238,7 +238,7 @@ impl PyMesh {
     #[staticmethod]
     fn load_file(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Vec<(PyMesh, Option<String>)>> {
         let loaded = py.detach(|| io::load(&path)).py_err(py)?;
-        Ok(loaded.into_iter().map(|l| (PyMesh(l.mesh), l.texture_path.map(|p| p.to_string_lossy().into_owned()))).collect())
+        Ok(loaded.into_iter().map(|l| (PyMesh(Arc::new(l.mesh)), l.texture_path.map(|p| p.to_string_lossy().into_owned()))).collect())
     }
 
     #[getter]
@@ -355,7 +355,7 @@ fn scene_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Scene> {
     let mut scene = Scene::default();
     let mut add = |o: &Bound<'_, PyAny>| -> PyResult<()> {
         if let Ok(m) = o.cast::<PyMesh>() {
-            scene.meshes.push(m.get().0.clone());
+            scene.meshes.push(Arc::clone(&m.get().0));
         } else if let Ok(p) = o.cast::<PyPointSet>() {
             scene.points.push(p.get().0.clone());
         } else if let Ok(l) = o.cast::<PyLineSet>() {

@@ -2,13 +2,13 @@
 //! sphere at 1920x1080 through a pinhole and a Brown-Conrady camera (steady state: a renderer
 //! reused; and its set-up, the camera's rays and bins), and a textured plane filling the view.
 //! Usage: cargo bench -p camgeom --bench render [-- CASE [RUNS]] (CASE: pinhole, brown, fisheye,
-//! plane, setup; default all). For profiling, one case run many times.
+//! plane, setup; default all; plane also times warp_perspective of the same texture). For profiling, one case run many times.
 
 use camgeom::camera::PinholeCamera;
 use camgeom::distortion::{BrownConrady, Distortion};
 use camgeom::intrinsics::Intrinsics;
 use camgeom::pose::Rigid3;
-use camgeom::render::{scenes, RenderOptions, Renderer, Scene, Shading, Texture, Wrap};
+use camgeom::render::{scenes, ColorFormat, Outputs, RenderOptions, Renderer, Scene, Shading, Texture, Wrap};
 use camgeom::warp::ImageView;
 use std::time::Instant;
 
@@ -79,6 +79,20 @@ fn main() {
         let r = Renderer::new(&cam, W, H, flat).unwrap();
         time("plane render", runs, || {
             std::hint::black_box(r.render(&plane, None).unwrap());
+        });
+        let colour8 = RenderOptions { outputs: Outputs { color: true, ..Outputs::none() }, color_format: ColorFormat::U8, ..flat };
+        let r8 = Renderer::new(&cam, W, H, colour8).unwrap();
+        time("plane render, 8-bit colour only", runs, || {
+            std::hint::black_box(r8.render(&plane, None).unwrap());
+        });
+        // The peer of bench_render.py: the texture warped by the plane-induced homography.
+        let src = ImageView::new(&data, W, H, 3).unwrap();
+        // image_from_texel = K [r1 r2 t] (plane Z = 0), texel (i, j) centred on plane point (i + 0.5, j + 0.5).
+        let (kk, p) = (cam.intrinsics.k(), cam.cam_from_world);
+        let rt = nalgebra::Matrix3::from_columns(&[p.r.column(0).into_owned(), p.r.column(1).into_owned(), p.t]);
+        let h = kk * rt * nalgebra::Matrix3::new(1.0, 0.0, 0.5, 0.0, 1.0, 0.5, 0.0, 0.0, 1.0);
+        time("plane warp_perspective", runs, || {
+            std::hint::black_box(camgeom::warp::warp_perspective(&src, &h, W, H, &Default::default()).unwrap());
         });
     }
 }

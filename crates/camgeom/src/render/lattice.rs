@@ -4,12 +4,13 @@
 //! tile, in parallel, walks its triangles in order over the rows of their bounding boxes (each
 //! row first cut to the triangle, with a margin), with every plane taken relative to the tile's
 //! corner in f64, and keeps per sample the nearest triangle (largest q) in a depth buffer that
-//! stays in cache. The per-sample test is the exact f64 edge test: a shared edge has exactly
-//! opposite values in its two triangles, so meshes stay watertight.
+//! stays in cache, eight samples a step; the tile's result goes straight to its consumer (the
+//! shading, while it is still in cache). The per-sample test is the exact f64 edge test: a
+//! shared edge has exactly opposite values in its two triangles, so meshes stay watertight.
 
 use super::camera::RayModel;
 use super::grid::{Lattice, LATTICE_TILE as T};
-use super::raster::{bin, plane_bbox, SharedMut, TriSetup};
+use super::raster::{bin, plane_bbox, TriSetup};
 use crate::simd::Isa;
 use rayon::prelude::*;
 
@@ -21,7 +22,7 @@ const NARROW_ABOVE: u32 = 8;
 /// The inclusive box (i0, j0, i1, j1) of the samples the triangle with camera-frame vertices
 /// `v` may cover, or `None`.
 fn sample_box(v: &[[f64; 3]; 3], l: &Lattice, model: RayModel) -> Option<[u32; 4]> {
-    let p = v.map(|x| l.point(&x, model));
+    let p = [l.point(&v[0], model), l.point(&v[1], model), l.point(&v[2], model)];
     let b = plane_bbox(&p, &IDENTITY, model == RayModel::Central)?;
     let (w, h) = ((l.size[0] - 1) as f64, (l.size[1] - 1) as f64);
     let (i0, j0) = (b[0].ceil().max(0.0), b[1].ceil().max(0.0));
@@ -123,7 +124,7 @@ pub(crate) struct TileBuf {
 
 impl TileBuf {
     pub fn new() -> Self {
-        TileBuf { zb: vec![0.0; T * T], id: vec![u32::MAX; T * T] }
+        TileBuf { zb: vec![0.0; T * T + LANES], id: vec![u32::MAX; T * T + LANES] }
     }
 
     fn clear(&mut self, z: f64) {
@@ -142,22 +143,25 @@ pub(crate) fn draw(isa: Isa, p: &Planes, near: Option<&Near>, bx: [u32; 4], tri:
         #[cfg(target_arch = "x86_64")]
         // SAFETY: Isa::Avx2 is only chosen after detecting AVX2 and FMA on this CPU.
         Isa::Avx2 => unsafe { draw_avx2(p, near, bx, tri, buf) },
-        _ => draw_body(p, near, bx, tri, buf),
+        _ => draw_body::<false>(p, near, bx, tri, buf),
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn draw_avx2(p: &Planes, near: Option<&Near>, bx: [u32; 4], tri: u32, buf: &mut TileBuf) {
-    draw_body(p, near, bx, tri, buf)
+    draw_body::<true>(p, near, bx, tri, buf)
 }
 
+/// `AVX2`: whether the caller runs with AVX2 enabled (then spans without a near test take the
+/// explicit vector loop, which computes the same bits).
 #[inline(always)]
-fn draw_body(p: &Planes, near: Option<&Near>, [x0, y0, x1, y1]: [u32; 4], tri: u32, buf: &mut TileBuf) {
+fn draw_body<const AVX2: bool>(p: &Planes, near: Option<&Near>, [x0, y0, x1, y1]: [u32; 4], tri: u32, buf: &mut TileBuf) {
     let cut = x1 - x0 + 1 > NARROW_ABOVE;
     for y in y0..=y1 {
         let yf = y as f64;
-        let rb = [0, 1, 2, 3].map(|k| p.b[k] * yf + p.c[k]);
+        // Written out: `array::map` is not always inlined, and this runs for every row.
+        let rb = [p.b[0] * yf + p.c[0], p.b[1] * yf + p.c[1], p.b[2] * yf + p.c[2], p.b[3] * yf + p.c[3]];
         let (xl, xr, il, ir) = if cut {
             match p.row_span(&rb, x0, x1) {
                 Some(s) => s,
@@ -168,59 +172,159 @@ fn draw_body(p: &Planes, near: Option<&Near>, [x0, y0, x1, y1]: [u32; 4], tri: u
         };
         let row = y as usize * T;
         let fy = near.map(|n| [0, 1].map(|k| n.mb[k] * yf + n.mc[k]));
-        let mut run = |from: u32, to: u32, test: bool| {
-            if from > to {
-                return;
-            }
-            let zb = &mut buf.zb[row + from as usize..=row + to as usize];
-            let id = &mut buf.id[row + from as usize..=row + to as usize];
-            match (near, fy) {
-                (Some(n), Some(fy)) => {
-                    for (k, (z, i)) in zb.iter_mut().zip(id.iter_mut()).enumerate() {
-                        let xf = (from as usize + k) as f64;
-                        let q = p.a[3] * xf + rb[3];
-                        let (fx0, fx1) = (n.ma[0] * xf + fy[0], n.ma[1] * xf + fy[1]);
-                        let beyond = q * q * n.near2 < fx0 * fx0 + fx1 * fx1 + 1.0;
-                        let inside = !test || ((p.a[0] * xf + rb[0] >= 0.0) & (p.a[1] * xf + rb[1] >= 0.0) & (p.a[2] * xf + rb[2] >= 0.0));
-                        let take = inside & (q > *z) & beyond;
-                        *z = if take { q } else { *z };
-                        *i = if take { tri } else { *i };
+        let nf = near.zip(fy);
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 && nf.is_none() {
+            // SAFETY: AVX2 is only true in the AVX2 version of the loop.
+            unsafe {
+                if il > ir {
+                    run_span_avx2(p, &rb, tri, buf, row, xl, xr, true);
+                } else {
+                    if il > xl {
+                        run_span_avx2(p, &rb, tri, buf, row, xl, il - 1, true);
                     }
-                }
-                _ if test => {
-                    for (k, (z, i)) in zb.iter_mut().zip(id.iter_mut()).enumerate() {
-                        let xf = (from as usize + k) as f64;
-                        let q = p.a[3] * xf + rb[3];
-                        let inside = (p.a[0] * xf + rb[0] >= 0.0) & (p.a[1] * xf + rb[1] >= 0.0) & (p.a[2] * xf + rb[2] >= 0.0);
-                        let take = inside & (q > *z);
-                        *z = if take { q } else { *z };
-                        *i = if take { tri } else { *i };
-                    }
-                }
-                _ => {
-                    for (k, (z, i)) in zb.iter_mut().zip(id.iter_mut()).enumerate() {
-                        let q = p.a[3] * (from as usize + k) as f64 + rb[3];
-                        let take = q > *z;
-                        *z = if take { q } else { *z };
-                        *i = if take { tri } else { *i };
-                    }
+                    run_span_avx2(p, &rb, tri, buf, row, il, ir, false);
+                    run_span_avx2(p, &rb, tri, buf, row, ir + 1, xr, true);
                 }
             }
-        };
+            continue;
+        }
         if il > ir {
-            run(xl, xr, true);
+            run_span(p, nf, &rb, tri, buf, row, xl, xr, true);
         } else {
             if il > xl {
-                run(xl, il - 1, true);
+                run_span(p, nf, &rb, tri, buf, row, xl, il - 1, true);
             }
-            run(il, ir, false);
-            run(ir + 1, xr, true);
+            run_span(p, nf, &rb, tri, buf, row, il, ir, false);
+            run_span(p, nf, &rb, tri, buf, row, ir + 1, xr, true);
         }
     }
 }
 
-/// The triangle each sample sees, in sample order, into `ids` (resized; `u32::MAX` where none).
-/// `setups` are in sample space, `verts_cam` in the camera frame.
+/// Samples per step of [`run_span`]: a span is drawn in whole steps, the lanes past its end
+/// masked out, so that a few samples (a small triangle's row) cost one vector step, not a
+/// scalar remainder loop.
+const LANES: usize = 8;
+const LANE_X: [f64; LANES] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
+
+/// Samples from..=to of the tile row starting at `row`, with edge offsets `rb` (and the near
+/// test's face offsets): every sample inside (with `test`; all of them without) and nearer than
+/// its depth value takes q and `tri`. A function, not a closure, so that it is compiled with the
+/// target features of the version calling it.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn run_span(
+    p: &Planes,
+    near: Option<(&Near, [f64; 2])>,
+    rb: &[f64; 4],
+    tri: u32,
+    buf: &mut TileBuf,
+    row: usize,
+    from: u32,
+    to: u32,
+    test: bool,
+) {
+    if from > to {
+        return;
+    }
+    let n = (to - from + 1) as usize;
+    let mut k0 = 0;
+    while k0 < n {
+        let at = row + from as usize + k0;
+        // The buffers have LANES entries of padding past the last row, so a step stays inside.
+        let zb: &mut [f64; LANES] = (&mut buf.zb[at..at + LANES]).try_into().expect("LANES entries");
+        let id: &mut [u32; LANES] = (&mut buf.id[at..at + LANES]).try_into().expect("LANES entries");
+        // Integers below 2^53: xb + k is exactly the sample's column, as (from + k) would be.
+        let xb = (from as usize + k0) as f64;
+        let left = n - k0;
+        for k in 0..LANES {
+            let xf = xb + LANE_X[k];
+            let q = p.a[3] * xf + rb[3];
+            let inside = !test || ((p.a[0] * xf + rb[0] >= 0.0) & (p.a[1] * xf + rb[1] >= 0.0) & (p.a[2] * xf + rb[2] >= 0.0));
+            let beyond = match near {
+                Some((nr, fy)) => {
+                    let (fx0, fx1) = (nr.ma[0] * xf + fy[0], nr.ma[1] * xf + fy[1]);
+                    q * q * nr.near2 < fx0 * fx0 + fx1 * fx1 + 1.0
+                }
+                None => true,
+            };
+            let take = (k < left) & inside & (q > zb[k]) & beyond;
+            zb[k] = if take { q } else { zb[k] };
+            id[k] = if take { tri } else { id[k] };
+        }
+        k0 += LANES;
+    }
+}
+
+/// [`run_span`] without a near test, in AVX2 intrinsics: the same products and sums, unfused,
+/// so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn run_span_avx2(p: &Planes, rb: &[f64; 4], tri: u32, buf: &mut TileBuf, row: usize, from: u32, to: u32, test: bool) {
+    use std::arch::x86_64::*;
+    if from > to {
+        return;
+    }
+    let n = (to - from + 1) as usize;
+    let end = row + from as usize + n.next_multiple_of(LANES);
+    // The buffers have LANES entries of padding past the last row, so every step stays inside.
+    assert!(end <= buf.zb.len() && end <= buf.id.len(), "a span within the tile");
+    let a = p.a.map(|v| _mm256_set1_pd(v));
+    let r = rb.map(|v| _mm256_set1_pd(v));
+    let zero = _mm256_setzero_pd();
+    let lanes = [_mm256_setr_pd(0.0, 1.0, 2.0, 3.0), _mm256_setr_pd(4.0, 5.0, 6.0, 7.0)];
+    let lane_i = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let tri_v = _mm256_set1_epi32(tri as i32);
+    // The low 32 bits of each 64-bit mask lane, in order, in the low half.
+    let pack = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
+    let mut k0 = 0;
+    while k0 < n {
+        let at = row + from as usize + k0;
+        let xb = _mm256_set1_pd((from as usize + k0) as f64);
+        let in_span = _mm256_cmpgt_epi32(_mm256_set1_epi32((n - k0).min(LANES) as i32), lane_i);
+        let spans = [
+            _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm256_castsi256_si128(in_span))),
+            _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm256_extracti128_si256::<1>(in_span))),
+        ];
+        let mut take = [zero; 2];
+        for h in 0..2 {
+            let zp = buf.zb.as_mut_ptr().add(at + 4 * h);
+            let xf = _mm256_add_pd(xb, lanes[h]);
+            let q = _mm256_add_pd(_mm256_mul_pd(a[3], xf), r[3]);
+            let z = _mm256_loadu_pd(zp);
+            let mut m = _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(q, z), spans[h]);
+            if test {
+                for k in 0..3 {
+                    let e = _mm256_add_pd(_mm256_mul_pd(a[k], xf), r[k]);
+                    m = _mm256_and_pd(m, _mm256_cmp_pd::<_CMP_GE_OQ>(e, zero));
+                }
+            }
+            _mm256_storeu_pd(zp, _mm256_blendv_pd(z, q, m));
+            take[h] = m;
+        }
+        let lo = _mm256_permutevar8x32_epi32(_mm256_castpd_si256(take[0]), pack);
+        let hi = _mm256_permutevar8x32_epi32(_mm256_castpd_si256(take[1]), pack);
+        let m32 = _mm256_set_m128i(_mm256_castsi256_si128(hi), _mm256_castsi256_si128(lo));
+        let ip = buf.id.as_mut_ptr().add(at).cast::<__m256i>();
+        _mm256_storeu_si256(ip, _mm256_blendv_epi8(_mm256_loadu_si256(ip), tri_v, m32));
+        k0 += LANES;
+    }
+}
+
+/// One tile's visibility: the triangle each of its samples (x0 + i, y0 + j), i < w, j < h, sees
+/// (`u32::MAX` where none) at `id[j * T + i]`.
+pub(crate) struct TileIds<'a> {
+    pub x0: usize,
+    pub y0: usize,
+    pub w: usize,
+    pub h: usize,
+    pub id: &'a [u32],
+}
+
+/// The triangle each sample sees, handed to `sink` tile by tile (in parallel, each tile once,
+/// while its buffer is still in cache). `setups` are in sample space, `verts_cam` in the camera
+/// frame.
 pub(crate) fn visibility(
     l: &Lattice,
     model: RayModel,
@@ -228,7 +332,7 @@ pub(crate) fn visibility(
     setups: &[Option<TriSetup>],
     near: f64,
     isa: Isa,
-    ids: &mut Vec<u32>,
+    sink: impl Fn(&TileIds<'_>) + Sync,
 ) {
     let [sw, sh] = l.size;
     let n_tiles = l.tiles[0] * l.tiles[1];
@@ -244,8 +348,6 @@ pub(crate) fn visibility(
             }
         }
     });
-    ids.resize(sw * sh, u32::MAX);
-    let out = SharedMut(ids.as_mut_ptr());
     // Central cameras draw only what is in front (q = 1 / hit > 0).
     let z0 = match model {
         RayModel::Central => 0.0,
@@ -272,11 +374,6 @@ pub(crate) fn visibility(
             let p = Planes::new(s, &s.q_plane(model), ox as f64, oy as f64);
             draw(isa, &p, nearp.as_ref(), bx, t, buf);
         }
-        for y in 0..th {
-            // SAFETY: tile (tx, ty) alone writes samples ox..ox + tw of rows oy..oy + th.
-            unsafe {
-                std::ptr::copy_nonoverlapping(buf.id.as_ptr().add(y * T), out.get().add((oy + y) * sw + ox), tw);
-            }
-        }
+        sink(&TileIds { x0: ox, y0: oy, w: tw, h: th, id: &buf.id });
     });
 }

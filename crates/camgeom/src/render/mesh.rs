@@ -151,10 +151,11 @@ impl LineSet {
 }
 
 /// Everything drawn in one image. Triangle ids in the output count the triangles of `meshes` in
-/// order (mesh 0's first, then mesh 1's...).
+/// order (mesh 0's first, then mesh 1's...). Meshes are shared, so a scene built for each
+/// rendering (as the Python binding does) does not copy their arrays.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Scene {
-    pub meshes: Vec<Mesh>,
+    pub meshes: Vec<Arc<Mesh>>,
     pub points: Vec<PointSet>,
     pub lines: Vec<LineSet>,
 }
@@ -165,13 +166,13 @@ impl Scene {
         if total >= i32::MAX as usize {
             return Err(Error::invalid("scene", format!("expected fewer than 2^31 - 1 triangles in all, got {total}")));
         }
-        self.meshes.iter().try_for_each(Mesh::validate)?;
+        self.meshes.iter().try_for_each(|m| m.validate())?;
         self.points.iter().try_for_each(PointSet::validate)?;
         self.lines.iter().try_for_each(LineSet::validate)
     }
 
     /// A scene of one mesh.
-    pub fn from_mesh(mesh: Mesh) -> Self {
-        Scene { meshes: vec![mesh], ..Default::default() }
+    pub fn from_mesh(mesh: impl Into<Arc<Mesh>>) -> Self {
+        Scene { meshes: vec![mesh.into()], ..Default::default() }
     }
 }

@@ -290,7 +290,7 @@ impl<C: RenderCamera> Renderer<C> {
             sc.verts_cam[offsets[mi]..offsets[mi + 1]]
                 .par_iter_mut()
                 .zip(m.triangles.par_iter())
-                .for_each(|(v, t)| *v = t.map(|i| cam[i as usize]));
+                .for_each(|(v, t)| *v = [cam[t[0] as usize], cam[t[1] as usize], cam[t[2] as usize]]);
         }
         let model = self.grid.model;
         let cull = self.options.cull_back_faces;
@@ -311,7 +311,11 @@ impl<C: RenderCamera> Renderer<C> {
             .collect_into_vec(&mut sc.setups);
         // The chapter's parallel cameras project every point, behind their reference plane too.
         let near = if model == RayModel::Central { self.options.near } else { f64::NEG_INFINITY };
-        raster::visibility(&self.grid, &sc.verts_cam, &sc.setups, near, self.isa, &mut sc.ids);
+        // On a lattice with one sample per pixel, visibility runs inside the shading, tile by tile.
+        let fused = self.grid.is_lattice() && self.grid.supersample == 1;
+        if !fused {
+            raster::visibility(&self.grid, &sc.verts_cam, &sc.setups, near, self.isa, &mut sc.ids);
+        }
         let overlays = !scene.points.is_empty() || !scene.lines.is_empty();
         let out = self.options.outputs;
         let u8_color = self.options.color_format == ColorFormat::U8;
@@ -328,7 +332,8 @@ impl<C: RenderCamera> Renderer<C> {
                 keys: false,
             }
         };
-        let mut frame = shade::shade(&self.grid, scene, &offsets, &sc.setups, &sc.ids, &pose, &self.options, want);
+        let hits = if fused { shade::Hits::Lattice { verts_cam: &sc.verts_cam, near, isa: self.isa } } else { shade::Hits::Ids(&sc.ids) };
+        let mut frame = shade::shade(&self.grid, scene, &offsets, &sc.setups, hits, &pose, &self.options, want);
         let ov = overlay::Overlay { camera: &self.camera, pose: &flat, model, width: self.grid.width, height: self.grid.height, near };
         for p in &scene.points {
             ov.points(p, &mut frame);

@@ -16,6 +16,7 @@ use super::grid::{Layout, SampleGrid};
 use super::mesh::Scene;
 use super::raster::TriSetup;
 use super::{RenderOptions, Shading};
+use crate::simd::Isa;
 use crate::warp::{warp_perspective, Border, ImageView, Interpolation, WarpOptions};
 use nalgebra::Matrix3;
 
@@ -74,10 +75,27 @@ impl PlaneColors {
         inside & (rho2w2 * iw * iw <= 1.0)
     }
 
-    /// [`valid`](Self::valid) for the samples 0..out.len() of row `y`.
-    pub fn valid_row(&self, y: usize, out: &mut [bool]) {
-        for (x, o) in out.iter_mut().enumerate() {
-            *o = self.valid(x, y);
+    /// [`valid`](Self::valid) for the samples x0 .. x0 + out.len() of row `y`. Every version
+    /// compiles the same source (no fused multiply-adds), so they agree bit for bit.
+    pub fn valid_row(&self, isa: Isa, y: usize, x0: usize, out: &mut [bool]) {
+        match isa {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: Isa::Avx2 is only chosen after detecting AVX2 and FMA on this CPU.
+            Isa::Avx2 => unsafe { self.valid_row_avx2(y, x0, out) },
+            _ => self.valid_row_body(y, x0, out),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn valid_row_avx2(&self, y: usize, x0: usize, out: &mut [bool]) {
+        self.valid_row_body(y, x0, out)
+    }
+
+    #[inline(always)]
+    fn valid_row_body(&self, y: usize, x0: usize, out: &mut [bool]) {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = self.valid(x0 + k, y);
         }
     }
 

@@ -20,7 +20,7 @@
 //! inside one of them (both, on the edge itself).
 
 use super::camera::RayModel;
-use super::grid::{dot, Lattice, Layout, SampleGrid};
+use super::grid::{dot, Lattice, Layout, SampleGrid, LATTICE_TILE};
 use crate::simd::Isa;
 use rayon::prelude::*;
 
@@ -56,8 +56,10 @@ impl TriSetup {
             return None;
         }
         let s = det.signum();
+        // Written out: `array::map` is not always inlined, and this runs for every triangle.
+        let flip = |e: &[f64; 3]| [e[0] * s, e[1] * s, e[2] * s];
         Some(TriSetup {
-            n: n.map(|e| e.map(|x| x * s)),
+            n: [flip(&n[0]), flip(&n[1]), flip(&n[2])],
             det: det.abs(),
             z: match model {
                 RayModel::Central => [0.0; 3],
@@ -69,7 +71,7 @@ impl TriSetup {
     /// The same triangle in the sample space of a lattice (its rays (i, j, 1)).
     #[inline]
     pub fn in_samples(&self, l: &Lattice) -> Self {
-        TriSetup { n: self.n.map(|e| l.to_samples(&e)), ..*self }
+        TriSetup { n: [l.to_samples(&self.n[0]), l.to_samples(&self.n[1]), l.to_samples(&self.n[2])], ..*self }
     }
 
     /// (E_0, E_1, E_2) for a ray.
@@ -87,7 +89,8 @@ impl TriSetup {
             RayModel::Central => ([1.0; 3], self.det),
             RayModel::Parallel => (self.z, -self.det),
         };
-        [0, 1, 2].map(|k| (w[0] * n[0][k] + w[1] * n[1][k] + w[2] * n[2][k]) / d)
+        let q = |k: usize| (w[0] * n[0][k] + w[1] * n[1][k] + w[2] * n[2][k]) / d;
+        [q(0), q(1), q(2)]
     }
 }
 
@@ -201,7 +204,20 @@ pub(crate) fn visibility(
     ids: &mut Vec<u32>,
 ) {
     match &grid.layout {
-        Layout::Lattice(l) => super::lattice::visibility(l, grid.model, verts_cam, setups, near, isa, ids),
+        Layout::Lattice(l) => {
+            let [sw, sh] = l.size;
+            ids.resize(sw * sh, u32::MAX);
+            let out = SharedMut(ids.as_mut_ptr());
+            super::lattice::visibility(l, grid.model, verts_cam, setups, near, isa, |t| {
+                for y in 0..t.h {
+                    // SAFETY: each tile comes once, and writes its own samples x0..x0 + w of
+                    // rows y0..y0 + h.
+                    unsafe {
+                        std::ptr::copy_nonoverlapping(t.id.as_ptr().add(y * LATTICE_TILE), out.get().add((t.y0 + y) * sw + t.x0), t.w);
+                    }
+                }
+            })
+        }
         Layout::Binned(b) => super::binned::visibility(b, grid.model, verts_cam, setups, near, isa, ids),
     }
 }

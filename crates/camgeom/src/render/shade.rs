@@ -10,12 +10,13 @@
 //! and the differences to the neighbouring samples' rays for binned samples.
 
 use super::camera::RayModel;
-use super::grid::{dot, Binned, Lattice, Layout, SampleGrid};
+use super::grid::{dot, Binned, Lattice, Layout, SampleGrid, LATTICE_TILE};
 use super::mesh::{Mesh, Scene};
 use super::raster::{cross, SharedMut, TriSetup};
 use super::texture::Texture;
 use super::{quantise, ColorFormat, RenderOptions, Shading};
 use crate::pose::Rigid3;
+use crate::simd::Isa;
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
 
@@ -332,23 +333,52 @@ impl<'a> MeshPaint<'a> {
     }
 }
 
-/// A vector of `n` values left uninitialised, for a pass that writes every one.
+/// A vector of `n` values left uninitialised, for a pass that writes every one. Its memory is
+/// fresh (the buffers are handed to the caller): a large one is asked for in huge pages, where
+/// the system gives them on request, since faulting in 4 kB pages one by one costs about as
+/// much as the shading that writes them.
 fn uninit<T>(n: usize) -> Vec<T> {
-    Vec::with_capacity(n)
+    let v: Vec<T> = Vec::with_capacity(n);
+    huge_pages(v.as_ptr().cast(), v.capacity() * std::mem::size_of::<T>());
+    v
 }
+
+/// Advise the kernel to back `len` bytes at `ptr` (not yet touched) with huge pages; a no-op
+/// below 4 MB, off Linux, or where the advice is refused (it changes no contents).
+#[cfg(target_os = "linux")]
+fn huge_pages(ptr: *const u8, len: usize) {
+    const PAGE: usize = 4096;
+    const MADV_HUGEPAGE: i32 = 14;
+    extern "C" {
+        fn madvise(addr: *mut std::ffi::c_void, len: usize, advice: i32) -> i32;
+    }
+    if len < 4 << 20 {
+        return;
+    }
+    let start = (ptr as usize).next_multiple_of(PAGE);
+    let end = (ptr as usize + len) / PAGE * PAGE;
+    // SAFETY: the range lies inside one live allocation; MADV_HUGEPAGE only sets how its pages
+    // are backed (the result is ignored: without it the pages are ordinary ones).
+    unsafe {
+        madvise(start as *mut std::ffi::c_void, end - start, MADV_HUGEPAGE);
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn huge_pages(_: *const u8, _: usize) {}
 
 /// The entries of `v`'s allocation (initialised or not), shared by the rows writing them.
 fn spare<T>(v: &mut Vec<T>) -> SharedMut<MaybeUninit<T>> {
     SharedMut(v.as_mut_ptr().cast())
 }
 
-/// Row `y` of `w` entries of a buffer.
-///
-/// # Safety
-/// The buffer holds at least (y + 1) w entries and no one else uses this row meanwhile.
-#[allow(clippy::mut_from_ref)]
-unsafe fn row_of<T>(p: &SharedMut<MaybeUninit<T>>, y: usize, w: usize) -> &mut [MaybeUninit<T>] {
-    std::slice::from_raw_parts_mut(p.get().add(y * w), w)
+/// Where shading finds the triangle each sample sees.
+pub(crate) enum Hits<'a> {
+    /// Visibility's result for every sample (indexed as [`super::raster::visibility`] returns it).
+    Ids(&'a [u32]),
+    /// Visibility on the grid's lattice (one sample per pixel), run inside the shading: each
+    /// tile is shaded as soon as it is drawn, its triangle ids still in cache.
+    Lattice { verts_cam: &'a [[[f64; 3]; 3]], near: f64, isa: Isa },
 }
 
 /// Shade every sample and reduce each pixel's samples: colour and coverage averaged; depth,
@@ -360,7 +390,7 @@ pub(crate) fn shade(
     scene: &Scene,
     offsets: &[usize],
     setups: &[Option<TriSetup>],
-    ids: &[u32],
+    hits: Hits<'_>,
     pose: &Rigid3,
     opts: &RenderOptions,
     want: Want,
@@ -378,7 +408,7 @@ pub(crate) fn shade(
         model: grid.model,
         sw: w * s,
         sh: h * s,
-        meshes: scene.meshes.iter().map(MeshPaint::new).collect(),
+        meshes: scene.meshes.iter().map(|m| MeshPaint::new(m)).collect(),
         offsets,
         setups,
         pose,
@@ -410,99 +440,142 @@ pub(crate) fn shade(
         (spare(&mut color), spare(&mut rgba8), spare(&mut depth), spare(&mut idsv), spare(&mut normals), spare(&mut keys));
     let plane = plane.as_ref();
     let rest = want.depth || want.ids || want.normals || want.keys;
-    (0..h).into_par_iter().for_each(|py| {
-        // SAFETY: row py alone writes entries py * w .. (py + 1) * w of each buffer, all of
-        // them (of the buffers allocated).
-        let (mut c, mut c8) = unsafe { (row_if(&pc, color32, py, w), row_if(&pc8, color8, py, w)) };
-        let (mut d, mut i) = unsafe { (row_if(&pd, want.depth, py, w), row_if(&pi, want.ids, py, w)) };
-        let (mut nr, mut kr) = unsafe { (row_if(&pn, want.normals, py, w), row_if(&pk, want.keys, py, w)) };
-        let mut put = |x: usize, smp: &Sample| {
+    let isa = match hits {
+        Hits::Lattice { isa, .. } => isa,
+        Hits::Ids(_) => Isa::best(),
+    };
+    // Pixels x0 .. x0 + hits.len() of row py (one sample per pixel), seeing triangles `hits`
+    // (`u32::MAX`: none).
+    let span = |py: usize, x0: usize, hits: &[u32]| {
+        let len = hits.len();
+        // SAFETY: each span of pixels is shaded once, by one call, which writes every entry of
+        // it in each buffer allocated.
+        let (mut c, mut c8) = unsafe { (span_if(&pc, color32, py * w + x0, len), span_if(&pc8, color8, py * w + x0, len)) };
+        let (mut d, mut i) = unsafe { (span_if(&pd, want.depth, py * w + x0, len), span_if(&pi, want.ids, py * w + x0, len)) };
+        let (mut nr, mut kr) = unsafe { (span_if(&pn, want.normals, py * w + x0, len), span_if(&pk, want.keys, py * w + x0, len)) };
+        let mut put = |k: usize, smp: &Sample| {
             if let Some(d) = d.as_mut() {
-                d[x].write(smp.depth);
+                d[k].write(smp.depth);
             }
             if let Some(i) = i.as_mut() {
-                i[x].write(smp.id);
+                i[k].write(smp.id);
             }
             if let Some(nr) = nr.as_mut() {
-                nr[x].write(smp.normal);
+                nr[k].write(smp.normal);
             }
             if let Some(kr) = kr.as_mut() {
-                kr[x].write(smp.key);
+                kr[k].write(smp.key);
             }
         };
-        if s == 1 && warped8 {
+        if warped8 {
             // The warped texture is in the colour buffer: background where no triangle is seen,
             // the sample's own lookup where the warp is not it, alpha 255 where it is (already
             // so for an opaque texture).
             let p = plane.expect("the 8-bit colour is the plane's warped texture");
             let c8 = c8.as_mut().expect("8-bit colour is wanted");
-            let mut valid = vec![false; w];
-            p.valid_row(py, &mut valid);
             let opaque = p.opaque();
-            for x in 0..w {
-                let Some(id) = ctx.hit(ids, x, py) else {
-                    c8[x].write(empty8);
-                    put(x, &empty);
-                    continue;
-                };
-                if valid[x] {
-                    if !opaque {
-                        // SAFETY: the warped texture initialised every entry.
-                        let t = unsafe { c8[x].assume_init() };
-                        c8[x].write([t[0], t[1], t[2], 255]);
+            let mut valid = [false; VALID_CHUNK];
+            for (ci, chunk) in hits.chunks(VALID_CHUNK).enumerate() {
+                let k0 = ci * VALID_CHUNK;
+                p.valid_row(isa, py, x0 + k0, &mut valid[..chunk.len()]);
+                for (j, (&id, &ok)) in chunk.iter().zip(&valid).enumerate() {
+                    let (k, x) = (k0 + j, x0 + k0 + j);
+                    if id == u32::MAX {
+                        c8[k].write(empty8);
+                        put(k, &empty);
+                        continue;
                     }
-                    if rest {
-                        put(x, &ctx.shade_with(x, py, id, Some([0.0; 3])));
+                    if ok {
+                        if !opaque {
+                            // SAFETY: the warped texture initialised every entry.
+                            let t = unsafe { c8[k].assume_init() };
+                            c8[k].write([t[0], t[1], t[2], 255]);
+                        }
+                        if rest {
+                            put(k, &ctx.shade_with(x, py, id, Some([0.0; 3])));
+                        }
+                        continue;
                     }
-                    continue;
+                    let smp = ctx.shade_with(x, py, id, None);
+                    c8[k].write(smp.color.map(quantise));
+                    put(k, &smp);
                 }
-                let smp = ctx.shade_with(x, py, id, None);
-                c8[x].write(smp.color.map(quantise));
-                put(x, &smp);
             }
             return;
         }
-        if s == 1 {
-            for x in 0..w {
-                let smp = match ctx.hit(ids, x, py) {
-                    Some(id) => ctx.shade_with(x, py, id, plane.and_then(|p| p.color(x, py))),
-                    None => empty,
-                };
-                if let Some(c) = c.as_mut() {
-                    c[x].write(smp.color);
-                }
-                if let Some(c8) = c8.as_mut() {
-                    c8[x].write(smp.color.map(quantise));
-                }
-                put(x, &smp);
+        for (k, &id) in hits.iter().enumerate() {
+            let x = x0 + k;
+            let smp = if id == u32::MAX { empty } else { ctx.shade_with(x, py, id, plane.and_then(|p| p.color(x, py))) };
+            if let Some(c) = c.as_mut() {
+                c[k].write(smp.color);
             }
-            return;
+            if let Some(c8) = c8.as_mut() {
+                c8[k].write(smp.color.map(quantise));
+            }
+            put(k, &smp);
         }
-        let mut acc = vec![[0.0f32; 4]; w];
-        for sy in 0..s {
-            let y = py * s + sy;
-            for x in 0..w * s {
-                let smp = match ctx.hit(ids, x, y) {
-                    Some(id) => ctx.shade(x, y, id),
-                    None => empty,
-                };
-                let px = x / s;
-                for (a, v) in acc[px].iter_mut().zip(smp.color) {
-                    *a += v;
+    };
+    match hits {
+        Hits::Lattice { verts_cam, near, isa } => {
+            let Layout::Lattice(l) = &grid.layout else { unreachable!("lattice hits come from a lattice") };
+            debug_assert!(s == 1, "lattice visibility is shaded in place with one sample per pixel");
+            super::lattice::visibility(l, grid.model, verts_cam, setups, near, isa, |t| {
+                for j in 0..t.h {
+                    span(t.y0 + j, t.x0, &t.id[j * LATTICE_TILE..j * LATTICE_TILE + t.w]);
                 }
-                if sy == s / 2 && x % s == s / 2 {
-                    put(px, &smp);
+            });
+        }
+        Hits::Ids(ids) if s == 1 => (0..h).into_par_iter().for_each(|py| match &ctx.samples {
+            Samples::Lattice(_) => span(py, 0, &ids[py * w..(py + 1) * w]),
+            Samples::Binned(b) => {
+                let row: Vec<u32> =
+                    b.pos[py * w..(py + 1) * w].iter().map(|&p| if p == u32::MAX { u32::MAX } else { ids[p as usize] }).collect();
+                span(py, 0, &row);
+            }
+        }),
+        Hits::Ids(ids) => (0..h).into_par_iter().for_each(|py| {
+            // SAFETY: row py alone writes entries py * w .. (py + 1) * w of each buffer, all of
+            // them (of the buffers allocated).
+            let c = unsafe { span_if(&pc, color32, py * w, w) };
+            let (mut d, mut i) = unsafe { (span_if(&pd, want.depth, py * w, w), span_if(&pi, want.ids, py * w, w)) };
+            let (mut nr, mut kr) = unsafe { (span_if(&pn, want.normals, py * w, w), span_if(&pk, want.keys, py * w, w)) };
+            let mut acc = vec![[0.0f32; 4]; w];
+            for sy in 0..s {
+                let y = py * s + sy;
+                for x in 0..w * s {
+                    let smp = match ctx.hit(ids, x, y) {
+                        Some(id) => ctx.shade(x, y, id),
+                        None => empty,
+                    };
+                    let px = x / s;
+                    for (a, v) in acc[px].iter_mut().zip(smp.color) {
+                        *a += v;
+                    }
+                    if sy == s / 2 && x % s == s / 2 {
+                        if let Some(d) = d.as_mut() {
+                            d[px].write(smp.depth);
+                        }
+                        if let Some(i) = i.as_mut() {
+                            i[px].write(smp.id);
+                        }
+                        if let Some(nr) = nr.as_mut() {
+                            nr[px].write(smp.normal);
+                        }
+                        if let Some(kr) = kr.as_mut() {
+                            kr[px].write(smp.key);
+                        }
+                    }
                 }
             }
-        }
-        let inv = 1.0 / (s * s) as f32;
-        if let Some(c) = c.as_mut() {
-            for (o, a) in c.iter_mut().zip(&acc) {
-                o.write(a.map(|v| v * inv));
+            let inv = 1.0 / (s * s) as f32;
+            if let Some(c) = c {
+                for (o, a) in c.iter_mut().zip(&acc) {
+                    o.write(a.map(|v| v * inv));
+                }
             }
-        }
-    });
-    // SAFETY: the rows above wrote every entry of each buffer allocated.
+        }),
+    }
+    // SAFETY: the spans and rows above wrote every entry of each buffer allocated.
     unsafe {
         color.set_len(only(color32));
         rgba8.set_len(only(color8));
@@ -514,11 +587,15 @@ pub(crate) fn shade(
     Frame { width: w, height: h, color, rgba8, depth, ids: idsv, normals, keys }
 }
 
-/// Row `y` of `w` entries of a buffer, if it is allocated (`on`).
+/// Pixels whose plane validity is computed at once (a lattice tile's row).
+const VALID_CHUNK: usize = LATTICE_TILE;
+
+/// Entries `start .. start + len` of a buffer, if it is allocated (`on`).
 ///
 /// # Safety
-/// As [`row_of`], when `on`.
+/// When `on`, the buffer holds at least start + len entries and no one else uses these
+/// meanwhile.
 #[allow(clippy::mut_from_ref)]
-unsafe fn row_if<T>(p: &SharedMut<MaybeUninit<T>>, on: bool, y: usize, w: usize) -> Option<&mut [MaybeUninit<T>]> {
-    on.then(|| row_of(p, y, w))
+unsafe fn span_if<T>(p: &SharedMut<MaybeUninit<T>>, on: bool, start: usize, len: usize) -> Option<&mut [MaybeUninit<T>]> {
+    on.then(|| std::slice::from_raw_parts_mut(p.get().add(start), len))
 }

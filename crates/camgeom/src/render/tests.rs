@@ -292,8 +292,8 @@ fn panorama_sees_behind_the_camera() {
     let cam = Panorama { pose: Rigid3::identity() };
     // A box behind the camera (z < 0) and one in front.
     let mut scene = Scene::default();
-    scene.meshes.push(scenes::box_mesh([0.0, 0.0, -3.0], [1.0, 1.0, 1.0]).unwrap());
-    scene.meshes.push(scenes::box_mesh([0.0, 0.0, 3.0], [1.0, 1.0, 1.0]).unwrap());
+    scene.meshes.push(std::sync::Arc::new(scenes::box_mesh([0.0, 0.0, -3.0], [1.0, 1.0, 1.0]).unwrap()));
+    scene.meshes.push(std::sync::Arc::new(scenes::box_mesh([0.0, 0.0, 3.0], [1.0, 1.0, 1.0]).unwrap()));
     let out = render(&scene, &cam, W, H, &flat()).unwrap();
     // Centre column: the front box; the seam columns (longitude +-180): the back box.
     let c = (H / 2) * W + W / 2;
@@ -465,13 +465,13 @@ fn fly_through_follows_the_path_and_looks_ahead() {
 /// a box on a finely cut ground plane.
 fn busy_scene() -> Scene {
     let mut scene = Scene::default();
-    scene.meshes.push(scenes::sphere([0.0, 0.0, 0.0], 1.0, 40, 60).unwrap());
-    scene.meshes.push(scenes::box_mesh([1.2, 0.4, 1.0], [1.0, 1.6, 0.8]).unwrap());
+    scene.meshes.push(std::sync::Arc::new(scenes::sphere([0.0, 0.0, 0.0], 1.0, 40, 60).unwrap()));
+    scene.meshes.push(std::sync::Arc::new(scenes::box_mesh([1.2, 0.4, 1.0], [1.0, 1.6, 0.8]).unwrap()));
     let mut ground = grid_mesh(60, 4.0);
     for v in &mut ground.vertices {
         v[2] = 1.5 + 0.05 * (3.0 * v[0]).sin();
     }
-    scene.meshes.push(ground);
+    scene.meshes.push(std::sync::Arc::new(ground));
     scene
 }
 
@@ -662,7 +662,9 @@ fn a_textured_plane_through_its_homography_equals_the_per_sample_shading() {
         let r = Renderer::new(&cam, W, H, flat()).unwrap();
         let one = Scene::from_mesh(plane.clone());
         let mut two = one.clone();
-        two.meshes.push(Mesh::new(vec![[0.0, 0.0, -500.0], [0.1, 0.0, -500.0], [0.0, 0.1, -500.0]], vec![[0, 1, 2]]).unwrap());
+        two.meshes.push(std::sync::Arc::new(
+            Mesh::new(vec![[0.0, 0.0, -500.0], [0.1, 0.0, -500.0], [0.0, 0.1, -500.0]], vec![[0, 1, 2]]).unwrap(),
+        ));
         // The plane path is taken for the plane alone.
         let pose = cam.cam_from_world();
         let setups: Vec<_> = plane
