@@ -155,7 +155,9 @@ class _Outcome:
     reason: str | None = None
 
 
-def _detect_one(path: Path, pattern_size: tuple[int, int], pattern: str, max_pixels: int | None, overlay_dir: Path | None, charuco: dict | None = None) -> _Outcome:
+def _detect_one(
+    path: Path, pattern_size: tuple[int, int], pattern: str, max_pixels: int | None, overlay_dir: Path | None, charuco: dict | None = None
+) -> _Outcome:
     out = _Outcome(path.name)
     try:
         img = _read_gray(path, max_pixels)
