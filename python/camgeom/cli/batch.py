@@ -11,6 +11,7 @@ from typing import Any
 from .._files import check_output_folder, write_text
 from ..errors import InvalidArgumentError
 from ._args import POSITIVE, SEED, THREADS, add_max_image_pixels, integer, pair, real
+from .undistort import add_undistort_options
 
 
 def _where(p: argparse.ArgumentParser) -> None:
@@ -44,12 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "cameras.txt) onto one ideal pinhole camera (its K is printed; '--keep all' keeps every source pixel, "
         "'--keep valid' only pixels that have a source) and write it to OUTDIR under the same name.",
     )
-    u.add_argument("images", nargs="+", metavar="IMAGE", help="input images (PNG, TIFF, JPEG...), all of one size")
-    u.add_argument("--camera", required=True, metavar="CAMERA_FILE", help="camera file (.json, .yaml, .txt)")
-    u.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output directory (created)")
-    u.add_argument("--keep", choices=["all", "valid"], default="all", help="which pixels to keep (default: all)")
-    u.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
-    u.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
+    add_undistort_options(u, "input images (PNG, TIFF, JPEG...), all of one size")
     _where(u)
     u.set_defaults(func=run_undistort)
     b = jobs.add_parser(

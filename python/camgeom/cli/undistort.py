@@ -11,6 +11,16 @@ from ..errors import InvalidArgumentError
 from ._args import add_max_image_pixels, pair, real
 
 
+def add_undistort_options(p: argparse.ArgumentParser, images_help: str) -> None:
+    """The images, camera, output folder and view options of ``undistort`` (and ``batch undistort``)."""
+    p.add_argument("images", nargs="+", metavar="IMAGE", help=images_help)
+    p.add_argument("--camera", required=True, metavar="CAMERA_FILE", help="camera file (.json, .yaml, .txt)")
+    p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output directory (created)")
+    p.add_argument("--keep", choices=["all", "valid"], default="all", help="which pixels to keep (default: all)")
+    p.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
+    p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
+
+
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
         "undistort",
@@ -21,12 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "camera (no lens), whose K is printed: '--keep all' keeps every source pixel (pixels with no "
         "source are black), '--keep valid' keeps only pixels that have a source.",
     )
-    p.add_argument("images", nargs="+", metavar="IMAGE", help="input images (PNG, TIFF, JPEG...)")
-    p.add_argument("--camera", required=True, metavar="CAMERA_FILE", help="camera file (.json, .yaml, .txt)")
-    p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output directory (created)")
-    p.add_argument("--keep", choices=["all", "valid"], default="all", help="which pixels to keep (default: all)")
-    p.add_argument("--size", type=pair("output size"), metavar="WxH", help="output size (default: the input's)")
-    p.add_argument("--interpolation", choices=["nearest", "bilinear", "bicubic"], default="bilinear")
+    add_undistort_options(p, "input images (PNG, TIFF, JPEG...)")
     p.add_argument(
         "--view",
         choices=["pinhole", "lonlat", "cylindrical"],
