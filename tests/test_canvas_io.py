@@ -98,3 +98,15 @@ def test_integer_reduction_equals_the_float_definition(rng, dtype, channels):
         block[:8, :8, -1] = 0
     got = reduce2(block, channels in (2, 4))
     np.testing.assert_array_equal(got, reduce2_float(block, channels in (2, 4)))
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+@pytest.mark.parametrize("channels", [2, 4])
+def test_a_block_of_one_alpha_reduces_as_the_float_definition(rng, dtype, channels):
+    # one alpha over the whole block takes the plain mean (and all zeros for alpha 0): the same
+    # bits as the weighted definition, for full, partial and zero coverage
+    top = np.iinfo(dtype).max
+    block = rng.integers(0, top + 1, (64, 62, channels)).astype(dtype)
+    for a in (top, top // 3, 1, 0):
+        block[..., -1] = a
+        np.testing.assert_array_equal(reduce2(block, True), reduce2_float(block, True))

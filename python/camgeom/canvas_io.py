@@ -8,8 +8,9 @@ over the opaque pixels only). Nothing holds the whole canvas in memory: the full
 computed chunk by chunk, each reduced level is computed from the level before as stored.
 
 - Zarr (``.zarr``): a v3 group; arrays ``"0"`` (full resolution), ``"1"``, ... chunked
-  (chunk x chunk [x C]); the group's attributes hold OME-NGFF-style ``multiscales`` metadata (axes
-  y, x[, c]; a scale per level), which napari, neuroglancer and zarr readers understand.
+  (chunk x chunk [x C]), Zstandard-compressed (level 1); the group's attributes hold
+  OME-NGFF-style ``multiscales`` metadata (axes y, x[, c]; a scale per level), which napari,
+  neuroglancer and zarr readers understand.
 - TIFF (``.tif``, ``.tiff``): BigTIFF, tiled (512 x 512), deflate-compressed, the reduced
   levels as further pages marked reduced-resolution (NewSubfileType 1) after the full
   resolution: the layout GDAL and QGIS read as a cloud-optimised GeoTIFF's overviews.
@@ -49,16 +50,34 @@ def reduce2(block: np.ndarray, has_alpha: bool) -> np.ndarray:
     """A 2 x 2 block mean of an (H, W[, C]) array (H, W even), rounded to nearest; with alpha
     (last channel), colour is averaged over the opaque weight of each block.
 
-    In integers (sums of colour times alpha are below 2^19 for uint8 samples, 2^35 for uint16:
-    exact in uint32 / uint64): the mean rounded to nearest is floor((s + 2) / 4), the
-    alpha-weighted colour floor((2 num + den) / (2 den)).
+    In integers (sums of four samples are exact in uint16 for uint8 samples, below 2^10, and in
+    uint32 for uint16; sums of colour times alpha are below 2^19 for uint8 samples, 2^35 for
+    uint16: exact in uint32 / uint64):
+    the mean rounded to nearest is floor((s + 2) / 4), the alpha-weighted colour
+    floor((2 num + den) / (2 den)). Where one alpha a holds over the whole block (a mosaic's
+    coverage is full or 0: most chunks), the weighted colour floor((2 a s + 4 a) / (8 a)) is the
+    plain mean, and a block of a = 0 is all zeros: both are taken without the products.
     """
     h, w = block.shape[0] // 2, block.shape[1] // 2
     b = block[: 2 * h, : 2 * w]
+    if has_alpha:
+        alpha = b[..., -1]
+        a0 = alpha.flat[0] if alpha.size else 0
+        if alpha.size and (alpha == a0).all():
+            if a0 == 0:
+                return np.zeros((h, w) + b.shape[2:], block.dtype)
+            has_alpha = False
+    narrow = np.uint16 if block.dtype == np.uint8 else np.uint32
+    if not has_alpha:
+        s = b[0::2, 0::2].astype(narrow)
+        s += b[0::2, 1::2]
+        s += b[1::2, 0::2]
+        s += b[1::2, 1::2]
+        s += 2
+        s >>= 2
+        return s.astype(block.dtype)
     wide = np.uint32 if block.dtype == np.uint8 else np.uint64
     q = [b[dy::2, dx::2].astype(wide) for dy in (0, 1) for dx in (0, 1)]
-    if not has_alpha:
-        return ((q[0] + q[1] + q[2] + q[3] + 2) >> 2).astype(block.dtype)
     den = q[0][..., -1:] + q[1][..., -1:] + q[2][..., -1:] + q[3][..., -1:]
     num = sum(x[..., :-1] * x[..., -1:] for x in q)
     colour = np.where(den > 0, (2 * num + den) // np.maximum(2 * den, 1), 0)
@@ -90,6 +109,15 @@ def _reduce_dask(a, has_alpha: bool):
     return a.map_blocks(reduce2, has_alpha, chunks=tuple(tuple(c // 2 for c in cs) for cs in a.chunks[:2]) + a.chunks[2:], dtype=a.dtype)
 
 
+def _compressor() -> Any:
+    """Zstandard at level 1: zarr's default codec at a faster level. Measured on 2048 px RGBA
+    chunks of a textured canvas: the same size as the default level (75% of the raw bytes) in
+    half the time, which was most of a tiled mosaic's time per chunk."""
+    import zarr.codecs
+
+    return zarr.codecs.ZstdCodec(level=1)
+
+
 def write_zarr(canvas: Any, path: str | os.PathLike[str], *, chunk: int = 2048, levels: int | None = None, compute_kwargs: dict | None = None) -> int:
     """Write ``canvas`` (a Dask or numpy array) as a Zarr v3 multiscale group; returns the number
     of levels. ``compute_kwargs`` go to Dask's compute (a ``scheduler=``, say)."""
@@ -106,7 +134,7 @@ def write_zarr(canvas: Any, path: str | os.PathLike[str], *, chunk: int = 2048, 
         datasets = []
         level = a
         for k in range(n):
-            arr = root.create_array(str(k), shape=level.shape, chunks=level.chunksize, dtype=level.dtype, fill_value=0)
+            arr = root.create_array(str(k), shape=level.shape, chunks=level.chunksize, dtype=level.dtype, fill_value=0, compressors=_compressor())
             da.store(level, arr, lock=False, **(compute_kwargs or {}))
             datasets.append({"path": str(k), "coordinateTransformations": [{"type": "scale", "scale": [2.0**k, 2.0**k] + ([1.0] if a.ndim == 3 else [])}]})
             if k + 1 < n:
