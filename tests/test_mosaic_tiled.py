@@ -281,3 +281,34 @@ def test_a_canvas_beyond_the_in_memory_limit_is_planned_and_made_chunk_by_chunk(
     corner = np.asarray(tm.array[:64, :64].compute())
     # inside the image's footprint every pixel is the image's constant colour, opaque
     assert (corner[..., :3] == 7).all() and (corner[..., 3] == 255).all()
+
+
+def test_whole_decodes_are_kept_per_process_within_their_bound(tmp_path, monkeypatch):
+    from camgeom import tiled
+
+    png = tmp_path / "a.png"
+    img = np.arange(40 * 30 * 3, dtype=np.uint8).reshape(30, 40, 3)
+    camgeom.write_image(png, img)
+    first = tiled.read_source(str(png), None, (40, 30), 3, "uint8", None)
+    again = tiled.read_source(str(png), (0, 0, 5, 5), (40, 30), 3, "uint8", None)
+    np.testing.assert_array_equal(first, img)
+    assert again is first and not first.flags.writeable  # decoded once, and shared read-only
+    # the file rewritten (another size): decoded anew
+    camgeom.write_image(png, img[:20])
+    np.testing.assert_array_equal(tiled.read_source(str(png), None, (40, 20), 3, "uint8", None), img[:20])
+    # an image larger than the bound is not kept, and keeping one evicts the oldest
+    monkeypatch.setattr(tiled, "DECODED_CACHE_BYTES", img.nbytes)
+    monkeypatch.setattr(tiled, "_decoded", type(tiled._decoded)())
+    big = tmp_path / "big.png"
+    camgeom.write_image(big, np.zeros((31, 40, 3), np.uint8))
+    assert tiled.read_source(str(big), None, (40, 31), 3, "uint8", None) is not tiled.read_source(str(big), None, (40, 31), 3, "uint8", None)
+    small = [tmp_path / f"s{k}.png" for k in range(2)]
+    for k, p in enumerate(small):
+        camgeom.write_image(p, img[:15] + k)
+    a0 = tiled.read_source(str(small[0]), None, (40, 15), 3, "uint8", None)
+    a1 = tiled.read_source(str(small[1]), None, (40, 15), 3, "uint8", None)
+    assert tiled.read_source(str(small[1]), None, (40, 15), 3, "uint8", None) is a1
+    assert tiled.read_source(str(small[0]), None, (40, 15), 3, "uint8", None) is a0  # both fit
+    camgeom.write_image(big.with_name("c.png"), img[:16])
+    tiled.read_source(str(big.with_name("c.png")), None, (40, 16), 3, "uint8", None)
+    assert tiled.read_source(str(small[1]), None, (40, 15), 3, "uint8", None) is not a1  # evicted, least recent

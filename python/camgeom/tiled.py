@@ -7,14 +7,15 @@ canvas is then one task that rebuilds the plan from the images' sizes and what w
 (``camgeom.mosaic_plan_from_sizes``, no pixels), reads only the images that chunk needs
 (``MosaicPlan.sources``: those reaching what its tiles read, multi-band halo included), from
 files when they are paths (of a TIFF only the window its tiles sample: ``source_windows``,
-``read_source``; PNG and JPEG are decoded whole), and makes its pixels with the same Rust tile
-code as ``mosaic()``.
+``read_source``; PNG and JPEG are decoded whole, once per process while they stay in a bounded
+cache, ``DECODED_CACHE_BYTES``), and makes its pixels with the same Rust tile code as
+``mosaic()``.
 A chunk has the bits of the same pixels of the in-memory mosaic, whatever the chunk size; chunk
 sides that are multiples of the plan's tile size make every tile once.
 
 Memory per task: the chunk, its tiles' buffers and what it reads of the images (windows of
-TIFFs, whole PNG/JPEG files), so the canvas may exceed what ``mosaic()`` holds in memory (2^28
-pixels) up to ``MAX_CANVAS_PIXELS``. Planning reads every
+TIFFs, whole PNG/JPEG files), and per process the cache of decoded images, so the canvas may
+exceed what ``mosaic()`` holds in memory (2^28 pixels) up to ``MAX_CANVAS_PIXELS``. Planning reads every
 image only where the plan learns from pixels (gain compensation, graph-cut seams); otherwise the
 sizes are read from the files' headers.
 
@@ -25,8 +26,10 @@ Runs on Dask's threads by default, or on a cluster: ``client=`` (a ``distributed
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import os
+import threading
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Sequence, Union
 
@@ -184,11 +187,12 @@ def source_windows(
     return out
 
 
-def _tiff_window(path: str, window: Window, size: tuple[int, int], channels: int, dtype: str) -> npt.NDArray[Any] | None:
+def _tiff_window(path: str, window: Window, size: tuple[int, int], channels: int, dtype: str, out: npt.NDArray[Any] | None = None) -> npt.NDArray[Any] | None:
     """The window of a TIFF's first page, decoding only the tiles or strips crossing it
     (tifffile's reader and codecs, without its Zarr store, whose per-call cost is most of a
     small window's read), or None where the file's layout is one ``read_image`` decodes
-    differently (palette, planar samples, extra samples, another orientation...)."""
+    differently (palette, planar samples, extra samples, another orientation...). Decoded into
+    ``out`` (zeros of the window's (h, w, channels)) if given, else into a new array."""
     try:
         import tifffile
     except ImportError:
@@ -221,7 +225,7 @@ def _tiff_window(path: str, window: Window, size: tuple[int, int], channels: int
                 wanted = list(range(y0 // rows, -(-y1 // rows)))
             if len(page.dataoffsets) != int(np.prod(page.chunked)) or (wanted and wanted[-1] >= len(page.dataoffsets)):
                 return None
-            block = np.zeros((y1 - y0, x1 - x0, channels), np.dtype(dtype))
+            block = out if out is not None else np.zeros((y1 - y0, x1 - x0, channels), np.dtype(dtype))
             decode = page.decode
             offsets = [page.dataoffsets[i] for i in wanted]
             counts = [page.databytecounts[i] for i in wanted]
@@ -239,24 +243,61 @@ def _tiff_window(path: str, window: Window, size: tuple[int, int], channels: int
     return block if channels > 1 else block[..., 0]
 
 
+#: Bytes of whole decoded images (PNG, JPEG, and any file read whole) a process keeps for the
+#: chunks that follow: a 20 MP image reaches about six 2048 px chunks, each of which would
+#: decode it again (measured on a loaded machine: 4-4.5 s for a textured 20 MP PNG, 7-8 s for
+#: its JPEG, against about 1 s for a whole chunk). The least recently used go first; a larger
+#: image is not kept.
+DECODED_CACHE_BYTES = 256 << 20
+
+_decoded: collections.OrderedDict[tuple[Any, ...], npt.NDArray[Any]] = collections.OrderedDict()
+_decoded_lock = threading.Lock()
+
+
+def _read_whole(path: str, max_pixels: int | None) -> npt.NDArray[Any]:
+    """``read_image(path)``, from the process's cache of decoded images when the same file
+    (path, size and modification time) was decoded before; read-only, as it is shared."""
+    from .imageio import read_image
+
+    try:
+        st = os.stat(path)
+    except OSError:
+        return read_image(path, max_pixels=max_pixels)  # its error names the file
+    key = (os.path.abspath(path), st.st_size, st.st_mtime_ns, st.st_ino, max_pixels)
+    with _decoded_lock:
+        hit = _decoded.get(key)
+        if hit is not None:
+            _decoded.move_to_end(key)
+            return hit
+    a = read_image(path, max_pixels=max_pixels)
+    a.flags.writeable = False
+    if a.nbytes <= DECODED_CACHE_BYTES:
+        with _decoded_lock:
+            _decoded[key] = a
+            held = sum(v.nbytes for v in _decoded.values())
+            while held > DECODED_CACHE_BYTES:
+                held -= _decoded.popitem(last=False)[1].nbytes
+    return a
+
+
 def read_source(path: str, window: Window | None, size: tuple[int, int], channels: int, dtype: str, max_pixels: int | None) -> npt.NDArray[Any]:
     """An image file as a chunk needs it. With a ``window`` and a plainly laid out TIFF, only the
-    window is read and decoded, into a zero-filled full-size array whose other pages are never
-    touched (the render samples only inside the window): its memory is the window's. Any other
-    file (PNG and JPEG must be decoded whole) is read whole by ``read_image``."""
-    from .imageio import DEFAULT_MAX_IMAGE_PIXELS, read_image
+    window is read and decoded, straight into a zero-filled full-size array whose other pages
+    are never touched (the render samples only inside the window): its memory and its cost are
+    the window's. Any other file (PNG and JPEG must be decoded whole) is read whole by
+    ``read_image``, once per process while it stays among the last ``DECODED_CACHE_BYTES`` of
+    such images (then read-only)."""
+    from .imageio import DEFAULT_MAX_IMAGE_PIXELS
 
     # An image over the decompression-bomb limit goes to read_image, which refuses it by name.
     small = size[0] * size[1] <= (max_pixels if max_pixels is not None else DEFAULT_MAX_IMAGE_PIXELS)
     if window is not None and small and path.lower().endswith((".tif", ".tiff")):
-        block = _tiff_window(path, window, size, channels, dtype)
-        if block is not None:
-            w, h = size
-            full = np.zeros((h, w) + (() if channels == 1 else (channels,)), dtype)
-            x0, y0, x1, y1 = window
-            full[y0:y1, x0:x1] = block
-            return full
-    return read_image(path, max_pixels=max_pixels)
+        w, h = size
+        x0, y0, x1, y1 = window
+        full = np.zeros((h, w, channels), dtype)
+        if _tiff_window(path, window, size, channels, dtype, out=full[y0:y1, x0:x1]) is not None:
+            return full if channels > 1 else full[..., 0]
+    return _read_whole(path, max_pixels)
 
 
 @dataclass
