@@ -1,14 +1,17 @@
 """A gigapixel planar mosaic on Dask: 64 synthetic 20-megapixel tiles (5472 x 3648, an 8 x 8 grid
 overlapping by 10%, each with a slight perspective) with known homographies onto a canvas of
 about 39400 x 26300 pixels (1.04 GP), made by camgeom.tiled on a LocalCluster of 2 worker
-processes with a 2 GB memory limit each and written to Zarr.
+processes with a 2 GB memory limit each and written to Zarr. The workers are single-threaded
+(one Dask thread, RAYON_NUM_THREADS=1), so that one worker uses one core.
 
 The tiles are generated at the start (four seeded textures, each tile one of them shifted by
 its own offset, written as uncompressed TIFF to a temporary folder next to the output, removed at the end; nothing is
 stored in the repository) and read by the workers chunk by chunk. Reported: wall time,
-throughput (canvas megapixels per second), peak resident memory per worker (VmHWM), and the
-same job on 1 worker for the parallel efficiency (``--workers 2`` alone skips it). Progress
-(tiles written, canvas chunks stored, elapsed time) goes to stderr once a minute. Long (tens of
+throughput (canvas megapixels per second), peak resident memory per worker (VmHWM), the
+workers' CPU time (summed), the machine's load average over the run (sampled once a minute),
+and the same job on 1 worker for the parallel efficiency by wall time and by CPU time
+(``--workers 2`` alone skips it). Progress (tiles written, canvas chunks stored, elapsed time,
+load) goes to stderr once a minute. Long (tens of
 minutes to hours on a loaded machine) and needs ~4 GB of temporary disk (``--work DIR``): it is
 not part of the test suite.
 
@@ -18,6 +21,7 @@ not part of the test suite.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 import tempfile
@@ -28,7 +32,7 @@ from pathlib import Path
 import camgeom
 import numpy as np
 from _timing import emit
-from bench_scale import texture
+from bench_scale import cpu_seconds, texture
 from camgeom.tiled import tiled_mosaic
 
 W, H = 5472, 3648
@@ -66,32 +70,41 @@ def log(msg: str) -> None:
     sys.stderr.flush()
 
 
-def _watch(out: Path, total: int, t0: float, stop: threading.Event) -> None:
-    """Log the full-resolution chunks stored so far (files of the Zarr array "0") once a minute."""
+def _watch(out: Path, total: int, t0: float, stop: threading.Event, loads: list[float]) -> None:
+    """Log the full-resolution chunks stored so far (files of the Zarr array "0") and the load
+    average once a minute (appended to ``loads``)."""
     while not stop.wait(60):
         stored = [p for p in out.parent.glob(f".{out.name}.*/0/c/**/*") if p.is_file()]
-        log(f"{len(stored)} of {total} full-resolution chunks stored, {time.perf_counter() - t0:.0f} s")
+        loads.append(os.getloadavg()[0])
+        log(f"{len(stored)} of {total} full-resolution chunks stored, {time.perf_counter() - t0:.0f} s, load {loads[-1]:.1f}")
 
 
-def run(paths: list[str], hs: list[np.ndarray], workers: int, out: Path, blend: str) -> tuple[float, list[int], int]:
+def run(paths: list[str], hs: list[np.ndarray], workers: int, out: Path, blend: str) -> tuple[float, list[int], int, float, list[float]]:
+    """Wall time, peak memory per worker, canvas pixels, the workers' CPU time, load samples."""
     from distributed import Client, LocalCluster
 
+    os.environ["RAYON_NUM_THREADS"] = "1"  # inherited by the workers started below
     with LocalCluster(n_workers=workers, threads_per_worker=1, memory_limit="2GB", dashboard_address=None) as cluster, Client(cluster) as c:
         tm = tiled_mosaic(paths, hs, chunk=2048, blend=blend)
         log(f"{workers} worker(s): canvas {tm.plan.size[0]} x {tm.plan.size[1]}, {len(tm.sources)} chunks")
         stop = threading.Event()
+        loads = [os.getloadavg()[0]]
+        cpu0 = sum(c.run(cpu_seconds).values())
         t0 = time.perf_counter()
-        watcher = threading.Thread(target=_watch, args=(out, len(tm.sources), t0, stop), daemon=True)
+        watcher = threading.Thread(target=_watch, args=(out, len(tm.sources), t0, stop, loads), daemon=True)
         watcher.start()
         try:
             tm.write(out, client=c)
         finally:
             stop.set()
         seconds = time.perf_counter() - t0
+        cpu = sum(c.run(cpu_seconds).values()) - cpu0
+        loads.append(os.getloadavg()[0])
         peaks = list(c.run(peak_rss).values())
-        log(f"{workers} worker(s): {seconds:.0f} s, peaks per worker {[f'{p / 1e9:.2f} GB' for p in peaks]}")
+        log(f"{workers} worker(s): {seconds:.0f} s, CPU {cpu:.0f} s, peaks per worker {[f'{p / 1e9:.2f} GB' for p in peaks]}, load {loads}")
+    del os.environ["RAYON_NUM_THREADS"]
     w, h = tm.plan.size
-    return seconds, peaks, w * h
+    return seconds, peaks, w * h, cpu, loads
 
 
 def main() -> None:
@@ -123,12 +136,15 @@ def main() -> None:
         lines = [
             "### gigapixel mosaic on Dask (LocalCluster, 2 GB per worker)",
             "",
-            "| canvas | tiles | blend | workers | seconds | MP/s | peak per worker (GB) | parallel efficiency |",
-            "|---|---|---|---|---|---|---|---|",
+            "| canvas | tiles | blend | workers | seconds | MP/s | workers' CPU s | peak per worker (GB) | load | efficiency (wall / CPU) |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
-        for workers, (t, peaks, _) in sorted(runs.items()):
-            eff = f"{runs[1][0] / (workers * t):.2f}" if 1 in runs and workers > 1 else ""
-            lines.append(f"| {mp / 1e3:.2f} GP | {n * n} x 20 MP | {args.blend} | {workers} | {t:.0f} | {mp / t:.2f} | {max(peaks) / 1e9:.2f} | {eff} |")
+        for workers, (t, peaks, _, cpu, loads) in sorted(runs.items()):
+            eff = f"{runs[1][0] / (workers * t):.2f} / {runs[1][3] / cpu:.2f}" if 1 in runs and workers > 1 else ""
+            load = f"{min(loads):.1f}-{max(loads):.1f}"
+            lines.append(
+                f"| {mp / 1e3:.2f} GP | {n * n} x 20 MP | {args.blend} | {workers} | {t:.0f} | {mp / t:.2f} | {cpu:.0f} | {max(peaks) / 1e9:.2f} | {load} | {eff} |"
+            )
         emit("\n".join(lines), args.out)
     finally:
         shutil.rmtree(work, ignore_errors=True)
