@@ -15,9 +15,9 @@ sides that are multiples of the plan's tile size make every tile once.
 
 Memory per task: the chunk, its tiles' buffers and what it reads of the images (windows of
 TIFFs, whole PNG/JPEG files), and per process the cache of decoded images, so the canvas may
-exceed what ``mosaic()`` holds in memory (2^28 pixels) up to ``MAX_CANVAS_PIXELS``. Planning reads every
-image only where the plan learns from pixels (gain compensation, graph-cut seams); otherwise the
-sizes are read from the files' headers.
+exceed what ``mosaic()`` holds in memory (2^28 pixels) up to ``MAX_CANVAS_PIXELS``. Planning
+reads every image only where the plan learns from pixels (gain compensation, graph-cut seams);
+otherwise the sizes are read from the files' headers.
 
 Runs on Dask's threads by default, or on a cluster: ``client=`` (a ``distributed.Client``),
 ``scheduler=`` (an address, ``tcp://host:8786``) or ``workers=N`` (a LocalCluster), as
