@@ -260,3 +260,48 @@ def test_exact_synthetic_views_are_recovered():
     np.testing.assert_allclose(c.K, K, atol=1e-6)
     np.testing.assert_allclose(c.dist, dist, atol=1e-9)
     assert c.rms < 1e-7
+
+
+def test_views_that_do_not_determine_a_model_name_its_parameters(bouguet):
+    obj, img, good = bouguet
+    assert good.undetermined == []
+    # Bouguet's views span 40 degrees: the rational model's denominator (k4..k6) trades off
+    # against its numerator there; the fit is returned, its undetermined parameters named.
+    c = camgeom.calibrate_planar(obj, img, (640, 480), model="FULL_OPENCV")
+    assert {"k1", "k4"} <= set(c.undetermined), c.undetermined
+    # rms is what the views allow either way: the camera still fits them (0.12 px corners)
+    assert c.rms < good.rms
+    held = camgeom.calibrate_planar(obj, img, (640, 480), model="FULL_OPENCV", fixed=["k4", "k5", "k6"])
+    assert held.undetermined == []
+
+
+def test_map_projections_hold_the_principal_point_coordinate_a_turn_cannot_tell():
+    obj, img = bouguet_corners()
+    # a shift of cx in a lon-lat (or cylindrical) image is a turn of the camera about its Y axis,
+    # of cy in a lat-lon one about X: held at the image centre without being asked
+    for model, held, free in [("LONLAT", "cx", "cy"), ("CYLINDRICAL", "cx", "cy"), ("LATLON", "cy", "cx")]:
+        c = camgeom.calibrate_planar(obj, img, (640, 480), model=model)
+        assert held in c.fixed and free not in c.fixed, (model, c.fixed)
+        assert c.camera.parameters()[held] == {"cx": 319.5, "cy": 239.5}[held]
+        assert c.std[held] == 0.0 and c.std[free] < 5.0, (model, c.std)
+
+
+def test_cli_warns_of_undetermined_parameters(tmp_path):
+    from camgeom.cli import main
+
+    obj, img = bouguet_corners()
+    rows = ["image,index,x_px,y_px,X_mm,Y_mm,Z_mm"]
+    for v, (o, p) in enumerate(zip(obj, img)):
+        rows += [f"{v + 1},{i}," + ",".join(repr(float(x)) for x in (*p[i], *o[i])) for i in range(len(o))]
+    csv = tmp_path / "corners.csv"
+    csv.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "out"
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        rc = main(["calibrate", "--corners", str(csv), "--image-size", "640x480", "-o", str(out), "--model", "FULL_OPENCV", "-q"])
+    assert rc == 0, err.getvalue()
+    assert "do not tell apart" in err.getvalue() and "k4" in err.getvalue()
+    assert "not determined by these views" in (out / "report.md").read_text()

@@ -76,7 +76,7 @@ def test_cli_calibrates_from_corners(tmp_path, capsys):
     assert rc == 0
     captured = capsys.readouterr()
     assert "fx 657.46290" in captured.out and "rms 0.16395" in captured.out
-    assert "calibrating [" in captured.err  # the progress bar
+    assert "calibrating iteration" in captured.err  # the progress line
     assert (out / "camera.yaml").exists() and (out / "report.md").exists()
 
 

@@ -259,6 +259,14 @@ def _markdown(cal, files: dict[str, Path], view_names: Sequence[str] | None = No
         f"- RMS error: {cal.rms:.5f} px; pixel error (std x, y): [{cal.pixel_error_std[0]:.5f}, {cal.pixel_error_std[1]:.5f}] px; sigma {cal.sigma:.5f} px",
         f"- outlier views: {', '.join(names[i] for i in np.flatnonzero(cal.view_outliers)) or 'none'}; outlier corners: "
         f"{int(sum(np.count_nonzero(o) for o in cal.corner_outliers))} (threshold {cal.corner_threshold:.3f} px)",
+        *(
+            [
+                f"- **not determined by these views:** {', '.join(cal.undetermined)} (their values trade off against each other; "
+                "the camera still projects the views' field, but hold some of them, `--fix`, for meaningful values)",
+            ]
+            if cal.undetermined
+            else []
+        ),
         "",
         "| parameter | value | +- 3 std | |",
         "|---|---|---|---|",

@@ -88,6 +88,9 @@ pub struct PlanarCalibration {
     corners_used: Py<PyAny>,
     /// Levenberg-Marquardt iterations used.
     iterations: usize,
+    /// Intrinsic parameters the views do not tell apart (values not meaningful, though the camera
+    /// projects the views' field well; hold some with ``fixed``): empty normally.
+    undetermined: Vec<String>,
     /// (width, height) in pixels.
     image_size: (usize, usize),
 }
@@ -112,9 +115,13 @@ impl PlanarCalibration {
 /// e.g. mm; translations come out in it). image_points_per_view: the matching (N_v, 2) pixels,
 /// (0, 0) = centre of the top-left pixel. image_size: (width, height). model: a name of
 /// ``Camera.models()`` (default OPENCV5, OpenCV's k1, k2, p1, p2, k3). fix_aspect_ratio holds
-/// fx = fy; fix_principal_point holds (cx, cy) at ((w-1)/2, (h-1)/2); fix_skew holds the skew at 0;
-/// fixed: lens coefficients held at their start, by the model's names (default: k3 for OPENCV5,
-/// none otherwise). reject_outliers: drop the outlier corners, then views, and refit.
+/// fx = fy; fix_principal_point holds (cx, cy) at ((w-1)/2, (h-1)/2) (LONLAT and CYLINDRICAL
+/// always hold cx there, LATLON cy: a shift of it is a turn of the camera, which no views tell
+/// from the poses); fix_skew holds the skew at 0; fixed: lens coefficients held at their start,
+/// by the model's names (default: k3 for OPENCV5, none otherwise). max_iterations: of
+/// Levenberg-Marquardt (default 500). reject_outliers: drop the outlier corners, then views, and
+/// refit. Parameters the views do not tell apart are named in ``undetermined`` (and raise
+/// DegenerateGeometryError, naming them, where the fit is singular).
 /// progress(iteration, rms) is called after each accepted step; an exception raised by it stops
 /// the calibration and is re-raised. Returns a PlanarCalibration. Raises InvalidArgumentError,
 /// NotEnoughPointsError, DegenerateGeometryError or NotConvergedError.
@@ -225,6 +232,7 @@ fn calibrate_planar(
         views_used: mask1(py, c.views_used.clone()).into_any().unbind(),
         corners_used: used.into_any().unbind(),
         iterations: c.iterations,
+        undetermined: c.undetermined.iter().map(|s| s.to_string()).collect(),
         image_size,
     })
 }

@@ -57,12 +57,16 @@ def read_corners_csv(path: str | Path) -> tuple[list[str], list[np.ndarray], lis
 class ProgressBar:
     """A one-line text bar on stderr: Levenberg-Marquardt iteration and RMS error."""
 
-    def __init__(self, total: int, stream=None, width: int = 30):
+    def __init__(self, total: int | None, stream=None, width: int = 30):
         self.total, self.stream, self.width = total, stream or sys.stderr, width
 
     def __call__(self, iteration: int, rms: float) -> None:
-        done = int(self.width * min(iteration, self.total) / self.total)
-        self.stream.write(f"\rcalibrating [{'#' * done}{'.' * (self.width - done)}] iteration {iteration:3d}  rms {rms:.5f} px")
+        # Without a limit given, no bar: the iterations needed are not known in advance.
+        bar = ""
+        if self.total:
+            done = int(self.width * min(iteration, self.total) / self.total)
+            bar = f"[{'#' * done}{'.' * (self.width - done)}] "
+        self.stream.write(f"\rcalibrating {bar}iteration {iteration:3d}  rms {rms:.5f} px")
         self.stream.flush()
 
     def close(self) -> None:
@@ -119,6 +123,12 @@ def _run(args: argparse.Namespace) -> int:
     values = cal.camera.parameters()
     shown = ", ".join(f"{n} {values[n]:.5f} +- {3 * cal.std[n]:.5f}" for n in cal.parameter_names[:4] if n in values)
     print(f"{len(views)} views, {cal.model}: {shown} (3 std); rms {cal.rms:.5f} px")
+    if cal.undetermined:
+        print(
+            f"warning: these views do not tell apart {', '.join(cal.undetermined)}: their values are not meaningful "
+            "(the camera still projects the views' field); hold some with --fix",
+            file=sys.stderr,
+        )
     rejected = [views[i] for i in np.flatnonzero(~cal.views_used)]
     if rejected:
         print(f"rejected views (outliers, refitted without them): {', '.join(rejected)}")
@@ -218,6 +228,6 @@ def register(sub) -> None:
     p.add_argument("--fix-tangential", action="store_true", help="hold p1 = p2 = 0")
     p.add_argument("--estimate-skew", action="store_true", help="estimate the skew (held at 0 by default)")
     p.add_argument("--estimate-k3", action="store_true", help="estimate k3 (held at 0 by default)")
-    p.add_argument("--max-iterations", type=ITERATIONS, default=100)
+    p.add_argument("--max-iterations", type=ITERATIONS, help="Levenberg-Marquardt iterations at most (default: calibrate_planar's)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)

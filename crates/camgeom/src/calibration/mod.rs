@@ -70,7 +70,10 @@ impl Default for PlanarOptions {
             fix_principal_point: false,
             fix_skew: true,
             fixed: None,
-            lm: LmOptions::default(),
+            // Lenses of 8 to 14 coefficients crawl along nearly flat valleys to the exact optimum
+            // (thin prism and tilt terms on Bouguet's views need 80 to 150 iterations), each
+            // iteration costs a millisecond: room for them.
+            lm: LmOptions { max_iterations: 500, ..LmOptions::default() },
             corner_outlier_sigmas: 5.0,
             view_outlier_ratio: 2.0,
             reject_outliers: false,
@@ -98,6 +101,14 @@ impl PlanarOptions {
         Ok(list)
     }
 
+    /// Whether c_x, c_y are held at the image centre: by `fix_principal_point`, or because a shift
+    /// of one is exactly a turn of the camera for the model's lens (the longitude of a lon-lat or
+    /// cylindrical image), which no set of views can tell from the poses.
+    pub fn holds_principal_point(&self) -> [bool; 2] {
+        let turn = self.model.lens_kind().shift_is_turn();
+        [self.fix_principal_point || turn[0], self.fix_principal_point || turn[1]]
+    }
+
     /// Every intrinsic parameter held fixed, by name, in the layout's order.
     pub fn fixed_names(&self) -> Result<Vec<&'static str>> {
         let layout = Layout::new(self.model)?;
@@ -109,7 +120,7 @@ impl PlanarOptions {
             .filter(|(i, n)| {
                 let map = *i < layout.n_map;
                 (map && self.fix_aspect_ratio && layout.n_map == 4 && *n == "fy")
-                    || (map && self.fix_principal_point && (*n == "cx" || *n == "cy"))
+                    || (map && self.holds_principal_point()[usize::from(*n == "cy")] && (*n == "cx" || *n == "cy"))
                     || (*i == layout.skew() && self.fix_skew)
                     || (*i > layout.skew() && coefs.iter().any(|c| c == n))
             })
@@ -152,6 +163,9 @@ pub struct Calibration {
     pub corners_used: Vec<Vec<bool>>,
     /// Levenberg-Marquardt iterations used (all refits together).
     pub iterations: usize,
+    /// Intrinsic parameters the views do not tell apart (their values are not meaningful, though
+    /// the camera projects the views' field well; hold some with `fixed`): empty normally.
+    pub undetermined: Vec<&'static str>,
 }
 
 /// The free intrinsic parameters (directions in the layout's space).
@@ -249,7 +263,8 @@ fn start(
         let poses = hs.iter().map(|h| pose_of(&k, h)).collect::<Result<Vec<_>>>()?;
         (k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)], k[(0, 1)], poses)
     };
-    let (cx, cy) = if opts.fix_principal_point { (centre[0], centre[1]) } else { (cx, cy) };
+    let held = opts.holds_principal_point();
+    let (cx, cy) = (if held[0] { centre[0] } else { cx }, if held[1] { centre[1] } else { cy });
     let mut a = if layout.n_map == 3 { vec![0.5 * (fx + fy), cx, cy] } else { vec![fx, fy, cx, cy] };
     a.push(if opts.fix_skew { 0.0 } else { skew });
     a.extend(coefs);
@@ -384,6 +399,7 @@ pub fn calibrate_planar(
             pose_std: fit.pose_cov.iter().map(|c| std::array::from_fn(|i| quality.sigma * c[(i, i)].max(0.0).sqrt())).collect(),
             covariance: fit.intrinsic_cov * s2,
             residuals: fit.residuals,
+            undetermined: fit.undetermined,
             quality,
             views_used,
             corners_used,
@@ -522,15 +538,49 @@ mod tests {
             // wide lenses: a closer board, so the views reach far off the axis
             let depth = if model.lens_kind().wide() { 260.0 } else { 650.0 };
             let (ws, ps) = views_of(&cam, 0.0, 5, depth);
-            // lon-lat and cylindrical images: a shift of c_x is a turn about the camera's Y axis
-            // (of c_y about its X axis in lat-lon ones), so the principal point is held (at the
-            // truth, the image centre)
-            let fix_principal_point = matches!(model, CameraModel::LonLat | CameraModel::LatLon | CameraModel::Cylindrical);
-            let opts = PlanarOptions { model: *model, fixed: Some(fixed), fix_principal_point, ..Default::default() };
+            // lon-lat and cylindrical images hold the coordinate of the principal point that is a
+            // turn of the camera by themselves (at the image centre, the truth here)
+            let opts = PlanarOptions { model: *model, fixed: Some(fixed), ..Default::default() };
             let c = run(&ws, &ps, &opts).unwrap_or_else(|e| panic!("{model:?}: {e}"));
             // exact data: the fit reaches the data to rounding, whatever the model
             assert!(c.quality.rms < 1e-6, "{model:?}: rms {}", c.quality.rms);
         }
+    }
+
+    #[test]
+    fn map_projections_hold_the_principal_point_coordinate_that_is_a_turn() {
+        for (model, held) in [(CameraModel::LonLat, "cx"), (CameraModel::Cylindrical, "cx"), (CameraModel::LatLon, "cy")] {
+            let mut p = crate::camera::central::tests::example(model).params();
+            // the truth 7 px off the centre along the held axis: a turn of every pose absorbs it
+            p[if held == "cx" { 2 } else { 3 }] += 7.0;
+            let cam = Camera::new(model, &p).unwrap();
+            let (ws, ps) = views_of(&cam, 0.0, 5, 260.0);
+            let c = run(&ws, &ps, &PlanarOptions { model, ..Default::default() }).unwrap_or_else(|e| panic!("{model:?}: {e}"));
+            let other = if held == "cx" { "cy" } else { "cx" };
+            assert!(c.fixed.contains(&held) && !c.fixed.contains(&other), "{model:?}: {:?}", c.fixed);
+            // exact data: the gauge is exact, so the fit still reaches the data to rounding
+            assert!(c.quality.rms < 1e-6, "{model:?}: rms {}", c.quality.rms);
+            let i = if held == "cx" { 2 } else { 3 };
+            assert_eq!(c.camera.params()[i], [319.5, 239.5][i - 2]);
+        }
+    }
+
+    #[test]
+    fn parameters_the_views_do_not_determine_are_named() {
+        // a board 40 degrees across, every one of OpenCV's 14 coefficients free: the rational
+        // denominator is not told from the numerator
+        let mut p = vec![660.0, 655.0, 310.0, 236.0];
+        p.extend([-0.25, 0.12, 0.0008, -0.0004, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let cam = Camera::new(CameraModel::OpenCv14, &p).unwrap();
+        let (ws, ps) = views_of(&cam, 0.05, 3, 650.0);
+        let c = run(&ws, &ps, &PlanarOptions { model: CameraModel::OpenCv14, ..Default::default() }).unwrap();
+        assert!(c.undetermined.contains(&"k1") && c.undetermined.contains(&"k4"), "{:?}", c.undetermined);
+        // held at zero, the rational terms leave a determined fit of the truth
+        let fixed = Some(["k4", "k5", "k6", "tau_x", "tau_y"].map(String::from).to_vec());
+        let c = run(&ws, &ps, &PlanarOptions { model: CameraModel::OpenCv14, fixed, ..Default::default() }).unwrap();
+        assert!(c.undetermined.is_empty(), "{:?}", c.undetermined);
+        // 0.05 px noise on 8 views of 63 corners: k1 within a few thousandths
+        assert!((c.camera.params()[4] + 0.25).abs() < 0.01, "{:?}", c.camera.params());
     }
 
     #[test]

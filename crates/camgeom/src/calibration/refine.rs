@@ -48,6 +48,9 @@ pub struct Fit {
     pub pose_cov: Vec<Matrix6<f64>>,
     /// Number of free parameters (intrinsic + 6 per view).
     pub n_params: usize,
+    /// The intrinsic parameters of a direction the views do not determine (empty when they
+    /// determine every one): hold some of them for meaningful values.
+    pub undetermined: Vec<&'static str>,
 }
 
 /// Per-view normal-equation blocks over [intrinsics (n) | pose (6)], and the cost.
@@ -325,9 +328,11 @@ pub fn refine(
             opts.max_iterations
         )));
     }
-    let (_, _, s_inv, vinv) = solve(&red, 0.0).ok_or_else(|| {
-        Error::degenerate("the normal equations are singular at the solution: the views do not determine every free parameter")
-    })?;
+    let (_, _, s_inv, vinv) = solve(&red, 0.0).ok_or_else(|| Error::degenerate(undetermined(&red, free, layout)))?;
+    let undetermined = match weakest_direction(&red, free, layout) {
+        Ok((e, names)) if e < UNDETERMINED => names,
+        _ => Vec::new(),
+    };
     let intrinsic_cov = &gm * &s_inv * gm.transpose();
     // Pose covariance: V^-1 + V^-1 W^T S^-1 W V^-1 (zero for held poses).
     let pose_cov = vinv
@@ -345,10 +350,66 @@ pub fn refine(
         .collect();
     let cam = layout.camera(&a)?;
     let residuals = residuals(&cam, views, &poses);
-    Ok(Fit { intrinsics: a, poses, residuals, sse: blocks.sse, iterations, intrinsic_cov, pose_cov, n_params })
+    Ok(Fit { intrinsics: a, poses, residuals, sse: blocks.sse, iterations, intrinsic_cov, pose_cov, n_params, undetermined })
 }
 
 /// observed - predicted pixels for every point of every view (NaN where not projectable).
 pub fn residuals(cam: &Camera, views: &[View], poses: &[PoseVector]) -> Vec<Vec<[f64; 2]>> {
     view_residuals(cam, views, poses).into_iter().map(|v| v.into_iter().map(|r| r.unwrap_or([f64::NAN; 2])).collect()).collect()
+}
+
+/// Below this smallest eigenvalue of the scaled intrinsic information (see
+/// [`weakest_direction`]) a fit does not determine its parameters: their standard deviations
+/// are 1e5 times those of independent ones and their values along that direction are noise,
+/// though the camera still projects the views' field well (exact synthetic fits of every model
+/// stay above 1e-7; a rational lens on Bouguet's 40-degree views falls to 1e-11). The fit is
+/// returned with those parameters named in [`Fit::undetermined`].
+const UNDETERMINED: f64 = 1e-10;
+
+/// The least determined direction of the intrinsic parameters: the smallest eigenvalue of the
+/// intrinsic block's Schur complement S scaled to unit diagonal (so that units do not matter;
+/// 1 for independent parameters, 0 for a combination the views do not fix), and the names of
+/// the parameters taking part in its eigenvector. `Err` names a view whose own pose is free.
+fn weakest_direction(red: &Reduced, free: &FreeIntrinsics, layout: &Layout) -> std::result::Result<(f64, Vec<&'static str>), String> {
+    let mut s = red.u.clone();
+    for (i, (v, w)) in red.v.iter().zip(&red.w).enumerate() {
+        let Some(c) = v.cholesky() else {
+            return Err(format!("view {i} does not determine its own pose (too few points, or all on one line)"));
+        };
+        let vi = c.inverse();
+        let wv = w * DMatrix::from_fn(6, 6, |r, c| vi[(r, c)]);
+        s -= &wv * w.transpose();
+    }
+    let p = s.nrows();
+    if p == 0 {
+        return Ok((1.0, Vec::new()));
+    }
+    let names = layout.names();
+    let name_of = |k: usize| free.directions[k].iter().position(|x| *x != 0.0).map_or("?", |i| names[i]);
+    let d: Vec<f64> = (0..p).map(|i| s[(i, i)].max(0.0).sqrt()).collect();
+    // A parameter no residual depends on.
+    if let Some(k) = d.iter().position(|x| !(*x > 0.0)) {
+        return Ok((0.0, vec![name_of(k)]));
+    }
+    let sn = DMatrix::from_fn(p, p, |r, c| s[(r, c)] / (d[r] * d[c]));
+    let eig = sn.symmetric_eigen();
+    let k_min = (0..p).min_by(|a, b| eig.eigenvalues[*a].total_cmp(&eig.eigenvalues[*b])).unwrap_or(0);
+    let e = eig.eigenvectors.column(k_min);
+    let big = e.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let mut part: Vec<(f64, &'static str)> = (0..p).filter(|k| e[*k].abs() >= 0.25 * big).map(|k| (e[k].abs(), name_of(k))).collect();
+    part.sort_by(|a, b| b.0.total_cmp(&a.0));
+    Ok((eig.eigenvalues[k_min].max(0.0), part.into_iter().map(|x| x.1).collect()))
+}
+
+/// Why the fit does not determine its parameters, naming them, with how to hold them.
+fn undetermined(red: &Reduced, free: &FreeIntrinsics, layout: &Layout) -> String {
+    let head = "the normal equations are singular at the solution";
+    match weakest_direction(red, free, layout) {
+        Err(why) => format!("{head}: {why}"),
+        Ok((_, names)) => format!(
+            "{head}: these views do not tell apart {} (with the poses); hold some of them (`fixed`, --fix; \
+             --fix-principal-point for cx, cy) or add views that do (boards tilted more, reaching the image corners)",
+            names.join(", ")
+        ),
+    }
 }

@@ -12,6 +12,8 @@ pub struct Cylindrical;
 
 impl LensModel for Cylindrical {
     no_coefficients!("cylindrical", wide = true);
+    // the longitude is an angle about the camera's Y axis
+    const SHIFT_IS_TURN: [bool; 2] = [true, false];
 
     #[inline(always)]
     fn project(&self, p: &[f64; 3]) -> Option<[f64; 2]> {

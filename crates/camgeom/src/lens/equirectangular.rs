@@ -13,6 +13,8 @@ pub struct Equirectangular;
 
 impl LensModel for Equirectangular {
     no_coefficients!("equirectangular", wide = true);
+    // the longitude is an angle about the camera's Y axis
+    const SHIFT_IS_TURN: [bool; 2] = [true, false];
 
     #[inline(always)]
     fn project(&self, p: &[f64; 3]) -> Option<[f64; 2]> {

@@ -13,6 +13,8 @@ pub struct LatLon;
 
 impl LensModel for LatLon {
     no_coefficients!("latlon", wide = true);
+    // the longitude is an angle about the camera's X axis
+    const SHIFT_IS_TURN: [bool; 2] = [false, true];
 
     #[inline(always)]
     fn project(&self, p: &[f64; 3]) -> Option<[f64; 2]> {

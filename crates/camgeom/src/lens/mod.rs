@@ -65,6 +65,11 @@ pub trait LensModel: Copy + Send + Sync + std::fmt::Debug + PartialEq + 'static 
     /// The model images rays beyond 90 degrees (calibration starts it from an equidistant lens
     /// rather than a pinhole).
     const WIDE: bool;
+    /// Per lens-plane axis (x, y): a shift of the lens-plane point along it is exactly a turn of
+    /// the camera (about its Y, X axis), as the longitude of a map projection is. A calibration
+    /// cannot tell the principal point's coordinate along such an axis from the poses, so it
+    /// holds it.
+    const SHIFT_IS_TURN: [bool; 2] = [false, false];
 
     /// From coefficients in the order of [`LensModel::COEFFS`]; refuses non-finite values and
     /// values outside the model's domain, naming the coefficient.
@@ -348,6 +353,11 @@ macro_rules! define_lens_enum {
             /// [`LensModel::WIDE`].
             pub fn wide(self) -> bool {
                 match self { $(LensKind::$variant => <$ty as LensModel>::WIDE),* }
+            }
+
+            /// [`LensModel::SHIFT_IS_TURN`].
+            pub fn shift_is_turn(self) -> [bool; 2] {
+                match self { $(LensKind::$variant => <$ty as LensModel>::SHIFT_IS_TURN),* }
             }
 
             /// The lens of this model with these coefficients (checked by the model).
