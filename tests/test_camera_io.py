@@ -2,6 +2,7 @@
 
 import json
 
+import camgeom
 import cv2
 import numpy as np
 import pytest
@@ -186,3 +187,19 @@ def test_colmap_errors(tmp_path):
 def test_unknown_extension_is_refused(tmp_path):
     with pytest.raises(InvalidArgumentError, match="^path: "):
         camera_io.read_camera(tmp_path / "camera.xml")
+
+
+def test_writers_take_a_bare_camera_and_refuse_what_is_not_one(tmp_path):
+    from camgeom import camera_io
+
+    cam = camgeom.Camera("OPENCV_FISHEYE", [310, 308, 321.5, 237.5, -0.02, 0.004, -0.001, 0.0002])
+    for name in ("c.json", "c.yaml"):
+        camera_io.write_camera(tmp_path / name, cam)
+        back = camera_io.as_model_camera(camera_io.read_camera(tmp_path / name).camera)
+        # JSON and OpenCV's YAML hold the coefficients as the shortest round-tripping decimals
+        np.testing.assert_array_equal(back.params, cam.params)
+    with pytest.raises(camgeom.InvalidArgumentError, match="cam: expected a camera"):
+        camera_io.write_camera(tmp_path / "x.json", "camera.json")
+    # a lens no model of the format has is named as such, not as another model's mismatch
+    with pytest.raises(camgeom.InvalidArgumentError, match="none has its lens, kannala_brandt"):
+        camera_io.write_camera(tmp_path / "x.cameramodel", camera_io.CameraFile(cam, (640, 480)))

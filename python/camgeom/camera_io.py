@@ -96,6 +96,15 @@ def _bad(arg: str, msg: str) -> InvalidArgumentError:
     return InvalidArgumentError(f"{arg}: {msg}")
 
 
+def _as_file(cam: CameraFile | Camera, arg: str = "cam") -> CameraFile:
+    """A camera as the writers take it: a CameraFile, or a bare camera (no image size)."""
+    if isinstance(cam, CameraFile):
+        return cam
+    if isinstance(cam, (ModelCamera, PinholeCamera, ChapterCamera)):
+        return CameraFile(cam)
+    raise _bad(arg, f"expected a camera (Camera, PinholeCamera, ChapterCamera) or a CameraFile, got {type(cam).__name__}")
+
+
 def detect_format(path: str | Path) -> str:
     """The format of a camera file from its name: .json (camgeom's; OpenCV's JSON is recognised
     from its content when read), .yaml/.yml, .txt (COLMAP) or .bin (COLMAP)."""
@@ -136,8 +145,10 @@ def read_camera(path: str | Path, *, format: str | None = None, camera_id: int |
     raise _bad("format", f"expected one of {FORMATS}, got {fmt!r}")
 
 
-def write_camera(path: str | Path, cam: CameraFile, *, format: str | None = None, drop_pose: bool = False) -> None:
-    """Write a camera file of any supported format (from its extension unless ``format`` is given)."""
+def write_camera(path: str | Path, cam: CameraFile | Camera, *, format: str | None = None, drop_pose: bool = False) -> None:
+    """Write a camera file of any supported format (from its extension unless ``format`` is given);
+    ``cam`` a CameraFile (camera and image size) or a bare camera."""
+    cam = _as_file(cam)
     fmt = format or detect_format(path)
     if fmt == "json":
         write_json(path, cam)
@@ -169,17 +180,17 @@ def as_model_camera(c: Camera) -> ModelCamera:
 
 def _simplest(c: ModelCamera, models: list[str], fmt: str) -> ModelCamera:
     """``c`` as the first of ``models`` (fewest parameters first) that expresses it exactly."""
-    first_error = None
+    same_lens = None
     for m in sorted(models, key=lambda m: len(ModelCamera.param_names(m))):
         try:
             return c.to_model(m)
         except InvalidArgumentError as e:
-            # the reason the largest model of the same lens gives (a coefficient it lacks) says
-            # more than "another lens"
-            if first_error is None or not str(e).startswith("model:"):
-                first_error = e
-            continue
-    raise _bad("camera", f"no model of {fmt} ({', '.join(models)}) expresses this {c.model} camera exactly" + (f" ({first_error})" if first_error else ""))
+            # the reason a model of the same lens gives (a coefficient it lacks) says what is
+            # missing; "another lens" from the others says nothing
+            if not str(e).startswith("model:"):
+                same_lens = e
+    why = f" ({same_lens})" if same_lens else f" (none has its lens, {c.lens})"
+    raise _bad("camera", f"no model of {fmt} ({', '.join(models)}) expresses this {c.model} camera exactly{why}; camgeom JSON holds every model")
 
 
 def _check_no_pose(c: ModelCamera, drop_pose: bool, fmt: str) -> None:
@@ -248,8 +259,9 @@ def opencv_expressible(c) -> bool:
     return True
 
 
-def camera_to_dict(cam: CameraFile) -> dict:
+def camera_to_dict(cam: CameraFile | Camera) -> dict:
     """The JSON object (schema above) of a camera."""
+    cam = _as_file(cam)
     c = cam.camera
     if isinstance(c, ModelCamera):
         return {
@@ -355,7 +367,7 @@ def read_json(path: str | Path) -> CameraFile:
     return _camera_from_dict_in(_load_json(path), path)
 
 
-def write_json(path: str | Path, cam: CameraFile) -> None:
+def write_json(path: str | Path, cam: CameraFile | Camera) -> None:
     """Write camgeom's JSON camera file (floats written with full round-trip precision)."""
     write_text(path, json.dumps(camera_to_dict(cam), indent=2) + "\n")
 
@@ -399,10 +411,11 @@ def _opencv_entries(cam: CameraFile, drop_pose: bool, fmt: str) -> tuple[np.ndar
     return _opencv_form(c)
 
 
-def write_opencv_yaml(path: str | Path, cam: CameraFile, *, drop_pose: bool = False) -> None:
+def write_opencv_yaml(path: str | Path, cam: CameraFile | Camera, *, drop_pose: bool = False) -> None:
     """Write OpenCV's calibration YAML as cv2.FileStorage writes and reads it: image_width,
     image_height (if known), camera_matrix, distortion_coefficients (n x 1; absent for a pinhole)
     and, for cv2.fisheye's model, ``distortion_model: fisheye``."""
+    cam = _as_file(cam)
     K, d, fisheye = _opencv_entries(cam, drop_pose, "OpenCV YAML")
     lines = ["%YAML:1.0", "---"]
     if cam.image_size:
@@ -421,9 +434,10 @@ def write_opencv_yaml(path: str | Path, cam: CameraFile, *, drop_pose: bool = Fa
     write_text(path, "\n".join(lines) + "\n")
 
 
-def write_opencv_json(path: str | Path, cam: CameraFile, *, drop_pose: bool = False) -> None:
+def write_opencv_json(path: str | Path, cam: CameraFile | Camera, *, drop_pose: bool = False) -> None:
     """Write OpenCV's calibration file in cv2.FileStorage's JSON form (the entries of
     :func:`write_opencv_yaml`)."""
+    cam = _as_file(cam)
     K, d, fisheye = _opencv_entries(cam, drop_pose, "OpenCV JSON")
     out: dict = {}
     if cam.image_size:
@@ -639,11 +653,12 @@ def colmap_model(cam: Camera) -> tuple[str, list[float]]:
     return colmap_params(cam)
 
 
-def _colmap_entries(cams: dict[int, CameraFile], drop_pose: bool, fmt: str) -> list[tuple[int, str, int, int, list[float]]]:
+def _colmap_entries(cams: dict[int, CameraFile | Camera], drop_pose: bool, fmt: str) -> list[tuple[int, str, int, int, list[float]]]:
     if not cams:
         raise _bad("cameras", f"expected at least one camera to write to {fmt}")
     rows = []
     for cid, cam in cams.items():
+        cam = _as_file(cam, f"cameras[{cid!r}]")
         if isinstance(cid, bool) or not isinstance(cid, int) or not 0 <= cid < 2**32:
             raise _bad("cameras", f"expected camera ids that are integers in [0, 2^32), got {cid!r}")
         _check_no_pose(as_model_camera(cam.camera), drop_pose, fmt)
@@ -698,7 +713,7 @@ def read_colmap_cameras(path: str | Path) -> dict[int, CameraFile]:
     return cams
 
 
-def write_colmap_cameras(path: str | Path, cams: dict[int, CameraFile], *, drop_pose: bool = False) -> None:
+def write_colmap_cameras(path: str | Path, cams: dict[int, CameraFile | Camera], *, drop_pose: bool = False) -> None:
     """Write COLMAP's cameras.txt (or cameras.bin if ``path`` ends in .bin); every camera needs
     its image size."""
     if Path(path).suffix.lower() == ".bin":
@@ -707,7 +722,7 @@ def write_colmap_cameras(path: str | Path, cams: dict[int, CameraFile], *, drop_
         write_colmap_cameras_text(path, cams, drop_pose=drop_pose)
 
 
-def write_colmap_cameras_text(path: str | Path, cams: dict[int, CameraFile], *, drop_pose: bool = False) -> None:
+def write_colmap_cameras_text(path: str | Path, cams: dict[int, CameraFile | Camera], *, drop_pose: bool = False) -> None:
     """Write COLMAP's cameras.txt whatever the file's name (see :func:`write_colmap_cameras`)."""
     rows = _colmap_entries(cams, drop_pose, "COLMAP's cameras.txt")
     lines = ["# Camera list with one line of data per camera:", "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]", f"# Number of cameras: {len(rows)}"]
@@ -760,7 +775,7 @@ def read_colmap_cameras_bin(path: str | Path) -> dict[int, CameraFile]:
     return cams
 
 
-def write_colmap_cameras_bin(path: str | Path, cams: dict[int, CameraFile], *, drop_pose: bool = False) -> None:
+def write_colmap_cameras_bin(path: str | Path, cams: dict[int, CameraFile | Camera], *, drop_pose: bool = False) -> None:
     """Write COLMAP's cameras.bin; every camera needs its image size."""
     rows = _colmap_entries(cams, drop_pose, "COLMAP's cameras.bin")
     models = colmap_models()
@@ -812,10 +827,11 @@ def read_mrcal(path: str | Path) -> CameraFile:
     return CameraFile(cam, size)
 
 
-def write_mrcal(path: str | Path, cam: CameraFile) -> None:
+def write_mrcal(path: str | Path, cam: CameraFile | Camera) -> None:
     """Write mrcal's ``.cameramodel`` of a camera whose model mrcal has (after an exact
     conversion: a SIMPLE_RADIAL camera is LENSMODEL_OPENCV4 with k2 = p1 = p2 = 0); mrcal needs
     the image size."""
+    cam = _as_file(cam)
     c = as_model_camera(cam.camera)
     if c.K[0, 1] != 0:
         raise _bad("intrinsics", f"expected zero skew for mrcal, got {c.K[0, 1]}")
