@@ -410,6 +410,7 @@ def detect_features(
     root_sift: bool | None = None,
     threads: int | None = None,
 ) -> Features: ...
+def release_feature_buffers() -> int: ...
 def match_features(
     query: Features | ArrayLike,
     train: Features | ArrayLike,

@@ -9,6 +9,8 @@
 
 use crate::error::{Error, Result};
 
+pub mod reuse;
+
 /// Requests below this are not compared with the available memory (reading it costs a file
 /// read; a small allocation that fails still fails through `try_reserve`).
 const CHECK_ABOVE_BYTES: u128 = 64 << 20;

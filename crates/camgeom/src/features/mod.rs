@@ -141,6 +141,14 @@ pub(crate) fn in_pool<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> 
     }
 }
 
+/// Free the scale-space buffers that detections keep for the next one (up to 320 MB, about
+/// two 1000 x 1000 images' worth: reusing them saves faulting in fresh pages, a fifth of a
+/// detection's time) and return the bytes freed. The next detection allocates afresh and keeps
+/// its buffers again. Safe to call at any time, also while other threads detect.
+pub fn release_feature_buffers() -> usize {
+    scratch::release()
+}
+
 /// An octave's smallest side: below it no sample lies inside the search border.
 const MIN_OCTAVE_SIDE: usize = 2 * extrema::BORDER + 6;
 

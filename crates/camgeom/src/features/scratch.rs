@@ -3,9 +3,10 @@
 //! written once; fresh from the allocator, every page of them costs a fault and the kernel's
 //! zero fill on first touch (a fifth of a detection's time). Buffers returned here are handed
 //! out again already mapped, with stale but initialised contents: only planes whose every
-//! sample is overwritten ask for them ([`super::plane::Plane::scratch`]).
+//! sample is overwritten ask for them ([`super::plane::Plane::scratch`]). [`release`] gives
+//! them back to the allocator.
 
-use std::sync::Mutex;
+use crate::memory::reuse::Pool;
 
 /// Bytes kept at most between detections: the scale spaces of two 1000 x 1000 images detected
 /// at once (an image pair), beyond which buffers go back to the allocator as before.
@@ -15,20 +16,13 @@ const KEEP_COUNT: usize = 96;
 /// Buffers smaller than this are not kept: the allocator serves them from memory it holds.
 const MIN_BYTES: usize = 64 << 10;
 
-static POOL: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
+static POOL: Pool<f32> = Pool::new(KEEP_BYTES, KEEP_COUNT, MIN_BYTES);
 
-/// A buffer of `n` initialised samples of unspecified values (zeros when freshly allocated).
-pub(crate) fn take(n: usize) -> Vec<f32> {
-    let reused = {
-        // A poisoned pool only means another thread panicked while holding it; the buffers
-        // are still whole vectors.
-        let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
-        // The smallest buffer that holds n without growing; none twice too large (it would
-        // keep a large plane's memory for a small one).
-        let best = pool.iter().enumerate().filter(|(_, v)| v.capacity() >= n && v.capacity() <= 2 * n).min_by_key(|(_, v)| v.capacity());
-        best.map(|(i, _)| i).map(|i| pool.swap_remove(i))
-    };
-    match reused {
+/// A buffer of `n` initialised samples of unspecified values from `pool` (zeros when freshly
+/// allocated): the smallest kept one that holds n without growing, none twice too large (it
+/// would keep a large plane's memory for a small one).
+fn take_from(pool: &Pool<f32>, n: usize) -> Vec<f32> {
+    match pool.take(n, 2 * n) {
         Some(mut v) => {
             if v.len() >= n {
                 v.truncate(n);
@@ -41,17 +35,20 @@ pub(crate) fn take(n: usize) -> Vec<f32> {
     }
 }
 
+/// A buffer of `n` initialised samples of unspecified values (zeros when freshly allocated).
+pub(crate) fn take(n: usize) -> Vec<f32> {
+    take_from(&POOL, n)
+}
+
 /// Keep `v` for a later [`take`] if the pool has room.
 pub(crate) fn give(v: Vec<f32>) {
-    let bytes = v.capacity() * std::mem::size_of::<f32>();
-    if bytes < MIN_BYTES {
-        return;
-    }
-    let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
-    let held: usize = pool.iter().map(|b| b.capacity() * std::mem::size_of::<f32>()).sum();
-    if pool.len() < KEEP_COUNT && held + bytes <= KEEP_BYTES {
-        pool.push(v);
-    }
+    POOL.give(v)
+}
+
+/// Free every kept buffer; returns the bytes freed. Detections running meanwhile are
+/// unaffected (their buffers are theirs until they end, and then kept again).
+pub(crate) fn release() -> usize {
+    POOL.release()
 }
 
 #[cfg(test)]
@@ -60,15 +57,18 @@ mod tests {
 
     #[test]
     fn a_buffer_comes_back_with_the_asked_length() {
+        let pool = Pool::new(KEEP_BYTES, KEEP_COUNT, MIN_BYTES);
         let n = 100_000;
-        give(vec![1.0; n]);
+        pool.give(vec![1.0; n]);
         for m in [n, n - 10, n / 2 + 1] {
-            let v = take(m);
+            let v = take_from(&pool, m);
             assert_eq!(v.len(), m);
-            give(v);
+            pool.give(v);
         }
         // Nothing fits: a fresh buffer, zeroed.
-        let v = take(10 * n + 3);
+        let v = take_from(&pool, 10 * n + 3);
         assert_eq!(v.len(), 10 * n + 3);
+        assert!(v.iter().all(|&s| s == 0.0));
+        assert_eq!(pool.release(), 4 * n);
     }
 }
