@@ -248,6 +248,27 @@ def test_threads_and_layouts_give_the_same_result(rng):
     np.testing.assert_array_equal(a[:, :, 0], b)
 
 
+def test_recycled_output_buffers_are_never_shared(rng):
+    # Outputs of 256 kB and more go back to a pool when numpy frees them and are reused by the
+    # next warp of about their size: a live result must never be written again, a reused buffer
+    # must be written whole (it holds the previous result), and its array must own its data.
+    a, b = random_image(rng, 300, 500, 3, np.uint8), random_image(rng, 300, 500, 3, np.uint8)
+    ref_a, mask_a = camgeom.warp_perspective(a, H, size=(700, 400), threads=1)
+    ref_b, mask_b = camgeom.warp_perspective(b, H, size=(700, 400), threads=1)
+    keep_a, keep_b = ref_a.copy(), ref_b.copy()
+    out, mask = camgeom.warp_perspective(a, H, size=(700, 400), threads=1)
+    np.testing.assert_array_equal(ref_a, keep_a)  # not overwritten while alive
+    np.testing.assert_array_equal(out, keep_a)
+    del ref_a, ref_b, out, mask
+    for img, want in [(b, keep_b), (a, keep_a), (b, keep_b)]:
+        out, mask = camgeom.warp_perspective(img, H, size=(700, 400), threads=1)
+        np.testing.assert_array_equal(out, want)
+        np.testing.assert_array_equal(mask, mask_b)
+        assert out.flags.writeable and out.flags.c_contiguous and mask.dtype == bool
+        out[:] = 0  # the user's to write; the next warp does not see it
+        del out, mask
+
+
 def test_remap_is_the_same_engine(rng):
     img = random_image(rng, 48, 64, 3, np.uint8)
     sx, sy = source_points(H, 70, 50)

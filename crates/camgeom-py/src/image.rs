@@ -3,6 +3,7 @@
 //! copied to a contiguous array otherwise. Never written to.
 
 use crate::errors::invalid;
+use camgeom::memory::reuse::{self, Recycled};
 use camgeom::warp::{Image, ImageView, Pixel, Warped};
 use numpy::{Element, PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -141,19 +142,45 @@ pub fn image_out<'py, T: Element + Pixel>(py: Python<'py>, img: Image<T>, channe
     Ok(if channel_axis { flat.reshape([h, w, c])?.into_any() } else { flat.reshape([h, w])?.into_any() })
 }
 
-/// A row-major mask of an image as an (H, W) bool array.
-pub fn mask_out(py: Python<'_>, mask: Vec<bool>, width: usize, height: usize) -> PyResult<Bound<'_, PyAny>> {
-    Ok(PyArray1::from_vec(py, mask).reshape([height, width])?.into_any())
-}
-
-/// A warp's result as (image, mask) arrays: the image as [`image_out`], the mask (H, W) bool.
+/// A warp's result as (image, mask) arrays, shaped as [`image_out`] shapes images (the mask
+/// (H, W) bool), whose buffers go back to the core's output pool ([`camgeom::memory::reuse`]) when
+/// numpy frees them: warps in a loop then write into memory already mapped instead of
+/// faulting in fresh pages every call.
 pub fn warped_out<'py, T: Element + Pixel>(
     py: Python<'py>,
     warped: Warped<T>,
     channel_axis: bool,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-    let (w, h) = (warped.image.width(), warped.image.height());
-    Ok((image_out(py, warped.image, channel_axis)?, mask_out(py, warped.mask, w, h)?))
+    let (w, h, c) = (warped.image.width(), warped.image.height(), warped.image.channels());
+    let shape = if channel_axis { vec![h, w, c] } else { vec![h, w] };
+    Ok((recycled_array(py, warped.image.into_vec(), shape)?, recycled_array(py, warped.mask, vec![h, w])?))
+}
+
+/// The owner of a recycled array's buffer (its numpy base object), which only holds it.
+#[pyclass(frozen)]
+struct RecycledBuffer {
+    _buffer: Box<dyn Send + Sync>,
+}
+
+/// A buffer that goes back to its pool when dropped.
+struct Recycle<T: Recycled>(Vec<T>);
+
+impl<T: Recycled> Drop for Recycle<T> {
+    fn drop(&mut self) {
+        reuse::recycle(std::mem::take(&mut self.0));
+    }
+}
+
+/// `data` as a C-contiguous array of `shape` (whose product is its length), owned by a
+/// [`RecycledBuffer`].
+fn recycled_array<'py, T: Element + Recycled + Sync>(py: Python<'py>, data: Vec<T>, shape: Vec<usize>) -> PyResult<Bound<'py, PyAny>> {
+    assert_eq!(shape.iter().product::<usize>(), data.len(), "the shape covers the buffer");
+    let ptr = data.as_ptr();
+    let owner = Bound::new(py, RecycledBuffer { _buffer: Box::new(Recycle(data)) })?;
+    // SAFETY: the view covers exactly the buffer's initialised elements, and the buffer, owned
+    // by `owner`, is neither moved nor resized until `owner` (the array's base) is dropped.
+    let view = unsafe { numpy::ndarray::ArrayView::from_shape_ptr(numpy::ndarray::IxDyn(&shape), ptr) };
+    Ok(unsafe { PyArrayDyn::borrow_from_array(&view, owner.into_any()) }.into_any())
 }
 
 impl<T: Element + Pixel> ImageIn<'_, T> {

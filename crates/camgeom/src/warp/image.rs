@@ -1,13 +1,14 @@
 //! Images as the warp engine sees them: row-major, interleaved channels, a row stride in elements.
 
 use super::interp::ChunkTaps;
+use crate::memory::reuse::{self, Recycled};
 use crate::{Error, Result};
 use std::mem::MaybeUninit;
 
 /// A sample type the warp engine reads and writes: `u8`, `u16` or `f32`.
 ///
 /// Interpolation blends in `f32`; integer outputs are rounded to nearest (ties up) and saturated.
-pub trait Pixel: Copy + Send + Sync + Default + PartialEq + std::fmt::Debug + 'static {
+pub trait Pixel: Recycled + Copy + Send + Sync + Default + PartialEq + std::fmt::Debug + 'static {
     /// The largest value, for saturation (`f32::INFINITY` for floats).
     const MAX: f32;
     fn to_f32(self) -> f32;
@@ -140,11 +141,19 @@ pub(crate) unsafe fn as_uninit_mut<T>(s: &mut [T]) -> &mut [MaybeUninit<T>] {
 }
 
 /// A vector of `n` elements that `write` produces from uninitialised memory, with its result.
+/// The memory is a recycled output buffer where one of about the size is kept
+/// ([`crate::memory::reuse`]: fresh memory costs a page fault per 4 kB), else fresh.
 ///
 /// # Safety
 /// `write` must write every element when it returns `Ok` (on `Err` the vector is dropped empty).
-pub(crate) unsafe fn vec_from_writer<T, R>(n: usize, write: impl FnOnce(&mut [MaybeUninit<T>]) -> Result<R>) -> Result<(Vec<T>, R)> {
-    let mut v = crate::memory::try_vec("size", &|| format!("an output of {n} values"), n)?;
+pub(crate) unsafe fn vec_from_writer<T: Recycled, R>(
+    n: usize,
+    write: impl FnOnce(&mut [MaybeUninit<T>]) -> Result<R>,
+) -> Result<(Vec<T>, R)> {
+    let mut v = match reuse::take_output(n) {
+        Some(v) => v,
+        None => crate::memory::try_vec("size", &|| format!("an output of {n} values"), n)?,
+    };
     let r = write(&mut v.spare_capacity_mut()[..n])?;
     // SAFETY: the caller's `write` wrote all n elements.
     unsafe { v.set_len(n) };
