@@ -195,9 +195,6 @@ fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(
     while x0 < w {
         let n = CHUNK.min(w - x0);
         for r in 0..rows {
-            if x0 + n < w {
-                prefetch_next::<T, C, S>(ctx, coords, y0 + r, x0 + n, CHUNK.min(w - x0 - n));
-            }
             let o = &mut out[(r * w + x0) * C..(r * w + x0 + n) * C];
             let m = &mut mask[r * w + x0..r * w + x0 + n];
             // Chunks wholly outside the source (the benchmark's right margin, most of a mosaic
@@ -211,30 +208,49 @@ fn block_body<T: Pixel, const C: usize, S: CoordSource, const AVX2: bool>(
                 None => ForKernel::none(),
             };
             let inside = coords.fill::<AVX2>(y0 + r, x0, &mut xs[..n], &mut ys[..n], kernel);
+            if x0 + n < w {
+                prefetch_next::<T, C>(ctx, &xs[..n], &ys[..n], CHUNK.min(w - x0 - n));
+            }
             run_chunk::<T, C, AVX2>(ctx, &xs[..n], &ys[..n], inside, &taps, o, m);
         }
         x0 += n;
     }
 }
 
-/// Ask for the source lines that the next tile will read in row `y` (pixels `x0 .. x0 + n`),
-/// one point every 16 pixels and both its tap rows: the tile after this one starts with them in
-/// the cache instead of waiting for each miss in turn (the tiles' diagonal walks through the
-/// source defeat the hardware prefetcher).
+/// Ask for the source lines that the next tile will read in this row (the `m` pixels after
+/// the chunk whose points are `xs`, `ys`), one point per cache line of source pixels (64
+/// bytes; a destination pixel moves about one source pixel) and both its tap rows: the
+/// tile after this one starts with them in the cache instead of waiting for each miss in turn
+/// (the tiles' diagonal walks through the source defeat the hardware prefetcher). The points are
+/// extrapolated along the chord of this chunk's points, which is close enough for a cache line
+/// and costs no division (computing them exactly took a tenth of a gray warp); asked for
+/// while this chunk is sampled, they arrive in time.
 #[inline(always)]
-fn prefetch_next<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords: &S, y: usize, x0: usize, n: usize) {
+fn prefetch_next<T: Pixel, const C: usize>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64], m: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let n = xs.len();
+        if n < 2 {
+            return;
+        }
+        let (xa, ya, xb, yb) = (xs[0], ys[0], xs[n - 1], ys[n - 1]);
+        // No chord without both ends (a point beyond the horizon is NaN).
+        if !(xa.is_finite() && ya.is_finite() && xb.is_finite() && yb.is_finite()) {
+            return;
+        }
+        let step = 1.0 / (n - 1) as f64;
+        let (dx, dy) = ((xb - xa) * step, (yb - ya) * step);
         let (w, h) = (ctx.src.width() as f64, ctx.src.height() as f64);
         let stride = ctx.src.row_stride();
         let base = ctx.src.data().as_ptr();
-        for k in (0..n).step_by(16) {
-            let (mut px, mut py) = ([0.0f64], [0.0f64]);
-            coords.fill::<false>(y, x0 + k, &mut px, &mut py, ForKernel::none());
-            let (x, yy) = (px[0], py[0]);
-            if x >= 0.0 && yy >= 0.0 && x < w && yy < h {
-                let p = base.wrapping_add(yy as usize * stride + x as usize * C) as *const i8;
+        // At least 4 points a chunk: a rotation or a shrink moves faster through the source.
+        let every = (64 / (C * std::mem::size_of::<T>())).clamp(1, CHUNK / 4);
+        for k in (1..=m).step_by(every) {
+            // Plain products: no fused operation to emulate on the baseline instruction set.
+            let (x, y) = (xb + dx * k as f64, yb + dy * k as f64);
+            if x >= 0.0 && y >= 0.0 && x < w && y < h {
+                let p = base.wrapping_add(y as usize * stride + x as usize * C) as *const i8;
                 // SAFETY: prefetching has no architectural effect, whatever the address.
                 unsafe {
                     _mm_prefetch::<_MM_HINT_T0>(p);
@@ -244,5 +260,5 @@ fn prefetch_next<T: Pixel, const C: usize, S: CoordSource>(ctx: &Ctx<T>, coords:
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = (ctx, coords, y, x0, n);
+    let _ = (ctx, xs, ys, m);
 }
