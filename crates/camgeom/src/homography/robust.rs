@@ -7,6 +7,7 @@
 use super::{dlt::dlt_normal, minimal::four_point, refine::refine};
 use crate::optim::LmOptions;
 use crate::ransac::Estimator;
+use crate::simd::Isa;
 use nalgebra::Matrix3;
 
 /// Smallest |det| of a triple of a Hartley-normalised minimal sample (twice the triangle's area,
@@ -52,6 +53,39 @@ impl<'a> HomographyEstimator<'a> {
     }
 }
 
+impl HomographyEstimator<'_> {
+    /// [`Estimator::residuals_sq`]'s loop, written so that it vectorises: each lane computes
+    /// what [`Estimator::residual_sq`] does, with the same operations in the same order.
+    #[inline(always)]
+    fn residuals_sq_in_lanes(&self, h: &Matrix3<f64>, start: usize, out: &mut [f64]) {
+        let end = start + out.len();
+        let [xs, ys, us, vs] = &self.soa;
+        let (xs, ys, us, vs) = (&xs[start..end], &ys[start..end], &us[start..end], &vs[start..end]);
+        let [h00, h10, h20, h01, h11, h21, h02, h12, h22] = h.as_slice().try_into().expect("3x3");
+        for k in 0..out.len() {
+            let (x, y) = (xs[k], ys[k]);
+            let w = h20 * x + h21 * y + h22;
+            let iw = 1.0 / w;
+            let dx = (h00 * x + h01 * y + h02) * iw - us[k];
+            let dy = (h10 * x + h11 * y + h12) * iw - vs[k];
+            let r2 = dx * dx + dy * dy;
+            // Same as residual_sq, written branch-free (a select) so that it vectorises.
+            out[k] = if w > 0.0 { r2 } else { f64::INFINITY };
+        }
+    }
+
+    /// The same loop in 4 lanes instead of the baseline's 2 (no fused operations: the same
+    /// bits; the divisions are a fifth of a robust fit).
+    ///
+    /// # Safety
+    /// The CPU has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn residuals_sq_avx2(&self, h: &Matrix3<f64>, start: usize, out: &mut [f64]) {
+        self.residuals_sq_in_lanes(h, start, out)
+    }
+}
+
 impl Estimator for HomographyEstimator<'_> {
     type Model = Matrix3<f64>;
     const SAMPLE_SIZE: usize = 4;
@@ -84,20 +118,12 @@ impl Estimator for HomographyEstimator<'_> {
     }
 
     fn residuals_sq(&self, h: &Matrix3<f64>, start: usize, out: &mut [f64]) {
-        let end = start + out.len();
-        let [xs, ys, us, vs] = &self.soa;
-        let (xs, ys, us, vs) = (&xs[start..end], &ys[start..end], &us[start..end], &vs[start..end]);
-        let [h00, h10, h20, h01, h11, h21, h02, h12, h22] = h.as_slice().try_into().expect("3x3");
-        for k in 0..out.len() {
-            let (x, y) = (xs[k], ys[k]);
-            let w = h20 * x + h21 * y + h22;
-            let iw = 1.0 / w;
-            let dx = (h00 * x + h01 * y + h02) * iw - us[k];
-            let dy = (h10 * x + h11 * y + h12) * iw - vs[k];
-            let r2 = dx * dx + dy * dy;
-            // Same as residual_sq, written branch-free (a select) so that it vectorises.
-            out[k] = if w > 0.0 { r2 } else { f64::INFINITY };
+        #[cfg(target_arch = "x86_64")]
+        if Isa::best() == Isa::Avx2 {
+            // SAFETY: AVX2 is available on this CPU.
+            return unsafe { self.residuals_sq_avx2(h, start, out) };
         }
+        self.residuals_sq_in_lanes(h, start, out)
     }
 
     fn fit_inliers(&self, idx: &[usize]) -> Option<Matrix3<f64>> {
@@ -258,6 +284,28 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn block_residuals_have_the_bits_of_single_ones() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let n = 203;
+        let src: Vec<[f64; 2]> = (0..n).map(|_| [rng.random_range(-100.0..900.0), rng.random_range(-100.0..700.0)]).collect();
+        let dst: Vec<[f64; 2]> = (0..n).map(|_| [rng.random_range(0.0..800.0), rng.random_range(0.0..600.0)]).collect();
+        let est = HomographyEstimator::new(&src, &dst, LmOptions::default());
+        // The second maps part of the points behind the horizon (w <= 0).
+        for h in
+            [Matrix3::new(0.9, 0.05, 30.0, -0.08, 1.1, 12.0, 2e-4, -1e-4, 1.0), Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 2e-3, 0.0, -0.5)]
+        {
+            let want: Vec<u64> = (0..n).map(|i| est.residual_sq(&h, i).to_bits()).collect();
+            let mut lanes = vec![0.0; n - 3];
+            est.residuals_sq_in_lanes(&h, 3, &mut lanes);
+            assert_eq!(lanes.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want[3..]);
+            let mut best = vec![0.0; n - 3];
+            est.residuals_sq(&h, 3, &mut best);
+            assert_eq!(best.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want[3..]);
+            assert!(want.iter().any(|&b| f64::from_bits(b) == f64::INFINITY) || h[(2, 2)] > 0.0);
+        }
+    }
 
     #[test]
     fn chance_rate_counts_every_near_pair_like_brute_force() {
