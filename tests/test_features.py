@@ -226,18 +226,24 @@ def test_detection_options_and_errors():
         cg.detect_features(np.zeros((4, 4), np.float64))
 
 
-def test_release_feature_buffers_frees_the_kept_scale_space():
+def test_release_buffers_frees_the_kept_scale_space_and_outputs():
     rng = np.random.default_rng(4)
     img = cv2.GaussianBlur(rng.random((160, 200), dtype=np.float32), (0, 0), 2.0)
+    cg.release_buffers()
     before = cg.detect_features(img, threads=1)
     # The upsampled octave's planes (400 x 320 float32, 512 kB each) are kept after a detection.
-    assert cg.release_feature_buffers() >= 10 * 400 * 320 * 4
-    assert cg.release_feature_buffers() == 0
+    assert cg.release_buffers() >= 10 * 400 * 320 * 4
+    assert cg.release_buffers() == 0
     # Fresh buffers give the same answer as reused ones.
     after = cg.detect_features(img, threads=1)
     np.testing.assert_array_equal(before.keypoints, after.keypoints)
     np.testing.assert_array_equal(before.descriptors, after.descriptors)
-    assert cg.release_feature_buffers() > 0
+    assert cg.release_buffers() > 0
+    # A warp's output freed by numpy is kept for the next one (1 MB of uint8), and released too.
+    out, mask = cg.warp_perspective(np.zeros((1024, 1024), np.uint8), np.eye(3), size=(1024, 1024))
+    del out, mask
+    assert cg.release_buffers() >= 1024 * 1024
+    assert cg.release_buffers() == 0
 
 
 def test_matching_agrees_with_opencv_brute_force():

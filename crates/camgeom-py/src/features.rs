@@ -518,22 +518,12 @@ pub fn homography_from_images(
     Ok(ImageHomography { inner: r.py_err(py)? })
 }
 
-/// Free the scale-space buffers :func:`detect_features` keeps between calls (up to 320 MB, about
-/// two 1000 x 1000 images' worth; reused, they save faulting in fresh memory, a fifth of a
-/// detection's time) and return the number of bytes freed. Later detections allocate afresh
-/// and keep their buffers again. Safe at any time, also while other threads detect.
-#[pyfunction]
-pub fn release_feature_buffers(py: Python<'_>) -> usize {
-    py.detach(features::release_feature_buffers)
-}
-
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ImageHomography>()?;
     m.add_function(wrap_pyfunction!(homography_from_images, m)?)?;
     m.add_class::<Features>()?;
     m.add_class::<Matches>()?;
     m.add_function(wrap_pyfunction!(detect_features, m)?)?;
-    m.add_function(wrap_pyfunction!(release_feature_buffers, m)?)?;
     m.add_function(wrap_pyfunction!(match_features, m)?)?;
     m.add_function(wrap_pyfunction!(knn_match, m)?)?;
     Ok(())

@@ -227,3 +227,14 @@ impl SampleType for f32 {
         }
     }
 }
+
+/// Free every buffer camgeom keeps for reuse between calls: the scale space of
+/// :func:`detect_features` (up to 320 MB, about two 1000 x 1000 images' worth; reused, it saves
+/// faulting in fresh memory, a fifth of a detection's time) and the outputs of warps, remaps and
+/// undistortions that numpy has freed (up to 48 MB per sample type). Returns the bytes freed.
+/// Later calls allocate afresh and keep their buffers again. Safe at any time, also while other
+/// threads run.
+#[pyfunction]
+pub fn release_buffers(py: Python<'_>) -> usize {
+    py.detach(camgeom::memory::release_buffers)
+}

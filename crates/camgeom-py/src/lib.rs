@@ -35,6 +35,7 @@ fn _camgeom(m: &Bound<'_, PyModule>) -> PyResult<()> {
     central::register(m)?;
     homography::register(m)?;
     features::register(m)?;
+    m.add_function(wrap_pyfunction!(image::release_buffers, m)?)?;
     warp::register(m)?;
     mosaic::register(m)?;
     align::register(m)?;

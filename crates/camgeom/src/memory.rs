@@ -11,6 +11,14 @@ use crate::error::{Error, Result};
 
 pub mod reuse;
 
+/// Free every buffer camgeom keeps for reuse between calls (SIFT's scale space, up to 320 MB;
+/// recycled outputs of warps, remaps and undistortions, up to 48 MB per sample type) and return
+/// the bytes freed. Later calls allocate afresh and keep their buffers again. Safe at any time,
+/// also while other threads run.
+pub fn release_buffers() -> usize {
+    crate::features::release_feature_buffers() + reuse::release_outputs()
+}
+
 /// Requests below this are not compared with the available memory (reading it costs a file
 /// read; a small allocation that fails still fails through `try_reserve`).
 const CHECK_ABOVE_BYTES: u128 = 64 << 20;
