@@ -3,11 +3,12 @@
 A 115k-triangle mesh at 1920x1080 through a pinhole, a Brown-Conrady and an OpenCV fisheye
 camera: camgeom's renderer (rays computed once per camera, as for a sequence of poses; and once
 per call) against Open3D's RaycastingScene.cast_rays fed the same rays (built once: the peer's
-ray set-up is not timed either), both with the default outputs (float32 colour, depth, triangle
-ids) and with depth and triangle ids only (what cast_rays returns besides barycentrics and
-normals). And a textured plane filling a 1920x1080 view against camgeom's and OpenCV's
-warp_perspective of the same texture: rendered with the default outputs, and with what the warp
-returns (colour only, 8-bit like the texture). Usage: python benchmarks/bench_render.py [--out FILE]
+ray set-up is not timed either), with the default output (8-bit colour), with depth and triangle
+ids only (what cast_rays returns besides barycentrics and normals) and with every buffer but the
+normals (float32 colour, depth, triangle ids: the default before it became 8-bit colour alone).
+And a textured plane filling a 1920x1080 view against camgeom's and OpenCV's warp_perspective of
+the same texture: rendered with the default output (8-bit colour, what the warp returns), and
+with float32 colour, depth and triangle ids. Usage: python benchmarks/bench_render.py [--out FILE]
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ import numpy as np
 from _timing import emit, median_seconds_alternated
 
 W, H = 1920, 1080
+# Every buffer but the normals: the default outputs before they became 8-bit colour alone.
+ALL = ("color", "depth", "triangle_id")
 
 
 def opencv_rays(cam):
@@ -71,16 +74,31 @@ def main():
         rays = o3d.core.Tensor(opencv_rays(cam))
         r = cg.Renderer(cam, (W, H), shading="flat")
         r_di = cg.Renderer(cam, (W, H), shading="flat", outputs=("depth", "triangle_id"))
+        r_all = cg.Renderer(cam, (W, H), shading="flat", outputs=ALL, color_dtype="float32")
         ours = lambda: r.render(mesh)  # noqa: E731
         peer = lambda: scene.cast_rays(rays)  # noqa: E731
         t_ours, t_peer = median_seconds_alternated(ours, peer, args.repeat)
         t_di, t_peer2 = median_seconds_alternated(lambda: r_di.render(mesh), peer, args.repeat)
-        t_peer = 0.5 * (t_peer + t_peer2)
+        t_all, t_peer3 = median_seconds_alternated(lambda: r_all.render(mesh), peer, args.repeat)
+        t_peer = (t_peer + t_peer2 + t_peer3) / 3
         t_once, _ = median_seconds_alternated(lambda: cg.Renderer(cam, (W, H), shading="flat").render(mesh), lambda: None, max(3, args.repeat // 2))
-        hit = int((r.render(mesh)[2] >= 0).sum())
-        rows.append((f"{ntri // 1000}k triangles, {name}", t_ours * 1e3, t_di * 1e3, t_once * 1e3, t_peer * 1e3, t_peer / t_ours, t_peer / t_di, hit))
+        hit = int((r_di.render(mesh)[2] >= 0).sum())
+        rows.append(
+            (
+                f"{ntri // 1000}k triangles, {name}",
+                t_ours * 1e3,
+                t_di * 1e3,
+                t_all * 1e3,
+                t_once * 1e3,
+                t_peer * 1e3,
+                t_peer / t_ours,
+                t_peer / t_di,
+                t_peer / t_all,
+                hit,
+            )
+        )
         print(
-            f"{name}: camgeom {t_ours * 1e3:.1f} ms (depth + ids {t_di * 1e3:.1f} ms, with rays {t_once * 1e3:.1f} ms), Open3D {t_peer * 1e3:.1f} ms",
+            f"{name}: camgeom {t_ours * 1e3:.1f} ms (depth + ids {t_di * 1e3:.1f} ms, all {t_all * 1e3:.1f} ms, with rays {t_once * 1e3:.1f} ms), Open3D {t_peer * 1e3:.1f} ms",
             file=sys.stderr,
         )
 
@@ -93,26 +111,26 @@ def main():
     )
     Hm = cg.image_from_plane(cam, [0.0, 0.0, 1.0], 0.0) @ np.array([[1.0, 0, 0.5], [0, 1.0, 0.5], [0, 0, 1.0]])
     r = cg.Renderer(cam, (W, H), shading="flat")
-    r8 = cg.Renderer(cam, (W, H), shading="flat", outputs=("color",), color_dtype="uint8")
+    r_all = cg.Renderer(cam, (W, H), shading="flat", outputs=ALL, color_dtype="float32")
     warp = lambda: cg.warp_perspective(tex, Hm, size=(W, H))  # noqa: E731
     t_plane, t_warp = median_seconds_alternated(lambda: r.render(plane), warp, args.repeat)
-    t_plane8, t_warp2 = median_seconds_alternated(lambda: r8.render(plane), warp, args.repeat)
+    t_all, t_warp2 = median_seconds_alternated(lambda: r_all.render(plane), warp, args.repeat)
     t_warp = 0.5 * (t_warp + t_warp2)
     _, t_cv = median_seconds_alternated(lambda: None, lambda: cv2.warpPerspective(tex, Hm, (W, H)), args.repeat)
-    print(f"plane: camgeom {t_plane * 1e3:.1f} ms (8-bit colour only {t_plane8 * 1e3:.1f} ms), warp {t_warp * 1e3:.1f} ms", file=sys.stderr)
+    print(f"plane: camgeom {t_plane * 1e3:.1f} ms (float32 colour, depth, ids {t_all * 1e3:.1f} ms), warp {t_warp * 1e3:.1f} ms", file=sys.stderr)
 
     lines = [
         f"Rendering 1920x1080, medians of {args.repeat} runs, {os.cpu_count()} CPUs; Open3D {o3d.__version__} RaycastingScene.cast_rays fed the same rays (from OpenCV's undistortion, converged: cv2.undistortPoints, cv2.fisheye.undistortPoints).",
         "",
-        "| scene, camera | camgeom (ms) | camgeom depth + ids (ms) | camgeom incl. rays (ms) | Open3D (ms) | speed camgeom / Open3D | speed depth + ids / Open3D | pixels hit |",
-        "|---|---|---|---|---|---|---|---|",
+        "| scene, camera | camgeom, 8-bit colour (ms) | camgeom depth + ids (ms) | camgeom float32 colour + depth + ids (ms) | camgeom incl. rays (ms) | Open3D (ms) | speed 8-bit colour / Open3D | speed depth + ids / Open3D | speed float32 + depth + ids / Open3D | pixels hit |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    lines += [f"| {a} | {b:.1f} | {c:.1f} | {d:.1f} | {e:.1f} | {f:.2f} | {g:.2f} | {h} |" for a, b, c, d, e, f, g, h in rows]
+    lines += [f"| {a} | {b:.1f} | {c:.1f} | {d:.1f} | {e:.1f} | {f:.1f} | {g:.2f} | {h:.2f} | {i:.2f} | {j} |" for a, b, c, d, e, f, g, h, i, j in rows]
     lines += [
         "",
-        "| textured plane 1920x1080 RGB | camgeom render (ms) | camgeom render, 8-bit colour only (ms) | camgeom warp_perspective (ms) | cv2.warpPerspective (ms) | speed render / camgeom warp | speed 8-bit colour / camgeom warp |",
+        "| textured plane 1920x1080 RGB | camgeom render, 8-bit colour (ms) | camgeom render, float32 colour + depth + ids (ms) | camgeom warp_perspective (ms) | cv2.warpPerspective (ms) | speed 8-bit colour / camgeom warp | speed float32 + depth + ids / camgeom warp |",
         "|---|---|---|---|---|---|---|",
-        f"| bilinear, level 0 | {t_plane * 1e3:.1f} | {t_plane8 * 1e3:.1f} | {t_warp * 1e3:.1f} | {t_cv * 1e3:.1f} | {t_warp / t_plane:.2f} | {t_warp / t_plane8:.2f} |",
+        f"| bilinear, level 0 | {t_plane * 1e3:.1f} | {t_all * 1e3:.1f} | {t_warp * 1e3:.1f} | {t_cv * 1e3:.1f} | {t_warp / t_plane:.2f} | {t_warp / t_all:.2f} |",
     ]
     emit("### render\n\n" + "\n".join(lines), args.out)
 

@@ -11,6 +11,10 @@ import numpy as np
 import pytest
 from camgeom.rendering import checkerboard_photo, load_mesh, plane_views, render, render_sequence
 
+# Float32 colour, depth and triangle ids, for the tests that read them (the default is 8-bit
+# colour alone).
+FULL = {"outputs": ("color", "depth", "triangle_id"), "color_dtype": "float32"}
+
 
 def _pose(eye, target=(80.0, 60.0, 0.0)):
     return cg.Rigid3.look_at(eye, target, [0.0, -1.0, 0.0])
@@ -30,7 +34,7 @@ def test_textured_plane_equals_the_plane_induced_homography_warp(rng):
     h, w = tex.shape[:2]
     plane = cg.Mesh.textured_plane(tex, (float(w), float(h)))
     cam = cg.PinholeCamera(cg.Intrinsics(900.0, 880.0, 319.5, 239.5, skew=0.7), cam_from_world=_pose([40.0, 20.0, -230.0]))
-    out = render(plane, cam, (640, 480), shading="flat")
+    out = render(plane, cam, (640, 480), shading="flat", **FULL)
     # Texel coordinates (x, y) sit on plane point (x + 0.5, y + 0.5) (one world unit per texel).
     plane_from_tex = np.array([[1.0, 0, 0.5], [0, 1.0, 0.5], [0, 0, 1.0]])
     H = cg.image_from_plane(cam, [0.0, 0.0, 1.0], 0.0) @ plane_from_tex
@@ -77,7 +81,7 @@ def test_vertices_drawn_as_points_land_where_project_puts_them(name):
     d = np.linalg.norm(px[:, None] - px[None], axis=2) + np.eye(len(px)) * 1e9
     keep = ok & (d.min(axis=1) > 8) & (px[:, 0] > 4) & (px[:, 1] > 4) & (px[:, 0] < 635) & (px[:, 1] < 475)
     assert keep.sum() >= 20
-    out = render(cg.PointSet(pts, size=2.0), cam, (640, 480), shading="flat")
+    out = render(cg.PointSet(pts, size=2.0), cam, (640, 480), shading="flat", **FULL)
     a = out.color[..., 3].astype(np.float64)
     for q in px[keep]:
         cx, cy = int(round(q[0])), int(round(q[1]))
@@ -94,7 +98,7 @@ def test_lines_and_points_are_hidden_behind_surfaces():
     wall = cg.Mesh.box([80.0, 60.0, 0.0], [200.0, 200.0, 2.0])
     behind = cg.PointSet([[80.0, 60.0, 50.0]], size=6.0, color=(1.0, 0.0, 0.0))
     front = cg.LineSet([[0.0, 60.0, -5.0], [160.0, 60.0, -5.0]], [[0, 1]], color=(0.0, 1.0, 0.0), width=3.0)
-    out = render([wall, behind, front], cam, (640, 480), shading="flat")
+    out = render([wall, behind, front], cam, (640, 480), shading="flat", **FULL)
     p, _ = cam.project(np.array([[80.0, 60.0, 50.0], [80.0, 60.0, -5.0]]))
     hidden = out.color[int(round(p[0, 1])), int(round(p[0, 0]))]
     shown = out.color[int(round(p[1, 1])), int(round(p[1, 0]))]
@@ -210,19 +214,26 @@ def test_outputs_left_out_are_none_and_8_bit_colour_is_the_float_colour_rounded(
     dot = cg.PointSet([[0.0, 0.0, -1.1]], size=4.0)
     cases = [("plane", plane, plane_cam, {"shading": "flat"}), ("sphere", [cg.Mesh.sphere([0.0, 0, 0], 1.0), dot], sphere_cam, {})]
     for name, scene, cam, opts in cases:
-        full = render(scene, cam, (320, 240), normals=True, **opts)
+        full = render(scene, cam, (320, 240), normals=True, **FULL, **opts)
         assert full.color.dtype == np.float32 and full.mask.sum() > 0.2 * full.mask.size, name
         for field in ("color", "depth", "triangle_id", "normals"):
-            one = render(scene, cam, (320, 240), outputs=(field,), **opts)
+            one = render(scene, cam, (320, 240), outputs=(field,), color_dtype="float32", **opts)
             for other in ("color", "depth", "triangle_id", "normals"):
                 assert (getattr(one, other) is None) == (other != field), (name, field, other)
             np.testing.assert_array_equal(getattr(one, field), getattr(full, field), err_msg=f"{name} {field}")
-        u8 = render(scene, cam, (320, 240), color_dtype="uint8", **opts)
+        u8 = render(scene, cam, (320, 240), outputs=FULL["outputs"], color_dtype="uint8", **opts)
         assert u8.color.dtype == np.uint8 and u8.color.shape == (240, 320, 4)
         np.testing.assert_array_equal(u8.color, full.rgba, err_msg=name)
         np.testing.assert_array_equal(u8.image, full.image, err_msg=name)
         np.testing.assert_array_equal(u8.mask, full.mask, err_msg=name)
         np.testing.assert_array_equal(u8.depth, full.depth, err_msg=name)
+
+
+def test_the_default_output_is_8_bit_colour_alone():
+    out = render(cg.Mesh.box([80.0, 60.0, 0.0], [100.0, 80.0, 2.0]), _cameras()["pinhole"], (640, 480))
+    assert out.color.dtype == np.uint8 and out.color.shape == (480, 640, 4)
+    assert out.depth is None and out.triangle_id is None and out.normals is None
+    assert 0 < out.mask.sum() < out.mask.size
 
 
 def _cli(*args):

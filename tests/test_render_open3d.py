@@ -65,7 +65,7 @@ def opencv_rays(cam, pixels):
 def test_hits_and_depths_agree_with_open3d(name):
     cam = _cameras()[name]
     parts = _scene()
-    out = render(parts, cam, (W, H), shading="flat")
+    out = render(parts, cam, (W, H), shading="flat", outputs=("depth", "triangle_id"))
     xs, ys = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
     pix = np.c_[xs.ravel(), ys.ravel()]
     d_cam = opencv_rays(cam, pix)

@@ -2,9 +2,11 @@
 its lens model (see the Rust core's ``render`` module for how).
 
 Conventions are camgeom's: world points in float64, ``cam_from_world`` poses (P_cam = R P_world +
-T), pixel (0, 0) the centre of the top-left pixel. A rendering holds colour RGBA in [0, 1] (alpha
-the covered fraction of each pixel), depth (camera-frame Z, NaN where empty), the triangle seen at
-each pixel centre (-1 where none) and optionally world-frame normals.
+T), pixel (0, 0) the centre of the top-left pixel. A rendering holds by default the colour alone,
+8-bit RGBA (alpha the covered fraction of each pixel): an image is what most renderings are for,
+and nothing else is computed unless asked for with ``outputs`` (depth: camera-frame Z, NaN where
+empty; the triangle seen at each pixel centre, -1 where none; world-frame normals) and
+``color_dtype="float32"`` (colour in [0, 1]).
 
     import camgeom as cg
     from camgeom.rendering import render, load_mesh
@@ -45,11 +47,11 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Rendering:
-    """One rendered image: ``color`` (H, W, 4) RGBA, float32 in [0, 1] (uint8 round(255 c) with
-    ``color_dtype="uint8"``), ``depth`` (H, W) float32 camera Z (NaN where empty),
-    ``triangle_id`` (H, W) int32 (-1 where no triangle), ``normals`` (H, W, 3) float32
-    world-frame unit normals; each None where the renderer's ``outputs`` leave it out (normals
-    by default)."""
+    """One rendered image: ``color`` (H, W, 4) RGBA, uint8 (round(255 c) of the colour c in [0,
+    1]; float32 c with ``color_dtype="float32"``), ``depth`` (H, W) float32 camera Z (NaN where
+    empty), ``triangle_id`` (H, W) int32 (-1 where no triangle), ``normals`` (H, W, 3) float32
+    world-frame unit normals; each None where the renderer's ``outputs`` leave it out (all but
+    the colour by default)."""
 
     color: npt.NDArray[np.float32] | npt.NDArray[np.uint8] | None
     depth: npt.NDArray[np.float32] | None
@@ -91,7 +93,8 @@ def render(scene: SceneLike, camera: Any, size: tuple[int, int], *, cam_from_wor
     PinholeCamera, ChapterCamera, WeakPerspectiveCamera, OrthographicCamera or AffineCamera) into
     a ``size`` = (width, height) image. ``options`` are those of ``Renderer``: shading ("flat" or
     "lambert"), ambient, light, cull_back_faces, supersample, background, near, normals, outputs
-    (the buffers computed), color_dtype ("float32" or "uint8")."""
+    (the buffers computed; default the colour alone), color_dtype ("uint8", the default, or
+    "float32")."""
     return _wrap(Renderer(camera, size, **options).render(scene, cam_from_world=cam_from_world))
 
 
@@ -203,7 +206,17 @@ def checkerboard_photo(
     where the camera projects it inside the image and the board there faces the camera."""
     m = square if margin is None else margin
     board = Mesh.checkerboard(squares, square, margin=m, R=R, T=T)
-    out = render(board, camera, size, shading="flat", supersample=supersample, background=(background,) * 3)
+    # Float colour: the grey is the mean of the supersampled RGB, rounded once.
+    out = render(
+        board,
+        camera,
+        size,
+        shading="flat",
+        supersample=supersample,
+        background=(background,) * 3,
+        outputs=("color", "triangle_id"),
+        color_dtype="float32",
+    )
     corners = checkerboard_corners(squares, square, R=R, T=T)
     px, ok = camera.project(corners)
     w, h = size

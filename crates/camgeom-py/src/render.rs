@@ -379,12 +379,13 @@ fn scene_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Scene> {
 /// A renderer for one camera and image size; the camera's rays are computed once and reused by
 /// every ``render`` call (a sequence of poses, an orbit). ``Renderer(camera, size, *, shading=
 /// "lambert", ambient=0.25, light=None, cull_back_faces=False, supersample=1, background=(0, 0,
-/// 0), near=0.0, normals=False, outputs=("color", "depth", "triangle_id"), color_dtype=
-/// "float32")``: ``size`` = (width, height); ``light`` a world direction towards the light (None: a
-/// headlight); ``supersample`` odd (1, 3, 5, 7) samples per pixel side; ``outputs`` the buffers
-/// computed (any of "color", "depth", "triangle_id", "normals"; ``normals=True`` adds normals),
-/// the others are not computed at all; ``color_dtype`` "uint8" for 8-bit colour (round(255 c) of
-/// the float32 colour, exactly; a texture seen at full resolution goes straight to the output).
+/// 0), near=0.0, normals=False, outputs=("color",), color_dtype="uint8")``: ``size`` = (width,
+/// height); ``light`` a world direction towards the light (None: a headlight); ``supersample`` odd
+/// (1, 3, 5, 7) samples per pixel side; ``outputs`` the buffers computed (any of "color",
+/// "depth", "triangle_id", "normals"; ``normals=True`` adds normals), the others are not computed
+/// at all: by default the colour alone, since an image is what most renderings are for;
+/// ``color_dtype`` "uint8" (the default: round(255 c) of the float32 colour c, exactly; a texture
+/// seen at full resolution goes straight to the output) or "float32".
 #[pyclass(name = "Renderer", module = "camgeom._camgeom", frozen)]
 pub struct PyRenderer(Renderer<BoxCamera>);
 
@@ -501,10 +502,10 @@ impl PyRenderer {
 
     /// Draw ``scene`` (a Mesh, PointSet, LineSet or a sequence of them) with the camera at
     /// ``cam_from_world`` (a Rigid3; default: the camera's own pose). Returns (color (H, W, 4)
-    /// float32 RGBA in [0, 1], alpha the covered fraction, or uint8 round(255 c) with
-    /// ``color_dtype="uint8"``; depth (H, W) float32 camera Z, NaN where empty; triangle_id (H, W)
+    /// uint8 RGBA round(255 c), alpha the covered fraction, or float32 c in [0, 1] with
+    /// ``color_dtype="float32"``; depth (H, W) float32 camera Z, NaN where empty; triangle_id (H, W)
     /// int32, -1 where no triangle; normals (H, W, 3) float32 in the world frame), each None
-    /// where ``outputs`` leaves it out (normals: by default).
+    /// where ``outputs`` leaves it out (all but the colour: by default).
     #[pyo3(signature = (scene, *, cam_from_world = None))]
     fn render<'py>(
         &self,

@@ -69,7 +69,8 @@ fn main() {
                 state as u8
             })
             .collect();
-        let tex = Texture::new(&ImageView::new(&data, W, H, 3).unwrap(), Wrap::Repeat).unwrap();
+        // Clamped, as Python's Mesh.textured_plane makes it (the quad the warp draws alone).
+        let tex = Texture::new(&ImageView::new(&data, W, H, 3).unwrap(), Wrap::Clamp).unwrap();
         let plane = Scene::from_mesh(scenes::textured_plane(std::sync::Arc::new(tex), [W as f64, H as f64], &Rigid3::identity()).unwrap());
         let cam = PinholeCamera::new(
             Intrinsics::new(2000.0, 2000.0, 959.5, 539.5, 0.0).unwrap(),
@@ -77,13 +78,17 @@ fn main() {
             Rigid3::look_at(&[1000.0, 500.0, -1900.0], &[960.0, 540.0, 0.0], &[0.0, -1.0, 0.0]).unwrap(),
         );
         let r = Renderer::new(&cam, W, H, flat).unwrap();
-        time("plane render", runs, || {
+        time("plane render (8-bit colour)", runs, || {
             std::hint::black_box(r.render(&plane, None).unwrap());
         });
-        let colour8 = RenderOptions { outputs: Outputs { color: true, ..Outputs::none() }, color_format: ColorFormat::U8, ..flat };
-        let r8 = Renderer::new(&cam, W, H, colour8).unwrap();
-        time("plane render, 8-bit colour only", runs, || {
-            std::hint::black_box(r8.render(&plane, None).unwrap());
+        let all = RenderOptions {
+            outputs: Outputs { color: true, depth: true, triangle_id: true, normals: false },
+            color_format: ColorFormat::Float32,
+            ..flat
+        };
+        let r_all = Renderer::new(&cam, W, H, all).unwrap();
+        time("plane render, float32 colour + depth + ids", runs, || {
+            std::hint::black_box(r_all.render(&plane, None).unwrap());
         });
         // The peer of bench_render.py: the texture warped by the plane-induced homography.
         let src = ImageView::new(&data, W, H, 3).unwrap();

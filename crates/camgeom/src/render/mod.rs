@@ -42,6 +42,7 @@ mod lattice;
 mod mesh;
 mod overlay;
 mod plane;
+mod quad;
 mod raster;
 mod shade;
 mod texture;
@@ -91,13 +92,18 @@ pub struct RenderOptions {
     /// point, as the chapter's orthographic, weak-perspective and affine models do).
     pub near: f64,
     /// Which buffers to compute: the others are not computed at all (and come back empty).
+    /// Default: the colour alone.
     pub outputs: Outputs,
-    /// The sample type of the colour output.
+    /// The sample type of the colour output. Default: 8 bits.
     pub color_format: ColorFormat,
 }
 
 /// The buffers a rendering computes. Leaving out what a caller does not read saves its per-pixel
-/// work and its memory traffic (colour is 16 bytes a pixel in float32).
+/// work and its memory traffic (colour is 16 bytes a pixel in float32, depth and triangle ids 4
+/// each). The default is the colour alone, and [`RenderOptions`]' default colour format is 8
+/// bits: an image is what most renderings are for, and 4 bytes a pixel is what it needs (a
+/// warp writes as much); depth, triangle ids, normals and float colour are computed only when
+/// asked for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Outputs {
     pub color: bool,
@@ -108,7 +114,7 @@ pub struct Outputs {
 
 impl Default for Outputs {
     fn default() -> Self {
-        Outputs { color: true, depth: true, triangle_id: true, normals: false }
+        Outputs { color: true, depth: false, triangle_id: false, normals: false }
     }
 }
 
@@ -139,7 +145,7 @@ impl Default for RenderOptions {
             background: [0.0; 3],
             near: 0.0,
             outputs: Outputs::default(),
-            color_format: ColorFormat::Float32,
+            color_format: ColorFormat::U8,
         }
     }
 }
@@ -191,6 +197,13 @@ pub struct Rendered {
 #[inline(always)]
 pub fn quantise(v: f32) -> u8 {
     (v * 255.0 + 0.5).clamp(0.0, 255.0) as u8
+}
+
+/// [`quantise`] of each channel of an RGBA colour. Written out: `array::map` is not always
+/// inlined, and this runs for every pixel.
+#[inline(always)]
+pub(crate) fn quantise4(c: [f32; 4]) -> [u8; 4] {
+    [quantise(c[0]), quantise(c[1]), quantise(c[2]), quantise(c[3])]
 }
 
 impl Rendered {
@@ -311,13 +324,35 @@ impl<C: RenderCamera> Renderer<C> {
             .collect_into_vec(&mut sc.setups);
         // The chapter's parallel cameras project every point, behind their reference plane too.
         let near = if model == RayModel::Central { self.options.near } else { f64::NEG_INFINITY };
+        let out = self.options.outputs;
+        if !out.normals {
+            if let Some(q) = quad::Quad::new(&self.grid, scene, &sc.verts_cam, &sc.setups, &self.options, near) {
+                let want = shade::Want {
+                    color: out.color.then_some(self.options.color_format),
+                    depth: out.depth,
+                    ids: out.triangle_id,
+                    normals: false,
+                    keys: false,
+                };
+                if let Some(frame) = q.draw(&self.options, want) {
+                    return Ok(Rendered {
+                        width: frame.width,
+                        height: frame.height,
+                        color: frame.color,
+                        rgba8: frame.rgba8,
+                        depth: frame.depth,
+                        triangle_id: frame.ids,
+                        normals: None,
+                    });
+                }
+            }
+        }
         // On a lattice with one sample per pixel, visibility runs inside the shading, tile by tile.
         let fused = self.grid.is_lattice() && self.grid.supersample == 1;
         if !fused {
             raster::visibility(&self.grid, &sc.verts_cam, &sc.setups, near, self.isa, &mut sc.ids);
         }
         let overlays = !scene.points.is_empty() || !scene.lines.is_empty();
-        let out = self.options.outputs;
         let u8_color = self.options.color_format == ColorFormat::U8;
         // Points and lines draw over every buffer of the frame, and supersampled colour is an
         // average: those are drawn in full and trimmed to the outputs afterwards.
@@ -344,7 +379,7 @@ impl<C: RenderCamera> Renderer<C> {
         if !out.color {
             frame.color = Vec::new();
         } else if u8_color && frame.rgba8.is_empty() {
-            frame.rgba8 = frame.color.par_iter().map(|c| c.map(quantise)).collect();
+            frame.rgba8 = frame.color.par_iter().map(|&c| quantise4(c)).collect();
             frame.color = Vec::new();
         }
         if !out.depth {

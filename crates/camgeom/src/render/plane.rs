@@ -13,11 +13,12 @@
 //! U. Texel centres: tx = u W - 0.5, ty = (1 - v) H - 0.5.
 
 use super::grid::{Layout, SampleGrid};
-use super::mesh::Scene;
+use super::mesh::{Mesh, Scene};
 use super::raster::TriSetup;
+use super::texture::Texture;
 use super::{RenderOptions, Shading};
 use crate::simd::Isa;
-use crate::warp::{warp_perspective, Border, ImageView, Interpolation, WarpOptions};
+use crate::warp::{warp_perspective, Border, ImageView, Interpolation, WarpOptions, Warped};
 use nalgebra::Matrix3;
 
 /// The warped texture of a plane over the sample lattice.
@@ -47,13 +48,13 @@ impl PlaneColors {
     /// The warped texture as the RGBA buffer it is (without a copy), if its allocation allows
     /// it; [`color`](Self::color) has no colours after that.
     pub fn take_rgba8(&mut self) -> Option<Vec<[u8; 4]>> {
-        if !self.rgba.len().is_multiple_of(4) || !self.rgba.capacity().is_multiple_of(4) {
-            return None;
+        match rgba_pixels(std::mem::take(&mut self.rgba)) {
+            Ok(p) => Some(p),
+            Err(v) => {
+                self.rgba = v;
+                None
+            }
         }
-        let mut v = std::mem::ManuallyDrop::new(std::mem::take(&mut self.rgba));
-        // SAFETY: [u8; 4] has the alignment of u8 and four times its size, and the length and
-        // capacity are multiples of 4: the same allocation, read as whole pixels.
-        Some(unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<[u8; 4]>(), v.len() / 4, v.capacity() / 4) })
     }
 
     /// Whether the per-sample lookup at sample (x, y) would sample level 0 with every bilinear
@@ -116,6 +117,23 @@ pub(crate) fn plane_colors(grid: &SampleGrid, scene: &Scene, setups: &[Option<Tr
         return None;
     }
     let mesh = &scene.meshes[0];
+    let tex = mesh.texture.as_ref()?;
+    let t = texel_from_sample(mesh, setups)?;
+    let warped = warp_texture(tex, &t, l.size[0], l.size[1])?;
+    let (tw, th) = (tex.width() as f64, tex.height() as f64);
+    Some(PlaneColors {
+        rgba: warped.image.into_vec(),
+        t: [0, 1, 2].map(|r| [0, 1, 2].map(|c| t[(r, c)])),
+        max: [tw - 1.0, th - 1.0],
+        width: l.size[0],
+        opaque: tex.opaque(),
+    })
+}
+
+/// texel_from_sample T of a textured mesh whose drawn triangles (`setups`, in sample space) all
+/// lie on one plane with one affine texture map: (tx w, ty w, w) = T (i, j, 1) for the texel
+/// coordinates (tx, ty) seen by sample (i, j); `None` for any other mesh.
+pub(crate) fn texel_from_sample(mesh: &Mesh, setups: &[Option<TriSetup>]) -> Option<Matrix3<f64>> {
     let (tex, uvs) = (mesh.texture.as_ref()?, mesh.uvs.as_ref()?);
     // U of every drawn triangle, normalised; all must agree.
     let mut first: Option<[[f64; 3]; 3]> = None;
@@ -143,17 +161,28 @@ pub(crate) fn plane_colors(grid: &SampleGrid, scene: &Scene, setups: &[Option<Tr
     let u = Matrix3::from(first?).transpose();
     let (tw, th) = (tex.width() as f64, tex.height() as f64);
     let texel_from_uv = Matrix3::new(tw, 0.0, -0.5, 0.0, -th, th - 0.5, 0.0, 0.0, 1.0);
-    let t = texel_from_uv * u;
-    let sample_from_texel = t.try_inverse()?;
-    let texels = tex.texels();
-    let src = ImageView::new(texels.as_flattened(), tex.width(), tex.height(), 4).ok()?;
+    Some(texel_from_uv * u)
+}
+
+/// Level 0 of `tex` warped onto a `width` x `height` lattice of samples by the inverse of
+/// `texel_from_sample`: bilinear with the border texels extended (the per-sample lookup at full
+/// resolution of a clamped texture), and the mask of the samples whose texel lies on the
+/// texture's footprint.
+pub(crate) fn warp_texture(tex: &Texture, texel_from_sample: &Matrix3<f64>, width: usize, height: usize) -> Option<Warped<u8>> {
+    let sample_from_texel = texel_from_sample.try_inverse()?;
+    let src = ImageView::new(tex.texels().as_flattened(), tex.width(), tex.height(), 4).ok()?;
     let wopts = WarpOptions { interpolation: Interpolation::Bilinear, border: Border::Replicate, ..Default::default() };
-    let warped = warp_perspective(&src, &sample_from_texel, l.size[0], l.size[1], &wopts).ok()?;
-    Some(PlaneColors {
-        rgba: warped.image.into_vec(),
-        t: [0, 1, 2].map(|r| [0, 1, 2].map(|c| t[(r, c)])),
-        max: [tw - 1.0, th - 1.0],
-        width: l.size[0],
-        opaque: tex.opaque(),
-    })
+    warp_perspective(&src, &sample_from_texel, width, height, &wopts).ok()
+}
+
+/// RGBA bytes as whole pixels in the same allocation (no copy), if its length and capacity are
+/// multiples of 4; else the bytes back.
+pub(crate) fn rgba_pixels(v: Vec<u8>) -> std::result::Result<Vec<[u8; 4]>, Vec<u8>> {
+    if !v.len().is_multiple_of(4) || !v.capacity().is_multiple_of(4) {
+        return Err(v);
+    }
+    let mut v = std::mem::ManuallyDrop::new(v);
+    // SAFETY: [u8; 4] has the alignment of u8 and four times its size, and the length and
+    // capacity are multiples of 4: the same allocation, read as whole pixels.
+    Ok(unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<[u8; 4]>(), v.len() / 4, v.capacity() / 4) })
 }

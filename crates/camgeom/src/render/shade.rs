@@ -14,7 +14,7 @@ use super::grid::{dot, Binned, Lattice, Layout, SampleGrid, LATTICE_TILE};
 use super::mesh::{Mesh, Scene};
 use super::raster::{cross, SharedMut, TriSetup};
 use super::texture::Texture;
-use super::{quantise, ColorFormat, RenderOptions, Shading};
+use super::{quantise, quantise4, ColorFormat, RenderOptions, Shading};
 use crate::pose::Rigid3;
 use crate::simd::Isa;
 use rayon::prelude::*;
@@ -337,7 +337,7 @@ impl<'a> MeshPaint<'a> {
 /// fresh (the buffers are handed to the caller): a large one is asked for in huge pages, where
 /// the system gives them on request, since faulting in 4 kB pages one by one costs about as
 /// much as the shading that writes them.
-fn uninit<T>(n: usize) -> Vec<T> {
+pub(crate) fn uninit<T>(n: usize) -> Vec<T> {
     let v: Vec<T> = Vec::with_capacity(n);
     huge_pages(v.as_ptr().cast(), v.capacity() * std::mem::size_of::<T>());
     v
@@ -348,10 +348,6 @@ fn uninit<T>(n: usize) -> Vec<T> {
 #[cfg(target_os = "linux")]
 fn huge_pages(ptr: *const u8, len: usize) {
     const PAGE: usize = 4096;
-    const MADV_HUGEPAGE: i32 = 14;
-    extern "C" {
-        fn madvise(addr: *mut std::ffi::c_void, len: usize, advice: i32) -> i32;
-    }
     if len < 4 << 20 {
         return;
     }
@@ -360,7 +356,7 @@ fn huge_pages(ptr: *const u8, len: usize) {
     // SAFETY: the range lies inside one live allocation; MADV_HUGEPAGE only sets how its pages
     // are backed (the result is ignored: without it the pages are ordinary ones).
     unsafe {
-        madvise(start as *mut std::ffi::c_void, end - start, MADV_HUGEPAGE);
+        libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
     }
 }
 
@@ -497,7 +493,7 @@ pub(crate) fn shade(
                         continue;
                     }
                     let smp = ctx.shade_with(x, py, id, None);
-                    c8[k].write(smp.color.map(quantise));
+                    c8[k].write(quantise4(smp.color));
                     put(k, &smp);
                 }
             }
@@ -505,12 +501,22 @@ pub(crate) fn shade(
         }
         for (k, &id) in hits.iter().enumerate() {
             let x = x0 + k;
-            let smp = if id == u32::MAX { empty } else { ctx.shade_with(x, py, id, plane.and_then(|p| p.color(x, py))) };
+            if id == u32::MAX {
+                if let Some(c) = c.as_mut() {
+                    c[k].write(empty.color);
+                }
+                if let Some(c8) = c8.as_mut() {
+                    c8[k].write(empty8);
+                }
+                put(k, &empty);
+                continue;
+            }
+            let smp = ctx.shade_with(x, py, id, plane.and_then(|p| p.color(x, py)));
             if let Some(c) = c.as_mut() {
                 c[k].write(smp.color);
             }
             if let Some(c8) = c8.as_mut() {
-                c8[k].write(smp.color.map(quantise));
+                c8[k].write(quantise4(smp.color));
             }
             put(k, &smp);
         }
@@ -528,9 +534,14 @@ pub(crate) fn shade(
         Hits::Ids(ids) if s == 1 => (0..h).into_par_iter().for_each(|py| match &ctx.samples {
             Samples::Lattice(_) => span(py, 0, &ids[py * w..(py + 1) * w]),
             Samples::Binned(b) => {
-                let row: Vec<u32> =
-                    b.pos[py * w..(py + 1) * w].iter().map(|&p| if p == u32::MAX { u32::MAX } else { ids[p as usize] }).collect();
-                span(py, 0, &row);
+                // The row's hits gathered a chunk at a time into a stack buffer (no heap buffer per row).
+                let mut hit = [u32::MAX; VALID_CHUNK];
+                for (ci, pos) in b.pos[py * w..(py + 1) * w].chunks(VALID_CHUNK).enumerate() {
+                    for (o, &p) in hit.iter_mut().zip(pos) {
+                        *o = if p == u32::MAX { u32::MAX } else { ids[p as usize] };
+                    }
+                    span(py, ci * VALID_CHUNK, &hit[..pos.len()]);
+                }
             }
         }),
         Hits::Ids(ids) => (0..h).into_par_iter().for_each(|py| {

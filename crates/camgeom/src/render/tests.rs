@@ -86,8 +86,17 @@ fn cameras() -> Vec<(&'static str, Box<dyn RenderCamera + Send>)> {
     ]
 }
 
+/// The default options with float32 colour, depth and triangle ids (the tests read them all).
+fn full() -> RenderOptions {
+    RenderOptions {
+        outputs: Outputs { color: true, depth: true, triangle_id: true, normals: false },
+        color_format: ColorFormat::Float32,
+        ..Default::default()
+    }
+}
+
 fn flat() -> RenderOptions {
-    RenderOptions { shading: Shading::Flat, ..Default::default() }
+    RenderOptions { shading: Shading::Flat, ..full() }
 }
 
 /// A grid mesh of (n + 1)^2 vertices over [-s, s]^2 on the plane z = 0, facing -Z.
@@ -338,11 +347,11 @@ fn supersampling_antialiases_edges_and_keeps_centres() {
 fn lambert_shading_follows_the_normal() {
     let cam = PinholeCamera::new(k(), Distortion::None, Rigid3::new(Matrix3::identity(), Vector3::new(0.0, 0.0, 3.0)));
     let plane = grid_mesh(1, 2.0);
-    let opts = RenderOptions { shading: Shading::Lambert { ambient: 0.0 }, light: Some([0.0, 0.0, -1.0]), ..Default::default() };
+    let opts = RenderOptions { shading: Shading::Lambert { ambient: 0.0 }, light: Some([0.0, 0.0, -1.0]), ..full() };
     let out = render(&Scene::from_mesh(plane.clone()), &cam, W, H, &opts).unwrap();
     let c = out.color[(H / 2) * W + W / 2];
     assert!((c[0] - 0.8).abs() < 1e-6, "{c:?}");
-    let opts = RenderOptions { light: Some([1.0, 0.0, -1.0]), outputs: Outputs { normals: true, ..Default::default() }, ..opts };
+    let opts = RenderOptions { light: Some([1.0, 0.0, -1.0]), outputs: Outputs { normals: true, ..opts.outputs }, ..opts };
     let out = render(&Scene::from_mesh(plane), &cam, W, H, &opts).unwrap();
     let c = out.color[(H / 2) * W + W / 2];
     assert!((c[0] - 0.8 * std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-6, "{c:?}");
@@ -735,7 +744,7 @@ fn outputs_left_out_are_empty_and_the_rest_is_the_full_rendering() {
     let lens: Box<dyn RenderCamera + Send> = Box::new(PinholeCamera::new(k(), bc, pose()));
     let pin: Box<dyn RenderCamera + Send> = Box::new(PinholeCamera::new(k(), Distortion::None, pose()));
     let plane_cam: Box<dyn RenderCamera + Send> = Box::new(plane_cam);
-    let lambert = RenderOptions::default();
+    let lambert = full();
     let cases: Vec<(&str, &Box<dyn RenderCamera + Send>, Scene, RenderOptions)> = vec![
         ("plane", &plane_cam, plane, flat()),
         ("vertex colours", &pin, Scene::from_mesh(colored.clone()), lambert),
@@ -802,5 +811,82 @@ fn the_8_bit_plane_path_corrects_the_warp_where_the_lookup_differs() {
         for (i, (a, b)) in f.color.iter().zip(&u.rgba8).enumerate() {
             assert_eq!(a.map(quantise), *b, "{channels} channels, pixel {i}");
         }
+    }
+}
+
+#[test]
+fn a_textured_quad_drawn_by_the_warp_equals_the_rasterised_one() {
+    // A random texture on a plane seen obliquely, magnified everywhere, its borders and the
+    // background in view: drawn by the warp alone (the quad path) and by the rasteriser with
+    // the per-sample lookup (a second, unseen mesh turns the quad path off); opaque and not.
+    for channels in [3, 4] {
+        let (tw, th) = (64, 48);
+        let mut state = 5u32;
+        let data: Vec<u8> = (0..tw * th * channels)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                state as u8
+            })
+            .collect();
+        let tex = Texture::new(&crate::warp::ImageView::new(&data, tw, th, channels).unwrap(), Wrap::Clamp).unwrap();
+        let plane = scenes::textured_plane(std::sync::Arc::new(tex), [4.0, 3.0], &Rigid3::identity()).unwrap();
+        let cam = PinholeCamera::new(
+            Intrinsics::new(150.0, 150.0, 79.5, 59.5, 0.0).unwrap(),
+            Distortion::None,
+            Rigid3::look_at(&[0.6, 0.2, -3.6], &[2.0, 1.5, 0.0], &[0.0, -1.0, 0.0]).unwrap(),
+        );
+        let all = Outputs { color: true, depth: true, triangle_id: true, normals: false };
+        let opts = RenderOptions { outputs: all, ..flat() };
+        let r = Renderer::new(&cam, W, H, opts).unwrap();
+        let one = Scene::from_mesh(plane.clone());
+        let mut two = one.clone();
+        two.meshes.push(std::sync::Arc::new(
+            Mesh::new(vec![[0.0, 0.0, -500.0], [0.1, 0.0, -500.0], [0.0, 0.1, -500.0]], vec![[0, 1, 2]]).unwrap(),
+        ));
+        let pose = cam.cam_from_world();
+        let grid::Layout::Lattice(l) = &r.grid().layout else { unreachable!("a pinhole's samples are a lattice") };
+        let verts: Vec<[[f64; 3]; 3]> = plane.triangles.iter().map(|t| t.map(|i| pose.apply(&plane.vertices[i as usize]))).collect();
+        let setups: Vec<_> = verts.iter().map(|v| raster::TriSetup::new(v, RayModel::Central, false).map(|s| s.in_samples(l))).collect();
+        assert!(quad::Quad::new(r.grid(), &one, &verts, &setups, r.options(), 0.0).is_some());
+        // The oblique plane, minified far off, is not drawn by the warp alone.
+        let (oblique, oblique_cam) = oblique_textured_plane(channels);
+        let ro = Renderer::new(&oblique_cam, W, H, opts).unwrap();
+        let m = &oblique.meshes[0];
+        let ov: Vec<[[f64; 3]; 3]> =
+            m.triangles.iter().map(|t| t.map(|i| oblique_cam.cam_from_world().apply(&m.vertices[i as usize]))).collect();
+        let grid::Layout::Lattice(lo) = &ro.grid().layout else { unreachable!("a pinhole's samples are a lattice") };
+        let os: Vec<_> = ov.iter().map(|v| raster::TriSetup::new(v, RayModel::Central, false).map(|s| s.in_samples(lo))).collect();
+        assert!(quad::Quad::new(ro.grid(), &oblique, &ov, &os, ro.options(), 0.0).is_none());
+
+        let (a, b) = (r.render(&one, None).unwrap(), r.render(&two, None).unwrap());
+        let covered = b.triangle_id.iter().filter(|&&i| i >= 0).count();
+        assert!(covered > W * H / 3 && covered < W * H, "{covered}");
+        // Coverage and the side of the diagonal are decided by different sums (the homography's
+        // footprint, the triangles' edges): they may part only on a sample within rounding of
+        // an edge, and none lies that close here.
+        assert_eq!(a.triangle_id, b.triangle_id, "{channels} channels");
+        let mut worst = [0.0f32; 2];
+        for i in 0..W * H {
+            if b.triangle_id[i] < 0 {
+                assert!(a.depth[i].is_nan() && a.color[i] == b.color[i], "{channels} channels, pixel {i}");
+                continue;
+            }
+            worst[0] = worst[0].max((a.depth[i] - b.depth[i]).abs() / b.depth[i]);
+            for k in 0..4 {
+                worst[1] = worst[1].max((a.color[i][k] - b.color[i][k]).abs());
+            }
+        }
+        // Depth: the plane's equation against the triangle's barycentric sum, both in f64, each
+        // rounded once to f32 (half an ulp, 3e-8 relative, each).
+        assert!(worst[0] <= 1.2e-7, "{channels} channels: depth {}", worst[0]);
+        // The warp engine rounds its bilinear blend to 8 bits (half a level), the per-sample
+        // lookup keeps it in f32; both blend the same four texels with the same weights.
+        assert!(worst[1] <= 0.5 / 255.0 + 1e-6, "{channels} channels: colour {}", worst[1]);
+        // 8-bit colour alone is the float colour quantised, as on every other path.
+        let o8 = RenderOptions { color_format: ColorFormat::U8, outputs: Outputs { color: true, ..Outputs::none() }, ..flat() };
+        let u = Renderer::new(&cam, W, H, o8).unwrap().render(&one, None).unwrap();
+        assert!(u.rgba8.iter().zip(&a.color).all(|(p, c)| *p == c.map(quantise)), "{channels} channels");
     }
 }
