@@ -89,3 +89,31 @@ def render(b, size=(640, 480), H=None, k=0.0, blur=0.0, noise=0.0, seed=0):
     corners = to_view(np.asarray(b.getChessboardCorners(), float)[:, :2])
     markers = np.stack([to_view(np.asarray(m, float)[:, :2]) for m in b.getObjPoints()])
     return view, corners, markers
+
+
+def render_through(b, cam, R, T, size=(640, 480), blur=0.0):
+    """(view uint8, true corners (N, 2) by ChArUco id) of the board seen by camgeom camera ``cam``
+    (any lens: pixels are ray-cast), board point (X, Y) (square units) at camera point
+    R (X, Y, 0) + T. Rendered at twice the size and averaged down 2 x 2, as :func:`render`."""
+    w, h = size
+    img = board_image(b)
+    gx, gy = np.meshgrid(np.arange(2 * w, dtype=float), np.arange(2 * h, dtype=float))
+    # Pixel g of the doubled view is view pixel (g - 0.5) / 2.
+    pix = np.column_stack([(gx.ravel() - 0.5) / 2, (gy.ravel() - 0.5) / 2])
+    rays, ok = cam.rays(pix)
+    n = R[:, 2]
+    nd = rays @ n
+    t = np.where(ok & (nd * (T @ n) > 0), (T @ n) / np.where(np.abs(nd) > 1e-12, nd, 1.0), np.nan)
+    board_pts = ((rays * t[:, None]) - T) @ R  # rows: R^T (p - T)
+    mx = (MARGIN + PX * board_pts[:, 0] - 0.5).reshape(2 * h, 2 * w)
+    my = (MARGIN + PX * board_pts[:, 1] - 0.5).reshape(2 * h, 2 * w)
+    mx, my = np.nan_to_num(mx, nan=-1e4), np.nan_to_num(my, nan=-1e4)
+    big = cv2.remap(img, mx.astype(np.float32), my.astype(np.float32), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=128)
+    view = cv2.resize(big.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA)
+    if blur > 0:
+        view = cv2.GaussianBlur(view, (0, 0), blur)
+    view = np.clip(np.round(view), 0, 255).astype(np.uint8)
+    obj = np.asarray(b.getChessboardCorners(), float)
+    obj[:, 2] = 0.0
+    corners, _ = cam.pixel_from_cam(obj @ R.T + T)
+    return view, corners

@@ -95,24 +95,14 @@ def test_no_markers_in_photographs_without_them():
     files = [shared("graf", f"img{k}.png") for k in range(1, 7)]
     files += [shared("opencv_chessboards", f"right0{k}.jpg") for k in (1, 2)]
     # The largest 4 x 4 family (DICT_4X4_50..250 are its first codes, corrected as little), and
-    # the families correcting the most bits.
+    # the families correcting the most bits. A letter of img5 has a convex hull that is a
+    # quadrilateral whose cells read as DICT_4X4_1000 marker 378: its outline is not one.
     dictionaries = ("DICT_4X4_1000", "DICT_APRILTAG_16h5", "DICT_5X5_50", "DICT_6X6_50", "DICT_7X7_50", "DICT_ARUCO_ORIGINAL")
     for f in files:
         img = np.asarray(Image.open(f).convert("L"))
         for dictionary in dictionaries:
-            if (f.name, dictionary) == ("img5.png", "DICT_4X4_1000"):
-                continue  # the known false marker: test_known_false_marker_in_graffiti
             ids, _ = camgeom.detect_markers(img, dictionary)
             assert len(ids) == 0, (f.name, dictionary, ids)
-
-
-@pytest.mark.xfail(strict=True, reason="a letter of graf img5 reads as DICT_4X4_1000 marker 378 (1000 codes of 16 bits, none corrected); OpenCV refuses it")
-def test_known_false_marker_in_graffiti():
-    from conftest import shared
-    from PIL import Image
-
-    img = np.asarray(Image.open(shared("graf", "img5.png")).convert("L"))
-    assert len(camgeom.detect_markers(img, "DICT_4X4_1000")[0]) == 0
 
 
 def test_dictionaries_are_opencvs_bit_for_bit():
@@ -162,9 +152,10 @@ def camera_views(tmp_path_factory):
     return _camera_views(tmp_path_factory.mktemp("charuco_views"))
 
 
-def _camera_views(tmp_path, n=8):
+def _camera_views(tmp_path, n=8, squares=(9, 7), legacy=False):
     K = np.array([[520.0, 0, 322.0], [0, 515.0, 236.0], [0, 0, 1]])
-    b = cs.board((9, 7), 0.72)
+    b = cs.board(squares, 0.72)
+    b.setLegacyPattern(legacy)
     paths, truth = [], []
     for v in range(n):
         a = 0.35 * np.array([np.sin(v), np.cos(1.3 * v), 0.2 * v - 0.7])
@@ -212,3 +203,61 @@ def test_cli_calibrate_with_charuco(camera_views, tmp_path):
     assert len(rows) > 6 * 20
     assert "view00.png" in rows[1]
     assert "view00.png" in (out / "report.md").read_text()
+
+
+def test_cli_reads_boards_printed_by_opencv_before_4_6(tmp_path):
+    from camgeom.cli import main
+
+    # An even number of rows: the legacy layout differs (top-left square white).
+    _, paths, truth = _camera_views(tmp_path, n=3, squares=(8, 6), legacy=True)
+    argv = ["calibrate", "--images", str(tmp_path / "view*.png"), "--pattern", "charuco", "--board", "8x6", "--square", "25", "--marker", "18"]
+    out = tmp_path / "out"
+    assert main([*argv, "--legacy-charuco", "--model", "PINHOLE", "-o", str(out), "-q"]) == 0
+    rows = (out / "corners.csv").read_text().splitlines()[1:]
+    assert len(rows) > 3 * 15, len(rows)
+    views = detect_boards(paths, (8, 6), 25.0, pattern="charuco", marker=18.0, legacy=True)
+    for name, ids, img in zip(views.names, views.ids, views.image_points):
+        assert np.max(np.linalg.norm(img - truth[int(name[4:6])][ids], axis=1)) < 0.3
+    # Read with today's layout, the markers sit in the wrong squares: no view is used.
+    assert len(detect_boards(paths, (8, 6), 25.0, pattern="charuco", marker=18.0).names) == 0
+
+
+def test_legacy_layout_as_opencv_reads_it():
+    b = cs.board((6, 4), 0.7)
+    b.setLegacyPattern(True)
+    view, corners, _ = cs.render(b, H=cs.homography(SIZE, (6, 4), angle=0.3))
+    cids, cc, mids, _ = camgeom.detect_charuco(view, (6, 4), 0.7, legacy=True)
+    cv_cids, _ = _cv_charuco(b, view)
+    assert sorted(cids) == sorted(cv_cids) == list(range(15))
+    assert list(mids) == list(range(12))
+    # Sharp anti-aliased X-junctions (as the views above).
+    assert np.max(np.linalg.norm(cc - corners[cids], axis=1)) < 0.3
+    points, reason = find_board(view, (6, 4), "charuco", marker_ratio=0.7, legacy=True)
+    assert reason is None and np.isfinite(points).all()
+
+
+FISHEYE = {
+    "centred": ((0.3, -0.4, 0.2), (-1.5, -1.0)),
+    "turned, tilted": ((-0.5, 0.2, -0.6), (1.0, 0.5)),
+    "near the image corner": ((0.0, 0.0, 0.4), (3.5, 2.0)),
+}
+
+
+@pytest.mark.parametrize("name", FISHEYE)
+def test_charuco_through_a_fisheye_lens(name):
+    b = cs.board()
+    cam = camgeom.Camera("OPENCV_FISHEYE", [230.0, 230.0, 322.0, 238.0, 0.01, -0.01, 0.005, -0.002])
+    rvec, shift = FISHEYE[name]
+    R, _ = cv2.Rodrigues(np.array(rvec))
+    # The board's centre (3.5, 2.5) squares at 5 squares from the camera, shifted sideways.
+    T = -R @ np.array([3.5, 2.5, 0.0]) + np.array([shift[0], shift[1], 5.0])
+    view, corners = cs.render_through(b, cam, R, T)
+    cids, cc, _, _ = camgeom.detect_charuco(view, (7, 5), 0.7)
+    cv_cids, cv_cc = _cv_charuco(b, view)
+    assert len(cv_cids) == 24
+    assert set(cids) >= set(cv_cids)
+    e = np.linalg.norm(cc - corners[cids], axis=1)
+    cv_e = np.linalg.norm(cv_cc - corners[cv_cids], axis=1)
+    # Sharp X-junctions, 11-25 px squares: a few hundredths of a pixel (a wrong id is a square off).
+    assert np.max(e) < 0.3, np.max(e)
+    assert np.median(e) <= np.median(cv_e) + 0.02, (np.median(e), np.median(cv_e))

@@ -872,6 +872,7 @@ def detect_charuco(
     *,
     min_side: float = 10.0,
     error_correction: float = 0.6,
+    legacy: bool = False,
 ) -> tuple[npt.NDArray[np.int64], F64Array, npt.NDArray[np.int64], F64Array]: ...
 
 # --- calibration ---

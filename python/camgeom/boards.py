@@ -89,11 +89,14 @@ def find_board(
     *,
     marker_ratio: float | None = None,
     dictionary: str = DEFAULT_DICTIONARY,
+    legacy: bool = False,
 ) -> tuple[np.ndarray | None, str | None]:
     """(points, None) if the ``pattern`` board is in the (H, W) uint8 ``image``, else (None, reason).
 
     ``"charuco"``: ``pattern_size`` is the board's (cols, rows) squares, ``marker_ratio`` its
-    markers' side over the square's, ``dictionary`` their ArUco dictionary; ``points`` has one row per
+    markers' side over the square's, ``dictionary`` their ArUco dictionary, ``legacy`` the layout
+    OpenCV drew before 4.6 for boards with an even number of rows (``setLegacyPattern(True)``);
+    ``points`` has one row per
     corner id (as :func:`board_points`), NaN for the corners not seen, and the view is refused
     (reason given) with fewer than ``MIN_CHARUCO_CORNERS`` corners or all of them on one line of the
     board.
@@ -102,7 +105,7 @@ def find_board(
     if pattern == "charuco":
         if marker_ratio is None:
             raise InvalidArgumentError("marker_ratio: a ChArUco board needs its markers' side over its squares' side")
-        ids, corners, marker_ids, _ = _camgeom.detect_charuco(image, pattern_size, marker_ratio, dictionary)
+        ids, corners, marker_ids, _ = _camgeom.detect_charuco(image, pattern_size, marker_ratio, dictionary, legacy=legacy)
         inner = pattern_size[0] - 1
         if len(ids) < MIN_CHARUCO_CORNERS or len(np.unique(ids % inner)) < 2 or len(np.unique(ids // inner)) < 2:
             return (
@@ -186,12 +189,13 @@ def detect_boards(
     pattern: str = "checkerboard",
     marker: float | None = None,
     dictionary: str = DEFAULT_DICTIONARY,
+    legacy: bool = False,
 ) -> BoardViews:
     """Detect a ``pattern`` board of (cols, rows) points (a checkerboard's inner corners, or a
     circle grid's circles; a ChArUco board's squares; see the module) in each image file, several
     images at once (``threads``, default one per CPU; the detector runs without the GIL). ``square``
     is the square size or circle spacing; a ChArUco board's ``marker`` side (in the unit of
-    ``square``) and ``dictionary`` are needed too. A ChArUco view holds the corners seen, their ids
+    ``square``) and ``dictionary`` are needed too (``legacy``: see :func:`find_board`). A ChArUco view holds the corners seen, their ids
     in ``ids``.
 
     An unreadable file (or one declaring more than ``max_pixels`` pixels, default
@@ -208,7 +212,7 @@ def detect_boards(
     if pattern == "charuco":
         if marker is None or not (0 < marker < square):
             raise InvalidArgumentError(f"marker: expected the ChArUco markers' side, between 0 and the square size {square}, got {marker}")
-        charuco = {"marker_ratio": marker / square, "dictionary": dictionary}
+        charuco = {"marker_ratio": marker / square, "dictionary": dictionary, "legacy": legacy}
     obj = board_points(pattern_size, square, pattern)
     overlays = None if overlay_dir is None else Path(overlay_dir)
     if overlays is not None:

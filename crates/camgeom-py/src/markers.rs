@@ -31,7 +31,7 @@ pub fn aruco_dictionaries() -> Vec<&'static str> {
 /// image: (H, W) uint8 array. Returns (ids, corners): ids (N,) int64 ascending, corners
 /// (N, 4, 2) float64 pixels ((0, 0) = centre of the top-left pixel), each marker's top-left,
 /// top-right, bottom-right and bottom-left corner as printed (OpenCV's order). Options:
-/// min_side (least marker side, pixels, default 10), error_correction (fraction of the
+/// min_side (least mean marker side, pixels, default 10), error_correction (fraction of the
 /// dictionary's correctable bits corrected, default 0.6 as OpenCV), refine (sub-pixel corners,
 /// default True). Raises InvalidArgumentError for a bad image, dictionary or option.
 #[pyfunction]
@@ -62,11 +62,13 @@ pub fn detect_markers<'py>(
 /// board. Returns (ids, corners, marker_ids, marker_corners): ids (M,) int64 ascending, corner id
 /// k being the inner corner ((k % (cols - 1) + 1), (k // (cols - 1) + 1)) in squares on the board
 /// (OpenCV's `getChessboardCorners` order); corners (M, 2) float64 pixels ((0, 0) = centre of the
-/// top-left pixel); the board's markers found as `detect_markers` gives them. Raises
+/// top-left pixel); the board's markers found as `detect_markers` gives them. `legacy`: the
+/// layout OpenCV drew before 4.6 for boards with an even number of rows
+/// (`CharucoBoard.setLegacyPattern(True)`: the top-left square white, holding marker 0). Raises
 /// InvalidArgumentError for a bad image, squares, marker_ratio, dictionary (or one with fewer
 /// markers than the board) or option.
 #[pyfunction]
-#[pyo3(signature = (image, squares, marker_ratio, dictionary = "DICT_4X4_50", *, min_side = 10.0, error_correction = 0.6))]
+#[pyo3(signature = (image, squares, marker_ratio, dictionary = "DICT_4X4_50", *, min_side = 10.0, error_correction = 0.6, legacy = false))]
 #[allow(clippy::too_many_arguments)]
 pub fn detect_charuco<'py>(
     py: Python<'py>,
@@ -76,11 +78,12 @@ pub fn detect_charuco<'py>(
     dictionary: &str,
     min_side: f64,
     error_correction: f64,
+    legacy: bool,
 ) -> PyResult<(Ids<'py>, Bound<'py, numpy::PyArray2<f64>>, Ids<'py>, Bound<'py, PyArray3<f64>>)> {
     let (sx, sy): (Int<usize>, Int<usize>) =
         squares.extract().map_err(|_| invalid(py, "squares", "expected a pair of positive integers (cols, rows) of squares"))?;
     let dict = Dictionary::named(dictionary).py_err(py)?;
-    let board = CharucoBoard::new(sx.0, sy.0, marker_ratio, dict).py_err(py)?;
+    let board = CharucoBoard { legacy, ..CharucoBoard::new(sx.0, sy.0, marker_ratio, dict).py_err(py)? };
     let options = MarkerOptions { error_correction, min_side, refine: true };
     let arr = gray_u8(py, image)?;
     let ro = arr.readonly();

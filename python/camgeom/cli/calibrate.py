@@ -155,6 +155,7 @@ def _views_from_images(args: argparse.Namespace):
         pattern=args.pattern,
         marker=args.marker,
         dictionary=args.dictionary,
+        legacy=args.legacy_charuco,
     )
     print(f"board found in {len(views.names)} of {len(paths)} images")
     for name, reason in views.failures.items():
@@ -196,6 +197,11 @@ def register(sub) -> None:
         metavar="NAME",
         default=DEFAULT_DICTIONARY,
         help=f"with --pattern charuco: the markers' ArUco dictionary (default {DEFAULT_DICTIONARY}; any of camgeom.aruco_dictionaries())",
+    )
+    p.add_argument(
+        "--legacy-charuco",
+        action="store_true",
+        help="with --pattern charuco: a board printed by OpenCV before 4.6 with an even number of rows (setLegacyPattern(True): the top-left square white)",
     )
     p.add_argument(
         "--overlays", action="store_true", help="with --images: write OUTDIR/boards/<image>.png, each image with the corners found drawn (or why not)"

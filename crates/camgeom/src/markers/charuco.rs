@@ -5,6 +5,11 @@
 //! on the printed board), z = 0, in square units; square (0, 0) at the top-left is black and the
 //! markers fill the white squares (x + y odd) in row-major order, ids 0, 1, ...; chessboard corner
 //! `id` is the inner corner (id % (squares_x - 1) + 1, id / (squares_x - 1) + 1).
+//!
+//! OpenCV before 4.6 drew boards with an even number of rows the other way (square (0, 0) white,
+//! the markers in the squares x + y even, same ids and corner ids); `legacy` reads those
+//! (OpenCV's `CharucoBoard.setLegacyPattern(True)`). Boards with an odd number of rows are the
+//! same either way.
 
 use super::{detect_markers, Dictionary, Marker, MarkerOptions};
 use crate::checkerboard::local_homography::LocalHomography;
@@ -21,6 +26,8 @@ pub struct CharucoBoard {
     /// The marker's side over the square's side, in (0, 1).
     pub marker_ratio: f64,
     pub dictionary: &'static Dictionary,
+    /// OpenCV's layout before 4.6 (see the module); `new` gives the current one.
+    pub legacy: bool,
 }
 
 impl CharucoBoard {
@@ -39,7 +46,7 @@ impl CharucoBoard {
                 format!("expected the marker's side over the square's in (0, 1), got {marker_ratio}"),
             ));
         }
-        let board = CharucoBoard { squares_x, squares_y, marker_ratio, dictionary };
+        let board = CharucoBoard { squares_x, squares_y, marker_ratio, dictionary, legacy: false };
         if board.markers() > dictionary.codes.len() {
             return Err(Error::invalid(
                 "dictionary",
@@ -64,14 +71,28 @@ impl CharucoBoard {
         (self.squares_x - 1) * (self.squares_y - 1)
     }
 
+    /// `x + y` modulo 2 of the white squares (the markers' squares).
+    fn white_parity(&self) -> usize {
+        if self.legacy && self.squares_y.is_multiple_of(2) {
+            0
+        } else {
+            1
+        }
+    }
+
+    /// The first white square of row `y` and how many the row holds.
+    fn white_in_row(&self, y: usize) -> (usize, usize) {
+        let first = (y + self.white_parity()) % 2;
+        (first, (self.squares_x - first).div_ceil(2))
+    }
+
     /// The square (x, y) of marker `id`.
     fn marker_square(&self, id: usize) -> (usize, usize) {
-        // Row y holds the white squares x = (y + 1) % 2, + 2, ...: (squares_x + y % 2) / 2 of them.
         let (mut left, mut y) = (id, 0);
         loop {
-            let in_row = (self.squares_x + (y % 2)) / 2;
+            let (first, in_row) = self.white_in_row(y);
             if left < in_row {
-                return (2 * left + (y + 1) % 2, y);
+                return (2 * left + first, y);
             }
             left -= in_row;
             y += 1;
@@ -80,10 +101,10 @@ impl CharucoBoard {
 
     /// The marker id in square (x, y), if it is white.
     fn marker_at(&self, x: usize, y: usize) -> Option<usize> {
-        if (x + y).is_multiple_of(2) || x >= self.squares_x || y >= self.squares_y {
+        if (x + y) % 2 != self.white_parity() || x >= self.squares_x || y >= self.squares_y {
             return None;
         }
-        let before: usize = (0..y).map(|r| (self.squares_x + (r % 2)) / 2).sum();
+        let before: usize = (0..y).map(|r| self.white_in_row(r).1).sum();
         Some(before + x / 2)
     }
 
@@ -164,8 +185,10 @@ pub fn detect_charuco(image: &GrayImage<'_>, board: &CharucoBoard, options: &Mar
         };
         let (a, b) = (predictions[0], predictions[1]);
         // Two markers of one board predict the corner between them within a few hundredths of a
-        // square (more under strong distortion); a marker far off its place is not this board's.
-        if (a[0] - b[0]).hypot(a[1] - b[1]) > 0.15 * square {
+        // square, a quarter under a fisheye lens near the image's edge (each marker's homography
+        // extrapolated past its own outline: 0.27 measured); a marker of another board, or read
+        // with a wrong id, is a square or more off.
+        if (a[0] - b[0]).hypot(a[1] - b[1]) > 0.35 * square {
             continue;
         }
         let p = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
@@ -201,6 +224,19 @@ mod tests {
             assert_eq!(b.marker_at(x, y), Some(id));
         }
         assert_eq!(b.corner_point(5), [2.0, 2.0]);
+        // cv2's board after setLegacyPattern(True): markers from the top-left square on.
+        let legacy = CharucoBoard { legacy: true, ..b };
+        assert_eq!(legacy.markers(), 10);
+        assert_eq!(legacy.marker_corners(0)[0], [0.125, 0.125]);
+        assert_eq!(legacy.marker_corners(3)[0], [1.125, 1.125]);
+        assert_eq!(legacy.marker_corners(9)[0], [3.125, 3.125]);
+        for id in 0..legacy.markers() {
+            let (x, y) = legacy.marker_square(id);
+            assert_eq!(legacy.marker_at(x, y), Some(id));
+        }
+        // With an odd number of rows the two layouts are one.
+        let odd = CharucoBoard::new(5, 5, 0.75, d).unwrap();
+        assert_eq!(CharucoBoard { legacy: true, ..odd }.marker_corners(0), odd.marker_corners(0));
         assert!(CharucoBoard::new(11, 10, 0.75, d).is_err());
         assert!(CharucoBoard::new(5, 4, 1.0, d).is_err());
     }

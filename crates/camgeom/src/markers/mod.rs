@@ -46,7 +46,9 @@ pub struct MarkerOptions {
     /// Fraction of the dictionary's correctable bits corrected (OpenCV's `errorCorrectionRate`,
     /// default 0.6).
     pub error_correction: f64,
-    /// Least side of a marker, pixels (default 10: a 4 x 4 marker's cells are then 1.7 pixels).
+    /// Least mean side of a marker (a quarter of its perimeter), pixels (default 10: a 4 x 4
+    /// marker's cells are then 1.7 pixels). A side seen obliquely may be shorter, down to a
+    /// quarter of the longest (OpenCV bounds the perimeter too, `minMarkerPerimeterRate`).
     pub min_side: f64,
     /// Refine the corners to sub-pixel accuracy (default true; OpenCV's
     /// `CORNER_REFINE_SUBPIX`).

@@ -53,7 +53,7 @@ fn find(parent: &mut [u32], mut a: u32) -> u32 {
 }
 
 /// Quadrilaterals (corners clockwise on screen, pixels) of the dark regions of `mask` whose
-/// sides are `min_side` pixels or more, that stay `margin` pixels inside the image and whose
+/// mean side is `min_side` pixels or more, that stay `margin` pixels inside the image and whose
 /// hull is within `tolerance` (a fraction of the mean side, at least a pixel) of four lines.
 pub(super) fn quads(mask: &[u8], w: usize, h: usize, min_side: f64, margin: f64, tolerance: f64) -> Vec<[[f64; 2]; 4]> {
     // Two-pass labelling with union-find.
@@ -112,8 +112,9 @@ pub(super) fn quads(mask: &[u8], w: usize, h: usize, min_side: f64, margin: f64,
     for (label, reg) in regions.iter().enumerate() {
         let Some(reg) = reg else { continue };
         let (bw, bh) = ((reg.x1 - reg.x0 + 1) as f64, (reg.y1 - reg.y0 + 1) as f64);
-        // A quadrilateral with sides of min_side spans at least min_side / sqrt 2 both ways.
-        if bw.max(bh) < min_side || bw.min(bh) < 0.7 * min_side || bw > 0.9 * w as f64 || bh > 0.9 * h as f64 {
+        // A quadrilateral of mean side min_side spans min_side or more one way, and its sides
+        // (a quarter of the longest or more) a fifth of that the other way.
+        if bw.max(bh) < min_side || bw.min(bh) < 0.2 * min_side || bw > 0.9 * w as f64 || bh > 0.9 * h as f64 {
             continue;
         }
         let mut points = Vec::with_capacity(2 * (reg.y1 - reg.y0 + 1));
@@ -128,16 +129,49 @@ pub(super) fn quads(mask: &[u8], w: usize, h: usize, min_side: f64, margin: f64,
                 }
             }
         }
-        let hull = convex_hull(points);
+        let rows = points.len();
+        for x in reg.x0..=reg.x1 {
+            let at = |y: usize| labels[y * w + x] as usize == label;
+            let first = (reg.y0..=reg.y1).find(|&y| at(y));
+            let last = (reg.y0..=reg.y1).rev().find(|&y| at(y));
+            if let (Some(a), Some(b)) = (first, last) {
+                points.push([x as f64, a as f64]);
+                points.push([x as f64, b as f64]);
+            }
+        }
+        let hull = convex_hull(points[..rows].to_vec());
         if let Some(q) = fit_quad(&hull, min_side, tolerance) {
             let inside =
                 q.iter().all(|p| p[0] >= margin && p[1] >= margin && p[0] <= w as f64 - 1.0 - margin && p[1] <= h as f64 - 1.0 - margin);
-            if inside {
+            if inside && outline_fits(&points, &q) {
                 out.push(q);
             }
         }
     }
     out
+}
+
+/// Whether every point of a region's outline (its rows' and columns' first and last pixels) is
+/// within a pixel or 12 % of the mean side of the quadrilateral `q`. The convex hull hides a
+/// region's concavities (a letter's hull can be a quadrilateral); its outline does not. OpenCV
+/// asks the same of the contour: a polygonal approximation within 3 % of the perimeter
+/// (`polygonalApproxAccuracyRate`) with four vertices.
+fn outline_fits(outline: &[[f64; 2]], q: &[[f64; 2]; 4]) -> bool {
+    let side = (0..4).map(|s| (q[(s + 1) % 4][0] - q[s][0]).hypot(q[(s + 1) % 4][1] - q[s][1])).sum::<f64>() / 4.0;
+    let tol = (0.12 * side).max(1.0);
+    outline.iter().all(|&p| distance_to_outline(p, q) <= tol)
+}
+
+/// Distance from `p` to the nearest side of `q`.
+fn distance_to_outline(p: [f64; 2], q: &[[f64; 2]; 4]) -> f64 {
+    (0..4)
+        .map(|s| {
+            let (a, b) = (q[s], q[(s + 1) % 4]);
+            let len2 = (b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2);
+            let t = (((p[0] - a[0]) * (b[0] - a[0]) + (p[1] - a[1]) * (b[1] - a[1])) / len2).clamp(0.0, 1.0);
+            (p[0] - a[0] - t * (b[0] - a[0])).hypot(p[1] - a[1] - t * (b[1] - a[1]))
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -168,7 +202,7 @@ fn convex_hull(mut p: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
 }
 
 /// The largest-area quadrilateral with vertices on the hull, if every hull vertex is within
-/// `tolerance` of it (the hull is a quadrilateral) and its sides are `min_side` or more;
+/// `tolerance` of it (the hull is a quadrilateral) and its mean side is `min_side` or more;
 /// clockwise on screen.
 fn fit_quad(hull: &[[f64; 2]], min_side: f64, tolerance: f64) -> Option<[[f64; 2]; 4]> {
     let n = hull.len();
@@ -199,7 +233,7 @@ fn fit_quad(hull: &[[f64; 2]], min_side: f64, tolerance: f64) -> Option<[[f64; 2
     }
     let q = best.1.map(at);
     let sides: Vec<f64> = (0..4).map(|s| (q[(s + 1) % 4][0] - q[s][0]).hypot(q[(s + 1) % 4][1] - q[s][1])).collect();
-    if sides.iter().any(|&s| s < min_side) {
+    if sides.iter().sum::<f64>() < 4.0 * min_side {
         return None;
     }
     // A square seen up to about 70 degrees from its normal: sides within a factor 4, corners
@@ -217,18 +251,7 @@ fn fit_quad(hull: &[[f64; 2]], min_side: f64, tolerance: f64) -> Option<[[f64; 2
         }
     }
     let tol = (tolerance * sides.iter().sum::<f64>() / 4.0).max(1.0);
-    let off = |p: [f64; 2]| {
-        (0..4)
-            .map(|s| {
-                let (a, b) = (q[s], q[(s + 1) % 4]);
-                let len = (b[0] - a[0]).hypot(b[1] - a[1]);
-                let t = ((p[0] - a[0]) * (b[0] - a[0]) + (p[1] - a[1]) * (b[1] - a[1])) / (len * len);
-                let t = t.clamp(0.0, 1.0);
-                (p[0] - a[0] - t * (b[0] - a[0])).hypot(p[1] - a[1] - t * (b[1] - a[1]))
-            })
-            .fold(f64::INFINITY, f64::min)
-    };
-    hull.iter().all(|&p| off(p) <= tol).then_some(q)
+    hull.iter().all(|&p| distance_to_outline(p, &q) <= tol).then_some(q)
 }
 
 #[cfg(test)]
@@ -260,5 +283,16 @@ mod tests {
         // A disc is no quadrilateral.
         let disc: Vec<u8> = (0..w * h).map(|k| (((k % w) as f64 - 30.0).hypot((k / w) as f64 - 30.0) < 15.0) as u8).collect();
         assert!(quads(&disc, w, h, 8.0, 2.0, 0.06).is_empty());
+        // A filled square with a notch cut from its top side halfway down: its hull is the
+        // square, its outline is not (a letter's blob can be so).
+        let notched: Vec<u8> = (0..w * h)
+            .map(|k| {
+                let (x, y) = (k % w, k / w);
+                let square = (15..45).contains(&x) && (15..45).contains(&y);
+                let notch = (27..33).contains(&x) && y < 30;
+                (square && !notch) as u8
+            })
+            .collect();
+        assert!(quads(&notched, w, h, 8.0, 2.0, 0.06).is_empty());
     }
 }
