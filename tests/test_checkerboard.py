@@ -118,6 +118,20 @@ def test_noisy_distorted_board_under_uneven_light(seed):
     assert match_symmetry(r.corners, truth, cols, rows) < 0.15
 
 
+@pytest.mark.parametrize("square", [5.0, 8.0])
+def test_small_squares_are_found(square):
+    # A 640 x 480 view is searched at half size first, where 8-pixel squares are 4 pixels and the
+    # board may read as a whole board of another size: the full-size image still decides.
+    c, s = np.cos(0.3), np.sin(0.3)
+    H = np.array([[square * c, -square * s, 200.0], [square * s, square * c, 150.0], [0, 0, 1.0]])
+    img, truth = render_board(9, 6, H, (480, 640), margin=1.0, blur=0.8)
+    r = find_checkerboard(img, (9, 6))
+    assert r.found, r.reason
+    # The refinement window (2 px half-size at these squares) spans the blurred edges of the
+    # neighbouring squares: up to 0.46 px measured at 5-pixel squares, 0.35 at 8.
+    assert match_symmetry(r.corners, truth, 9, 6) < 0.6
+
+
 def test_no_board_gives_a_reason(rng):
     blank = np.full((240, 320), 128, np.uint8)
     r = find_checkerboard(blank, (9, 6))

@@ -231,8 +231,11 @@ pub fn detect(
 /// Pyramid levels to search, coarsest first: level `l` has 2^-l times the image's size (level
 /// -1 is the image doubled). The search starts where the shorter side is still 200 pixels or
 /// more (boards there have squares of 8 pixels and more at that level in most photographs) and
-/// goes finer only while the board is not found, down to the doubled image for small squares
-/// (for images up to 2 megapixels).
+/// goes finer only while the board is not found. The image itself finds squares down to 4.5
+/// pixels; the doubled image adds squares of 3.5 to 4.5 pixels without blur (to about a pixel)
+/// at four times the image's cost, three quarters of a refusal's time in an 800 x 640
+/// photograph: it is searched only in images with no coarser level (shorter side under 400
+/// pixels, up to 2 megapixels), where a board's squares are that small most often.
 fn levels(width: usize, height: usize) -> Vec<i32> {
     let short = width.min(height);
     let mut top = 0;
@@ -240,7 +243,7 @@ fn levels(width: usize, height: usize) -> Vec<i32> {
         top += 1;
     }
     let mut out: Vec<i32> = (0..=top).rev().collect();
-    if width * height <= 2_000_000 {
+    if top == 0 && width * height <= 2_000_000 {
         out.push(-1);
     }
     out
@@ -289,8 +292,9 @@ fn find(image: &GrayImage<'_>, cols: usize, rows: usize, options: &DetectOptions
         let outcome = search::search(plane, cols, rows, options).and_then(|board| finish(&full, board, level, cols, rows, options));
         match outcome {
             Ok(d) => return Ok(d),
-            // A whole board of another size is what the image holds, at any resolution.
-            Err(reason @ NotFound::WrongSize { .. }) => return Err(reason),
+            // A whole board of another size at a coarse level may be the requested board whose
+            // squares are too small there (rows merged, a 9 x 6 board of 8-pixel squares read as
+            // 7 x 4 at half size): the finer levels decide, the reason is kept.
             Err(reason) => {
                 if best.as_ref().is_none_or(|b| informativeness(&reason) > informativeness(b)) {
                     best = Some(reason);
