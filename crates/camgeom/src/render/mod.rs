@@ -193,6 +193,21 @@ pub struct Rendered {
     pub normals: Option<Vec<[f32; 3]>>,
 }
 
+impl Rendered {
+    /// The buffers of a drawn frame (its normals only where they were asked for).
+    fn of(frame: shade::Frame, normals: bool) -> Rendered {
+        Rendered {
+            width: frame.width,
+            height: frame.height,
+            color: frame.color,
+            rgba8: frame.rgba8,
+            depth: frame.depth,
+            triangle_id: frame.ids,
+            normals: normals.then_some(frame.normals),
+        }
+    }
+}
+
 /// A colour channel in [0, 1] as 8 bits, rounded to nearest (the U8 colour format).
 #[inline(always)]
 pub fn quantise(v: f32) -> u8 {
@@ -335,15 +350,7 @@ impl<C: RenderCamera> Renderer<C> {
                     keys: false,
                 };
                 if let Some(frame) = q.draw(&self.options, want) {
-                    return Ok(Rendered {
-                        width: frame.width,
-                        height: frame.height,
-                        color: frame.color,
-                        rgba8: frame.rgba8,
-                        depth: frame.depth,
-                        triangle_id: frame.ids,
-                        normals: None,
-                    });
+                    return Ok(Rendered::of(frame, false));
                 }
             }
         }
@@ -388,15 +395,7 @@ impl<C: RenderCamera> Renderer<C> {
         if !out.triangle_id {
             frame.ids = Vec::new();
         }
-        Ok(Rendered {
-            width: frame.width,
-            height: frame.height,
-            color: frame.color,
-            rgba8: frame.rgba8,
-            depth: frame.depth,
-            triangle_id: frame.ids,
-            normals: out.normals.then_some(frame.normals),
-        })
+        Ok(Rendered::of(frame, out.normals))
     }
 }
 
