@@ -173,7 +173,11 @@ impl<T: Recycled> Drop for Recycle<T> {
 
 /// `data` as a C-contiguous array of `shape` (whose product is its length), owned by a
 /// [`RecycledBuffer`].
-fn recycled_array<'py, T: Element + Recycled + Sync>(py: Python<'py>, data: Vec<T>, shape: Vec<usize>) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn recycled_array<'py, T: Element + Recycled + Sync>(
+    py: Python<'py>,
+    data: Vec<T>,
+    shape: Vec<usize>,
+) -> PyResult<Bound<'py, PyAny>> {
     assert_eq!(shape.iter().product::<usize>(), data.len(), "the shape covers the buffer");
     let ptr = data.as_ptr();
     let owner = Bound::new(py, RecycledBuffer { _buffer: Box::new(Recycle(data)) })?;

@@ -4,7 +4,7 @@ use crate::camera::{pose_arg, rigid3_out, PyChapterCamera, PyPinholeCamera};
 use crate::convert::Int;
 use crate::convert::{matrix, matrix3, vector, vector3, Points};
 use crate::errors::{invalid, IntoPy};
-use crate::image::AnyImage;
+use crate::image::{recycled_array, AnyImage};
 use camgeom::camera::PinholeCamera;
 use camgeom::camera::{AffineCamera, OrthographicCamera, WeakPerspectiveCamera};
 use camgeom::pose::Rigid3;
@@ -525,10 +525,11 @@ impl PyRenderer {
         let color = match (out.color, self.0.options().color_format) {
             (false, _) => none(),
             (true, ColorFormat::Float32) => PyArray1::from_vec(py, r.color.into_flattened()).reshape([h, w, 4])?.into_any(),
-            (true, ColorFormat::U8) => PyArray1::from_vec(py, r.rgba8.into_flattened()).reshape([h, w, 4])?.into_any(),
+            // These buffers go back to the output pool when numpy frees them, for the next rendering.
+            (true, ColorFormat::U8) => recycled_array(py, r.rgba8.into_flattened(), vec![h, w, 4])?,
         };
-        let depth = if out.depth { PyArray1::from_vec(py, r.depth).reshape([h, w])?.into_any() } else { none() };
-        let ids = if out.triangle_id { PyArray1::from_vec(py, r.triangle_id).reshape([h, w])?.into_any() } else { none() };
+        let depth = if out.depth { recycled_array(py, r.depth, vec![h, w])? } else { none() };
+        let ids = if out.triangle_id { recycled_array(py, r.triangle_id, vec![h, w])? } else { none() };
         let normals = match r.normals {
             Some(n) => PyArray1::from_vec(py, n.into_flattened()).reshape([h, w, 3])?.into_any(),
             None => py.None().into_bound(py),

@@ -98,7 +98,7 @@ macro_rules! recycled {
         }
     )*};
 }
-recycled!(u8, u16, f32, bool);
+recycled!(u8, u16, f32, i32, bool);
 
 /// An empty vector with room for `n` values: a recycled buffer (at most a quarter larger, so
 /// that a kept buffer does not hold much more memory than its new use), else None.
@@ -116,7 +116,7 @@ pub fn recycle<T: Recycled>(v: Vec<T>) {
 
 /// Free the kept output buffers of every type; returns the bytes freed.
 pub fn release_outputs() -> usize {
-    u8::pool().release() + u16::pool().release() + f32::pool().release() + bool::pool().release()
+    u8::pool().release() + u16::pool().release() + f32::pool().release() + i32::pool().release() + bool::pool().release()
 }
 
 #[cfg(test)]

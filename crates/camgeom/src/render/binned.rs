@@ -181,6 +181,8 @@ pub(crate) fn visibility(
         }
     });
 
+    // Each triangle's planes, built once rather than once per tile it reaches.
+    let planes: Vec<Option<Planes>> = setups.par_iter().map(|s| s.as_ref().map(|s| Planes::new(s, &s.q_plane(model)))).collect();
     let n = grid.len();
     ids.resize(n, u32::MAX);
     // Each tile owns its contiguous range of samples (and writes all of it: the buffer is reused).
@@ -213,13 +215,12 @@ pub(crate) fn visibility(
             let (a_lo, b_lo) = (tile.t[0] * TILE, tile.t[1] * TILE);
             let (a_hi, b_hi) = (a_lo + TILE - 1, b_lo + TILE - 1);
             for e in &entries[start[ti]..start[ti + 1]] {
-                let s = setups[e.tri as usize].as_ref().expect("binned triangles are set up");
                 let (a0, a1) = ((e.a[0] as usize).max(a_lo), (e.a[1] as usize).min(a_hi));
                 let (b0, b1) = ((e.b[0] as usize).max(b_lo), (e.b[1] as usize).min(b_hi));
                 if a0 > a1 || b0 > b1 {
                     continue;
                 }
-                let pl = Planes::new(s, &s.q_plane(model));
+                let pl = planes[e.tri as usize].as_ref().expect("binned triangles are set up");
                 let proj = (e.a[1] - e.a[0] > NARROW_ABOVE as u32).then(|| projected(&verts_cam[e.tri as usize], face, model)).flatten();
                 for b in b0..=b1 {
                     let (mut ra0, mut ra1) = (a0, a1);
@@ -241,7 +242,7 @@ pub(crate) fn visibility(
                     let c1 = c0 + (ra1 - ra0);
                     let (p0, p1) = (grid.cell_start[c0] as usize, grid.cell_start[c1 + 1] as usize);
                     if p0 < p1 {
-                        draw_range(isa, &pl, &rays, [p0, p1], tile.start, q_max, e.tri, zb, id);
+                        draw_range(isa, pl, &rays, [p0, p1], tile.start, q_max, e.tri, zb, id);
                     }
                 }
             }

@@ -23,11 +23,33 @@ const NARROW_ABOVE: u32 = 8;
 /// `v` may cover, or `None`.
 fn sample_box(v: &[[f64; 3]; 3], l: &Lattice, model: RayModel) -> Option<[u32; 4]> {
     let p = [l.point(&v[0], model), l.point(&v[1], model), l.point(&v[2], model)];
-    let b = plane_bbox(&p, &IDENTITY, model == RayModel::Central)?;
+    let b = if p.iter().all(|q| q[2] > 0.0) {
+        // Every vertex in front (or a parallel camera, w = 1): the box of the three samples, as
+        // `plane_bbox` computes it without the products by the identity's zeros.
+        let s = p.map(|q| [q[0] / q[2], q[1] / q[2]]);
+        let lo = [s[0][0].min(s[1][0]).min(s[2][0]), s[0][1].min(s[1][1]).min(s[2][1])];
+        let hi = [s[0][0].max(s[1][0]).max(s[2][0]), s[0][1].max(s[1][1]).max(s[2][1])];
+        if !(lo[0] <= hi[0] && lo[1] <= hi[1]) {
+            return None;
+        }
+        let m = |x: f64| 1e-9 * (1.0 + x.abs());
+        [lo[0] - m(lo[0]), lo[1] - m(lo[1]), hi[0] + m(hi[0]), hi[1] + m(hi[1])]
+    } else {
+        plane_bbox(&p, &IDENTITY, model == RayModel::Central)?
+    };
     let (w, h) = ((l.size[0] - 1) as f64, (l.size[1] - 1) as f64);
-    let (i0, j0) = (b[0].ceil().max(0.0), b[1].ceil().max(0.0));
-    let (i1, j1) = (b[2].floor().min(w), b[3].floor().min(h));
-    (i0 <= i1 && j0 <= j1).then_some([i0 as u32, j0 as u32, i1 as u32, j1 as u32])
+    // Clamped to the lattice first, so the integer parts below are of values in [0, w] (or NaN,
+    // refused by the comparison): floor and ceil without a library call each.
+    let (lo, hi) = ([b[0].max(0.0), b[1].max(0.0)], [b[2].min(w), b[3].min(h)]);
+    if !(lo[0] <= hi[0] && lo[1] <= hi[1]) {
+        return None;
+    }
+    let ceil = |x: f64| {
+        let t = x as u32;
+        t + ((t as f64) < x) as u32
+    };
+    let (i0, j0, i1, j1) = (ceil(lo[0]), ceil(lo[1]), hi[0] as u32, hi[1] as u32);
+    (i0 <= i1 && j0 <= j1).then_some([i0, j0, i1, j1])
 }
 
 /// A triangle's three edge planes and its depth plane over one tile, relative to the tile's
@@ -40,14 +62,14 @@ pub(crate) struct Planes {
 }
 
 impl Planes {
-    /// The planes of set-up `s` (sample space) with depth plane `q`, for the tile whose corner is
+    /// The planes of a set-up's edge vectors (sample space) with depth plane `q`, for the tile whose corner is
     /// sample (ox, oy). Every step is an odd function of an edge vector, so an edge shared by two
     /// triangles keeps exactly opposite values in both.
     #[inline]
-    pub fn new(s: &TriSetup, q: &[f64; 3], ox: f64, oy: f64) -> Self {
+    pub fn new(edges: &[[f64; 3]; 3], q: &[f64; 3], ox: f64, oy: f64) -> Self {
         let mut p = Planes { a: [0.0; 4], b: [0.0; 4], c: [0.0; 4] };
         for k in 0..4 {
-            let n = if k < 3 { &s.n[k] } else { q };
+            let n = if k < 3 { &edges[k] } else { q };
             p.a[k] = n[0];
             p.b[k] = n[1];
             p.c[k] = n[0] * ox + n[1] * oy + n[2];
@@ -113,6 +135,34 @@ impl Near {
             near2: near * near,
         }
     }
+}
+
+/// What the tiles read of a triangle besides its set-up: its depth plane and its inclusive
+/// sample box (i0, j0, i1, j1).
+struct Tri {
+    q: [f64; 3],
+    b: [u32; 4],
+}
+
+/// Entries ahead of the one drawn whose triangle's data a tile asks the cache for: the
+/// triangles of a tile are scattered over the mesh's arrays, and the shading, right after the
+/// tile, reads the set-ups of the triangles it sees again.
+const PREFETCH_AHEAD: usize = 4;
+
+/// Ask the cache for the `bytes` at `p` (a hint: no effect on results).
+#[inline(always)]
+fn prefetch<T>(p: *const T, bytes: usize) {
+    #[cfg(target_arch = "x86_64")]
+    for off in (0..bytes).step_by(64) {
+        // SAFETY: a prefetch never faults, whatever the address; `p` lies inside a live slice
+        // (and the offsets within its element).
+        unsafe {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            _mm_prefetch::<_MM_HINT_T0>(p.cast::<i8>().wrapping_add(off));
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (p, bytes);
 }
 
 /// What one tile draws a triangle into: its depth values and triangle ids, row-major with rows
@@ -336,10 +386,18 @@ pub(crate) fn visibility(
 ) {
     let [sw, sh] = l.size;
     let n_tiles = l.tiles[0] * l.tiles[1];
-    let boxes: Vec<Option<[u32; 4]>> =
-        setups.par_iter().zip(verts_cam.par_iter()).map(|(s, v)| s.as_ref().and_then(|_| sample_box(v, l, model))).collect();
+    // Each triangle's sample box and depth plane (the plane's divisions done once, not once per
+    // tile).
+    let tris: Vec<Option<Tri>> = setups
+        .par_iter()
+        .zip(verts_cam.par_iter())
+        .map(|(s, v)| {
+            let s = s.as_ref()?;
+            Some(Tri { q: s.q_plane(model), b: sample_box(v, l, model)? })
+        })
+        .collect();
     let (start, entries) = bin::<u32>(setups.len(), n_tiles, |t, push| {
-        if let Some(b) = boxes[t] {
+        if let Some(Tri { b, .. }) = tris[t] {
             let tt = T as u32;
             for ty in b[1] / tt..=b[3] / tt {
                 for tx in b[0] / tt..=b[2] / tt {
@@ -360,10 +418,16 @@ pub(crate) fn visibility(
         let (tw, th) = (T.min(sw - ox), T.min(sh - oy));
         buf.clear(z0);
         let nearp = with_near.then(|| Near::new(l, ox as f64, oy as f64, near));
-        for &t in &entries[start[tile]..start[tile + 1]] {
-            let (Some(s), Some(b)) = (&setups[t as usize], boxes[t as usize]) else {
+        let list = &entries[start[tile]..start[tile + 1]];
+        for (i, &t) in list.iter().enumerate() {
+            if let Some(&ahead) = list.get(i + PREFETCH_AHEAD) {
+                prefetch(&setups[ahead as usize], std::mem::size_of::<Option<TriSetup>>());
+                prefetch(&tris[ahead as usize], std::mem::size_of::<Option<Tri>>());
+            }
+            let (Some(s), Some(tr)) = (&setups[t as usize], &tris[t as usize]) else {
                 continue;
             };
+            let b = tr.b;
             let (ox32, oy32) = (ox as u32, oy as u32);
             let bx = [
                 b[0].max(ox32) - ox32,
@@ -371,7 +435,7 @@ pub(crate) fn visibility(
                 b[2].min(ox32 + tw as u32 - 1) - ox32,
                 b[3].min(oy32 + th as u32 - 1) - oy32,
             ];
-            let p = Planes::new(s, &s.q_plane(model), ox as f64, oy as f64);
+            let p = Planes::new(&s.n, &tr.q, ox as f64, oy as f64);
             draw(isa, &p, nearp.as_ref(), bx, t, buf);
         }
         sink(&TileIds { x0: ox, y0: oy, w: tw, h: th, id: &buf.id });

@@ -246,6 +246,8 @@ pub struct Renderer<C: RenderCamera> {
     grid: SampleGrid,
     options: RenderOptions,
     isa: Isa,
+    /// Whether pixels are shaded eight at a time where they can be (else sample by sample).
+    lanes: bool,
     scratch: std::sync::Mutex<Scratch>,
 }
 
@@ -268,7 +270,7 @@ impl<C: RenderCamera> Renderer<C> {
 
     /// A renderer on a grid built for `camera`.
     pub(crate) fn with_grid(camera: C, grid: SampleGrid, options: RenderOptions) -> Self {
-        Renderer { camera, grid, options, isa: Isa::best(), scratch: Default::default() }
+        Renderer { camera, grid, options, isa: Isa::best(), lanes: true, scratch: Default::default() }
     }
 
     /// The same renderer running the vectorised loops in version `isa` (for tests comparing
@@ -276,6 +278,14 @@ impl<C: RenderCamera> Renderer<C> {
     #[cfg(test)]
     pub(crate) fn with_isa(mut self, isa: Isa) -> Self {
         self.isa = isa;
+        self
+    }
+
+    /// The same renderer shading sample by sample (`lanes: false`), the reference of the
+    /// vectorised shading (for tests comparing them).
+    #[cfg(test)]
+    pub(crate) fn with_lanes(mut self, lanes: bool) -> Self {
+        self.lanes = lanes;
         self
     }
 
@@ -374,8 +384,8 @@ impl<C: RenderCamera> Renderer<C> {
                 keys: false,
             }
         };
-        let hits = if fused { shade::Hits::Lattice { verts_cam: &sc.verts_cam, near, isa: self.isa } } else { shade::Hits::Ids(&sc.ids) };
-        let mut frame = shade::shade(&self.grid, scene, &offsets, &sc.setups, hits, &pose, &self.options, want);
+        let hits = if fused { shade::Hits::Lattice { verts_cam: &sc.verts_cam, near } } else { shade::Hits::Ids(&sc.ids) };
+        let mut frame = shade::shade(&self.grid, scene, &offsets, &sc.setups, hits, &pose, &self.options, want, self.isa, self.lanes);
         let ov = overlay::Overlay { camera: &self.camera, pose: &flat, model, width: self.grid.width, height: self.grid.height, near };
         for p in &scene.points {
             ov.points(p, &mut frame);

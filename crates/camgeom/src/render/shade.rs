@@ -15,10 +15,13 @@ use super::mesh::{Mesh, Scene};
 use super::raster::{cross, SharedMut, TriSetup};
 use super::texture::Texture;
 use super::{quantise, quantise4, ColorFormat, RenderOptions, Shading};
+use crate::memory::reuse::{self, Recycled};
 use crate::pose::Rigid3;
 use crate::simd::Isa;
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
+
+mod lanes;
 
 /// One shaded sample.
 #[derive(Debug, Clone, Copy)]
@@ -343,6 +346,21 @@ pub(crate) fn uninit<T>(n: usize) -> Vec<T> {
     v
 }
 
+/// [`uninit`], but a recycled output buffer where one of the size is kept
+/// ([`crate::memory::reuse`]: the binding hands outputs back when numpy frees them), already
+/// mapped: a rendering in a loop then writes into memory it has touched before.
+pub(crate) fn recycled<T: Recycled>(n: usize) -> Vec<T> {
+    match n {
+        0 => Vec::new(),
+        _ => reuse::take_output(n).unwrap_or_else(|| uninit(n)),
+    }
+}
+
+/// [`recycled`] RGBA 8-bit pixels, kept as bytes.
+fn recycled_rgba8(n: usize) -> Vec<[u8; 4]> {
+    super::plane::rgba_pixels(recycled(4 * n)).unwrap_or_else(|_| uninit(n))
+}
+
 /// Advise the kernel to back `len` bytes at `ptr` (not yet touched) with huge pages; a no-op
 /// below 4 MB, off Linux, or where the advice is refused (it changes no contents).
 #[cfg(target_os = "linux")]
@@ -374,12 +392,14 @@ pub(crate) enum Hits<'a> {
     Ids(&'a [u32]),
     /// Visibility on the grid's lattice (one sample per pixel), run inside the shading: each
     /// tile is shaded as soon as it is drawn, its triangle ids still in cache.
-    Lattice { verts_cam: &'a [[[f64; 3]; 3]], near: f64, isa: Isa },
+    Lattice { verts_cam: &'a [[[f64; 3]; 3]], near: f64 },
 }
 
 /// Shade every sample and reduce each pixel's samples: colour and coverage averaged; depth,
 /// key, triangle id and normal of the centre sample. Only the buffers of `want` are filled (with
-/// supersampling: colour in float32).
+/// supersampling: colour in float32). `lanes`: one sample per pixel of one plainly or
+/// vertex-coloured mesh is shaded eight pixels at a time in version `isa` (the same bits as
+/// sample by sample, which `lanes: false` forces, for tests comparing them).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn shade(
     grid: &SampleGrid,
@@ -390,6 +410,8 @@ pub(crate) fn shade(
     pose: &Rigid3,
     opts: &RenderOptions,
     want: Want,
+    isa: Isa,
+    lanes: bool,
 ) -> Frame {
     let s = grid.supersample;
     let (w, h) = (grid.width, grid.height);
@@ -426,20 +448,17 @@ pub(crate) fn shade(
         Some(p) => p.take_rgba8(),
         None => None,
     }
-    .unwrap_or_else(|| uninit(only(color8)));
+    .unwrap_or_else(|| recycled_rgba8(only(color8)));
     let warped8 = color8 && rgba8.len() == n;
-    let mut depth: Vec<f32> = uninit(only(want.depth));
-    let mut idsv: Vec<i32> = uninit(only(want.ids));
+    let mut depth: Vec<f32> = recycled(only(want.depth));
+    let mut idsv: Vec<i32> = recycled(only(want.ids));
     let mut normals: Vec<[f32; 3]> = uninit(only(want.normals));
     let mut keys: Vec<f64> = uninit(only(want.keys));
     let (pc, pc8, pd, pi, pn, pk) =
         (spare(&mut color), spare(&mut rgba8), spare(&mut depth), spare(&mut idsv), spare(&mut normals), spare(&mut keys));
     let plane = plane.as_ref();
     let rest = want.depth || want.ids || want.normals || want.keys;
-    let isa = match hits {
-        Hits::Lattice { isa, .. } => isa,
-        Hits::Ids(_) => Isa::best(),
-    };
+    let lanes = lanes && plane.is_none() && lanes::applies(&ctx);
     // Pixels x0 .. x0 + hits.len() of row py (one sample per pixel), seeing triangles `hits`
     // (`u32::MAX`: none).
     let span = |py: usize, x0: usize, hits: &[u32]| {
@@ -449,6 +468,11 @@ pub(crate) fn shade(
         let (mut c, mut c8) = unsafe { (span_if(&pc, color32, py * w + x0, len), span_if(&pc8, color8, py * w + x0, len)) };
         let (mut d, mut i) = unsafe { (span_if(&pd, want.depth, py * w + x0, len), span_if(&pi, want.ids, py * w + x0, len)) };
         let (mut nr, mut kr) = unsafe { (span_if(&pn, want.normals, py * w + x0, len), span_if(&pk, want.keys, py * w + x0, len)) };
+        if lanes {
+            let mut o = lanes::Out { c32: c, c8, depth: d, ids: i, normals: nr };
+            lanes::span(isa, &ctx, py, x0, hits, &empty, &mut o);
+            return;
+        }
         let mut put = |k: usize, smp: &Sample| {
             if let Some(d) = d.as_mut() {
                 d[k].write(smp.depth);
@@ -522,7 +546,7 @@ pub(crate) fn shade(
         }
     };
     match hits {
-        Hits::Lattice { verts_cam, near, isa } => {
+        Hits::Lattice { verts_cam, near } => {
             let Layout::Lattice(l) = &grid.layout else { unreachable!("lattice hits come from a lattice") };
             debug_assert!(s == 1, "lattice visibility is shaded in place with one sample per pixel");
             super::lattice::visibility(l, grid.model, verts_cam, setups, near, isa, |t| {

@@ -890,3 +890,48 @@ fn a_textured_quad_drawn_by_the_warp_equals_the_rasterised_one() {
         assert!(u.rgba8.iter().zip(&a.color).all(|(p, c)| *p == c.map(quantise)), "{channels} channels");
     }
 }
+
+/// Every buffer of a rendering as bits (NaN included), for exact comparisons.
+fn bits(r: &Rendered) -> (Vec<u32>, Vec<[u8; 4]>, Vec<u32>, Vec<i32>, Vec<u32>) {
+    (
+        r.color.iter().flatten().map(|v| v.to_bits()).collect(),
+        r.rgba8.clone(),
+        r.depth.iter().map(|v| v.to_bits()).collect(),
+        r.triangle_id.clone(),
+        r.normals.iter().flatten().flatten().map(|v| v.to_bits()).collect(),
+    )
+}
+
+#[test]
+fn pixels_shaded_eight_at_a_time_equal_the_per_sample_shading() {
+    // Vertex colours and normals (interpolated), and face normals with one plain colour.
+    let mut sphere = scenes::sphere([0.0, 0.0, 0.0], 1.0, 30, 45).unwrap();
+    sphere.colors = Some(sphere.vertices.iter().map(|v| [0.5 + 0.4 * v[0] as f32, 0.5 - 0.3 * v[1] as f32, 0.7]).collect());
+    let mut ground = grid_mesh(24, 2.0);
+    ground.color = [0.9, 0.6, 0.3];
+    let meshes = [Scene::from_mesh(sphere), Scene::from_mesh(ground)];
+    let lambert = Shading::Lambert { ambient: 0.2 };
+    let every = Outputs { color: true, depth: true, triangle_id: true, normals: true };
+    let options = [
+        RenderOptions { shading: lambert, outputs: every, ..full() },
+        RenderOptions { shading: lambert, light: Some([0.3, -1.0, -0.5]), ..Default::default() },
+        RenderOptions { outputs: Outputs { color: true, depth: true, triangle_id: true, normals: false }, ..flat() },
+        RenderOptions { outputs: Outputs { depth: true, triangle_id: true, ..Outputs::none() }, ..Default::default() },
+    ];
+    for (name, cam) in cameras() {
+        for scene in &meshes {
+            for opts in options {
+                let reference = Renderer::new(&cam, W, H, opts).unwrap().with_lanes(false).render(scene, None).unwrap();
+                for isa in crate::simd::Isa::available() {
+                    let r = Renderer::new(&cam, W, H, opts).unwrap().with_isa(isa).render(scene, None).unwrap();
+                    assert!(bits(&r) == bits(&reference), "{name}, {isa:?}, {opts:?}");
+                }
+                // Not a vacuous comparison: every view sees the mesh (the widest sees it small).
+                if opts.outputs.triangle_id {
+                    let seen = reference.triangle_id.iter().filter(|&&i| i >= 0).count();
+                    assert!(seen > W * H / 200, "{name}: {seen}");
+                }
+            }
+        }
+    }
+}
