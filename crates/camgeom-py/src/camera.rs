@@ -1,7 +1,9 @@
 //! Bindings for the camera area: Intrinsics, Distortion, PinholeCamera, ChapterCamera.
 
 use crate::convert::Int;
-use crate::convert::{array1, array2, mask1, matrix3, matrix_out, vector, vector3, vector_of_len, Points};
+use crate::convert::{
+    array1, array2, frame_is_world, map_points, matrix3, matrix_out, vector, vector3, vector_of_len, Points, PointsValid,
+};
 use crate::errors::{invalid, IntoPy};
 use camgeom::camera::CameraKind;
 use camgeom::camera::{ChapterCamera, PinholeCamera};
@@ -14,12 +16,6 @@ use nalgebra::Vector3;
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-
-type Out2<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>);
-
-fn points_out<'py, const D: usize>(py: Python<'py>, r: (Vec<[f64; D]>, Vec<bool>)) -> PyResult<Out2<'py>> {
-    Ok((array2(py, r.0)?, mask1(py, r.1)))
-}
 
 /// Pinhole intrinsics in pixels: u = fx x + skew y + cx, v = fy y + cy for normalised camera
 /// coordinates (x, y) = (X/Z, Y/Z); pixel (0, 0) is the centre of the top-left pixel.
@@ -196,19 +192,15 @@ impl PyDistortion {
     }
 
     /// Distorted normalised coordinates (N, 2) from ideal ones (N, 2); returns (points, converged).
-    fn distorted_from_ideal<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>) -> PyResult<Out2<'py>> {
-        let p = Points::<2>::extract(points, "points")?;
-        let (d, s) = (self.0, p.as_slice());
-        let r = py.detach(|| d.distort_points(s, "points")).py_err(py)?;
-        points_out(py, r)
+    fn distorted_from_ideal<'py>(&self, points: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+        let d = self.0;
+        map_points(points, "points", |s, name| d.distort_points(s, name))
     }
 
     /// Ideal normalised coordinates (N, 2) from distorted ones (N, 2); returns (points, converged).
-    fn ideal_from_distorted<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>) -> PyResult<Out2<'py>> {
-        let p = Points::<2>::extract(points, "points")?;
-        let (d, s) = (self.0, p.as_slice());
-        let r = py.detach(|| d.undistort_points(s, "points")).py_err(py)?;
-        points_out(py, r)
+    fn ideal_from_distorted<'py>(&self, points: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+        let d = self.0;
+        map_points(points, "points", |s, name| d.undistort_points(s, name))
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
@@ -382,19 +374,15 @@ impl PyPinholeCamera {
 
     /// Project world points (N, 3) to pixels (N, 2). Returns (pixels, valid): points at or
     /// behind the camera (Z_cam <= 0) are NaN with valid False.
-    fn project<'py>(&self, py: Python<'py>, points_world: &Bound<'py, PyAny>) -> PyResult<Out2<'py>> {
-        let p = Points::<3>::extract(points_world, "points_world")?;
-        let (c, s) = (self.0, p.as_slice());
-        let r = py.detach(|| c.project(s, "points_world")).py_err(py)?;
-        points_out(py, r)
+    fn project<'py>(&self, points_world: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+        let c = self.0;
+        map_points(points_world, "points_world", |s, name| c.project(s, name))
     }
 
     /// Project camera-frame points (N, 3) to pixels (N, 2); returns (pixels, valid) as ``project``.
-    fn project_camera_points<'py>(&self, py: Python<'py>, points_cam: &Bound<'py, PyAny>) -> PyResult<Out2<'py>> {
-        let p = Points::<3>::extract(points_cam, "points_cam")?;
-        let (c, s) = (self.0, p.as_slice());
-        let r = py.detach(|| c.project_camera_points(s, "points_cam")).py_err(py)?;
-        points_out(py, r)
+    fn project_camera_points<'py>(&self, points_cam: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+        let c = self.0;
+        map_points(points_cam, "points_cam", |s, name| c.project_camera_points(s, name))
     }
 
     /// Rays through pixels (N, 2), undistorted first, as (rays (N, 3), valid). frame="camera":
@@ -402,16 +390,10 @@ impl PyPinholeCamera {
     /// R^T (x, y, 1), starting at ``center``. Pixels whose undistortion does not converge are NaN
     /// with valid False.
     #[pyo3(signature = (pixels, *, frame = "camera"))]
-    fn rays<'py>(&self, py: Python<'py>, pixels: &Bound<'py, PyAny>, frame: &str) -> PyResult<Out2<'py>> {
-        let world = match frame {
-            "camera" => false,
-            "world" => true,
-            other => return Err(invalid(py, "frame", format!("expected \"camera\" or \"world\", got {other:?}"))),
-        };
-        let p = Points::<2>::extract(pixels, "pixels")?;
-        let (c, s) = (self.0, p.as_slice());
-        let r = py.detach(|| if world { c.rays_world(s, "pixels") } else { c.rays_camera(s, "pixels") }).py_err(py)?;
-        points_out(py, r)
+    fn rays<'py>(&self, py: Python<'py>, pixels: &Bound<'py, PyAny>, frame: &str) -> PyResult<PointsValid<'py>> {
+        let world = frame_is_world(py, frame)?;
+        let c = self.0;
+        map_points(pixels, "pixels", |s, name| if world { c.rays_world(s, name) } else { c.rays_camera(s, name) })
     }
 
     /// The same camera in the chapter's convention (R = D R', T = D T', D = diag(-1, -1, 1)).
@@ -610,11 +592,9 @@ impl PyChapterCamera {
 
     /// Project world points (N, 3) to pixels (N, 2) the chapter's way. Returns (pixels, valid):
     /// points at or behind the camera, or where Eq. 4 cannot be inverted, are NaN with valid False.
-    fn project<'py>(&self, py: Python<'py>, points_world: &Bound<'py, PyAny>) -> PyResult<Out2<'py>> {
-        let p = Points::<3>::extract(points_world, "points_world")?;
-        let (c, s) = (self.0, p.as_slice());
-        let r = py.detach(|| c.project(s, "points_world")).py_err(py)?;
-        points_out(py, r)
+    fn project<'py>(&self, points_world: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+        let c = self.0;
+        map_points(points_world, "points_world", |s, name| c.project(s, name))
     }
 
     /// The standard PinholeCamera giving the same pixels (R' = D R, T' = D T; Eq. 4 moved to

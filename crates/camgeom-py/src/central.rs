@@ -2,18 +2,12 @@
 //! itself.
 
 use crate::camera::{pose_arg, rigid3_out, vec3_out, PyIntrinsics};
-use crate::convert::{array1, array2, mask1, matrix_out, vector_any, Points};
+use crate::convert::{array1, frame_is_world, map_points, matrix_out, vector_any, PointsValid};
 use crate::errors::{invalid, IntoPy};
 use camgeom::camera::{Camera, CameraModel};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-
-type Out2<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>);
-
-fn out2<'py, const D: usize>(py: Python<'py>, r: (Vec<[f64; D]>, Vec<bool>)) -> PyResult<Out2<'py>> {
-    Ok((array2(py, r.0)?, mask1(py, r.1)))
-}
 
 /// A camera argument as the crate's one camera: a Camera, or a PinholeCamera (the Camera of the
 /// one list it stands for, `PinholeCamera::camera`); `None` for any other object.
@@ -200,43 +194,31 @@ impl PyCamera {
 
     /// Pixels (N, 2) of camera-frame points (N, 3), and valid (N,): False (pixel NaN) outside the
     /// lens's valid domain (behind a perspective camera, past the model's fold).
-    fn pixel_from_cam<'py>(&self, py: Python<'py>, points_cam: &Bound<'py, PyAny>) -> PyResult<Out2<'py>> {
-        let p = Points::<3>::extract(points_cam, "points_cam")?;
-        let (c, s) = (self.0, p.as_slice());
-        let r = py.detach(|| c.pixel_from_cam(s, "points_cam")).py_err(py)?;
-        out2(py, r)
+    fn pixel_from_cam<'py>(&self, points_cam: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+        let c = self.0;
+        map_points(points_cam, "points_cam", |s, name| c.pixel_from_cam(s, name))
     }
 
     /// Unit rays (N, 3) in the camera frame through pixels (N, 2), and valid (N,): False (ray
     /// NaN) where the lens has no inverse (outside its image, past the fold).
-    fn ray_from_pixel<'py>(&self, py: Python<'py>, pixels: &Bound<'py, PyAny>) -> PyResult<Out2<'py>> {
-        let p = Points::<2>::extract(pixels, "pixels")?;
-        let (c, s) = (self.0, p.as_slice());
-        let r = py.detach(|| c.ray_from_pixel(s, "pixels")).py_err(py)?;
-        out2(py, r)
+    fn ray_from_pixel<'py>(&self, pixels: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+        let c = self.0;
+        map_points(pixels, "pixels", |s, name| c.ray_from_pixel(s, name))
     }
 
     /// Pixels (N, 2) of world points (N, 3) through cam_from_world, and valid (N,).
-    fn project<'py>(&self, py: Python<'py>, points_world: &Bound<'py, PyAny>) -> PyResult<Out2<'py>> {
-        let p = Points::<3>::extract(points_world, "points_world")?;
-        let (c, s) = (self.0, p.as_slice());
-        let r = py.detach(|| c.project(s, "points_world")).py_err(py)?;
-        out2(py, r)
+    fn project<'py>(&self, points_world: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+        let c = self.0;
+        map_points(points_world, "points_world", |s, name| c.project(s, name))
     }
 
     /// Unit rays (N, 3) through pixels (N, 2): frame="camera" (as ray_from_pixel) or "world"
     /// (R^T times them, starting at ``center``); and valid (N,).
     #[pyo3(signature = (pixels, *, frame = "camera"))]
-    fn rays<'py>(&self, py: Python<'py>, pixels: &Bound<'py, PyAny>, frame: &str) -> PyResult<Out2<'py>> {
-        let world = match frame {
-            "camera" => false,
-            "world" => true,
-            other => return Err(invalid(py, "frame", format!("expected \"camera\" or \"world\", got {other:?}"))),
-        };
-        let p = Points::<2>::extract(pixels, "pixels")?;
-        let (c, s) = (self.0, p.as_slice());
-        let r = py.detach(|| if world { c.rays_world(s, "pixels") } else { c.ray_from_pixel(s, "pixels") }).py_err(py)?;
-        out2(py, r)
+    fn rays<'py>(&self, py: Python<'py>, pixels: &Bound<'py, PyAny>, frame: &str) -> PyResult<PointsValid<'py>> {
+        let world = frame_is_world(py, frame)?;
+        let c = self.0;
+        map_points(pixels, "pixels", |s, name| if world { c.rays_world(s, name) } else { c.ray_from_pixel(s, name) })
     }
 
     /// P = K [R | T] (3, 4): the projection matrix of a pinhole model; for other models the

@@ -2,7 +2,7 @@
 //! Shapes and dtypes are checked here once, with messages that name the argument. The caller's
 //! arrays are only read (a converted copy is made where the dtype or layout requires it).
 
-use crate::errors::invalid;
+use crate::errors::{invalid, IntoPy};
 use nalgebra::{Matrix3, SMatrix, Vector3};
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -95,6 +95,38 @@ impl<'py, const D: usize> Points<'py, D> {
         // SAFETY: [f64; D] has the size D * 8 and the alignment of f64, and the buffer holds
         // exactly n * D contiguous f64 values.
         unsafe { std::slice::from_raw_parts(flat.as_ptr() as *const [f64; D], n) }
+    }
+}
+
+/// (points (N, D), valid (N,)) as numpy arrays: what every point map of the core returns.
+pub type PointsValid<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>);
+
+/// The core's (points, valid) as arrays.
+pub fn points_valid_out<'py, const D: usize>(py: Python<'py>, r: (Vec<[f64; D]>, Vec<bool>)) -> PyResult<PointsValid<'py>> {
+    Ok((array2(py, r.0)?, mask1(py, r.1)))
+}
+
+/// A point map of the core over the (N, D) array `obj` (the argument `name`): the shape check,
+/// the call with the GIL released (given the rows and `name`, for the core's messages) and the
+/// conversion of its (points, valid), in one place for every camera class.
+pub fn map_points<'py, const D: usize, const E: usize, F>(obj: &Bound<'py, PyAny>, name: &str, f: F) -> PyResult<PointsValid<'py>>
+where
+    F: FnOnce(&[[f64; D]], &str) -> camgeom::Result<(Vec<[f64; E]>, Vec<bool>)> + Send,
+{
+    let py = obj.py();
+    let p = Points::<D>::extract(obj, name)?;
+    let s = p.as_slice();
+    let r = py.detach(|| f(s, name)).py_err(py)?;
+    points_valid_out(py, r)
+}
+
+/// A `frame` argument of ray methods: whether it asks for world-frame rays ("world") rather
+/// than camera-frame ones ("camera").
+pub fn frame_is_world(py: Python<'_>, frame: &str) -> PyResult<bool> {
+    match frame {
+        "camera" => Ok(false),
+        "world" => Ok(true),
+        other => Err(invalid(py, "frame", format!("expected \"camera\" or \"world\", got {other:?}"))),
     }
 }
 

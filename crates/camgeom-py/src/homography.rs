@@ -1,7 +1,7 @@
 //! Bindings for the homography area: estimation (exact, least squares, robust) and application.
 
 use crate::convert::Int;
-use crate::convert::{array2, mask1, matrix3, matrix_out, Points};
+use crate::convert::{mask1, matrix3, matrix_out, points_valid_out, Points, PointsValid};
 use crate::errors::{invalid, IntoPy};
 use camgeom::homography::{self, HomographyFit as CoreFit};
 use camgeom::ransac::RansacOptions;
@@ -273,16 +273,12 @@ pub fn homography_from_4_points<'py>(
 ///     (mapped, valid): (N, 2) float64 destination pixels and (N,) bool. A point mapped to
 ///     infinity (on the line H maps to infinity) is NaN with valid False.
 #[pyfunction]
-pub fn apply_homography<'py>(
-    py: Python<'py>,
-    dst_from_src: &Bound<'py, PyAny>,
-    points: &Bound<'py, PyAny>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>)> {
+pub fn apply_homography<'py>(py: Python<'py>, dst_from_src: &Bound<'py, PyAny>, points: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
     let h = matrix3(dst_from_src, "dst_from_src")?;
     let pts = Points::<2>::extract(points, "points")?;
     let p = pts.as_slice();
     let (out, ok) = py.detach(|| homography::apply_homography(&h, p)).py_err(py)?;
-    Ok((array2(py, out)?, mask1(py, ok)))
+    points_valid_out(py, (out, ok))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

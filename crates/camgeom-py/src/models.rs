@@ -5,7 +5,7 @@
 
 use crate::central::PyCamera;
 use crate::convert::Int;
-use crate::convert::{array1, array2, mask1, matrix, matrix3, matrix_out, vector3, Points};
+use crate::convert::{array1, array2, map_points, mask1, matrix, matrix3, matrix_out, points_valid_out, vector3, Points, PointsValid};
 use crate::errors::{invalid, IntoPy};
 use camgeom::camera::Camera;
 use camgeom::camera::{AffineCamera, CameraKind, OrthographicCamera, ProjectiveCamera, WeakPerspectiveCamera};
@@ -30,13 +30,8 @@ fn camera_matrix(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Matrix3x4<f64>>
     matrix::<3, 4>(obj, name)
 }
 
-type Projected<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>);
-
-fn project_any<'py>(py: Python<'py>, cam: &dyn CameraKind, points_world: &Bound<'py, PyAny>) -> PyResult<Projected<'py>> {
-    let pts = Points::<3>::extract(points_world, "points_world")?;
-    let s = pts.as_slice();
-    let (px, mask) = py.detach(|| cam.project(s)).py_err(py)?;
-    Ok((array2(py, px)?, mask1(py, mask)))
+fn project_any<'py>(cam: &dyn CameraKind, points_world: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+    map_points(points_world, "points_world", |s, _| cam.project(s))
 }
 
 fn matrix_any<'py>(py: Python<'py>, cam: &dyn CameraKind) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -88,8 +83,8 @@ impl PyProjectiveCamera {
 
     /// Pixels (N, 2) of world points (N, 3) and a bool mask (N,): False (pixel NaN) for points
     /// at or behind the camera.
-    fn project<'py>(&self, py: Python<'py>, points_world: &Bound<'py, PyAny>) -> PyResult<Projected<'py>> {
-        project_any(py, &self.inner, points_world)
+    fn project<'py>(&self, points_world: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+        project_any(&self.inner, points_world)
     }
 
     /// The (3, 4) projection matrix, as given.
@@ -148,8 +143,8 @@ impl PyAffineCamera {
     }
 
     /// Pixels (N, 2) of world points (N, 3) and a mask (N,), all True (every point projects).
-    fn project<'py>(&self, py: Python<'py>, points_world: &Bound<'py, PyAny>) -> PyResult<Projected<'py>> {
-        project_any(py, &self.inner, points_world)
+    fn project<'py>(&self, points_world: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+        project_any(&self.inner, points_world)
     }
 
     /// The (3, 4) matrix [[A, b], [0, 0, 0, 1]].
@@ -229,8 +224,8 @@ impl PyWeakPerspectiveCamera {
     }
 
     /// Pixels (N, 2) of world points (N, 3) and a mask (N,), all True (the depth is z_bar for all).
-    fn project<'py>(&self, py: Python<'py>, points_world: &Bound<'py, PyAny>) -> PyResult<Projected<'py>> {
-        project_any(py, &self.inner, points_world)
+    fn project<'py>(&self, points_world: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+        project_any(&self.inner, points_world)
     }
 
     /// The (3, 4) matrix M_wp = K [[r1, tx], [r2, ty], [0, 0, 0, z_bar]].
@@ -308,8 +303,8 @@ impl PyOrthographicCamera {
     }
 
     /// Pixels (N, 2) of world points (N, 3) and a mask (N,), all True.
-    fn project<'py>(&self, py: Python<'py>, points_world: &Bound<'py, PyAny>) -> PyResult<Projected<'py>> {
-        project_any(py, &self.inner, points_world)
+    fn project<'py>(&self, points_world: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
+        project_any(&self.inner, points_world)
     }
 
     /// The (3, 4) matrix [[mx r1, mx tx + cx], [my r2, my ty + cy], [0, 0, 0, 1]].
@@ -409,7 +404,7 @@ fn backproject_to_plane<'py>(
     pixels: &Bound<'py, PyAny>,
     normal: &Bound<'py, PyAny>,
     d: f64,
-) -> PyResult<Projected<'py>> {
+) -> PyResult<PointsValid<'py>> {
     let f = frame(py, normal, d)?;
     let p = Points::<2>::extract(pixels, "pixels")?;
     let ps = p.as_slice();
@@ -417,7 +412,7 @@ fn backproject_to_plane<'py>(
     let lens = crate::central::as_camera(camera).filter(|c| camera.cast::<PyCamera>().is_ok() || !c.is_pinhole());
     if let Some(cam) = lens {
         let (pts, mask) = py.detach(|| plane::backproject_camera_to_plane(&cam, &f, ps)).py_err(py)?;
-        return Ok((array2(py, pts)?, mask1(py, mask)));
+        return points_valid_out(py, (pts, mask));
     }
     let m = camera_matrix(camera, "camera")?;
     // written once straight into numpy's uninitialised memory (huge pages for large arrays:
@@ -438,11 +433,11 @@ fn backproject_to_plane<'py>(
 /// Vanishing points (N, 2) of world directions (N, 3) for a camera, and a mask (N,): False
 /// (pixel NaN) where the direction is parallel to the image plane (vanishing point at infinity).
 #[pyfunction]
-fn vanishing_points<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, directions: &Bound<'py, PyAny>) -> PyResult<Projected<'py>> {
+fn vanishing_points<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, directions: &Bound<'py, PyAny>) -> PyResult<PointsValid<'py>> {
     let m = camera_matrix(camera, "camera")?;
     let d = Points::<3>::extract(directions, "directions")?;
     let (v, mask) = vanishing::vanishing_points(&m, d.as_slice()).py_err(py)?;
-    Ok((array2(py, v)?, mask1(py, mask)))
+    points_valid_out(py, (v, mask))
 }
 
 /// Unit world directions (N, 3) whose vanishing points are pixels (N, 2), pointing into the
