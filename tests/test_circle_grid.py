@@ -84,9 +84,9 @@ def test_found_at_least_as_often_as_findCirclesGrid(outcomes, asym):
     theirs = sum(o["cv"] is not None for o in rows)
     missed = [(o["seed"], o["scene"].lens, o["r"].reason) for o in rows if o["ours"] is None]
     print(f"asymmetric={asym}: found camgeom {ours}/{len(rows)}, cv2.findCirclesGrid {theirs}/{len(rows)}; camgeom missed {missed}")
-    # Measured: symmetric 12 vs 11, asymmetric 9 vs 10 (strong perspective, with fisheye and
-    # small circles: the local growth loses the grid). One scene of slack for the asymmetric grid.
-    assert ours >= theirs - (1 if asym else 0), missed
+    # Measured: symmetric 12 vs 11, asymmetric 12 vs 10 (seeds 0-59, not in the test: 59 vs 56,
+    # 57 vs 43, no wrong grid).
+    assert ours >= theirs, missed
 
 
 def test_same_points_in_the_same_order_as_findCirclesGrid(outcomes):

@@ -9,7 +9,7 @@
 //! shape is a placement. Growth is local (each blob predicted from its neighbour and the step
 //! there), so lens distortion and perspective bend the grid without breaking it.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 /// A blob for the assembly: its centre and size.
 #[derive(Debug, Clone, Copy)]
@@ -63,26 +63,36 @@ fn similar(a: &Node, b: &Node) -> bool {
     a.radius < 2.0 * b.radius && b.radius < 2.0 * a.radius
 }
 
-/// Every lattice grown from the blobs, each blob in at most one; the seeds are tried in order of
-/// the blobs' index.
-pub(crate) fn grow_all(nodes: &[Node]) -> Vec<Lattice> {
+/// Every lattice grown from the blobs, each set of blobs once. Growth from one seed can stop
+/// short of the board (a basis spanning half of the board's lattice, a step predicted badly where
+/// perspective changes the steps fast), so a blob already in a lattice still seeds its own growth,
+/// and lattices may share blobs, unless it lies in a lattice of `enough` blobs or more already.
+pub(crate) fn grow_all(nodes: &[Node], enough: usize) -> Vec<Lattice> {
     if nodes.len() < 4 {
         return Vec::new();
     }
     let mean_r = nodes.iter().map(|n| n.radius).sum::<f64>() / nodes.len() as f64;
     let buckets = Buckets::new(nodes, (4.0 * mean_r).max(4.0));
-    let mut used = vec![false; nodes.len()];
+    let mut covered = vec![false; nodes.len()];
+    let mut seen: HashSet<Vec<usize>> = HashSet::new();
     let mut out = Vec::new();
     for seed in 0..nodes.len() {
-        if used[seed] {
+        if covered[seed] {
             continue;
         }
         let Some((u, v)) = basis(nodes, seed) else { continue };
-        let lattice = grow(nodes, &buckets, seed, u, v, &used);
-        if lattice.cells.len() >= 4 {
-            for &i in lattice.cells.values() {
-                used[i] = true;
+        let lattice = grow(nodes, &buckets, seed, u, v);
+        if lattice.cells.len() < 4 {
+            continue;
+        }
+        let mut set: Vec<usize> = lattice.cells.values().copied().collect();
+        set.sort_unstable();
+        if lattice.cells.len() >= enough {
+            for &i in &set {
+                covered[i] = true;
             }
+        }
+        if seen.insert(set) {
             out.push(lattice);
         }
     }
@@ -112,9 +122,11 @@ fn basis(nodes: &[Node], seed: usize) -> Option<([f64; 2], [f64; 2])> {
     Some((u, v))
 }
 
-/// Breadth-first growth: each new blob predicted one step from a blob of the lattice along the
-/// step last measured there, and taken if a similar unused blob lies within 0.3 of a step.
-fn grow(nodes: &[Node], buckets: &Buckets, seed: usize, u: [f64; 2], v: [f64; 2], used: &[bool]) -> Lattice {
+/// Breadth-first growth: each new blob predicted from the lattice around it (the affine map of
+/// lattice to image coordinates fitted to the blobs within two steps, where they span a plane;
+/// else one step from its neighbour along the step last measured there), and taken if a similar
+/// blob not yet in the lattice lies within 0.3 of a step.
+fn grow(nodes: &[Node], buckets: &Buckets, seed: usize, u: [f64; 2], v: [f64; 2]) -> Lattice {
     struct Cell {
         node: usize,
         steps: [[f64; 2]; 2],
@@ -135,10 +147,11 @@ fn grow(nodes: &[Node], buckets: &Buckets, seed: usize, u: [f64; 2], v: [f64; 2]
                 continue;
             }
             let step = steps[axis];
-            let pred = [p.centre[0] + sign * step[0], p.centre[1] + sign * step[1]];
+            let pred = local_affine(next, |k| cells.get(&k).map(|c| nodes[c.node].centre))
+                .unwrap_or([p.centre[0] + sign * step[0], p.centre[1] + sign * step[1]]);
             let len = steps[0][0].hypot(steps[0][1]).min(steps[1][0].hypot(steps[1][1]));
             let Some(q) = buckets.nearest(nodes, pred, 0.3 * len) else { continue };
-            if used[q] || taken.contains_key(&q) || !similar(&p, &nodes[q]) {
+            if taken.contains_key(&q) || !similar(&p, &nodes[q]) {
                 continue;
             }
             let mut new_steps = steps;
@@ -150,6 +163,37 @@ fn grow(nodes: &[Node], buckets: &Buckets, seed: usize, u: [f64; 2], v: [f64; 2]
         }
     }
     Lattice { cells: cells.into_iter().map(|(k, c)| (k, c.node)).collect() }
+}
+
+/// The image position of lattice cell `at` by the affine map fitted (least squares, each blob
+/// weighted by the inverse of its lattice distance) to the known cells within two steps of it;
+/// `None` with fewer than four or when they lie on one line.
+fn local_affine(at: (i32, i32), centre: impl Fn((i32, i32)) -> Option<[f64; 2]>) -> Option<[f64; 2]> {
+    // Normal equations in coordinates relative to `at`: the fitted map's value there is its
+    // constant term.
+    let mut n = nalgebra::Matrix3::<f64>::zeros();
+    let mut b = nalgebra::Matrix3x2::<f64>::zeros();
+    let mut count = 0;
+    for di in -2..=2i32 {
+        for dj in -2..=2i32 {
+            let Some(c) = centre((at.0 + di, at.1 + dj)) else { continue };
+            let w = 1.0 / (di.abs() + dj.abs()) as f64;
+            let a = nalgebra::Vector3::new(di as f64, dj as f64, 1.0);
+            n += w * a * a.transpose();
+            b += w * a * nalgebra::RowVector2::new(c[0], c[1]);
+            count += 1;
+        }
+    }
+    if count < 4 {
+        return None;
+    }
+    // Collinear cells leave the normal matrix singular: refuse it well before rounding decides.
+    let scale = n[(0, 0)].max(n[(1, 1)]).max(n[(2, 2)]);
+    if n.determinant().abs() < 1e-6 * scale.powi(3) {
+        return None;
+    }
+    let x = n.cholesky()?.solve(&b);
+    Some([x[(2, 0)], x[(2, 1)]])
 }
 
 /// The two patterns' shapes.
@@ -325,7 +369,7 @@ mod tests {
         // Clutter off the grid: not on its lattice, so never joined to it.
         pts.extend([[20.0, 20.0], [37.0, 25.0], [25.0, 41.0], [400.0, 300.0], [417.0, 311.0]]);
         let n = nodes(&pts);
-        let lattices = grow_all(&n);
+        let lattices = grow_all(&n, 44);
         let big = lattices.iter().max_by_key(|l| l.cells.len()).unwrap();
         assert_eq!(big.cells.len(), 44);
         match place(big, Shape::Asymmetric, 4, 11) {
@@ -337,5 +381,24 @@ mod tests {
         assert!(whole_sizes(big, Shape::Asymmetric).contains(&(4, 11)));
         // A symmetric reading of the same blobs has no 4 x 11 window.
         assert!(!matches!(place(big, Shape::Symmetric, 4, 11), Placement::One(_)));
+    }
+
+    /// A grid whose scale halves across it (strong perspective): the blobs of every seed's
+    /// lattice may seed again, so the whole grid is found whichever blob seeds first.
+    #[test]
+    fn a_foreshortened_grid_is_grown_whole() {
+        let (cols, rows) = (4usize, 11usize);
+        let pts: Vec<[f64; 2]> = (0..cols * rows)
+            .map(|k| {
+                let (x, y) = Shape::Asymmetric.point(k, cols);
+                // A homography-like shrink along y: the steps fall from 24 to 9 pixels.
+                let s = 1.0 / (1.0 + 0.16 * y as f64);
+                [300.0 + 24.0 * x as f64 * s, 40.0 + 300.0 * (1.0 - s)]
+            })
+            .collect();
+        let n: Vec<Node> =
+            pts.iter().enumerate().map(|(k, &c)| Node { centre: c, radius: 4.0 / (1.0 + 0.16 * (k / cols) as f64) }).collect();
+        let lattices = grow_all(&n, cols * rows);
+        assert!(lattices.iter().any(|l| l.cells.len() == cols * rows), "{:?}", lattices.iter().map(|l| l.cells.len()).collect::<Vec<_>>());
     }
 }

@@ -211,7 +211,7 @@ fn find(
         GridKind::Symmetric => Shape::Symmetric,
         GridKind::Asymmetric => Shape::Asymmetric,
     };
-    let mut lattices = lattice::grow_all(&nodes);
+    let mut lattices = lattice::grow_all(&nodes, cols * rows);
     lattices.sort_by_key(|l| std::cmp::Reverse(l.cells.len()));
     let mut reason: Option<NotFound> = None;
     let keep = |r: NotFound, reason: &mut Option<NotFound>| {
@@ -226,7 +226,9 @@ fn find(
         }
     };
     for lat in &lattices {
-        match lattice::place(lat, shape, cols, rows) {
+        // A window of the pattern needs as many blobs as it has points.
+        let placement = if lat.cells.len() < cols * rows { Placement::None } else { lattice::place(lat, shape, cols, rows) };
+        match placement {
             Placement::One(orderings) => {
                 let order = choose(&orderings, &nodes, shape, cols, rows);
                 match refine(data, w, h, &regions, &order, dark) {
