@@ -9,7 +9,9 @@ board (the time to refuse). Prints a markdown table of milliseconds per image (m
 runs), the ratios camgeom / OpenCV of throughputs and how many boards each found, and the speed-up
 of `detect_boards` over image files from detecting several at once; `--out FILE` also writes it.
 Circle grids: camgeom.find_circle_grid vs cv2.findCirclesGrid on 12 synthetic scenes of each
-pattern (tests/board_scenes.py: symmetric 7 x 5, asymmetric 4 x 11).
+pattern (tests/board_scenes.py: symmetric 7 x 5, asymmetric 4 x 11). Boards with OpenCV's marker:
+camgeom.find_marked_checkerboard vs cv2.findChessboardCornersSB(CALIB_CB_MARKER | CALIB_CB_LARGER) on
+the 6 views of tests/test_checkerboard_marker.py.
 
     .venv/bin/python benchmarks/bench_checkerboard.py [--repeat 5] [--out FILE]
 """
@@ -112,6 +114,22 @@ def main():
         (a, fa), (b, fb) = (per_image_ms(f, images, pattern, args.repeat) for f in (cg, cv))
         name = f"{'asymmetric' if asym else 'symmetric'} {pattern[0]}x{pattern[1]}"
         lines.append(f"| {name} | {a:.1f} | {b:.1f} | {b / a:.2f} | {fa}/{len(images)} | {fb}/{len(images)} |")
+    from test_checkerboard_marker import VIEWS, rendered
+
+    def marked(img, pattern):
+        return camgeom.find_marked_checkerboard(img).found
+
+    def marked_sb(img, pattern):
+        return bool(cv2.findChessboardCornersSB(img, pattern, flags=cv2.CALIB_CB_MARKER | cv2.CALIB_CB_LARGER)[0])
+
+    images = [rendered(name) for name in VIEWS]
+    (a, fa), (c, fc) = (per_image_ms(f, images, (4, 4), args.repeat) for f in (marked, marked_sb))
+    lines += [
+        "",
+        "| boards with OpenCV's marker (tests/test_checkerboard_marker.py) | camgeom ms | SB (MARKER, LARGER) ms | camgeom / SB | found camgeom | found SB |",
+        "|---|---|---|---|---|---|",
+        f"| 6 views, 640 x 480, turned, oblique, partial | {a:.1f} | {c:.1f} | {c / a:.2f} | {fa}/{len(images)} | {fc}/{len(images)} |",
+    ]
     files = [DATA / "bouguet_calib_example" / f"Image{k}.tif" for k in range(1, 26)]
     if all(f.exists() for f in files):
         from camgeom.boards import detect_boards

@@ -816,11 +816,21 @@ class CheckerboardResult:
     def pattern_size(self) -> tuple[int, int]: ...
     @property
     def candidates(self) -> int: ...
+    @property
+    def origin(self) -> tuple[int, int] | None: ...
     def __bool__(self) -> bool: ...
 
 def find_checkerboard(
     image: ArrayLike,
     pattern_size: tuple[int, int],
+    *,
+    sigma: float = 1.5,
+    min_contrast: float = 5.0,
+    refine_half_window: int | None = None,
+    max_seeds: int = ...,
+) -> CheckerboardResult: ...
+def find_marked_checkerboard(
+    image: ArrayLike,
     *,
     sigma: float = 1.5,
     min_contrast: float = 5.0,

@@ -11,6 +11,14 @@ grids (OpenCV's object points), and for ChArUco corner id k (OpenCV's ``getChess
 ((k % (cols - 1) + 1) * square, (k // (cols - 1) + 1) * square, 0), in the unit of ``square`` (the
 square size, or the circle spacing). Pixels: (0, 0) is the centre of the top-left pixel.
 
+A checkerboard with OpenCV's marker (``marker_origin``; ``cv2.findChessboardCornersSB`` with
+``CALIB_CB_MARKER``, the "radon checkerboard" of OpenCV's ``gen_pattern.py -m``: three dots in an L near
+the board's centre) is found in part, as a ChArUco board: ``pattern_size`` is the whole board's inner
+corners in the marker's frame (:func:`camgeom.find_marked_checkerboard`, OpenCV's order) and
+``marker_origin`` the (column, row) among them of the marker's origin corner. For ``gen_pattern.py -c C
+-r R -m x y x y-1 x+1 y`` (its documented layout: the L's dark corner square (x, y) with arms above and
+to the right) that is ``pattern_size = (C - 1, R - 1)``, ``marker_origin = (x - 1, R - 2 - y)``.
+
 Images are read by camgeom's own codecs (:func:`camgeom.imageio.read_image`), which refuse files
 declaring more than ``max_pixels`` pixels before decoding them.
 """
@@ -90,6 +98,7 @@ def find_board(
     marker_ratio: float | None = None,
     dictionary: str = DEFAULT_DICTIONARY,
     legacy: bool = False,
+    marker_origin: tuple[int, int] | None = None,
 ) -> tuple[np.ndarray | None, str | None]:
     """(points, None) if the ``pattern`` board is in the (H, W) uint8 ``image``, else (None, reason).
 
@@ -100,8 +109,16 @@ def find_board(
     corner id (as :func:`board_points`), NaN for the corners not seen, and the view is refused
     (reason given) with fewer than ``MIN_CHARUCO_CORNERS`` corners or all of them on one line of the
     board.
+
+    ``"checkerboard"`` with ``marker_origin``: a board with OpenCV's marker (see the module); ``points``
+    has one row per inner corner of the board, NaN for those not seen, and the view is refused when
+    the grid found does not fit the board around its origin.
     """
     _check_pattern(pattern)
+    if marker_origin is not None:
+        if pattern != "checkerboard":
+            raise InvalidArgumentError(f"marker_origin: only a checkerboard carries OpenCV's marker, not {pattern!r}")
+        return _find_marked(image, pattern_size, marker_origin)
     if pattern == "charuco":
         if marker_ratio is None:
             raise InvalidArgumentError("marker_ratio: a ChArUco board needs its markers' side over its squares' side")
@@ -120,6 +137,28 @@ def find_board(
         return (r.corners, None) if r.found else (None, r.reason or "board not found")
     g = _camgeom.find_circle_grid(image, pattern_size, asymmetric=pattern == "acircles")
     return (g.centres, None) if g.found else (None, g.reason or "grid not found")
+
+
+def _find_marked(image: np.ndarray, pattern_size: tuple[int, int], marker_origin: tuple[int, int]) -> tuple[np.ndarray | None, str | None]:
+    cols, rows = pattern_size
+    oc, orow = marker_origin
+    if not (0 <= oc < cols and 0 <= orow < rows):
+        raise InvalidArgumentError(f"marker_origin: expected a (column, row) inside the board's {cols} x {rows} inner corners, got {marker_origin}")
+    r = _camgeom.find_marked_checkerboard(image)
+    if not r.found:
+        return None, r.reason or "board not found"
+    (gc, gr), (c0, r0) = r.pattern_size, r.origin
+    # Grid corner (c, r) is board corner (c - c0 + oc, r - r0 + orow).
+    dc, dr = oc - c0, orow - r0
+    if dc < 0 or dr < 0 or dc + gc > cols or dr + gr > rows:
+        return None, (
+            f"the grid found ({gc} x {gr} inner corners, the marker's origin at its corner ({c0}, {r0})) runs past "
+            f"the {cols} x {rows} board with the origin at ({oc}, {orow})"
+        )
+    points = np.full((cols * rows, 2), np.nan)
+    grid = np.asarray(r.corners).reshape(gr, gc, 2)
+    points.reshape(rows, cols, 2)[dr : dr + gr, dc : dc + gc] = grid
+    return points, None
 
 
 def to_gray_u8(image: np.ndarray) -> np.ndarray:
@@ -159,7 +198,7 @@ class _Outcome:
 
 
 def _detect_one(
-    path: Path, pattern_size: tuple[int, int], pattern: str, max_pixels: int | None, overlay_dir: Path | None, charuco: dict | None = None
+    path: Path, pattern_size: tuple[int, int], pattern: str, max_pixels: int | None, overlay_dir: Path | None, board_options: dict | None = None
 ) -> _Outcome:
     out = _Outcome(path.name)
     try:
@@ -168,7 +207,7 @@ def _detect_one(
         out.reason = f"cannot read the image: {e}"
         return out
     out.size = (img.shape[1], img.shape[0])
-    out.corners, out.reason = find_board(img, pattern_size, pattern, **(charuco or {}))
+    out.corners, out.reason = find_board(img, pattern_size, pattern, **(board_options or {}))
     if overlay_dir is not None:
         from ._files import save_picture
 
@@ -190,13 +229,14 @@ def detect_boards(
     marker: float | None = None,
     dictionary: str = DEFAULT_DICTIONARY,
     legacy: bool = False,
+    marker_origin: tuple[int, int] | None = None,
 ) -> BoardViews:
     """Detect a ``pattern`` board of (cols, rows) points (a checkerboard's inner corners, or a
     circle grid's circles; a ChArUco board's squares; see the module) in each image file, several
     images at once (``threads``, default one per CPU; the detector runs without the GIL). ``square``
     is the square size or circle spacing; a ChArUco board's ``marker`` side (in the unit of
     ``square``) and ``dictionary`` are needed too (``legacy``: see :func:`find_board`). A ChArUco view holds the corners seen, their ids
-    in ``ids``.
+    in ``ids``; so does a checkerboard with OpenCV's marker (``marker_origin``, see the module).
 
     An unreadable file (or one declaring more than ``max_pixels`` pixels, default
     ``DEFAULT_MAX_IMAGE_PIXELS``), an image of another size than the first view found, or a board
@@ -208,11 +248,15 @@ def detect_boards(
     if threads is not None and (not isinstance(threads, int) or threads < 1):
         raise InvalidArgumentError(f"threads: expected a positive integer, got {threads!r}")
     _check_pattern(pattern)
-    charuco: dict = {}
+    board_options: dict = {}
     if pattern == "charuco":
         if marker is None or not (0 < marker < square):
             raise InvalidArgumentError(f"marker: expected the ChArUco markers' side, between 0 and the square size {square}, got {marker}")
-        charuco = {"marker_ratio": marker / square, "dictionary": dictionary, "legacy": legacy}
+        board_options = {"marker_ratio": marker / square, "dictionary": dictionary, "legacy": legacy}
+    if marker_origin is not None:
+        if pattern != "checkerboard":
+            raise InvalidArgumentError(f"marker_origin: only a checkerboard carries OpenCV's marker, not {pattern!r}")
+        board_options = {"marker_origin": marker_origin}
     obj = board_points(pattern_size, square, pattern)
     overlays = None if overlay_dir is None else Path(overlay_dir)
     if overlays is not None:
@@ -221,7 +265,7 @@ def detect_boards(
     workers = min(threads or os.cpu_count() or 1, max(len(files), 1))
     out = BoardViews()
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        outcomes = pool.map(lambda p: _detect_one(p, pattern_size, pattern, max_pixels, overlays, charuco), files)
+        outcomes = pool.map(lambda p: _detect_one(p, pattern_size, pattern, max_pixels, overlays, board_options), files)
         for i, o in enumerate(outcomes):
             reason = add_view(out, o.name, o.size, o.corners, o.reason, obj)
             if progress is not None:

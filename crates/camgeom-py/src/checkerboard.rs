@@ -22,6 +22,7 @@ pub struct CheckerboardResult {
     cols: usize,
     rows: usize,
     candidates: usize,
+    origin: Option<(usize, usize)>,
 }
 
 #[pymethods]
@@ -43,10 +44,18 @@ impl CheckerboardResult {
         self.reason.clone()
     }
 
-    /// The requested (cols, rows) of inner corners.
+    /// The requested (cols, rows) of inner corners (`find_marked_checkerboard`: of the grid found,
+    /// (0, 0) when none was).
     #[getter]
     fn pattern_size(&self) -> (usize, usize) {
         (self.cols, self.rows)
+    }
+
+    /// `find_marked_checkerboard`: (column, row) in the grid of the marker's origin corner; None
+    /// for `find_checkerboard` or when not found.
+    #[getter]
+    fn origin(&self) -> Option<(usize, usize)> {
+        self.origin
     }
 
     /// Number of X-junction candidates found in the image (a diagnostic).
@@ -116,8 +125,69 @@ pub fn find_checkerboard(
         })
         .py_err(py)?;
     Ok(match outcome {
-        Ok(d) => CheckerboardResult { corners: Some(d.corners), reason: None, cols, rows, candidates: d.candidates },
-        Err(reason) => CheckerboardResult { corners: None, reason: Some(reason.to_string()), cols, rows, candidates: reason.candidates() },
+        Ok(d) => CheckerboardResult { corners: Some(d.corners), reason: None, cols, rows, candidates: d.candidates, origin: None },
+        Err(reason) => CheckerboardResult {
+            corners: None,
+            reason: Some(reason.to_string()),
+            cols,
+            rows,
+            candidates: reason.candidates(),
+            origin: None,
+        },
+    })
+}
+
+/// Finds a checkerboard with OpenCV's marker (`cv2.findChessboardCornersSB` with
+/// `CALIB_CB_MARKER`; the "radon checkerboard" of OpenCV's `gen_pattern.py -m`: three squares near
+/// the board's centre hold a dot of the opposite colour, in an L), partly hidden or larger than
+/// the image or not.
+///
+/// Returns a `CheckerboardResult`: `.corners` the largest complete grid of inner corners holding
+/// the marker, `.pattern_size` (cols, rows) its size, row-major in the marker's frame as OpenCV
+/// orders it with `CALIB_CB_MARKER | CALIB_CB_LARGER` (columns from the L's corner square towards
+/// one arm, rows towards the other, the column direction turned counter-clockwise on screen giving
+/// the row direction), and `.origin` (column, row) of the origin corner (the L's corner square's
+/// corner of lowest column and row; OpenCV's meta value 3): grid corner (c, r) is board corner
+/// (c - origin[0], r - origin[1]) of the marker's frame in every view. Options as
+/// `find_checkerboard`. Raises InvalidArgumentError for a bad image or option.
+#[pyfunction]
+#[pyo3(signature = (image, *, sigma = 1.5, min_contrast = 5.0, refine_half_window = None, max_seeds = Int(60)))]
+pub fn find_marked_checkerboard(
+    py: Python<'_>,
+    image: &Bound<'_, PyAny>,
+    sigma: f64,
+    min_contrast: f64,
+    refine_half_window: Option<Int<usize>>,
+    max_seeds: Int<usize>,
+) -> PyResult<CheckerboardResult> {
+    let arr = gray_u8(py, image)?;
+    let ro = arr.readonly();
+    let (h, w) = (ro.shape()[0], ro.shape()[1]);
+    let data = ro.as_slice()?;
+    let options = DetectOptions { sigma, min_contrast, refine_half_window: refine_half_window.map(|v| v.0), max_seeds: max_seeds.0 };
+    let outcome = py
+        .detach(|| {
+            let img = GrayImage::new(data, w, h)?;
+            checkerboard::detect_marked(&img, &options)
+        })
+        .py_err(py)?;
+    Ok(match outcome {
+        Ok(d) => CheckerboardResult {
+            origin: d.origin.map(|[c, r]| (c, r)),
+            corners: Some(d.corners),
+            reason: None,
+            cols: d.inner_cols,
+            rows: d.inner_rows,
+            candidates: d.candidates,
+        },
+        Err(reason) => CheckerboardResult {
+            corners: None,
+            reason: Some(reason.to_string()),
+            cols: 0,
+            rows: 0,
+            candidates: reason.candidates(),
+            origin: None,
+        },
     })
 }
 
@@ -265,6 +335,7 @@ pub fn find_circle_grid(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CheckerboardResult>()?;
     m.add_function(wrap_pyfunction!(find_checkerboard, m)?)?;
+    m.add_function(wrap_pyfunction!(find_marked_checkerboard, m)?)?;
     m.add_class::<CircleGridResult>()?;
     m.add_function(wrap_pyfunction!(find_circle_grid, m)?)?;
     Ok(())

@@ -166,6 +166,7 @@ def _views_from_images(args: argparse.Namespace):
         marker=args.marker,
         dictionary=args.dictionary,
         legacy=args.legacy_charuco,
+        marker_origin=args.marker_origin,
     )
     print(f"board found in {len(views.names)} of {len(paths)} images")
     for name, reason in views.failures.items():
@@ -212,6 +213,14 @@ def register(sub) -> None:
         "--legacy-charuco",
         action="store_true",
         help="with --pattern charuco: a board printed by OpenCV before 4.6 with an even number of rows (setLegacyPattern(True): the top-left square white)",
+    )
+    p.add_argument(
+        "--marker-origin",
+        metavar="COLxROW",
+        type=pair("marker origin", minimum=0),
+        help="with --pattern checkerboard: the board carries OpenCV's marker (three dots in an L, findChessboardCornersSB's CALIB_CB_MARKER; "
+        "partial views used) and this is its origin corner among the --board inner corners, in the marker's frame "
+        "(gen_pattern.py -c C -r R -m x y x y-1 x+1 y: --board (C-1)x(R-1) --marker-origin (x-1)x(R-2-y))",
     )
     p.add_argument(
         "--overlays", action="store_true", help="with --images: write OUTDIR/boards/<image>.png, each image with the corners found drawn (or why not)"

@@ -39,6 +39,13 @@ impl Grid {
     }
 }
 
+/// The mean level of a square with corners `q` (p00, p10, p01, p11) in its body: four points
+/// between its centre and its corners, off a marker's dot (radius 0.17 of the square about the
+/// centre, OpenCV's marked boards) and a little off the corners' blur.
+pub(crate) fn square_body(smooth: &Plane, q: [[f64; 2]; 4]) -> f32 {
+    [(0.27, 0.27), (0.73, 0.27), (0.27, 0.73), (0.73, 0.73)].iter().map(|&(u, v)| smooth.sample_in(q, u, v)).sum::<f32>() / 4.0
+}
+
 /// Candidates bucketed on a coarse grid for neighbourhood queries.
 pub(crate) struct Index {
     cell: f64,
@@ -205,15 +212,13 @@ impl Grower<'_> {
                 _ => return None,
             };
         }
-        let (mut x, mut y, mut mid, mut contrast) = (0.0, 0.0, 0f32, 0f32);
+        let (mut mid, mut contrast) = (0f32, 0f32);
         for &k in &pts {
-            let j = &self.junctions[k];
-            x += 0.25 * j.x;
-            y += 0.25 * j.y;
-            mid += 0.25 * j.mid;
-            contrast += 0.25 * j.contrast;
+            mid += 0.25 * self.junctions[k].mid;
+            contrast += 0.25 * self.junctions[k].contrast;
         }
-        let v = self.smooth.sample(x, y) - mid;
+        let q = pts.map(|k| [self.junctions[k].x, self.junctions[k].y]);
+        let v = square_body(self.smooth, q) - mid;
         Some((v.abs() > 0.15 * contrast).then_some(v < 0.0))
     }
 

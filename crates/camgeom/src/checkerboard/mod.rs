@@ -18,11 +18,15 @@
 //! 5. the board's corners are refined to sub-pixel accuracy by gradient orthogonality
 //!    ([`subpix`]) and ordered by the rule of [`order`].
 //!
+//! A board with OpenCV's marker ([`detect_marked`]) replaces steps 4 and 5's order: the largest
+//! complete grid is the view and the marker's three dots order it ([`marked`]).
+//!
 //! Pixel convention: (0, 0) is the centre of the top-left pixel, x right, y down.
 
 mod cell_map;
 mod grow;
 pub(crate) mod local_homography;
+mod marked;
 mod order;
 pub(crate) mod plane;
 mod response;
@@ -125,6 +129,9 @@ pub struct Detection {
     pub inner_rows: usize,
     /// How many X-junction candidates the image had (a diagnostic).
     pub candidates: usize,
+    /// [`detect_marked`]'s origin: (column, row) in the grid of the marker's origin corner;
+    /// `None` for [`detect`].
+    pub origin: Option<[usize; 2]>,
 }
 
 /// Why a board was not found.
@@ -143,6 +150,9 @@ pub enum NotFound {
     /// more) of its windows of that size show the board's border on all four sides: the board is
     /// larger than asked or its edge is hidden, or the choice is ambiguous.
     NoBorder { cols: usize, rows: usize, bordered: usize, candidates: usize },
+    /// A grid of `cols x rows` corners whose squares hold `dots` marker dots, not OpenCV's three
+    /// in an L ([`detect_marked`]).
+    NoMarker { cols: usize, rows: usize, dots: usize, candidates: usize },
     /// A corner of the grid could not be refined (window off the image or no two edges);
     /// `index` counts row-major in the grid as found, before ordering.
     RefinementFailed { index: usize, candidates: usize },
@@ -159,6 +169,7 @@ impl NotFound {
             | NotFound::GridTooSmall { candidates, .. }
             | NotFound::WrongSize { candidates, .. }
             | NotFound::NoBorder { candidates, .. }
+            | NotFound::NoMarker { candidates, .. }
             | NotFound::RefinementFailed { candidates, .. }
             | NotFound::Inconsistent { candidates, .. } => candidates,
         }
@@ -190,6 +201,11 @@ impl std::fmt::Display for NotFound {
                 f,
                 "ambiguous: {bordered} parts of a grid of {cols} x {rows} inner corners each look like a whole \
                  board of the requested size"
+            ),
+            NotFound::NoMarker { cols, rows, dots, .. } => write!(
+                f,
+                "no marker: a grid of {cols} x {rows} inner corners, but {dots} of its squares hold a dot \
+                 (OpenCV's marker is three, in an L)"
             ),
             NotFound::RefinementFailed { index, .. } => {
                 write!(f, "sub-pixel refinement failed at grid corner {index} (too close to the image border?)")
@@ -225,7 +241,22 @@ pub fn detect(
         return Err(Error::invalid("pattern_size", format!("expected at least 2 x 2 inner corners, got {inner_cols} x {inner_rows}")));
     }
     options.validate()?;
-    Ok(find(image, inner_cols, inner_rows, options))
+    Ok(find(image, options, |plane| search::search(plane, inner_cols, inner_rows, options), Some([inner_cols, inner_rows])))
+}
+
+/// Finds a checkerboard with OpenCV's marker (three dots in an L, [`marked`]'s layout) and
+/// returns the largest complete grid of inner corners that holds it, of whatever size (the board
+/// may be partly hidden or run past the image), row-major in the marker's frame (as
+/// `cv2.findChessboardCornersSB` with `CALIB_CB_MARKER | CALIB_CB_LARGER` orders it: columns
+/// from the L's corner square towards one arm, rows towards the other, the column direction
+/// turned counter-clockwise on screen giving the row direction), with the origin corner's
+/// (column, row) in [`Detection::origin`]: corner (c, r) of the grid is board corner
+/// (c - origin[0], r - origin[1]) of the marker's frame in every view.
+///
+/// Returns `Err` for bad options, `Ok(Err(reason))` when no marked grid is found.
+pub fn detect_marked(image: &GrayImage<'_>, options: &DetectOptions) -> Result<std::result::Result<Detection, NotFound>> {
+    options.validate()?;
+    Ok(find(image, options, |plane| marked::search(plane, options), None))
 }
 
 /// Pyramid levels to search, coarsest first: level `l` has 2^-l times the image's size (level
@@ -255,14 +286,21 @@ fn informativeness(reason: &NotFound) -> (u8, usize) {
     match *reason {
         NotFound::WrongSize { .. } => (6, 0),
         NotFound::Inconsistent { .. } => (5, 0),
-        NotFound::NoBorder { .. } => (4, 0),
+        NotFound::NoBorder { .. } | NotFound::NoMarker { .. } => (4, 0),
         NotFound::RefinementFailed { .. } => (3, 0),
         NotFound::GridTooSmall { corners, .. } => (2, corners),
         NotFound::NoCandidates { candidates } => (1, candidates),
     }
 }
 
-fn find(image: &GrayImage<'_>, cols: usize, rows: usize, options: &DetectOptions) -> std::result::Result<Detection, NotFound> {
+/// The pyramid search with `search` at each level; `size` (cols, rows) orders the corners by
+/// [`order`], `None` keeps the order `search` gave (a marked board's).
+fn find(
+    image: &GrayImage<'_>,
+    options: &DetectOptions,
+    search: impl Fn(&Plane) -> std::result::Result<search::LevelBoard, NotFound>,
+    size: Option<[usize; 2]>,
+) -> std::result::Result<Detection, NotFound> {
     let (w, h) = (image.width, image.height);
     // Gradients of the full image for the final refinement, lightly smoothed (enough to tame
     // pixel noise, little enough to keep the edges sharp near the corner), computed only around
@@ -289,7 +327,7 @@ fn find(image: &GrayImage<'_>, cols: usize, rows: usize, options: &DetectOptions
                 &doubled
             }
         };
-        let outcome = search::search(plane, cols, rows, options).and_then(|board| finish(&full, board, level, cols, rows, options));
+        let outcome = search(plane).and_then(|board| finish(&full, board, level, size, options));
         match outcome {
             Ok(d) => return Ok(d),
             // A whole board of another size at a coarse level may be the requested board whose
@@ -311,8 +349,7 @@ fn finish(
     full: &TiledGradients<'_>,
     board: search::LevelBoard,
     level: i32,
-    cols: usize,
-    rows: usize,
+    size: Option<[usize; 2]>,
     options: &DetectOptions,
 ) -> std::result::Result<Detection, NotFound> {
     let candidates = board.candidates;
@@ -325,6 +362,11 @@ fn finish(
     if let Some(index) = select::inconsistent(&refined) {
         return Err(NotFound::Inconsistent { index, candidates });
     }
+    let Some([cols, rows]) = size else {
+        let (cols, rows) = (refined[0].len(), refined.len());
+        let corners = refined.into_iter().flatten().collect();
+        return Ok(Detection { corners, inner_cols: cols, inner_rows: rows, candidates, origin: board.origin });
+    };
     // A square is dark if its centre is below the level at its corners, which is the local mid
     // level between dark and bright (uneven lighting does not matter).
     let smooth = &board.smooth;
@@ -337,7 +379,7 @@ fn finish(
         at(centre) < 0.25 * q.iter().map(|&p| at(p)).sum::<f32>()
     };
     let corners = order::order(&refined, cols, rows, &dark);
-    Ok(Detection { corners, inner_cols: cols, inner_rows: rows, candidates })
+    Ok(Detection { corners, inner_cols: cols, inner_rows: rows, candidates, origin: None })
 }
 
 /// Final refinement of every grid corner, in parallel, with a window adapted to the local

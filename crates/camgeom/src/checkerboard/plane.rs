@@ -58,6 +58,13 @@ impl Plane {
 
     /// True if a disc of radius `margin` around (x, y) lies inside the pixel centres.
     #[inline]
+    /// The level at (u, v) of the quadrilateral with corners `q` (p00, p10, p01, p11; u along
+    /// p00 -> p10, v along p00 -> p01), bilinear in the corners.
+    pub fn sample_in(&self, q: [[f64; 2]; 4], u: f64, v: f64) -> f32 {
+        let p = [0, 1].map(|k| (1.0 - v) * ((1.0 - u) * q[0][k] + u * q[1][k]) + v * ((1.0 - u) * q[2][k] + u * q[3][k]));
+        self.sample(p[0], p[1])
+    }
+
     pub fn inside(&self, x: f64, y: f64, margin: f64) -> bool {
         x >= margin && y >= margin && x <= self.width as f64 - 1.0 - margin && y <= self.height as f64 - 1.0 - margin
     }
