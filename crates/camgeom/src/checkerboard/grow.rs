@@ -201,8 +201,9 @@ impl Grower<'_> {
     }
 
     /// Colour of the square with lowest corner `c` if all four corners are filled (with `extra`
-    /// standing in for an empty cell): `Some(Some(dark?))`, `Some(None)` if not clearly either.
-    fn square_colour(&self, c: (i32, i32), extra: Option<((i32, i32), usize)>) -> Option<Option<bool>> {
+    /// standing in for an empty cell): `Some(Some(dark?))`, `Some(None)` if not clearly either;
+    /// by its centre, or by its `body` around the centre ([`square_body`]).
+    fn square_colour(&self, c: (i32, i32), extra: Option<((i32, i32), usize)>, body: bool) -> Option<Option<bool>> {
         let mut pts = [0usize; 4];
         for (slot, d) in pts.iter_mut().zip([(0, 0), (1, 0), (0, 1), (1, 1)]) {
             let cell = (c.0 + d.0, c.1 + d.1);
@@ -212,13 +213,17 @@ impl Grower<'_> {
                 _ => return None,
             };
         }
-        let (mut mid, mut contrast) = (0f32, 0f32);
+        let (mut x, mut y, mut mid, mut contrast) = (0.0, 0.0, 0f32, 0f32);
         for &k in &pts {
-            mid += 0.25 * self.junctions[k].mid;
-            contrast += 0.25 * self.junctions[k].contrast;
+            let j = &self.junctions[k];
+            x += 0.25 * j.x;
+            y += 0.25 * j.y;
+            mid += 0.25 * j.mid;
+            contrast += 0.25 * j.contrast;
         }
-        let q = pts.map(|k| [self.junctions[k].x, self.junctions[k].y]);
-        let v = square_body(self.smooth, q) - mid;
+        let level =
+            if body { square_body(self.smooth, pts.map(|k| [self.junctions[k].x, self.junctions[k].y])) } else { self.smooth.sample(x, y) };
+        let v = level - mid;
         Some((v.abs() > 0.15 * contrast).then_some(v < 0.0))
     }
 
@@ -227,11 +232,22 @@ impl Grower<'_> {
         let mut parity = self.grid.parity;
         for d in [(0, 0), (-1, 0), (0, -1), (-1, -1)] {
             let s = (c.0 + d.0, c.1 + d.1);
-            match self.square_colour(s, Some((c, k))) {
+            let odd = (s.0 + s.1).rem_euclid(2) == 1;
+            let mut colour = self.square_colour(s, Some((c, k)), false);
+            let fits = |colour: Option<Option<bool>>| match colour {
+                Some(None) => false,
+                Some(Some(dark)) => parity.is_none_or(|p| p == (dark != odd)),
+                None => true,
+            };
+            if !fits(colour) {
+                // A marker's dot (OpenCV's marked boards) flips or greys the centre: the body
+                // around it decides.
+                colour = self.square_colour(s, Some((c, k)), true);
+            }
+            match colour {
                 None => {}
                 Some(None) => return false,
                 Some(Some(dark)) => {
-                    let odd = (s.0 + s.1).rem_euclid(2) == 1;
                     let dark_at_origin = dark != odd;
                     match parity {
                         None => parity = Some(dark_at_origin),
