@@ -61,8 +61,11 @@ impl Face {
     #[inline]
     pub fn cell_range(&self, k: usize, lo: f64, hi: f64) -> Option<(usize, usize)> {
         let n = self.cells[k] as f64;
-        let a = ((lo - self.origin[k]) / self.cell[k]).floor();
-        let b = ((hi - self.origin[k]) / self.cell[k]).floor();
+        let a = (lo - self.origin[k]) / self.cell[k];
+        let b = (hi - self.origin[k]) / self.cell[k];
+        // With n an integer, floor(b) >= 0 iff b >= 0 and floor(a) < n iff a < n; clamped to
+        // [0, n - 1] first, the floors are truncations (no library call: this runs per triangle
+        // and per cell row). NaN is refused as before.
         if !(b >= 0.0) || !(a < n) {
             return None;
         }
