@@ -267,3 +267,30 @@ def test_cli_renders_views_orbits_and_the_chapter_cameras(tmp_path):
     assert r.returncode == 0 and (tmp_path / "z_0001.png").exists()
     r = _cli(tmp_path / "none.obj", "-o", tmp_path / "x.png")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_recycled_render_outputs_are_never_shared():
+    # The 8-bit colour, depth and ids go back to a pool when numpy frees them and are reused by
+    # the next rendering of their size: a live result must never be written again, a reused
+    # buffer must be written whole, and its array is the caller's to write.
+    mesh = cg.Mesh.sphere([0.0, 0.0, 0.0], 1.0, rings=24, segments=30)
+    cam = cg.PinholeCamera(cg.Intrinsics(500.0, 500.0, 319.5, 239.5), cam_from_world=cg.Rigid3.look_at([0.3, -0.4, -3.0], [0.0, 0.0, 0.0], [0.0, -1.0, 0.0]))
+    near = cg.Rigid3.look_at([0.2, 0.1, -2.0], [0.0, 0.0, 0.0], [0.0, -1.0, 0.0])
+    r = cg.Renderer(cam, (640, 480), outputs=("color", "depth", "triangle_id"))
+    first = r.render(mesh)[:3]
+    keep = [a.copy() for a in first]
+    other = [a.copy() for a in r.render(mesh, cam_from_world=near)[:3]]
+    again = r.render(mesh)[:3]
+    for a, k in zip(first, keep):
+        np.testing.assert_array_equal(a, k)  # not overwritten while alive
+    for a, k in zip(again, keep):
+        np.testing.assert_array_equal(a, k)
+    assert not np.array_equal(other[2], keep[2])  # the two poses differ: not a vacuous check
+    del first, again
+    for pose, want in [(near, other), (None, keep), (near, other)]:
+        out = r.render(mesh, cam_from_world=pose)[:3]
+        for a, k in zip(out, want):
+            np.testing.assert_array_equal(a, k)
+            assert a.flags.writeable and a.flags.c_contiguous
+            a[...] = 0  # the user's to write; the next rendering does not see it
+        del out
