@@ -22,8 +22,10 @@ pub(crate) trait CoordSource: Sync {
     /// Source coordinates of destination pixels (x0 + i, y), i < xs.len(); NaN where none.
     /// Returns whether every point lies in `kernel.lim`'s rectangle `[0, lim.0) x [0, lim.1)`
     /// (false for NaN). With `kernel.taps` (only with AVX2, at most CHUNK_MAX points), also
-    /// writes the points' taps, for every point when there are at least 4. `AVX2`: whether the
-    /// caller runs with AVX2 enabled (the points are the same either way).
+    /// writes the points' taps, for every point when there are at least 4; then, when it returns
+    /// true for at least 8 points (the kernel takes them all from their taps), only the first
+    /// and last entries of `xs`, `ys` need be written. `AVX2`: whether the caller runs with AVX2
+    /// enabled (the points are the same either way).
     fn fill<const AVX2: bool>(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64], kernel: ForKernel<'_>) -> bool;
 
     /// Whether the points of pixels `x0 .. x0 + n` of row `y` all lie outside `rect` (or do
@@ -250,7 +252,10 @@ fn prefetch_next<T: Pixel, const C: usize>(ctx: &Ctx<T>, xs: &[f64], ys: &[f64],
             // Plain products: no fused operation to emulate on the baseline instruction set.
             let (x, y) = (xb + dx * k as f64, yb + dy * k as f64);
             if x >= 0.0 && y >= 0.0 && x < w && y < h {
-                let p = base.wrapping_add(y as usize * stride + x as usize * C) as *const i8;
+                // SAFETY: 0 <= x < w and 0 <= y < h are finite and fit i64: single truncating
+                // conversions (`as usize` saturates, a dozen instructions per point).
+                let (ix, iy) = unsafe { (x.to_int_unchecked::<i64>() as usize, y.to_int_unchecked::<i64>() as usize) };
+                let p = base.wrapping_add(iy * stride + ix * C) as *const i8;
                 // SAFETY: prefetching has no architectural effect, whatever the address.
                 unsafe {
                     _mm_prefetch::<_MM_HINT_T0>(p);

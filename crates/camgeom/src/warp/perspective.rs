@@ -118,6 +118,74 @@ impl Perspective {
         inside
     }
 
+    /// The ends of the run of pixels `x0 .. x0 + n`, when they tell that every point of the run
+    /// lies in front of the horizon and inside `[0, lim.0) x [0, lim.1)` by a margin: w is
+    /// affine along the row (its rounding monotone), and the points lie on the segment between
+    /// the ends' points, each within a few ulps of the run's largest coordinate (far below the
+    /// margin of 1e-9 of the rectangle).
+    #[inline(always)]
+    fn surely_inside(&self, base: (f64, f64, f64), x0: usize, n: usize, lim: (f64, f64)) -> Option<((f64, f64), (f64, f64))> {
+        let (a, b) = (self.homogeneous(base, x0 as f64), self.homogeneous(base, (x0 + n - 1) as f64));
+        if !(a.2 >= W_MIN && b.2 >= W_MIN) {
+            return None;
+        }
+        let (pa, pb) = (project(a), project(b));
+        let within = |u: f64, v: f64, l: f64| {
+            let m = 1e-9 * (1.0 + l.abs());
+            u.min(v) >= m && u.max(v) < l - m
+        };
+        (within(pa.0, pb.0, lim.0) && within(pa.1, pb.1, lim.1)).then_some((pa, pb))
+    }
+
+    /// The points of the 4 pixels whose columns are the lanes of `x`, as [`Self::fill_avx2`]
+    /// computes them.
+    ///
+    /// # Safety
+    /// The CPU has AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn points4(
+        &self,
+        base: (f64, f64, f64),
+        x: std::arch::x86_64::__m256d,
+    ) -> (std::arch::x86_64::__m256d, std::arch::x86_64::__m256d) {
+        use std::arch::x86_64::*;
+        let (g, v) = (&self.g, _mm256_set1_pd);
+        let xw = _mm256_fmadd_pd(v(g[0]), x, v(base.0));
+        let yw = _mm256_fmadd_pd(v(g[3]), x, v(base.1));
+        let w = _mm256_fmadd_pd(v(g[6]), x, v(base.2));
+        let inv = _mm256_div_pd(v(1.0), w);
+        (_mm256_mul_pd(xw, inv), _mm256_mul_pd(yw, inv))
+    }
+
+    /// The taps of pixels `x0 .. x0 + n` (4 <= n <= CHUNK_MAX) of a run [`Self::surely_inside`]
+    /// accepted: no points stored and no rectangle test, which [`Self::fill_avx2`] does beside
+    /// the division that bounds it (two stores and five minima or maxima per 4 points).
+    ///
+    /// # Safety
+    /// The CPU has AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn taps_avx2(&self, base: (f64, f64, f64), x0: usize, n: usize, spec: TapSpec, t: &mut ChunkTaps) {
+        use std::arch::x86_64::*;
+        assert!((4..=super::interp::CHUNK_MAX).contains(&n));
+        let first = |j: usize| _mm256_add_pd(_mm256_set1_pd((x0 + j) as f64), _mm256_setr_pd(0.0, 1.0, 2.0, 3.0));
+        let mut x = first(0);
+        let mut i = 0;
+        while i + 4 <= n {
+            let (px, py) = self.points4(base, x);
+            super::avx2::taps4(px, py, spec, t, i);
+            x = _mm256_add_pd(x, _mm256_set1_pd(4.0));
+            i += 4;
+        }
+        if i < n {
+            // The last group overlaps written ones (their points are the same).
+            let j = n - 4;
+            let (px, py) = self.points4(base, first(j));
+            super::avx2::taps4(px, py, spec, t, j);
+        }
+    }
+
     /// [`Self::fill_scalar`] four points at a time, with fewer operations per point: the
     /// rectangle test from the points' extremes (min and max pass over NaN, so the points are
     /// also required to have w >= W_MIN, which keeps them free of NaN), and the points with
@@ -152,20 +220,16 @@ impl Perspective {
         };
         assert!(!TAPS || n <= super::interp::CHUNK_MAX);
         let v = _mm256_set1_pd;
-        let (g0, g3, g6) = (v(g[0]), v(g[3]), v(g[6]));
-        let (bx, by, bw) = (v(base.0), v(base.1), v(base.2));
-        let (one, four, wmin) = (v(1.0), v(4.0), v(W_MIN));
+        let (g6, bw) = (v(g[6]), v(base.2));
+        let (four, wmin) = (v(4.0), v(W_MIN));
         let mut x = _mm256_add_pd(v(x0 as f64), _mm256_setr_pd(0.0, 1.0, 2.0, 3.0));
         let (mut lx, mut hx) = (v(f64::INFINITY), v(f64::NEG_INFINITY));
         let (mut ly, mut hy) = (lx, hx);
         let mut wlo = v(f64::INFINITY);
         let mut i = 0;
         while i + 4 <= n {
-            let xw = _mm256_fmadd_pd(g0, x, bx);
-            let yw = _mm256_fmadd_pd(g3, x, by);
             let w = _mm256_fmadd_pd(g6, x, bw);
-            let inv = _mm256_div_pd(one, w);
-            let (px, py) = (_mm256_mul_pd(xw, inv), _mm256_mul_pd(yw, inv));
+            let (px, py) = self.points4(base, x);
             _mm256_storeu_pd(xs.as_mut_ptr().add(i), px);
             _mm256_storeu_pd(ys.as_mut_ptr().add(i), py);
             if TAPS {
@@ -229,13 +293,22 @@ fn project((xw, yw, w): (f64, f64, f64)) -> (f64, f64) {
 
 impl CoordSource for Perspective {
     #[inline(always)]
-    fn fill<const AVX2: bool>(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64], kernel: ForKernel<'_>) -> bool {
+    fn fill<const AVX2: bool>(&self, y: usize, x0: usize, xs: &mut [f64], ys: &mut [f64], mut kernel: ForKernel<'_>) -> bool {
         let base = self.base(y);
         #[cfg(target_arch = "x86_64")]
         if AVX2 {
-            // SAFETY: AVX2 is only true in the engine's AVX2 instantiation. Two loops, with and
-            // without the taps, rather than a test in the loop.
+            // SAFETY: AVX2 is only true in the engine's AVX2 instantiation. Separate loops for
+            // runs with taps and without, rather than a test in the loop.
             return unsafe {
+                let n = xs.len().min(ys.len());
+                // A run the kernel takes whole needs only its taps (and its ends, which the
+                // engine's prefetch reads).
+                let lean = if kernel.taps.is_some() && n >= 8 { self.surely_inside(base, x0, n, kernel.lim) } else { None };
+                if let (Some((a, b)), Some((spec, t))) = (lean, kernel.taps.as_mut()) {
+                    self.taps_avx2(base, x0, n, *spec, t);
+                    (xs[0], ys[0], xs[n - 1], ys[n - 1]) = (a.0, a.1, b.0, b.1);
+                    return true;
+                }
                 match kernel.taps {
                     Some(_) => self.fill_avx2::<true>(base, x0, xs, ys, kernel),
                     None => self.fill_avx2::<false>(base, x0, xs, ys, kernel),
@@ -573,6 +646,62 @@ mod tests {
             }
         }
         assert!(inside > 20 && outside > 20, "inside {inside}, outside {outside}");
+    }
+
+    /// Runs the end points accept take the lean loop: every run they accept is inside by the
+    /// exact test, its taps and ends are those of the full loop, and runs at the rectangle's
+    /// edges (a point a few ulps outside) are refused.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn runs_accepted_by_their_ends_have_the_full_loops_taps() {
+        if Isa::best() == Isa::Baseline {
+            return; // no AVX2 on this CPU: the scalar path is the only one
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let (mut accepted, mut refused_inside) = (0, 0);
+        let spec = TapSpec { stride: 300.0, channels: 1.0 };
+        for _ in 0..40 {
+            let h = Matrix3::new(
+                rng.random_range(0.6..1.4),
+                rng.random_range(-0.4..0.4),
+                rng.random_range(-60.0..60.0),
+                rng.random_range(-0.4..0.4),
+                rng.random_range(0.6..1.4),
+                rng.random_range(-60.0..60.0),
+                rng.random_range(-2e-3..2e-3),
+                rng.random_range(-2e-3..2e-3),
+                1.0,
+            );
+            let g = src_from_dst(&h, 300, 200).unwrap();
+            let p = Perspective { g: [g[(0, 0)], g[(0, 1)], g[(0, 2)], g[(1, 0)], g[(1, 1)], g[(1, 2)], g[(2, 0)], g[(2, 1)], g[(2, 2)]] };
+            let lim = (299.0, 199.0);
+            for y in (0..240).step_by(7) {
+                for (x0, n) in [(0, 128), (37, 128), (128, 64), (250, 9), (3, 8)] {
+                    let base = p.base(y);
+                    let (mut xs, mut ys) = (vec![0.0; n], vec![0.0; n]);
+                    let (mut full, mut lean) = (ChunkTaps::new(), ChunkTaps::new());
+                    // SAFETY: AVX2 checked above.
+                    let inside =
+                        unsafe { p.fill_avx2::<true>(base, x0, &mut xs, &mut ys, ForKernel { lim, taps: Some((spec, &mut full)) }) };
+                    let Some((a, b)) = p.surely_inside(base, x0, n, lim) else {
+                        refused_inside += inside as usize;
+                        continue;
+                    };
+                    assert!(inside, "y {y} x0 {x0} n {n}");
+                    accepted += 1;
+                    assert_eq!((a, b), ((xs[0], ys[0]), (xs[n - 1], ys[n - 1])));
+                    // SAFETY: AVX2 checked above.
+                    unsafe { p.taps_avx2(base, x0, n, spec, &mut lean) };
+                    assert_eq!((&full.off[..n], &full.fx[..n], &full.fy[..n]), (&lean.off[..n], &lean.fx[..n], &lean.fy[..n]));
+                }
+            }
+        }
+        assert!(accepted > 500 && refused_inside < accepted / 20, "accepted {accepted}, refused but inside {refused_inside}");
+        // Runs within 1e-9 of the rectangle's edges are inside by the exact test but refused.
+        let p = Perspective { g: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0] };
+        assert!(p.surely_inside(p.base(3), 1, 9, (9.0 + 1e-12, 5.0)).is_none());
+        assert!(p.surely_inside(p.base(3), 0, 9, (9.5, 5.0)).is_none());
+        assert!(p.surely_inside(p.base(3), 1, 9, (9.5, 5.0)).is_some());
     }
 
     /// A new output starts uninitialised for every border but transparent: the engine must
