@@ -3,8 +3,9 @@
 //! copied to a contiguous array otherwise. Never written to.
 
 use crate::errors::invalid;
+use camgeom::image::{Image, ImageView, Pixel};
 use camgeom::memory::reuse::{self, Recycled};
-use camgeom::warp::{Image, ImageView, Pixel, Warped};
+use camgeom::warp::Warped;
 use numpy::{Element, PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 

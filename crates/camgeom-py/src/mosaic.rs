@@ -4,8 +4,9 @@ use crate::convert::matrix3;
 use crate::convert::Int;
 use crate::errors::{invalid, IntoPy};
 use crate::image::{image_out, AnyImage, SampleType};
+use camgeom::image::ImageView;
 use camgeom::mosaic::{self as core, Blend, GainCompensation, MosaicOptions, Seams, Stage, Surface};
-use camgeom::warp::{ImageView, Interpolation};
+use camgeom::warp::Interpolation;
 use nalgebra::Matrix3;
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -99,7 +100,7 @@ fn with_views<T: SampleType, R: Send>(
 
 /// A mosaic's canvas as an array: (H, W, C) with the colour channels and alpha, or (H, W) for
 /// a flattened gray one (like a gray input).
-fn canvas_out<T: SampleType>(py: Python<'_>, img: camgeom::warp::Image<T>) -> PyResult<Py<PyAny>> {
+fn canvas_out<T: SampleType>(py: Python<'_>, img: camgeom::image::Image<T>) -> PyResult<Py<PyAny>> {
     let channel_axis = img.channels() > 1;
     Ok(image_out(py, img, channel_axis)?.unbind())
 }

@@ -2,8 +2,8 @@
 //! (by its H1to3p) and img3, on their 800x739 canvas, for each blend.
 //! Usage: cargo bench -p camgeom --bench mosaic [-- BLEND]   (feather, multiband, ...)
 
+use camgeom::image::Image;
 use camgeom::mosaic::{mosaic, Blend, MosaicOptions, Seams};
-use camgeom::warp::Image;
 use nalgebra::Matrix3;
 use std::time::Instant;
 

@@ -6,10 +6,10 @@
 
 use camgeom::camera::PinholeCamera;
 use camgeom::distortion::{BrownConrady, Distortion};
+use camgeom::image::ImageView;
 use camgeom::intrinsics::Intrinsics;
 use camgeom::pose::Rigid3;
 use camgeom::render::{scenes, ColorFormat, Outputs, RenderOptions, Renderer, Scene, Shading, Texture, Wrap};
-use camgeom::warp::ImageView;
 use std::time::Instant;
 
 const W: usize = 1920;

@@ -4,7 +4,9 @@
 //! the kernel's and the point computation's own speed).
 //! Usage: cargo bench -p camgeom --bench warp [-- THREADS]
 
-use camgeom::warp::{warp_perspective, Image, WarpOptions};
+use camgeom::image::Image;
+
+use camgeom::warp::{warp_perspective, WarpOptions};
 use nalgebra::Matrix3;
 use std::time::Instant;
 

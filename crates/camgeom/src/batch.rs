@@ -4,7 +4,7 @@
 //! check, the NaN-and-false convention and the threading are written once.
 
 use crate::error::{Error, Result};
-use crate::warp::image::as_uninit_mut;
+use crate::image::as_uninit_mut;
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
 

@@ -11,7 +11,7 @@
 //!   place, so a failure (full disk, unsupported sample type) leaves any previous file intact.
 
 use crate::error::{Error, Result};
-use crate::warp::{Image, ImageView};
+use crate::image::{Image, ImageView};
 use std::io::{BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
@@ -291,7 +291,7 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&mut BufWriter<std::fs::
 }
 
 /// Samples of a view as a packed vector (rows copied out of their stride).
-fn packed<T: crate::warp::Pixel>(v: &ImageView<T>) -> Vec<T> {
+fn packed<T: crate::image::Pixel>(v: &ImageView<T>) -> Vec<T> {
     let mut out = Vec::with_capacity(v.width() * v.height() * v.channels());
     for y in 0..v.height() {
         out.extend_from_slice(v.row(y));

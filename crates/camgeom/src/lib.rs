@@ -34,6 +34,7 @@ pub mod distortion;
 pub mod features;
 pub mod geometry;
 pub mod homography;
+pub mod image;
 pub mod imageio;
 pub mod intrinsics;
 pub mod lens;

@@ -12,10 +12,10 @@
 use super::models::{CameraModel, PixelMap};
 use crate::batch::{map_blocks, map_blocks_into, map_blocks_uninit, LANES};
 use crate::error::{check_finite, Error, Result};
+use crate::image::as_uninit_mut;
 use crate::intrinsics::Intrinsics;
 use crate::lens::{with_lens, Lens, LensModel};
 use crate::pose::Rigid3;
-use crate::warp::image::as_uninit_mut;
 use std::f64::consts::PI;
 use std::mem::MaybeUninit;
 

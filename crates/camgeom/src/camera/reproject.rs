@@ -11,8 +11,9 @@
 use super::undistort_map::{build_maps, build_maps_into, check_size, converted, view_from_border, Keep, MapValue};
 use super::{Camera, CameraModel};
 use crate::error::{Error, Result};
+use crate::image::{ImageView, Pixel};
 use crate::intrinsics::Intrinsics;
-use crate::warp::{ImageView, Pixel, WarpOptions, Warped};
+use crate::warp::{WarpOptions, Warped};
 
 /// Rays closer than this to the image plane (z of the unit ray, about 87 degrees off the axis)
 /// have no usable pinhole image: a pinhole view of them is refused.
@@ -216,7 +217,8 @@ mod tests {
 
     #[test]
     fn fused_reprojection_is_the_remap_of_the_maps() {
-        use crate::warp::{remap, Border, Image, Interpolation, RemapMaps};
+        use crate::image::Image;
+        use crate::warp::{remap, Border, Interpolation, RemapMaps};
         let (w, h) = (320, 240);
         let src = Image::from_vec((0..w * h).map(|i| ((i * 37) % 251) as u8).collect(), w, h, 1).unwrap();
         let fish = Camera::new(CameraModel::OpenCvFisheye, &[110.0, 109.0, 159.5, 119.5, -0.01, 0.002, 0.0, 0.0]).unwrap();

@@ -10,9 +10,10 @@
 use crate::batch::LANES;
 use crate::distortion::Distortion;
 use crate::error::{Error, Result};
+use crate::image::{ImageView, Pixel};
 use crate::intrinsics::Intrinsics;
 use crate::simd::Isa;
-use crate::warp::{ImageView, Pixel, WarpOptions, Warped};
+use crate::warp::{WarpOptions, Warped};
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
 
@@ -1102,7 +1103,8 @@ mod tests {
 
     #[test]
     fn fused_undistortion_is_the_remap_of_the_maps() {
-        use crate::warp::{remap, Border, Image, Interpolation, RemapMaps};
+        use crate::image::Image;
+        use crate::warp::{remap, Border, Interpolation, RemapMaps};
         let (w, h) = (640, 480);
         let src = Image::from_vec((0..w * h * 3).map(|i| ((i * 37) % 251) as u8).collect(), w, h, 3).unwrap();
         let nk = Intrinsics::new(420.0, 420.0, 340.0, 250.0, 0.0).unwrap();

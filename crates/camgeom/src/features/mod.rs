@@ -37,8 +37,8 @@ mod plane;
 mod pyramid;
 mod scratch;
 
+use crate::image::{ImageView, Pixel};
 use crate::simd::Isa;
-use crate::warp::{ImageView, Pixel};
 use crate::{Error, Result};
 use descriptor::Grid;
 use plane::Plane;

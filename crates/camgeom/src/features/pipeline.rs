@@ -5,8 +5,8 @@
 use super::matching::{match_descriptors, Match, MatchOptions};
 use super::{detect_features, Features, SiftOptions};
 use crate::homography::{find_homography_ransac, HomographyFit};
+use crate::image::{ImageView, Pixel};
 use crate::ransac::RansacOptions;
-use crate::warp::{ImageView, Pixel};
 use crate::{Error, Result};
 
 /// The outcome of [`homography_from_images`].

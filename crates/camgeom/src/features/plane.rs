@@ -2,7 +2,7 @@
 //! the conversion of the caller's images to it.
 
 use super::scratch;
-use crate::warp::{ImageView, Pixel};
+use crate::image::{ImageView, Pixel};
 use rayon::prelude::*;
 
 /// Row-major `w x h` samples; pixel (x, y) has its centre at coordinates (x, y).

@@ -1,5 +1,5 @@
 use super::*;
-use crate::warp::ImageView;
+use crate::image::ImageView;
 
 /// A textured test image: blobs of several sizes on a smooth background.
 fn scene(w: usize, h: usize) -> Vec<u8> {

@@ -4,7 +4,8 @@
 use super::area::Area;
 use super::plan::{Layer, TileJob};
 use super::Blend;
-use crate::warp::{Border, Pixel};
+use crate::image::Pixel;
+use crate::warp::Border;
 use crate::Result;
 
 /// Blend the images reaching `core` into its output samples (row-major, the plan's output

@@ -13,7 +13,8 @@
 use super::area::Area;
 use super::placed::Grid;
 use super::plan::TileJob;
-use crate::warp::{Border, Pixel};
+use crate::image::Pixel;
+use crate::warp::Border;
 use crate::{Error, Result};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;

@@ -17,7 +17,8 @@ use super::maxflow::Graph;
 use super::placed::Grid;
 use super::plan::TileJob;
 use super::{Blend, Progress, Stage};
-use crate::warp::{Border, Pixel};
+use crate::image::Pixel;
+use crate::warp::Border;
 use crate::Result;
 use rayon::prelude::*;
 

@@ -50,7 +50,9 @@ pub use region::{plan_from_sizes, SeamLabels, Solved};
 pub use seams::Seams;
 pub use surface::{Surface, SurfaceCanvas, SurfaceMap};
 
-use crate::warp::{ImageView, Interpolation, Pixel};
+use crate::image::{ImageView, Pixel};
+
+use crate::warp::Interpolation;
 use crate::{Error, Result};
 use nalgebra::Matrix3;
 use placed::{full_range, Placed};
@@ -221,7 +223,7 @@ pub type Progress<'a> = &'a (dyn Fn(Stage, usize, usize) + Sync);
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mosaic<T> {
     /// The canvas: colour channels then alpha (coverage), in the input's sample type.
-    pub image: crate::warp::Image<T>,
+    pub image: crate::image::Image<T>,
     /// Canvas pixel (u, v) is reference pixel (u + offset[0], v + offset[1]).
     pub offset: [i64; 2],
     /// The gains applied to each image: one per colour channel, or one for all channels; all 1
@@ -423,7 +425,7 @@ pub fn mosaic<T: Pixel>(
 #[derive(Debug, Clone, PartialEq)]
 pub struct SurfaceMosaic<T> {
     /// The canvas: colour channels then alpha (coverage), in the input's sample type.
-    pub image: crate::warp::Image<T>,
+    pub image: crate::image::Image<T>,
     /// Where the canvas lies on its surface.
     pub canvas: SurfaceCanvas,
     /// The gains applied to each image (as [`Mosaic::gains`]).

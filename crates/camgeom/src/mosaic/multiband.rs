@@ -25,7 +25,8 @@
 use super::area::Area;
 use super::plan::{Layer, MosaicPlan, Pool, TileJob};
 use super::seams::Ownership;
-use crate::warp::{Border, Pixel};
+use crate::image::Pixel;
+use crate::warp::Border;
 use crate::Result;
 use rayon::prelude::*;
 

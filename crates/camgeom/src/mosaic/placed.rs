@@ -6,7 +6,8 @@
 use super::area::Area;
 use super::feather::distance_to_outside;
 use super::surface::SurfaceMap;
-use crate::warp::{remap, warp_perspective, Border, Image, ImageView, Interpolation, Pixel, RemapMaps, WarpOptions};
+use crate::image::{Image, ImageView, Pixel};
+use crate::warp::{remap, warp_perspective, Border, Interpolation, RemapMaps, WarpOptions};
 use crate::Result;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;

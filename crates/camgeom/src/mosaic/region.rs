@@ -14,7 +14,7 @@ use super::graphcut::LabelMap;
 use super::plan::MosaicPlan;
 use super::seams::SeamPlan;
 use super::{bare_plan, colour_layout, multiband, place_planar, Blend, GainCompensation, MosaicOptions, Progress, Seams};
-use crate::warp::{Image, ImageView, Pixel};
+use crate::image::{Image, ImageView, Pixel};
 use crate::{Error, Result};
 use nalgebra::Matrix3;
 

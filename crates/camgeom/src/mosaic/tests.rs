@@ -1,5 +1,5 @@
 use super::*;
-use crate::warp::Image;
+use crate::image::Image;
 use std::sync::Mutex;
 
 fn translation(tx: f64, ty: f64) -> Matrix3<f64> {

@@ -17,8 +17,9 @@ use super::mesh::{Mesh, Scene};
 use super::raster::TriSetup;
 use super::texture::Texture;
 use super::{RenderOptions, Shading};
+use crate::image::ImageView;
 use crate::simd::Isa;
-use crate::warp::{warp_perspective, Border, ImageView, Interpolation, WarpOptions, Warped};
+use crate::warp::{warp_perspective, Border, Interpolation, WarpOptions, Warped};
 use nalgebra::Matrix3;
 
 /// The warped texture of a plane over the sample lattice.

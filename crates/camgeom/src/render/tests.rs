@@ -377,7 +377,7 @@ fn textured_plane_shows_its_texels() {
     // A 4 x 4 texture on plane coordinates [0, 4]^2 seen head-on at 10 pixels per texel: texel
     // (i, j) has its centre at pixel (10 i + 5, 10 j + 5).
     let data: Vec<u8> = (0..16).map(|i| (i * 16) as u8).collect();
-    let tex = Texture::new(&crate::warp::ImageView::new(&data, 4, 4, 1).unwrap(), Wrap::Clamp).unwrap();
+    let tex = Texture::new(&crate::image::ImageView::new(&data, 4, 4, 1).unwrap(), Wrap::Clamp).unwrap();
     let plane = scenes::textured_plane(std::sync::Arc::new(tex), [4.0, 4.0], &Rigid3::identity()).unwrap();
     let k = Intrinsics::new(100.0, 100.0, 0.0, 0.0, 0.0).unwrap();
     let cam = PinholeCamera::new(k, Distortion::None, Rigid3::new(Matrix3::identity(), Vector3::new(0.0, 0.0, 10.0)));
@@ -661,7 +661,7 @@ fn a_textured_plane_through_its_homography_equals_the_per_sample_shading() {
         })
         .collect();
     for wrap in [Wrap::Repeat, Wrap::Clamp] {
-        let tex = Texture::new(&crate::warp::ImageView::new(&data, tw, th, 3).unwrap(), wrap).unwrap();
+        let tex = Texture::new(&crate::image::ImageView::new(&data, tw, th, 3).unwrap(), wrap).unwrap();
         let plane = scenes::textured_plane(std::sync::Arc::new(tex), [4.0, 3.0], &Rigid3::identity()).unwrap();
         let cam = PinholeCamera::new(
             Intrinsics::new(150.0, 150.0, 79.5, 59.5, 0.0).unwrap(),
@@ -718,7 +718,7 @@ fn oblique_textured_plane(channels: usize) -> (Scene, PinholeCamera) {
             state as u8
         })
         .collect();
-    let tex = Texture::new(&crate::warp::ImageView::new(&data, tw, th, channels).unwrap(), Wrap::Clamp).unwrap();
+    let tex = Texture::new(&crate::image::ImageView::new(&data, tw, th, channels).unwrap(), Wrap::Clamp).unwrap();
     let plane = scenes::textured_plane(std::sync::Arc::new(tex), [4.0, 3.0], &Rigid3::identity()).unwrap();
     let cam = PinholeCamera::new(
         Intrinsics::new(150.0, 150.0, 79.5, 59.5, 0.0).unwrap(),
@@ -830,7 +830,7 @@ fn a_textured_quad_drawn_by_the_warp_equals_the_rasterised_one() {
                 state as u8
             })
             .collect();
-        let tex = Texture::new(&crate::warp::ImageView::new(&data, tw, th, channels).unwrap(), Wrap::Clamp).unwrap();
+        let tex = Texture::new(&crate::image::ImageView::new(&data, tw, th, channels).unwrap(), Wrap::Clamp).unwrap();
         let plane = scenes::textured_plane(std::sync::Arc::new(tex), [4.0, 3.0], &Rigid3::identity()).unwrap();
         let cam = PinholeCamera::new(
             Intrinsics::new(150.0, 150.0, 79.5, 59.5, 0.0).unwrap(),

@@ -3,7 +3,7 @@
 //! aliased. Magnified or 1:1 textures are sampled bilinearly on the full-resolution level only,
 //! exactly as a bilinear warp samples an image.
 
-use crate::warp::ImageView;
+use crate::image::ImageView;
 use crate::{Error, Result};
 
 /// What happens to texture coordinates outside [0, 1].

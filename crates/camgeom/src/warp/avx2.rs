@@ -15,8 +15,8 @@
 //! taps inside the source), their entries were written by [`taps4`] for this source, and `out`
 //! holds at least 8 pixels.
 
-use super::image::{write_slice, ImageView};
 use super::interp::{ChunkTaps, TapSpec, CHUNK_MAX};
+use crate::image::{write_slice, ImageView};
 use std::arch::x86_64::*;
 use std::mem::MaybeUninit;
 
@@ -388,8 +388,8 @@ impl ChunkTaps {
 
 #[cfg(test)]
 mod tests {
-    use super::super::image::{as_uninit_mut, Image, Pixel};
     use super::super::interp::{ChunkTaps, TapSpec};
+    use crate::image::{as_uninit_mut, Image, Pixel};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 

@@ -4,9 +4,9 @@
 //! source are filled without coordinates. The block loop is compiled for baseline x86-64 and for
 //! AVX2+FMA.
 
-use super::image::{as_uninit_mut, vec_from_writer, Image, ImageView, Pixel};
 use super::interp::{kernel_domain, run_chunk, ChunkTaps, Ctx, FarRect, ForKernel, TapSpec, CHUNK_MAX};
 use super::{Border, WarpOptions, Warped};
+use crate::image::{as_uninit_mut, vec_from_writer, Image, ImageView, Pixel};
 use crate::{Error, Result};
 use rayon::prelude::*;
 use std::mem::MaybeUninit;

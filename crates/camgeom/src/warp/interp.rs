@@ -5,7 +5,7 @@
 //! the exact `f64` fractional offsets.
 
 use super::border::Border;
-use super::image::{write_slice, ImageView, Pixel};
+use crate::image::{write_slice, ImageView, Pixel};
 use std::mem::MaybeUninit;
 
 /// How the source is sampled between pixel centres.

@@ -19,16 +19,15 @@
 //!   border, which leaves pixels unwritten and so starts from zero).
 
 #[cfg(target_arch = "x86_64")]
-mod avx2;
+pub(crate) mod avx2;
 mod border;
 mod engine;
-pub(crate) mod image;
-mod interp;
+pub(crate) mod interp;
 mod perspective;
 mod remap;
 
+use crate::image::{Image, Pixel};
 pub use border::Border;
-pub use image::{Image, ImageView, Pixel};
 pub use interp::Interpolation;
 pub use perspective::{warp_perspective, warp_perspective_auto, warp_perspective_into, warped_bounds, Bounds};
 pub(crate) use remap::remap_with;

@@ -1,9 +1,9 @@
 //! Perspective warps: every destination pixel samples the source at `dst_from_src^-1 * dst`.
 
 use super::engine::{self, CoordSource, Isa};
-use super::image::{Image, ImageView, Pixel};
 use super::interp::{in_rect, ChunkTaps, FarRect, ForKernel, TapSpec};
 use super::{WarpOptions, Warped};
+use crate::image::{Image, ImageView, Pixel};
 use crate::{Error, Result};
 use nalgebra::{Matrix3, Vector3};
 

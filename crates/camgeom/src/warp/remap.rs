@@ -2,9 +2,9 @@
 //! (undistortion maps, lens models, any inverse mapping).
 
 use super::engine::{self, CoordSource, Isa};
-use super::image::{Image, ImageView, Pixel};
 use super::interp::{all_in_rect, ForKernel};
 use super::{WarpOptions, Warped};
+use crate::image::{Image, ImageView, Pixel};
 use crate::{Error, Result};
 
 /// Per-destination-pixel source coordinates: destination pixel (x, y) samples the source at

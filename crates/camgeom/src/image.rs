@@ -1,7 +1,8 @@
-//! Images as the warp engine sees them: row-major, interleaved channels, a row stride in elements.
+//! Images of the crate: row-major, interleaved channels, a row stride in elements; the sample
+//! types (`Pixel`) every image operation (warps, features, boards, mosaics, rendering) reads.
 
-use super::interp::ChunkTaps;
 use crate::memory::reuse::{self, Recycled};
+use crate::warp::interp::ChunkTaps;
 use crate::{Error, Result};
 use std::mem::MaybeUninit;
 
@@ -56,12 +57,12 @@ impl Pixel for u8 {
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn bilinear8_avx2_y_limit<const C: usize>(src: &ImageView<Self>) -> Option<f64> {
-        super::avx2::u8_y_limit::<C>(src)
+        crate::warp::avx2::u8_y_limit::<C>(src)
     }
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, taps: &ChunkTaps, k: usize, out: &mut [MaybeUninit<Self>]) {
-        super::avx2::bilinear8_u8::<C>(src, taps, k, out)
+        crate::warp::avx2::bilinear8_u8::<C>(src, taps, k, out)
     }
 }
 
@@ -81,12 +82,12 @@ impl Pixel for u16 {
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn bilinear8_avx2_y_limit<const C: usize>(src: &ImageView<Self>) -> Option<f64> {
-        super::avx2::u16_y_limit::<C>(src)
+        crate::warp::avx2::u16_y_limit::<C>(src)
     }
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, taps: &ChunkTaps, k: usize, out: &mut [MaybeUninit<Self>]) {
-        super::avx2::bilinear8_u16::<C>(src, taps, k, out)
+        crate::warp::avx2::bilinear8_u16::<C>(src, taps, k, out)
     }
 }
 
@@ -107,7 +108,7 @@ impl Pixel for f32 {
     #[inline(always)]
     fn bilinear8_avx2_y_limit<const C: usize>(src: &ImageView<Self>) -> Option<f64> {
         if C == 1 {
-            super::avx2::f32_y_limit(src)
+            crate::warp::avx2::f32_y_limit(src)
         } else {
             None
         }
@@ -115,7 +116,7 @@ impl Pixel for f32 {
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     unsafe fn bilinear8_avx2<const C: usize>(src: &ImageView<Self>, taps: &ChunkTaps, k: usize, out: &mut [MaybeUninit<Self>]) {
-        super::avx2::bilinear8_f32_gray(src, taps, k, out)
+        crate::warp::avx2::bilinear8_f32_gray(src, taps, k, out)
     }
 }
 
