@@ -917,6 +917,8 @@ fn pixels_shaded_eight_at_a_time_equal_the_per_sample_shading() {
         RenderOptions { shading: lambert, light: Some([0.3, -1.0, -0.5]), ..Default::default() },
         RenderOptions { outputs: Outputs { color: true, depth: true, triangle_id: true, normals: false }, ..flat() },
         RenderOptions { outputs: Outputs { depth: true, triangle_id: true, ..Outputs::none() }, ..Default::default() },
+        // The default output (8-bit colour alone) of an unlit mesh: one colour per mesh.
+        RenderOptions { shading: Shading::Flat, ..Default::default() },
     ];
     for (name, cam) in cameras() {
         for scene in &meshes {
@@ -927,7 +929,10 @@ fn pixels_shaded_eight_at_a_time_equal_the_per_sample_shading() {
                     assert!(bits(&r) == bits(&reference), "{name}, {isa:?}, {opts:?}");
                 }
                 // Not a vacuous comparison: every view sees the mesh (the widest sees it small).
-                if opts.outputs.triangle_id {
+                if !opts.outputs.triangle_id {
+                    // A sample with a triangle is opaque, an empty one transparent.
+                    assert!(reference.rgba8.iter().filter(|p| p[3] == 255).count() > W * H / 200, "{name}");
+                } else {
                     let seen = reference.triangle_id.iter().filter(|&&i| i >= 0).count();
                     assert!(seen > W * H / 200, "{name}: {seen}");
                 }

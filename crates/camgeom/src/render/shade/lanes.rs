@@ -95,6 +95,17 @@ fn span_body(ctx: &Ctx<'_>, py: usize, x0: usize, hits: &[u32], empty: &Sample, 
     // (Lambert's factor needs the normal, so a headlight's rays are read with the triangles.)
     let need_depth = out.depth.is_some();
     let empty8 = super::super::quantise4(empty.color);
+    // A plain unlit colour and only the 8-bit colour asked for: every hit sample takes the same
+    // bits (the quantised mesh colour, as below), every other one the empty colour.
+    if let (Paint::Plain(c), true, false, None, None, None, None, Some(o)) =
+        (mesh.paint, ctx.color, ctx.need_normal, &out.c32, &out.depth, &out.ids, &out.normals, out.c8.as_deref_mut())
+    {
+        let hit8 = [quantise(c[0]), quantise(c[1]), quantise(c[2]), 255];
+        for (o, &id) in o[..hits.len()].iter_mut().zip(hits) {
+            o.write(if id == u32::MAX { empty8 } else { hit8 });
+        }
+        return;
+    }
     let yf = py as f64;
     for (ci, chunk) in hits.chunks(LANES).enumerate() {
         let k0 = ci * LANES;
