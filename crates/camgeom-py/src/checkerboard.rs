@@ -76,6 +76,37 @@ impl CheckerboardResult {
     }
 }
 
+impl CheckerboardResult {
+    /// The result of a detection. `requested`: the (cols, rows) asked for, reported either way;
+    /// `None` (a marked board, of any size): the size found, (0, 0) when none was.
+    fn of(outcome: std::result::Result<checkerboard::Detection, checkerboard::NotFound>, requested: Option<(usize, usize)>) -> Self {
+        match outcome {
+            Ok(d) => {
+                let (cols, rows) = requested.unwrap_or((d.inner_cols, d.inner_rows));
+                CheckerboardResult {
+                    origin: d.origin.map(|[c, r]| (c, r)),
+                    corners: Some(d.corners),
+                    reason: None,
+                    cols,
+                    rows,
+                    candidates: d.candidates,
+                }
+            }
+            Err(reason) => {
+                let (cols, rows) = requested.unwrap_or((0, 0));
+                CheckerboardResult {
+                    corners: None,
+                    reason: Some(reason.to_string()),
+                    cols,
+                    rows,
+                    candidates: reason.candidates(),
+                    origin: None,
+                }
+            }
+        }
+    }
+}
+
 /// Finds the inner corners of a checkerboard in a grayscale image.
 ///
 /// image: (H, W) uint8 array (convert colour images first, e.g. `cv2.cvtColor` or
@@ -124,17 +155,7 @@ pub fn find_checkerboard(
             checkerboard::detect(&img, cols, rows, &options)
         })
         .py_err(py)?;
-    Ok(match outcome {
-        Ok(d) => CheckerboardResult { corners: Some(d.corners), reason: None, cols, rows, candidates: d.candidates, origin: None },
-        Err(reason) => CheckerboardResult {
-            corners: None,
-            reason: Some(reason.to_string()),
-            cols,
-            rows,
-            candidates: reason.candidates(),
-            origin: None,
-        },
-    })
+    Ok(CheckerboardResult::of(outcome, Some((cols, rows))))
 }
 
 /// Finds a checkerboard with OpenCV's marker (`cv2.findChessboardCornersSB` with
@@ -171,24 +192,7 @@ pub fn find_marked_checkerboard(
             checkerboard::detect_marked(&img, &options)
         })
         .py_err(py)?;
-    Ok(match outcome {
-        Ok(d) => CheckerboardResult {
-            origin: d.origin.map(|[c, r]| (c, r)),
-            corners: Some(d.corners),
-            reason: None,
-            cols: d.inner_cols,
-            rows: d.inner_rows,
-            candidates: d.candidates,
-        },
-        Err(reason) => CheckerboardResult {
-            corners: None,
-            reason: Some(reason.to_string()),
-            cols: 0,
-            rows: 0,
-            candidates: reason.candidates(),
-            origin: None,
-        },
-    })
+    Ok(CheckerboardResult::of(outcome, None))
 }
 
 /// A C-contiguous (H, W) uint8 array from `image`, or InvalidArgumentError naming `image`.

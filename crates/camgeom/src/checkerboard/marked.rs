@@ -22,12 +22,12 @@ use super::{DetectOptions, NotFound};
 /// and returns its corners in the marker's frame.
 pub(crate) fn search(image: &Plane, options: &DetectOptions) -> Result<LevelBoard, NotFound> {
     // No size is known: grow from every seed left (each grid consumes its corners).
-    let ((corners, origin, candidates), smooth) = search::with_grid(image, None, options, |g| {
+    let ((corners, origin, candidates), smooth) = search::with_grid(image, None, options, |g, candidates| {
         let Some(win) = select::largest_complete(g.grid) else {
-            return Err(NotFound::GridTooSmall { cols: 0, rows: 0, corners: g.grid.cells.len(), candidates: g.candidates });
+            return Err(NotFound::GridTooSmall { cols: 0, rows: 0, corners: g.grid.cells.len(), candidates });
         };
         let corners = search::window_corners(g.grid, g.junctions, win);
-        let no_marker = |dots| NotFound::NoMarker { cols: win.w, rows: win.h, dots, candidates: g.candidates };
+        let no_marker = |dots| NotFound::NoMarker { cols: win.w, rows: win.h, dots, candidates };
         let at = |i: i32, j: i32| corners[(j - win.j0) as usize][(i - win.i0) as usize];
         let mut dotted = Vec::new();
         for j in win.j0..win.j0 + win.h as i32 - 1 {
@@ -79,7 +79,7 @@ pub(crate) fn search(image: &Plane, options: &DetectOptions) -> Result<LevelBoar
         let lowest = [(0, 0), (1, 0), (0, 1), (1, 1)].map(|(di, dj)| frame(corner.0 + di, corner.1 + dj));
         let oc = lowest.iter().map(|f| f.0).min().expect("four corners") - cmin;
         let or = lowest.iter().map(|f| f.1).min().expect("four corners") - rmin;
-        Ok((out, [oc as usize, or as usize], g.candidates))
+        Ok((out, [oc as usize, or as usize], candidates))
     })?;
     Ok(LevelBoard { corners, smooth, candidates, origin: Some(origin) })
 }

@@ -2,7 +2,7 @@
 //! Positions here are in that image's pixels; the caller maps them to the full image and
 //! refines them there.
 
-use super::grow::{self, Grid, GrowParams, Probe};
+use super::grow::{self, Grid, GrowParams};
 use super::plane::Plane;
 use super::saddle::{self, Junction};
 use super::select::{self, Judge, Window};
@@ -27,24 +27,15 @@ fn circle_radius(sigma: f64) -> f64 {
     (2.5 * sigma).max(3.0)
 }
 
-/// A grown grid of one pyramid image with what is needed to judge it.
-pub(crate) struct Grown<'a> {
-    pub grid: &'a Grid,
-    pub junctions: &'a [Junction],
-    pub smooth: &'a Plane,
-    pub probe: &'a Probe<'a>,
-    pub min_contrast: f32,
-    pub candidates: usize,
-}
-
 /// Finds the candidates of `image` (one level of the pyramid), grows the best grid from them
-/// (stopping early at `target` corners; `None`: none, grow from every seed left) and hands it to `judge`; returns what `judge` made of it
+/// (stopping early at `target` corners; `None`: none, grow from every seed left) and hands it to `judge`, with the number of
+/// candidates; returns what `judge` made of it
 /// with the smoothed image, whose levels give the colour of the board's squares.
 pub(crate) fn with_grid<R>(
     image: &Plane,
     target: Option<usize>,
     options: &DetectOptions,
-    judge: impl FnOnce(&Grown<'_>) -> Result<R, NotFound>,
+    judge: impl FnOnce(&Judge<'_>, usize) -> Result<R, NotFound>,
 ) -> Result<(R, Plane), NotFound> {
     let smooth = image.gaussian(options.sigma);
     // Gradients of the smoothed image: enough for candidates and for growing the grid, whose
@@ -79,21 +70,20 @@ pub(crate) fn with_grid<R>(
     };
     let params = GrowParams { radius_fraction: 0.4, angle_tolerance: 0.45 };
     let grid = grow::best_grid(&mut junctions, &smooth, params, &probe, target.unwrap_or(candidates), options.max_seeds);
-    let out = judge(&Grown { grid: &grid, junctions: &junctions, smooth: &smooth, probe: &probe, min_contrast, candidates })?;
+    let out = judge(&Judge { grid: &grid, junctions: &junctions, smooth: &smooth, probe: &probe, min_contrast }, candidates)?;
     Ok((out, smooth))
 }
 
 /// Searches `image` (one level of the pyramid) for a board of `cols x rows` inner corners.
 pub(crate) fn search(image: &Plane, cols: usize, rows: usize, options: &DetectOptions) -> Result<LevelBoard, NotFound> {
-    let ((corners, candidates), smooth) = with_grid(image, Some(cols * rows), options, |g| {
-        let windows = select::complete_windows(g.grid, cols, rows);
-        let judge = Judge { grid: g.grid, junctions: g.junctions, smooth: g.smooth, probe: g.probe, min_contrast: g.min_contrast };
+    let ((corners, candidates), smooth) = with_grid(image, Some(cols * rows), options, |judge, candidates| {
+        let windows = select::complete_windows(judge.grid, cols, rows);
         let boards: Vec<Window> = windows.iter().copied().filter(|&w| judge.is_whole_board(w, false)).collect();
         let win = match boards.as_slice() {
             [one] => *one,
-            _ => return Err(not_found(&judge, cols, rows, windows.len(), boards.len(), g.candidates)),
+            _ => return Err(not_found(judge, cols, rows, windows.len(), boards.len(), candidates)),
         };
-        Ok((window_corners(g.grid, g.junctions, win), g.candidates))
+        Ok((window_corners(judge.grid, judge.junctions, win), candidates))
     })?;
     Ok(LevelBoard { corners, smooth, candidates, origin: None })
 }
